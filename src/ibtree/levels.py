@@ -1,0 +1,203 @@
+"""Node quantities a(t), b(t) for every interior node of the complete tree T_W.
+
+This is the only pass over the full-resolution data. With ``phi(v) = v log v`` (``phi(0) =
+0``) and, for a node ``t`` with children ``C(t)``,
+
+* ``F(t) = sum_y phi(p(t, y))`` and ``G(t) = phi(p(t))``, so that ``E(t) = F(t) - G(t) =
+  -p(t) H(Y | T = t)``,
+* ``a(t) = sum_c E(c) - E(t) = p(t) JS_Pi(p(y|c), c in C(t))`` (relevant information gained
+  by splitting ``t``),
+* ``b(t) = G(t) - sum_c G(c) = p(t) H(Pi)`` (bits of I(T;X) it costs),
+
+the paper's merge cost is ``dL(t; beta) = a(t) - b(t) / beta`` (eq. delta_L_agglomerative_IB),
+and every measure of a pruned tree is a sum of ``a`` and ``b`` over its interior nodes
+(eq. lagrangianNodeDeltaL). See ``DESIGN.md`` section 2.
+
+Each level is obtained from the one below by summing the 2**d children of every node, one
+axis at a time (strided adds over whole arrays, no per-node Python objects). The cell level
+is processed in slabs along axis 0 so that the temporaries stay small and in cache.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import xlogy
+
+from .problem import Problem
+
+__all__ = ["Levels", "compute_levels", "ZERO_TOLERANCE"]
+
+#: ``a(t)`` and ``b(t)`` are differences of sums of ``phi`` terms that cancel exactly in a
+#: homogeneous block (``a``) or a block whose mass sits in one child (``b``), but floating
+#: point leaves residues of order ``1e-16`` times the terms' magnitude. A value is set to
+#: exactly 0 when it is at most ``ZERO_TOLERANCE`` times the sum of the absolute values of
+#: the terms it was computed from. Genuine information below this relative level (about
+#: 1e-12 of the node's own entropy terms) is treated as none.
+ZERO_TOLERANCE = 1e-12
+
+_BITS_PER_NAT = 1.0 / np.log(2.0)
+#: Cells per slab of the cell-level pass (about 1 MiB of float64 per class).
+_SLAB_CELLS = 1 << 17
+
+
+def _phi(values: np.ndarray) -> np.ndarray:
+    """``v log v`` in nats with ``0 log 0 = 0`` and no warnings."""
+    return xlogy(values, values)
+
+
+def _sum_children(array: np.ndarray, ndim: int) -> np.ndarray:
+    """Sum each block of ``2**ndim`` children into its parent.
+
+    ``array`` has shape ``(*lead, n, ..., n)`` with ``ndim`` trailing grid axes; the result
+    has shape ``(*lead, n/2, ..., n/2)``. Summing one axis at a time with strided slices is
+    several times faster than a reshape to ``(n/2, 2, ...)`` and a multi-axis ``sum``.
+    """
+    lead = array.ndim - ndim
+    for axis in range(lead, array.ndim):
+        even = [slice(None)] * array.ndim
+        odd = [slice(None)] * array.ndim
+        even[axis] = slice(0, None, 2)
+        odd[axis] = slice(1, None, 2)
+        array = array[tuple(even)] + array[tuple(odd)]
+    return array
+
+
+def _zero_small(values: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """Clamp at 0 and zero out values within the rounding tolerance of ``scale``."""
+    values[values <= ZERO_TOLERANCE * scale] = 0.0
+    return values
+
+
+@dataclass(frozen=True, eq=False)
+class Levels:
+    """Per-level masses and node quantities of the complete tree T_W.
+
+    Attributes
+    ----------
+    problem : Problem
+        The problem these were computed from.
+    mass : tuple of ndarray
+        ``mass[k]`` has shape ``(K, 2**k, ..., 2**k)``: ``p(t, y)`` of every node at level
+        ``k`` for ``k = 0 .. depth`` (``mass[depth]`` is the problem's own joint).
+    a : tuple of ndarray
+        ``a[k]`` has shape ``(2**k,) * d`` for ``k = 0 .. depth - 1``: relevant information
+        ``a(t) >= 0`` gained by splitting node ``t``, in bits.
+    b : tuple of ndarray
+        Same shapes: ``b(t) >= 0``, the bits of ``I(T;X)`` that splitting ``t`` costs.
+
+    Notes
+    -----
+    ``I(X;Y) = sum_k a[k].sum()`` and ``H(X) = sum_k b[k].sum()`` (all interior nodes of
+    T_W); for a pruned tree the same sums over its interior nodes give ``I(T;Y)`` and
+    ``I(T;X) = H(T)``.
+    """
+
+    problem: Problem
+    mass: tuple[np.ndarray, ...]
+    a: tuple[np.ndarray, ...]
+    b: tuple[np.ndarray, ...]
+
+    @property
+    def depth(self) -> int:
+        """Depth of T_W (level of the cells)."""
+        return self.problem.depth
+
+    @property
+    def ndim(self) -> int:
+        """Grid dimensions d."""
+        return self.problem.ndim
+
+    @property
+    def mutual_information(self) -> float:
+        """``I(X;Y)`` in bits: the relevant information of the full-resolution map."""
+        return float(sum(level.sum() for level in self.a))
+
+    @property
+    def entropy(self) -> float:
+        """``H(X)`` in bits: the entropy of the prior over the cells."""
+        return float(sum(level.sum() for level in self.b))
+
+
+def compute_levels(problem: Problem) -> Levels:
+    """Compute ``p(t, y)``, ``a(t)`` and ``b(t)`` for every node of T_W in one bottom-up pass.
+
+    Parameters
+    ----------
+    problem : Problem
+
+    Returns
+    -------
+    Levels
+
+    Examples
+    --------
+    Two cells, one free and one occupied, under a uniform prior: splitting the root gains
+    ``I(X;Y) = 1`` bit and costs ``H(X) = 1`` bit.
+
+    >>> levels = compute_levels(Problem.from_occupancy([0.0, 1.0]))
+    >>> levels.a[0], levels.b[0]
+    (array([1.]), array([1.]))
+    """
+    ndim = problem.ndim
+    depth = problem.depth
+    joint = problem.joint_by_class
+    masses = [joint]
+    a_levels: list[np.ndarray] = []
+    b_levels: list[np.ndarray] = []
+    if depth == 0:
+        return Levels(problem, (joint,), (), ())
+
+    # Cell level -> level depth-1, in slabs of whole parent rows along axis 0. What the
+    # parents need from their children is only the sums of F and G, never the per-cell
+    # values, so those stay slab-sized.
+    side = problem.side
+    cells_per_row = side ** (ndim - 1)
+    rows = max(2, (_SLAB_CELLS // cells_per_row) // 2 * 2)
+    parent_shape = (side // 2,) * ndim
+    parent_mass = np.empty((problem.n_classes,) + parent_shape)
+    sum_f = np.empty(parent_shape)
+    sum_g = np.empty(parent_shape)
+    for start in range(0, side, rows):
+        stop = min(side, start + rows)
+        slab = joint[:, start:stop]
+        cell_f = _phi(slab[0])
+        for y in range(1, slab.shape[0]):
+            cell_f += _phi(slab[y])
+        cell_g = _phi(slab.sum(axis=0))
+        out = slice(start // 2, stop // 2)
+        parent_mass[:, out] = _sum_children(slab, ndim)
+        sum_f[out] = _sum_children(cell_f, ndim)
+        sum_g[out] = _sum_children(cell_g, ndim)
+
+    mass = parent_mass
+    for _level in range(depth - 1, -1, -1):
+        masses.append(mass)
+        f = _phi(mass[0])
+        for y in range(1, mass.shape[0]):
+            f += _phi(mass[y])
+        g = _phi(mass.sum(axis=0))
+        # phi(v) <= 0 for v <= 1, so -(f + g + sum_f + sum_g) is the sum of the absolute
+        # values of the terms: the magnitude the rounding error is relative to.
+        a = (sum_f - sum_g) - (f - g)
+        b = g - sum_g
+        a = _zero_small(a, -(sum_f + sum_g + f + g))
+        b = _zero_small(b, -(g + sum_g))
+        a *= _BITS_PER_NAT
+        b *= _BITS_PER_NAT
+        a_levels.append(a)
+        b_levels.append(b)
+        if _level > 0:
+            sum_f = _sum_children(f, ndim)
+            sum_g = _sum_children(g, ndim)
+            mass = _sum_children(mass, ndim)
+
+    for array in masses + a_levels + b_levels:
+        array.flags.writeable = False
+    return Levels(
+        problem=problem,
+        mass=tuple(reversed(masses)),
+        a=tuple(reversed(a_levels)),
+        b=tuple(reversed(b_levels)),
+    )
