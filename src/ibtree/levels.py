@@ -23,7 +23,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import xlogy
 
 from .problem import Problem
 
@@ -43,8 +42,16 @@ _SLAB_CELLS = 1 << 17
 
 
 def _phi(values: np.ndarray) -> np.ndarray:
-    """``v log v`` in nats with ``0 log 0 = 0`` and no warnings."""
-    return xlogy(values, values)
+    """``v log v`` in nats with ``0 log 0 = 0`` exactly and no warnings (new array).
+
+    Equal to ``scipy.special.xlogy(v, v)`` within a few units in the last place (the tests
+    check it), but numpy's vectorised ``log`` runs several times faster. Adding 1 where
+    ``v == 0`` leaves every positive value unchanged and turns ``0 log 0`` into ``0 log 1``.
+    """
+    result = values + (values == 0)
+    np.log(result, out=result)
+    result *= values
+    return result
 
 
 def _sum_children(array: np.ndarray, ndim: int) -> np.ndarray:
@@ -64,10 +71,13 @@ def _sum_children(array: np.ndarray, ndim: int) -> np.ndarray:
     return array
 
 
-def _zero_small(values: np.ndarray, scale: np.ndarray) -> np.ndarray:
-    """Clamp at 0 and zero out values within the rounding tolerance of ``scale``."""
-    values[values <= ZERO_TOLERANCE * scale] = 0.0
-    return values
+def _zero_small(values: np.ndarray, negative_scale: np.ndarray) -> None:
+    """Clamp ``values`` at 0 in place, zeroing those within the rounding tolerance.
+
+    ``negative_scale`` is minus the sum of the absolute values of the ``phi`` terms the
+    values were computed from (every ``phi`` of a probability is <= 0).
+    """
+    np.copyto(values, 0.0, where=values <= -ZERO_TOLERANCE * negative_scale)
 
 
 @dataclass(frozen=True, eq=False)
@@ -178,12 +188,17 @@ def compute_levels(problem: Problem) -> Levels:
         for y in range(1, mass.shape[0]):
             f += _phi(mass[y])
         g = _phi(mass.sum(axis=0))
-        # phi(v) <= 0 for v <= 1, so -(f + g + sum_f + sum_g) is the sum of the absolute
-        # values of the terms: the magnitude the rounding error is relative to.
-        a = (sum_f - sum_g) - (f - g)
+        # phi(v) <= 0 for v <= 1, so -(sum_f + sum_g + g [+ f]) is the sum of the absolute
+        # values of the terms of b [a]: the magnitude their rounding error is relative to.
+        a = sum_f - sum_g
+        a -= f
+        a += g
         b = g - sum_g
-        a = _zero_small(a, -(sum_f + sum_g + f + g))
-        b = _zero_small(b, -(g + sum_g))
+        scale = sum_f + sum_g
+        scale += g
+        _zero_small(b, scale)
+        scale += f
+        _zero_small(a, scale)
         a *= _BITS_PER_NAT
         b *= _BITS_PER_NAT
         a_levels.append(a)

@@ -128,7 +128,10 @@ def greedy_search(problem: Problem | Levels, beta) -> Abstraction:
     Notes
     -----
     Node ``t`` is interior iff ``dL(t; beta) = a(t) - b(t)/beta > 0`` and its parent is
-    interior.
+    interior. A node whose mass lies in a single child (for instance next to the padding of
+    a non-square map, or to a region with ``p(x) = 0``) has ``a = b = 0``, so ``dL = 0``
+    and Greedy stops there, however informative the cells below it; Q-tree search looks
+    through such nodes.
 
     Examples
     --------

@@ -1,0 +1,91 @@
+"""Speed and memory of ``q_tree_search(Problem.from_occupancy(occ), 100)``.
+
+For smooth random occupancy maps of 1024², 4096² and 8192² cells it prints the median time
+of the whole solve (problem construction, the level pass, the search and the result), the
+median time of one vectorised ``scipy.special.xlogy`` pass over the float64 p(x, y) of the
+same map measured in the same run (the floor any exact method pays: every measure needs
+``p log p`` of every cell), their ratio, and the solve's extra peak RSS relative to the bytes
+of that p(x, y). Targets (issue 2): ratio <= 3 and extra peak RSS <= 4x at 4096² and 8192².
+
+Each size runs in a fresh subprocess so that peak RSS is that size's alone.
+
+Usage: ``python benchmarks/solve.py [--repeats N] [--sizes 1024,4096,8192]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import statistics
+import subprocess
+import sys
+import time
+
+
+def smooth_occupancy(side: int, seed: int = 0):
+    """Smooth random occupancy: coarse noise upsampled bilinearly, through a sigmoid."""
+    import numpy as np
+    from scipy.ndimage import zoom
+
+    rng = np.random.default_rng(seed)
+    coarse = rng.normal(size=(side // 64 + 1, side // 64 + 1)) * 3.0
+    field = zoom(coarse, side / coarse.shape[0], order=1)[:side, :side]
+    return 1.0 / (1.0 + np.exp(-field))
+
+
+def measure(side: int, repeats: int) -> dict:
+    import numpy as np
+    from scipy.special import xlogy
+
+    import ibtree
+
+    occupancy = smooth_occupancy(side)
+    joint_bytes = 2 * occupancy.size * 8
+    base_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    floor_times, solve_times = [], []
+    result = None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), 100)
+        solve_times.append(time.perf_counter() - start)
+        result = (tree.n_leaves, tree.I_TY, tree.I_XY)
+        del tree
+    solve_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    joint = np.stack([1.0 - occupancy, occupancy], axis=-1) / occupancy.size
+    for _ in range(repeats):
+        start = time.perf_counter()
+        xlogy(joint, joint)
+        floor_times.append(time.perf_counter() - start)
+    floor, solve = statistics.median(floor_times), statistics.median(solve_times)
+    return {
+        "side": side, "floor_s": floor, "solve_s": solve, "ratio": solve / floor,
+        "extra_rss_x": (solve_rss - base_rss) / joint_bytes, "joint_mib": joint_bytes / 2**20,
+        "n_leaves": result[0], "I_TY/I_XY": result[1] / result[2],
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--sizes", default="1024,4096,8192")
+    parser.add_argument("--child", type=int, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.child:
+        print(json.dumps(measure(args.child, args.repeats)))
+        return
+    print(f"{'cells':>11} {'p(x,y)':>9} {'xlogy floor':>12} {'solve':>9} {'ratio':>6} "
+          f"{'extra RSS':>10} {'leaves':>9}  (medians of {args.repeats})")
+    for side in (int(s) for s in args.sizes.split(",")):
+        output = subprocess.run(
+            [sys.executable, __file__, "--child", str(side), "--repeats", str(args.repeats)],
+            capture_output=True, text=True, check=True,
+        ).stdout
+        row = json.loads(output)
+        print(f"{side:>5}x{side:<5} {row['joint_mib']:>6.0f}MiB {row['floor_s']:>11.3f}s "
+              f"{row['solve_s']:>8.3f}s {row['ratio']:>6.2f} {row['extra_rss_x']:>9.2f}x "
+              f"{row['n_leaves']:>9}")
+
+
+if __name__ == "__main__":
+    main()

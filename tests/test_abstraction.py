@@ -1,0 +1,100 @@
+"""The Abstraction result: fields, encoder, rendering."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import ibtree
+
+
+@pytest.fixture
+def tree():
+    occupancy = np.zeros((6, 5))
+    occupancy[0, 0] = 1.0
+    occupancy[4:, 3:] = 0.5
+    return ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), float("inf"))
+
+
+def test_leaves_are_sorted_rows_of_level_and_index(tree):
+    rows = tree.leaves.tolist()
+    assert rows == sorted(rows)
+    assert tree.leaves.shape[1] == 3 and tree.leaves.dtype == np.int64
+    assert tree.interior[0].tolist() == [0, 0, 0]
+
+
+def test_leaf_distributions_are_hand_checkable(tree):
+    # The 1x1 leaf at (0, 0) is the occupied cell; p(t) = 1/30.
+    j = tree.leaves.tolist().index([3, 0, 0])
+    assert tree.p_t[j] == pytest.approx(1 / 30)
+    np.testing.assert_allclose(tree.p_y_given_t[j], [0.0, 1.0])
+    np.testing.assert_allclose(tree.p_y_given_t.sum(axis=1), 1.0)
+    assert tree.p_t.sum() == pytest.approx(1.0)
+
+
+def test_zero_mass_leaves_have_nan_conditionals():
+    prior = np.ones((4, 4))
+    prior[:, 2:] = 0.0
+    occupancy = np.zeros((4, 4))
+    occupancy[0, 0] = 1
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior=prior), 100)
+    empty = tree.p_t == 0
+    assert empty.any()
+    assert np.isnan(tree.p_y_given_t[empty]).all()
+    assert not np.isnan(tree.p_y_given_t[~empty]).any()
+
+
+def test_abstraction_is_frozen_and_read_only(tree):
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        tree.beta = 3.0
+    with pytest.raises(ValueError):
+        tree.leaves[0, 0] = 5
+    with pytest.raises(ValueError):
+        tree.encoder[0, 0] = 5
+
+
+def test_encoder_is_consistent_with_cell_values(tree):
+    values = tree.cell_values()
+    assert values.shape == (6, 5, 2)
+    assert values[0, 0, 1] == 1.0
+    np.testing.assert_allclose(values[5, 4], [0.5, 0.5])
+
+
+def test_metrics_dict_has_the_issue_keys(tree):
+    assert set(tree.metrics) == {"I_TX", "I_TY", "I_XY", "H_X", "lagrangian", "n_leaves", "n_cells"}
+    assert tree.metrics["n_cells"] == 30
+
+
+def test_render_image_colours_and_borders():
+    occupancy = np.zeros((4, 4))
+    occupancy[:2, :2] = 1.0
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), float("inf"))
+    plain = tree.render_image(scale=3, borders=False)
+    assert plain.shape == (12, 12, 3) and plain.dtype == np.uint8
+    assert tuple(plain[0, 0]) == (200, 0, 0) and tuple(plain[11, 11]) == (255, 255, 255)
+    framed = tree.render_image(scale=3)
+    # Borders run between leaves: the pixel row just above the middle is dark grey.
+    assert tuple(framed[5, 0]) == (64, 64, 64) and tuple(framed[0, 0]) == (200, 0, 0)
+
+
+def test_render_image_one_and_three_dimensions_and_classes():
+    line = ibtree.q_tree_search(ibtree.Problem.from_occupancy([0.0, 1.0, 1.0]), 10)
+    assert line.render_image(borders=False).shape == (1, 3, 3)
+    cube = np.zeros((4, 4, 4))
+    cube[..., 3] = 1.0
+    volume = ibtree.q_tree_search(ibtree.Problem.from_occupancy(cube), float("inf"))
+    assert tuple(volume.render_image(slice_index=3, borders=False)[0, 0]) == (200, 0, 0)
+    assert tuple(volume.render_image(slice_index=0, borders=False)[0, 0]) == (255, 255, 255)
+    with pytest.raises(ValueError, match="slice_index"):
+        volume.render_image(slice_index=9)
+    classes = ibtree.q_tree_search(ibtree.Problem.from_conditional(np.eye(3)[[0, 1, 2, 2]]), 10)
+    assert len({tuple(c) for c in classes.render_image(borders=False)[0]}) == 3
+
+
+def test_child_offsets_order():
+    from ibtree.abstraction import child_offsets
+
+    assert child_offsets(1).tolist() == [[0], [1]]
+    assert child_offsets(3).shape == (8, 3)

@@ -1,0 +1,143 @@
+"""Problem construction: padding, priors, validation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.stats import multivariate_normal
+
+import ibtree
+from ibtree.problem import Problem
+
+
+@pytest.mark.parametrize(
+    "shape, depth, padded",
+    [((1,), 0, (1,)), ((2,), 1, (2,)), ((5,), 3, (8,)), ((3, 7), 3, (8, 8)), ((128, 128), 7, (128, 128)),
+     ((2, 3, 5), 3, (8, 8, 8)), ((1, 1), 0, (1, 1))],
+)
+def test_grid_is_padded_to_a_common_power_of_two(shape, depth, padded):
+    problem = Problem.from_occupancy(np.full(shape, 0.5))
+    assert problem.shape == shape
+    assert problem.depth == depth
+    assert problem.padded_shape == padded
+    assert problem.joint.shape == padded + (2,)
+
+
+def test_padding_cells_have_zero_mass_and_the_rest_sums_to_one():
+    occupancy = np.random.default_rng(0).random((3, 5))
+    problem = Problem.from_occupancy(occupancy)
+    joint = np.array(problem.joint)
+    assert joint[:3, :5].sum() == pytest.approx(1.0, abs=1e-15)
+    assert (joint[3:] == 0).all() and (joint[:, 5:] == 0).all()
+    np.testing.assert_allclose(joint[:3, :5, 1], occupancy / 15, rtol=1e-15)
+    np.testing.assert_allclose(joint[:3, :5, 0], (1 - occupancy) / 15, rtol=1e-15)
+
+
+def test_prior_is_normalised_and_multiplies_the_conditional():
+    occupancy = np.array([[0.2, 0.4], [0.6, 1.0]])
+    prior = np.array([[1.0, 0.0], [2.0, 1.0]])
+    joint = np.array(Problem.from_occupancy(occupancy, prior=prior).joint)
+    np.testing.assert_allclose(joint[..., 1], occupancy * prior / 4)
+    np.testing.assert_allclose(joint.sum(axis=-1), prior / 4)
+
+
+def test_from_conditional_matches_from_occupancy_for_two_classes():
+    occupancy = np.random.default_rng(1).random((6, 3))
+    prior = np.random.default_rng(2).random((6, 3))
+    a = Problem.from_occupancy(occupancy, prior=prior)
+    b = Problem.from_conditional(np.stack([1 - occupancy, occupancy], axis=-1), prior=prior)
+    np.testing.assert_allclose(a.joint, b.joint, rtol=1e-15, atol=1e-18)
+
+
+def test_inputs_are_not_mutated_and_the_joint_is_read_only():
+    occupancy = np.random.default_rng(0).random((4, 4))
+    prior = np.ones((4, 4))
+    saved = occupancy.copy(), prior.copy()
+    problem = Problem.from_occupancy(occupancy, prior=prior)
+    np.testing.assert_array_equal(occupancy, saved[0])
+    np.testing.assert_array_equal(prior, saved[1])
+    with pytest.raises(ValueError):
+        problem.joint_by_class[0, 0, 0] = 1.0
+
+
+def test_gaussian_prior_matches_scipy_density():
+    shape, mean, cov = (20, 30), [12.0, 7.5], np.array([[10.0, 3.0], [3.0, 6.0]])
+    rows, cols = np.meshgrid(np.arange(20), np.arange(30), indexing="ij")
+    density = multivariate_normal(mean, cov).pdf(np.stack([rows, cols], axis=-1))
+    np.testing.assert_allclose(ibtree.gaussian_prior(shape, mean, cov), density / density.sum(), rtol=1e-10)
+
+
+def test_gaussian_prior_axis_convention_is_array_order():
+    prior = ibtree.gaussian_prior((128, 128), [80, 63], 10 * np.eye(2))
+    assert np.unravel_index(prior.argmax(), prior.shape) == (80, 63)
+    prior3 = ibtree.gaussian_prior((8, 9, 10), [1, 2, 3], 0.5)
+    assert np.unravel_index(prior3.argmax(), prior3.shape) == (1, 2, 3)
+
+
+def test_uniform_prior_sums_to_one():
+    assert ibtree.uniform_prior((3, 7)).sum() == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize(
+    "values, message",
+    [
+        (np.array([0.5, np.nan]), "NaN or infinite value at index \\(1,\\)"),
+        (np.array([[0.5, np.inf]]), "NaN or infinite"),
+        (np.array([0.5, 1.5]), "outside \\[0, 1\\]"),
+        (np.array([-0.1, 0.5]), "outside \\[0, 1\\]"),
+        (np.float64(0.5), "0 dimensions"),
+        (np.zeros((2, 2, 2, 2)), "got 4"),
+        (np.zeros((0, 3)), "empty"),
+        (np.array(["a", "b"]), "numeric"),
+        (np.array([1 + 1j]), "complex"),
+        (np.array([None, 1.0], dtype=object), "numeric"),
+    ],
+)
+def test_bad_occupancy_is_rejected_with_a_message(values, message):
+    with pytest.raises(ibtree.InputError, match=message):
+        Problem.from_occupancy(values)
+
+
+@pytest.mark.parametrize(
+    "values, message",
+    [
+        (np.array([[0.5, 0.6]]), "sums to 1.1"),
+        (np.array([[1.0]]), "K >= 2"),
+        (np.array([0.5, 0.5]), "\\(\\*grid, K\\)"),
+        (np.array([[0.5, np.nan]]), "NaN"),
+        (np.array([[1.5, -0.5]]), "outside"),
+    ],
+)
+def test_bad_conditional_is_rejected_with_a_message(values, message):
+    with pytest.raises(ibtree.InputError, match=message):
+        Problem.from_conditional(values)
+
+
+@pytest.mark.parametrize(
+    "prior, message",
+    [
+        (np.array([1.0, -1.0]), "negative weight"),
+        (np.zeros(2), "all weights are zero"),
+        (np.ones(3), "does not match"),
+        (np.array([1.0, np.nan]), "NaN"),
+    ],
+)
+def test_bad_prior_is_rejected_with_a_message(prior, message):
+    with pytest.raises(ibtree.InputError, match=message):
+        Problem.from_occupancy(np.array([0.1, 0.2]), prior=prior)
+
+
+@pytest.mark.parametrize(
+    "mean, cov, message",
+    [([1.0], 1.0, "expected 2 values"), ([1.0, 1.0], -1.0, "positive definite"),
+     ([1.0, 1.0], [[1.0, 2.0], [0.0, 1.0]], "symmetric"), ([1.0, np.nan], 1.0, "NaN")],
+)
+def test_bad_gaussian_prior_is_rejected(mean, cov, message):
+    with pytest.raises(ibtree.InputError, match=message):
+        ibtree.gaussian_prior((4, 4), mean, cov)
+
+
+def test_input_error_messages_are_one_line():
+    with pytest.raises(ibtree.InputError) as caught:
+        Problem.from_occupancy(np.array([[0.5, 7.0]]))
+    assert "\n" not in str(caught.value)

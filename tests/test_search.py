@@ -1,0 +1,282 @@
+"""Q-tree search and Greedy against a brute-force oracle and the paper's theorems."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+import ibtree
+from oracle import encoder_from_leaves, enumerate_trees, measures_from_encoder, mutual_information_xy
+from strategies import betas, problems
+
+INF = float("inf")
+
+
+def interior_set(tree) -> set[tuple[int, ...]]:
+    return set(map(tuple, tree.interior.tolist()))
+
+
+def lagrangian(info: float, cost: float, beta: float) -> float:
+    return info if math.isinf(beta) else info - cost / beta
+
+
+def encoder_measures(problem, tree):
+    """(I(T;Y), H(T)) of ``tree`` computed from its encoder with scipy (no node sums)."""
+    joint = np.array(problem.joint)[tuple(slice(0, s) for s in problem.shape)]
+    return measures_from_encoder(joint, np.asarray(tree.encoder))
+
+
+# -- the brute-force oracle -----------------------------------------------------------------
+ORACLE_MAPS = {
+    "random 8x8": lambda rng: rng.random((8, 8)),
+    "blocks 8x8": lambda rng: np.kron(rng.random((2, 2)) > 0.5, np.ones((4, 4))) * 0.9
+    + 0.05 * (rng.random((8, 8)) < 0.1),
+    "sparse obstacles 8x8": lambda rng: (rng.random((8, 8)) < 0.15).astype(float),
+    "graded 7x5 (padded)": lambda rng: rng.choice([0.0, 0.2, 0.5, 0.9], size=(7, 5)),
+}
+
+
+@pytest.fixture(scope="module", params=sorted(ORACLE_MAPS))
+def oracle_case(request):
+    rng = np.random.default_rng(sorted(ORACLE_MAPS).index(request.param))
+    occupancy = ORACLE_MAPS[request.param](rng)
+    prior = None
+    if "graded" in request.param:
+        prior = rng.random(occupancy.shape)
+        prior[0, :] = 0.0  # a zero-mass strip as well as the padding
+    problem = ibtree.Problem.from_occupancy(occupancy, prior=prior)
+    scores, rebuild = enumerate_trees(np.array(problem.joint), problem.depth)
+    return problem, scores, rebuild
+
+
+def test_oracle_enumerates_every_pruned_tree_of_depth_three(oracle_case):
+    _problem, scores, _rebuild = oracle_case
+    assert scores.shape[0] == 83_522  # f(k) = 1 + f(k-1)**4, f(0) = 1
+
+
+def test_oracle_scores_agree_with_encoders_of_rebuilt_trees(oracle_case):
+    problem, scores, rebuild = oracle_case
+    joint = np.array(problem.joint)
+    for j in np.random.default_rng(1).integers(0, scores.shape[0], size=25):
+        encoder = encoder_from_leaves(rebuild(int(j)), problem.depth, problem.padded_shape)
+        info, cost = measures_from_encoder(joint, encoder)
+        assert info == pytest.approx(scores[j, 0], abs=1e-12)
+        assert cost == pytest.approx(scores[j, 1], abs=1e-12)
+
+
+@pytest.mark.parametrize("beta", [0.3, 1.0, 3.0, 10.0, 30.0, 100.0, 1e3, 1e5, INF])
+def test_q_tree_search_reaches_the_brute_force_maximum(oracle_case, beta):
+    problem, scores, _rebuild = oracle_case
+    values = scores[:, 0] if math.isinf(beta) else scores[:, 0] - scores[:, 1] / beta
+    best = values.max()
+    tree = ibtree.q_tree_search(problem, beta)
+    info, cost = encoder_measures(problem, tree)
+    assert lagrangian(info, cost, beta) == pytest.approx(best, abs=1e-10)
+    assert tree.lagrangian == pytest.approx(best, abs=1e-10)
+
+
+@pytest.mark.parametrize("beta", [0.3, 1.0, 3.0, 10.0, 30.0, 100.0, 1e3, 1e5, INF])
+def test_q_tree_search_is_the_minimal_optimum(oracle_case, beta):
+    problem, scores, _rebuild = oracle_case
+    values = scores[:, 0] if math.isinf(beta) else scores[:, 0] - scores[:, 1] / beta
+    optimal = values >= values.max() - 1e-10
+    tree = ibtree.q_tree_search(problem, beta)
+    # Leaves in the padding are not reported but do exist in the enumerated trees.
+    fewest_nodes = scores[optimal, 2].min()
+    n_children = 1 << problem.ndim
+    total_leaves = 1 + (n_children - 1) * tree.interior.shape[0]
+    assert total_leaves == fewest_nodes
+
+
+@pytest.mark.parametrize("beta", [0.3, 1.0, 3.0, 10.0, 30.0, 100.0, 1e3, 1e5, INF])
+def test_greedy_does_not_beat_the_brute_force_maximum(oracle_case, beta):
+    problem, scores, _rebuild = oracle_case
+    values = scores[:, 0] if math.isinf(beta) else scores[:, 0] - scores[:, 1] / beta
+    tree = ibtree.greedy_search(problem, beta)
+    info, cost = encoder_measures(problem, tree)
+    assert lagrangian(info, cost, beta) <= values.max() + 1e-12
+
+
+@pytest.mark.parametrize(
+    "shape, ndim_name",
+    [((16,), "1-D binary tree, depth 4"), ((4, 4, 4), "3-D octree, depth 2"), ((3, 4, 2), "3-D padded")],
+)
+def test_q_tree_search_reaches_the_maximum_in_1d_and_3d(shape, ndim_name):
+    rng = np.random.default_rng(len(ndim_name))
+    problem = ibtree.Problem.from_occupancy(rng.choice([0.0, 0.1, 0.7, 1.0], size=shape))
+    scores, _rebuild = enumerate_trees(np.array(problem.joint), problem.depth)
+    for beta in (0.5, 2.0, 8.0, 40.0, 1e4, INF):
+        values = scores[:, 0] if math.isinf(beta) else scores[:, 0] - scores[:, 1] / beta
+        tree = ibtree.q_tree_search(problem, beta)
+        info, cost = encoder_measures(problem, tree)
+        assert lagrangian(info, cost, beta) == pytest.approx(values.max(), abs=1e-10)
+        greedy = ibtree.greedy_search(problem, beta)
+        assert greedy.lagrangian <= values.max() + 1e-12
+
+
+def test_greedy_can_be_strictly_worse_than_q_tree_search():
+    # Two diagonal obstacles: no single split of the root pays at beta = 10, two levels do.
+    occupancy = np.zeros((4, 4))
+    occupancy[0, 0] = occupancy[3, 3] = 1.0
+    problem = ibtree.Problem.from_occupancy(occupancy)
+    greedy, qtree = ibtree.greedy_search(problem, 10), ibtree.q_tree_search(problem, 10)
+    assert greedy.n_leaves == 1 and qtree.n_leaves == 10
+    assert qtree.lagrangian > greedy.lagrangian + 0.1
+
+
+# -- the paper's statements as properties ------------------------------------------------------
+@given(problem=problems(), beta=betas)
+def test_greedy_tree_is_a_subtree_of_q_tree_search(problem, beta):
+    levels = ibtree.compute_levels(problem)
+    greedy = ibtree.greedy_search(levels, beta)
+    qtree = ibtree.q_tree_search(levels, beta)
+    assert interior_set(greedy) <= interior_set(qtree)
+    assert qtree.lagrangian >= greedy.lagrangian - 1e-12
+
+
+@given(problem=problems(), beta=betas, algorithm=st.sampled_from(["qtree", "greedy"]))
+def test_node_sums_equal_the_measures_of_the_encoder(problem, beta, algorithm):
+    search = ibtree.q_tree_search if algorithm == "qtree" else ibtree.greedy_search
+    tree = search(problem, beta)
+    info, cost = encoder_measures(problem, tree)
+    assert tree.I_TY == pytest.approx(info, abs=1e-11)
+    assert tree.I_TX == pytest.approx(cost, abs=1e-11)
+    assert tree.lagrangian == pytest.approx(lagrangian(info, cost, beta), abs=1e-9)
+
+
+@given(problem=problems(), beta=betas)
+def test_data_processing_inequality(problem, beta):
+    tree = ibtree.q_tree_search(problem, beta)
+    joint = np.array(problem.joint)
+    assert tree.I_XY == pytest.approx(mutual_information_xy(joint), abs=1e-11)
+    assert tree.I_TY <= tree.I_XY + 1e-12
+    assert tree.I_TX <= tree.H_X + 1e-12
+
+
+@given(problem=problems(), low=betas, high=betas, algorithm=st.sampled_from(["qtree", "greedy"]))
+def test_trees_are_nested_in_beta(problem, low, high, algorithm):
+    low, high = sorted([low, high])
+    search = ibtree.q_tree_search if algorithm == "qtree" else ibtree.greedy_search
+    levels = ibtree.compute_levels(problem)
+    small, large = search(levels, low), search(levels, high)
+    assert interior_set(small) <= interior_set(large)
+    assert small.n_leaves <= large.n_leaves
+
+
+@given(problem=problems(), beta=betas)
+def test_zero_mass_blocks_are_never_expanded(problem, beta):
+    tree = ibtree.q_tree_search(problem, beta)
+    p_x = np.array(problem.p_x)
+    for level, *index in tree.interior.tolist():
+        size = 1 << (problem.depth - level)
+        block = tuple(slice(i * size, (i + 1) * size) for i in index)
+        assert p_x[block].sum() > 0
+
+
+@given(problem=problems(), beta=betas)
+def test_leaves_partition_the_grid(problem, beta):
+    tree = ibtree.q_tree_search(problem, beta)
+    lower, upper = tree.leaf_boxes()
+    covered = np.zeros(problem.shape, dtype=int)
+    for lo, hi in zip(lower, upper):
+        covered[tuple(slice(a, b) for a, b in zip(lo, hi))] += 1
+    assert (covered == 1).all()
+    # The encoder agrees with the boxes.
+    for number, (lo, hi) in enumerate(zip(lower, upper)):
+        assert (tree.encoder[tuple(slice(a, b) for a, b in zip(lo, hi))] == number).all()
+    assert tree.p_t.sum() == pytest.approx(1.0, abs=1e-12)
+
+
+@given(
+    shape=st.sampled_from([(16,), (8, 8), (5, 7), (4, 4, 4), (3, 2, 4)]),
+    seed=st.integers(0, 2**32 - 1),
+    algorithm=st.sampled_from(["qtree", "greedy"]),
+)
+def test_full_resolution_when_every_block_is_informative_at_beta_inf(shape, seed, algorithm):
+    # Continuous random occupancies: no two sibling blocks have equal means (almost surely),
+    # so every split gains. (Distinct cell values alone are not enough: the pairs (0.1, 0.9)
+    # and (0.4, 0.6) have equal means and their parent's split gains nothing.)
+    rng = np.random.default_rng(seed)
+    occupancy = 0.02 + 0.96 * rng.random(shape)
+    search = ibtree.q_tree_search if algorithm == "qtree" else ibtree.greedy_search
+    tree = search(ibtree.Problem.from_occupancy(occupancy), INF)
+    assert tree.n_leaves == tree.n_cells
+    assert tree.I_TY == pytest.approx(tree.I_XY, abs=1e-12)
+
+
+@given(
+    shape=st.sampled_from([(1,), (16,), (8, 8), (5, 7), (4, 4, 4), (128, 128)]),
+    value=st.sampled_from([0.0, 0.123456789, 0.5, 1 / 3, 1.0]),
+    beta=betas,
+    prior_kind=st.sampled_from(["uniform", "random"]),
+    algorithm=st.sampled_from(["qtree", "greedy"]),
+)
+def test_constant_map_gives_the_root_alone(shape, value, beta, prior_kind, algorithm):
+    prior = None if prior_kind == "uniform" else np.random.default_rng(0).random(shape)
+    search = ibtree.q_tree_search if algorithm == "qtree" else ibtree.greedy_search
+    tree = search(ibtree.Problem.from_occupancy(np.full(shape, value), prior=prior), beta)
+    assert tree.n_leaves == 1 and tree.interior.shape[0] == 0
+    assert tree.I_TY == 0.0 and tree.I_TX == 0.0 and tree.I_XY == 0.0
+
+
+def test_constant_three_class_map_gives_the_root_alone():
+    conditional = np.tile([0.2, 0.3, 0.5], (6, 6, 1))
+    tree = ibtree.q_tree_search(ibtree.Problem.from_conditional(conditional), INF)
+    assert tree.n_leaves == 1
+
+
+def test_hand_computed_two_by_two_example():
+    # Cells (uniform p(x) = 1/4): occupancies 0, 1, 0, 0. Splitting the root:
+    # I(T;Y) = I(X;Y) = H(Y) = h(1/4) and I(T;X) = H(X) = 2 bits.
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy([[0, 1], [0, 0]]), 10)
+    h = -(0.25 * math.log2(0.25) + 0.75 * math.log2(0.75))
+    assert tree.leaves.tolist() == [[1, 0, 0], [1, 0, 1], [1, 1, 0], [1, 1, 1]]
+    assert tree.I_TY == pytest.approx(h, abs=1e-15)
+    assert tree.I_TX == pytest.approx(2.0, abs=1e-15)
+    assert tree.lagrangian == pytest.approx(h - 0.2, abs=1e-15)
+    # Below beta = 2 / h the split costs more than it gains: the root alone.
+    assert ibtree.q_tree_search(ibtree.Problem.from_occupancy([[0, 1], [0, 0]]), 0.99 * 2 / h).n_leaves == 1
+    assert ibtree.q_tree_search(ibtree.Problem.from_occupancy([[0, 1], [0, 0]]), 1.01 * 2 / h).n_leaves == 4
+
+
+def test_three_class_map_splits_where_classes_differ():
+    conditional = np.zeros((4, 4, 3))
+    conditional[:2, :, 0] = 1.0
+    conditional[2:, :2, 1] = 1.0
+    conditional[2:, 2:, 2] = 1.0
+    tree = ibtree.q_tree_search(ibtree.Problem.from_conditional(conditional), INF)
+    assert tree.leaves.tolist() == [[1, 0, 0], [1, 0, 1], [1, 1, 0], [1, 1, 1]]
+    np.testing.assert_allclose(tree.p_y_given_t, [[1, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    # I(T;Y) = H(Y) = H(1/2, 1/4, 1/4) = 1.5 bits: T determines Y.
+    assert tree.I_TY == pytest.approx(1.5, abs=1e-15)
+
+
+def test_non_power_of_two_shape_reports_no_padding_leaves():
+    occupancy = np.random.default_rng(3).random((5, 3))
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), INF)
+    assert tree.depth == 3 and tree.n_leaves == 15
+    assert tree.encoder.shape == (5, 3)
+    assert sorted(tree.encoder.reshape(-1).tolist()) == list(range(15))
+
+
+@pytest.mark.parametrize("beta", [0, -1.0, float("nan"), "10", None, True])
+def test_invalid_beta_is_rejected(beta):
+    problem = ibtree.Problem.from_occupancy([0.0, 1.0])
+    with pytest.raises(ibtree.InputError, match="beta"):
+        ibtree.q_tree_search(problem, beta)
+    with pytest.raises(ibtree.InputError, match="beta"):
+        ibtree.greedy_search(problem, beta)
+
+
+def test_search_does_not_mutate_the_levels():
+    levels = ibtree.compute_levels(ibtree.Problem.from_occupancy(np.random.default_rng(0).random((8, 8))))
+    before = [a.copy() for a in levels.a]
+    ibtree.q_tree_search(levels, INF)
+    ibtree.greedy_search(levels, INF)
+    for old, new in zip(before, levels.a):
+        np.testing.assert_array_equal(old, new)
+    assert not levels.a[0].flags.writeable
