@@ -7,6 +7,10 @@ same map measured in the same run (the floor any exact method pays: every measur
 ``p log p`` of every cell), their ratio, and the solve's extra peak RSS relative to the bytes
 of that p(x, y). Targets (issue 2): ratio <= 3 and extra peak RSS <= 4x at 4096² and 8192².
 
+ibtree's own ``v log v`` uses numpy's vectorised ``log``, which is faster per element than
+``xlogy``; so that the comparison flatters nothing, a second floor is printed too: one pass
+of ``v * log(v)`` with numpy over the same array, and the solve's ratio to it.
+
 Each size runs in a fresh subprocess so that peak RSS is that size's alone.
 
 Usage: ``python benchmarks/solve.py [--repeats N] [--sizes 1024,4096,8192]``
@@ -57,9 +61,16 @@ def measure(side: int, repeats: int) -> dict:
         start = time.perf_counter()
         xlogy(joint, joint)
         floor_times.append(time.perf_counter() - start)
+    log_times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        joint * np.log(joint + (joint == 0))
+        log_times.append(time.perf_counter() - start)
     floor, solve = statistics.median(floor_times), statistics.median(solve_times)
+    log_floor = statistics.median(log_times)
     return {
         "side": side, "floor_s": floor, "solve_s": solve, "ratio": solve / floor,
+        "log_floor_s": log_floor, "log_ratio": solve / log_floor,
         "extra_rss_x": (solve_rss - base_rss) / joint_bytes, "joint_mib": joint_bytes / 2**20,
         "n_leaves": result[0], "I_TY/I_XY": result[1] / result[2],
     }
@@ -75,7 +86,7 @@ def main() -> None:
         print(json.dumps(measure(args.child, args.repeats)))
         return
     print(f"{'cells':>11} {'p(x,y)':>9} {'xlogy floor':>12} {'solve':>9} {'ratio':>6} "
-          f"{'extra RSS':>10} {'leaves':>9}  (medians of {args.repeats})")
+          f"{'np.log floor':>13} {'ratio':>6} {'extra RSS':>10} {'leaves':>9}  (medians of {args.repeats})")
     for side in (int(s) for s in args.sizes.split(",")):
         output = subprocess.run(
             [sys.executable, __file__, "--child", str(side), "--repeats", str(args.repeats)],
@@ -83,7 +94,8 @@ def main() -> None:
         ).stdout
         row = json.loads(output)
         print(f"{side:>5}x{side:<5} {row['joint_mib']:>6.0f}MiB {row['floor_s']:>11.3f}s "
-              f"{row['solve_s']:>8.3f}s {row['ratio']:>6.2f} {row['extra_rss_x']:>9.2f}x "
+              f"{row['solve_s']:>8.3f}s {row['ratio']:>6.2f} {row['log_floor_s']:>12.3f}s "
+              f"{row['log_ratio']:>6.2f} {row['extra_rss_x']:>9.2f}x "
               f"{row['n_leaves']:>9}")
 
 

@@ -14,19 +14,28 @@ are in bits.
 from .abstraction import Abstraction
 from .errors import InputError
 from .levels import Levels, compute_levels
+from .path import BetaPath, beta_path
 from .problem import Problem, gaussian_prior, uniform_prior
 from .search import greedy_search, q_tree_search
+from .sweep import Sweep, default_map, log_beta_grid, sweep_betas, write_sweep_csv
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Abstraction",
+    "BetaPath",
     "InputError",
     "Levels",
     "Problem",
+    "Sweep",
+    "beta_path",
     "compute_levels",
+    "default_map",
     "gaussian_prior",
     "greedy_search",
+    "log_beta_grid",
     "q_tree_search",
+    "sweep_betas",
     "uniform_prior",
+    "write_sweep_csv",
 ]

@@ -1,13 +1,24 @@
-"""Writers: abstractions out as JSON documents, all-or-nothing.
+"""Writers: abstractions out as JSON, GeoJSON and ROS maps, all-or-nothing.
 
 Every writer goes through :class:`StagedOutputs`, which writes each file beside its target
 under a temporary name and renames them all only when every one was written: a failure
 leaves no partial output.
+
+=========================  ==============================================  ============
+writer                     content                                         lossless
+=========================  ==============================================  ============
+:func:`abstraction_document`  leaves, metrics, map frame and leaf boxes      yes
+:func:`geojson_document`   one Polygon per leaf (2-D), map-frame metres     the boxes
+:func:`write_ros_map`      full-resolution map_server map (YAML + PNG)      p to 1/255
+=========================  ==============================================  ============
+
+Maps without a metric frame (MovingAI, ``.npy``, plain images) are placed with
+:func:`cell_frame`: 1 unit per cell, origin at the lower-left corner of the grid, row 0 at
+the top (image order), so GeoJSON and ROS exports are upright.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import tempfile
@@ -17,8 +28,19 @@ import numpy as np
 
 from .abstraction import Abstraction
 from .errors import InputError
+from .io import Frame
 
-__all__ = ["StagedOutputs", "abstraction_document", "json_number", "ABSTRACTION_FORMAT"]
+__all__ = [
+    "StagedOutputs",
+    "abstraction_document",
+    "geojson_document",
+    "ros_map_image",
+    "write_ros_map",
+    "cell_frame",
+    "json_number",
+    "ABSTRACTION_FORMAT",
+    "ROS_UNKNOWN_GREY",
+]
 
 ABSTRACTION_FORMAT = "ibtree.abstraction/1"
 
@@ -33,17 +55,35 @@ def json_number(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
 
-def abstraction_document(abstraction: Abstraction) -> dict:
+def abstraction_document(abstraction: Abstraction, frame: Frame | None = None) -> dict:
     """The ``ibtree.abstraction/1`` JSON document of an abstraction.
+
+    Parameters
+    ----------
+    abstraction : Abstraction
+    frame : Frame, optional
+        The map frame of the input (e.g. ``MapData.frame``). When given, the document also
+        holds ``"frame"`` (:meth:`~ibtree.io.Frame.to_document`) and ``"leaf_boxes"``.
 
     Returns
     -------
     dict
         ``{"format", "algorithm", "beta" (None for inf), "shape", "depth", "leaves"
         (sorted rows [level, i0, ...]), "metrics": {I_TX, I_TY, I_XY, H_X, lagrangian,
-        n_leaves, n_cells}}``, measures in bits.
+        n_leaves, n_cells}}``, measures in bits. With a frame, ``"leaf_boxes"`` has one row
+        per leaf (same order): ``[xmin, ymin, xmax, ymax]`` in metres for 2-D maps,
+        ``[xmin, ymin, zmin, xmax, ymax, zmax]`` for 3-D, cropped to the grid.
+
+    Examples
+    --------
+    >>> import ibtree
+    >>> from ibtree.io import Frame
+    >>> tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy([[0.0, 1.0]]), 10)
+    >>> frame = Frame(0.5, (2.0, 3.0), image_rows=True, shape=(1, 2))
+    >>> abstraction_document(tree, frame)["leaf_boxes"]
+    [[2.0, 3.0, 2.5, 3.5], [2.5, 3.0, 3.0, 3.5]]
     """
-    return {
+    document = {
         "format": ABSTRACTION_FORMAT,
         "algorithm": abstraction.algorithm,
         "beta": json_number(abstraction.beta),
@@ -55,6 +95,201 @@ def abstraction_document(abstraction: Abstraction) -> dict:
             for key, value in abstraction.metrics.items()
         },
     }
+    if frame is not None:
+        minimum, maximum = _leaf_boxes_in_frame(abstraction, frame)
+        document["frame"] = frame.to_document()
+        document["leaf_boxes"] = np.hstack([minimum, maximum]).tolist()
+    return document
+
+
+def cell_frame(shape) -> Frame:
+    """The frame of a map without one: unit cells, image order, origin at the lower left.
+
+    >>> cell_frame((3, 4)).boxes([[0, 0]], [[1, 1]])[0].tolist()   # the top-left cell
+    [[0.0, 2.0]]
+    """
+    shape = tuple(int(s) for s in shape)
+    return Frame(1.0, (0.0, 0.0), image_rows=True, shape=shape)
+
+
+def _leaf_boxes_in_frame(abstraction: Abstraction, frame: Frame) -> tuple[np.ndarray, np.ndarray]:
+    if len(frame.origin) != abstraction.ndim:
+        raise InputError(
+            f"frame: {len(frame.origin)}-D frame for a {abstraction.ndim}-D abstraction"
+        )
+    if frame.image_rows and tuple(frame.shape or ()) != tuple(abstraction.shape):
+        raise InputError(f"frame: made for shape {frame.shape}, the abstraction has {abstraction.shape}")
+    lower, upper = abstraction.leaf_boxes()
+    return frame.boxes(lower, upper)
+
+
+def _require_2d(abstraction: Abstraction, what: str) -> None:
+    if abstraction.ndim != 2:
+        raise InputError(f"{what} needs a 2-D map; this one has {abstraction.ndim} dimensions")
+
+
+def geojson_document(abstraction: Abstraction, frame: Frame | None = None) -> dict:
+    """A GeoJSON FeatureCollection with one Polygon per leaf of a 2-D abstraction.
+
+    Parameters
+    ----------
+    abstraction : Abstraction
+        A 2-D abstraction.
+    frame : Frame, optional
+        Map frame; default :func:`cell_frame` (coordinates in cells, y up, row 0 at top).
+
+    Returns
+    -------
+    dict
+        ``{"type": "FeatureCollection", "features": [...], "ibtree": {...}}``. Feature ``j``
+        is leaf ``j``: its box as a closed counter-clockwise ring
+        ``[[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax], [xmin, ymin]]`` and
+        properties ``level``, ``p_occupied`` (``p(y=1|t)``; None where ``p(t) = 0``) and
+        ``p_t``; K > 2 maps give ``p_y`` (the list ``p(y|t)``) instead of ``p_occupied``.
+        The foreign member ``"ibtree"`` records the frame and units.
+
+    Notes
+    -----
+    Coordinates are planar map-frame metres (cells without a frame), not the WGS 84
+    longitude and latitude RFC 7946 assumes; GIS viewers (QGIS) draw them as given in an
+    unspecified planar CRS. The map's yaw is not applied.
+
+    Examples
+    --------
+    >>> import ibtree
+    >>> tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy([[0.0, 1.0]]), 10)
+    >>> feature = geojson_document(tree)["features"][1]
+    >>> feature["geometry"]["coordinates"]
+    [[[1.0, 0.0], [2.0, 0.0], [2.0, 1.0], [1.0, 1.0], [1.0, 0.0]]]
+    >>> feature["properties"]
+    {'level': 1, 'p_occupied': 1.0, 'p_t': 0.5}
+    """
+    _require_2d(abstraction, "GeoJSON")
+    units = "m"
+    if frame is None:
+        frame = cell_frame(abstraction.shape)
+        units = "cells"
+    minimum, maximum = _leaf_boxes_in_frame(abstraction, frame)
+    x0, y0 = minimum[:, 0].tolist(), minimum[:, 1].tolist()
+    x1, y1 = maximum[:, 0].tolist(), maximum[:, 1].tolist()
+    levels = abstraction.leaves[:, 0].tolist()
+    p_t = abstraction.p_t.tolist()
+    binary = abstraction.p_y_given_t.shape[1] == 2
+    conditional = abstraction.p_y_given_t
+    if binary:
+        occupied = [None if math.isnan(v) else v for v in conditional[:, 1].tolist()]
+    else:
+        rows = conditional.tolist()
+        classes = [None if math.isnan(row[0]) else row for row in rows]
+    features = []
+    for j in range(abstraction.n_leaves):
+        properties = {"level": levels[j]}
+        if binary:
+            properties["p_occupied"] = occupied[j]
+        else:
+            properties["p_y"] = classes[j]
+        properties["p_t"] = p_t[j]
+        ring = [[x0[j], y0[j]], [x1[j], y0[j]], [x1[j], y1[j]], [x0[j], y1[j]], [x0[j], y0[j]]]
+        features.append(
+            {
+                "type": "Feature",
+                "geometry": {"type": "Polygon", "coordinates": [ring]},
+                "properties": properties,
+            }
+        )
+    return {
+        "type": "FeatureCollection",
+        "features": features,
+        "ibtree": {"format": ABSTRACTION_FORMAT, "units": units, "frame": frame.to_document()},
+    }
+
+
+#: Grey value written under transparent (unknown) pixels, map_server's usual unknown grey.
+ROS_UNKNOWN_GREY = 205
+
+
+def ros_map_image(abstraction: Abstraction, frame: Frame | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Full-resolution map_server pixels of a 2-D binary abstraction.
+
+    Parameters
+    ----------
+    abstraction : Abstraction
+        2-D, K = 2.
+    frame : Frame, optional
+        Where the grid lies; only its axis convention matters here.
+
+    Returns
+    -------
+    grey, alpha : ndarray of uint8, shape (height, width)
+        Image order (row 0 = top). ``grey = round(255 * (1 - p(y=1|t)))`` of every cell's
+        leaf (``negate: 0``); cells of leaves with ``p(t) = 0`` get ``alpha = 0``
+        (transparent = unknown in nav2's scale mode) over grey 205, all others 255.
+
+    Examples
+    --------
+    >>> import ibtree
+    >>> tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy([[0.0, 0.5, 1.0]]), 10)
+    >>> grey, alpha = ros_map_image(tree)
+    >>> grey.tolist(), alpha.tolist()
+    ([[255, 128, 0]], [[255, 255, 255]])
+    """
+    _require_2d(abstraction, "a ROS map")
+    if abstraction.p_y_given_t.shape[1] != 2:
+        raise InputError(
+            f"a ROS map holds occupancy (K = 2); this map has K = {abstraction.p_y_given_t.shape[1]} classes"
+        )
+    occupied = abstraction.p_y_given_t[:, 1]
+    unknown = np.isnan(occupied)
+    leaf_grey = np.where(unknown, ROS_UNKNOWN_GREY, np.rint(255.0 * (1.0 - np.where(unknown, 0.0, occupied))))
+    leaf_grey = np.clip(leaf_grey, 0, 255).astype(np.uint8)
+    leaf_alpha = np.where(unknown, 0, 255).astype(np.uint8)
+    codes = abstraction.encoder
+    if frame is not None and not frame.image_rows:
+        codes = codes.T[::-1]  # array axes (x, y) -> image rows from the top, columns along x
+    return leaf_grey[codes], leaf_alpha[codes]
+
+
+def write_ros_map(staged: "StagedOutputs", target, abstraction: Abstraction, frame: Frame | None = None) -> Path:
+    """Stage a map_server map: ``target`` (YAML) and a PNG of the same stem beside it.
+
+    The YAML says ``mode: scale``, ``negate: 0``, ``free_thresh: 0.0`` and
+    ``occupied_thresh: 1.0``, so that nav2's map_server reads every pixel back as
+    ``p(y=1|x) = 1 - v / 255``: the map means what the render shows, to 1/255 (nav2's
+    message rounds it to whole percent). Unknown leaves (``p(t) = 0``) are transparent,
+    scale mode's only way of saying unknown, which is why the image is a PNG (grey + alpha)
+    and not a PGM: PGM has no alpha, and trinary mode would throw away every value between
+    free and occupied. Without a frame the map gets resolution 1 and origin ``[0, 0, 0]``.
+
+    Returns
+    -------
+    Path
+        The image's target path.
+    """
+    target = Path(target)
+    if target.suffix.lower() not in (".yaml", ".yml"):
+        raise InputError(f"{target}: a ROS map is written as a .yaml file (its image goes beside it)")
+    grey, alpha = ros_map_image(abstraction, frame)
+    if frame is None:
+        frame = cell_frame(abstraction.shape)
+    if len(frame.origin) != 2:
+        raise InputError(f"frame: a ROS map needs a 2-D frame, got {len(frame.origin)}-D")
+    image_target = target.with_suffix(".png")
+    origin = [float(frame.origin[0]), float(frame.origin[1]), float(frame.yaw)]
+    text = (
+        f"image: {image_target.name}\n"
+        "mode: scale\n"
+        f"resolution: {float(frame.resolution)!r}\n"
+        f"origin: [{origin[0]!r}, {origin[1]!r}, {origin[2]!r}]\n"
+        "negate: 0\n"
+        "occupied_thresh: 1.0\n"
+        "free_thresh: 0.0\n"
+    )
+    from PIL import Image
+
+    pixels = np.stack([grey, alpha], axis=-1)
+    Image.fromarray(pixels).save(staged.path_for(image_target), format="PNG", compress_level=_PNG_COMPRESSION)
+    staged.path_for(target).write_text(text, encoding="utf-8")
+    return image_target
 
 
 class StagedOutputs:
@@ -85,6 +320,9 @@ class StagedOutputs:
             raise InputError(f"{target}: cannot write: folder {str(folder)!r} does not exist")
         if target.is_dir():
             raise InputError(f"{target}: cannot write: it is a folder")
+        resolved = target.resolve()
+        if any(other.resolve() == resolved for _temporary, other in self._pending):
+            raise InputError(f"{target}: two outputs would be written to the same file")
         handle, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=folder)
         os.close(handle)
         temporary = Path(name)
@@ -92,24 +330,43 @@ class StagedOutputs:
         return temporary
 
     def write_json(self, target, document: dict) -> None:
-        """Stage a JSON document (strict JSON: no NaN or inf)."""
-        text = json.dumps(document, allow_nan=False, separators=(",", ":"))
-        self.path_for(target).write_text(text + "\n", encoding="utf-8")
+        """Stage a JSON document.
+
+        Serialised with orjson, some 30 times faster than the standard library on documents
+        with tens of thousands of leaves; its output is the same JSON (shortest round-trip
+        floats). The documents of this module hold no NaN or inf (see :func:`json_number`).
+        """
+        import orjson
+
+        self.path_for(target).write_bytes(orjson.dumps(document, option=orjson.OPT_APPEND_NEWLINE))
 
     def write_png(self, target, image: np.ndarray) -> None:
         """Stage an RGB or greyscale uint8 image as PNG."""
         from PIL import Image
 
-        Image.fromarray(image).save(self.path_for(target), format="PNG")
+        Image.fromarray(image).save(self.path_for(target), format="PNG", compress_level=_PNG_COMPRESSION)
 
     def __enter__(self) -> "StagedOutputs":
         return self
 
     def __exit__(self, exc_type, exc, traceback) -> None:
         if exc_type is None:
+            mode = 0o666 & ~_umask()  # mkstemp makes 0600 files; give outputs the usual mode
             for temporary, target in self._pending:
+                os.chmod(temporary, mode)
                 os.replace(temporary, target)
         else:
             for temporary, _target in self._pending:
                 temporary.unlink(missing_ok=True)
         self._pending.clear()
+
+
+#: zlib level for PNG outputs: 1 is several times faster than Pillow's 6 on big maps, and
+#: abstractions (large flat leaves) compress well at any level.
+_PNG_COMPRESSION = 1
+
+
+def _umask() -> int:
+    current = os.umask(0)
+    os.umask(current)
+    return current

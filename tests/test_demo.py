@@ -1,0 +1,204 @@
+"""`ibtree demo` and `ibtree sweep` end to end: every output, checked against the library."""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import math
+from html.parser import HTMLParser
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import ibtree
+from ibtree.cli import main
+from ibtree.sweep import CSV_COLUMNS, PAPER_BETAS, PAPER_GAUSSIAN_COV, PAPER_GAUSSIAN_MEAN
+
+DEMO_BETAS = 61 + 7 - 1 + 1  # grid + paper values (100 is on the grid) + inf
+
+
+def run_cli(argv):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        with pytest.raises(SystemExit) as exited:
+            main([str(a) for a in argv])
+    return exited.value.code, out.getvalue(), err.getvalue()
+
+
+class References(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.targets: set[str] = set()
+        self.images: set[str] = set()
+
+    def handle_starttag(self, tag, attrs):
+        attrs = dict(attrs)
+        if tag == "img":
+            self.images.add(attrs["src"])
+            self.targets.add(attrs["src"])
+        elif tag == "a":
+            self.targets.add(attrs["href"])
+
+
+def read_csv(path):
+    with open(path, newline="", encoding="utf-8") as handle:
+        rows = list(csv.reader(handle))
+    return rows[0], [dict(zip(rows[0], row)) for row in rows[1:]]
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo") / "ibtree-demo"
+    code, stdout, stderr = run_cli(["demo", "--out", out])
+    assert code == 0, stderr
+    return out, stdout, stderr
+
+
+def expected_demo_files():
+    names = {"map.png", "map_prior_gaussian.png", "sweep.csv", "report.html"}
+    for prior in ("uniform", "gaussian"):
+        names |= {f"{kind}_{prior}.png" for kind in ("cardinality", "relevant_information", "information_plane")}
+        for beta in PAPER_BETAS[prior]:
+            names |= {f"render_{prior}_{algorithm}_beta{beta:g}.png" for algorithm in ("qtree", "greedy")}
+    return names
+
+
+def test_demo_writes_every_figure_the_csv_and_the_report(demo):
+    out, _stdout, _stderr = demo
+    assert {path.name for path in out.iterdir()} == expected_demo_files()
+
+
+def read_rgb(path):
+    with Image.open(path) as image:
+        assert image.format == "PNG"
+        return np.asarray(image.convert("RGB"))
+
+
+def test_demo_figures_are_nontrivial_images(demo):
+    out, _stdout, _stderr = demo
+    figures = [path for path in out.glob("*.png") if not path.name.startswith("render_")]
+    assert len(figures) == 8
+    for path in figures:
+        pixels = read_rgb(path)
+        assert pixels.shape[0] >= 300 and pixels.shape[1] >= 300, path.name
+        assert path.stat().st_size > 10_000, path.name
+        assert np.unique(pixels.reshape(-1, 3), axis=0).shape[0] > 16, path.name
+
+
+@pytest.mark.parametrize("prior_name", ["uniform", "gaussian"])
+def test_demo_renderings_are_the_trees_of_the_paper_betas(demo, prior_name):
+    out, _stdout, _stderr = demo
+    occupancy = ibtree.default_map()
+    prior = None
+    if prior_name == "gaussian":
+        prior = ibtree.gaussian_prior(occupancy.shape, PAPER_GAUSSIAN_MEAN, PAPER_GAUSSIAN_COV)
+    levels = ibtree.compute_levels(ibtree.Problem.from_occupancy(occupancy, prior=prior))
+    for beta in PAPER_BETAS[prior_name]:
+        for algorithm, search in (("qtree", ibtree.q_tree_search), ("greedy", ibtree.greedy_search)):
+            pixels = read_rgb(out / f"render_{prior_name}_{algorithm}_beta{beta:g}.png")
+            tree = search(levels, beta)
+            np.testing.assert_array_equal(pixels, tree.render_image(scale=4))
+            if algorithm == "qtree":  # Q-tree search refines at every paper beta (Greedy may not)
+                assert tree.n_leaves > 100 and np.unique(pixels.reshape(-1, 3), axis=0).shape[0] > 2
+
+
+def test_the_report_references_every_figure_and_the_csv(demo):
+    out, _stdout, _stderr = demo
+    parser = References()
+    parser.feed((out / "report.html").read_text(encoding="utf-8"))
+    figures = {path.name for path in out.glob("*.png")}
+    assert figures <= parser.images
+    assert "sweep.csv" in parser.targets
+    for target in parser.targets:  # offline: every reference is a file beside the page
+        assert "://" not in target and (out / target).is_file(), target
+
+
+def test_the_demo_csv_has_every_sweep_point_and_matches_direct_searches(demo):
+    out, _stdout, _stderr = demo
+    header, records = read_csv(out / "sweep.csv")
+    assert tuple(header) == CSV_COLUMNS
+    assert len(records) == 2 * 2 * DEMO_BETAS
+    occupancy = ibtree.default_map()
+    prior = ibtree.gaussian_prior(occupancy.shape, PAPER_GAUSSIAN_MEAN, PAPER_GAUSSIAN_COV)
+    levels = {
+        "uniform": ibtree.compute_levels(ibtree.Problem.from_occupancy(occupancy)),
+        "gaussian": ibtree.compute_levels(ibtree.Problem.from_occupancy(occupancy, prior=prior)),
+    }
+    searches = {"greedy": ibtree.greedy_search, "qtree": ibtree.q_tree_search}
+    betas = set()
+    for record in records:
+        beta = float(record["beta"])
+        betas.add(beta)
+        tree = searches[record["algorithm"]](levels[record["prior"]], beta)
+        assert int(record["n_leaves"]) == tree.n_leaves
+        assert float(record["I_TY"]) == tree.I_TY and float(record["lagrangian"]) == tree.lagrangian
+    finite = sorted(b for b in betas if math.isfinite(b))
+    assert finite[0] == 1.0 and finite[-1] == 1e5 and math.inf in betas
+    assert {*PAPER_BETAS["uniform"], *PAPER_BETAS["gaussian"]} <= betas
+
+
+def test_the_demo_prints_a_summary_table_and_a_progress_bar(demo):
+    out, stdout, stderr = demo
+    assert "Q-tree search" in stdout and "Greedy" in stdout and "I(T;Y)/I(X;Y)" in stdout
+    for beta in ("25", "55", "200", "400", "15000"):
+        assert f" {beta} " in stdout
+    assert "report.html" in stdout
+    assert "sweep uniform" in stderr and "sweep gaussian" in stderr
+
+
+@pytest.mark.parametrize("betas", ["1:10", "0:10:5", "a:b:c", "10:1:5", "1:10:0", "1:inf:5"])
+def test_a_bad_beta_grid_is_one_line_and_exit_2(tmp_path, betas):
+    np.save(tmp_path / "map.npy", np.eye(4))
+    code, stdout, stderr = run_cli(["sweep", tmp_path / "map.npy", "--betas", betas, "--out", tmp_path / "out"])
+    assert code == 2
+    assert stderr.startswith("ibtree: error: --betas") and stderr.count("\n") == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_bad_render_list_or_out_file_is_exit_2(tmp_path):
+    np.save(tmp_path / "map.npy", np.eye(4))
+    code, _out, stderr = run_cli(["sweep", tmp_path / "map.npy", "--render", "10,x", "--out", tmp_path / "o"])
+    assert code == 2 and stderr.startswith("ibtree: error: --render") and stderr.count("\n") == 1
+    (tmp_path / "file").write_text("x")
+    code, _out, stderr = run_cli(["sweep", tmp_path / "map.npy", "--out", tmp_path / "file"])
+    assert code == 2 and stderr.count("\n") == 1
+
+
+def test_sweep_on_any_map_with_a_gaussian_prior(tmp_path):
+    occupancy = np.clip(np.random.default_rng(5).random((20, 30)) ** 4 * 1.5, 0, 1)
+    np.save(tmp_path / "map.npy", occupancy)
+    out = tmp_path / "out"
+    code, stdout, stderr = run_cli([
+        "sweep", tmp_path / "map.npy", "--prior", "gaussian:10,12:9", "--betas", "1:1000:7",
+        "--render", "20,200", "--out", out,
+    ])
+    assert code == 0, stderr
+    names = {path.name for path in out.iterdir()}
+    assert names == {
+        "map.png", "map_prior_gaussian.png", "cardinality_gaussian.png", "relevant_information_gaussian.png",
+        "information_plane_gaussian.png", "sweep.csv", "report.html",
+        "render_gaussian_qtree_beta20.png", "render_gaussian_greedy_beta20.png",
+        "render_gaussian_qtree_beta200.png", "render_gaussian_greedy_beta200.png",
+    }
+    header, records = read_csv(out / "sweep.csv")
+    assert tuple(header) == CSV_COLUMNS
+    assert len(records) == 2 * (7 + 2 + 1)
+    assert {record["prior"] for record in records} == {"gaussian:10,12:9"}
+    prior = ibtree.gaussian_prior(occupancy.shape, [10, 12], 9)
+    problem = ibtree.Problem.from_occupancy(occupancy, prior=prior)
+    for record in records:
+        search = ibtree.q_tree_search if record["algorithm"] == "qtree" else ibtree.greedy_search
+        assert int(record["n_leaves"]) == search(problem, float(record["beta"])).n_leaves
+    assert "Q-tree search" in stdout
+
+
+def test_sweep_with_the_default_grid_and_uniform_prior(tmp_path):
+    np.save(tmp_path / "map.npy", np.kron(np.eye(4), np.ones((4, 4))) * 0.9)
+    code, _stdout, stderr = run_cli(["sweep", tmp_path / "map.npy", "--out", tmp_path / "o"])
+    assert code == 0, stderr
+    _header, records = read_csv(tmp_path / "o" / "sweep.csv")
+    assert len(records) == 2 * (61 + 3 + 1)  # 1:1e5:61, the render betas 50, 400, 15000 (100 is on it), inf
+    assert {record["prior"] for record in records} == {"uniform"}
+    assert not (tmp_path / "o" / "map_prior_uniform.png").exists()

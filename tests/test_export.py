@@ -1,0 +1,184 @@
+"""Writers: JSON with map-frame boxes, GeoJSON, ROS maps, and the all-or-nothing staging."""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+
+import numpy as np
+import pytest
+import yaml
+from PIL import Image
+
+import ibtree
+from ibtree.errors import InputError
+from ibtree.export import (
+    ROS_UNKNOWN_GREY,
+    StagedOutputs,
+    abstraction_document,
+    geojson_document,
+    ros_map_image,
+    write_ros_map,
+)
+from ibtree.io import Frame, read_ros_map
+
+
+def two_by_four_tree():
+    """A 2 x 4 map whose left half is free and right half alternates: at beta = inf the
+    tree (depth 2, padded to 4 x 4) keeps the left 2 x 2 block whole and splits the right."""
+    occupancy = np.array([[0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), float("inf"))
+    assert tree.leaves.tolist() == [[1, 0, 0], [2, 0, 2], [2, 0, 3], [2, 1, 2], [2, 1, 3]]
+    return tree
+
+
+# -- JSON ----------------------------------------------------------------------------------
+def test_json_leaf_boxes_in_metres_by_hand():
+    tree = two_by_four_tree()
+    frame = Frame(0.5, (10.0, -1.0), yaw=0.25, image_rows=True, shape=(2, 4))
+    document = abstraction_document(tree, frame)
+    assert document["frame"] == {"resolution": 0.5, "origin": [10.0, -1.0, 0.25], "axes": ["-y", "x"]}
+    # The map spans x in [10, 12], y in [-1, 0]; row 0 is the top (y in [-0.5, 0]).
+    assert document["leaf_boxes"] == [
+        [10.0, -1.0, 11.0, 0.0],   # level-1 block: rows 0-1, columns 0-1
+        [11.0, -0.5, 11.5, 0.0],   # cell (0, 2)
+        [11.5, -0.5, 12.0, 0.0],   # cell (0, 3)
+        [11.0, -1.0, 11.5, -0.5],  # cell (1, 2)
+        [11.5, -1.0, 12.0, -0.5],  # cell (1, 3)
+    ]
+
+
+def test_json_without_frame_has_no_frame_keys():
+    document = abstraction_document(two_by_four_tree())
+    assert "frame" not in document and "leaf_boxes" not in document
+
+
+def test_json_3d_boxes_have_six_numbers():
+    occupancy = np.zeros((2, 2, 2))
+    occupancy[1, 1, 1] = 1.0
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), float("inf"))
+    document = abstraction_document(tree, Frame(0.1, (0.0, 1.0, 2.0), shape=(2, 2, 2)))
+    boxes = np.array(document["leaf_boxes"])
+    assert boxes.shape == (8, 6)
+    last = tree.leaves.tolist().index([1, 1, 1, 1])
+    np.testing.assert_allclose(boxes[last], [0.1, 1.1, 2.1, 0.2, 1.2, 2.2])
+
+
+# -- GeoJSON -------------------------------------------------------------------------------
+def test_geojson_polygons_tile_the_map_counter_clockwise():
+    tree = two_by_four_tree()
+    frame = Frame(0.5, (10.0, -1.0), image_rows=True, shape=(2, 4))
+    document = json.loads(json.dumps(geojson_document(tree, frame)))  # strict JSON round trip
+    assert document["type"] == "FeatureCollection"
+    features = document["features"]
+    assert len(features) == tree.n_leaves
+    total = 0.0
+    for feature in features:
+        assert feature["type"] == "Feature" and feature["geometry"]["type"] == "Polygon"
+        (ring,) = feature["geometry"]["coordinates"]
+        assert len(ring) == 5 and ring[0] == ring[-1]
+        xs, ys = np.array(ring).T
+        area = 0.5 * np.sum(xs[:-1] * ys[1:] - xs[1:] * ys[:-1])  # shoelace: > 0 is CCW
+        assert area > 0
+        total += area
+    assert total == pytest.approx(2.0 * 1.0)  # 4 x 2 cells of 0.5 m
+    assert features[0]["geometry"]["coordinates"] == [[[10.0, -1.0], [11.0, -1.0], [11.0, 0.0], [10.0, 0.0], [10.0, -1.0]]]
+    assert features[0]["properties"] == {"level": 1, "p_occupied": 0.0, "p_t": 0.5}
+    assert features[1]["properties"] == {"level": 2, "p_occupied": 1.0, "p_t": 0.125}
+    assert document["ibtree"]["units"] == "m"
+
+
+def test_geojson_without_frame_uses_upright_unit_cells():
+    document = geojson_document(two_by_four_tree())
+    assert document["ibtree"]["units"] == "cells"
+    # Cell (0, 3), top right of a 2-high map: x in [3, 4], y in [1, 2].
+    assert document["features"][2]["geometry"]["coordinates"][0][0] == [3.0, 1.0]
+    assert document["features"][2]["geometry"]["coordinates"][0][2] == [4.0, 2.0]
+
+
+def test_geojson_unknown_leaves_have_null_p_occupied():
+    # The left 2 x 2 block has no mass; the right one is informative, so the root splits.
+    problem = ibtree.Problem.from_occupancy([[0.3, 0.3, 0.0, 1.0], [0.3, 0.3, 1.0, 0.0]], prior=[[0, 0, 1, 1], [0, 0, 1, 1]])
+    tree = ibtree.q_tree_search(problem, float("inf"))
+    properties = [f["properties"] for f in geojson_document(tree)["features"]]
+    assert properties[0] == {"level": 1, "p_occupied": None, "p_t": 0.0}
+    assert properties[1] == {"level": 2, "p_occupied": 0.0, "p_t": 0.25}
+
+
+def test_geojson_and_ros_map_refuse_3d():
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(np.zeros((2, 2, 2))), 10.0)
+    with pytest.raises(InputError, match="2-D"):
+        geojson_document(tree)
+    with pytest.raises(InputError, match="2-D"):
+        ros_map_image(tree)
+
+
+# -- ROS map -------------------------------------------------------------------------------
+def test_ros_map_pixels_by_hand():
+    occupancy = np.array([[0.3, 0.3, 0.25, 0.5], [0.3, 0.3, 0.0, 1.0]])
+    prior = np.array([[0, 0, 1, 1], [0, 0, 1, 1]])
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior=prior), float("inf"))
+    grey, alpha = ros_map_image(tree)
+    # round(255 * (1 - p)): 191.25 -> 191, 127.5 -> 128, 255, 0; the massless block is unknown.
+    unknown = ROS_UNKNOWN_GREY
+    assert grey.tolist() == [[unknown, unknown, 191, 128], [unknown, unknown, 255, 0]]
+    assert alpha.tolist() == [[0, 0, 255, 255], [0, 0, 255, 255]]
+
+
+def test_ros_export_read_back_equals_the_render(tmp_path):
+    rng = np.random.default_rng(5)
+    occupancy = rng.random((37, 50)) ** 3
+    prior = (rng.random((37, 50)) > 0.2).astype(float)
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior=prior), 300.0)
+    assert 1 < tree.n_leaves < 37 * 50
+    frame = Frame(0.05, (-3.0, 4.0), yaw=1.5, image_rows=True, shape=(37, 50))
+    with StagedOutputs() as staged:
+        image_path = write_ros_map(staged, tmp_path / "out.yaml", tree, frame)
+    assert image_path == tmp_path / "out.png"
+    meta = yaml.safe_load((tmp_path / "out.yaml").read_text())
+    assert meta == {
+        "image": "out.png", "mode": "scale", "resolution": 0.05, "origin": [-3.0, 4.0, 1.5],
+        "negate": 0, "occupied_thresh": 1.0, "free_thresh": 0.0,
+    }
+    # Independently: the PNG's grey and alpha against each cell's leaf.
+    cells = tree.cell_values()[..., 1]
+    unknown = np.isnan(cells)
+    with Image.open(tmp_path / "out.png") as image:
+        assert image.mode == "LA" and image.size == (50, 37)
+        pixels = np.asarray(image)
+    np.testing.assert_array_equal(pixels[..., 1], np.where(unknown, 0, 255))
+    assert np.abs(pixels[..., 0][~unknown] - 255 * (1 - cells[~unknown])).max() <= 0.5
+    # Through the ROS reader (nav2 scale semantics): p back within 1/255 quantisation.
+    back = read_ros_map(tmp_path / "out.yaml")
+    np.testing.assert_array_equal(back.p_x, (~unknown).astype(float))
+    assert np.abs(back.occupancy[~unknown] - cells[~unknown]).max() <= 0.5 / 255 + 1e-12
+    assert back.frame == frame
+
+
+def test_ros_map_needs_a_yaml_name_and_binary_classes(tmp_path):
+    tree = two_by_four_tree()
+    with pytest.raises(InputError, match="yaml"):
+        with StagedOutputs() as staged:
+            write_ros_map(staged, tmp_path / "out.pgm", tree)
+    semantic = ibtree.q_tree_search(ibtree.Problem.from_conditional(np.full((2, 2, 3), 1 / 3)), 10.0)
+    with pytest.raises(InputError, match="K = 3"):
+        ros_map_image(semantic)
+    assert list(tmp_path.iterdir()) == []
+
+
+# -- staging -------------------------------------------------------------------------------
+def test_staged_outputs_refuse_two_writers_for_one_file(tmp_path):
+    with pytest.raises(InputError, match="same file"):
+        with StagedOutputs() as staged:
+            staged.write_json(tmp_path / "a.json", {})
+            staged.write_json(tmp_path / "a.json", {})
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_staged_outputs_get_the_usual_permissions(tmp_path):
+    with StagedOutputs() as staged:
+        staged.write_json(tmp_path / "a.json", {"x": 1})
+    current = os.umask(0)
+    os.umask(current)
+    assert stat.S_IMODE((tmp_path / "a.json").stat().st_mode) == 0o666 & ~current

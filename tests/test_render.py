@@ -1,0 +1,172 @@
+"""Figures and the report folder: produced, non-trivial, complete, all or nothing."""
+
+from __future__ import annotations
+
+import math
+from html.parser import HTMLParser
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import ibtree
+from ibtree import render
+from ibtree.render import (
+    ReportRun,
+    cardinality_figure,
+    information_plane_figure,
+    map_figure,
+    relevant_information_figure,
+    save_figure,
+    summary_records,
+    write_report,
+)
+from ibtree.sweep import StepCurve, exact_curves, sweep_betas
+
+
+class References(HTMLParser):
+    """Every ``img src`` and ``a href`` of a page."""
+
+    def __init__(self):
+        super().__init__()
+        self.images: list[str] = []
+        self.links: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        attrs = dict(attrs)
+        if tag == "img":
+            self.images.append(attrs["src"])
+        elif tag == "a":
+            self.links.append(attrs["href"])
+
+
+def references(path) -> References:
+    parser = References()
+    parser.feed(path.read_text(encoding="utf-8"))
+    return parser
+
+
+def assert_nontrivial_png(path, min_bytes=2000, min_colours=3):
+    assert path.stat().st_size >= min_bytes, path
+    with Image.open(path) as image:
+        assert image.format == "PNG"
+        pixels = np.asarray(image.convert("RGB"))
+    assert pixels.shape[0] >= 64 and pixels.shape[1] >= 64
+    assert np.unique(pixels.reshape(-1, 3), axis=0).shape[0] >= min_colours, path
+
+
+@pytest.fixture(scope="module")
+def small_sweep():
+    rng = np.random.default_rng(3)
+    occupancy = np.clip(rng.random((24, 20)) ** 3 * 1.2, 0, 1)
+    return sweep_betas(ibtree.Problem.from_occupancy(occupancy), ibtree.log_beta_grid(1, 1e4, 20, include=[math.inf]))
+
+
+@pytest.mark.parametrize("builder", [cardinality_figure, relevant_information_figure, information_plane_figure])
+@pytest.mark.parametrize("with_exact", [False, True])
+def test_curve_figures_draw_both_algorithms(builder, with_exact, small_sweep, tmp_path):
+    exact = exact_curves(small_sweep.levels) if with_exact else None
+    figure = builder(small_sweep, exact=exact, title="test")
+    axes = figure.axes[0]
+    labels = [line.get_label() for line in axes.get_lines()]
+    expected = 4 if with_exact else 2
+    assert len(labels) == expected and any("Greedy" in l for l in labels) and any("Q-tree" in l for l in labels)
+    if with_exact:
+        # The exact curve of Q-tree search passes through one vertex per breakpoint (plus the root).
+        line = next(l for l in axes.get_lines() if l.get_label().startswith("Q-tree search (")
+                    and "sampled" not in l.get_label())
+        assert len(line.get_xdata()) >= exact["qtree"].breakpoints.size + 1
+    path = tmp_path / "figure.png"
+    save_figure(figure, path)
+    assert_nontrivial_png(path)
+
+
+def test_sampled_markers_are_the_sweep_values(small_sweep):
+    figure = cardinality_figure(small_sweep)
+    line = next(l for l in figure.axes[0].get_lines() if l.get_label() == "Q-tree search")
+    finite = np.isfinite(small_sweep.betas)
+    np.testing.assert_allclose(line.get_xdata(), small_sweep.betas[finite] / 100)
+    np.testing.assert_allclose(line.get_ydata(), small_sweep.curves["qtree"].n_leaves[finite] / small_sweep.n_cells)
+
+
+def test_exact_step_curve_is_drawn_from_its_breakpoints(small_sweep):
+    curve = StepCurve(np.array([5.0, 50.0]), np.array([4, 9]), np.array([1.0, 2.0]), np.array([0.1, 0.2]))
+    figure = cardinality_figure(small_sweep, exact={"qtree": curve})
+    line = next(l for l in figure.axes[0].get_lines() if l.get_label() == "Q-tree search (exact)")
+    x, y = np.asarray(line.get_xdata()), np.asarray(line.get_ydata())
+    n = small_sweep.n_cells
+    # Post steps: root until beta = 5, then 4 leaves until 50, then 9.
+    assert y[np.searchsorted(x, 0.02) - 1] == pytest.approx(1 / n)
+    assert y[np.searchsorted(x, 0.2) - 1] == pytest.approx(4 / n)
+    assert y[np.searchsorted(x, 10.0) - 1] == pytest.approx(9 / n)
+
+
+def test_map_figure_overlays_the_prior(tmp_path):
+    occupancy = ibtree.default_map()
+    rgb = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), math.inf).render_image(borders=False)
+    prior = ibtree.gaussian_prior(occupancy.shape, [80, 63], 10)
+    plain, overlaid = tmp_path / "map.png", tmp_path / "overlay.png"
+    save_figure(map_figure(rgb, title="map"), plain)
+    save_figure(map_figure(rgb, prior=prior, mean=(80, 63), title="overlay"), overlaid)
+    assert_nontrivial_png(plain)
+    assert_nontrivial_png(overlaid)
+    image = np.asarray(map_figure(rgb, prior=prior).axes[0].get_images()[0].get_array())
+    assert image[80, 63].max() < 0.2 and image[10, 10].min() > 0.4  # dark at the mean only
+
+
+def test_write_report_writes_every_file_and_the_page_references_each(small_sweep, tmp_path):
+    prior = np.ones(small_sweep.levels.problem.shape)
+    run = ReportRun(sweep=small_sweep, slug="uniform", title="Uniform", render_betas=(1000.0, 10000.0),
+                    prior=prior, prior_mean=(5.0, 5.0), exact=exact_curves(small_sweep.levels))
+    rgb = ibtree.q_tree_search(small_sweep.levels, math.inf).render_image(borders=False)
+    seen = []
+    written = write_report(tmp_path, [run], map_rgb=rgb, title="T", intro="I", on_file=seen.append)
+    names = sorted(path.name for path in tmp_path.iterdir())
+    assert names == sorted(path.name for path in written) == sorted(seen)
+    assert written[-1].name == "report.html"
+    page = references(tmp_path / "report.html")
+    figures = {name for name in names if name.endswith(".png")}
+    assert figures == set(page.images)
+    assert "sweep.csv" in page.links
+    assert len(figures) == 1 + 1 + 3 + 2 * 2
+    for name in figures:
+        assert_nontrivial_png(tmp_path / name, min_bytes=500)
+
+
+def test_write_report_is_all_or_nothing(small_sweep, tmp_path, monkeypatch):
+    run = ReportRun(sweep=small_sweep, slug="uniform", title="Uniform", render_betas=(10.0,))
+    rgb = ibtree.q_tree_search(small_sweep.levels, math.inf).render_image(borders=False)
+    calls = []
+    original = render.save_figure
+
+    def failing(figure, target):
+        calls.append(target)
+        if len(calls) == 3:
+            raise OSError("disk full")
+        original(figure, target)
+
+    monkeypatch.setattr(render, "save_figure", failing)
+    with pytest.raises(OSError):
+        write_report(tmp_path, [run], map_rgb=rgb, title="T", intro="I")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_summary_records_are_the_sweep_values_at_the_render_betas(small_sweep):
+    run = ReportRun(sweep=small_sweep, slug="u", title="U", render_betas=(10.0,))
+    records = summary_records(run)
+    assert [(r["algorithm"], r["beta"]) for r in records] == [
+        ("greedy", 10.0), ("greedy", math.inf), ("qtree", 10.0), ("qtree", math.inf)]
+    tree = ibtree.q_tree_search(small_sweep.levels, 10.0)
+    record = records[2]
+    assert record["n_leaves"] == tree.n_leaves
+    assert record["leaf_ratio"] == pytest.approx(tree.n_leaves / tree.n_cells)
+    assert record["relevant_ratio"] == pytest.approx(tree.I_TY / tree.I_XY)
+    assert record["compression_ratio"] == pytest.approx(tree.I_TX / tree.H_X)
+    assert record["lagrangian"] == tree.lagrangian
+
+
+def test_figures_cope_with_a_map_without_information(tmp_path):
+    sweep = sweep_betas(ibtree.Problem.from_occupancy(np.full((8, 8), 0.3)), [1.0, 10.0, math.inf])
+    assert sweep.I_XY == 0.0
+    for builder in (cardinality_figure, relevant_information_figure, information_plane_figure):
+        save_figure(builder(sweep, exact=exact_curves(sweep.levels)), tmp_path / "f.png")
