@@ -367,8 +367,8 @@ def _leaf_gains(problem: Problem, level: int) -> np.ndarray:
         first = (2 * index) << (depth - level - 1)
         second = (2 * index + 1) << (depth - level - 1)
         children_per_axis.append((first < size).astype(np.int64) + (second < size))
-    children = np.ones((1,) * 0, dtype=np.int64)
-    inside = np.ones((1,) * 0, dtype=bool)
+    children = np.array(1, dtype=np.int64)  # outer products over the axes, from a scalar
+    inside = np.array(True)
     for count, is_inside in zip(children_per_axis, inside_per_axis):
         children = np.multiply.outer(children, count)
         inside = np.logical_and.outer(inside, is_inside)
@@ -479,13 +479,21 @@ class Breakpoints:
     Attributes
     ----------
     beta : ndarray of float64, shape (m,)
-        Sorted distinct finite ``beta*`` (``0`` can occur: a split with gain and no cost).
+        Sorted distinct finite ``beta*``, each more than a relative :data:`TIE_TOLERANCE`
+        above the previous (``0`` can occur: a split with gain and no cost).
     n_leaves : ndarray of int64, shape (m,)
         Leaves (inside the original grid) of the tree for ``beta`` just above ``beta[j]``.
     I_TX, I_TY : ndarray of float64, shape (m,)
         ``I(T;X)`` and ``I(T;Y)`` of that tree, in bits.
 
     All three are non-decreasing in ``j``.
+
+    Examples
+    --------
+    >>> import ibtree
+    >>> path = ibtree.beta_path(ibtree.Problem.from_occupancy([0.0, 0.0, 0.2, 1.0]))
+    >>> [[round(value, 4) for value in row] for row in path.breakpoints.rows()]
+    [[2.1404, 3, 1.5, 0.7008]]
     """
 
     beta: np.ndarray
