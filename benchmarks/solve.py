@@ -46,23 +46,27 @@ def measure(side: int, repeats: int) -> dict:
 
     occupancy = smooth_occupancy(side)
     joint_bytes = 2 * occupancy.size * 8
+    # The floors' own input, built before the baseline so that it is not counted as the
+    # solve's extra memory (the solve builds its own p(x, y) inside Problem).
+    joint = np.stack([1.0 - occupancy, occupancy], axis=-1) / occupancy.size
     base_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-    floor_times, solve_times = [], []
-    result = None
+    # The three measurements alternate within every repeat, so that all of them see the
+    # same state of the machine (these VMs make the first touch of fresh memory costly).
+    # A first, untimed solve gives the peak RSS before any floor has run (ru_maxrss is the
+    # process's peak so far) and warms both the code and the allocator.
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), 100)
+    result = (tree.n_leaves, tree.I_TY, tree.I_XY)
+    del tree
+    solve_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    floor_times, log_times, solve_times = [], [], []
     for _ in range(repeats):
         start = time.perf_counter()
         tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), 100)
         solve_times.append(time.perf_counter() - start)
-        result = (tree.n_leaves, tree.I_TY, tree.I_XY)
         del tree
-    solve_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-    joint = np.stack([1.0 - occupancy, occupancy], axis=-1) / occupancy.size
-    for _ in range(repeats):
         start = time.perf_counter()
         xlogy(joint, joint)
         floor_times.append(time.perf_counter() - start)
-    log_times = []
-    for _ in range(repeats):
         start = time.perf_counter()
         joint * np.log(joint + (joint == 0))
         log_times.append(time.perf_counter() - start)

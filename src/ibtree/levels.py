@@ -54,6 +54,14 @@ def _phi(values: np.ndarray) -> np.ndarray:
     return result
 
 
+def _phi_sums(mass: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``F = sum_y phi(p(., y))`` and ``G = phi(p(.))`` of a class-major mass array."""
+    f = _phi(mass[0])
+    for y in range(1, mass.shape[0]):
+        f += _phi(mass[y])
+    return f, _phi(mass.sum(axis=0))
+
+
 def _sum_children(array: np.ndarray, ndim: int) -> np.ndarray:
     """Sum each block of ``2**ndim`` children into its parent.
 
@@ -156,57 +164,48 @@ def compute_levels(problem: Problem) -> Levels:
     masses = [joint]
     a_levels: list[np.ndarray] = []
     b_levels: list[np.ndarray] = []
-    if depth == 0:
-        return Levels(problem, (joint,), (), ())
-
-    # Cell level -> level depth-1, in slabs of whole parent rows along axis 0. What the
-    # parents need from their children is only the sums of F and G, never the per-cell
-    # values, so those stay slab-sized.
-    side = problem.side
-    cells_per_row = side ** (ndim - 1)
-    rows = max(2, (_SLAB_CELLS // cells_per_row) // 2 * 2)
-    parent_shape = (side // 2,) * ndim
-    parent_mass = np.empty((problem.n_classes,) + parent_shape)
-    sum_f = np.empty(parent_shape)
-    sum_g = np.empty(parent_shape)
-    for start in range(0, side, rows):
-        stop = min(side, start + rows)
-        slab = joint[:, start:stop]
-        cell_f = _phi(slab[0])
-        for y in range(1, slab.shape[0]):
-            cell_f += _phi(slab[y])
-        cell_g = _phi(slab.sum(axis=0))
-        out = slice(start // 2, stop // 2)
-        parent_mass[:, out] = _sum_children(slab, ndim)
-        sum_f[out] = _sum_children(cell_f, ndim)
-        sum_g[out] = _sum_children(cell_g, ndim)
-
-    mass = parent_mass
-    for _level in range(depth - 1, -1, -1):
+    # phi sums of the level below: None at the cells, whose F and G are computed per slab
+    # (only their sums over each parent's children are ever needed).
+    child_f = child_g = None
+    for level in range(depth - 1, -1, -1):
+        child_mass = masses[-1]
+        parent_shape = (1 << level,) * ndim
+        mass = np.empty((problem.n_classes,) + parent_shape)
+        f, g, a, b = (np.empty(parent_shape) for _ in range(4))
+        # Whole rows of children along axis 0, a slab at a time: every temporary stays
+        # slab-sized (in cache, and reused by the allocator) however large the map.
+        child_rows = 2 << level
+        rows = max(2, (_SLAB_CELLS // child_rows ** (ndim - 1)) // 2 * 2)
+        for start in range(0, child_rows, rows):
+            below = slice(start, start + rows)
+            here = slice(start // 2, (start + rows) // 2)
+            slab = child_mass[:, below]
+            if child_f is None:
+                slab_f, slab_g = _phi_sums(slab)
+            else:
+                slab_f, slab_g = child_f[below], child_g[below]
+            mass[:, here] = _sum_children(slab, ndim)
+            f[here], g[here] = _phi_sums(mass[:, here])
+            sum_f = _sum_children(slab_f, ndim)
+            sum_g = _sum_children(slab_g, ndim)
+            # a = sum_c E(c) - E(t) and b = G(t) - sum_c G(c). phi(v) <= 0 for v <= 1, so
+            # -(sum_f + sum_g + g [+ f]) is the sum of the absolute values of the terms of
+            # b [a]: the magnitude their rounding error is relative to.
+            a_slab = sum_f - sum_g
+            a_slab -= f[here]
+            a_slab += g[here]
+            b_slab = g[here] - sum_g
+            scale = sum_f + sum_g
+            scale += g[here]
+            _zero_small(b_slab, scale)
+            scale += f[here]
+            _zero_small(a_slab, scale)
+            np.multiply(a_slab, _BITS_PER_NAT, out=a[here])
+            np.multiply(b_slab, _BITS_PER_NAT, out=b[here])
         masses.append(mass)
-        f = _phi(mass[0])
-        for y in range(1, mass.shape[0]):
-            f += _phi(mass[y])
-        g = _phi(mass.sum(axis=0))
-        # phi(v) <= 0 for v <= 1, so -(sum_f + sum_g + g [+ f]) is the sum of the absolute
-        # values of the terms of b [a]: the magnitude their rounding error is relative to.
-        a = sum_f - sum_g
-        a -= f
-        a += g
-        b = g - sum_g
-        scale = sum_f + sum_g
-        scale += g
-        _zero_small(b, scale)
-        scale += f
-        _zero_small(a, scale)
-        a *= _BITS_PER_NAT
-        b *= _BITS_PER_NAT
         a_levels.append(a)
         b_levels.append(b)
-        if _level > 0:
-            sum_f = _sum_children(f, ndim)
-            sum_g = _sum_children(g, ndim)
-            mass = _sum_children(mass, ndim)
+        child_f, child_g = f, g
 
     for array in masses + a_levels + b_levels:
         array.flags.writeable = False
