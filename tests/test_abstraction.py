@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 
 import numpy as np
 import pytest
@@ -60,11 +61,43 @@ def test_encoder_is_consistent_with_cell_values(tree):
     assert values.shape == (6, 5, 2)
     assert values[0, 0, 1] == 1.0
     np.testing.assert_allclose(values[5, 4], [0.5, 0.5])
+    # Independently of the encoder: each leaf (k, i, j) covers the cells
+    # [i s, (i + 1) s) x [j s, (j + 1) s), s = 2**(depth - k), cropped to the 6 x 5 grid; its
+    # p(y|t) is the mean over those cells of the occupancy (uniform prior).
+    occupancy = np.zeros((6, 5))
+    occupancy[0, 0] = 1.0
+    occupancy[4:, 3:] = 0.5
+    seen = np.zeros((6, 5), dtype=int)
+    for number, (level, i, j) in enumerate(tree.leaves.tolist()):
+        size = 1 << (tree.depth - level)
+        box = (slice(i * size, min((i + 1) * size, 6)), slice(j * size, min((j + 1) * size, 5)))
+        assert (tree.encoder[box] == number).all()
+        mean = occupancy[box].mean()
+        np.testing.assert_allclose(values[box].reshape(-1, 2), np.tile([1 - mean, mean], (seen[box].size, 1)))
+        seen[box] += 1
+    assert (seen == 1).all()
 
 
 def test_metrics_dict_has_the_issue_keys(tree):
     assert set(tree.metrics) == {"I_TX", "I_TY", "I_XY", "H_X", "lagrangian", "n_leaves", "n_cells"}
     assert tree.metrics["n_cells"] == 30
+    # Values by hand: a uniform prior over 30 cells, and at beta = inf the tree keeps all of
+    # I(X;Y) (cells of equal p(y|x) merged), so L = I(T;Y) = I(X;Y).
+    from scipy.stats import entropy
+
+    occupancy = np.zeros((6, 5))
+    occupancy[0, 0] = 1.0
+    occupancy[4:, 3:] = 0.5
+    occupancy = occupancy.reshape(-1)
+    p_y = np.array([1 - occupancy.mean(), occupancy.mean()])
+    i_xy = entropy(p_y, base=2) - np.mean([entropy([1 - v, v], base=2) for v in occupancy])
+    assert tree.metrics["H_X"] == pytest.approx(np.log2(30), abs=1e-12)
+    assert tree.metrics["I_XY"] == pytest.approx(i_xy, abs=1e-12)
+    assert tree.metrics["I_TY"] == pytest.approx(i_xy, abs=1e-12)
+    assert tree.metrics["lagrangian"] == tree.metrics["I_TY"]
+    assert tree.metrics["n_leaves"] == tree.leaves.shape[0]
+    assert {k: tree.metrics[k] for k in ("I_TX", "I_TY", "I_XY", "H_X")} == {
+        "I_TX": tree.I_TX, "I_TY": tree.I_TY, "I_XY": tree.I_XY, "H_X": tree.H_X}
 
 
 def test_render_image_colours_and_borders():
@@ -98,3 +131,6 @@ def test_child_offsets_order():
 
     assert child_offsets(1).tolist() == [[0], [1]]
     assert child_offsets(3).shape == (8, 3)
+    # Row-major (C) order of the 2 x ... x 2 block: the order of itertools.product.
+    for ndim in (1, 2, 3):
+        assert child_offsets(ndim).tolist() == [list(o) for o in itertools.product((0, 1), repeat=ndim)]

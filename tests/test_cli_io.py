@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +19,13 @@ DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 REAL_MAPS = sorted((DATA / "ros").glob("*.yaml")) + sorted((DATA / "movingai").glob("*.map"))
 OCTOMAP = DATA / "octomap" / "geb079.bt"
 
-pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason=f"shared data not found at {DATA}")
+
+
+def test_shared_data_is_beside_the_repository():
+    # No skip when the data is missing: every test below needs it, and a silent skip would
+    # let CI pass without running them.
+    assert DATA.is_dir(), f"shared data not found at {DATA}"
+    assert len(REAL_MAPS) == 7 + 8 and OCTOMAP.is_file()
 
 
 def run(argv, capsys):
@@ -92,10 +99,27 @@ def test_ros_export_of_a_real_map_reads_back_as_the_abstraction(tmp_path, capsys
 
 
 def test_unknown_uncertain_changes_the_problem(tmp_path, capsys):
+    # turtlebot3_world is 94 % unknown: ignored, those cells get p(x) = 0 (H(X) is the log of
+    # the number of known cells); uncertain, they keep their weight with p(y=1|x) = 1/2
+    # (H(X) = log2 of all 384 * 384 cells).
     path = DATA / "ros" / "turtlebot3_world.yaml"
-    _, ignore, _ = run(["solve", path, "--beta", "inf"], capsys)
-    _, uncertain, _ = run(["solve", path, "--beta", "inf", "--unknown", "uncertain"], capsys)
-    assert ignore.splitlines()[1] != uncertain.splitlines()[1]
+    documents = {}
+    for policy in ("ignore", "uncertain"):
+        out = tmp_path / f"{policy}.json"
+        code, _, err = run(["solve", path, "--beta", "inf", "--unknown", policy, "--json", out], capsys)
+        assert code == 0, err
+        documents[policy] = json.loads(out.read_text())
+    meta = yaml.safe_load(path.read_text())
+    with Image.open(DATA / "ros" / meta["image"]) as image:
+        p = (255.0 - np.asarray(image, dtype=np.float64)) / 255.0
+    known = (p > meta["occupied_thresh"]) | (p < meta["free_thresh"])
+    assert 0 < known.sum() < known.size
+    assert documents["ignore"]["metrics"]["H_X"] == pytest.approx(np.log2(known.sum()), abs=1e-9)
+    assert documents["uncertain"]["metrics"]["H_X"] == pytest.approx(np.log2(known.size), abs=1e-9)
+    assert documents["ignore"]["leaves"] != documents["uncertain"]["leaves"]
+    for policy, document in documents.items():
+        tree = ibtree.q_tree_search(read_map(path, unknown=policy).to_problem(), math.inf)
+        assert document["leaves"] == tree.leaves.tolist(), policy
 
 
 def test_octomap_solves_at_a_coarser_depth(tmp_path, capsys):
@@ -145,10 +169,18 @@ def corrupt_inputs(folder: Path) -> dict[str, Path]:
     return cases
 
 
-@pytest.mark.parametrize(
-    "case",
-    ["truncated_image", "missing_key", "image_nowhere", "malformed_yaml", "bad_header_map", "ragged_map", "corrupt_bt"],
-)
+BAD_FILE_MESSAGES = {
+    "truncated_image": "truncated.pgm: truncated or corrupt image",
+    "missing_key": "missing_key.yaml: map YAML is missing 'resolution'",
+    "image_nowhere": "nowhere.pgm' does not exist",
+    "malformed_yaml": "malformed.yaml: malformed YAML at line 2",
+    "bad_header_map": "header.map: not a MovingAI octile map",
+    "ragged_map": "ragged.map: row 1 has 2 characters, the header says width 3",
+    "corrupt_bt": "corrupt.bt: corrupt OctoMap file",
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_FILE_MESSAGES))
 def test_bad_files_give_one_line_exit_2_and_no_output(case, tmp_path, capfd):
     inputs = tmp_path / "in"
     inputs.mkdir()
@@ -162,6 +194,7 @@ def test_bad_files_give_one_line_exit_2_and_no_output(case, tmp_path, capfd):
     )
     assert code == 2
     assert err.startswith("ibtree: error: ") and err.count("\n") == 1
+    assert BAD_FILE_MESSAGES[case] in err, err  # the error names the file and what is wrong
     assert out == ""
     assert list(out_dir.iterdir()) == []
 

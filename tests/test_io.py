@@ -19,10 +19,11 @@ MOVINGAI_MAPS = sorted((DATA / "movingai").glob("*.map"))
 OCTOMAP = DATA / "octomap" / "geb079.bt"
 
 
-@pytest.fixture(autouse=True)
-def _needs_data(request):
-    if "real" in request.node.name and not DATA.is_dir():
-        pytest.skip(f"shared data not found at {DATA}")
+def test_shared_data_is_beside_the_repository():
+    # No skips on missing data: the real-map tests below are parametrised over these lists,
+    # and an empty list (or a skip) would let CI pass without reading a single real map.
+    assert DATA.is_dir(), f"shared data not found at {DATA}"
+    assert len(ROS_MAPS) == 7 and len(MOVINGAI_MAPS) == 8 and OCTOMAP.is_file()
 
 
 def read_pgm_by_hand(path: Path) -> np.ndarray:
@@ -167,13 +168,19 @@ def test_ros_scale_makes_transparent_pixels_unknown(tmp_path):
 
 
 def test_ros_trinary_averages_alpha_in_like_nav2(tmp_path):
-    # nav2: shade = (R + G + B + alpha) / 4 in trinary mode. Black but transparent:
-    # shade = 0.25 -> p = 0.75 > 0.65, occupied; white and opaque stays free; grey 205 with
-    # alpha 0 gives shade (3 * 205 / 255) / 4 = 0.603, p = 0.397: unknown.
-    pixels = np.array([[[0, 0], [255, 255], [205, 0]]], dtype=np.uint8)
+    # nav2: shade = (R + G + B + alpha) / 4 in trinary mode, p = 1 - shade.
+    # * black, transparent (0, 0): shade 0, p = 1: occupied (either way);
+    # * white, opaque (255, 255): shade 1, p = 0: free (either way);
+    # * grey 205, transparent: shade 3 * 205 / 255 / 4 = 0.603, p = 0.397: unknown
+    #   (ignoring alpha: p = 0.196 > free_thresh 0.196 also unknown);
+    # The next two pixels tell averaging alpha in from ignoring it:
+    # * white, transparent (255, 0): shade 0.75, p = 0.25: unknown (ignoring alpha: free);
+    # * grey 110, transparent: shade 3 * 110 / 255 / 4 = 0.3235, p = 0.676 > 0.65: occupied
+    #   (ignoring alpha: p = 0.569, unknown).
+    pixels = np.array([[[0, 0], [255, 255], [205, 0], [255, 0], [110, 0]]], dtype=np.uint8)
     data = read_ros_map(write_ros(tmp_path, pixels, image_mode="LA"))
-    np.testing.assert_array_equal(data.p_x, [[1, 1, 0]])
-    np.testing.assert_array_equal(data.occupancy * data.p_x, [[1, 0, 0]])
+    np.testing.assert_array_equal(data.p_x, [[1, 1, 0, 0, 1]])
+    np.testing.assert_array_equal(data.occupancy * data.p_x, [[1, 0, 0, 0, 1]])
 
 
 def test_ros_raw_reads_percent_and_ignores_negate(tmp_path):
@@ -238,8 +245,6 @@ def test_ros_malformed_yaml(tmp_path):
 
 def test_ros_truncated_image(tmp_path):
     source = DATA / "ros" / "turtlebot3_world.pgm"
-    if not source.is_file():
-        pytest.skip("shared data missing")
     (tmp_path / "t.pgm").write_bytes(source.read_bytes()[:5000])
     path = write_ros(tmp_path, GREYS, image="t.pgm")
     assert "truncated" in one_line_error(path)
@@ -335,8 +340,6 @@ def decode_bt_by_hand(path: Path):
 
 @pytest.fixture(scope="module")
 def geb079_by_hand():
-    if not OCTOMAP.is_file():
-        pytest.skip(f"shared data not found at {DATA}")
     resolution, leaves = decode_bt_by_hand(OCTOMAP)
     low = leaves[:, :3].min(axis=0)
     high = (leaves[:, :3] + leaves[:, 3:4]).max(axis=0)
@@ -389,16 +392,12 @@ def test_real_octomap_unknown_uncertain_fills_the_box(geb079_by_hand):
 
 
 def test_octomap_depth_is_checked():
-    if not OCTOMAP.is_file():
-        pytest.skip("shared data missing")
     for depth in (0, 17):
         assert "depth" in one_line_error(OCTOMAP, depth=depth)
 
 
 @pytest.mark.parametrize("cut", ["half", "header", "body_garbage", "empty", "wrong_id", "bad_res"])
 def test_corrupt_octomap_is_a_one_line_error(tmp_path, cut, capfd):
-    if not OCTOMAP.is_file():
-        pytest.skip("shared data missing")
     data = OCTOMAP.read_bytes()
     body = data.index(b"\ndata\n") + len(b"\ndata\n")
     content = {

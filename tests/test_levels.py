@@ -58,7 +58,7 @@ def test_two_children_a_matches_scipy_jensen_shannon_distance():
     assert levels.b[0][0] == pytest.approx(1.0, abs=1e-15)
 
 
-@given(problem=problems(ndims=(1, 2)))
+@given(problem=problems())
 def test_totals_are_mutual_information_and_entropy_of_the_prior(problem):
     levels = compute_levels(problem)
     joint = np.array(problem.joint)
@@ -93,9 +93,14 @@ def test_zero_mass_nodes_give_exactly_zero():
     prior = np.zeros((8, 8))
     prior[:2, :2] = 1.0
     levels = compute_levels(ibtree.Problem.from_occupancy(np.random.default_rng(0).random((8, 8)), prior=prior))
-    assert levels.a[2][1:, :].max() == 0 and levels.b[2][1:, :].max() == 0
-    # The root's mass sits in one child: splitting it costs no bits.
-    assert levels.b[0][0, 0] == 0.0
+    # Every level-2 node but (0, 0) holds no mass: exactly 0, not a rounding residue.
+    massless = np.ones((4, 4), dtype=bool)
+    massless[0, 0] = False
+    assert (levels.a[2][massless] == 0).all() and (levels.b[2][massless] == 0).all()
+    assert levels.a[2][0, 0] > 0 and levels.b[2][0, 0] == pytest.approx(2.0, abs=1e-15)  # 4 equal cells
+    # Level 1 and the root: the mass sits in one child, so splitting gains and costs nothing.
+    assert (levels.a[1] == 0).all() and (levels.b[1] == 0).all()
+    assert levels.a[0][0, 0] == 0.0 and levels.b[0][0, 0] == 0.0
 
 
 def test_tolerance_is_tiny_relative_to_real_information():

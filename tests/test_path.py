@@ -28,7 +28,9 @@ INF = float("inf")
 SEARCHES = {"qtree": ibtree.q_tree_search, "greedy": ibtree.greedy_search}
 #: Relative distance from a breakpoint at which the direct searches are probed.
 NEAR = 1e-9
-ARENA = Path("/work/shared/data/movingai/arena.map")
+# CI runs a fresh clone with a copy of shared/ beside the repository: resolve from the
+# repository's parent, never from an absolute path of one machine.
+ARENA = Path(__file__).resolve().parents[2] / "shared" / "data" / "movingai" / "arena.map"
 
 
 # -- helpers ------------------------------------------------------------------------------------
@@ -58,8 +60,7 @@ def probe_betas(path, rng, n_random):
 
 def arena_occupancy() -> np.ndarray:
     """The MovingAI 'arena' map (49 x 49): '.' free (0), '@' / 'T' occupied (1)."""
-    if not ARENA.exists():
-        pytest.skip(f"{ARENA} not available")
+    assert ARENA.is_file(), f"shared data missing: {ARENA}"
     lines = ARENA.read_text().splitlines()
     assert lines[3] == "map"
     height, width = int(lines[1].split()[1]), int(lines[2].split()[1])

@@ -75,7 +75,13 @@ def test_gaussian_prior_axis_convention_is_array_order():
 
 
 def test_uniform_prior_sums_to_one():
-    assert ibtree.uniform_prior((3, 7)).sum() == pytest.approx(1.0)
+    prior = ibtree.uniform_prior((3, 7))
+    assert prior.shape == (3, 7) and prior.sum() == pytest.approx(1.0)
+    np.testing.assert_allclose(prior, np.full((3, 7), 1 / 21), rtol=1e-15)
+    # It is the default: passing it explicitly changes nothing.
+    occupancy = np.random.default_rng(0).random((3, 7))
+    np.testing.assert_allclose(Problem.from_occupancy(occupancy, prior=prior).joint,
+                               Problem.from_occupancy(occupancy).joint, rtol=1e-15, atol=0)
 
 
 @pytest.mark.parametrize(

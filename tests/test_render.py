@@ -169,4 +169,8 @@ def test_figures_cope_with_a_map_without_information(tmp_path):
     sweep = sweep_betas(ibtree.Problem.from_occupancy(np.full((8, 8), 0.3)), [1.0, 10.0, math.inf])
     assert sweep.I_XY == 0.0
     for builder in (cardinality_figure, relevant_information_figure, information_plane_figure):
-        save_figure(builder(sweep, exact=exact_curves(sweep.levels)), tmp_path / "f.png")
+        figure = builder(sweep, exact=exact_curves(sweep.levels))
+        labels = [line.get_label() for line in figure.axes[0].get_lines()]
+        assert any("Greedy" in l for l in labels) and any("Q-tree" in l for l in labels), builder.__name__
+        save_figure(figure, tmp_path / f"{builder.__name__}.png")
+        assert_nontrivial_png(tmp_path / f"{builder.__name__}.png")

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import Phase, find, given, settings
 from hypothesis import strategies as st
+from scipy.stats import entropy
 
 import ibtree
 from oracle import encoder_from_leaves, enumerate_trees, measures_from_encoder, mutual_information_xy
@@ -31,24 +33,37 @@ def encoder_measures(problem, tree):
 
 
 # -- the brute-force oracle -----------------------------------------------------------------
+def _graded_padded(rng):
+    occupancy = rng.choice([0.0, 0.2, 0.5, 0.9], size=(7, 5))
+    prior = rng.random(occupancy.shape)
+    prior[0, :] = 0.0  # a zero-mass strip as well as the padding
+    return ibtree.Problem.from_occupancy(occupancy, prior=prior)
+
+
+def _three_classes(rng):
+    # K = 3, a non-power-of-two shape and a zero-prior block: one-hot patches (homogeneous
+    # blocks, exact ties) next to Dirichlet cells.
+    conditional = np.eye(3)[np.kron(rng.integers(0, 3, size=(4, 4)), np.ones((2, 2), dtype=int))][:7, :6]
+    conditional[4:, :3] = rng.dirichlet(np.ones(3), size=(3, 3))
+    prior = rng.random((7, 6))
+    prior[:2, 4:] = 0.0
+    return ibtree.Problem.from_conditional(conditional, prior=prior)
+
+
 ORACLE_MAPS = {
-    "random 8x8": lambda rng: rng.random((8, 8)),
-    "blocks 8x8": lambda rng: np.kron(rng.random((2, 2)) > 0.5, np.ones((4, 4))) * 0.9
-    + 0.05 * (rng.random((8, 8)) < 0.1),
-    "sparse obstacles 8x8": lambda rng: (rng.random((8, 8)) < 0.15).astype(float),
-    "graded 7x5 (padded)": lambda rng: rng.choice([0.0, 0.2, 0.5, 0.9], size=(7, 5)),
+    "random 8x8": lambda rng: ibtree.Problem.from_occupancy(rng.random((8, 8))),
+    "blocks 8x8": lambda rng: ibtree.Problem.from_occupancy(
+        np.kron(rng.random((2, 2)) > 0.5, np.ones((4, 4))) * 0.9 + 0.05 * (rng.random((8, 8)) < 0.1)),
+    "sparse obstacles 8x8": lambda rng: ibtree.Problem.from_occupancy((rng.random((8, 8)) < 0.15).astype(float)),
+    "graded 7x5 (padded)": _graded_padded,
+    "3 classes 7x6 (padded, zero prior)": _three_classes,
 }
 
 
 @pytest.fixture(scope="module", params=sorted(ORACLE_MAPS))
 def oracle_case(request):
     rng = np.random.default_rng(sorted(ORACLE_MAPS).index(request.param))
-    occupancy = ORACLE_MAPS[request.param](rng)
-    prior = None
-    if "graded" in request.param:
-        prior = rng.random(occupancy.shape)
-        prior[0, :] = 0.0  # a zero-mass strip as well as the padding
-    problem = ibtree.Problem.from_occupancy(occupancy, prior=prior)
+    problem = ORACLE_MAPS[request.param](rng)
     scores, rebuild = enumerate_trees(np.array(problem.joint), problem.depth)
     return problem, scores, rebuild
 
@@ -81,7 +96,7 @@ def test_q_tree_search_reaches_the_brute_force_maximum(oracle_case, beta):
 
 @pytest.mark.parametrize("beta", [0.3, 1.0, 3.0, 10.0, 30.0, 100.0, 1e3, 1e5, INF])
 def test_q_tree_search_is_the_minimal_optimum(oracle_case, beta):
-    problem, scores, _rebuild = oracle_case
+    problem, scores, rebuild = oracle_case
     values = scores[:, 0] if math.isinf(beta) else scores[:, 0] - scores[:, 1] / beta
     optimal = values >= values.max() - 1e-10
     tree = ibtree.q_tree_search(problem, beta)
@@ -90,6 +105,14 @@ def test_q_tree_search_is_the_minimal_optimum(oracle_case, beta):
     n_children = 1 << problem.ndim
     total_leaves = 1 + (n_children - 1) * tree.interior.shape[0]
     assert total_leaves == fewest_nodes
+    # The minimal optimum is unique, and it is the very tree Q-tree search returns: the same
+    # leaves once those lying wholly in the padding are dropped.
+    (minimal,) = np.flatnonzero(optimal & (scores[:, 2] == fewest_nodes))
+    inside = [
+        leaf for leaf in rebuild(int(minimal))
+        if all((i << (problem.depth - leaf[0])) < n for i, n in zip(leaf[1:], problem.shape))
+    ]
+    assert sorted(inside) == sorted(map(tuple, tree.leaves.tolist()))
 
 
 @pytest.mark.parametrize("beta", [0.3, 1.0, 3.0, 10.0, 30.0, 100.0, 1e3, 1e5, INF])
@@ -103,11 +126,16 @@ def test_greedy_does_not_beat_the_brute_force_maximum(oracle_case, beta):
 
 @pytest.mark.parametrize(
     "shape, ndim_name",
-    [((16,), "1-D binary tree, depth 4"), ((4, 4, 4), "3-D octree, depth 2"), ((3, 4, 2), "3-D padded")],
+    [((16,), "1-D binary tree, depth 4"), ((4, 4, 4), "3-D octree, depth 2"), ((3, 4, 2), "3-D padded"),
+     ((11,), "1-D padded, zero prior"), ((4, 3, 4), "3-D padded, zero prior")],
 )
 def test_q_tree_search_reaches_the_maximum_in_1d_and_3d(shape, ndim_name):
     rng = np.random.default_rng(len(ndim_name))
-    problem = ibtree.Problem.from_occupancy(rng.choice([0.0, 0.1, 0.7, 1.0], size=shape))
+    prior = None
+    if "zero prior" in ndim_name:
+        prior = rng.random(shape)
+        prior[:2] = 0.0  # a massless slab at the start of axis 0, besides the padding
+    problem = ibtree.Problem.from_occupancy(rng.choice([0.0, 0.1, 0.7, 1.0], size=shape), prior=prior)
     scores, _rebuild = enumerate_trees(np.array(problem.joint), problem.depth)
     for beta in (0.5, 2.0, 8.0, 40.0, 1e4, INF):
         values = scores[:, 0] if math.isinf(beta) else scores[:, 0] - scores[:, 1] / beta
@@ -115,7 +143,8 @@ def test_q_tree_search_reaches_the_maximum_in_1d_and_3d(shape, ndim_name):
         info, cost = encoder_measures(problem, tree)
         assert lagrangian(info, cost, beta) == pytest.approx(values.max(), abs=1e-10)
         greedy = ibtree.greedy_search(problem, beta)
-        assert greedy.lagrangian <= values.max() + 1e-12
+        info, cost = encoder_measures(problem, greedy)  # scored from its encoder, not its node sums
+        assert lagrangian(info, cost, beta) <= values.max() + 1e-12
 
 
 def test_greedy_can_be_strictly_worse_than_q_tree_search():
@@ -129,6 +158,54 @@ def test_greedy_can_be_strictly_worse_than_q_tree_search():
 
 
 # -- the paper's statements as properties ------------------------------------------------------
+def _greedy_strictly_worse(problem, beta):
+    levels = ibtree.compute_levels(problem)
+    return ibtree.q_tree_search(levels, beta).lagrangian > ibtree.greedy_search(levels, beta).lagrangian + 1e-6
+
+
+def _splits_through_a_massless_child(problem, beta):
+    # An interior node of the optimum with a child of zero mass inside the grid (not padding).
+    tree = ibtree.q_tree_search(problem, beta)
+    p_x = np.array(problem.p_x)
+    inside = np.zeros(problem.padded_shape, dtype=bool)
+    inside[tuple(slice(0, n) for n in problem.shape)] = True
+    for level, *index in tree.interior.tolist():
+        size = 1 << (problem.depth - level - 1)
+        for offset in itertools.product((0, 1), repeat=problem.ndim):
+            block = tuple(slice((2 * i + o) * size, (2 * i + o + 1) * size) for i, o in zip(index, offset))
+            if inside[block].all() and p_x[block].sum() == 0:
+                return True
+    return False
+
+
+def _homogeneous_block_with_mass(problem, beta):
+    levels = ibtree.compute_levels(problem)
+    return any(((a == 0) & (b > 0)).any() for a, b in zip(levels.a[:-1], levels.b[:-1]))
+
+
+STRATEGY_CASES = {
+    "Greedy strictly worse than Q-tree search": _greedy_strictly_worse,
+    "an optimum splitting next to a p(x) = 0 block": _splits_through_a_massless_child,
+    "an informative K = 3 map in 3-D, padded": lambda problem, beta: (
+        problem.n_classes == 3 and problem.ndim == 3 and problem.shape != problem.padded_shape
+        and ibtree.q_tree_search(problem, beta).n_leaves > 2),
+    "an informative 1-D map, padded": lambda problem, beta: (
+        problem.ndim == 1 and problem.shape != problem.padded_shape and ibtree.q_tree_search(problem, beta).n_leaves > 2),
+    "a homogeneous block with mass above the cells": _homogeneous_block_with_mass,
+    "a partial tree: neither the root nor full resolution": lambda problem, beta: (
+        1 < ibtree.q_tree_search(problem, beta).n_leaves < problem.n_cells // 2),
+}
+
+
+@pytest.mark.parametrize("case", sorted(STRATEGY_CASES))
+def test_the_random_maps_contain_the_cases_the_properties_are_about(case):
+    # The properties below would pass vacuously if ``problems`` / ``betas`` never produced
+    # these cases; ``find`` fails with NoSuchExample if they do not appear in 150 examples.
+    predicate = STRATEGY_CASES[case]
+    find(st.tuples(problems(), betas), lambda drawn: predicate(*drawn),
+         settings=settings(max_examples=150, derandomize=True, database=None, phases=[Phase.generate]))
+
+
 @given(problem=problems(), beta=betas)
 def test_greedy_tree_is_a_subtree_of_q_tree_search(problem, beta):
     levels = ibtree.compute_levels(problem)
@@ -153,6 +230,8 @@ def test_data_processing_inequality(problem, beta):
     tree = ibtree.q_tree_search(problem, beta)
     joint = np.array(problem.joint)
     assert tree.I_XY == pytest.approx(mutual_information_xy(joint), abs=1e-11)
+    p_x = joint.sum(axis=-1).reshape(-1)
+    assert tree.H_X == pytest.approx(entropy(p_x, base=2), abs=1e-11)
     assert tree.I_TY <= tree.I_XY + 1e-12
     assert tree.I_TX <= tree.H_X + 1e-12
 
@@ -167,9 +246,10 @@ def test_trees_are_nested_in_beta(problem, low, high, algorithm):
     assert small.n_leaves <= large.n_leaves
 
 
-@given(problem=problems(), beta=betas)
-def test_zero_mass_blocks_are_never_expanded(problem, beta):
-    tree = ibtree.q_tree_search(problem, beta)
+@given(problem=problems(), beta=betas, algorithm=st.sampled_from(["qtree", "greedy"]))
+def test_zero_mass_blocks_are_never_expanded(problem, beta, algorithm):
+    search = ibtree.q_tree_search if algorithm == "qtree" else ibtree.greedy_search
+    tree = search(problem, beta)
     p_x = np.array(problem.p_x)
     for level, *index in tree.interior.tolist():
         size = 1 << (problem.depth - level)

@@ -65,9 +65,10 @@ def test_the_paper_gaussian_sits_on_structure_not_on_empty_floor(occupancy):
     assert values.min() == 0.0 and values.max() >= 0.9, "free and occupied cells under the prior"
 
 
-@pytest.mark.skipif(not SHARED_PGM.is_file(), reason="shared/data is not beside the repository")
 def test_the_shipped_map_is_rebuilt_exactly_by_the_script():
     from PIL import Image
+
+    assert SHARED_PGM.is_file(), f"shared data missing: {SHARED_PGM}"  # no silent skip
 
     spec = importlib.util.spec_from_file_location("make_default_map", ROOT / "scripts" / "make_default_map.py")
     module = importlib.util.module_from_spec(spec)

@@ -52,7 +52,8 @@ class Abstraction:
     beta : float
         The trade-off parameter (``inf`` allowed).
     algorithm : str
-        ``"qtree"`` or ``"greedy"`` (or ``"path"`` prefixed variants from :mod:`ibtree.path`).
+        ``"qtree"`` or ``"greedy"``: the search that chose the tree (directly, or through
+        :meth:`ibtree.path.BetaPath.at`, which gives the same trees).
     p_t : ndarray of float64, shape (n_leaves,)
         Prior mass ``p(t)`` of every leaf.
     p_y_given_t : ndarray of float64, shape (n_leaves, K)

@@ -15,13 +15,22 @@ import click
 import numpy as np
 
 from .errors import InputError
-from .export import StagedOutputs, abstraction_document, geojson_document, write_ros_map
+from .export import StagedOutputs, abstraction_document, geojson_document, path_document, write_ros_map
 from .io import UNKNOWN_POLICIES, MapData, read_map
 from .path import beta_path
-from .problem import gaussian_prior
-from .search import greedy_search, q_tree_search, validate_beta
-
-ALGORITHMS = {"qtree": q_tree_search, "greedy": greedy_search}
+from .problem import Problem, gaussian_prior
+from .render import STYLES, format_beta, map_image, png_scale, report_file_count, report_run
+from .render import summary_records, write_report
+from .search import validate_beta
+from .sweep import (
+    ALGORITHMS,
+    PAPER_BETAS,
+    PAPER_GAUSSIAN_COV,
+    PAPER_GAUSSIAN_MEAN,
+    default_map,
+    log_beta_grid,
+    paper_beta_grid,
+)
 
 
 # -- option parsing ------------------------------------------------------------------------
@@ -182,9 +191,9 @@ def map_read_options(command):
 
 def summary_lines(tree) -> list[str]:
     """Human-readable summary of an abstraction (one fact per line)."""
-    beta = "inf" if math.isinf(tree.beta) else f"{tree.beta:g}"
     return [
-        f"grid {'x'.join(map(str, tree.shape))} (depth {tree.depth}), algorithm {tree.algorithm}, beta {beta}",
+        f"grid {'x'.join(map(str, tree.shape))} (depth {tree.depth}), algorithm {tree.algorithm}, "
+        f"beta {format_beta(tree.beta)}",
         f"leaves  {tree.n_leaves} of {tree.n_cells} cells ({tree.n_leaves / tree.n_cells:.4%})",
         f"I(T;Y)  {tree.I_TY:.6f} bits of I(X;Y) = {tree.I_XY:.6f}"
         + (f" ({tree.I_TY / tree.I_XY:.2%})" if tree.I_XY > 0 else ""),
@@ -252,7 +261,7 @@ def solve(
         if json_path:
             staged.write_json(json_path, abstraction_document(tree, data.frame))
         if png_path:
-            staged.write_png(png_path, tree.render_image(scale=_png_scale(tree.shape)))
+            staged.write_png(png_path, tree.render_image(scale=png_scale(tree.shape)))
         if geojson_path:
             staged.write_json(geojson_path, geojson_document(tree, data.frame))
         if ros_map_path:
@@ -269,39 +278,6 @@ def solve(
             f"(reading and writing {share:.0%} of {total:.3f} s)",
             err=True,
         )
-
-
-def _png_scale(shape: tuple[int, ...]) -> int:
-    """Pixels per cell so that small maps render at least ~512 px wide."""
-    longest = max(shape[:2]) if len(shape) > 1 else shape[0]
-    return max(1, 512 // longest)
-
-
-PATH_FORMAT = "ibtree.path/1"
-
-
-def path_document(path) -> dict:
-    """The ``ibtree.path/1`` JSON document of a :class:`~ibtree.path.BetaPath`.
-
-    ``{"format", "algorithm", "shape", "depth", "nodes": [[level, i0, ..., beta_star], ...]
-    (every interior node of T_W, level by level; beta_star null: never expanded),
-    "breakpoints": [[beta, n_leaves, I_TX, I_TY], ...]}``, measures in bits.
-
-    >>> import ibtree
-    >>> document = path_document(ibtree.beta_path(ibtree.Problem.from_occupancy([0.0, 1.0])))
-    >>> document["nodes"], document["breakpoints"]
-    ([[0, 0, 1.0]], [[1.0, 2, 1.0, 1.0]])
-    """
-    nodes, beta_star = path.node_table()
-    values = [None if math.isinf(value) else value for value in beta_star.tolist()]
-    return {
-        "format": PATH_FORMAT,
-        "algorithm": path.algorithm,
-        "shape": list(path.shape),
-        "depth": path.depth,
-        "nodes": [row + [value] for row, value in zip(nodes.tolist(), values)],
-        "breakpoints": path.breakpoints.rows(),
-    }
 
 
 @cli.command("path")
@@ -344,8 +320,6 @@ def parse_beta_grid(text: str) -> tuple[float, float, int]:
     >>> parse_beta_grid("1:1e5:61")
     (1.0, 100000.0, 61)
     """
-    from .sweep import log_beta_grid
-
     parts = text.split(":")
     try:
         if len(parts) != 3:
@@ -385,26 +359,23 @@ def demo(out_dir) -> None:
     Gaussian p(x) (mean row 80, column 63; covariance 10 I; cell coordinates). Writes the
     figures, sweep.csv and report.html into OUT and prints a summary table.
     """
-    from .problem import Problem
-    from .sweep import PAPER_BETAS, PAPER_GAUSSIAN_COV, PAPER_GAUSSIAN_MEAN, default_map, log_beta_grid
-
     occupancy = default_map()
     prior = gaussian_prior(occupancy.shape, PAPER_GAUSSIAN_MEAN, PAPER_GAUSSIAN_COV)
-    extra = [*PAPER_BETAS["uniform"], *PAPER_BETAS["gaussian"], math.inf]
-    betas = log_beta_grid(1.0, 1e5, 61, include=extra)
+    betas = paper_beta_grid()
     mean_text = ", ".join(f"{v:g}" for v in PAPER_GAUSSIAN_MEAN)
+    uniform_problem = Problem.from_occupancy(occupancy)
     specs = [
-        ("uniform", "uniform", "Region-agnostic abstraction: uniform p(x)",
-         Problem.from_occupancy(occupancy), None, None, PAPER_BETAS["uniform"]),
-        ("gaussian", "gaussian", f"Region-specific abstraction: Gaussian p(x), mean "
-         f"[{mean_text}], covariance {PAPER_GAUSSIAN_COV:g} I",
-         Problem.from_occupancy(occupancy, prior=prior), prior, PAPER_GAUSSIAN_MEAN, PAPER_BETAS["gaussian"]),
+        dict(problem=uniform_problem, label="uniform", slug="uniform",
+             title="Region-agnostic abstraction: uniform p(x)", render_betas=PAPER_BETAS["uniform"]),
+        dict(problem=Problem.from_occupancy(occupancy, prior=prior), label="gaussian", slug="gaussian",
+             title=f"Region-specific abstraction: Gaussian p(x), mean [{mean_text}], covariance "
+             f"{PAPER_GAUSSIAN_COV:g} I",
+             render_betas=PAPER_BETAS["gaussian"], prior=prior, prior_mean=PAPER_GAUSSIAN_MEAN,
+             note="Far from the mean p(x) is tiny but not zero (about 1e-35 of its peak forty cells away), "
+             "so a few splits there still pay for their own cost in I(T;X) and appear in the renderings; "
+             "they carry a negligible share of I(T;Y). Almost all of the relevant information is resolved "
+             "near the mean."),
     ]
-    notes = {
-        "gaussian": "Far from the mean p(x) is tiny but not zero (about 1e-35 of its peak forty cells away), so a few "
-        "splits there still pay for their own cost in I(T;X) and appear in the renderings; they carry a "
-        "negligible share of I(T;Y). Almost all of the relevant information is resolved near the mean.",
-    }
     intro = (
         "Section 5 of Larsson, Maity and Tsiotras, 'Q-Search Trees', reproduced on the 128 x 128 "
         "occupancy grid shipped with ibtree (the AWS RoboMaker Small House map, 3 x 3 block "
@@ -412,8 +383,8 @@ def demo(out_dir) -> None:
         f"Greedy and Q-tree search are run at {betas.size} betas for each prior. Coordinates are "
         "cell indices in array axis order: (row, column), row 0 at the top."
     )
-    _sweep_report(out_dir, specs, betas, occupancy_rgb=_map_rgb(Problem.from_occupancy(occupancy)),
-                  title="ibtree demo: the numerical example of Q-Search Trees", intro=intro, notes=notes)
+    _sweep_report(out_dir, specs, betas, map_rgb=map_image(uniform_problem),
+                  title="ibtree demo: the numerical example of Q-Search Trees", intro=intro)
 
 
 @cli.command("sweep")
@@ -431,8 +402,6 @@ def sweep(map_path, prior_text, betas_text, render_text, out_dir, unknown, depth
     Writes the figures (map, |T|/|X| and I(T;Y)/I(X;Y) against beta/100, information plane,
     renderings), sweep.csv and report.html into DIR and prints a summary table.
     """
-    from .sweep import log_beta_grid
-
     low, high, count = parse_beta_grid(betas_text)
     render_betas = parse_beta_list(render_text, "--render")
     data, problem = load_problem(map_path, prior_text, unknown=unknown, depth=depth)
@@ -446,29 +415,21 @@ def sweep(map_path, prior_text, betas_text, render_text, out_dir, unknown, depth
         slug = "gaussian" if label.startswith("gaussian:") else "prior"
         if slug == "gaussian":
             mean = tuple(float(v) for v in label.split(":")[1].split(","))
-    specs = [(label, slug, f"p(x): {label}", problem, prior, mean, render_betas)]
+    specs = [dict(problem=problem, label=label, slug=slug, title=f"p(x): {label}", render_betas=render_betas,
+                  prior=prior, prior_mean=mean)]
     intro = (
         f"Greedy and Q-tree search on {data.source} ({'x'.join(map(str, problem.shape))} cells) at "
         f"{betas.size} betas, p(x) = {label}. Coordinates are cell indices in array axis order."
     )
-    _sweep_report(out_dir, specs, betas, occupancy_rgb=_map_rgb(data.to_problem(None)),
+    _sweep_report(out_dir, specs, betas, map_rgb=map_image(data.to_problem(None)),
                   title=f"ibtree sweep: {Path(map_path).name}", intro=intro)
 
 
-def _map_rgb(problem) -> np.ndarray:
-    """The map's cell colours: the full-resolution tree rendered without borders."""
-    return q_tree_search(problem, math.inf).render_image(borders=False)
-
-
-def _sweep_report(out_dir, specs, betas, *, occupancy_rgb, title, intro, notes=None) -> None:
-    """Run the sweeps with a progress bar (stderr), write the report, print the summary."""
-    import time
-
+def _sweep_report(out_dir, specs, betas, *, map_rgb, title, intro) -> None:
+    """Run :func:`~ibtree.render.report_run` on every spec (its keyword arguments) with a
+    progress bar on stderr, write the report, print the summary."""
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    from .render import ReportRun, summary_records, write_report
-    from .sweep import exact_curves, sweep_betas
 
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
@@ -477,19 +438,14 @@ def _sweep_report(out_dir, specs, betas, *, occupancy_rgb, title, intro, notes=N
     runs = []
     columns = (TextColumn("{task.description:<24}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     with Progress(*columns, console=Console(stderr=True)) as progress:
-        for label, slug, heading, problem, prior, mean, render_betas in specs:
-            task = progress.add_task(f"sweep {slug}", total=betas.size)
-            result = sweep_betas(problem, betas, label=label, on_step=lambda _beta, t=task: progress.advance(t))
-            # Exact step curves (every critical beta) from ibtree.path.beta_path (issue 4).
-            exact = exact_curves(result.levels)
-            runs.append(ReportRun(sweep=result, slug=slug, title=heading, render_betas=render_betas,
-                                 prior=prior, prior_mean=mean, exact=exact, note=(notes or {}).get(slug, "")))
-        n_files = 3 + sum(3 + 2 * len(run.render_betas) + (run.prior is not None) for run in runs)
-        task = progress.add_task("figures and report", total=n_files)
+        for spec in specs:
+            task = progress.add_task(f"sweep {spec['slug']}", total=betas.size)
+            runs.append(report_run(betas=betas, on_step=lambda _beta, t=task: progress.advance(t), **spec))
+        task = progress.add_task("figures and report", total=report_file_count(runs))
         created = not out.exists()
         out.mkdir(parents=True, exist_ok=True)
         try:
-            written = write_report(out, runs, map_rgb=occupancy_rgb, title=title, intro=intro,
+            written = write_report(out, runs, map_rgb=map_rgb, title=title, intro=intro,
                                    on_file=lambda _name: progress.advance(task))
         except BaseException:
             if created and not any(out.iterdir()):
@@ -503,8 +459,6 @@ def _sweep_report(out_dir, specs, betas, *, occupancy_rgb, title, intro, notes=N
 def _print_summary(records) -> None:
     from rich.console import Console
     from rich.table import Table
-
-    from .render import STYLES, format_beta
 
     table = Table(title="Greedy and Q-tree search at the rendered betas (bits)")
     for header in ("prior", "algorithm", "beta", "leaves", "|T|/|X|", "I(T;Y)/I(X;Y)", "I(T;X)/H(X)", "L"):

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
+import secrets
 from pathlib import Path
 
 import numpy as np
@@ -29,20 +29,24 @@ import numpy as np
 from .abstraction import Abstraction
 from .errors import InputError
 from .io import Frame
+from .path import BetaPath
 
 __all__ = [
     "StagedOutputs",
     "abstraction_document",
     "geojson_document",
+    "path_document",
     "ros_map_image",
     "write_ros_map",
     "cell_frame",
     "json_number",
     "ABSTRACTION_FORMAT",
+    "PATH_FORMAT",
     "ROS_UNKNOWN_GREY",
 ]
 
 ABSTRACTION_FORMAT = "ibtree.abstraction/1"
+PATH_FORMAT = "ibtree.path/1"
 
 
 def json_number(value: float) -> float | None:
@@ -100,6 +104,39 @@ def abstraction_document(abstraction: Abstraction, frame: Frame | None = None) -
         document["frame"] = frame.to_document()
         document["leaf_boxes"] = np.hstack([minimum, maximum]).tolist()
     return document
+
+
+def path_document(path: BetaPath) -> dict:
+    """The ``ibtree.path/1`` JSON document of a :class:`~ibtree.path.BetaPath`.
+
+    Parameters
+    ----------
+    path : BetaPath
+
+    Returns
+    -------
+    dict
+        ``{"format", "algorithm", "shape", "depth", "nodes": [[level, i0, ..., beta_star],
+        ...] (every interior node of T_W, level by level; beta_star None: never expanded),
+        "breakpoints": [[beta, n_leaves, I_TX, I_TY], ...]}``, measures in bits.
+
+    Examples
+    --------
+    >>> import ibtree
+    >>> document = path_document(ibtree.beta_path(ibtree.Problem.from_occupancy([0.0, 1.0])))
+    >>> document["nodes"], document["breakpoints"]
+    ([[0, 0, 1.0]], [[1.0, 2, 1.0, 1.0]])
+    """
+    nodes, beta_star = path.node_table()
+    values = [None if math.isinf(value) else value for value in beta_star.tolist()]
+    return {
+        "format": PATH_FORMAT,
+        "algorithm": path.algorithm,
+        "shape": list(path.shape),
+        "depth": path.depth,
+        "nodes": [row + [value] for row, value in zip(nodes.tolist(), values)],
+        "breakpoints": path.breakpoints.rows(),
+    }
 
 
 def cell_frame(shape) -> Frame:
@@ -260,6 +297,17 @@ def write_ros_map(staged: "StagedOutputs", target, abstraction: Abstraction, fra
     and not a PGM: PGM has no alpha, and trinary mode would throw away every value between
     free and occupied. Without a frame the map gets resolution 1 and origin ``[0, 0, 0]``.
 
+    Parameters
+    ----------
+    staged : StagedOutputs
+        Both files are staged here (written only when the whole batch succeeds).
+    target : str or Path
+        The ``.yaml`` (or ``.yml``) file; the image is ``target`` with suffix ``.png``.
+    abstraction : Abstraction
+        2-D, K = 2 (see :func:`ros_map_image`).
+    frame : Frame, optional
+        The input's map frame (2-D); default :func:`cell_frame`.
+
     Returns
     -------
     Path
@@ -323,9 +371,7 @@ class StagedOutputs:
         resolved = target.resolve()
         if any(other.resolve() == resolved for _temporary, other in self._pending):
             raise InputError(f"{target}: two outputs would be written to the same file")
-        handle, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=folder)
-        os.close(handle)
-        temporary = Path(name)
+        temporary = _new_file_beside(folder, target.name)
         self._pending.append((temporary, target))
         return temporary
 
@@ -351,9 +397,7 @@ class StagedOutputs:
 
     def __exit__(self, exc_type, exc, traceback) -> None:
         if exc_type is None:
-            mode = 0o666 & ~_umask()  # mkstemp makes 0600 files; give outputs the usual mode
             for temporary, target in self._pending:
-                os.chmod(temporary, mode)
                 os.replace(temporary, target)
         else:
             for temporary, _target in self._pending:
@@ -366,7 +410,18 @@ class StagedOutputs:
 _PNG_COMPRESSION = 1
 
 
-def _umask() -> int:
-    current = os.umask(0)
-    os.umask(current)
-    return current
+def _new_file_beside(folder: Path, name: str) -> Path:
+    """Create a new empty file ``folder/.NAME.XXXXXXXX.part`` and return its path.
+
+    Like :func:`tempfile.mkstemp` (``O_EXCL``: never an existing file) but with mode
+    ``0o666``, which the kernel reduces by the umask exactly as for any file a program
+    creates, so outputs get the usual mode with no need to read (or change) the umask.
+    """
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_BINARY", 0)
+    while True:
+        temporary = folder / f".{name}.{secrets.token_hex(4)}.part"
+        try:
+            os.close(os.open(temporary, flags, 0o666))
+        except FileExistsError:
+            continue
+        return temporary

@@ -35,6 +35,7 @@ from __future__ import annotations
 import inspect
 import math
 import os
+import sys
 import tempfile
 import zipfile
 from contextlib import contextmanager
@@ -746,8 +747,6 @@ class _Captured:
 @contextmanager
 def _captured_native_output():
     """Collect what native code prints on file descriptors 1 and 2 (OctoMap's errors)."""
-    import sys
-
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()

@@ -150,26 +150,6 @@ def _build_kernels(jit):
 
 
     @jit
-    def _leaf_gain(code, level, depth, shape):
-        """Change in the number of inside leaves when node ``code`` (Z order) is expanded."""
-        ndim = shape.size
-        children = 1
-        inside = 1
-        for axis in range(ndim):
-            shift = ndim - 1 - axis
-            coordinate = 0
-            for bit in range(level):
-                coordinate |= ((code >> (bit * ndim + shift)) & 1) << bit
-            size = shape[axis]
-            if (coordinate << (depth - level)) >= size:
-                inside = 0
-            low = (2 * coordinate) << (depth - level - 1)
-            high = (2 * coordinate + 1) << (depth - level - 1)
-            children *= (1 if low < size else 0) + (1 if high < size else 0)
-        return children - inside
-
-
-    @jit
     def _two_sum_add(hi, lo, value_hi, value_lo):
         """``(hi + lo) + (value_hi + value_lo)`` as a new unevaluated pair (TwoSum)."""
         total = hi + value_hi
@@ -179,24 +159,20 @@ def _build_kernels(jit):
 
 
     @jit
-    def _qtree_critical_values(gain, cost, offsets, shape, child, sibling, owner, heap):
+    def _qtree_critical_values(gain, cost, leaf_gain, offsets, ndim, child, sibling, owner, heap):
         """Group merging over all interior nodes of ``T_W``, bottom-up.
 
         Nodes are numbered level by level (root 0), each level in Z order, so that the children
-        of node ``m`` of level ``k`` are ``offsets[k+1] + m * 2**d + c``; ``gain`` and ``cost``
-        are ``a`` and ``b`` in that numbering. ``child``, ``sibling`` (``-1``), ``owner`` and
-        ``heap`` are work arrays of the node count. Returns ``beta*`` of every node, and for
-        every final group with a finite critical value: that value, its summed ``a``, ``b`` and
-        its change in the number of inside leaves.
+        of node ``m`` of level ``k`` are ``offsets[k+1] + m * 2**d + c``; ``gain``, ``cost`` and
+        ``leaf_gain`` are ``a``, ``b`` and the change in the number of inside leaves on
+        expanding the node (:func:`_leaf_gains`) in that numbering. ``child``, ``sibling``
+        (``-1``), ``owner`` and ``heap`` are work arrays of the node count. Returns ``beta*`` of
+        every node, and for every final group with a finite critical value: that value, its
+        summed ``a``, ``b`` and its change in the number of inside leaves.
         """
         count = gain.size
         depth = offsets.size - 1
-        ndim = shape.size
         n_children = 1 << ndim
-        padded = False
-        for axis in range(ndim):
-            if shape[axis] != (1 << depth):
-                padded = True
         key = np.empty(count)
         gain_hi = np.empty(count)
         gain_lo = np.empty(count)
@@ -217,7 +193,7 @@ def _build_kernels(jit):
                 # information plane accumulates rounding over millions of nodes.
                 a_hi, a_lo = gain[node], 0.0
                 b_hi, b_lo = cost[node], 0.0
-                n_leaf = _leaf_gain(index, level, depth, shape) if padded else n_children - 1
+                n_leaf = int(leaf_gain[node])
                 value = _ratio(a_hi, b_hi)
                 while root >= 0 and key[root] < value:
                     absorbed = root
@@ -261,6 +237,17 @@ def _build_kernels(jit):
 
 
     @jit
+    def _neumaier_add(total, compensation, value):
+        """Add ``value`` to the compensated sum ``total + compensation`` (Neumaier)."""
+        s = total + value
+        if abs(total) >= abs(value):
+            compensation += (total - s) + value
+        else:
+            compensation += (value - s) + total
+        return s, compensation
+
+
+    @jit
     def _accumulate_breakpoints(order, keys, gains, costs, leaves, tolerance):
         """Walk groups in increasing critical value; emit the tree's measures after each value.
 
@@ -293,20 +280,8 @@ def _build_kernels(jit):
                     moved_to[moved] = first
                     moved += 1
             total_leaves += leaves[group]
-            value = gains[group]
-            s = y_sum + value
-            if abs(y_sum) >= abs(value):
-                y_comp += (y_sum - s) + value
-            else:
-                y_comp += (value - s) + y_sum
-            y_sum = s
-            value = costs[group]
-            s = x_sum + value
-            if abs(x_sum) >= abs(value):
-                x_comp += (x_sum - s) + value
-            else:
-                x_comp += (value - s) + x_sum
-            x_sum = s
+            y_sum, y_comp = _neumaier_add(y_sum, y_comp, gains[group])
+            x_sum, x_comp = _neumaier_add(x_sum, x_comp, costs[group])
             if rank == size - 1 or keys[order[rank + 1]] > first * (1.0 + tolerance):
                 last_x = max(last_x, x_sum + x_comp)
                 last_y = max(last_y, y_sum + y_comp)
@@ -332,8 +307,8 @@ def _build_kernels(jit):
         precedes=_precedes,
         meld=_meld,
         pop=_pop,
-        leaf_gain=_leaf_gain,
         two_sum_add=_two_sum_add,
+        neumaier_add=_neumaier_add,
         qtree_critical_values=_qtree_critical_values,
         accumulate_breakpoints=_accumulate_breakpoints,
     )
@@ -375,9 +350,9 @@ def _leaf_gains(problem: Problem, level: int) -> np.ndarray:
     return children - inside
 
 
-def _to_z_order(arrays: list[np.ndarray], codes: list[np.ndarray]) -> np.ndarray:
-    """Concatenate per-level arrays into one float64 vector, each level in Z order."""
-    out = np.empty(sum(code.size for code in codes), dtype=np.float64)
+def _to_z_order(arrays, codes: list[np.ndarray], dtype=np.float64) -> np.ndarray:
+    """Concatenate per-level arrays into one vector of ``dtype``, each level in Z order."""
+    out = np.empty(sum(code.size for code in codes), dtype=dtype)
     start = 0
     for array, code in zip(arrays, codes):
         out[start + code] = array.reshape(-1)
@@ -394,15 +369,17 @@ def _qtree_beta_star(levels: Levels) -> tuple[tuple[np.ndarray, ...], tuple[np.n
     offsets = np.zeros(depth + 1, dtype=np.int64)
     offsets[1:] = np.cumsum([code.size for code in codes])
     count = int(offsets[-1])
-    gain = _to_z_order(list(levels.a), codes)
-    cost = _to_z_order(list(levels.b), codes)
+    gain = _to_z_order(levels.a, codes)
+    cost = _to_z_order(levels.b, codes)
+    # Between -1 and 2**d - 1: int8 keeps this input a byte per node.
+    leaf_gain = _to_z_order((_leaf_gains(problem, level) for level in range(depth)), codes, np.int8)
     index_type = np.int32 if count < 2**31 else np.int64
     child = np.full(count, -1, dtype=index_type)
     sibling = np.full(count, -1, dtype=index_type)
     owner = np.full(count, -1, dtype=index_type)
     heap = np.full(count, -1, dtype=index_type)
     beta_star, *groups = kernels.qtree_critical_values(
-        gain, cost, offsets, np.asarray(problem.shape, dtype=np.int64), child, sibling, owner, heap
+        gain, cost, leaf_gain, offsets, ndim, child, sibling, owner, heap
     )
     per_level = tuple(
         beta_star[offsets[level] + codes[level]].reshape((1 << level,) * ndim)

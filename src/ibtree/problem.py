@@ -49,6 +49,16 @@ def _check_finite(array: np.ndarray, name: str) -> None:
         raise InputError(f"{name}: NaN or infinite value at index {tuple(int(i) for i in bad)}")
 
 
+def _check_probabilities(array: np.ndarray, name: str) -> None:
+    """Raise :class:`InputError` naming the first entry outside [0, 1] (the array is finite)."""
+    if array.min() < 0 or array.max() > 1:
+        bad = np.argwhere((array < 0) | (array > 1))[0]
+        raise InputError(
+            f"{name}: probability {array[tuple(bad)]!r} outside [0, 1] at index "
+            f"{tuple(int(i) for i in bad)}"
+        )
+
+
 def uniform_prior(shape) -> np.ndarray:
     """The uniform prior p(x) = 1 / (number of cells).
 
@@ -184,22 +194,12 @@ class Problem:
         occupancy = _as_float_array(occupancy, "occupancy")
         _check_grid_shape(occupancy.shape, "occupancy")
         _check_finite(occupancy, "occupancy")
-        if occupancy.min() < 0 or occupancy.max() > 1:
-            bad = np.argwhere((occupancy < 0) | (occupancy > 1))[0]
-            raise InputError(
-                f"occupancy: probability {occupancy[tuple(bad)]!r} outside [0, 1] at index "
-                f"{tuple(int(i) for i in bad)}"
-            )
-        prior = cls._validated_prior(prior, occupancy.shape)
+        _check_probabilities(occupancy, "occupancy")
+        weight = cls._weights(prior, occupancy.shape)
         joint = cls._padded_empty(occupancy.shape, 2)
         view = tuple(slice(0, s) for s in occupancy.shape)
-        if prior is None:
-            weight = 1.0 / occupancy.size
-            np.multiply(occupancy, weight, out=joint[1][view])
-            np.subtract(weight, joint[1][view], out=joint[0][view])
-        else:
-            np.multiply(occupancy, prior, out=joint[1][view])
-            np.subtract(prior, joint[1][view], out=joint[0][view])
+        np.multiply(occupancy, weight, out=joint[1][view])
+        np.subtract(weight, joint[1][view], out=joint[0][view])
         return cls._finish(occupancy.shape, joint)
 
     @classmethod
@@ -236,12 +236,7 @@ class Problem:
         if n_classes < 2:
             raise InputError(f"p(y|x): need K >= 2 outcomes on the last axis, got K = {n_classes}")
         _check_finite(conditional, "p(y|x)")
-        if conditional.min() < 0 or conditional.max() > 1:
-            bad = np.argwhere((conditional < 0) | (conditional > 1))[0]
-            raise InputError(
-                f"p(y|x): probability {conditional[tuple(bad)]!r} outside [0, 1] at index "
-                f"{tuple(int(i) for i in bad)}"
-            )
+        _check_probabilities(conditional, "p(y|x)")
         row_sums = conditional.sum(axis=-1)
         off = np.abs(row_sums - 1.0) > ROW_SUM_ATOL
         if off.any():
@@ -249,8 +244,7 @@ class Problem:
             raise InputError(
                 f"p(y|x): the distribution at cell {bad} sums to {row_sums[bad]:.9g}, not 1"
             )
-        prior = cls._validated_prior(prior, grid_shape)
-        weight = (1.0 / np.prod(grid_shape, dtype=np.float64)) if prior is None else prior
+        weight = cls._weights(prior, grid_shape)
         joint = cls._padded_empty(grid_shape, n_classes)
         view = tuple(slice(0, s) for s in grid_shape)
         scale = weight / row_sums
@@ -259,10 +253,13 @@ class Problem:
         return cls._finish(grid_shape, joint)
 
     @staticmethod
-    def _validated_prior(prior, shape: tuple[int, ...]) -> np.ndarray | None:
-        """Return the normalised prior (None for uniform) or raise :class:`InputError`."""
+    def _weights(prior, shape: tuple[int, ...]) -> float | np.ndarray:
+        """p(x): the normalised prior, or the uniform ``1 / cells`` as a scalar when omitted.
+
+        Raises :class:`InputError` for an invalid prior.
+        """
         if prior is None:
-            return None
+            return 1.0 / np.prod(shape, dtype=np.float64)
         prior = _as_float_array(prior, "prior")
         if prior.shape != tuple(shape):
             raise InputError(f"prior: shape {prior.shape} does not match the grid shape {tuple(shape)}")

@@ -22,14 +22,22 @@ from pathlib import Path
 import numpy as np
 
 from .export import StagedOutputs
-from .sweep import StepCurve, Sweep, write_sweep_csv
+from .levels import Levels
+from .problem import Problem
+from .search import q_tree_search
+from .sweep import StepCurve, Sweep, exact_curves, sweep_betas, write_sweep_csv
 
 __all__ = [
     "ReportRun",
     "cardinality_figure",
+    "format_beta",
     "information_plane_figure",
     "map_figure",
+    "map_image",
+    "png_scale",
     "relevant_information_figure",
+    "report_file_count",
+    "report_run",
     "save_figure",
     "summary_records",
     "write_report",
@@ -67,6 +75,17 @@ def _ratio(values: np.ndarray, total: float) -> np.ndarray:
     return values / total if total > 0 else np.full(values.shape, np.nan)
 
 
+def _plot_sampled(axes, x, y, style: Mapping[str, str], *, markersize: float, over_exact: bool) -> None:
+    """The sampled betas' points of one algorithm: bare markers over an exact curve drawn
+    already (``over_exact``), otherwise markers joined by a line."""
+    if over_exact:
+        line = {"linestyle": "none", "label": f"{style['label']} (sampled)"}
+    else:
+        line = {"linewidth": 1.0, "label": style["label"]}
+    axes.plot(x, y, marker=style["marker"], markersize=markersize, markerfacecolor="none",
+              color=style["color"], **line)
+
+
 def _curve_figure(
     sweep: Sweep,
     measure: str,
@@ -83,7 +102,8 @@ def _curve_figure(
         style = STYLES[name]
         y = _ratio(getattr(sweep.curves[name], measure), total)[finite]
         curve = None if exact is None else exact.get(name)
-        if curve is not None and x.size:
+        stepped = curve is not None and x.size > 0
+        if stepped:
             # Post steps: value k holds on [x_k, x_{k+1}); breakpoints outside the plotted range
             # are clipped onto its ends, which keeps the value shown at every plotted beta.
             inner = np.clip(curve.breakpoints / 100.0, x[0], x[-1])
@@ -92,11 +112,7 @@ def _curve_figure(
             steps_y = np.concatenate([steps_y, steps_y[-1:]])
             axes.step(steps_x, steps_y, where="post", color=style["color"], linewidth=1.4,
                       label=f"{style['label']} (exact)")
-            axes.plot(x, y, linestyle="none", marker=style["marker"], markersize=3.5,
-                      markerfacecolor="none", color=style["color"], label=f"{style['label']} (sampled)")
-        else:
-            axes.plot(x, y, marker=style["marker"], markersize=3.5, linewidth=1.0,
-                      markerfacecolor="none", color=style["color"], label=style["label"])
+        _plot_sampled(axes, x, y, style, markersize=3.5, over_exact=stepped)
     axes.set_xscale("log")
     if x.size:
         low, high = (x[0], x[-1]) if x[-1] > x[0] else (x[0] / 2.0, x[0] * 2.0)
@@ -161,11 +177,7 @@ def information_plane_figure(sweep: Sweep, *, exact: Mapping[str, StepCurve] | N
             axes.plot(_ratio(path.values("I_TX"), sweep.H_X), _ratio(path.values("I_TY"), sweep.I_XY),
                       color=style["color"], linewidth=1.4,
                       label=f"{style['label']} (all critical betas)")
-            axes.plot(x, y, linestyle="none", marker=style["marker"], markersize=4,
-                      markerfacecolor="none", color=style["color"], label=f"{style['label']} (sampled)")
-        else:
-            axes.plot(x, y, marker=style["marker"], markersize=4, linewidth=1.0,
-                      markerfacecolor="none", color=style["color"], label=style["label"])
+        _plot_sampled(axes, x, y, style, markersize=4, over_exact=path is not None)
     axes.set_xlabel(r"$I(T;X) \,/\, H(X)$")
     axes.set_ylabel(r"$I(T;Y) \,/\, I(X;Y)$")
     axes.set_title(title or "Information plane", fontsize=11)
@@ -255,6 +267,51 @@ class ReportRun:
     note: str = ""
 
 
+def report_run(
+    problem: Problem | Levels,
+    betas,
+    *,
+    label: str,
+    slug: str,
+    title: str,
+    render_betas: Sequence[float],
+    prior: np.ndarray | None = None,
+    prior_mean: Sequence[float] | None = None,
+    note: str = "",
+    on_step: Callable[[float], None] | None = None,
+) -> ReportRun:
+    """Sweep one prior's problem and compute its exact step curves: a report section.
+
+    Parameters
+    ----------
+    problem : Problem or Levels
+        The map with this prior.
+    betas : sequence of float
+        The sampled betas (see :func:`~ibtree.sweep.sweep_betas`).
+    label, slug, title, render_betas, prior, prior_mean, note
+        As in :class:`ReportRun` (``label`` is the sweep's :attr:`~ibtree.sweep.Sweep.label`).
+    on_step : callable, optional
+        Called with each beta once it is swept (progress).
+
+    Returns
+    -------
+    ReportRun
+        With ``exact`` the step curves of :func:`~ibtree.sweep.exact_curves` (every critical
+        beta).
+    """
+    sweep = sweep_betas(problem, betas, label=label, on_step=on_step)
+    return ReportRun(
+        sweep=sweep,
+        slug=slug,
+        title=title,
+        render_betas=tuple(render_betas),
+        prior=prior,
+        prior_mean=None if prior_mean is None else tuple(prior_mean),
+        exact=exact_curves(sweep.levels),
+        note=note,
+    )
+
+
 def summary_records(run: ReportRun) -> list[dict[str, object]]:
     """Rows of the summary table at the run's render betas (and ``inf`` if swept).
 
@@ -269,14 +326,14 @@ def summary_records(run: ReportRun) -> list[dict[str, object]]:
     for name in ("greedy", "qtree"):
         curve = sweep.curves[name]
         for beta in betas:
-            hits = np.flatnonzero(sweep.betas == float(beta))
-            if hits.size:
-                at = int(hits[0])
-                n_leaves, i_tx, i_ty = int(curve.n_leaves[at]), curve.I_TX[at], curve.I_TY[at]
-                lagrangian = curve.lagrangian[at]
-            else:  # not swept: solve it
+            try:
+                at = sweep.index_of(beta)
+            except KeyError:  # not swept: solve it
                 tree = sweep.solve(name, beta)
                 n_leaves, i_tx, i_ty, lagrangian = tree.n_leaves, tree.I_TX, tree.I_TY, tree.lagrangian
+            else:
+                n_leaves, i_tx, i_ty = int(curve.n_leaves[at]), curve.I_TX[at], curve.I_TY[at]
+                lagrangian = curve.lagrangian[at]
             records.append(
                 {
                     "prior": sweep.label,
@@ -321,9 +378,31 @@ def _plane_point(point: Sequence[float]) -> tuple[float, float]:
     return (0.0, float(point[0])) if len(point) == 1 else (float(point[0]), float(point[1]))
 
 
-def _png_scale(shape: tuple[int, ...]) -> int:
+def png_scale(shape: tuple[int, ...]) -> int:
+    """Pixels per cell so that small maps render at least ~512 px wide.
+
+    >>> png_scale((100, 40)), png_scale((2000,))
+    (5, 1)
+    """
     longest = max(shape[:2]) if len(shape) > 1 else shape[0]
     return max(1, 512 // longest)
+
+
+def map_image(problem: Problem | Levels) -> np.ndarray:
+    """The map's cell colours for :func:`map_figure`: the full-resolution tree, no borders.
+
+    Returns
+    -------
+    rgb : ndarray of uint8, shape (rows, columns, 3)
+        As :meth:`~ibtree.abstraction.Abstraction.render_image` draws it (scale 1).
+    """
+    return q_tree_search(problem, math.inf).render_image(borders=False)
+
+
+def report_file_count(runs: Sequence[ReportRun]) -> int:
+    """The number of files :func:`write_report` writes for ``runs`` (for a progress bar)."""
+    per_run = (3 + 2 * len(run.render_betas) + (run.prior is not None) for run in runs)
+    return 3 + sum(per_run)
 
 
 def write_report(
@@ -413,7 +492,7 @@ def write_report(
                               "sampled betas.") if run.exact else " Markers are the sampled betas."
                 parts.append(_figure_html(name, text + exact_note))
             renders = []
-            scale = _png_scale(sweep.levels.problem.shape)
+            scale = png_scale(sweep.levels.problem.shape)
             for beta in run.render_betas:
                 for name_alg in ("qtree", "greedy"):
                     tree = sweep.solve(name_alg, beta)

@@ -59,6 +59,21 @@ def _merge_gain(levels: Levels, level: int, beta: float) -> np.ndarray:
     return levels.a[level] - levels.b[level] / beta
 
 
+def _reachable_from_root(candidates) -> list[np.ndarray]:
+    """Interior masks from per-level candidate masks, top-down: a node is interior iff it is
+    a candidate and its parent is interior (the root: iff it is a candidate).
+
+    ``candidates`` yields a bool array of shape ``(2**k,) * d`` for ``k = 0 .. depth - 1``;
+    each is modified in place (pass new arrays).
+    """
+    masks: list[np.ndarray] = []
+    for mask in candidates:
+        if masks:
+            mask &= _upsample(masks[-1])
+        masks.append(mask)
+    return masks
+
+
 def q_tree_search(problem: Problem | Levels, beta) -> Abstraction:
     """Q-tree search (Algorithm 2): the optimal pruned tree for ``beta``.
 
@@ -102,12 +117,7 @@ def q_tree_search(problem: Problem | Levels, beta) -> Abstraction:
         np.maximum(q, 0.0, out=q)
         q_values[level] = q
         below = q
-    masks: list[np.ndarray] = []
-    for level in range(depth):
-        mask = q_values[level] > 0
-        if level > 0:
-            mask &= _upsample(masks[-1])
-        masks.append(mask)
+    masks = _reachable_from_root(q > 0 for q in q_values)
     return abstraction_from_masks(levels, masks, beta=beta, algorithm="qtree")
 
 
@@ -146,10 +156,5 @@ def greedy_search(problem: Problem | Levels, beta) -> Abstraction:
     """
     beta = validate_beta(beta)
     levels = _levels_of(problem)
-    masks: list[np.ndarray] = []
-    for level in range(levels.depth):
-        mask = _merge_gain(levels, level, beta) > 0
-        if level > 0:
-            mask &= _upsample(masks[-1])
-        masks.append(mask)
+    masks = _reachable_from_root(_merge_gain(levels, level, beta) > 0 for level in range(levels.depth))
     return abstraction_from_masks(levels, masks, beta=beta, algorithm="greedy")

@@ -24,9 +24,10 @@ import numpy as np
 
 from .abstraction import Abstraction
 from .errors import InputError
-from .levels import Levels, compute_levels
+from .levels import Levels
+from .path import beta_path
 from .problem import Problem
-from .search import greedy_search, q_tree_search, validate_beta
+from .search import _levels_of, greedy_search, q_tree_search, validate_beta
 
 __all__ = [
     "ALGORITHMS",
@@ -41,6 +42,7 @@ __all__ = [
     "exact_curves",
     "is_subtree",
     "log_beta_grid",
+    "paper_beta_grid",
     "sweep_betas",
     "write_sweep_csv",
 ]
@@ -127,6 +129,18 @@ def log_beta_grid(low: float, high: float, count: int, *, include: Iterable[floa
         near = np.isclose(grid[:, None], finite[None, :], rtol=1e-9, atol=0.0).any(axis=1)
         grid = np.concatenate([grid[~near], extra])
     return np.unique(grid)
+
+
+def paper_beta_grid() -> np.ndarray:
+    """The betas of ``ibtree demo``: 61 log-spaced from 1 to 1e5, every beta of
+    :data:`PAPER_BETAS` and ``inf``.
+
+    >>> betas = paper_beta_grid()
+    >>> betas.size, float(betas[0]), float(betas[-1])
+    (68, 1.0, inf)
+    """
+    extra = [*PAPER_BETAS["uniform"], *PAPER_BETAS["gaussian"], math.inf]
+    return log_beta_grid(1.0, 1e5, 61, include=extra)
 
 
 def is_subtree(inner: Abstraction, outer: Abstraction) -> bool:
@@ -275,8 +289,6 @@ def exact_curves(problem: Problem | Levels) -> dict[str, StepCurve]:
     dict of str to StepCurve
         ``{"greedy": ..., "qtree": ...}``.
     """
-    from .path import beta_path
-
     return {
         name: StepCurve.from_breakpoints(beta_path(problem, algorithm=name).breakpoints)
         for name in ALGORITHMS
@@ -319,7 +331,7 @@ def sweep_betas(
     >>> bool(sweep.greedy_is_subtree.all())
     True
     """
-    levels = problem if isinstance(problem, Levels) else compute_levels(problem)
+    levels = _levels_of(problem)
     values = np.unique(np.array([validate_beta(beta) for beta in betas], dtype=np.float64))
     if values.size == 0:
         raise InputError("beta sweep: no betas given")
