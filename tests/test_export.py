@@ -182,3 +182,18 @@ def test_staged_outputs_get_the_usual_permissions(tmp_path):
     current = os.umask(0)
     os.umask(current)
     assert stat.S_IMODE((tmp_path / "a.json").stat().st_mode) == 0o666 & ~current
+
+
+def test_write_abstraction_writes_the_same_json_as_the_document(tmp_path):
+    from ibtree.export import StagedOutputs, write_abstraction
+
+    occupancy = np.random.default_rng(4).random((20, 12))
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), 200)
+    frame = Frame(0.05, (-1.5, 2.25), image_rows=True, shape=(20, 12))
+    with StagedOutputs() as staged:
+        write_abstraction(staged, tmp_path / "fast.json", tree, frame)
+    written = (tmp_path / "fast.json").read_text()
+    # The standard library's serialisation of the list document, independently.
+    expected = json.dumps(abstraction_document(tree, frame), separators=(",", ":"), allow_nan=False)
+    assert json.loads(written) == json.loads(expected)
+    assert written == expected + "\n"

@@ -15,7 +15,7 @@ import click
 import numpy as np
 
 from .errors import InputError
-from .export import StagedOutputs, abstraction_document, geojson_document, path_document, write_ros_map
+from .export import StagedOutputs, geojson_document, path_document, write_abstraction, write_ros_map
 from .io import UNKNOWN_POLICIES, MapData, read_map
 from .path import beta_path
 from .problem import Problem, gaussian_prior
@@ -259,7 +259,7 @@ def solve(
     solve_done = time.perf_counter()
     with StagedOutputs() as staged:
         if json_path:
-            staged.write_json(json_path, abstraction_document(tree, data.frame))
+            write_abstraction(staged, json_path, tree, data.frame)
         if png_path:
             staged.write_png(png_path, tree.render_image(scale=png_scale(tree.shape)))
         if geojson_path:
@@ -371,10 +371,12 @@ def demo(out_dir) -> None:
              title=f"Region-specific abstraction: Gaussian p(x), mean [{mean_text}], covariance "
              f"{PAPER_GAUSSIAN_COV:g} I",
              render_betas=PAPER_BETAS["gaussian"], prior=prior, prior_mean=PAPER_GAUSSIAN_MEAN,
-             note="Far from the mean p(x) is tiny but not zero (about 1e-35 of its peak forty cells away), "
-             "so a few splits there still pay for their own cost in I(T;X) and appear in the renderings; "
-             "they carry a negligible share of I(T;Y). Almost all of the relevant information is resolved "
-             "near the mean."),
+             note="Far from the mean p(x) is tiny but not zero (about 1e-35 of its peak forty cells away). "
+             "The sign of dL(t) = p(t) [JS - H(Pi) / beta] does not depend on the scale of p(t), and the "
+             "steep slope of the Gaussian there makes the children's weights Pi lopsided, so H(Pi), the "
+             "cost of a split, is small: such splits still pay for themselves and appear in the "
+             "renderings, although they carry a negligible share of I(T;Y). Almost all of the relevant "
+             "information is resolved near the mean."),
     ]
     intro = (
         "Section 5 of Larsson, Maity and Tsiotras, 'Q-Search Trees', reproduced on the 128 x 128 "

@@ -34,6 +34,7 @@ from .path import BetaPath
 __all__ = [
     "StagedOutputs",
     "abstraction_document",
+    "write_abstraction",
     "geojson_document",
     "path_document",
     "ros_map_image",
@@ -87,13 +88,32 @@ def abstraction_document(abstraction: Abstraction, frame: Frame | None = None) -
     >>> abstraction_document(tree, frame)["leaf_boxes"]
     [[2.0, 3.0, 2.5, 3.5], [2.5, 3.0, 3.0, 3.5]]
     """
+    document = _abstraction_content(abstraction, frame)
+    for key in ("leaves", "leaf_boxes"):
+        if key in document:
+            document[key] = document[key].tolist()
+    return document
+
+
+def write_abstraction(staged: "StagedOutputs", target, abstraction: Abstraction, frame: Frame | None = None) -> None:
+    """Stage the :func:`abstraction_document` of ``abstraction`` as a JSON file.
+
+    The same JSON as ``staged.write_json(target, abstraction_document(...))``, but the leaf
+    arrays go to the serialiser as arrays, without a detour through Python lists (several
+    times faster for maps with tens of thousands of leaves).
+    """
+    staged.write_json(target, _abstraction_content(abstraction, frame))
+
+
+def _abstraction_content(abstraction: Abstraction, frame: Frame | None) -> dict:
+    """:func:`abstraction_document` with ``leaves`` and ``leaf_boxes`` as C-ordered arrays."""
     document = {
         "format": ABSTRACTION_FORMAT,
         "algorithm": abstraction.algorithm,
         "beta": json_number(abstraction.beta),
         "shape": list(abstraction.shape),
         "depth": abstraction.depth,
-        "leaves": abstraction.leaves.tolist(),
+        "leaves": np.ascontiguousarray(abstraction.leaves, dtype=np.int64),
         "metrics": {
             key: (int(value) if key.startswith("n_") else float(value))
             for key, value in abstraction.metrics.items()
@@ -102,7 +122,7 @@ def abstraction_document(abstraction: Abstraction, frame: Frame | None = None) -
     if frame is not None:
         minimum, maximum = _leaf_boxes_in_frame(abstraction, frame)
         document["frame"] = frame.to_document()
-        document["leaf_boxes"] = np.hstack([minimum, maximum]).tolist()
+        document["leaf_boxes"] = np.ascontiguousarray(np.hstack([minimum, maximum]))
     return document
 
 
@@ -380,11 +400,13 @@ class StagedOutputs:
 
         Serialised with orjson, some 30 times faster than the standard library on documents
         with tens of thousands of leaves; its output is the same JSON (shortest round-trip
-        floats). The documents of this module hold no NaN or inf (see :func:`json_number`).
+        floats). C-contiguous numpy arrays may stand in for lists. The documents of this
+        module hold no NaN or inf (see :func:`json_number`).
         """
         import orjson
 
-        self.path_for(target).write_bytes(orjson.dumps(document, option=orjson.OPT_APPEND_NEWLINE))
+        options = orjson.OPT_APPEND_NEWLINE | orjson.OPT_SERIALIZE_NUMPY
+        self.path_for(target).write_bytes(orjson.dumps(document, option=options))
 
     def write_png(self, target, image: np.ndarray) -> None:
         """Stage an RGB or greyscale uint8 image as PNG."""
