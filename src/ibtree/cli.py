@@ -371,12 +371,11 @@ def demo(out_dir) -> None:
              title=f"Region-specific abstraction: Gaussian p(x), mean [{mean_text}], covariance "
              f"{PAPER_GAUSSIAN_COV:g} I",
              render_betas=PAPER_BETAS["gaussian"], prior=prior, prior_mean=PAPER_GAUSSIAN_MEAN,
-             note="Far from the mean p(x) is tiny but not zero (about 1e-35 of its peak forty cells away). "
-             "The sign of dL(t) = p(t) [JS - H(Pi) / beta] does not depend on the scale of p(t), and the "
-             "steep slope of the Gaussian there makes the children's weights Pi lopsided, so H(Pi), the "
-             "cost of a split, is small: such splits still pay for themselves and appear in the "
-             "renderings, although they carry a negligible share of I(T;Y). Almost all of the relevant "
-             "information is resolved near the mean."),
+             note="The sign of dL(t) = p(t) [JS - H(Pi) / beta] does not depend on the scale of p(t), "
+             "only on how t's mass is shared among its children and on what they hold. So where p(x) "
+             "is tiny but not zero (about 1e-35 of its peak forty cells from the mean) splits can still "
+             "pay for themselves: they appear in the renderings while carrying a negligible share of "
+             "I(T;Y). Almost all of the relevant information is resolved near the mean."),
     ]
     intro = (
         "Section 5 of Larsson, Maity and Tsiotras, 'Q-Search Trees', reproduced on the 128 x 128 "
