@@ -134,3 +134,28 @@ def test_child_offsets_order():
     # Row-major (C) order of the 2 x ... x 2 block: the order of itertools.product.
     for ndim in (1, 2, 3):
         assert child_offsets(ndim).tolist() == [list(o) for o in itertools.product((0, 1), repeat=ndim)]
+
+
+def test_render_indexed_matches_the_rgb_colours_computed_by_hand():
+    # p(y=1|t) = k / 8 on eight 1-cell leaves. The colour mixes white and (200, 0, 0):
+    # (255 - 55 p, 255 (1 - p), 255 (1 - p)), with p rounded to the nearest step of 1/252.
+    occupancy = np.arange(8) / 8
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), float("inf"))
+    indices, palette = tree.render_indexed(borders=False)
+    assert indices.dtype == np.uint8 and indices.shape == (1, 8)
+    stepped = np.rint(occupancy * 252) / 252
+    expected = np.rint(np.column_stack([255 - 55 * stepped, 255 * (1 - stepped), 255 * (1 - stepped)]))
+    np.testing.assert_array_equal(palette[indices][0], expected.astype(np.uint8))
+    np.testing.assert_array_equal(tree.render_image(borders=False), palette[indices])
+
+
+def test_binary_maps_always_fit_a_palette_and_many_classes_fall_back():
+    rng = np.random.default_rng(0)
+    binary = ibtree.q_tree_search(ibtree.Problem.from_occupancy(rng.random((64, 64))), float("inf"))
+    indices, palette = binary.render_indexed()
+    assert binary.n_leaves == 4096 and palette.shape[0] <= 256 and indices.dtype == np.uint8
+    classes = ibtree.q_tree_search(ibtree.Problem.from_conditional(rng.dirichlet(np.ones(5), size=(32, 32))), float("inf"))
+    indices, palette = classes.render_indexed()
+    assert palette.shape[0] > 256 and indices.dtype == np.int32
+    # Either way the border colour is the palette's last entry.
+    assert tuple(palette[-1]) == (64, 64, 64)

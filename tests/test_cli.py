@@ -52,8 +52,11 @@ def test_solve_writes_json_and_png_matching_the_library(occupancy_file, tmp_path
     assert document["metrics"]["I_TY"] == pytest.approx(info, abs=1e-12)
     assert document["metrics"]["I_TX"] == pytest.approx(cost, abs=1e-12)
     assert document["metrics"]["n_leaves"] == len(document["leaves"])
-    image = np.asarray(Image.open(tmp_path / "t.png"))
-    assert image.ndim == 3 and image.shape[0] == 12 * (512 // 12)
+    with Image.open(tmp_path / "t.png") as png:
+        assert png.mode == "P"  # a binary map fits a palette
+        image = np.asarray(png.convert("RGB"))
+    assert image.shape == (12 * (512 // 12), 10 * (512 // 12), 3)
+    np.testing.assert_array_equal(image, tree.render_image(scale=512 // 12))
     assert f"leaves  {tree.n_leaves} of 120 cells" in out
 
 

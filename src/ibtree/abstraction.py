@@ -142,9 +142,9 @@ class Abstraction:
     def render_image(self, *, scale: int = 1, borders: bool = True, slice_index: int | None = None) -> np.ndarray:
         """Render as an RGB image: each leaf filled with its ``p(y|t)``, borders drawn.
 
-        Binary maps (K = 2) go from white (``p(y=1|t) = 0``, free) to red (1, occupied);
-        with K > 2 classes the colour is the ``p(y|t)``-weighted mix of a fixed palette.
-        Leaves without mass (``p(t) = 0``) are light grey, borders dark grey.
+        Binary maps (K = 2) go from white (``p(y=1|t) = 0``, free) to red (1, occupied),
+        in 253 steps; with K > 2 classes the colour is the ``p(y|t)``-weighted mix of a fixed
+        palette. Leaves without mass (``p(t) = 0``) are light grey, borders dark grey.
 
         Parameters
         ----------
@@ -159,6 +159,7 @@ class Abstraction:
         Returns
         -------
         image : ndarray of uint8, shape (rows * scale, columns * scale, 3)
+            ``palette[indices]`` of :meth:`render_indexed`.
 
         Examples
         --------
@@ -169,6 +170,36 @@ class Abstraction:
                [255, 255,   0,   0],
                [255, 255, 255, 255],
                [255, 255, 255, 255]], dtype=uint8)
+        """
+        indices, palette = self.render_indexed(scale=scale, borders=borders, slice_index=slice_index)
+        return palette[indices]
+
+    def render_indexed(
+        self, *, scale: int = 1, borders: bool = True, slice_index: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The rendering of :meth:`render_image` as palette indices.
+
+        A palette image is a third of the size of the RGB one and several times faster to
+        encode as PNG (binary maps always fit 256 colours).
+
+        Parameters
+        ----------
+        scale, borders, slice_index
+            As for :meth:`render_image`.
+
+        Returns
+        -------
+        indices : ndarray of uint8 (at most 256 colours) or int32, shape (rows * scale, columns * scale)
+        palette : ndarray of uint8, shape (n_colours, 3)
+            The image is ``palette[indices]``.
+
+        Examples
+        --------
+        >>> import ibtree
+        >>> tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy([0.0, 1.0]), 10)
+        >>> indices, palette = tree.render_indexed(borders=False)
+        >>> palette[indices].tolist()
+        [[[255, 255, 255], [200, 0, 0]]]
         """
         if scale < 1:
             raise ValueError(f"scale must be >= 1, got {scale}")
@@ -181,15 +212,29 @@ class Abstraction:
                 raise ValueError(f"slice_index {index} outside [0, {self.shape[2]})")
             codes = codes[:, :, index]
         colours = _leaf_colours(self.p_y_given_t)
+        # Distinct colours, with the border colour last (one slot more than the leaves need).
+        packed = (colours[:, 0].astype(np.int32) << 16) | (colours[:, 1].astype(np.int32) << 8) | colours[:, 2]
+        distinct, leaf_colour = np.unique(packed, return_inverse=True)
+        palette = np.vstack([_unpack(distinct), _BORDER])
+        dtype = np.uint8 if palette.shape[0] <= 256 else np.int32
+        leaf_colour = leaf_colour.astype(dtype)
         if scale > 1:
             codes = np.repeat(np.repeat(codes, scale, axis=0), scale, axis=1)
-        image = colours[codes]
+        indices = leaf_colour[codes]
         if borders:
             edge = np.zeros(codes.shape, dtype=bool)
             edge[:-1, :] |= codes[:-1, :] != codes[1:, :]
             edge[:, :-1] |= codes[:, :-1] != codes[:, 1:]
-            image[edge] = (64, 64, 64)
-        return image
+            indices[edge] = palette.shape[0] - 1
+        return indices, palette
+
+
+_BORDER = np.array([[64, 64, 64]], dtype=np.uint8)
+
+
+def _unpack(packed: np.ndarray) -> np.ndarray:
+    """RGB rows of colours packed as ``r << 16 | g << 8 | b``, shape (n, 3) uint8."""
+    return np.stack([(packed >> 16) & 255, (packed >> 8) & 255, packed & 255], axis=1).astype(np.uint8)
 
 
 _PALETTE = np.array(
@@ -202,15 +247,22 @@ _PALETTE = np.array(
 )
 
 
+_BINARY_STEPS = 252
+
+
 def _leaf_colours(p_y_given_t: np.ndarray) -> np.ndarray:
     """RGB uint8 colour of every leaf, shape (n_leaves, 3)."""
     n_classes = p_y_given_t.shape[1]
+    missing = np.isnan(p_y_given_t[:, 0])
+    weights = np.where(missing[:, None], 0.0, p_y_given_t)
     if n_classes == 2:
         palette = np.array([(255.0, 255.0, 255.0), (200.0, 0.0, 0.0)])
+        # p(y=1|t) in 253 steps: with grey and the border colour, 255 colours at most.
+        occupied = np.rint(weights[:, 1] * _BINARY_STEPS) / _BINARY_STEPS
+        weights = np.column_stack([1.0 - occupied, occupied])
     else:
         palette = _PALETTE[np.arange(n_classes) % len(_PALETTE)]
-    missing = np.isnan(p_y_given_t[:, 0])
-    mix = np.where(missing[:, None], 0.0, p_y_given_t) @ palette
+    mix = weights @ palette
     mix[missing] = (210.0, 210.0, 210.0)
     return np.clip(np.rint(mix), 0, 255).astype(np.uint8)
 

@@ -261,7 +261,7 @@ def solve(
         if json_path:
             write_abstraction(staged, json_path, tree, data.frame)
         if png_path:
-            staged.write_png(png_path, tree.render_image(scale=png_scale(tree.shape)))
+            staged.write_indexed_png(png_path, *tree.render_indexed(scale=png_scale(tree.shape)))
         if geojson_path:
             staged.write_json(geojson_path, geojson_document(tree, data.frame))
         if ros_map_path:

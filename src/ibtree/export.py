@@ -408,6 +408,25 @@ class StagedOutputs:
         options = orjson.OPT_APPEND_NEWLINE | orjson.OPT_SERIALIZE_NUMPY
         self.path_for(target).write_bytes(orjson.dumps(document, option=options))
 
+    def write_indexed_png(self, target, indices: np.ndarray, palette: np.ndarray) -> None:
+        """Stage the image ``palette[indices]`` as PNG: a palette PNG when ``indices`` is uint8.
+
+        Parameters
+        ----------
+        indices : ndarray of uint8 or int, shape (rows, columns)
+        palette : ndarray of uint8, shape (n_colours, 3)
+            At most 256 colours for a palette PNG; otherwise an RGB PNG is written.
+        """
+        from PIL import Image
+
+        if indices.dtype != np.uint8 or palette.shape[0] > 256:
+            self.write_png(target, palette[indices])
+            return
+        rows, columns = indices.shape
+        image = Image.frombytes("P", (columns, rows), np.ascontiguousarray(indices).tobytes())
+        image.putpalette(np.ascontiguousarray(palette, dtype=np.uint8).tobytes())
+        image.save(self.path_for(target), format="PNG", compress_level=_PNG_COMPRESSION)
+
     def write_png(self, target, image: np.ndarray) -> None:
         """Stage an RGB or greyscale uint8 image as PNG."""
         from PIL import Image

@@ -497,7 +497,7 @@ def write_report(
                 for name_alg in ("qtree", "greedy"):
                     tree = sweep.solve(name_alg, beta)
                     name = f"render_{run.slug}_{name_alg}_beta{format_beta(beta)}.png"
-                    staged.write_png(out_dir / name, tree.render_image(scale=scale))
+                    staged.write_indexed_png(out_dir / name, *tree.render_indexed(scale=scale))
                     written.append(out_dir / name)
                     done(name)
                     renders.append((name, f"{STYLES[name_alg]['label']}, beta = {format_beta(beta)}: "
