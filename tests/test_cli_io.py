@@ -46,7 +46,8 @@ def test_every_real_2d_map_solves_with_every_output(path, tmp_path, capsys):
     assert f"leaves  {n_leaves} of" in out
     assert len(json.loads(outputs["geojson"].read_text())["features"]) == n_leaves
     assert ("frame" in document) == (path.suffix == ".yaml")
-    with Image.open(tmp_path / "t.png") as image:
+    with Image.open(tmp_path / "t.pgm") as image:
+        assert image.format == "PPM" and image.mode == "L"
         assert image.size == tuple(reversed(document["shape"]))
 
 
@@ -92,10 +93,11 @@ def test_ros_export_of_a_real_map_reads_back_as_the_abstraction(tmp_path, capsys
     assert unknown.any() and (~unknown).any()
     back = read_map(tmp_path / "house.yaml")
     np.testing.assert_array_equal(back.p_x, (~unknown).astype(float))
-    assert np.abs(back.occupancy[~unknown] - cells[~unknown]).max() <= 0.5 / 255 + 1e-12
+    assert np.abs(back.occupancy[~unknown] - cells[~unknown]).max() <= 0.5 / 100 + 1e-12
     assert back.frame.origin == data.frame.origin and back.frame.resolution == data.frame.resolution
     saved = yaml.safe_load((tmp_path / "house.yaml").read_text())
-    assert saved["origin"] == [-12.5, -12.5, 0.0] and saved["image"] == "house.png"
+    assert saved["origin"] == [-12.5, -12.5, 0.0] and saved["image"] == "house.pgm"
+    assert saved["mode"] == "raw"
 
 
 def test_unknown_uncertain_changes_the_problem(tmp_path, capsys):

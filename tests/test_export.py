@@ -14,7 +14,7 @@ from PIL import Image
 import ibtree
 from ibtree.errors import InputError
 from ibtree.export import (
-    ROS_UNKNOWN_GREY,
+    ROS_RAW_UNKNOWN,
     StagedOutputs,
     abstraction_document,
     geojson_document,
@@ -116,14 +116,14 @@ def test_geojson_and_ros_map_refuse_3d():
 
 # -- ROS map -------------------------------------------------------------------------------
 def test_ros_map_pixels_by_hand():
-    occupancy = np.array([[0.3, 0.3, 0.25, 0.5], [0.3, 0.3, 0.0, 1.0]])
+    occupancy = np.array([[0.3, 0.3, 0.254, 0.5], [0.3, 0.3, 0.0, 1.0]])
     prior = np.array([[0, 0, 1, 1], [0, 0, 1, 1]])
     tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior=prior), float("inf"))
-    grey, alpha = ros_map_image(tree)
-    # round(255 * (1 - p)): 191.25 -> 191, 127.5 -> 128, 255, 0; the massless block is unknown.
-    unknown = ROS_UNKNOWN_GREY
-    assert grey.tolist() == [[unknown, unknown, 191, 128], [unknown, unknown, 255, 0]]
-    assert alpha.tolist() == [[0, 0, 255, 255], [0, 0, 255, 255]]
+    pixels = ros_map_image(tree)
+    # Raw mode: occupancy in whole percent (25.4 -> 25, 50, 0, 100); the massless block unknown.
+    assert ROS_RAW_UNKNOWN == 255
+    assert pixels.dtype == np.uint8
+    assert pixels.tolist() == [[255, 255, 25, 50], [255, 255, 0, 100]]
 
 
 def test_ros_export_read_back_equals_the_render(tmp_path):
@@ -135,24 +135,26 @@ def test_ros_export_read_back_equals_the_render(tmp_path):
     frame = Frame(0.05, (-3.0, 4.0), yaw=1.5, image_rows=True, shape=(37, 50))
     with StagedOutputs() as staged:
         image_path = write_ros_map(staged, tmp_path / "out.yaml", tree, frame)
-    assert image_path == tmp_path / "out.png"
+    assert image_path == tmp_path / "out.pgm"
     meta = yaml.safe_load((tmp_path / "out.yaml").read_text())
     assert meta == {
-        "image": "out.png", "mode": "scale", "resolution": 0.05, "origin": [-3.0, 4.0, 1.5],
-        "negate": 0, "occupied_thresh": 1.0, "free_thresh": 0.0,
+        "image": "out.pgm", "mode": "raw", "resolution": 0.05, "origin": [-3.0, 4.0, 1.5],
+        "negate": 0, "occupied_thresh": 0.65, "free_thresh": 0.196,
     }
-    # Independently: the PNG's grey and alpha against each cell's leaf.
+    # Independently: the PGM's bytes (P5 header, then one byte a pixel) against each cell's leaf.
     cells = tree.cell_values()[..., 1]
     unknown = np.isnan(cells)
-    with Image.open(tmp_path / "out.png") as image:
-        assert image.mode == "LA" and image.size == (50, 37)
-        pixels = np.asarray(image)
-    np.testing.assert_array_equal(pixels[..., 1], np.where(unknown, 0, 255))
-    assert np.abs(pixels[..., 0][~unknown] - 255 * (1 - cells[~unknown])).max() <= 0.5
-    # Through the ROS reader (nav2 scale semantics): p back within 1/255 quantisation.
+    data = (tmp_path / "out.pgm").read_bytes()
+    header = b"P5\n50 37\n255\n"
+    assert data.startswith(header) and len(data) == len(header) + 37 * 50
+    pixels = np.frombuffer(data[len(header):], dtype=np.uint8).reshape(37, 50)
+    np.testing.assert_array_equal(pixels[unknown], 255)
+    assert pixels[~unknown].max() <= 100
+    assert np.abs(pixels[~unknown] - 100 * cells[~unknown]).max() <= 0.5
+    # Through the ROS reader (raw semantics, as map_server): p back to whole percent.
     back = read_ros_map(tmp_path / "out.yaml")
     np.testing.assert_array_equal(back.p_x, (~unknown).astype(float))
-    assert np.abs(back.occupancy[~unknown] - cells[~unknown]).max() <= 0.5 / 255 + 1e-12
+    assert np.abs(back.occupancy[~unknown] - cells[~unknown]).max() <= 0.5 / 100 + 1e-12
     assert back.frame == frame
 
 

@@ -233,7 +233,7 @@ PRIOR_HELP = "uniform (default), gaussian:M0,M1[,M2]:VAR in cell coordinates, or
 )
 @click.option(
     "--ros-map", "ros_map_path", metavar="OUT.yaml", default=None,
-    help="Write the abstraction at full resolution as a map_server map (YAML + PNG beside it).",
+    help="Write the abstraction at full resolution as a map_server map (YAML + PGM beside it, mode raw).",
 )
 @map_read_options
 @click.option("--verbose", is_flag=True, help="Print the time spent reading, solving and writing.")

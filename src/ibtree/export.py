@@ -9,7 +9,7 @@ writer                     content                                         lossl
 =========================  ==============================================  ============
 :func:`abstraction_document`  leaves, metrics, map frame and leaf boxes      yes
 :func:`geojson_document`   one Polygon per leaf (2-D), map-frame metres     the boxes
-:func:`write_ros_map`      full-resolution map_server map (YAML + PNG)      p to 1/255
+:func:`write_ros_map`      full-resolution map_server map (YAML + PGM)      p to 1 %
 =========================  ==============================================  ============
 
 Maps without a metric frame (MovingAI, ``.npy``, plain images) are placed with
@@ -43,7 +43,7 @@ __all__ = [
     "json_number",
     "ABSTRACTION_FORMAT",
     "PATH_FORMAT",
-    "ROS_UNKNOWN_GREY",
+    "ROS_RAW_UNKNOWN",
 ]
 
 ABSTRACTION_FORMAT = "ibtree.abstraction/1"
@@ -261,12 +261,12 @@ def geojson_document(abstraction: Abstraction, frame: Frame | None = None) -> di
     }
 
 
-#: Grey value written under transparent (unknown) pixels, map_server's usual unknown grey.
-ROS_UNKNOWN_GREY = 205
+#: Pixel value of an unknown cell in a ``mode: raw`` map (int8 -1 in the OccupancyGrid).
+ROS_RAW_UNKNOWN = 255
 
 
-def ros_map_image(abstraction: Abstraction, frame: Frame | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Full-resolution map_server pixels of a 2-D binary abstraction.
+def ros_map_image(abstraction: Abstraction, frame: Frame | None = None) -> np.ndarray:
+    """Full-resolution ``mode: raw`` map_server pixels of a 2-D binary abstraction.
 
     Parameters
     ----------
@@ -277,18 +277,17 @@ def ros_map_image(abstraction: Abstraction, frame: Frame | None = None) -> tuple
 
     Returns
     -------
-    grey, alpha : ndarray of uint8, shape (height, width)
-        Image order (row 0 = top). ``grey = round(255 * (1 - p(y=1|t)))`` of every cell's
-        leaf (``negate: 0``); cells of leaves with ``p(t) = 0`` get ``alpha = 0``
-        (transparent = unknown in nav2's scale mode) over grey 205, all others 255.
+    pixels : ndarray of uint8, shape (height, width)
+        Image order (row 0 = top). Each cell holds its leaf's occupancy in percent,
+        ``round(100 * p(y=1|t))`` (0 to 100), the value an OccupancyGrid message carries;
+        cells of leaves with ``p(t) = 0`` hold 255 (unknown, -1 in the message).
 
     Examples
     --------
     >>> import ibtree
     >>> tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy([[0.0, 0.5, 1.0]]), 10)
-    >>> grey, alpha = ros_map_image(tree)
-    >>> grey.tolist(), alpha.tolist()
-    ([[255, 128, 0]], [[255, 255, 255]])
+    >>> ros_map_image(tree).tolist()
+    [[0, 50, 100]]
     """
     _require_2d(abstraction, "a ROS map")
     if abstraction.p_y_given_t.shape[1] != 2:
@@ -297,36 +296,37 @@ def ros_map_image(abstraction: Abstraction, frame: Frame | None = None) -> tuple
         )
     occupied = abstraction.p_y_given_t[:, 1]
     unknown = np.isnan(occupied)
-    leaf_grey = np.where(unknown, ROS_UNKNOWN_GREY, np.rint(255.0 * (1.0 - np.where(unknown, 0.0, occupied))))
-    leaf_grey = np.clip(leaf_grey, 0, 255).astype(np.uint8)
-    leaf_alpha = np.where(unknown, 0, 255).astype(np.uint8)
+    percent = np.rint(100.0 * np.where(unknown, 0.0, occupied))
+    leaf_pixels = np.where(unknown, ROS_RAW_UNKNOWN, np.clip(percent, 0, 100)).astype(np.uint8)
     codes = abstraction.encoder
     if frame is not None and not frame.image_rows:
         codes = codes.T[::-1]  # array axes (x, y) -> image rows from the top, columns along x
-    return leaf_grey[codes], leaf_alpha[codes]
+    return leaf_pixels[codes]
 
 
 def write_ros_map(staged: "StagedOutputs", target, abstraction: Abstraction, frame: Frame | None = None) -> Path:
-    """Stage a map_server map: ``target`` (YAML) and a PNG of the same stem beside it.
+    """Stage a map_server map: ``target`` (YAML) and a PGM of the same stem beside it.
 
-    The YAML says ``mode: scale``, ``negate: 0``, ``free_thresh: 0.0`` and
-    ``occupied_thresh: 1.0``, so that nav2's map_server reads every pixel back as
-    ``p(y=1|x) = 1 - v / 255``: the map means what the render shows, to 1/255 (nav2's
-    message rounds it to whole percent). Unknown leaves (``p(t) = 0``) are transparent,
-    scale mode's only way of saying unknown, which is why the image is a PNG (grey + alpha)
-    and not a PGM: PGM has no alpha, and trinary mode would throw away every value between
-    free and occupied. Without a frame the map gets resolution 1 and origin ``[0, 0, 0]``.
+    The map is written in ``mode: raw`` (ROS 1 map_server and nav2 alike): every pixel is
+    the cell's occupancy in percent (:func:`ros_map_image`), 255 for unknown, which is
+    exactly what map_server puts in its OccupancyGrid message. So nothing is lost that the
+    message could hold: ``p(y=1|t)`` to whole percent (the message's own precision) and the
+    unknown leaves (``p(t) = 0``), which trinary mode would merge with free or occupied
+    space and scale mode can only mark with an alpha channel that PGM does not have.
+    ``negate`` and the thresholds are written because map_server requires them; raw mode
+    ignores them. Viewed as a picture the PGM is dark (0 to 100 of 255). Without a frame the
+    map gets resolution 1 and origin ``[0, 0, 0]``.
 
     Parameters
     ----------
     staged : StagedOutputs
-        Both files are staged here (written only when the whole batch succeeds).
+        The output set the YAML and PGM join.
     target : str or Path
-        The ``.yaml`` (or ``.yml``) file; the image is ``target`` with suffix ``.png``.
+        The ``.yaml`` (or ``.yml``) file; the PGM goes beside it with the same stem.
     abstraction : Abstraction
-        2-D, K = 2 (see :func:`ros_map_image`).
+        A 2-D binary (K = 2) abstraction.
     frame : Frame, optional
-        The input's map frame (2-D); default :func:`cell_frame`.
+        The map frame (resolution, origin, yaw) of the input map.
 
     Returns
     -------
@@ -336,26 +336,25 @@ def write_ros_map(staged: "StagedOutputs", target, abstraction: Abstraction, fra
     target = Path(target)
     if target.suffix.lower() not in (".yaml", ".yml"):
         raise InputError(f"{target}: a ROS map is written as a .yaml file (its image goes beside it)")
-    grey, alpha = ros_map_image(abstraction, frame)
+    pixels = ros_map_image(abstraction, frame)
     if frame is None:
         frame = cell_frame(abstraction.shape)
     if len(frame.origin) != 2:
         raise InputError(f"frame: a ROS map needs a 2-D frame, got {len(frame.origin)}-D")
-    image_target = target.with_suffix(".png")
+    image_target = target.with_suffix(".pgm")
     origin = [float(frame.origin[0]), float(frame.origin[1]), float(frame.yaw)]
     text = (
         f"image: {image_target.name}\n"
-        "mode: scale\n"
+        "mode: raw\n"
         f"resolution: {float(frame.resolution)!r}\n"
         f"origin: [{origin[0]!r}, {origin[1]!r}, {origin[2]!r}]\n"
         "negate: 0\n"
-        "occupied_thresh: 1.0\n"
-        "free_thresh: 0.0\n"
+        "occupied_thresh: 0.65\n"
+        "free_thresh: 0.196\n"
     )
     from PIL import Image
 
-    pixels = np.stack([grey, alpha], axis=-1)
-    Image.fromarray(pixels).save(staged.path_for(image_target), format="PNG", compress_level=_PNG_COMPRESSION)
+    Image.fromarray(pixels).save(staged.path_for(image_target), format="PPM")
     staged.path_for(target).write_text(text, encoding="utf-8")
     return image_target
 
