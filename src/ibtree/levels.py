@@ -14,8 +14,10 @@ and every measure of a pruned tree is a sum of ``a`` and ``b`` over its interior
 (eq. lagrangianNodeDeltaL). See ``DESIGN.md`` section 2.
 
 Each level is obtained from the one below by summing the 2**d children of every node, one
-axis at a time (strided adds over whole arrays, no per-node Python objects). The cell level
-is processed in slabs along axis 0 so that the temporaries stay small and in cache.
+axis at a time (strided adds over whole arrays, no per-node Python objects). Every level is
+processed in slabs of whole rows along axis 0, so that the temporaries stay small (in cache,
+and reused by the allocator) however large the map; the cells' own ``F`` and ``G`` are never
+stored.
 """
 
 from __future__ import annotations
