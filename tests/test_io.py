@@ -10,6 +10,7 @@ import yaml
 from PIL import Image
 
 from ibtree.errors import InputError
+import ibtree
 from ibtree.io import Frame, read_map, read_movingai, read_octomap, read_ros_map
 
 # CI runs a fresh clone with a copy of shared/ beside the repository.
@@ -363,6 +364,20 @@ def test_real_octomap_finest_grid_equals_the_file_decoded_by_hand(geb079_by_hand
     # Keys count from the tree's minimum corner, -2**15 voxels from the origin.
     np.testing.assert_allclose(data.frame.origin, (low - 2**15) * resolution, atol=1e-9)
     np.testing.assert_allclose(data.frame.origin, (-8.0, -7.52, -0.32), atol=1e-9)  # README extent
+
+
+def test_real_octomap_solves_at_its_finest_resolution(geb079_by_hand):
+    # 487 x 187 x 39 voxels padded to 512**3: about 13 s and 3 GB here, the largest solve of
+    # the suite. The measures come out as computed from the hand-decoded voxels: occupancy is
+    # 0 or 1 on every known voxel, so I(X;Y) = H(Y) = h(occupied / known) and H(X) = log2(known).
+    _resolution, _leaves, _low, known, occupied = geb079_by_hand
+    tree = ibtree.q_tree_search(read_octomap(OCTOMAP).to_problem(), 100.0)
+    fraction = occupied[known].mean()
+    entropy_y = -(fraction * np.log2(fraction) + (1 - fraction) * np.log2(1 - fraction))
+    assert tree.I_XY == pytest.approx(entropy_y, rel=1e-9)
+    assert tree.H_X == pytest.approx(np.log2(known.sum()), rel=1e-12)
+    assert 1 < tree.n_leaves < known.size and 0 < tree.I_TY <= tree.I_XY + 1e-12
+    assert tree.p_t.sum() == pytest.approx(1.0, abs=1e-9)
 
 
 def test_real_octomap_coarser_depth_aggregates_voxels(geb079_by_hand):
