@@ -9,7 +9,6 @@ import stat
 import numpy as np
 import pytest
 import yaml
-from PIL import Image
 
 import ibtree
 from ibtree.errors import InputError

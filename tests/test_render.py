@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from html.parser import HTMLParser
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -174,3 +175,26 @@ def test_figures_cope_with_a_map_without_information(tmp_path):
         assert any("Greedy" in l for l in labels) and any("Q-tree" in l for l in labels), builder.__name__
         save_figure(figure, tmp_path / f"{builder.__name__}.png")
         assert_nontrivial_png(tmp_path / f"{builder.__name__}.png")
+
+
+def test_map_image_equals_the_full_resolution_tree_rendered(tmp_path):
+    """Cells coloured directly look exactly like the beta = inf tree rendered without borders
+    (an independent path: levels, search, leaves, encoder) wherever the map has mass."""
+    from ibtree.io import read_map
+    from ibtree.render import map_image
+
+    occupancy = ibtree.default_map()
+    expected = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), float("inf")).render_image(borders=False)
+    np.testing.assert_array_equal(map_image(np.stack([1 - occupancy, occupancy], axis=-1)), expected)
+    data = read_map(Path(__file__).resolve().parents[2] / "shared" / "data" / "ros" / "turtlebot3_world.yaml")
+    assert (data.p_x == 0).any()
+    expected = ibtree.q_tree_search(data.to_problem(), float("inf")).render_image(borders=False)
+    drawn = map_image(data.conditional, data.p_x)
+    known = data.p_x > 0
+    # Known cells as in the tree; unknown ones grey cell by cell (in the tree an unknown cell
+    # takes the colour of a leaf it shares with known cells of one kind).
+    np.testing.assert_array_equal(drawn[known], expected[known])
+    assert (drawn[~known] == 210).all()
+    cube = np.random.default_rng(0).choice([0.0, 0.4, 1.0], size=(6, 5, 7))
+    expected = ibtree.q_tree_search(ibtree.Problem.from_occupancy(cube), float("inf")).render_image(borders=False)
+    np.testing.assert_array_equal(map_image(np.stack([1 - cube, cube], axis=-1)), expected)

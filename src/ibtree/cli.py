@@ -16,7 +16,7 @@ import numpy as np
 
 from .errors import InputError
 from .export import StagedOutputs, geojson_document, path_document, write_abstraction, write_ros_map
-from .io import UNKNOWN_POLICIES, MapData, read_map
+from .io import UNKNOWN_POLICIES, MapData, read_array, read_map
 from .path import beta_path
 from .problem import Problem, gaussian_prior
 from .render import STYLES, format_beta, map_image, png_scale, report_file_count, report_run
@@ -141,14 +141,10 @@ def parse_prior(text: str | None, shape: tuple[int, ...]) -> np.ndarray | None:
     path = Path(text)
     if path.suffix.lower() != ".npy":
         raise InputError(f"--prior: expected 'uniform', 'gaussian:M0,M1[,M2]:VAR' or a .npy file, got {text!r}")
-    if not path.is_file():
-        raise InputError(f"--prior: {path}: no such file")
     try:
-        prior = np.load(path, allow_pickle=False)
-    except (ValueError, OSError, EOFError) as error:
-        raise InputError(f"--prior: {path}: cannot read .npy file ({str(error).splitlines()[0]})") from None
-    if prior.dtype == object or not np.issubdtype(prior.dtype, np.number):
-        raise InputError(f"--prior: {path}: not a numeric array (dtype {prior.dtype})")
+        prior = read_array(path)
+    except InputError as error:
+        raise InputError(f"--prior: {error}") from None
     if prior.shape != tuple(shape):
         raise InputError(f"--prior: {path}: shape {prior.shape} does not match the map's {tuple(shape)}")
     return prior
@@ -384,7 +380,7 @@ def demo(out_dir) -> None:
         f"Greedy and Q-tree search are run at {betas.size} betas for each prior. Coordinates are "
         "cell indices in array axis order: (row, column), row 0 at the top."
     )
-    _sweep_report(out_dir, specs, betas, map_rgb=map_image(uniform_problem),
+    _sweep_report(out_dir, specs, betas, map_rgb=map_image(np.stack([1.0 - occupancy, occupancy], axis=-1)),
                   title="ibtree demo: the numerical example of Q-Search Trees", intro=intro)
 
 
@@ -422,7 +418,7 @@ def sweep(map_path, prior_text, betas_text, render_text, out_dir, unknown, depth
         f"Greedy and Q-tree search on {data.source} ({'x'.join(map(str, problem.shape))} cells) at "
         f"{betas.size} betas, p(x) = {label}. Coordinates are cell indices in array axis order."
     )
-    _sweep_report(out_dir, specs, betas, map_rgb=map_image(data.to_problem(None)),
+    _sweep_report(out_dir, specs, betas, map_rgb=map_image(data.conditional, data.p_x),
                   title=f"ibtree sweep: {Path(map_path).name}", intro=intro)
 
 

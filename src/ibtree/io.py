@@ -51,6 +51,7 @@ __all__ = [
     "MapData",
     "Frame",
     "read_map",
+    "read_array",
     "read_npy",
     "read_npz",
     "read_image",
@@ -186,6 +187,13 @@ class MapData:
             return tuple(self.occupancy.shape)
         return tuple(self.p_y_given_x.shape[:-1])
 
+    @property
+    def conditional(self) -> np.ndarray:
+        """``p(y|x)`` of every cell, shape ``(*grid, K)`` (``[1 - p, p]`` for binary maps)."""
+        if self.p_y_given_x is not None:
+            return self.p_y_given_x
+        return np.stack([1.0 - self.occupancy, self.occupancy], axis=-1)
+
     def to_problem(self, prior=None) -> Problem:
         """Build the :class:`~ibtree.problem.Problem`.
 
@@ -215,8 +223,15 @@ class MapData:
         return Problem.from_conditional(self.p_y_given_x, prior=weights)
 
 
-def read_npy(path: Path) -> MapData:
-    """Read a ``.npy`` array of occupancy probabilities (1-3 D, values in [0, 1])."""
+def read_array(path) -> np.ndarray:
+    """Read one numeric ``.npy`` array (no pickled objects) as float64.
+
+    Raises :class:`~ibtree.errors.InputError` for a missing, corrupt or non-numeric file.
+    Used for occupancy maps and for ``--prior PRIOR.npy``.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such file")
     try:
         array = np.load(path, allow_pickle=False)
     except ValueError as error:
@@ -228,7 +243,12 @@ def read_npy(path: Path) -> MapData:
     if not isinstance(array, np.ndarray):
         raise InputError(f"{path}: not a .npy array")
     _check_numeric(array, path)
-    return MapData(occupancy=np.asarray(array, dtype=np.float64), source=str(path))
+    return np.asarray(array, dtype=np.float64)
+
+
+def read_npy(path: Path) -> MapData:
+    """Read a ``.npy`` array of occupancy probabilities (1-3 D, values in [0, 1])."""
+    return MapData(occupancy=read_array(path), source=str(path))
 
 
 def read_npz(path: Path) -> MapData:

@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .abstraction import _leaf_colours
 from .export import StagedOutputs
 from .levels import Levels
 from .problem import Problem
-from .search import q_tree_search
 from .sweep import StepCurve, Sweep, exact_curves, sweep_betas, write_sweep_csv
 
 __all__ = [
@@ -194,7 +194,7 @@ def map_figure(rgb: np.ndarray, *, prior: np.ndarray | None = None, mean: Sequen
     ----------
     rgb : ndarray of uint8, shape (rows, columns, 3)
         The map's cells coloured like the renderings (white free, red occupied), e.g.
-        ``q_tree_search(problem, inf).render_image(borders=False)``.
+        :func:`map_image` of its ``p(y|x)``.
     prior : ndarray, shape (rows, columns), optional
         ``p(x)``: each cell is shaded black in proportion to ``p(x) / max p(x)``.
     mean : (row, column), optional
@@ -388,15 +388,38 @@ def png_scale(shape: tuple[int, ...]) -> int:
     return max(1, 512 // longest)
 
 
-def map_image(problem: Problem | Levels) -> np.ndarray:
-    """The map's cell colours for :func:`map_figure`: the full-resolution tree, no borders.
+def map_image(p_y_given_x: np.ndarray, p_x: np.ndarray | None = None) -> np.ndarray:
+    """The map's cell colours for :func:`map_figure`, as the renderings colour leaves.
+
+    Each cell is coloured directly from its own ``p(y|x)`` (no search: the full-resolution
+    tree of a map has the same colours), so drawing the map costs one pass over the cells.
+
+    Parameters
+    ----------
+    p_y_given_x : ndarray, shape (*grid, K)
+        The map's class distributions (``MapData.conditional``).
+    p_x : ndarray, shape grid, optional
+        The map's own weights: cells with ``p(x) = 0`` (unknown space) are light grey, as
+        leaves without mass are in the renderings.
 
     Returns
     -------
     rgb : ndarray of uint8, shape (rows, columns, 3)
-        As :meth:`~ibtree.abstraction.Abstraction.render_image` draws it (scale 1).
+        The plane :meth:`~ibtree.abstraction.Abstraction.render_image` draws (a 1-D grid as
+        one row, a 3-D grid's middle slice), at scale 1 without borders.
+
+    Examples
+    --------
+    >>> map_image(np.array([[1.0, 0.0], [0.0, 1.0]]), p_x=np.array([1.0, 0.0])).tolist()
+    [[[255, 255, 255], [210, 210, 210]]]
     """
-    return q_tree_search(problem, math.inf).render_image(borders=False)
+    conditional = np.asarray(p_y_given_x, dtype=np.float64)
+    grid = conditional.shape[:-1]
+    cells = conditional.reshape(-1, conditional.shape[-1])
+    if p_x is not None:
+        cells = np.where((np.asarray(p_x).reshape(-1) > 0)[:, None], cells, np.nan)
+    plane = _image_plane(np.arange(cells.shape[0]).reshape(grid))
+    return _leaf_colours(cells[plane.reshape(-1)]).reshape(plane.shape + (3,))
 
 
 def report_file_count(runs: Sequence[ReportRun]) -> int:
