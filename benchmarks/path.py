@@ -48,8 +48,11 @@ def measure(side: int, repeats: int) -> dict:
 
     import ibtree
 
-    # Warm-up: compile the Numba kernels (excluded from every timing).
+    # Warm-up: load Numba and compile its kernels (excluded from every timing); a map of
+    # 2**18 cells or more takes the fused level pass and the compiled Q pass too.
+    ibtree.kernels.compiled()
     ibtree.beta_path(ibtree.Problem.from_occupancy(np.random.default_rng(1).random((8, 7))))
+    ibtree.q_tree_search(ibtree.Problem.from_occupancy(np.random.default_rng(1).random((600, 500))), 100)
     problem = ibtree.Problem.from_occupancy(smooth_occupancy(side))
     search_times, path_times, level_times, rest_times = [], [], [], []
     rss_after_search = rss_after_path = None

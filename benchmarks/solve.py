@@ -44,6 +44,10 @@ def measure(side: int, repeats: int) -> dict:
 
     import ibtree
 
+    # A process that solves maps keeps Numba loaded: its start (about a second, even with
+    # cached machine code) is left out, and the fused level pass is used from 2**18 cells.
+    ibtree.kernels.compiled()
+
     occupancy = smooth_occupancy(side)
     joint_bytes = 2 * occupancy.size * 8
     # The floors' own input, built before the baseline so that it is not counted as the

@@ -1,10 +1,13 @@
 import sys
 from pathlib import Path
 
+import pytest
 from hypothesis import HealthCheck, settings
 
-# Make the helper modules (oracle, strategies) importable from the tests.
+# Make the helper modules (oracle, strategies, datafiles) importable from the tests.
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from datafiles import data_path  # noqa: E402
 
 # Deterministic, bounded property runs: CI must be reproducible and quick.
 settings.register_profile(
@@ -12,3 +15,11 @@ settings.register_profile(
     suppress_health_check=[HealthCheck.too_slow],
 )
 settings.load_profile("ibtree")
+
+
+@pytest.fixture
+def data_file():
+    """``data_file("ros/willow-2010-02-18-0.10.yaml")``: the path of a test map, from
+    ``tests/data`` or ``../shared/data``; the test is skipped, naming the shared data folder,
+    when neither has it (see ``tests/datafiles.py``)."""
+    return data_path

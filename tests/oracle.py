@@ -14,8 +14,14 @@ from scipy.stats import entropy
 
 
 def padded_joint(problem) -> np.ndarray:
-    """p(x, y) on the padded grid, shape (*padded, K), as a plain array."""
-    return np.array(problem.joint)
+    """p(x, y) embedded by hand in the cube of side 2**depth, shape (*padded, K): zero mass
+    outside the grid (what the tree T_W covers; built here from the problem's own unpadded
+    conditional and weight, not from ibtree's joint)."""
+    side = 1 << problem.depth
+    out = np.zeros((side,) * problem.ndim + (problem.n_classes,))
+    cells = np.moveaxis(np.asarray(problem.conditional), 0, -1) * np.asarray(problem.weight)[..., None]
+    out[tuple(slice(0, s) for s in problem.shape)] = cells
+    return out
 
 
 def measures_from_encoder(joint: np.ndarray, encoder: np.ndarray) -> tuple[float, float]:

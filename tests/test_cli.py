@@ -55,8 +55,9 @@ def test_solve_writes_json_and_png_matching_the_library(occupancy_file, tmp_path
     with Image.open(tmp_path / "t.png") as png:
         assert png.mode == "P"  # a binary map fits a palette
         image = np.asarray(png.convert("RGB"))
-    assert image.shape == (12 * (512 // 12), 10 * (512 // 12), 3)
-    np.testing.assert_array_equal(image, tree.render_image(scale=512 // 12))
+    # Default scale: the long side at least 1024 pixels, ceil(1024 / 12) = 86 per cell.
+    assert image.shape == (12 * 86, 10 * 86, 3)
+    np.testing.assert_array_equal(image, tree.render_image(scale=86))
     assert f"leaves  {tree.n_leaves} of 120 cells" in out
 
 

@@ -15,17 +15,10 @@ import ibtree
 from ibtree.cli import main
 from ibtree.io import read_map
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
-REAL_MAPS = sorted((DATA / "ros").glob("*.yaml")) + sorted((DATA / "movingai").glob("*.map"))
-OCTOMAP = DATA / "octomap" / "geb079.bt"
+from datafiles import MOVINGAI_MAPS, REPO_DATA, ROS_MAPS, data_path, movingai_map, ros_yaml
 
-
-
-def test_shared_data_is_beside_the_repository():
-    # No skip when the data is missing: every test below needs it, and a silent skip would
-    # let CI pass without running them.
-    assert DATA.is_dir(), f"shared data not found at {DATA}"
-    assert len(REAL_MAPS) == 7 + 8 and OCTOMAP.is_file()
+REAL_MAPS = [f"ros/{stem}.yaml" for stem in ROS_MAPS] + [f"movingai/{stem}.map" for stem in MOVINGAI_MAPS]
+OCTOMAP = REPO_DATA / "octomap" / "geb079.bt"
 
 
 def run(argv, capsys):
@@ -35,8 +28,9 @@ def run(argv, capsys):
     return exited.value.code, out, err
 
 
-@pytest.mark.parametrize("path", REAL_MAPS, ids=[p.name for p in REAL_MAPS])
-def test_every_real_2d_map_solves_with_every_output(path, tmp_path, capsys):
+@pytest.mark.parametrize("relative", REAL_MAPS)
+def test_every_real_2d_map_solves_with_every_output(relative, tmp_path, capsys):
+    path = data_path(relative)
     outputs = {"json": tmp_path / "t.json", "geojson": tmp_path / "t.geojson", "ros-map": tmp_path / "t.yaml", "png": tmp_path / "render.png"}
     argv = ["solve", path, "--beta", "200"] + [x for key, out in outputs.items() for x in (f"--{key}", out)]
     code, out, err = run(argv, capsys)
@@ -54,7 +48,7 @@ def test_every_real_2d_map_solves_with_every_output(path, tmp_path, capsys):
 def test_turtlebot_json_and_geojson_corners_by_hand(tmp_path, capsys):
     # turtlebot3_world: 384 x 384, resolution 0.05, origin (-10, -10): the map covers
     # [-10, 9.2] x [-10, 9.2]; the root at beta -> 0 is one leaf covering all of it.
-    path = DATA / "ros" / "turtlebot3_world.yaml"
+    path = ros_yaml("turtlebot3_world")
     code, _, err = run(["solve", path, "--beta", "1e-9", "--json", tmp_path / "t.json", "--geojson", tmp_path / "t.geojson"], capsys)
     assert code == 0, err
     document = json.loads((tmp_path / "t.json").read_text())
@@ -69,7 +63,7 @@ def test_willow_leaf_boxes_match_the_yaml_for_every_leaf(tmp_path, capsys):
     # willow: 566 wide, 608 high, resolution 0.1, origin (0, 0). A leaf (k, i, j) of a
     # depth-10 tree covers rows [i s, (i+1) s) and columns [j s, (j+1) s), s = 2**(10-k),
     # cropped to the map: x = 0.1 * column, y = 0.1 * (608 - row).
-    path = DATA / "ros" / "willow-2010-02-18-0.10.yaml"
+    path = ros_yaml("willow-2010-02-18-0.10")
     code, _, err = run(["solve", path, "--beta", "500", "--json", tmp_path / "w.json"], capsys)
     assert code == 0, err
     document = json.loads((tmp_path / "w.json").read_text())
@@ -83,15 +77,16 @@ def test_willow_leaf_boxes_match_the_yaml_for_every_leaf(tmp_path, capsys):
 
 
 def test_ros_export_of_a_real_map_reads_back_as_the_abstraction(tmp_path, capsys):
-    path = DATA / "ros" / "aws_small_house.yaml"
+    path = ros_yaml("aws_small_house")
     code, _, err = run(["solve", path, "--beta", "300", "--ros-map", tmp_path / "house.yaml"], capsys)
     assert code == 0, err
     data = read_map(path)
     tree = ibtree.q_tree_search(data.to_problem(), 300.0)
     cells = tree.cell_values()[..., 1]
-    unknown = np.isnan(cells)
-    assert unknown.any() and (~unknown).any()
+    unknown = ~data.known  # exactly the input's unknown cells, whatever the leaves
+    assert unknown.any() and (~unknown).any() and not np.isnan(cells[~unknown]).any()
     back = read_map(tmp_path / "house.yaml")
+    np.testing.assert_array_equal(back.known, data.known)
     np.testing.assert_array_equal(back.p_x, (~unknown).astype(float))
     assert np.abs(back.occupancy[~unknown] - cells[~unknown]).max() <= 0.5 / 100 + 1e-12
     assert back.frame.origin == data.frame.origin and back.frame.resolution == data.frame.resolution
@@ -104,7 +99,7 @@ def test_unknown_uncertain_changes_the_problem(tmp_path, capsys):
     # turtlebot3_world is 94 % unknown: ignored, those cells get p(x) = 0 (H(X) is the log of
     # the number of known cells); uncertain, they keep their weight with p(y=1|x) = 1/2
     # (H(X) = log2 of all 384 * 384 cells).
-    path = DATA / "ros" / "turtlebot3_world.yaml"
+    path = ros_yaml("turtlebot3_world")
     documents = {}
     for policy in ("ignore", "uncertain"):
         out = tmp_path / f"{policy}.json"
@@ -112,7 +107,7 @@ def test_unknown_uncertain_changes_the_problem(tmp_path, capsys):
         assert code == 0, err
         documents[policy] = json.loads(out.read_text())
     meta = yaml.safe_load(path.read_text())
-    with Image.open(DATA / "ros" / meta["image"]) as image:
+    with Image.open(path.parent / meta["image"]) as image:
         p = (255.0 - np.asarray(image, dtype=np.float64)) / 255.0
     known = (p > meta["occupied_thresh"]) | (p < meta["free_thresh"])
     assert 0 < known.sum() < known.size
@@ -141,13 +136,13 @@ def test_octomap_refuses_2d_only_outputs(tmp_path, capsys):
 
 
 def test_verbose_prints_the_time_split(capsys):
-    code, _, err = run(["solve", DATA / "movingai" / "arena.map", "--beta", "10", "--verbose"], capsys)
+    code, _, err = run(["solve", movingai_map("arena"), "--beta", "10", "--verbose"], capsys)
     assert code == 0
     assert err.startswith("time    read ") and " solve " in err and " write " in err
 
 
 def corrupt_inputs(folder: Path) -> dict[str, Path]:
-    ros = DATA / "ros"
+    ros = REPO_DATA / "ros"
     cases = {}
     (folder / "truncated.pgm").write_bytes((ros / "turtlebot3_world.pgm").read_bytes()[:3000])
     good = yaml.safe_load((ros / "turtlebot3_world.yaml").read_text())
@@ -202,5 +197,5 @@ def test_bad_files_give_one_line_exit_2_and_no_output(case, tmp_path, capfd):
 
 
 def test_depth_on_a_2d_map_is_refused(tmp_path, capsys):
-    code, _, err = run(["solve", DATA / "movingai" / "arena.map", "--beta", "10", "--depth", "3"], capsys)
+    code, _, err = run(["solve", movingai_map("arena"), "--beta", "10", "--depth", "3"], capsys)
     assert code == 2 and "--depth" in err

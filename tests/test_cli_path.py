@@ -1,4 +1,5 @@
-"""`ibtree solve --max-leaves / --max-bits` and `ibtree path` end to end, and their errors."""
+"""`ibtree solve --max-leaves / --max-bits / --beta-for-leaves / --beta-for-bits` and `ibtree path` end to
+end, and their errors."""
 
 from __future__ import annotations
 
@@ -49,10 +50,10 @@ def interior_at(document, beta):
 
 @pytest.mark.parametrize("algorithm", ["qtree", "greedy"])
 @pytest.mark.parametrize("max_leaves", [1, 7, 40, 150, 10_000])
-def test_solve_max_leaves_gives_the_largest_beta_within_the_budget(map_file, tmp_path, capsys, algorithm, max_leaves):
+def test_solve_beta_for_leaves_gives_the_largest_beta_within_the_budget(map_file, tmp_path, capsys, algorithm, max_leaves):
     path, problem = map_file
     out_json = tmp_path / "t.json"
-    code, out, err = run(["solve", path, "--max-leaves", max_leaves, "--algorithm", algorithm, "--json", out_json], capsys)
+    code, out, err = run(["solve", path, "--beta-for-leaves", max_leaves, "--algorithm", algorithm, "--json", out_json], capsys)
     assert code == 0 and err == ""
     document = strict_json(out_json)
     assert document["format"] == "ibtree.abstraction/1" and document["algorithm"] == algorithm
@@ -68,10 +69,10 @@ def test_solve_max_leaves_gives_the_largest_beta_within_the_budget(map_file, tmp
 
 
 @pytest.mark.parametrize("max_bits", ["0", "1.5", "4", "inf"])
-def test_solve_max_bits_gives_the_largest_beta_within_the_budget(map_file, tmp_path, capsys, max_bits):
+def test_solve_beta_for_bits_gives_the_largest_beta_within_the_budget(map_file, tmp_path, capsys, max_bits):
     path, problem = map_file
     out_json = tmp_path / "t.json"
-    code, _out, err = run(["solve", path, "--max-bits", max_bits, "--json", out_json], capsys)
+    code, _out, err = run(["solve", path, "--beta-for-bits", max_bits, "--json", out_json], capsys)
     assert code == 0 and err == ""
     document = strict_json(out_json)
     assert document["metrics"]["I_TX"] <= float(max_bits) + 1e-12
@@ -85,7 +86,9 @@ def test_solve_max_bits_gives_the_largest_beta_within_the_budget(map_file, tmp_p
 @pytest.mark.parametrize(
     "options, message",
     [
-        (["--beta", "10", "--max-leaves", "5"], "exactly one of --beta, --max-leaves, --max-bits"),
+        (["--beta", "10", "--max-leaves", "5"],
+         "exactly one of --beta, --max-leaves, --max-bits, --beta-for-leaves, --beta-for-bits"),
+        (["--max-leaves", "5", "--beta-for-leaves", "5"], "exactly one of"),
         (["--max-leaves", "5", "--max-bits", "2"], "exactly one of"),
         ([], "exactly one of"),
         (["--max-leaves", "0"], "--max-leaves: expected an integer >= 1"),
@@ -94,6 +97,11 @@ def test_solve_max_bits_gives_the_largest_beta_within_the_budget(map_file, tmp_p
         (["--max-bits", "-1"], "--max-bits: expected a number of bits >= 0"),
         (["--max-bits", "nan"], "--max-bits: expected a number of bits >= 0"),
         (["--max-bits", "lots"], "--max-bits: expected a number of bits >= 0"),
+        (["--beta-for-leaves", "0"], "--beta-for-leaves: expected an integer >= 1"),
+        (["--beta-for-bits", "-2"], "--beta-for-bits: expected a number of bits >= 0"),
+        (["--max-leaves", "5", "--exact"], "--exact: only with --max-bits"),
+        (["--beta", "5", "--exact"], "--exact: only with --max-bits"),
+        (["--max-leaves", "5", "--algorithm", "greedy"], "--algorithm: not with --max-leaves"),
     ],
 )
 def test_solve_budget_errors_are_one_line_with_status_2_and_no_file(map_file, tmp_path, capsys, options, message):
@@ -105,6 +113,40 @@ def test_solve_budget_errors_are_one_line_with_status_2_and_no_file(map_file, tm
     assert not out_json.exists()
 
 
+@pytest.mark.parametrize("max_leaves", [1, 5, 40, 10_000])
+def test_solve_max_leaves_gives_the_best_tree_within_the_budget(map_file, tmp_path, capsys, max_leaves):
+    path, problem = map_file
+    out_json = tmp_path / "t.json"
+    code, out, err = run(["solve", path, "--max-leaves", max_leaves, "--json", out_json], capsys)
+    assert code == 0 and err == ""
+    document = strict_json(out_json)
+    assert document["algorithm"] == "budget" and document["beta"] is None
+    assert "upper_bound" not in document["metrics"] and "gap" not in document["metrics"]
+    assert document["metrics"]["n_leaves"] == len(document["leaves"]) <= max_leaves
+    # Never worse than the beta-path's tree within the same budget.
+    on_path = ibtree.beta_path(problem).with_max_leaves(max_leaves)
+    assert document["metrics"]["I_TY"] >= on_path.I_TY - 1e-12
+    assert "best tree within a budget (no beta)" in out and f"at most {max_leaves} leaves: optimal" in out
+
+
+@pytest.mark.parametrize("exact", [False, True])
+@pytest.mark.parametrize("max_bits", ["0", "2.5", "6", "inf"])
+def test_solve_max_bits_writes_the_bound_and_the_gap(map_file, tmp_path, capsys, max_bits, exact):
+    path, problem = map_file
+    out_json = tmp_path / "t.json"
+    code, out, err = run(["solve", path, "--max-bits", max_bits, "--json", out_json] + ["--exact"] * exact, capsys)
+    assert code == 0 and err == ""
+    document = strict_json(out_json)
+    metrics = document["metrics"]
+    assert document["beta"] is None and metrics["I_TX"] <= float(max_bits) + 1e-9
+    assert metrics["upper_bound"] >= metrics["I_TY"] and metrics["gap"] == pytest.approx(
+        metrics["upper_bound"] - metrics["I_TY"], abs=1e-15)
+    if exact:
+        assert metrics["gap"] == 0 and "HiGHS MILP), optimal" in out
+    on_path = ibtree.beta_path(problem).with_max_bits(float(max_bits))
+    assert metrics["I_TY"] >= on_path.I_TY - 1e-12 and f"I(T;X) <= {float(max_bits):g} bits" in out
+
+
 @pytest.mark.parametrize("algorithm", ["qtree", "greedy"])
 def test_path_writes_every_node_and_breakpoint(map_file, tmp_path, capsys, algorithm):
     path, problem = map_file
@@ -114,8 +156,9 @@ def test_path_writes_every_node_and_breakpoint(map_file, tmp_path, capsys, algor
     document = strict_json(out_json)
     assert document["format"] == "ibtree.path/1" and document["algorithm"] == algorithm
     assert document["shape"] == [14, 20] and document["depth"] == 5
-    # Every interior node of T_W, once: 1 + 4 + 16 + 64 + 256 of them.
-    assert len(document["nodes"]) == len({tuple(row[:-1]) for row in document["nodes"]}) == 341
+    # Every interior node of T_W meeting the 14 x 20 grid, once: ceil(14 / 2**(5-k)) *
+    # ceil(20 / 2**(5-k)) at level k = 0 .. 4, i.e. 1 + 2 + 6 + 20 + 70.
+    assert len(document["nodes"]) == len({tuple(row[:-1]) for row in document["nodes"]}) == 99
     breakpoints = document["breakpoints"]
     assert breakpoints and [row[0] for row in breakpoints] == sorted(row[0] for row in breakpoints)
     # The JSON alone reproduces the direct search between and around the breakpoints.

@@ -16,6 +16,20 @@ import ibtree
 from ibtree.cli import main
 from ibtree.sweep import CSV_COLUMNS, PAPER_BETAS, PAPER_GAUSSIAN_COV, PAPER_GAUSSIAN_MEAN
 
+#: The demo's priors and the betas each is rendered at; the truncated Gaussian (zero beyond
+#: 3 standard deviations) is rendered at the paper's Gaussian betas.
+DEMO_RENDER_BETAS = {**PAPER_BETAS, "gaussian_truncated": PAPER_BETAS["gaussian"]}
+
+
+def demo_prior(name):
+    """The demo's p(x) of each prior, built here from the library's Gaussian."""
+    shape = ibtree.default_map().shape
+    if name == "gaussian":
+        return ibtree.gaussian_prior(shape, PAPER_GAUSSIAN_MEAN, PAPER_GAUSSIAN_COV)
+    if name == "gaussian_truncated":
+        return ibtree.gaussian_prior(shape, PAPER_GAUSSIAN_MEAN, PAPER_GAUSSIAN_COV, truncate=3)
+    return None
+
 DEMO_BETAS = 61 + 7 - 1 + 1  # grid + paper values (100 is on the grid) + inf
 
 
@@ -57,10 +71,12 @@ def demo(tmp_path_factory):
 
 
 def expected_demo_files():
-    names = {"map.png", "map_prior_gaussian.png", "sweep.csv", "report.html"}
-    for prior in ("uniform", "gaussian"):
-        names |= {f"{kind}_{prior}.png" for kind in ("cardinality", "relevant_information", "information_plane")}
-        for beta in PAPER_BETAS[prior]:
+    names = {"map.png", "map_prior_gaussian.png", "map_prior_gaussian_truncated.png", "sweep.csv", "report.html"}
+    for prior in DEMO_RENDER_BETAS:
+        names.add(f"viewer_{prior}.html")  # the interactive viewer of each prior (issue 12)
+        names |= {f"{kind}_{prior}.png"
+                  for kind in ("cardinality", "relevant_information", "information_plane", "budget")}
+        for beta in DEMO_RENDER_BETAS[prior]:
             names |= {f"render_{prior}_{algorithm}_beta{beta:g}.png" for algorithm in ("qtree", "greedy")}
     return names
 
@@ -79,7 +95,7 @@ def read_rgb(path):
 def test_demo_figures_are_nontrivial_images(demo):
     out, _stdout, _stderr = demo
     figures = [path for path in out.glob("*.png") if not path.name.startswith("render_")]
-    assert len(figures) == 8
+    assert len(figures) == 1 + 2 + 3 * 4  # the map, two priors, four figures per prior
     for path in figures:
         pixels = read_rgb(path)
         assert pixels.shape[0] >= 300 and pixels.shape[1] >= 300, path.name
@@ -87,21 +103,47 @@ def test_demo_figures_are_nontrivial_images(demo):
         assert np.unique(pixels.reshape(-1, 3), axis=0).shape[0] > 16, path.name
 
 
-@pytest.mark.parametrize("prior_name", ["uniform", "gaussian"])
+@pytest.mark.parametrize("prior_name", sorted(DEMO_RENDER_BETAS))
 def test_demo_renderings_are_the_trees_of_the_paper_betas(demo, prior_name):
     out, _stdout, _stderr = demo
     occupancy = ibtree.default_map()
-    prior = None
-    if prior_name == "gaussian":
-        prior = ibtree.gaussian_prior(occupancy.shape, PAPER_GAUSSIAN_MEAN, PAPER_GAUSSIAN_COV)
-    levels = ibtree.compute_levels(ibtree.Problem.from_occupancy(occupancy, prior=prior))
-    for beta in PAPER_BETAS[prior_name]:
+    levels = ibtree.compute_levels(ibtree.Problem.from_occupancy(occupancy, prior=demo_prior(prior_name)))
+    # The Gaussian renderings mark the mean with a cross: pixels may differ from the tree's
+    # rendering only on the row and column through the mean's cell centre (scale 4).
+    row, column = (int(4 * (m + 0.5)) for m in PAPER_GAUSSIAN_MEAN)
+    for beta in DEMO_RENDER_BETAS[prior_name]:
         for algorithm, search in (("qtree", ibtree.q_tree_search), ("greedy", ibtree.greedy_search)):
             pixels = read_rgb(out / f"render_{prior_name}_{algorithm}_beta{beta:g}.png")
             tree = search(levels, beta)
-            np.testing.assert_array_equal(pixels, tree.render_image(scale=4))
+            expected = tree.render_image(scale=4)
+            differs = (pixels != expected).any(axis=-1)
+            if prior_name == "uniform":
+                assert not differs.any()
+            else:
+                rows, columns = np.nonzero(differs)
+                assert ((rows == row) | (columns == column)).all()
+                assert (abs(rows - row) <= 8).all() and (abs(columns - column) <= 8).all()
+                assert (pixels[row, column - 8 : column + 9] == (0, 180, 255)).all()
+                assert (pixels[row - 8 : row + 9, column] == (0, 180, 255)).all()
             if algorithm == "qtree":  # Q-tree search refines at every paper beta (Greedy may not)
                 assert tree.n_leaves > 100 and np.unique(pixels.reshape(-1, 3), axis=0).shape[0] > 2
+
+
+def test_the_truncated_prior_refines_only_where_it_has_mass(demo):
+    # Zero beyond 3 standard deviations: no interior node of the truncated prior's trees lies
+    # wholly outside the disc (a node without mass has a = b = 0 and is never split), while
+    # the exact prior's tree at beta = 15000 does split such nodes.
+    occupancy = ibtree.default_map()
+    for name, expect_outside in (("gaussian_truncated", False), ("gaussian", True)):
+        prior = demo_prior(name)
+        tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior=prior), 15000)
+        disc = (np.indices(occupancy.shape) - np.array(PAPER_GAUSSIAN_MEAN)[:, None, None]) ** 2
+        inside = disc.sum(axis=0) <= 9 * PAPER_GAUSSIAN_COV
+        outside_nodes = 0
+        for level, i, j in tree.interior:
+            size = 1 << (tree.depth - level)
+            outside_nodes += not inside[i * size : (i + 1) * size, j * size : (j + 1) * size].any()
+        assert (outside_nodes > 0) == expect_outside, name
 
 
 def test_the_report_references_every_figure_and_the_csv(demo):
@@ -119,12 +161,11 @@ def test_the_demo_csv_has_every_sweep_point_and_matches_direct_searches(demo):
     out, _stdout, _stderr = demo
     header, records = read_csv(out / "sweep.csv")
     assert tuple(header) == CSV_COLUMNS
-    assert len(records) == 2 * 2 * DEMO_BETAS
+    assert len(records) == 2 * 3 * DEMO_BETAS
     occupancy = ibtree.default_map()
-    prior = ibtree.gaussian_prior(occupancy.shape, PAPER_GAUSSIAN_MEAN, PAPER_GAUSSIAN_COV)
     levels = {
-        "uniform": ibtree.compute_levels(ibtree.Problem.from_occupancy(occupancy)),
-        "gaussian": ibtree.compute_levels(ibtree.Problem.from_occupancy(occupancy, prior=prior)),
+        name: ibtree.compute_levels(ibtree.Problem.from_occupancy(occupancy, prior=demo_prior(name)))
+        for name in DEMO_RENDER_BETAS
     }
     searches = {"greedy": ibtree.greedy_search, "qtree": ibtree.q_tree_search}
     betas = set()
@@ -145,7 +186,7 @@ def test_the_demo_prints_a_summary_table_and_a_progress_bar(demo):
     for beta in ("25", "55", "200", "400", "15000"):
         assert f" {beta} " in stdout
     assert "report.html" in stdout
-    assert "sweep uniform" in stderr and "sweep gaussian" in stderr
+    assert "sweep uniform" in stderr and "sweep gaussian" in stderr and "sweep gaussian_truncated" in stderr
 
 
 @pytest.mark.parametrize("betas", ["1:10", "0:10:5", "a:b:c", "10:1:5", "1:10:0", "1:inf:5"])
@@ -178,7 +219,7 @@ def test_sweep_on_any_map_with_a_gaussian_prior(tmp_path):
     names = {path.name for path in out.iterdir()}
     assert names == {
         "map.png", "map_prior_gaussian.png", "cardinality_gaussian.png", "relevant_information_gaussian.png",
-        "information_plane_gaussian.png", "sweep.csv", "report.html",
+        "information_plane_gaussian.png", "budget_gaussian.png", "sweep.csv", "report.html",
         "render_gaussian_qtree_beta20.png", "render_gaussian_greedy_beta20.png",
         "render_gaussian_qtree_beta200.png", "render_gaussian_greedy_beta200.png",
     }

@@ -83,8 +83,8 @@ def test_geojson_polygons_tile_the_map_counter_clockwise():
         total += area
     assert total == pytest.approx(2.0 * 1.0)  # 4 x 2 cells of 0.5 m
     assert features[0]["geometry"]["coordinates"] == [[[10.0, -1.0], [11.0, -1.0], [11.0, 0.0], [10.0, 0.0], [10.0, -1.0]]]
-    assert features[0]["properties"] == {"level": 1, "p_occupied": 0.0, "p_t": 0.5}
-    assert features[1]["properties"] == {"level": 2, "p_occupied": 1.0, "p_t": 0.125}
+    assert features[0]["properties"] == {"level": 1, "p_occupied": 0.0, "p_t": 0.5, "known_fraction": 1.0, "unknown": False}
+    assert features[1]["properties"] == {"level": 2, "p_occupied": 1.0, "p_t": 0.125, "known_fraction": 1.0, "unknown": False}
     assert document["ibtree"]["units"] == "m"
 
 
@@ -98,11 +98,31 @@ def test_geojson_without_frame_uses_upright_unit_cells():
 
 def test_geojson_unknown_leaves_have_null_p_occupied():
     # The left 2 x 2 block has no mass; the right one is informative, so the root splits.
-    problem = ibtree.Problem.from_occupancy([[0.3, 0.3, 0.0, 1.0], [0.3, 0.3, 1.0, 0.0]], prior=[[0, 0, 1, 1], [0, 0, 1, 1]])
-    tree = ibtree.q_tree_search(problem, float("inf"))
+    occupancy = [[0.3, 0.3, 0.0, 1.0], [0.3, 0.1, 1.0, 0.0]]
+    prior = [[0, 0, 1, 1], [0, 0, 1, 1]]
+    known = np.array(prior, dtype=bool)
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior=prior, known=known), float("inf"))
     properties = [f["properties"] for f in geojson_document(tree)["features"]]
-    assert properties[0] == {"level": 1, "p_occupied": None, "p_t": 0.0}
-    assert properties[1] == {"level": 2, "p_occupied": 0.0, "p_t": 0.25}
+    assert properties[0] == {"level": 1, "p_occupied": None, "p_t": 0.0, "known_fraction": 0.0, "unknown": True}
+    assert properties[1] == {"level": 2, "p_occupied": 0.0, "p_t": 0.25, "known_fraction": 1.0, "unknown": False}
+    # Known but weightless (the prior's zeros): still known, shown as the mean of its cells,
+    # (0.3 + 0.3 + 0.3 + 0.1) / 4 = 0.25.
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior=prior), float("inf"))
+    properties = [f["properties"] for f in geojson_document(tree)["features"]]
+    assert properties[0].pop("p_occupied") == pytest.approx(0.25, abs=1e-15)
+    assert properties[0] == {"level": 1, "p_t": 0.0, "known_fraction": 1.0, "unknown": False}
+
+
+def test_geojson_known_fraction_counts_the_unknown_cells_of_a_leaf():
+    # Unknown cells that keep their weight (policy "uncertain"): a leaf mixes both kinds.
+    occupancy = np.full((4, 4), 0.5)
+    known = np.ones((4, 4), dtype=bool)
+    known[0, :3] = False  # 3 of the top-left block's 4 cells... and one of the top-right's
+    known[1, 0] = False
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, known=known), float("inf"))
+    assert tree.n_leaves == 1  # a constant map: the root alone
+    (feature,) = geojson_document(tree)["features"]
+    assert feature["properties"]["known_fraction"] == 12 / 16 and feature["properties"]["unknown"] is False
 
 
 def test_geojson_and_ros_map_refuse_3d():
@@ -117,19 +137,35 @@ def test_geojson_and_ros_map_refuse_3d():
 def test_ros_map_pixels_by_hand():
     occupancy = np.array([[0.3, 0.3, 0.254, 0.5], [0.3, 0.3, 0.0, 1.0]])
     prior = np.array([[0, 0, 1, 1], [0, 0, 1, 1]])
-    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior=prior), float("inf"))
+    known = prior > 0
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior=prior, known=known), float("inf"))
     pixels = ros_map_image(tree)
-    # Raw mode: occupancy in whole percent (25.4 -> 25, 50, 0, 100); the massless block unknown.
+    # Raw mode: occupancy in whole percent (25.4 -> 25, 50, 0, 100); the unknown block 255.
     assert ROS_RAW_UNKNOWN == 255
     assert pixels.dtype == np.uint8
     assert pixels.tolist() == [[255, 255, 25, 50], [255, 255, 0, 100]]
+    # The same weights on known cells: the weightless block is known, 30 %, never 255.
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior=prior), float("inf"))
+    assert ros_map_image(tree).tolist() == [[30, 30, 25, 50], [30, 30, 0, 100]]
+
+
+def test_ros_map_unknown_cells_inside_a_known_leaf_stay_unknown():
+    # Policy "uncertain": unknown cells keep weight and p = 1/2, so they share leaves with
+    # known cells of p = 1/2; the export still marks exactly them, cell by cell.
+    occupancy = np.full((4, 4), 0.5)
+    occupancy[:, 2:] = [[0.0, 1.0]] * 4
+    known = np.ones((4, 4), dtype=bool)
+    known[0, 0] = known[3, 1] = False
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, known=known), float("inf"))
+    pixels = ros_map_image(tree)
+    assert pixels.tolist() == [[255, 50, 0, 100], [50, 50, 0, 100], [50, 50, 0, 100], [50, 255, 0, 100]]
 
 
 def test_ros_export_read_back_equals_the_render(tmp_path):
     rng = np.random.default_rng(5)
     occupancy = rng.random((37, 50)) ** 3
-    prior = (rng.random((37, 50)) > 0.2).astype(float)
-    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior=prior), 300.0)
+    known = rng.random((37, 50)) > 0.2
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior=known.astype(float), known=known), 300.0)
     assert 1 < tree.n_leaves < 37 * 50
     frame = Frame(0.05, (-3.0, 4.0), yaw=1.5, image_rows=True, shape=(37, 50))
     with StagedOutputs() as staged:
@@ -142,7 +178,8 @@ def test_ros_export_read_back_equals_the_render(tmp_path):
     }
     # Independently: the PGM's bytes (P5 header, then one byte a pixel) against each cell's leaf.
     cells = tree.cell_values()[..., 1]
-    unknown = np.isnan(cells)
+    unknown = ~known
+    assert not np.isnan(cells[known]).any()  # every known cell has weight: its leaf has mass
     data = (tmp_path / "out.pgm").read_bytes()
     header = b"P5\n50 37\n255\n"
     assert data.startswith(header) and len(data) == len(header) + 37 * 50

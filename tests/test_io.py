@@ -13,39 +13,26 @@ from ibtree.errors import InputError
 import ibtree
 from ibtree.io import Frame, read_map, read_movingai, read_octomap, read_ros_map
 
-# CI runs a fresh clone with a copy of shared/ beside the repository.
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
-ROS_MAPS = sorted((DATA / "ros").glob("*.yaml"))
-MOVINGAI_MAPS = sorted((DATA / "movingai").glob("*.map"))
-OCTOMAP = DATA / "octomap" / "geb079.bt"
+from decoders import read_pgm_by_hand
+from datafiles import MOVINGAI_MAPS, REPO_DATA, ROS_MAPS, SHARED_DATA, movingai_map, ros_yaml
+
+# The permissively licensed maps are in the repository (tests/data); the GPL ones only in the
+# shared data folder, and their tests skip (naming that folder) when it is absent.
+OCTOMAP = REPO_DATA / "octomap" / "geb079.bt"
+COPIED_ROS_MAPS = [stem for stem in ROS_MAPS if stem != "f1tenth_spa"]
 
 
-def test_shared_data_is_beside_the_repository():
-    # No skips on missing data: the real-map tests below are parametrised over these lists,
-    # and an empty list (or a skip) would let CI pass without reading a single real map.
-    assert DATA.is_dir(), f"shared data not found at {DATA}"
-    assert len(ROS_MAPS) == 7 and len(MOVINGAI_MAPS) == 8 and OCTOMAP.is_file()
-
-
-def read_pgm_by_hand(path: Path) -> np.ndarray:
-    """Parse a binary P5 PGM (maxval 255) without any imaging library."""
-    data = path.read_bytes()
-    tokens, position = [], 0
-    while len(tokens) < 4:
-        while data[position : position + 1].isspace():
-            position += 1
-        if data[position : position + 1] == b"#":
-            position = data.index(b"\n", position) + 1
-            continue
-        end = position
-        while not data[end : end + 1].isspace():
-            end += 1
-        tokens.append(data[position:end])
-        position = end
-    position += 1  # the single whitespace byte after maxval
-    magic, width, height, maxval = tokens[0], int(tokens[1]), int(tokens[2]), int(tokens[3])
-    assert magic == b"P5" and maxval == 255
-    return np.frombuffer(data, dtype=np.uint8, count=width * height, offset=position).reshape(height, width)
+def test_repository_data_holds_the_permissive_maps_unchanged():
+    # A fresh clone has no ../shared: these files must be in the repository, and (where the
+    # shared folder exists) byte-identical to it.
+    relatives = [f"ros/{stem}.{ext}" for stem in COPIED_ROS_MAPS for ext in ("yaml", "pgm")]
+    relatives.append("octomap/geb079.bt")
+    for relative in relatives:
+        assert (REPO_DATA / relative).is_file(), relative
+        if SHARED_DATA.is_dir():
+            assert (REPO_DATA / relative).read_bytes() == (SHARED_DATA / relative).read_bytes(), relative
+    assert not (REPO_DATA / "ros" / "f1tenth_spa.pgm").exists()  # GPL-3.0: not copied
+    assert not (REPO_DATA / "movingai").exists()  # GPL-2.0: not copied
 
 
 def write_ros(folder: Path, pixels, *, name="m", image_mode=None, **fields) -> Path:
@@ -69,8 +56,9 @@ def write_ros(folder: Path, pixels, *, name="m", image_mode=None, **fields) -> P
 
 
 # -- ROS: real maps -------------------------------------------------------------------------
-@pytest.mark.parametrize("path", ROS_MAPS, ids=[p.stem for p in ROS_MAPS])
-def test_every_real_ros_map_matches_its_pgm_decoded_by_hand(path):
+@pytest.mark.parametrize("stem", ROS_MAPS)
+def test_every_real_ros_map_matches_its_pgm_decoded_by_hand(stem):
+    path = ros_yaml(stem)
     meta = yaml.safe_load(path.read_text())
     pixels = read_pgm_by_hand(path.parent / meta["image"]).astype(np.float64)
     p = (255.0 - pixels) / 255.0
@@ -90,21 +78,23 @@ def test_every_real_ros_map_matches_its_pgm_decoded_by_hand(path):
     assert data.frame.image_rows and data.frame.shape == pixels.shape
 
 
-def test_real_ros_percentages_are_those_of_the_data_readme():
+@pytest.mark.parametrize(
+    "name, expected",
+    [("turtlebot3_world", (0.5, 5.4, 94.1)), ("nav2_depot", (3.2, 96.8, 0.0)), ("f1tenth_spa", (0.9, 99.0, 0.1))],
+)
+def test_real_ros_percentages_are_those_of_the_data_readme(name, expected):
     # (occupied, free, unknown) % from shared/data/README.md.
-    table = {"turtlebot3_world": (0.5, 5.4, 94.1), "nav2_depot": (3.2, 96.8, 0.0), "f1tenth_spa": (0.9, 99.0, 0.1)}
-    for name, expected in table.items():
-        data = read_map(DATA / "ros" / f"{name}.yaml")
-        known = np.ones(data.shape) if data.p_x is None else data.p_x
-        occupied = ((data.occupancy == 1) & (known > 0)).mean() * 100
-        free = ((data.occupancy == 0) & (known > 0)).mean() * 100
-        unknown = (known == 0).mean() * 100
-        assert np.allclose((occupied, free, unknown), expected, atol=0.051), name
+    data = read_map(ros_yaml(name))
+    known = np.ones(data.shape) if data.p_x is None else data.p_x
+    occupied = ((data.occupancy == 1) & (known > 0)).mean() * 100
+    free = ((data.occupancy == 0) & (known > 0)).mean() * 100
+    unknown = (known == 0).mean() * 100
+    assert np.allclose((occupied, free, unknown), expected, atol=0.051), name
 
 
 def test_real_turtlebot_corners_in_the_map_frame_by_hand():
     # resolution 0.05, origin (-10, -10), 384 x 384: the map spans [-10, 9.2] on both axes.
-    frame = read_map(DATA / "ros" / "turtlebot3_world.yaml").frame
+    frame = read_map(ros_yaml("turtlebot3_world")).frame
     lower, upper = frame.boxes([[0, 0], [383, 0], [383, 383], [0, 0]], [[1, 1], [384, 1], [384, 384], [384, 384]])
     np.testing.assert_allclose(lower, [[-10.0, 9.15], [-10.0, -10.0], [9.15, -10.0], [-10.0, -10.0]], atol=1e-9)
     np.testing.assert_allclose(upper, [[-9.95, 9.2], [-9.95, -9.95], [9.2, -9.95], [9.2, 9.2]], atol=1e-9)
@@ -113,7 +103,7 @@ def test_real_turtlebot_corners_in_the_map_frame_by_hand():
 def test_real_depot_is_not_square_and_keeps_width_along_x():
     # 604 wide, 307 high, resolution 0.05, origin (0, 0): the top-right cell is
     # x in [30.15, 30.2], y in [15.3, 15.35].
-    data = read_map(DATA / "ros" / "nav2_depot.yaml")
+    data = read_map(ros_yaml("nav2_depot"))
     assert data.shape == (307, 604)
     lower, upper = data.frame.boxes([[0, 603]], [[1, 604]])
     np.testing.assert_allclose(lower, [[30.15, 15.3]], atol=1e-9)
@@ -121,7 +111,7 @@ def test_real_depot_is_not_square_and_keeps_width_along_x():
 
 
 def test_real_stata_yaw_is_kept_but_not_applied():
-    frame = read_map(DATA / "ros" / "mit_stata_basement.yaml").frame
+    frame = read_map(ros_yaml("mit_stata_basement")).frame
     assert frame.yaw == 3.14
     assert frame.to_document()["origin"] == [25.9, 48.5, 3.14]
     lower, _upper = frame.boxes([[1299, 0]], [[1300, 1]])  # bottom-left pixel sits at the origin
@@ -245,7 +235,7 @@ def test_ros_malformed_yaml(tmp_path):
 
 
 def test_ros_truncated_image(tmp_path):
-    source = DATA / "ros" / "turtlebot3_world.pgm"
+    source = REPO_DATA / "ros" / "turtlebot3_world.pgm"
     (tmp_path / "t.pgm").write_bytes(source.read_bytes()[:5000])
     path = write_ros(tmp_path, GREYS, image="t.pgm")
     assert "truncated" in one_line_error(path)
@@ -264,8 +254,9 @@ def test_unknown_policy_and_depth_are_checked(tmp_path):
 
 
 # -- MovingAI ------------------------------------------------------------------------------
-@pytest.mark.parametrize("path", MOVINGAI_MAPS, ids=[p.stem for p in MOVINGAI_MAPS])
-def test_every_real_movingai_map_counts_its_characters(path):
+@pytest.mark.parametrize("stem", MOVINGAI_MAPS)
+def test_every_real_movingai_map_counts_its_characters(stem):
+    path = movingai_map(stem)
     lines = path.read_text().splitlines()
     height, width = int(lines[1].split()[1]), int(lines[2].split()[1])
     text = "".join(lines[4 : 4 + height])

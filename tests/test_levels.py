@@ -14,7 +14,7 @@ from scipy.stats import entropy
 
 import ibtree
 from ibtree.levels import ZERO_TOLERANCE, compute_levels
-from oracle import block_sums, mutual_information_xy
+from oracle import block_sums, mutual_information_xy, padded_joint
 from strategies import problems
 
 
@@ -22,11 +22,19 @@ from strategies import problems
 def test_a_and_b_match_weighted_jensen_shannon_and_split_entropy(problem):
     """a(t) = p(t) JS_Pi(p(y|c)) and b(t) = p(t) H(Pi), computed directly per node."""
     levels = compute_levels(problem)
-    joint = np.array(problem.joint)
+    joint = padded_joint(problem)
     for level in range(problem.depth):
         parents = block_sums(joint, problem.depth, level)
         children = block_sums(joint, problem.depth, level + 1)
+        size = 2 ** (problem.depth - level)
+        # Only the nodes meeting the grid exist; those of the cube that do not hold no mass.
+        assert levels.a[level].shape == tuple(math.ceil(s / size) for s in problem.shape)
+        assert levels.mass[level].shape == (problem.n_classes,) + levels.a[level].shape
         for index in itertools.product(range(1 << level), repeat=problem.ndim):
+            if any(i * size >= s for i, s in zip(index, problem.shape)):
+                assert parents[index].sum() == 0
+                continue
+            np.testing.assert_allclose(levels.mass[level][(slice(None),) + index], parents[index], rtol=1e-12, atol=1e-18)
             kids = np.array([
                 children[tuple(2 * i + o for i, o in zip(index, off))]
                 for off in itertools.product((0, 1), repeat=problem.ndim)
@@ -61,7 +69,7 @@ def test_two_children_a_matches_scipy_jensen_shannon_distance():
 @given(problem=problems())
 def test_totals_are_mutual_information_and_entropy_of_the_prior(problem):
     levels = compute_levels(problem)
-    joint = np.array(problem.joint)
+    joint = padded_joint(problem)
     assert levels.mutual_information == pytest.approx(mutual_information_xy(joint), abs=1e-11)
     assert levels.entropy == pytest.approx(entropy(joint.sum(axis=-1).reshape(-1), base=2), abs=1e-11)
 
@@ -72,7 +80,7 @@ def test_mutual_information_agrees_with_dit(seed):
     conditional = rng.dirichlet(np.ones(3), size=(4, 4))
     prior = rng.random((4, 4))
     problem = ibtree.Problem.from_conditional(conditional, prior=prior)
-    joint = np.array(problem.joint).reshape(-1, 3)
+    joint = padded_joint(problem).reshape(-1, 3)
     outcomes = [(x, y) for x in range(16) for y in range(3)]
     distribution = dit.Distribution(outcomes, joint.reshape(-1).tolist())
     expected = dit.shannon.mutual_information(distribution, [0], [1])
@@ -117,8 +125,9 @@ def test_tolerance_is_tiny_relative_to_real_information():
 
 def test_levels_shapes_and_single_cell():
     levels = compute_levels(ibtree.Problem.from_occupancy(np.zeros((5, 6, 7))))
-    assert [a.shape for a in levels.a] == [(1, 1, 1), (2, 2, 2), (4, 4, 4)]
-    assert [m.shape for m in levels.mass] == [(2, 1, 1, 1), (2, 2, 2, 2), (2, 4, 4, 4), (2, 8, 8, 8)]
+    # Cropped to the nodes meeting the 5 x 6 x 7 grid: ceil(5/2), ceil(6/2), ceil(7/2) at level 2.
+    assert [a.shape for a in levels.a] == [(1, 1, 1), (2, 2, 2), (3, 3, 4)]
+    assert [m.shape for m in levels.mass] == [(2, 1, 1, 1), (2, 2, 2, 2), (2, 3, 3, 4), (2, 5, 6, 7)]
     single = compute_levels(ibtree.Problem.from_occupancy([0.3]))
     assert single.a == () and single.mutual_information == 0.0
     tree = ibtree.q_tree_search(single, float("inf"))
@@ -141,3 +150,137 @@ def test_phi_equals_scipy_xlogy_to_a_few_ulp_and_is_exact_at_zero(recwarn):
     assert got[0] == 0.0 and got[1] == 0.0
     np.testing.assert_allclose(got, expected, rtol=8 * np.finfo(float).eps, atol=0)
     assert len(recwarn) == 0
+
+
+def test_a_thin_map_allocates_what_its_cells_need():
+    # 3 x 2049 has depth 12: padded, every level would be up to 4096 x 4096 (256 MiB of p(x, y)).
+    problem = ibtree.Problem.from_occupancy(np.random.default_rng(0).random((3, 2049)))
+    levels = compute_levels(problem)
+    expected = [(-(-3 // 2 ** (12 - k)), -(-2049 // 2 ** (12 - k))) for k in range(12)]
+    assert problem.depth == 12 and [a.shape for a in levels.a] == expected
+    assert expected[:3] == [(1, 1), (1, 2), (1, 3)] and expected[-1] == (2, 1025)
+    stored = sum(array.nbytes for array in (*levels.mass, *levels.a, *levels.b))
+    assert stored < 4 * problem.joint_by_class.nbytes  # the levels above the cells add < 1x
+    assert problem.conditional.shape == (2, 3, 2049) and problem.joint_by_class.shape == (2, 3, 2049)
+
+
+@pytest.mark.parametrize("shape", [(1,), (7,), (5, 6, 7), (3, 2049), (8, 8)])
+def test_level_shape_and_sum_children_by_hand(shape):
+    from ibtree.levels import level_shape, sum_children, upsample
+
+    depth = max(int(s) - 1 for s in shape).bit_length()
+    values = np.random.default_rng(1).random(shape)
+    for level in range(depth, -1, -1):
+        size = 2 ** (depth - level)
+        assert level_shape(shape, depth, level) == tuple(math.ceil(s / size) for s in shape)
+    # sum_children against an explicit sum over each node's block of the grid.
+    summed = sum_children(values, len(shape))
+    expected = np.zeros(level_shape(shape, depth, depth - 1) if depth else shape)
+    if depth:
+        for index in np.ndindex(*values.shape):
+            expected[tuple(i // 2 for i in index)] += values[index]
+        np.testing.assert_allclose(summed, expected, rtol=1e-15)
+        parent = upsample(summed, shape)
+        assert parent.shape == shape
+        for index in np.ndindex(*shape):
+            assert parent[index] == summed[tuple(i // 2 for i in index)]
+
+
+# -- the fused K = 2 pass --------------------------------------------------------------------------
+def _xlogy_node_quantities(problem, level):
+    """a(t), b(t) of every node of ``level`` in bits from block sums of the hand-padded joint
+    and scipy's xlogy: a = sum_c E(c) - E(t), b = G(t) - sum_c G(c), E = sum_y xlogy - G."""
+    from scipy.special import xlogy
+
+    joint = padded_joint(problem)
+    parents = block_sums(joint, problem.depth, level)
+    children = block_sums(joint, problem.depth, level + 1)
+    ndim = problem.ndim
+    kids = np.stack([children[tuple(slice(o, None, 2) for o in off)]
+                     for off in itertools.product((0, 1), repeat=ndim)])
+    g_kids = xlogy(kids.sum(axis=-1), kids.sum(axis=-1)).sum(axis=0)
+    f_kids = xlogy(kids, kids).sum(axis=(0, -1))
+    g = xlogy(parents.sum(axis=-1), parents.sum(axis=-1))
+    f = xlogy(parents, parents).sum(axis=-1)
+    a = ((f_kids - g_kids) - (f - g)) / math.log(2)
+    b = (g - g_kids) / math.log(2)
+    crop = tuple(slice(0, math.ceil(s / 2 ** (problem.depth - level))) for s in problem.shape)
+    return a[crop], b[crop]
+
+
+@given(problem=problems(classes=(2,)))
+def test_fused_pass_equals_the_numpy_pass_and_scipy_xlogy(problem):
+    pytest.importorskip("numba")
+    fused = compute_levels(problem, fused=True)
+    plain = compute_levels(problem, fused=False)
+    for level in range(problem.depth):
+        np.testing.assert_allclose(fused.mass[level], plain.mass[level], rtol=1e-12, atol=0)
+        np.testing.assert_allclose(fused.a[level], plain.a[level], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(fused.b[level], plain.b[level], rtol=1e-12, atol=1e-15)
+        a, b = _xlogy_node_quantities(problem, level)
+        np.testing.assert_allclose(fused.a[level], a, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(fused.b[level], b, rtol=1e-9, atol=1e-12)
+    assert fused.mutual_information == pytest.approx(mutual_information_xy(padded_joint(problem)), abs=1e-11)
+
+
+def test_fused_pass_on_a_large_binary_map_keeps_exact_zeros_and_the_trees():
+    pytest.importorskip("numba")
+    rng = np.random.default_rng(3)
+    occupancy = np.kron(rng.random((40, 60)) < 0.3, np.ones((8, 8))).astype(float)[:300, :450]
+    occupancy[100:140, 200:260] = rng.random((40, 60))
+    for prior in (None, rng.random(occupancy.shape) + 0.5):
+        problem = ibtree.Problem.from_occupancy(occupancy, prior=prior)
+        fused, plain = compute_levels(problem, fused=True), compute_levels(problem, fused=False)
+        for level in range(problem.depth):
+            # Homogeneous blocks give exactly 0 in both, not a rounding residue.
+            assert ((fused.a[level] == 0) == (plain.a[level] == 0)).all()
+            np.testing.assert_allclose(fused.a[level], plain.a[level], rtol=1e-12, atol=1e-15)
+            np.testing.assert_allclose(fused.b[level], plain.b[level], rtol=1e-12, atol=1e-15)
+        for beta in (5.0, 300.0, math.inf):
+            mine, theirs = ibtree.q_tree_search(fused, beta), ibtree.q_tree_search(plain, beta)
+            np.testing.assert_array_equal(mine.leaves, theirs.leaves)
+            assert mine.I_TY == pytest.approx(theirs.I_TY, rel=1e-12)
+    # Large enough for the parallel kernels (a level of at least 2**18 nodes).
+    occupancy = np.kron(rng.random((129, 128)) < 0.5, np.ones((8, 8)))[:1030] * 0.8 + 0.1 * (rng.random((1030, 1024)) < 0.05)
+    prior = np.where(rng.random(occupancy.shape) < 0.2, 0.0, 1.0)
+    for problem in (ibtree.Problem.from_occupancy(occupancy), ibtree.Problem.from_occupancy(occupancy, prior=prior)):
+        fused, plain = compute_levels(problem, fused=True), compute_levels(problem, fused=False)
+        assert fused.a[-1].size >= 1 << 18
+        for level in range(problem.depth):
+            assert ((fused.a[level] == 0) == (plain.a[level] == 0)).all()
+            np.testing.assert_allclose(fused.a[level], plain.a[level], rtol=1e-12, atol=1e-15)
+            np.testing.assert_allclose(fused.b[level], plain.b[level], rtol=1e-12, atol=1e-15)
+            np.testing.assert_allclose(fused.mass[level], plain.mass[level], rtol=1e-12, atol=0)
+
+
+def test_fused_pass_needs_two_classes():
+    problem = ibtree.Problem.from_conditional(np.full((4, 4, 3), 1 / 3))
+    with pytest.raises(ValueError, match="K = 2"):
+        compute_levels(problem, fused=True)
+
+
+def test_without_numba_the_numpy_pass_runs_and_agrees():
+    import json
+    import subprocess
+    import sys
+
+    occupancy = np.random.default_rng(8).random((37, 21)).round(2)
+    script = (
+        "import sys, json; sys.modules['numba'] = None\n"
+        "import numpy as np, ibtree, ibtree.levels as levels\n"
+        "levels.FUSED_FROM = levels.FUSED_LOADS_NUMBA_FROM = 0  # fused for any map with Numba\n"
+        f"problem = ibtree.Problem.from_occupancy(np.array({occupancy.tolist()}))\n"
+        "result = levels.compute_levels(problem)\n"
+        "print(json.dumps([level.tolist() for level in result.a]))\n"
+        "try:\n"
+        "    levels.compute_levels(problem, fused=True)\n"
+        "except ValueError as error:\n"
+        "    print(error)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
+    a_text, message = result.stdout.splitlines()
+    assert "Numba" in message
+    problem = ibtree.Problem.from_occupancy(occupancy)
+    reference = compute_levels(problem, fused=False)
+    for mine, theirs in zip(json.loads(a_text), reference.a):
+        np.testing.assert_allclose(np.array(mine), theirs, rtol=1e-12, atol=1e-15)

@@ -20,17 +20,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import ibtree
-from ibtree.abstraction import _upsample
-from oracle import enumerate_trees, measures_from_encoder
+from oracle import enumerate_trees, measures_from_encoder, padded_joint
+from datafiles import movingai_map
 from strategies import problems
 
 INF = float("inf")
 SEARCHES = {"qtree": ibtree.q_tree_search, "greedy": ibtree.greedy_search}
 #: Relative distance from a breakpoint at which the direct searches are probed.
 NEAR = 1e-9
-# CI runs a fresh clone with a copy of shared/ beside the repository: resolve from the
-# repository's parent, never from an absolute path of one machine.
-ARENA = Path(__file__).resolve().parents[2] / "shared" / "data" / "movingai" / "arena.map"
 
 
 # -- helpers ------------------------------------------------------------------------------------
@@ -60,8 +57,8 @@ def probe_betas(path, rng, n_random):
 
 def arena_occupancy() -> np.ndarray:
     """The MovingAI 'arena' map (49 x 49): '.' free (0), '@' / 'T' occupied (1)."""
-    assert ARENA.is_file(), f"shared data missing: {ARENA}"
-    lines = ARENA.read_text().splitlines()
+    # MovingAI maps are GPL: only in the shared data folder (skips, naming it, when absent).
+    lines = movingai_map("arena").read_text().splitlines()
     assert lines[3] == "map"
     height, width = int(lines[1].split()[1]), int(lines[2].split()[1])
     rows = lines[4 : 4 + height]
@@ -173,11 +170,14 @@ def test_beta_star_of_a_child_is_at_least_its_parents_and_greedy_opens_later(pro
     greedy = ibtree.beta_path(problem, algorithm="greedy")
     assert len(qtree.beta_star) == problem.depth
     for level in range(problem.depth):
-        assert qtree.beta_star[level].shape == (1 << level,) * problem.ndim
+        # Only the nodes meeting the grid: ceil(side / node size) on every axis.
+        size = 2 ** (problem.depth - level)
+        assert qtree.beta_star[level].shape == tuple(math.ceil(s / size) for s in problem.shape)
         assert (qtree.beta_star[level] >= 0).all()
         if level > 0:
-            assert (qtree.beta_star[level] >= _upsample(qtree.beta_star[level - 1])).all()
-            assert (greedy.beta_star[level] >= _upsample(greedy.beta_star[level - 1])).all()
+            parent = tuple(index // 2 for index in np.indices(qtree.beta_star[level].shape))
+            assert (qtree.beta_star[level] >= qtree.beta_star[level - 1][parent]).all()
+            assert (greedy.beta_star[level] >= greedy.beta_star[level - 1][parent]).all()
         # Greedy's tree is a subtree of Q-tree search's (Theorem Q_search_and_greedy_soln).
         assert (greedy.beta_star[level] >= qtree.beta_star[level]).all()
 
@@ -218,7 +218,8 @@ def test_node_table_lists_every_interior_node_of_the_complete_tree():
     problem = ibtree.Problem.from_occupancy(np.random.default_rng(4).random((5, 6)))
     path = ibtree.beta_path(problem)
     nodes, beta_star = path.node_table()
-    assert nodes.shape == (1 + 4 + 16, 3)
+    # Depth 3; the nodes meeting the 5 x 6 grid: 1, ceil(5/4) * ceil(6/4) = 4, ceil(5/2) * ceil(6/2) = 9.
+    assert nodes.shape == (1 + 4 + 9, 3)
     for (level, *index), value in zip(nodes.tolist(), beta_star.tolist()):
         assert path.beta_star[level][tuple(index)] == value
 
@@ -302,7 +303,7 @@ def oracle(request):
     rng = np.random.default_rng(len(request.param))
     occupancy, prior = ORACLE_MAPS[request.param](rng)
     problem = ibtree.Problem.from_occupancy(occupancy, prior=prior)
-    joint = np.array(problem.joint)
+    joint = padded_joint(problem)
     scores, rebuild = enumerate_trees(joint, problem.depth)
     return problem, scores, rebuild
 
@@ -323,7 +324,7 @@ def minimal_optimal(scores, beta, tol=1e-12) -> int:
 
 
 def encoder_lagrangian(problem, tree) -> float:
-    joint = np.array(problem.joint)[tuple(slice(0, s) for s in problem.shape)]
+    joint = padded_joint(problem)[tuple(slice(0, s) for s in problem.shape)]
     info, cost = measures_from_encoder(joint, np.asarray(tree.encoder))
     return info if math.isinf(tree.beta) else info - cost / tree.beta
 
@@ -366,7 +367,7 @@ def test_max_bits_against_brute_force(oracle):
     h_x = path.at(INF).H_X
     for max_bits in np.linspace(0, h_x, 25):
         tree = path.with_max_bits(max_bits)
-        joint = np.array(problem.joint)[tuple(slice(0, s) for s in problem.shape)]
+        joint = padded_joint(problem)[tuple(slice(0, s) for s in problem.shape)]
         _info, cost = measures_from_encoder(joint, np.asarray(tree.encoder))
         assert cost <= max_bits + 1e-12
         if math.isfinite(tree.beta):
@@ -387,6 +388,22 @@ def test_without_numba_the_same_code_gives_the_same_path():
     )
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
     beta_star_text, rows_text = result.stdout.splitlines()
+    # Here the compiled kernels, also for a map this small (used once Numba is loaded).
+    assert ibtree.kernels.compiled().HAVE_NUMBA
     path = ibtree.beta_path(ibtree.Problem.from_occupancy(occupancy))
     assert json.loads(beta_star_text) == json.loads(json.dumps([level.tolist() for level in path.beta_star]))
     assert json.loads(rows_text) == path.breakpoints.rows()
+
+
+def test_small_maps_do_not_load_numba_and_large_ones_do():
+    # Loading Numba costs about a second per process even with cached machine code: below
+    # COMPILE_FROM nodes the same kernels run as Python.
+    script = (
+        "import sys, numpy as np, ibtree\n"
+        "ibtree.beta_path(ibtree.Problem.from_occupancy(np.random.default_rng(0).random((40, 30))))\n"
+        "print('numba' in sys.modules)\n"
+        "ibtree.beta_path(ibtree.Problem.from_occupancy(np.random.default_rng(0).random((512, 512))))\n"
+        "print('numba' in sys.modules)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
+    assert result.stdout.split() == ["False", "True"]

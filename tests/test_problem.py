@@ -15,22 +15,48 @@ from ibtree.problem import Problem
     [((1,), 0, (1,)), ((2,), 1, (2,)), ((5,), 3, (8,)), ((3, 7), 3, (8, 8)), ((128, 128), 7, (128, 128)),
      ((2, 3, 5), 3, (8, 8, 8)), ((1, 1), 0, (1, 1))],
 )
-def test_grid_is_padded_to_a_common_power_of_two(shape, depth, padded):
+def test_the_tree_covers_a_power_of_two_cube_but_nothing_is_padded(shape, depth, padded):
     problem = Problem.from_occupancy(np.full(shape, 0.5))
     assert problem.shape == shape
     assert problem.depth == depth
     assert problem.padded_shape == padded
-    assert problem.joint.shape == padded + (2,)
+    assert problem.joint.shape == shape + (2,)
+    assert problem.conditional.shape == (2,) + shape and problem.weight.shape == shape
+    assert problem.known.shape == shape and problem.known.dtype == bool and problem.known.all()
 
 
-def test_padding_cells_have_zero_mass_and_the_rest_sums_to_one():
+def test_joint_is_conditional_times_weight_and_sums_to_one():
     occupancy = np.random.default_rng(0).random((3, 5))
-    problem = Problem.from_occupancy(occupancy)
+    prior = np.random.default_rng(1).random((3, 5))
+    problem = Problem.from_occupancy(occupancy, prior=prior)
     joint = np.array(problem.joint)
-    assert joint[:3, :5].sum() == pytest.approx(1.0, abs=1e-15)
-    assert (joint[3:] == 0).all() and (joint[:, 5:] == 0).all()
-    np.testing.assert_allclose(joint[:3, :5, 1], occupancy / 15, rtol=1e-15)
-    np.testing.assert_allclose(joint[:3, :5, 0], (1 - occupancy) / 15, rtol=1e-15)
+    assert joint.sum() == pytest.approx(1.0, abs=1e-15)
+    np.testing.assert_allclose(joint[..., 1], occupancy * prior / prior.sum(), rtol=1e-15)
+    np.testing.assert_allclose(joint[..., 0], (1 - occupancy) * prior / prior.sum(), rtol=1e-15)
+    np.testing.assert_allclose(problem.conditional[1], occupancy, rtol=0)
+    np.testing.assert_allclose(problem.weight, prior / prior.sum(), rtol=1e-15)
+    uniform = Problem.from_occupancy(occupancy)
+    np.testing.assert_allclose(uniform.weight, np.full((3, 5), 1 / 15), rtol=1e-15)
+
+
+def test_conditional_is_renormalised_and_kept_for_zero_weight_cells():
+    conditional = np.array([[0.2, 0.3, 0.5 + 1e-7], [1.0, 0.0, 0.0]])
+    problem = Problem.from_conditional(conditional, prior=[1.0, 0.0])
+    np.testing.assert_allclose(problem.conditional.sum(axis=0), 1.0, rtol=1e-15)
+    np.testing.assert_allclose(problem.conditional[:, 0], conditional[0] / conditional[0].sum(), rtol=1e-15)
+    assert problem.conditional[:, 1].tolist() == [1.0, 0.0, 0.0] and problem.weight.tolist() == [1.0, 0.0]
+
+
+def test_known_mask_is_kept_read_only_and_validated():
+    known = np.array([[True, False], [True, True]])
+    problem = Problem.from_occupancy(np.full((2, 2), 0.5), known=known)
+    assert problem.known.tolist() == known.tolist() and not problem.known.flags.writeable
+    known[0, 0] = False  # a copy: the caller's array does not change the problem
+    assert problem.known[0, 0]
+    with pytest.raises(ibtree.InputError, match="known: shape"):
+        Problem.from_conditional(np.full((2, 2, 2), 0.5), known=np.ones((2, 3), dtype=bool))
+    with pytest.raises(ibtree.InputError, match="known: expected a bool"):
+        Problem.from_occupancy(np.full((2, 2), 0.5), known=np.ones((2, 2)))
 
 
 def test_prior_is_normalised_and_multiplies_the_conditional():
@@ -147,3 +173,9 @@ def test_input_error_messages_are_one_line():
     with pytest.raises(ibtree.InputError) as caught:
         Problem.from_occupancy(np.array([[0.5, 7.0]]))
     assert "\n" not in str(caught.value)
+
+
+def test_prior_whose_sum_overflows_is_still_normalised():
+    prior = np.array([1e308, 1e308, 0.0, 5e307])
+    problem = Problem.from_occupancy(np.full(4, 0.5), prior=prior)
+    np.testing.assert_allclose(problem.weight, [0.4, 0.4, 0.0, 0.2], rtol=1e-15)

@@ -186,15 +186,15 @@ def test_map_image_equals_the_full_resolution_tree_rendered(tmp_path):
     occupancy = ibtree.default_map()
     expected = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), float("inf")).render_image(borders=False)
     np.testing.assert_array_equal(map_image(np.stack([1 - occupancy, occupancy], axis=-1)), expected)
-    data = read_map(Path(__file__).resolve().parents[2] / "shared" / "data" / "ros" / "turtlebot3_world.yaml")
+    data = read_map(Path(__file__).resolve().parent / "data" / "ros" / "turtlebot3_world.yaml")
     assert (data.p_x == 0).any()
     expected = ibtree.q_tree_search(data.to_problem(), float("inf")).render_image(borders=False)
-    drawn = map_image(data.conditional, data.p_x)
+    drawn = map_image(data.conditional, data.known)
     known = data.p_x > 0
-    # Known cells as in the tree; unknown ones grey cell by cell (in the tree an unknown cell
-    # takes the colour of a leaf it shares with known cells of one kind).
-    np.testing.assert_array_equal(drawn[known], expected[known])
-    assert (drawn[~known] == 210).all()
+    # Every cell as in the tree: known ones in their leaf's colour, unknown ones blue-grey
+    # cell by cell in both (the tree's writers follow the known mask, not the leaves).
+    np.testing.assert_array_equal(drawn, expected)
+    assert (drawn[~known] == (120, 144, 176)).all() and not (drawn[known] == (120, 144, 176)).all(axis=-1).any()
     cube = np.random.default_rng(0).choice([0.0, 0.4, 1.0], size=(6, 5, 7))
     expected = ibtree.q_tree_search(ibtree.Problem.from_occupancy(cube), float("inf")).render_image(borders=False)
     np.testing.assert_array_equal(map_image(np.stack([1 - cube, cube], axis=-1)), expected)

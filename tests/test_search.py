@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from scipy.stats import entropy
 
 import ibtree
-from oracle import encoder_from_leaves, enumerate_trees, measures_from_encoder, mutual_information_xy
+from oracle import encoder_from_leaves, enumerate_trees, measures_from_encoder, mutual_information_xy, padded_joint
 from strategies import betas, problems
 
 INF = float("inf")
@@ -28,7 +28,7 @@ def lagrangian(info: float, cost: float, beta: float) -> float:
 
 def encoder_measures(problem, tree):
     """(I(T;Y), H(T)) of ``tree`` computed from its encoder with scipy (no node sums)."""
-    joint = np.array(problem.joint)[tuple(slice(0, s) for s in problem.shape)]
+    joint = padded_joint(problem)[tuple(slice(0, s) for s in problem.shape)]
     return measures_from_encoder(joint, np.asarray(tree.encoder))
 
 
@@ -64,7 +64,7 @@ ORACLE_MAPS = {
 def oracle_case(request):
     rng = np.random.default_rng(sorted(ORACLE_MAPS).index(request.param))
     problem = ORACLE_MAPS[request.param](rng)
-    scores, rebuild = enumerate_trees(np.array(problem.joint), problem.depth)
+    scores, rebuild = enumerate_trees(padded_joint(problem), problem.depth)
     return problem, scores, rebuild
 
 
@@ -75,7 +75,7 @@ def test_oracle_enumerates_every_pruned_tree_of_depth_three(oracle_case):
 
 def test_oracle_scores_agree_with_encoders_of_rebuilt_trees(oracle_case):
     problem, scores, rebuild = oracle_case
-    joint = np.array(problem.joint)
+    joint = padded_joint(problem)
     for j in np.random.default_rng(1).integers(0, scores.shape[0], size=25):
         encoder = encoder_from_leaves(rebuild(int(j)), problem.depth, problem.padded_shape)
         info, cost = measures_from_encoder(joint, encoder)
@@ -136,7 +136,7 @@ def test_q_tree_search_reaches_the_maximum_in_1d_and_3d(shape, ndim_name):
         prior = rng.random(shape)
         prior[:2] = 0.0  # a massless slab at the start of axis 0, besides the padding
     problem = ibtree.Problem.from_occupancy(rng.choice([0.0, 0.1, 0.7, 1.0], size=shape), prior=prior)
-    scores, _rebuild = enumerate_trees(np.array(problem.joint), problem.depth)
+    scores, _rebuild = enumerate_trees(padded_joint(problem), problem.depth)
     for beta in (0.5, 2.0, 8.0, 40.0, 1e4, INF):
         values = scores[:, 0] if math.isinf(beta) else scores[:, 0] - scores[:, 1] / beta
         tree = ibtree.q_tree_search(problem, beta)
@@ -228,7 +228,7 @@ def test_node_sums_equal_the_measures_of_the_encoder(problem, beta, algorithm):
 @given(problem=problems(), beta=betas)
 def test_data_processing_inequality(problem, beta):
     tree = ibtree.q_tree_search(problem, beta)
-    joint = np.array(problem.joint)
+    joint = padded_joint(problem)
     assert tree.I_XY == pytest.approx(mutual_information_xy(joint), abs=1e-11)
     p_x = joint.sum(axis=-1).reshape(-1)
     assert tree.H_X == pytest.approx(entropy(p_x, base=2), abs=1e-11)
@@ -360,3 +360,24 @@ def test_search_does_not_mutate_the_levels():
     for old, new in zip(before, levels.a):
         np.testing.assert_array_equal(old, new)
     assert not levels.a[0].flags.writeable
+
+
+def test_compiled_q_pass_gives_the_numpy_values_bit_for_bit(monkeypatch):
+    pytest.importorskip("numba")
+    from ibtree import kernels, search
+
+    kernels.compiled()
+    rng = np.random.default_rng(12)
+    occupancy = np.clip(np.kron(rng.random((76, 65)), np.ones((8, 8)))[:601, :517] + 0.05 * rng.random((601, 517)), 0, 1)
+    levels = ibtree.compute_levels(ibtree.Problem.from_occupancy(occupancy, prior=rng.random((601, 517))))
+    betas_here = (30.0, 300.0, 3000.0, 3e4, INF)
+    compiled = [ibtree.q_tree_search(levels, beta) for beta in betas_here]
+    monkeypatch.setattr(search, "_COMPILED_FROM", 1 << 62)  # the numpy expression everywhere
+    plain = [ibtree.q_tree_search(levels, beta) for beta in betas_here]
+    assert any(1 < tree.n_leaves < compiled[-1].n_leaves for tree in compiled)
+    for mine, theirs in zip(compiled, plain):
+        np.testing.assert_array_equal(mine.leaves, theirs.leaves)
+        assert mine.I_TY == theirs.I_TY and mine.I_TX == theirs.I_TX
+    path = ibtree.beta_path(levels)
+    for beta in betas_here:
+        np.testing.assert_array_equal(path.at(beta).leaves, ibtree.q_tree_search(levels, beta).leaves)

@@ -31,7 +31,7 @@ from ibtree.sweep import (
 )
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED_PGM = ROOT.parent / "shared" / "data" / "ros" / "aws_small_house.pgm"
+HOUSE_PGM = ROOT / "tests" / "data" / "ros" / "aws_small_house.pgm"  # MIT-0, in the repository
 PAPER_VALUES = sorted({*PAPER_BETAS["uniform"], *PAPER_BETAS["gaussian"]})
 BETAS = log_beta_grid(1.0, 1e5, 61, include=[*PAPER_VALUES, math.inf])
 
@@ -68,12 +68,10 @@ def test_the_paper_gaussian_sits_on_structure_not_on_empty_floor(occupancy):
 def test_the_shipped_map_is_rebuilt_exactly_by_the_script():
     from PIL import Image
 
-    assert SHARED_PGM.is_file(), f"shared data missing: {SHARED_PGM}"  # no silent skip
-
     spec = importlib.util.spec_from_file_location("make_default_map", ROOT / "scripts" / "make_default_map.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    with Image.open(SHARED_PGM) as image:
+    with Image.open(HOUSE_PGM) as image:
         rebuilt = module.build(np.asarray(image.convert("L")))
     np.testing.assert_array_equal(rebuilt, ibtree.default_map())
 

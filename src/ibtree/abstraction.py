@@ -8,14 +8,17 @@ partition the grid and the encoder maps every cell to the leaf holding it. Nodes
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
 
-from .levels import Levels
+from .frame import Frame
+from .levels import Levels, level_shape, upsample
+from . import graph as _graph
 
-__all__ = ["Abstraction", "abstraction_from_masks", "child_offsets"]
+
+__all__ = ["Abstraction", "UNKNOWN_RGB", "abstraction_from_masks", "child_offsets", "leaf_colours", "leaf_encoder"]
 
 
 def child_offsets(ndim: int) -> np.ndarray:
@@ -27,13 +30,6 @@ def child_offsets(ndim: int) -> np.ndarray:
     return np.array(np.meshgrid(*([[0, 1]] * ndim), indexing="ij")).reshape(ndim, -1).T
 
 
-def _upsample(array: np.ndarray) -> np.ndarray:
-    """Repeat every entry of a ``(m,)*d`` array into a ``2**d`` block: shape ``(2m,)*d``."""
-    for axis in range(array.ndim):
-        array = np.repeat(array, 2, axis=axis)
-    return array
-
-
 @dataclass(frozen=True, eq=False)
 class Abstraction:
     """A pruned tree T_q over a grid, with its encoder and information measures in bits.
@@ -41,8 +37,8 @@ class Abstraction:
     Attributes
     ----------
     leaves : ndarray of int64, shape (n_leaves, 1 + d)
-        Rows ``(level, i_0, ..., i_{d-1})``, sorted. Leaves lying entirely in the padding
-        outside the original grid are not reported.
+        Rows ``(level, i_0, ..., i_{d-1})``, sorted. Every leaf meets the grid (nodes of
+        ``T_W`` that hold no cell of the grid do not exist, see :mod:`ibtree.levels`).
     interior : ndarray of int64, shape (n_interior, 1 + d)
         The interior (expanded) nodes, sorted the same way.
     depth : int
@@ -53,7 +49,8 @@ class Abstraction:
         The trade-off parameter (``inf`` allowed).
     algorithm : str
         ``"qtree"`` or ``"greedy"``: the search that chose the tree (directly, or through
-        :meth:`ibtree.path.BetaPath.at`, which gives the same trees).
+        :meth:`ibtree.path.BetaPath.at`, which gives the same trees); ``"budget"`` for
+        :func:`ibtree.best_tree` (then ``beta`` is ``inf``: no beta chose the tree).
     p_t : ndarray of float64, shape (n_leaves,)
         Prior mass ``p(t)`` of every leaf.
     p_y_given_t : ndarray of float64, shape (n_leaves, K)
@@ -62,6 +59,18 @@ class Abstraction:
         ``I(T;X) = H(T)``, ``I(T;Y)``, ``I(X;Y)`` and ``H(X)`` in bits.
     lagrangian : float
         ``I(T;Y) - I(T;X) / beta`` in bits (``I(T;Y)`` at ``beta = inf``).
+    known : ndarray of bool, shape ``shape``
+        The cells' known mask (:attr:`ibtree.problem.Problem.known`): False for cells nobody
+        observed, which every writer writes as unknown cell by cell. Default (None at
+        construction): every cell known. Read-only.
+    p_y_given_t_display : ndarray of float64, shape (n_leaves, K)
+        What writers show for a leaf's known cells: ``p(y|t)`` where ``p(t) > 0``; for a
+        leaf without mass, the unweighted mean of ``p(y|x)`` over its known cells (a known
+        cell the prior gives weight 0 is still known and still has a value); NaN for a leaf
+        without any known cell. Default (None at construction): :attr:`p_y_given_t`.
+    frame : Frame, optional
+        The grid's map frame (:mod:`ibtree.frame`), when the input had one or one was given
+        with :meth:`with_frame`; writers use it by default and :meth:`save` keeps it.
     """
 
     leaves: np.ndarray
@@ -77,6 +86,71 @@ class Abstraction:
     I_XY: float
     H_X: float
     lagrangian: float
+    known: np.ndarray | None = None
+    p_y_given_t_display: np.ndarray | None = None
+    frame: Frame | None = None
+
+    def __post_init__(self) -> None:
+        # Fill the optional fields once, so that every abstraction is complete and immutable.
+        if self.known is None:
+            known = np.ones(self.shape, dtype=bool)
+            known.flags.writeable = False
+            object.__setattr__(self, "known", known)
+        if self.p_y_given_t_display is None:
+            object.__setattr__(self, "p_y_given_t_display", self.p_y_given_t)
+        if self.frame is not None:
+            object.__setattr__(self, "frame", _frame_for(self.frame, self.shape))
+
+    def __repr__(self) -> str:
+        unknown = int(self.known.size - np.count_nonzero(self.known))
+        return (
+            f"Abstraction(shape={self.shape}, depth={self.depth}, algorithm={self.algorithm!r}, "
+            f"beta={self.beta:g}, leaves={self.n_leaves}, I_TY={self.I_TY:.6g} bits, "
+            f"I_TX={self.I_TX:.6g} bits, unknown_cells={unknown}"
+            + (", framed" if self.frame is not None else "")
+            + ")"
+        )
+
+    def with_frame(self, frame: Frame | None) -> "Abstraction":
+        """The same abstraction placed in a map frame (or without one, for ``None``).
+
+        A frame without a ``shape`` gets this grid's; one made for another shape is refused.
+        """
+        return replace(self, frame=frame)
+
+    def save(self, path) -> None:
+        """Write the abstraction losslessly: ``.npz`` or ``.json`` (``ibtree.abstraction/1``).
+
+        :func:`ibtree.load` reads it back into an equal abstraction (leaves, measures,
+        ``p_t``, ``p_y_given_t``, display values, known mask, frame). Written all or nothing.
+        See :func:`ibtree.storage.save`.
+        """
+        from .storage import save
+
+        save(self, path)
+
+    @cached_property
+    def leaf_known_cells(self) -> np.ndarray:
+        """Number of known cells of every leaf (inside the grid), shape (n_leaves,) int64."""
+        codes = self.encoder[self.known]
+        counts = np.bincount(codes.reshape(-1), minlength=self.n_leaves)
+        counts.flags.writeable = False
+        return counts
+
+    @cached_property
+    def leaf_cells(self) -> np.ndarray:
+        """Number of cells of every leaf inside the grid, shape (n_leaves,) int64."""
+        lower, upper = self.leaf_boxes()
+        counts = np.prod(upper - lower, axis=1)
+        counts.flags.writeable = False
+        return counts
+
+    def cell_display_values(self) -> np.ndarray:
+        """:attr:`p_y_given_t_display` of each cell's leaf, shape ``(*shape, K)``; NaN on
+        the unknown cells (and only there)."""
+        values = self.p_y_given_t_display[self.encoder]
+        values[~self.known] = np.nan
+        return values
 
     @property
     def n_leaves(self) -> int:
@@ -122,18 +196,33 @@ class Abstraction:
     @cached_property
     def encoder(self) -> np.ndarray:
         """Each cell's leaf number (row of :attr:`leaves`), an int array of shape ``shape``."""
-        ndim = self.ndim
-        levels = self.leaves[:, 0]
-        codes = np.zeros((1,) * ndim, dtype=np.int64)
-        for level in range(self.depth + 1):
-            if level > 0:
-                codes = _upsample(codes)
-            here = np.flatnonzero(levels == level)
-            if here.size:
-                codes[tuple(self.leaves[here, 1:].T)] = here
-        codes = codes[tuple(slice(0, s) for s in self.shape)]
+        codes = leaf_encoder(self.leaves, self.depth, self.shape)
         codes.flags.writeable = False
         return codes
+
+    # -- planning: the leaf graph (issue 8; the work is in ibtree.graph) ---------------------
+    def leaf_of(self, points) -> np.ndarray:
+        """Leaf number (row of :attr:`leaves`) of each cell, shape (n,) for points (n, d).
+
+        Points are cell indices in array axis order; one outside the grid raises
+        :class:`~ibtree.errors.InputError`. See :func:`ibtree.graph.leaf_of`.
+
+        >>> import ibtree
+        >>> tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy([[0, 1], [0, 0]]), 10)
+        >>> tree.leaf_of([[0, 1], [1, 1]]).tolist()
+        [1, 3]
+        """
+        return _graph.leaf_of(self.leaves, self.depth, self.shape, points)
+
+    def leaf_graph(self, *, connectivity: int | None = None):
+        """Adjacency of the leaves: symmetric CSR, weights = distance between centres in cells.
+
+        Leaves are adjacent when they share a face (4 / 6-connectivity) or also touch at a
+        corner or edge (8 / 26-connectivity, the default). See :func:`ibtree.graph.leaf_graph`.
+        """
+        return _graph.leaf_graph(
+            self.leaves, self.depth, self.shape, connectivity=connectivity, encoder=self.encoder
+        )
 
     def cell_values(self) -> np.ndarray:
         """``p(y | t)`` of each cell's leaf, shape ``(*shape, K)`` (NaN where p(t) = 0)."""
@@ -144,7 +233,10 @@ class Abstraction:
 
         Binary maps (K = 2) go from white (``p(y=1|t) = 0``, free) to red (1, occupied),
         in 253 steps; with K > 2 classes the colour is the ``p(y|t)``-weighted mix of a fixed
-        palette. Leaves without mass (``p(t) = 0``) are light grey, borders dark grey.
+        palette. Leaves are filled with :attr:`p_y_given_t_display` (a known leaf without
+        mass shows the mean of its known cells); unknown cells (:attr:`known` False) are drawn
+        cell by cell in :data:`UNKNOWN_RGB`, a blue-grey that no occupancy shade (and no
+        leaf colour of this image) has; borders dark grey.
 
         Parameters
         ----------
@@ -211,16 +303,25 @@ class Abstraction:
             if not 0 <= index < self.shape[2]:
                 raise ValueError(f"slice_index {index} outside [0, {self.shape[2]})")
             codes = codes[:, :, index]
-        colours = _leaf_colours(self.p_y_given_t)
-        # Distinct colours, with the border colour last (one slot more than the leaves need).
+        known = self.known
+        if self.ndim == 1:
+            known = known[None, :]
+        elif self.ndim == 3:
+            known = known[:, :, index]
+        colours = leaf_colours(self.p_y_given_t_display)
+        # Distinct colours, then the unknown colour and the border colour (two slots more
+        # than the leaves need; leaf_colours never returns the unknown colour for a leaf).
         packed = (colours[:, 0].astype(np.int32) << 16) | (colours[:, 1].astype(np.int32) << 8) | colours[:, 2]
         distinct, leaf_colour = np.unique(packed, return_inverse=True)
-        palette = np.vstack([_unpack(distinct), _BORDER])
+        palette = np.vstack([_unpack(distinct), UNKNOWN_RGB, _BORDER])
         dtype = np.uint8 if palette.shape[0] <= 256 else np.int32
         leaf_colour = leaf_colour.astype(dtype)
         if scale > 1:
             codes = np.repeat(np.repeat(codes, scale, axis=0), scale, axis=1)
+            known = np.repeat(np.repeat(known, scale, axis=0), scale, axis=1)
         indices = leaf_colour[codes]
+        if not known.all():
+            indices[~known] = palette.shape[0] - 2
         if borders:
             edge = np.zeros(codes.shape, dtype=bool)
             edge[:-1, :] |= codes[:-1, :] != codes[1:, :]
@@ -230,6 +331,42 @@ class Abstraction:
 
 
 _BORDER = np.array([[64, 64, 64]], dtype=np.uint8)
+#: Colour of unknown cells in every rendering: a blue-grey. Binary shades run from white to
+#: (200, 0, 0) with green = blue, so none of them is this; for K > 2 mixes
+#: :func:`leaf_colours` moves a leaf colour that would equal it by one step.
+UNKNOWN_RGB = np.array([[120, 144, 176]], dtype=np.uint8)
+
+
+def _frame_for(frame: Frame, shape: tuple[int, ...]) -> Frame:
+    """``frame`` checked against a grid of ``shape``, with ``frame.shape`` filled in."""
+    if not isinstance(frame, Frame):
+        raise TypeError(f"frame: expected a Frame, got {type(frame).__name__}")
+    if len(frame.origin) != len(shape):
+        raise ValueError(f"frame: {len(frame.origin)}-D frame for a {len(shape)}-D grid")
+    if frame.shape is None:
+        return replace(frame, shape=tuple(shape))
+    if tuple(frame.shape) != tuple(shape):
+        raise ValueError(f"frame: made for shape {tuple(frame.shape)}, the grid has {tuple(shape)}")
+    return frame
+
+
+def leaf_encoder(leaves: np.ndarray, depth: int, shape: tuple[int, ...]) -> np.ndarray:
+    """Each cell's leaf number for sorted leaf rows ``(level, i_0, ...)``: a new int64 array
+    of ``shape``.
+
+    >>> leaf_encoder(np.array([[1, 0], [1, 1]]), 1, (2,)).tolist()
+    [0, 1]
+    """
+    ndim = len(shape)
+    levels = leaves[:, 0]
+    codes = np.zeros((1,) * ndim, dtype=np.int64)
+    for level in range(depth + 1):
+        if level > 0:
+            codes = upsample(codes, level_shape(shape, depth, level))
+        here = np.flatnonzero(levels == level)
+        if here.size:
+            codes[tuple(leaves[here, 1:].T)] = here
+    return codes
 
 
 def _unpack(packed: np.ndarray) -> np.ndarray:
@@ -250,8 +387,11 @@ _PALETTE = np.array(
 _BINARY_STEPS = 252
 
 
-def _leaf_colours(p_y_given_t: np.ndarray) -> np.ndarray:
-    """RGB uint8 colour of every leaf, shape (n_leaves, 3)."""
+def leaf_colours(p_y_given_t: np.ndarray) -> np.ndarray:
+    """RGB uint8 colour of every leaf (or cell), shape (n, 3), from rows of ``p(y|t)``.
+
+    Rows of NaN (no value: nothing known) get :data:`UNKNOWN_RGB`; no other row does.
+    """
     n_classes = p_y_given_t.shape[1]
     missing = np.isnan(p_y_given_t[:, 0])
     weights = np.where(missing[:, None], 0.0, p_y_given_t)
@@ -262,9 +402,12 @@ def _leaf_colours(p_y_given_t: np.ndarray) -> np.ndarray:
         weights = np.column_stack([1.0 - occupied, occupied])
     else:
         palette = _PALETTE[np.arange(n_classes) % len(_PALETTE)]
-    mix = weights @ palette
-    mix[missing] = (210.0, 210.0, 210.0)
-    return np.clip(np.rint(mix), 0, 255).astype(np.uint8)
+    mix = np.clip(np.rint(weights @ palette), 0, 255)
+    # A mix that lands on the unknown colour moves one step in red (binary shades never do).
+    collides = (mix == UNKNOWN_RGB[0]).all(axis=1) & ~missing
+    mix[collides, 0] += 1.0
+    mix[missing] = UNKNOWN_RGB[0]
+    return mix.astype(np.uint8)
 
 
 def abstraction_from_masks(
@@ -276,7 +419,8 @@ def abstraction_from_masks(
     ----------
     levels : Levels
     interior_masks : list of ndarray of bool
-        ``interior_masks[k]`` has shape ``(2**k,) * d`` for ``k = 0 .. depth - 1`` and marks
+        ``interior_masks[k]`` has the shape of level ``k`` (``levels.a[k].shape``) for
+        ``k = 0 .. depth - 1`` and marks
         the interior nodes; it must describe a tree (every interior node's parent interior).
     beta : float
     algorithm : str
@@ -293,34 +437,48 @@ def abstraction_from_masks(
     problem = levels.problem
     depth, ndim = problem.depth, problem.ndim
     offsets = child_offsets(ndim)
-    shape = np.asarray(problem.shape)
 
     interior_rows: list[np.ndarray] = []
     leaf_rows: list[np.ndarray] = []
     leaf_mass: list[np.ndarray] = []
     i_ty = 0.0
     i_tx = 0.0
-    # The root's row; a root that is not interior is the only leaf.
-    frontier = np.zeros((1, ndim), dtype=np.int64)
+    n_classes = problem.n_classes
+    # ``flat``: the C-order indices, in its level's array, of the nodes whose parent is
+    # interior (the root at level 0), sorted, so that rows come out in lexicographic order
+    # and every gather goes through one integer index.
+    flat = np.zeros(1, dtype=np.int64)
     for level in range(depth + 1):
+        here = level_shape(problem.shape, depth, level)
         if level < depth:
-            is_interior = interior_masks[level][tuple(frontier.T)]
+            is_interior = interior_masks[level].reshape(-1)[flat]
         else:
-            is_interior = np.zeros(frontier.shape[0], dtype=bool)
-        inside = (frontier << (depth - level) < shape).all(axis=1)
-        leaves = frontier[~is_interior & inside]
-        expanded = frontier[is_interior]
-        if leaves.shape[0]:
-            leaf_rows.append(np.column_stack([np.full(leaves.shape[0], level), leaves]))
-            leaf_mass.append(levels.mass[level][(slice(None),) + tuple(leaves.T)].T)
-        if expanded.shape[0]:
-            interior_rows.append(np.column_stack([np.full(expanded.shape[0], level), expanded]))
-            index = tuple(expanded.T)
-            i_ty += float(levels.a[level][index].sum())
-            i_tx += float(levels.b[level][index].sum())
-        frontier = (2 * expanded[:, None, :] + offsets[None, :, :]).reshape(-1, ndim)
-        # Lexicographic order of (i_0, ..., i_{d-1}) within a level.
-        frontier = frontier[np.lexsort(frontier.T[::-1])] if frontier.shape[0] else frontier
+            is_interior = np.zeros(flat.shape[0], dtype=bool)
+        leaf_flat = flat[~is_interior]
+        if leaf_flat.size:
+            leaf_rows.append(np.column_stack([np.full(leaf_flat.size, level), *np.unravel_index(leaf_flat, here)]))
+            if level == depth:  # cells: p(y|x) p(x), without building the whole joint
+                leaf_mass.append((problem.conditional.reshape(n_classes, -1)[:, leaf_flat]
+                                  * problem.weight.reshape(-1)[leaf_flat]).T)
+            else:
+                leaf_mass.append(levels.mass[level].reshape(n_classes, -1)[:, leaf_flat].T)
+        expanded_flat = flat[is_interior]
+        if not expanded_flat.size:
+            break
+        expanded = np.stack(np.unravel_index(expanded_flat, here), axis=1)
+        interior_rows.append(np.column_stack([np.full(expanded.shape[0], level), expanded]))
+        i_ty += float(levels.a[level].reshape(-1)[expanded_flat].sum())
+        i_tx += float(levels.b[level].reshape(-1)[expanded_flat].sum())
+        below = level_shape(problem.shape, depth, level + 1)
+        if (expanded.shape[0] << ndim) * 8 >= np.prod(below, dtype=np.int64):
+            # Most of the next level is in the tree: one pass over its mask is cheaper
+            # than building and sorting the children (flatnonzero is sorted already).
+            flat = np.flatnonzero(upsample(interior_masks[level], below))
+        else:
+            children = (2 * expanded[:, None, :] + offsets[None, :, :]).reshape(-1, ndim)
+            # Only the children that meet the grid exist.
+            children = children[(children < np.asarray(below)).all(axis=1)]
+            flat = np.sort(np.ravel_multi_index(tuple(children.T), below))
 
     width = 1 + ndim
     leaves = np.concatenate(leaf_rows) if leaf_rows else np.empty((0, width), dtype=np.int64)
@@ -333,6 +491,8 @@ def abstraction_from_masks(
     np.divide(mass, p_t[:, None], out=p_y_given_t, where=p_t[:, None] > 0)
     for array in (leaves, interior, p_t, p_y_given_t):
         array.flags.writeable = False
+    display = _display_values(problem, leaves, p_t, p_y_given_t)
+    display.flags.writeable = False
     lagrangian = i_ty if np.isinf(beta) else i_ty - i_tx / beta
     return Abstraction(
         leaves=leaves.astype(np.int64, copy=False),
@@ -348,4 +508,27 @@ def abstraction_from_masks(
         I_XY=levels.mutual_information,
         H_X=levels.entropy,
         lagrangian=float(lagrangian),
+        known=problem.known,
+        p_y_given_t_display=display,
     )
+
+
+def _display_values(problem, leaves: np.ndarray, p_t: np.ndarray, p_y_given_t: np.ndarray) -> np.ndarray:
+    """:attr:`Abstraction.p_y_given_t_display`: ``p(y|t)``, and for leaves without mass the
+    unweighted mean of ``p(y|x)`` over their known cells (NaN if they have none).
+
+    Only known cells of weight 0 can sit in a leaf without mass and be known, so the pass over
+    the cells is made only when the problem has such cells (a prior with zeros on known
+    space); otherwise it is ``p_y_given_t`` itself (both are read-only: no copy).
+    """
+    massless = p_t == 0
+    if not massless.any() or not (problem.known & (problem.weight == 0)).any():
+        return p_y_given_t
+    display = np.array(p_y_given_t)
+    codes = leaf_encoder(leaves, problem.depth, problem.shape)[problem.known]
+    counts = np.bincount(codes, minlength=p_t.size)
+    chosen = massless & (counts > 0)
+    for y in range(display.shape[1]):
+        sums = np.bincount(codes, weights=problem.conditional[y][problem.known], minlength=p_t.size)
+        display[chosen, y] = sums[chosen] / counts[chosen]
+    return display

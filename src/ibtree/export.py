@@ -7,10 +7,18 @@ leaves no partial output.
 =========================  ==============================================  ============
 writer                     content                                         lossless
 =========================  ==============================================  ============
-:func:`abstraction_document`  leaves, metrics, map frame and leaf boxes      yes
-:func:`geojson_document`   one Polygon per leaf (2-D), map-frame metres     the boxes
-:func:`write_ros_map`      full-resolution map_server map (YAML + PGM)      p to 1 %
+:func:`abstraction_document`  leaves, metrics, per-leaf p(t) and p(y|t),     yes
+                           known mask, map frame and leaf boxes
+:func:`geojson_document`   one Polygon per leaf (2-D), map-frame metres,    the boxes
+                           with each leaf's known fraction
+:func:`write_ros_map`      full-resolution map_server map (YAML + PGM),     p to 1 %
+                           255 exactly on the unknown cells
 =========================  ==============================================  ============
+
+Unknown is not zero weight: every writer writes the cells the input did not know
+(:attr:`~ibtree.abstraction.Abstraction.known` False) as unknown, cell by cell, and never a
+known cell as unknown, whatever its weight p(x). Values shown for known cells are
+:attr:`~ibtree.abstraction.Abstraction.p_y_given_t_display`.
 
 Maps without a metric frame (MovingAI, ``.npy``, plain images) are placed with
 :func:`cell_frame`: 1 unit per cell, origin at the lower-left corner of the grid, row 0 at
@@ -28,7 +36,7 @@ import numpy as np
 
 from .abstraction import Abstraction
 from .errors import InputError
-from .io import Frame
+from .frame import Frame
 from .path import BetaPath
 
 __all__ = [
@@ -41,13 +49,27 @@ __all__ = [
     "write_ros_map",
     "cell_frame",
     "json_number",
+    "mask_runs",
+    "mask_from_runs",
     "ABSTRACTION_FORMAT",
+    "IMAGE_FORMATS",
     "PATH_FORMAT",
     "ROS_RAW_UNKNOWN",
 ]
 
 ABSTRACTION_FORMAT = "ibtree.abstraction/1"
 PATH_FORMAT = "ibtree.path/1"
+#: Image formats :meth:`StagedOutputs.write_indexed_image` writes, by lower-case extension:
+#: all lossless (WebP in its lossless mode). JPEG is left out on purpose: it blurs leaf
+#: borders and shifts colours, including the unknown colour.
+IMAGE_FORMATS = {
+    ".png": "PNG",
+    ".gif": "GIF",
+    ".bmp": "BMP",
+    ".tif": "TIFF",
+    ".tiff": "TIFF",
+    ".webp": "WEBP",
+}
 
 
 def json_number(value: float) -> float | None:
@@ -60,24 +82,78 @@ def json_number(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
 
-def abstraction_document(abstraction: Abstraction, frame: Frame | None = None) -> dict:
+def mask_runs(mask: np.ndarray) -> dict | None:
+    """A bool mask as run lengths for JSON; ``None`` when every entry is True.
+
+    ``{"encoding": "runs", "order": "C", "first": bool, "runs": [n0, n1, ...]}``: the mask
+    flattened in C order is ``n0`` entries equal to ``first``, then ``n1`` of the other
+    value, alternating. Maps are mostly large known or unknown regions, so this is short.
+
+    >>> mask_runs(np.array([[True, True], [False, True]]))
+    {'encoding': 'runs', 'order': 'C', 'first': True, 'runs': [2, 1, 1]}
+    >>> mask_runs(np.ones(3, dtype=bool)) is None
+    True
+    """
+    flat = np.asarray(mask, dtype=bool).reshape(-1)
+    if flat.all():
+        return None
+    starts = np.flatnonzero(np.concatenate([[True], flat[1:] != flat[:-1]]))
+    runs = np.diff(np.concatenate([starts, [flat.size]]))
+    return {"encoding": "runs", "order": "C", "first": bool(flat[0]), "runs": runs.tolist()}
+
+
+def mask_from_runs(document: dict | None, shape) -> np.ndarray:
+    """The bool mask of :func:`mask_runs` (``None``: all True), a new array of ``shape``.
+
+    Raises :class:`~ibtree.errors.InputError` when the runs do not fill ``shape``.
+
+    >>> mask_from_runs({"encoding": "runs", "order": "C", "first": True, "runs": [2, 1, 1]}, (2, 2)).tolist()
+    [[True, True], [False, True]]
+    """
+    shape = tuple(int(s) for s in shape)
+    if document is None:
+        return np.ones(shape, dtype=bool)
+    try:
+        if document.get("encoding") != "runs" or document.get("order", "C") != "C":
+            raise ValueError
+        runs = np.asarray(document["runs"], dtype=np.int64)
+        first = bool(document["first"])
+    except (AttributeError, KeyError, TypeError, ValueError):
+        raise InputError(f"known: expected run lengths {{'encoding': 'runs', ...}}, got {document!r}") from None
+    if runs.ndim != 1 or (runs < 0).any() or int(runs.sum()) != int(np.prod(shape)):
+        raise InputError(f"known: the runs cover {int(runs.sum())} cells, the grid has {int(np.prod(shape))}")
+    values = (np.arange(runs.size) % 2 == 0) == first
+    return np.repeat(values, runs).reshape(shape)
+
+
+def abstraction_document(abstraction: Abstraction, frame: Frame | None = None, *, extra_metrics=None) -> dict:
     """The ``ibtree.abstraction/1`` JSON document of an abstraction.
 
     Parameters
     ----------
     abstraction : Abstraction
     frame : Frame, optional
-        The map frame of the input (e.g. ``MapData.frame``). When given, the document also
-        holds ``"frame"`` (:meth:`~ibtree.io.Frame.to_document`) and ``"leaf_boxes"``.
+        The map frame of the input (e.g. ``MapData.frame``); default the abstraction's own
+        :attr:`~ibtree.abstraction.Abstraction.frame`. With a frame, the document also
+        holds ``"frame"`` (:meth:`~ibtree.frame.Frame.to_document`) and ``"leaf_boxes"``.
 
     Returns
     -------
     dict
         ``{"format", "algorithm", "beta" (None for inf), "shape", "depth", "leaves"
         (sorted rows [level, i0, ...]), "metrics": {I_TX, I_TY, I_XY, H_X, lagrangian,
-        n_leaves, n_cells}}``, measures in bits. With a frame, ``"leaf_boxes"`` has one row
-        per leaf (same order): ``[xmin, ymin, xmax, ymax]`` in metres for 2-D maps,
-        ``[xmin, ymin, zmin, xmax, ymax, zmax]`` for 3-D, cropped to the grid.
+        n_leaves, n_cells}, "p_t", "p_y_given_t", "p_y_given_t_display", "known"}``,
+        measures in bits. ``p_t`` has one number per leaf (same order as ``leaves``);
+        ``p_y_given_t`` one row of K numbers per leaf, ``null`` for a leaf without mass;
+        ``p_y_given_t_display`` the value writers show for the leaf's known cells
+        (:attr:`~ibtree.abstraction.Abstraction.p_y_given_t_display`), ``null`` for a leaf
+        with no known cell. ``known`` is the cells' known mask as :func:`mask_runs` (``null``:
+        every cell known). With a frame, ``"leaf_boxes"`` has one row per leaf (same order):
+        ``[xmin, ymin, xmax, ymax]`` in metres for 2-D maps, ``[xmin, ymin, zmin, xmax,
+        ymax, zmax]`` for 3-D, cropped to the grid. :func:`ibtree.load` reads the document
+        back into an equal abstraction.
+        ``extra_metrics`` (a dict of floats in bits, e.g. ``upper_bound`` and ``gap`` of a
+        bit-budget solve, :class:`~ibtree.budget.BudgetResult`) are added to ``"metrics"``.
 
     Examples
     --------
@@ -88,25 +164,33 @@ def abstraction_document(abstraction: Abstraction, frame: Frame | None = None) -
     >>> abstraction_document(tree, frame)["leaf_boxes"]
     [[2.0, 3.0, 2.5, 3.5], [2.5, 3.0, 3.0, 3.5]]
     """
-    document = _abstraction_content(abstraction, frame)
-    for key in ("leaves", "leaf_boxes"):
+    document = _abstraction_content(abstraction, frame, extra_metrics)
+    for key in ("leaves", "leaf_boxes", "p_t"):
         if key in document:
             document[key] = document[key].tolist()
+    for key in ("p_y_given_t", "p_y_given_t_display"):
+        document[key] = [None if math.isnan(row[0]) else row for row in document[key].tolist()]
     return document
 
 
-def write_abstraction(staged: "StagedOutputs", target, abstraction: Abstraction, frame: Frame | None = None) -> None:
+def write_abstraction(
+    staged: "StagedOutputs", target, abstraction: Abstraction, frame: Frame | None = None, *, extra_metrics=None
+) -> None:
     """Stage the :func:`abstraction_document` of ``abstraction`` as a JSON file.
 
     The same JSON as ``staged.write_json(target, abstraction_document(...))``, but the leaf
     arrays go to the serialiser as arrays, without a detour through Python lists (several
     times faster for maps with tens of thousands of leaves).
     """
-    staged.write_json(target, _abstraction_content(abstraction, frame))
+    staged.write_json(target, _abstraction_content(abstraction, frame, extra_metrics))
 
 
-def _abstraction_content(abstraction: Abstraction, frame: Frame | None) -> dict:
-    """:func:`abstraction_document` with ``leaves`` and ``leaf_boxes`` as C-ordered arrays."""
+def _abstraction_content(abstraction: Abstraction, frame: Frame | None, extra_metrics=None) -> dict:
+    """:func:`abstraction_document` with ``leaves``, ``leaf_boxes``, ``p_t`` and the
+    ``p(y|t)`` tables as C-ordered arrays (orjson writes a NaN as ``null``; NaN only fills
+    whole rows here)."""
+    if frame is None:
+        frame = abstraction.frame
     document = {
         "format": ABSTRACTION_FORMAT,
         "algorithm": abstraction.algorithm,
@@ -118,7 +202,13 @@ def _abstraction_content(abstraction: Abstraction, frame: Frame | None) -> dict:
             key: (int(value) if key.startswith("n_") else float(value))
             for key, value in abstraction.metrics.items()
         },
+        "p_t": np.ascontiguousarray(abstraction.p_t, dtype=np.float64),
+        "p_y_given_t": np.ascontiguousarray(abstraction.p_y_given_t, dtype=np.float64),
+        "p_y_given_t_display": np.ascontiguousarray(abstraction.p_y_given_t_display, dtype=np.float64),
+        "known": mask_runs(abstraction.known),
     }
+    for key, value in (extra_metrics or {}).items():
+        document["metrics"][key] = float(value)
     if frame is not None:
         minimum, maximum = _leaf_boxes_in_frame(abstraction, frame)
         document["frame"] = frame.to_document()
@@ -138,7 +228,11 @@ def path_document(path: BetaPath) -> dict:
     dict
         ``{"format", "algorithm", "shape", "depth", "nodes": [[level, i0, ..., beta_star],
         ...] (every interior node of T_W, level by level; beta_star None: never expanded),
-        "breakpoints": [[beta, n_leaves, I_TX, I_TY], ...]}``, measures in bits.
+        "breakpoints": [[beta, n_leaves, I_TX, I_TY], ...], "problem": {...}}``, measures in
+        bits. ``problem`` holds what the trees are measured on, so that :func:`ibtree.load`
+        can rebuild a path whose ``at(beta)`` gives every tree: ``n_classes`` K,
+        ``conditional`` (``p(y|x)`` of every cell, class-major ``(K, *shape)`` flattened in C
+        order), ``weight`` (``p(x)``, flattened in C order) and ``known`` (:func:`mask_runs`).
 
     Examples
     --------
@@ -156,6 +250,17 @@ def path_document(path: BetaPath) -> dict:
         "depth": path.depth,
         "nodes": [row + [value] for row, value in zip(nodes.tolist(), values)],
         "breakpoints": path.breakpoints.rows(),
+        "problem": _problem_content(path.levels.problem),
+    }
+
+
+def _problem_content(problem) -> dict:
+    """The ``problem`` member of :func:`path_document` (plain lists)."""
+    return {
+        "n_classes": int(problem.n_classes),
+        "conditional": problem.conditional.reshape(-1).tolist(),
+        "weight": problem.weight.reshape(-1).tolist(),
+        "known": mask_runs(problem.known),
     }
 
 
@@ -193,7 +298,8 @@ def geojson_document(abstraction: Abstraction, frame: Frame | None = None) -> di
     abstraction : Abstraction
         A 2-D abstraction.
     frame : Frame, optional
-        Map frame; default :func:`cell_frame` (coordinates in cells, y up, row 0 at top).
+        Map frame; default the abstraction's own, else :func:`cell_frame` (coordinates in
+        cells, y up, row 0 at top).
 
     Returns
     -------
@@ -201,8 +307,13 @@ def geojson_document(abstraction: Abstraction, frame: Frame | None = None) -> di
         ``{"type": "FeatureCollection", "features": [...], "ibtree": {...}}``. Feature ``j``
         is leaf ``j``: its box as a closed counter-clockwise ring
         ``[[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax], [xmin, ymin]]`` and
-        properties ``level``, ``p_occupied`` (``p(y=1|t)``; None where ``p(t) = 0``) and
-        ``p_t``; K > 2 maps give ``p_y`` (the list ``p(y|t)``) instead of ``p_occupied``.
+        properties ``level``, ``p_occupied`` (the value shown for the leaf's known cells,
+        :attr:`~ibtree.abstraction.Abstraction.p_y_given_t_display`, ``p(y=1|t)`` where
+        ``p(t) > 0``; None when no cell of the leaf is known), ``p_t``, ``known_fraction``
+        (the share of the leaf's cells that are known, 0 to 1) and ``unknown`` (True exactly
+        when no cell of the leaf is known). K > 2 maps give ``p_y`` (the list) instead of
+        ``p_occupied``. A polygon cannot say which of its cells are unknown: a leaf with
+        ``0 < known_fraction < 1`` mixes both (the ROS map and the JSON mask are per cell).
         The foreign member ``"ibtree"`` records the frame and units.
 
     Notes
@@ -219,10 +330,12 @@ def geojson_document(abstraction: Abstraction, frame: Frame | None = None) -> di
     >>> feature["geometry"]["coordinates"]
     [[[1.0, 0.0], [2.0, 0.0], [2.0, 1.0], [1.0, 1.0], [1.0, 0.0]]]
     >>> feature["properties"]
-    {'level': 1, 'p_occupied': 1.0, 'p_t': 0.5}
+    {'level': 1, 'p_occupied': 1.0, 'p_t': 0.5, 'known_fraction': 1.0, 'unknown': False}
     """
     _require_2d(abstraction, "GeoJSON")
     units = "m"
+    if frame is None:
+        frame = abstraction.frame
     if frame is None:
         frame = cell_frame(abstraction.shape)
         units = "cells"
@@ -232,7 +345,10 @@ def geojson_document(abstraction: Abstraction, frame: Frame | None = None) -> di
     levels = abstraction.leaves[:, 0].tolist()
     p_t = abstraction.p_t.tolist()
     binary = abstraction.p_y_given_t.shape[1] == 2
-    conditional = abstraction.p_y_given_t
+    conditional = abstraction.p_y_given_t_display
+    known_cells = abstraction.leaf_known_cells
+    fraction = (known_cells / abstraction.leaf_cells).tolist()
+    unknown = (known_cells == 0).tolist()
     if binary:
         occupied = [None if math.isnan(v) else v for v in conditional[:, 1].tolist()]
     else:
@@ -246,6 +362,8 @@ def geojson_document(abstraction: Abstraction, frame: Frame | None = None) -> di
         else:
             properties["p_y"] = classes[j]
         properties["p_t"] = p_t[j]
+        properties["known_fraction"] = fraction[j]
+        properties["unknown"] = unknown[j]
         ring = [[x0[j], y0[j]], [x1[j], y0[j]], [x1[j], y1[j]], [x0[j], y1[j]], [x0[j], y0[j]]]
         features.append(
             {
@@ -273,14 +391,18 @@ def ros_map_image(abstraction: Abstraction, frame: Frame | None = None) -> np.nd
     abstraction : Abstraction
         2-D, K = 2.
     frame : Frame, optional
-        Where the grid lies; only its axis convention matters here.
+        Where the grid lies (default the abstraction's own); only its axis convention
+        matters here.
 
     Returns
     -------
     pixels : ndarray of uint8, shape (height, width)
-        Image order (row 0 = top). Each cell holds its leaf's occupancy in percent,
-        ``round(100 * p(y=1|t))`` (0 to 100), the value an OccupancyGrid message carries;
-        cells of leaves with ``p(t) = 0`` hold 255 (unknown, -1 in the message).
+        Image order (row 0 = top). Every unknown cell (:attr:`~ibtree.abstraction.
+        Abstraction.known` False) holds 255 (unknown, -1 in the message), and no known cell
+        does: a known cell holds its leaf's occupancy in percent, ``round(100 * p)`` with
+        ``p`` the leaf's :attr:`~ibtree.abstraction.Abstraction.p_y_given_t_display`
+        (``p(y=1|t)``, or the mean of the leaf's known cells where ``p(t) = 0``), 0 to 100,
+        the value an OccupancyGrid message carries.
 
     Examples
     --------
@@ -294,14 +416,17 @@ def ros_map_image(abstraction: Abstraction, frame: Frame | None = None) -> np.nd
         raise InputError(
             f"a ROS map holds occupancy (K = 2); this map has K = {abstraction.p_y_given_t.shape[1]} classes"
         )
-    occupied = abstraction.p_y_given_t[:, 1]
-    unknown = np.isnan(occupied)
-    percent = np.rint(100.0 * np.where(unknown, 0.0, occupied))
-    leaf_pixels = np.where(unknown, ROS_RAW_UNKNOWN, np.clip(percent, 0, 100)).astype(np.uint8)
-    codes = abstraction.encoder
+    if frame is None:
+        frame = abstraction.frame
+    occupied = abstraction.p_y_given_t_display[:, 1]
+    # A leaf without any value has no known cell: its cells are all set to 255 below.
+    percent = np.rint(100.0 * np.nan_to_num(occupied, nan=0.0))
+    leaf_pixels = np.clip(percent, 0, 100).astype(np.uint8)
+    pixels = leaf_pixels[abstraction.encoder]
+    pixels[~abstraction.known] = ROS_RAW_UNKNOWN
     if frame is not None and not frame.image_rows:
-        codes = codes.T[::-1]  # array axes (x, y) -> image rows from the top, columns along x
-    return leaf_pixels[codes]
+        pixels = pixels.T[::-1]  # array axes (x, y) -> image rows from the top, columns along x
+    return np.ascontiguousarray(pixels)
 
 
 def write_ros_map(staged: "StagedOutputs", target, abstraction: Abstraction, frame: Frame | None = None) -> Path:
@@ -311,8 +436,9 @@ def write_ros_map(staged: "StagedOutputs", target, abstraction: Abstraction, fra
     the cell's occupancy in percent (:func:`ros_map_image`), 255 for unknown, which is
     exactly what map_server puts in its OccupancyGrid message. So nothing is lost that the
     message could hold: ``p(y=1|t)`` to whole percent (the message's own precision) and the
-    unknown leaves (``p(t) = 0``), which trinary mode would merge with free or occupied
-    space and scale mode can only mark with an alpha channel that PGM does not have.
+    unknown cells (exactly those the input did not know), which trinary mode would merge
+    with free or occupied space and scale mode can only mark with an alpha channel that PGM
+    does not have.
     ``negate`` and the thresholds are written because map_server requires them; raw mode
     ignores them. Viewed as a picture the PGM is dark (0 to 100 of 255). Without a frame the
     map gets resolution 1 and origin ``[0, 0, 0]``.
@@ -337,6 +463,8 @@ def write_ros_map(staged: "StagedOutputs", target, abstraction: Abstraction, fra
     if target.suffix.lower() not in (".yaml", ".yml"):
         raise InputError(f"{target}: a ROS map is written as a .yaml file (its image goes beside it)")
     pixels = ros_map_image(abstraction, frame)
+    if frame is None:
+        frame = abstraction.frame
     if frame is None:
         frame = cell_frame(abstraction.shape)
     if len(frame.origin) != 2:
@@ -425,6 +553,36 @@ class StagedOutputs:
         image = Image.frombytes("P", (columns, rows), np.ascontiguousarray(indices).tobytes())
         image.putpalette(np.ascontiguousarray(palette, dtype=np.uint8).tobytes())
         image.save(self.path_for(target), format="PNG", compress_level=_PNG_COMPRESSION)
+
+    def write_indexed_image(self, target, indices: np.ndarray, palette: np.ndarray, *, image_format: str | None = None) -> None:
+        """Stage ``palette[indices]`` in the format of ``target``'s extension (:data:`IMAGE_FORMATS`).
+
+        PNG goes through :meth:`write_indexed_png`. GIF is a palette format only (at most 256
+        colours, else :class:`InputError`: it would quantise colours); the others are written
+        as RGB (WebP losslessly).
+        """
+        from PIL import Image, features
+
+        target = Path(target)
+        if image_format is None:
+            image_format = IMAGE_FORMATS.get(target.suffix.lower())
+        if image_format not in IMAGE_FORMATS.values():
+            raise InputError(f"{target}: cannot write {target.suffix or '(no extension)'!r} images; use one of {', '.join(sorted(IMAGE_FORMATS))}")
+        if image_format == "PNG":
+            self.write_indexed_png(target, indices, palette)
+            return
+        if image_format == "WEBP" and not features.check("webp"):
+            raise InputError(f"{target}: this Pillow was built without WebP; use .png")
+        if image_format == "GIF":
+            if indices.dtype != np.uint8 or palette.shape[0] > 256:
+                raise InputError(f"{target}: GIF holds at most 256 colours; this rendering has {palette.shape[0]} (use .png)")
+            rows, columns = indices.shape
+            image = Image.frombytes("P", (columns, rows), np.ascontiguousarray(indices).tobytes())
+            image.putpalette(np.ascontiguousarray(palette, dtype=np.uint8).tobytes())
+            image.save(self.path_for(target), format="GIF")
+            return
+        options = {"lossless": True} if image_format == "WEBP" else {}
+        Image.fromarray(np.ascontiguousarray(palette[indices])).save(self.path_for(target), format=image_format, **options)
 
     def write_png(self, target, image: np.ndarray) -> None:
         """Stage an RGB or greyscale uint8 image as PNG."""

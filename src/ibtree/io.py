@@ -25,9 +25,10 @@ order (array row 0 is the top row of the map, the largest y), OctoMap grids have
 (x, y, z). :class:`Frame` records how array indices map to map-frame metres; use
 :meth:`Frame.boxes` rather than redoing the arithmetic.
 
-Unknown space (ROS unknown pixels, OctoMap unknown voxels) is dropped by default: those cells
-get ``p(x) = 0`` (``unknown="ignore"``). With ``unknown="uncertain"`` they keep their weight
-and get ``p(y=1|x) = 0.5``.
+Unknown space (ROS unknown pixels, OctoMap unknown voxels) is marked in ``MapData.known``
+(False) whatever the policy, and stays unknown in every output. The policy only says what
+the search sees there: by default those cells get ``p(x) = 0`` (``unknown="ignore"``); with
+``unknown="uncertain"`` they keep their weight and get ``p(y=1|x) = 0.5``.
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .frame import Frame
 from .problem import Problem
 
 __all__ = [
@@ -66,91 +68,6 @@ __all__ = [
 UNKNOWN_POLICIES = ("ignore", "uncertain")
 
 
-@dataclass(frozen=True)
-class Frame:
-    """Placement of the grid in a metric map frame.
-
-    Attributes
-    ----------
-    resolution : float
-        Cell edge length in metres.
-    origin : tuple of float
-        Map-frame coordinates (metres) of the lower corner of the grid on every map axis, in
-        (x, y[, z]) order. For a ROS map this is the lower-left corner of the lower-left
-        pixel, the YAML's ``origin[:2]``.
-    yaw : float, optional
-        The map's rotation about z in radians (ROS ``origin[2]``). Kept and written back, but
-        not applied to coordinates: like map_server and most of ROS, boxes are axis-aligned
-        at ``origin``.
-    image_rows : bool, optional
-        True for 2-D grids in image order: array axis 0 counts rows from the top (largest y)
-        down and axis 1 columns along +x, so cell ``(row, col)`` spans
-        ``x in origin_x + [col, col + 1) * resolution`` and
-        ``y in origin_y + [H - row - 1, H - row) * resolution`` with ``H = shape[0]``.
-        False: array axis ``j`` runs along map axis ``j`` (x, y, z) from ``origin``.
-    shape : tuple of int, optional
-        Grid shape (needed to flip rows when ``image_rows``).
-
-    Examples
-    --------
-    >>> frame = Frame(0.5, (10.0, 20.0), image_rows=True, shape=(4, 6))
-    >>> lower, upper = frame.boxes([[0, 0]], [[1, 1]])   # the top-left cell
-    >>> lower.tolist(), upper.tolist()
-    ([[10.0, 21.5]], [[10.5, 22.0]])
-    """
-
-    resolution: float
-    origin: tuple[float, ...]
-    yaw: float = 0.0
-    image_rows: bool = False
-    shape: tuple[int, ...] | None = None
-
-    def boxes(self, lower, upper) -> tuple[np.ndarray, np.ndarray]:
-        """Map-frame boxes of cell-index boxes.
-
-        Parameters
-        ----------
-        lower, upper : array_like of int, shape (n, d)
-            Boxes ``lower <= index < upper`` in array axis order (as from
-            :meth:`~ibtree.abstraction.Abstraction.leaf_boxes`).
-
-        Returns
-        -------
-        minimum, maximum : ndarray of float64, shape (n, d)
-            Corners in metres, in map axis order (x, y[, z]).
-        """
-        lower = np.asarray(lower, dtype=np.float64)
-        upper = np.asarray(upper, dtype=np.float64)
-        if lower.ndim != 2 or lower.shape[1] != len(self.origin):
-            raise InputError(
-                f"frame: boxes need {len(self.origin)} coordinates per row, got shape {lower.shape}"
-            )
-        origin = np.asarray(self.origin, dtype=np.float64)
-        if self.image_rows:
-            height = float(self.shape[0])
-            # Columns run along +x; rows run down from the top edge y = origin_y + H * res.
-            low = np.column_stack([lower[:, 1], height - upper[:, 0]])
-            high = np.column_stack([upper[:, 1], height - lower[:, 0]])
-        else:
-            low, high = lower, upper
-        return origin + low * self.resolution, origin + high * self.resolution
-
-    def to_document(self) -> dict:
-        """The frame for JSON: ``resolution``, ``origin`` as the source gives it, ``axes``.
-
-        2-D frames give ``origin = [x, y, yaw]`` (as in a ROS YAML), 3-D ones ``[x, y, z]``;
-        ``axes`` names the map direction of every array axis (``"-y"``: rows run down).
-        """
-        origin = [float(v) for v in self.origin]
-        if len(origin) == 2:
-            origin.append(float(self.yaw))
-        if self.image_rows:
-            axes = ["-y", "x"]
-        else:
-            axes = ["x", "y", "z"][: len(self.origin)]
-        return {"resolution": float(self.resolution), "origin": origin, "axes": axes}
-
-
 @dataclass(frozen=True, eq=False)
 class MapData:
     """A map read from a file.
@@ -167,6 +84,9 @@ class MapData:
         Weights the map itself puts on cells (e.g. 0 on unknown space); None for uniform.
     frame : Frame or None
         Map frame, for formats that carry one.
+    known : ndarray of bool, shape grid, or None
+        False for cells nobody observed (ROS unknown pixels, OctoMap cells without a known
+        voxel), under either unknown-space policy; None when every cell is known.
     source : str
         Where the map came from (for messages).
     meta : dict
@@ -179,6 +99,7 @@ class MapData:
     frame: Frame | None = None
     source: str = ""
     meta: dict = field(default_factory=dict)
+    known: np.ndarray | None = None
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -200,11 +121,14 @@ class MapData:
         Parameters
         ----------
         prior : array_like, shape grid, optional
-            A user prior; it multiplies the map's own weights ``p_x`` when both exist.
+            A user prior; it multiplies the map's own weights ``p_x`` when both exist. It
+            changes weights only: a known cell stays known where the prior is 0 (or
+            underflows), and an unknown cell stays unknown.
 
         Returns
         -------
         Problem
+            With ``known`` the map's own mask.
         """
         weights = self.p_x
         if prior is not None:
@@ -219,8 +143,8 @@ class MapData:
                     f"prior: puts no mass on the cells that {self.source!r} weights (product is all zero)"
                 )
         if self.occupancy is not None:
-            return Problem.from_occupancy(self.occupancy, prior=weights)
-        return Problem.from_conditional(self.p_y_given_x, prior=weights)
+            return Problem.from_occupancy(self.occupancy, prior=weights, known=self.known)
+        return Problem.from_conditional(self.p_y_given_x, prior=weights, known=self.known)
 
 
 def read_array(path) -> np.ndarray:
@@ -252,7 +176,8 @@ def read_npy(path: Path) -> MapData:
 
 
 def read_npz(path: Path) -> MapData:
-    """Read a ``.npz`` archive with ``p_y_given_x`` (*grid, K) and optional ``p_x`` (grid)."""
+    """Read a ``.npz`` archive with ``p_y_given_x`` (*grid, K), optional ``p_x`` (grid) and
+    optional ``known`` (grid, bool: False for unobserved cells)."""
     try:
         with np.load(path, allow_pickle=False) as archive:
             names = set(archive.files)
@@ -263,6 +188,7 @@ def read_npz(path: Path) -> MapData:
                 )
             conditional = archive["p_y_given_x"]
             p_x = archive["p_x"] if "p_x" in names else None
+            known = archive["known"] if "known" in names else None
     except InputError:
         raise
     except (ValueError, OSError, EOFError, zipfile.BadZipFile) as error:
@@ -275,8 +201,15 @@ def read_npz(path: Path) -> MapData:
                 f"{path}: p_x has shape {p_x.shape} but p_y_given_x's grid is {conditional.shape[:-1]}"
             )
         p_x = np.asarray(p_x, dtype=np.float64)
+    if known is not None:
+        if known.dtype != bool or (conditional.ndim >= 1 and known.shape != conditional.shape[:-1]):
+            raise InputError(
+                f"{path}: 'known' must be a bool array of the grid's shape {conditional.shape[:-1]}, "
+                f"got {known.dtype} of shape {known.shape}"
+            )
+        known = None if known.all() else known
     return MapData(
-        p_y_given_x=np.asarray(conditional, dtype=np.float64), p_x=p_x, source=str(path)
+        p_y_given_x=np.asarray(conditional, dtype=np.float64), p_x=p_x, source=str(path), known=known
     )
 
 
@@ -329,7 +262,8 @@ def read_ros_map(path: Path, *, unknown: str = "ignore") -> MapData:
     -------
     MapData
         ``occupancy`` of shape (height, width) in image order (row 0 = top of the map),
-        ``p_x`` (None when nothing is unknown), ``frame`` with ``image_rows=True`` and the
+        ``p_x`` (None when nothing is unknown), ``known`` (False on unknown pixels under
+        either policy; None when nothing is unknown), ``frame`` with ``image_rows=True`` and the
         YAML's resolution, ``origin[:2]`` and yaw, ``meta`` with the YAML's fields and the
         counts of occupied, free and unknown cells.
 
@@ -423,7 +357,8 @@ def read_ros_map(path: Path, *, unknown: str = "ignore") -> MapData:
         image_rows=True,
         shape=tuple(occupancy.shape),
     )
-    return MapData(occupancy=occupancy, p_x=p_x, frame=frame, source=str(path), meta=meta)
+    known_mask = None if n_unknown == 0 else np.array(known, dtype=bool)
+    return MapData(occupancy=occupancy, p_x=p_x, frame=frame, source=str(path), meta=meta, known=known_mask)
 
 
 def _load_yaml(path: Path) -> dict:
@@ -630,7 +565,8 @@ def read_octomap(path: Path, *, unknown: str = "ignore", depth: int | None = Non
     MapData
         ``occupancy`` of shape (nx, ny, nz), array axes (x, y, z), over the bounding box of
         the known voxels (aligned to the cell size); ``frame`` with ``origin`` the box's
-        minimum corner and no flip; ``p_x`` the known fraction of every cell.
+        minimum corner and no flip; ``p_x`` the known fraction of every cell; ``known``
+        False for the cells without any known voxel (under either policy).
 
     Notes
     -----
@@ -721,7 +657,9 @@ def read_octomap(path: Path, *, unknown: str = "ignore", depth: int | None = Non
         "n_occupied_leaves": int(occupied.sum()),
         "unknown": unknown,
     }
-    return MapData(occupancy=occupancy, p_x=p_x, frame=frame, source=str(path), meta=meta)
+    seen = known_volume > 0
+    known = None if seen.all() else seen
+    return MapData(occupancy=occupancy, p_x=p_x, frame=frame, source=str(path), meta=meta, known=known)
 
 
 def _check_octomap_header(path: Path) -> tuple[int, float]:

@@ -1,4 +1,4 @@
-"""Node quantities a(t), b(t) for every interior node of the complete tree T_W.
+"""Node quantities a(t), b(t) for every interior node of the tree T_W that meets the grid.
 
 This is the only pass over the full-resolution data. With ``phi(v) = v log v`` (``phi(0) =
 0``) and, for a node ``t`` with children ``C(t)``,
@@ -13,8 +13,14 @@ the paper's merge cost is ``dL(t; beta) = a(t) - b(t) / beta`` (eq. delta_L_aggl
 and every measure of a pruned tree is a sum of ``a`` and ``b`` over its interior nodes
 (eq. lagrangianNodeDeltaL). See ``DESIGN.md`` section 2.
 
-Each level is obtained from the one below by summing the 2**d children of every node, one
-axis at a time (strided adds over whole arrays, no per-node Python objects). Every level is
+Only the nodes that meet the grid exist: level ``k`` has ``ceil(s_i / 2**(depth - k))``
+nodes on axis ``i`` (:func:`level_shape`), so cost follows the cells, not the cube of side
+``2**depth`` around them. Node ``i`` of level ``k`` has children ``2 i + c`` (``c`` in
+``{0, 1}`` per axis) of level ``k + 1``, those below the shape of level ``k + 1``; a node at the
+far edge of an odd-sized level has only one child on that axis (the other would hold no cell).
+
+Each level is obtained from the one below by summing the children of every node, one axis
+at a time (strided adds over whole arrays, no per-node Python objects; :func:`sum_children`). Every level is
 processed in slabs of whole rows along axis 0, so that the temporaries stay small (in cache,
 and reused by the allocator) however large the map; the cells' own ``F`` and ``G`` are never
 stored.
@@ -22,13 +28,17 @@ stored.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from .problem import Problem
 
-__all__ = ["Levels", "compute_levels", "ZERO_TOLERANCE"]
+__all__ = [
+    "Levels", "LevelMasses", "compute_levels", "as_levels", "as_3d", "level_shape", "sum_children", "upsample",
+    "ZERO_TOLERANCE", "FUSED_FROM", "FUSED_LOADS_NUMBA_FROM",
+]
 
 #: ``a(t)`` and ``b(t)`` are differences of sums of ``phi`` terms that cancel exactly in a
 #: homogeneous block (``a``) or a block whose mass sits in one child (``b``), but floating
@@ -41,6 +51,13 @@ ZERO_TOLERANCE = 1e-12
 _BITS_PER_NAT = 1.0 / np.log(2.0)
 #: Cells per slab of the cell-level pass (about 1 MiB of float64 per class).
 _SLAB_CELLS = 1 << 17
+#: Maps with K = 2 and at least this many cells take the fused Numba pass once Numba is
+#: loaded in the process (:func:`compute_levels`).
+FUSED_FROM = 1 << 18
+#: From this many cells the fused pass is taken even if that means loading Numba: its start
+#: costs 1-1.5 s per process even with the machine code cached (measured on a loaded 2-core
+#: machine), about what the fused pass saves on 4096^2 cells.
+FUSED_LOADS_NUMBA_FROM = 1 << 24
 
 
 def _phi(values: np.ndarray) -> np.ndarray:
@@ -56,29 +73,93 @@ def _phi(values: np.ndarray) -> np.ndarray:
     return result
 
 
-def _phi_sums(mass: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``F = sum_y phi(p(., y))`` and ``G = phi(p(.))`` of a class-major mass array."""
+def _phi_sums(mass: np.ndarray, total: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``F = sum_y phi(p(., y))`` and ``G = phi(p(.))`` of a class-major mass array
+    (``p(.)`` is ``total`` if given, else the sum over the classes)."""
     f = _phi(mass[0])
     for y in range(1, mass.shape[0]):
         f += _phi(mass[y])
-    return f, _phi(mass.sum(axis=0))
+    if total is None:
+        total = mass.sum(axis=0)
+    return f, _phi(np.broadcast_to(total, mass.shape[1:]))
 
 
-def _sum_children(array: np.ndarray, ndim: int) -> np.ndarray:
-    """Sum each block of ``2**ndim`` children into its parent.
+def level_shape(shape, depth: int, level: int) -> tuple[int, ...]:
+    """Shape of level ``level`` of ``T_W`` over a grid: the nodes that meet the grid.
 
-    ``array`` has shape ``(*lead, n, ..., n)`` with ``ndim`` trailing grid axes; the result
-    has shape ``(*lead, n/2, ..., n/2)``. Summing one axis at a time with strided slices is
-    several times faster than a reshape to ``(n/2, 2, ...)`` and a multi-axis ``sum``.
+    Parameters
+    ----------
+    shape : tuple of int
+        Grid shape.
+    depth : int
+        Depth of ``T_W`` (smallest ``l`` with ``2**l >=`` every side).
+    level : int
+        ``0 .. depth``.
+
+    Returns
+    -------
+    tuple of int
+        ``ceil(s_i / 2**(depth - level))`` per axis.
+
+    Examples
+    --------
+    >>> [level_shape((3, 2049), 12, k) for k in (0, 1, 11, 12)]
+    [(1, 1), (1, 2), (2, 1025), (3, 2049)]
+    """
+    size = 1 << (depth - level)
+    return tuple(-(-int(s) // size) for s in shape)
+
+
+def sum_children(array: np.ndarray, ndim: int) -> np.ndarray:
+    """Sum the children of every node of a level into their parent (new array).
+
+    ``array`` has shape ``(*lead, n_0, ..., n_{d-1})`` with ``ndim`` trailing grid axes; the
+    result has shape ``(*lead, ceil(n_0 / 2), ...)``. Entry ``i`` sums entries ``2 i + c``
+    that exist: along an axis of odd size the last parent has one child. Summing one axis at
+    a time with strided slices is several times faster than a reshape and a multi-axis sum.
+
+    Examples
+    --------
+    >>> sum_children(np.arange(5.0), 1)
+    array([1., 5., 4.])
+    >>> sum_children(np.ones((3, 2)), 2)
+    array([[4.],
+           [2.]])
     """
     lead = array.ndim - ndim
     for axis in range(lead, array.ndim):
-        even = [slice(None)] * array.ndim
-        odd = [slice(None)] * array.ndim
-        even[axis] = slice(0, None, 2)
-        odd[axis] = slice(1, None, 2)
-        array = array[tuple(even)] + array[tuple(odd)]
+        size = array.shape[axis]
+        pairs = size // 2
+        before = (slice(None),) * axis
+        even = array[before + (slice(0, 2 * pairs, 2),)]
+        odd = array[before + (slice(1, 2 * pairs, 2),)]
+        if size % 2 == 0:
+            array = even + odd
+        else:
+            out_shape = array.shape[:axis] + (pairs + 1,) + array.shape[axis + 1:]
+            out = np.empty(out_shape, dtype=array.dtype)
+            np.add(even, odd, out=out[before + (slice(0, pairs),)])
+            out[before + (slice(pairs, pairs + 1),)] = array[before + (slice(size - 1, size),)]
+            array = out
     return array
+
+
+def upsample(array: np.ndarray, shape) -> np.ndarray:
+    """Give every child the value of its parent: level ``k`` to level ``k + 1`` (new array).
+
+    ``array`` has a level's shape ``(n_0, ..., n_{d-1})``; ``shape`` is the shape of the
+    level below (``ceil(m_i / 2) == n_i``). Entry ``j`` of the result is ``array[j // 2]``.
+
+    Examples
+    --------
+    >>> upsample(np.array([1, 2]), (3,))
+    array([1, 1, 2])
+    """
+    for axis, size in enumerate(shape):
+        array = np.repeat(array, 2, axis=axis)
+        if array.shape[axis] != size:
+            array = array[(slice(None),) * axis + (slice(0, size),)]
+    return np.ascontiguousarray(array)
 
 
 def _zero_small(values: np.ndarray, negative_scale: np.ndarray) -> None:
@@ -90,20 +171,50 @@ def _zero_small(values: np.ndarray, negative_scale: np.ndarray) -> None:
     np.copyto(values, 0.0, where=values <= -ZERO_TOLERANCE * negative_scale)
 
 
+class LevelMasses(Sequence):
+    """``p(t, y)`` of every level, ``0 .. depth``: a read-only sequence of arrays.
+
+    Entry ``k < depth`` is stored; entry ``depth`` (the cells) is the problem's own
+    :attr:`~ibtree.problem.Problem.joint_by_class`, computed only if someone asks for it
+    (the fused pass never builds it).
+    """
+
+    def __init__(self, problem: Problem, upper: Sequence[np.ndarray]):
+        self._problem = problem
+        self._upper = tuple(upper)
+
+    def __len__(self) -> int:
+        return len(self._upper) + 1
+
+    def __getitem__(self, level):
+        if isinstance(level, slice):
+            return tuple(self[k] for k in range(len(self))[level])
+        level = range(len(self))[level]  # negative indices, IndexError
+        if level == len(self._upper):
+            return self._problem.joint_by_class
+        return self._upper[level]
+
+
 @dataclass(frozen=True, eq=False)
 class Levels:
-    """Per-level masses and node quantities of the complete tree T_W.
+    """Per-level masses and node quantities of the tree T_W, cropped to the grid.
+
+    Level ``k`` holds the nodes that meet the grid: its shape is
+    ``level_shape(problem.shape, depth, k)`` (``ceil(s_i / 2**(depth - k))`` per axis), not
+    ``(2**k,) * d``. Node ``i`` of level ``k`` has the children ``2 i + c`` of level ``k + 1``
+    that lie below that level's shape.
 
     Attributes
     ----------
     problem : Problem
         The problem these were computed from.
-    mass : tuple of ndarray
-        ``mass[k]`` has shape ``(K, 2**k, ..., 2**k)``: ``p(t, y)`` of every node at level
-        ``k`` for ``k = 0 .. depth`` (``mass[depth]`` is the problem's own joint).
+    mass : LevelMasses
+        A sequence: ``mass[k]`` has shape ``(K, *level_shape(k))``, ``p(t, y)`` of every node
+        at level ``k`` for ``k = 0 .. depth`` (``mass[depth]`` is the problem's own joint,
+        built on first use).
     a : tuple of ndarray
-        ``a[k]`` has shape ``(2**k,) * d`` for ``k = 0 .. depth - 1``: relevant information
-        ``a(t) >= 0`` gained by splitting node ``t``, in bits.
+        ``a[k]`` has shape ``level_shape(k)`` for ``k = 0 .. depth - 1``: relevant
+        information ``a(t) >= 0`` gained by splitting node ``t``, in bits.
     b : tuple of ndarray
         Same shapes: ``b(t) >= 0``, the bits of ``I(T;X)`` that splitting ``t`` costs.
 
@@ -115,7 +226,7 @@ class Levels:
     """
 
     problem: Problem
-    mass: tuple[np.ndarray, ...]
+    mass: LevelMasses
     a: tuple[np.ndarray, ...]
     b: tuple[np.ndarray, ...]
 
@@ -129,6 +240,10 @@ class Levels:
         """Grid dimensions d."""
         return self.problem.ndim
 
+    def level_shape(self, level: int) -> tuple[int, ...]:
+        """Shape of level ``level`` (``0 .. depth``): see :func:`level_shape`."""
+        return level_shape(self.problem.shape, self.depth, level)
+
     @property
     def mutual_information(self) -> float:
         """``I(X;Y)`` in bits: the relevant information of the full-resolution map."""
@@ -139,13 +254,42 @@ class Levels:
         """``H(X)`` in bits: the entropy of the prior over the cells."""
         return float(sum(level.sum() for level in self.b))
 
+    def __repr__(self) -> str:
+        nodes = sum(int(level.size) for level in self.a)
+        return (
+            f"Levels(shape={self.problem.shape}, depth={self.depth}, K={self.problem.n_classes}, "
+            f"interior_nodes={nodes}, I_XY={self.mutual_information:.6g} bits, "
+            f"H_X={self.entropy:.6g} bits)"
+        )
 
-def compute_levels(problem: Problem) -> Levels:
+
+def as_levels(problem: Problem | Levels) -> Levels:
+    """``problem``'s levels: computed by :func:`compute_levels`, or ``problem`` itself if it
+    already is a :class:`Levels` (so that many searches share one pass over the cells).
+
+    >>> as_levels(Problem.from_occupancy([0.0, 1.0])).depth
+    1
+    """
+    if isinstance(problem, Levels):
+        return problem
+    if isinstance(problem, Problem):
+        return compute_levels(problem)
+    raise TypeError(f"expected a Problem or Levels, got {type(problem).__name__}")
+
+
+def compute_levels(problem: Problem, *, fused: bool | None = None) -> Levels:
     """Compute ``p(t, y)``, ``a(t)`` and ``b(t)`` for every node of T_W in one bottom-up pass.
 
     Parameters
     ----------
     problem : Problem
+    fused : bool, optional
+        Use the fused Numba pass (K = 2 only: reads ``p(y|x)`` and ``p(x)`` of every cell
+        once, never builds ``p(x, y)``, parallel over rows) or the numpy pass (any K, slabs
+        of whole rows). Default: fused for K = 2 maps of at least :data:`FUSED_FROM` cells
+        when Numba is already loaded, or of at least :data:`FUSED_LOADS_NUMBA_FROM` cells
+        when it is installed. The two agree to rounding (about 1e-16 of each node's
+        terms).
 
     Returns
     -------
@@ -159,37 +303,144 @@ def compute_levels(problem: Problem) -> Levels:
     >>> levels = compute_levels(Problem.from_occupancy([0.0, 1.0]))
     >>> levels.a[0], levels.b[0]
     (array([1.]), array([1.]))
+
+    Level shapes follow the grid, not the cube of side ``2**depth``:
+
+    >>> levels = compute_levels(Problem.from_occupancy([[0.0, 1.0, 0.5]]))
+    >>> [a.shape for a in levels.a], [m.shape for m in levels.mass]
+    ([(1, 1), (1, 2)], [(2, 1, 1), (2, 1, 2), (2, 1, 3)])
     """
+    if fused is None:
+        from . import kernels
+
+        fused = problem.n_classes == 2 and (
+            (kernels.HAVE_NUMBA and problem.n_cells >= FUSED_FROM)
+            or (problem.n_cells >= FUSED_LOADS_NUMBA_FROM and _have_numba())
+        )
+    if fused:
+        if problem.n_classes != 2:
+            raise ValueError(f"the fused level pass needs K = 2 classes, got K = {problem.n_classes}")
+        upper, a_levels, b_levels = _fused_pass(problem)
+    else:
+        upper, a_levels, b_levels = _numpy_pass(problem)
+    for array in upper + a_levels + b_levels:
+        array.flags.writeable = False
+    return Levels(
+        problem=problem,
+        mass=LevelMasses(problem, reversed(upper)),
+        a=tuple(reversed(a_levels)),
+        b=tuple(reversed(b_levels)),
+    )
+
+
+#: Levels with fewer nodes run serially: waking the threads of a parallel region costs more
+#: (about 15 ms a call measured on a loaded 2-core machine) than summing them.
+_PARALLEL_FROM = 1 << 18
+
+
+def _threads() -> int:
+    import numba
+
+    return numba.get_num_threads()
+
+
+def _have_numba() -> bool:
+    """Whether the kernels compile (imports Numba: only asked for maps where it pays)."""
+    from . import kernels
+
+    return kernels.compiled().HAVE_NUMBA
+
+
+def as_3d(array: np.ndarray) -> np.ndarray:
+    """A view of a 1-, 2- or 3-D grid array with trailing axes of size 1 to make 3.
+
+    The kernels of :mod:`ibtree.kernels` take levels as 3-axis arrays; summing children of
+    the size-1 axes finds none, so the sums are those of the grid's own axes, in the same
+    order (the kernels run parallel over axis 0, which stays the grid's first).
+
+    >>> as_3d(np.zeros((4, 5))).shape
+    (4, 5, 1)
+    """
+    return array[(Ellipsis,) + (None,) * (3 - array.ndim)]
+
+
+def _fused_pass(problem: Problem):
+    """Levels ``depth - 1 .. 0`` (bottom first) by the fused kernels of :mod:`ibtree.kernels`."""
+    from . import kernels
+
+    compiled = kernels.compiled()
+    if not compiled.HAVE_NUMBA:
+        raise ValueError("the fused level pass needs Numba (the speed extra)")
+    depth = problem.depth
+    masses: list[np.ndarray] = []
+    a_levels: list[np.ndarray] = []
+    b_levels: list[np.ndarray] = []
+    child = None
+    for level in range(depth - 1, -1, -1):
+        shape = level_shape(problem.shape, depth, level)
+        mass = np.empty((2,) + shape)
+        f, g, a, b = (np.empty(shape) for _ in range(4))
+        out = (as_3d(mass[0]), as_3d(mass[1]), as_3d(f), as_3d(g), as_3d(a), as_3d(b))
+        if child is None:
+            weight = problem.weight
+            uniform = float(weight.reshape(-1)[0]) if not any(weight.strides) else 0.0
+            inputs = (as_3d(problem.conditional[0]), as_3d(problem.conditional[1]), as_3d(weight), uniform)
+            serial, parallel = compiled.fused_cells, compiled.fused_cells_parallel
+        else:
+            child_mass, child_f, child_g = child
+            inputs = (as_3d(child_mass[0]), as_3d(child_mass[1]), as_3d(child_f), as_3d(child_g))
+            serial, parallel = compiled.fused_level, compiled.fused_level_parallel
+        threads = _threads()
+        if threads > 1 and f.size >= _PARALLEL_FROM:
+            parallel(*inputs, *out, ZERO_TOLERANCE, min(shape[0], 4 * threads))
+        else:
+            serial(*inputs, *out, ZERO_TOLERANCE, 0, shape[0])
+        masses.append(mass)
+        a_levels.append(a)
+        b_levels.append(b)
+        child = (mass, f, g)
+    return masses, a_levels, b_levels
+
+
+def _numpy_pass(problem: Problem):
+    """Levels ``depth - 1 .. 0`` (bottom first) with numpy, in slabs of whole rows."""
     ndim = problem.ndim
     depth = problem.depth
-    joint = problem.joint_by_class
-    masses = [joint]
+    masses = []
     a_levels: list[np.ndarray] = []
     b_levels: list[np.ndarray] = []
     # phi sums of the level below: None at the cells, whose F and G are computed per slab
     # (only their sums over each parent's children are ever needed).
     child_f = child_g = None
     for level in range(depth - 1, -1, -1):
-        child_mass = masses[-1]
-        parent_shape = (1 << level,) * ndim
+        # At the cells, p(x, y) = p(y|x) p(x) slab by slab (the products joint_by_class holds;
+        # the whole joint is never built here).
+        child_mass = masses[-1] if masses else problem.conditional
+        parent_shape = level_shape(problem.shape, depth, level)
         mass = np.empty((problem.n_classes,) + parent_shape)
         f, g, a, b = (np.empty(parent_shape) for _ in range(4))
         # Whole rows of children along axis 0, a slab at a time: every temporary stays
-        # slab-sized (in cache, and reused by the allocator) however large the map.
-        child_rows = 2 << level
-        rows = max(2, (_SLAB_CELLS // child_rows ** (ndim - 1)) // 2 * 2)
+        # slab-sized (in cache, and reused by the allocator) however large the map. A slab
+        # has an even number of rows (whole parents); only the last may be odd.
+        child_rows = child_mass.shape[1]
+        row_cells = int(np.prod(child_mass.shape[2:], dtype=np.int64))
+        rows = max(2, (_SLAB_CELLS // row_cells) // 2 * 2)
         for start in range(0, child_rows, rows):
             below = slice(start, start + rows)
             here = slice(start // 2, (start + rows) // 2)
-            slab = child_mass[:, below]
+            if masses:
+                slab = child_mass[:, below]
+            else:
+                slab = child_mass[:, below] * problem.weight[below]
             if child_f is None:
-                slab_f, slab_g = _phi_sums(slab)
+                # A cell's G = phi(p(x)): its weight, not the rounded sum of its classes.
+                slab_f, slab_g = _phi_sums(slab, problem.weight[below])
             else:
                 slab_f, slab_g = child_f[below], child_g[below]
-            mass[:, here] = _sum_children(slab, ndim)
+            mass[:, here] = sum_children(slab, ndim)
             f[here], g[here] = _phi_sums(mass[:, here])
-            sum_f = _sum_children(slab_f, ndim)
-            sum_g = _sum_children(slab_g, ndim)
+            sum_f = sum_children(slab_f, ndim)
+            sum_g = sum_children(slab_g, ndim)
             # a = sum_c E(c) - E(t) and b = G(t) - sum_c G(c). phi(v) <= 0 for v <= 1, so
             # -(sum_f + sum_g + g [+ f]) is the sum of the absolute values of the terms of
             # b [a]: the magnitude their rounding error is relative to.
@@ -209,11 +460,4 @@ def compute_levels(problem: Problem) -> Levels:
         b_levels.append(b)
         child_f, child_g = f, g
 
-    for array in masses + a_levels + b_levels:
-        array.flags.writeable = False
-    return Levels(
-        problem=problem,
-        mass=tuple(reversed(masses)),
-        a=tuple(reversed(a_levels)),
-        b=tuple(reversed(b_levels)),
-    )
+    return masses, a_levels, b_levels

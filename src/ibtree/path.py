@@ -17,8 +17,9 @@ subtree of ``T_q*(beta2)``. Every node ``t`` of ``T_W`` therefore has a critical
   earlier, but only through ``t``). The final ``B / A`` of a group is ``beta*`` of every node in
   it. The heaps are pairing heaps (meld in ``O(1)``, pop in amortised ``O(log n)``), so the
   pass is ``O(N log N)`` for ``N`` nodes, over arrays in Z order (no per-node Python objects);
-  it is compiled with Numba when Numba is installed (the ``speed`` extra) and otherwise runs
-  as plain Python, correct but some fifty times slower.
+  its kernels (:mod:`ibtree.kernels`) are compiled with Numba, once per machine (cached on
+  disk), when Numba is installed (the ``speed`` extra) and the tree is large enough for it to
+  pay; otherwise they run as plain Python, with the same results, some fifty times slower.
 * Greedy: ``beta*(t) = max(b(t) / a(t), beta*(parent))`` top-down (``b / a = inf`` when
   ``a = 0``).
 
@@ -29,18 +30,18 @@ information plane as step functions, and resource budgets by binary search.
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 from numbers import Integral, Real
-from types import SimpleNamespace
 
 import numpy as np
 
-from .abstraction import Abstraction, _upsample, abstraction_from_masks
+from . import kernels
+from .abstraction import Abstraction, abstraction_from_masks, child_offsets
 from .errors import InputError
-from .levels import Levels
-from .search import _levels_of, validate_beta
+from .kernels import LARGEST as _LARGEST, SMALLEST as _SMALLEST
+from .levels import Levels, as_levels, level_shape, upsample
+from .search import validate_beta
 from .problem import Problem
 
 __all__ = ["BetaPath", "Breakpoints", "beta_path", "ALGORITHMS"]
@@ -48,12 +49,6 @@ __all__ = ["BetaPath", "Breakpoints", "beta_path", "ALGORITHMS"]
 #: The algorithms a path can follow, named as in :class:`~ibtree.abstraction.Abstraction`.
 ALGORITHMS = ("qtree", "greedy")
 
-#: Largest finite float64. A group with ``A > 0`` whose ratio ``B / A`` overflows gets this
-#: critical value, so that it is still expanded at ``beta = inf`` (as the direct searches do).
-_LARGEST = float(np.finfo(np.float64).max)
-#: Smallest positive float64 (subnormal): the critical value of a positive cost over a gain
-#: so large that the ratio underflows.
-_SMALLEST = float(np.nextafter(0.0, 1.0))
 #: Critical values within this relative distance above the smallest of a run are one
 #: breakpoint, at that smallest value. Exact ties (mirror-symmetric blocks, repeated
 #: patterns) come out of floating point a few 1e-16 to 1e-14 apart, because ``a`` and ``b``
@@ -62,330 +57,97 @@ _SMALLEST = float(np.nextafter(0.0, 1.0))
 TIE_TOLERANCE = 1e-12
 
 
-# -- kernels -------------------------------------------------------------------------------
-def _build_kernels(jit):
-    """Define the loop kernels, compiled with ``jit`` (``numba.njit``, or identity)."""
-
-    @jit
-    def _morton_codes(level, ndim):
-        """Z-order code of every node of ``level``, in C order of its ``(2**level,)*ndim`` grid."""
-        count = 1 << (level * ndim)
-        mask = (1 << level) - 1
-        codes = np.empty(count, dtype=np.int64)
-        for flat in range(count):
-            code = 0
-            rest = flat
-            for axis in range(ndim - 1, -1, -1):
-                coordinate = rest & mask
-                rest >>= level
-                shift = ndim - 1 - axis
-                for bit in range(level):
-                    code |= ((coordinate >> bit) & 1) << (bit * ndim + shift)
-            codes[flat] = code
-        return codes
-
-
-    @jit
-    def _ratio(gain, cost):
-        """``cost / gain`` as a critical beta: inf for no gain; 0 only for no cost.
-
-        Overflow is clamped to the largest finite float (still expanded at ``beta = inf``) and
-        underflow to the smallest positive one (``beta* = 0`` exactly when the cost is 0).
-        """
-        if gain > 0.0:
-            value = cost / gain
-            if value > _LARGEST:
-                value = _LARGEST
-            elif value == 0.0 and cost > 0.0:
-                value = _SMALLEST
-            return value
-        return np.inf
-
-
-    @jit
-    def _precedes(first, second, key):
-        """Heap order: smaller critical value first; ties to the lower node id (an ancestor)."""
-        return key[first] < key[second] or (key[first] == key[second] and first < second)
-
-
-    @jit
-    def _meld(first, second, key, child, sibling):
-        """Meld two pairing-heap roots (either may be -1: empty); return the new root."""
-        if first < 0:
-            return second
-        if second < 0:
-            return first
-        if _precedes(second, first, key):
-            first, second = second, first
-        sibling[second] = child[first]
-        child[first] = second
-        return first
-
-
-    @jit
-    def _pop(root, key, child, sibling):
-        """Remove the root of a pairing heap (two-pass pairing); return the new root."""
-        current = child[root]
-        pending = -1  # results of the first pass, chained through ``sibling``, last first
-        while current >= 0:
-            second = sibling[current]
-            if second < 0:
-                sibling[current] = pending
-                pending = current
-                break
-            following = sibling[second]
-            merged = _meld(current, second, key, child, sibling)
-            sibling[merged] = pending
-            pending = merged
-            current = following
-        if pending < 0:
-            return -1
-        result = pending
-        pending = sibling[result]
-        while pending >= 0:
-            following = sibling[pending]
-            result = _meld(result, pending, key, child, sibling)
-            pending = following
-        return result
-
-
-    @jit
-    def _two_sum_add(hi, lo, value_hi, value_lo):
-        """``(hi + lo) + (value_hi + value_lo)`` as a new unevaluated pair (TwoSum)."""
-        total = hi + value_hi
-        virtual = total - hi
-        lo = lo + (hi - (total - virtual)) + (value_hi - virtual) + value_lo
-        return total, lo
-
-
-    @jit
-    def _qtree_critical_values(gain, cost, leaf_gain, offsets, ndim, child, sibling, owner, heap):
-        """Group merging over all interior nodes of ``T_W``, bottom-up.
-
-        Nodes are numbered level by level (root 0), each level in Z order, so that the children
-        of node ``m`` of level ``k`` are ``offsets[k+1] + m * 2**d + c``; ``gain``, ``cost`` and
-        ``leaf_gain`` are ``a``, ``b`` and the change in the number of inside leaves on
-        expanding the node (:func:`_leaf_gains`) in that numbering. ``child``, ``sibling``
-        (``-1``), ``owner`` and ``heap`` are work arrays of the node count. Returns ``beta*`` of
-        every node, and for every final group with a finite critical value: that value, its
-        summed ``a``, ``b`` and its change in the number of inside leaves.
-        """
-        count = gain.size
-        depth = offsets.size - 1
-        n_children = 1 << ndim
-        key = np.empty(count)
-        gain_hi = np.empty(count)
-        gain_lo = np.empty(count)
-        cost_hi = np.empty(count)
-        cost_lo = np.empty(count)
-        leaves = np.empty(count, dtype=np.int64)
-        for level in range(depth - 1, -1, -1):
-            start = offsets[level]
-            below = offsets[level + 1]
-            for index in range(below - start):
-                node = start + index
-                root = -1
-                if level < depth - 1:
-                    first_child = below + index * n_children
-                    for offset in range(n_children):
-                        root = _meld(root, heap[first_child + offset], key, child, sibling)
-                # Group sums as unevaluated pairs hi + lo, so that neither B / A nor the
-                # information plane accumulates rounding over millions of nodes.
-                a_hi, a_lo = gain[node], 0.0
-                b_hi, b_lo = cost[node], 0.0
-                n_leaf = int(leaf_gain[node])
-                value = _ratio(a_hi, b_hi)
-                while root >= 0 and key[root] < value:
-                    absorbed = root
-                    owner[absorbed] = node
-                    a_hi, a_lo = _two_sum_add(a_hi, a_lo, gain_hi[absorbed], gain_lo[absorbed])
-                    b_hi, b_lo = _two_sum_add(b_hi, b_lo, cost_hi[absorbed], cost_lo[absorbed])
-                    n_leaf += leaves[absorbed]
-                    root = _pop(absorbed, key, child, sibling)
-                    value = _ratio(a_hi + a_lo, b_hi + b_lo)
-                key[node] = value
-                gain_hi[node] = a_hi
-                gain_lo[node] = a_lo
-                cost_hi[node] = b_hi
-                cost_lo[node] = b_lo
-                leaves[node] = n_leaf
-                child[node] = -1
-                heap[node] = _meld(root, node, key, child, sibling)
-        # An absorbing node is an ancestor, hence numbered lower: resolve in increasing order.
-        beta_star = np.empty(count)
-        n_groups = 0
-        for node in range(count):
-            if owner[node] < 0:
-                beta_star[node] = key[node]
-                if key[node] < np.inf:
-                    n_groups += 1
-            else:
-                beta_star[node] = beta_star[owner[node]]
-        group_key = np.empty(n_groups)
-        group_gain = np.empty(n_groups)
-        group_cost = np.empty(n_groups)
-        group_leaves = np.empty(n_groups, dtype=np.int64)
-        position = 0
-        for node in range(count):
-            if owner[node] < 0 and key[node] < np.inf:
-                group_key[position] = key[node]
-                group_gain[position] = gain_hi[node] + gain_lo[node]
-                group_cost[position] = cost_hi[node] + cost_lo[node]
-                group_leaves[position] = leaves[node]
-                position += 1
-        return beta_star, group_key, group_gain, group_cost, group_leaves
-
-
-    @jit
-    def _neumaier_add(total, compensation, value):
-        """Add ``value`` to the compensated sum ``total + compensation`` (Neumaier)."""
-        s = total + value
-        if abs(total) >= abs(value):
-            compensation += (total - s) + value
-        else:
-            compensation += (value - s) + total
-        return s, compensation
-
-
-    @jit
-    def _accumulate_breakpoints(order, keys, gains, costs, leaves, tolerance):
-        """Walk groups in increasing critical value; emit the tree's measures after each value.
-
-        Critical values within a relative ``tolerance`` above the first value of a run are one
-        breakpoint, at that first value (rounding splits exact ties). Sums are compensated
-        (Neumaier), so each ``I`` is within about one rounding of the exact sum of the groups'
-        values, and made non-decreasing (the exact sums of non-negative terms are). Also
-        returns the values that moved to the first value of their run, and that value.
-        """
-        size = order.size
-        beta = np.empty(size)
-        n_leaves = np.empty(size, dtype=np.int64)
-        i_tx = np.empty(size)
-        i_ty = np.empty(size)
-        moved_from = np.empty(size)
-        moved_to = np.empty(size)
-        emitted = 0
-        moved = 0
-        total_leaves = 1
-        y_sum, y_comp = 0.0, 0.0
-        x_sum, x_comp = 0.0, 0.0
-        last_x, last_y = 0.0, 0.0
-        first = keys[order[0]] if size else 0.0
-        for rank in range(size):
-            group = order[rank]
-            value = keys[group]
-            if value != first:
-                if moved == 0 or moved_from[moved - 1] != value:
-                    moved_from[moved] = value
-                    moved_to[moved] = first
-                    moved += 1
-            total_leaves += leaves[group]
-            y_sum, y_comp = _neumaier_add(y_sum, y_comp, gains[group])
-            x_sum, x_comp = _neumaier_add(x_sum, x_comp, costs[group])
-            if rank == size - 1 or keys[order[rank + 1]] > first * (1.0 + tolerance):
-                last_x = max(last_x, x_sum + x_comp)
-                last_y = max(last_y, y_sum + y_comp)
-                beta[emitted] = first
-                n_leaves[emitted] = total_leaves
-                i_tx[emitted] = last_x
-                i_ty[emitted] = last_y
-                emitted += 1
-                if rank < size - 1:
-                    first = keys[order[rank + 1]]
-        return (
-            beta[:emitted].copy(),
-            n_leaves[:emitted].copy(),
-            i_tx[:emitted].copy(),
-            i_ty[:emitted].copy(),
-            moved_from[:moved].copy(),
-            moved_to[:moved].copy(),
-        )
-
-    return SimpleNamespace(
-        morton_codes=_morton_codes,
-        ratio=_ratio,
-        precedes=_precedes,
-        meld=_meld,
-        pop=_pop,
-        two_sum_add=_two_sum_add,
-        neumaier_add=_neumaier_add,
-        qtree_critical_values=_qtree_critical_values,
-        accumulate_breakpoints=_accumulate_breakpoints,
-    )
-
-
-@functools.cache
-def _kernels() -> SimpleNamespace:
-    """The kernels, compiled with Numba if it is installed (imported here, on first use, so
-    that ``import ibtree`` stays light); otherwise the same code as plain Python."""
-    try:
-        from numba import njit
-    except ImportError:  # pragma: no cover - exercised in a subprocess by the tests
-        return _build_kernels(lambda function: function)
-    return _build_kernels(njit)
-
-
 # -- helpers ---------------------------------------------------------------------------------
 def _leaf_gains(problem: Problem, level: int) -> np.ndarray:
     """Change in the number of leaves when each node of ``level`` is expanded.
 
-    Only leaves with at least one cell in the original grid are counted (as
-    :class:`~ibtree.abstraction.Abstraction` does): expanding ``t`` removes ``t`` (if it is
-    inside) and adds its children that are inside. Shape ``(2**level,) * d``, int64.
+    Expanding ``t`` removes ``t`` and adds its children; a node of an odd-sized level's last
+    row (column, ...) has one child on that axis. Shape: the level's, int64.
     """
-    depth = problem.depth
-    children_per_axis = []
-    inside_per_axis = []
-    for size in problem.shape:
-        index = np.arange(1 << level, dtype=np.int64)
-        inside_per_axis.append((index << (depth - level)) < size)
-        first = (2 * index) << (depth - level - 1)
-        second = (2 * index + 1) << (depth - level - 1)
-        children_per_axis.append((first < size).astype(np.int64) + (second < size))
+    below = level_shape(problem.shape, problem.depth, level + 1)
     children = np.array(1, dtype=np.int64)  # outer products over the axes, from a scalar
-    inside = np.array(True)
-    for count, is_inside in zip(children_per_axis, inside_per_axis):
-        children = np.multiply.outer(children, count)
-        inside = np.logical_and.outer(inside, is_inside)
-    return children - inside
+    for size, child_size in zip(level_shape(problem.shape, problem.depth, level), below):
+        index = np.arange(size, dtype=np.int64)
+        children = np.multiply.outer(children, 1 + (2 * index + 1 < child_size))
+    return children - 1
 
 
-def _to_z_order(arrays, codes: list[np.ndarray], dtype=np.float64) -> np.ndarray:
+def _z_order(shape: tuple[int, ...], depth: int) -> tuple[list[np.ndarray], np.ndarray]:
+    """Level-by-level Z-order numbering of the interior nodes that meet the grid.
+
+    Returns
+    -------
+    flat : list of ndarray of int64
+        ``flat[k][m]`` is the C-order flat index, in level ``k``'s array, of the ``m``-th
+        node of level ``k`` in Z order (Morton order of the nodes that exist).
+    first_child : ndarray of int64, shape (N + 1,)
+        The children of node ``n`` (numbered level by level, root 0) are nodes
+        ``first_child[n] .. first_child[n + 1] - 1``; none for the level above the cells.
+
+    Notes
+    -----
+    Built top-down without sorting: the Z order of level ``k + 1`` is, for each node of
+    level ``k`` in Z order, its existing children in the order of :func:`child_offsets`.
+    """
+    ndim = len(shape)
+    offsets = child_offsets(ndim).astype(np.int32)
+    coordinates = np.zeros((1, ndim), dtype=np.int32)
+    flat: list[np.ndarray] = []
+    counts: list[np.ndarray] = []
+    for level in range(depth):
+        here = level_shape(shape, depth, level)
+        flat.append(np.ravel_multi_index(tuple(coordinates.T), here))
+        if level + 1 < depth:
+            children = 2 * coordinates[:, None, :] + offsets[None, :, :]
+            exists = (children < np.asarray(level_shape(shape, depth, level + 1), dtype=np.int32)).all(axis=2)
+            counts.append(exists.sum(axis=1))
+            coordinates = children[exists]
+        else:
+            counts.append(np.zeros(coordinates.shape[0], dtype=np.int64))
+    total = sum(level.size for level in flat)
+    first_child = np.empty(total + 1, dtype=np.int64)
+    first_child[0] = flat[0].size  # the root's children start level 1
+    np.cumsum(np.concatenate(counts), out=first_child[1:])
+    first_child[1:] += flat[0].size
+    return flat, first_child
+
+
+def _to_z_order(arrays, flat: list[np.ndarray], dtype=np.float64) -> np.ndarray:
     """Concatenate per-level arrays into one vector of ``dtype``, each level in Z order."""
-    out = np.empty(sum(code.size for code in codes), dtype=dtype)
+    out = np.empty(sum(index.size for index in flat), dtype=dtype)
     start = 0
-    for array, code in zip(arrays, codes):
-        out[start + code] = array.reshape(-1)
-        start += code.size
+    for array, index in zip(arrays, flat):
+        out[start:start + index.size] = array.reshape(-1)[index]
+        start += index.size
     return out
 
 
 def _qtree_beta_star(levels: Levels) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
     """``beta*`` per level for Q-tree search, and the groups (critical value, A, B, leaves)."""
     problem = levels.problem
-    depth, ndim = problem.depth, problem.ndim
-    kernels = _kernels()
-    codes = [kernels.morton_codes(level, ndim) for level in range(depth)]
-    offsets = np.zeros(depth + 1, dtype=np.int64)
-    offsets[1:] = np.cumsum([code.size for code in codes])
-    count = int(offsets[-1])
-    gain = _to_z_order(levels.a, codes)
-    cost = _to_z_order(levels.b, codes)
+    depth = problem.depth
+    flat, first_child = _z_order(problem.shape, depth)
+    count = first_child.size - 1
+    gain = _to_z_order(levels.a, flat)
+    cost = _to_z_order(levels.b, flat)
     # Between -1 and 2**d - 1: int8 keeps this input a byte per node.
-    leaf_gain = _to_z_order((_leaf_gains(problem, level) for level in range(depth)), codes, np.int8)
+    leaf_gain = _to_z_order((_leaf_gains(problem, level) for level in range(depth)), flat, np.int8)
     index_type = np.int32 if count < 2**31 else np.int64
     child = np.full(count, -1, dtype=index_type)
     sibling = np.full(count, -1, dtype=index_type)
     owner = np.full(count, -1, dtype=index_type)
     heap = np.full(count, -1, dtype=index_type)
-    beta_star, *groups = kernels.qtree_critical_values(
-        gain, cost, leaf_gain, offsets, ndim, child, sibling, owner, heap
+    beta_star, *groups = kernels.for_size(count).qtree_critical_values(
+        gain, cost, leaf_gain, first_child.astype(index_type), child, sibling, owner, heap
     )
-    per_level = tuple(
-        beta_star[offsets[level] + codes[level]].reshape((1 << level,) * ndim)
-        for level in range(depth)
-    )
-    return per_level, tuple(groups)
+    per_level = []
+    start = 0
+    for level, index in enumerate(flat):
+        values = np.empty(index.size)
+        values[index] = beta_star[start:start + index.size]
+        per_level.append(values.reshape(levels.level_shape(level)))
+        start += index.size
+    return tuple(per_level), tuple(groups)
 
 
 def _greedy_beta_star(levels: Levels) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
@@ -401,7 +163,7 @@ def _greedy_beta_star(levels: Levels) -> tuple[tuple[np.ndarray, ...], tuple[np.
         ratio[(gain > 0) & np.isinf(ratio)] = _LARGEST
         ratio[(ratio == 0) & (cost > 0)] = _SMALLEST
         if level > 0:
-            np.maximum(ratio, _upsample(per_level[-1]), out=ratio)
+            np.maximum(ratio, upsample(per_level[-1], ratio.shape), out=ratio)
         per_level.append(ratio)
         finite = np.isfinite(ratio)
         keys.append(ratio[finite])
@@ -419,7 +181,7 @@ def _breakpoint_table(keys, gains, costs, leaves) -> tuple["Breakpoints", np.nda
     the breakpoint each joins (``moved_to``).
     """
     order = np.argsort(keys)
-    *columns, moved_from, moved_to = _kernels().accumulate_breakpoints(
+    *columns, moved_from, moved_to = kernels.for_size(keys.size).accumulate_breakpoints(
         order,
         keys,
         gains.astype(np.float64),
@@ -488,6 +250,14 @@ class Breakpoints:
             for b, n, x, y in zip(self.beta, self.n_leaves, self.I_TX, self.I_TY)
         ]
 
+    def __repr__(self) -> str:
+        if not len(self):
+            return "Breakpoints(0: the root alone for every beta)"
+        return (
+            f"Breakpoints({len(self)}, beta {self.beta[0]:.6g} to {self.beta[-1]:.6g}, "
+            f"leaves {int(self.n_leaves[0])} to {int(self.n_leaves[-1])})"
+        )
+
 
 @dataclass(frozen=True, eq=False)
 class BetaPath:
@@ -502,7 +272,8 @@ class BetaPath:
     algorithm : str
         ``"qtree"`` (Q-tree search) or ``"greedy"``.
     beta_star : tuple of ndarray of float64
-        ``beta_star[k]`` has shape ``(2**k,) * d`` for ``k = 0 .. depth - 1``: node ``t`` is
+        ``beta_star[k]`` has the shape of level ``k`` (``levels.a[k].shape``, the nodes that
+        meet the grid) for ``k = 0 .. depth - 1``: node ``t`` is
         interior in the tree for ``beta`` iff ``beta > beta_star[k][t]``; ``inf`` means never
         expanded (no gain below it), ``0`` expanded for every ``beta > 0``. Non-decreasing
         from parent to child. Read-only.
@@ -660,7 +431,9 @@ class BetaPath:
         return self.at(beta)
 
     def node_table(self) -> tuple[np.ndarray, np.ndarray]:
-        """Every interior node of ``T_W`` with its critical value, level by level.
+        """Every node of ``T_W`` above the cells with its critical value, level by level.
+
+        Only the nodes that meet the grid exist (``levels.a[k].shape`` at level ``k``).
 
         Returns
         -------
@@ -690,6 +463,13 @@ class BetaPath:
             else np.empty(0)
         )
         return nodes, values
+
+    def __repr__(self) -> str:
+        nodes = sum(int(level.size) for level in self.beta_star)
+        return (
+            f"BetaPath(shape={self.shape}, depth={self.depth}, algorithm={self.algorithm!r}, "
+            f"nodes={nodes}, {self.breakpoints!r})"
+        )
 
 
 def beta_path(problem: Problem | Levels, *, algorithm: str = "qtree") -> BetaPath:
@@ -737,7 +517,7 @@ def beta_path(problem: Problem | Levels, *, algorithm: str = "qtree") -> BetaPat
     """
     if algorithm not in ALGORITHMS:
         raise InputError(f"algorithm: expected one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
-    levels = _levels_of(problem)
+    levels = as_levels(problem)
     if levels.depth == 0:
         per_level: tuple[np.ndarray, ...] = ()
         groups = (np.empty(0), np.empty(0), np.empty(0), np.empty(0, dtype=np.int64))

@@ -1,15 +1,18 @@
-"""The problem: a validated joint distribution p(x, y) on a padded grid.
+"""The problem: a validated joint distribution p(x, y) on a grid of any shape.
 
 The grid world of the paper (section 2) has cells ``x`` on a 1-, 2- or 3-D grid of any
-shape. The tree ``T_W`` needs every side to be the same power of two ``n = 2**depth``; the
-grid is therefore padded with cells of prior mass ``p(x) = 0``, which contribute exactly
-nothing to any information measure (Proposition limitDeltaL of the paper). The original
-shape is kept so that results can be cropped back to it.
+shape. The tree ``T_W`` is the quadtree (octree) over the cube of side ``2**depth`` that
+holds the grid; cells of that cube outside the grid would carry prior mass ``p(x) = 0``,
+which contributes exactly nothing to any information measure (Proposition limitDeltaL of
+the paper). They are therefore never stored: every array here has the grid's own shape, and
+:mod:`ibtree.levels` keeps only the nodes that meet the grid.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
+
 import numpy as np
 
 from .errors import InputError
@@ -50,7 +53,14 @@ def _check_finite(array: np.ndarray, name: str) -> None:
 
 
 def _check_probabilities(array: np.ndarray, name: str) -> None:
-    """Raise :class:`InputError` naming the first entry outside [0, 1] (the array is finite)."""
+    """Raise :class:`InputError` naming the first NaN, infinite or other entry outside [0, 1].
+
+    Two reductions in the common case: NaN propagates through ``min`` and fails both
+    comparisons, and an infinity is outside [0, 1]; only then are the entries searched.
+    """
+    if array.min() >= 0 and array.max() <= 1:
+        return
+    _check_finite(array, name)
     if array.min() < 0 or array.max() > 1:
         bad = np.argwhere((array < 0) | (array > 1))[0]
         raise InputError(
@@ -83,7 +93,7 @@ def uniform_prior(shape) -> np.ndarray:
     return np.full(shape, 1.0 / np.prod(shape, dtype=np.float64))
 
 
-def gaussian_prior(shape, mean, cov) -> np.ndarray:
+def gaussian_prior(shape, mean, cov, *, truncate: float | None = None) -> np.ndarray:
     """A Gaussian prior p(x) over the cells of a grid, normalised to sum to 1.
 
     The density of a normal distribution with the given mean and covariance is evaluated at
@@ -99,17 +109,34 @@ def gaussian_prior(shape, mean, cov) -> np.ndarray:
         Mean in cell coordinates, one value per axis.
     cov : float or array_like, shape (d, d)
         Covariance in cells squared; a number means ``cov * I``.
+    truncate : float, optional
+        Zero beyond this many standard deviations: cells whose Mahalanobis distance from the
+        mean exceeds ``truncate`` get ``p(x) = 0`` exactly, the rest are renormalised.
+        Default: no truncation (every cell keeps its density).
 
     Returns
     -------
     prior : ndarray of float64, shape ``shape``
-        Non-negative, sums to 1. Cells far from the mean may underflow to exactly 0.
+        Non-negative, sums to 1.
+
+    Notes
+    -----
+    The normalisation is done in log space: ``p(x) = exp(log f(x) - logsumexp(log f))`` with
+    ``log f(x) = -d2(x) / 2`` (``d2`` the squared Mahalanobis distance). So a cell's weight is
+    0 only where the normalised density itself is below the smallest float64 (about
+    ``1e-323``, some 38 standard deviations out), never because an intermediate value
+    underflowed. Without ``truncate`` the prior is positive wherever that is representable;
+    with it, zero beyond the cut-off, as the paper's figures look ("the algorithm refines only
+    regions for which p(x) > 0"). A zero weight does not make a cell unknown: it only says the
+    agent does not care about it (:attr:`Problem.known` is separate).
 
     Examples
     --------
     >>> p = gaussian_prior((5,), [2.0], 1.0)
     >>> round(float(p.sum()), 12), int(p.argmax())
     (1.0, 2)
+    >>> (gaussian_prior((5,), [2.0], 1.0, truncate=1.5) > 0).tolist()
+    [False, True, True, True, False]
     """
     shape = tuple(int(s) for s in shape)
     _check_grid_shape(shape, "gaussian prior")
@@ -126,6 +153,10 @@ def gaussian_prior(shape, mean, cov) -> np.ndarray:
         raise InputError(f"gaussian prior covariance: expected shape ({d}, {d}), got {cov.shape}")
     if not np.allclose(cov, cov.T):
         raise InputError("gaussian prior covariance: the matrix is not symmetric")
+    if truncate is not None:
+        truncate = float(truncate)
+        if not (np.isfinite(truncate) and truncate > 0):
+            raise InputError(f"gaussian prior truncate: expected a finite number > 0 of standard deviations, got {truncate!r}")
     try:
         chol = np.linalg.cholesky(cov)
     except np.linalg.LinAlgError:
@@ -134,41 +165,60 @@ def gaussian_prior(shape, mean, cov) -> np.ndarray:
     offsets = np.stack([g - m for g, m in zip(grids, mean)], axis=-1)
     # Mahalanobis distance through the Cholesky factor: solve L z = (x - mean).
     from scipy.linalg import solve_triangular
+    from scipy.special import logsumexp
 
     z = solve_triangular(chol, offsets.reshape(-1, d).T, lower=True)
-    log_density = -0.5 * np.einsum("ij,ij->j", z, z)
-    # Normalising by the largest value first keeps the peak at exp(0) = 1 (no underflow of
-    # the whole grid for a mean far outside it); the constant factor cancels anyway.
-    density = np.exp(log_density - log_density.max()).reshape(shape)
-    return density / density.sum()
+    squared = np.einsum("ij,ij->j", z, z)
+    log_density = -0.5 * squared
+    if truncate is not None:
+        inside = squared <= truncate * truncate
+        if not inside.any():
+            raise InputError(
+                f"gaussian prior: no cell lies within {truncate:g} standard deviations of the mean "
+                f"{tuple(float(v) for v in mean)}"
+            )
+        log_density = np.where(inside, log_density, -np.inf)
+    # One exp of log-probabilities: nothing underflows before the normalisation.
+    return np.exp(log_density - logsumexp(log_density)).reshape(shape)
 
 
 @dataclass(frozen=True, eq=False)
 class Problem:
-    """A validated joint distribution p(x, y) on a grid padded to a power of two.
+    """A validated joint distribution p(x, y) = p(y | x) p(x) on a grid of any shape.
 
     Build it with :meth:`from_occupancy` or :meth:`from_conditional`; the constructor is not
-    meant to be called directly.
+    meant to be called directly. Nothing is padded: the tree ``T_W`` is the quadtree (octree)
+    of side ``2**depth`` over the grid, and only its nodes that meet the grid exist (see
+    :func:`ibtree.levels.level_shape`); the cells outside carry no mass and so contribute
+    exactly nothing to any measure (Proposition limitDeltaL of the paper).
 
     Attributes
     ----------
     shape : tuple of int
-        The original grid shape (1 to 3 dimensions), before padding.
+        The grid shape (1 to 3 dimensions).
     depth : int
-        Depth of the complete tree ``T_W``: the padded grid has side ``2**depth`` on every
-        axis, level 0 is the root and level ``depth`` the cells.
-    joint_by_class : ndarray of float64, shape (K, n, ..., n)
-        ``p(x, y)`` stored class-major (each class's plane contiguous, which the level pass
-        reads fastest). Read-only. Padding cells have mass 0.
+        Depth of ``T_W``: the smallest ``l`` with ``2**l >= `` every side. Level 0 is the
+        root, level ``depth`` the cells.
+    conditional : ndarray of float64, shape (K, *shape)
+        ``p(y | x)`` of every cell, class-major, each cell's distribution renormalised to sum
+        to 1 (also for cells with ``p(x) = 0``). Read-only.
+    weight : ndarray of float64, shape ``shape``
+        The normalised prior ``p(x)`` (sums to 1). Read-only; a broadcast view of one value
+        for the uniform prior (no memory per cell).
+    known : ndarray of bool, shape ``shape``
+        False where nobody observed the cell (unknown in every output). Independent of
+        ``weight``. Read-only; a broadcast view when every cell is known.
     """
 
     shape: tuple[int, ...]
     depth: int
-    joint_by_class: np.ndarray
+    conditional: np.ndarray
+    weight: np.ndarray
+    known: np.ndarray
 
     # -- construction -------------------------------------------------------------------
     @classmethod
-    def from_occupancy(cls, occupancy, prior=None) -> "Problem":
+    def from_occupancy(cls, occupancy, prior=None, *, known=None) -> "Problem":
         """Build a problem from occupancy probabilities p(y=1 | x) (K = 2).
 
         Parameters
@@ -178,6 +228,8 @@ class Problem:
         prior : array_like, same shape as ``occupancy``, optional
             Non-negative weights p(x) (normalised here); uniform when omitted. Zeros are
             allowed anywhere (cells the agent does not care about, or unknown space).
+        known : array_like of bool, same shape, optional
+            False where nobody observed the cell (see :attr:`known`); default all True.
 
         Returns
         -------
@@ -193,17 +245,14 @@ class Problem:
         """
         occupancy = _as_float_array(occupancy, "occupancy")
         _check_grid_shape(occupancy.shape, "occupancy")
-        _check_finite(occupancy, "occupancy")
         _check_probabilities(occupancy, "occupancy")
-        weight = cls._weights(prior, occupancy.shape)
-        joint = cls._padded_empty(occupancy.shape, 2)
-        view = tuple(slice(0, s) for s in occupancy.shape)
-        np.multiply(occupancy, weight, out=joint[1][view])
-        np.subtract(weight, joint[1][view], out=joint[0][view])
-        return cls._finish(occupancy.shape, joint)
+        conditional = np.empty((2,) + occupancy.shape)
+        np.subtract(1.0, occupancy, out=conditional[0])
+        conditional[1] = occupancy
+        return cls._finish(conditional, cls._weights(prior, occupancy.shape), known)
 
     @classmethod
-    def from_conditional(cls, p_y_given_x, prior=None) -> "Problem":
+    def from_conditional(cls, p_y_given_x, prior=None, *, known=None) -> "Problem":
         """Build a problem from class distributions p(y | x), K >= 2 classes.
 
         Parameters
@@ -213,6 +262,8 @@ class Problem:
             within 1e-6; they are renormalised exactly). ``grid`` has 1 to 3 dimensions.
         prior : array_like, shape ``grid``, optional
             Non-negative weights p(x); uniform when omitted.
+        known : array_like of bool, shape ``grid``, optional
+            False where nobody observed the cell (see :attr:`known`); default all True.
 
         Returns
         -------
@@ -235,7 +286,6 @@ class Problem:
         _check_grid_shape(grid_shape, "p(y|x)")
         if n_classes < 2:
             raise InputError(f"p(y|x): need K >= 2 outcomes on the last axis, got K = {n_classes}")
-        _check_finite(conditional, "p(y|x)")
         _check_probabilities(conditional, "p(y|x)")
         row_sums = conditional.sum(axis=-1)
         off = np.abs(row_sums - 1.0) > ROW_SUM_ATOL
@@ -244,46 +294,56 @@ class Problem:
             raise InputError(
                 f"p(y|x): the distribution at cell {bad} sums to {row_sums[bad]:.9g}, not 1"
             )
-        weight = cls._weights(prior, grid_shape)
-        joint = cls._padded_empty(grid_shape, n_classes)
-        view = tuple(slice(0, s) for s in grid_shape)
-        scale = weight / row_sums
+        by_class = np.empty((n_classes,) + grid_shape)
         for y in range(n_classes):
-            np.multiply(conditional[..., y], scale, out=joint[y][view])
-        return cls._finish(grid_shape, joint)
+            np.divide(conditional[..., y], row_sums, out=by_class[y])
+        return cls._finish(by_class, cls._weights(prior, grid_shape), known)
 
     @staticmethod
-    def _weights(prior, shape: tuple[int, ...]) -> float | np.ndarray:
-        """p(x): the normalised prior, or the uniform ``1 / cells`` as a scalar when omitted.
+    def _weights(prior, shape: tuple[int, ...]) -> np.ndarray:
+        """p(x): the normalised prior, or a broadcast ``1 / cells`` when omitted.
 
         Raises :class:`InputError` for an invalid prior.
         """
         if prior is None:
-            return 1.0 / np.prod(shape, dtype=np.float64)
+            return np.broadcast_to(1.0 / np.prod(shape, dtype=np.float64), shape)
         prior = _as_float_array(prior, "prior")
         if prior.shape != tuple(shape):
             raise InputError(f"prior: shape {prior.shape} does not match the grid shape {tuple(shape)}")
-        _check_finite(prior, "prior")
-        if prior.min() < 0:
-            bad = tuple(int(i) for i in np.argwhere(prior < 0)[0])
-            raise InputError(f"prior: negative weight {prior[bad]!r} at index {bad}")
-        total = prior.sum()
+        # Two reductions in the common case: a NaN fails ``low >= 0`` and an infinity makes
+        # the sum infinite; only then are the entries searched.
+        with np.errstate(over="ignore"):
+            low, total = prior.min(), prior.sum()
+        if not (low >= 0 and np.isfinite(total)):
+            _check_finite(prior, "prior")
+            if low < 0:
+                bad = tuple(int(i) for i in np.argwhere(prior < 0)[0])
+                raise InputError(f"prior: negative weight {prior[bad]!r} at index {bad}")
+            # Finite weights whose sum overflows: scale by the largest first.
+            prior = prior / prior.max()
+            total = prior.sum()
         if not total > 0:
             raise InputError("prior: all weights are zero; p(x) needs some positive mass")
         return prior / total
 
-    @staticmethod
-    def _padded_empty(shape: tuple[int, ...], n_classes: int) -> np.ndarray:
-        depth = _depth_for(shape)
-        side = 1 << depth
-        return np.zeros((n_classes,) + (side,) * len(shape), dtype=np.float64)
-
     @classmethod
-    def _finish(cls, shape: tuple[int, ...], joint: np.ndarray) -> "Problem":
-        joint.flags.writeable = False
-        return cls(shape=tuple(int(s) for s in shape), depth=_depth_for(shape), joint_by_class=joint)
+    def _finish(cls, conditional: np.ndarray, weight: np.ndarray, known) -> "Problem":
+        shape = tuple(int(s) for s in conditional.shape[1:])
+        known = np.broadcast_to(np.True_, shape) if known is None else _known_mask(known, shape)
+        for array in (conditional, weight, known):
+            if array.flags.writeable:
+                array.flags.writeable = False
+        return cls(shape=shape, depth=_depth_for(shape), conditional=conditional, weight=weight, known=known)
 
     # -- views ----------------------------------------------------------------------------
+    @cached_property
+    def joint_by_class(self) -> np.ndarray:
+        """``p(x, y) = p(y | x) p(x)``, class-major, shape ``(K, *shape)`` (computed on first
+        use, then kept; read-only)."""
+        joint = self.conditional * self.weight
+        joint.flags.writeable = False
+        return joint
+
     @property
     def ndim(self) -> int:
         """Number of grid dimensions d (1, 2 or 3); each node has 2**d children."""
@@ -292,32 +352,53 @@ class Problem:
     @property
     def n_classes(self) -> int:
         """Number K of outcomes of the relevant variable Y."""
-        return self.joint_by_class.shape[0]
+        return self.conditional.shape[0]
 
     @property
     def side(self) -> int:
-        """Side ``2**depth`` of the padded grid."""
+        """Side ``2**depth`` of the cube that the root of ``T_W`` covers."""
         return 1 << self.depth
 
     @property
     def padded_shape(self) -> tuple[int, ...]:
-        """Shape of the padded grid, ``(side,) * ndim``."""
+        """Shape ``(side,) * ndim`` of the cube the root covers (nothing of that size is
+        stored: the cells outside ``shape`` have no mass)."""
         return (self.side,) * self.ndim
 
     @property
     def joint(self) -> np.ndarray:
-        """p(x, y) on the padded grid, shape ``(*padded_shape, K)`` (a read-only view)."""
+        """p(x, y), shape ``(*shape, K)`` (a read-only view of :attr:`joint_by_class`)."""
         return np.moveaxis(self.joint_by_class, 0, -1)
 
     @property
     def p_x(self) -> np.ndarray:
-        """The prior p(x) on the padded grid, shape ``padded_shape``."""
-        return self.joint_by_class.sum(axis=0)
+        """The prior p(x), shape ``shape`` (the same array as :attr:`weight`)."""
+        return self.weight
 
     @property
     def n_cells(self) -> int:
-        """Number of cells of the original (unpadded) grid."""
+        """Number of cells of the grid."""
         return int(np.prod(self.shape))
+
+    def __repr__(self) -> str:
+        known = int(np.count_nonzero(self.known))
+        massless = int(np.count_nonzero(self.weight == 0))
+        return (
+            f"Problem(shape={self.shape}, depth={self.depth}, K={self.n_classes}, "
+            f"cells={self.n_cells}, known={known}, zero_weight={massless})"
+        )
+
+
+def _known_mask(known, shape: tuple[int, ...]) -> np.ndarray:
+    """The known mask as a new bool array of ``shape`` (all True when ``known`` is None)."""
+    if known is None:
+        return np.ones(shape, dtype=bool)
+    array = np.asarray(known)
+    if array.dtype != bool:
+        raise InputError(f"known: expected a bool array, got dtype {array.dtype}")
+    if array.shape != shape:
+        raise InputError(f"known: shape {array.shape} does not match the grid shape {shape}")
+    return np.array(array, dtype=bool)
 
 
 def _depth_for(shape: tuple[int, ...]) -> int:

@@ -21,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .abstraction import _leaf_colours
+from .abstraction import leaf_colours
+from .budget import leaf_budget_curve
 from .export import StagedOutputs
 from .levels import Levels
 from .problem import Problem
@@ -29,11 +30,14 @@ from .sweep import StepCurve, Sweep, exact_curves, sweep_betas, write_sweep_csv
 
 __all__ = [
     "ReportRun",
+    "budget_figure",
     "cardinality_figure",
     "format_beta",
+    "image_scale",
     "information_plane_figure",
     "map_figure",
     "map_image",
+    "mark_point",
     "png_scale",
     "relevant_information_figure",
     "report_file_count",
@@ -95,8 +99,15 @@ def _curve_figure(
     exact: Mapping[str, StepCurve] | None,
 ):
     figure = _new_figure()
-    axes = figure.add_subplot()
     finite = np.isfinite(sweep.betas)
+    at_infinity = ~finite
+    if at_infinity.any():
+        # beta = inf has no place on a log axis: its values get a narrow panel of their own,
+        # beside the curves and sharing their y axis.
+        axes, infinity_axes = figure.subplots(1, 2, sharey=True, gridspec_kw={"width_ratios": [14, 1], "wspace": 0.02})
+    else:
+        axes = figure.add_subplot()
+        infinity_axes = None
     x = sweep.betas[finite] / 100.0
     for name in ("greedy", "qtree"):
         style = STYLES[name]
@@ -119,7 +130,66 @@ def _curve_figure(
         axes.set_xlim(low, high)
     axes.set_xlabel(r"$\beta / 100$")
     axes.set_ylabel(ylabel)
-    axes.set_title(title, fontsize=11)
+    if infinity_axes is None:
+        axes.set_title(title, fontsize=11)
+    else:
+        figure.suptitle(title, fontsize=11)
+    axes.grid(True, which="major", alpha=0.3)
+    axes.legend(loc="best", fontsize=9)
+    if infinity_axes is not None:
+        for name in ("greedy", "qtree"):
+            style = STYLES[name]
+            y = _ratio(getattr(sweep.curves[name], measure), total)[at_infinity]
+            infinity_axes.plot(np.zeros(y.size), y, marker=style["marker"], markersize=4.5,
+                               markerfacecolor="none", linestyle="none", color=style["color"])
+        infinity_axes.set_xlim(-1.0, 1.0)
+        infinity_axes.set_xticks([0.0], [r"$\infty$"])
+        infinity_axes.tick_params(axis="y", left=False)
+        infinity_axes.grid(True, axis="y", alpha=0.3)
+        infinity_axes.set_title(r"$\beta=\infty$", fontsize=9)
+    return figure
+
+
+# -- hard budgets (issue 9): the best tree within K leaves against the beta-path's ----------------
+#: Largest leaf budget drawn in the budget figure (one dynamic program up to it).
+BUDGET_FIGURE_MAX_LEAVES = 4096
+
+
+def budget_figure(budget_curve: np.ndarray, exact: Mapping[str, StepCurve], I_XY: float, *, title: str = ""):
+    """``I(T;Y) / I(X;Y)`` against the leaf budget ``K`` (log axis): the exact budget trees
+    (:func:`~ibtree.budget.leaf_budget_curve`) and, for each algorithm, the tree of the
+    largest beta with at most ``K`` leaves (its exact step curve).
+
+    Parameters
+    ----------
+    budget_curve : ndarray, shape (K_max,)
+        Best ``I(T;Y)`` within ``K = 1 .. K_max`` leaves, bits.
+    exact : mapping of algorithm to StepCurve
+    I_XY : float
+        Bits; the curves are divided by it.
+    """
+    figure = _new_figure()
+    axes = figure.add_subplot()
+    top = budget_curve.size
+    budgets = np.arange(1, top + 1)
+    axes.step(budgets, _ratio(budget_curve, I_XY), where="post", color="#2ca02c", linewidth=1.6,
+              label="best tree within K leaves (exact)")
+    for name in ("qtree", "greedy"):
+        if name not in exact:
+            continue
+        curve = exact[name]
+        within = curve.n_leaves <= top
+        x = np.concatenate([[1], curve.n_leaves[within], [top]]).astype(float)
+        y = _ratio(np.concatenate([[0.0], curve.I_TY[within]]), I_XY)
+        y = np.concatenate([y, y[-1:]])
+        style = STYLES[name]
+        axes.step(x, y, where="post", color=style["color"], linewidth=1.2,
+                  label=f"{style['label']}: largest beta within K")
+    axes.set_xscale("log")
+    axes.set_xlim(1, max(top, 2))
+    axes.set_xlabel("leaf budget K")
+    axes.set_ylabel(r"$I(T;Y)\,/\,I(X;Y)$")
+    axes.set_title(title or "Relevant information within a leaf budget", fontsize=11)
     axes.grid(True, which="major", alpha=0.3)
     axes.legend(loc="best", fontsize=9)
     return figure
@@ -265,6 +335,8 @@ class ReportRun:
     prior_mean: tuple[float, ...] | None = None
     exact: Mapping[str, StepCurve] | None = None
     note: str = ""
+    #: Best I(T;Y) within K = 1 .. K_max leaves (:func:`~ibtree.budget.leaf_budget_curve`).
+    budget_curve: np.ndarray | None = None
 
 
 def report_run(
@@ -297,9 +369,13 @@ def report_run(
     -------
     ReportRun
         With ``exact`` the step curves of :func:`~ibtree.sweep.exact_curves` (every critical
-        beta).
+        beta), and ``budget_curve`` the best ``I(T;Y)`` within every leaf budget up to the
+        full tree's leaves or :data:`BUDGET_FIGURE_MAX_LEAVES`.
     """
     sweep = sweep_betas(problem, betas, label=label, on_step=on_step)
+    exact = exact_curves(sweep.levels)
+    most = int(exact["qtree"].n_leaves[-1]) if len(exact["qtree"].n_leaves) else 1
+    budget_curve = leaf_budget_curve(sweep.levels, max(2, min(most, BUDGET_FIGURE_MAX_LEAVES)))
     return ReportRun(
         sweep=sweep,
         slug=slug,
@@ -307,8 +383,9 @@ def report_run(
         render_betas=tuple(render_betas),
         prior=prior,
         prior_mean=None if prior_mean is None else tuple(prior_mean),
-        exact=exact_curves(sweep.levels),
+        exact=exact,
         note=note,
+        budget_curve=budget_curve,
     )
 
 
@@ -388,7 +465,20 @@ def png_scale(shape: tuple[int, ...]) -> int:
     return max(1, 512 // longest)
 
 
-def map_image(p_y_given_x: np.ndarray, p_x: np.ndarray | None = None) -> np.ndarray:
+def image_scale(shape: tuple[int, ...], minimum: int = 1024) -> int:
+    """Pixels per cell so that a rendering's long side is at least ``minimum`` pixels.
+
+    The default of ``ibtree solve --png``: leaf borders are a pixel wide, so at one pixel per
+    cell they would hide leaves of one or two cells. A 1-D grid is drawn as one row.
+
+    >>> image_scale((257, 256)), image_scale((2000, 10)), image_scale((12, 10))
+    (4, 1, 86)
+    """
+    longest = max(shape[:2]) if len(shape) > 1 else shape[0]
+    return max(1, math.ceil(minimum / longest))
+
+
+def map_image(p_y_given_x: np.ndarray, known: np.ndarray | None = None) -> np.ndarray:
     """The map's cell colours for :func:`map_figure`, as the renderings colour leaves.
 
     Each cell is coloured directly from its own ``p(y|x)`` (no search: the full-resolution
@@ -398,9 +488,9 @@ def map_image(p_y_given_x: np.ndarray, p_x: np.ndarray | None = None) -> np.ndar
     ----------
     p_y_given_x : ndarray, shape (*grid, K)
         The map's class distributions (``MapData.conditional``).
-    p_x : ndarray, shape grid, optional
-        The map's own weights: cells with ``p(x) = 0`` (unknown space) are light grey, as
-        leaves without mass are in the renderings.
+    known : ndarray of bool, shape grid, optional
+        The map's known mask (``MapData.known``): unknown cells get
+        :data:`~ibtree.abstraction.UNKNOWN_RGB`, as in the renderings. Default: all known.
 
     Returns
     -------
@@ -410,21 +500,66 @@ def map_image(p_y_given_x: np.ndarray, p_x: np.ndarray | None = None) -> np.ndar
 
     Examples
     --------
-    >>> map_image(np.array([[1.0, 0.0], [0.0, 1.0]]), p_x=np.array([1.0, 0.0])).tolist()
-    [[[255, 255, 255], [210, 210, 210]]]
+    >>> map_image(np.array([[1.0, 0.0], [0.0, 1.0]]), known=np.array([True, False])).tolist()
+    [[[255, 255, 255], [120, 144, 176]]]
     """
     conditional = np.asarray(p_y_given_x, dtype=np.float64)
     grid = conditional.shape[:-1]
     cells = conditional.reshape(-1, conditional.shape[-1])
-    if p_x is not None:
-        cells = np.where((np.asarray(p_x).reshape(-1) > 0)[:, None], cells, np.nan)
+    if known is not None:
+        cells = np.where(np.asarray(known, dtype=bool).reshape(-1)[:, None], cells, np.nan)
     plane = _image_plane(np.arange(cells.shape[0]).reshape(grid))
-    return _leaf_colours(cells[plane.reshape(-1)]).reshape(plane.shape + (3,))
+    return leaf_colours(cells[plane.reshape(-1)]).reshape(plane.shape + (3,))
+
+
+#: Colour of the prior's mean marked on renderings (the cross of :func:`map_figure`).
+MARK_RGB = (0, 180, 255)
+
+
+def mark_point(indices: np.ndarray, palette: np.ndarray, point, scale: int) -> tuple[np.ndarray, np.ndarray]:
+    """Draw a cross at a grid point on a rendering of :meth:`Abstraction.render_indexed`.
+
+    Parameters
+    ----------
+    indices, palette
+        The rendering (not modified).
+    point : (row, column)
+        Cell coordinates in the drawn plane; the cross is centred on that cell's centre.
+    scale : int
+        Pixels per cell of the rendering.
+
+    Returns
+    -------
+    indices, palette
+        New arrays: :data:`MARK_RGB` appended to the palette, the cross (arms of
+        ``max(3, 2 * scale)`` pixels, 1 pixel wide, clipped to the image) in it. Indices
+        become int32 if the palette outgrows 256 colours.
+
+    Examples
+    --------
+    >>> indices, palette = mark_point(np.zeros((5, 5), np.uint8), np.zeros((1, 3), np.uint8), (2, 2), 1)
+    >>> indices.tolist()[2], int((indices == 1).sum())
+    ([1, 1, 1, 1, 1], 9)
+    """
+    palette = np.vstack([palette, np.array([MARK_RGB], dtype=np.uint8)])
+    dtype = indices.dtype if palette.shape[0] <= 256 else np.int32
+    indices = np.array(indices, dtype=dtype)
+    colour = palette.shape[0] - 1
+    rows, columns = indices.shape
+    centre_row = int(math.floor((float(point[0]) + 0.5) * scale))
+    centre_column = int(math.floor((float(point[1]) + 0.5) * scale))
+    arm = max(3, 2 * scale)
+    if 0 <= centre_row < rows:
+        indices[centre_row, max(0, centre_column - arm) : max(0, centre_column + arm + 1)] = colour
+    if 0 <= centre_column < columns:
+        indices[max(0, centre_row - arm) : max(0, centre_row + arm + 1), centre_column] = colour
+    return indices, palette
 
 
 def report_file_count(runs: Sequence[ReportRun]) -> int:
     """The number of files :func:`write_report` writes for ``runs`` (for a progress bar)."""
-    per_run = (3 + 2 * len(run.render_betas) + (run.prior is not None) for run in runs)
+    per_run = (3 + 2 * len(run.render_betas) + (run.prior is not None) + (run.budget_curve is not None)
+               for run in runs)
     return 3 + sum(per_run)
 
 
@@ -436,6 +571,7 @@ def write_report(
     title: str,
     intro: str,
     on_file: Callable[[str], None] | None = None,
+    viewers: Sequence[tuple[str, str, str]] = (),
 ) -> list[Path]:
     """Write every figure, ``sweep.csv`` and ``report.html`` into ``out_dir``, all or nothing.
 
@@ -451,6 +587,9 @@ def write_report(
         The report's heading and first paragraph (plain text).
     on_file : callable, optional
         Called with each file name once it is staged (progress).
+    viewers : sequence of (file name, caption, HTML document), optional
+        Interactive viewer pages (:func:`ibtree.viewer.viewer_html`), written beside the
+        report and embedded in it (an ``<iframe>`` each; the pages are self-contained).
 
     Returns
     -------
@@ -475,7 +614,7 @@ def write_report(
         done("map.png")
         figures_html.append(_figure_html(
             "map.png", "The environment: each cell shaded by its probability of being occupied "
-            "(white free, red occupied). Light grey would mark cells without mass."))
+            "(white free, red occupied). Blue-grey marks cells nobody observed (unknown), if any."))
         for run in runs:
             if run.prior is not None:
                 name = f"map_prior_{run.slug}.png"
@@ -514,13 +653,27 @@ def write_report(
                 exact_note = (" Lines are the exact step curves (every critical beta); markers the "
                               "sampled betas.") if run.exact else " Markers are the sampled betas."
                 parts.append(_figure_html(name, text + exact_note))
+            if run.budget_curve is not None and run.exact:
+                # Hard budgets (issue 9): what the exact K-leaf tree buys between the path's jumps.
+                name = f"budget_{run.slug}.png"
+                save_figure(budget_figure(run.budget_curve, run.exact, sweep.I_XY, title=run.title), stage(name))
+                done(name)
+                parts.append(_figure_html(
+                    name, "Relevant information I(T;Y)/I(X;Y) within a hard budget of K leaves (log axis). "
+                    "Green: the best tree with at most K leaves (exact dynamic program, ibtree.best_tree). "
+                    "Blue and orange: the tree of the largest beta with at most K leaves on the Q-tree "
+                    "and Greedy beta-paths, which jump between their breakpoints; every K between two "
+                    "jumps gets the smaller tree. The green curve is never below the others."))
             renders = []
             scale = png_scale(sweep.levels.problem.shape)
             for beta in run.render_betas:
                 for name_alg in ("qtree", "greedy"):
                     tree = sweep.solve(name_alg, beta)
                     name = f"render_{run.slug}_{name_alg}_beta{format_beta(beta)}.png"
-                    staged.write_indexed_png(out_dir / name, *tree.render_indexed(scale=scale))
+                    rendering = tree.render_indexed(scale=scale)
+                    if run.prior_mean is not None:
+                        rendering = mark_point(*rendering, _plane_point(run.prior_mean), scale)
+                    staged.write_indexed_png(out_dir / name, *rendering)
                     written.append(out_dir / name)
                     done(name)
                     renders.append((name, f"{STYLES[name_alg]['label']}, beta = {format_beta(beta)}: "
@@ -532,9 +685,24 @@ def write_report(
                     f"{format_beta(sweep.betas[-1])}; I(X;Y) = {sweep.I_XY:.6f} bits, H(X) = {sweep.H_X:.6f} bits, "
                     f"|Omega_X| = {sweep.n_cells} cells. Greedy's tree is a subtree of Q-tree search's at "
                     f"{int(sweep.greedy_is_subtree.sum())} of {sweep.betas.size} betas. Renderings: each leaf "
-                    "filled with its p(occupied | t), leaf borders dark grey, cells without mass light grey."
+                    "filled with its p(occupied | t), leaf borders dark grey, unknown cells blue-grey"
+                    + ("; the cyan cross marks the prior's mean." if run.prior_mean is not None else ".")
                     + (f" {run.note}" if run.note else ""))
             sections.append(_section(run.title, text, parts, table=_summary_table_html(summary_records(run))))
+
+        # -- the interactive viewer (issue 12): its pages beside the report, embedded --
+        if viewers:
+            frames = []
+            for name, caption, document in viewers:
+                stage(name).write_text(document, encoding="utf-8")
+                done(name)
+                frames.append(_viewer_frame_html(name, caption))
+            sections.append(_section(
+                "Every tree: the interactive viewer",
+                "The exact beta-path of each prior in one page: the slider (or the arrow keys) steps "
+                "through every breakpoint, hovering a leaf reads it, clicking the information plane or "
+                "the cardinality curve jumps to that tree; the buttons above the map toggle Q-tree "
+                "search and Greedy. Each viewer is also a standalone page (link below it).", frames))
 
         write_sweep_csv(stage("sweep.csv"), [run.sweep for run in runs])
         done("sweep.csv")
@@ -556,6 +724,8 @@ table { border-collapse: collapse; font-size: 0.88rem; margin: 0.5rem 0; }
 th, td { border: 1px solid #ccc; padding: 0.2rem 0.5rem; text-align: right; }
 th { background: #f3f3f3; }
 td.name { text-align: left; }
+figure.viewer { display: block; max-width: none; }
+figure.viewer iframe { width: 100%; height: 900px; border: 1px solid #ddd; }
 """
 
 
@@ -563,6 +733,13 @@ def _figure_html(name: str, caption: str, css_class: str = "") -> str:
     attribute = f' class="{css_class}"' if css_class else ""
     return (f'<figure{attribute}><a href="{html.escape(name)}"><img src="{html.escape(name)}" '
             f'alt="{html.escape(name)}"></a><figcaption>{html.escape(caption)}</figcaption></figure>')
+
+
+def _viewer_frame_html(name: str, caption: str) -> str:
+    source = html.escape(name)
+    return (f'<figure class="viewer"><iframe src="{source}" title="{html.escape(caption)}">'
+            f'</iframe><figcaption>{html.escape(caption)} (<a href="{source}">open alone</a>)'
+            "</figcaption></figure>")
 
 
 def _renders_html(renders: list[tuple[str, str]]) -> str:

@@ -22,9 +22,10 @@ from numbers import Real
 
 import numpy as np
 
-from .abstraction import Abstraction, _upsample, abstraction_from_masks
+from .abstraction import Abstraction, abstraction_from_masks
 from .errors import InputError
-from .levels import Levels, _sum_children, compute_levels
+from . import kernels
+from .levels import Levels, as_3d, as_levels, sum_children, upsample
 from .problem import Problem
 
 __all__ = ["q_tree_search", "greedy_search", "validate_beta"]
@@ -44,12 +45,11 @@ def validate_beta(beta) -> float:
     return value
 
 
-def _levels_of(problem: Problem | Levels) -> Levels:
-    if isinstance(problem, Levels):
-        return problem
-    if isinstance(problem, Problem):
-        return compute_levels(problem)
-    raise TypeError(f"expected a Problem or Levels, got {type(problem).__name__}")
+#: Levels below this many nodes take the numpy expression of Q (same values).
+_COMPILED_FROM = 1 << 16
+
+#: The former private name, for code written against it before it became public in levels.
+_levels_of = as_levels
 
 
 def _merge_gain(levels: Levels, level: int, beta: float) -> np.ndarray:
@@ -63,13 +63,13 @@ def _reachable_from_root(candidates) -> list[np.ndarray]:
     """Interior masks from per-level candidate masks, top-down: a node is interior iff it is
     a candidate and its parent is interior (the root: iff it is a candidate).
 
-    ``candidates`` yields a bool array of shape ``(2**k,) * d`` for ``k = 0 .. depth - 1``;
+    ``candidates`` yields a bool array of the shape of level ``k`` for ``k = 0 .. depth - 1``;
     each is modified in place (pass new arrays).
     """
     masks: list[np.ndarray] = []
     for mask in candidates:
         if masks:
-            mask &= _upsample(masks[-1])
+            mask &= upsample(masks[-1], mask.shape)
         masks.append(mask)
     return masks
 
@@ -106,15 +106,20 @@ def q_tree_search(problem: Problem | Levels, beta) -> Abstraction:
     (0.811278, 2.0, 0.611278)
     """
     beta = validate_beta(beta)
-    levels = _levels_of(problem)
+    levels = as_levels(problem)
     depth, ndim = levels.depth, levels.ndim
     q_values: list[np.ndarray | None] = [None] * depth
     below = None
     for level in range(depth - 1, -1, -1):
-        q = _merge_gain(levels, level, beta)
-        if below is not None:
-            q += _sum_children(below, ndim)
-        np.maximum(q, 0.0, out=q)
+        if below is not None and kernels.HAVE_NUMBA and below.size >= _COMPILED_FROM:
+            # Numba is loaded (the fused level pass was): one pass, one array, same bits.
+            q = np.empty(levels.a[level].shape)
+            kernels.q_level(as_3d(levels.a[level]), as_3d(levels.b[level]), beta, as_3d(below), as_3d(q))
+        else:
+            q = _merge_gain(levels, level, beta)
+            if below is not None:
+                q += sum_children(below, ndim)
+            np.maximum(q, 0.0, out=q)
         q_values[level] = q
         below = q
     masks = _reachable_from_root(q > 0 for q in q_values)
@@ -138,8 +143,9 @@ def greedy_search(problem: Problem | Levels, beta) -> Abstraction:
     Notes
     -----
     Node ``t`` is interior iff ``dL(t; beta) = a(t) - b(t)/beta > 0`` and its parent is
-    interior. A node whose mass lies in a single child (for instance next to the padding of
-    a non-square map, or to a region with ``p(x) = 0``) has ``a = b = 0``, so ``dL = 0``
+    interior. A node whose mass lies in a single child (for instance a node at the edge of a
+    non-square map with a single child that meets the grid, or next to a region with
+    ``p(x) = 0``) has ``a = b = 0``, so ``dL = 0``
     and Greedy stops there, however informative the cells below it; Q-tree search looks
     through such nodes.
 
@@ -155,6 +161,6 @@ def greedy_search(problem: Problem | Levels, beta) -> Abstraction:
     (1, 10)
     """
     beta = validate_beta(beta)
-    levels = _levels_of(problem)
+    levels = as_levels(problem)
     masks = _reachable_from_root(_merge_gain(levels, level, beta) > 0 for level in range(levels.depth))
     return abstraction_from_masks(levels, masks, beta=beta, algorithm="greedy")

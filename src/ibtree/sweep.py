@@ -24,10 +24,10 @@ import numpy as np
 
 from .abstraction import Abstraction
 from .errors import InputError
-from .levels import Levels
+from .levels import Levels, as_levels
 from .path import beta_path
 from .problem import Problem
-from .search import _levels_of, greedy_search, q_tree_search, validate_beta
+from .search import greedy_search, q_tree_search, validate_beta
 
 __all__ = [
     "ALGORITHMS",
@@ -35,6 +35,7 @@ __all__ = [
     "PAPER_BETAS",
     "PAPER_GAUSSIAN_COV",
     "PAPER_GAUSSIAN_MEAN",
+    "DEMO_TRUNCATION",
     "Curve",
     "StepCurve",
     "Sweep",
@@ -67,6 +68,8 @@ PAPER_BETAS: dict[str, tuple[float, ...]] = {
 #: The paper's region-specific prior: mean (row, column) in cell coordinates, covariance.
 PAPER_GAUSSIAN_MEAN = (80.0, 63.0)
 PAPER_GAUSSIAN_COV = 10.0
+#: The demo's truncated Gaussian prior is zero beyond this many standard deviations.
+DEMO_TRUNCATION = 3.0
 
 
 def default_map() -> np.ndarray:
@@ -331,7 +334,7 @@ def sweep_betas(
     >>> bool(sweep.greedy_is_subtree.all())
     True
     """
-    levels = _levels_of(problem)
+    levels = as_levels(problem)
     values = np.unique(np.array([validate_beta(beta) for beta in betas], dtype=np.float64))
     if values.size == 0:
         raise InputError("beta sweep: no betas given")
