@@ -22,8 +22,8 @@ from ibtree.export import StagedOutputs
 from ibtree.io import Frame, read_map
 from ibtree.viewer import viewer_data, viewer_html, write_viewer
 
-SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
-ROS_MAP = SHARED_DATA / "ros" / "aws_small_house.yaml"
+#: A ROS map with unknown pixels and a frame, shipped in tests/data (MIT-0).
+ROS_MAP = Path(__file__).resolve().parent / "data" / "ros" / "aws_small_house.yaml"
 CHROMIUM_ARGS = [
     "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
@@ -350,7 +350,6 @@ def test_browser_canvas_is_drawn_and_hover_reads_the_leaf(demo_page):
     page.check_clean()
 
 
-@pytest.mark.skipif(not ROS_MAP.is_file(), reason=f"needs the ROS maps of {SHARED_DATA / 'ros'}")
 def test_browser_ros_map_with_unknown_cells_and_frame(browser, tmp_path):
     data = read_map(ROS_MAP)
     problem = data.to_problem()
