@@ -77,25 +77,16 @@ def _highs_leaf_budget(levels, max_leaves: int, time_limit: float):
     import highspy
     import numpy as np
 
-    from ibtree.budget import _quiet_highs, _structure
+    from ibtree.budget import _precedence_pairs, _quiet_highs, _structure
 
     structure = _structure(levels)
     sizes = [n.size for n in structure.nodes]
     count = int(sum(sizes))
-    starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
     gain = np.concatenate(structure.gain)
     # Leaf change of expanding a node: its children meeting the grid, minus itself (1).
     kids_inside = [structure.shift[k] + (structure.children[k] >= 0).sum(axis=1) for k in range(levels.depth)]
     leaf_change = np.concatenate(kids_inside) - 1.0
-    child_cols, parent_cols = [], []
-    for k in range(levels.depth - 1):
-        kids = structure.children[k]
-        parent = np.repeat(np.arange(sizes[k]), kids.shape[1]).reshape(kids.shape)
-        valid = kids >= 0
-        child_cols.append(kids[valid] + starts[k + 1])
-        parent_cols.append(parent[valid] + starts[k])
-    child_cols = np.concatenate(child_cols)
-    parent_cols = np.concatenate(parent_cols)
+    child_cols, parent_cols = _precedence_pairs(structure)
     n_prec = child_cols.size
     lp = highspy.HighsLp()
     lp.num_col_ = count

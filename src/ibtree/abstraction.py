@@ -188,10 +188,7 @@ class Abstraction:
         lower, upper : ndarray of int64, shape (n_leaves, d)
             Leaf ``j`` covers cells ``lower[j] <= index < upper[j]`` on every axis.
         """
-        size = (1 << (self.depth - self.leaves[:, 0]))[:, None]
-        lower = self.leaves[:, 1:] * size
-        upper = np.minimum(lower + size, np.asarray(self.shape))
-        return lower, upper
+        return _graph.leaf_boxes(self.leaves, self.depth, self.shape)
 
     @cached_property
     def encoder(self) -> np.ndarray:

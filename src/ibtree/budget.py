@@ -651,6 +651,23 @@ def _best_first_within_bits(levels: Levels, max_bits: float) -> list[np.ndarray]
     return _masks_from_flat(structure, [expanded[starts[k]:starts[k + 1]] for k in range(levels.depth)])
 
 
+def _precedence_pairs(structure: _Structure) -> tuple[np.ndarray, np.ndarray]:
+    """``(child, parent)`` column pairs of the candidate nodes (numbered level by level):
+    the rows ``x_child <= x_parent`` of the 0/1 program of a pruned tree."""
+    sizes = [n.size for n in structure.nodes]
+    starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    child_cols, parent_cols = [], []
+    for k in range(len(sizes) - 1):
+        kids = structure.children[k]
+        parent = np.repeat(np.arange(sizes[k]), kids.shape[1]).reshape(kids.shape)
+        valid = kids >= 0
+        child_cols.append(kids[valid] + starts[k + 1])
+        parent_cols.append(parent[valid] + starts[k])
+    if not child_cols:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    return np.concatenate(child_cols), np.concatenate(parent_cols)
+
+
 def _exact_within_bits(
     levels: Levels, max_bits: float, warm_start: list[np.ndarray], time_limit: float
 ) -> tuple[list[np.ndarray], float]:
@@ -677,15 +694,7 @@ def _exact_within_bits(
     gain = np.concatenate(structure.gain)
     cost = np.concatenate(structure.cost)
     # Precedence rows x_child - x_parent <= 0, then the budget row sum b x <= R.
-    child_cols, parent_cols = [], []
-    for k in range(levels.depth - 1):
-        kids = structure.children[k]
-        parent = np.repeat(np.arange(sizes[k]), kids.shape[1]).reshape(kids.shape)
-        valid = kids >= 0
-        child_cols.append(kids[valid] + starts[k + 1])
-        parent_cols.append(parent[valid] + starts[k])
-    child_cols = np.concatenate(child_cols) if child_cols else np.zeros(0, np.int64)
-    parent_cols = np.concatenate(parent_cols) if parent_cols else np.zeros(0, np.int64)
+    child_cols, parent_cols = _precedence_pairs(structure)
     n_prec = child_cols.size
     row_start = np.concatenate([2 * np.arange(n_prec + 1), [2 * n_prec + count]]).astype(np.int32)
     index = np.concatenate([np.column_stack([child_cols, parent_cols]).reshape(-1), np.arange(count)])

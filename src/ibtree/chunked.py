@@ -45,6 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .graph import leaf_boxes
 from .levels import compute_levels, level_shape, sum_children, upsample
 from .problem import Problem
 from .rasters import RasterSource
@@ -568,31 +569,18 @@ def chunked_document(solution: ChunkedSolution, source: RasterSource, frame=None
     >>> document["known"]["runs"], document["known_cells"]
     ([1, 15], [15])
     """
-    from .export import ABSTRACTION_FORMAT, json_number
+    from .export import as_json_lists, leaf_table_content
 
     if frame is None:
         frame = source.frame
-    document = {
-        "format": ABSTRACTION_FORMAT,
-        "algorithm": solution.algorithm,
-        "beta": json_number(solution.beta),
-        "shape": list(solution.shape),
-        "depth": solution.depth,
-        "leaves": solution.leaves.tolist(),
-        "metrics": {key: (int(v) if key.startswith("n_") else float(v)) for key, v in solution.metrics.items()},
-        "p_t": solution.p_t.tolist(),
-    }
-    for key in ("p_y_given_t", "p_y_given_t_display"):
-        document[key] = [None if math.isnan(row[0]) else row for row in getattr(solution, key).tolist()]
-    document["known"] = source.known_runs()
+    boxes = None if frame is None else frame.boxes(*leaf_boxes(solution.leaves, solution.depth, solution.shape))
+    document = as_json_lists(leaf_table_content(
+        algorithm=solution.algorithm, beta=solution.beta, shape=solution.shape, depth=solution.depth,
+        leaves=solution.leaves, metrics=solution.metrics, p_t=solution.p_t,
+        p_y_given_t=solution.p_y_given_t, p_y_given_t_display=solution.p_y_given_t_display,
+        known=source.known_runs(), frame=frame, frame_boxes=boxes,
+    ))
     document["known_cells"] = solution.known_cells.tolist()
-    if frame is not None:
-        size = (1 << (solution.depth - solution.leaves[:, 0]))[:, None]
-        lower = solution.leaves[:, 1:] * size
-        upper = np.minimum(lower + size, np.asarray(solution.shape))
-        minimum, maximum = frame.boxes(lower, upper)
-        document["frame"] = frame.to_document()
-        document["leaf_boxes"] = np.hstack([minimum, maximum]).tolist()
     return document
 
 

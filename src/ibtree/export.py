@@ -49,6 +49,8 @@ __all__ = [
     "write_ros_map",
     "cell_frame",
     "json_number",
+    "leaf_table_content",
+    "as_json_lists",
     "mask_runs",
     "mask_from_runs",
     "ABSTRACTION_FORMAT",
@@ -164,7 +166,43 @@ def abstraction_document(abstraction: Abstraction, frame: Frame | None = None, *
     >>> abstraction_document(tree, frame)["leaf_boxes"]
     [[2.0, 3.0, 2.5, 3.5], [2.5, 3.0, 3.0, 3.5]]
     """
-    document = _abstraction_content(abstraction, frame, extra_metrics)
+    return as_json_lists(_abstraction_content(abstraction, frame, extra_metrics))
+
+
+def leaf_table_content(
+    *, algorithm, beta, shape, depth, leaves, metrics, p_t, p_y_given_t, p_y_given_t_display, known,
+    frame: Frame | None = None, frame_boxes=None,
+) -> dict:
+    """The fields of an ``ibtree.abstraction/1`` document from a table of leaves, arrays as
+    C-ordered arrays (orjson writes them, NaN as ``null``; :func:`as_json_lists` makes lists).
+
+    The one place the document is laid out: :func:`abstraction_document` fills it from an
+    :class:`~ibtree.abstraction.Abstraction`, :func:`ibtree.chunked.chunked_document` from a
+    solve chunk by chunk. ``known`` is the :func:`mask_runs` of the cells' mask;
+    ``frame_boxes`` the leaves' ``(minimum, maximum)`` corners in ``frame`` (with a frame).
+    """
+    document = {
+        "format": ABSTRACTION_FORMAT,
+        "algorithm": algorithm,
+        "beta": json_number(beta),
+        "shape": list(shape),
+        "depth": int(depth),
+        "leaves": np.ascontiguousarray(leaves, dtype=np.int64),
+        "metrics": {key: (int(value) if key.startswith("n_") else float(value)) for key, value in metrics.items()},
+        "p_t": np.ascontiguousarray(p_t, dtype=np.float64),
+        "p_y_given_t": np.ascontiguousarray(p_y_given_t, dtype=np.float64),
+        "p_y_given_t_display": np.ascontiguousarray(p_y_given_t_display, dtype=np.float64),
+        "known": known,
+    }
+    if frame is not None:
+        document["frame"] = frame.to_document()
+        document["leaf_boxes"] = np.ascontiguousarray(np.hstack(frame_boxes))
+    return document
+
+
+def as_json_lists(document: dict) -> dict:
+    """``document`` of :func:`leaf_table_content` with its arrays as Python lists (in place;
+    rows of NaN in the ``p(y|t)`` tables become ``None``)."""
     for key in ("leaves", "leaf_boxes", "p_t"):
         if key in document:
             document[key] = document[key].tolist()
@@ -191,28 +229,15 @@ def _abstraction_content(abstraction: Abstraction, frame: Frame | None, extra_me
     whole rows here)."""
     if frame is None:
         frame = abstraction.frame
-    document = {
-        "format": ABSTRACTION_FORMAT,
-        "algorithm": abstraction.algorithm,
-        "beta": json_number(abstraction.beta),
-        "shape": list(abstraction.shape),
-        "depth": abstraction.depth,
-        "leaves": np.ascontiguousarray(abstraction.leaves, dtype=np.int64),
-        "metrics": {
-            key: (int(value) if key.startswith("n_") else float(value))
-            for key, value in abstraction.metrics.items()
-        },
-        "p_t": np.ascontiguousarray(abstraction.p_t, dtype=np.float64),
-        "p_y_given_t": np.ascontiguousarray(abstraction.p_y_given_t, dtype=np.float64),
-        "p_y_given_t_display": np.ascontiguousarray(abstraction.p_y_given_t_display, dtype=np.float64),
-        "known": mask_runs(abstraction.known),
-    }
+    document = leaf_table_content(
+        algorithm=abstraction.algorithm, beta=abstraction.beta, shape=abstraction.shape,
+        depth=abstraction.depth, leaves=abstraction.leaves, metrics=abstraction.metrics,
+        p_t=abstraction.p_t, p_y_given_t=abstraction.p_y_given_t,
+        p_y_given_t_display=abstraction.p_y_given_t_display, known=mask_runs(abstraction.known),
+        frame=frame, frame_boxes=None if frame is None else _leaf_boxes_in_frame(abstraction, frame),
+    )
     for key, value in (extra_metrics or {}).items():
         document["metrics"][key] = float(value)
-    if frame is not None:
-        minimum, maximum = _leaf_boxes_in_frame(abstraction, frame)
-        document["frame"] = frame.to_document()
-        document["leaf_boxes"] = np.ascontiguousarray(np.hstack([minimum, maximum]))
     return document
 
 
