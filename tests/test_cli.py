@@ -12,15 +12,8 @@ import pytest
 from PIL import Image
 
 import ibtree
-from ibtree.cli import main
+from cliutil import run
 from oracle import measures_from_encoder
-
-
-def run(argv, capsys):
-    with pytest.raises(SystemExit) as exited:
-        main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return exited.value.code, out, err
 
 
 @pytest.fixture

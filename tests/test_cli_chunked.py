@@ -12,16 +12,9 @@ import pytest
 import ibtree
 import ibtree.chunked
 import ibtree.rasters
-from ibtree.cli import main
+from cliutil import run
 
 zarr = pytest.importorskip("zarr")
-
-
-def run(argv, capsys):
-    with pytest.raises(SystemExit) as exited:
-        main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return exited.value.code, out, err
 
 
 @pytest.fixture

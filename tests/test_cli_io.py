@@ -12,20 +12,13 @@ import yaml
 from PIL import Image
 
 import ibtree
-from ibtree.cli import main
+from cliutil import run
 from ibtree.io import read_map
 
 from datafiles import MOVINGAI_MAPS, REPO_DATA, ROS_MAPS, data_path, movingai_map, ros_yaml
 
 REAL_MAPS = [f"ros/{stem}.yaml" for stem in ROS_MAPS] + [f"movingai/{stem}.map" for stem in MOVINGAI_MAPS]
 OCTOMAP = REPO_DATA / "octomap" / "geb079.bt"
-
-
-def run(argv, capsys):
-    with pytest.raises(SystemExit) as exited:
-        main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return exited.value.code, out, err
 
 
 @pytest.mark.parametrize("relative", REAL_MAPS)

@@ -10,16 +10,9 @@ import numpy as np
 import pytest
 
 import ibtree
-from ibtree.cli import main
+from cliutil import run
 
 NEAR = 1e-9
-
-
-def run(argv, capsys):
-    with pytest.raises(SystemExit) as exited:
-        main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return exited.value.code, out, err
 
 
 def strict_json(path):

@@ -11,7 +11,7 @@ import pytest
 from PIL import Image
 
 import ibtree
-from ibtree.cli import main
+from cliutil import run
 from oracle import enumerate_trees
 from test_plan import assert_valid_path, reference_distances
 
@@ -32,13 +32,6 @@ def write_map(folder, rows=ROWS, name="tiny.map"):
     path = folder / name
     path.write_text(f"type octile\nheight {len(rows)}\nwidth {len(rows[0])}\nmap\n" + "\n".join(rows) + "\n")
     return path
-
-
-def run(argv, capsys):
-    with pytest.raises(SystemExit) as stop:
-        main(argv)
-    captured = capsys.readouterr()
-    return stop.value.code, captured.out, captured.err
 
 
 @pytest.mark.parametrize("budget", [["--beta", "inf"], ["--beta", "5"], ["--max-leaves", "4"]])

@@ -15,16 +15,9 @@ import pytest
 from PIL import Image
 
 import ibtree
-from ibtree.cli import main
+from cliutil import run
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def run(argv, capsys):
-    with pytest.raises(SystemExit) as exited:
-        main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return exited.value.code, out, err
 
 
 @pytest.fixture

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import contextlib
 import csv
-import io
 import math
 from html.parser import HTMLParser
 
@@ -13,7 +11,7 @@ import pytest
 from PIL import Image
 
 import ibtree
-from ibtree.cli import main
+from cliutil import run_cli
 from ibtree.sweep import CSV_COLUMNS, PAPER_BETAS, PAPER_GAUSSIAN_COV, PAPER_GAUSSIAN_MEAN
 
 #: The demo's priors and the betas each is rendered at; the truncated Gaussian (zero beyond
@@ -31,14 +29,6 @@ def demo_prior(name):
     return None
 
 DEMO_BETAS = 61 + 7 - 1 + 1  # grid + paper values (100 is on the grid) + inf
-
-
-def run_cli(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        with pytest.raises(SystemExit) as exited:
-            main([str(a) for a in argv])
-    return exited.value.code, out.getvalue(), err.getvalue()
 
 
 class References(HTMLParser):

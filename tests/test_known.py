@@ -16,7 +16,7 @@ import yaml
 import ibtree
 import ibtree.cli
 from ibtree.abstraction import UNKNOWN_RGB
-from ibtree.cli import main
+from cliutil import run
 from ibtree.export import StagedOutputs, abstraction_document, geojson_document, ros_map_image, write_ros_map
 from ibtree.io import read_map
 
@@ -25,13 +25,6 @@ from decoders import read_pgm_by_hand
 
 #: Betas each ROS map is exported at: coarse (the root or a few leaves), middling, finest.
 EXPORT_BETAS = (30.0, 1000.0, math.inf)
-
-
-def run(argv, capsys):
-    with pytest.raises(SystemExit) as exited:
-        main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return exited.value.code, out, err
 
 
 def unknown_by_hand(yaml_path):

@@ -4,8 +4,6 @@ driven in a real browser (Debian's chromium through Playwright)."""
 from __future__ import annotations
 
 import base64
-import contextlib
-import io
 import math
 import re
 import shutil
@@ -17,7 +15,7 @@ import numpy as np
 import pytest
 
 import ibtree
-from ibtree.cli import main
+from cliutil import run_cli
 from ibtree.export import StagedOutputs
 from ibtree.io import Frame, read_map
 from ibtree.viewer import viewer_data, viewer_html, write_viewer
@@ -32,14 +30,6 @@ INSTALL_HINT = (
     "chromium not found: install Debian's browser with `apt-get install -y chromium` "
     "(.ci/run does this as root); Playwright's own browser download is not used"
 )
-
-
-def run_cli(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        with pytest.raises(SystemExit) as exited:
-            main([str(a) for a in argv])
-    return exited.value.code, out.getvalue(), err.getvalue()
 
 
 def smooth_map(shape, seed):

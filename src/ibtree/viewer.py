@@ -30,7 +30,6 @@ from __future__ import annotations
 import base64
 import html
 import json
-import math
 import zlib
 from collections.abc import Sequence
 from importlib import resources
@@ -39,7 +38,7 @@ import numpy as np
 
 from .abstraction import UNKNOWN_RGB
 from .errors import InputError
-from .io import Frame, MapData
+from .frame import Frame
 from .levels import Levels, compute_levels, sum_children
 from .path import ALGORITHMS, beta_path
 from .problem import Problem
