@@ -240,17 +240,41 @@ def test_fused_pass_on_a_large_binary_map_keeps_exact_zeros_and_the_trees():
             mine, theirs = ibtree.q_tree_search(fused, beta), ibtree.q_tree_search(plain, beta)
             np.testing.assert_array_equal(mine.leaves, theirs.leaves)
             assert mine.I_TY == pytest.approx(theirs.I_TY, rel=1e-12)
-    # Large enough for the parallel kernels (a level of at least 2**18 nodes).
+    # Large enough for the parallel kernel over the cells (a level of at least 2**18 nodes).
     occupancy = np.kron(rng.random((129, 128)) < 0.5, np.ones((8, 8)))[:1030] * 0.8 + 0.1 * (rng.random((1030, 1024)) < 0.05)
     prior = np.where(rng.random(occupancy.shape) < 0.2, 0.0, 1.0)
     for problem in (ibtree.Problem.from_occupancy(occupancy), ibtree.Problem.from_occupancy(occupancy, prior=prior)):
         fused, plain = compute_levels(problem, fused=True), compute_levels(problem, fused=False)
-        assert fused.a[-1].size >= 1 << 18
+        assert fused.a[-1].size >= ibtree.levels._PARALLEL_FROM
         for level in range(problem.depth):
             assert ((fused.a[level] == 0) == (plain.a[level] == 0)).all()
             np.testing.assert_allclose(fused.a[level], plain.a[level], rtol=1e-12, atol=1e-15)
             np.testing.assert_allclose(fused.b[level], plain.b[level], rtol=1e-12, atol=1e-15)
             np.testing.assert_allclose(fused.mass[level], plain.mass[level], rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize("shape", [(37, 45), (300,), (9, 17, 5), (2, 2), (3, 1)])
+def test_fused_pass_in_parallel_on_every_level_equals_the_numpy_pass(shape, monkeypatch):
+    # Every kernel call split over the threads, whatever its size: the parallel kernels of
+    # every level (large maps reach them only for levels of 2**18 nodes) and small depths.
+    pytest.importorskip("numba")
+    monkeypatch.setattr(ibtree.levels, "_PARALLEL_FROM", 0)
+    rng = np.random.default_rng(len(shape))
+    occupancy = np.where(rng.random(shape) < 0.3, 1.0, rng.random(shape))
+    occupancy[rng.random(shape) < 0.2] = 0.0
+    for prior in (None, np.where(rng.random(shape) < 0.3, 0.0, rng.random(shape))):
+        if prior is not None and not prior.any():
+            prior[(0,) * len(shape)] = 1.0
+        problem = ibtree.Problem.from_occupancy(occupancy, prior=prior)
+        fused, plain = compute_levels(problem, fused=True), compute_levels(problem, fused=False)
+        for level in range(problem.depth):
+            assert ((fused.a[level] == 0) == (plain.a[level] == 0)).all()
+            np.testing.assert_allclose(fused.a[level], plain.a[level], rtol=1e-12, atol=1e-15)
+            np.testing.assert_allclose(fused.b[level], plain.b[level], rtol=1e-12, atol=1e-15)
+            np.testing.assert_allclose(fused.mass[level], plain.mass[level], rtol=1e-12, atol=0)
+            a, b = _xlogy_node_quantities(problem, level)
+            np.testing.assert_allclose(fused.a[level], a, rtol=1e-9, atol=1e-12)
+            np.testing.assert_allclose(fused.b[level], b, rtol=1e-9, atol=1e-12)
 
 
 def test_fused_pass_needs_two_classes():

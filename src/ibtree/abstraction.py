@@ -13,6 +13,7 @@ from functools import cached_property
 
 import numpy as np
 
+from .deferred import Deferred, deferred_field, stored
 from .frame import Frame
 from .levels import Levels, level_shape, upsample
 from . import graph as _graph
@@ -67,7 +68,9 @@ class Abstraction:
         What writers show for a leaf's known cells: ``p(y|t)`` where ``p(t) > 0``; for a
         leaf without mass, the unweighted mean of ``p(y|x)`` over its known cells (a known
         cell the prior gives weight 0 is still known and still has a value); NaN for a leaf
-        without any known cell. Default (None at construction): :attr:`p_y_given_t`.
+        without any known cell. Default (None at construction): :attr:`p_y_given_t`. A
+        search computes it on first read when it differs from ``p_y_given_t`` (a leaf
+        without mass holding known cells), keeping the problem's cells until then.
     frame : Frame, optional
         The grid's map frame (:mod:`ibtree.frame`), when the input had one or one was given
         with :meth:`with_frame`; writers use it by default and :meth:`save` keeps it.
@@ -87,7 +90,7 @@ class Abstraction:
     H_X: float
     lagrangian: float
     known: np.ndarray | None = None
-    p_y_given_t_display: np.ndarray | None = None
+    p_y_given_t_display: np.ndarray | None = deferred_field(None)
     frame: Frame | None = None
 
     def __post_init__(self) -> None:
@@ -96,7 +99,7 @@ class Abstraction:
             known = np.ones(self.shape, dtype=bool)
             known.flags.writeable = False
             object.__setattr__(self, "known", known)
-        if self.p_y_given_t_display is None:
+        if stored(self, "p_y_given_t_display") is None:
             object.__setattr__(self, "p_y_given_t_display", self.p_y_given_t)
         if self.frame is not None:
             object.__setattr__(self, "frame", _frame_for(self.frame, self.shape))
@@ -453,17 +456,17 @@ def abstraction_from_masks(
             is_interior = np.zeros(flat.shape[0], dtype=bool)
         leaf_flat = flat[~is_interior]
         if leaf_flat.size:
-            leaf_rows.append(np.column_stack([np.full(leaf_flat.size, level), *np.unravel_index(leaf_flat, here)]))
+            rows = _node_rows(level, leaf_flat, here)
+            leaf_rows.append(rows)
             if level == depth:  # cells: p(y|x) p(x), without building the whole joint
-                leaf_mass.append((problem.conditional.reshape(n_classes, -1)[:, leaf_flat]
-                                  * problem.weight.reshape(-1)[leaf_flat]).T)
+                leaf_mass.append(problem.joint_of_cells(leaf_flat).T)
             else:
                 leaf_mass.append(levels.mass[level].reshape(n_classes, -1)[:, leaf_flat].T)
         expanded_flat = flat[is_interior]
         if not expanded_flat.size:
             break
-        expanded = np.stack(np.unravel_index(expanded_flat, here), axis=1)
-        interior_rows.append(np.column_stack([np.full(expanded.shape[0], level), expanded]))
+        expanded = _node_rows(level, expanded_flat, here)
+        interior_rows.append(expanded)
         i_ty += float(levels.a[level].reshape(-1)[expanded_flat].sum())
         i_tx += float(levels.b[level].reshape(-1)[expanded_flat].sum())
         below = level_shape(problem.shape, depth, level + 1)
@@ -472,10 +475,7 @@ def abstraction_from_masks(
             # than building and sorting the children (flatnonzero is sorted already).
             flat = np.flatnonzero(upsample(interior_masks[level], below))
         else:
-            children = (2 * expanded[:, None, :] + offsets[None, :, :]).reshape(-1, ndim)
-            # Only the children that meet the grid exist.
-            children = children[(children < np.asarray(below)).all(axis=1)]
-            flat = np.sort(np.ravel_multi_index(tuple(children.T), below))
+            flat = _children_flat(expanded[:, 1:], below, offsets)
 
     width = 1 + ndim
     leaves = np.concatenate(leaf_rows) if leaf_rows else np.empty((0, width), dtype=np.int64)
@@ -483,13 +483,18 @@ def abstraction_from_masks(
         np.concatenate(interior_rows) if interior_rows else np.empty((0, width), dtype=np.int64)
     )
     mass = np.concatenate(leaf_mass)
-    p_t = mass.sum(axis=1)
-    p_y_given_t = np.full_like(mass, np.nan)
-    np.divide(mass, p_t[:, None], out=p_y_given_t, where=p_t[:, None] > 0)
+    # p(t) = sum_y p(t, y), class by class in order (the sum along a short axis costs more).
+    p_t = mass[:, 0].copy()
+    for y in range(1, n_classes):
+        p_t += mass[:, y]
+    # p(y|t) is NaN where p(t) = 0: then every p(t, y) is 0 too, and 0 / 0 is NaN.
+    with np.errstate(invalid="ignore"):
+        p_y_given_t = mass / p_t[:, None]
     for array in (leaves, interior, p_t, p_y_given_t):
         array.flags.writeable = False
-    display = _display_values(problem, leaves, p_t, p_y_given_t)
-    display.flags.writeable = False
+    # Display values differ from p(y|t) only for a leaf without mass holding a known cell
+    # of weight 0; they are computed on first read (writers read them, a search does not).
+    display = Deferred(lambda tree: _display_values(problem, tree)) if (p_t == 0).any() else p_y_given_t
     lagrangian = i_ty if np.isinf(beta) else i_ty - i_tx / beta
     return Abstraction(
         leaves=leaves.astype(np.int64, copy=False),
@@ -510,22 +515,49 @@ def abstraction_from_masks(
     )
 
 
-def _display_values(problem, leaves: np.ndarray, p_t: np.ndarray, p_y_given_t: np.ndarray) -> np.ndarray:
-    """:attr:`Abstraction.p_y_given_t_display`: ``p(y|t)``, and for leaves without mass the
-    unweighted mean of ``p(y|x)`` over their known cells (NaN if they have none).
+def _node_rows(level: int, flat: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """Rows ``(level, i_0, ..., i_{d-1})`` of the nodes at C-order indices ``flat`` of a
+    level of ``shape``: int64, shape ``(n, 1 + d)``."""
+    rows = np.empty((flat.size, 1 + len(shape)), dtype=np.int64)
+    rows[:, 0] = level
+    for axis, index in enumerate(np.unravel_index(flat, shape), start=1):
+        rows[:, axis] = index
+    return rows
 
-    Only known cells of weight 0 can sit in a leaf without mass and be known, so the pass over
-    the cells is made only when the problem has such cells (a prior with zeros on known
-    space); otherwise it is ``p_y_given_t`` itself (both are read-only: no copy).
+
+def _children_flat(parents: np.ndarray, below: tuple[int, ...], offsets: np.ndarray) -> np.ndarray:
+    """Sorted C-order indices, in the level of shape ``below``, of the children of the nodes
+    ``parents`` (index rows, shape ``(n, d)``) that meet the grid."""
+    flat = np.zeros((parents.shape[0], offsets.shape[0]), dtype=np.int64)
+    inside = np.ones(flat.shape, dtype=bool)
+    for axis, size in enumerate(below):
+        index = 2 * parents[:, axis, None] + offsets[None, :, axis]
+        inside &= index < size
+        flat *= size
+        flat += index
+    flat = flat[inside]
+    flat.sort()
+    return flat
+
+
+def _display_values(problem, tree: Abstraction) -> np.ndarray:
+    """:attr:`Abstraction.p_y_given_t_display` of ``tree``, a search result on ``problem``:
+    ``p(y|t)``, and for leaves without mass the unweighted mean of ``p(y|x)`` over their
+    known cells (NaN if they have none). Read-only.
+
+    Only known cells of weight 0 can sit in a leaf without mass, so the pass over the cells
+    is made only when the problem has such cells; otherwise it is ``p_y_given_t`` itself.
     """
-    massless = p_t == 0
-    if not massless.any() or not (problem.known & (problem.weight == 0)).any():
-        return p_y_given_t
-    display = np.array(p_y_given_t)
-    codes = leaf_encoder(leaves, problem.depth, problem.shape)[problem.known]
-    counts = np.bincount(codes, minlength=p_t.size)
+    if not (problem.known & (problem.weight == 0)).any():
+        return tree.p_y_given_t
+    massless = tree.p_t == 0
+    display = np.array(tree.p_y_given_t)
+    codes = tree.encoder[problem.known]
+    counts = np.bincount(codes, minlength=tree.n_leaves)
     chosen = massless & (counts > 0)
+    conditional = problem.conditional_at(problem.known)
     for y in range(display.shape[1]):
-        sums = np.bincount(codes, weights=problem.conditional[y][problem.known], minlength=p_t.size)
+        sums = np.bincount(codes, weights=conditional[y], minlength=tree.n_leaves)
         display[chosen, y] = sums[chosen] / counts[chosen]
+    display.flags.writeable = False
     return display

@@ -270,15 +270,19 @@ def finish_node(m0, m1, sum_f, sum_g, tolerance):
     return f, g, a * BITS_PER_NAT, b * BITS_PER_NAT
 
 
-def fused_cells(c0, c1, weight, uniform, m0, m1, f, g, a, b, tolerance, start, stop):
+def fused_cells(c0, c1, weight, uniform, offset, scale, m0, m1, f, g, a, b, tolerance, start, stop):
     """The level above the cells of a K = 2 map, reading every cell once (parent rows
     ``start .. stop - 1`` along axis 0; serial, see :func:`in_parallel`).
 
     ``c0``, ``c1`` (``p(y|x)``) and ``weight`` (``p(x)``, any strides, a broadcast view
     included) have the grid's shape as 3 axes (1-D and 2-D grids with trailing axes of size
     1); ``uniform > 0`` is the weight of every cell when the prior is uniform (``weight`` is
-    then not read). The outputs ``m0``, ``m1`` (``p(t, y)``), ``f``, ``g`` (``phi`` sums) and
-    ``a``, ``b`` have the parent level's shape. Children are summed axis 0 first, then 1,
+    then not read). ``p(y=0|x)`` is ``offset + scale * c0``: ``c0`` itself for
+    ``(0, 1)``, and for a map given as occupancy ``1 - c1`` exactly, passing ``c1`` as
+    ``c0`` with ``(1, -1)`` (the rounding of :attr:`ibtree.problem.Problem.conditional`;
+    arithmetic, not a branch: a branch here measured a third slower). The outputs ``m0``,
+    ``m1`` (``p(t, y)``), ``f``, ``g`` (``phi`` sums) and ``a``, ``b`` have the parent
+    level's shape. Children are summed axis 0 first, then 1,
     then 2, as :func:`ibtree.levels.sum_children` does, so that the sums are the numpy
     pass's.
 
@@ -314,7 +318,7 @@ def fused_cells(c0, c1, weight, uniform, m0, m1, f, g, a, b, tolerance, start, s
                                 if w == 0.0:  # no mass: adds exactly nothing
                                     continue
                                 cell_g = phi(w)
-                            q0 = c0[ii, jj, kk]
+                            q0 = offset + scale * c0[ii, jj, kk]
                             q1 = c1[ii, jj, kk]
                             p0 = q0 * w
                             p1 = q1 * w
@@ -385,12 +389,12 @@ def fused_level(c0, c1, cf, cg, m0, m1, f, g, a, b, tolerance, start, stop):
                 b[i, j, k] = node_b
 
 
-def fused_cells_parallel(c0, c1, weight, uniform, m0, m1, f, g, a, b, tolerance, chunks):
+def fused_cells_parallel(c0, c1, weight, uniform, offset, scale, m0, m1, f, g, a, b, tolerance, chunks):
     """:func:`fused_cells` over all parent rows in ``chunks`` pieces, in parallel once
     compiled (a parallel region costs a thread wake-up: worth it for large levels only)."""
     rows = m0.shape[0]
     for chunk in numba_prange(chunks):
-        fused_cells(c0, c1, weight, uniform, m0, m1, f, g, a, b, tolerance,
+        fused_cells(c0, c1, weight, uniform, offset, scale, m0, m1, f, g, a, b, tolerance,
                     chunk * rows // chunks, (chunk + 1) * rows // chunks)
 
 

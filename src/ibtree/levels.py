@@ -372,6 +372,7 @@ def _fused_pass(problem: Problem):
     if not compiled.HAVE_NUMBA:
         raise ValueError("the fused level pass needs Numba (the speed extra)")
     depth = problem.depth
+    threads = _threads()
     masses: list[np.ndarray] = []
     a_levels: list[np.ndarray] = []
     b_levels: list[np.ndarray] = []
@@ -384,13 +385,17 @@ def _fused_pass(problem: Problem):
         if child is None:
             weight = problem.weight
             uniform = float(weight.reshape(-1)[0]) if not any(weight.strides) else 0.0
-            inputs = (as_3d(problem.conditional[0]), as_3d(problem.conditional[1]), as_3d(weight), uniform)
+            if problem.occupancy is not None:  # p(y=0|x) = 1 - occupancy, in the kernel
+                occupied = as_3d(problem.occupancy)
+                inputs = (occupied, occupied, as_3d(weight), uniform, 1.0, -1.0)
+            else:
+                conditional = problem.conditional
+                inputs = (as_3d(conditional[0]), as_3d(conditional[1]), as_3d(weight), uniform, 0.0, 1.0)
             serial, parallel = compiled.fused_cells, compiled.fused_cells_parallel
         else:
             child_mass, child_f, child_g = child
             inputs = (as_3d(child_mass[0]), as_3d(child_mass[1]), as_3d(child_f), as_3d(child_g))
             serial, parallel = compiled.fused_level, compiled.fused_level_parallel
-        threads = _threads()
         if threads > 1 and f.size >= _PARALLEL_FROM:
             parallel(*inputs, *out, ZERO_TOLERANCE, min(shape[0], 4 * threads))
         else:
@@ -415,23 +420,23 @@ def _numpy_pass(problem: Problem):
     for level in range(depth - 1, -1, -1):
         # At the cells, p(x, y) = p(y|x) p(x) slab by slab (the products joint_by_class holds;
         # the whole joint is never built here).
-        child_mass = masses[-1] if masses else problem.conditional
+        child_shape = masses[-1].shape[1:] if masses else problem.shape
         parent_shape = level_shape(problem.shape, depth, level)
         mass = np.empty((problem.n_classes,) + parent_shape)
         f, g, a, b = (np.empty(parent_shape) for _ in range(4))
         # Whole rows of children along axis 0, a slab at a time: every temporary stays
         # slab-sized (in cache, and reused by the allocator) however large the map. A slab
         # has an even number of rows (whole parents); only the last may be odd.
-        child_rows = child_mass.shape[1]
-        row_cells = int(np.prod(child_mass.shape[2:], dtype=np.int64))
+        child_rows = child_shape[0]
+        row_cells = int(np.prod(child_shape[1:], dtype=np.int64))
         rows = max(2, (_SLAB_CELLS // row_cells) // 2 * 2)
         for start in range(0, child_rows, rows):
             below = slice(start, start + rows)
             here = slice(start // 2, (start + rows) // 2)
             if masses:
-                slab = child_mass[:, below]
+                slab = masses[-1][:, below]
             else:
-                slab = child_mass[:, below] * problem.weight[below]
+                slab = problem.conditional_at(below) * problem.weight[below]
             if child_f is None:
                 # A cell's G = phi(p(x)): its weight, not the rounded sum of its classes.
                 slab_f, slab_g = _phi_sums(slab, problem.weight[below])

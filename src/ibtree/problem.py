@@ -15,6 +15,7 @@ from functools import cached_property
 
 import numpy as np
 
+from .deferred import Deferred, deferred_field
 from .errors import InputError
 
 __all__ = ["Problem", "gaussian_prior", "uniform_prior"]
@@ -201,20 +202,26 @@ class Problem:
         root, level ``depth`` the cells.
     conditional : ndarray of float64, shape (K, *shape)
         ``p(y | x)`` of every cell, class-major, each cell's distribution renormalised to sum
-        to 1 (also for cells with ``p(x) = 0``). Read-only.
+        to 1 (also for cells with ``p(x) = 0``). Read-only. For a problem built
+        :meth:`from_occupancy` it is ``(1 - occupancy, occupancy)``, built on first read
+        (the level pass and the searches read :attr:`occupancy` alone).
     weight : ndarray of float64, shape ``shape``
         The normalised prior ``p(x)`` (sums to 1). Read-only; a broadcast view of one value
         for the uniform prior (no memory per cell).
     known : ndarray of bool, shape ``shape``
         False where nobody observed the cell (unknown in every output). Independent of
         ``weight``. Read-only; a broadcast view when every cell is known.
+    occupancy : ndarray of float64, shape ``shape``, or None
+        ``p(y = 1 | x)`` for a problem built :meth:`from_occupancy` (K = 2; a read-only copy
+        of the input), else None. Half the size of :attr:`conditional`, which it defines.
     """
 
     shape: tuple[int, ...]
     depth: int
-    conditional: np.ndarray
+    conditional: np.ndarray = deferred_field()
     weight: np.ndarray
     known: np.ndarray
+    occupancy: np.ndarray | None = None
 
     # -- construction -------------------------------------------------------------------
     @classmethod
@@ -246,10 +253,12 @@ class Problem:
         occupancy = _as_float_array(occupancy, "occupancy")
         _check_grid_shape(occupancy.shape, "occupancy")
         _check_probabilities(occupancy, "occupancy")
-        conditional = np.empty((2,) + occupancy.shape)
-        np.subtract(1.0, occupancy, out=conditional[0])
-        conditional[1] = occupancy
-        return cls._finish(conditional, cls._weights(prior, occupancy.shape), known)
+        # Only p(y=1|x) is kept (a copy: the caller may change their array); p(y=0|x) =
+        # 1 - p(y=1|x) is computed where it is read, with the same rounding everywhere.
+        occupancy = np.array(occupancy, dtype=np.float64, order="C")
+        occupancy.flags.writeable = False
+        return cls._finish(Deferred(_classes_of_occupancy), cls._weights(prior, occupancy.shape), known,
+                           shape=occupancy.shape, occupancy=occupancy)
 
     @classmethod
     def from_conditional(cls, p_y_given_x, prior=None, *, known=None) -> "Problem":
@@ -327,13 +336,49 @@ class Problem:
         return prior / total
 
     @classmethod
-    def _finish(cls, conditional: np.ndarray, weight: np.ndarray, known) -> "Problem":
-        shape = tuple(int(s) for s in conditional.shape[1:])
+    def _finish(cls, conditional, weight: np.ndarray, known, *, shape=None, occupancy=None) -> "Problem":
+        """The problem of validated arrays (``conditional`` may be :class:`Deferred`)."""
+        shape = tuple(int(s) for s in (conditional.shape[1:] if shape is None else shape))
         known = np.broadcast_to(np.True_, shape) if known is None else _known_mask(known, shape)
         for array in (conditional, weight, known):
-            if array.flags.writeable:
+            if isinstance(array, np.ndarray) and array.flags.writeable:
                 array.flags.writeable = False
-        return cls(shape=shape, depth=_depth_for(shape), conditional=conditional, weight=weight, known=known)
+        return cls(shape=shape, depth=_depth_for(shape), conditional=conditional, weight=weight, known=known,
+                   occupancy=occupancy)
+
+    # -- reading p(y|x) without building it ---------------------------------------------------
+    def joint_of_cells(self, flat_cells: np.ndarray) -> np.ndarray:
+        """``p(x, y)`` of the cells at C-order indices ``flat_cells``: shape ``(K, n)``.
+
+        The products ``p(y|x) p(x)`` that :attr:`joint_by_class` holds, for these cells only.
+
+        >>> problem = Problem.from_occupancy([[0.25, 1.0], [0.5, 0.0]])
+        >>> problem.joint_of_cells(np.array([1, 2])).tolist()
+        [[0.0, 0.125], [0.25, 0.125]]
+        """
+        weight = _take_flat(self.weight, flat_cells)
+        if self.occupancy is None:
+            return self.conditional.reshape(self.n_classes, -1)[:, flat_cells] * weight
+        occupied = _take_flat(self.occupancy, flat_cells)
+        return np.stack([1.0 - occupied, occupied]) * weight
+
+    def conditional_at(self, index) -> np.ndarray:
+        """``p(y | x)`` of the cells that ``index`` selects, class-major: shape ``(K, *selected)``.
+
+        ``index`` is any numpy index of an array of the grid's shape (a slice of rows, a tuple
+        of index arrays, ...). For a problem built from occupancy only the selected cells
+        are computed; :attr:`conditional` is not built.
+
+        >>> problem = Problem.from_occupancy([[0.25, 1.0], [0.5, 0.0]])
+        >>> problem.conditional_at(([0, 1], [1, 0])).tolist()
+        [[0.0, 0.5], [1.0, 0.5]]
+        >>> problem.conditional_at(slice(1, 2)).shape
+        (2, 1, 2)
+        """
+        if self.occupancy is None:
+            return self.conditional[(slice(None),) + (index if isinstance(index, tuple) else (index,))]
+        occupied = self.occupancy[index]
+        return np.stack([1.0 - occupied, occupied])
 
     # -- views ----------------------------------------------------------------------------
     @cached_property
@@ -352,7 +397,7 @@ class Problem:
     @property
     def n_classes(self) -> int:
         """Number K of outcomes of the relevant variable Y."""
-        return self.conditional.shape[0]
+        return 2 if self.occupancy is not None else self.conditional.shape[0]
 
     @property
     def side(self) -> int:
@@ -399,6 +444,23 @@ def _known_mask(known, shape: tuple[int, ...]) -> np.ndarray:
     if array.shape != shape:
         raise InputError(f"known: shape {array.shape} does not match the grid shape {shape}")
     return np.array(array, dtype=bool)
+
+
+def _classes_of_occupancy(problem: Problem) -> np.ndarray:
+    """:attr:`Problem.conditional` of a problem built from occupancy: ``(1 - p, p)``."""
+    conditional = np.empty((2,) + problem.shape)
+    np.subtract(1.0, problem.occupancy, out=conditional[0])
+    conditional[1] = problem.occupancy
+    conditional.flags.writeable = False
+    return conditional
+
+
+def _take_flat(array: np.ndarray, flat_cells: np.ndarray) -> np.ndarray:
+    """Values of a grid-shaped ``array`` at C-order cell indices ``flat_cells``, shape (n,);
+    a broadcast view of one value (the uniform prior) is not expanded first."""
+    if not any(array.strides):
+        return np.full(len(flat_cells), array.flat[0])
+    return array.reshape(-1)[flat_cells]
 
 
 def _depth_for(shape: tuple[int, ...]) -> int:

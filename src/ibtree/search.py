@@ -56,7 +56,9 @@ def _merge_gain(levels: Levels, level: int, beta: float) -> np.ndarray:
     """``dL(t; beta) = a(t) - b(t) / beta`` for every node of a level (new array)."""
     if math.isinf(beta):
         return levels.a[level].copy()
-    return levels.a[level] - levels.b[level] / beta
+    # a - b / beta with one temporary, not two (the bottom level is a quarter of the cells).
+    gain = np.divide(levels.b[level], beta)
+    return np.subtract(levels.a[level], gain, out=gain)
 
 
 def _reachable_from_root(candidates) -> list[np.ndarray]:
