@@ -1,0 +1,64 @@
+"""The ``ibtree`` command line: parses, calls the public API, prints.
+
+Bad input of any kind (files, values, options) ends with one line on standard error,
+``ibtree: error: ...``, and exit status 2; nothing is written.
+
+This module holds the click group ``cli`` and the entry point :func:`main`; each command
+lives in a module of its own: ``solve`` (with ``solve_chunked`` for maps solved out of
+core), ``path``, ``view``, ``demo``, ``sweep``, ``plan``, ``bench_plan`` and ``synth``.
+What several commands share is in ``options`` (parsing option values, reading a map) and
+``common`` (summaries and the sweep report). Data flows one way: the command modules use
+``options``, ``common`` and the library, never each other (``solve`` uses ``solve_chunked``,
+its own branch for chunked maps).
+"""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from ..errors import InputError
+from . import bench_plan, demo, path, plan, solve, sweep, synth, view
+from .options import parse_prior
+
+__all__ = ["cli", "main", "parse_prior"]
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="ibtree")
+def cli() -> None:
+    """ibtree: the best multi-resolution abstraction of a map an agent can afford."""
+
+
+cli.add_command(solve.solve)
+cli.add_command(path.path_command)
+cli.add_command(view.view_command)
+cli.add_command(demo.demo)
+cli.add_command(sweep.sweep)
+cli.add_command(plan.plan_command)
+cli.add_command(bench_plan.bench_plan_command)
+cli.add_command(synth.synth)
+
+
+# -- entry point ---------------------------------------------------------------------------
+def main(argv: list[str] | None = None) -> None:
+    """Run the CLI; errors become one line on stderr and exit status 2."""
+    try:
+        cli.main(args=argv, prog_name="ibtree", standalone_mode=False)
+    except InputError as error:
+        _fail(str(error), 2)
+    except click.exceptions.Abort:
+        _fail("aborted", 1)
+    except click.ClickException as error:
+        _fail(error.format_message(), error.exit_code)
+    except OSError as error:
+        where = f"{error.filename}: " if error.filename else ""
+        _fail(f"{where}{error.strerror or error}", 2)
+    sys.exit(0)
+
+
+def _fail(message: str, status: int) -> None:
+    text = " ".join(str(message).split())
+    click.echo(f"ibtree: error: {text}", err=True)
+    sys.exit(status)

@@ -1,0 +1,119 @@
+"""``ibtree solve`` on maps past memory (issue 11b): the options ``--chunk``, ``--scheduler``
+and ``--leaves``, when a solve is chunked, and the chunked solve itself (chunk by chunk,
+serially or on Dask)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import click
+
+from ..errors import InputError
+from ..export import StagedOutputs
+from .common import summary_lines
+from .options import parse_solve_target
+
+
+CHUNK_HELP = (
+    "Chunked (out-of-core) solve: chunk side, a power of two (default 2048 in 2-D, 128 in 3-D). "
+    ".zarr maps are always chunked; a GeoTIFF (.tif) is read through rasterio when this or "
+    "--scheduler is given (otherwise as a greyscale image)."
+)
+SCHEDULER_HELP = (
+    "Run the chunks on Dask: 'threads', 'processes', or the address of a running "
+    "dask.distributed scheduler (tcp://HOST:PORT). Default: one after the other in this process."
+)
+LEAVES_HELP = "Chunked solve: write the leaf table (leaves, p_t, p_y_given_t, metrics) as a new zarr store."
+
+
+def chunked_options(command):
+    """Add ``--chunk``, ``--scheduler`` and ``--leaves`` (the chunked solve's options) to ``solve``."""
+    command = click.option("--leaves", "leaves_path", metavar="OUT.zarr", default=None, help=LEAVES_HELP)(command)
+    command = click.option("--scheduler", "scheduler_text", metavar="S", default=None, help=SCHEDULER_HELP)(command)
+    command = click.option("--chunk", "chunk_text", metavar="C", default=None, help=CHUNK_HELP)(command)
+    return command
+
+
+def chunked_requested(map_path, *, chunk_text=None, scheduler_text=None, leaves_path=None) -> bool:
+    """True if ``solve`` must run the chunked engine: a ``.zarr`` map, or any chunked option."""
+    if Path(map_path).suffix.lower() == ".zarr":
+        return True
+    return chunk_text is not None or scheduler_text is not None or leaves_path is not None
+
+
+def parse_chunk(text: str | None) -> int | None:
+    """Parse ``--chunk``: a power of two >= 1.
+
+    >>> parse_chunk("1024"), parse_chunk(None)
+    (1024, None)
+    """
+    if text is None:
+        return None
+    try:
+        value = int(text)
+    except ValueError:
+        raise InputError(f"--chunk: expected a power of two such as 1024, got {text!r}") from None
+    if value < 1 or value & (value - 1):
+        raise InputError(f"--chunk: expected a power of two such as 1024, got {text!r}")
+    return value
+
+
+def solve_chunked_command(
+    map_path, *, beta_text, max_leaves_text, max_bits_text, algorithm, prior_text, json_path, png_path,
+    other_outputs, unknown, depth, verbose, chunk_text, scheduler_text, leaves_path,
+) -> None:
+    """``ibtree solve`` on a chunked map: parse, connect, solve, write, print."""
+    from ..chunked import (
+        SCHEDULERS, LeafCollector, PreviewImage, ZarrLeafWriter, chunked_document, connect_scheduler, solve_chunked,
+    )
+    from ..rasters import open_raster
+
+    name, beta = parse_solve_target(beta_text, max_leaves_text, max_bits_text)
+    if name != "beta":
+        raise InputError("solve: chunked maps take --beta (--max-leaves and --max-bits need the in-memory path)")
+    given = [option for option, value in other_outputs.items() if value]
+    if given:
+        raise InputError(f"solve: {given[0]} is not available for chunked maps; use --leaves OUT.zarr, --json or --png")
+    if prior_text not in (None, "uniform"):
+        raise InputError("--prior: chunked maps take their prior from the zarr group's 'prior' array")
+    if depth is not None:
+        raise InputError(f"{map_path}: --depth applies to OctoMap .bt files only")
+    side = parse_chunk(chunk_text)
+    if scheduler_text is not None and scheduler_text not in SCHEDULERS and "://" not in scheduler_text:
+        connect_scheduler(scheduler_text)  # raises the one-line error for a bad value
+    start = time.perf_counter()
+    source = open_raster(map_path, unknown=unknown)
+    if png_path and len(source.shape) == 1:
+        raise InputError("--png: a preview needs a 2-D or 3-D map")
+    sinks = []
+    if leaves_path:
+        sinks.append(ZarrLeafWriter(leaves_path))
+    for target in (json_path, png_path):
+        if target:
+            StagedOutputs().path_for(target).unlink()  # checks the folder now, not after the solve
+    collector = LeafCollector() if json_path else None
+    preview = PreviewImage(PREVIEW_MAX_SIDE) if png_path else None
+    sinks += [sink for sink in (collector, preview) if sink is not None]
+    client = connect_scheduler(scheduler_text) if scheduler_text and "://" in scheduler_text else None
+    try:
+        solution = solve_chunked(source, beta, algorithm=algorithm, chunk_side=side,
+                                 scheduler=client or scheduler_text, sink=sinks or [LeafCollector()])
+    finally:
+        if client is not None:
+            client.close()
+    solve_done = time.perf_counter()
+    with StagedOutputs() as staged:
+        if json_path:
+            staged.write_json(json_path, chunked_document(solution, source))
+        if png_path:
+            staged.write_indexed_png(png_path, *preview.image())
+    for line in summary_lines(solution):
+        click.echo(line)
+    click.echo(f"chunks  {solution.n_chunks} of side {solution.chunk_side}, {solution.n_expanded_chunks} expanded")
+    if verbose:
+        click.echo(f"time    solve {solve_done - start:.3f} s, write {time.perf_counter() - solve_done:.3f} s", err=True)
+
+
+#: Longest side in pixels of ``--png`` for chunked maps (a sampled preview, not every cell).
+PREVIEW_MAX_SIDE = 2048
