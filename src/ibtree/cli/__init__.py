@@ -9,7 +9,8 @@ core), ``path``, ``view``, ``demo``, ``sweep``, ``plan``, ``bench_plan`` and ``s
 What several commands share is in ``options`` (parsing option values, reading a map) and
 ``common`` (summaries and the sweep report). Data flows one way: the command modules use
 ``options``, ``common`` and the library, never each other (``solve`` uses ``solve_chunked``,
-its own branch for chunked maps).
+its own branch for chunked maps). ``parse_prior`` is re-exported here, where callers
+have imported it from.
 """
 
 from __future__ import annotations

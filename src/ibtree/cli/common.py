@@ -55,12 +55,12 @@ def sweep_report(out_dir, specs, betas, *, map_rgb, title, intro, viewers=()) ->
             if created and not any(out.iterdir()):
                 out.rmdir()
             raise
-    print_summary([record for run in runs for record in summary_records(run)])
+    _print_summary([record for run in runs for record in summary_records(run)])
     elapsed = time.perf_counter() - started
     click.echo(f"wrote {len(written)} files to {out} in {elapsed:.1f} s; open {out / 'report.html'}")
 
 
-def print_summary(records) -> None:
+def _print_summary(records) -> None:
     from rich.console import Console
     from rich.table import Table
 

@@ -1,6 +1,6 @@
-"""``ibtree solve`` on maps past memory (issue 11b): the options ``--chunk``, ``--scheduler``
-and ``--leaves``, when a solve is chunked, and the chunked solve itself (chunk by chunk,
-serially or on Dask)."""
+"""``ibtree solve`` on maps past memory (issue 11b): its options ``--chunk``, ``--scheduler``
+and ``--leaves``, the test of whether a solve runs chunked, and the chunked solve itself
+(chunk by chunk, serially or on Dask)."""
 
 from __future__ import annotations
 
