@@ -179,3 +179,48 @@ def test_prior_whose_sum_overflows_is_still_normalised():
     prior = np.array([1e308, 1e308, 0.0, 5e307])
     problem = Problem.from_occupancy(np.full(4, 0.5), prior=prior)
     np.testing.assert_allclose(problem.weight, [0.4, 0.4, 0.0, 0.2], rtol=1e-15)
+
+
+# -- a problem from occupancy keeps p(y=1|x) alone ------------------------------------------------
+def test_occupancy_is_a_read_only_copy_and_defines_the_conditional_on_first_read():
+    from ibtree.deferred import Deferred, stored
+
+    occupancy = np.random.default_rng(4).random((5, 6))
+    problem = Problem.from_occupancy(occupancy)
+    assert isinstance(stored(problem, "conditional"), Deferred)  # nothing built yet
+    assert problem.n_classes == 2
+    occupancy_before = occupancy.copy()
+    occupancy[0, 0] = 0.123  # a copy: the caller's array does not change the problem
+    assert problem.occupancy[0, 0] == occupancy_before[0, 0] and not problem.occupancy.flags.writeable
+    conditional = problem.conditional
+    assert not conditional.flags.writeable and problem.conditional is conditional  # built once
+    np.testing.assert_array_equal(conditional[1], occupancy_before)
+    np.testing.assert_array_equal(conditional[0], np.subtract(1.0, occupancy_before))
+
+
+def test_levels_and_searches_never_build_the_conditional_of_an_occupancy_map():
+    from ibtree.deferred import Deferred, stored
+
+    rng = np.random.default_rng(5)
+    occupancy = np.where(rng.random((40, 24)) < 0.5, 0.0, rng.random((40, 24)))
+    problem = Problem.from_occupancy(occupancy, prior=rng.random((40, 24)), known=rng.random((40, 24)) < 0.9)
+    levels = ibtree.compute_levels(problem)
+    ibtree.q_tree_search(levels, 50.0)
+    ibtree.greedy_search(levels, 50.0)
+    ibtree.beta_path(levels).at(50.0)
+    assert isinstance(stored(problem, "conditional"), Deferred)
+
+
+@pytest.mark.parametrize("prior", [None, "random"])
+def test_cells_of_p_x_y_and_p_y_given_x_by_index_match_the_whole_arrays(prior):
+    rng = np.random.default_rng(6)
+    occupancy = rng.random((4, 5, 3))
+    weights = rng.random((4, 5, 3)) if prior else None
+    classes = np.stack([1.0 - occupancy, occupancy], axis=-1)
+    expected_joint = classes * (weights / weights.sum() if prior else np.full((4, 5, 3), 1 / 60))[..., None]
+    flat = np.array([59, 0, 17, 17, 33])
+    for problem in (Problem.from_occupancy(occupancy, prior=weights), Problem.from_conditional(classes, prior=weights)):
+        np.testing.assert_allclose(problem.joint_of_cells(flat), expected_joint.reshape(-1, 2)[flat].T, rtol=1e-15)
+        np.testing.assert_allclose(problem.conditional_at(slice(1, 3)), np.moveaxis(classes[1:3], -1, 0), rtol=1e-15)
+        mask = occupancy > 0.5
+        np.testing.assert_allclose(problem.conditional_at(mask), classes[mask].T, rtol=1e-15)

@@ -418,10 +418,13 @@ def abstraction_from_masks(
     Parameters
     ----------
     levels : Levels
-    interior_masks : list of ndarray of bool
+    interior_masks : list of ndarray
         ``interior_masks[k]`` has the shape of level ``k`` (``levels.a[k].shape``) for
-        ``k = 0 .. depth - 1`` and marks
-        the interior nodes; it must describe a tree (every interior node's parent interior).
+        ``k = 0 .. depth - 1``; bool, or numbers (``> 0`` counts as True). A node is interior
+        when its entry is True and its parent is interior (the root: when its entry is), so
+        masks of a tree are taken as they are, and per-node values such as ``Q(t)`` or
+        ``dL(t)`` give the tree of the nodes reachable from the root through positive ones
+        (no mask of the whole level is built).
     beta : float
     algorithm : str
 
@@ -432,7 +435,8 @@ def abstraction_from_masks(
     Notes
     -----
     Work is proportional to the size of the tree, not of the grid: the leaves at level
-    ``k + 1`` are found among the children of the interior nodes at level ``k``.
+    ``k + 1`` are found among the children of the interior nodes at level ``k`` (only
+    their entries of ``interior_masks[k + 1]`` are read).
     """
     problem = levels.problem
     depth, ndim = problem.depth, problem.ndim
@@ -451,7 +455,7 @@ def abstraction_from_masks(
     for level in range(depth + 1):
         here = level_shape(problem.shape, depth, level)
         if level < depth:
-            is_interior = interior_masks[level].reshape(-1)[flat]
+            is_interior = interior_masks[level].reshape(-1)[flat] > 0
         else:
             is_interior = np.zeros(flat.shape[0], dtype=bool)
         leaf_flat = flat[~is_interior]
@@ -473,7 +477,9 @@ def abstraction_from_masks(
         if (expanded.shape[0] << ndim) * 8 >= np.prod(below, dtype=np.int64):
             # Most of the next level is in the tree: one pass over its mask is cheaper
             # than building and sorting the children (flatnonzero is sorted already).
-            flat = np.flatnonzero(upsample(interior_masks[level], below))
+            expanded_mask = np.zeros(here, dtype=bool)
+            expanded_mask.reshape(-1)[expanded_flat] = True
+            flat = np.flatnonzero(upsample(expanded_mask, below))
         else:
             flat = _children_flat(expanded[:, 1:], below, offsets)
 

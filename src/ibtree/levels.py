@@ -30,6 +30,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -244,14 +245,15 @@ class Levels:
         """Shape of level ``level`` (``0 .. depth``): see :func:`level_shape`."""
         return level_shape(self.problem.shape, self.depth, level)
 
-    @property
+    @cached_property
     def mutual_information(self) -> float:
-        """``I(X;Y)`` in bits: the relevant information of the full-resolution map."""
+        """``I(X;Y)`` in bits: the relevant information of the full-resolution map
+        (computed once: every search on these levels reports it)."""
         return float(sum(level.sum() for level in self.a))
 
-    @property
+    @cached_property
     def entropy(self) -> float:
-        """``H(X)`` in bits: the entropy of the prior over the cells."""
+        """``H(X)`` in bits: the entropy of the prior over the cells (computed once)."""
         return float(sum(level.sum() for level in self.b))
 
     def __repr__(self) -> str:

@@ -25,7 +25,7 @@ import numpy as np
 from .abstraction import Abstraction, abstraction_from_masks
 from .errors import InputError
 from . import kernels
-from .levels import Levels, as_3d, as_levels, sum_children, upsample
+from .levels import Levels, as_3d, as_levels, sum_children
 from .problem import Problem
 
 __all__ = ["q_tree_search", "greedy_search", "validate_beta"]
@@ -59,21 +59,6 @@ def _merge_gain(levels: Levels, level: int, beta: float) -> np.ndarray:
     # a - b / beta with one temporary, not two (the bottom level is a quarter of the cells).
     gain = np.divide(levels.b[level], beta)
     return np.subtract(levels.a[level], gain, out=gain)
-
-
-def _reachable_from_root(candidates) -> list[np.ndarray]:
-    """Interior masks from per-level candidate masks, top-down: a node is interior iff it is
-    a candidate and its parent is interior (the root: iff it is a candidate).
-
-    ``candidates`` yields a bool array of the shape of level ``k`` for ``k = 0 .. depth - 1``;
-    each is modified in place (pass new arrays).
-    """
-    masks: list[np.ndarray] = []
-    for mask in candidates:
-        if masks:
-            mask &= upsample(masks[-1], mask.shape)
-        masks.append(mask)
-    return masks
 
 
 def q_tree_search(problem: Problem | Levels, beta) -> Abstraction:
@@ -124,8 +109,8 @@ def q_tree_search(problem: Problem | Levels, beta) -> Abstraction:
             np.maximum(q, 0.0, out=q)
         q_values[level] = q
         below = q
-    masks = _reachable_from_root(q > 0 for q in q_values)
-    return abstraction_from_masks(levels, masks, beta=beta, algorithm="qtree")
+    # Interior: Q > 0 and the parent interior (read top-down, for the tree's nodes only).
+    return abstraction_from_masks(levels, q_values, beta=beta, algorithm="qtree")
 
 
 def greedy_search(problem: Problem | Levels, beta) -> Abstraction:
@@ -164,5 +149,6 @@ def greedy_search(problem: Problem | Levels, beta) -> Abstraction:
     """
     beta = validate_beta(beta)
     levels = as_levels(problem)
-    masks = _reachable_from_root(_merge_gain(levels, level, beta) > 0 for level in range(levels.depth))
-    return abstraction_from_masks(levels, masks, beta=beta, algorithm="greedy")
+    # Interior: dL > 0 and the parent interior.
+    gains = [_merge_gain(levels, level, beta) for level in range(levels.depth)]
+    return abstraction_from_masks(levels, gains, beta=beta, algorithm="greedy")
