@@ -6,9 +6,10 @@ peak RSS is its own:
 
 * ``memory``: the 8192² map read whole into memory, then the in-memory solve
   ``q_tree_search(Problem.from_occupancy(occupancy), beta)`` (timed alone, as in
-  benchmarks/solve.py);
+  benchmarks/solve.py: Numba loaded and one untimed solve first);
 * ``chunked``: ``solve_chunked`` on the 32768² store, chunks of 2048², one after the other
-  in one process, the leaves written to a zarr leaf table (reading and writing included);
+  in one process, the leaves written to a zarr leaf table (reading and writing included,
+  and loading Numba);
 * ``dask``: the same on a ``dask.distributed`` LocalCluster of 2 worker processes (one
   thread each); its time includes neither starting nor stopping the cluster, its peak RSS
   is that of every process: client and scheduler, nannies, workers.
@@ -47,6 +48,10 @@ def measure_memory(path: str, beta: float) -> dict:
     import ibtree
 
     occupancy = zarr.open_group(path, mode="r")["occupancy"][...] / 255.0
+    # As in benchmarks/solve.py: Numba loaded and the code warm (one untimed solve), so that
+    # the floor is the solve alone; the chunked runs pay their loading, a harder comparison.
+    ibtree.kernels.compiled()
+    ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), beta)
     start = time.perf_counter()
     tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), beta)
     elapsed = time.perf_counter() - start

@@ -13,11 +13,13 @@ Cases:
 * ``geb079``: the OctoMap ``geb079.bt`` at its finest depth (487 x 187 x 39 voxels, known
   voxels weighted as ``ibtree solve`` does), solved as it is (levels cropped to the nodes
   that meet the grid) and embedded by hand in a zero-prior 512^3 cube (what ibtree did
-  before issue 11: every side padded to the same power of two).
+  before issue 11: every side padded to the same power of two). The cropped map is also
+  solved in a process that never loads Numba (what a fresh ``ibtree solve`` does below
+  ``FUSED_LOADS_NUMBA_FROM`` cells, because loading it costs about a second).
 * ``thin``: smooth random occupancy of 8192 x 1024 against 2896 x 2896 (the same number of
   cells to 0.02 %, a square that is itself not a power of two).
 
-Usage: ``python benchmarks/scale.py [--repeats N] [--cases geb079,thin]``
+Usage: ``python benchmarks/scale.py [--repeats N] [--rounds R] [--cases geb079,thin]``
 (``geb079`` needs ``../shared/data/octomap/geb079.bt`` and the ``octomap`` extra).
 """
 
@@ -48,19 +50,23 @@ def peak_rss() -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
-def measure(inputs: str, repeats: int, inside=None) -> dict:
+def measure(inputs: str, repeats: int, inside=None, numba: bool = True) -> dict:
     """Child process: solve ``inputs`` (an .npz with occupancy and optional prior).
 
     ``inside``: the shape of the map a cube embeds; leaves are also counted that meet it.
+    ``numba``: load the compiled kernels first (else the process runs as ``ibtree solve``
+    does for maps below ``ibtree.levels.FUSED_LOADS_NUMBA_FROM`` cells: numpy only).
     """
     import numpy as np
     from scipy.special import xlogy
 
     import ibtree
 
-    # A process that solves maps keeps Numba loaded: its start (about a second, even with
-    # cached machine code) is left out, and the fused level pass is used from 2**18 cells.
-    ibtree.kernels.compiled()
+    if numba:
+        # A process that solves maps keeps Numba loaded: its start (about a second, even
+        # with cached machine code) is left out, and the fused level pass is used from
+        # 2**18 cells.
+        ibtree.kernels.compiled()
 
     with np.load(inputs) as archive:
         occupancy = archive["occupancy"]
@@ -88,20 +94,35 @@ def measure(inputs: str, repeats: int, inside=None) -> dict:
         xlogy(joint, joint)
         floor_times.append(time.perf_counter() - start)
     solve, floor = statistics.median(solve_times), statistics.median(floor_times)
+    import sys
+
     return {
+        "numba": "numba" in sys.modules,
         "shape": list(occupancy.shape), "cells": int(occupancy.size), "solve_s": solve, "floor_s": floor,
         "ratio": solve / floor, "peak_rss_mib": solve_peak / 2**20, "extra_rss_mib": (solve_peak - base) / 2**20,
         **result,
     }
 
 
-def run_child(inputs: Path, repeats: int, inside=None) -> dict:
+def run_child(inputs: Path, repeats: int, inside=None, numba: bool = True) -> dict:
     extra = ["--inside", ",".join(map(str, inside))] if inside else []
+    if not numba:
+        extra.append("--no-numba")
     output = subprocess.run(
         [sys.executable, __file__, "--child", str(inputs), "--repeats", str(repeats), *extra],
         capture_output=True, text=True, check=True,
     ).stdout
     return json.loads(output)
+
+
+def median_row(rows: list[dict]) -> dict:
+    """One row of several processes' rows of the same map: the median of every number."""
+    merged = dict(rows[0])
+    for key, value in rows[0].items():
+        if isinstance(value, float):
+            merged[key] = statistics.median(row[key] for row in rows)
+    merged["ratio"] = merged["solve_s"] / merged["floor_s"]
+    return merged
 
 
 def prepare(case: str, folder: Path) -> None:
@@ -162,14 +183,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--cases", default="geb079,thin")
+    parser.add_argument("--rounds", type=int, default=3, help="alternating processes per map (thin)")
     parser.add_argument("--child", help=argparse.SUPPRESS)
     parser.add_argument("--inside", help=argparse.SUPPRESS)
+    parser.add_argument("--no-numba", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--prepare", help=argparse.SUPPRESS)
     parser.add_argument("--folder", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
         inside = tuple(int(v) for v in args.inside.split(",")) if args.inside else None
-        print(json.dumps(measure(args.child, args.repeats, inside)))
+        print(json.dumps(measure(args.child, args.repeats, inside, numba=not args.no_numba)))
         return
     if args.prepare:
         import numpy as np
@@ -199,11 +222,22 @@ def main() -> None:
                 same = first["n_leaves"] == second["n_leaves"] and all(
                     abs(first[key] - second[key]) <= 1e-9 * max(1.0, abs(first[key])) for key in ("I_TY", "I_TX"))
                 print(f"  same tree (leaves meeting the map, I(T;Y), I(T;X) within 1e-9): {same}")
+                plain = run_child(cropped, args.repeats, numba=False)
+                print(f"  without Numba (as a fresh `ibtree solve` runs maps below 2**24 cells: "
+                      f"loading it costs about a second): solve {plain['solve_s']:.3f}s, xlogy "
+                      f"{plain['floor_s']:.3f}s, ratio {plain['ratio']:.2f}, peak RSS "
+                      f"{plain['peak_rss_mib']:.0f}MiB (Numba loaded in that process: {plain['numba']})")
         if "thin" in cases:
             prepare("thin", folder)
             paths = {shape: folder / f"smooth-{shape[0]}x{shape[1]}.npz" for shape in ((8192, 1024), (2896, 2896))}
-            rows = {shape: run_child(path, args.repeats) for shape, path in paths.items()}
-            print_pair(f"non-square against square, same cell count (medians of {args.repeats})",
+            # The two maps alternate, child after child, so that both see the same load.
+            runs = {shape: [] for shape in paths}
+            for _ in range(args.rounds):
+                for shape, path in paths.items():
+                    runs[shape].append(run_child(path, args.repeats))
+            rows = {shape: median_row(found) for shape, found in runs.items()}
+            print_pair(f"non-square against square, same cell count (medians of {args.rounds} alternating "
+                       f"processes x {args.repeats} solves)",
                        "square 2896x2896", rows[(2896, 2896)], "thin 8192x1024", rows[(8192, 1024)])
 
 

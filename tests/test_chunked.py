@@ -332,3 +332,20 @@ def test_a_dask_array_is_a_source_too(small_zarr_map):
     beta = clear_beta(levels, 60.0, ibtree.q_tree_search)
     chunked = solve_chunked(ArraySource(occupancy, prior), beta, chunk_side=128)
     assert_same_solution(chunked, ibtree.q_tree_search(levels, beta))
+
+
+def test_chunks_of_a_map_large_enough_to_load_numba_take_the_compiled_kernels(monkeypatch):
+    # The choice is the whole map's (as in memory), not the chunk's: a map of at least
+    # FUSED_LOADS_NUMBA_FROM cells loads the kernels in every chunk's process, a smaller one not.
+    import ibtree.chunked as chunked_module
+
+    calls = []
+    monkeypatch.setattr(chunked_module.kernels, "compiled", lambda: calls.append(1))
+    occupancy = random_map((64, 48), seed=3)
+    direct = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), 40.0)
+    monkeypatch.setattr(chunked_module, "FUSED_LOADS_NUMBA_FROM", 64 * 48 + 1)
+    assert_same_solution(solve_chunked(ArraySource(occupancy), 40.0, chunk_side=16), direct)
+    assert calls == []
+    monkeypatch.setattr(chunked_module, "FUSED_LOADS_NUMBA_FROM", 64 * 48)
+    assert_same_solution(solve_chunked(ArraySource(occupancy), 40.0, chunk_side=16), direct)
+    assert len(calls) == 12  # one per chunk: 4 x 3 chunks of 16 x 16

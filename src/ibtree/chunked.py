@@ -46,7 +46,8 @@ import numpy as np
 
 from .errors import InputError
 from .graph import leaf_boxes
-from .levels import compute_levels, level_shape, sum_children, upsample
+from . import kernels
+from .levels import FUSED_LOADS_NUMBA_FROM, compute_levels, level_shape, sum_children, upsample
 from .problem import Problem
 from .rasters import RasterSource
 from .search import greedy_search, q_tree_search, validate_beta
@@ -139,7 +140,7 @@ class ChunkSummary:
 
 
 def solve_chunk(source: RasterSource, index, side: int, beta: float, algorithm: str,
-                spill_dir: str | None = None, samples=None) -> ChunkSummary:
+                spill_dir: str | None = None, samples=None, compiled: bool = False) -> ChunkSummary:
     """Solve one chunk on its own and reduce it to its :class:`ChunkSummary`.
 
     Parameters
@@ -156,7 +157,15 @@ def solve_chunk(source: RasterSource, index, side: int, beta: float, algorithm: 
     samples : tuple (factor, slice_index), optional
         The sample cells of a :class:`PreviewImage` (:meth:`PreviewImage.geometry`): the
         summary then lists those of them in this chunk that are unknown.
+    compiled : bool, optional
+        Load the compiled kernels (:func:`ibtree.kernels.compiled`) in this process first,
+        so that a chunk of at least :data:`ibtree.levels.FUSED_FROM` cells takes the fused
+        level pass: :func:`solve_chunked` asks for it when the whole map is large enough
+        for an in-memory solve to load them (the cost of loading, about a second per
+        process, is the map's, not the chunk's).
     """
+    if compiled:
+        kernels.compiled()
     index = tuple(int(i) for i in index)
     lower = tuple(i * side for i in index)
     upper = tuple(min(a + side, s) for a, s in zip(lower, source.shape))
@@ -615,20 +624,24 @@ def connect_scheduler(address: str, *, timeout: float | None = None):
 
 def _run_chunks(source, indices, side, beta, algorithm, scheduler, spill_dir, samples):
     """Summaries of every chunk and a function fetching the leaves of one (by position)."""
+    # The same choice as an in-memory solve of the whole map (ibtree.levels.compute_levels).
+    compiled = int(np.prod(source.shape, dtype=np.int64)) >= FUSED_LOADS_NUMBA_FROM
     if scheduler is None:
-        summaries = [solve_chunk(source, index, side, beta, algorithm, spill_dir, samples) for index in indices]
+        summaries = [solve_chunk(source, index, side, beta, algorithm, spill_dir, samples, compiled)
+                     for index in indices]
         return summaries, lambda position: _load_leaves(summaries[position].leaves), lambda: None
     if isinstance(scheduler, str) and scheduler in SCHEDULERS:
         import dask
 
-        tasks = [dask.delayed(solve_chunk, pure=False)(source, index, side, beta, algorithm, spill_dir, samples)
+        tasks = [dask.delayed(solve_chunk, pure=False)(source, index, side, beta, algorithm, spill_dir, samples,
+                                                       compiled)
                  for index in indices]
         summaries = list(dask.compute(*tasks, scheduler=scheduler))
         return summaries, lambda position: _load_leaves(summaries[position].leaves), lambda: None
     client = scheduler
     futures = client.map(solve_chunk, [source] * len(indices), indices, [side] * len(indices),
                          [beta] * len(indices), [algorithm] * len(indices), [None] * len(indices),
-                         [samples] * len(indices), pure=False)
+                         [samples] * len(indices), [compiled] * len(indices), pure=False)
     summaries = client.gather(client.map(ChunkSummary.without_leaves, futures, pure=False))
 
     def fetch(position):

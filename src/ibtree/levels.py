@@ -50,6 +50,7 @@ __all__ = [
 ZERO_TOLERANCE = 1e-12
 
 _BITS_PER_NAT = 1.0 / np.log(2.0)
+_SMALLEST_POSITIVE = float(np.nextafter(0.0, 1.0))
 #: Cells per slab of the cell-level pass (about 1 MiB of float64 per class).
 _SLAB_CELLS = 1 << 17
 #: Maps with K = 2 and at least this many cells take the fused Numba pass once Numba is
@@ -65,10 +66,11 @@ def _phi(values: np.ndarray) -> np.ndarray:
     """``v log v`` in nats with ``0 log 0 = 0`` exactly and no warnings (new array).
 
     Equal to ``scipy.special.xlogy(v, v)`` within a few units in the last place (the tests
-    check it), but numpy's vectorised ``log`` runs several times faster. Adding 1 where
-    ``v == 0`` leaves every positive value unchanged and turns ``0 log 0`` into ``0 log 1``.
+    check it), but numpy's vectorised ``log`` runs several times faster. Raising ``v`` to at
+    least the smallest positive float leaves every positive value unchanged and makes
+    ``0 log 0`` a finite ``0 * log(5e-324) = 0`` (one pass, where ``v + (v == 0)`` takes two).
     """
-    result = values + (values == 0)
+    result = np.maximum(values, _SMALLEST_POSITIVE)
     np.log(result, out=result)
     result *= values
     return result
@@ -82,7 +84,10 @@ def _phi_sums(mass: np.ndarray, total: np.ndarray | None = None) -> tuple[np.nda
         f += _phi(mass[y])
     if total is None:
         total = mass.sum(axis=0)
-    return f, _phi(np.broadcast_to(total, mass.shape[1:]))
+    total = np.broadcast_to(total, mass.shape[1:])
+    if total.size and not any(total.strides):  # one value everywhere (a uniform prior)
+        return f, np.full(total.shape, _phi(np.array([total.flat[0]]))[0])
+    return f, _phi(total)
 
 
 def level_shape(shape, depth: int, level: int) -> tuple[int, ...]:
