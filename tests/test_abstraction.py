@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import math
 
 import numpy as np
 import pytest
@@ -159,3 +160,24 @@ def test_binary_maps_always_fit_a_palette_and_many_classes_fall_back():
     assert palette.shape[0] > 256 and indices.dtype == np.int32
     # Either way the border colour is the palette's last entry.
     assert tuple(palette[-1]) == (64, 64, 64)
+
+
+def test_display_values_are_computed_on_first_read_and_survive_pickling():
+    import pickle
+
+    from ibtree.deferred import Deferred, stored
+
+    # A known cell of weight 0 in a leaf without mass: its display value is the plain mean
+    # of the known cells' p(y=1|x), computed here by hand.
+    occupancy = np.array([[0.2, 0.6, 0.0, 1.0], [0.4, 0.8, 1.0, 0.0]])
+    prior = np.array([[0.0, 0.0, 1.0, 1.0], [0.0, 0.0, 1.0, 1.0]])
+    known = np.array([[True, True, True, True], [False, True, True, True]])
+    problem = ibtree.Problem.from_occupancy(occupancy, prior=prior, known=known)
+    tree = ibtree.q_tree_search(problem, math.inf)
+    assert isinstance(stored(tree, "p_y_given_t_display"), Deferred)
+    copy = pickle.loads(pickle.dumps(tree))
+    massless = np.flatnonzero(tree.p_t == 0)
+    assert massless.size == 1 and np.isnan(tree.p_y_given_t[massless[0]]).all()
+    assert copy.p_y_given_t_display[massless[0], 1] == pytest.approx((0.2 + 0.6 + 0.8) / 3, rel=1e-15)
+    np.testing.assert_array_equal(copy.p_y_given_t_display, tree.p_y_given_t_display)
+    np.testing.assert_array_equal(copy.leaves, tree.leaves)

@@ -104,6 +104,11 @@ class Abstraction:
         if self.frame is not None:
             object.__setattr__(self, "frame", _frame_for(self.frame, self.shape))
 
+    def __getstate__(self) -> dict:
+        # Pickle values, not a pending computation (which holds the problem's cells).
+        self.p_y_given_t_display  # noqa: B018 - computes it if pending
+        return self.__dict__
+
     def __repr__(self) -> str:
         unknown = int(self.known.size - np.count_nonzero(self.known))
         return (
