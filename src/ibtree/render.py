@@ -21,10 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .abstraction import leaf_colours
+from .abstraction import Abstraction, leaf_colours
 from .budget import leaf_budget_curve
 from .export import StagedOutputs
+from .graph import leaf_centres
 from .levels import Levels
+from .plan import PlanResult
 from .problem import Problem
 from .sweep import StepCurve, Sweep, exact_curves, sweep_betas, write_sweep_csv
 
@@ -38,6 +40,7 @@ __all__ = [
     "map_figure",
     "map_image",
     "mark_point",
+    "plan_image",
     "png_scale",
     "relevant_information_figure",
     "report_file_count",
@@ -554,6 +557,60 @@ def mark_point(indices: np.ndarray, palette: np.ndarray, point, scale: int) -> t
     if 0 <= centre_column < columns:
         indices[max(0, centre_row - arm) : max(0, centre_row + arm + 1), centre_column] = colour
     return indices, palette
+
+
+#: Colours of :func:`plan_image`: abstract path, refined path, start, goal.
+PLAN_RGB = {"abstract": (255, 140, 0), "cells": (31, 90, 220), "start": (0, 170, 0), "goal": (200, 0, 200)}
+
+
+def plan_image(abstraction: Abstraction, result: PlanResult) -> np.ndarray:
+    """A plan drawn on the rendering of the abstraction it was planned on (``ibtree plan --png``).
+
+    Parameters
+    ----------
+    abstraction : Abstraction
+        A 2-D abstraction, shape ``(rows, columns)``.
+    result : PlanResult
+        A plan on it.
+
+    Returns
+    -------
+    rgb : ndarray of uint8, shape (rows * scale, columns * scale, 3)
+        :meth:`~ibtree.abstraction.Abstraction.render_image` at ``scale = max(2,``
+        :func:`png_scale` ``)`` pixels per cell, with the abstract path through the leaf
+        centres (orange, ``max(1, scale // 2)`` pixels wide), the refined path through the
+        cell centres (blue, one pixel wider) and discs of radius ``max(2, scale)`` on the
+        start (green) and the goal (magenta); colours in :data:`PLAN_RGB`.
+
+    Examples
+    --------
+    >>> import ibtree
+    >>> occupancy = np.array([[0.0, 1.0], [0.0, 0.0]])
+    >>> tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), float("inf"))
+    >>> result = ibtree.plan(tree, (0, 0), (1, 1), traversable=occupancy == 0)
+    >>> rgb = plan_image(tree, result)
+    >>> rgb.shape, rgb[-1, -1].tolist()
+    ((512, 512, 3), [200, 0, 200])
+    """
+    from PIL import Image, ImageDraw
+
+    scale = max(2, png_scale(abstraction.shape))  # at least 2 pixels per cell, so the paths show
+    image = Image.fromarray(abstraction.render_image(scale=scale))
+    draw = ImageDraw.Draw(image)
+    width = max(1, scale // 2)
+    if result.abstract_leaves.size:
+        centres = leaf_centres(abstraction.leaves[result.abstract_leaves], abstraction.depth, abstraction.shape) * scale
+        points = [(float(c), float(r)) for r, c in centres]
+        if len(points) > 1:
+            draw.line(points, fill=PLAN_RGB["abstract"], width=width)
+    if result.cells.shape[0] > 1:
+        points = [((c + 0.5) * scale, (r + 0.5) * scale) for r, c in result.cells.tolist()]
+        draw.line(points, fill=PLAN_RGB["cells"], width=width + 1)
+    for cell, colour in ((result.start, PLAN_RGB["start"]), (result.goal, PLAN_RGB["goal"])):
+        r, c = (cell[0] + 0.5) * scale, (cell[1] + 0.5) * scale
+        radius = max(2, scale)
+        draw.ellipse([c - radius, r - radius, c + radius, r + radius], fill=colour)
+    return np.asarray(image)
 
 
 def report_file_count(runs: Sequence[ReportRun]) -> int:

@@ -4,18 +4,14 @@
 from __future__ import annotations
 
 import click
-import numpy as np
 
 from ..budget import best_tree
 from ..errors import InputError
-from ..export import StagedOutputs
+from ..export import StagedOutputs, plan_document
 from ..io import read_map
-from ..render import format_beta, png_scale
+from ..render import format_beta, plan_image
 from ..sweep import ALGORITHMS
 from .options import RISK_HELP, THRESHOLD_HELP, parse_beta, parse_fraction, parse_max_leaves, parse_risk_weight
-
-
-PLAN_FORMAT = "ibtree.plan/1"
 
 
 def parse_cell(text: str, option: str) -> tuple[int, int]:
@@ -31,56 +27,6 @@ def parse_cell(text: str, option: str) -> tuple[int, int]:
         return int(parts[0]), int(parts[1])
     except ValueError:
         raise InputError(f"{option}: expected a cell ROW,COLUMN of integers, got {text!r}") from None
-
-
-def plan_document(result, tree=None) -> dict:
-    """The ``ibtree.plan/1`` JSON document of a :class:`~ibtree.plan.PlanResult` (with the
-    abstraction's algorithm, ``I_TY`` and ``I_TX`` in bits when ``tree`` is given)."""
-    from ..export import json_number
-
-    document = {
-        "format": PLAN_FORMAT,
-        "start": list(result.start),
-        "goal": list(result.goal),
-        "found": result.found,
-        "length": json_number(result.length),
-        "cells": result.cells.tolist(),
-        "abstract": {"leaves": result.abstract_leaves.tolist(), "length": json_number(result.abstract_length)},
-        "n_leaves": result.n_leaves,
-        "beta": json_number(result.beta),
-        "corridor_cells": result.corridor_cells,
-        "fallback": result.fallback,
-        "timing": {f"{name}_s": value for name, value in result.timing.items()},
-    }
-    if tree is not None:
-        document["abstraction"] = {"algorithm": tree.algorithm, "I_TY": float(tree.I_TY), "I_TX": float(tree.I_TX)}
-    return document
-
-
-def plan_image(tree, result) -> np.ndarray:
-    """The abstraction drawn with the abstract path (orange, through leaf centres) and the
-    refined cell path (blue) over it; start green, goal magenta. RGB uint8."""
-    from PIL import Image, ImageDraw
-
-    from ..graph import leaf_centres
-
-    scale = max(2, png_scale(tree.shape))  # at least 2 pixels per cell, so the paths show
-    image = Image.fromarray(tree.render_image(scale=scale))
-    draw = ImageDraw.Draw(image)
-    width = max(1, scale // 2)
-    if result.abstract_leaves.size:
-        centres = leaf_centres(tree.leaves[result.abstract_leaves], tree.depth, tree.shape) * scale
-        points = [(float(c), float(r)) for r, c in centres]
-        if len(points) > 1:
-            draw.line(points, fill=(255, 140, 0), width=width)
-    if result.cells.shape[0] > 1:
-        points = [((c + 0.5) * scale, (r + 0.5) * scale) for r, c in result.cells.tolist()]
-        draw.line(points, fill=(31, 90, 220), width=width + 1)
-    for cell, colour in ((result.start, (0, 170, 0)), (result.goal, (200, 0, 200))):
-        r, c = (cell[0] + 0.5) * scale, (cell[1] + 0.5) * scale
-        radius = max(2, scale)
-        draw.ellipse([c - radius, r - radius, c + radius, r + radius], fill=colour)
-    return np.asarray(image)
 
 
 def _plan_abstraction(problem, algorithm: str, beta: float | None, max_leaves: int | None):
