@@ -585,12 +585,10 @@ def plan_image(abstraction: Abstraction, result: PlanResult) -> np.ndarray:
     Examples
     --------
     >>> import ibtree
-    >>> occupancy = np.array([[0.0, 1.0], [0.0, 0.0]])
-    >>> tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), float("inf"))
-    >>> result = ibtree.plan(tree, (0, 0), (1, 1), traversable=occupancy == 0)
-    >>> rgb = plan_image(tree, result)
-    >>> rgb.shape, rgb[-1, -1].tolist()
-    ((512, 512, 3), [200, 0, 200])
+    >>> tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(np.zeros((4, 4))), 1.0)
+    >>> rgb = plan_image(tree, ibtree.plan(tree, (0, 0), (3, 3), traversable=np.ones((4, 4), bool)))
+    >>> rgb.shape, rgb[0, 0].tolist(), rgb[-1, -1].tolist()
+    ((512, 512, 3), [0, 170, 0], [200, 0, 200])
     """
     from PIL import Image, ImageDraw
 
