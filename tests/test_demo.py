@@ -201,13 +201,12 @@ def test_demo_specs_are_the_paper_priors_on_the_map():
     assert [spec["render_betas"] for spec in specs] == [(50, 100, 400, 15000), (25, 55, 200, 15000), (25, 55, 200, 15000)]
     np.testing.assert_array_equal(specs[0]["problem"].weight, np.full((128, 128), 1 / 128**2))
     exact, squared = paper_gaussian()
-    # The truncated prior is zero beyond 3 standard deviations. The 8 cells at exactly 3
-    # ((+-9, +-3) and (+-3, +-9) from the mean) are left out of this check: rounding in the
-    # library's Mahalanobis distance puts them either side of the cut-off.
+    # The truncated prior is zero beyond 3 standard deviations, and only there: the 8 cells
+    # at exactly 3 ((+-9, +-3) and (+-3, +-9) from the mean, d2 = 90 / 10 exactly here) keep
+    # their mass.
     support = specs[2]["prior"] > 0
-    on_cut = np.isclose(squared, 9.0, rtol=0, atol=1e-9)
-    assert on_cut.sum() == 8
-    np.testing.assert_array_equal(support[~on_cut], (squared <= 9)[~on_cut])
+    assert (squared == 9.0).sum() == 8
+    np.testing.assert_array_equal(support, squared <= 9)
     truncated = np.where(support, exact, 0.0) / exact[support].sum()
     for spec, expected in zip(specs[1:], (exact, truncated)):
         assert spec["prior_mean"] == (80, 63)

@@ -224,3 +224,15 @@ def test_cells_of_p_x_y_and_p_y_given_x_by_index_match_the_whole_arrays(prior):
         np.testing.assert_allclose(problem.conditional_at(slice(1, 3)), np.moveaxis(classes[1:3], -1, 0), rtol=1e-15)
         mask = occupancy > 0.5
         np.testing.assert_allclose(problem.conditional_at(mask), classes[mask].T, rtol=1e-15)
+
+
+def test_truncated_gaussian_keeps_the_cells_exactly_on_the_cut_off():
+    # Covariance 10 I, 3 deviations: d2 = (di^2 + dj^2) / 10 is exactly 9 at (+-9, +-3) and
+    # (+-3, +-9) from the mean; those 8 cells are within the cut-off, the next ones out not.
+    prior = ibtree.gaussian_prior((40, 40), [20, 20], 10.0, truncate=3)
+    rows, columns = np.indices((40, 40))
+    squared = ((rows - 20) ** 2 + (columns - 20) ** 2) / 10
+    assert (squared == 9).sum() == 8
+    np.testing.assert_array_equal(prior > 0, squared <= 9)
+    density = np.where(squared <= 9, np.exp(-squared / 2), 0.0)
+    np.testing.assert_allclose(prior, density / density.sum(), rtol=1e-12, atol=0)

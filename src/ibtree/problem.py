@@ -24,6 +24,8 @@ __all__ = ["Problem", "gaussian_prior", "uniform_prior"]
 MAX_DIMENSIONS = 3
 #: Rows of p(y|x) must sum to 1 within this absolute tolerance.
 ROW_SUM_ATOL = 1e-6
+#: A truncated Gaussian prior keeps the cells within this relative rounding of its cut-off.
+_CUT_OFF_RTOL = 1e-12
 
 
 def _as_float_array(values, name: str) -> np.ndarray:
@@ -112,7 +114,8 @@ def gaussian_prior(shape, mean, cov, *, truncate: float | None = None) -> np.nda
         Covariance in cells squared; a number means ``cov * I``.
     truncate : float, optional
         Zero beyond this many standard deviations: cells whose Mahalanobis distance from the
-        mean exceeds ``truncate`` get ``p(x) = 0`` exactly, the rest are renormalised.
+        mean exceeds ``truncate`` (by more than 1e-12 relative: rounding) get ``p(x) = 0``
+        exactly, the rest are renormalised.
         Default: no truncation (every cell keeps its density).
 
     Returns
@@ -172,7 +175,11 @@ def gaussian_prior(shape, mean, cov, *, truncate: float | None = None) -> np.nda
     squared = np.einsum("ij,ij->j", z, z)
     log_density = -0.5 * squared
     if truncate is not None:
-        inside = squared <= truncate * truncate
+        # Within rounding of the cut-off counts as on it (kept): the distance through the
+        # Cholesky solve is a few units in the last place off, and a cell exactly
+        # ``truncate`` deviations out (such as (+-9, +-3) cells from the mean at covariance
+        # 10 I and 3 deviations) must not fall either side by chance.
+        inside = squared <= truncate * truncate * (1.0 + _CUT_OFF_RTOL)
         if not inside.any():
             raise InputError(
                 f"gaussian prior: no cell lies within {truncate:g} standard deviations of the mean "
