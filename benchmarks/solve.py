@@ -9,7 +9,8 @@ of that p(x, y). Targets (issue 2): ratio <= 3 and extra peak RSS <= 4x at 4096Â
 
 ibtree's own ``v log v`` uses numpy's vectorised ``log``, which is faster per element than
 ``xlogy``; so that the comparison flatters nothing, a second floor is printed too: one pass
-of ``v * log(v)`` with numpy over the same array, and the solve's ratio to it.
+of ``v * log(v)`` with numpy over the same array (``log(max(v, tiny)) * v``, in place in one
+new array, as ``xlogy`` writes one), and the solve's ratio to it.
 
 Each size runs in a fresh subprocess so that peak RSS is that size's alone.
 
@@ -63,6 +64,7 @@ def measure(side: int, repeats: int) -> dict:
     del tree
     solve_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     floor_times, log_times, solve_times = [], [], []
+    tiny = np.nextafter(0.0, 1.0)  # max(v, tiny) keeps v > 0 and makes 0 log 0 = 0 * log(tiny) = 0
     for _ in range(repeats):
         start = time.perf_counter()
         tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), 100)
@@ -72,7 +74,11 @@ def measure(side: int, repeats: int) -> dict:
         xlogy(joint, joint)
         floor_times.append(time.perf_counter() - start)
         start = time.perf_counter()
-        joint * np.log(joint + (joint == 0))
+        # One new array, as xlogy's output (temporaries of 1 GiB would time page faults).
+        values = np.maximum(joint, tiny)
+        np.log(values, out=values)
+        values *= joint
+        del values
         log_times.append(time.perf_counter() - start)
     floor, solve = statistics.median(floor_times), statistics.median(solve_times)
     log_floor = statistics.median(log_times)

@@ -270,65 +270,105 @@ def finish_node(m0, m1, sum_f, sum_g, tolerance):
     return f, g, a * BITS_PER_NAT, b * BITS_PER_NAT
 
 
-def fused_cells(c0, c1, weight, uniform, offset, scale, m0, m1, f, g, a, b, tolerance, start, stop):
-    """The level above the cells of a K = 2 map, reading every cell once (parent rows
-    ``start .. stop - 1`` along axis 0; serial, see :func:`in_parallel`).
+def fused_cells(c0, c1, weight, uniform, offset, scale, pm0, pm1, pa, pb, m0, m1, f, g, a, b,
+                tolerance, start, stop):
+    """The two levels above the cells of a K = 2 map, reading every cell once (rows
+    ``start .. stop - 1`` of the upper level along axis 0; serial, see
+    :func:`fused_cells_parallel`).
 
     ``c0``, ``c1`` (``p(y|x)``) and ``weight`` (``p(x)``, any strides, a broadcast view
     included) have the grid's shape as 3 axes (1-D and 2-D grids with trailing axes of size
     1); ``uniform > 0`` is the weight of every cell when the prior is uniform (``weight`` is
-    then not read). ``p(y=0|x)`` is ``offset + scale * c0``: ``c0`` itself for
-    ``(0, 1)``, and for a map given as occupancy ``1 - c1`` exactly, passing ``c1`` as
-    ``c0`` with ``(1, -1)`` (the rounding of :attr:`ibtree.problem.Problem.conditional`;
-    arithmetic, not a branch: a branch here measured a third slower). The outputs ``m0``,
-    ``m1`` (``p(t, y)``), ``f``, ``g`` (``phi`` sums) and ``a``, ``b`` have the parent
-    level's shape. Children are summed axis 0 first, then 1,
-    then 2, as :func:`ibtree.levels.sum_children` does, so that the sums are the numpy
-    pass's.
+    then not read). ``p(y=0|x)`` is ``offset + scale * c0``: ``c0`` itself for ``(0, 1)``,
+    and for a map given as occupancy ``1 - c1`` exactly, passing ``c1`` as ``c0`` with
+    ``(1, -1)`` (the rounding of :attr:`ibtree.problem.Problem.conditional`; arithmetic, not
+    a branch: a branch here measured a third slower).
+
+    The cells' parents get their masses ``pm0``, ``pm1`` (``p(t, y)``) and ``pa``, ``pb``
+    (``a``, ``b``); their ``phi`` sums go straight into their parents' and are never
+    stored (a quarter of the memory the level pass would write and read back). The upper
+    level gets ``m0``, ``m1``, ``f``, ``g`` (the ``phi`` sums the level above needs) and
+    ``a``, ``b``. Children are summed axis 0 first, then 1, then 2, as
+    :func:`ibtree.levels.sum_children` does, so that the sums are the numpy pass's: that is
+    why the loops are nested by hand, here and in :func:`fused_level` and :func:`q_level`.
 
     A cell's ``G = phi(p(x))`` and ``F = sum_y phi(p(x, y))``; when one class has
     probability 0 the other has exactly 1 and ``F = G``. So a uniform prior costs no
     logarithm for ``G``, and a cell known free or occupied none at all.
     """
     rows, cols, deep = c0.shape
+    prows, pcols, pdeep = pm0.shape
     phi_uniform = phi(uniform)
     for i in range(start, stop):
         for j in range(m0.shape[1]):
             for k in range(m0.shape[2]):
                 s0 = s1 = sf = sg = 0.0
-                for dk in range(2):
-                    kk = 2 * k + dk
-                    if kk >= deep:
+                for pk in range(2):
+                    kp = 2 * k + pk
+                    if kp >= pdeep:
                         break
                     t0 = t1 = tf = tg = 0.0
-                    for dj in range(2):
-                        jj = 2 * j + dj
-                        if jj >= cols:
+                    for pj in range(2):
+                        jp = 2 * j + pj
+                        if jp >= pcols:
                             break
                         u0 = u1 = uf = ug = 0.0
-                        for di in range(2):
-                            ii = 2 * i + di
-                            if ii >= rows:
+                        for pi in range(2):
+                            ip = 2 * i + pi
+                            if ip >= prows:
                                 break
-                            if uniform > 0.0:
-                                w = uniform
-                                cell_g = phi_uniform
-                            else:
-                                w = weight[ii, jj, kk]
-                                if w == 0.0:  # no mass: adds exactly nothing
-                                    continue
-                                cell_g = phi(w)
-                            q0 = offset + scale * c0[ii, jj, kk]
-                            q1 = c1[ii, jj, kk]
-                            p0 = q0 * w
-                            p1 = q1 * w
-                            u0 += p0
-                            u1 += p1
-                            if q0 == 0.0 or q1 == 0.0:
-                                uf += cell_g
-                            else:
-                                uf += phi(p0) + phi(p1)
-                            ug += cell_g
+                            # The parent (ip, jp, kp), from its cells.
+                            x0 = x1 = xf = xg = 0.0
+                            for dk in range(2):
+                                kk = 2 * kp + dk
+                                if kk >= deep:
+                                    break
+                                y0 = y1 = yf = yg = 0.0
+                                for dj in range(2):
+                                    jj = 2 * jp + dj
+                                    if jj >= cols:
+                                        break
+                                    z0 = z1 = zf = zg = 0.0
+                                    for di in range(2):
+                                        ii = 2 * ip + di
+                                        if ii >= rows:
+                                            break
+                                        if uniform > 0.0:
+                                            w = uniform
+                                            cell_g = phi_uniform
+                                        else:
+                                            w = weight[ii, jj, kk]
+                                            if w == 0.0:  # no mass: adds exactly nothing
+                                                continue
+                                            cell_g = phi(w)
+                                        q0 = offset + scale * c0[ii, jj, kk]
+                                        q1 = c1[ii, jj, kk]
+                                        p0 = q0 * w
+                                        p1 = q1 * w
+                                        z0 += p0
+                                        z1 += p1
+                                        if q0 == 0.0 or q1 == 0.0:
+                                            zf += cell_g
+                                        else:
+                                            zf += phi(p0) + phi(p1)
+                                        zg += cell_g
+                                    y0 += z0
+                                    y1 += z1
+                                    yf += zf
+                                    yg += zg
+                                x0 += y0
+                                x1 += y1
+                                xf += yf
+                                xg += yg
+                            pm0[ip, jp, kp] = x0
+                            pm1[ip, jp, kp] = x1
+                            node_f, node_g, node_a, node_b = finish_node(x0, x1, xf, xg, tolerance)
+                            pa[ip, jp, kp] = node_a
+                            pb[ip, jp, kp] = node_b
+                            u0 += x0
+                            u1 += x1
+                            uf += node_f
+                            ug += node_g
                         t0 += u0
                         t1 += u1
                         tf += uf
@@ -389,13 +429,14 @@ def fused_level(c0, c1, cf, cg, m0, m1, f, g, a, b, tolerance, start, stop):
                 b[i, j, k] = node_b
 
 
-def fused_cells_parallel(c0, c1, weight, uniform, offset, scale, m0, m1, f, g, a, b, tolerance, chunks):
-    """:func:`fused_cells` over all parent rows in ``chunks`` pieces, in parallel once
+def fused_cells_parallel(c0, c1, weight, uniform, offset, scale, pm0, pm1, pa, pb, m0, m1, f, g, a, b,
+                         tolerance, chunks):
+    """:func:`fused_cells` over all upper rows in ``chunks`` pieces, in parallel once
     compiled (a parallel region costs a thread wake-up: worth it for large levels only)."""
     rows = m0.shape[0]
     for chunk in numba_prange(chunks):
-        fused_cells(c0, c1, weight, uniform, offset, scale, m0, m1, f, g, a, b, tolerance,
-                    chunk * rows // chunks, (chunk + 1) * rows // chunks)
+        fused_cells(c0, c1, weight, uniform, offset, scale, pm0, pm1, pa, pb, m0, m1, f, g, a, b,
+                    tolerance, chunk * rows // chunks, (chunk + 1) * rows // chunks)
 
 
 def fused_level_parallel(c0, c1, cf, cg, m0, m1, f, g, a, b, tolerance, chunks):

@@ -296,7 +296,7 @@ def compute_levels(problem: Problem, *, fused: bool | None = None) -> Levels:
         of whole rows). Default: fused for K = 2 maps of at least :data:`FUSED_FROM` cells
         when Numba is already loaded, or of at least :data:`FUSED_LOADS_NUMBA_FROM` cells
         when it is installed. The two agree to rounding (about 1e-16 of each node's
-        terms).
+        terms). A map of depth 1 (at most two cells a side) always takes the numpy pass.
 
     Returns
     -------
@@ -324,6 +324,8 @@ def compute_levels(problem: Problem, *, fused: bool | None = None) -> Levels:
             (kernels.HAVE_NUMBA and problem.n_cells >= FUSED_FROM)
             or (problem.n_cells >= FUSED_LOADS_NUMBA_FROM and _have_numba())
         )
+    if fused and problem.depth < 2:
+        fused = False  # two cells a side at most: the fused kernels start two levels up
     if fused:
         if problem.n_classes != 2:
             raise ValueError(f"the fused level pass needs K = 2 classes, got K = {problem.n_classes}")
@@ -372,7 +374,8 @@ def as_3d(array: np.ndarray) -> np.ndarray:
 
 
 def _fused_pass(problem: Problem):
-    """Levels ``depth - 1 .. 0`` (bottom first) by the fused kernels of :mod:`ibtree.kernels`."""
+    """Levels ``depth - 1 .. 0`` (bottom first) by the fused kernels of :mod:`ibtree.kernels`:
+    the two levels above the cells in one pass over the cells, then a level at a time."""
     from . import kernels
 
     compiled = kernels.compiled()
@@ -383,34 +386,38 @@ def _fused_pass(problem: Problem):
     masses: list[np.ndarray] = []
     a_levels: list[np.ndarray] = []
     b_levels: list[np.ndarray] = []
-    child = None
-    for level in range(depth - 1, -1, -1):
+
+    def new_level(level: int):
         shape = level_shape(problem.shape, depth, level)
-        mass = np.empty((2,) + shape)
-        f, g, a, b = (np.empty(shape) for _ in range(4))
-        out = (as_3d(mass[0]), as_3d(mass[1]), as_3d(f), as_3d(g), as_3d(a), as_3d(b))
-        if child is None:
-            weight = problem.weight
-            uniform = float(weight.reshape(-1)[0]) if not any(weight.strides) else 0.0
-            if problem.occupancy is not None:  # p(y=0|x) = 1 - occupancy, in the kernel
-                occupied = as_3d(problem.occupancy)
-                inputs = (occupied, occupied, as_3d(weight), uniform, 1.0, -1.0)
-            else:
-                conditional = problem.conditional
-                inputs = (as_3d(conditional[0]), as_3d(conditional[1]), as_3d(weight), uniform, 0.0, 1.0)
-            serial, parallel = compiled.fused_cells, compiled.fused_cells_parallel
+        masses.append(np.empty((2,) + shape))
+        a_levels.append(np.empty(shape))
+        b_levels.append(np.empty(shape))
+        return masses[-1], a_levels[-1], b_levels[-1]
+
+    # The cells' parents keep p(t, y), a and b; their F and G live only inside the kernel.
+    parent_mass, parent_a, parent_b = new_level(depth - 1)
+    weight = problem.weight
+    uniform = float(weight.reshape(-1)[0]) if not any(weight.strides) else 0.0
+    if problem.occupancy is not None:  # p(y=0|x) = 1 - occupancy, in the kernel
+        occupied = as_3d(problem.occupancy)
+        cells = (occupied, occupied, as_3d(weight), uniform, 1.0, -1.0)
+    else:
+        conditional = problem.conditional
+        cells = (as_3d(conditional[0]), as_3d(conditional[1]), as_3d(weight), uniform, 0.0, 1.0)
+    inputs = cells + tuple(as_3d(x) for x in (parent_mass[0], parent_mass[1], parent_a, parent_b))
+    serial, parallel = compiled.fused_cells, compiled.fused_cells_parallel
+    for level in range(depth - 2, -1, -1):
+        mass, a, b = new_level(level)
+        f, g = np.empty(a.shape), np.empty(a.shape)
+        out = tuple(as_3d(x) for x in (mass[0], mass[1], f, g, a, b))
+        # The call over the cells counts as a pass over the cells' parents.
+        size = parent_a.size if level == depth - 2 else a.size
+        if threads > 1 and size >= _PARALLEL_FROM:
+            parallel(*inputs, *out, ZERO_TOLERANCE, min(a.shape[0], 4 * threads))
         else:
-            child_mass, child_f, child_g = child
-            inputs = (as_3d(child_mass[0]), as_3d(child_mass[1]), as_3d(child_f), as_3d(child_g))
-            serial, parallel = compiled.fused_level, compiled.fused_level_parallel
-        if threads > 1 and f.size >= _PARALLEL_FROM:
-            parallel(*inputs, *out, ZERO_TOLERANCE, min(shape[0], 4 * threads))
-        else:
-            serial(*inputs, *out, ZERO_TOLERANCE, 0, shape[0])
-        masses.append(mass)
-        a_levels.append(a)
-        b_levels.append(b)
-        child = (mass, f, g)
+            serial(*inputs, *out, ZERO_TOLERANCE, 0, a.shape[0])
+        inputs = tuple(as_3d(x) for x in (mass[0], mass[1], f, g))
+        serial, parallel = compiled.fused_level, compiled.fused_level_parallel
     return masses, a_levels, b_levels
 
 
