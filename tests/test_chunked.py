@@ -349,3 +349,27 @@ def test_chunks_of_a_map_large_enough_to_load_numba_take_the_compiled_kernels(mo
     monkeypatch.setattr(chunked_module, "FUSED_LOADS_NUMBA_FROM", 64 * 48)
     assert_same_solution(solve_chunked(ArraySource(occupancy), 40.0, chunk_side=16), direct)
     assert len(calls) == 12  # one per chunk: 4 x 3 chunks of 16 x 16
+
+
+def test_zarr_leaf_table_written_in_whole_chunks_holds_every_row_in_order(tmp_path, monkeypatch):
+    # Writes of any size are buffered into whole zarr chunks (7 rows here), the rest at close.
+    from ibtree.chunked import ZarrLeafWriter
+
+    monkeypatch.setattr(ZarrLeafWriter, "ROWS_PER_CHUNK", 7)
+    rng = np.random.default_rng(8)
+    sizes = [3, 0, 9, 7, 1, 15, 2]
+    parts = [(rng.integers(0, 99, (n, 3)), rng.random(n), rng.random((n, 2)), rng.random((n, 2)),
+              rng.integers(0, 5, n)) for n in sizes]
+    writer = ZarrLeafWriter(tmp_path / "leaves.zarr")
+    writer.open(sum(sizes), 2, 2, {"format": "test"})
+    for part in parts:
+        writer.write(*part)
+        assert writer._written % 7 == 0  # only whole chunks so far
+    writer.close()
+    group = zarr.open_group(str(tmp_path / "leaves.zarr"), mode="r")
+    names = ("leaves", "p_t", "p_y_given_t", "p_y_given_t_display", "known_cells")
+    for column, name in enumerate(names):
+        expected = np.concatenate([part[column] for part in parts])
+        np.testing.assert_array_equal(group[name][...], expected)
+        assert group[name].chunks[0] == 7
+    assert group.attrs["ibtree"] == {"format": "test"}

@@ -223,6 +223,16 @@ def test_fused_pass_equals_the_numpy_pass_and_scipy_xlogy(problem):
     assert fused.mutual_information == pytest.approx(mutual_information_xy(padded_joint(problem)), abs=1e-11)
 
 
+def assert_levels_agree(fused, plain):
+    """The fused and the numpy pass: the same exact zeros of a, and a, b, p(t, y) to rounding."""
+    for level in range(plain.depth):
+        # Homogeneous blocks give exactly 0 in both, not a rounding residue.
+        assert ((fused.a[level] == 0) == (plain.a[level] == 0)).all()
+        np.testing.assert_allclose(fused.a[level], plain.a[level], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(fused.b[level], plain.b[level], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(fused.mass[level], plain.mass[level], rtol=1e-12, atol=0)
+
+
 def test_fused_pass_on_a_large_binary_map_keeps_exact_zeros_and_the_trees():
     pytest.importorskip("numba")
     rng = np.random.default_rng(3)
@@ -231,11 +241,7 @@ def test_fused_pass_on_a_large_binary_map_keeps_exact_zeros_and_the_trees():
     for prior in (None, rng.random(occupancy.shape) + 0.5):
         problem = ibtree.Problem.from_occupancy(occupancy, prior=prior)
         fused, plain = compute_levels(problem, fused=True), compute_levels(problem, fused=False)
-        for level in range(problem.depth):
-            # Homogeneous blocks give exactly 0 in both, not a rounding residue.
-            assert ((fused.a[level] == 0) == (plain.a[level] == 0)).all()
-            np.testing.assert_allclose(fused.a[level], plain.a[level], rtol=1e-12, atol=1e-15)
-            np.testing.assert_allclose(fused.b[level], plain.b[level], rtol=1e-12, atol=1e-15)
+        assert_levels_agree(fused, plain)
         for beta in (5.0, 300.0, math.inf):
             mine, theirs = ibtree.q_tree_search(fused, beta), ibtree.q_tree_search(plain, beta)
             np.testing.assert_array_equal(mine.leaves, theirs.leaves)
@@ -246,11 +252,7 @@ def test_fused_pass_on_a_large_binary_map_keeps_exact_zeros_and_the_trees():
     for problem in (ibtree.Problem.from_occupancy(occupancy), ibtree.Problem.from_occupancy(occupancy, prior=prior)):
         fused, plain = compute_levels(problem, fused=True), compute_levels(problem, fused=False)
         assert fused.a[-1].size >= ibtree.levels._PARALLEL_FROM
-        for level in range(problem.depth):
-            assert ((fused.a[level] == 0) == (plain.a[level] == 0)).all()
-            np.testing.assert_allclose(fused.a[level], plain.a[level], rtol=1e-12, atol=1e-15)
-            np.testing.assert_allclose(fused.b[level], plain.b[level], rtol=1e-12, atol=1e-15)
-            np.testing.assert_allclose(fused.mass[level], plain.mass[level], rtol=1e-12, atol=0)
+        assert_levels_agree(fused, plain)
 
 
 @pytest.mark.parametrize("shape", [(37, 45), (300,), (9, 17, 5), (2, 2), (3, 1)])
@@ -267,11 +269,8 @@ def test_fused_pass_in_parallel_on_every_level_equals_the_numpy_pass(shape, monk
             prior[(0,) * len(shape)] = 1.0
         problem = ibtree.Problem.from_occupancy(occupancy, prior=prior)
         fused, plain = compute_levels(problem, fused=True), compute_levels(problem, fused=False)
+        assert_levels_agree(fused, plain)
         for level in range(problem.depth):
-            assert ((fused.a[level] == 0) == (plain.a[level] == 0)).all()
-            np.testing.assert_allclose(fused.a[level], plain.a[level], rtol=1e-12, atol=1e-15)
-            np.testing.assert_allclose(fused.b[level], plain.b[level], rtol=1e-12, atol=1e-15)
-            np.testing.assert_allclose(fused.mass[level], plain.mass[level], rtol=1e-12, atol=0)
             a, b = _xlogy_node_quantities(problem, level)
             np.testing.assert_allclose(fused.a[level], a, rtol=1e-9, atol=1e-12)
             np.testing.assert_allclose(fused.b[level], b, rtol=1e-9, atol=1e-12)

@@ -196,6 +196,12 @@ def test_occupancy_is_a_read_only_copy_and_defines_the_conditional_on_first_read
     assert not conditional.flags.writeable and problem.conditional is conditional  # built once
     np.testing.assert_array_equal(conditional[1], occupancy_before)
     np.testing.assert_array_equal(conditional[0], np.subtract(1.0, occupancy_before))
+    # A read-only C-contiguous float64 array (a memory map opened read-only, say) is kept
+    # as it is; a read-only one of another layout is copied.
+    frozen = occupancy_before.copy()
+    frozen.flags.writeable = False
+    assert Problem.from_occupancy(frozen).occupancy is frozen
+    assert not np.shares_memory(Problem.from_occupancy(frozen.T).occupancy, frozen)
 
 
 def test_levels_and_searches_never_build_the_conditional_of_an_occupancy_map():

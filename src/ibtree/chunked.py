@@ -332,15 +332,34 @@ class ZarrLeafWriter:
                                dtype="float64", fill_value=np.nan),
             group.create_array("known_cells", shape=(n_leaves,), chunks=(rows,), dtype="int64"),
         )
+        self._rows = rows
         self._written = 0
+        self._pending: list[tuple[np.ndarray, ...]] = []
+        self._pending_rows = 0
 
     def write(self, *columns) -> None:
-        end = self._written + columns[0].shape[0]
+        # Whole zarr chunks only: a write into part of a chunk reads, decompresses and
+        # rewrites all of it, so a chunk written piece by piece costs its size each time.
+        self._pending.append(columns)
+        self._pending_rows += columns[0].shape[0]
+        if self._pending_rows >= self._rows:
+            self._flush(whole_chunks=True)
+
+    def _flush(self, *, whole_chunks: bool) -> None:
+        if not self._pending:
+            return
+        columns = [np.concatenate(parts) for parts in zip(*self._pending)]
+        count = self._pending_rows - self._pending_rows % self._rows if whole_chunks else self._pending_rows
+        end = self._written + count
         for array, values in zip(self._arrays, columns):
-            array[self._written:end] = values
+            array[self._written:end] = values[:count]
         self._written = end
+        rest = tuple(values[count:] for values in columns)
+        self._pending = [rest] if rest[0].shape[0] else []
+        self._pending_rows = rest[0].shape[0]
 
     def close(self) -> None:
+        self._flush(whole_chunks=False)
         self._group.attrs["ibtree"] = self._attrs
         self._temporary.rename(self.path)
         self._temporary = None

@@ -238,7 +238,9 @@ class Problem:
         Parameters
         ----------
         occupancy : array_like, shape (M,), (M, N) or (M, N, P)
-            Probability that each cell is occupied, in [0, 1].
+            Probability that each cell is occupied, in [0, 1]. Copied, unless it is a
+            read-only C-contiguous float64 array (such as ``np.load(path, mmap_mode="r")``),
+            which is kept as it is: read-only says nobody changes it.
         prior : array_like, same shape as ``occupancy``, optional
             Non-negative weights p(x) (normalised here); uniform when omitted. Zeros are
             allowed anywhere (cells the agent does not care about, or unknown space).
@@ -260,10 +262,12 @@ class Problem:
         occupancy = _as_float_array(occupancy, "occupancy")
         _check_grid_shape(occupancy.shape, "occupancy")
         _check_probabilities(occupancy, "occupancy")
-        # Only p(y=1|x) is kept (a copy: the caller may change their array); p(y=0|x) =
-        # 1 - p(y=1|x) is computed where it is read, with the same rounding everywhere.
-        occupancy = np.array(occupancy, dtype=np.float64, order="C")
-        occupancy.flags.writeable = False
+        # Only p(y=1|x) is kept; p(y=0|x) = 1 - p(y=1|x) is computed where it is read, with
+        # the same rounding everywhere. A copy, since the caller may change their array,
+        # unless it is read-only already (a memory map opened read-only, a reader's block).
+        if occupancy.flags.writeable or not occupancy.flags.c_contiguous:
+            occupancy = np.array(occupancy, dtype=np.float64, order="C")
+            occupancy.flags.writeable = False
         return cls._finish(Deferred(_classes_of_occupancy), cls._weights(prior, occupancy.shape), known,
                            shape=occupancy.shape, occupancy=occupancy)
 

@@ -186,12 +186,15 @@ class RasterSource:
                     weight = known.astype(np.float64) if weight is None else np.where(known, weight, 0.0)
                 else:
                     occupancy = np.where(known, occupancy, 0.5)
+        # A new array nobody else holds: read-only, so that a Problem keeps it without a copy.
+        if not np.shares_memory(occupancy, occupancy_raw):
+            occupancy.flags.writeable = False
         return occupancy, weight, known
 
 
 def _occupancy_values(raw: np.ndarray, source: str, lower) -> np.ndarray:
     if raw.dtype == np.uint8:
-        return raw.astype(np.float64) / 255.0
+        return np.divide(raw, 255.0)  # float64 in one pass (the cast of a byte is exact)
     values = np.asarray(raw, dtype=np.float64)
     _check_block(values, f"{source}: occupancy", lower, low=0.0, high=1.0)
     return values
