@@ -85,11 +85,20 @@ def measure(inputs: str, repeats: int, inside=None, numba: bool = True) -> dict:
         result["n_leaves"] = int((lower < np.asarray(inside)).all(axis=1).sum())
     del tree
     solve_times, floor_times = [], []
+
+    def touch_memory():
+        # The same memory state before every measurement (as in benchmarks/solve.py: the
+        # first touch of memory returned to the system is costly on these VMs).
+        buffer = np.ones(3 * joint.nbytes // 8)
+        del buffer
+
     for _ in range(repeats):
+        touch_memory()
         start = time.perf_counter()
         tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior=prior), 100)
         solve_times.append(time.perf_counter() - start)
         del tree
+        touch_memory()
         start = time.perf_counter()
         xlogy(joint, joint)
         floor_times.append(time.perf_counter() - start)

@@ -65,14 +65,28 @@ def measure(side: int, repeats: int) -> dict:
     solve_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     floor_times, log_times, solve_times = [], [], []
     tiny = np.nextafter(0.0, 1.0)  # max(v, tiny) keeps v > 0 and makes 0 log 0 = 0 * log(tiny) = 0
+
+    def touch_memory():
+        # The same memory state before every measurement: on these VMs the first touch of
+        # memory the process returned to the system can cost 1-1.5 s per GiB (it goes back
+        # to the host), so without this each measurement's time depended on how much the one
+        # before it had freed (measured: the solve took 1.2 s after a floor that freed 3 GiB
+        # and 2.4 s after one that freed 1 GiB). Touching 3x p(x, y) covers what any of the
+        # three allocates.
+        buffer = np.ones(3 * joint_bytes // 8)
+        del buffer
+
     for _ in range(repeats):
+        touch_memory()
         start = time.perf_counter()
         tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), 100)
         solve_times.append(time.perf_counter() - start)
         del tree
+        touch_memory()
         start = time.perf_counter()
         xlogy(joint, joint)
         floor_times.append(time.perf_counter() - start)
+        touch_memory()
         start = time.perf_counter()
         # One new array, as xlogy's output (temporaries of 1 GiB would time page faults).
         values = np.maximum(joint, tiny)
