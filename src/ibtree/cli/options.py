@@ -60,19 +60,28 @@ def parse_beta(text: str) -> float:
     return validate_beta(value)
 
 
+def parse_positive_integer(text: str, option: str, expected: str = "an integer >= 1") -> int:
+    """Parse an integer >= 1, or raise :class:`InputError` naming ``option`` and ``expected``.
+
+    >>> parse_positive_integer("3", "--scale")
+    3
+    """
+    try:
+        value = int(text)
+    except ValueError:
+        raise InputError(f"{option}: expected {expected}, got {text!r}") from None
+    if value < 1:
+        raise InputError(f"{option}: expected {expected}, got {text!r}")
+    return value
+
+
 def parse_max_leaves(text: str, option: str = "--max-leaves") -> int:
     """Parse ``--max-leaves``: an integer >= 1.
 
     >>> parse_max_leaves("40")
     40
     """
-    try:
-        value = int(text)
-    except ValueError:
-        raise InputError(f"{option}: expected an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise InputError(f"{option}: expected an integer >= 1, got {text!r}")
-    return value
+    return parse_positive_integer(text, option)
 
 
 def parse_max_bits(text: str, option: str = "--max-bits") -> float:

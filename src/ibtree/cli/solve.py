@@ -20,7 +20,7 @@ from ..path import beta_path
 from ..render import image_scale
 from ..sweep import ALGORITHMS
 from .common import summary_lines
-from .options import PRIOR_HELP, build_problem, map_read_options, parse_solve_target
+from .options import PRIOR_HELP, build_problem, map_read_options, parse_positive_integer, parse_solve_target
 from .solve_chunked import chunked_options, chunked_requested, solve_chunked_command
 
 
@@ -102,12 +102,7 @@ def parse_scale(text: str | None, shape: tuple[int, ...]) -> int:
     """
     if text is None:
         return image_scale(shape)
-    try:
-        value = int(text)
-    except ValueError:
-        raise InputError(f"--scale: expected an integer >= 1 (pixels per cell), got {text!r}") from None
-    if value < 1:
-        raise InputError(f"--scale: expected an integer >= 1 (pixels per cell), got {text!r}")
+    value = parse_positive_integer(text, "--scale", "an integer >= 1 (pixels per cell)")
     rows, columns = (1, shape[0]) if len(shape) == 1 else shape[:2]
     if rows * columns * value * value > MAX_IMAGE_PIXELS:
         raise InputError(
