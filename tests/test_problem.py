@@ -228,6 +228,9 @@ def test_cells_of_p_x_y_and_p_y_given_x_by_index_match_the_whole_arrays(prior):
     for problem in (Problem.from_occupancy(occupancy, prior=weights), Problem.from_conditional(classes, prior=weights)):
         np.testing.assert_allclose(problem.joint_of_cells(flat), expected_joint.reshape(-1, 2)[flat].T, rtol=1e-15)
         np.testing.assert_allclose(problem.conditional_at(slice(1, 3)), np.moveaxis(classes[1:3], -1, 0), rtol=1e-15)
+        np.testing.assert_allclose(problem.joint_at(slice(1, 3)), np.moveaxis(expected_joint[1:3], -1, 0), rtol=1e-15)
+        np.testing.assert_allclose(problem.joint_at((slice(None), 2)), np.moveaxis(expected_joint[:, 2], -1, 0),
+                                   rtol=1e-15)
         mask = occupancy > 0.5
         np.testing.assert_allclose(problem.conditional_at(mask), classes[mask].T, rtol=1e-15)
 

@@ -450,14 +450,15 @@ def _numpy_pass(problem: Problem):
             if masses:
                 slab = masses[-1][:, below]
             else:
-                slab = problem.conditional_at(below) * problem.weight[below]
+                slab = problem.joint_at(below)
             if child_f is None:
                 # A cell's G = phi(p(x)): its weight, not the rounded sum of its classes.
                 slab_f, slab_g = _phi_sums(slab, problem.weight[below])
             else:
                 slab_f, slab_g = child_f[below], child_g[below]
-            mass[:, here] = sum_children(slab, ndim)
-            f[here], g[here] = _phi_sums(mass[:, here])
+            parents = sum_children(slab, ndim)
+            mass[:, here] = parents
+            f[here], g[here] = _phi_sums(parents)  # on the contiguous sums, not the strided view
             sum_f = sum_children(slab_f, ndim)
             sum_g = sum_children(slab_g, ndim)
             # a = sum_c E(c) - E(t) and b = G(t) - sum_c G(c). phi(v) <= 0 for v <= 1, so

@@ -373,6 +373,25 @@ class Problem:
         occupied = _take_flat(self.occupancy, flat_cells)
         return np.stack([1.0 - occupied, occupied]) * weight
 
+    def joint_at(self, index) -> np.ndarray:
+        """``p(x, y)`` of the cells that ``index`` selects, class-major: shape ``(K, *selected)``.
+
+        ``conditional_at(index) * weight[index]``, the products :attr:`joint_by_class` holds,
+        with no temporary of the classes for a problem built from occupancy.
+
+        >>> Problem.from_occupancy([[0.25, 1.0], [0.5, 0.0]]).joint_at(slice(0, 1)).tolist()
+        [[[0.1875, 0.0]], [[0.0625, 0.25]]]
+        """
+        weight = self.weight[index]
+        if self.occupancy is None:
+            return self.conditional_at(index) * weight
+        occupied = self.occupancy[index]
+        joint = np.empty((2,) + occupied.shape)
+        np.subtract(1.0, occupied, out=joint[0])
+        joint[0] *= weight
+        np.multiply(occupied, weight, out=joint[1])
+        return joint
+
     def conditional_at(self, index) -> np.ndarray:
         """``p(y | x)`` of the cells that ``index`` selects, class-major: shape ``(K, *selected)``.
 
