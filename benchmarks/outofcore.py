@@ -35,11 +35,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from memory import peak_rss
+
 CHUNK = 2048
-
-
-def peak_rss() -> int:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
 def measure_memory(path: str, beta: float) -> dict:

@@ -35,6 +35,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from memory import peak_rss, touch_memory
+
 HERE = Path(__file__).resolve().parent
 GEB079 = HERE.parent.parent / "shared" / "data" / "octomap" / "geb079.bt"
 
@@ -44,10 +46,6 @@ def current_rss() -> int:
     with open("/proc/self/statm") as handle:
         pages = int(handle.read().split()[1])
     return pages * resource.getpagesize()
-
-
-def peak_rss() -> int:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
 def measure(inputs: str, repeats: int, inside=None, numba: bool = True) -> dict:
@@ -85,20 +83,13 @@ def measure(inputs: str, repeats: int, inside=None, numba: bool = True) -> dict:
         result["n_leaves"] = int((lower < np.asarray(inside)).all(axis=1).sum())
     del tree
     solve_times, floor_times = [], []
-
-    def touch_memory():
-        # The same memory state before every measurement (as in benchmarks/solve.py: the
-        # first touch of memory returned to the system is costly on these VMs).
-        buffer = np.ones(3 * joint.nbytes // 8)
-        del buffer
-
     for _ in range(repeats):
-        touch_memory()
+        touch_memory(3 * joint.nbytes)
         start = time.perf_counter()
         tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior=prior), 100)
         solve_times.append(time.perf_counter() - start)
         del tree
-        touch_memory()
+        touch_memory(3 * joint.nbytes)
         start = time.perf_counter()
         xlogy(joint, joint)
         floor_times.append(time.perf_counter() - start)

@@ -21,11 +21,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import resource
 import statistics
 import subprocess
 import sys
 import time
+
+from memory import peak_rss, touch_memory
 
 
 def smooth_occupancy(side: int, seed: int = 0):
@@ -54,7 +55,7 @@ def measure(side: int, repeats: int) -> dict:
     # The floors' own input, built before the baseline so that it is not counted as the
     # solve's extra memory (the solve builds its own p(x, y) inside Problem).
     joint = np.stack([1.0 - occupancy, occupancy], axis=-1) / occupancy.size
-    base_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    base_rss = peak_rss()
     # The three measurements alternate within every repeat, so that all of them see the
     # same state of the machine (these VMs make the first touch of fresh memory costly).
     # A first, untimed solve gives the peak RSS before any floor has run (ru_maxrss is the
@@ -62,31 +63,21 @@ def measure(side: int, repeats: int) -> dict:
     tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), 100)
     result = (tree.n_leaves, tree.I_TY, tree.I_XY)
     del tree
-    solve_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    solve_rss = peak_rss()
     floor_times, log_times, solve_times = [], [], []
     tiny = np.nextafter(0.0, 1.0)  # max(v, tiny) keeps v > 0 and makes 0 log 0 = 0 * log(tiny) = 0
-
-    def touch_memory():
-        # The same memory state before every measurement: on these VMs the first touch of
-        # memory the process returned to the system can cost 1-1.5 s per GiB (it goes back
-        # to the host), so without this each measurement's time depended on how much the one
-        # before it had freed (measured: the solve took 1.2 s after a floor that freed 3 GiB
-        # and 2.4 s after one that freed 1 GiB). Touching 3x p(x, y) covers what any of the
-        # three allocates.
-        buffer = np.ones(3 * joint_bytes // 8)
-        del buffer
-
+    # Before each measurement the same memory state: 3x p(x, y) covers what any of them allocates.
     for _ in range(repeats):
-        touch_memory()
+        touch_memory(3 * joint_bytes)
         start = time.perf_counter()
         tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), 100)
         solve_times.append(time.perf_counter() - start)
         del tree
-        touch_memory()
+        touch_memory(3 * joint_bytes)
         start = time.perf_counter()
         xlogy(joint, joint)
         floor_times.append(time.perf_counter() - start)
-        touch_memory()
+        touch_memory(3 * joint_bytes)
         start = time.perf_counter()
         # One new array, as xlogy's output (temporaries of 1 GiB would time page faults).
         values = np.maximum(joint, tiny)

@@ -12,8 +12,6 @@ from __future__ import annotations
 import itertools
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -25,6 +23,7 @@ import ibtree
 from ibtree.abstraction import abstraction_from_masks
 from ibtree.budget import MAX_EXACT_NODES, _best_within_leaves, leaf_budget_curve
 from oracle import enumerate_trees, measures_from_encoder
+from withoutnumba import run_without_numba
 
 INF = float("inf")
 
@@ -359,16 +358,13 @@ def test_exact_bits_refuses_too_large_problems_with_the_limit():
 
 def test_without_numba_the_same_code_gives_the_same_trees():
     occupancy = np.random.default_rng(5).random((13, 11)).round(2)
-    script = (
-        "import sys, json; sys.modules['numba'] = None\n"
-        "import numpy as np, ibtree\n"
+    (printed,) = run_without_numba(
         f"problem = ibtree.Problem.from_occupancy(np.array({occupancy.tolist()}))\n"
         "trees = [ibtree.best_tree(problem, max_leaves=k).abstraction for k in (4, 30, 200)]\n"
         "trees.append(ibtree.best_tree(problem, max_bits=3.5).abstraction)\n"
         "print(json.dumps([tree.leaves.tolist() for tree in trees]))\n"
     )
-    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
     problem = ibtree.Problem.from_occupancy(occupancy)
     trees = [ibtree.best_tree(problem, max_leaves=k).abstraction for k in (4, 30, 200)]
     trees.append(ibtree.best_tree(problem, max_bits=3.5).abstraction)
-    assert json.loads(result.stdout) == [tree.leaves.tolist() for tree in trees]
+    assert json.loads(printed) == [tree.leaves.tolist() for tree in trees]

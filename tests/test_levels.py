@@ -16,6 +16,7 @@ import ibtree
 from ibtree.levels import ZERO_TOLERANCE, compute_levels
 from oracle import block_sums, mutual_information_xy, padded_joint
 from strategies import problems
+from withoutnumba import run_without_numba
 
 
 @given(problem=problems())
@@ -284,13 +285,10 @@ def test_fused_pass_needs_two_classes():
 
 def test_without_numba_the_numpy_pass_runs_and_agrees():
     import json
-    import subprocess
-    import sys
 
     occupancy = np.random.default_rng(8).random((37, 21)).round(2)
-    script = (
-        "import sys, json; sys.modules['numba'] = None\n"
-        "import numpy as np, ibtree, ibtree.levels as levels\n"
+    a_text, message = run_without_numba(
+        "import ibtree.levels as levels\n"
         "levels.FUSED_FROM = levels.FUSED_LOADS_NUMBA_FROM = 0  # fused for any map with Numba\n"
         f"problem = ibtree.Problem.from_occupancy(np.array({occupancy.tolist()}))\n"
         "result = levels.compute_levels(problem)\n"
@@ -300,8 +298,6 @@ def test_without_numba_the_numpy_pass_runs_and_agrees():
         "except ValueError as error:\n"
         "    print(error)\n"
     )
-    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
-    a_text, message = result.stdout.splitlines()
     assert "Numba" in message
     problem = ibtree.Problem.from_occupancy(occupancy)
     reference = compute_levels(problem, fused=False)

@@ -22,6 +22,7 @@ import ibtree
 from oracle import enumerate_trees, measures_from_encoder, padded_joint
 from datafiles import movingai_map
 from strategies import problems
+from withoutnumba import run_without_numba
 
 INF = float("inf")
 SEARCHES = {"qtree": ibtree.q_tree_search, "greedy": ibtree.greedy_search}
@@ -378,15 +379,11 @@ def test_max_bits_against_brute_force(oracle):
 # -- the pure-Python fallback ----------------------------------------------------------------------------
 def test_without_numba_the_same_code_gives_the_same_path():
     occupancy = np.random.default_rng(5).random((6, 5)).round(2)
-    script = (
-        "import sys, json; sys.modules['numba'] = None\n"
-        "import numpy as np, ibtree\n"
+    beta_star_text, rows_text = run_without_numba(
         f"path = ibtree.beta_path(ibtree.Problem.from_occupancy(np.array({occupancy.tolist()})))\n"
         "print(json.dumps([level.tolist() for level in path.beta_star]))\n"
         "print(json.dumps(path.breakpoints.rows()))\n"
     )
-    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
-    beta_star_text, rows_text = result.stdout.splitlines()
     # Here the compiled kernels, also for a map this small (used once Numba is loaded).
     assert ibtree.kernels.compiled().HAVE_NUMBA
     path = ibtree.beta_path(ibtree.Problem.from_occupancy(occupancy))

@@ -62,6 +62,7 @@ __all__ = [
     "read_octomap",
     "READERS",
     "UNKNOWN_POLICIES",
+    "check_unknown",
 ]
 
 #: What to do with unknown cells: ``"ignore"`` (p(x) = 0) or ``"uncertain"`` (p(y=1|x) = 0.5).
@@ -314,7 +315,7 @@ def read_ros_map(path: Path, *, unknown: str = "ignore") -> MapData:
     mode = document.get("mode", "trinary")
     if mode not in ROS_MODES:
         raise InputError(f"{path}: 'mode' must be one of {', '.join(ROS_MODES)}, got {mode!r}")
-    _check_unknown(unknown)
+    check_unknown(unknown)
 
     image_path = Path(image_name)
     if not image_path.is_absolute():
@@ -453,7 +454,11 @@ def _ros_decode(shade, alpha, *, mode, negate, occupied_thresh, free_thresh, unk
     return occupancy, known
 
 
-def _check_unknown(unknown: str) -> None:
+def check_unknown(unknown: str) -> None:
+    """Raise :class:`InputError` unless ``unknown`` is one of :data:`UNKNOWN_POLICIES`.
+
+    >>> check_unknown("ignore")
+    """
     if unknown not in UNKNOWN_POLICIES:
         raise InputError(f"unknown: expected one of {', '.join(UNKNOWN_POLICIES)}, got {unknown!r}")
 
@@ -577,7 +582,7 @@ def read_octomap(path: Path, *, unknown: str = "ignore", depth: int | None = Non
     volume and ``p(x)`` is proportional to the known volume (``unknown="ignore"``), or unknown
     volume counts as ``p(y=1|x) = 0.5`` with full weight (``"uncertain"``).
     """
-    _check_unknown(unknown)
+    check_unknown(unknown)
     expected_size, _resolution = _check_octomap_header(path)
     try:
         import pyoctomap
@@ -787,7 +792,7 @@ def read_map(path, *, unknown: str = "ignore", depth: int | None = None) -> MapD
             pass
     except OSError as error:
         raise InputError(f"{path}: cannot open ({error.strerror})") from None
-    _check_unknown(unknown)
+    check_unknown(unknown)
     accepted = inspect.signature(reader).parameters
     options = {}
     if "unknown" in accepted:

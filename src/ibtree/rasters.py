@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .io import check_unknown
 
 __all__ = [
     "RasterSource",
@@ -270,8 +271,7 @@ class ArraySource(RasterSource):
                         f"{source}: {name} has shape {tuple(array.shape)}, the occupancy {self.shape}"
                     )
                 _check_dtype(array.dtype, f"{source}: {name}", occupancy=False)
-        if unknown not in ("ignore", "uncertain"):
-            raise InputError(f"unknown: expected 'ignore' or 'uncertain', got {unknown!r}")
+        check_unknown(unknown)
         self.unknown = unknown
         self._arrays = (occupancy, prior, known)
 
@@ -373,8 +373,7 @@ class GeoTiffSource(RasterSource):
     def __init__(self, path, *, unknown: str = "ignore"):
         self.path = str(path)
         self.source = self.path
-        if unknown not in ("ignore", "uncertain"):
-            raise InputError(f"unknown: expected 'ignore' or 'uncertain', got {unknown!r}")
+        check_unknown(unknown)
         self.unknown = unknown
         try:
             import rasterio
