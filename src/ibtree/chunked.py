@@ -177,7 +177,8 @@ def solve_chunk(source: RasterSource, index, side: int, beta: float, algorithm: 
     unknown_samples = _unknown_samples(known, lower, upper, source.shape, samples)
     if weight is None:
         total = float(occupancy.size)
-        occupied = float(occupancy.sum())
+        # Every cell weighs 1: with every cell known too, the sum above is this one.
+        occupied = known_occupied if known is None else float(occupancy.sum())
     else:
         total = float(weight.sum())
         occupied = float((occupancy * weight).sum())
