@@ -49,17 +49,17 @@ def rooms_occupancy(side: int, seed: int = 0):
     occupancy = np.zeros((side, side))
     step = side // 8
     for k in range(0, side, step):
-        occupancy[k:k + 2, :] = 1.0
-        occupancy[:, k:k + 2] = 1.0
+        occupancy[k : k + 2, :] = 1.0
+        occupancy[:, k : k + 2] = 1.0
     for k in range(0, side, step):
         for j in range(0, side, step):
             door = int(rng.integers(4, step - 12))
-            occupancy[k:k + 2, j + door:j + door + 8] = 0.0
-            occupancy[k + door:k + door + 8, j:j + 2] = 0.0
+            occupancy[k : k + 2, j + door : j + door + 8] = 0.0
+            occupancy[k + door : k + door + 8, j : j + 2] = 0.0
     for _ in range(side // 4):
         r, c = rng.integers(0, side - 10, size=2)
         h, w = rng.integers(2, 10, size=2)
-        occupancy[r:r + h, c:c + w] = 1.0
+        occupancy[r : r + h, c : c + w] = 1.0
     return occupancy
 
 
@@ -77,16 +77,17 @@ def _highs_leaf_budget(levels, max_leaves: int, time_limit: float):
     import highspy
     import numpy as np
 
-    from ibtree.budget import _precedence_pairs, _quiet_highs, _structure
+    from ibtree.core.milp import precedence_pairs, quiet_highs
+    from ibtree.core.structure import tree_structure
 
-    structure = _structure(levels)
+    structure = tree_structure(levels)
     sizes = [n.size for n in structure.nodes]
     count = int(sum(sizes))
     gain = np.concatenate(structure.gain)
     # Leaf change of expanding a node: its children meeting the grid, minus itself (1).
     kids_inside = [structure.shift[k] + (structure.children[k] >= 0).sum(axis=1) for k in range(levels.depth)]
     leaf_change = np.concatenate(kids_inside) - 1.0
-    child_cols, parent_cols = _precedence_pairs(structure)
+    child_cols, parent_cols = precedence_pairs(structure)
     n_prec = child_cols.size
     lp = highspy.HighsLp()
     lp.num_col_ = count
@@ -100,10 +101,11 @@ def _highs_leaf_budget(levels, max_leaves: int, time_limit: float):
     lp.a_matrix_.format_ = highspy.MatrixFormat.kRowwise
     lp.a_matrix_.start_ = np.concatenate([2 * np.arange(n_prec + 1), [2 * n_prec + count]]).astype(np.int32)
     lp.a_matrix_.index_ = np.concatenate(
-        [np.column_stack([child_cols, parent_cols]).reshape(-1), np.arange(count)]).astype(np.int32)
+        [np.column_stack([child_cols, parent_cols]).reshape(-1), np.arange(count)]
+    ).astype(np.int32)
     lp.a_matrix_.value_ = np.concatenate([np.tile([1.0, -1.0], n_prec), leaf_change])
     lp.integrality_ = [highspy.HighsVarType.kInteger] * count
-    solver = _quiet_highs(highspy)
+    solver = quiet_highs(highspy)
     solver.setOptionValue("output_flag", False)
     solver.setOptionValue("mip_rel_gap", 0.0)
     solver.setOptionValue("mip_abs_gap", 0.0)
@@ -162,8 +164,22 @@ def one(args) -> None:
 
 
 def measure(what: str, kind: str, side: int, k: int, args) -> dict:
-    command = [sys.executable, str(Path(__file__).resolve()), "--one", what, "--map", kind, "--side", str(side),
-               "--k", str(k), "--repeats", str(args.repeats), "--time-limit", str(args.time_limit)]
+    command = [
+        sys.executable,
+        str(Path(__file__).resolve()),
+        "--one",
+        what,
+        "--map",
+        kind,
+        "--side",
+        str(side),
+        "--k",
+        str(k),
+        "--repeats",
+        str(args.repeats),
+        "--time-limit",
+        str(args.time_limit),
+    ]
     output = subprocess.run(command, capture_output=True, text=True, check=True).stdout
     return json.loads(output.strip().splitlines()[-1])
 
@@ -185,7 +201,9 @@ def main() -> None:
     budgets = [3000] if args.quick else [100, 1000, 3000, 10000]
     kinds = ["smooth"] if args.quick else ["smooth", "rooms"]
     print(f"512 x 512 maps: DP vs HiGHS (highspy, 1 thread, time limit {args.time_limit:g} s), same run")
-    print("| map | K | DP leaves | I(T;Y)/I(X;Y) | HiGHS / DP time | HiGHS I(T;Y) / DP - 1 | DP peak RSS | HiGHS peak RSS | HiGHS variables |")
+    print(
+        "| map | K | DP leaves | I(T;Y)/I(X;Y) | HiGHS / DP time | HiGHS I(T;Y) / DP - 1 | DP peak RSS | HiGHS peak RSS | HiGHS variables |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     for kind in kinds:
         for k in budgets:
@@ -193,19 +211,25 @@ def main() -> None:
             highs = measure("highs", kind, 512, k, args)
             bound = "" if highs["optimal"] else ">= "
             same = f"{highs['I_TY'] / dp['I_TY'] - 1:.1e}" + ("" if highs["optimal"] else " (limit)")
-            print(f"| {kind} | {k} | {dp['n_leaves']} | {dp['I_TY'] / dp['I_XY']:.4f} | "
-                  f"{bound}{highs['seconds'] / dp['seconds']:.0f} | {same} | {dp['rss_mib']:.0f} MiB | "
-                  f"{highs['rss_mib']:.0f} MiB | {highs['variables']} |", flush=True)
+            print(
+                f"| {kind} | {k} | {dp['n_leaves']} | {dp['I_TY'] / dp['I_XY']:.4f} | "
+                f"{bound}{highs['seconds'] / dp['seconds']:.0f} | {same} | {dp['rss_mib']:.0f} MiB | "
+                f"{highs['rss_mib']:.0f} MiB | {highs['variables']} |",
+                flush=True,
+            )
     print()
     print("2048 x 2048 maps: the DP alone, as a ratio to one q_tree_search(problem, 100), both from the Problem")
     print("| map | K | DP / q_tree_search | DP peak RSS | q_tree_search peak RSS |")
     print("|---|---|---|---|---|")
     for kind in kinds:
-        for k in ([3000] if args.quick else [1000, 10000]):
+        for k in [3000] if args.quick else [1000, 10000]:
             dp = measure("dp_full", kind, 2048, k, args)
             qtree = measure("qtree", kind, 2048, k, args)
-            print(f"| {kind} | {k} | {dp['seconds'] / qtree['seconds']:.1f} | {dp['rss_mib']:.0f} MiB | "
-                  f"{qtree['rss_mib']:.0f} MiB |", flush=True)
+            print(
+                f"| {kind} | {k} | {dp['seconds'] / qtree['seconds']:.1f} | {dp['rss_mib']:.0f} MiB | "
+                f"{qtree['rss_mib']:.0f} MiB |",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -48,18 +48,23 @@ def measure_memory(path: str, beta: float) -> dict:
     occupancy = zarr.open_group(path, mode="r")["occupancy"][...] / 255.0
     # As in benchmarks/solve.py: Numba loaded and the code warm (one untimed solve), so that
     # the floor is the solve alone; the chunked runs pay their loading, a harder comparison.
-    ibtree.kernels.compiled()
+    ibtree.core.kernels.KERNELS.compiled()
     ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), beta)
     start = time.perf_counter()
     tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), beta)
     elapsed = time.perf_counter() - start
-    return {"seconds": elapsed, "cells": occupancy.size, "rss": peak_rss(), "n_leaves": tree.n_leaves,
-            "I_TY": tree.I_TY}
+    return {
+        "seconds": elapsed,
+        "cells": occupancy.size,
+        "rss": peak_rss(),
+        "n_leaves": tree.n_leaves,
+        "I_TY": tree.I_TY,
+    }
 
 
 def measure_chunked(path: str, beta: float, scratch: str, use_dask: bool) -> dict:
-    from ibtree.chunked import ZarrLeafWriter, solve_chunked
-    from ibtree.rasters import open_raster
+    from ibtree.io.rasters import open_raster
+    from ibtree.scale import ZarrLeafWriter, solve_chunked
 
     source = open_raster(path)
     out = Path(scratch) / f"leaves-{os.getpid()}.zarr"
@@ -67,12 +72,14 @@ def measure_chunked(path: str, beta: float, scratch: str, use_dask: bool) -> dic
     if use_dask:
         from distributed import Client, LocalCluster
 
-        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
-                Client(cluster) as client:
+        with (
+            LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster,
+            Client(cluster) as client,
+        ):
             # Untimed warm-up: the workers import ibtree and numpy's code paths once.
             import numpy as np
 
-            from ibtree.rasters import ArraySource
+            from ibtree.io.rasters import ArraySource
 
             solve_chunked(ArraySource(np.zeros((64, 64))), beta, chunk_side=16, scheduler=client)
             start = time.perf_counter()
@@ -87,8 +94,14 @@ def measure_chunked(path: str, beta: float, scratch: str, use_dask: bool) -> dic
         elapsed = time.perf_counter() - start
     shutil.rmtree(out, ignore_errors=True)
     rss["client"] = peak_rss()
-    return {"seconds": elapsed, "cells": solution.n_cells, "rss": sum(rss.values()), "rss_parts": rss,
-            "n_leaves": solution.n_leaves, "I_TY": solution.I_TY}
+    return {
+        "seconds": elapsed,
+        "cells": solution.n_cells,
+        "rss": sum(rss.values()),
+        "rss_parts": rss,
+        "n_leaves": solution.n_leaves,
+        "I_TY": solution.I_TY,
+    }
 
 
 def child(kind: str, path: str, beta: float, scratch: str) -> dict:
@@ -100,15 +113,29 @@ def child(kind: str, path: str, beta: float, scratch: str) -> dict:
 def run_child(kind: str, path: Path, beta: float, scratch: Path) -> dict:
     output = subprocess.run(
         [sys.executable, __file__, "--child", kind, "--map", str(path), "--beta", str(beta), "--dir", str(scratch)],
-        capture_output=True, text=True, check=True,
+        capture_output=True,
+        text=True,
+        check=True,
     ).stdout
     return json.loads(output.strip().splitlines()[-1])
 
 
 def synth(path: Path, side: int) -> dict:
     start = time.perf_counter()
-    subprocess.run([str(Path(sys.executable).parent / "ibtree"), "synth", "--shape", f"{side},{side}", "--out", str(path),
-                    "--seed", "0"], check=True, capture_output=True)
+    subprocess.run(
+        [
+            str(Path(sys.executable).parent / "ibtree"),
+            "synth",
+            "--shape",
+            f"{side},{side}",
+            "--out",
+            str(path),
+            "--seed",
+            "0",
+        ],
+        check=True,
+        capture_output=True,
+    )
     elapsed = time.perf_counter() - start
     children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024
     size = sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
@@ -120,12 +147,18 @@ def summarise(results: dict, args, rounds: int) -> None:
     per_cell = {kind: statistics.median(r["seconds"] / r["cells"] for r in rows) for kind, rows in results.items()}
     print(f"\nmedians over {rounds} round(s) (memory: {2 * rounds} runs), beta {args.beta:g}, chunks {CHUNK}²")
     print(f"{'solve':>34} {'cells':>14} {'ns/cell':>8} {'/ memory':>9} {'peak RSS':>10}")
-    labels = {"memory": f"in-memory {args.memory_side}²", "chunked": f"chunked zarr {args.side}²",
-              "dask": f"dask LocalCluster 2 workers {args.side}²"}
+    labels = {
+        "memory": f"in-memory {args.memory_side}²",
+        "chunked": f"chunked zarr {args.side}²",
+        "dask": f"dask LocalCluster 2 workers {args.side}²",
+    }
     for kind, rows in results.items():
         rss = max(r["rss"] for r in rows)
-        print(f"{labels[kind]:>34} {rows[0]['cells']:>14.3e} {per_cell[kind] * 1e9:>8.2f} "
-              f"{per_cell[kind] / per_cell['memory']:>9.2f} {rss / 2**30:>8.2f} GiB", flush=True)
+        print(
+            f"{labels[kind]:>34} {rows[0]['cells']:>14.3e} {per_cell[kind] * 1e9:>8.2f} "
+            f"{per_cell[kind] / per_cell['memory']:>9.2f} {rss / 2**30:>8.2f} GiB",
+            flush=True,
+        )
 
 
 def main() -> None:
@@ -143,25 +176,34 @@ def main() -> None:
         return
     scratch = Path(tempfile.mkdtemp(prefix="ibtree-outofcore-", dir=args.dir))
     free = shutil.disk_usage(scratch).free
-    need = 3 * args.side ** 2 // 4 + (1 << 30)
+    need = 3 * args.side**2 // 4 + (1 << 30)
     if free < need:
         sys.exit(f"need about {need / 2**30:.1f} GiB free in {scratch}, have {free / 2**30:.1f} GiB")
     try:
         small, big = scratch / "memory.zarr", scratch / "big.zarr"
         for path, side in ((small, args.memory_side), (big, args.side)):
             info = synth(path, side)
-            print(f"synth {side}x{side}: {info['seconds']:.1f} s, {info['bytes'] / 2**20:.0f} MiB on disk, "
-                  f"peak RSS {info['max_child_rss'] / 2**20:.0f} MiB (largest so far)", flush=True)
+            print(
+                f"synth {side}x{side}: {info['seconds']:.1f} s, {info['bytes'] / 2**20:.0f} MiB on disk, "
+                f"peak RSS {info['max_child_rss'] / 2**20:.0f} MiB (largest so far)",
+                flush=True,
+            )
         results = {"memory": [], "chunked": [], "dask": []}
         for round_number in range(args.rounds):
             for kind, path in (("memory", small), ("chunked", big), ("memory", small), ("dask", big)):
                 row = run_child(kind, path, args.beta, scratch)
                 results[kind].append(row)
-                print(f"round {round_number + 1} {kind:>8}: {row['seconds']:8.2f} s, "
-                      f"{row['seconds'] / row['cells'] * 1e9:6.2f} ns/cell, peak RSS {row['rss'] / 2**30:.2f} GiB"
-                      + (f" {json.dumps({k: round(v / 2**20) for k, v in row['rss_parts'].items()})} MiB"
-                         if "rss_parts" in row else "")
-                      + f", {row['n_leaves']} leaves", flush=True)
+                print(
+                    f"round {round_number + 1} {kind:>8}: {row['seconds']:8.2f} s, "
+                    f"{row['seconds'] / row['cells'] * 1e9:6.2f} ns/cell, peak RSS {row['rss'] / 2**30:.2f} GiB"
+                    + (
+                        f" {json.dumps({k: round(v / 2**20) for k, v in row['rss_parts'].items()})} MiB"
+                        if "rss_parts" in row
+                        else ""
+                    )
+                    + f", {row['n_leaves']} leaves",
+                    flush=True,
+                )
             summarise(results, args, round_number + 1)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)

@@ -9,8 +9,8 @@ of
   merging) and the breakpoint table (every distinct critical value with its tree's leaves,
   I(T;X) and I(T;Y)),
 
-both from the same ``Problem`` in the same process, interleaved, and their ratio (target,
-issue 4: at most 5). The Numba kernels are compiled by a warm-up call on a tiny map before
+both from the same ``Problem`` in the same process, interleaved, and their ratio (target:
+at most 5). The Numba kernels are compiled by a warm-up call on a tiny map before
 any timing, so compile time is excluded. Also printed: the split of ``beta_path`` into the
 level pass and the rest, the number of interior nodes and breakpoints, and the peak RSS of
 the process after the first search and after the first path (each size runs in a fresh
@@ -50,7 +50,7 @@ def measure(side: int, repeats: int) -> dict:
 
     # Warm-up: load Numba and compile its kernels (excluded from every timing); a map of
     # 2**18 cells or more takes the fused level pass and the compiled Q pass too.
-    ibtree.kernels.compiled()
+    ibtree.core.kernels.KERNELS.compiled()
     ibtree.beta_path(ibtree.Problem.from_occupancy(np.random.default_rng(1).random((8, 7))))
     ibtree.q_tree_search(ibtree.Problem.from_occupancy(np.random.default_rng(1).random((600, 500))), 100)
     problem = ibtree.Problem.from_occupancy(smooth_occupancy(side))
@@ -115,7 +115,9 @@ def main() -> None:
     for side in (int(s) for s in args.sizes.split(",")):
         output = subprocess.run(
             [sys.executable, __file__, "--one", str(side), "--repeats", str(args.repeats)],
-            capture_output=True, text=True, check=True,
+            capture_output=True,
+            text=True,
+            check=True,
         ).stdout
         r = json.loads(output.splitlines()[-1])
         print(

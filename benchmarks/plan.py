@@ -6,7 +6,7 @@ evenly spread over the file, so short and long queries alike; the CLI's ``--limi
 take the shortest buckets first), builds the exact best tree within each leaf budget
 ``--max-leaves`` (:func:`ibtree.best_tree` on the map's levels, computed once), planned on
 its corridor, then the Q-tree ``beta = inf`` tree planned with the corridor alone, and
-exactly, and runs :func:`ibtree.plan_bench.bench_plan`:
+exactly, and runs :func:`ibtree.report.plan_bench.bench_plan`:
 per query the planner (abstract search + corridor refinement) and, interleaved in the same
 run, Dijkstra (``scipy.sparse.csgraph``) on the whole grid's movement graph, built once per
 map. ``time_full_s`` bounds that Dijkstra at the query's optimal length, so it settles exactly
@@ -37,19 +37,26 @@ def run_map(name: str, per_map: int, repeats: int, leaf_budgets: list[int]) -> d
     import numpy as np
 
     import ibtree
-    from ibtree.budget import best_tree
+    from ibtree.core.budget import best_tree
+    from ibtree.core.levels import compute_levels
     from ibtree.io import read_map
-    from ibtree.levels import compute_levels
-    from ibtree.plan import GridGraph, traversable_cells
-    from ibtree.plan_bench import Budget, bench_plan, bench_summary
-    from ibtree.scenarios import read_scenarios
+    from ibtree.io.scenarios import read_scenarios
+    from ibtree.planning.grid import GridGraph, traversable_cells
+    from ibtree.report.plan_bench import Budget, bench_plan, bench_summary
 
     scenarios = read_scenarios(DATA / f"{name}.map.scen")
     step = max(1, len(scenarios) // per_map)
     keep = np.arange(0, len(scenarios), step)[:per_map]
     scenarios = type(scenarios)(
-        scenarios.path, scenarios.map_name, scenarios.map_shape, scenarios.bucket[keep], scenarios.start[keep],
-        scenarios.goal[keep], scenarios.optimal[keep], scenarios.tolerance[keep], scenarios.line[keep],
+        scenarios.path,
+        scenarios.map_name,
+        scenarios.map_shape,
+        scenarios.bucket[keep],
+        scenarios.start[keep],
+        scenarios.goal[keep],
+        scenarios.optimal[keep],
+        scenarios.tolerance[keep],
+        scenarios.line[keep],
     )
     data = read_map(scenarios.map_path())
     grid = GridGraph(traversable_cells(data))
@@ -60,13 +67,17 @@ def run_map(name: str, per_map: int, repeats: int, leaf_budgets: list[int]) -> d
     # its corridor; then the beta = inf tree planned with the corridor alone, and exactly.
     budgets = [
         Budget(f"max_leaves={count}", best_tree(levels, max_leaves=count).abstraction)
-        for count in leaf_budgets if count < full.n_leaves
+        for count in leaf_budgets
+        if count < full.n_leaves
     ]
     budgets.append(Budget("beta=inf, corridor only", full, exact=False))
     budgets.append(Budget("beta=inf", full))
     rows = bench_plan(scenarios, grid, budgets, repeats=repeats)
     return {
-        "map": name, "shape": list(data.shape), "scenarios": len(scenarios), "summary": bench_summary(rows),
+        "map": name,
+        "shape": list(data.shape),
+        "scenarios": len(scenarios),
+        "summary": bench_summary(rows),
         "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }
 
@@ -76,8 +87,11 @@ def main() -> None:
     parser.add_argument("--per-map", type=int, default=60)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--maps", default=None)
-    parser.add_argument("--max-leaves", default="250,1000,4000,16000,64000",
-                        help="leaf budgets K (comma-separated); those not below the beta = inf tree's leaves are skipped")
+    parser.add_argument(
+        "--max-leaves",
+        default="250,1000,4000,16000,64000",
+        help="leaf budgets K (comma-separated); those not below the beta = inf tree's leaves are skipped",
+    )
     parser.add_argument("--one", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:
@@ -86,18 +100,36 @@ def main() -> None:
     names = args.maps.split(",") if args.maps else sorted(p.name[: -len(".map")] for p in DATA.glob("*.map"))
     for name in names:
         output = subprocess.run(
-            [sys.executable, __file__, "--one", name, "--per-map", str(args.per_map), "--repeats", str(args.repeats),
-             "--max-leaves", args.max_leaves],
-            check=True, capture_output=True, text=True,
+            [
+                sys.executable,
+                __file__,
+                "--one",
+                name,
+                "--per-map",
+                str(args.per_map),
+                "--repeats",
+                str(args.repeats),
+                "--max-leaves",
+                args.max_leaves,
+            ],
+            check=True,
+            capture_output=True,
+            text=True,
         ).stdout
         result = json.loads(output.strip().splitlines()[-1])
         height, width = result["shape"]
-        print(f"\n{name} ({height} x {width}), {result['scenarios']} scenarios, peak RSS {result['peak_rss_mib']:.0f} MiB\n")
-        print("| budget | leaves | found | cost ratio median | cost ratio p95 | time ratio median | time ratio vs whole-region Dijkstra |")
+        print(
+            f"\n{name} ({height} x {width}), {result['scenarios']} scenarios, peak RSS {result['peak_rss_mib']:.0f} MiB\n"
+        )
+        print(
+            "| budget | leaves | found | cost ratio median | cost ratio p95 | time ratio median | time ratio vs whole-region Dijkstra |"
+        )
         print("|---|---|---|---|---|---|---|")
         for s in result["summary"]:
-            print(f"| {s['budget']} | {s['n_leaves']} | {s['found']}/{s['scenarios']} | {s['cost_median']:.4f} | "
-                  f"{s['cost_p95']:.4f} | {s['time_median']:.3f} | {s['time_all_median']:.3f} |")
+            print(
+                f"| {s['budget']} | {s['n_leaves']} | {s['found']}/{s['scenarios']} | {s['cost_median']:.4f} | "
+                f"{s['cost_p95']:.4f} | {s['time_median']:.3f} | {s['time_all_median']:.3f} |"
+            )
         sys.stdout.flush()
 
 

@@ -1,4 +1,4 @@
-"""Cost that follows the map, not its bounding cube (issue 11): time and peak RSS.
+"""Cost that follows the map, not its bounding cube (levels cropped to the grid): time and peak RSS.
 
 Every measurement runs in a fresh subprocess (so that its peak RSS is its own), which first
 loads its input, then solves once untimed (the peak RSS of a solve, and warm code), then
@@ -13,7 +13,7 @@ Cases:
 * ``geb079``: the OctoMap ``geb079.bt`` at its finest depth (487 x 187 x 39 voxels, known
   voxels weighted as ``ibtree solve`` does), solved as it is (levels cropped to the nodes
   that meet the grid) and embedded by hand in a zero-prior 512^3 cube (what ibtree did
-  before issue 11: every side padded to the same power of two). The cropped map is also
+  before levels were cropped: every side padded to the same power of two). The cropped map is also
   solved in a process that never loads Numba (what a fresh ``ibtree solve`` does below
   ``FUSED_LOADS_NUMBA_FROM`` cells, because loading it costs about a second).
 * ``thin``: smooth random occupancy of 8192 x 1024 against 2896 x 2896 (the same number of
@@ -53,7 +53,7 @@ def measure(inputs: str, repeats: int, inside=None, numba: bool = True) -> dict:
 
     ``inside``: the shape of the map a cube embeds; leaves are also counted that meet it.
     ``numba``: load the compiled kernels first (else the process runs as ``ibtree solve``
-    does for maps below ``ibtree.levels.FUSED_LOADS_NUMBA_FROM`` cells: numpy only).
+    does for maps below ``ibtree.core.levels.FUSED_LOADS_NUMBA_FROM`` cells: numpy only).
     """
     import numpy as np
     from scipy.special import xlogy
@@ -64,7 +64,7 @@ def measure(inputs: str, repeats: int, inside=None, numba: bool = True) -> dict:
         # A process that solves maps keeps Numba loaded: its start (about a second, even
         # with cached machine code) is left out, and the fused level pass is used from
         # 2**18 cells.
-        ibtree.kernels.compiled()
+        ibtree.core.kernels.KERNELS.compiled()
 
     with np.load(inputs) as archive:
         occupancy = archive["occupancy"]
@@ -98,8 +98,13 @@ def measure(inputs: str, repeats: int, inside=None, numba: bool = True) -> dict:
 
     return {
         "numba": "numba" in sys.modules,
-        "shape": list(occupancy.shape), "cells": int(occupancy.size), "solve_s": solve, "floor_s": floor,
-        "ratio": solve / floor, "peak_rss_mib": solve_peak / 2**20, "extra_rss_mib": (solve_peak - base) / 2**20,
+        "shape": list(occupancy.shape),
+        "cells": int(occupancy.size),
+        "solve_s": solve,
+        "floor_s": floor,
+        "ratio": solve / floor,
+        "peak_rss_mib": solve_peak / 2**20,
+        "extra_rss_mib": (solve_peak - base) / 2**20,
         **result,
     }
 
@@ -110,7 +115,9 @@ def run_child(inputs: Path, repeats: int, inside=None, numba: bool = True) -> di
         extra.append("--no-numba")
     output = subprocess.run(
         [sys.executable, __file__, "--child", str(inputs), "--repeats", str(repeats), *extra],
-        capture_output=True, text=True, check=True,
+        capture_output=True,
+        text=True,
+        check=True,
     ).stdout
     return json.loads(output)
 
@@ -167,16 +174,22 @@ def geb079_inputs(folder: Path) -> tuple[Path, Path]:
 
 def print_pair(title: str, first_name: str, first: dict, second_name: str, second: dict) -> None:
     print(title)
-    print(f"  {'case':<28} {'cells':>11} {'solve':>8} {'xlogy':>8} {'/xlogy':>7} {'peak RSS':>10} "
-          f"{'extra RSS':>10} {'leaves':>8}")
+    print(
+        f"  {'case':<28} {'cells':>11} {'solve':>8} {'xlogy':>8} {'/xlogy':>7} {'peak RSS':>10} "
+        f"{'extra RSS':>10} {'leaves':>8}"
+    )
     for name, row in ((first_name, first), (second_name, second)):
-        print(f"  {name:<28} {row['cells']:>11} {row['solve_s']:>7.3f}s {row['floor_s']:>7.3f}s "
-              f"{row['ratio']:>7.2f} {row['peak_rss_mib']:>7.0f}MiB {row['extra_rss_mib']:>7.0f}MiB "
-              f"{row['n_leaves']:>8}")
-    print(f"  {second_name} / {first_name}: time {second['solve_s'] / first['solve_s']:.2f}x "
-          f"(against each run's own floor {second['ratio'] / first['ratio']:.2f}x), peak RSS "
-          f"{second['peak_rss_mib'] / first['peak_rss_mib']:.2f}x, extra RSS "
-          f"{second['extra_rss_mib'] / first['extra_rss_mib']:.2f}x")
+        print(
+            f"  {name:<28} {row['cells']:>11} {row['solve_s']:>7.3f}s {row['floor_s']:>7.3f}s "
+            f"{row['ratio']:>7.2f} {row['peak_rss_mib']:>7.0f}MiB {row['extra_rss_mib']:>7.0f}MiB "
+            f"{row['n_leaves']:>8}"
+        )
+    print(
+        f"  {second_name} / {first_name}: time {second['solve_s'] / first['solve_s']:.2f}x "
+        f"(against each run's own floor {second['ratio'] / first['ratio']:.2f}x), peak RSS "
+        f"{second['peak_rss_mib'] / first['peak_rss_mib']:.2f}x, extra RSS "
+        f"{second['extra_rss_mib'] / first['extra_rss_mib']:.2f}x"
+    )
 
 
 def main() -> None:
@@ -216,17 +229,25 @@ def main() -> None:
                 cropped, padded = folder / "geb079.npz", folder / "geb079-cube.npz"
                 first = run_child(cropped, args.repeats)
                 second = run_child(padded, max(1, args.repeats // 2), inside=first["shape"])
-                print_pair(f"geb079.bt at its finest depth, beta 100 (medians of {args.repeats} and "
-                           f"{max(1, args.repeats // 2)})", "cropped 487x187x39", first,
-                           "zero-prior cube 512^3", second)
+                print_pair(
+                    f"geb079.bt at its finest depth, beta 100 (medians of {args.repeats} and "
+                    f"{max(1, args.repeats // 2)})",
+                    "cropped 487x187x39",
+                    first,
+                    "zero-prior cube 512^3",
+                    second,
+                )
                 same = first["n_leaves"] == second["n_leaves"] and all(
-                    abs(first[key] - second[key]) <= 1e-9 * max(1.0, abs(first[key])) for key in ("I_TY", "I_TX"))
+                    abs(first[key] - second[key]) <= 1e-9 * max(1.0, abs(first[key])) for key in ("I_TY", "I_TX")
+                )
                 print(f"  same tree (leaves meeting the map, I(T;Y), I(T;X) within 1e-9): {same}")
                 plain = run_child(cropped, args.repeats, numba=False)
-                print(f"  without Numba (as a fresh `ibtree solve` runs maps below 2**24 cells: "
-                      f"loading it costs about a second): solve {plain['solve_s']:.3f}s, xlogy "
-                      f"{plain['floor_s']:.3f}s, ratio {plain['ratio']:.2f}, peak RSS "
-                      f"{plain['peak_rss_mib']:.0f}MiB (Numba loaded in that process: {plain['numba']})")
+                print(
+                    f"  without Numba (as a fresh `ibtree solve` runs maps below 2**24 cells: "
+                    f"loading it costs about a second): solve {plain['solve_s']:.3f}s, xlogy "
+                    f"{plain['floor_s']:.3f}s, ratio {plain['ratio']:.2f}, peak RSS "
+                    f"{plain['peak_rss_mib']:.0f}MiB (Numba loaded in that process: {plain['numba']})"
+                )
         if "thin" in cases:
             prepare("thin", folder)
             paths = {shape: folder / f"smooth-{shape[0]}x{shape[1]}.npz" for shape in ((8192, 1024), (2896, 2896))}
@@ -236,9 +257,14 @@ def main() -> None:
                 for shape, path in paths.items():
                     runs[shape].append(run_child(path, args.repeats))
             rows = {shape: median_row(found) for shape, found in runs.items()}
-            print_pair(f"non-square against square, same cell count (medians of {args.rounds} alternating "
-                       f"processes x {args.repeats} solves)",
-                       "square 2896x2896", rows[(2896, 2896)], "thin 8192x1024", rows[(8192, 1024)])
+            print_pair(
+                f"non-square against square, same cell count (medians of {args.rounds} alternating "
+                f"processes x {args.repeats} solves)",
+                "square 2896x2896",
+                rows[(2896, 2896)],
+                "thin 8192x1024",
+                rows[(8192, 1024)],
+            )
 
 
 if __name__ == "__main__":

@@ -5,7 +5,7 @@ of the whole solve (problem construction, the level pass, the search and the res
 median time of one vectorised ``scipy.special.xlogy`` pass over the float64 p(x, y) of the
 same map measured in the same run (the floor any exact method pays: every measure needs
 ``p log p`` of every cell), their ratio, and the solve's extra peak RSS relative to the bytes
-of that p(x, y). Targets (issue 2): ratio <= 3 and extra peak RSS <= 4x at 4096² and 8192².
+of that p(x, y). Targets: ratio <= 3 and extra peak RSS <= 4x at 4096² and 8192².
 
 ibtree's own ``v log v`` uses numpy's vectorised ``log``, which is faster per element than
 ``xlogy``; so that the comparison flatters nothing, a second floor is printed too: one pass
@@ -48,7 +48,7 @@ def measure(side: int, repeats: int) -> dict:
 
     # A process that solves maps keeps Numba loaded: its start (about a second, even with
     # cached machine code) is left out, and the fused level pass is used from 2**18 cells.
-    ibtree.kernels.compiled()
+    ibtree.core.kernels.KERNELS.compiled()
 
     occupancy = smooth_occupancy(side)
     joint_bytes = 2 * occupancy.size * 8
@@ -88,10 +88,16 @@ def measure(side: int, repeats: int) -> dict:
     floor, solve = statistics.median(floor_times), statistics.median(solve_times)
     log_floor = statistics.median(log_times)
     return {
-        "side": side, "floor_s": floor, "solve_s": solve, "ratio": solve / floor,
-        "log_floor_s": log_floor, "log_ratio": solve / log_floor,
-        "extra_rss_x": (solve_rss - base_rss) / joint_bytes, "joint_mib": joint_bytes / 2**20,
-        "n_leaves": result[0], "I_TY/I_XY": result[1] / result[2],
+        "side": side,
+        "floor_s": floor,
+        "solve_s": solve,
+        "ratio": solve / floor,
+        "log_floor_s": log_floor,
+        "log_ratio": solve / log_floor,
+        "extra_rss_x": (solve_rss - base_rss) / joint_bytes,
+        "joint_mib": joint_bytes / 2**20,
+        "n_leaves": result[0],
+        "I_TY/I_XY": result[1] / result[2],
     }
 
 
@@ -104,18 +110,24 @@ def main() -> None:
     if args.child:
         print(json.dumps(measure(args.child, args.repeats)))
         return
-    print(f"{'cells':>11} {'p(x,y)':>9} {'xlogy floor':>12} {'solve':>9} {'ratio':>6} "
-          f"{'np.log floor':>13} {'ratio':>6} {'extra RSS':>10} {'leaves':>9}  (medians of {args.repeats})")
+    print(
+        f"{'cells':>11} {'p(x,y)':>9} {'xlogy floor':>12} {'solve':>9} {'ratio':>6} "
+        f"{'np.log floor':>13} {'ratio':>6} {'extra RSS':>10} {'leaves':>9}  (medians of {args.repeats})"
+    )
     for side in (int(s) for s in args.sizes.split(",")):
         output = subprocess.run(
             [sys.executable, __file__, "--child", str(side), "--repeats", str(args.repeats)],
-            capture_output=True, text=True, check=True,
+            capture_output=True,
+            text=True,
+            check=True,
         ).stdout
         row = json.loads(output)
-        print(f"{side:>5}x{side:<5} {row['joint_mib']:>6.0f}MiB {row['floor_s']:>11.3f}s "
-              f"{row['solve_s']:>8.3f}s {row['ratio']:>6.2f} {row['log_floor_s']:>12.3f}s "
-              f"{row['log_ratio']:>6.2f} {row['extra_rss_x']:>9.2f}x "
-              f"{row['n_leaves']:>9}")
+        print(
+            f"{side:>5}x{side:<5} {row['joint_mib']:>6.0f}MiB {row['floor_s']:>11.3f}s "
+            f"{row['solve_s']:>8.3f}s {row['ratio']:>6.2f} {row['log_floor_s']:>12.3f}s "
+            f"{row['log_ratio']:>6.2f} {row['extra_rss_x']:>9.2f}x "
+            f"{row['n_leaves']:>9}"
+        )
 
 
 if __name__ == "__main__":

@@ -38,8 +38,14 @@ DEFAULT_MAPS = [
     ROOT.parent / "shared" / "data" / "ros" / "f1tenth_spa.yaml",
 ]
 CHROMIUM_ARGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
 ]
 
 BUILD = r"""
@@ -110,13 +116,17 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as profile, sync_playwright() as playwright:
         context = playwright.chromium.launch_persistent_context(
-            profile, executable_path=chromium, headless=True, args=CHROMIUM_ARGS,
+            profile,
+            executable_path=chromium,
+            headless=True,
+            args=CHROMIUM_ARGS,
             viewport={"width": 1280, "height": 820},
         )
         for source in maps:
             page_path = work / (source.stem + ".html")
-            built = subprocess.run([sys.executable, "-c", BUILD, str(source), str(page_path)],
-                                   capture_output=True, text=True, check=True)
+            built = subprocess.run(
+                [sys.executable, "-c", BUILD, str(source), str(page_path)], capture_output=True, text=True, check=True
+            )
             build = json.loads(built.stdout.strip().splitlines()[-1])
             size = page_path.stat().st_size
             floor = floor_page(work / (source.stem + ".floor.html"), size)
@@ -136,10 +146,16 @@ def main() -> None:
             heap = page.evaluate("performance.memory ? performance.memory.usedJSHeapSize / 2**20 : null")
             page.close()
             row = {
-                "map": source.name, "cells": f"{shape[0]}x{shape[1]}", "breakpoints": state["n_breakpoints"],
-                "file_mib": size / 2**20, "build_s": build["seconds"], "build_rss_mib": build["rss_mib"],
-                "load_s": statistics.median(loads), "load_floor_s": statistics.median(floors),
-                "redraw_ms": statistics.median(redraws), "blit_ms": statistics.median(blits),
+                "map": source.name,
+                "cells": f"{shape[0]}x{shape[1]}",
+                "breakpoints": state["n_breakpoints"],
+                "file_mib": size / 2**20,
+                "build_s": build["seconds"],
+                "build_rss_mib": build["rss_mib"],
+                "load_s": statistics.median(loads),
+                "load_floor_s": statistics.median(floors),
+                "redraw_ms": statistics.median(redraws),
+                "blit_ms": statistics.median(blits),
                 "js_heap_mib": heap,
             }
             rows.append(row)
@@ -149,8 +165,10 @@ def main() -> None:
     print("| map | cells | breakpoints (Q-tree) | file | load | load / same-size page | redraw | redraw / blit |")
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['map']} | {r['cells']} | {r['breakpoints']} | {r['file_mib']:.1f} MiB | {r['load_s']:.2f} s | "
-              f"{r['load_s'] / r['load_floor_s']:.1f} | {r['redraw_ms']:.0f} ms | {r['redraw_ms'] / r['blit_ms']:.1f} |")
+        print(
+            f"| {r['map']} | {r['cells']} | {r['breakpoints']} | {r['file_mib']:.1f} MiB | {r['load_s']:.2f} s | "
+            f"{r['load_s'] / r['load_floor_s']:.1f} | {r['redraw_ms']:.0f} ms | {r['redraw_ms'] / r['blit_ms']:.1f} |"
+        )
 
 
 if __name__ == "__main__":

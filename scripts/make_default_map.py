@@ -1,7 +1,7 @@
-"""Build ``src/ibtree/data/default_map.npy``, the 128 x 128 environment of ``ibtree demo``.
+"""Build ``src/ibtree/report/data/default_map.npy``, the 128 x 128 environment of ``ibtree demo``.
 
 Source: ``shared/data/ros/aws_small_house.pgm`` (AWS RoboMaker Small House, MIT-0; see
-``src/ibtree/data/README.md``), a 500 x 500 ROS map_server image at 0.05 m per pixel.
+``src/ibtree/report/data/README.md``), a 500 x 500 ROS map_server image at 0.05 m per pixel.
 
 Construction (re-run with ``python scripts/make_default_map.py [PGM]``):
 
@@ -29,7 +29,7 @@ from PIL import Image
 
 ROOT = Path(__file__).resolve().parents[1]
 SOURCE = ROOT.parent / "shared" / "data" / "ros" / "aws_small_house.pgm"
-TARGET = ROOT / "src" / "ibtree" / "data" / "default_map.npy"
+TARGET = ROOT / "src" / "ibtree" / "report" / "data" / "default_map.npy"
 
 OCCUPIED_THRESH = 0.65
 FREE_THRESH = 0.196

@@ -11,7 +11,10 @@ from datafiles import data_path  # noqa: E402
 
 # Deterministic, bounded property runs: CI must be reproducible and quick.
 settings.register_profile(
-    "ibtree", max_examples=150, deadline=None, derandomize=True,
+    "ibtree",
+    max_examples=150,
+    deadline=None,
+    derandomize=True,
     suppress_health_check=[HealthCheck.too_slow],
 )
 settings.load_profile("ibtree")

@@ -11,33 +11,39 @@ are in bits.
 4
 """
 
-from .abstraction import Abstraction
-from .budget import BudgetResult, best_tree
-from .chunked import ChunkedSolution, solve_chunked
+from .core.abstraction import Abstraction
+from .core.budget import BudgetResult, best_tree
+from .core.levels import Levels, compute_levels
+from .core.path import BetaPath, beta_path
+from .core.problem import Problem, gaussian_prior, uniform_prior
+from .core.search import greedy_search, q_tree_search
 from .errors import InputError
-from .frame import Frame
-from .levels import Levels, compute_levels
-from .path import BetaPath, beta_path
-from .problem import Problem, gaussian_prior, uniform_prior
-from .search import greedy_search, q_tree_search
-from .storage import load
-from .sweep import Sweep, default_map, log_beta_grid, sweep_betas, write_sweep_csv
-
-# Planning on an abstraction (issue 8).
-from .plan import GridGraph, Planner, PlanResult, plan, traversable_cells
-from .scenarios import ScenarioSet, read_scenarios
+from .export.abstraction_format import load, save
+from .export.image import render_image
+from .export.path_format import load_path
+from .io.frame import Frame
+from .io.scenarios import ScenarioSet, read_scenarios
+from .planning.grid import GridGraph, traversable_cells
+from .planning.planner import Planner, PlanResult, plan
+from .report.demo import default_map
+from .report.sweep import Sweep, log_beta_grid, sweep_betas, write_sweep_csv
+from .scale.solve import ChunkedSolution, solve_chunked
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Abstraction",
     "BetaPath",
-    "Frame",
     "BudgetResult",
     "ChunkedSolution",
+    "Frame",
+    "GridGraph",
     "InputError",
     "Levels",
+    "PlanResult",
+    "Planner",
     "Problem",
+    "ScenarioSet",
     "Sweep",
     "beta_path",
     "best_tree",
@@ -46,18 +52,16 @@ __all__ = [
     "gaussian_prior",
     "greedy_search",
     "load",
+    "load_path",
     "log_beta_grid",
+    "plan",
     "q_tree_search",
+    "read_scenarios",
+    "render_image",
+    "save",
     "solve_chunked",
     "sweep_betas",
+    "traversable_cells",
     "uniform_prior",
     "write_sweep_csv",
-    # planning (issue 8)
-    "GridGraph",
-    "PlanResult",
-    "Planner",
-    "ScenarioSet",
-    "plan",
-    "read_scenarios",
-    "traversable_cells",
 ]

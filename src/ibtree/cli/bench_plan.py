@@ -1,4 +1,4 @@
-"""``ibtree bench-plan`` (issue 8): MovingAI scenarios planned at every budget, cost and time
+"""``ibtree bench-plan``: MovingAI scenarios planned at every budget, cost and time
 against full resolution, with its CSV, figures, report and summary table."""
 
 from __future__ import annotations
@@ -8,12 +8,13 @@ from pathlib import Path
 
 import click
 
-from ..budget import best_tree
+from ..core.budget import best_tree
+from ..core.levels import compute_levels
+from ..core.problem import Problem
+from ..core.search import ALGORITHMS
 from ..errors import InputError
-from ..io import read_map
-from ..levels import compute_levels
-from ..render import format_beta
-from ..sweep import ALGORITHMS
+from ..io.read import read_map
+from ..report.figures import format_beta
 from .options import RISK_HELP, THRESHOLD_HELP, parse_beta_list, parse_fraction, parse_risk_weight
 
 
@@ -34,20 +35,36 @@ def parse_int_list(text: str, option: str) -> tuple[int, ...]:
 
 @click.command("bench-plan")
 @click.argument("scen_path", metavar="SCEN")
-@click.option("--map", "map_path", metavar="MAP", default=None,
-              help="The map (default: the basename the .scen lines give, beside the .scen).")
+@click.option(
+    "--map",
+    "map_path",
+    metavar="MAP",
+    default=None,
+    help="The map (default: the basename the .scen lines give, beside the .scen).",
+)
 @click.option("--betas", "betas_text", metavar="B,B,...", default=None, help="Budgets as betas (inf allowed).")
-@click.option("--max-leaves", "max_leaves_text", metavar="K,K,...", default=None,
-              help="Budgets as leaf counts (the exact best tree within each).")
+@click.option(
+    "--max-leaves",
+    "max_leaves_text",
+    metavar="K,K,...",
+    default=None,
+    help="Budgets as leaf counts (the exact best tree within each).",
+)
 @click.option("--limit", "limit", type=click.IntRange(min=1), default=None, help="Only the first N scenarios.")
 @click.option("--algorithm", type=click.Choice(sorted(ALGORITHMS)), default="qtree", show_default=True)
 @click.option("--threshold", "threshold_text", metavar="P", default="0.5", show_default=True, help=THRESHOLD_HELP)
 @click.option("--risk-weight", "risk_text", metavar="W", default="0", show_default=True, help=RISK_HELP)
-@click.option("--repeats", type=click.IntRange(min=1), default=1, show_default=True,
-              help="Every timing is the median of this many interleaved runs.")
+@click.option(
+    "--repeats",
+    type=click.IntRange(min=1),
+    default=1,
+    show_default=True,
+    help="Every timing is the median of this many interleaved runs.",
+)
 @click.option("--out", "out_dir", metavar="DIR", required=True, help="Output folder (created if missing).")
-def bench_plan_command(scen_path, map_path, betas_text, max_leaves_text, limit, algorithm, threshold_text, risk_text,
-                       repeats, out_dir) -> None:
+def bench_plan_command(
+    scen_path, map_path, betas_text, max_leaves_text, limit, algorithm, threshold_text, risk_text, repeats, out_dir
+) -> None:
     """Run the MovingAI scenarios of SCEN at every budget: cost and time against full resolution.
 
     Writes DIR/plan.csv (one row per scenario and budget), cost_ratio.png, time_ratio.png and
@@ -59,9 +76,9 @@ def bench_plan_command(scen_path, map_path, betas_text, max_leaves_text, limit, 
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from ..plan import GridGraph, traversable_cells
-    from ..plan_bench import Budget, bench_plan, bench_summary, write_bench_outputs
-    from ..scenarios import read_scenarios
+    from ..io.scenarios import read_scenarios
+    from ..planning.grid import GridGraph, traversable_cells
+    from ..report.plan_bench import Budget, bench_plan, bench_summary, write_bench_outputs
 
     threshold = parse_fraction(threshold_text, "--threshold")
     risk_weight = parse_risk_weight(risk_text)
@@ -84,7 +101,7 @@ def bench_plan_command(scen_path, map_path, betas_text, max_leaves_text, limit, 
                 grid.check_cell(cell, what)
             except InputError as error:
                 raise InputError(f"{scenarios.path}: line {scenarios.line[index]}: {error}") from None
-    problem = data.to_problem()
+    problem = Problem.from_map(data)
     budgets = []
     levels = compute_levels(problem) if leaf_budgets else None  # once, for every leaf budget
     for count in leaf_budgets:
@@ -94,13 +111,22 @@ def bench_plan_command(scen_path, map_path, betas_text, max_leaves_text, limit, 
     columns = (TextColumn("{task.description:<20}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     with Progress(*columns, console=Console(stderr=True)) as progress:
         task = progress.add_task("plan scenarios", total=len(scenarios) * len(budgets))
-        rows = bench_plan(scenarios, grid, budgets, threshold=threshold, risk_weight=risk_weight, repeats=repeats,
-                          on_step=lambda: progress.advance(task))
+        rows = bench_plan(
+            scenarios,
+            grid,
+            budgets,
+            threshold=threshold,
+            risk_weight=risk_weight,
+            repeats=repeats,
+            on_step=lambda: progress.advance(task),
+        )
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
-    intro = (f"{len(scenarios)} scenarios of {scenarios.path.name} on {map_file.name} "
-             f"({data.shape[0]} x {data.shape[1]} cells), {algorithm} abstractions, leaf threshold {threshold:g}, "
-             f"risk weight {risk_weight:g}, {repeats} repeat(s) per timing.")
+    intro = (
+        f"{len(scenarios)} scenarios of {scenarios.path.name} on {map_file.name} "
+        f"({data.shape[0]} x {data.shape[1]} cells), {algorithm} abstractions, leaf threshold {threshold:g}, "
+        f"risk weight {risk_weight:g}, {repeats} repeat(s) per timing."
+    )
     try:
         written = write_bench_outputs(out, rows, title=f"ibtree bench-plan: {map_file.name}", intro=intro)
     except BaseException:
@@ -119,6 +145,13 @@ def _print_plan_summary(summary) -> None:
     for header in ("budget", "leaves", "found", "cost median", "cost p95", "time median", "time vs whole region"):
         table.add_column(header, justify="left" if header == "budget" else "right")
     for s in summary:
-        table.add_row(s["budget"], str(s["n_leaves"]), f"{s['found']}/{s['scenarios']}", f"{s['cost_median']:.4f}",
-                      f"{s['cost_p95']:.4f}", f"{s['time_median']:.3f}", f"{s['time_all_median']:.3f}")
+        table.add_row(
+            s["budget"],
+            str(s["n_leaves"]),
+            f"{s['found']}/{s['scenarios']}",
+            f"{s['cost_median']:.4f}",
+            f"{s['cost_p95']:.4f}",
+            f"{s['time_median']:.3f}",
+            f"{s['time_all_median']:.3f}",
+        )
     Console(width=max(100, Console().width)).print(table)

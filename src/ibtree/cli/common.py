@@ -10,13 +10,16 @@ from pathlib import Path
 import click
 
 from ..errors import InputError
-from ..render import STYLES, format_beta, report_file_count, report_run, summary_records, write_report
+from ..report.figures import STYLES, format_beta
+from ..report.page import report_file_count, write_report
+from ..report.runs import report_run, summary_records
 
 
 def summary_lines(tree) -> list[str]:
     """Human-readable summary of an abstraction (one fact per line)."""
     chooser = (
-        "best tree within a budget (no beta)" if tree.algorithm == "budget"
+        "best tree within a budget (no beta)"
+        if tree.algorithm == "budget"
         else f"algorithm {tree.algorithm}, beta {format_beta(tree.beta)}"
     )
     return [
@@ -30,7 +33,7 @@ def summary_lines(tree) -> list[str]:
 
 
 def sweep_report(out_dir, specs, betas, *, map_rgb, title, intro, viewers=()) -> None:
-    """Run :func:`~ibtree.render.report_run` on every spec (its keyword arguments) with a
+    """Run :func:`~ibtree.report.figures.report_run` on every spec (its keyword arguments) with a
     progress bar on stderr, write the report, print the summary."""
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
@@ -49,8 +52,15 @@ def sweep_report(out_dir, specs, betas, *, map_rgb, title, intro, viewers=()) ->
         created = not out.exists()
         out.mkdir(parents=True, exist_ok=True)
         try:
-            written = write_report(out, runs, map_rgb=map_rgb, title=title, intro=intro,
-                                   on_file=lambda _name: progress.advance(task), viewers=viewers)
+            written = write_report(
+                out,
+                runs,
+                map_rgb=map_rgb,
+                title=title,
+                intro=intro,
+                on_file=lambda _name: progress.advance(task),
+                viewers=viewers,
+            )
         except BaseException:
             if created and not any(out.iterdir()):
                 out.rmdir()
@@ -66,16 +76,20 @@ def _print_summary(records) -> None:
 
     table = Table(title="Greedy and Q-tree search at the rendered betas (bits)")
     for header in ("prior", "algorithm", "beta", "leaves", "|T|/|X|", "I(T;Y)/I(X;Y)", "I(T;X)/H(X)", "L"):
-        table.add_column(header, justify="left" if header in ("prior", "algorithm") else "right",
-                         overflow="fold")
+        table.add_column(header, justify="left" if header in ("prior", "algorithm") else "right", overflow="fold")
     previous = None
     for record in sorted(records, key=lambda r: (r["prior"] != "uniform", r["prior"], r["beta"], r["algorithm"])):
         if previous is not None and record["prior"] != previous:
             table.add_section()
         previous = record["prior"]
         table.add_row(
-            record["prior"], STYLES[record["algorithm"]]["label"], format_beta(record["beta"]),
-            str(record["n_leaves"]), f"{record['leaf_ratio']:.4f}", f"{record['relevant_ratio']:.4f}",
-            f"{record['compression_ratio']:.4f}", f"{record['lagrangian']:.5f}",
+            record["prior"],
+            STYLES[record["algorithm"]]["label"],
+            format_beta(record["beta"]),
+            str(record["n_leaves"]),
+            f"{record['leaf_ratio']:.4f}",
+            f"{record['relevant_ratio']:.4f}",
+            f"{record['compression_ratio']:.4f}",
+            f"{record['lagrangian']:.5f}",
         )
     Console(width=max(100, Console().width)).print(table)

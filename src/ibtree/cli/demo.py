@@ -1,12 +1,11 @@
 """``ibtree demo``: the paper's numerical example (section 5) on the shipped map, three priors,
-with a viewer page per prior. The runs and the report's texts are :mod:`ibtree.demo`'s."""
+with a viewer page per prior. The runs and the report's texts are :mod:`ibtree.report.demo`'s."""
 
 from __future__ import annotations
 
 import click
 
-from ..demo import DEMO_TITLE, demo_intro, demo_map_image, demo_specs, demo_viewers
-from ..sweep import default_map, paper_beta_grid
+from ..report.demo import DEMO_TITLE, default_map, demo_intro, demo_map_image, demo_specs, demo_viewers, paper_beta_grid
 from .common import sweep_report
 
 
@@ -24,5 +23,12 @@ def demo(out_dir) -> None:
     occupancy = default_map()
     specs = demo_specs(occupancy)
     betas = paper_beta_grid()
-    sweep_report(out_dir, specs, betas, map_rgb=demo_map_image(occupancy), title=DEMO_TITLE,
-                 intro=demo_intro(betas.size), viewers=demo_viewers(specs))
+    sweep_report(
+        out_dir,
+        specs,
+        betas,
+        map_rgb=demo_map_image(occupancy),
+        title=DEMO_TITLE,
+        intro=demo_intro(betas.size),
+        viewers=demo_viewers(specs),
+    )

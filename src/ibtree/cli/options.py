@@ -14,11 +14,12 @@ from pathlib import Path
 import click
 import numpy as np
 
+from ..core.problem import Problem, gaussian_prior
+from ..core.search import validate_beta
 from ..errors import InputError
-from ..io import UNKNOWN_POLICIES, MapData, read_array, read_map
-from ..problem import gaussian_prior
-from ..search import validate_beta
-
+from ..io.arrays import read_array
+from ..io.mapdata import UNKNOWN_POLICIES, MapData
+from ..io.read import read_map
 
 #: Spellings of infinity that float() accepts; any other text that gives inf overflowed.
 _INFINITY_WORDS = ("inf", "infinity")
@@ -100,8 +101,9 @@ def parse_max_bits(text: str, option: str = "--max-bits") -> float:
 SOLVE_TARGETS = ("beta", "max_leaves", "max_bits", "beta_for_leaves", "beta_for_bits")
 
 
-def parse_solve_target(beta_text, max_leaves_text, max_bits_text, beta_for_leaves_text=None,
-                       beta_for_bits_text=None) -> tuple[str, float]:
+def parse_solve_target(
+    beta_text, max_leaves_text, max_bits_text, beta_for_leaves_text=None, beta_for_bits_text=None
+) -> tuple[str, float]:
     """Exactly one of ``--beta``, ``--max-leaves``, ``--max-bits``, ``--beta-for-leaves``,
     ``--beta-for-bits``: ``(option, value)``.
 
@@ -159,20 +161,22 @@ def parse_prior(text: str | None, shape: tuple[int, ...]) -> np.ndarray | None:
                 raise
             raise InputError(f"--prior: numbers expected in {text!r}") from None
         if len(mean) != len(shape):
-            raise InputError(
-                f"--prior: the mean has {len(mean)} coordinates but the map has {len(shape)} dimensions"
-            )
+            raise InputError(f"--prior: the mean has {len(mean)} coordinates but the map has {len(shape)} dimensions")
         if not (math.isfinite(variance) and variance > 0):
             raise InputError(f"--prior: the variance must be a finite number > 0, got {parts[2]!r}")
         if truncate is not None and not (math.isfinite(truncate) and truncate > 0):
-            raise InputError(f"--prior: the truncation must be a finite number > 0 of standard deviations, got {parts[3]!r}")
+            raise InputError(
+                f"--prior: the truncation must be a finite number > 0 of standard deviations, got {parts[3]!r}"
+            )
         try:
             return gaussian_prior(shape, mean, variance, truncate=truncate)
         except InputError as error:
             raise InputError(f"--prior {text}: {error}") from None
     path = Path(text)
     if path.suffix.lower() != ".npy":
-        raise InputError(f"--prior: expected 'uniform', 'gaussian:M0,M1[,M2]:VAR[:SIGMAS]' or a .npy file, got {text!r}")
+        raise InputError(
+            f"--prior: expected 'uniform', 'gaussian:M0,M1[,M2]:VAR[:SIGMAS]' or a .npy file, got {text!r}"
+        )
     try:
         prior = read_array(path)
     except InputError as error:
@@ -194,12 +198,10 @@ def load_problem(map_path: str, prior_text: str | None, *, unknown: str = "ignor
 def build_problem(data: MapData, prior_text: str | None):
     """The Problem of a map read already, with the ``--prior`` option applied."""
     prior = parse_prior(prior_text, data.shape)
-    return data.to_problem(prior)
+    return Problem.from_map(data, prior)
 
 
-UNKNOWN_HELP = (
-    "Unknown cells (ROS, OctoMap): 'ignore' gives them p(x) = 0, 'uncertain' p(y=1|x) = 0.5."
-)
+UNKNOWN_HELP = "Unknown cells (ROS, OctoMap): 'ignore' gives them p(x) = 0, 'uncertain' p(y=1|x) = 0.5."
 DEPTH_HELP = "OctoMap only: tree depth to densify at (16 = finest; cells 2**(16-D) * resolution)."
 
 
@@ -211,8 +213,12 @@ def map_read_options(command):
     """
     command = click.option("--depth", "depth", type=int, metavar="D", default=None, help=DEPTH_HELP)(command)
     command = click.option(
-        "--unknown", "unknown", type=click.Choice(UNKNOWN_POLICIES), default="ignore",
-        show_default=True, help=UNKNOWN_HELP,
+        "--unknown",
+        "unknown",
+        type=click.Choice(UNKNOWN_POLICIES),
+        default="ignore",
+        show_default=True,
+        help=UNKNOWN_HELP,
     )(command)
     return command
 

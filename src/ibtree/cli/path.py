@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import click
 
-from ..export import StagedOutputs, path_document
-from ..path import beta_path
-from ..sweep import ALGORITHMS
+from ..core.path import beta_path
+from ..core.search import ALGORITHMS
+from ..export.path_format import path_document
+from ..export.staging import StagedOutputs
 from .options import PRIOR_HELP, load_problem, map_read_options
 
 
@@ -16,7 +17,10 @@ from .options import PRIOR_HELP, load_problem, map_read_options
 @click.option("--algorithm", type=click.Choice(sorted(ALGORITHMS)), default="qtree", show_default=True)
 @click.option("--prior", "prior_text", metavar="PRIOR", default=None, help=PRIOR_HELP)
 @click.option(
-    "--json", "json_path", metavar="OUT.json", required=True,
+    "--json",
+    "json_path",
+    metavar="OUT.json",
+    required=True,
     help="Write the critical beta of every node and every breakpoint as JSON.",
 )
 @map_read_options
@@ -32,9 +36,7 @@ def path_command(map_path, algorithm, prior_text, json_path, unknown, depth) -> 
     with StagedOutputs() as staged:
         staged.write_json(json_path, path_document(path))
     table = path.breakpoints
-    click.echo(
-        f"grid {'x'.join(map(str, problem.shape))} (depth {problem.depth}), algorithm {algorithm}"
-    )
+    click.echo(f"grid {'x'.join(map(str, problem.shape))} (depth {problem.depth}), algorithm {algorithm}")
     if len(table):
         click.echo(
             f"breakpoints {len(table)}, beta {table.beta[0]:.6g} to {table.beta[-1]:.6g}; "

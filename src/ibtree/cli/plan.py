@@ -1,16 +1,19 @@
-"""``ibtree plan`` (issue 8): a path on an abstraction of a map, refined on the full grid; its
+"""``ibtree plan``: a path on an abstraction of a map, refined on the full grid; its
 ``ibtree.plan/1`` JSON and its picture."""
 
 from __future__ import annotations
 
 import click
 
-from ..budget import best_tree
+from ..core.budget import best_tree
+from ..core.problem import Problem
+from ..core.search import ALGORITHMS
 from ..errors import InputError
-from ..export import StagedOutputs, plan_document
-from ..io import read_map
-from ..render import format_beta, plan_image
-from ..sweep import ALGORITHMS
+from ..export.plan_format import plan_document
+from ..export.staging import StagedOutputs
+from ..io.read import read_map
+from ..report.figures import format_beta
+from ..report.pictures import plan_image
 from .options import RISK_HELP, THRESHOLD_HELP, parse_beta, parse_fraction, parse_max_leaves, parse_risk_weight
 
 
@@ -45,18 +48,44 @@ UNKNOWN_TRAVERSABLE_HELP = "Let the agent cross unknown cells (ROS unknown pixel
 @click.option("--start", "start_text", metavar="R,C", required=True, help="Start cell (row, column).")
 @click.option("--goal", "goal_text", metavar="R,C", required=True, help="Goal cell (row, column).")
 @click.option("--beta", "beta_text", metavar="B", default=None, help="Trade-off beta > 0, or 'inf' (full resolution).")
-@click.option("--max-leaves", "max_leaves_text", metavar="K", default=None,
-              help="Instead of --beta: the exact best tree (most I(T;Y)) with at most K leaves.")
-@click.option("--algorithm", type=click.Choice(sorted(ALGORITHMS)), default="qtree", show_default=True,
-              help="The search for --beta (--max-leaves trees are exact).")
+@click.option(
+    "--max-leaves",
+    "max_leaves_text",
+    metavar="K",
+    default=None,
+    help="Instead of --beta: the exact best tree (most I(T;Y)) with at most K leaves.",
+)
+@click.option(
+    "--algorithm",
+    type=click.Choice(sorted(ALGORITHMS)),
+    default="qtree",
+    show_default=True,
+    help="The search for --beta (--max-leaves trees are exact).",
+)
 @click.option("--threshold", "threshold_text", metavar="P", default="0.5", show_default=True, help=THRESHOLD_HELP)
 @click.option("--risk-weight", "risk_text", metavar="W", default="0", show_default=True, help=RISK_HELP)
 @click.option("--unknown-traversable", is_flag=True, help=UNKNOWN_TRAVERSABLE_HELP)
 @click.option("--json", "json_path", metavar="OUT.json", default=None, help="Write the plan as ibtree.plan/1 JSON.")
-@click.option("--png", "png_path", metavar="OUT.png", default=None,
-              help="Draw the abstraction with the abstract path and the refined path.")
-def plan_command(map_path, start_text, goal_text, beta_text, max_leaves_text, algorithm, threshold_text, risk_text,
-                 unknown_traversable, json_path, png_path) -> None:
+@click.option(
+    "--png",
+    "png_path",
+    metavar="OUT.png",
+    default=None,
+    help="Draw the abstraction with the abstract path and the refined path.",
+)
+def plan_command(
+    map_path,
+    start_text,
+    goal_text,
+    beta_text,
+    max_leaves_text,
+    algorithm,
+    threshold_text,
+    risk_text,
+    unknown_traversable,
+    json_path,
+    png_path,
+) -> None:
     """Plan a path on an abstraction of MAP from --start to --goal, refined on the full grid.
 
     Searches the leaf graph of the abstraction for --beta (or of the exact best tree with at
@@ -66,7 +95,8 @@ def plan_command(map_path, start_text, goal_text, beta_text, max_leaves_text, al
     (MovingAI). At --beta inf the path is a shortest one of the full grid. An unreachable goal gives found: false and
     exit status 0.
     """
-    from ..plan import GridGraph, Planner, traversable_cells
+    from ..planning.grid import GridGraph, traversable_cells
+    from ..planning.planner import Planner
 
     start, goal = parse_cell(start_text, "--start"), parse_cell(goal_text, "--goal")
     if (beta_text is None) == (max_leaves_text is None):
@@ -79,7 +109,7 @@ def plan_command(map_path, start_text, goal_text, beta_text, max_leaves_text, al
     grid = GridGraph(traversable_cells(data, unknown_traversable=unknown_traversable))
     grid.check_cell(start, "--start")
     grid.check_cell(goal, "--goal")
-    tree = _plan_abstraction(data.to_problem(), algorithm, beta, max_leaves)
+    tree = _plan_abstraction(Problem.from_map(data), algorithm, beta, max_leaves)
     result = Planner(tree, grid, threshold=threshold, risk_weight=risk_weight).plan(start, goal)
     with StagedOutputs() as staged:
         if json_path:

@@ -11,14 +11,18 @@ from pathlib import Path
 import click
 import numpy as np
 
-from ..budget import best_tree
+from ..core.budget import best_tree
+from ..core.levels import compute_levels
+from ..core.path import beta_path
+from ..core.search import ALGORITHMS
 from ..errors import InputError
-from ..export import IMAGE_FORMATS, StagedOutputs, geojson_document, write_abstraction, write_ros_map
-from ..io import read_map
-from ..levels import compute_levels
-from ..path import beta_path
-from ..render import image_scale
-from ..sweep import ALGORITHMS
+from ..export.abstraction_format import write_abstraction
+from ..export.geojson import geojson_document
+from ..export.image import render_indexed
+from ..export.rosmap import write_ros_map
+from ..export.staging import IMAGE_FORMATS, StagedOutputs
+from ..io.read import read_map
+from ..report.pictures import image_scale
 from .common import summary_lines
 from .options import PRIOR_HELP, build_problem, map_read_options, parse_positive_integer, parse_solve_target
 from .solve_chunked import chunked_options, chunked_requested, solve_chunked_command
@@ -95,7 +99,7 @@ def check_image_target(path: str) -> str:
 
 def parse_scale(text: str | None, shape: tuple[int, ...]) -> int:
     """``--scale N`` (pixels per cell, an integer >= 1) or, when omitted, the default that
-    makes the image's long side at least 1024 pixels (:func:`~ibtree.render.image_scale`).
+    makes the image's long side at least 1024 pixels (:func:`~ibtree.report.figures.image_scale`).
 
     >>> parse_scale(None, (257, 256)), parse_scale("2", (257, 256))
     (4, 2)
@@ -118,7 +122,7 @@ MAX_IMAGE_PIXELS = 1 << 28
 
 def solve_target(problem, algorithm: str, target: tuple[str, float], *, exact: bool = False):
     """The tree for ``--beta`` (direct search), a hard budget (:func:`~ibtree.best_tree`, a
-    :class:`~ibtree.budget.BudgetResult`) or the beta-path's largest beta within a budget."""
+    :class:`~ibtree.core.budget.BudgetResult`) or the beta-path's largest beta within a budget."""
     name, value = target
     if name == "beta":
         return ALGORITHMS[algorithm](problem, value)
@@ -136,58 +140,98 @@ def budget_lines(result) -> list[str]:
         return [f"budget  at most {int(result.limit)} leaves: optimal (exact dynamic program)"]
     how = "HiGHS MILP" if result.method == "milp" else "Lagrangian bound of the beta-path hull"
     verdict = "optimal" if result.optimal else f"gap {result.gap:.6f} bits"
-    return [
-        f"budget  I(T;X) <= {result.limit:g} bits: upper bound {result.upper_bound:.6f} bits "
-        f"({how}), {verdict}"
-    ]
+    return [f"budget  I(T;X) <= {result.limit:g} bits: upper bound {result.upper_bound:.6f} bits ({how}), {verdict}"]
 
 
 @click.command()
 @click.argument("map_path", metavar="MAP")
 @click.option("--beta", "beta_text", metavar="B", default=None, help="Trade-off beta > 0, or 'inf'.")
 @click.option(
-    "--max-leaves", "max_leaves_text", metavar="K", default=None,
+    "--max-leaves",
+    "max_leaves_text",
+    metavar="K",
+    default=None,
     help="Instead of --beta: the tree with the most I(T;Y) among those with at most K leaves (exact).",
 )
 @click.option(
-    "--max-bits", "max_bits_text", metavar="R", default=None,
+    "--max-bits",
+    "max_bits_text",
+    metavar="R",
+    default=None,
     help="Instead of --beta: a tree with I(T;X) <= R bits, with an upper bound on the best I(T;Y) and the gap.",
 )
 @click.option("--exact", is_flag=True, help="With --max-bits: solve exactly with HiGHS (small maps).")
 @click.option(
-    "--beta-for-leaves", "beta_for_leaves_text", metavar="K", default=None,
+    "--beta-for-leaves",
+    "beta_for_leaves_text",
+    metavar="K",
+    default=None,
     help="Instead of --beta: the beta-path tree of the largest beta with at most K leaves.",
 )
 @click.option(
-    "--beta-for-bits", "beta_for_bits_text", metavar="R", default=None,
+    "--beta-for-bits",
+    "beta_for_bits_text",
+    metavar="R",
+    default=None,
     help="Instead of --beta: the beta-path tree of the largest beta with I(T;X) <= R bits.",
 )
-@click.option("--algorithm", type=click.Choice(sorted(ALGORITHMS)), default=None,
-              help="Search for --beta and the beta-path options  [default: qtree].")
+@click.option(
+    "--algorithm",
+    type=click.Choice(sorted(ALGORITHMS)),
+    default=None,
+    help="Search for --beta and the beta-path options  [default: qtree].",
+)
 @click.option("--prior", "prior_text", metavar="PRIOR", default=None, help=PRIOR_HELP)
 @click.option("--json", "json_path", metavar="OUT.json", default=None, help="Write the abstraction as JSON.")
 @click.option(
-    "--png", "png_path", metavar="OUT.png", default=None,
+    "--png",
+    "png_path",
+    metavar="OUT.png",
+    default=None,
     help="Render the abstraction as an image; the format follows the extension (.png, .gif, .bmp, .tif, .webp).",
 )
 @click.option(
-    "--scale", "scale_text", metavar="N", default=None,
+    "--scale",
+    "scale_text",
+    metavar="N",
+    default=None,
     help="Pixels per cell edge for --png (default: the long side at least 1024 pixels).",
 )
 @click.option(
-    "--geojson", "geojson_path", metavar="OUT.geojson", default=None,
+    "--geojson",
+    "geojson_path",
+    metavar="OUT.geojson",
+    default=None,
     help="Write the leaves as GeoJSON polygons in map-frame coordinates (2-D maps).",
 )
 @click.option(
-    "--ros-map", "ros_map_path", metavar="OUT.yaml", default=None,
+    "--ros-map",
+    "ros_map_path",
+    metavar="OUT.yaml",
+    default=None,
     help="Write the abstraction at full resolution as a map_server map (YAML + PGM beside it, mode raw).",
 )
 @map_read_options
 @click.option("--verbose", is_flag=True, help="Print the time spent reading, solving and writing.")
 @chunked_options
 def solve(
-    map_path, beta_text, max_leaves_text, max_bits_text, exact, beta_for_leaves_text, beta_for_bits_text,
-    algorithm, prior_text, json_path, png_path, scale_text, geojson_path, ros_map_path, unknown, depth, verbose,
+    map_path,
+    beta_text,
+    max_leaves_text,
+    max_bits_text,
+    exact,
+    beta_for_leaves_text,
+    beta_for_bits_text,
+    algorithm,
+    prior_text,
+    json_path,
+    png_path,
+    scale_text,
+    geojson_path,
+    ros_map_path,
+    unknown,
+    depth,
+    verbose,
     **chunked,
 ) -> None:
     """Find the abstraction of MAP for one beta and print a summary.
@@ -204,17 +248,30 @@ def solve(
     a MovingAI .map or an OctoMap .bt. A .zarr store (or a GeoTIFF with --chunk or
     --scheduler) is solved chunk by chunk, out of core (see --chunk, --scheduler, --leaves).
     """
-    # -- out-of-core maps (issue 11b): .zarr, or GeoTIFF with --chunk / --scheduler ----------
+    # -- maps past memory: .zarr, or GeoTIFF with --chunk / --scheduler ----------
     if chunked_requested(map_path, **chunked):
-        for option, given in (("--exact", exact), ("--beta-for-leaves", beta_for_leaves_text),
-                              ("--beta-for-bits", beta_for_bits_text), ("--scale", scale_text)):
+        for option, given in (
+            ("--exact", exact),
+            ("--beta-for-leaves", beta_for_leaves_text),
+            ("--beta-for-bits", beta_for_bits_text),
+            ("--scale", scale_text),
+        ):
             if given:
                 raise InputError(f"{option}: not available for maps solved out of core ({map_path})")
         solve_chunked_command(
-            map_path, beta_text=beta_text, max_leaves_text=max_leaves_text, max_bits_text=max_bits_text,
-            algorithm=algorithm or "qtree", prior_text=prior_text, json_path=json_path, png_path=png_path,
+            map_path,
+            beta_text=beta_text,
+            max_leaves_text=max_leaves_text,
+            max_bits_text=max_bits_text,
+            algorithm=algorithm or "qtree",
+            prior_text=prior_text,
+            json_path=json_path,
+            png_path=png_path,
             other_outputs={"--geojson": geojson_path, "--ros-map": ros_map_path},
-            unknown=unknown, depth=depth, verbose=verbose, **chunked,
+            unknown=unknown,
+            depth=depth,
+            verbose=verbose,
+            **chunked,
         )
         return
     # -- end of the out-of-core block ------------------------------------------------------------
@@ -223,7 +280,9 @@ def solve(
     if exact and target[0] != "max_bits":
         raise InputError("--exact: only with --max-bits")
     if algorithm is not None and target[0] in ("max_leaves", "max_bits"):
-        raise InputError(f"--algorithm: not with --{target[0].replace('_', '-')} (the best tree is searched over all pruned trees)")
+        raise InputError(
+            f"--algorithm: not with --{target[0].replace('_', '-')} (the best tree is searched over all pruned trees)"
+        )
     algorithm = algorithm or "qtree"
     start = time.perf_counter()
     data = read_map(map_path, unknown=unknown, depth=depth)
@@ -245,7 +304,7 @@ def solve(
                 extra = {"upper_bound": budget.upper_bound, "gap": budget.gap}
             write_abstraction(staged, json_path, tree, extra_metrics=extra)
         if png_path:
-            staged.write_indexed_image(png_path, *tree.render_indexed(scale=scale), image_format=image_format)
+            staged.write_indexed_image(png_path, *render_indexed(tree, scale=scale), image_format=image_format)
         if geojson_path:
             staged.write_json(geojson_path, geojson_document(tree))
         if ros_map_path:

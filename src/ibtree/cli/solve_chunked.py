@@ -1,4 +1,4 @@
-"""``ibtree solve`` on maps past memory (issue 11b): its options ``--chunk``, ``--scheduler``
+"""``ibtree solve`` on maps past memory: its options ``--chunk``, ``--scheduler``
 and ``--leaves``, the test of whether a solve runs chunked, and the chunked solve itself
 (chunk by chunk, serially or on Dask)."""
 
@@ -10,10 +10,9 @@ from pathlib import Path
 import click
 
 from ..errors import InputError
-from ..export import StagedOutputs
+from ..export.staging import StagedOutputs
 from .common import summary_lines
 from .options import parse_solve_target
-
 
 CHUNK_HELP = (
     "Chunked (out-of-core) solve: chunk side, a power of two (default 2048 in 2-D, 128 in 3-D). "
@@ -60,14 +59,28 @@ def parse_chunk(text: str | None) -> int | None:
 
 
 def solve_chunked_command(
-    map_path, *, beta_text, max_leaves_text, max_bits_text, algorithm, prior_text, json_path, png_path,
-    other_outputs, unknown, depth, verbose, chunk_text, scheduler_text, leaves_path,
+    map_path,
+    *,
+    beta_text,
+    max_leaves_text,
+    max_bits_text,
+    algorithm,
+    prior_text,
+    json_path,
+    png_path,
+    other_outputs,
+    unknown,
+    depth,
+    verbose,
+    chunk_text,
+    scheduler_text,
+    leaves_path,
 ) -> None:
     """``ibtree solve`` on a chunked map: parse, connect, solve, write, print."""
-    from ..chunked import (
-        SCHEDULERS, LeafCollector, PreviewImage, ZarrLeafWriter, chunked_document, connect_scheduler, solve_chunked,
-    )
-    from ..rasters import open_raster
+    from ..io.rasters import open_raster
+    from ..scale.schedule import SCHEDULERS, connect_scheduler
+    from ..scale.sinks import LeafCollector, PreviewImage, ZarrLeafWriter
+    from ..scale.solve import chunked_document, solve_chunked
 
     name, beta = parse_solve_target(beta_text, max_leaves_text, max_bits_text)
     if name != "beta":
@@ -97,8 +110,14 @@ def solve_chunked_command(
     sinks += [sink for sink in (collector, preview) if sink is not None]
     client = connect_scheduler(scheduler_text) if scheduler_text and "://" in scheduler_text else None
     try:
-        solution = solve_chunked(source, beta, algorithm=algorithm, chunk_side=side,
-                                 scheduler=client or scheduler_text, sink=sinks or [LeafCollector()])
+        solution = solve_chunked(
+            source,
+            beta,
+            algorithm=algorithm,
+            chunk_side=side,
+            scheduler=client or scheduler_text,
+            sink=sinks or [LeafCollector()],
+        )
     finally:
         if client is not None:
             client.close()
@@ -112,7 +131,9 @@ def solve_chunked_command(
         click.echo(line)
     click.echo(f"chunks  {solution.n_chunks} of side {solution.chunk_side}, {solution.n_expanded_chunks} expanded")
     if verbose:
-        click.echo(f"time    solve {solve_done - start:.3f} s, write {time.perf_counter() - solve_done:.3f} s", err=True)
+        click.echo(
+            f"time    solve {solve_done - start:.3f} s, write {time.perf_counter() - solve_done:.3f} s", err=True
+        )
 
 
 #: Longest side in pixels of ``--png`` for chunked maps (a sampled preview, not every cell).

@@ -9,8 +9,8 @@ from pathlib import Path
 import click
 
 from ..errors import InputError
-from ..render import map_image
-from ..sweep import log_beta_grid
+from ..report.pictures import map_image
+from ..report.sweep import log_beta_grid
 from .common import sweep_report
 from .options import PRIOR_HELP, load_problem, map_read_options, parse_beta_list, parse_number
 
@@ -42,10 +42,22 @@ def parse_beta_grid(text: str) -> tuple[float, float, int]:
 @click.command("sweep")
 @click.argument("map_path", metavar="MAP")
 @click.option("--prior", "prior_text", metavar="PRIOR", default=None, help=PRIOR_HELP)
-@click.option("--betas", "betas_text", metavar="LO:HI:N", default="1:1e5:61", show_default=True,
-              help="N log-spaced betas from LO to HI (the --render betas and inf are added).")
-@click.option("--render", "render_text", metavar="B,B,...", default="50,100,400,15000", show_default=True,
-              help="Betas whose trees are rendered and tabulated.")
+@click.option(
+    "--betas",
+    "betas_text",
+    metavar="LO:HI:N",
+    default="1:1e5:61",
+    show_default=True,
+    help="N log-spaced betas from LO to HI (the --render betas and inf are added).",
+)
+@click.option(
+    "--render",
+    "render_text",
+    metavar="B,B,...",
+    default="50,100,400,15000",
+    show_default=True,
+    help="Betas whose trees are rendered and tabulated.",
+)
 @click.option("--out", "out_dir", metavar="DIR", required=True, help="Output folder (created if missing).")
 @map_read_options
 def sweep(map_path, prior_text, betas_text, render_text, out_dir, unknown, depth) -> None:
@@ -66,11 +78,26 @@ def sweep(map_path, prior_text, betas_text, render_text, out_dir, unknown, depth
         slug = "gaussian" if label.startswith("gaussian:") else "prior"
         if slug == "gaussian":
             mean = tuple(float(v) for v in label.split(":")[1].split(","))
-    specs = [dict(problem=problem, label=label, slug=slug, title=f"p(x): {label}", render_betas=render_betas,
-                  prior=prior, prior_mean=mean)]
+    specs = [
+        dict(
+            problem=problem,
+            label=label,
+            slug=slug,
+            title=f"p(x): {label}",
+            render_betas=render_betas,
+            prior=prior,
+            prior_mean=mean,
+        )
+    ]
     intro = (
         f"Greedy and Q-tree search on {data.source} ({'x'.join(map(str, problem.shape))} cells) at "
         f"{betas.size} betas, p(x) = {label}. Coordinates are cell indices in array axis order."
     )
-    sweep_report(out_dir, specs, betas, map_rgb=map_image(data.conditional, data.known),
-                  title=f"ibtree sweep: {Path(map_path).name}", intro=intro)
+    sweep_report(
+        out_dir,
+        specs,
+        betas,
+        map_rgb=map_image(data.conditional, data.known),
+        title=f"ibtree sweep: {Path(map_path).name}",
+        intro=intro,
+    )

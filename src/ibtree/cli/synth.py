@@ -1,4 +1,4 @@
-"""``ibtree synth`` (issue 11b): a smooth random occupancy map written as a zarr store, chunk
+"""``ibtree synth``: a smooth random occupancy map written as a zarr store, chunk
 by chunk, to try the out-of-core solve on."""
 
 from __future__ import annotations
@@ -35,10 +35,11 @@ def synth(shape_text, out_path, seed) -> None:
     The map (uint8 'occupancy', p = v / 255) is coarse Gaussian noise every 64 cells,
     interpolated and passed through a sigmoid; it is the same for the same shape and seed.
     """
-    from ..rasters import write_synthetic_zarr
+    from ..io.synthetic import write_synthetic_zarr
 
     shape = parse_shape(shape_text)
     start = time.perf_counter()
     write_synthetic_zarr(out_path, shape, seed=seed)
-    click.echo(f"wrote {out_path}: {'x'.join(map(str, shape))} cells, seed {seed}, "
-               f"in {time.perf_counter() - start:.1f} s")
+    click.echo(
+        f"wrote {out_path}: {'x'.join(map(str, shape))} cells, seed {seed}, in {time.perf_counter() - start:.1f} s"
+    )

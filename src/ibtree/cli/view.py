@@ -7,9 +7,8 @@ from pathlib import Path
 
 import click
 
-from ..export import StagedOutputs
+from ..export.staging import StagedOutputs
 from .options import PRIOR_HELP, load_problem, map_read_options
-
 
 VIEW_ALGORITHMS = {"qtree": ("qtree",), "greedy": ("greedy",), "both": ("qtree", "greedy")}
 
@@ -18,7 +17,10 @@ VIEW_ALGORITHMS = {"qtree": ("qtree",), "greedy": ("greedy",), "both": ("qtree",
 @click.argument("map_path", metavar="MAP")
 @click.option("--prior", "prior_text", metavar="PRIOR", default=None, help=PRIOR_HELP)
 @click.option(
-    "--algorithm", type=click.Choice(sorted(VIEW_ALGORITHMS)), default="both", show_default=True,
+    "--algorithm",
+    type=click.Choice(sorted(VIEW_ALGORITHMS)),
+    default="both",
+    show_default=True,
     help="The beta-path(s) to show; 'both' toggles between Q-tree search and Greedy.",
 )
 @click.option("--out", "out_path", metavar="VIEW.html", required=True, help="The page to write.")
@@ -31,14 +33,19 @@ def view_command(map_path, prior_text, algorithm, out_path, unknown, depth) -> N
     cardinality curve, and the leaf under the pointer (in map-frame metres when the map has a
     frame).
     """
-    from ..viewer import write_viewer
+    from ..report.viewer import write_viewer
 
     started = time.perf_counter()
     data, problem = load_problem(map_path, prior_text, unknown=unknown, depth=depth)
     with StagedOutputs() as staged:
         write_viewer(
-            staged, out_path, problem, algorithms=VIEW_ALGORITHMS[algorithm], frame=data.frame,
-            known=problem.known, title=f"ibtree viewer: {Path(map_path).name}",
+            staged,
+            out_path,
+            problem,
+            algorithms=VIEW_ALGORITHMS[algorithm],
+            frame=data.frame,
+            known=problem.known,
+            title=f"ibtree viewer: {Path(map_path).name}",
             source=f"p(x) = {prior_text or 'uniform'}",
         )
     size = Path(out_path).stat().st_size

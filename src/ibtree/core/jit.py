@@ -1,0 +1,130 @@
+"""One mechanism for every loop kernel: plain Python, or compiled by Numba on first use.
+
+A kernel module (``*kernels.py``) is ordinary Python: its kernels call each other by their
+global names and loop with ``numba_prange`` (``range`` in the module itself). A
+:class:`KernelSet` names a module's kernels; :meth:`KernelSet.compiled` builds, once, a
+namespace in which every kernel is a ``numba.njit(cache=True)`` dispatcher whose globals are
+a private copy of the module's, so kernels calling kernels call compiled code and the machine
+code is cached on disk for the next process. The kernel module itself is never rewritten:
+code holding a plain-Python kernel keeps it.
+
+The build runs under a lock, so any number of threads may ask for the compiled kernels at
+once (a Dask ``threads`` scheduler does, one chunk a thread): each gets the same namespace,
+and no function is compiled twice. Without Numba the "compiled" namespace is the plain Python
+one, with the same results.
+
+Small problems run as plain Python (:meth:`KernelSet.for_size`): importing Numba and loading
+even cached machine code costs about a second per process (measured: 0.4-0.6 s import, 0.7 s
+first dispatch), more than the Python loops take for some 65 000 iterations (about 10 us
+each). Once a set is compiled it is used whatever the size.
+"""
+
+from __future__ import annotations
+
+import importlib
+import threading
+import types
+from collections.abc import Sequence
+
+__all__ = ["COMPILE_FROM", "KernelSet", "numba_available"]
+
+#: Below this many loop iterations a :class:`KernelSet` runs its plain-Python kernels unless
+#: it has been compiled already (see the module docstring for the measurement).
+COMPILE_FROM = 1 << 16
+
+
+def numba_available() -> bool:
+    """Whether Numba can be imported (the ``speed`` extra is installed)."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+class KernelSet:
+    """The kernels of one module, as plain Python or compiled with Numba.
+
+    Parameters
+    ----------
+    module : str
+        The kernel module's import name, e.g. ``"ibtree.core.kernels"``.
+    serial : sequence of str
+        Kernels compiled with ``numba.njit(cache=True)``.
+    parallel : sequence of str, optional
+        Kernels compiled with ``numba.njit(cache=True, parallel=True)`` (their loops use the
+        module's ``numba_prange``).
+
+    Examples
+    --------
+    >>> fresh = KernelSet("ibtree.core.kernels", serial=("phi",))
+    >>> fresh.for_size(10) is fresh.python      # few iterations, not compiled: plain Python
+    True
+    >>> round(float(fresh.python.phi(2.0)), 6)   # 2 ln 2
+    1.386294
+    """
+
+    def __init__(self, module: str, serial: Sequence[str], parallel: Sequence[str] = ()):
+        self._module = module
+        self._serial = tuple(serial)
+        self._parallel = tuple(parallel)
+        self._lock = threading.Lock()
+        self._compiled: types.SimpleNamespace | None = None
+
+    @property
+    def python(self) -> types.ModuleType:
+        """The kernel module itself: every kernel as plain Python."""
+        return importlib.import_module(self._module)
+
+    @property
+    def is_compiled(self) -> bool:
+        """Whether :meth:`compiled` has built the kernels with Numba in this process."""
+        built = self._compiled
+        return built is not None and built.with_numba
+
+    def compiled(self) -> types.SimpleNamespace:
+        """The kernels compiled with Numba, built on the first call (which imports Numba).
+
+        Returns
+        -------
+        types.SimpleNamespace
+            Every name of the kernel module, the kernels as Numba dispatchers, and
+            ``with_numba`` (False when Numba is not installed: then the kernels are the
+            module's plain-Python functions).
+        """
+        built = self._compiled
+        if built is not None:
+            return built
+        with self._lock:
+            if self._compiled is None:
+                self._compiled = self._build()
+            return self._compiled
+
+    def for_size(self, count: int):
+        """The kernels to run ``count`` loop iterations with: compiled when that pays
+        (``count >= COMPILE_FROM``) or when they are compiled already, else plain Python."""
+        if self.is_compiled or count >= COMPILE_FROM:
+            return self.compiled()
+        return self.python
+
+    def _build(self) -> types.SimpleNamespace:
+        module = self.python
+        namespace = dict(vars(module))
+        try:
+            import numba
+        except ImportError:  # pragma: no cover - exercised in a subprocess by the tests
+            return types.SimpleNamespace(**namespace, with_numba=False)
+        namespace["numba_prange"] = numba.prange
+        # Fresh function objects over the same code, whose globals are this namespace: a
+        # kernel's call of another kernel then resolves to that kernel's dispatcher.
+        for names, options in ((self._serial, {}), (self._parallel, {"parallel": True})):
+            for name in names:
+                plain = getattr(module, name)
+                function = types.FunctionType(
+                    plain.__code__, namespace, plain.__name__, plain.__defaults__, plain.__closure__
+                )
+                function.__qualname__ = plain.__qualname__
+                function.__module__ = plain.__module__
+                function.__doc__ = plain.__doc__
+                namespace[name] = numba.njit(cache=True, **options)(function)
+        return types.SimpleNamespace(**namespace, with_numba=True)

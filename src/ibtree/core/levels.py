@@ -1,0 +1,488 @@
+"""Node quantities a(t), b(t) for every interior node of the tree T_W that meets the grid.
+
+This is the only pass over the full-resolution data. With ``phi(v) = v log v`` (``phi(0) =
+0``) and, for a node ``t`` with children ``C(t)``,
+
+* ``F(t) = sum_y phi(p(t, y))`` and ``G(t) = phi(p(t))``, so that ``E(t) = F(t) - G(t) =
+  -p(t) H(Y | T = t)``,
+* ``a(t) = sum_c E(c) - E(t) = p(t) JS_Pi(p(y|c), c in C(t))`` (relevant information gained
+  by splitting ``t``),
+* ``b(t) = G(t) - sum_c G(c) = p(t) H(Pi)`` (bits of I(T;X) it costs),
+
+the paper's merge cost is ``dL(t; beta) = a(t) - b(t) / beta`` (eq. delta_L_agglomerative_IB),
+and every measure of a pruned tree is a sum of ``a`` and ``b`` over its interior nodes
+(eq. lagrangianNodeDeltaL). See ``DESIGN.md`` section 2.
+
+Only the nodes that meet the grid exist: level ``k`` has ``ceil(s_i / 2**(depth - k))``
+nodes on axis ``i`` (:func:`level_shape`), so cost follows the cells, not the cube of side
+``2**depth`` around them. Node ``i`` of level ``k`` has children ``2 i + c`` (``c`` in
+``{0, 1}`` per axis) of level ``k + 1``, those below the shape of level ``k + 1``; a node at the
+far edge of an odd-sized level has only one child on that axis (the other would hold no cell).
+
+Each level is obtained from the one below by summing the children of every node, one axis
+at a time (strided adds over whole arrays, no per-node Python objects; :func:`sum_children`). Every level is
+processed in slabs of whole rows along axis 0, so that the temporaries stay small (in cache,
+and reused by the allocator) however large the map; the cells' own ``F`` and ``G`` are never
+stored.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from .kernels import KERNELS
+from .problem import Problem
+
+__all__ = [
+    "phi",
+    "Levels",
+    "LevelMasses",
+    "compute_levels",
+    "as_levels",
+    "as_3d",
+    "level_shape",
+    "sum_children",
+    "upsample",
+    "ZERO_TOLERANCE",
+    "FUSED_FROM",
+    "FUSED_LOADS_NUMBA_FROM",
+]
+
+#: ``a(t)`` and ``b(t)`` are differences of sums of ``phi`` terms that cancel exactly in a
+#: homogeneous block (``a``) or a block whose mass sits in one child (``b``), but floating
+#: point leaves residues of order ``1e-16`` times the terms' magnitude. A value is set to
+#: exactly 0 when it is at most ``ZERO_TOLERANCE`` times the sum of the absolute values of
+#: the terms it was computed from. Genuine information below this relative level (about
+#: 1e-12 of the node's own entropy terms) is treated as none.
+ZERO_TOLERANCE = 1e-12
+
+_BITS_PER_NAT = 1.0 / np.log(2.0)
+_SMALLEST_POSITIVE = float(np.nextafter(0.0, 1.0))
+#: Cells per slab of the cell-level pass (about 1 MiB of float64 per class).
+_SLAB_CELLS = 1 << 17
+#: Maps with K = 2 and at least this many cells take the fused Numba pass once Numba is
+#: loaded in the process (:func:`compute_levels`).
+FUSED_FROM = 1 << 18
+#: From this many cells the fused pass is taken even if that means loading Numba: its start
+#: costs 1-1.5 s per process even with the machine code cached (measured on a loaded 2-core
+#: machine), about what the fused pass saves on 4096^2 cells.
+FUSED_LOADS_NUMBA_FROM = 1 << 24
+
+
+def phi(values: np.ndarray) -> np.ndarray:
+    """``v log v`` in nats with ``0 log 0 = 0`` exactly and no warnings (new array).
+
+    Equal to ``scipy.special.xlogy(v, v)`` within a few units in the last place (the tests
+    check it), but numpy's vectorised ``log`` runs several times faster. Raising ``v`` to at
+    least the smallest positive float leaves every positive value unchanged and makes
+    ``0 log 0`` a finite ``0 * log(5e-324) = 0`` (one pass, where ``v + (v == 0)`` takes two).
+    """
+    result = np.maximum(values, _SMALLEST_POSITIVE)
+    np.log(result, out=result)
+    result *= values
+    return result
+
+
+def _phi_sums(mass: np.ndarray, total: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``F = sum_y phi(p(., y))`` and ``G = phi(p(.))`` of a class-major mass array
+    (``p(.)`` is ``total`` if given, else the sum over the classes)."""
+    f = phi(mass[0])
+    for y in range(1, mass.shape[0]):
+        f += phi(mass[y])
+    if total is None:
+        total = mass.sum(axis=0)
+    total = np.broadcast_to(total, mass.shape[1:])
+    if total.size and not any(total.strides):  # one value everywhere (a uniform prior)
+        return f, np.full(total.shape, phi(np.array([total.flat[0]]))[0])
+    return f, phi(total)
+
+
+def level_shape(shape, depth: int, level: int) -> tuple[int, ...]:
+    """Shape of level ``level`` of ``T_W`` over a grid: the nodes that meet the grid.
+
+    Parameters
+    ----------
+    shape : tuple of int
+        Grid shape.
+    depth : int
+        Depth of ``T_W`` (smallest ``l`` with ``2**l >=`` every side).
+    level : int
+        ``0 .. depth``.
+
+    Returns
+    -------
+    tuple of int
+        ``ceil(s_i / 2**(depth - level))`` per axis.
+
+    Examples
+    --------
+    >>> [level_shape((3, 2049), 12, k) for k in (0, 1, 11, 12)]
+    [(1, 1), (1, 2), (2, 1025), (3, 2049)]
+    """
+    size = 1 << (depth - level)
+    return tuple(-(-int(s) // size) for s in shape)
+
+
+def sum_children(array: np.ndarray, ndim: int) -> np.ndarray:
+    """Sum the children of every node of a level into their parent (new array).
+
+    ``array`` has shape ``(*lead, n_0, ..., n_{d-1})`` with ``ndim`` trailing grid axes; the
+    result has shape ``(*lead, ceil(n_0 / 2), ...)``. Entry ``i`` sums entries ``2 i + c``
+    that exist: along an axis of odd size the last parent has one child. Summing one axis at
+    a time with strided slices is several times faster than a reshape and a multi-axis sum.
+
+    Examples
+    --------
+    >>> sum_children(np.arange(5.0), 1)
+    array([1., 5., 4.])
+    >>> sum_children(np.ones((3, 2)), 2)
+    array([[4.],
+           [2.]])
+    """
+    lead = array.ndim - ndim
+    for axis in range(lead, array.ndim):
+        size = array.shape[axis]
+        pairs = size // 2
+        before = (slice(None),) * axis
+        even = array[before + (slice(0, 2 * pairs, 2),)]
+        odd = array[before + (slice(1, 2 * pairs, 2),)]
+        if size % 2 == 0:
+            array = even + odd
+        else:
+            out_shape = array.shape[:axis] + (pairs + 1,) + array.shape[axis + 1 :]
+            out = np.empty(out_shape, dtype=array.dtype)
+            np.add(even, odd, out=out[before + (slice(0, pairs),)])
+            out[before + (slice(pairs, pairs + 1),)] = array[before + (slice(size - 1, size),)]
+            array = out
+    return array
+
+
+def upsample(array: np.ndarray, shape) -> np.ndarray:
+    """Give every child the value of its parent: level ``k`` to level ``k + 1`` (new array).
+
+    ``array`` has a level's shape ``(n_0, ..., n_{d-1})``; ``shape`` is the shape of the
+    level below (``ceil(m_i / 2) == n_i``). Entry ``j`` of the result is ``array[j // 2]``.
+
+    Examples
+    --------
+    >>> upsample(np.array([1, 2]), (3,))
+    array([1, 1, 2])
+    """
+    for axis, size in enumerate(shape):
+        array = np.repeat(array, 2, axis=axis)
+        if array.shape[axis] != size:
+            array = array[(slice(None),) * axis + (slice(0, size),)]
+    return np.ascontiguousarray(array)
+
+
+def _zero_small(values: np.ndarray, negative_scale: np.ndarray) -> None:
+    """Clamp ``values`` at 0 in place, zeroing those within the rounding tolerance.
+
+    ``negative_scale`` is minus the sum of the absolute values of the ``phi`` terms the
+    values were computed from (every ``phi`` of a probability is <= 0).
+    """
+    np.copyto(values, 0.0, where=values <= -ZERO_TOLERANCE * negative_scale)
+
+
+class LevelMasses(Sequence):
+    """``p(t, y)`` of every level, ``0 .. depth``: a read-only sequence of arrays.
+
+    Entry ``k < depth`` is stored; entry ``depth`` (the cells) is the problem's own
+    :attr:`~ibtree.core.problem.Problem.joint_by_class`, computed only if someone asks for it
+    (the fused pass never builds it).
+    """
+
+    def __init__(self, problem: Problem, upper: Sequence[np.ndarray]):
+        self._problem = problem
+        self._upper = tuple(upper)
+
+    def __len__(self) -> int:
+        return len(self._upper) + 1
+
+    def __getitem__(self, level):
+        if isinstance(level, slice):
+            return tuple(self[k] for k in range(len(self))[level])
+        level = range(len(self))[level]  # negative indices, IndexError
+        if level == len(self._upper):
+            return self._problem.joint_by_class
+        return self._upper[level]
+
+
+@dataclass(frozen=True, eq=False)
+class Levels:
+    """Per-level masses and node quantities of the tree T_W, cropped to the grid.
+
+    Level ``k`` holds the nodes that meet the grid: its shape is
+    ``level_shape(problem.shape, depth, k)`` (``ceil(s_i / 2**(depth - k))`` per axis), not
+    ``(2**k,) * d``. Node ``i`` of level ``k`` has the children ``2 i + c`` of level ``k + 1``
+    that lie below that level's shape.
+
+    Attributes
+    ----------
+    problem : Problem
+        The problem these were computed from.
+    mass : LevelMasses
+        A sequence: ``mass[k]`` has shape ``(K, *level_shape(k))``, ``p(t, y)`` of every node
+        at level ``k`` for ``k = 0 .. depth`` (``mass[depth]`` is the problem's own joint,
+        built on first use).
+    a : tuple of ndarray
+        ``a[k]`` has shape ``level_shape(k)`` for ``k = 0 .. depth - 1``: relevant
+        information ``a(t) >= 0`` gained by splitting node ``t``, in bits.
+    b : tuple of ndarray
+        Same shapes: ``b(t) >= 0``, the bits of ``I(T;X)`` that splitting ``t`` costs.
+
+    Notes
+    -----
+    ``I(X;Y) = sum_k a[k].sum()`` and ``H(X) = sum_k b[k].sum()`` (all interior nodes of
+    T_W); for a pruned tree the same sums over its interior nodes give ``I(T;Y)`` and
+    ``I(T;X) = H(T)``.
+    """
+
+    problem: Problem
+    mass: LevelMasses
+    a: tuple[np.ndarray, ...]
+    b: tuple[np.ndarray, ...]
+
+    @property
+    def depth(self) -> int:
+        """Depth of T_W (level of the cells)."""
+        return self.problem.depth
+
+    @property
+    def ndim(self) -> int:
+        """Grid dimensions d."""
+        return self.problem.ndim
+
+    def level_shape(self, level: int) -> tuple[int, ...]:
+        """Shape of level ``level`` (``0 .. depth``): see :func:`level_shape`."""
+        return level_shape(self.problem.shape, self.depth, level)
+
+    @cached_property
+    def mutual_information(self) -> float:
+        """``I(X;Y)`` in bits: the relevant information of the full-resolution map
+        (computed once: every search on these levels reports it)."""
+        return float(sum(level.sum() for level in self.a))
+
+    @cached_property
+    def entropy(self) -> float:
+        """``H(X)`` in bits: the entropy of the prior over the cells (computed once)."""
+        return float(sum(level.sum() for level in self.b))
+
+    def __repr__(self) -> str:
+        nodes = sum(int(level.size) for level in self.a)
+        return (
+            f"Levels(shape={self.problem.shape}, depth={self.depth}, K={self.problem.n_classes}, "
+            f"interior_nodes={nodes}, I_XY={self.mutual_information:.6g} bits, "
+            f"H_X={self.entropy:.6g} bits)"
+        )
+
+
+def as_levels(problem: Problem | Levels) -> Levels:
+    """``problem``'s levels: computed by :func:`compute_levels`, or ``problem`` itself if it
+    already is a :class:`Levels` (so that many searches share one pass over the cells).
+
+    >>> as_levels(Problem.from_occupancy([0.0, 1.0])).depth
+    1
+    """
+    if isinstance(problem, Levels):
+        return problem
+    if isinstance(problem, Problem):
+        return compute_levels(problem)
+    raise TypeError(f"expected a Problem or Levels, got {type(problem).__name__}")
+
+
+def compute_levels(problem: Problem, *, fused: bool | None = None) -> Levels:
+    """Compute ``p(t, y)``, ``a(t)`` and ``b(t)`` for every node of T_W in one bottom-up pass.
+
+    Parameters
+    ----------
+    problem : Problem
+    fused : bool, optional
+        Use the fused Numba pass (K = 2 only: reads ``p(y|x)`` and ``p(x)`` of every cell
+        once, never builds ``p(x, y)``, parallel over rows) or the numpy pass (any K, slabs
+        of whole rows). Default: fused for K = 2 maps of at least :data:`FUSED_FROM` cells
+        when Numba is already loaded, or of at least :data:`FUSED_LOADS_NUMBA_FROM` cells
+        when it is installed. The two agree to rounding (about 1e-16 of each node's
+        terms). A map of depth 1 (at most two cells a side) always takes the numpy pass.
+
+    Returns
+    -------
+    Levels
+
+    Examples
+    --------
+    Two cells, one free and one occupied, under a uniform prior: splitting the root gains
+    ``I(X;Y) = 1`` bit and costs ``H(X) = 1`` bit.
+
+    >>> levels = compute_levels(Problem.from_occupancy([0.0, 1.0]))
+    >>> levels.a[0], levels.b[0]
+    (array([1.]), array([1.]))
+
+    Level shapes follow the grid, not the cube of side ``2**depth``:
+
+    >>> levels = compute_levels(Problem.from_occupancy([[0.0, 1.0, 0.5]]))
+    >>> [a.shape for a in levels.a], [m.shape for m in levels.mass]
+    ([(1, 1), (1, 2)], [(2, 1, 1), (2, 1, 2), (2, 1, 3)])
+    """
+    if fused is None:
+        fused = problem.n_classes == 2 and (
+            (KERNELS.is_compiled and problem.n_cells >= FUSED_FROM)
+            or (problem.n_cells >= FUSED_LOADS_NUMBA_FROM and _have_numba())
+        )
+    if fused and problem.depth < 2:
+        fused = False  # two cells a side at most: the fused kernels start two levels up
+    if fused:
+        if problem.n_classes != 2:
+            raise ValueError(f"the fused level pass needs K = 2 classes, got K = {problem.n_classes}")
+        upper, a_levels, b_levels = _fused_pass(problem)
+    else:
+        upper, a_levels, b_levels = _numpy_pass(problem)
+    for array in upper + a_levels + b_levels:
+        array.flags.writeable = False
+    return Levels(
+        problem=problem,
+        mass=LevelMasses(problem, reversed(upper)),
+        a=tuple(reversed(a_levels)),
+        b=tuple(reversed(b_levels)),
+    )
+
+
+#: Levels with fewer nodes run serially: waking the threads of a parallel region costs more
+#: (about 15 ms a call measured on a loaded 2-core machine) than summing them.
+PARALLEL_FROM = 1 << 18
+
+
+def _threads() -> int:
+    import numba
+
+    return numba.get_num_threads()
+
+
+def _have_numba() -> bool:
+    """Whether the kernels compile (imports Numba: only asked for maps where it pays)."""
+    return KERNELS.compiled().with_numba
+
+
+def as_3d(array: np.ndarray) -> np.ndarray:
+    """A view of a 1-, 2- or 3-D grid array with trailing axes of size 1 to make 3.
+
+    The kernels of :mod:`ibtree.core.kernels` take levels as 3-axis arrays; summing children of
+    the size-1 axes finds none, so the sums are those of the grid's own axes, in the same
+    order (the kernels run parallel over axis 0, which stays the grid's first).
+
+    >>> as_3d(np.zeros((4, 5))).shape
+    (4, 5, 1)
+    """
+    return array[(Ellipsis,) + (None,) * (3 - array.ndim)]
+
+
+def _fused_pass(problem: Problem):
+    """Levels ``depth - 1 .. 0`` (bottom first) by the fused kernels of :mod:`ibtree.core.kernels`:
+    the two levels above the cells in one pass over the cells, then a level at a time."""
+    compiled = KERNELS.compiled()
+    if not compiled.with_numba:
+        raise ValueError("the fused level pass needs Numba (the speed extra)")
+    depth = problem.depth
+    threads = _threads()
+    masses: list[np.ndarray] = []
+    a_levels: list[np.ndarray] = []
+    b_levels: list[np.ndarray] = []
+
+    def new_level(level: int):
+        shape = level_shape(problem.shape, depth, level)
+        masses.append(np.empty((2,) + shape))
+        a_levels.append(np.empty(shape))
+        b_levels.append(np.empty(shape))
+        return masses[-1], a_levels[-1], b_levels[-1]
+
+    # The cells' parents keep p(t, y), a and b; their F and G live only inside the kernel.
+    parent_mass, parent_a, parent_b = new_level(depth - 1)
+    weight = problem.weight
+    uniform = float(weight.reshape(-1)[0]) if not any(weight.strides) else 0.0
+    if problem.occupancy is not None:  # p(y=0|x) = 1 - occupancy, in the kernel
+        occupied = as_3d(problem.occupancy)
+        cells = (occupied, occupied, as_3d(weight), uniform, 1.0, -1.0)
+    else:
+        conditional = problem.conditional
+        cells = (as_3d(conditional[0]), as_3d(conditional[1]), as_3d(weight), uniform, 0.0, 1.0)
+    inputs = cells + tuple(as_3d(x) for x in (parent_mass[0], parent_mass[1], parent_a, parent_b))
+    serial, parallel = compiled.fused_cells, compiled.fused_cells_parallel
+    for level in range(depth - 2, -1, -1):
+        mass, a, b = new_level(level)
+        f, g = np.empty(a.shape), np.empty(a.shape)
+        out = tuple(as_3d(x) for x in (mass[0], mass[1], f, g, a, b))
+        # The call over the cells counts as a pass over the cells' parents.
+        size = parent_a.size if level == depth - 2 else a.size
+        if threads > 1 and size >= PARALLEL_FROM:
+            parallel(*inputs, *out, ZERO_TOLERANCE, min(a.shape[0], 4 * threads))
+        else:
+            serial(*inputs, *out, ZERO_TOLERANCE, 0, a.shape[0])
+        inputs = tuple(as_3d(x) for x in (mass[0], mass[1], f, g))
+        serial, parallel = compiled.fused_level, compiled.fused_level_parallel
+    return masses, a_levels, b_levels
+
+
+def _numpy_pass(problem: Problem):
+    """Levels ``depth - 1 .. 0`` (bottom first) with numpy, in slabs of whole rows."""
+    ndim = problem.ndim
+    depth = problem.depth
+    masses = []
+    a_levels: list[np.ndarray] = []
+    b_levels: list[np.ndarray] = []
+    # phi sums of the level below: None at the cells, whose F and G are computed per slab
+    # (only their sums over each parent's children are ever needed).
+    child_f = child_g = None
+    for level in range(depth - 1, -1, -1):
+        # At the cells, p(x, y) = p(y|x) p(x) slab by slab (the products joint_by_class holds;
+        # the whole joint is never built here).
+        child_shape = masses[-1].shape[1:] if masses else problem.shape
+        parent_shape = level_shape(problem.shape, depth, level)
+        mass = np.empty((problem.n_classes,) + parent_shape)
+        f, g, a, b = (np.empty(parent_shape) for _ in range(4))
+        # Whole rows of children along axis 0, a slab at a time: every temporary stays
+        # slab-sized (in cache, and reused by the allocator) however large the map. A slab
+        # has an even number of rows (whole parents); only the last may be odd.
+        child_rows = child_shape[0]
+        row_cells = int(np.prod(child_shape[1:], dtype=np.int64))
+        rows = max(2, (_SLAB_CELLS // row_cells) // 2 * 2)
+        for start in range(0, child_rows, rows):
+            below = slice(start, start + rows)
+            here = slice(start // 2, (start + rows) // 2)
+            if masses:
+                slab = masses[-1][:, below]
+            else:
+                slab = problem.joint_at(below)
+            if child_f is None:
+                # A cell's G = phi(p(x)): its weight, not the rounded sum of its classes.
+                slab_f, slab_g = _phi_sums(slab, problem.weight[below])
+            else:
+                slab_f, slab_g = child_f[below], child_g[below]
+            parents = sum_children(slab, ndim)
+            mass[:, here] = parents
+            f[here], g[here] = _phi_sums(parents)  # on the contiguous sums, not the strided view
+            sum_f = sum_children(slab_f, ndim)
+            sum_g = sum_children(slab_g, ndim)
+            # a = sum_c E(c) - E(t) and b = G(t) - sum_c G(c). phi(v) <= 0 for v <= 1, so
+            # -(sum_f + sum_g + g [+ f]) is the sum of the absolute values of the terms of
+            # b [a]: the magnitude their rounding error is relative to.
+            a_slab = sum_f - sum_g
+            a_slab -= f[here]
+            a_slab += g[here]
+            b_slab = g[here] - sum_g
+            scale = sum_f + sum_g
+            scale += g[here]
+            _zero_small(b_slab, scale)
+            scale += f[here]
+            _zero_small(a_slab, scale)
+            np.multiply(a_slab, _BITS_PER_NAT, out=a[here])
+            np.multiply(b_slab, _BITS_PER_NAT, out=b[here])
+        masses.append(mass)
+        a_levels.append(a)
+        b_levels.append(b)
+        child_f, child_g = f, g
+
+    return masses, a_levels, b_levels

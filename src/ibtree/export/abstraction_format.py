@@ -1,0 +1,406 @@
+"""The ``ibtree.abstraction/1`` format: an abstraction written and read back, losslessly.
+
+=================================  ===========================================  ==========
+file                               content                                      lossless
+=================================  ===========================================  ==========
+``.npz`` (:func:`save`)            every array of the abstraction, a JSON        yes
+                                   header with the scalars and the frame
+``.json`` (:func:`save`,           :func:`abstraction_document` (leaves,         yes
+``solve --json``)                  metrics, p(t), p(y|t), known mask, frame)
+=================================  ===========================================  ==========
+
+:func:`load` returns an :class:`~ibtree.Abstraction` equal to the saved one (leaves, interior
+nodes, shape, depth, beta, algorithm, every measure, ``p_t``, ``p_y_given_t``,
+``p_y_given_t_display``, ``known``, ``frame``, hence the same rendering). JSON numbers are
+written in the shortest form that reads back to the same float64, so nothing is rounded.
+
+Unknown is not zero weight: the document keeps the cells the input did not know
+(:attr:`~ibtree.Abstraction.known` False) as a mask, cell by cell, whatever their weight.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from ..core.abstraction import Abstraction
+from ..errors import InputError
+from ..io.frame import Frame
+from .encoding import json_number, leaf_boxes_in_frame, mask_from_runs, mask_runs, read_json_document
+from .staging import StagedOutputs
+
+__all__ = [
+    "ABSTRACTION_FORMAT",
+    "abstraction_document",
+    "as_json_lists",
+    "interior_of_leaves",
+    "leaf_table_content",
+    "load",
+    "save",
+    "write_abstraction",
+]
+
+
+ABSTRACTION_FORMAT = "ibtree.abstraction/1"
+
+
+def abstraction_document(abstraction: Abstraction, frame: Frame | None = None, *, extra_metrics=None) -> dict:
+    """The ``ibtree.abstraction/1`` JSON document of an abstraction.
+
+    Parameters
+    ----------
+    abstraction : Abstraction
+    frame : Frame, optional
+        The map frame of the input (e.g. ``MapData.frame``); default the abstraction's own
+        :attr:`~ibtree.core.abstraction.Abstraction.frame`. With a frame, the document also
+        holds ``"frame"`` (:meth:`~ibtree.io.frame.Frame.to_document`) and ``"leaf_boxes"``.
+
+    Returns
+    -------
+    dict
+        ``{"format", "algorithm", "beta" (None for inf), "shape", "depth", "leaves"
+        (sorted rows [level, i0, ...]), "metrics": {I_TX, I_TY, I_XY, H_X, lagrangian,
+        n_leaves, n_cells}, "p_t", "p_y_given_t", "p_y_given_t_display", "known"}``,
+        measures in bits. ``p_t`` has one number per leaf (same order as ``leaves``);
+        ``p_y_given_t`` one row of K numbers per leaf, ``null`` for a leaf without mass;
+        ``p_y_given_t_display`` the value writers show for the leaf's known cells
+        (:attr:`~ibtree.core.abstraction.Abstraction.p_y_given_t_display`), ``null`` for a leaf
+        with no known cell. ``known`` is the cells' known mask as :func:`mask_runs` (``null``:
+        every cell known). With a frame, ``"leaf_boxes"`` has one row per leaf (same order):
+        ``[xmin, ymin, xmax, ymax]`` in metres for 2-D maps, ``[xmin, ymin, zmin, xmax,
+        ymax, zmax]`` for 3-D, cropped to the grid. :func:`ibtree.load` reads the document
+        back into an equal abstraction.
+        ``extra_metrics`` (a dict of floats in bits, e.g. ``upper_bound`` and ``gap`` of a
+        bit-budget solve, :class:`~ibtree.core.budget.BudgetResult`) are added to ``"metrics"``.
+
+    Examples
+    --------
+    >>> import ibtree
+    >>> from ibtree.io import Frame
+    >>> tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy([[0.0, 1.0]]), 10)
+    >>> frame = Frame(0.5, (2.0, 3.0), image_rows=True, shape=(1, 2))
+    >>> abstraction_document(tree, frame)["leaf_boxes"]
+    [[2.0, 3.0, 2.5, 3.5], [2.5, 3.0, 3.0, 3.5]]
+    """
+    return as_json_lists(_abstraction_content(abstraction, frame, extra_metrics))
+
+
+def leaf_table_content(
+    *,
+    algorithm,
+    beta,
+    shape,
+    depth,
+    leaves,
+    metrics,
+    p_t,
+    p_y_given_t,
+    p_y_given_t_display,
+    known,
+    frame: Frame | None = None,
+    frame_boxes=None,
+) -> dict:
+    """The fields of an ``ibtree.abstraction/1`` document from a table of leaves, arrays as
+    C-ordered arrays (orjson writes them, NaN as ``null``; :func:`as_json_lists` makes lists).
+
+    The one place the document is laid out: :func:`abstraction_document` fills it from an
+    :class:`~ibtree.core.abstraction.Abstraction`, :func:`ibtree.scale.chunked_document` from a
+    solve chunk by chunk. ``known`` is the :func:`mask_runs` of the cells' mask;
+    ``frame_boxes`` the leaves' ``(minimum, maximum)`` corners in ``frame`` (with a frame).
+    """
+    document = {
+        "format": ABSTRACTION_FORMAT,
+        "algorithm": algorithm,
+        "beta": json_number(beta),
+        "shape": list(shape),
+        "depth": int(depth),
+        "leaves": np.ascontiguousarray(leaves, dtype=np.int64),
+        "metrics": {key: (int(value) if key.startswith("n_") else float(value)) for key, value in metrics.items()},
+        "p_t": np.ascontiguousarray(p_t, dtype=np.float64),
+        "p_y_given_t": np.ascontiguousarray(p_y_given_t, dtype=np.float64),
+        "p_y_given_t_display": np.ascontiguousarray(p_y_given_t_display, dtype=np.float64),
+        "known": known,
+    }
+    if frame is not None:
+        document["frame"] = frame.to_document()
+        document["leaf_boxes"] = np.ascontiguousarray(np.hstack(frame_boxes))
+    return document
+
+
+def as_json_lists(document: dict) -> dict:
+    """``document`` of :func:`leaf_table_content` with its arrays as Python lists (in place;
+    rows of NaN in the ``p(y|t)`` tables become ``None``)."""
+    for key in ("leaves", "leaf_boxes", "p_t"):
+        if key in document:
+            document[key] = document[key].tolist()
+    for key in ("p_y_given_t", "p_y_given_t_display"):
+        document[key] = [None if math.isnan(row[0]) else row for row in document[key].tolist()]
+    return document
+
+
+def write_abstraction(
+    staged: StagedOutputs, target, abstraction: Abstraction, frame: Frame | None = None, *, extra_metrics=None
+) -> None:
+    """Stage the :func:`abstraction_document` of ``abstraction`` as a JSON file.
+
+    The same JSON as ``staged.write_json(target, abstraction_document(...))``, but the leaf
+    arrays go to the serialiser as arrays, without a detour through Python lists (several
+    times faster for maps with tens of thousands of leaves).
+    """
+    staged.write_json(target, _abstraction_content(abstraction, frame, extra_metrics))
+
+
+def _abstraction_content(abstraction: Abstraction, frame: Frame | None, extra_metrics=None) -> dict:
+    """:func:`abstraction_document` with ``leaves``, ``leaf_boxes``, ``p_t`` and the
+    ``p(y|t)`` tables as C-ordered arrays (orjson writes a NaN as ``null``; NaN only fills
+    whole rows here)."""
+    if frame is None:
+        frame = abstraction.frame
+    document = leaf_table_content(
+        algorithm=abstraction.algorithm,
+        beta=abstraction.beta,
+        shape=abstraction.shape,
+        depth=abstraction.depth,
+        leaves=abstraction.leaves,
+        metrics=abstraction.metrics,
+        p_t=abstraction.p_t,
+        p_y_given_t=abstraction.p_y_given_t,
+        p_y_given_t_display=abstraction.p_y_given_t_display,
+        known=mask_runs(abstraction.known),
+        frame=frame,
+        frame_boxes=None if frame is None else leaf_boxes_in_frame(abstraction, frame),
+    )
+    for key, value in (extra_metrics or {}).items():
+        document["metrics"][key] = float(value)
+    return document
+
+
+#: The scalar measures saved with an abstraction.
+_MEASURES = ("I_TX", "I_TY", "I_XY", "H_X", "lagrangian")
+
+
+def save(abstraction: Abstraction, path) -> None:
+    """Write ``abstraction`` to ``path`` (``.npz`` or ``.json``), all or nothing.
+
+    Parameters
+    ----------
+    abstraction : Abstraction
+        Its :attr:`~ibtree.core.abstraction.Abstraction.frame`, if any, is saved with it.
+    path : str or Path
+        ``.npz``: compressed numpy arrays; ``.json``: the ``ibtree.abstraction/1`` document.
+
+    Raises
+    ------
+    InputError
+        For another extension, or a folder that does not exist.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, ibtree
+    >>> tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy([[0.0, 1.0], [0.0, 0.0]]), 10)
+    >>> target = pathlib.Path(tempfile.mkdtemp()) / "tree.npz"
+    >>> save(tree, target)
+    >>> ibtree.load(target).leaves.tolist() == tree.leaves.tolist()
+    True
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".npz", ".json"):
+        raise InputError(f"{path}: an abstraction is saved as .npz or .json, not {suffix or '(no extension)'!r}")
+    with StagedOutputs() as staged:
+        if suffix == ".json":
+            write_abstraction(staged, path, abstraction)
+        else:
+            header = _header(abstraction)
+            with open(staged.path_for(path), "wb") as handle:
+                np.savez_compressed(
+                    handle,
+                    header=np.array(json.dumps(header)),
+                    leaves=abstraction.leaves,
+                    interior=abstraction.interior,
+                    p_t=abstraction.p_t,
+                    p_y_given_t=abstraction.p_y_given_t,
+                    p_y_given_t_display=abstraction.p_y_given_t_display,
+                    known=abstraction.known,
+                )
+
+
+def _header(abstraction: Abstraction) -> dict:
+    return {
+        "format": ABSTRACTION_FORMAT,
+        "algorithm": abstraction.algorithm,
+        "beta": json_number(abstraction.beta),
+        "shape": list(abstraction.shape),
+        "depth": abstraction.depth,
+        "metrics": {name: float(getattr(abstraction, name)) for name in _MEASURES},
+        "frame": None if abstraction.frame is None else abstraction.frame.to_document(),
+    }
+
+
+def load(path) -> Abstraction:
+    """Read a saved abstraction (``.npz`` or ``.json``).
+
+    Parameters
+    ----------
+    path : str or Path
+        A file written by :func:`save` or ``ibtree solve --json`` (``ibtree.abstraction/1``).
+        Beta-paths (``ibtree path --json``) are read by :func:`ibtree.load_path`.
+
+    Returns
+    -------
+    Abstraction
+        Equal to the saved one.
+
+    Raises
+    ------
+    InputError
+        Missing, unreadable or malformed file, or another format.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".npz":
+        if not path.is_file():
+            raise InputError(f"{path}: no such file")
+        return _load_npz(path)
+    if suffix != ".json":
+        raise InputError(f"{path}: ibtree.load reads .npz and .json files, not {suffix or '(no extension)'!r}")
+    try:
+        document = read_json_document(path, (ABSTRACTION_FORMAT,))
+    except InputError as error:
+        if "'ibtree.path/1'" in str(error):
+            raise InputError(f"{path}: an ibtree.path/1 document; read it with ibtree.load_path") from None
+        raise
+    try:
+        return _abstraction_from_json(document)
+    except InputError as error:
+        raise InputError(f"{path}: {error}") from None
+    except (KeyError, TypeError, ValueError, IndexError) as error:
+        raise InputError(f"{path}: malformed {ABSTRACTION_FORMAT} document ({type(error).__name__}: {error})") from None
+
+
+def interior_of_leaves(leaves: np.ndarray, ndim: int) -> np.ndarray:
+    """The interior nodes of the pruned tree with these leaves: every proper ancestor.
+
+    Every interior node of an abstraction has a leaf inside the grid below it (an expanded
+    node has mass, so a child inside the grid), so the ancestors are exactly the interior
+    nodes. Rows ``(level, i_0, ...)`` sorted by level, then lexicographically, as
+    :attr:`~ibtree.core.abstraction.Abstraction.interior`.
+
+    >>> interior_of_leaves(np.array([[1, 0], [2, 2], [2, 3]]), 1).tolist()
+    [[0, 0], [1, 1]]
+    """
+    leaves = np.asarray(leaves, dtype=np.int64).reshape(-1, 1 + ndim)
+    rows = []
+    for level in np.unique(leaves[:, 0]):
+        chosen = leaves[leaves[:, 0] == level, 1:]
+        for up in range(1, int(level) + 1):
+            rows.append(np.column_stack([np.full(chosen.shape[0], level - up), chosen >> up]))
+    if not rows:
+        return np.empty((0, 1 + ndim), dtype=np.int64)
+    return np.unique(np.concatenate(rows), axis=0)
+
+
+def _table(rows, n_leaves: int, n_classes: int | None, name: str) -> np.ndarray:
+    """A ``(n_leaves, K)`` float table from JSON rows, ``None`` rows as NaN."""
+    if len(rows) != n_leaves:
+        raise InputError(f"{name}: {len(rows)} rows for {n_leaves} leaves")
+    width = n_classes if n_classes is not None else next((len(r) for r in rows if r is not None), 0)
+    table = np.full((n_leaves, width), np.nan)
+    for j, row in enumerate(rows):
+        if row is not None:
+            if len(row) != width:
+                raise InputError(f"{name}: row {j} has {len(row)} values, expected {width}")
+            table[j] = [math.nan if v is None else float(v) for v in row]
+    return table
+
+
+def _abstraction_from_json(document: dict) -> Abstraction:
+    shape = tuple(int(s) for s in document["shape"])
+    ndim = len(shape)
+    leaves = np.asarray(document["leaves"], dtype=np.int64).reshape(-1, 1 + ndim)
+    if "p_t" not in document:
+        raise InputError("written by an ibtree without per-leaf p_t and p_y_given_t; it cannot be loaded")
+    n_leaves = leaves.shape[0]
+    p_t = np.asarray(document["p_t"], dtype=np.float64).reshape(n_leaves)
+    p_y_given_t = _table(document["p_y_given_t"], n_leaves, None, "p_y_given_t")
+    display = _table(document["p_y_given_t_display"], n_leaves, p_y_given_t.shape[1], "p_y_given_t_display")
+    known = mask_from_runs(document.get("known"), shape)
+    frame = document.get("frame")
+    metrics = document["metrics"]
+    return _assemble(
+        leaves=leaves,
+        interior=interior_of_leaves(leaves, ndim),
+        depth=int(document["depth"]),
+        shape=shape,
+        beta=math.inf if document["beta"] is None else float(document["beta"]),
+        algorithm=str(document["algorithm"]),
+        p_t=p_t,
+        p_y_given_t=p_y_given_t,
+        display=display,
+        known=known,
+        metrics={name: float(metrics[name]) for name in _MEASURES},
+        frame=None if frame is None else Frame.from_document(frame, shape),
+    )
+
+
+def _load_npz(path: Path) -> Abstraction:
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            arrays = {name: archive[name] for name in archive.files}
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as error:
+        raise InputError(f"{path}: cannot read .npz archive ({str(error).splitlines()[0]})") from None
+    needed = ("header", "leaves", "interior", "p_t", "p_y_given_t", "p_y_given_t_display", "known")
+    missing = [name for name in needed if name not in arrays]
+    if missing:
+        raise InputError(f"{path}: not a saved abstraction (no {', '.join(missing)})")
+    try:
+        header = json.loads(str(arrays["header"]))
+        if header.get("format") != ABSTRACTION_FORMAT:
+            raise InputError(f"format {header.get('format')!r} is not {ABSTRACTION_FORMAT!r}")
+        shape = tuple(int(s) for s in header["shape"])
+        frame = header.get("frame")
+        return _assemble(
+            leaves=arrays["leaves"].astype(np.int64),
+            interior=arrays["interior"].astype(np.int64),
+            depth=int(header["depth"]),
+            shape=shape,
+            beta=math.inf if header["beta"] is None else float(header["beta"]),
+            algorithm=str(header["algorithm"]),
+            p_t=arrays["p_t"].astype(np.float64),
+            p_y_given_t=arrays["p_y_given_t"].astype(np.float64),
+            display=arrays["p_y_given_t_display"].astype(np.float64),
+            known=arrays["known"].astype(bool),
+            metrics={name: float(header["metrics"][name]) for name in _MEASURES},
+            frame=None if frame is None else Frame.from_document(frame, shape),
+        )
+    except InputError as error:
+        raise InputError(f"{path}: {error}") from None
+    except (KeyError, TypeError, ValueError) as error:
+        raise InputError(f"{path}: malformed saved abstraction ({type(error).__name__}: {error})") from None
+
+
+def _assemble(*, leaves, interior, depth, shape, beta, algorithm, p_t, p_y_given_t, display, known, metrics, frame):
+    if known.shape != shape:
+        raise InputError(f"known: shape {known.shape}, the grid is {shape}")
+    for array in (leaves, interior, p_t, p_y_given_t, display, known):
+        array.flags.writeable = False
+    return Abstraction(
+        leaves=leaves,
+        interior=interior,
+        depth=depth,
+        shape=shape,
+        beta=beta,
+        algorithm=algorithm,
+        p_t=p_t,
+        p_y_given_t=p_y_given_t,
+        **metrics,
+        known=known,
+        p_y_given_t_display=display,
+        frame=frame,
+        # Only the hard budgets' tree knapsack (or HiGHS) writes this algorithm.
+        hard_budget=algorithm == "budget",
+    )

@@ -1,0 +1,107 @@
+"""How ibtree's output documents encode values: JSON numbers, masks as runs, leaf boxes.
+
+Shared by the writers of :mod:`ibtree.export` and the chunked solve's document.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..core.abstraction import Abstraction
+from ..errors import InputError
+from ..io.frame import Frame
+
+__all__ = ["json_number", "leaf_boxes_in_frame", "mask_from_runs", "mask_runs", "read_json_document", "require_2d"]
+
+
+def json_number(value: float) -> float | None:
+    """A float for JSON: ``None`` for inf or NaN (JSON has no such numbers).
+
+    >>> json_number(1.5), json_number(float("inf"))
+    (1.5, None)
+    """
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def mask_runs(mask: np.ndarray) -> dict | None:
+    """A bool mask as run lengths for JSON; ``None`` when every entry is True.
+
+    ``{"encoding": "runs", "order": "C", "first": bool, "runs": [n0, n1, ...]}``: the mask
+    flattened in C order is ``n0`` entries equal to ``first``, then ``n1`` of the other
+    value, alternating. Maps are mostly large known or unknown regions, so this is short.
+
+    >>> mask_runs(np.array([[True, True], [False, True]]))
+    {'encoding': 'runs', 'order': 'C', 'first': True, 'runs': [2, 1, 1]}
+    >>> mask_runs(np.ones(3, dtype=bool)) is None
+    True
+    """
+    flat = np.asarray(mask, dtype=bool).reshape(-1)
+    if flat.all():
+        return None
+    starts = np.flatnonzero(np.concatenate([[True], flat[1:] != flat[:-1]]))
+    runs = np.diff(np.concatenate([starts, [flat.size]]))
+    return {"encoding": "runs", "order": "C", "first": bool(flat[0]), "runs": runs.tolist()}
+
+
+def mask_from_runs(document: dict | None, shape) -> np.ndarray:
+    """The bool mask of :func:`mask_runs` (``None``: all True), a new array of ``shape``.
+
+    Raises :class:`~ibtree.errors.InputError` when the runs do not fill ``shape``.
+
+    >>> mask_from_runs({"encoding": "runs", "order": "C", "first": True, "runs": [2, 1, 1]}, (2, 2)).tolist()
+    [[True, True], [False, True]]
+    """
+    shape = tuple(int(s) for s in shape)
+    if document is None:
+        return np.ones(shape, dtype=bool)
+    try:
+        if document.get("encoding") != "runs" or document.get("order", "C") != "C":
+            raise ValueError
+        runs = np.asarray(document["runs"], dtype=np.int64)
+        first = bool(document["first"])
+    except (AttributeError, KeyError, TypeError, ValueError):
+        raise InputError(f"known: expected run lengths {{'encoding': 'runs', ...}}, got {document!r}") from None
+    if runs.ndim != 1 or (runs < 0).any() or int(runs.sum()) != int(np.prod(shape)):
+        raise InputError(f"known: the runs cover {int(runs.sum())} cells, the grid has {int(np.prod(shape))}")
+    values = (np.arange(runs.size) % 2 == 0) == first
+    return np.repeat(values, runs).reshape(shape)
+
+
+def read_json_document(path, formats: tuple[str, ...]) -> dict:
+    """The JSON document of a file written by ibtree, checked to have one of ``formats``.
+
+    Raises :class:`~ibtree.errors.InputError` naming ``path`` when the file is missing, is not
+    JSON, or has another ``format``.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such file")
+    try:
+        document = json.loads(path.read_bytes())
+    except (ValueError, UnicodeDecodeError) as error:
+        raise InputError(f"{path}: not a JSON file ({str(error).splitlines()[0]})") from None
+    kind = document.get("format") if isinstance(document, dict) else None
+    if kind not in formats:
+        raise InputError(f"{path}: format {kind!r} is not {' or '.join(repr(f) for f in formats)}")
+    return document
+
+
+def leaf_boxes_in_frame(abstraction: Abstraction, frame: Frame) -> tuple[np.ndarray, np.ndarray]:
+    """The leaves' ``(minimum, maximum)`` corners in ``frame``'s metres (checked against the grid)."""
+    if len(frame.origin) != abstraction.ndim:
+        raise InputError(f"frame: {len(frame.origin)}-D frame for a {abstraction.ndim}-D abstraction")
+    if frame.image_rows and tuple(frame.shape or ()) != tuple(abstraction.shape):
+        raise InputError(f"frame: made for shape {frame.shape}, the abstraction has {abstraction.shape}")
+    lower, upper = abstraction.leaf_boxes()
+    return frame.boxes(lower, upper)
+
+
+def require_2d(abstraction: Abstraction, what: str) -> None:
+    """Refuse an abstraction that is not 2-D, naming the output (``what``) that needs 2-D."""
+    if abstraction.ndim != 2:
+        raise InputError(f"{what} needs a 2-D map; this one has {abstraction.ndim} dimensions")

@@ -1,0 +1,24 @@
+"""Maps past memory: Q-tree search and Greedy chunk by chunk, serially or on Dask.
+
+:mod:`~ibtree.scale.chunks` solves one chunk, :mod:`~ibtree.scale.schedule` runs them,
+:mod:`~ibtree.scale.sinks` takes the leaves as they come and :mod:`~ibtree.scale.solve`
+puts it together (:func:`solve_chunked`).
+"""
+
+from .chunks import ChunkSummary, default_chunk_side
+from .schedule import SCHEDULERS, connect_scheduler
+from .sinks import LeafCollector, PreviewImage, ZarrLeafWriter
+from .solve import ChunkedSolution, chunked_document, solve_chunked
+
+__all__ = [
+    "SCHEDULERS",
+    "ChunkSummary",
+    "ChunkedSolution",
+    "LeafCollector",
+    "PreviewImage",
+    "ZarrLeafWriter",
+    "chunked_document",
+    "connect_scheduler",
+    "default_chunk_side",
+    "solve_chunked",
+]

@@ -1,0 +1,222 @@
+"""One chunk of a chunked solve: its own problem solved, and what the top of the tree needs.
+
+See :mod:`ibtree.scale.solve` for how the chunks add up to the in-memory solve.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..core.kernels import KERNELS
+from ..core.levels import compute_levels
+from ..core.problem import Problem, tree_depth
+from ..core.search import greedy_search, q_tree_search
+from ..io.rasters import RasterSource
+
+__all__ = ["DEFAULT_CHUNK_CELLS", "LEAF_COLUMNS", "ChunkSummary", "default_chunk_side", "load_leaves", "solve_chunk"]
+
+
+#: Default chunk: about 4 M cells (2-D: 2048 x 2048; one chunk's solve then needs ~0.3 GB).
+DEFAULT_CHUNK_CELLS = 1 << 22
+
+
+def default_chunk_side(ndim: int) -> int:
+    """Chunk side ``2**m`` with ``(2**m)**ndim <= DEFAULT_CHUNK_CELLS`` (2-D: 2048, 3-D: 128).
+
+    >>> default_chunk_side(2), default_chunk_side(3)
+    (2048, 128)
+    """
+    return 1 << (int(math.log2(DEFAULT_CHUNK_CELLS)) // ndim)
+
+
+@dataclass(frozen=True)
+class ChunkSummary:
+    """What the nodes above a chunk need from it (local quantities: scale by ``weight / W``).
+
+    Attributes
+    ----------
+    index : tuple of int
+        The chunk's root node index at level ``k0``.
+    weight : float
+        ``W_c``, the chunk's unnormalised prior weight (its cell count for a uniform prior).
+    occupied : float
+        ``sum_x p(y=1|x) w(x)`` over the chunk (same scale as ``weight``).
+    root_value : float
+        Q-tree search: ``Q(root) >= 0`` of the chunk's subtree, on the chunk's scale.
+        Greedy: 1.0 if ``dL(root) > 0`` (Greedy expands the root), else 0.0.
+    I_TY, I_TX : float
+        Bits (chunk scale) over the interior nodes of the chunk's optimal subtree.
+    I_XY, H_X : float
+        Bits (chunk scale) over all interior nodes of the chunk's subtree of T_W.
+    n_leaves : int
+        Leaves of the chunk's subtree when its root is expanded.
+    known_cells : int
+        Known cells of the chunk (all of them when the map has no known mask).
+    known_occupied : float
+        ``sum p(y=1|x)`` over the chunk's known cells, unweighted (for the display value of
+        a leaf above the chunks that has no mass: the mean ``p(y|x)`` of its known cells).
+    unknown_samples : ndarray of int64, shape (n, 2), or None
+        Pixels of a :class:`PreviewImage` whose sample cell lies in this chunk and is unknown.
+    leaves : tuple or str or None
+        ``(rows, p_t, p_y_given_t, p_y_given_t_display, known_cells)`` with global rows
+        ``(level, i...)``, ``p_t`` on the chunk's scale, the display values of the chunk's
+        own :class:`~ibtree.core.abstraction.Abstraction` (conditionals: scale-free) and the
+        number of known cells of every leaf; or the ``.npz`` file holding them; None when the
+        root is never expanded (``root_value == 0``).
+    """
+
+    index: tuple[int, ...]
+    weight: float
+    occupied: float
+    root_value: float
+    I_TY: float
+    I_TX: float
+    I_XY: float
+    H_X: float
+    n_leaves: int
+    known_cells: int = 0
+    known_occupied: float = 0.0
+    unknown_samples: object = None
+    leaves: object = None
+
+    def without_leaves(self) -> ChunkSummary:
+        """The same summary with ``leaves`` dropped (what crosses the network first)."""
+        return ChunkSummary(**{**self.__dict__, "leaves": None})
+
+
+def solve_chunk(
+    source: RasterSource,
+    index,
+    side: int,
+    beta: float,
+    algorithm: str,
+    spill_dir: str | None = None,
+    samples=None,
+    compiled: bool = False,
+) -> ChunkSummary:
+    """Solve one chunk on its own and reduce it to its :class:`ChunkSummary`.
+
+    Parameters
+    ----------
+    source : RasterSource
+    index : tuple of int
+        Chunk index: cells ``index * side <= x < (index + 1) * side`` (cropped to the grid).
+    side : int
+        Chunk side ``2**m``.
+    beta : float
+    algorithm : {"qtree", "greedy"}
+    spill_dir : str, optional
+        Write the chunk's leaves to a ``.npz`` file there instead of returning them.
+    samples : tuple (factor, slice_index), optional
+        The sample cells of a :class:`PreviewImage` (:meth:`PreviewImage.geometry`): the
+        summary then lists those of them in this chunk that are unknown.
+    compiled : bool, optional
+        Load the compiled kernels (:func:`ibtree.core.kernels.compiled`) in this process first,
+        so that a chunk of at least :data:`ibtree.core.levels.FUSED_FROM` cells takes the fused
+        level pass: :func:`solve_chunked` asks for it when the whole map is large enough
+        for an in-memory solve to load them (the cost of loading, about a second per
+        process, is the map's, not the chunk's).
+    """
+    if compiled:
+        KERNELS.compiled()
+    index = tuple(int(i) for i in index)
+    lower = tuple(i * side for i in index)
+    upper = tuple(min(a + side, s) for a, s in zip(lower, source.shape))
+    occupancy, weight, known = source.read(lower, upper)
+    if known is None:
+        known_cells, known_occupied = int(occupancy.size), float(occupancy.sum())
+    else:
+        known_cells, known_occupied = int(np.count_nonzero(known)), float(occupancy[known].sum())
+    unknown_samples = _unknown_samples(known, lower, upper, source.shape, samples)
+    if weight is None:
+        total = float(occupancy.size)
+        # Every cell weighs 1: with every cell known too, the sum above is this one.
+        occupied = known_occupied if known is None else float(occupancy.sum())
+    else:
+        total = float(weight.sum())
+        occupied = float((occupancy * weight).sum())
+    if not total > 0:
+        return ChunkSummary(index, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, known_cells, known_occupied, unknown_samples)
+    # Unknown is not zero weight: the chunk's problem carries the mask, so that its
+    # abstraction's display values (and known counts) are those of the in-memory solve.
+    levels = compute_levels(Problem.from_occupancy(occupancy, prior=weight, known=known))
+    search = q_tree_search if algorithm == "qtree" else greedy_search
+    tree = search(levels, beta)
+    expanded = tree.interior.shape[0] > 0
+    local_depth = tree_depth(occupancy.shape)
+    chain = side.bit_length() - 1 - local_depth
+    if algorithm == "qtree":
+        root_value = max(tree.lagrangian, 0.0) if expanded else 0.0
+        if expanded and root_value == 0.0:
+            root_value = math.ulp(0.0)
+    else:
+        # A chunk cut by the grid's edge into a smaller cube: the chunk root and the nodes
+        # down to that cube hold their mass in one child, so dL = 0 and Greedy stops there.
+        root_value = 1.0 if expanded and chain == 0 else 0.0
+    leaves = None
+    if root_value > 0:
+        rows = np.array(tree.leaves, dtype=np.int64)
+        # Local node (k, i) -> global node (k0 + chain + k, j * 2**(chain + k) + i).
+        k0 = tree_depth(source.shape) - (side.bit_length() - 1)
+        shift = chain + rows[:, 0]
+        rows[:, 1:] += np.asarray(index, dtype=np.int64)[None, :] << shift[:, None]
+        rows[:, 0] += k0 + chain
+        leaf_known = np.array(tree.leaf_cells if known is None else tree.leaf_known_cells, dtype=np.int64)
+        leaves = (rows, np.array(tree.p_t), np.array(tree.p_y_given_t), np.array(tree.p_y_given_t_display), leaf_known)
+        if spill_dir is not None:
+            path = Path(spill_dir) / ("chunk-" + "-".join(map(str, index)) + ".npz")
+            np.savez(path, **dict(zip(LEAF_COLUMNS, leaves)))
+            leaves = str(path)
+    return ChunkSummary(
+        index=index,
+        weight=total,
+        occupied=occupied,
+        root_value=float(root_value),
+        I_TY=float(tree.I_TY),
+        I_TX=float(tree.I_TX),
+        I_XY=float(tree.I_XY),
+        H_X=float(tree.H_X),
+        n_leaves=int(tree.n_leaves),
+        known_cells=known_cells,
+        known_occupied=known_occupied,
+        unknown_samples=unknown_samples,
+        leaves=leaves,
+    )
+
+
+def _unknown_samples(known, lower, upper, shape, samples):
+    """Preview pixels ``(r, c)`` whose sample cell lies in the box and is unknown, (n, 2)."""
+    if known is None or samples is None:
+        return None
+    factor, slice_index = samples
+    if slice_index is not None:
+        if not lower[2] <= slice_index < upper[2]:
+            return None
+        known = known[:, :, slice_index - lower[2]]
+    picked = []
+    for axis in (0, 1):
+        cells = np.minimum(np.arange(math.ceil(shape[axis] / factor)) * factor + factor // 2, shape[axis] - 1)
+        pixels = np.flatnonzero((lower[axis] <= cells) & (cells < upper[axis]))
+        picked.append((pixels, cells[pixels] - lower[axis]))
+    (rows, row_cells), (columns, column_cells) = picked
+    unknown = np.argwhere(~known[np.ix_(row_cells, column_cells)])
+    if not unknown.size:
+        return None
+    return np.column_stack([rows[unknown[:, 0]], columns[unknown[:, 1]]]).astype(np.int64)
+
+
+#: The per-leaf columns every sink is given, in order.
+LEAF_COLUMNS = ("rows", "p_t", "p_y_given_t", "p_y_given_t_display", "known_cells")
+
+
+def load_leaves(leaves):
+    if isinstance(leaves, str):
+        with np.load(leaves) as archive:
+            result = tuple(archive[name] for name in LEAF_COLUMNS)
+        Path(leaves).unlink()
+        return result
+    return leaves

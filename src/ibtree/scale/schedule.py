@@ -1,0 +1,94 @@
+"""Running chunks: in this process, or on a Dask scheduler (local threads or processes, or a
+distributed scheduler by address)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..core.levels import FUSED_LOADS_NUMBA_FROM
+from ..errors import InputError
+from .chunks import ChunkSummary, load_leaves, solve_chunk
+
+__all__ = ["CONNECT_TIMEOUT_S", "SCHEDULERS", "connect_scheduler", "is_client", "run_chunks"]
+
+
+#: Local Dask schedulers ``solve_chunked`` accepts by name (anything else: a distributed address).
+SCHEDULERS = ("threads", "processes")
+
+
+# -- schedulers ------------------------------------------------------------------------------------
+#: Seconds :func:`connect_scheduler` waits for a scheduler to answer.
+CONNECT_TIMEOUT_S = 10.0
+
+
+def connect_scheduler(address: str, *, timeout: float | None = None):
+    """A ``distributed.Client`` of the scheduler at ``address`` (e.g. ``tcp://127.0.0.1:8786``).
+
+    Raises
+    ------
+    InputError
+        Not an address, or no scheduler answers there within ``timeout`` seconds (default
+        :data:`CONNECT_TIMEOUT_S`).
+    """
+    if "://" not in address:
+        raise InputError(
+            f"--scheduler: expected threads, processes or a dask.distributed address such as "
+            f"tcp://127.0.0.1:8786, got {address!r}"
+        )
+    try:
+        from distributed import Client
+    except ImportError:
+        raise InputError("--scheduler: an address needs dask.distributed: pip install 'ibtree[outofcore]'") from None
+    try:
+        return Client(address, timeout=CONNECT_TIMEOUT_S if timeout is None else timeout, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as error:
+        raise InputError(f"--scheduler: cannot reach a dask scheduler at {address} ({error})") from None
+
+
+def run_chunks(source, indices, side, beta, algorithm, scheduler, spill_dir, samples):
+    """Summaries of every chunk and a function fetching the leaves of one (by position)."""
+    # The same choice as an in-memory solve of the whole map (ibtree.core.levels.compute_levels).
+    compiled = int(np.prod(source.shape, dtype=np.int64)) >= FUSED_LOADS_NUMBA_FROM
+    if scheduler is None:
+        summaries = [
+            solve_chunk(source, index, side, beta, algorithm, spill_dir, samples, compiled) for index in indices
+        ]
+        return summaries, lambda position: load_leaves(summaries[position].leaves), lambda: None
+    if isinstance(scheduler, str) and scheduler in SCHEDULERS:
+        import dask
+
+        tasks = [
+            dask.delayed(solve_chunk, pure=False)(source, index, side, beta, algorithm, spill_dir, samples, compiled)
+            for index in indices
+        ]
+        summaries = list(dask.compute(*tasks, scheduler=scheduler))
+        return summaries, lambda position: load_leaves(summaries[position].leaves), lambda: None
+    client = scheduler
+    futures = client.map(
+        solve_chunk,
+        [source] * len(indices),
+        indices,
+        [side] * len(indices),
+        [beta] * len(indices),
+        [algorithm] * len(indices),
+        [None] * len(indices),
+        [samples] * len(indices),
+        [compiled] * len(indices),
+        pure=False,
+    )
+    summaries = client.gather(client.map(ChunkSummary.without_leaves, futures, pure=False))
+
+    def fetch(position):
+        leaves = client.gather(futures[position]).leaves
+        futures[position].release()
+        return leaves
+
+    def release():
+        for future in futures:
+            future.release()
+
+    return summaries, fetch, release
+
+
+def is_client(scheduler) -> bool:
+    return scheduler is not None and not isinstance(scheduler, str)

@@ -1,0 +1,269 @@
+"""Where a chunked solve's leaves go as they are emitted: memory, a zarr leaf table, a preview.
+
+A sink is opened with the number of leaves and the document's attributes, takes the leaves
+in blocks, and is closed once; :class:`Sinks` feeds several at once.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..export.image import UNKNOWN_RGB, leaf_colours
+from .chunks import LEAF_COLUMNS
+
+__all__ = ["LeafCollector", "PreviewImage", "Sinks", "ZarrLeafWriter"]
+
+
+# -- sinks ---------------------------------------------------------------------------------------
+class LeafCollector:
+    """Sink that keeps the leaves in memory; :meth:`arrays` sorts them as Abstraction does."""
+
+    def __init__(self) -> None:
+        self._parts: list[tuple[np.ndarray, ...]] = []
+
+    def open(self, n_leaves: int, ndim: int, n_classes: int, attrs: dict) -> None:
+        self.attrs = attrs
+
+    def write(self, rows, p_t, p_y_given_t, p_y_given_t_display, known_cells) -> None:
+        self._parts.append((rows, p_t, p_y_given_t, p_y_given_t_display, known_cells))
+
+    def arrays(self, ndim: int) -> tuple[np.ndarray, ...]:
+        """``(leaves, p_t, p_y_given_t, p_y_given_t_display, known_cells)`` sorted by level,
+        then lexicographically."""
+        if not self._parts:
+            return (
+                np.empty((0, 1 + ndim), np.int64),
+                np.empty(0),
+                np.empty((0, 2)),
+                np.empty((0, 2)),
+                np.empty(0, np.int64),
+            )
+        columns = [np.concatenate([part[i] for part in self._parts]) for i in range(len(LEAF_COLUMNS))]
+        order = np.lexsort(columns[0].T[::-1])
+        return tuple(column[order] for column in columns)
+
+    def close(self) -> None:
+        pass
+
+
+class ZarrLeafWriter:
+    """Sink that writes the leaf table to a new zarr group, chunk by chunk.
+
+    The group (built under a temporary name beside ``path``, renamed by :meth:`close`)
+    holds ``leaves`` (int64, ``(n_leaves, 1 + d)`` rows ``(level, i_0, ...)``), ``p_t``
+    (float64, ``(n_leaves,)``), ``p_y_given_t`` (float64, ``(n_leaves, K)``, NaN where
+    ``p_t = 0``), ``p_y_given_t_display`` (float64, ``(n_leaves, K)``: what a writer shows for
+    the leaf's known cells, as :attr:`Abstraction.p_y_given_t_display
+    <ibtree.core.abstraction.Abstraction.p_y_given_t_display>`; NaN only for a leaf without any
+    known cell) and ``known_cells`` (int64, ``(n_leaves,)``: how many of the leaf's cells
+    were observed; the leaf's known fraction is that over its cell count inside the grid),
+    in the order the chunks were emitted (the top's leaves first), and the attribute
+    ``ibtree`` with the format, the solve's parameters and its measures in bits. Which cells
+    of a leaf are unknown is the input's own ``known`` mask; the leaf table holds counts.
+    """
+
+    ROWS_PER_CHUNK = 1 << 18
+
+    def __init__(self, path) -> None:
+        self.path = Path(path)
+        if self.path.suffix.lower() != ".zarr":
+            raise InputError(f"{self.path}: the leaf table must be a .zarr store")
+        if self.path.exists():
+            raise InputError(f"{self.path}: exists already; remove it or choose another path")
+        folder = self.path.parent if str(self.path.parent) else Path(".")
+        if not folder.is_dir():
+            raise InputError(f"{self.path}: cannot write: folder {str(folder)!r} does not exist")
+        self._temporary = None
+
+    def open(self, n_leaves: int, ndim: int, n_classes: int, attrs: dict) -> None:
+        import secrets
+
+        import zarr
+
+        self._temporary = self.path.parent / f".{self.path.name}.{secrets.token_hex(4)}.part"
+        group = zarr.open_group(str(self._temporary), mode="w-")
+        self._attrs = attrs
+        self._group = group
+        rows = max(1, min(self.ROWS_PER_CHUNK, n_leaves))
+        self._arrays = (
+            group.create_array("leaves", shape=(n_leaves, 1 + ndim), chunks=(rows, 1 + ndim), dtype="int64"),
+            group.create_array("p_t", shape=(n_leaves,), chunks=(rows,), dtype="float64"),
+            group.create_array(
+                "p_y_given_t", shape=(n_leaves, n_classes), chunks=(rows, n_classes), dtype="float64", fill_value=np.nan
+            ),
+            group.create_array(
+                "p_y_given_t_display",
+                shape=(n_leaves, n_classes),
+                chunks=(rows, n_classes),
+                dtype="float64",
+                fill_value=np.nan,
+            ),
+            group.create_array("known_cells", shape=(n_leaves,), chunks=(rows,), dtype="int64"),
+        )
+        self._rows = rows
+        self._written = 0
+        self._pending: list[tuple[np.ndarray, ...]] = []
+        self._pending_rows = 0
+
+    def write(self, *columns) -> None:
+        # Whole zarr chunks only: a write into part of a chunk reads, decompresses and
+        # rewrites all of it, so a chunk written piece by piece costs its size each time.
+        self._pending.append(columns)
+        self._pending_rows += columns[0].shape[0]
+        if self._pending_rows >= self._rows:
+            self._flush(whole_chunks=True)
+
+    def _flush(self, *, whole_chunks: bool) -> None:
+        if not self._pending:
+            return
+        columns = [np.concatenate(parts) for parts in zip(*self._pending)]
+        count = self._pending_rows - self._pending_rows % self._rows if whole_chunks else self._pending_rows
+        end = self._written + count
+        for array, values in zip(self._arrays, columns):
+            array[self._written : end] = values[:count]
+        self._written = end
+        rest = tuple(values[count:] for values in columns)
+        self._pending = [rest] if rest[0].shape[0] else []
+        self._pending_rows = rest[0].shape[0]
+
+    def close(self) -> None:
+        self._flush(whole_chunks=False)
+        self._group.attrs["ibtree"] = self._attrs
+        self._temporary.rename(self.path)
+        self._temporary = None
+
+    def abort(self) -> None:
+        if self._temporary is not None:
+            shutil.rmtree(self._temporary, ignore_errors=True)
+            self._temporary = None
+
+
+class PreviewImage:
+    """Sink that paints a picture of the abstraction, at most ``max_side`` pixels a side.
+
+    Each pixel shows one sample cell: with ``f`` the smallest power of two such that
+    ``ceil(side / f) <= max_side`` on both axes, pixel ``(r, c)`` samples cell
+    ``(min(r f + f // 2, rows - 1), min(c f + f // 2, columns - 1))``, and has the colour
+    :meth:`~ibtree.core.abstraction.Abstraction.render_image` gives that cell (without borders):
+    its leaf's :func:`~ibtree.core.abstraction.leaf_colours` of ``p_y_given_t_display``, or
+    :data:`~ibtree.core.abstraction.UNKNOWN_RGB` when the sample cell itself is unknown (its own
+    known bit, which the chunk pass reads and :meth:`mark_unknown` paints). So at ``f = 1``
+    the preview is the in-memory rendering itself. 3-D maps show the middle slice along the
+    last axis, as ``render_image`` does. Memory: the picture only.
+    """
+
+    def __init__(self, max_side: int = 2048) -> None:
+        self.max_side = int(max_side)
+
+    def geometry(self, shape) -> tuple[int, int | None]:
+        """``(f, slice_index)`` for a map of ``shape``: the sampling factor and, for 3-D maps,
+        the index of the slice drawn (None otherwise).
+
+        >>> PreviewImage(100).geometry((300, 90, 7))
+        (4, 3)
+        """
+        shape = tuple(shape)
+        factor = 1
+        while max(math.ceil(s / factor) for s in shape[:2]) > self.max_side:
+            factor *= 2
+        return factor, (shape[2] // 2 if len(shape) == 3 else None)
+
+    def open(self, n_leaves: int, ndim: int, n_classes: int, attrs: dict) -> None:
+        shape = tuple(attrs["shape"])
+        if ndim not in (2, 3):
+            raise InputError(f"--png: a preview needs a 2-D or 3-D map, got {ndim} dimensions")
+        self.depth = attrs["depth"]
+        self.grid = shape[:2]
+        self.factor, self.slice_index = self.geometry(shape)
+        # Palette slot 0: the unknown colour; the leaves' colours are added as they come.
+        self._packed = _pack(UNKNOWN_RGB)
+        self.indices = np.zeros(tuple(math.ceil(s / self.factor) for s in self.grid), dtype=np.uint8)
+
+    def _colour_indices(self, p_y_given_t_display: np.ndarray) -> np.ndarray:
+        """Palette slot of every leaf's colour, adding new colours to the palette."""
+        packed = _pack(leaf_colours(p_y_given_t_display))
+        new = np.setdiff1d(packed, self._packed)
+        if self._packed.size + new.size > 256:
+            raise InputError("--png: the preview needs more than 256 colours (a binary map never does)")
+        self._packed = np.concatenate([self._packed, new])
+        order = np.argsort(self._packed)
+        return order[np.searchsorted(self._packed, packed, sorter=order)].astype(np.uint8)
+
+    def write(self, rows, p_t, p_y_given_t, p_y_given_t_display, known_cells) -> None:
+        size = np.int64(1) << (self.depth - rows[:, 0])
+        if self.slice_index is not None:
+            inside = (rows[:, 3] * size <= self.slice_index) & (self.slice_index < (rows[:, 3] + 1) * size)
+            rows, size, p_y_given_t_display = rows[inside], size[inside], p_y_given_t_display[inside]
+        colour = self._colour_indices(p_y_given_t_display)
+        f = self.factor
+        big = size >= f
+        # Leaves at least f cells wide cover whole aligned blocks of (size / f) pixels.
+        for width in np.unique(size[big] // f):
+            pick = np.flatnonzero(big & (size // f == width))
+            offsets = np.arange(width)
+            r = (rows[pick, 1, None] * width + offsets)[:, :, None]
+            c = (rows[pick, 2, None] * width + offsets)[:, None, :]
+            r, c = np.broadcast_arrays(r, c)
+            keep = (r < self.indices.shape[0]) & (c < self.indices.shape[1])
+            self.indices[r[keep], c[keep]] = np.broadcast_to(colour[pick, None, None], r.shape)[keep]
+        # Smaller leaves hold at most one sample cell: the one of the f-block they lie in.
+        small = np.flatnonzero(~big)
+        if small.size:
+            lower = rows[small, 1:3] * size[small, None]
+            pixel = lower // f
+            sample = np.minimum(pixel * f + f // 2, np.asarray(self.grid) - 1)
+            hit = ((lower <= sample) & (sample < lower + size[small, None])).all(axis=1)
+            self.indices[pixel[hit, 0], pixel[hit, 1]] = colour[small[hit]]
+
+    def mark_unknown(self, pixels: np.ndarray) -> None:
+        """Paint the pixels ``(r, c)`` (shape (n, 2)) whose sample cell is unknown."""
+        self.indices[pixels[:, 0], pixels[:, 1]] = 0
+
+    def close(self) -> None:
+        pass
+
+    def image(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(indices, palette)``: the picture is ``palette[indices]`` (uint8 RGB)."""
+        packed = self._packed
+        palette = np.stack([(packed >> 16) & 255, (packed >> 8) & 255, packed & 255], axis=1).astype(np.uint8)
+        return self.indices, palette
+
+
+def _pack(colours: np.ndarray) -> np.ndarray:
+    """RGB rows (n, 3) uint8 as ints ``r << 16 | g << 8 | b``."""
+    colours = colours.astype(np.int64)
+    return (colours[:, 0] << 16) | (colours[:, 1] << 8) | colours[:, 2]
+
+
+class Sinks:
+    """Several sinks fed the same leaves."""
+
+    def __init__(self, sinks) -> None:
+        self.sinks = list(sinks)
+
+    def open(self, *args) -> None:
+        for sink in self.sinks:
+            sink.open(*args)
+
+    def write(self, *args) -> None:
+        for sink in self.sinks:
+            sink.write(*args)
+
+    def mark_unknown(self, pixels) -> None:
+        for sink in self.sinks:
+            if hasattr(sink, "mark_unknown"):
+                sink.mark_unknown(pixels)
+
+    def close(self) -> None:
+        for sink in self.sinks:
+            sink.close()
+
+    def abort(self) -> None:
+        for sink in self.sinks:
+            if hasattr(sink, "abort"):
+                sink.abort()

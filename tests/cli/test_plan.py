@@ -1,0 +1,182 @@
+"""`ibtree plan` and `ibtree bench-plan`: outputs, and one-line failures that write nothing."""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import ibtree
+from cliutil import run
+from gridpaths import assert_valid_path, reference_distances
+from oracle import enumerate_trees
+
+ROWS = [
+    "........",
+    "........",
+    "..@@@@@.",
+    "..@...@.",
+    "..@.@.@.",
+    "..@...@.",
+    "@@@@@@@.",
+    "........",
+]
+FREE = np.array([[ch == "." for ch in row] for row in ROWS])
+
+
+def write_map(folder, rows=ROWS, name="tiny.map"):
+    path = folder / name
+    path.write_text(f"type octile\nheight {len(rows)}\nwidth {len(rows[0])}\nmap\n" + "\n".join(rows) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("budget", [["--beta", "inf"], ["--beta", "5"], ["--max-leaves", "4"]])
+def test_plan_writes_the_json_and_png(tmp_path, capsys, budget):
+    map_path = write_map(tmp_path)
+    out, png = tmp_path / "plan.json", tmp_path / "plan.png"
+    code, stdout, _ = run(
+        ["plan", str(map_path), "--start", "0,0", "--goal", "7,0", *budget, "--json", str(out), "--png", str(png)],
+        capsys,
+    )
+    assert code == 0 and "path" in stdout
+    document = json.loads(out.read_text())
+    assert document["format"] == "ibtree.plan/1"
+    assert document["start"] == [0, 0] and document["goal"] == [7, 0] and document["found"] is True
+    optimal = reference_distances(FREE, (0, 0))[7, 0]
+    length = assert_valid_path(FREE, np.array(document["cells"]), (0, 0), (7, 0))
+    assert document["length"] == pytest.approx(length)
+    assert document["length"] >= optimal - 1e-9
+    if budget[1] == "inf":
+        assert document["length"] == pytest.approx(optimal) and document["beta"] is None
+    assert set(document["abstract"]) == {"leaves", "length"} and document["n_leaves"] >= 1
+    assert set(document["timing"]) >= {"abstract_s", "refine_s"}
+    with Image.open(png) as image:
+        assert image.size[0] >= 8
+
+
+@pytest.fixture(scope="module")
+def tiny_tree_scores():
+    """I(T;Y) and leaf count of every pruned tree of the tiny map, by brute force: p(x)
+    uniform over the 64 cells (the MovingAI reader's), y = 1 on obstacles, built by hand."""
+    joint = np.stack([FREE, ~FREE], axis=-1) / FREE.size
+    scores, _rebuild = enumerate_trees(joint, 3)
+    return scores
+
+
+@pytest.mark.parametrize("max_leaves", [1, 4, 7, 13, 25])
+def test_plan_max_leaves_plans_on_the_best_tree_within_k_leaves(tmp_path, capsys, tiny_tree_scores, max_leaves):
+    map_path = write_map(tmp_path)
+    out = tmp_path / "plan.json"
+    code, stdout, _ = run(
+        ["plan", str(map_path), "--start", "0,0", "--goal", "7,0", "--max-leaves", str(max_leaves), "--json", str(out)],
+        capsys,
+    )
+    assert code == 0 and f"max-leaves {max_leaves}" in stdout
+    document = json.loads(out.read_text())
+    scores = tiny_tree_scores
+    best = scores[scores[:, 2] <= max_leaves, 0].max()
+    assert document["n_leaves"] <= max_leaves
+    assert document["abstraction"]["algorithm"] == "budget" and document["beta"] is None
+    assert document["abstraction"]["I_TY"] == pytest.approx(best, rel=1e-9, abs=1e-12)
+    problem = ibtree.Problem.from_occupancy((~FREE).astype(float))
+    expected = ibtree.best_tree(problem, max_leaves=max_leaves).abstraction
+    assert document["n_leaves"] == expected.n_leaves
+    assert document["abstraction"]["I_TY"] == pytest.approx(expected.I_TY, rel=1e-12, abs=1e-15)
+    # The beta-path's tree within the same budget is never better (and here often the root).
+    beta_tree = ibtree.beta_path(problem).with_max_leaves(max_leaves)
+    assert beta_tree.I_TY <= document["abstraction"]["I_TY"] + 1e-12
+    length = assert_valid_path(FREE, np.array(document["cells"]), (0, 0), (7, 0))
+    assert document["found"] is True and document["length"] == pytest.approx(length)
+    assert length >= reference_distances(FREE, (0, 0))[7, 0] - 1e-9
+
+
+def test_unreachable_goal_is_found_false_with_status_zero(tmp_path, capsys):
+    map_path = write_map(tmp_path)
+    out = tmp_path / "plan.json"
+    code, stdout, _ = run(
+        ["plan", str(map_path), "--start", "0,0", "--goal", "4,3", "--beta", "inf", "--json", str(out)], capsys
+    )
+    assert code == 0 and "none" in stdout
+    document = json.loads(out.read_text())
+    assert document["found"] is False and document["cells"] == [] and document["length"] is None
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        (["--start", "8,0", "--goal", "0,0", "--beta", "inf"], r"--start: cell \(8, 0\) is outside"),
+        (["--start", "0,0", "--goal", "2,2", "--beta", "inf"], r"--goal: cell \(2, 2\) is not traversable"),
+        (["--start", "0", "--goal", "2,2", "--beta", "inf"], "--start: expected a cell ROW,COLUMN"),
+        (["--start", "0,0", "--goal", "0,1"], "give exactly one of --beta, --max-leaves"),
+        (["--start", "0,0", "--goal", "0,1", "--beta", "1", "--threshold", "2"], "--threshold"),
+    ],
+)
+def test_plan_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, options, message):
+    map_path = write_map(tmp_path)
+    out = tmp_path / "plan.json"
+    code, _, stderr = run(["plan", str(map_path), *options, "--json", str(out)], capsys)
+    assert code == 2 and stderr.count("\n") == 1 and stderr.startswith("ibtree: error: ")
+    assert re.search(message, stderr)
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["tiny.map"]
+
+
+def scenario_file(folder, lines, version="version 1", name="tiny.map.scen"):
+    path = folder / name
+    path.write_text(version + "\n" + "".join(f"0\tmaps/t/tiny.map\t{line}\n" for line in lines))
+    return path
+
+
+def optimal_line(start, goal, width=8, height=8):
+    length = reference_distances(FREE, start)[goal]
+    return f"{width}\t{height}\t{start[1]}\t{start[0]}\t{goal[1]}\t{goal[0]}\t{length:g}"
+
+
+def test_bench_plan_writes_csv_figures_and_report(tmp_path, capsys):
+    write_map(tmp_path)
+    pairs = [((0, 0), (7, 0)), ((0, 7), (7, 5)), ((1, 1), (0, 6)), ((3, 3), (5, 5))]
+    scen = scenario_file(tmp_path, [optimal_line(s, g) for s, g in pairs])
+    out = tmp_path / "bench"
+    code, stdout, _ = run(["bench-plan", str(scen), "--betas", "2,inf", "--max-leaves", "3", "--out", str(out)], capsys)
+    assert code == 0, stdout
+    assert sorted(p.name for p in out.iterdir()) == ["cost_ratio.png", "plan.csv", "report.html", "time_ratio.png"]
+    with open(out / "plan.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 3 * len(pairs)
+    required = (
+        "scenario,bucket,start_row,start_col,goal_row,goal_col,optimal,beta,n_leaves,length,ratio,"
+        "time_abstract_s,time_refine_s,time_full_s"
+    ).split(",")
+    assert set(required) <= set(rows[0])
+    for row in rows:
+        optimal = float(row["optimal"])
+        assert float(row["ratio"]) == pytest.approx(float(row["length"]) / optimal)
+        assert float(row["ratio"]) >= 1 - 1e-5
+        if row["beta"] == "inf":
+            assert float(row["length"]) == pytest.approx(optimal, rel=1e-5)
+        if row["budget"] == "max_leaves=3":
+            # A hard-budget tree has no beta; the best tree within 3 leaves of a quadtree is the root.
+            assert row["beta"] == "" and int(row["n_leaves"]) == 1
+    assert "<table>" in (out / "report.html").read_text()
+
+
+@pytest.mark.parametrize(
+    "lines, version, message",
+    [
+        (["9\t8\t0\t0\t7\t0\t7"], "version 1", "width 9 and height 8, but .*tiny.map is 8 wide and 8 high"),
+        (["8\t8\t0\t0\t2\t2"], "version 1", "line 2 has 8 fields"),
+        (["8\t8\t0\t0\t2\t2\t1"], "version 1", r"line 2: goal: cell \(2, 2\) is not traversable"),
+        (["8\t8\t0\t0\t1\t0\t1"], "version 9", "line 1 should be 'version 1'"),
+    ],
+)
+def test_bench_plan_bad_input_writes_nothing(tmp_path, capsys, lines, version, message):
+    write_map(tmp_path)
+    scen = scenario_file(tmp_path, lines, version)
+    out = tmp_path / "bench"
+    code, _, stderr = run(["bench-plan", str(scen), "--out", str(out)], capsys)
+    assert code == 2 and stderr.count("\n") == 1
+    assert re.search(message, stderr), stderr
+    assert not out.exists()

@@ -1,0 +1,42 @@
+"""Deferred dataclass fields: computed once on first read, frozen otherwise."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from ibtree.core.deferred import Deferred, deferred_field, stored
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class _Box:
+    side: float
+    area: float = deferred_field()
+    label: object = deferred_field(None)
+
+
+def test_a_deferred_value_is_computed_once_on_first_read_and_kept():
+    calls = []
+
+    def area(box):
+        calls.append(box)
+        return box.side * box.side
+
+    box = _Box(3.0, Deferred(area))
+    assert calls == [] and isinstance(stored(box, "area"), Deferred)
+    assert box.area == 9.0 and box.area == 9.0
+    assert calls == [box] and stored(box, "area") == 9.0
+    assert box.label is None  # the default
+
+
+def test_plain_values_pass_through_and_the_instance_stays_frozen():
+    box = _Box(2.0, 5.0, "x")
+    assert (box.area, box.label) == (5.0, "x")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        box.area = 1.0
+    with pytest.raises(TypeError):
+        _Box(2.0)  # a deferred field without a default is required
+    # replace() reads the field: the copy holds the computed value.
+    copy = dataclasses.replace(_Box(4.0, Deferred(lambda b: b.side + 1)), side=1.0)
+    assert copy.area == 5.0

@@ -1,0 +1,308 @@
+"""Node quantities a(t), b(t) against direct entropies (scipy) and dit."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import dit
+import numpy as np
+import pytest
+from hypothesis import given
+from scipy.spatial.distance import jensenshannon
+from scipy.stats import entropy
+
+import ibtree
+from ibtree.core.levels import ZERO_TOLERANCE, compute_levels
+from oracle import block_sums, mutual_information_xy, padded_joint
+from strategies import problems
+from withoutnumba import run_without_numba
+
+
+@given(problem=problems())
+def test_a_and_b_match_weighted_jensen_shannon_and_split_entropy(problem):
+    """a(t) = p(t) JS_Pi(p(y|c)) and b(t) = p(t) H(Pi), computed directly per node."""
+    levels = compute_levels(problem)
+    joint = padded_joint(problem)
+    for level in range(problem.depth):
+        parents = block_sums(joint, problem.depth, level)
+        children = block_sums(joint, problem.depth, level + 1)
+        size = 2 ** (problem.depth - level)
+        # Only the nodes meeting the grid exist; those of the cube that do not hold no mass.
+        assert levels.a[level].shape == tuple(math.ceil(s / size) for s in problem.shape)
+        assert levels.mass[level].shape == (problem.n_classes,) + levels.a[level].shape
+        for index in itertools.product(range(1 << level), repeat=problem.ndim):
+            if any(i * size >= s for i, s in zip(index, problem.shape)):
+                assert parents[index].sum() == 0
+                continue
+            np.testing.assert_allclose(
+                levels.mass[level][(slice(None),) + index], parents[index], rtol=1e-12, atol=1e-18
+            )
+            kids = np.array(
+                [
+                    children[tuple(2 * i + o for i, o in zip(index, off))]
+                    for off in itertools.product((0, 1), repeat=problem.ndim)
+                ]
+            )
+            p_t = parents[index].sum()
+            if p_t == 0:
+                expected_a = expected_b = 0.0
+            else:
+                weights = kids.sum(axis=1) / p_t
+                cond = kids[weights > 0] / kids[weights > 0].sum(axis=1, keepdims=True)
+                mixture = weights[weights > 0] @ cond
+                # JS_Pi = H(mixture) - sum_i Pi_i H(p_i)
+                js = entropy(mixture, base=2) - sum(w * entropy(c, base=2) for w, c in zip(weights[weights > 0], cond))
+                expected_a = p_t * js
+                expected_b = p_t * entropy(weights, base=2)
+            assert levels.a[level][index] == pytest.approx(expected_a, abs=1e-12)
+            assert levels.b[level][index] == pytest.approx(expected_b, abs=1e-12)
+            assert levels.a[level][index] >= 0 and levels.b[level][index] >= 0
+
+
+def test_two_children_a_matches_scipy_jensen_shannon_distance():
+    # Two cells, equal weights: a(root) = JS divergence = jensenshannon(...)**2 in bits.
+    problem = ibtree.Problem.from_conditional([[0.9, 0.1], [0.3, 0.7]])
+    levels = compute_levels(problem)
+    js = jensenshannon([0.9, 0.1], [0.3, 0.7], base=2) ** 2
+    assert levels.a[0][0] == pytest.approx(js, abs=1e-14)
+    assert levels.b[0][0] == pytest.approx(1.0, abs=1e-15)
+
+
+@given(problem=problems())
+def test_totals_are_mutual_information_and_entropy_of_the_prior(problem):
+    levels = compute_levels(problem)
+    joint = padded_joint(problem)
+    assert levels.mutual_information == pytest.approx(mutual_information_xy(joint), abs=1e-11)
+    assert levels.entropy == pytest.approx(entropy(joint.sum(axis=-1).reshape(-1), base=2), abs=1e-11)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_mutual_information_agrees_with_dit(seed):
+    rng = np.random.default_rng(seed)
+    conditional = rng.dirichlet(np.ones(3), size=(4, 4))
+    prior = rng.random((4, 4))
+    problem = ibtree.Problem.from_conditional(conditional, prior=prior)
+    joint = padded_joint(problem).reshape(-1, 3)
+    outcomes = [(x, y) for x in range(16) for y in range(3)]
+    distribution = dit.Distribution(outcomes, joint.reshape(-1).tolist())
+    expected = dit.shannon.mutual_information(distribution, [0], [1])
+    assert compute_levels(problem).mutual_information == pytest.approx(expected, abs=1e-10)
+    assert compute_levels(problem).entropy == pytest.approx(dit.shannon.entropy(distribution, [0]), abs=1e-10)
+
+
+def test_homogeneous_blocks_have_exactly_zero_a_despite_rounding():
+    # 1/3 and a prior with awkward weights make the phi sums disagree in the last bits.
+    occupancy = np.full((64, 64), 1 / 3)
+    prior = np.random.default_rng(0).random((64, 64)) + 0.1
+    levels = compute_levels(ibtree.Problem.from_occupancy(occupancy, prior=prior))
+    assert all((a == 0).all() for a in levels.a)
+    assert all((b > 0).all() for b in levels.b)
+
+
+def test_zero_mass_nodes_give_exactly_zero():
+    prior = np.zeros((8, 8))
+    prior[:2, :2] = 1.0
+    levels = compute_levels(ibtree.Problem.from_occupancy(np.random.default_rng(0).random((8, 8)), prior=prior))
+    # Every level-2 node but (0, 0) holds no mass: exactly 0, not a rounding residue.
+    massless = np.ones((4, 4), dtype=bool)
+    massless[0, 0] = False
+    assert (levels.a[2][massless] == 0).all() and (levels.b[2][massless] == 0).all()
+    assert levels.a[2][0, 0] > 0 and levels.b[2][0, 0] == pytest.approx(2.0, abs=1e-15)  # 4 equal cells
+    # Level 1 and the root: the mass sits in one child, so splitting gains and costs nothing.
+    assert (levels.a[1] == 0).all() and (levels.b[1] == 0).all()
+    assert levels.a[0][0, 0] == 0.0 and levels.b[0][0, 0] == 0.0
+
+
+def test_tolerance_is_tiny_relative_to_real_information():
+    # A genuine but small difference (1e-6 in occupancy) is kept.
+    occupancy = np.full((2,), 0.5)
+    occupancy[1] += 1e-6
+    a = compute_levels(ibtree.Problem.from_occupancy(occupancy)).a[0][0]
+    # Second-order expansion of the equal-weight JS divergence around p(y) = (1/2, 1/2):
+    # JS ~ (1/8) sum_y delta_y**2 / p_y / ln 2 = delta**2 / (2 ln 2), and p(root) = 1.
+    expected = (1e-6) ** 2 / (2 * math.log(2))
+    assert a == pytest.approx(expected, rel=1e-3)
+    assert ZERO_TOLERANCE <= 1e-12
+
+
+def test_levels_shapes_and_single_cell():
+    levels = compute_levels(ibtree.Problem.from_occupancy(np.zeros((5, 6, 7))))
+    # Cropped to the nodes meeting the 5 x 6 x 7 grid: ceil(5/2), ceil(6/2), ceil(7/2) at level 2.
+    assert [a.shape for a in levels.a] == [(1, 1, 1), (2, 2, 2), (3, 3, 4)]
+    assert [m.shape for m in levels.mass] == [(2, 1, 1, 1), (2, 2, 2, 2), (2, 3, 3, 4), (2, 5, 6, 7)]
+    single = compute_levels(ibtree.Problem.from_occupancy([0.3]))
+    assert single.a == () and single.mutual_information == 0.0
+    tree = ibtree.q_tree_search(single, float("inf"))
+    assert tree.n_leaves == 1 and tree.p_y_given_t.tolist() == [[0.7, 0.3]]
+
+
+def test_no_warnings_with_zeros_everywhere(recwarn):
+    compute_levels(ibtree.Problem.from_occupancy(np.zeros((16, 16)), prior=np.eye(16)))
+    assert len(recwarn) == 0
+
+
+def test_phi_equals_scipy_xlogy_to_a_few_ulp_and_is_exact_at_zero(recwarn):
+    from scipy.special import xlogy
+
+    from ibtree.core.levels import phi
+
+    values = np.concatenate([[0.0, 1.0, 5e-324, 1e-300], np.random.default_rng(0).random(10_000) ** 8])
+    expected = xlogy(values, values)
+    got = phi(values)
+    assert got[0] == 0.0 and got[1] == 0.0
+    np.testing.assert_allclose(got, expected, rtol=8 * np.finfo(float).eps, atol=0)
+    assert len(recwarn) == 0
+
+
+def test_a_thin_map_allocates_what_its_cells_need():
+    # 3 x 2049 has depth 12: padded, every level would be up to 4096 x 4096 (256 MiB of p(x, y)).
+    problem = ibtree.Problem.from_occupancy(np.random.default_rng(0).random((3, 2049)))
+    levels = compute_levels(problem)
+    expected = [(-(-3 // 2 ** (12 - k)), -(-2049 // 2 ** (12 - k))) for k in range(12)]
+    assert problem.depth == 12 and [a.shape for a in levels.a] == expected
+    assert expected[:3] == [(1, 1), (1, 2), (1, 3)] and expected[-1] == (2, 1025)
+    stored = sum(array.nbytes for array in (*levels.mass, *levels.a, *levels.b))
+    assert stored < 4 * problem.joint_by_class.nbytes  # the levels above the cells add < 1x
+    assert problem.conditional.shape == (2, 3, 2049) and problem.joint_by_class.shape == (2, 3, 2049)
+
+
+@pytest.mark.parametrize("shape", [(1,), (7,), (5, 6, 7), (3, 2049), (8, 8)])
+def test_level_shape_and_sum_children_by_hand(shape):
+    from ibtree.core.levels import level_shape, sum_children, upsample
+
+    depth = max(int(s) - 1 for s in shape).bit_length()
+    values = np.random.default_rng(1).random(shape)
+    for level in range(depth, -1, -1):
+        size = 2 ** (depth - level)
+        assert level_shape(shape, depth, level) == tuple(math.ceil(s / size) for s in shape)
+    # sum_children against an explicit sum over each node's block of the grid.
+    summed = sum_children(values, len(shape))
+    expected = np.zeros(level_shape(shape, depth, depth - 1) if depth else shape)
+    if depth:
+        for index in np.ndindex(*values.shape):
+            expected[tuple(i // 2 for i in index)] += values[index]
+        np.testing.assert_allclose(summed, expected, rtol=1e-15)
+        parent = upsample(summed, shape)
+        assert parent.shape == shape
+        for index in np.ndindex(*shape):
+            assert parent[index] == summed[tuple(i // 2 for i in index)]
+
+
+# -- the fused K = 2 pass --------------------------------------------------------------------------
+def _xlogy_node_quantities(problem, level):
+    """a(t), b(t) of every node of ``level`` in bits from block sums of the hand-padded joint
+    and scipy's xlogy: a = sum_c E(c) - E(t), b = G(t) - sum_c G(c), E = sum_y xlogy - G."""
+    from scipy.special import xlogy
+
+    joint = padded_joint(problem)
+    parents = block_sums(joint, problem.depth, level)
+    children = block_sums(joint, problem.depth, level + 1)
+    ndim = problem.ndim
+    kids = np.stack([children[tuple(slice(o, None, 2) for o in off)] for off in itertools.product((0, 1), repeat=ndim)])
+    g_kids = xlogy(kids.sum(axis=-1), kids.sum(axis=-1)).sum(axis=0)
+    f_kids = xlogy(kids, kids).sum(axis=(0, -1))
+    g = xlogy(parents.sum(axis=-1), parents.sum(axis=-1))
+    f = xlogy(parents, parents).sum(axis=-1)
+    a = ((f_kids - g_kids) - (f - g)) / math.log(2)
+    b = (g - g_kids) / math.log(2)
+    crop = tuple(slice(0, math.ceil(s / 2 ** (problem.depth - level))) for s in problem.shape)
+    return a[crop], b[crop]
+
+
+@given(problem=problems(classes=(2,)))
+def test_fused_pass_equals_the_numpy_pass_and_scipy_xlogy(problem):
+    pytest.importorskip("numba")
+    fused = compute_levels(problem, fused=True)
+    plain = compute_levels(problem, fused=False)
+    for level in range(problem.depth):
+        np.testing.assert_allclose(fused.mass[level], plain.mass[level], rtol=1e-12, atol=0)
+        np.testing.assert_allclose(fused.a[level], plain.a[level], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(fused.b[level], plain.b[level], rtol=1e-12, atol=1e-15)
+        a, b = _xlogy_node_quantities(problem, level)
+        np.testing.assert_allclose(fused.a[level], a, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(fused.b[level], b, rtol=1e-9, atol=1e-12)
+    assert fused.mutual_information == pytest.approx(mutual_information_xy(padded_joint(problem)), abs=1e-11)
+
+
+def assert_levels_agree(fused, plain):
+    """The fused and the numpy pass: the same exact zeros of a, and a, b, p(t, y) to rounding."""
+    for level in range(plain.depth):
+        # Homogeneous blocks give exactly 0 in both, not a rounding residue.
+        assert ((fused.a[level] == 0) == (plain.a[level] == 0)).all()
+        np.testing.assert_allclose(fused.a[level], plain.a[level], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(fused.b[level], plain.b[level], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(fused.mass[level], plain.mass[level], rtol=1e-12, atol=0)
+
+
+def test_fused_pass_on_a_large_binary_map_keeps_exact_zeros_and_the_trees():
+    pytest.importorskip("numba")
+    rng = np.random.default_rng(3)
+    occupancy = np.kron(rng.random((40, 60)) < 0.3, np.ones((8, 8))).astype(float)[:300, :450]
+    occupancy[100:140, 200:260] = rng.random((40, 60))
+    for prior in (None, rng.random(occupancy.shape) + 0.5):
+        problem = ibtree.Problem.from_occupancy(occupancy, prior=prior)
+        fused, plain = compute_levels(problem, fused=True), compute_levels(problem, fused=False)
+        assert_levels_agree(fused, plain)
+        for beta in (5.0, 300.0, math.inf):
+            mine, theirs = ibtree.q_tree_search(fused, beta), ibtree.q_tree_search(plain, beta)
+            np.testing.assert_array_equal(mine.leaves, theirs.leaves)
+            assert mine.I_TY == pytest.approx(theirs.I_TY, rel=1e-12)
+    # Large enough for the parallel kernel over the cells (a level of at least 2**18 nodes).
+    occupancy = np.kron(rng.random((129, 128)) < 0.5, np.ones((8, 8)))[:1030] * 0.8 + 0.1 * (
+        rng.random((1030, 1024)) < 0.05
+    )
+    prior = np.where(rng.random(occupancy.shape) < 0.2, 0.0, 1.0)
+    for problem in (ibtree.Problem.from_occupancy(occupancy), ibtree.Problem.from_occupancy(occupancy, prior=prior)):
+        fused, plain = compute_levels(problem, fused=True), compute_levels(problem, fused=False)
+        assert fused.a[-1].size >= ibtree.core.levels.PARALLEL_FROM
+        assert_levels_agree(fused, plain)
+
+
+@pytest.mark.parametrize("shape", [(37, 45), (300,), (9, 17, 5), (2, 2), (3, 1)])
+def test_fused_pass_in_parallel_on_every_level_equals_the_numpy_pass(shape, monkeypatch):
+    # Every kernel call split over the threads, whatever its size: the parallel kernels of
+    # every level (large maps reach them only for levels of 2**18 nodes) and small depths.
+    pytest.importorskip("numba")
+    monkeypatch.setattr(ibtree.core.levels, "PARALLEL_FROM", 0)
+    rng = np.random.default_rng(len(shape))
+    occupancy = np.where(rng.random(shape) < 0.3, 1.0, rng.random(shape))
+    occupancy[rng.random(shape) < 0.2] = 0.0
+    for prior in (None, np.where(rng.random(shape) < 0.3, 0.0, rng.random(shape))):
+        if prior is not None and not prior.any():
+            prior[(0,) * len(shape)] = 1.0
+        problem = ibtree.Problem.from_occupancy(occupancy, prior=prior)
+        fused, plain = compute_levels(problem, fused=True), compute_levels(problem, fused=False)
+        assert_levels_agree(fused, plain)
+        for level in range(problem.depth):
+            a, b = _xlogy_node_quantities(problem, level)
+            np.testing.assert_allclose(fused.a[level], a, rtol=1e-9, atol=1e-12)
+            np.testing.assert_allclose(fused.b[level], b, rtol=1e-9, atol=1e-12)
+
+
+def test_fused_pass_needs_two_classes():
+    problem = ibtree.Problem.from_conditional(np.full((4, 4, 3), 1 / 3))
+    with pytest.raises(ValueError, match="K = 2"):
+        compute_levels(problem, fused=True)
+
+
+def test_without_numba_the_numpy_pass_runs_and_agrees():
+    import json
+
+    occupancy = np.random.default_rng(8).random((37, 21)).round(2)
+    a_text, message = run_without_numba(
+        "import ibtree.core.levels as levels\n"
+        "levels.FUSED_FROM = levels.FUSED_LOADS_NUMBA_FROM = 0  # fused for any map with Numba\n"
+        f"problem = ibtree.Problem.from_occupancy(np.array({occupancy.tolist()}))\n"
+        "result = levels.compute_levels(problem)\n"
+        "print(json.dumps([level.tolist() for level in result.a]))\n"
+        "try:\n"
+        "    levels.compute_levels(problem, fused=True)\n"
+        "except ValueError as error:\n"
+        "    print(error)\n"
+    )
+    assert "Numba" in message
+    problem = ibtree.Problem.from_occupancy(occupancy)
+    reference = compute_levels(problem, fused=False)
+    for mine, theirs in zip(json.loads(a_text), reference.a):
+        np.testing.assert_allclose(np.array(mine), theirs, rtol=1e-12, atol=1e-15)

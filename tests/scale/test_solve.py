@@ -1,0 +1,413 @@
+"""The chunked (out-of-core) solve equals the in-memory one: same leaves, same measures.
+
+Every comparison is against ``q_tree_search`` / ``greedy_search`` on the whole map held in
+memory (itself checked against the brute-force oracle in test_search.py), with the map's
+values read back independently (zarr's own reader, rasterio's), and on an 8 x 8 grid against
+the brute-force optimum itself.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import ibtree
+from ibtree.io.rasters import ArraySource
+from ibtree.io.synthetic import synthetic_block, write_synthetic_zarr
+from ibtree.scale.solve import chunked_document, solve_chunked
+from oracle import encoder_from_leaves, enumerate_trees, measures_from_encoder
+
+zarr = pytest.importorskip("zarr")
+
+SEARCHES = {"qtree": ibtree.q_tree_search, "greedy": ibtree.greedy_search}
+
+
+def assert_same_solution(chunked, direct, *, rtol=1e-12):
+    """Same leaves (same order), measures and leaf masses within ``rtol`` relative."""
+    assert chunked.n_leaves == direct.n_leaves
+    np.testing.assert_array_equal(chunked.leaves, direct.leaves)
+    for name in ("I_TY", "I_TX", "I_XY", "H_X", "lagrangian"):
+        expected = getattr(direct, name)
+        assert math.isclose(getattr(chunked, name), expected, rel_tol=rtol, abs_tol=1e-300), name
+    np.testing.assert_allclose(chunked.p_t, direct.p_t, rtol=rtol, atol=0)
+    np.testing.assert_allclose(chunked.p_y_given_t, direct.p_y_given_t, rtol=1e-10, atol=1e-15)
+    np.testing.assert_allclose(chunked.p_y_given_t_display, direct.p_y_given_t_display, rtol=1e-10, atol=1e-15)
+
+
+def clear_beta(levels, beta, search):
+    """``beta`` if the tree does not change within 1e-9 relative of it (no breakpoint near,
+    where rounding could break a tie either way); else the next beta up that is clear."""
+    while True:
+        trees = [search(levels, beta * factor).leaves for factor in (1 - 1e-9, 1.0, 1 + 1e-9)]
+        if all(t.shape == trees[1].shape and (t == trees[1]).all() for t in trees):
+            return beta
+        beta *= 1.01
+
+
+def random_map(shape, seed):
+    rng = np.random.default_rng(seed)
+    occupancy = synthetic_block(shape, (0,) * len(shape), shape, seed=seed) / 255.0
+    # Sharp features too: random cells and a free block, so that deep splits pay.
+    occupancy[rng.random(shape) < 0.05] = 1.0
+    occupancy[tuple(slice(0, max(1, s // 3)) for s in shape)] = 0.0
+    return occupancy
+
+
+@pytest.mark.parametrize("algorithm", ["qtree", "greedy"])
+@pytest.mark.parametrize(
+    "shape, side",
+    [
+        ((37, 50), 8),
+        ((64, 64), 16),
+        ((130, 70), 32),
+        ((13, 9), 1),
+        ((20, 33, 17), 8),
+        ((300,), 16),
+        ((5, 3), 64),
+        ((2, 3, 3000), 8),
+    ],  # a thin map: the top holds the nodes meeting the grid, no 512^3 cube
+)
+def test_chunked_solve_equals_the_in_memory_solve(shape, side, algorithm):
+    occupancy = random_map(shape, seed=sum(shape))
+    levels = ibtree.compute_levels(ibtree.Problem.from_occupancy(occupancy))
+    for beta in (2.0, 40.0, 2000.0, math.inf):
+        beta = beta if math.isinf(beta) else clear_beta(levels, beta, SEARCHES[algorithm])
+        direct = SEARCHES[algorithm](levels, beta)
+        chunked = solve_chunked(ArraySource(occupancy), beta, algorithm=algorithm, chunk_side=side)
+        assert_same_solution(chunked, direct)
+        assert chunked.n_chunks == math.prod(math.ceil(s / min(side, 1 << levels.depth)) for s in shape)
+
+
+@pytest.mark.parametrize("unknown", ["ignore", "uncertain"])
+def test_prior_and_known_mask_are_applied_per_chunk_as_in_memory(unknown, tmp_path):
+    shape = (90, 75)
+    rng = np.random.default_rng(7)
+    occupancy = random_map(shape, seed=3)
+    prior = rng.random(shape) * 1e3  # any scale: normalised over the whole map
+    prior[:, :20] = 0.0  # whole chunks without mass (known: they show a mean), too
+    known = rng.random(shape) > 0.2
+    known[60:, 40:] = False
+    # The in-memory map the policy describes, built here by hand.
+    if unknown == "ignore":
+        memory_occupancy, weights = occupancy, prior * known
+    else:
+        memory_occupancy, weights = np.where(known, occupancy, 0.5), prior
+    levels = ibtree.compute_levels(ibtree.Problem.from_occupancy(memory_occupancy, prior=weights, known=known))
+    source = ArraySource(occupancy, prior, known, unknown=unknown)
+    for algorithm, search in SEARCHES.items():
+        beta = clear_beta(levels, 3000.0, search)
+        chunked = solve_chunked(source, beta, algorithm=algorithm, chunk_side=16)
+        direct = search(levels, beta)
+        assert_same_solution(chunked, direct)
+        # Known cells of every leaf, counted box by box on the mask itself.
+        size = 1 << (chunked.depth - chunked.leaves[:, 0])
+        boxes = [known[tuple(slice(i * s, (i + 1) * s) for i in row[1:])] for row, s in zip(chunked.leaves, size)]
+        np.testing.assert_array_equal(chunked.known_cells, [box.sum() for box in boxes])
+        np.testing.assert_array_equal(chunked.known_fraction, [box.mean() for box in boxes])
+        np.testing.assert_array_equal(chunked.any_known, [box.any() for box in boxes])
+        assert not chunked.any_known.all() and chunked.any_known.any()
+        # Leaves without mass but with known cells show their known cells' mean, not NaN.
+        massless = chunked.p_t == 0
+        shown = massless & chunked.any_known
+        assert shown.any() and not np.isnan(chunked.p_y_given_t_display[shown]).any()
+        assert np.isnan(chunked.p_y_given_t[massless]).all()
+        # The JSON document loads back into the in-memory abstraction, known mask included.
+        path = tmp_path / f"{algorithm}.json"
+        path.write_text(json.dumps(chunked_document(chunked, source)))
+        loaded = ibtree.load(path)
+        np.testing.assert_array_equal(loaded.known, known)
+        np.testing.assert_array_equal(loaded.leaves, direct.leaves)
+        np.testing.assert_allclose(loaded.p_t, direct.p_t, rtol=1e-12, atol=0)
+        np.testing.assert_allclose(loaded.p_y_given_t_display, direct.p_y_given_t_display, rtol=1e-10, atol=1e-15)
+        np.testing.assert_array_equal(loaded.leaf_known_cells, chunked.known_cells)
+        np.testing.assert_array_equal(ibtree.render_image(loaded), ibtree.render_image(direct))
+
+
+@pytest.mark.parametrize("slab_cells", [1, 7, 75, 1000, 1 << 22])
+def test_known_runs_read_slab_by_slab_equal_the_whole_mask_runs(slab_cells, tmp_path):
+    from ibtree.export.encoding import mask_runs
+
+    rng = np.random.default_rng(slab_cells)
+    shape = (23, 5, 3)
+    known = rng.random(shape) > 0.3
+    known[5:12] = True  # runs that continue across many slabs
+    known[15:18] = False
+    group = zarr.open_group(str(tmp_path / "m.zarr"), mode="w")
+    group.create_array("occupancy", shape=shape, dtype="uint8", fill_value=0)
+    group.create_array("known", shape=shape, chunks=(4, 5, 3), dtype="uint8")[...] = known
+    for source in (ArraySource(np.zeros(shape), known=known), ibtree.io.rasters.open_raster(tmp_path / "m.zarr")):
+        assert source.known_runs(slab_cells) == mask_runs(known)
+    for mask in (np.zeros(shape, bool), np.ones(shape, bool)):
+        assert ArraySource(np.zeros(shape), known=mask).known_runs(slab_cells) == mask_runs(mask)
+
+
+def test_chunked_qtree_reaches_the_brute_force_optimum_on_8x8():
+    rng = np.random.default_rng(11)
+    for _ in range(4):
+        occupancy = (rng.random((8, 8)) < 0.3) * rng.random((8, 8))
+        joint = np.stack([1.0 - occupancy, occupancy], axis=-1) / 64.0
+        scores, _rebuild = enumerate_trees(joint, 3)
+        for beta in (1.5, 6.0, 40.0):
+            best = (scores[:, 0] - scores[:, 1] / beta).max()
+            for side in (1, 2, 4):
+                chunked = solve_chunked(ArraySource(occupancy), beta, chunk_side=side)
+                # Scored from the encoder of its leaves, not from its own node sums.
+                info, cost = measures_from_encoder(joint, encoder_from_leaves(chunked.leaves.tolist(), 3, (8, 8)))
+                assert info - cost / beta == pytest.approx(best, abs=1e-12)
+                assert chunked.lagrangian == pytest.approx(best, abs=1e-12)
+
+
+def test_uint8_convention_is_v_over_255():
+    values = np.array([[0, 51], [255, 102]], dtype=np.uint8)
+    chunked = solve_chunked(ArraySource(values), math.inf, chunk_side=1)
+    direct = ibtree.q_tree_search(ibtree.Problem.from_occupancy([[0.0, 0.2], [1.0, 0.4]]), math.inf)
+    assert_same_solution(chunked, direct)
+
+
+def test_bad_values_name_the_global_index():
+    occupancy = np.zeros((40, 40))
+    occupancy[33, 17] = 1.5
+    with pytest.raises(ibtree.InputError, match=r"outside \[0, 1\] at index \(33, 17\)"):
+        solve_chunked(ArraySource(occupancy), 10.0, chunk_side=8)
+    prior = np.ones((40, 40))
+    prior[2, 39] = -1.0
+    with pytest.raises(ibtree.InputError, match=r"negative at index \(2, 39\)"):
+        solve_chunked(ArraySource(np.zeros((40, 40)), prior), 10.0, chunk_side=8)
+    with pytest.raises(ibtree.InputError, match="all weights are zero"):
+        solve_chunked(ArraySource(np.zeros((40, 40)), np.zeros((40, 40))), 10.0, chunk_side=8)
+    with pytest.raises(ibtree.InputError, match="dtype int32 is not an occupancy"):
+        ArraySource(np.zeros((4, 4), dtype=np.int32))
+    with pytest.raises(ibtree.InputError, match="power of two"):
+        solve_chunked(ArraySource(np.zeros((40, 40))), 10.0, chunk_side=12)
+
+
+def test_4096_squared_zarr_map_equals_the_in_memory_solve(tmp_path):
+    """2**24 cells: every chunk loads the compiled kernels, serially and on Dask's threads
+    scheduler (several threads asking for them at once)."""
+    path = tmp_path / "big.zarr"
+    shape = (4096, 4096)
+    write_synthetic_zarr(path, shape, seed=5)
+    occupancy = zarr.open_group(str(path), mode="r")["occupancy"][...] / 255.0  # zarr's own reader
+    levels = ibtree.compute_levels(ibtree.Problem.from_occupancy(occupancy))
+    del occupancy
+    beta = clear_beta(levels, 100.0, ibtree.q_tree_search)
+    chunked = solve_chunked(ibtree.io.rasters.open_raster(path), beta, chunk_side=1024)
+    assert chunked.n_chunks == 16 and chunked.n_leaves > 10_000
+    direct = ibtree.q_tree_search(levels, beta)
+    assert_same_solution(chunked, direct)
+    threaded = solve_chunked(ibtree.io.rasters.open_raster(path), beta, chunk_side=1024, scheduler="threads")
+    assert_same_solution(threaded, direct)
+
+
+def test_synthetic_map_is_deterministic_and_seamless_across_chunks(tmp_path):
+    shape = (200, 130)
+    write_synthetic_zarr(tmp_path / "a.zarr", shape, seed=9, chunk=32)
+    write_synthetic_zarr(tmp_path / "b.zarr", shape, seed=9, chunk=64)
+    write_synthetic_zarr(tmp_path / "c.zarr", shape, seed=10, chunk=64)
+    a, b, c = (zarr.open_group(str(tmp_path / f"{n}.zarr"), mode="r")["occupancy"][...] for n in "abc")
+    assert a.dtype == np.uint8 and a.shape == shape
+    np.testing.assert_array_equal(a, b)
+    assert (a != c).mean() > 0.5
+    # Smooth: neighbours differ by a few levels, no more across the 32-cell chunk borders
+    # than inside the chunks.
+    steps = np.abs(np.diff(a.astype(int), axis=0))
+    assert steps.max() <= 16
+    assert steps[31::32].max() <= steps.max()
+    assert a.min() < 64 and a.max() > 192  # a field with free and occupied regions
+
+
+def test_geotiff_is_read_window_by_window_with_nodata_unknown(tmp_path):
+    rasterio = pytest.importorskip("rasterio")
+    from rasterio.transform import Affine
+
+    shape = (70, 90)
+    values = synthetic_block(shape, (0, 0), shape, seed=2)
+    values[values == 255] = 254
+    values[10:20, 50:80] = 255  # nodata: unknown
+    path = tmp_path / "map.tif"
+    with rasterio.open(
+        path,
+        "w",
+        driver="GTiff",
+        height=shape[0],
+        width=shape[1],
+        count=1,
+        dtype="uint8",
+        nodata=255,
+        transform=Affine(2.0, 0.0, 500.0, 0.0, -2.0, 2000.0),
+        tiled=True,
+        blockxsize=32,
+        blockysize=32,
+    ) as dataset:
+        dataset.write(values, 1)
+    source = ibtree.io.rasters.open_raster(path)
+    assert source.shape == shape
+    known = values != 255
+    levels = ibtree.compute_levels(
+        ibtree.Problem.from_occupancy(np.where(known, values / 255.0, 0.0), prior=known.astype(float), known=known)
+    )
+    beta = clear_beta(levels, 5000.0, ibtree.q_tree_search)
+    chunked = solve_chunked(source, beta, chunk_side=16)
+    assert_same_solution(chunked, ibtree.q_tree_search(levels, beta))
+    size = 1 << (chunked.depth - chunked.leaves[:, 0])
+    expected = [known[r * s : (r + 1) * s, c * s : (c + 1) * s].sum() for (_, r, c), s in zip(chunked.leaves, size)]
+    np.testing.assert_array_equal(chunked.known_cells, expected)
+    assert not chunked.any_known.all()
+    # The nodata cells are the document's known mask (read window by window through rasterio).
+    assert chunked_document(chunked, source)["known"] == ibtree.export.encoding.mask_runs(known)
+    # North-up, 2 m pixels: the frame puts array row 0 at the top edge y = 2000.
+    assert source.frame.resolution == 2.0 and source.frame.origin == (500.0, 2000.0 - 2.0 * 70)
+
+
+# -- Dask ------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def small_zarr_map(tmp_path_factory):
+    """A 300 x 257 zarr map (uint8) with a prior, and its in-memory levels."""
+    path = tmp_path_factory.mktemp("dask") / "map.zarr"
+    shape = (300, 257)
+    occupancy = random_map(shape, seed=21)
+    prior = np.random.default_rng(4).random(shape)
+    values = np.rint(occupancy * 255).astype(np.uint8)
+    group = zarr.open_group(str(path), mode="w")
+    group.create_array("occupancy", shape=shape, chunks=(64, 64), dtype="uint8")[...] = values
+    group.create_array("prior", shape=shape, chunks=(100, 100), dtype="float32")[...] = prior
+    levels = ibtree.compute_levels(ibtree.Problem.from_occupancy(values / 255.0, prior=prior.astype(np.float32)))
+    return path, levels
+
+
+@pytest.mark.parametrize("scheduler", ["threads", "processes"])
+def test_dask_local_schedulers_give_the_in_memory_solve(small_zarr_map, scheduler):
+    pytest.importorskip("dask")
+    path, levels = small_zarr_map
+    beta = clear_beta(levels, 60.0, ibtree.q_tree_search)
+    chunked = solve_chunked(ibtree.io.rasters.open_raster(path), beta, chunk_side=64, scheduler=scheduler)
+    assert chunked.n_chunks == 25
+    assert_same_solution(chunked, ibtree.q_tree_search(levels, beta))
+
+
+def test_dask_distributed_local_cluster_of_two_workers_gives_the_in_memory_solve(small_zarr_map):
+    distributed = pytest.importorskip("distributed")
+    path, levels = small_zarr_map
+    source = ibtree.io.rasters.open_raster(path)
+    # Workers in this process (quick to start and stop); their tasks still go through the
+    # scheduler, and the source crosses to them serialised.
+    with (
+        distributed.LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=False,
+            dashboard_address=":0",
+            protocol="tcp://",
+            host="127.0.0.1",
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        for algorithm, search in SEARCHES.items():
+            beta = clear_beta(levels, 60.0, search)
+            chunked = solve_chunked(source, beta, algorithm=algorithm, chunk_side=64, scheduler=client)
+            assert_same_solution(chunked, search(levels, beta))
+        # Both workers took part.
+        executed = client.run(lambda dask_worker: dask_worker.state.executed_count)
+        assert len(executed) == 2 and min(executed.values()) > 0
+
+
+@pytest.mark.parametrize("shape, max_side", [((100, 140), 32), ((100, 140), 140), ((37, 50, 9), 16)])
+def test_preview_pixels_are_the_in_memory_rendering_at_their_sample_cell(shape, max_side):
+    from ibtree.export.image import UNKNOWN_RGB
+    from ibtree.scale.sinks import LeafCollector, PreviewImage
+
+    rng = np.random.default_rng(5)
+    occupancy = random_map(shape, seed=2)
+    prior = np.ones(shape)
+    prior[:32, :32] = 0.0  # a whole node without mass, but known: its cells' mean
+    known = rng.random(shape) > 0.05
+    known[40:60, 30:45] = False  # and unknown space
+    preview = PreviewImage(max_side)
+    solve_chunked(ArraySource(occupancy, prior, known), 500.0, chunk_side=16, sink=[preview, LeafCollector()])
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior=prior * known, known=known), 500.0)
+    middle = {} if len(shape) == 2 else {"slice_index": shape[2] // 2}
+    full = ibtree.render_image(tree, borders=False, **middle)
+    encoder = tree.encoder if len(shape) == 2 else tree.encoder[:, :, shape[2] // 2]
+    known_plane = known if len(shape) == 2 else known[:, :, shape[2] // 2]
+    factor = 1
+    while max(math.ceil(s / factor) for s in shape[:2]) > max_side:
+        factor *= 2
+    indices, palette = preview.image()
+    picture = palette[indices]
+    assert picture.shape[:2] == tuple(math.ceil(s / factor) for s in shape[:2])
+    rows = np.minimum(np.arange(picture.shape[0]) * factor + factor // 2, shape[0] - 1)
+    columns = np.minimum(np.arange(picture.shape[1]) * factor + factor // 2, shape[1] - 1)
+    expected = full[np.ix_(rows, columns)]
+    # A colour step may differ by one where 252 p(y=1|t) lies within rounding of a half (the
+    # two solves' display values agree to about 1e-16, not bit for bit).
+    scaled = np.nan_to_num(tree.p_y_given_t_display[encoder[np.ix_(rows, columns)], 1]) * 252
+    tie = np.abs(scaled - np.floor(scaled) - 0.5) < 1e-9
+    same = (picture == expected).all(axis=-1)
+    assert (same | tie).all()
+    # Unknown sample cells are drawn in the unknown colour, known ones never are.
+    sample_known = known_plane[np.ix_(rows, columns)]
+    is_unknown = (picture == UNKNOWN_RGB[0]).all(axis=-1)
+    np.testing.assert_array_equal(is_unknown, ~sample_known)
+    assert is_unknown.any() and sample_known.any()
+    # The massless known block shows colours (its cells' mean), not the unknown colour.
+    block = (rows[:, None] < 32) & (columns[None, :] < 32) & sample_known
+    assert block.any() and not is_unknown[block].any()
+    assert len(np.unique(encoder)) > 20
+
+
+def test_a_dask_array_is_a_source_too(small_zarr_map):
+    da = pytest.importorskip("dask.array")
+    path, levels = small_zarr_map
+    occupancy = da.from_zarr(str(path), component="occupancy")
+    prior = da.from_zarr(str(path), component="prior").rechunk(64)
+    beta = clear_beta(levels, 60.0, ibtree.q_tree_search)
+    chunked = solve_chunked(ArraySource(occupancy, prior), beta, chunk_side=128)
+    assert_same_solution(chunked, ibtree.q_tree_search(levels, beta))
+
+
+def test_chunks_of_a_map_large_enough_to_load_numba_take_the_compiled_kernels(monkeypatch):
+    # The choice is the whole map's (as in memory), not the chunk's: a map of at least
+    # FUSED_LOADS_NUMBA_FROM cells loads the kernels in every chunk's process, a smaller one not.
+    import ibtree.scale.chunks
+    import ibtree.scale.schedule
+
+    calls = []
+    monkeypatch.setattr(ibtree.scale.chunks.KERNELS, "compiled", lambda: calls.append(1))
+    occupancy = random_map((64, 48), seed=3)
+    direct = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), 40.0)
+    monkeypatch.setattr(ibtree.scale.schedule, "FUSED_LOADS_NUMBA_FROM", 64 * 48 + 1)
+    assert_same_solution(solve_chunked(ArraySource(occupancy), 40.0, chunk_side=16), direct)
+    assert calls == []
+    monkeypatch.setattr(ibtree.scale.schedule, "FUSED_LOADS_NUMBA_FROM", 64 * 48)
+    assert_same_solution(solve_chunked(ArraySource(occupancy), 40.0, chunk_side=16), direct)
+    assert len(calls) == 12  # one per chunk: 4 x 3 chunks of 16 x 16
+
+
+def test_zarr_leaf_table_written_in_whole_chunks_holds_every_row_in_order(tmp_path, monkeypatch):
+    # Writes of any size are buffered into whole zarr chunks (7 rows here), the rest at close.
+    from ibtree.scale.sinks import ZarrLeafWriter
+
+    monkeypatch.setattr(ZarrLeafWriter, "ROWS_PER_CHUNK", 7)
+    rng = np.random.default_rng(8)
+    sizes = [3, 0, 9, 7, 1, 15, 2]
+    parts = [
+        (rng.integers(0, 99, (n, 3)), rng.random(n), rng.random((n, 2)), rng.random((n, 2)), rng.integers(0, 5, n))
+        for n in sizes
+    ]
+    writer = ZarrLeafWriter(tmp_path / "leaves.zarr")
+    writer.open(sum(sizes), 2, 2, {"format": "test"})
+    for part in parts:
+        writer.write(*part)
+        assert writer._written % 7 == 0  # only whole chunks so far
+    writer.close()
+    group = zarr.open_group(str(tmp_path / "leaves.zarr"), mode="r")
+    names = ("leaves", "p_t", "p_y_given_t", "p_y_given_t_display", "known_cells")
+    for column, name in enumerate(names):
+        expected = np.concatenate([part[column] for part in parts])
+        np.testing.assert_array_equal(group[name][...], expected)
+        assert group[name].chunks[0] == 7
+    assert group.attrs["ibtree"] == {"format": "test"}
