@@ -20,8 +20,8 @@ attribute, the value the same.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
 from collections.abc import Callable
+from typing import Any
 
 __all__ = ["Deferred", "deferred_field", "stored"]
 
