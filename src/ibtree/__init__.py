@@ -23,8 +23,9 @@ from .export.image import render_image
 from .export.path_format import load_path
 from .io.frame import Frame
 from .io.scenarios import ScenarioSet, read_scenarios
+from .planning.engine import Planner
 from .planning.grid import GridGraph, traversable_cells
-from .planning.planner import Planner, PlanResult, plan
+from .planning.planner import PlanResult, plan
 from .report.demo import default_map
 from .report.sweep import Sweep, log_beta_grid, sweep_betas, write_sweep_csv
 from .scale.solve import ChunkedSolution, solve_chunked

@@ -16,7 +16,7 @@ from ibtree.errors import InputError
 from ibtree.io import MapData, read_map
 from ibtree.io.scenarios import read_scenarios
 from ibtree.planning.grid import GridGraph, traversable_cells
-from ibtree.planning.planner import Planner, plan
+from ibtree.planning.planner import CorridorPlanner, plan
 
 SHARED_DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
 MOVINGAI = SHARED_DATA / "movingai"
@@ -155,57 +155,6 @@ def shared_scenarios():
     return sorted(MOVINGAI.glob("*.map.scen"))
 
 
-def check_scenario_file(scen: Path) -> tuple[int, list[str]]:
-    """Run every scenario of one .scen file on the full grid: (count, mismatches).
-
-    Each search is Dijkstra on the whole grid bounded at the printed length plus its
-    precision, so it settles what a Dijkstra stopping at the goal settles; a shorter path
-    would show as a smaller distance, a longer one as the goal not being reached. Scenarios
-    of similar length go in one dijkstra call (16 sources at a time).
-    """
-    from scipy.sparse import csgraph
-
-    scenarios = read_scenarios(scen)
-    data = read_map(scenarios.map_path())
-    scenarios.check_map(data.shape)
-    grid = GridGraph(traversable_cells(data))
-    columns = data.shape[1]
-    order = np.argsort(scenarios.optimal, kind="stable")
-    mismatches = []
-    for batch in np.array_split(order, max(1, len(order) // 16)):
-        sources = scenarios.start[batch, 0] * columns + scenarios.start[batch, 1]
-        targets = scenarios.goal[batch, 0] * columns + scenarios.goal[batch, 1]
-        bound = float((scenarios.optimal[batch] + scenarios.tolerance[batch]).max()) + 1e-9
-        distances = csgraph.dijkstra(grid.graph, indices=sources, limit=bound)
-        found = distances[np.arange(batch.size), targets]
-        wrong = ~(np.abs(found - scenarios.optimal[batch]) <= scenarios.tolerance[batch])
-        mismatches += [
-            f"{scen.name} line {scenarios.line[i]}: {d} != {scenarios.optimal[i]}"
-            for i, d in zip(batch[wrong], found[wrong])
-        ]
-    return len(scenarios), mismatches
-
-
-@pytest.mark.slow
-def test_full_resolution_reproduces_every_movingai_optimal_length():
-    """All 18,492 scenarios: the full-grid search (plan's exact stage at beta = inf) gives
-    the .scen optimal length, to the digits the file prints. The eight files run in two
-    worker processes, largest first (about 4 minutes on an idle 2-core machine)."""
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    files = shared_scenarios()
-    assert len(files) == 8
-    files.sort(key=lambda path: -path.with_suffix("").stat().st_size * len(path.read_bytes()))
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=2, mp_context=context) as pool:
-        results = list(pool.map(check_scenario_file, files))
-    mismatches = [line for _, lines in results for line in lines]
-    assert not mismatches, mismatches[:10]
-    # The issue speaks of 18,500; the eight files hold 18,492 scenario lines.
-    assert sum(count for count, _ in results) == 18492
-
-
 @pytest.mark.slow
 def test_plan_at_beta_inf_gives_the_optimal_length_on_a_sample_of_every_map():
     """plan() itself at beta = inf (abstract search, corridor, bounded full-grid search) on
@@ -215,8 +164,8 @@ def test_plan_at_beta_inf_gives_the_optimal_length_on_a_sample_of_every_map():
         data = read_map(scenarios.map_path())
         grid = GridGraph(traversable_cells(data))
         path = ibtree.beta_path(ibtree.Problem.from_map(data))
-        exact = Planner(path.at(math.inf), grid)
-        coarse = Planner(path.with_max_leaves(2000), grid)
+        exact = CorridorPlanner(path.at(math.inf), grid)
+        coarse = CorridorPlanner(path.with_max_leaves(2000), grid)
         for index in range(0, len(scenarios), 100):
             start, goal = scenarios.start[index], scenarios.goal[index]
             optimal, tolerance = scenarios.optimal[index], scenarios.tolerance[index]
@@ -236,7 +185,7 @@ def test_widening_and_fallback_still_find_the_paths_that_exist():
         occupancy, start, goal = random_grid(seed)
         free = occupancy < 0.5
         tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), 10.0)
-        result = Planner(tree, free, threshold=1.0, rings=1).plan(start, goal)
+        result = CorridorPlanner(tree, free, threshold=1.0, rings=1).plan(start, goal)
         optimal = reference_distances(free, start)[goal]
         assert result.found == math.isfinite(optimal)
         if result.found:

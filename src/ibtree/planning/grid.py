@@ -237,6 +237,24 @@ class GridGraph:
         return grid_graph(self.traversable)
 
     @cached_property
+    def labels(self) -> np.ndarray:
+        """Connected-component label of every cell, shape (rows, columns); 0 on the cells
+        that are not traversable.
+
+        The components of the 4-connected grid (``scipy.ndimage.label``): without corner
+        cutting a diagonal step needs both cells beside it, so it joins nothing that two
+        straight steps do not. No movement graph is built.
+
+        >>> GridGraph([[True, False], [False, True]]).labels.tolist()
+        [[1, 0], [0, 2]]
+        """
+        from scipy import ndimage
+
+        labels, _count = ndimage.label(self.traversable)
+        labels.flags.writeable = False
+        return labels
+
+    @cached_property
     def components(self) -> np.ndarray:
         """Connected-component label of every cell, shape (rows * columns,)."""
         from scipy.sparse import csgraph

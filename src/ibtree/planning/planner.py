@@ -36,13 +36,14 @@ from ..core.abstraction import Abstraction
 from ..errors import InputError
 from .grid import GridGraph, int32_indices, path_length, walk
 
-__all__ = ["PlanResult", "Planner", "plan"]
+__all__ = ["CorridorPlanner", "PlanResult", "plan"]
 
 
 # -- planning on the abstraction ---------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
 class PlanResult:
-    """What :func:`plan` returns.
+    """What :func:`plan`, :meth:`CorridorPlanner.plan` and
+    :meth:`~ibtree.planning.engine.Planner.plan` return.
 
     Attributes
     ----------
@@ -90,8 +91,13 @@ class PlanResult:
     timing: dict = field(default_factory=dict)
 
 
-class Planner:
-    """Plans many queries on one abstraction of one grid (leaf graph built once).
+class CorridorPlanner:
+    """Plans many queries on one abstraction of one grid (leaf graph built once), as the
+    paper's agent plans: on the leaves, then on the corridor of the abstract path.
+
+    :class:`~ibtree.planning.engine.Planner` (``ibtree.Planner``) answers the same queries
+    faster on the full grid; this planner is the one whose paths depend on the abstraction
+    (its threshold and risk weight).
 
     Parameters
     ----------
@@ -306,9 +312,9 @@ def plan(
         Cell indices of the grid; both must be traversable.
     traversable : GridGraph or array_like of bool, shape ``abstraction.shape``
         The full-resolution traversable cells (see :func:`traversable_cells`). Pass a
-        :class:`GridGraph`, or use a :class:`Planner`, to reuse work across queries.
+        :class:`GridGraph`, or use a :class:`CorridorPlanner`, to reuse work across queries.
     threshold, risk_weight, connectivity
-        See :class:`Planner`.
+        See :class:`CorridorPlanner`.
     exact : bool, optional
         Finish with a full-grid search bounded by the corridor's length, so that the path is
         a shortest one of the full grid. Default: only when ``abstraction.beta`` is inf and
@@ -335,6 +341,6 @@ def plan(
     >>> result.found, round(result.length, 4), result.cells[0].tolist(), result.cells[-1].tolist()
     (True, 18.0711, [0, 0], [7, 0])
     """
-    return Planner(
+    return CorridorPlanner(
         abstraction, traversable, threshold=threshold, risk_weight=risk_weight, connectivity=connectivity
     ).plan(start, goal, exact=exact)

@@ -1,0 +1,218 @@
+"""The query engine (ibtree.Planner): found exactly when reachable, MovingAI moves, exact lengths,
+the fast mode's bound; against a plain heapq Dijkstra and scipy's connected components."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import ndimage
+
+import ibtree
+from ibtree.errors import InputError
+from ibtree.io import read_map
+from ibtree.io.scenarios import read_scenarios
+from ibtree.planning.engine import FAST_WEIGHT, Planner
+from ibtree.planning.grid import traversable_cells
+
+from datafiles import MOVINGAI_MAPS, movingai_map
+from gridpaths import assert_valid_path, reference_distances
+
+
+def random_grid(seed: int, largest: int = 24):
+    """A random grid (scattered cells or blocks of rooms and walls) and two free cells."""
+    rng = np.random.default_rng(seed)
+    shape = tuple(int(v) for v in rng.integers(1, largest, size=2))
+    density = float(rng.choice([0.0, 0.1, 0.25, 0.4]))
+    if rng.random() < 0.5:
+        coarse = rng.random((shape[0] // 4 + 1, shape[1] // 4 + 1)) < density
+        occupied = np.repeat(np.repeat(coarse, 4, axis=0), 4, axis=1)[: shape[0], : shape[1]]
+        occupied |= rng.random(shape) < density / 4
+    else:
+        occupied = rng.random(shape) < density
+    occupied[0, 0] = False
+    free_cells = np.argwhere(~occupied)
+    start, goal = (tuple(int(v) for v in free_cells[i]) for i in rng.choice(free_cells.shape[0], 2))
+    return occupied, start, goal
+
+
+def tree_for(occupied: np.ndarray, budget: int):
+    problem = ibtree.Problem.from_occupancy(occupied.astype(np.float64))
+    return ibtree.best_tree(problem, max_leaves=budget).abstraction
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.sampled_from([1, 4, 30, 10**6]), st.sampled_from([0, 1, 3, 16]))
+def test_found_exactly_when_reachable_exact_lengths_and_valid_moves(seed, budget, landmarks):
+    occupied, start, goal = random_grid(seed)
+    free = ~occupied
+    planner = Planner(tree_for(occupied, budget), free, landmarks=landmarks)
+    optimal = reference_distances(free, start)[goal]
+    # Reachability by scipy's 4-connected labels: with no corner cutting, a diagonal step
+    # joins nothing that two straight ones do not.
+    labels, _ = ndimage.label(free)
+    assert math.isfinite(optimal) == (labels[start] == labels[goal])
+    for exact in (True, False):
+        result = planner.plan(start, goal, exact=exact)
+        assert result.found == math.isfinite(optimal)
+        if not result.found:
+            assert result.cells.shape == (0, 2) and math.isinf(result.length)
+            continue
+        length = assert_valid_path(free, result.cells, start, goal)
+        assert result.length == pytest.approx(length, abs=1e-9)
+        if exact:
+            assert result.length == pytest.approx(optimal, abs=1e-9)
+        else:
+            # Weighted A* with a consistent heuristic: at most the weight times the shortest.
+            assert optimal - 1e-9 <= result.length <= FAST_WEIGHT * optimal + 1e-9
+
+
+@settings(max_examples=6, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.sampled_from([1.0, 1.02, 1.5, 3.0]))
+def test_compiled_search_on_larger_grids_matches_the_plain_dijkstra(seed, weight):
+    # 300 x 300 cells: past the size from which the compiled kernels run.
+    rng = np.random.default_rng(seed)
+    occupied = rng.random((300, 300)) < float(rng.choice([0.05, 0.2, 0.35]))
+    occupied[:150, 100] |= rng.random() < 0.5  # sometimes a wall half across
+    free_cells = np.argwhere(~occupied)
+    planner = Planner(tree_for(occupied, 200), ~occupied, weight=weight, landmarks=4)
+    start = tuple(int(v) for v in free_cells[rng.integers(free_cells.shape[0])])
+    distances = reference_distances(~occupied, start)
+    for goal in free_cells[rng.choice(free_cells.shape[0], 3)]:
+        goal = tuple(int(v) for v in goal)
+        for exact in (True, False):
+            result = planner.plan(start, goal, exact=exact)
+            assert result.found == math.isfinite(distances[goal])
+            if result.found:
+                length = assert_valid_path(~occupied, result.cells, start, goal)
+                assert length == pytest.approx(result.length, abs=1e-9)
+                bound = 1.0 if exact else weight
+                assert distances[goal] - 1e-9 <= length <= bound * distances[goal] + 1e-9
+
+
+def test_queries_across_a_wall_and_on_the_spot():
+    occupied = np.zeros((9, 9), dtype=bool)
+    occupied[:, 4] = True  # two halves
+    planner = Planner(tree_for(occupied, 10), ~occupied)
+    across = planner.plan((0, 0), (8, 8))
+    assert not across.found and across.cells.shape == (0, 2) and math.isinf(across.length)
+    here = planner.plan((3, 3), (3, 3), exact=True)
+    assert here.found and here.length == 0.0 and here.cells.tolist() == [[3, 3]]
+    # A diagonal gap between two obstacles touching at a corner is no passage.
+    corner = Planner(tree_for(np.array([[False, True], [True, False]]), 4), [[True, False], [False, True]])
+    assert not corner.plan((0, 0), (1, 1)).found
+
+
+def test_abstract_leaves_are_the_leaves_the_path_crosses():
+    occupied = np.zeros((16, 16), dtype=bool)
+    occupied[4:12, 8] = True
+    tree = tree_for(occupied, 12)
+    result = Planner(tree, ~occupied).plan((8, 0), (8, 15), exact=True)
+    leaves = tree.leaf_of(result.cells)
+    expected = [int(leaf) for i, leaf in enumerate(leaves) if i == 0 or leaf != leaves[i - 1]]
+    assert result.abstract_leaves.tolist() == expected
+    assert math.isnan(result.beta)  # a hard-budget tree: no beta chose it
+
+
+def test_bad_input_raises_one_line_input_errors():
+    occupied = np.zeros((4, 4), dtype=bool)
+    occupied[1, 1] = True
+    tree = tree_for(occupied, 4)
+    planner = Planner(tree, ~occupied)
+    with pytest.raises(InputError, match=r"start: cell \(4, 0\) is outside the 4 x 4 grid"):
+        planner.plan((4, 0), (0, 0))
+    with pytest.raises(InputError, match=r"goal: cell \(1, 1\) is not traversable"):
+        planner.plan((0, 0), (1, 1))
+    with pytest.raises(InputError, match=r"the abstraction's grid \(4, 4\) is not the map's \(5, 4\)"):
+        Planner(tree, np.ones((5, 4), dtype=bool))
+    with pytest.raises(InputError, match="weight must be a finite number >= 1"):
+        Planner(tree, ~occupied, weight=0.5)
+    with pytest.raises(InputError, match="landmarks must be an integer >= 0"):
+        Planner(tree, ~occupied, landmarks=-1)
+
+
+def test_unknown_cells_are_not_crossed_unless_asked(tmp_path):
+    from ibtree.io import MapData
+
+    # A corridor whose middle cell is unknown: impassable by default, passable when asked.
+    occupancy = np.zeros((1, 5))
+    known = np.array([[True, True, False, True, True]])
+    data = MapData(occupancy=occupancy, known=known, meta={"format": "ros", "free_thresh": 0.196})
+    tree = tree_for(np.zeros((1, 5), dtype=bool), 5)
+    assert not Planner(tree, traversable_cells(data)).plan((0, 0), (0, 4)).found
+    crossing = Planner(tree, traversable_cells(data, unknown_traversable=True)).plan((0, 0), (0, 4), exact=True)
+    assert crossing.found and crossing.length == 4.0
+
+
+# -- the MovingAI maps ---------------------------------------------------------------------------
+@pytest.mark.slow
+@pytest.mark.parametrize("stem", MOVINGAI_MAPS)
+def test_fast_mode_cost_ratio_on_the_longer_half_of_every_map(stem):
+    """Every 20th of the longer half of the scenarios, at 4000 leaves: exact lengths equal the
+    file's, fast ones stay within the bound, median within 1 %, every path valid."""
+    path = movingai_map(stem)
+    scenarios = read_scenarios(path.with_name(path.name + ".scen"))
+    data = read_map(path)
+    free = traversable_cells(data)
+    tree = ibtree.best_tree(ibtree.compute_levels(ibtree.Problem.from_map(data)), max_leaves=4000).abstraction
+    planner = Planner(tree, free)
+    order = np.argsort(scenarios.optimal, kind="stable")
+    ratios = []
+    for index in order[len(order) // 2 :: 20]:
+        start, goal = scenarios.start[index], scenarios.goal[index]
+        optimal, tolerance = scenarios.optimal[index], scenarios.tolerance[index]
+        exact = planner.plan(start, goal, exact=True)
+        assert abs(exact.length - optimal) <= tolerance, (stem, int(scenarios.line[index]))
+        fast = planner.plan(start, goal, exact=False)
+        length = assert_valid_path(free, fast.cells, tuple(start), tuple(goal))
+        assert optimal - tolerance <= length <= FAST_WEIGHT * optimal + tolerance
+        ratios.append(length / optimal)
+    assert np.median(ratios) <= 1.01 and np.percentile(ratios, 95) <= 1.05
+
+
+def check_scenario_file(scen) -> tuple[int, list[str]]:
+    """Every scenario of one .scen file in exact mode: (count, mismatches). Each path is
+    checked move by move with array operations (independently of the planner)."""
+    scenarios = read_scenarios(scen)
+    data = read_map(scenarios.map_path())
+    scenarios.check_map(data.shape)
+    free = traversable_cells(data)
+    tree = ibtree.q_tree_search(ibtree.Problem.from_map(data), math.inf)
+    planner = Planner(tree, free)
+    mismatches = []
+    for index in range(len(scenarios)):
+        start, goal = scenarios.start[index], scenarios.goal[index]
+        cells = planner.plan(start, goal, exact=True).cells
+        step = np.diff(cells, axis=0)
+        diagonal = (step != 0).all(axis=1)
+        beside = free[cells[:-1, 0] + step[:, 0], cells[:-1, 1]] & free[cells[:-1, 0], cells[:-1, 1] + step[:, 1]]
+        valid = (
+            (cells[0] == start).all() and (cells[-1] == goal).all() and free[cells[:, 0], cells[:, 1]].all()
+            and (np.abs(step).max(axis=1) == 1).all() and (beside | ~diagonal).all()
+        )
+        length = (~diagonal).sum() + diagonal.sum() * math.sqrt(2.0)
+        if not valid or abs(length - scenarios.optimal[index]) > scenarios.tolerance[index]:
+            mismatches.append(f"{scen.name} line {scenarios.line[index]}: {length} != {scenarios.optimal[index]}"
+                              + ("" if valid else " (invalid moves)"))
+    return len(scenarios), mismatches
+
+
+@pytest.mark.slow
+def test_exact_mode_reproduces_every_movingai_optimal_length():
+    """All 18,492 scenarios of the eight .scen files: the exact mode's path is valid and as
+    long as the file's optimal length, to the digits it prints. Two worker processes,
+    largest files first."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    files = [movingai_map(stem).with_suffix(".map.scen") for stem in MOVINGAI_MAPS]
+    files.sort(key=lambda path: -path.with_suffix("").stat().st_size * len(path.read_bytes()))
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=2, mp_context=context) as pool:
+        results = list(pool.map(check_scenario_file, files))
+    mismatches = [line for _, lines in results for line in lines]
+    assert not mismatches, mismatches[:10]
+    assert sum(count for count, _ in results) == 18492
