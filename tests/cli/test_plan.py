@@ -142,25 +142,111 @@ def test_bench_plan_writes_csv_figures_and_report(tmp_path, capsys):
     out = tmp_path / "bench"
     code, stdout, _ = run(["bench-plan", str(scen), "--betas", "2,inf", "--max-leaves", "3", "--out", str(out)], capsys)
     assert code == 0, stdout
-    assert sorted(p.name for p in out.iterdir()) == ["cost_ratio.png", "plan.csv", "report.html", "time_ratio.png"]
+    assert sorted(p.name for p in out.iterdir()) == ["cost_ratio.png", "plan.csv", "report.html", "speedup.png"]
     with open(out / "plan.csv", newline="") as handle:
         rows = list(csv.DictReader(handle))
-    assert len(rows) == 3 * len(pairs)
+    assert len(rows) == 3 * 2 * len(pairs)  # budgets x modes x scenarios
     required = (
-        "scenario,bucket,start_row,start_col,goal_row,goal_col,optimal,beta,n_leaves,length,ratio,"
-        "time_abstract_s,time_refine_s,time_full_s"
+        "scenario,bucket,start_row,start_col,goal_row,goal_col,optimal,budget,mode,beta,n_leaves,found,length,ratio,"
+        "time_plan_s,time_astar_s,time_ratio,preprocessing_s,preprocessing_mib"
     ).split(",")
-    assert set(required) <= set(rows[0])
+    assert list(rows[0]) == required
+    assert {row["mode"] for row in rows} == {"fast", "exact"}
     for row in rows:
         optimal = float(row["optimal"])
         assert float(row["ratio"]) == pytest.approx(float(row["length"]) / optimal)
         assert float(row["ratio"]) >= 1 - 1e-5
-        if row["beta"] == "inf":
+        if row["mode"] == "exact":
             assert float(row["length"]) == pytest.approx(optimal, rel=1e-5)
+        assert float(row["time_ratio"]) == pytest.approx(float(row["time_plan_s"]) / float(row["time_astar_s"]))
+        assert float(row["preprocessing_s"]) > 0 and float(row["preprocessing_mib"]) > 0
         if row["budget"] == "max_leaves=3":
             # A hard-budget tree has no beta; the best tree within 3 leaves of a quadtree is the root.
             assert row["beta"] == "" and int(row["n_leaves"]) == 1
-    assert "<table>" in (out / "report.html").read_text()
+    report = (out / "report.html").read_text()
+    assert "<table>" in report and "speedup.png" in report and "nano-astar" in report
+
+
+def test_bench_plan_longer_half_and_every(tmp_path, capsys):
+    write_map(tmp_path)
+    pairs = [((0, 0), (0, 1)), ((0, 0), (7, 0)), ((0, 7), (7, 5)), ((1, 1), (0, 6)), ((3, 3), (5, 5)), ((0, 0), (1, 7))]
+    scen = scenario_file(tmp_path, [optimal_line(s, g) for s, g in pairs])
+    out = tmp_path / "bench"
+    code, _, _ = run(["bench-plan", str(scen), "--max-leaves", "4", "--longer-half", "--out", str(out)], capsys)
+    assert code == 0
+    with open(out / "plan.csv", newline="") as handle:
+        rows = [row for row in csv.DictReader(handle) if row["mode"] == "exact"]
+    lengths = sorted(reference_distances(FREE, s)[g] for s, g in pairs)
+    assert sorted(float(row["optimal"]) for row in rows) == pytest.approx(lengths[3:], rel=1e-5)
+
+
+def test_plan_queries_from_a_scen_and_a_csv(tmp_path, capsys):
+    map_path = write_map(tmp_path)
+    pairs = [((0, 0), (7, 0)), ((0, 7), (7, 5)), ((1, 1), (0, 6)), ((0, 0), (4, 3))]  # the last one unreachable
+    scen = scenario_file(tmp_path, [optimal_line(s, g) for s, g in pairs[:3]])
+    queries = tmp_path / "queries.csv"
+    queries.write_text(
+        "start_row,start_col,goal_row,goal_col\n" + "".join(f"{s[0]},{s[1]},{g[0]},{g[1]}\n" for s, g in pairs)
+    )
+    for source, exact in ((scen, ["--exact"]), (queries, [])):
+        out = tmp_path / f"{source.stem}.out.csv"
+        code, stdout, stderr = run(
+            ["plan", str(map_path), "--queries", str(source), "--max-leaves", "4", *exact, "--csv", str(out)], capsys
+        )
+        assert code == 0, stderr
+        assert "queries" in stdout and "plan queries" in stderr  # the summary; the progress bar
+        with open(out, newline="") as handle:
+            rows = list(csv.DictReader(handle))
+        assert len(rows) == (3 if source == scen else 4)
+        for row, (start, goal) in zip(rows, pairs, strict=False):
+            assert (int(row["start_row"]), int(row["start_col"]), int(row["goal_row"]), int(row["goal_col"])) == (
+                *start,
+                *goal,
+            )
+            optimal = reference_distances(FREE, start)[goal]
+            assert (row["found"] == "true") == np.isfinite(optimal)
+            if np.isfinite(optimal):
+                assert (
+                    optimal - 1e-9
+                    <= float(row["length"])
+                    <= (1 if exact else ibtree.planning.engine.FAST_WEIGHT) * optimal + 1e-6
+                )
+            if source == scen:
+                assert float(row["ratio"]) == pytest.approx(float(row["length"]) / float(row["optimal"]))
+            else:
+                assert row["optimal"] == "" and row["ratio"] == ""
+
+
+@pytest.mark.parametrize(
+    "text, options, message",
+    [
+        ("0,0,7\n", [], r"queries.csv: line 1: expected start_row,start_col,goal_row,goal_col"),
+        ("start_row,start_col,goal_row,goal_col\n", [], "no query in the file"),
+        ("0,0,2,2\n", [], r"queries.csv: line 1: goal: cell \(2, 2\) is not traversable"),
+        ("0,0,7,0\n", ["--start", "0,0"], "--queries replaces --start and --goal"),
+        ("0,0,7,0\n", ["--missing"], None),
+    ],
+)
+def test_plan_queries_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, text, options, message):
+    map_path = write_map(tmp_path)
+    queries = tmp_path / "queries.csv"
+    queries.write_text(text)
+    out = tmp_path / "out.csv"
+    options = (
+        ["--queries", str(tmp_path / "absent.csv")]
+        if options == ["--missing"]
+        else ["--queries", str(queries), *options]
+    )
+    code, _, stderr = run(["plan", str(map_path), *options, "--max-leaves", "4", "--csv", str(out)], capsys)
+    assert code == 2 and stderr.count("\n") == 1 and stderr.startswith("ibtree: error: ")
+    assert re.search(message or "absent.csv: no such file", stderr), stderr
+    assert not out.exists()
+
+
+def test_plan_without_start_or_queries_is_an_error(tmp_path, capsys):
+    map_path = write_map(tmp_path)
+    code, _, stderr = run(["plan", str(map_path), "--beta", "inf"], capsys)
+    assert code == 2 and "give --start and --goal, or --queries FILE" in stderr
 
 
 @pytest.mark.parametrize(

@@ -12,14 +12,13 @@ from hypothesis import strategies as st
 from scipy import ndimage
 
 import ibtree
+from datafiles import MOVINGAI_MAPS, movingai_map
+from gridpaths import assert_valid_path, reference_distances
 from ibtree.errors import InputError
 from ibtree.io import read_map
 from ibtree.io.scenarios import read_scenarios
 from ibtree.planning.engine import FAST_WEIGHT, Planner
 from ibtree.planning.grid import traversable_cells
-
-from datafiles import MOVINGAI_MAPS, movingai_map
-from gridpaths import assert_valid_path, reference_distances
 
 
 def random_grid(seed: int, largest: int = 24):
@@ -190,13 +189,18 @@ def check_scenario_file(scen) -> tuple[int, list[str]]:
         diagonal = (step != 0).all(axis=1)
         beside = free[cells[:-1, 0] + step[:, 0], cells[:-1, 1]] & free[cells[:-1, 0], cells[:-1, 1] + step[:, 1]]
         valid = (
-            (cells[0] == start).all() and (cells[-1] == goal).all() and free[cells[:, 0], cells[:, 1]].all()
-            and (np.abs(step).max(axis=1) == 1).all() and (beside | ~diagonal).all()
+            (cells[0] == start).all()
+            and (cells[-1] == goal).all()
+            and free[cells[:, 0], cells[:, 1]].all()
+            and (np.abs(step).max(axis=1) == 1).all()
+            and (beside | ~diagonal).all()
         )
         length = (~diagonal).sum() + diagonal.sum() * math.sqrt(2.0)
         if not valid or abs(length - scenarios.optimal[index]) > scenarios.tolerance[index]:
-            mismatches.append(f"{scen.name} line {scenarios.line[index]}: {length} != {scenarios.optimal[index]}"
-                              + ("" if valid else " (invalid moves)"))
+            mismatches.append(
+                f"{scen.name} line {scenarios.line[index]}: {length} != {scenarios.optimal[index]}"
+                + ("" if valid else " (invalid moves)")
+            )
     return len(scenarios), mismatches
 
 

@@ -87,8 +87,9 @@ class Planner:
     [[0, 0]]
     """
 
-    def __init__(self, abstraction: Abstraction, traversable, *, weight: float = FAST_WEIGHT,
-                 landmarks: int | None = None) -> None:
+    def __init__(
+        self, abstraction: Abstraction, traversable, *, weight: float = FAST_WEIGHT, landmarks: int | None = None
+    ) -> None:
         began = time.perf_counter()
         grid = traversable if isinstance(traversable, GridGraph) else GridGraph(traversable)
         if abstraction.shape != grid.shape:
@@ -113,11 +114,13 @@ class Planner:
         self._kernels = KERNELS.for_size(cells)
         self._skip = np.zeros((4, cells), dtype=np.int32)
         lower, upper = abstraction.leaf_boxes()
-        traversable_count = np.bincount(abstraction.encoder.ravel(), weights=grid.traversable.ravel(),
-                                        minlength=abstraction.n_leaves)
+        traversable_count = np.bincount(
+            abstraction.encoder.ravel(), weights=grid.traversable.ravel(), minlength=abstraction.n_leaves
+        )
         all_free = traversable_count == np.prod(upper - lower, axis=1)
-        self._kernels.leaf_skips(self._width, lower.astype(np.int64), upper.astype(np.int64), all_free, self._free,
-                                 self._skip)
+        self._kernels.leaf_skips(
+            self._width, lower.astype(np.int64), upper.astype(np.int64), all_free, self._free, self._skip
+        )
         self._components = grid.labels
         self._landmarks = self._place_landmarks(landmarks)
         self._encoder = abstraction.encoder
@@ -151,13 +154,16 @@ class Planner:
         nearest = np.full(cells, np.inf)
         scratch = np.zeros((cells, 1), dtype=np.float32)
         for k in range(-1, count):
-            while self._kernels.distances_from(self._free, self._width, source, distance, head, entry_cell,
-                                               entry_next) < 0:  # pragma: no cover - 4 entries a cell suffice
+            while (
+                self._kernels.distances_from(self._free, self._width, source, distance, head, entry_cell, entry_next)
+                < 0
+            ):  # pragma: no cover - 4 entries a cell suffice
                 pool *= 2
                 entry_cell, entry_next = np.empty(pool, dtype=np.int32), np.empty(pool, dtype=np.int32)
             # The first search only finds a far cell to start from: the first landmark.
-            source = self._kernels.store_landmark(distance, table if k >= 0 else scratch, max(k, 0),
-                                                  nearest if k >= 0 else np.full(cells, np.inf))
+            source = self._kernels.store_landmark(
+                distance, table if k >= 0 else scratch, max(k, 0), nearest if k >= 0 else np.full(cells, np.inf)
+            )
         return table
 
     @staticmethod
@@ -213,10 +219,18 @@ class Planner:
         if leaves.size:
             leaves = leaves[np.r_[True, leaves[1:] != leaves[:-1]]].astype(np.int64)
         return PlanResult(
-            start=start, goal=goal, found=bool(math.isfinite(length)), length=float(length), cells=cells,
-            abstract_leaves=leaves, abstract_length=math.nan, n_leaves=self.abstraction.n_leaves,
+            start=start,
+            goal=goal,
+            found=bool(math.isfinite(length)),
+            length=float(length),
+            cells=cells,
+            abstract_leaves=leaves,
+            abstract_length=math.nan,
+            n_leaves=self.abstraction.n_leaves,
             beta=math.nan if self.abstraction.hard_budget else float(self.abstraction.beta),
-            corridor_cells=0, rings=0, fallback=False,
+            corridor_cells=0,
+            rings=0,
+            fallback=False,
             timing={"abstract": 0.0, "refine": done - began, "total": done - began},
         )
 
@@ -231,8 +245,21 @@ class Planner:
                 self._epoch = 1
             key, cost, node = self._heap
             length = self._kernels.jps_search(
-                self._free, self._skip, self._landmarks, self._width, source, target, weight, self._g, self._seen, self._closed,
-                self._parent, self._epoch, key, cost, node,
+                self._free,
+                self._skip,
+                self._landmarks,
+                self._width,
+                source,
+                target,
+                weight,
+                self._g,
+                self._seen,
+                self._closed,
+                self._parent,
+                self._epoch,
+                key,
+                cost,
+                node,
             )
             if length != HEAP_FULL:
                 return length

@@ -27,8 +27,21 @@ import numpy as np
 from ..core.jit import KernelSet
 
 __all__ = [
-    "DIAGONAL", "KERNELS", "HEAP_FULL", "NOT_FOUND", "distances_from", "heap_pop", "heap_push", "heuristic",
-    "jps_search", "jump", "leaf_skips", "octile", "scan_straight", "store_landmark", "trace_path",
+    "DIAGONAL",
+    "KERNELS",
+    "HEAP_FULL",
+    "NOT_FOUND",
+    "distances_from",
+    "heap_pop",
+    "heap_push",
+    "heuristic",
+    "jps_search",
+    "jump",
+    "leaf_skips",
+    "octile",
+    "scan_straight",
+    "store_landmark",
+    "trace_path",
 ]
 
 #: Cost of a diagonal step, sqrt(2) to the last bit.
@@ -189,8 +202,10 @@ def jump(free, skip, width, x, dr, dc, goal):
         x += vertical + dc
         if x == goal:
             return x
-        if (scan_straight(free, skip, width, x + dc, dc, k_horizontal, goal) >= 0
-                or scan_straight(free, skip, width, x + vertical, vertical, k_vertical, goal) >= 0):
+        if (
+            scan_straight(free, skip, width, x + dc, dc, k_horizontal, goal) >= 0
+            or scan_straight(free, skip, width, x + vertical, vertical, k_vertical, goal) >= 0
+        ):
             return x
 
 
@@ -412,5 +427,17 @@ def trace_path(parent, width, goal, out):
 #: The kernels of this module, compiled on first use (:class:`~ibtree.core.jit.KernelSet`).
 KERNELS = KernelSet(
     "ibtree.planning.search_kernels",
-    serial=["octile", "heuristic", "distances_from", "store_landmark", "heap_push", "heap_pop", "leaf_skips", "scan_straight", "jump", "jps_search", "trace_path"],
+    serial=[
+        "octile",
+        "heuristic",
+        "distances_from",
+        "store_landmark",
+        "heap_push",
+        "heap_pop",
+        "leaf_skips",
+        "scan_straight",
+        "jump",
+        "jps_search",
+        "trace_path",
+    ],
 )

@@ -1,25 +1,24 @@
-"""The planning benchmark: what an abstraction costs an agent in path length, and buys in time.
+"""The planning benchmark: :class:`~ibtree.planning.engine.Planner` against nano-astar.
 
-:func:`bench_plan` runs the scenarios of a MovingAI ``.scen`` file with :class:`~ibtree.planning.planner.Planner`
-on abstractions at several budgets and times, in the same run and interleaved, the
-full-resolution search of every query: Dijkstra (``scipy.sparse.csgraph.dijkstra``, the
-engine the planner uses) on the whole grid's movement graph, built once per map and not
-timed, like the planner's leaf graph. scipy's Dijkstra has no goal test, so the baseline is
-timed twice:
-
-* ``time_full_s``: with ``limit`` at the scenario's optimal length, it settles exactly the
-  cells a Dijkstra search that stops at the goal settles (the strict baseline);
-* ``time_full_all_s``: without a limit, it settles the start's whole connected region, which
-  is what a planner built on scipy pays when it does not know the distance beforehand.
+:func:`bench_plan` runs the scenarios of a MovingAI ``.scen`` file with one
+:class:`~ibtree.planning.engine.Planner` per budget (abstraction), built before any query and
+timed (``preprocessing_s``; ``preprocessing_mib``: the peak of the allocations a constructor
+makes, numpy's included, by :mod:`tracemalloc`), and times, in the same run and interleaved
+with the planner, the competitor a robotics user would install instead: ``nano-astar``
+(a C++ A* with the octile heuristic under the same MovingAI rules, the ``bench`` extra), on
+the same grid, called as its users call it. Every budget is planned in both modes, fast
+(``exact=False``) and exact.
 
 :func:`write_bench_outputs` writes ``plan.csv``, the figures and ``report.html``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import html
 import math
 import time
+import tracemalloc
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,15 +26,26 @@ from pathlib import Path
 import numpy as np
 
 from ..core.abstraction import Abstraction
+from ..errors import InputError
 from ..export.staging import StagedOutputs
 from ..io.scenarios import ScenarioSet
+from ..planning.engine import Planner
 from ..planning.grid import GridGraph
-from ..planning.planner import Planner
 from .figures import format_beta, save_figure
 
-__all__ = ["BENCH_COLUMNS", "Budget", "bench_plan", "bench_summary", "write_bench_outputs"]
+__all__ = [
+    "BENCH_COLUMNS",
+    "MODES",
+    "Budget",
+    "bench_plan",
+    "bench_summary",
+    "load_astar",
+    "select_scenarios",
+    "speedup_figure",
+    "write_bench_outputs",
+]
 
-#: Columns of ``plan.csv``, one row per scenario and budget.
+#: Columns of ``plan.csv``, one row per scenario, budget and mode.
 BENCH_COLUMNS = (
     "scenario",
     "bucket",
@@ -45,33 +55,78 @@ BENCH_COLUMNS = (
     "goal_col",
     "optimal",
     "budget",
+    "mode",
     "beta",
     "n_leaves",
     "found",
     "length",
     "ratio",
-    "abstract_length",
-    "corridor_cells",
-    "rings",
-    "fallback",
-    "time_abstract_s",
-    "time_refine_s",
-    "time_full_s",
-    "time_full_all_s",
+    "time_plan_s",
+    "time_astar_s",
+    "time_ratio",
+    "preprocessing_s",
+    "preprocessing_mib",
 )
+#: The planner's modes, each run at every budget: ``plan(..., exact=...)``.
+MODES = {"fast": False, "exact": True}
 
 
 @dataclass(frozen=True)
 class Budget:
-    """An abstraction to plan on and the budget that chose it (``"beta=100"``, ``"max_leaves=500"``).
-
-    ``exact`` is passed to :meth:`~ibtree.planning.planner.Planner.plan` (None: exact at ``beta = inf``
-    only; False plans the ``beta = inf`` tree with the corridor alone).
-    """
+    """An abstraction to plan on and the budget that chose it (``"max_leaves=4000"``)."""
 
     label: str
     abstraction: Abstraction
-    exact: bool | None = None
+
+
+def select_scenarios(scenarios: ScenarioSet, *, longer_half: bool = False, every: int = 1) -> ScenarioSet:
+    """The longer half of the scenarios by optimal length (``longer_half``), every
+    ``every``-th of them, in the file's order.
+
+    >>> from ibtree.io.scenarios import ScenarioSet
+    >>> n = np.arange(6)
+    >>> s = ScenarioSet(Path("x.scen"), "x.map", (9, 9), n, np.c_[n, n], np.c_[n, n], 5.0 - n, n * 0.0, n + 2)
+    >>> select_scenarios(s, longer_half=True).optimal.tolist()
+    [5.0, 4.0, 3.0]
+    >>> select_scenarios(s, every=2).line.tolist()
+    [2, 4, 6]
+    """
+    order = np.argsort(scenarios.optimal, kind="stable")
+    keep = np.sort((order[len(order) // 2 :] if longer_half else order)[::every])
+    return dataclasses.replace(
+        scenarios,
+        bucket=scenarios.bucket[keep],
+        start=scenarios.start[keep],
+        goal=scenarios.goal[keep],
+        optimal=scenarios.optimal[keep],
+        tolerance=scenarios.tolerance[keep],
+        line=scenarios.line[keep],
+    )
+
+
+def load_astar():
+    """nano-astar's ``astar`` function, or :class:`InputError` if the ``bench`` extra is missing."""
+    try:
+        from nano_astar import astar
+    except ImportError:
+        message = "bench-plan: needs nano-astar, the competitor it times (pip install 'ibtree[bench]')"
+        raise InputError(message) from None
+    return astar
+
+
+def _built(budget: Budget, grid: GridGraph) -> tuple[Planner, float, float]:
+    """The budget's planner, its construction's seconds, and the peak MiB of the allocations a
+    second construction makes (traced apart, so that tracing does not slow the timed one)."""
+    began = time.perf_counter()
+    planner = Planner(budget.abstraction, grid)
+    seconds = time.perf_counter() - began
+    tracemalloc.start()
+    try:
+        Planner(budget.abstraction, grid)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    return planner, seconds, peak / 2**20
 
 
 def bench_plan(
@@ -79,109 +134,122 @@ def bench_plan(
     grid: GridGraph,
     budgets: Sequence[Budget],
     *,
-    threshold: float = 0.5,
-    risk_weight: float = 0.0,
     repeats: int = 1,
     on_step: Callable[[], None] | None = None,
 ) -> list[dict]:
-    """Plan every scenario at every budget and time the full-resolution search of each.
+    """Plan every scenario at every budget in both modes, and run nano-astar on each.
 
     Parameters
     ----------
     scenarios : ScenarioSet
     grid : GridGraph
-        The map's traversable cells (its graph is built before any timing).
+        The map's traversable cells.
     budgets : sequence of Budget
-    threshold, risk_weight
-        See :class:`~ibtree.planning.planner.Planner`.
     repeats : int, optional
-        Every timing is the median of this many runs.
+        Every timing is the median of this many interleaved runs.
     on_step : callable, optional
         Called after each scenario and budget (progress).
 
     Returns
     -------
     rows : list of dict
-        One per scenario and budget, keys :data:`BENCH_COLUMNS`.
+        One per scenario, budget and mode, keys :data:`BENCH_COLUMNS`. ``time_ratio`` is
+        ``time_plan_s / time_astar_s``.
+
+    Raises
+    ------
+    InputError
+        nano-astar is not installed.
     """
-    grid.graph, grid.components  # built once, outside every timing
-    planners = [Planner(budget.abstraction, grid, threshold=threshold, risk_weight=risk_weight) for budget in budgets]
+    astar = load_astar()
+    # nano-astar's own fast path: a C-contiguous uint8 grid, nonzero = obstacle.
+    blocked = np.ascontiguousarray(~grid.traversable, dtype=np.uint8)
+    built = [_built(budget, grid) for budget in budgets]
+    first = (tuple(int(v) for v in scenarios.start[0]), tuple(int(v) for v in scenarios.goal[0]))
+    for planner, _, _ in built:  # compiled code loaded before any timing
+        planner.plan(*first, exact=True)
+    astar(blocked, *first)
     rows = []
     for index in range(len(scenarios)):
         start = tuple(int(v) for v in scenarios.start[index])
         goal = tuple(int(v) for v in scenarios.goal[index])
         optimal = float(scenarios.optimal[index])
-        bound = optimal + float(scenarios.tolerance[index]) + 1e-9
-        full_times, full_all_times = [], []
-        results = [[] for _ in budgets]
+        astar_times = []
+        results = {(slot, mode): [] for slot in range(len(budgets)) for mode in MODES}
         for _ in range(max(1, repeats)):
-            # Interleaved: the baselines and every budget once per repeat.
+            # Interleaved: the competitor, then every budget and mode, once per repeat.
             began = time.perf_counter()
-            grid.search(start, goal, limit=bound)
-            full_times.append(time.perf_counter() - began)
-            began = time.perf_counter()
-            grid.search(start, goal)
-            full_all_times.append(time.perf_counter() - began)
-            for slot, planner in enumerate(planners):
-                results[slot].append(planner.plan(start, goal, exact=budgets[slot].exact))
-        for budget, runs in zip(budgets, results):
-            result = runs[0]
-            rows.append(
-                {
-                    "scenario": index,
-                    "bucket": int(scenarios.bucket[index]),
-                    "start_row": start[0],
-                    "start_col": start[1],
-                    "goal_row": goal[0],
-                    "goal_col": goal[1],
-                    "optimal": optimal,
-                    "budget": budget.label,
-                    # A hard-budget tree (best_tree) has no beta: empty in the CSV.
-                    "beta": None if budget.abstraction.hard_budget else budget.abstraction.beta,
-                    "n_leaves": budget.abstraction.n_leaves,
-                    "found": result.found,
-                    "length": result.length,
-                    "ratio": result.length / optimal if optimal > 0 else (1.0 if result.length == 0 else math.inf),
-                    "abstract_length": result.abstract_length,
-                    "corridor_cells": result.corridor_cells,
-                    "rings": result.rings,
-                    "fallback": result.fallback,
-                    "time_abstract_s": float(np.median([r.timing["abstract"] for r in runs])),
-                    "time_refine_s": float(np.median([r.timing["refine"] for r in runs])),
-                    "time_full_s": float(np.median(full_times)),
-                    "time_full_all_s": float(np.median(full_all_times)),
-                }
-            )
+            astar(blocked, start, goal)
+            astar_times.append(time.perf_counter() - began)
+            for slot, (planner, _, _) in enumerate(built):
+                for mode, exact in MODES.items():
+                    began = time.perf_counter()
+                    result = planner.plan(start, goal, exact=exact)
+                    results[slot, mode].append((time.perf_counter() - began, result))
+        time_astar = float(np.median(astar_times))
+        for slot, (budget, (_, seconds, mib)) in enumerate(zip(budgets, built, strict=True)):
+            for mode in MODES:
+                runs = results[slot, mode]
+                result = runs[0][1]
+                time_plan = float(np.median([elapsed for elapsed, _ in runs]))
+                rows.append(
+                    {
+                        "scenario": index,
+                        "bucket": int(scenarios.bucket[index]),
+                        "start_row": start[0],
+                        "start_col": start[1],
+                        "goal_row": goal[0],
+                        "goal_col": goal[1],
+                        "optimal": optimal,
+                        "budget": budget.label,
+                        "mode": mode,
+                        # A hard-budget tree (best_tree) has no beta: empty in the CSV.
+                        "beta": None if budget.abstraction.hard_budget else budget.abstraction.beta,
+                        "n_leaves": budget.abstraction.n_leaves,
+                        "found": result.found,
+                        "length": result.length,
+                        "ratio": result.length / optimal if optimal > 0 else (1.0 if result.length == 0 else math.inf),
+                        "time_plan_s": time_plan,
+                        "time_astar_s": time_astar,
+                        "time_ratio": time_plan / time_astar,
+                        "preprocessing_s": seconds,
+                        "preprocessing_mib": mib,
+                    }
+                )
             if on_step is not None:
                 on_step()
     return rows
 
 
 def bench_summary(rows: Sequence[dict]) -> list[dict]:
-    """Per budget: leaves, median and 95th-percentile cost ratio, median time ratios.
+    """Per budget and mode: leaves, cost ratio (median, 95th percentile), time ratio.
 
-    The time ratio of a query is ``(time_abstract_s + time_refine_s) / time_full_s`` (and
-    ``/ time_full_all_s`` for ``time_ratio_all``).
+    ``time_ratio`` is the planner's median query time over nano-astar's median query time;
+    ``speedup`` its inverse.
     """
     summary = []
-    for label in dict.fromkeys(row["budget"] for row in rows):
-        chosen = [row for row in rows if row["budget"] == label]
+    for label, mode in dict.fromkeys((row["budget"], row["mode"]) for row in rows):
+        chosen = [row for row in rows if row["budget"] == label and row["mode"] == mode]
         ratio = np.array([row["ratio"] for row in chosen])
-        planned = np.array([row["time_abstract_s"] + row["time_refine_s"] for row in chosen])
-        full = np.array([row["time_full_s"] for row in chosen])
-        full_all = np.array([row["time_full_all_s"] for row in chosen])
+        time_ratio = float(
+            np.median([row["time_plan_s"] for row in chosen]) / np.median([row["time_astar_s"] for row in chosen])
+        )
         summary.append(
             {
                 "budget": label,
+                "mode": mode,
                 "beta": chosen[0]["beta"],
                 "n_leaves": chosen[0]["n_leaves"],
                 "scenarios": len(chosen),
                 "found": int(sum(row["found"] for row in chosen)),
                 "cost_median": float(np.median(ratio)),
                 "cost_p95": float(np.percentile(ratio, 95)),
-                "time_median": float(np.median(planned / full)),
-                "time_all_median": float(np.median(planned / full_all)),
-                "fallbacks": int(sum(row["fallback"] for row in chosen)),
+                "time_plan_median_s": float(np.median([row["time_plan_s"] for row in chosen])),
+                "time_astar_median_s": float(np.median([row["time_astar_s"] for row in chosen])),
+                "time_ratio": time_ratio,
+                "speedup": 1.0 / time_ratio,
+                "preprocessing_s": chosen[0]["preprocessing_s"],
+                "preprocessing_mib": chosen[0]["preprocessing_mib"],
             }
         )
     return summary
@@ -202,73 +270,93 @@ def _csv_text(rows: Sequence[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _figure(summary: Sequence[dict], key: str, band: str | None, ylabel: str, title: str, log_y: bool = False):
+def speedup_figure(summary: Sequence[dict], title: str):
+    """Speed-up over nano-astar against the median cost ratio, one point per budget and mode
+    (95th percentile as an error bar), both modes in their own colour."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     figure = Figure(figsize=(6.4, 4.4), layout="constrained")
     FigureCanvasAgg(figure)
     axes = figure.add_subplot()
-    leaves = np.array([s["n_leaves"] for s in summary], dtype=float)
-    order = np.argsort(leaves, kind="stable")
-    values = np.array([s[key] for s in summary])[order]
-    axes.plot(leaves[order], values, "o-", color="#1f77b4", label="median")
-    if band is not None:
-        axes.plot(
-            leaves[order], np.array([s[band] for s in summary])[order], "s--", color="#ff7f0e", label="95th percentile"
+    for mode, colour, marker in (("fast", "#1f77b4", "o"), ("exact", "#d62728", "s")):
+        points = [s for s in summary if s["mode"] == mode]
+        if not points:
+            continue
+        cost = np.array([s["cost_median"] for s in points])
+        p95 = np.array([s["cost_p95"] for s in points])
+        speedup = np.array([s["speedup"] for s in points])
+        axes.errorbar(
+            cost,
+            speedup,
+            xerr=[np.zeros_like(cost), p95 - cost],
+            fmt=marker,
+            color=colour,
+            capsize=3,
+            label=f"{mode} (bar to the 95th percentile)",
         )
-    for s in summary:
-        axes.annotate(s["budget"], (s["n_leaves"], s[key]), fontsize=7, xytext=(3, 3), textcoords="offset points")
+        for s in points:
+            axes.annotate(
+                s["budget"], (s["cost_median"], s["speedup"]), fontsize=7, xytext=(3, 3), textcoords="offset points"
+            )
+    axes.axhline(1.0, color="#888", linewidth=0.8)
+    axes.axhline(10.0, color="#888", linewidth=0.8, linestyle=":")
+    axes.set_yscale("log")
+    axes.set_xlabel("path length / optimal (median)")
+    axes.set_ylabel("speed-up over nano-astar (median times)")
+    axes.set_title(title)
+    axes.legend(fontsize=8)
+    return figure
+
+
+def _cost_figure(summary: Sequence[dict]):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(6.4, 4.4), layout="constrained")
+    FigureCanvasAgg(figure)
+    axes = figure.add_subplot()
+    fast = sorted((s for s in summary if s["mode"] == "fast"), key=lambda s: s["n_leaves"])
+    leaves = [s["n_leaves"] for s in fast]
+    axes.plot(leaves, [s["cost_median"] for s in fast], "o-", color="#1f77b4", label="median")
+    axes.plot(leaves, [s["cost_p95"] for s in fast], "s--", color="#ff7f0e", label="95th percentile")
     axes.axhline(1.0, color="#888", linewidth=0.8)
     axes.set_xscale("log")
-    if log_y:
-        axes.set_yscale("log")
     axes.set_xlabel("number of leaves |T|")
-    axes.set_ylabel(ylabel)
-    axes.set_title(title)
+    axes.set_ylabel("path length / optimal")
+    axes.set_title("Fast mode: cost ratio against the number of leaves")
     axes.legend()
     return figure
 
 
 def write_bench_outputs(out_dir, rows: Sequence[dict], *, title: str, intro: str) -> list[Path]:
-    """Write ``plan.csv``, ``cost_ratio.png``, ``time_ratio.png`` and ``report.html``, all or
+    """Write ``plan.csv``, ``speedup.png``, ``cost_ratio.png`` and ``report.html``, all or
     nothing, into the existing folder ``out_dir``. Returns the paths written."""
     out_dir = Path(out_dir)
     summary = bench_summary(rows)
-    names = ["plan.csv", "cost_ratio.png", "time_ratio.png", "report.html"]
+    names = ["plan.csv", "speedup.png", "cost_ratio.png", "report.html"]
     with StagedOutputs() as staged:
         staged.path_for(out_dir / "plan.csv").write_text(_csv_text(rows), encoding="utf-8")
-        save_figure(
-            _figure(
-                summary, "cost_median", "cost_p95", "path length / optimal", "Cost ratio against the number of leaves"
-            ),
-            staged.path_for(out_dir / "cost_ratio.png"),
-        )
-        save_figure(
-            _figure(
-                summary,
-                "time_median",
-                None,
-                "(abstract + refine) / full-resolution search",
-                "Time ratio against the number of leaves (median)",
-                log_y=True,
-            ),
-            staged.path_for(out_dir / "time_ratio.png"),
-        )
+        figure = speedup_figure(summary, f"Speed-up against cost: {title}")
+        save_figure(figure, staged.path_for(out_dir / "speedup.png"))
+        save_figure(_cost_figure(summary), staged.path_for(out_dir / "cost_ratio.png"))
         staged.path_for(out_dir / "report.html").write_text(_report_html(summary, title, intro), encoding="utf-8")
     return [out_dir / name for name in names]
 
 
 def _report_html(summary: Sequence[dict], title: str, intro: str) -> str:
     header = (
-        "<tr><th>budget</th><th>beta</th><th>leaves</th><th>scenarios</th><th>found</th>"
-        "<th>cost ratio median</th><th>cost ratio p95</th><th>time ratio median</th>"
-        "<th>time ratio median (vs whole-region Dijkstra)</th><th>full-grid fallbacks</th></tr>"
+        "<tr><th>budget</th><th>mode</th><th>beta</th><th>leaves</th><th>scenarios</th><th>found</th>"
+        "<th>cost ratio median</th><th>cost ratio p95</th><th>planner median ms</th>"
+        "<th>nano-astar median ms</th><th>time ratio</th><th>preprocessing s</th>"
+        "<th>preprocessing MiB</th></tr>"
     )
     body = "".join(
-        f"<tr><td>{html.escape(s['budget'])}</td><td>{'' if s['beta'] is None else format_beta(s['beta'])}</td><td>{s['n_leaves']}</td>"
+        f"<tr><td>{html.escape(s['budget'])}</td><td>{s['mode']}</td>"
+        f"<td>{'' if s['beta'] is None else format_beta(s['beta'])}</td><td>{s['n_leaves']}</td>"
         f"<td>{s['scenarios']}</td><td>{s['found']}</td><td>{s['cost_median']:.4f}</td><td>{s['cost_p95']:.4f}</td>"
-        f"<td>{s['time_median']:.3f}</td><td>{s['time_all_median']:.3f}</td><td>{s['fallbacks']}</td></tr>"
+        f"<td>{s['time_plan_median_s'] * 1e3:.3f}</td><td>{s['time_astar_median_s'] * 1e3:.3f}</td>"
+        f"<td>{s['time_ratio']:.3f}</td><td>{s['preprocessing_s']:.3f}</td><td>{s['preprocessing_mib']:.1f}</td></tr>"
         for s in summary
     )
     css = (
@@ -277,15 +365,16 @@ def _report_html(summary: Sequence[dict], title: str, intro: str) -> str:
         "text-align:right}th{background:#f3f3f3}img{max-width:34rem;border:1px solid #ddd;margin:.5rem}"
     )
     note = (
-        "Cost ratio: planned path length over the scenario's optimal length. Time ratio: abstract search "
-        "plus refinement over Dijkstra on the whole grid stopped at the goal's distance (same engine, "
-        "graph built once per map, same run, interleaved). Every row of the data is in plan.csv."
+        "Cost ratio: path length over the scenario's optimal length. Time ratio: the planner's median "
+        "query time over nano-astar's (C++ A*, octile heuristic, same rules), measured in the same run and "
+        "interleaved query by query. Preprocessing: the Planner's construction, once per budget (MiB: the "
+        "peak of its traced allocations). Every row of the data is in plan.csv."
     )
     return (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
         f"<title>{html.escape(title)}</title><style>{css}</style></head><body>"
         f"<h1>{html.escape(title)}</h1><p>{html.escape(intro)}</p><table>{header}{body}</table>"
         f"<p>{html.escape(note)}</p>"
-        '<img src="cost_ratio.png" alt="cost ratio"><img src="time_ratio.png" alt="time ratio">'
+        '<img src="speedup.png" alt="speed-up against cost ratio"><img src="cost_ratio.png" alt="cost ratio">'
         '<p><a href="plan.csv">plan.csv</a></p></body></html>\n'
     )
