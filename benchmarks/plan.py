@@ -1,112 +1,244 @@
-"""Planning on abstractions of the MovingAI maps: path cost and time against full resolution.
+"""The planner against nano-astar on the MovingAI maps and on maps it has never seen.
 
-For every map of ``../shared/data/movingai`` (one fresh subprocess each, so the peak RSS is
-that map's alone) it takes every k-th scenario of the map's ``.scen`` (``--per-map`` of them,
-evenly spread over the file, so short and long queries alike; the CLI's ``--limit`` would
-take the shortest buckets first), builds the exact best tree within each leaf budget
-``--max-leaves`` (:func:`ibtree.best_tree` on the map's levels, computed once), planned on
-its corridor, then the Q-tree ``beta = inf`` tree planned with the corridor alone, and
-exactly, and runs :func:`ibtree.report.plan_bench.bench_plan`:
-per query the planner (abstract search + corridor refinement) and, interleaved in the same
-run, Dijkstra (``scipy.sparse.csgraph``) on the whole grid's movement graph, built once per
-map. ``time_full_s`` bounds that Dijkstra at the query's optimal length, so it settles exactly
-what a Dijkstra that stops at the goal settles (the strict baseline); ``time_full_all_s`` has
-no bound (the whole reachable region). Timings are medians of ``--repeats`` runs.
+For every map (one fresh subprocess each) it takes the longer half of the scenarios (by
+optimal length; every ``--every``-th of them), builds the exact best tree within each leaf
+budget ``--max-leaves`` (:func:`ibtree.best_tree` on the map's levels, computed once) and runs
+:func:`ibtree.report.plan_bench.bench_plan`: per budget one :class:`ibtree.Planner` (its
+construction timed, its allocations traced), then per query nano-astar (C++ A*, octile
+heuristic, 8-connected, no corner cutting; the ``bench`` extra) and the planner in both modes,
+interleaved. Timings are medians of ``--repeats`` runs; time ratios are the planner's median
+query time over nano-astar's.
 
-Printed: one markdown table per map (budget, leaves, median and 95th-percentile cost ratio,
-median time ratio against both baselines) and the peak RSS.
+The unseen maps (``--unseen``, 512 x 512, made here from a seed): scattered obstacles at 10 %
+and 35 %, rooms joined by doors, a maze of corridors, smooth caves. Their queries are random
+pairs of cells of the largest component, the longer half kept, optimal lengths from
+nano-astar (which reproduces the MovingAI lengths).
 
-Usage: ``python benchmarks/plan.py [--per-map 60] [--repeats 3] [--maps den520d,arena] [--max-leaves 250,1000]``
+Each subprocess also measures, on its map: the extra peak RSS of building one Planner
+(``/proc/self/clear_refs`` resets the peak first), and a fresh interpreter's first query:
+``import ibtree``, the Planner's construction and the first ``plan`` call (map reading and
+tree building excluded).
+
+Printed: one markdown table per map, then the issue's goals: per map the fast mode at the
+best budget whose median cost ratio is <= 1.01 and 95th percentile <= 1.05, the geometric
+mean of those time ratios, the exact mode's worst time ratio over the budgets.
+
+Usage: ``python benchmarks/plan.py [--every 4] [--repeats 3] [--maps den520d,arena] [--unseen]
+[--max-leaves 1000,2000,4000,8000,16000]``
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import resource
+import math
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "movingai"
+UNSEEN = ("scattered10", "scattered35", "rooms", "maze", "caves")
 
 
-def run_map(name: str, per_map: int, repeats: int, leaf_budgets: list[int]) -> dict:
-    import math
+def unseen_map(name: str, seed: int = 7):
+    """A 512 x 512 traversable grid of the kind ``name`` (see the module docstring)."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    size = 512
+    if name.startswith("scattered"):
+        return rng.random((size, size)) >= int(name[len("scattered") :]) / 100
+    if name == "rooms":
+        free = np.ones((size, size), dtype=bool)
+        for line in range(0, size, 32):
+            free[line, :] = free[:, line] = False
+        for room_row in range(0, size, 32):  # a door in each wall of each room
+            for room_col in range(0, size, 32):
+                door = rng.integers(4, 28, size=2)
+                free[room_row, room_col + door[0]] = free[room_row + door[1], room_col] = True
+        return free
+    if name == "maze":
+        cells = size // 8
+        free = np.zeros((size, size), dtype=bool)
+        seen = np.zeros((cells, cells), dtype=bool)
+        stack = [(0, 0)]
+        seen[0, 0] = True
+        while stack:  # depth-first maze on 8-cell corridors, 4-cell walls
+            r, c = stack[-1]
+            free[r * 8 + 2 : r * 8 + 6, c * 8 + 2 : c * 8 + 6] = True
+            options = [
+                (r + dr, c + dc)
+                for dr, dc in ((0, 1), (1, 0), (0, -1), (-1, 0))
+                if 0 <= r + dr < cells and 0 <= c + dc < cells and not seen[r + dr, c + dc]
+            ]
+            if not options:
+                stack.pop()
+                continue
+            nr, nc = options[rng.integers(len(options))]
+            free[min(r, nr) * 8 + 2 : max(r, nr) * 8 + 6, min(c, nc) * 8 + 2 : max(c, nc) * 8 + 6] = True
+            seen[nr, nc] = True
+            stack.append((nr, nc))
+        return free
+    if name == "caves":
+        from ibtree.io.synthetic import synthetic_block
+
+        return synthetic_block((size, size), (0, 0), (size, size), seed=seed) < 128
+    raise ValueError(name)
+
+
+def unseen_scenarios(name: str, free, astar, count: int = 400, seed: int = 11):
+    """Random queries in the largest component, the longer half by nano-astar's length."""
+    import numpy as np
+    from scipy import ndimage
+
+    from ibtree.io.scenarios import ScenarioSet
+
+    rng = np.random.default_rng(seed)
+    labels, _ = ndimage.label(free)
+    largest = np.argwhere(labels == np.bincount(labels.ravel())[1:].argmax() + 1)
+    pairs = largest[rng.integers(0, largest.shape[0], size=(count, 2))]
+    blocked = np.ascontiguousarray(~free, dtype=np.uint8)
+    optimal = np.array([astar(blocked, a, b)[1] for a, b in pairs])
+    keep = np.argsort(optimal, kind="stable")[count // 2 :]
+    n = keep.size
+    return ScenarioSet(
+        Path(f"{name}.scen"),
+        f"{name}.map",
+        free.shape,
+        np.zeros(n, dtype=np.int64),
+        pairs[keep, 0].astype(np.int64),
+        pairs[keep, 1].astype(np.int64),
+        optimal[keep],
+        np.full(n, 1e-6),
+        np.arange(n, dtype=np.int64) + 2,
+    )
+
+
+def rss_kib(field: str) -> int:
+    """A field of /proc/self/status (VmRSS, VmHWM) in KiB."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith(field + ":"):
+            return int(line.split()[1])
+    raise KeyError(field)
+
+
+def run_map(name: str, every: int, repeats: int, leaf_budgets: list[int]) -> dict:
+    import gc
 
     import numpy as np
 
     import ibtree
-    from ibtree.core.budget import best_tree
-    from ibtree.core.levels import compute_levels
-    from ibtree.io import read_map
+    from ibtree.io.read import read_map
     from ibtree.io.scenarios import read_scenarios
     from ibtree.planning.grid import GridGraph, traversable_cells
-    from ibtree.report.plan_bench import Budget, bench_plan, bench_summary
+    from ibtree.report.plan_bench import Budget, bench_plan, bench_summary, load_astar, select_scenarios
 
-    scenarios = read_scenarios(DATA / f"{name}.map.scen")
-    step = max(1, len(scenarios) // per_map)
-    keep = np.arange(0, len(scenarios), step)[:per_map]
-    scenarios = type(scenarios)(
-        scenarios.path,
-        scenarios.map_name,
-        scenarios.map_shape,
-        scenarios.bucket[keep],
-        scenarios.start[keep],
-        scenarios.goal[keep],
-        scenarios.optimal[keep],
-        scenarios.tolerance[keep],
-        scenarios.line[keep],
-    )
-    data = read_map(scenarios.map_path())
-    grid = GridGraph(traversable_cells(data))
-    problem = data.to_problem()
-    levels = compute_levels(problem)  # once per map, reused by every budget
-    full = ibtree.q_tree_search(problem, math.inf)
-    # Hard leaf budgets: the exact best tree within K leaves (ibtree.best_tree), planned on
-    # its corridor; then the beta = inf tree planned with the corridor alone, and exactly.
+    astar = load_astar()
+    if name in UNSEEN:
+        free = unseen_map(name)
+        scenarios = unseen_scenarios(name, free, astar)  # already the longer half
+        problem = ibtree.Problem.from_occupancy((~free).astype(np.float64))
+    else:
+        scenarios = select_scenarios(read_scenarios(DATA / f"{name}.map.scen"), longer_half=True, every=every)
+        data = read_map(scenarios.map_path())
+        free = traversable_cells(data)
+        problem = ibtree.Problem.from_map(data)
+    grid = GridGraph(free)
+    levels = ibtree.compute_levels(problem)  # once per map, reused by every budget
     budgets = [
-        Budget(f"max_leaves={count}", best_tree(levels, max_leaves=count).abstraction)
-        for count in leaf_budgets
-        if count < full.n_leaves
+        Budget(f"max_leaves={count}", ibtree.best_tree(levels, max_leaves=count).abstraction) for count in leaf_budgets
     ]
-    budgets.append(Budget("beta=inf, corridor only", full, exact=False))
-    budgets.append(Budget("beta=inf", full))
     rows = bench_plan(scenarios, grid, budgets, repeats=repeats)
+    # Extra peak RSS of one construction: reset the peak to the current RSS, build, read it.
+    gc.collect()
+    Path("/proc/self/clear_refs").write_text("5")
+    before = rss_kib("VmRSS")
+    planner = ibtree.Planner(budgets[len(budgets) // 2].abstraction, grid)
+    extra_peak_mib = (rss_kib("VmHWM") - before) / 1024
+    del planner
     return {
         "map": name,
-        "shape": list(data.shape),
+        "shape": list(free.shape),
         "scenarios": len(scenarios),
         "summary": bench_summary(rows),
-        "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "extra_peak_rss_mib": extra_peak_mib,
+        "rss_budget": budgets[len(budgets) // 2].label,
+        "first_query_s": first_query(name, leaf_budgets[len(leaf_budgets) // 2]),
     }
+
+
+FIRST_QUERY = r"""
+import sys, time, json
+began = time.perf_counter()
+import ibtree
+imported = time.perf_counter() - began
+sys.path.insert(0, {here!r})
+from plan import unseen_map, UNSEEN, DATA
+import numpy as np
+name, budget = {name!r}, {budget}
+if name in UNSEEN:
+    free = unseen_map(name)
+    problem = ibtree.Problem.from_occupancy((~free).astype(np.float64))
+    start, goal = [tuple(c) for c in np.argwhere(free)[[0, -1]]]
+else:
+    from ibtree.io.read import read_map
+    from ibtree.io.scenarios import read_scenarios
+    scenarios = read_scenarios(DATA / f"{{name}}.map.scen")
+    data = read_map(scenarios.map_path())
+    free = ibtree.traversable_cells(data)
+    problem = ibtree.Problem.from_map(data)
+    start, goal = tuple(scenarios.start[-1]), tuple(scenarios.goal[-1])
+tree = ibtree.best_tree(ibtree.compute_levels(problem), max_leaves=budget).abstraction
+began = time.perf_counter()
+result = ibtree.Planner(tree, free).plan(start, goal)
+first = time.perf_counter() - began
+print(json.dumps([imported, first, bool(result.found)]))
+"""
+
+
+def first_query(name: str, budget: int) -> list[float]:
+    """``[import ibtree, Planner + first plan]`` seconds in a fresh interpreter."""
+    script = FIRST_QUERY.format(here=str(Path(__file__).resolve().parent), name=name, budget=budget)
+    output = subprocess.run([sys.executable, "-c", script], check=True, capture_output=True, text=True).stdout
+    imported, first, _found = json.loads(output.strip().splitlines()[-1])
+    return [imported, first]
+
+
+def best_fast(summary: list[dict]) -> dict | None:
+    """The fast-mode budget with the smallest time ratio among those with median cost ratio
+    <= 1.01 and 95th percentile <= 1.05."""
+    fit = [s for s in summary if s["mode"] == "fast" and s["cost_median"] <= 1.01 and s["cost_p95"] <= 1.05]
+    return min(fit, key=lambda s: s["time_ratio"]) if fit else None
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--per-map", type=int, default=60)
+    parser.add_argument("--every", type=int, default=4, help="every n-th scenario of the longer half")
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--maps", default=None)
-    parser.add_argument(
-        "--max-leaves",
-        default="250,1000,4000,16000,64000",
-        help="leaf budgets K (comma-separated); those not below the beta = inf tree's leaves are skipped",
-    )
+    parser.add_argument("--maps", default=None, help="comma-separated map names (MovingAI stems or unseen kinds)")
+    parser.add_argument("--unseen", action="store_true", help="also the unseen maps " + ", ".join(UNSEEN))
+    parser.add_argument("--max-leaves", default="1000,2000,4000,8000,16000", help="leaf budgets K (comma-separated)")
     parser.add_argument("--one", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    budgets = [int(k) for k in args.max_leaves.split(",")]
     if args.one:
-        print(json.dumps(run_map(args.one, args.per_map, args.repeats, [int(k) for k in args.max_leaves.split(",")])))
+        print(json.dumps(run_map(args.one, args.every, args.repeats, budgets)))
         return
     names = args.maps.split(",") if args.maps else sorted(p.name[: -len(".map")] for p in DATA.glob("*.map"))
+    if args.unseen:
+        names += [name for name in UNSEEN if name not in names]
+    goals = []
     for name in names:
+        began = time.perf_counter()
         output = subprocess.run(
             [
                 sys.executable,
                 __file__,
                 "--one",
                 name,
-                "--per-map",
-                str(args.per_map),
+                "--every",
+                str(args.every),
                 "--repeats",
                 str(args.repeats),
                 "--max-leaves",
@@ -118,19 +250,55 @@ def main() -> None:
         ).stdout
         result = json.loads(output.strip().splitlines()[-1])
         height, width = result["shape"]
+        imported, first = result["first_query_s"]
         print(
-            f"\n{name} ({height} x {width}), {result['scenarios']} scenarios, peak RSS {result['peak_rss_mib']:.0f} MiB\n"
+            f"\n{name} ({height} x {width}), {result['scenarios']} scenarios (longer half), "
+            f"{time.perf_counter() - began:.0f} s; one Planner ({result['rss_budget']}): extra peak RSS "
+            f"{result['extra_peak_rss_mib']:.1f} MiB; fresh process: import {imported:.2f} s, "
+            f"Planner + first query {first:.2f} s\n"
         )
         print(
-            "| budget | leaves | found | cost ratio median | cost ratio p95 | time ratio median | time ratio vs whole-region Dijkstra |"
+            "| budget | mode | leaves | found | cost median | cost p95 | planner ms | nano-astar ms | time ratio "
+            "| preprocessing s | preprocessing MiB |"
         )
-        print("|---|---|---|---|---|---|---|")
+        print("|---|---|---|---|---|---|---|---|---|---|---|")
         for s in result["summary"]:
             print(
-                f"| {s['budget']} | {s['n_leaves']} | {s['found']}/{s['scenarios']} | {s['cost_median']:.4f} | "
-                f"{s['cost_p95']:.4f} | {s['time_median']:.3f} | {s['time_all_median']:.3f} |"
+                f"| {s['budget']} | {s['mode']} | {s['n_leaves']} | {s['found']}/{s['scenarios']} | "
+                f"{s['cost_median']:.4f} | {s['cost_p95']:.4f} | {s['time_plan_median_s'] * 1e3:.3f} | "
+                f"{s['time_astar_median_s'] * 1e3:.3f} | {s['time_ratio']:.3f} | {s['preprocessing_s']:.3f} | "
+                f"{s['preprocessing_mib']:.1f} |"
             )
         sys.stdout.flush()
+        goals.append((name, result))
+    print("\nGoals\n")
+    print(
+        "| map | fast: best budget | cost median / p95 | time ratio | exact: worst time ratio | "
+        "preprocessing s (max) | extra peak RSS MiB | import + first query s |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    ratios = []
+    for name, result in goals:
+        best = best_fast(result["summary"])
+        exact = max(s["time_ratio"] for s in result["summary"] if s["mode"] == "exact")
+        build = max(s["preprocessing_s"] for s in result["summary"])
+        fast = (
+            ("none fits", "", "")
+            if best is None
+            else (best["budget"], f"{best['cost_median']:.4f} / {best['cost_p95']:.4f}", f"{best['time_ratio']:.3f}")
+        )
+        if best is not None:
+            ratios.append(best["time_ratio"])
+        print(
+            f"| {name} | {fast[0]} | {fast[1]} | {fast[2]} | {exact:.3f} | {build:.2f} | "
+            f"{result['extra_peak_rss_mib']:.1f} | {sum(result['first_query_s']):.2f} |"
+        )
+    if ratios:
+        geometric = math.exp(sum(math.log(r) for r in ratios) / len(ratios))
+        print(
+            f"\nfast mode: geometric mean of the time ratios over {len(ratios)} maps: {geometric:.4f}; "
+            f"largest {max(ratios):.4f}"
+        )
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@ the fast mode's bound; against a plain heapq Dijkstra and scipy's connected comp
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -220,3 +221,31 @@ def test_exact_mode_reproduces_every_movingai_optimal_length():
     mismatches = [line for _, lines in results for line in lines]
     assert not mismatches, mismatches[:10]
     assert sum(count for count, _ in results) == 18492
+
+
+def test_the_plain_python_kernels_give_the_same_paths():
+    """Without Numba the kernels run as plain Python: the same lengths as the reference."""
+    from withoutnumba import run_without_numba
+
+    lines = run_without_numba(
+        "rng = np.random.default_rng(5)\n"
+        "occupied = rng.random((14, 17)) < 0.3\n"
+        "occupied[0, 0] = occupied[13, 16] = False\n"
+        "tree = ibtree.best_tree(ibtree.Problem.from_occupancy(occupied * 1.0), max_leaves=12).abstraction\n"
+        "planner = ibtree.Planner(tree, ~occupied, landmarks=2)\n"
+        "from ibtree.planning.search_kernels import KERNELS\n"
+        "print(json.dumps([KERNELS.compiled().with_numba, occupied.tolist()]))\n"
+        "for exact in (True, False):\n"
+        "    r = planner.plan((0, 0), (13, 16), exact=exact)\n"
+        "    print(json.dumps([r.found, r.length, r.cells.tolist()]))\n"
+    )
+    with_numba, occupied = json.loads(lines[0])
+    assert with_numba is False
+    free = ~np.array(occupied)
+    optimal = reference_distances(free, (0, 0))[13, 16]
+    for line, bound in zip(lines[1:], (1.0, FAST_WEIGHT), strict=True):
+        found, length, cells = json.loads(line)
+        assert found == math.isfinite(optimal)
+        if found:
+            assert assert_valid_path(free, np.array(cells), (0, 0), (13, 16)) == pytest.approx(length)
+            assert optimal - 1e-9 <= length <= bound * optimal + 1e-9

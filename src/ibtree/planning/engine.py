@@ -111,7 +111,8 @@ class Planner:
         padded = np.zeros((rows + 2, columns + 2), dtype=np.uint8)
         padded[1:-1, 1:-1] = grid.traversable
         self._free = padded.ravel()
-        self._kernels = KERNELS.for_size(cells)
+        # Compiled whatever the size: a planner answers many queries (plain Python without Numba).
+        self._kernels = KERNELS.compiled()
         self._skip = np.zeros((4, cells), dtype=np.int32)
         lower, upper = abstraction.leaf_boxes()
         traversable_count = np.bincount(
