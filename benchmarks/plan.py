@@ -14,10 +14,10 @@ and 35 %, rooms joined by doors, a maze of corridors, smooth caves. Their querie
 pairs of cells of the largest component, the longer half kept, optimal lengths from
 nano-astar (which reproduces the MovingAI lengths).
 
-Each subprocess also measures, on its map: the extra peak RSS of building one Planner
-(``/proc/self/clear_refs`` resets the peak first), and a fresh interpreter's first query:
-``import ibtree``, the Planner's construction and the first ``plan`` call (map reading and
-tree building excluded).
+Each subprocess also measures, on its map, a fresh interpreter's first query: ``import
+ibtree``, then the Planner's construction and the first ``plan`` call (map reading and tree
+building excluded), with the extra peak RSS of the latter (``/proc/self/clear_refs`` resets
+the peak to the current RSS first).
 
 Printed: one markdown table per map, then the issue's goals: per map the fast mode at the
 best budget whose median cost ratio is <= 1.01 and 95th percentile <= 1.05, the geometric
@@ -124,8 +124,6 @@ def rss_kib(field: str) -> int:
 
 
 def run_map(name: str, every: int, repeats: int, leaf_budgets: list[int]) -> dict:
-    import gc
-
     import numpy as np
 
     import ibtree
@@ -150,13 +148,7 @@ def run_map(name: str, every: int, repeats: int, leaf_budgets: list[int]) -> dic
         Budget(f"max_leaves={count}", ibtree.best_tree(levels, max_leaves=count).abstraction) for count in leaf_budgets
     ]
     rows = bench_plan(scenarios, grid, budgets, repeats=repeats)
-    # Extra peak RSS of one construction: reset the peak to the current RSS, build, read it.
-    gc.collect()
-    Path("/proc/self/clear_refs").write_text("5")
-    before = rss_kib("VmRSS")
-    planner = ibtree.Planner(budgets[len(budgets) // 2].abstraction, grid)
-    extra_peak_mib = (rss_kib("VmHWM") - before) / 1024
-    del planner
+    imported, first, extra_peak_mib = first_query(name, leaf_budgets[len(leaf_budgets) // 2])
     return {
         "map": name,
         "shape": list(free.shape),
@@ -164,17 +156,18 @@ def run_map(name: str, every: int, repeats: int, leaf_budgets: list[int]) -> dic
         "summary": bench_summary(rows),
         "extra_peak_rss_mib": extra_peak_mib,
         "rss_budget": budgets[len(budgets) // 2].label,
-        "first_query_s": first_query(name, leaf_budgets[len(leaf_budgets) // 2]),
+        "first_query_s": [imported, first],
     }
 
 
 FIRST_QUERY = r"""
-import sys, time, json
+import gc, sys, time, json
+from pathlib import Path
 began = time.perf_counter()
 import ibtree
 imported = time.perf_counter() - began
 sys.path.insert(0, {here!r})
-from plan import unseen_map, UNSEEN, DATA
+from plan import unseen_map, rss_kib, UNSEEN, DATA
 import numpy as np
 name, budget = {name!r}, {budget}
 if name in UNSEEN:
@@ -190,19 +183,23 @@ else:
     problem = ibtree.Problem.from_map(data)
     start, goal = tuple(scenarios.start[-1]), tuple(scenarios.goal[-1])
 tree = ibtree.best_tree(ibtree.compute_levels(problem), max_leaves=budget).abstraction
+gc.collect()
+Path("/proc/self/clear_refs").write_text("5")  # the peak RSS is now the current RSS
+before = rss_kib("VmRSS")
 began = time.perf_counter()
 result = ibtree.Planner(tree, free).plan(start, goal)
 first = time.perf_counter() - began
-print(json.dumps([imported, first, bool(result.found)]))
+print(json.dumps([imported, first, (rss_kib("VmHWM") - before) / 1024, bool(result.found)]))
 """
 
 
 def first_query(name: str, budget: int) -> list[float]:
-    """``[import ibtree, Planner + first plan]`` seconds in a fresh interpreter."""
+    """In a fresh interpreter: ``import ibtree`` and ``Planner + first plan`` in seconds, and
+    the extra peak RSS (MiB) of the latter (``/proc/self/clear_refs`` resets the peak)."""
     script = FIRST_QUERY.format(here=str(Path(__file__).resolve().parent), name=name, budget=budget)
     output = subprocess.run([sys.executable, "-c", script], check=True, capture_output=True, text=True).stdout
-    imported, first, _found = json.loads(output.strip().splitlines()[-1])
-    return [imported, first]
+    imported, first, extra_peak_mib, _found = json.loads(output.strip().splitlines()[-1])
+    return [imported, first, extra_peak_mib]
 
 
 def best_fast(summary: list[dict]) -> dict | None:

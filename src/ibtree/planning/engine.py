@@ -124,7 +124,6 @@ class Planner:
         )
         self._components = grid.labels
         self._landmarks = self._place_landmarks(landmarks)
-        self._encoder = abstraction.encoder
         self._g = np.zeros(cells, dtype=np.float64)
         self._seen = np.zeros(cells, dtype=np.int32)
         self._closed = np.zeros(cells, dtype=np.int32)
@@ -132,7 +131,9 @@ class Planner:
         self._epoch = 0
         self._heap_size = max(64, cells // 4)
         self._heap = self._new_heap(self._heap_size)
-        self._out = np.empty(cells, dtype=np.int64)
+        self._leaf_of = np.ascontiguousarray(abstraction.encoder, dtype=np.int64).ravel()
+        self._cells = np.empty((cells, 2), dtype=np.int64)
+        self._leaves = np.empty(cells, dtype=np.int64)
         self._lock = threading.Lock()
         self.preprocessing_s = time.perf_counter() - began
 
@@ -201,24 +202,23 @@ class Planner:
         weight = 1.0 if exact else self.weight
         began = time.perf_counter()
         cells = np.empty((0, 2), dtype=np.int64)
+        leaves = np.empty(0, dtype=np.int64)
         length = math.inf
         width = self._width
-        source = (start[0] + 1) * width + start[1] + 1
-        target = (goal[0] + 1) * width + goal[1] + 1
         if self._components[start] == self._components[goal]:
+            source = (start[0] + 1) * width + start[1] + 1
+            target = (goal[0] + 1) * width + goal[1] + 1
             with self._lock:
-                length = self._search(source, target, weight)
-                if length < 0:  # pragma: no cover - the components say a path exists
+                if self._search(source, target, weight) < 0:  # pragma: no cover - the components say a path exists
                     raise RuntimeError(f"plan: no path found from {start} to {goal} in one component")
-                count, diagonal = self._kernels.trace_path(self._parent, width, target, self._out)
-                rows, columns = np.divmod(self._out[:count], width)
-            cells = np.column_stack((rows - 1, columns - 1))
+                count, diagonal, runs = self._kernels.trace_path(
+                    self._parent, width, target, self._leaf_of, self._cells, self._leaves
+                )
+                cells = self._cells[:count].copy()
+                leaves = self._leaves[:runs].copy()
             # The length of the cells (as path_length counts it), not the search's sum.
             length = float(count - 1 - diagonal) + diagonal * DIAGONAL
         done = time.perf_counter()
-        leaves = self._encoder[cells[:, 0], cells[:, 1]] if cells.size else np.empty(0, dtype=np.int64)
-        if leaves.size:
-            leaves = leaves[np.r_[True, leaves[1:] != leaves[:-1]]].astype(np.int64)
         return PlanResult(
             start=start,
             goal=goal,

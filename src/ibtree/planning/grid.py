@@ -270,7 +270,9 @@ class GridGraph:
         """``cell`` as a tuple of two ints, or :class:`InputError` if it is off the grid or not
         traversable."""
         try:
-            row, column = (int(v) for v in cell)
+            if len(cell) != 2:
+                raise ValueError
+            row, column = int(cell[0]), int(cell[1])
         except (TypeError, ValueError):
             raise InputError(f"{what}: expected a cell (row, column), got {cell!r}") from None
         if not (0 <= row < self.shape[0] and 0 <= column < self.shape[1]):

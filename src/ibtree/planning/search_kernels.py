@@ -388,11 +388,14 @@ def store_landmark(distance, table, k, nearest):
     return farthest
 
 
-def trace_path(parent, width, goal, out):
-    """Cells of the path ending at ``goal`` (padded), start first, into ``out``.
+def trace_path(parent, width, goal, encoder, cells, leaves):
+    """The path ending at ``goal`` (padded), start first: its cells ``(row, column)`` of the
+    map (not padded) into ``cells`` (int64, shape (n, 2)), and the leaves it passes through,
+    in order and each run once, into ``leaves`` (``encoder``: the leaf of every map cell,
+    flat). Returns ``(cells, diagonal steps, leaves)``.
 
     Follows the chain of jump points back from ``goal`` and fills in the straight or diagonal
-    run between consecutive ones. Returns ``(cells, diagonal steps)``.
+    run between consecutive ones.
     """
     count = 1
     diagonal = 0
@@ -409,7 +412,8 @@ def trace_path(parent, width, goal, out):
         x = p
     i = count - 1
     x = goal
-    out[i] = x
+    cells[i, 0] = x // width - 1
+    cells[i, 1] = x % width - 1
     while parent[x] >= 0:
         p = parent[x]
         xr = x // width
@@ -420,8 +424,16 @@ def trace_path(parent, width, goal, out):
         while x != p:
             x += step
             i -= 1
-            out[i] = x
-    return count, diagonal
+            cells[i, 0] = x // width - 1
+            cells[i, 1] = x % width - 1
+    columns = width - 2
+    runs = 0
+    for i in range(count):
+        leaf = encoder[cells[i, 0] * columns + cells[i, 1]]
+        if runs == 0 or leaves[runs - 1] != leaf:
+            leaves[runs] = leaf
+            runs += 1
+    return count, diagonal, runs
 
 
 #: The kernels of this module, compiled on first use (:class:`~ibtree.core.jit.KernelSet`).

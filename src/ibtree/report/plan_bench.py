@@ -7,7 +7,9 @@ makes, numpy's included, by :mod:`tracemalloc`), and times, in the same run and 
 with the planner, the competitor a robotics user would install instead: ``nano-astar``
 (a C++ A* with the octile heuristic under the same MovingAI rules, the ``bench`` extra), on
 the same grid, called as its users call it. Every budget is planned in both modes, fast
-(``exact=False``) and exact.
+(``exact=False``) and exact. Each repeat runs nano-astar and every (budget, mode) once on
+the query, in a shuffled order, so that no call always follows the one that warmed the
+cache for it.
 
 :func:`write_bench_outputs` writes ``plan.csv``, the figures and ``report.html``.
 """
@@ -176,16 +178,20 @@ def bench_plan(
         optimal = float(scenarios.optimal[index])
         astar_times = []
         results = {(slot, mode): [] for slot in range(len(budgets)) for mode in MODES}
-        for _ in range(max(1, repeats)):
-            # Interleaved: the competitor, then every budget and mode, once per repeat.
-            began = time.perf_counter()
-            astar(blocked, start, goal)
-            astar_times.append(time.perf_counter() - began)
-            for slot, (planner, _, _) in enumerate(built):
-                for mode, exact in MODES.items():
+        calls = [None] + [(slot, mode) for slot in range(len(budgets)) for mode in MODES]
+        for repeat in range(max(1, repeats)):
+            # Interleaved, in a shuffled order (seeded: the same for every run): whatever
+            # runs right after another call on the same query finds its data in the cache.
+            for call in np.random.default_rng((index, repeat)).permutation(len(calls)):
+                if calls[call] is None:
                     began = time.perf_counter()
-                    result = planner.plan(start, goal, exact=exact)
-                    results[slot, mode].append((time.perf_counter() - began, result))
+                    astar(blocked, start, goal)
+                    astar_times.append(time.perf_counter() - began)
+                    continue
+                slot, mode = calls[call]
+                began = time.perf_counter()
+                result = built[slot][0].plan(start, goal, exact=MODES[mode])
+                results[slot, mode].append((time.perf_counter() - began, result))
         time_astar = float(np.median(astar_times))
         for slot, (budget, (_, seconds, mib)) in enumerate(zip(budgets, built, strict=True)):
             for mode in MODES:
