@@ -82,16 +82,16 @@ class Budget:
 
 
 def select_scenarios(scenarios: ScenarioSet, *, longer_half: bool = False, every: int = 1) -> ScenarioSet:
-    """The longer half of the scenarios by optimal length (``longer_half``), every
-    ``every``-th of them, in the file's order.
+    """The longer half of the scenarios by optimal length (``longer_half``), and of those every
+    ``every``-th by length (so short and long ones alike), in the file's order.
 
     >>> from ibtree.io.scenarios import ScenarioSet
     >>> n = np.arange(6)
     >>> s = ScenarioSet(Path("x.scen"), "x.map", (9, 9), n, np.c_[n, n], np.c_[n, n], 5.0 - n, n * 0.0, n + 2)
     >>> select_scenarios(s, longer_half=True).optimal.tolist()
     [5.0, 4.0, 3.0]
-    >>> select_scenarios(s, every=2).line.tolist()
-    [2, 4, 6]
+    >>> select_scenarios(s, every=2).optimal.tolist()  # lengths 0, 2, 4
+    [4.0, 2.0, 0.0]
     """
     order = np.argsort(scenarios.optimal, kind="stable")
     keep = np.sort((order[len(order) // 2 :] if longer_half else order)[::every])
