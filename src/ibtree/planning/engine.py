@@ -43,7 +43,7 @@ FAST_WEIGHT = 1.02
 #: Landmarks a :class:`Planner` places by default, at most.
 LANDMARKS = 16
 #: Bytes the landmarks' table may take by default (4 bytes a cell and landmark): a 512 x 512
-#: map gets all 16, a 4096 x 4096 one a single landmark.
+#: map gets all 16, a 2048 x 2048 one 3, a 4096 x 4096 one none (the octile distance alone).
 LANDMARK_BYTES = 64 * 2**20
 
 
