@@ -237,6 +237,24 @@ class GridGraph:
         return grid_graph(self.traversable)
 
     @cached_property
+    def labels(self) -> np.ndarray:
+        """Connected-component label of every cell, shape (rows, columns); 0 on the cells
+        that are not traversable.
+
+        The components of the 4-connected grid (``scipy.ndimage.label``): without corner
+        cutting a diagonal step needs both cells beside it, so it joins nothing that two
+        straight steps do not. No movement graph is built.
+
+        >>> GridGraph([[True, False], [False, True]]).labels.tolist()
+        [[1, 0], [0, 2]]
+        """
+        from scipy import ndimage
+
+        labels, _count = ndimage.label(self.traversable)
+        labels.flags.writeable = False
+        return labels
+
+    @cached_property
     def components(self) -> np.ndarray:
         """Connected-component label of every cell, shape (rows * columns,)."""
         from scipy.sparse import csgraph
@@ -252,7 +270,9 @@ class GridGraph:
         """``cell`` as a tuple of two ints, or :class:`InputError` if it is off the grid or not
         traversable."""
         try:
-            row, column = (int(v) for v in cell)
+            if len(cell) != 2:
+                raise ValueError
+            row, column = int(cell[0]), int(cell[1])
         except (TypeError, ValueError):
             raise InputError(f"{what}: expected a cell (row, column), got {cell!r}") from None
         if not (0 <= row < self.shape[0] and 0 <= column < self.shape[1]):
