@@ -17,6 +17,7 @@ from ..io.frame import Frame
 from .deferred import Deferred, deferred_field, stored
 from .graph import leaf_boxes, leaf_graph, leaf_of
 from .levels import Levels, level_shape, upsample
+from .variables import SINGLE_NAME, VariableSet
 
 __all__ = ["Abstraction", "abstraction_from_masks", "child_offsets", "leaf_encoder"]
 
@@ -77,6 +78,16 @@ class Abstraction:
         Whether a hard budget (:func:`ibtree.best_tree`: at most K leaves or R bits) chose the
         tree rather than a beta. Then ``beta`` is ``inf`` and ``lagrangian`` is ``I(T;Y)``, but
         the agent is limited: a planner treats the tree as an abstraction, not as the grid.
+    variables : VariableSet, optional
+        For a problem of several variables (:meth:`ibtree.Problem.from_variables`): their
+        names, roles, weights and columns of ``p_y_given_t``, which then stacks every
+        variable's ``p(v | t)`` (:meth:`p_v_given_t`). ``I_TY`` and ``I_XY`` are then the
+        weighted ``sum_i w_i I(T;Y_i) - sum_j v_j I(T;Z_j)`` (and the same with ``X``), so
+        that ``lagrangian = I_TY - I_TX / beta`` still; :attr:`information` has each
+        variable's own bits, :meth:`for_variable` the tree seen through one. None for one
+        variable.
+    variable_information, variable_I_XV : tuple of float, optional
+        ``I(T;V)`` and ``I(X;V)`` in bits per variable, in the order of ``variables``.
     """
 
     leaves: np.ndarray
@@ -96,6 +107,9 @@ class Abstraction:
     p_y_given_t_display: np.ndarray | None = deferred_field(None)
     frame: Frame | None = None
     hard_budget: bool = False
+    variables: VariableSet | None = None
+    variable_information: tuple[float, ...] | None = None
+    variable_I_XV: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         # Fill the optional fields once, so that every abstraction is complete and immutable.
@@ -107,6 +121,70 @@ class Abstraction:
             object.__setattr__(self, "p_y_given_t_display", self.p_y_given_t)
         if self.frame is not None:
             object.__setattr__(self, "frame", _frame_for(self.frame, self.shape))
+
+    # -- several variables ----------------------------------------------------------------
+    @property
+    def information(self) -> dict[str, float]:
+        """``I(T;V)`` in bits of every variable, by name (relevant first, as given); a
+        one-variable tree has one entry, ``{"Y": I_TY}``.
+
+        >>> import ibtree, numpy as np
+        >>> occupancy = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 1.0], [0.0, 1.0]])
+        >>> people = np.array([[0.0, 1.0], [1.0, 0.0], [1.0, 0.0], [1.0, 0.0]])
+        >>> problem = ibtree.Problem.from_variables({"occupancy": occupancy}, {"people": people},
+        ...                                         {"people": 0.5})
+        >>> {name: round(bits, 6) for name, bits in ibtree.q_tree_search(problem, 10).information.items()}
+        {'occupancy': 0.811278, 'people': 0.811278}
+        """
+        if self.variables is None:
+            return {SINGLE_NAME: self.I_TY}
+        return dict(zip(self.variables.names, self.variable_information))
+
+    @property
+    def information_xv(self) -> dict[str, float]:
+        """``I(X;V)`` in bits of every variable, by name (``{"Y": I_XY}`` for one)."""
+        if self.variables is None:
+            return {SINGLE_NAME: self.I_XY}
+        return dict(zip(self.variables.names, self.variable_I_XV))
+
+    def p_v_given_t(self, name: str, *, display: bool = False) -> np.ndarray:
+        """``p(v | t)`` of variable ``name`` for every leaf, shape (n_leaves, K_V) (a view;
+        of :attr:`p_y_given_t_display` with ``display``). A one-variable tree's name is "Y"."""
+        values = self.p_y_given_t_display if display else self.p_y_given_t
+        if self.variables is None:
+            if name != SINGLE_NAME:
+                raise KeyError(name)
+            return values
+        return values[:, self.variables.by_name(name).columns]
+
+    def for_variable(self, name: str) -> Abstraction:
+        """The same tree seen through one variable, for every writer and rendering.
+
+        The leaves, ``p_t``, ``I_TX``, ``known`` and the frame are this tree's; ``p_y_given_t``
+        (and the display values) are variable ``name``'s columns, ``I_TY`` and ``I_XY`` its
+        ``I(T;V)`` and ``I(X;V)``, ``lagrangian`` is ``I(T;V) - I(T;X) / beta``. A
+        one-variable tree is itself for the name ``"Y"``.
+
+        >>> import ibtree, numpy as np
+        >>> occupancy = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 1.0], [0.0, 1.0]])
+        >>> people = np.array([[0.0, 1.0], [1.0, 0.0], [1.0, 0.0], [1.0, 0.0]])
+        >>> problem = ibtree.Problem.from_variables({"occupancy": occupancy}, {"people": people},
+        ...                                         {"people": 0.5})
+        >>> view = ibtree.q_tree_search(problem, 10).for_variable("people")
+        >>> view.p_y_given_t.tolist(), round(view.I_TY, 6)
+        ([[1.0, 0.0], [0.0, 1.0], [1.0, 0.0]], 0.811278)
+        """
+        if self.variables is None:
+            if name != SINGLE_NAME:
+                raise KeyError(name)
+            return self
+        columns = self.variables.by_name(name).columns
+        information = self.information[name]
+        lagrangian = information if np.isinf(self.beta) else information - self.I_TX / self.beta
+        return replace(self, p_y_given_t=self.p_y_given_t[:, columns],
+                       p_y_given_t_display=self.p_y_given_t_display[:, columns], I_TY=information,
+                       I_XY=self.information_xv[name], lagrangian=float(lagrangian), variables=None,
+                       variable_information=None, variable_I_XV=None)
 
     def __getstate__(self) -> dict:
         # Pickle values, not a pending computation (which holds the problem's cells).
@@ -294,6 +372,8 @@ def abstraction_from_masks(
     leaf_mass: list[np.ndarray] = []
     i_ty = 0.0
     i_tx = 0.0
+    by_variable = levels.by_variable  # several variables: each one's I(T;V) too
+    variable_information = None if by_variable is None else [0.0] * len(by_variable)
     n_classes = problem.n_classes
     # ``flat``: the C-order indices, in its level's array, of the nodes whose parent is
     # interior (the root at level 0), sorted, so that rows come out in lexicographic order
@@ -312,7 +392,7 @@ def abstraction_from_masks(
             if level == depth:  # cells: p(y|x) p(x), without building the whole joint
                 leaf_mass.append(problem.joint_of_cells(leaf_flat).T)
             else:
-                leaf_mass.append(levels.mass[level].reshape(n_classes, -1)[:, leaf_flat].T)
+                leaf_mass.append(levels.mass_of(level, leaf_flat).T)
         expanded_flat = flat[is_interior]
         if not expanded_flat.size:
             break
@@ -320,6 +400,8 @@ def abstraction_from_masks(
         interior_rows.append(expanded)
         i_ty += float(levels.a[level].reshape(-1)[expanded_flat].sum())
         i_tx += float(levels.b[level].reshape(-1)[expanded_flat].sum())
+        for i, gains in enumerate(by_variable or ()):
+            variable_information[i] += float(gains[level].reshape(-1)[expanded_flat].sum())
         below = level_shape(problem.shape, depth, level + 1)
         if (expanded.shape[0] << ndim) * 8 >= np.prod(below, dtype=np.int64):
             # Most of the next level is in the tree: one pass over its mask is cheaper
@@ -336,7 +418,8 @@ def abstraction_from_masks(
     mass = np.concatenate(leaf_mass)
     # p(t) = sum_y p(t, y), class by class in order (the sum along a short axis costs more).
     p_t = mass[:, 0].copy()
-    for y in range(1, n_classes):
+    # Several variables: every variable's classes sum to p(t); the first variable's are used.
+    for y in range(1, n_classes if problem.variables is None else problem.variables[0].n_classes):
         p_t += mass[:, y]
     # p(y|t) is NaN where p(t) = 0: then every p(t, y) is 0 too, and 0 / 0 is NaN.
     with np.errstate(invalid="ignore"):
@@ -363,6 +446,9 @@ def abstraction_from_masks(
         lagrangian=float(lagrangian),
         known=problem.known,
         p_y_given_t_display=display,
+        variables=problem.variables,
+        variable_information=None if by_variable is None else tuple(variable_information),
+        variable_I_XV=None if by_variable is None else levels.information_by_variable,
         hard_budget=hard_budget,
     )
 

@@ -234,6 +234,13 @@ class Levels:
         information ``a(t) >= 0`` gained by splitting node ``t``, in bits.
     b : tuple of ndarray
         Same shapes: ``b(t) >= 0``, the bits of ``I(T;X)`` that splitting ``t`` costs.
+    variable_levels : tuple of Levels, or None
+        For a problem of several variables (:attr:`Problem.variables`): each variable's own
+        levels, in order. Then ``a`` holds the combined gain ``A(t) = sum_V s_V a_V(t)``
+        (``s_V = +w`` relevant, ``-v`` private), which may be negative (see
+        :mod:`ibtree.core.variables`); ``b`` is the first variable's (it depends on the prior
+        alone); ``mass[k]`` stacks the variables' masses, built on each read (:meth:`mass_of`
+        gathers nodes without building it). None for one variable.
 
     Notes
     -----
@@ -246,6 +253,7 @@ class Levels:
     mass: LevelMasses
     a: tuple[np.ndarray, ...]
     b: tuple[np.ndarray, ...]
+    variable_levels: tuple[Levels, ...] | None = None
 
     @property
     def depth(self) -> int:
@@ -271,6 +279,30 @@ class Levels:
     def entropy(self) -> float:
         """``H(X)`` in bits: the entropy of the prior over the cells (computed once)."""
         return float(sum(level.sum() for level in self.b))
+
+    # -- several variables ------------------------------------------------------------------
+    @property
+    def by_variable(self) -> tuple[tuple[np.ndarray, ...], ...] | None:
+        """``by_variable[i][k]``: ``a_V(t) >= 0`` of variable ``i`` at level ``k``, in bits
+        (None for one variable)."""
+        if self.variable_levels is None:
+            return None
+        return tuple(own.a for own in self.variable_levels)
+
+    @cached_property
+    def information_by_variable(self) -> tuple[float, ...]:
+        """``I(X;V)`` in bits of every variable, in the order of :attr:`Problem.variables`
+        (``(mutual_information,)`` for one variable)."""
+        if self.variable_levels is None:
+            return (self.mutual_information,)
+        return tuple(own.mutual_information for own in self.variable_levels)
+
+    def mass_of(self, level: int, flat: np.ndarray) -> np.ndarray:
+        """``p(t, y)`` of the nodes of ``level`` (``< depth``) at C-order indices ``flat``:
+        shape ``(K, n)`` (every variable's classes, stacked, for several variables)."""
+        if self.variable_levels is None:
+            return self.mass[level].reshape(self.problem.n_classes, -1)[:, flat]
+        return np.concatenate([own.mass_of(level, flat) for own in self.variable_levels])
 
     def __repr__(self) -> str:
         nodes = sum(int(level.size) for level in self.a)
@@ -328,6 +360,8 @@ def compute_levels(problem: Problem, *, fused: bool | None = None) -> Levels:
     >>> [a.shape for a in levels.a], [m.shape for m in levels.mass]
     ([(1, 1), (1, 2)], [(2, 1, 1), (2, 1, 2), (2, 1, 3)])
     """
+    if problem.variables is not None:
+        return _several_variables(problem, fused)
     if fused is None:
         fused = problem.n_classes == 2 and (
             (KERNELS.is_compiled and problem.n_cells >= FUSED_FROM)
@@ -486,3 +520,40 @@ def _numpy_pass(problem: Problem):
         child_f, child_g = f, g
 
     return masses, a_levels, b_levels
+
+
+# -- several variables (relevant and private; see ibtree.core.variables) ----------------------
+def _several_variables(problem: Problem, fused: bool | None) -> Levels:
+    """Levels of a several-variable problem: each variable's own pass, then the combined gain.
+
+    Each variable is a one-variable problem over the same prior
+    (:attr:`Problem.variable_problems`), so a K = 2 variable takes the fused pass exactly
+    where a one-variable map would (``fused`` applies to the K = 2 variables), and ``b`` (a
+    function of the prior alone) is that of the first variable. The masses stay the
+    variables' own: nothing of the grid's size is copied.
+    """
+    own = tuple(
+        compute_levels(part, fused=None if fused is None else fused and part.n_classes == 2)
+        for part in problem.variable_problems
+    )
+    combined = tuple(problem.variables.combine([levels.a[k] for levels in own]) for k in range(problem.depth))
+    for array in combined:
+        array.flags.writeable = False
+    return Levels(problem=problem, mass=_StackedMasses(problem, own), a=combined, b=own[0].b, variable_levels=own)
+
+
+class _StackedMasses(LevelMasses):
+    """``mass[k]`` of a several-variable problem: the variables' masses stacked, on each read."""
+
+    def __init__(self, problem: Problem, own: Sequence[Levels]):
+        super().__init__(problem, ())
+        self._own = tuple(own)
+
+    def __len__(self) -> int:
+        return self._problem.depth + 1
+
+    def __getitem__(self, level):
+        if isinstance(level, slice):
+            return tuple(self[k] for k in range(len(self))[level])
+        level = range(len(self))[level]
+        return np.concatenate([levels.mass[level] for levels in self._own])

@@ -42,6 +42,7 @@ from .kernels import KERNELS, LARGEST, SMALLEST
 from .levels import Levels, as_levels, level_shape, upsample
 from .problem import Problem
 from .search import ALGORITHMS, validate_beta
+from .variables import SINGLE_NAME
 
 __all__ = ["BetaPath", "Breakpoints", "beta_path"]
 
@@ -426,6 +427,43 @@ class BetaPath:
         table = self.breakpoints
         beta = float(table.beta[index + 1]) if index + 1 < len(table) else math.inf
         return self.at(beta)
+
+    def information_plane(self) -> dict[str, np.ndarray]:
+        """``I(T;V)`` in bits of the tree just above every breakpoint, for every variable.
+
+        Returns
+        -------
+        dict of str to ndarray of float64, shape (len(breakpoints),)
+            By variable name (relevant first); non-decreasing, since every ``a_V >= 0``. For
+            one variable ``{"Y": breakpoints.I_TY}``; for several, :attr:`Breakpoints.I_TY`
+            is their weighted sum.
+
+        Notes
+        -----
+        Every finite ``beta*(t)`` is one of the breakpoints (ties are joined to the value of
+        their run), so the tree above breakpoint ``j`` holds exactly the nodes with
+        ``beta* <= beta[j]``: each curve is a cumulative sum of ``a_V`` in that order.
+
+        Examples
+        --------
+        >>> import ibtree, numpy as np
+        >>> occupancy = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 1.0], [0.0, 1.0]])
+        >>> people = np.array([[0.5, 0.5], [0.5, 0.5], [1.0, 0.0], [0.0, 1.0]])
+        >>> path = ibtree.beta_path(ibtree.Problem.from_variables({"occupancy": occupancy}, {"people": people}))
+        >>> {name: bits.round(3).tolist() for name, bits in path.information_plane().items()}
+        {'occupancy': [0.811], 'people': [0.0]}
+        """
+        table, levels = self.breakpoints, self.levels
+        if levels.by_variable is None:
+            return {SINGLE_NAME: np.array(table.I_TY)}
+        stars = np.concatenate([level.reshape(-1) for level in self.beta_star] or [np.empty(0)])
+        finite = np.isfinite(stars)
+        position = np.searchsorted(table.beta, stars[finite], side="left")
+        plane = {}
+        for variable, gains in zip(levels.problem.variables, levels.by_variable):
+            values = np.concatenate([level.reshape(-1) for level in gains] or [np.empty(0)])[finite]
+            plane[variable.name] = np.cumsum(np.bincount(position, weights=values, minlength=len(table)))
+        return plane
 
     def node_table(self) -> tuple[np.ndarray, np.ndarray]:
         """Every node of ``T_W`` above the cells with its critical value, level by level.

@@ -18,6 +18,7 @@ import numpy as np
 from ..errors import InputError
 from ..io.mapdata import MapData
 from .deferred import Deferred, deferred_field
+from .variables import VariableSet, stacked_conditional, validated_variables
 
 __all__ = ["Problem", "gaussian_prior", "uniform_prior", "tree_depth"]
 
@@ -221,6 +222,13 @@ class Problem:
     occupancy : ndarray of float64, shape ``shape``, or None
         ``p(y = 1 | x)`` for a problem built :meth:`from_occupancy` (K = 2; a read-only copy
         of the input), else None. Half the size of :attr:`conditional`, which it defines.
+    variables : VariableSet or None
+        For a problem of several variables (:meth:`from_variables`): their names, roles,
+        weights and rows of :attr:`conditional` (which then stacks every variable's classes,
+        built on first read); None for one variable.
+    variable_problems : tuple of Problem or None
+        For several variables: each variable as a one-variable problem over the same
+        ``weight`` and ``known`` (arrays shared, not copied), in the order of ``variables``.
     """
 
     shape: tuple[int, ...]
@@ -229,6 +237,8 @@ class Problem:
     weight: np.ndarray
     known: np.ndarray
     occupancy: np.ndarray | None = None
+    variables: VariableSet | None = None
+    variable_problems: tuple[Problem, ...] | None = None
 
     # -- construction -------------------------------------------------------------------
     @classmethod
@@ -404,6 +414,35 @@ class Problem:
             occupancy=occupancy,
         )
 
+    # -- several variables (relevant and private: see ibtree.core.variables) -----------------
+    @classmethod
+    def from_variables(cls, relevant, private=None, weights=None, prior=None, known=None) -> Problem:
+        """Build a problem of several variables: relevant ones to keep, private ones to hide.
+
+        The objective is ``sum_i w_i I(T;Y_i) - sum_j v_j I(T;Z_j) - I(T;X) / beta`` (see
+        :mod:`ibtree.core.variables`: its node decomposition, and why every search carries
+        over). ``relevant``, ``private``: name -> ``p(v | x)`` of shape ``(*grid, K_V)``;
+        ``weights``: name -> ``w_i > 0`` / ``v_j >= 0`` (default 1.0); ``prior``, ``known``
+        as for :meth:`from_conditional`, shared (checks: :func:`validated_variables`).
+
+        >>> occupancy = np.array([[[1.0, 0.0], [0.0, 1.0]]])
+        >>> people = np.array([[[0.5, 0.5], [0.0, 1.0]]])
+        >>> problem = Problem.from_variables({"occupancy": occupancy}, {"people": people}, {"people": 0.5})
+        >>> problem.shape, problem.n_classes, problem.variables.names
+        ((1, 2), 4, ('occupancy', 'people'))
+        """
+        spec, grid, arrays = validated_variables(relevant, private, weights)
+        weight = cls._weights(prior, grid)
+        known = np.broadcast_to(np.True_, grid) if known is None else _known_mask(known, grid)
+        for array in (weight, known):
+            array.flags.writeable = False
+        depth = tree_depth(grid)
+        parts = tuple(cls(shape=grid, depth=depth, weight=weight, known=known, **(
+            {"conditional": Deferred(_classes_of_occupancy), "occupancy": array} if array.ndim == len(grid)
+            else {"conditional": array})) for array in arrays)  # K = 2: p(v=1|x) alone
+        return cls(shape=grid, depth=depth, conditional=Deferred(stacked_conditional), weight=weight, known=known,
+                   variables=spec, variable_problems=parts)
+
     # -- reading p(y|x) without building it ---------------------------------------------------
     def joint_of_cells(self, flat_cells: np.ndarray) -> np.ndarray:
         """``p(x, y)`` of the cells at C-order indices ``flat_cells``: shape ``(K, n)``.
@@ -414,6 +453,8 @@ class Problem:
         >>> problem.joint_of_cells(np.array([1, 2])).tolist()
         [[0.0, 0.125], [0.25, 0.125]]
         """
+        if self.variable_problems is not None:
+            return np.concatenate([part.joint_of_cells(flat_cells) for part in self.variable_problems])
         weight = _take_flat(self.weight, flat_cells)
         if self.occupancy is None:
             return self.conditional.reshape(self.n_classes, -1)[:, flat_cells] * weight
@@ -429,6 +470,8 @@ class Problem:
         >>> Problem.from_occupancy([[0.25, 1.0], [0.5, 0.0]]).joint_at(slice(0, 1)).tolist()
         [[[0.1875, 0.0]], [[0.0625, 0.25]]]
         """
+        if self.variable_problems is not None:
+            return np.concatenate([part.joint_at(index) for part in self.variable_problems])
         weight = self.weight[index]
         if self.occupancy is None:
             return self.conditional_at(index) * weight
@@ -452,6 +495,8 @@ class Problem:
         >>> problem.conditional_at(slice(1, 2)).shape
         (2, 1, 2)
         """
+        if self.variable_problems is not None:
+            return np.concatenate([part.conditional_at(index) for part in self.variable_problems])
         if self.occupancy is None:
             return self.conditional[(slice(None),) + (index if isinstance(index, tuple) else (index,))]
         occupied = self.occupancy[index]
@@ -473,7 +518,9 @@ class Problem:
 
     @property
     def n_classes(self) -> int:
-        """Number K of outcomes of the relevant variable Y."""
+        """Number K of outcomes of the relevant variable Y (all variables' for several)."""
+        if self.variables is not None:
+            return self.variables.n_columns
         return 2 if self.occupancy is not None else self.conditional.shape[0]
 
     @property
