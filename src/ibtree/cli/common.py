@@ -22,11 +22,15 @@ def summary_lines(tree) -> list[str]:
         if tree.algorithm == "budget"
         else f"algorithm {tree.algorithm}, beta {format_beta(tree.beta)}"
     )
+    information = (
+        f"I(T;Y)  {tree.I_TY:.6f} bits of I(X;Y) = {tree.I_XY:.6f}" + (f" ({tree.I_TY / tree.I_XY:.2%})" if tree.I_XY > 0 else "")
+        if tree.variables is None  # several variables: the weighted sum, each variable below
+        else f"weighted sum_i w_i I(T;Y_i) - sum_j v_j I(T;Z_j) = {tree.I_TY:.6f} bits ({tree.I_XY:.6f} at full resolution)"
+    )
     return [
         f"grid {'x'.join(map(str, tree.shape))} (depth {tree.depth}), {chooser}",
         f"leaves  {tree.n_leaves} of {tree.n_cells} cells ({tree.n_leaves / tree.n_cells:.4%})",
-        f"I(T;Y)  {tree.I_TY:.6f} bits of I(X;Y) = {tree.I_XY:.6f}"
-        + (f" ({tree.I_TY / tree.I_XY:.2%})" if tree.I_XY > 0 else ""),
+        information,
         f"I(T;X)  {tree.I_TX:.6f} bits of H(X) = {tree.H_X:.6f}",
         f"L       {tree.lagrangian:.6f} bits",
     ]

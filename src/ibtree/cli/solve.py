@@ -25,6 +25,7 @@ from ..io.read import read_map
 from ..report.pictures import image_scale
 from .common import summary_lines
 from .options import PRIOR_HELP, build_problem, map_read_options, parse_positive_integer, parse_solve_target
+from .variables import several_variable_problem, variable_lines, variable_options
 from .solve_chunked import chunked_options, chunked_requested, solve_chunked_command
 
 
@@ -212,6 +213,7 @@ def budget_lines(result) -> list[str]:
     help="Write the abstraction at full resolution as a map_server map (YAML + PGM beside it, mode raw).",
 )
 @map_read_options
+@variable_options
 @click.option("--verbose", is_flag=True, help="Print the time spent reading, solving and writing.")
 @chunked_options
 def solve(
@@ -231,6 +233,9 @@ def solve(
     ros_map_path,
     unknown,
     depth,
+    relevant,
+    private,
+    png_variable,
     verbose,
     **chunked,
 ) -> None:
@@ -245,10 +250,16 @@ def solve(
 
     MAP is chosen by extension: .npy (occupancy probabilities), .npz (p_y_given_x of shape
     (*grid, K), optional p_x), a greyscale image (p = 1 - v/255), a ROS map_server .yaml,
-    a MovingAI .map or an OctoMap .bt. A .zarr store (or a GeoTIFF with --chunk or
+    a MovingAI .map or an OctoMap .bt. With --relevant NAME=W (and --private NAME=W) a .npz
+    holds one (*grid, K) array per variable and a MovingAI .map gives traversable and
+    terrain: the tree keeps the relevant variables and hides the private ones. A .zarr store (or a GeoTIFF with --chunk or
     --scheduler) is solved chunk by chunk, out of core (see --chunk, --scheduler, --leaves).
     """
     # -- maps past memory: .zarr, or GeoTIFF with --chunk / --scheduler ----------
+    if (relevant or private) and chunked_requested(map_path, **chunked):
+        raise InputError(f"--relevant/--private: not available for maps solved out of core ({map_path})")
+    if png_variable is not None and not relevant:
+        raise InputError("--png-variable: only with several variables (--relevant)")
     if chunked_requested(map_path, **chunked):
         for option, given in (
             ("--exact", exact),
@@ -285,17 +296,23 @@ def solve(
         )
     algorithm = algorithm or "qtree"
     start = time.perf_counter()
-    data = read_map(map_path, unknown=unknown, depth=depth)
+    if relevant or private:  # several variables
+        problem, frame = several_variable_problem(map_path, relevant, private, prior_text)
+        if png_variable is not None:
+            problem.variables.by_name(png_variable)  # an unknown name fails before the solve
+    else:
+        data = read_map(map_path, unknown=unknown, depth=depth)
+        problem, frame = build_problem(data, prior_text), data.frame
     read_done = time.perf_counter()
-    problem = build_problem(data, prior_text)
     scale = parse_scale(scale_text, problem.shape) if png_path else 1
     levels = compute_levels(problem)
     tree, path = solve_with_path(levels, algorithm, target, exact=exact)
     budget = None
     if target[0] in ("max_leaves", "max_bits"):
         budget, tree = tree, tree.abstraction
-    if data.frame is not None:
-        tree = tree.with_frame(data.frame)
+    if frame is not None:
+        tree = tree.with_frame(frame)
+    shown = tree if tree.variables is None else tree.for_variable(png_variable or tree.variables[0].name)
     solve_done = time.perf_counter()
     with StagedOutputs() as staged:
         if json_path:
@@ -304,13 +321,13 @@ def solve(
                 extra = {"upper_bound": budget.upper_bound, "gap": budget.gap}
             write_abstraction(staged, json_path, tree, extra_metrics=extra)
         if png_path:
-            staged.write_indexed_image(png_path, *render_indexed(tree, scale=scale), image_format=image_format)
+            staged.write_indexed_image(png_path, *render_indexed(shown, scale=scale), image_format=image_format)
         if geojson_path:
             staged.write_json(geojson_path, geojson_document(tree))
         if ros_map_path:
-            write_ros_map(staged, ros_map_path, tree)
+            write_ros_map(staged, ros_map_path, shown)
     write_done = time.perf_counter()
-    for line in summary_lines(tree) + (budget_lines(budget) if budget is not None else []):
+    for line in summary_lines(tree) + variable_lines(tree) + (budget_lines(budget) if budget is not None else []):
         click.echo(line)
     if tree.n_leaves == 1 and tree.n_cells > 1 and path is None:
         path = beta_path(levels, algorithm=algorithm)  # only now: where does the root split?

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.abstraction import Abstraction
+from ..core.variables import VariableSet, variable_set
 from ..errors import InputError
 from ..io.frame import Frame
 from .encoding import json_number, leaf_boxes_in_frame, mask_from_runs, mask_runs, read_json_document
@@ -176,7 +177,44 @@ def _abstraction_content(abstraction: Abstraction, frame: Frame | None, extra_me
     )
     for key, value in (extra_metrics or {}).items():
         document["metrics"][key] = float(value)
+    if abstraction.variables is not None:
+        document["variables"] = variables_entries(abstraction)
     return document
+
+
+# -- several variables -------------------------------------------------------------------------
+def variables_entries(abstraction: Abstraction) -> list[dict]:
+    """The ``"variables"`` of a several-variable abstraction's document: per variable its
+    ``name``, ``role``, ``weight``, ``columns`` (``[start, stop]`` of ``p_y_given_t``),
+    ``I_TV`` and ``I_XV`` in bits.
+
+    >>> import ibtree, numpy as np
+    >>> problem = ibtree.Problem.from_variables({"a": np.eye(2)[[0, 1, 1, 1]]}, {"b": np.eye(2)[[0, 0, 1, 1]]})
+    >>> [(e["name"], e["role"], e["columns"]) for e in variables_entries(ibtree.q_tree_search(problem, 10))]
+    [('a', 'relevant', [0, 2]), ('b', 'private', [2, 4])]
+    """
+    entries = abstraction.variables.describe()
+    for entry, information, total in zip(entries, abstraction.variable_information, abstraction.variable_I_XV):
+        entry["I_TV"], entry["I_XV"] = float(information), float(total)
+    return entries
+
+
+def _variables_of(entries, width: int) -> dict:
+    """The :class:`Abstraction` fields of a document's ``"variables"`` (none: one variable),
+    checked: valid names and weights, columns laid out one after another over ``width``."""
+    if entries is None:
+        return {}
+    roles = {"relevant": {}, "private": {}}
+    for entry in entries:
+        start, stop = (int(v) for v in entry["columns"])
+        roles[entry["role"]][entry["name"]] = stop - start
+    spec = variable_set(roles["relevant"], roles["private"], {e["name"]: float(e["weight"]) for e in entries})
+    by_name = {e["name"]: e for e in entries}
+    if [list(by_name[v.name]["columns"]) for v in spec] != [[v.start, v.stop] for v in spec] or spec.n_columns != width:
+        raise InputError(f"variables: columns {[e['columns'] for e in entries]} do not lay out p_y_given_t's {width}")
+    return {"variables": VariableSet(spec.variables),
+            "variable_information": tuple(float(by_name[v.name]["I_TV"]) for v in spec),
+            "variable_I_XV": tuple(float(by_name[v.name]["I_XV"]) for v in spec)}
 
 
 #: The scalar measures saved with an abstraction.
@@ -238,6 +276,7 @@ def _header(abstraction: Abstraction) -> dict:
         "depth": abstraction.depth,
         "metrics": {name: float(getattr(abstraction, name)) for name in _MEASURES},
         "frame": None if abstraction.frame is None else abstraction.frame.to_document(),
+        **({} if abstraction.variables is None else {"variables": variables_entries(abstraction)}),
     }
 
 
@@ -344,6 +383,7 @@ def _abstraction_from_json(document: dict) -> Abstraction:
         known=known,
         metrics={name: float(metrics[name]) for name in _MEASURES},
         frame=None if frame is None else Frame.from_document(frame, shape),
+        **_variables_of(document.get("variables"), p_y_given_t.shape[1]),
     )
 
 
@@ -376,6 +416,7 @@ def _load_npz(path: Path) -> Abstraction:
             known=arrays["known"].astype(bool),
             metrics={name: float(header["metrics"][name]) for name in _MEASURES},
             frame=None if frame is None else Frame.from_document(frame, shape),
+            **_variables_of(header.get("variables"), arrays["p_y_given_t"].shape[1]),
         )
     except InputError as error:
         raise InputError(f"{path}: {error}") from None
@@ -383,7 +424,8 @@ def _load_npz(path: Path) -> Abstraction:
         raise InputError(f"{path}: malformed saved abstraction ({type(error).__name__}: {error})") from None
 
 
-def _assemble(*, leaves, interior, depth, shape, beta, algorithm, p_t, p_y_given_t, display, known, metrics, frame):
+def _assemble(*, leaves, interior, depth, shape, beta, algorithm, p_t, p_y_given_t, display, known, metrics, frame,
+              **several):
     if known.shape != shape:
         raise InputError(f"known: shape {known.shape}, the grid is {shape}")
     for array in (leaves, interior, p_t, p_y_given_t, display, known):
@@ -403,4 +445,5 @@ def _assemble(*, leaves, interior, depth, shape, beta, algorithm, p_t, p_y_given
         frame=frame,
         # Only the hard budgets' tree knapsack (or HiGHS) writes this algorithm.
         hard_budget=algorithm == "budget",
+        **several,  # the variables of a several-variable tree (_variables_of)
     )

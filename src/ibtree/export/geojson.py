@@ -34,7 +34,8 @@ def geojson_document(abstraction: Abstraction, frame: Frame | None = None) -> di
         ``p(t) > 0``; None when no cell of the leaf is known), ``p_t``, ``known_fraction``
         (the share of the leaf's cells that are known, 0 to 1) and ``unknown`` (True exactly
         when no cell of the leaf is known). K > 2 maps give ``p_y`` (the list) instead of
-        ``p_occupied``. A polygon cannot say which of its cells are unknown: a leaf with
+        ``p_occupied``; a several-variable tree gives ``p_<name>`` per variable instead (its
+        ``p(v=1|t)`` for K = 2, the list for more classes). A polygon cannot say which of its cells are unknown: a leaf with
         ``0 < known_fraction < 1`` mixes both (the ROS map and the JSON mask are per cell).
         The foreign member ``"ibtree"`` records the frame and units.
 
@@ -76,10 +77,13 @@ def geojson_document(abstraction: Abstraction, frame: Frame | None = None) -> di
     else:
         rows = conditional.tolist()
         classes = [None if math.isnan(row[0]) else row for row in rows]
+    several = _per_variable(abstraction)
     features = []
     for j in range(abstraction.n_leaves):
         properties = {"level": levels[j]}
-        if binary:
+        if several:
+            properties.update((key, values[j]) for key, values in several.items())
+        elif binary:
             properties["p_occupied"] = occupied[j]
         else:
             properties["p_y"] = classes[j]
@@ -99,3 +103,19 @@ def geojson_document(abstraction: Abstraction, frame: Frame | None = None) -> di
         "features": features,
         "ibtree": {"format": ABSTRACTION_FORMAT, "units": units, "frame": frame.to_document()},
     }
+
+
+def _per_variable(abstraction: Abstraction) -> dict[str, list]:
+    """Several variables: property ``p_<name>`` per variable, the display ``p(v=1|t)`` of a
+    K = 2 variable or the list ``p(v|t)`` of a K-class one (``None`` for a leaf with no
+    known cell); ``{}`` for one variable."""
+    if abstraction.variables is None:
+        return {}
+    out = {}
+    for variable in abstraction.variables:
+        values = abstraction.p_v_given_t(variable.name, display=True)
+        if variable.n_classes == 2:
+            out[f"p_{variable.name}"] = [None if math.isnan(v) else v for v in values[:, 1].tolist()]
+        else:
+            out[f"p_{variable.name}"] = [None if math.isnan(row[0]) else row for row in values.tolist()]
+    return out

@@ -7,10 +7,10 @@ reader by file extension (see :mod:`ibtree.io.read` for the formats and what the
 window through :mod:`ibtree.io.rasters`.
 """
 
-from .arrays import read_array, read_image, read_npy, read_npz
+from .arrays import read_array, read_image, read_npy, read_npz, read_npz_variables
 from .frame import Frame, cell_frame
 from .mapdata import UNKNOWN_POLICIES, MapData, check_unknown
-from .movingai import read_movingai
+from .movingai import movingai_variables, read_movingai
 from .octomap import read_octomap
 from .read import READERS, read_map
 from .ros import read_ros_map
@@ -24,12 +24,14 @@ __all__ = [
     "UNKNOWN_POLICIES",
     "cell_frame",
     "check_unknown",
+    "movingai_variables",
     "read_array",
     "read_image",
     "read_map",
     "read_movingai",
     "read_npy",
     "read_npz",
+    "read_npz_variables",
     "read_octomap",
     "read_ros_map",
     "read_scenarios",

@@ -10,7 +10,7 @@ import numpy as np
 from ..errors import InputError
 from .mapdata import MapData, check_numeric, first_line
 
-__all__ = ["read_array", "read_image", "read_npy", "read_npz"]
+__all__ = ["read_array", "read_image", "read_npy", "read_npz", "read_npz_variables"]
 
 
 def read_array(path) -> np.ndarray:
@@ -101,3 +101,61 @@ def read_image(path: Path) -> MapData:
     if values.min() < 0 or values.max() > vmax:
         raise InputError(f"{path}: pixel values outside [0, {vmax:g}]")
     return MapData(occupancy=1.0 - values / vmax, source=str(path))
+
+
+# -- several variables -------------------------------------------------------------------------
+def read_npz_variables(path, names) -> tuple[dict, np.ndarray | None, np.ndarray | None]:
+    """Read the named variables of a several-variable ``.npz``: one ``(*grid, K)`` array of
+    ``p(v | x)`` per variable, optional ``p_x`` (grid) and ``known`` (grid, bool).
+
+    Parameters
+    ----------
+    path : path-like
+    names : sequence of str
+        The arrays to read (the variables named on the command line).
+
+    Returns
+    -------
+    arrays : dict of str to ndarray of float64
+        By name, in the order of ``names``. Their values are checked by
+        :meth:`ibtree.Problem.from_variables`, not here (this layer knows nothing of problems).
+    p_x : ndarray of float64 or None
+    known : ndarray of bool or None
+        None when absent or all True.
+
+    Raises
+    ------
+    InputError
+        The file is not a readable ``.npz``, a name is not an array of it, or ``p_x`` /
+        ``known`` do not match the first variable's grid.
+    """
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            files = set(archive.files)
+            missing = [name for name in names if name not in files]
+            if missing:
+                have = sorted(files - {"p_x", "known"})
+                raise InputError(f"{path}: no array {missing[0]!r} for that variable; it has {have or 'none'}")
+            arrays = {name: archive[name] for name in names}
+            p_x = archive["p_x"] if "p_x" in files else None
+            known = archive["known"] if "known" in files else None
+    except InputError:
+        raise
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as error:
+        raise InputError(f"{path}: cannot read .npz archive ({first_line(error)})") from None
+    for name, array in arrays.items():
+        check_numeric(array, path, name)
+        arrays[name] = np.asarray(array, dtype=np.float64)
+    grid = next(iter(arrays.values())).shape[:-1] if arrays else None
+    if p_x is not None:
+        check_numeric(p_x, path, "p_x")
+        if grid is not None and p_x.shape != grid:
+            raise InputError(f"{path}: p_x has shape {p_x.shape} but {names[0]!r} has the grid {grid}")
+        p_x = np.asarray(p_x, dtype=np.float64)
+    if known is not None:
+        if known.dtype != bool or (grid is not None and known.shape != grid):
+            raise InputError(f"{path}: 'known' must be a bool array of the grid's shape {grid}, "
+                             f"got {known.dtype} of shape {known.shape}")
+        known = None if known.all() else known
+    return arrays, p_x, known

@@ -9,7 +9,8 @@ import numpy as np
 from ..errors import InputError
 from .mapdata import MapData
 
-__all__ = ["MOVINGAI_FREE", "MOVINGAI_OCCUPIED", "read_movingai"]
+__all__ = ["MOVINGAI_FREE", "MOVINGAI_OCCUPIED", "MOVINGAI_VARIABLES", "TERRAIN_CLASSES", "movingai_variables",
+           "read_movingai"]
 
 
 # -- MovingAI -------------------------------------------------------------------------------
@@ -77,5 +78,48 @@ def read_movingai(path: Path) -> MapData:
     return MapData(
         occupancy=codes.astype(np.float64),
         source=str(path),
-        meta={"format": "movingai", "height": height, "width": width},
+        meta={"format": "movingai", "height": height, "width": width, "terrain": grid},
     )
+
+
+# -- several variables -------------------------------------------------------------------------
+#: The terrain classes of :func:`movingai_variables`, in the order of the ``terrain`` array's
+#: last axis, with the characters of each (MovingAI's map format).
+TERRAIN_CLASSES = {"ground": b".G", "swamp": b"S", "water": b"W", "trees": b"T", "out of bounds": b"@O"}
+#: The variables a MovingAI map gives on request.
+MOVINGAI_VARIABLES = ("traversable", "terrain")
+
+
+def movingai_variables(data) -> dict[str, np.ndarray]:
+    """The two variables of a MovingAI map: whether a cell is traversable, and its terrain.
+
+    Parameters
+    ----------
+    data : MapData
+        A map read by :func:`read_movingai` (its ``meta["terrain"]`` holds the characters).
+
+    Returns
+    -------
+    dict of str to ndarray of float64
+        ``"traversable"``: shape (H, W, 2), one-hot (not traversable, traversable): the
+        occupancy of :func:`read_movingai` read as a variable (``. G S`` traversable);
+        ``"terrain"``: shape (H, W, 5), one-hot over :data:`TERRAIN_CLASSES` (the same
+        five columns for every map, some of them all zero).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "tiny.map"
+    >>> _ = path.write_text("type octile\\nheight 1\\nwidth 3\\nmap\\n.TW\\n")
+    >>> variables = movingai_variables(read_movingai(path))
+    >>> variables["traversable"][0].tolist(), variables["terrain"][0].argmax(axis=1).tolist()
+    ([[0.0, 1.0], [1.0, 0.0], [1.0, 0.0]], [0, 3, 2])
+    """
+    grid = data.meta["terrain"]
+    table = np.full(256, -1, dtype=np.int8)
+    for number, characters in enumerate(TERRAIN_CLASSES.values()):
+        table[np.frombuffer(characters, dtype=np.uint8)] = number
+    terrain = np.eye(len(TERRAIN_CLASSES))[table[grid]]
+    occupied = data.occupancy
+    traversable = np.stack([occupied, 1.0 - occupied], axis=-1)
+    return {"traversable": traversable, "terrain": terrain}
