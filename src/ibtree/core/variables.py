@@ -382,9 +382,9 @@ def validated_variables(relevant: Mapping, private: Mapping | None = None, weigh
         sums = array[..., 0] + array[..., 1]
         for y in range(2, variable.n_classes):
             sums += array[..., y]
-        off = np.abs(sums - 1.0) > ROW_SUM_ATOL
-        if off.any():
-            bad = tuple(int(i) for i in np.argwhere(off)[0])
+        # Two reductions, no temporary of the grid's size (fresh memory is slow to touch).
+        if not (sums.min() >= 1.0 - ROW_SUM_ATOL and sums.max() <= 1.0 + ROW_SUM_ATOL):
+            bad = tuple(int(i) for i in np.argwhere(np.abs(sums - 1.0) > ROW_SUM_ATOL)[0])
             raise InputError(f"p({variable.name}|x): the distribution at cell {bad} sums to {sums[bad]:.9g}, not 1")
         if variable.n_classes == 2:
             form = np.divide(array[..., 1], sums, out=sums)
