@@ -29,6 +29,7 @@ __all__ = [
     "ratio",
     "relevant_information_figure",
     "save_figure",
+    "variable_plane_figure",
 ]
 
 
@@ -264,6 +265,42 @@ def information_plane_figure(sweep: Sweep, *, exact: Mapping[str, StepCurve] | N
     axes.set_xlabel(r"$I(T;X) \,/\, H(X)$")
     axes.set_ylabel(r"$I(T;Y) \,/\, I(X;Y)$")
     axes.set_title(title or "Information plane", fontsize=11)
+    axes.grid(True, alpha=0.3)
+    axes.legend(loc="lower right", fontsize=9)
+    return figure
+
+
+def variable_plane_figure(sweep: Sweep, *, algorithm: str = "qtree", exact=None, title: str = ""):
+    """The information plane of a several-variable sweep, one curve per variable:
+    ``I(T;V) / I(X;V)`` against ``I(T;X) / H(X)``.
+
+    ``exact``, when given, is the problem's :class:`~ibtree.core.path.BetaPath` (for
+    ``algorithm``): its :meth:`~ibtree.core.path.BetaPath.information_plane` joins every
+    breakpoint; the sampled betas are markers.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    figure = _new_figure()
+    axes = figure.add_subplot()
+    curve = sweep.curves[algorithm]
+    problem = sweep.levels.problem
+    names = problem.variables.names if problem.variables is not None else ("Y",)
+    totals = dict(zip(names, sweep.levels.information_by_variable))
+    plane = None if exact is None else exact.information_plane()
+    for index, name in enumerate(names):
+        colour = f"C{index}"
+        role = "" if problem.variables is None else f" ({problem.variables.by_name(name).role})"
+        if plane is not None:
+            x = np.concatenate([[0.0], exact.breakpoints.I_TX])
+            axes.step(ratio(x, sweep.H_X), ratio(np.concatenate([[0.0], plane[name]]), totals[name]), where="post",
+                      color=colour, linewidth=1.2)
+        axes.plot(ratio(curve.I_TX, sweep.H_X), ratio(curve.information[name], totals[name]), "o", color=colour,
+                  markersize=3.5, label=f"{name}{role}")
+    axes.set_xlabel(r"$I(T;X) \,/\, H(X)$")
+    axes.set_ylabel(r"$I(T;V) \,/\, I(X;V)$")
+    axes.set_title(title or "Information plane, one curve per variable", fontsize=11)
     axes.grid(True, alpha=0.3)
     axes.legend(loc="lower right", fontsize=9)
     return figure

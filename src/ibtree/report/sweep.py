@@ -134,6 +134,9 @@ class Curve:
         ``|Omega_T|`` at every beta.
     I_TX, I_TY, lagrangian : ndarray of float64, shape (n_betas,)
         ``I(T;X) = H(T)``, ``I(T;Y)`` and ``L = I(T;Y) - I(T;X)/beta`` at every beta.
+    information : dict of str to ndarray of float64, shape (n_betas,)
+        ``I(T;V)`` of every variable at every beta (:attr:`Abstraction.information`): one
+        curve per variable of a several-variable problem, ``{"Y": I_TY}`` for one.
     """
 
     algorithm: str
@@ -141,6 +144,7 @@ class Curve:
     I_TX: np.ndarray
     I_TY: np.ndarray
     lagrangian: np.ndarray
+    information: dict[str, np.ndarray] | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -295,6 +299,8 @@ def sweep_betas(
             column["I_TX"].append(tree.I_TX)
             column["I_TY"].append(tree.I_TY)
             column["lagrangian"].append(tree.lagrangian)
+            for variable, bits in tree.information.items():
+                column.setdefault(f"variable {variable}", []).append(bits)
         subtree[position] = is_subtree(trees["greedy"], trees["qtree"])
         if on_step is not None:
             on_step(float(beta))
@@ -305,6 +311,8 @@ def sweep_betas(
             I_TX=_frozen(np.array(column["I_TX"], dtype=np.float64)),
             I_TY=_frozen(np.array(column["I_TY"], dtype=np.float64)),
             lagrangian=_frozen(np.array(column["lagrangian"], dtype=np.float64)),
+            information={key.removeprefix("variable "): _frozen(np.array(values, dtype=np.float64))
+                         for key, values in column.items() if key.startswith("variable ")},
         )
         for name, column in columns.items()
     }
@@ -343,22 +351,39 @@ def sweep_rows(sweeps: Iterable[Sweep]) -> list[dict[str, object]]:
                         "I_XY": sweep.I_XY,
                         "H_X": sweep.H_X,
                         "lagrangian": float(curve.lagrangian[position]),
+                        **_variable_columns(sweep, curve, position),
                     }
                 )
     return rows
+
+
+def _variable_columns(sweep: Sweep, curve: Curve, position: int) -> dict[str, float]:
+    """Several variables: ``I_TV:<name>`` and ``I_XV:<name>`` of every variable (bits)."""
+    if sweep.levels.problem.variables is None:
+        return {}
+    totals = dict(zip(sweep.levels.problem.variables.names, sweep.levels.information_by_variable))
+    out = {}
+    for name, values in curve.information.items():
+        out[f"I_TV:{name}"] = float(values[position])
+        out[f"I_XV:{name}"] = totals[name]
+    return out
 
 
 def write_sweep_csv(path, sweeps: Iterable[Sweep]) -> None:
     """Write sweeps as CSV with :data:`CSV_COLUMNS`, one row per (prior, algorithm, beta).
 
     Floats are written with ``repr`` precision (round-trip exact); ``beta = inf`` as ``inf``.
-    Measures are in bits.
+    Measures are in bits. Sweeps of several variables add ``I_TV:<name>`` and
+    ``I_XV:<name>`` per variable after them (empty for a sweep without that variable).
     """
+    sweeps = list(sweeps)
+    rows = sweep_rows(sweeps)
+    extra = list(dict.fromkeys(key for row in rows for key in row if key not in CSV_COLUMNS))
     with open(path, "w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle, lineterminator="\n")
-        writer.writerow(CSV_COLUMNS)
-        for row in sweep_rows(sweeps):
-            writer.writerow([_csv_value(row[column]) for column in CSV_COLUMNS])
+        writer.writerow(CSV_COLUMNS + tuple(extra))
+        for row in rows:
+            writer.writerow([_csv_value(row.get(column, "")) for column in CSV_COLUMNS + tuple(extra)])
 
 
 def _csv_value(value: object) -> str:
