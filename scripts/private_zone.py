@@ -95,7 +95,8 @@ def main() -> None:
 
     print(f"map {args.map}: I(X;V) in bits: " + ", ".join(f"{n} {t:.4f}" for n, t in totals.items()))
     print()
-    print("| private weight v | beta | leaves | I(T;X) bits | traversable kept | terrain kept | people leaked | I(T;people) bits |")
+    print("| private weight v | beta | leaves | I(T;X) bits | traversable kept | terrain kept | people leaked "
+          "| I(T;people) bits |")
     print("|---|---|---|---|---|---|---|---|")
     for v, beta, leaves, i_tx, kept, leak in rows:
         print(f"| {v:g} | {beta:.6g} | {leaves} | {i_tx:.3f} | {kept['traversable']:.1%} | "

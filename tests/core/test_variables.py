@@ -167,9 +167,8 @@ def test_one_relevant_variable_of_weight_one_gives_todays_trees(name):
 
 
 # -- the brute-force oracle, several variables ------------------------------------------------
-def test_the_oracle_cases_have_negative_gains_and_private_variables(oracle_case):
-    # Not vacuous: the cases hold nodes whose combined gain is negative and that matter.
-    levels = ibtree.compute_levels(oracle_case.problem)
+def test_the_oracle_cases_have_private_variables(oracle_case):
+    # Not vacuous: every case hides something (the negative gains are checked below).
     assert oracle_case.problem.variables is not None
     assert any(v.role == "private" for v in oracle_case.problem.variables)
 

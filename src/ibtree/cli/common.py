@@ -22,10 +22,12 @@ def summary_lines(tree) -> list[str]:
         if tree.algorithm == "budget"
         else f"algorithm {tree.algorithm}, beta {format_beta(tree.beta)}"
     )
+    share = f" ({tree.I_TY / tree.I_XY:.2%})" if tree.I_XY > 0 else ""
     information = (
-        f"I(T;Y)  {tree.I_TY:.6f} bits of I(X;Y) = {tree.I_XY:.6f}" + (f" ({tree.I_TY / tree.I_XY:.2%})" if tree.I_XY > 0 else "")
+        f"I(T;Y)  {tree.I_TY:.6f} bits of I(X;Y) = {tree.I_XY:.6f}{share}"
         if tree.variables is None  # several variables: the weighted sum, each variable below
-        else f"weighted sum_i w_i I(T;Y_i) - sum_j v_j I(T;Z_j) = {tree.I_TY:.6f} bits ({tree.I_XY:.6f} at full resolution)"
+        else f"weighted sum_i w_i I(T;Y_i) - sum_j v_j I(T;Z_j) = {tree.I_TY:.6f} bits "
+        f"({tree.I_XY:.6f} at full resolution)"
     )
     return [
         f"grid {'x'.join(map(str, tree.shape))} (depth {tree.depth}), {chooser}",

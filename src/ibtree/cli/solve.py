@@ -25,8 +25,8 @@ from ..io.read import read_map
 from ..report.pictures import image_scale
 from .common import summary_lines
 from .options import PRIOR_HELP, build_problem, map_read_options, parse_positive_integer, parse_solve_target
-from .variables import several_variable_problem, variable_lines, variable_options
 from .solve_chunked import chunked_options, chunked_requested, solve_chunked_command
+from .variables import several_variable_problem, variable_lines, variable_options
 
 
 def solve_with_path(problem, algorithm: str, target: tuple[str, float], *, exact: bool = False):
@@ -252,8 +252,9 @@ def solve(
     (*grid, K), optional p_x), a greyscale image (p = 1 - v/255), a ROS map_server .yaml,
     a MovingAI .map or an OctoMap .bt. With --relevant NAME=W (and --private NAME=W) a .npz
     holds one (*grid, K) array per variable and a MovingAI .map gives traversable and
-    terrain: the tree keeps the relevant variables and hides the private ones. A .zarr store (or a GeoTIFF with --chunk or
-    --scheduler) is solved chunk by chunk, out of core (see --chunk, --scheduler, --leaves).
+    terrain: the tree keeps the relevant variables and hides the private ones. A .zarr store
+    (or a GeoTIFF with --chunk or --scheduler) is solved chunk by chunk, out of core (see
+    --chunk, --scheduler, --leaves).
     """
     # -- maps past memory: .zarr, or GeoTIFF with --chunk / --scheduler ----------
     if (relevant or private) and chunked_requested(map_path, **chunked):

@@ -35,8 +35,9 @@ def geojson_document(abstraction: Abstraction, frame: Frame | None = None) -> di
         (the share of the leaf's cells that are known, 0 to 1) and ``unknown`` (True exactly
         when no cell of the leaf is known). K > 2 maps give ``p_y`` (the list) instead of
         ``p_occupied``; a several-variable tree gives ``p_<name>`` per variable instead (its
-        ``p(v=1|t)`` for K = 2, the list for more classes). A polygon cannot say which of its cells are unknown: a leaf with
-        ``0 < known_fraction < 1`` mixes both (the ROS map and the JSON mask are per cell).
+        ``p(v=1|t)`` for K = 2, the list for more classes). A polygon cannot say which of its
+        cells are unknown: a leaf with ``0 < known_fraction < 1`` mixes both (the ROS map and
+        the JSON mask are per cell).
         The foreign member ``"ibtree"`` records the frame and units.
 
     Notes
