@@ -102,9 +102,13 @@ only where both sequences are checked to be concave.
 
 Representation
 --------------
-A several-variable :class:`~ibtree.core.problem.Problem` keeps every variable's class
-columns stacked, class-major, in one ``conditional`` of ``sum_V K_V`` rows; a
-:class:`Variable` says which rows are its own (``start:stop``), its role and its weight.
+A several-variable :class:`~ibtree.core.problem.Problem` holds each variable as a
+one-variable problem over the same prior and known mask (``variable_problems``; a K = 2
+variable keeps ``p(v=1|x)`` alone, as ``from_occupancy`` does), so each variable's level pass
+is the one-variable pass, fused where that one is. Its ``conditional`` stacks the variables'
+class rows (``sum_V K_V`` of them), built only on first read; a :class:`Variable` says which
+rows are its own (``start:stop``), its role and its weight. This module knows nothing of
+problems or levels (they import it).
 """
 
 from __future__ import annotations

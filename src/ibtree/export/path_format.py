@@ -70,6 +70,8 @@ def _problem_content(problem) -> dict:
         "conditional": problem.conditional.reshape(-1).tolist(),
         "weight": problem.weight.reshape(-1).tolist(),
         "known": mask_runs(problem.known),
+        # Several variables: which rows of "conditional" are whose, their roles and weights.
+        **({} if problem.variables is None else {"variables": problem.variables.describe()}),
     }
 
 
@@ -113,7 +115,15 @@ def _path_from_json(document: dict) -> BetaPath:
     conditional = np.asarray(problem_document["conditional"], dtype=np.float64).reshape((n_classes,) + shape)
     weight = np.asarray(problem_document["weight"], dtype=np.float64).reshape(shape)
     known = mask_from_runs(problem_document.get("known"), shape)
-    problem = Problem.from_conditional(np.moveaxis(conditional, 0, -1), prior=weight, known=known)
+    if problem_document.get("variables") is None:
+        problem = Problem.from_conditional(np.moveaxis(conditional, 0, -1), prior=weight, known=known)
+    else:  # several variables: each one's rows back as its (*grid, K) array
+        groups = {"relevant": {}, "private": {}}
+        for entry in problem_document["variables"]:
+            start, stop = (int(v) for v in entry["columns"])
+            groups[entry["role"]][entry["name"]] = np.moveaxis(conditional[start:stop], 0, -1)
+        weights = {entry["name"]: float(entry["weight"]) for entry in problem_document["variables"]}
+        problem = Problem.from_variables(groups["relevant"], groups["private"], weights, prior=weight, known=known)
     if problem.depth != int(document["depth"]):
         raise InputError(f"depth {document['depth']} does not fit the shape {shape}")
     levels = compute_levels(problem)
