@@ -25,7 +25,7 @@ def summary_lines(tree) -> list[str]:
     share = f" ({tree.I_TY / tree.I_XY:.2%})" if tree.I_XY > 0 else ""
     information = (
         f"I(T;Y)  {tree.I_TY:.6f} bits of I(X;Y) = {tree.I_XY:.6f}{share}"
-        if tree.variables is None  # several variables: the weighted sum, each variable below
+        if getattr(tree, "variables", None) is None  # several variables: the weighted sum, each below
         else f"weighted sum_i w_i I(T;Y_i) - sum_j v_j I(T;Z_j) = {tree.I_TY:.6f} bits "
         f"({tree.I_XY:.6f} at full resolution)"
     )

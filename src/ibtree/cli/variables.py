@@ -107,7 +107,7 @@ def several_variable_problem(map_path, relevant_texts, private_texts, prior_text
 def variable_lines(tree) -> list[str]:
     """Summary lines of a several-variable tree: each variable's I(T;V) of I(X;V)."""
     lines = []
-    for variable in tree.variables or ():
+    for variable in getattr(tree, "variables", None) or ():  # a chunked solution has one variable
         kept, total = tree.information[variable.name], tree.information_xv[variable.name]
         share = f" ({kept / total:.2%})" if total > 0 else ""
         lines.append(f"{variable.role:<8} {variable.name} (weight {variable.weight:g}): I(T;V) {kept:.6f} bits of "
