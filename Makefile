@@ -10,7 +10,7 @@ STAMP := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[test,octomap,speed,milp,outofcore,geotiff]"
+	$(BIN)/python -m pip install --quiet -e ".[test,octomap,speed,milp,outofcore,geotiff,bags]"
 	rm -f $(VENV)/.installed-*
 	touch $(STAMP)
 

@@ -23,6 +23,7 @@ from .export.image import render_image
 from .export.path_format import load_path
 from .io.frame import Frame
 from .io.scenarios import ScenarioSet, read_scenarios
+from .live.abstraction import LiveAbstraction
 from .planning.grid import GridGraph, traversable_cells
 from .planning.planner import Planner, PlanResult, plan
 from .report.demo import default_map
@@ -40,6 +41,7 @@ __all__ = [
     "GridGraph",
     "InputError",
     "Levels",
+    "LiveAbstraction",
     "PlanResult",
     "Planner",
     "Problem",

@@ -5,7 +5,7 @@ Bad input of any kind (files, values, options) ends with one line on standard er
 
 This module holds the click group ``cli`` and the entry point :func:`main`; each command
 lives in a module of its own: ``solve`` (with ``solve_chunked`` for maps solved out of
-core), ``path``, ``view``, ``demo``, ``sweep``, ``plan``, ``bench_plan`` and ``synth``.
+core), ``path``, ``view``, ``demo``, ``sweep``, ``plan``, ``bench_plan``, ``synth`` and ``stream``.
 What several commands share is in ``options`` (parsing option values, reading a map) and
 ``common`` (summaries and the sweep report). Data flows one way: the command modules use
 ``options``, ``common`` and the library, never each other (``solve`` uses ``solve_chunked``,
@@ -20,7 +20,7 @@ import sys
 import click
 
 from ..errors import InputError
-from . import bench_plan, demo, path, plan, solve, sweep, synth, view
+from . import bench_plan, demo, path, plan, solve, stream, sweep, synth, view
 from .options import parse_prior
 
 __all__ = ["cli", "main", "parse_prior"]
@@ -40,6 +40,7 @@ cli.add_command(sweep.sweep)
 cli.add_command(plan.plan_command)
 cli.add_command(bench_plan.bench_plan_command)
 cli.add_command(synth.synth)
+cli.add_command(stream.stream)
 
 
 # -- entry point ---------------------------------------------------------------------------

@@ -1,0 +1,111 @@
+"""``ibtree stream`` over an exploration bag against solving every message afresh.
+
+The bag: ``ibtree synth --explore`` of the MovingAI map Aurora (768 x 1024 cells, from
+``../shared/data``), 1,000 messages: a full ``/map`` every 50, patches on ``/map_updates``
+in between. Measured in the same run:
+
+* the wall time of ``ibtree stream BAG --beta B --out OUT`` as a subprocess (process start,
+  imports, reading, solving and writing the output bag included);
+* the time to solve every message's map afresh in one process (Numba loaded, the map
+  rebuilt from the messages outside the timing): ``q_tree_search`` of
+  ``Problem.from_occupancy(occupancy, prior, known=known)`` from the float64 arrays of
+  :func:`ibtree.live.grid_problem_arrays`.
+
+Target: stream / fresh <= 1/10, with every output message equal to the fresh solve's grid
+(updates: exactly the bounding box of the changed cells). Prints both times, the ratio and
+the count of unequal messages.
+
+Usage: ``python benchmarks/stream.py [--messages N] [--beta B] [--map PATH]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+DEFAULT_MAP = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "movingai" / "Aurora.map"
+
+
+def fresh_and_compare(bag: Path, out: Path, beta: float) -> tuple[float, int, int]:
+    import numpy as np
+    from rosbags.highlevel import AnyReader
+
+    import ibtree
+    from ibtree.io.bags import open_grid_bag
+    from ibtree.live import abstraction_values, grid_problem_arrays
+
+    ibtree.core.kernels.KERNELS.compiled()
+    solving, unequal, count, previous = 0.0, 0, 0, None
+    with open_grid_bag(bag) as reader, AnyReader([out]) as written:
+        topics = {c.topic: c for c in written.connections}
+        answers = written.messages(connections=[topics["/map_abstraction"], topics["/map_abstraction_updates"]])
+        current = state = None
+        for message in reader:
+            if message.kind == "grid":
+                current = message.data.copy()
+            elif message.data.size:
+                h, w = message.data.shape
+                current[message.y:message.y + h, message.x:message.x + w] = message.data
+            occupancy, known, prior = grid_problem_arrays(current)
+            start = time.perf_counter()
+            tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior, known=known), beta)
+            solving += time.perf_counter() - start
+            expected = abstraction_values(tree)
+            connection, _, raw = next(answers)
+            answer = written.deserialize(raw, connection.msgtype)
+            good = (answer.header.stamp.sec, answer.header.stamp.nanosec) == message.stamp
+            if message.kind == "grid":
+                state = np.asarray(answer.data).reshape(answer.info.height, answer.info.width).copy()
+            else:
+                changed = np.nonzero(previous != expected)
+                if changed[0].size:
+                    box = (int(changed[1].min()), int(changed[0].min()),
+                           int(changed[1].max() - changed[1].min() + 1), int(changed[0].max() - changed[0].min() + 1))
+                else:
+                    box = (0, 0, 0, 0)
+                good &= (answer.x, answer.y, answer.width, answer.height) == box
+                if answer.width:
+                    state[answer.y:answer.y + answer.height, answer.x:answer.x + answer.width] = \
+                        np.asarray(answer.data).reshape(answer.height, answer.width)
+            good &= bool((state == expected).all())
+            unequal += not good
+            count += 1
+            previous = expected
+    return solving, unequal, count
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--messages", type=int, default=1000)
+    parser.add_argument("--beta", type=float, default=50.0)
+    parser.add_argument("--map", type=Path, default=DEFAULT_MAP)
+    args = parser.parse_args()
+    if not args.map.exists():
+        sys.exit(f"benchmark map {args.map} not found (it is in the project's shared data)")
+    ibtree_cli = [sys.executable, "-m", "ibtree"]
+    folder = Path(tempfile.mkdtemp(prefix="ibtree-stream-"))
+    try:
+        bag, out = folder / "run.bag", folder / "abstraction"
+        subprocess.run(ibtree_cli + ["synth", "--explore", str(args.map), "--out", str(bag),
+                                     "--messages", str(args.messages), "--full-every", "50"], check=True)
+        start = time.perf_counter()
+        subprocess.run(ibtree_cli + ["stream", str(bag), "--beta", str(args.beta), "--out", str(out),
+                                     "--no-progress"], check=True)
+        streamed = time.perf_counter() - start
+        fresh, unequal, count = fresh_and_compare(bag, out, args.beta)
+        ratio = streamed / fresh
+        verdict = "holds" if ratio <= 0.1 and unequal == 0 else "MISSED"
+        print(f"{args.map.name}, {count} messages, beta {args.beta:g}: ibtree stream {streamed:.2f} s wall "
+              f"(process start included); fresh solves {fresh:.2f} s; ratio {ratio:.4f} (target <= 0.1: {verdict}); "
+              f"messages unequal to the fresh solve: {unequal}")
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,183 @@
+"""ROS bags out: occupancy grids, their updates and leaf outlines, written with ``rosbags``.
+
+:class:`GridBagWriter` writes a ROS 2 bag in mcap storage (which Foxglove and RViz open) or
+a ROS 1 ``.bag`` file, all or nothing: messages go to a hidden sibling of the target, which
+takes the target's name only when :meth:`GridBagWriter.commit` is called; on any error (or
+:meth:`GridBagWriter.abort`) nothing is left behind.
+
+Cell values are written as given: ``int8`` arrays in ROS order (row 0 is the bottom row).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..io.bags import GRID_TYPE, UPDATE_TYPE, GridInfo, typestore
+
+__all__ = ["GridBagWriter", "MARKER_ARRAY_TYPE"]
+
+MARKER_ARRAY_TYPE = "visualization_msgs/msg/MarkerArray"
+_LINE_LIST = 5
+
+
+class GridBagWriter:
+    """Write grid messages to a new bag at ``path`` (a context manager; see the module).
+
+    Parameters
+    ----------
+    path : path-like
+        The bag to create: a ``.bag`` file (ROS 1) or a folder (ROS 2, mcap storage). It must
+        not exist.
+    ros_version : int, optional
+        1 or 2; default: 1 for a ``.bag`` suffix, else 2.
+    """
+
+    def __init__(self, path, *, ros_version: int | None = None):
+        from rosbags.rosbag1 import Writer as Writer1
+        from rosbags.rosbag2 import StoragePlugin
+        from rosbags.rosbag2 import Writer as Writer2
+
+        self.path = Path(path)
+        if self.path.exists():
+            raise InputError(f"{self.path}: exists already; a bag is written to a new path")
+        if not self.path.parent.is_dir():
+            raise InputError(f"{self.path}: its folder {str(self.path.parent)!r} does not exist")
+        self.ros_version = ros_version or (1 if self.path.suffix == ".bag" else 2)
+        self._staging = self.path.parent / f".{self.path.name}.{uuid.uuid4().hex[:8]}.partial"
+        if self.ros_version == 1:
+            self._writer = Writer1(self._staging)
+        else:
+            self._writer = Writer2(self._staging, version=9, storage_plugin=StoragePlugin.MCAP)
+        self._store = typestore(self.ros_version)
+        self._serialize = self._store.serialize_ros1 if self.ros_version == 1 else self._store.serialize_cdr
+        self._connections: dict[str, object] = {}
+        self._open = True
+        self._writer.open()
+        self.counts: dict[str, int] = {}
+
+    def __enter__(self) -> GridBagWriter:
+        return self
+
+    def __exit__(self, kind, value, traceback) -> None:
+        if kind is None:
+            self.commit()
+        else:
+            self.abort()
+
+    # -- messages ------------------------------------------------------------------------------
+    def _connection(self, topic: str, msgtype: str):
+        if topic not in self._connections:
+            self._connections[topic] = self._writer.add_connection(topic, msgtype, typestore=self._store)
+        return self._connections[topic]
+
+    def _header(self, stamp, frame_id: str):
+        types = self._store.types
+        fields = {"stamp": types["builtin_interfaces/msg/Time"](sec=int(stamp[0]), nanosec=int(stamp[1])),
+                  "frame_id": frame_id}
+        if self.ros_version == 1:
+            fields["seq"] = 0
+        return types["std_msgs/msg/Header"](**fields)
+
+    def _write(self, topic: str, msgtype: str, timestamp: int, message) -> None:
+        self._writer.write(self._connection(topic, msgtype), int(timestamp), self._serialize(message, msgtype))
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+
+    def write_grid(self, topic: str, timestamp: int, stamp, frame_id: str, info: GridInfo, data: np.ndarray) -> None:
+        """A ``nav_msgs/OccupancyGrid``: ``data`` int8 of shape (height, width), ROS order."""
+        types = self._store.types
+        x, y, z, qx, qy, qz, qw = info.origin
+        pose = types["geometry_msgs/msg/Pose"](
+            position=types["geometry_msgs/msg/Point"](x=x, y=y, z=z),
+            orientation=types["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw))
+        time = types["builtin_interfaces/msg/Time"](sec=int(info.map_load_time[0]), nanosec=int(info.map_load_time[1]))
+        meta = types["nav_msgs/msg/MapMetaData"](map_load_time=time, resolution=float(info.resolution),
+                                                 width=int(info.width), height=int(info.height), origin=pose)
+        message = types[GRID_TYPE](header=self._header(stamp, frame_id), info=meta,
+                                   data=np.ascontiguousarray(data, dtype=np.int8).reshape(-1))
+        self._write(topic, GRID_TYPE, timestamp, message)
+
+    def write_update(self, topic: str, timestamp: int, stamp, frame_id: str, x: int, y: int, data: np.ndarray) -> None:
+        """A ``map_msgs/OccupancyGridUpdate`` of the cells ``data`` (height, width) at ``(x, y)``."""
+        data = np.ascontiguousarray(data, dtype=np.int8)
+        height, width = data.shape
+        message = self._store.types[UPDATE_TYPE](header=self._header(stamp, frame_id), x=int(x), y=int(y),
+                                                width=int(width), height=int(height), data=data.reshape(-1))
+        self._write(topic, UPDATE_TYPE, timestamp, message)
+
+    def write_outlines(self, topic: str, timestamp: int, stamp, frame_id: str, segments: np.ndarray,
+                       *, width: float, z: float = 0.0) -> None:
+        """A ``visualization_msgs/MarkerArray`` with one line list: ``segments`` (n, 4) rows
+        ``x0, y0, x1, y1`` in the map frame (metres), lines ``width`` metres wide."""
+        types = self._store.types
+        point = types["geometry_msgs/msg/Point"]
+        ends = np.asarray(segments, dtype=np.float64).reshape(-1, 2)
+        points = [point(x=px, y=py, z=z) for px, py in ends.tolist()]
+        header = self._header(stamp, frame_id)
+        fields = dict(
+            header=header, ns="ibtree_leaves", id=0, type=_LINE_LIST, action=0,
+            pose=types["geometry_msgs/msg/Pose"](
+                position=point(x=0.0, y=0.0, z=0.0),
+                orientation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)),
+            scale=types["geometry_msgs/msg/Vector3"](x=float(width), y=0.0, z=0.0),
+            color=types["std_msgs/msg/ColorRGBA"](r=0.25, g=0.25, b=0.25, a=1.0),
+            lifetime=types["builtin_interfaces/msg/Duration"](sec=0, nanosec=0),
+            frame_locked=False, points=points, colors=[], text="", mesh_resource="",
+            mesh_use_embedded_materials=False,
+        )
+        marker_type = types["visualization_msgs/msg/Marker"]
+        extra = marker_type.__dataclass_fields__
+        if "texture_resource" in extra:  # ROS 2 Humble and later
+            fields.update(
+                texture_resource="",
+                texture=types["sensor_msgs/msg/CompressedImage"](header=header, format="", data=np.zeros(0, np.uint8)),
+                uv_coordinates=[],
+                mesh_file=types["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8)),
+            )
+        fields = {key: value for key, value in fields.items() if key in extra}
+        message = types[MARKER_ARRAY_TYPE](markers=[marker_type(**fields)])
+        self._write(topic, MARKER_ARRAY_TYPE, timestamp, message)
+
+    # -- all or nothing ------------------------------------------------------------------------------
+    def commit(self) -> None:
+        """Finish the bag and give it its name."""
+        if not self._open:
+            return
+        self._open = False
+        try:
+            self._writer.close()
+        except BaseException:
+            _remove(self._staging)
+            raise
+        if self.ros_version == 2:
+            # The storage file is named after the folder: rename it with the folder.
+            for name in os.listdir(self._staging):
+                if name.startswith(self._staging.name) and not name.endswith(".yaml"):
+                    os.replace(self._staging / name, self._staging / (self.path.name + name[len(self._staging.name):]))
+            metadata = self._staging / "metadata.yaml"
+            metadata.write_text(metadata.read_text().replace(self._staging.name, self.path.name))
+        os.replace(self._staging, self.path)
+
+    def abort(self) -> None:
+        """Drop everything written (nothing is left at ``path`` or beside it)."""
+        if not self._open:
+            return
+        self._open = False
+        try:
+            self._writer.close()
+        except BaseException:  # noqa: BLE001 - dropped anyway
+            pass
+        _remove(self._staging)
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir():
+        shutil.rmtree(path, ignore_errors=True)
+    elif path.exists():
+        path.unlink()
+

@@ -1,0 +1,331 @@
+"""ROS occupancy grids under updates: what a stream of grid messages means to a search, and
+the abstraction of each message kept up to date by :class:`~ibtree.live.LiveAbstraction`.
+
+OccupancyGrid semantics, as in ROS: a cell holds ``-1`` (unknown) or ``0 .. 100``, the
+probability in percent that it is occupied; row 0 of the message is the bottom row of the
+map (``y = 0``). A map saved by map_saver (mode ``raw``) and read by :func:`ibtree.read_map`
+holds the same values with row 0 at the top; :func:`grid_problem_arrays` turns a message into
+those arrays, so that a message is solved exactly as ``ibtree solve`` solves its saved map:
+unknown cells get ``p(x) = 0`` (``unknown="ignore"``) or ``p(y=1|x) = 0.5`` with their full
+weight (``"uncertain"``), and are unknown in every output.
+
+The abstraction of a message is written back as a grid of the same geometry: every known
+cell holds ``100 * p(y=1|t)`` of its leaf (the display value, rounded half to even by
+:func:`numpy.rint`), every unknown cell ``-1`` (:func:`abstraction_values`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.abstraction import Abstraction, leaf_encoder
+from ..core.problem import Problem
+from ..core.search import q_tree_search, validate_beta
+from ..errors import InputError
+from ..io import check_unknown
+from ..io.bags import GridInfo
+from .abstraction import LiveAbstraction
+
+__all__ = [
+    "GridOutput", "LiveGrid", "abstraction_values", "grid_problem_arrays", "leaf_outlines", "solve_grid",
+]
+
+
+def grid_problem_arrays(data, unknown: str = "ignore"):
+    """The arrays a search sees for grid cells ``data`` in ROS order.
+
+    Parameters
+    ----------
+    data : array_like of int8, shape (height, width)
+        ``-1`` unknown, ``0 .. 100`` occupancy in percent; row 0 the bottom row.
+    unknown : {"ignore", "uncertain"}
+
+    Returns
+    -------
+    occupancy : ndarray of float64, shape (height, width)
+        ``p(y=1|x) = v / 100``, row 0 the top row (as a map_saver image); 0 (``"ignore"``)
+        or 0.5 (``"uncertain"``) on unknown cells.
+    known : ndarray of bool, same shape
+    prior : ndarray of float64 or None
+        The known mask as weights (``"ignore"``), or None (uniform, ``"uncertain"``).
+
+    Examples
+    --------
+    >>> occupancy, known, prior = grid_problem_arrays([[-1, 100], [0, 50]])
+    >>> occupancy.tolist(), known.tolist(), prior.tolist()
+    ([[0.0, 0.5], [0.0, 1.0]], [[True, True], [False, True]], [[1.0, 1.0], [0.0, 1.0]])
+    """
+    check_unknown(unknown)
+    cells = np.asarray(data)[::-1]
+    known = cells >= 0
+    # v / 100 with v a float, as the map reader computes it from the image.
+    occupancy = np.where(known, cells.astype(np.float64) / 100.0, 0.5 if unknown == "uncertain" else 0.0)
+    prior = known.astype(np.float64) if unknown == "ignore" else None
+    return occupancy, known, prior
+
+
+def abstraction_values(tree: Abstraction) -> np.ndarray:
+    """A tree's grid in ROS order: ``rint(100 * p(y=1|t))`` on known cells, -1 on unknown.
+
+    >>> tree = q_tree_search(Problem.from_occupancy([[0.0, 1.0], [0.25, 0.25]]), 10)
+    >>> abstraction_values(tree).tolist()
+    [[25, 25], [0, 100]]
+    """
+    values = tree.cell_display_values()[..., 1]
+    out = np.where(np.isnan(values), -1.0, np.rint(100.0 * np.nan_to_num(values)))
+    return out.astype(np.int8)[::-1]
+
+
+def solve_grid(data, beta, *, unknown: str = "ignore") -> np.ndarray:
+    """Solve grid cells ``data`` (ROS order) afresh: :func:`abstraction_values` of the
+    Q-tree search of :func:`grid_problem_arrays` (the reference every stream output equals).
+
+    >>> solve_grid([[100, 100], [0, -1]], 10).tolist()
+    [[100, 100], [0, -1]]
+    """
+    occupancy, known, prior = grid_problem_arrays(data, unknown)
+    if prior is not None and not known.any():
+        raise InputError("every cell of the grid is unknown; nothing to abstract (try --unknown uncertain)")
+    return abstraction_values(q_tree_search(Problem.from_occupancy(occupancy, prior, known=known), beta))
+
+
+def leaf_outlines(leaves: np.ndarray, depth: int, shape, info: GridInfo) -> np.ndarray:
+    """The leaves' borders as line segments in the map frame, collinear edges joined.
+
+    Parameters
+    ----------
+    leaves : ndarray of int64, shape (n, 3)
+        Leaf rows of a tree over the grid in array order (row 0 the top row).
+    depth : int
+    shape : (height, width)
+    info : GridInfo
+        Resolution and origin (position and yaw) of the grid.
+
+    Returns
+    -------
+    ndarray of float64, shape (m, 4)
+        Rows ``x0, y0, x1, y1`` in metres.
+
+    Examples
+    --------
+    Two leaves side by side on a 1 x 2 grid of 1 m cells: the border and the middle line.
+
+    >>> info = GridInfo(resolution=1.0, width=2, height=1, origin=(0, 0, 0, 0, 0, 0, 1))
+    >>> leaf_outlines(np.array([[1, 0, 0], [1, 0, 1]]), 1, (1, 2), info).tolist()
+    [[0.0, 1.0, 2.0, 1.0], [0.0, 0.0, 2.0, 0.0], [0.0, 0.0, 0.0, 1.0], [1.0, 0.0, 1.0, 1.0], [2.0, 0.0, 2.0, 1.0]]
+    """
+    height, width = shape
+    codes = leaf_encoder(leaves, depth, tuple(shape))
+    lines = []
+    # Horizontal lines: line r is the top edge of array row r (ROS y = height - r).
+    edge = np.ones((height + 1, width + 2), dtype=np.int8)
+    edge[:, 0] = edge[:, -1] = 0
+    edge[1:height, 1:-1] = codes[:-1] != codes[1:]
+    step = np.diff(edge, axis=1)
+    row, start = np.nonzero(step == 1)
+    _, stop = np.nonzero(step == -1)
+    y = (height - row).astype(np.float64)
+    lines.append(np.column_stack([start, y, stop, y]))
+    # Vertical lines: line c is the left edge of column c, runs over array rows.
+    edge = np.ones((height + 2, width + 1), dtype=np.int8)
+    edge[0, :] = edge[-1, :] = 0
+    edge[1:-1, 1:width] = codes[:, :-1] != codes[:, 1:]
+    step = np.diff(edge, axis=0)
+    column, start = np.nonzero((step == 1).T)
+    _, stop = np.nonzero((step == -1).T)
+    x = column.astype(np.float64)
+    lines.append(np.column_stack([x, height - stop, x, height - start]))
+    cells = np.concatenate(lines).astype(np.float64)
+    x0, y0, z0, qx, qy, qz, qw = info.origin
+    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    cos, sin = math.cos(yaw), math.sin(yaw)
+    metres = cells * info.resolution
+    out = np.empty_like(metres)
+    for first in (0, 2):
+        u, v = metres[:, first], metres[:, first + 1]
+        out[:, first] = x0 + cos * u - sin * v
+        out[:, first + 1] = y0 + sin * u + cos * v
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class GridOutput:
+    """The abstraction's answer to one message.
+
+    Attributes
+    ----------
+    kind : str
+        ``"grid"`` or ``"update"``, as the message.
+    x, y : int
+        Lower-left cell of ``data`` (0, 0 for a grid).
+    data : ndarray of int8, shape (height, width)
+        ROS order. For an update: the bounding box of the cells whose value changed (width
+        and height 0 when none did).
+    fresh : bool
+        Whether the message was solved afresh (a first grid, or a new size, resolution or
+        origin).
+    seconds : float
+        Time spent on the message (solving and the values, not reading or writing).
+    """
+
+    kind: str
+    x: int
+    y: int
+    data: np.ndarray
+    fresh: bool
+    seconds: float
+
+
+class LiveGrid:
+    """The abstraction of a stream of grids and grid updates, kept up to date.
+
+    Parameters
+    ----------
+    beta : float
+    unknown : {"ignore", "uncertain"}
+        What the search sees on unknown cells (see :func:`grid_problem_arrays`).
+
+    Attributes
+    ----------
+    full_solves : int
+        Messages solved afresh.
+    values : ndarray of int8, shape (height, width)
+        The current abstraction's grid, ROS order (after the first grid).
+    """
+
+    def __init__(self, beta, *, unknown: str = "ignore"):
+        self.beta = validate_beta(beta)
+        check_unknown(unknown)
+        self.unknown = unknown
+        self.full_solves = 0
+        self.geometry = None
+        self.live: LiveAbstraction | None = None
+        self._cells = None  # the input grid, array order (row 0 the top)
+        self._values = None  # the output grid, array order
+        # Leaves whose exact value 100 p(y=1|t) is an integer and a half: their rounding
+        # follows the last bit of p(y=1|t), which moves with the prior's total (the number
+        # of known cells under "ignore"), so they are drawn again whenever it changes.
+        self._halves: set[tuple[int, ...]] = set()
+
+    @property
+    def values(self) -> np.ndarray:
+        return self._values[::-1]
+
+    @property
+    def info_shape(self) -> tuple[int, int]:
+        return self._cells.shape
+
+    def grid(self, info: GridInfo, data) -> GridOutput:
+        """A whole grid: solved afresh for a new geometry, else an update of what changed."""
+        start = time.perf_counter()
+        cells = np.asarray(data, dtype=np.int8)[::-1]
+        fresh = self.live is None or info.geometry != self.geometry
+        if fresh:
+            occupancy, known, prior = grid_problem_arrays(cells[::-1], self.unknown)
+            if prior is not None and not known.any():
+                raise InputError("every cell of the grid is unknown; nothing to abstract (try --unknown uncertain)")
+            self.live = LiveAbstraction.from_occupancy(occupancy, prior, known=known, beta=self.beta)
+            self.geometry = info.geometry
+            self._cells = np.array(cells)
+            self._values = np.full(cells.shape, -1, dtype=np.int8)
+            self._halves = set()
+            leaves = self.live.leaves
+            self._track_halves(np.empty((0, 3), dtype=np.int64), leaves)
+            self._render(leaves)
+            self.full_solves += 1
+        else:
+            changed = np.nonzero(cells != self._cells)
+            if changed[0].size:
+                r0, r1 = int(changed[0].min()), int(changed[0].max()) + 1
+                c0, c1 = int(changed[1].min()), int(changed[1].max()) + 1
+                self._apply((r0, c0), cells[r0:r1, c0:c1])
+        return GridOutput("grid", 0, 0, self._values[::-1].copy(), fresh, time.perf_counter() - start)
+
+    def update(self, x: int, y: int, data) -> GridOutput:
+        """An update of the cells ``data`` (height, width; ROS order) at ``(x, y)``."""
+        start = time.perf_counter()
+        if self.live is None:
+            raise InputError("an update before any grid")
+        data = np.asarray(data, dtype=np.int8)
+        height, width = data.shape
+        rows, cols = self._cells.shape
+        if x < 0 or y < 0 or x + width > cols or y + height > rows:
+            raise InputError(
+                f"an update of {width} x {height} cells at ({x}, {y}) reaches outside the {cols} x {rows} grid")
+        if not data.size:
+            return GridOutput("update", 0, 0, np.zeros((0, 0), dtype=np.int8), False, time.perf_counter() - start)
+        top = rows - y - height  # the patch's first array row
+        box = self._apply((top, x), data[::-1])
+        if box is None:
+            out = GridOutput("update", 0, 0, np.zeros((0, 0), dtype=np.int8), False, 0.0)
+        else:
+            (r0, c0), (r1, c1) = box
+            out = GridOutput("update", c0, rows - r1, self._values[r0:r1, c0:c1][::-1].copy(), False, 0.0)
+        return GridOutput(out.kind, out.x, out.y, out.data, False, time.perf_counter() - start)
+
+    def outlines(self, info: GridInfo) -> np.ndarray:
+        """The current leaves' outlines in the map frame (see :func:`leaf_outlines`)."""
+        return leaf_outlines(self.live.leaves, self.live.depth, self._cells.shape, info)
+
+    # -- internals -----------------------------------------------------------------------------
+    def _apply(self, corner, cells):
+        """Change the input cells at ``corner`` (array order); return the box of changed values."""
+        occupancy, known, prior = grid_problem_arrays(cells[::-1], self.unknown)
+        total = self.live.prior_total
+        changes = self.live.update(corner, occupancy, known=known, prior=prior)
+        r0, c0 = corner
+        self._cells[r0:r0 + cells.shape[0], c0:c0 + cells.shape[1]] = cells
+        leaves = np.concatenate([changes.added, changes.refreshed])
+        self._track_halves(changes.removed, leaves)
+        if self.live.prior_total != total and self._halves:
+            leaves = np.unique(np.concatenate([leaves, np.array(sorted(self._halves), dtype=np.int64)]), axis=0)
+        return self._render(leaves)
+
+    def _track_halves(self, removed: np.ndarray, leaves: np.ndarray) -> None:
+        for row in removed.tolist():
+            self._halves.discard(tuple(row))
+        if not leaves.size or self.unknown != "ignore":
+            return
+        # Under "ignore" every known cell weighs 1 / (known cells): a leaf's known cells and
+        # their summed percentages are whole numbers recovered from its masses.
+        mass = self.live.node_mass(leaves) * self.live.prior_total
+        count = np.rint(mass.sum(axis=1)).astype(np.int64)
+        percent = np.rint(100.0 * mass[:, 1]).astype(np.int64)
+        half = (count > 0) & ((2 * percent) % np.maximum(2 * count, 1) == count)
+        for row, is_half in zip(leaves.tolist(), half.tolist(), strict=True):
+            if is_half:
+                self._halves.add(tuple(row))
+            else:
+                self._halves.discard(tuple(row))
+
+    def _render(self, leaves: np.ndarray):
+        """Write the values of ``leaves`` into the output grid; return the changed box or None."""
+        if not leaves.size:
+            return None
+        live = self.live
+        display = live.leaf_display(leaves)[:, 1]
+        value = np.where(np.isnan(display), -1.0, np.rint(100.0 * np.nan_to_num(display))).astype(np.int8)
+        rows, cols = self._values.shape
+        boxes = []
+        for level in np.unique(leaves[:, 0]):
+            chosen = leaves[:, 0] == level
+            side = 1 << (live.depth - int(level))
+            r = leaves[chosen, 1, None, None] * side + np.arange(side)[None, :, None]
+            c = leaves[chosen, 2, None, None] * side + np.arange(side)[None, None, :]
+            valid = (r < rows) & (c < cols)
+            r = np.broadcast_to(np.minimum(r, rows - 1), valid.shape)[valid]
+            c = np.broadcast_to(np.minimum(c, cols - 1), valid.shape)[valid]
+            v = np.broadcast_to(value[chosen, None, None], valid.shape)[valid]
+            new = np.where(live.known_at((r, c)), v, np.int8(-1))
+            differs = self._values[r, c] != new
+            if differs.any():
+                boxes.append((r[differs].min(), c[differs].min(), r[differs].max() + 1, c[differs].max() + 1))
+                self._values[r[differs], c[differs]] = new[differs]
+        if not boxes:
+            return None
+        boxes = np.array(boxes)
+        return (int(boxes[:, 0].min()), int(boxes[:, 1].min())), (int(boxes[:, 2].max()), int(boxes[:, 3].max()))

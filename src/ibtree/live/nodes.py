@@ -1,0 +1,82 @@
+"""Node bookkeeping of a live tree: rows ``(level, i_0, ...)`` of nodes and their C-order
+(flat) indices in a level's array, with the set operations the updates need."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..core.levels import level_shape, upsample
+
+__all__ = ["EMPTY", "c_order", "children_flat", "leaf_rows", "node_rows", "region_rows", "rows_in", "sorted_rows"]
+
+#: No flat indices.
+EMPTY = np.empty(0, dtype=np.int64)
+
+
+def region_rows(level: int, mask: np.ndarray, start) -> np.ndarray:
+    """Rows ``(level, i...)`` of the True entries of ``mask``, a region at ``start``."""
+    local = np.nonzero(mask)
+    rows = np.empty((local[0].size, 1 + mask.ndim), dtype=np.int64)
+    rows[:, 0] = level
+    for axis, (index, offset) in enumerate(zip(local, start, strict=True), start=1):
+        rows[:, axis] = index + offset
+    return rows
+
+
+def c_order(cells, known, shape) -> np.ndarray:
+    """The order that sorts the known cells of some blocks by their C-order cell index."""
+    flat = np.ravel_multi_index(tuple(np.broadcast_to(a, known.shape)[known] for a in cells), shape)
+    return np.argsort(flat, kind="stable")
+
+
+def children_flat(parent_flat: np.ndarray, parent_shape, shape) -> np.ndarray:
+    if not parent_flat.size:
+        return np.empty(0, dtype=np.int64)
+    ndim = len(shape)
+    coords = np.unravel_index(parent_flat, parent_shape)
+    flat = np.zeros((parent_flat.size, 1 << ndim), dtype=np.int64)
+    inside = np.ones(flat.shape, dtype=bool)
+    for axis, size in enumerate(shape):
+        offsets = (np.arange(1 << ndim) >> (ndim - 1 - axis)) & 1
+        index = 2 * coords[axis][:, None] + offsets[None, :]
+        inside &= index < size
+        flat *= size
+        flat += index
+    out = flat[inside]
+    out.sort()
+    return out
+
+
+def node_rows(level: int, flat: np.ndarray, shape) -> np.ndarray:
+    rows = np.empty((flat.size, 1 + len(shape)), dtype=np.int64)
+    rows[:, 0] = level
+    for axis, index in enumerate(np.unravel_index(flat, shape), start=1):
+        rows[:, axis] = index
+    return rows
+
+
+def sorted_rows(rows: np.ndarray) -> np.ndarray:
+    if rows.shape[0] < 2:
+        return rows
+    order = np.lexsort(rows.T[::-1])
+    return rows[order]
+
+
+def rows_in(rows: np.ndarray, table: np.ndarray) -> np.ndarray:
+    if not table.size or not rows.size:
+        return np.zeros(rows.shape[0], dtype=bool)
+    view = lambda x: np.ascontiguousarray(x).view([("", x.dtype)] * x.shape[1]).reshape(-1)  # noqa: E731
+    return np.isin(view(rows), view(table))
+
+
+def leaf_rows(interior, shape, depth) -> np.ndarray:
+    rows = []
+    parent = np.ones((1,) * len(shape), dtype=bool)
+    for level in range(depth + 1):
+        here_shape = level_shape(shape, depth, level)
+        if level > 0:
+            parent = upsample(interior[level - 1], here_shape)
+        here = interior[level] if level < depth else np.zeros(here_shape, dtype=bool)
+        leaf = parent & ~here
+        rows.append(node_rows(level, np.flatnonzero(leaf), here_shape))
+    return sorted_rows(np.concatenate(rows))

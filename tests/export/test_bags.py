@@ -1,0 +1,47 @@
+"""Writing ROS bags of occupancy grids: all or nothing, and what RViz and Foxglove read."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rosbags")
+
+from ibtree import InputError  # noqa: E402
+from ibtree.export.bags import GridBagWriter  # noqa: E402
+from ibtree.io.bags import GridInfo  # noqa: E402
+
+INFO = GridInfo(resolution=0.125,  # float32 in the message: exact here
+                 width=5, height=3, origin=(1.5, -2.0, 0.0, 0.0, 0.0, 0.0, 1.0), map_load_time=(7, 8))
+GRID = np.array([[0, 100, -1, 50, 0], [-1, -1, 0, 0, 100], [1, 2, 3, 4, 5]], dtype=np.int8)
+
+
+def test_a_writer_leaves_nothing_behind_when_aborted(tmp_path):
+    with pytest.raises(RuntimeError):
+        with GridBagWriter(tmp_path / "out") as writer:
+            writer.write_grid("/map", 1, (0, 0), "map", INFO, GRID)
+            raise RuntimeError("stop")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_writer_refuses_an_existing_path(tmp_path):
+    (tmp_path / "out").mkdir()
+    with pytest.raises(InputError, match="exists already"):
+        GridBagWriter(tmp_path / "out")
+
+
+def test_outlines_are_a_line_list_marker(tmp_path):
+    path = tmp_path / "m"
+    with GridBagWriter(path) as writer:
+        writer.write_grid("/map", 1, (0, 0), "map", INFO, GRID)
+        writer.write_outlines("/map/leaves", 1, (0, 0), "map", np.array([[0.0, 0.0, 1.0, 0.0], [1.0, 0.0, 1.0, 2.0]]),
+                              width=0.05)
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([path]) as reader:
+        (connection,) = [c for c in reader.connections if c.topic == "/map/leaves"]
+        (raw,) = [raw for _, _, raw in reader.messages(connections=[connection])]
+        markers = reader.deserialize(raw, connection.msgtype).markers
+    (marker,) = markers
+    assert marker.type == 5 and marker.scale.x == 0.05
+    assert [(p.x, p.y) for p in marker.points] == [(0.0, 0.0), (1.0, 0.0), (1.0, 0.0), (1.0, 2.0)]

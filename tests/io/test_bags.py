@@ -1,0 +1,117 @@
+"""Reading ROS bags of occupancy grids (rosbags: ROS 1, ROS 2 sqlite3 and mcap); the bags
+are written by :mod:`ibtree.export.bags` or by rosbags itself."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rosbags")
+
+from ibtree import InputError  # noqa: E402
+from ibtree.export.bags import GridBagWriter  # noqa: E402
+from ibtree.io.bags import GRID_TYPE, UPDATE_TYPE, GridInfo, open_grid_bag, typestore  # noqa: E402
+
+INFO = GridInfo(resolution=0.125,  # float32 in the message: exact here
+                 width=5, height=3, origin=(1.5, -2.0, 0.0, 0.0, 0.0, 0.0, 1.0), map_load_time=(7, 8))
+GRID = np.array([[0, 100, -1, 50, 0], [-1, -1, 0, 0, 100], [1, 2, 3, 4, 5]], dtype=np.int8)
+
+
+def write_sample(path, *, ros_version=None):
+    with GridBagWriter(path, ros_version=ros_version) as writer:
+        writer.write_grid("/map", 1_000, (1, 5), "map", INFO, GRID)
+        writer.write_update("/map_updates", 2_000, (2, 6), "map", 1, 2, np.array([[7, -1]], dtype=np.int8))
+        writer.write_update("/elsewhere", 2_500, (2, 7), "map", 0, 0, np.zeros((1, 1), dtype=np.int8))
+        writer.write_grid("/map", 3_000, (3, 0), "odom", INFO, GRID[::-1])
+    return path
+
+
+@pytest.mark.parametrize("name", ["run.bag", "run"])
+def test_grids_and_updates_round_trip(tmp_path, name):
+    path = write_sample(tmp_path / name)
+    with open_grid_bag(path) as bag:
+        assert bag.ros_version == (1 if name.endswith(".bag") else 2)
+        assert bag.total == 3
+        assert dict(bag.skipped) == {("/elsewhere", UPDATE_TYPE): 1}
+        messages = list(bag)
+    assert [m.kind for m in messages] == ["grid", "update", "grid"]
+    first, update, last = messages
+    assert first.info == INFO and first.stamp == (1, 5) and first.timestamp == 1_000 and first.frame_id == "map"
+    assert first.data.dtype == np.int8 and (first.data == GRID).all()
+    assert (update.x, update.y, update.stamp, update.data.tolist()) == (1, 2, (2, 6), [[7, -1]])
+    assert (last.data == GRID[::-1]).all() and last.frame_id == "odom"
+
+
+def test_a_ros2_sqlite3_bag_is_read(tmp_path):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    store = typestore(2)
+    types = store.types
+    with Writer(tmp_path / "sq", version=8, storage_plugin=StoragePlugin.SQLITE3) as writer:
+        connection = writer.add_connection("/costmap", GRID_TYPE, typestore=store)
+        point = types["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0)
+        pose = types["geometry_msgs/msg/Pose"](position=point, orientation=types["geometry_msgs/msg/Quaternion"](
+            x=0.0, y=0.0, z=0.0, w=1.0))
+        time = types["builtin_interfaces/msg/Time"](sec=4, nanosec=2)
+        info = types["nav_msgs/msg/MapMetaData"](map_load_time=time, resolution=1.0, width=2, height=1, origin=pose)
+        header = types["std_msgs/msg/Header"](stamp=time, frame_id="map")
+        message = types[GRID_TYPE](header=header, info=info, data=np.array([3, -1], dtype=np.int8))
+        writer.write(connection, 99, store.serialize_cdr(message, GRID_TYPE))
+    with open_grid_bag(tmp_path / "sq", topic="/costmap") as bag:
+        (only,) = list(bag)
+    assert only.data.tolist() == [[3, -1]] and only.stamp == (4, 2) and only.timestamp == 99
+
+
+def test_a_truncated_bag_is_one_input_error(tmp_path):
+    path = write_sample(tmp_path / "run.bag")
+    data = path.read_bytes()
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.raises(InputError, match="cut.bag") as error:
+        with open_grid_bag(cut) as bag:
+            list(bag)
+    assert "\n" not in str(error.value)
+
+
+@pytest.mark.parametrize("content", [b"", b"not a bag at all", b"#ROSBAG V2.0\n" + bytes(64)])
+def test_garbage_is_not_a_bag(tmp_path, content):
+    path = tmp_path / "junk.bag"
+    path.write_bytes(content)
+    with pytest.raises(InputError, match="junk.bag"):
+        open_grid_bag(path)
+
+
+def test_a_missing_bag_or_topic_is_named(tmp_path):
+    with pytest.raises(InputError, match="no such bag"):
+        open_grid_bag(tmp_path / "none.bag")
+    path = write_sample(tmp_path / "run")
+    with pytest.raises(InputError, match=r"no nav_msgs/msg/OccupancyGrid messages on /scan \(topics: /elsewhere"):
+        open_grid_bag(path, topic="/scan")
+
+
+@pytest.mark.parametrize("width, data, message", [
+    (3, np.array([0, 1], dtype=np.int8), "2 cell values for 3 x 1 cells"),
+    (2, np.array([0, 101], dtype=np.int8), "cell value 101 at index 1"),
+    (2, np.array([-2, 0], dtype=np.int8), "cell value -2 at index 0"),
+])
+def test_a_malformed_message_is_named(tmp_path, width, data, message):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    store = typestore(2)
+    types = store.types
+    header = types["std_msgs/msg/Header"](stamp=types["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id="m")
+    point = types["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0)
+    pose = types["geometry_msgs/msg/Pose"](
+        position=point, orientation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0))
+    info = types["nav_msgs/msg/MapMetaData"](map_load_time=header.stamp, resolution=1.0, width=2, height=1,
+                                             origin=pose)
+    grid = types[GRID_TYPE](header=header, info=info, data=np.zeros(2, dtype=np.int8))
+    update = types[UPDATE_TYPE](header=header, x=0, y=0, width=width, height=1, data=data)
+    with Writer(tmp_path / "bad", version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        maps = writer.add_connection("/map", GRID_TYPE, typestore=store)
+        updates = writer.add_connection("/map_updates", UPDATE_TYPE, typestore=store)
+        writer.write(maps, 1, store.serialize_cdr(grid, GRID_TYPE))
+        writer.write(updates, 2, store.serialize_cdr(update, UPDATE_TYPE))
+    with pytest.raises(InputError, match=f"message 2 on /map_updates: {message}"):
+        with open_grid_bag(tmp_path / "bad") as bag:
+            list(bag)
