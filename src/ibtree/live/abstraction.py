@@ -33,7 +33,8 @@ from ..core.problem import Problem
 from ..core.search import validate_beta
 from ..errors import InputError
 from .display import Cells, display_at_level
-from .nodes import EMPTY, children_flat, leaf_rows, node_rows, region_rows, rows_in, sorted_rows
+from .nodes import EMPTY, children_flat, leaf_rows, leaves_over, node_rows, region_rows, rows_in, sorted_rows
+from .patches import check_patch
 
 __all__ = ["LiveAbstraction", "LeafChanges", "beta_for_leaves"]
 
@@ -327,7 +328,8 @@ class LiveAbstraction:
     # -- updating ----------------------------------------------------------------------------
     def update(self, corner, occupancy, *, known=None, prior=None) -> LeafChanges:
         """Change a box of cells; return the leaves removed, added and refreshed."""
-        corner, values, known, prior = self._checked_patch(corner, occupancy, known, prior)
+        corner, values, known, prior = check_patch(corner, occupancy, known, prior, shape=self._shape,
+                                                   classes=None if self._occupancy is not None else self._classes)
         size = values.shape[1:] if self._occupancy is None else values.shape
         box = tuple(slice(c, c + s) for c, s in zip(corner, size, strict=True))
         rebuild = False
@@ -391,54 +393,6 @@ class LiveAbstraction:
         current map (:func:`beta_for_leaves`: the critical betas of every node, computed
         from the kept levels); return the leaves removed and added."""
         return self.set_beta(beta_for_leaves(self._current_levels(copy=False), max_leaves))
-
-    def _checked_patch(self, corner, values, known, prior):
-        ndim = self._ndim
-        try:
-            corner = tuple(int(c) for c in corner)
-        except (TypeError, ValueError):
-            raise InputError(f"update: corner must be {ndim} integers, got {corner!r}") from None
-        if len(corner) != ndim:
-            raise InputError(f"update: corner must be {ndim} integers, got {len(corner)}")
-        values = np.asarray(values, dtype=np.float64)
-        if self._occupancy is None:
-            if values.ndim != ndim + 1 or values.shape[-1] != self._classes:
-                raise InputError(
-                    f"update: a patch of p(y|x) must have shape (*patch, {self._classes}) with {ndim} grid axes, "
-                    f"got {values.shape}")
-            patch = values.shape[:-1]
-        else:
-            if values.ndim != ndim:
-                raise InputError(f"update: the patch must have {ndim} dimensions, got {values.ndim}")
-            patch = values.shape
-        if min(patch) == 0:
-            raise InputError(f"update: the patch is empty (shape {patch})")
-        for axis, (c, s, n) in enumerate(zip(corner, patch, self._shape, strict=True)):
-            if c < 0 or c + s > n:
-                raise InputError(
-                    f"update: the patch spans [{c}, {c + s}) on axis {axis}, outside the grid [0, {n})")
-        if not (values.min() >= 0 and values.max() <= 1):
-            bad = tuple(int(i) for i in np.argwhere(~((values >= 0) & (values <= 1)))[0])
-            raise InputError(f"update: value {values[bad]!r} at patch index {bad} is not a probability in [0, 1]")
-        if self._occupancy is None:
-            sums = values.sum(axis=-1)
-            off = np.abs(sums - 1.0) > 1e-6
-            if off.any():
-                bad = tuple(int(i) for i in np.argwhere(off)[0])
-                raise InputError(f"update: the distribution at patch index {bad} sums to {sums[bad]:.9g}, not 1")
-            values = np.moveaxis(values / sums[..., None], -1, 0)
-        if known is not None:
-            known = np.asarray(known)
-            if known.dtype != bool or known.shape != patch:
-                raise InputError(
-                    f"update: known must be a bool array of shape {patch}, got {known.dtype} {known.shape}")
-        if prior is not None:
-            prior = np.asarray(prior, dtype=np.float64)
-            if prior.shape != patch:
-                raise InputError(f"update: prior must have shape {patch}, got {prior.shape}")
-            if not (prior.min() >= 0 and np.isfinite(prior).all()):
-                raise InputError("update: prior weights must be finite and >= 0")
-        return corner, values, known, prior
 
     def _cell_weights(self, box) -> np.ndarray:
         if self._weight is None:
@@ -585,33 +539,6 @@ class LiveAbstraction:
             refreshed=sorted_rows(np.concatenate(refreshed)) if refreshed else empty,
         )
 
-    def _leaves_over(self, corner, size) -> np.ndarray:
-        """Sorted leaves of the current tree that hold cells of the box."""
-        depth = self._depth
-        rows = []
-        lower = list(corner)
-        upper = [c + s for c, s in zip(corner, size, strict=True)]
-        boxes = []
-        for level in range(depth, -1, -1):
-            boxes.append((level, tuple(slice(lo, hi) for lo, hi in zip(lower, upper, strict=True))))
-            lower = [x >> 1 for x in lower]
-            upper = [((x - 1) >> 1) + 1 for x in upper]
-        for level, box in reversed(boxes):
-            shape = level_shape(self._shape, depth, level)
-            if level == 0:
-                parent = np.ones((1,) * self._ndim, dtype=bool)
-            else:
-                parent = self._interior[level - 1][np.ix_(*[np.arange(s.start, s.stop) >> 1 for s in box])]
-            here = self._interior[level][box] if level < depth else np.zeros(parent.shape, dtype=bool)
-            leaf = parent & ~here
-            if leaf.any():
-                local = np.nonzero(leaf)
-                flat = np.ravel_multi_index(tuple(i + s.start for i, s in zip(local, box, strict=True)), shape)
-                rows.append(node_rows(level, flat, shape))
-        if not rows:
-            return np.empty((0, 1 + self._ndim), dtype=np.int64)
-        return sorted_rows(np.concatenate(rows))
-
     def _changes_between(self, before, box) -> LeafChanges:
         corner = tuple(s.start for s in box)
         size = tuple(s.stop - s.start for s in box)
@@ -619,7 +546,7 @@ class LiveAbstraction:
         new = leaf_rows(self._interior, self._shape, self._depth)
         removed = sorted_rows(old[~rows_in(old, new)])
         added = sorted_rows(new[~rows_in(new, old)])
-        refreshed = self._leaves_over(corner, size)
+        refreshed = leaves_over(self._interior, self._shapes, corner, size)
         if added.size and refreshed.size:
             refreshed = refreshed[~rows_in(refreshed, added)]
         return LeafChanges(removed=removed, added=added, refreshed=refreshed)

@@ -7,7 +7,10 @@ import numpy as np
 
 from ..core.levels import level_shape, upsample
 
-__all__ = ["EMPTY", "c_order", "children_flat", "leaf_rows", "node_rows", "region_rows", "rows_in", "sorted_rows"]
+__all__ = [
+    "EMPTY", "c_order", "children_flat", "leaf_rows", "leaves_over", "node_rows", "region_rows", "rows_in",
+    "sorted_rows",
+]
 
 #: No flat indices.
 EMPTY = np.empty(0, dtype=np.int64)
@@ -79,4 +82,34 @@ def leaf_rows(interior, shape, depth) -> np.ndarray:
         here = interior[level] if level < depth else np.zeros(here_shape, dtype=bool)
         leaf = parent & ~here
         rows.append(node_rows(level, np.flatnonzero(leaf), here_shape))
+    return sorted_rows(np.concatenate(rows))
+
+
+def leaves_over(interior, shapes, corner, size) -> np.ndarray:
+    """Sorted leaf rows of the tree of per-level ``interior`` masks (level shapes
+    ``shapes``, cells last) that hold cells of the box at ``corner`` of ``size``."""
+    """Sorted leaves of the current tree that hold cells of the box."""
+    depth = len(shapes) - 1
+    rows = []
+    lower = list(corner)
+    upper = [c + s for c, s in zip(corner, size, strict=True)]
+    boxes = []
+    for level in range(depth, -1, -1):
+        boxes.append((level, tuple(slice(lo, hi) for lo, hi in zip(lower, upper, strict=True))))
+        lower = [x >> 1 for x in lower]
+        upper = [((x - 1) >> 1) + 1 for x in upper]
+    for level, box in reversed(boxes):
+        shape = shapes[level]
+        if level == 0:
+            parent = np.ones((1,) * len(corner), dtype=bool)
+        else:
+            parent = interior[level - 1][np.ix_(*[np.arange(s.start, s.stop) >> 1 for s in box])]
+        here = interior[level][box] if level < depth else np.zeros(parent.shape, dtype=bool)
+        leaf = parent & ~here
+        if leaf.any():
+            local = np.nonzero(leaf)
+            flat = np.ravel_multi_index(tuple(i + s.start for i, s in zip(local, box, strict=True)), shape)
+            rows.append(node_rows(level, flat, shape))
+    if not rows:
+        return np.empty((0, 1 + len(corner)), dtype=np.int64)
     return sorted_rows(np.concatenate(rows))
