@@ -88,7 +88,6 @@ def leaf_rows(interior, shape, depth) -> np.ndarray:
 def leaves_over(interior, shapes, corner, size) -> np.ndarray:
     """Sorted leaf rows of the tree of per-level ``interior`` masks (level shapes
     ``shapes``, cells last) that hold cells of the box at ``corner`` of ``size``."""
-    """Sorted leaves of the current tree that hold cells of the box."""
     depth = len(shapes) - 1
     rows = []
     lower = list(corner)
