@@ -32,7 +32,8 @@ TARGETS = {4096: (64, 0.01), 8192: (1, 0.001)}
 
 
 def beta_for_leaves(levels, leaves: int) -> float:
-    """A beta whose tree has about ``leaves`` leaves (bisection in log beta)."""
+    """The smallest beta (to 1e-9 relative, bisection in log beta) whose tree has at least
+    ``leaves`` leaves (the tree may jump past it: a smooth map's root opens many nodes at once)."""
     import math
 
     import ibtree
@@ -44,37 +45,42 @@ def beta_for_leaves(levels, leaves: int) -> float:
             high = middle
         else:
             low = middle
-    return low
+    return high
 
 
 def measure(side: int, updates: int) -> dict:
     import numpy as np
 
     import ibtree
+
     ibtree.core.kernels.KERNELS.compiled()
     patch, target = TARGETS[side]
     occupancy = smooth_occupancy(side)
     problem = ibtree.Problem.from_occupancy(occupancy)
     beta = beta_for_leaves(ibtree.compute_levels(problem), 50_000)
-    fresh = []
-    for _ in range(3):
+    live = ibtree.LiveAbstraction(problem, beta=beta)
+    rng = np.random.default_rng(1)
+    times, fresh, leaves = [], [], 0
+    # Fresh solves and blocks of updates alternate, so that both see the same machine load.
+    for block in range(4):
         start = time.perf_counter()
         tree = ibtree.q_tree_search(problem, beta)
         fresh.append(time.perf_counter() - start)
-    live = ibtree.LiveAbstraction(problem, beta=beta)
-    del problem
-    rng = np.random.default_rng(1)
-    times = []
-    for _ in range(updates):
-        row, col = (int(v) for v in rng.integers(0, side - patch + 1, size=2))
-        values = np.clip(occupancy[row:row + patch, col:col + patch] + rng.normal(0, 0.05, (patch, patch)), 0, 1)
-        start = time.perf_counter()
-        live.update((row, col), values)
-        times.append(time.perf_counter() - start)
+        leaves = tree.n_leaves
+        del tree
+        if block == 3:
+            break
+        for _ in range(updates // 3):
+            row, col = (int(v) for v in rng.integers(0, side - patch + 1, size=2))
+            noise = rng.normal(0, 0.05, (patch, patch))
+            values = np.clip(occupancy[row:row + patch, col:col + patch] + noise, 0, 1)
+            start = time.perf_counter()
+            live.update((row, col), values)
+            times.append(time.perf_counter() - start)
     final = ibtree.q_tree_search(live.problem, beta)
     equal = bool(final.leaves.shape == live.leaves.shape and (final.leaves == live.leaves).all())
     update, solve = statistics.median(times), statistics.median(fresh)
-    return {"side": side, "patch": patch, "beta": beta, "leaves": tree.n_leaves, "update_s": update,
+    return {"side": side, "patch": patch, "beta": beta, "leaves": leaves, "update_s": update,
             "fresh_s": solve, "ratio": update / solve, "target": target, "equal": equal,
             "peak_rss_gib": peak_rss() / 2**30}
 

@@ -36,6 +36,18 @@ class GridBagWriter:
         not exist.
     ros_version : int, optional
         1 or 2; default: 1 for a ``.bag`` suffix, else 2.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from ibtree.io.bags import open_grid_bag
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "tiny"
+    >>> info = GridInfo(resolution=0.5, width=2, height=1, origin=(0, 0, 0, 0, 0, 0, 1))
+    >>> with GridBagWriter(path) as writer:
+    ...     writer.write_grid("/map", 10, (0, 10), "map", info, np.array([[0, -1]], np.int8))
+    >>> with open_grid_bag(path) as bag:
+    ...     [(m.kind, m.data.tolist()) for m in bag]
+    [('grid', [[0, -1]])]
     """
 
     def __init__(self, path, *, ros_version: int | None = None):

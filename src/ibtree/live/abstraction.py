@@ -74,11 +74,51 @@ class LeafChanges:
 
     @property
     def n_changed(self) -> int:
+        """Leaves removed plus leaves added."""
         return int(self.removed.shape[0] + self.added.shape[0])
 
 
 class LiveAbstraction:
-    """The optimal tree of a map under updates of rectangular patches of cells."""
+    """The optimal tree of a map under updates of rectangular patches of cells.
+
+    Parameters
+    ----------
+    problem : Problem
+        The map to start from (1-, 2- or 3-D; occupancy or K classes; any prior).
+    beta : float, optional
+        Trade-off ``> 0`` (``inf`` allowed).
+    max_leaves : int, optional
+        Instead of ``beta``: the beta of the largest tree with at most this many leaves
+        (:func:`beta_for_leaves`), chosen once here; :meth:`set_max_leaves` chooses again.
+
+    Notes
+    -----
+    Every level's ``p(t, y)``, ``phi`` sums, ``a``, ``b``, ``Q`` and interior status are
+    kept. :meth:`update` recomputes, level by level up to the root, only the box of the
+    changed cells' ancestors, each from its children, in the level pass's order of
+    operations (nothing is accumulated, so nothing drifts); then the interior status
+    top-down in the children of the changed nodes. Work: the cells of the patch, ``O(depth)``
+    per level above it, and the nodes whose status changed. :attr:`abstraction` is assembled
+    on first read (``O(tree)`` plus the whole-map sums ``I(X;Y)`` and ``H(X)``).
+
+    Prior weights are kept as given: ``p(x) = w / sum(w)``. The stored sums use the total at
+    the last rebuild; a patch that moves the total beyond a factor of 2 rebuilds every level
+    (:attr:`rebuilds` counts them), so that the stored masses stay in (0, 1].
+
+    Examples
+    --------
+    The map of :func:`~ibtree.q_tree_search`'s example, filled in from an empty one:
+
+    >>> import numpy as np
+    >>> live = LiveAbstraction(Problem.from_occupancy(np.zeros((4, 4))), beta=10)
+    >>> live.leaves.tolist()
+    [[0, 0, 0]]
+    >>> changes = live.update((2, 2), np.ones((2, 2)))
+    >>> changes.removed.tolist(), changes.added.tolist()
+    ([[0, 0, 0]], [[1, 0, 0], [1, 0, 1], [1, 1, 0], [1, 1, 1]])
+    >>> round(live.abstraction.I_TY, 6)
+    0.811278
+    """
 
     def __init__(self, problem: Problem, *, beta=None, max_leaves=None):
         if not isinstance(problem, Problem):
@@ -327,7 +367,31 @@ class LiveAbstraction:
 
     # -- updating ----------------------------------------------------------------------------
     def update(self, corner, occupancy, *, known=None, prior=None) -> LeafChanges:
-        """Change a box of cells; return the leaves removed, added and refreshed."""
+        """Change a box of cells; return the leaves removed, added and refreshed.
+
+        Parameters
+        ----------
+        corner : sequence of int, length d
+            The box's first cell.
+        occupancy : array_like, shape (*patch,) or (*patch, K)
+            The cells' new ``p(y=1|x)`` (a problem of occupancy) or ``p(y|x)`` (K classes).
+        known : array_like of bool, shape patch, optional
+            The cells' new known mask (default: unchanged).
+        prior : array_like, shape patch, optional
+            The cells' new prior weights, on the scale of the weights given (default:
+            unchanged).
+
+        Returns
+        -------
+        LeafChanges
+
+        Raises
+        ------
+        InputError
+            A box that crosses the grid's edge, arrays of the wrong shape, values outside
+            [0, 1] or NaN, negative weights, or weights that leave no cell any: nothing is
+            changed.
+        """
         corner, values, known, prior = check_patch(corner, occupancy, known, prior, shape=self._shape,
                                                    classes=None if self._occupancy is not None else self._classes)
         size = values.shape[1:] if self._occupancy is None else values.shape
