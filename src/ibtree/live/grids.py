@@ -234,8 +234,9 @@ class LiveGrid:
             self._values = np.full(cells.shape, -1, dtype=np.int8)
             self._halves = set()
             leaves = self.live.leaves
-            self._track_halves(np.empty((0, 3), dtype=np.int64), leaves)
-            self._render(leaves)
+            mass = self.live.node_mass(leaves)
+            self._track_halves(np.empty((0, 3), dtype=np.int64), leaves, mass)
+            self._render(leaves, mass)
             self.full_solves += 1
         else:
             changed = np.nonzero(cells != self._cells)
@@ -280,21 +281,24 @@ class LiveGrid:
         r0, c0 = corner
         self._cells[r0:r0 + cells.shape[0], c0:c0 + cells.shape[1]] = cells
         leaves = np.concatenate([changes.added, changes.refreshed])
-        self._track_halves(changes.removed, leaves)
+        mass = self.live.node_mass(leaves)
+        self._track_halves(changes.removed, leaves, mass)
         if self.live.prior_total != total and self._halves:
             leaves = np.unique(np.concatenate([leaves, np.array(sorted(self._halves), dtype=np.int64)]), axis=0)
-        return self._render(leaves)
+            mass = self.live.node_mass(leaves)
+        patch = (slice(r0, r0 + cells.shape[0]), slice(c0, c0 + cells.shape[1]))
+        return self._render(leaves, mass, patch)
 
-    def _track_halves(self, removed: np.ndarray, leaves: np.ndarray) -> None:
+    def _track_halves(self, removed: np.ndarray, leaves: np.ndarray, mass: np.ndarray) -> None:
         for row in removed.tolist():
             self._halves.discard(tuple(row))
         if not leaves.size or self.unknown != "ignore":
             return
         # Under "ignore" every known cell weighs 1 / (known cells): a leaf's known cells and
         # their summed percentages are whole numbers recovered from its masses.
-        mass = self.live.node_mass(leaves) * self.live.prior_total
-        count = np.rint(mass.sum(axis=1)).astype(np.int64)
-        percent = np.rint(100.0 * mass[:, 1]).astype(np.int64)
+        counts = mass * self.live.prior_total
+        count = np.rint(counts.sum(axis=1)).astype(np.int64)
+        percent = np.rint(100.0 * counts[:, 1]).astype(np.int64)
         half = (count > 0) & ((2 * percent) % np.maximum(2 * count, 1) == count)
         for row, is_half in zip(leaves.tolist(), half.tolist(), strict=True):
             if is_half:
@@ -302,29 +306,52 @@ class LiveGrid:
             else:
                 self._halves.discard(tuple(row))
 
-    def _render(self, leaves: np.ndarray):
-        """Write the values of ``leaves`` into the output grid; return the changed box or None."""
-        if not leaves.size:
-            return None
+    def _render(self, leaves: np.ndarray, mass: np.ndarray, patch=None):
+        """Write the values of ``leaves`` (their ``p(t, y)``: ``mass``) into the output grid,
+        and -1 on the unknown cells of ``patch`` (a box of changed cells); return the box of
+        changed values or None.
+
+        A leaf without mass holds no known cell (every known cell weighs something, under
+        either policy), so all its cells show -1; a cell of it showed something else before
+        only if it was known, that is if it lies in ``patch``. Those leaves are not drawn.
+        A leaf's value comes from its stored masses, except where ``100 p(y=1|t)`` lies
+        within 1e-7 of a rounding boundary (an integer and a half): there the masses are
+        summed afresh as the search sums them (:meth:`LiveAbstraction.leaf_display`), so that
+        the rounding is the search's, bit for bit.
+        """
         live = self.live
-        display = live.leaf_display(leaves)[:, 1]
-        value = np.where(np.isnan(display), -1.0, np.rint(100.0 * np.nan_to_num(display))).astype(np.int8)
         rows, cols = self._values.shape
         boxes = []
-        for level in np.unique(leaves[:, 0]):
-            chosen = leaves[:, 0] == level
-            side = 1 << (live.depth - int(level))
-            r = leaves[chosen, 1, None, None] * side + np.arange(side)[None, :, None]
-            c = leaves[chosen, 2, None, None] * side + np.arange(side)[None, None, :]
-            valid = (r < rows) & (c < cols)
-            r = np.broadcast_to(np.minimum(r, rows - 1), valid.shape)[valid]
-            c = np.broadcast_to(np.minimum(c, cols - 1), valid.shape)[valid]
-            v = np.broadcast_to(value[chosen, None, None], valid.shape)[valid]
-            new = np.where(live.known_at((r, c)), v, np.int8(-1))
-            differs = self._values[r, c] != new
+        if leaves.size:
+            p_t = mass.sum(axis=1)
+            weighed = p_t > 0
+            leaves, mass, p_t = leaves[weighed], mass[weighed], p_t[weighed]
+            percent = 100.0 * (mass[:, 1] / p_t)
+            near = np.abs(percent - np.floor(percent) - 0.5) < 1e-7
+            if near.any():
+                percent[near] = 100.0 * live.leaf_display(leaves[near])[:, 1]
+            value = np.rint(percent).astype(np.int8)
+            for level in np.unique(leaves[:, 0]):
+                chosen = leaves[:, 0] == level
+                side = 1 << (live.depth - int(level))
+                r = leaves[chosen, 1, None, None] * side + np.arange(side)[None, :, None]
+                c = leaves[chosen, 2, None, None] * side + np.arange(side)[None, None, :]
+                valid = (r < rows) & (c < cols)
+                r = np.broadcast_to(np.minimum(r, rows - 1), valid.shape)[valid]
+                c = np.broadcast_to(np.minimum(c, cols - 1), valid.shape)[valid]
+                v = np.broadcast_to(value[chosen, None, None], valid.shape)[valid]
+                new = np.where(live.known_at((r, c)), v, np.int8(-1))
+                differs = self._values[r, c] != new
+                if differs.any():
+                    boxes.append((r[differs].min(), c[differs].min(), r[differs].max() + 1, c[differs].max() + 1))
+                    self._values[r[differs], c[differs]] = new[differs]
+        if patch is not None:
+            differs = ~live.known_at(patch) & (self._values[patch] != -1)
             if differs.any():
-                boxes.append((r[differs].min(), c[differs].min(), r[differs].max() + 1, c[differs].max() + 1))
-                self._values[r[differs], c[differs]] = new[differs]
+                local = np.nonzero(differs)
+                r, c = local[0] + patch[0].start, local[1] + patch[1].start
+                boxes.append((r.min(), c.min(), r.max() + 1, c.max() + 1))
+                self._values[r, c] = -1
         if not boxes:
             return None
         boxes = np.array(boxes)
