@@ -45,3 +45,21 @@ def test_outlines_are_a_line_list_marker(tmp_path):
     (marker,) = markers
     assert marker.type == 5 and marker.scale.x == 0.05
     assert [(p.x, p.y) for p in marker.points] == [(0.0, 0.0), (1.0, 0.0), (1.0, 0.0), (1.0, 2.0)]
+
+
+def test_many_outline_points_are_written_as_rosbags_would_write_them(tmp_path):
+    rng = np.random.default_rng(0)
+    segments = rng.normal(size=(500, 4)) * 100
+    path = tmp_path / "m"
+    with GridBagWriter(path) as writer:
+        writer.write_outlines("/leaves", 5, (1, 2), "map", segments, width=0.25, z=0.5)
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([path]) as reader:
+        (connection,) = reader.connections
+        (raw,) = [raw for _, _, raw in reader.messages(connections=[connection])]
+        (marker,) = reader.deserialize(raw, connection.msgtype).markers
+    points = np.array([(p.x, p.y, p.z) for p in marker.points])
+    assert (points[:, :2] == segments.reshape(-1, 2)).all() and (points[:, 2] == 0.5).all()
+    assert (marker.header.stamp.sec, marker.header.frame_id, marker.scale.x, marker.color.a) == (1, "map", 0.25, 1.0)
+    assert marker.colors == [] and marker.text == ""

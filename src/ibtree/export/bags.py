@@ -129,7 +129,6 @@ class GridBagWriter:
         types = self._store.types
         point = types["geometry_msgs/msg/Point"]
         ends = np.asarray(segments, dtype=np.float64).reshape(-1, 2)
-        points = [point(x=px, y=py, z=z) for px, py in ends.tolist()]
         header = self._header(stamp, frame_id)
         fields = dict(
             header=header, ns="ibtree_leaves", id=0, type=_LINE_LIST, action=0,
@@ -139,7 +138,7 @@ class GridBagWriter:
             scale=types["geometry_msgs/msg/Vector3"](x=float(width), y=0.0, z=0.0),
             color=types["std_msgs/msg/ColorRGBA"](r=0.25, g=0.25, b=0.25, a=1.0),
             lifetime=types["builtin_interfaces/msg/Duration"](sec=0, nanosec=0),
-            frame_locked=False, points=points, colors=[], text="", mesh_resource="",
+            frame_locked=False, colors=[], text="", mesh_resource="",
             mesh_use_embedded_materials=False,
         )
         marker_type = types["visualization_msgs/msg/Marker"]
@@ -152,8 +151,18 @@ class GridBagWriter:
                 mesh_file=types["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8)),
             )
         fields = {key: value for key, value in fields.items() if key in extra}
-        message = types[MARKER_ARRAY_TYPE](markers=[marker_type(**fields)])
-        self._write(topic, MARKER_ARRAY_TYPE, timestamp, message)
+
+        def serialized(points):
+            message = types[MARKER_ARRAY_TYPE](markers=[marker_type(**fields, points=points)])
+            return self._serialize(message, MARKER_ARRAY_TYPE)
+
+        xyz = np.column_stack([ends, np.full(ends.shape[0], float(z))])
+        if self.ros_version == 2 and xyz.shape[0] > 2:
+            data = _splice_points(serialized, point, xyz)
+        else:
+            data = serialized([point(x=px, y=py, z=pz) for px, py, pz in xyz.tolist()])
+        self._writer.write(self._connection(topic, MARKER_ARRAY_TYPE), int(timestamp), data)
+        self.counts[topic] = self.counts.get(topic, 0) + 1
 
     # -- all or nothing ------------------------------------------------------------------------------
     def commit(self) -> None:
@@ -185,6 +194,26 @@ class GridBagWriter:
         except BaseException:  # noqa: BLE001 - dropped anyway
             pass
         _remove(self._staging)
+
+
+def _splice_points(serialized, point, xyz: np.ndarray) -> bytes:
+    """The CDR bytes of a message with the points ``xyz`` (n, 3), n >= 2, without building
+    n point objects: the message is serialised with one and with two points, which locates
+    the sequence's length field and its first element, and the n points are put in as one
+    float64 array (a CDR sequence of points is its uint32 length, padding to 8 bytes, then
+    x, y, z of each point). The bytes after the sequence keep their alignment, since every
+    point takes 24 bytes."""
+    first, second = (float(v) for v in (xyz[0, 0], xyz[1, 0]))
+    one = bytes(serialized([point(x=first, y=float(xyz[0, 1]), z=float(xyz[0, 2]))]))
+    two = bytes(serialized([point(x=first, y=float(xyz[0, 1]), z=float(xyz[0, 2])),
+                            point(x=second, y=float(xyz[1, 1]), z=float(xyz[1, 2]))]))
+    at = next(i for i, (a, b) in enumerate(zip(one, two, strict=False)) if a != b)  # the length: 1, then 2
+    at -= at % 4
+    head = np.asarray(xyz[0], dtype="<f8").tobytes()
+    pad = next(p for p in (0, 4) if one[at + 4 + p:at + 4 + p + 24] == head)
+    count = np.array([xyz.shape[0]], dtype="<u4").tobytes()
+    return one[:at] + count + one[at + 4:at + 4 + pad] + np.ascontiguousarray(xyz, dtype="<f8").tobytes() + \
+        one[at + 4 + pad + 24:]
 
 
 def _remove(path: Path) -> None:
