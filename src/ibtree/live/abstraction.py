@@ -56,6 +56,27 @@ def _phi_sums(mass: np.ndarray, total=None) -> tuple[np.ndarray, np.ndarray]:
     return f, phi(np.broadcast_to(total, mass.shape[1:]))
 
 
+def _cell_phi_sums(joint: np.ndarray, occupied: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_phi_sums` of cells of an occupancy map, with the same bits and fewer
+    logarithms: ``G = phi(p(x))`` once per distinct weight when the weights are one value
+    and zeros (a known mask), and ``F = G`` where a cell is known free or occupied (one
+    class holds all of ``p(x)``, the other exactly 0)."""
+    top = weight.max() if weight.size else 0.0
+    if top > 0 and ((weight == top) | (weight == 0)).all():
+        g = np.where(weight > 0, phi(np.array([top]))[0], 0.0)
+    else:
+        g = phi(weight)
+    fractional = (occupied > 0) & (occupied < 1)
+    if fractional.all():
+        f = phi(joint[0])
+        f += phi(joint[1])
+        return f, g
+    f = g.copy()
+    if fractional.any():
+        f[fractional] = phi(joint[0][fractional]) + phi(joint[1][fractional])
+    return f, g
+
+
 @dataclass(frozen=True, eq=False)
 class LeafChanges:
     """What an update changed in the tree.
@@ -487,9 +508,10 @@ class LiveAbstraction:
                     np.subtract(1.0, occupied, out=joint[0])
                     joint[0] *= weight
                     np.multiply(occupied, weight, out=joint[1])
+                    child_f, child_g = _cell_phi_sums(joint, occupied, weight)
                 else:
                     joint = self._conditional[(slice(None),) + cbox] * weight
-                child_f, child_g = _phi_sums(joint, weight)
+                    child_f, child_g = _phi_sums(joint, weight)
                 child_mass = joint
             else:
                 child_mass = self._mass[level + 1][(slice(None),) + cbox]
