@@ -23,6 +23,7 @@ from .export.image import render_image
 from .export.path_format import load_path
 from .io.frame import Frame
 from .io.scenarios import ScenarioSet, read_scenarios
+from .live.abstraction import LiveAbstraction
 from .planning.engine import Planner
 from .planning.grid import GridGraph, traversable_cells
 from .planning.planner import PlanResult, plan
@@ -41,6 +42,7 @@ __all__ = [
     "GridGraph",
     "InputError",
     "Levels",
+    "LiveAbstraction",
     "PlanResult",
     "Planner",
     "Problem",
