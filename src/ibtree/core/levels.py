@@ -87,7 +87,7 @@ def phi(values: np.ndarray) -> np.ndarray:
     return result
 
 
-def _phi_sums(mass: np.ndarray, total: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def phi_sums(mass: np.ndarray, total: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``F = sum_y phi(p(., y))`` and ``G = phi(p(.))`` of a class-major mass array
     (``p(.)`` is ``total`` if given, else the sum over the classes)."""
     f = phi(mass[0])
@@ -492,12 +492,12 @@ def _numpy_pass(problem: Problem):
                 slab = problem.joint_at(below)
             if child_f is None:
                 # A cell's G = phi(p(x)): its weight, not the rounded sum of its classes.
-                slab_f, slab_g = _phi_sums(slab, problem.weight[below])
+                slab_f, slab_g = phi_sums(slab, problem.weight[below])
             else:
                 slab_f, slab_g = child_f[below], child_g[below]
             parents = sum_children(slab, ndim)
             mass[:, here] = parents
-            f[here], g[here] = _phi_sums(parents)  # on the contiguous sums, not the strided view
+            f[here], g[here] = phi_sums(parents)  # on the contiguous sums, not the strided view
             sum_f = sum_children(slab_f, ndim)
             sum_g = sum_children(slab_g, ndim)
             # a = sum_c E(c) - E(t) and b = G(t) - sum_c G(c). phi(v) <= 0 for v <= 1, so

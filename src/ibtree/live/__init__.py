@@ -7,9 +7,11 @@ meaning (:class:`LiveGrid`, :func:`solve_grid`); :func:`explore` simulates a rob
 a world as it drives through it.
 """
 
-from .abstraction import LeafChanges, LiveAbstraction, beta_for_leaves
+from .abstraction import LiveAbstraction
+from .budget import beta_for_leaves
 from .explore import ExplorationMessage, explore
 from .grids import GridOutput, LiveGrid, abstraction_values, grid_problem_arrays, leaf_outlines, solve_grid
+from .nodes import LeafChanges
 
 __all__ = [
     "ExplorationMessage",

@@ -13,7 +13,6 @@ changed.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -24,79 +23,36 @@ from ..core.levels import (
     Levels,
     compute_levels,
     level_shape,
-    phi,
+    phi_sums,
     sum_children,
     upsample,
 )
-from ..core.path import beta_path
 from ..core.problem import Problem
 from ..core.search import validate_beta
 from ..errors import InputError
+from .budget import beta_for_leaves
 from .display import Cells, display_at_level
-from .nodes import EMPTY, children_flat, leaf_rows, leaves_over, node_rows, region_rows, rows_in, sorted_rows
+from .nodes import (
+    EMPTY,
+    LeafChanges,
+    changes_between,
+    children_flat,
+    leaf_rows,
+    node_rows,
+    region_rows,
+    rows_in,
+    sorted_rows,
+)
 from .patches import check_patch
+from .sums import cell_phi_sums
 
-__all__ = ["LiveAbstraction", "LeafChanges", "beta_for_leaves"]
+__all__ = ["LiveAbstraction"]
 
 _BITS_PER_NAT = 1.0 / math.log(2.0)
 #: The stored masses are ``p(x) * total / reference``; once the prior's total drifts beyond
 #: this factor of the reference either way, every level is rebuilt at the new total (so the
 #: masses stay in (0, 1], where ``phi`` keeps one sign and the rounding tolerance its scale).
 _RESCALE_FACTOR = 2.0
-
-
-def _phi_sums(mass: np.ndarray, total=None) -> tuple[np.ndarray, np.ndarray]:
-    """``F = sum_y phi(p(., y))`` and ``G = phi(p(.))`` (``p(.)`` is ``total`` if given), in
-    the level pass's order of operations."""
-    f = phi(mass[0])
-    for y in range(1, mass.shape[0]):
-        f += phi(mass[y])
-    if total is None:
-        total = mass.sum(axis=0)
-    return f, phi(np.broadcast_to(total, mass.shape[1:]))
-
-
-def _cell_phi_sums(joint: np.ndarray, occupied: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_phi_sums` of cells of an occupancy map, with the same bits and fewer
-    logarithms: ``G = phi(p(x))`` once per distinct weight when the weights are one value
-    and zeros (a known mask), and ``F = G`` where a cell is known free or occupied (one
-    class holds all of ``p(x)``, the other exactly 0)."""
-    top = weight.max() if weight.size else 0.0
-    if top > 0 and ((weight == top) | (weight == 0)).all():
-        g = np.where(weight > 0, phi(np.array([top]))[0], 0.0)
-    else:
-        g = phi(weight)
-    fractional = (occupied > 0) & (occupied < 1)
-    if fractional.all():
-        f = phi(joint[0])
-        f += phi(joint[1])
-        return f, g
-    f = g.copy()
-    if fractional.any():
-        f[fractional] = phi(joint[0][fractional]) + phi(joint[1][fractional])
-    return f, g
-
-
-@dataclass(frozen=True, eq=False)
-class LeafChanges:
-    """What an update changed in the tree.
-
-    Attributes
-    ----------
-    removed, added : ndarray of int64, shape (n, 1 + d)
-        Leaves ``(level, i_0, ..., i_{d-1})`` that left the tree and that joined it, sorted.
-    refreshed : ndarray of int64, shape (m, 1 + d)
-        Leaves that stayed but hold changed cells (their ``p(t, y)`` changed), sorted.
-    """
-
-    removed: np.ndarray
-    added: np.ndarray
-    refreshed: np.ndarray
-
-    @property
-    def n_changed(self) -> int:
-        """Leaves removed plus leaves added."""
-        return int(self.removed.shape[0] + self.added.shape[0])
 
 
 class LiveAbstraction:
@@ -217,7 +173,7 @@ class LiveAbstraction:
         self._b = [np.array(x) for x in levels.b]
         self._f, self._g = [], []
         for mass in self._mass:
-            f, g = _phi_sums(mass)
+            f, g = phi_sums(mass)
             self._f.append(f)
             self._g.append(g)
         self._q = [None] * self._depth
@@ -280,8 +236,9 @@ class LiveAbstraction:
             if self._occupancy is not None:
                 self._problem = Problem.from_occupancy(self._occupancy, prior=prior, known=self._known)
             else:
-                self._problem = Problem.from_conditional(np.moveaxis(self._conditional, 0, -1), prior=prior,
-                                                         known=self._known)
+                self._problem = Problem.from_conditional(
+                    np.moveaxis(self._conditional, 0, -1), prior=prior, known=self._known
+                )
         return self._problem
 
     @property
@@ -378,9 +335,17 @@ class LiveAbstraction:
         """
         rows = np.asarray(leaves, dtype=np.int64).reshape(-1, 1 + self._ndim)
         out = np.full((rows.shape[0], self._classes), np.nan)
-        cells = Cells(shape=self._shape, depth=self._depth, classes=self._classes, occupancy=self._occupancy,
-                      conditional=self._conditional, weight=self._weight, uniform=self._uniform,
-                      total=self._total, known=self._known)
+        cells = Cells(
+            shape=self._shape,
+            depth=self._depth,
+            classes=self._classes,
+            occupancy=self._occupancy,
+            conditional=self._conditional,
+            weight=self._weight,
+            uniform=self._uniform,
+            total=self._total,
+            known=self._known,
+        )
         for level in np.unique(rows[:, 0]):
             chosen = np.flatnonzero(rows[:, 0] == level)
             out[chosen] = display_at_level(cells, int(level), rows[chosen, 1:])
@@ -413,8 +378,14 @@ class LiveAbstraction:
             [0, 1] or NaN, negative weights, or weights that leave no cell any: nothing is
             changed.
         """
-        corner, values, known, prior = check_patch(corner, occupancy, known, prior, shape=self._shape,
-                                                   classes=None if self._occupancy is not None else self._classes)
+        corner, values, known, prior = check_patch(
+            corner,
+            occupancy,
+            known,
+            prior,
+            shape=self._shape,
+            classes=None if self._occupancy is not None else self._classes,
+        )
         size = values.shape[1:] if self._occupancy is None else values.shape
         box = tuple(slice(c, c + s) for c, s in zip(corner, size, strict=True))
         rebuild = False
@@ -443,7 +414,7 @@ class LiveAbstraction:
             self.rebuilds += 1
             before = [x.copy() for x in self._interior]
             self._build()
-            return self._changes_between(before, box)
+            return changes_between(before, self._interior, self._shape, self._depth, self._shapes, box)
         return self._propagate(corner, size)
 
     def set_beta(self, beta) -> LeafChanges:
@@ -508,16 +479,16 @@ class LiveAbstraction:
                     np.subtract(1.0, occupied, out=joint[0])
                     joint[0] *= weight
                     np.multiply(occupied, weight, out=joint[1])
-                    child_f, child_g = _cell_phi_sums(joint, occupied, weight)
+                    child_f, child_g = cell_phi_sums(joint, occupied, weight)
                 else:
                     joint = self._conditional[(slice(None),) + cbox] * weight
-                    child_f, child_g = _phi_sums(joint, weight)
+                    child_f, child_g = phi_sums(joint, weight)
                 child_mass = joint
             else:
                 child_mass = self._mass[level + 1][(slice(None),) + cbox]
                 child_f, child_g = self._f[level + 1][cbox], self._g[level + 1][cbox]
             mass = sum_children(child_mass, ndim)
-            f, g = _phi_sums(mass)
+            f, g = phi_sums(mass)
             sum_f = sum_children(child_f, ndim)
             sum_g = sum_children(child_g, ndim)
             a = sum_f - sum_g
@@ -594,7 +565,8 @@ class LiveAbstraction:
             if outside.size:
                 children = children_flat(outside, shapes[level - 1], shape)
                 parent_now = self._interior[level - 1].reshape(-1)[
-                    np.ravel_multi_index(tuple(c >> 1 for c in np.unravel_index(children, shape)), shapes[level - 1])]
+                    np.ravel_multi_index(tuple(c >> 1 for c in np.unravel_index(children, shape)), shapes[level - 1])
+                ]
                 if level < depth:
                     flat = self._interior[level].reshape(-1)
                     was = flat[children]
@@ -624,39 +596,3 @@ class LiveAbstraction:
             added=sorted_rows(np.concatenate(added)) if added else empty,
             refreshed=sorted_rows(np.concatenate(refreshed)) if refreshed else empty,
         )
-
-    def _changes_between(self, before, box) -> LeafChanges:
-        corner = tuple(s.start for s in box)
-        size = tuple(s.stop - s.start for s in box)
-        old = leaf_rows(before, self._shape, self._depth)
-        new = leaf_rows(self._interior, self._shape, self._depth)
-        removed = sorted_rows(old[~rows_in(old, new)])
-        added = sorted_rows(new[~rows_in(new, old)])
-        refreshed = leaves_over(self._interior, self._shapes, corner, size)
-        if added.size and refreshed.size:
-            refreshed = refreshed[~rows_in(refreshed, added)]
-        return LeafChanges(removed=removed, added=added, refreshed=refreshed)
-
-
-def beta_for_leaves(levels: Levels, max_leaves) -> float:
-    """A beta inside the interval of betas whose tree is the largest with at most
-    ``max_leaves`` leaves (:meth:`ibtree.path.BetaPath.with_max_leaves`): the geometric
-    mean of its ends, half its upper end if it starts at 0, ``inf`` if it has no upper end
-    (strictly inside, so that a search at that beta cannot fall on a breakpoint by rounding).
-
-    >>> import ibtree
-    >>> levels = compute_levels(ibtree.Problem.from_occupancy([[0.9, 0.1], [0.0, 0.0]]))
-    >>> ibtree.q_tree_search(levels, beta_for_leaves(levels, 3)).n_leaves
-    1
-    """
-    path = beta_path(levels)
-    tree = path.with_max_leaves(max_leaves)
-    upper = tree.beta
-    betas = path.breakpoints.beta
-    lower = betas[betas < upper]
-    lower = float(lower[-1]) if lower.size else 0.0
-    if math.isinf(upper):
-        return upper
-    if lower <= 0:
-        return upper / 2
-    return math.sqrt(lower * upper)

@@ -50,8 +50,16 @@ class ExplorationMessage:
     robot: tuple[float, float]
 
 
-def explore(world, *, messages: int = 1000, full_every: int = 50, sensor_range: int | None = None,
-            rays: int | None = None, seed: int = 0, known=None):
+def explore(
+    world,
+    *,
+    messages: int = 1000,
+    full_every: int = 50,
+    sensor_range: int | None = None,
+    rays: int | None = None,
+    seed: int = 0,
+    known=None,
+):
     """Simulate a robot exploring ``world``; yield the grid messages it publishes.
 
     Parameters

@@ -31,7 +31,12 @@ from ..io.bags import GridInfo
 from .abstraction import LiveAbstraction
 
 __all__ = [
-    "GridOutput", "LiveGrid", "abstraction_values", "grid_problem_arrays", "leaf_outlines", "solve_grid",
+    "GridOutput",
+    "LiveGrid",
+    "abstraction_values",
+    "grid_problem_arrays",
+    "leaf_outlines",
+    "solve_grid",
 ]
 
 
@@ -256,7 +261,8 @@ class LiveGrid:
         rows, cols = self._cells.shape
         if x < 0 or y < 0 or x + width > cols or y + height > rows:
             raise InputError(
-                f"an update of {width} x {height} cells at ({x}, {y}) reaches outside the {cols} x {rows} grid")
+                f"an update of {width} x {height} cells at ({x}, {y}) reaches outside the {cols} x {rows} grid"
+            )
         if not data.size:
             return GridOutput("update", 0, 0, np.zeros((0, 0), dtype=np.int8), False, time.perf_counter() - start)
         top = rows - y - height  # the patch's first array row
@@ -279,7 +285,7 @@ class LiveGrid:
         total = self.live.prior_total
         changes = self.live.update(corner, occupancy, known=known, prior=prior)
         r0, c0 = corner
-        self._cells[r0:r0 + cells.shape[0], c0:c0 + cells.shape[1]] = cells
+        self._cells[r0 : r0 + cells.shape[0], c0 : c0 + cells.shape[1]] = cells
         leaves = np.concatenate([changes.added, changes.refreshed])
         mass = self.live.node_mass(leaves)
         self._track_halves(changes.removed, leaves, mass)

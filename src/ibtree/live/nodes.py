@@ -3,12 +3,23 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..core.levels import level_shape, upsample
 
 __all__ = [
-    "EMPTY", "c_order", "children_flat", "leaf_rows", "leaves_over", "node_rows", "region_rows", "rows_in",
+    "EMPTY",
+    "LeafChanges",
+    "changes_between",
+    "c_order",
+    "children_flat",
+    "leaf_rows",
+    "leaves_over",
+    "node_rows",
+    "region_rows",
+    "rows_in",
     "sorted_rows",
 ]
 
@@ -112,3 +123,41 @@ def leaves_over(interior, shapes, corner, size) -> np.ndarray:
     if not rows:
         return np.empty((0, 1 + len(corner)), dtype=np.int64)
     return sorted_rows(np.concatenate(rows))
+
+
+@dataclass(frozen=True, eq=False)
+class LeafChanges:
+    """What an update changed in the tree.
+
+    Attributes
+    ----------
+    removed, added : ndarray of int64, shape (n, 1 + d)
+        Leaves ``(level, i_0, ..., i_{d-1})`` that left the tree and that joined it, sorted.
+    refreshed : ndarray of int64, shape (m, 1 + d)
+        Leaves that stayed but hold changed cells (their ``p(t, y)`` changed), sorted.
+    """
+
+    removed: np.ndarray
+    added: np.ndarray
+    refreshed: np.ndarray
+
+    @property
+    def n_changed(self) -> int:
+        """Leaves removed plus leaves added."""
+        return int(self.removed.shape[0] + self.added.shape[0])
+
+
+def changes_between(before, after, shape, depth: int, shapes, box) -> LeafChanges:
+    """The leaves removed and added between two trees' interior masks (``before``, ``after``:
+    one bool array per level), and the leaves of ``after`` over the cells of ``box`` (a tuple
+    of slices) whose values may have changed (``refreshed``, the added ones left out)."""
+    corner = tuple(s.start for s in box)
+    size = tuple(s.stop - s.start for s in box)
+    old = leaf_rows(before, shape, depth)
+    new = leaf_rows(after, shape, depth)
+    removed = sorted_rows(old[~rows_in(old, new)])
+    added = sorted_rows(new[~rows_in(new, old)])
+    refreshed = leaves_over(after, shapes, corner, size)
+    if added.size and refreshed.size:
+        refreshed = refreshed[~rows_in(refreshed, added)]
+    return LeafChanges(removed=removed, added=added, refreshed=refreshed)

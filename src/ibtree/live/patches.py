@@ -52,7 +52,8 @@ def check_patch(corner, values, known, prior, *, shape: tuple[int, ...], classes
         if values.ndim != ndim + 1 or values.shape[-1] != classes:
             raise InputError(
                 f"update: a patch of p(y|x) must have shape (*patch, {classes}) with {ndim} grid axes, "
-                f"got {values.shape}")
+                f"got {values.shape}"
+            )
         patch = values.shape[:-1]
     else:
         if values.ndim != ndim:
@@ -62,8 +63,7 @@ def check_patch(corner, values, known, prior, *, shape: tuple[int, ...], classes
         raise InputError(f"update: the patch is empty (shape {patch})")
     for axis, (c, s, n) in enumerate(zip(corner, patch, shape, strict=True)):
         if c < 0 or c + s > n:
-            raise InputError(
-                f"update: the patch spans [{c}, {c + s}) on axis {axis}, outside the grid [0, {n})")
+            raise InputError(f"update: the patch spans [{c}, {c + s}) on axis {axis}, outside the grid [0, {n})")
     if not (values.min() >= 0 and values.max() <= 1):
         bad = tuple(int(i) for i in np.argwhere(~((values >= 0) & (values <= 1)))[0])
         raise InputError(f"update: value {values[bad]!r} at patch index {bad} is not a probability in [0, 1]")
@@ -77,8 +77,7 @@ def check_patch(corner, values, known, prior, *, shape: tuple[int, ...], classes
     if known is not None:
         known = np.asarray(known)
         if known.dtype != bool or known.shape != patch:
-            raise InputError(
-                f"update: known must be a bool array of shape {patch}, got {known.dtype} {known.shape}")
+            raise InputError(f"update: known must be a bool array of shape {patch}, got {known.dtype} {known.shape}")
     if prior is not None:
         prior = np.asarray(prior, dtype=np.float64)
         if prior.shape != patch:
