@@ -100,9 +100,8 @@ class Abstraction:
     def __post_init__(self) -> None:
         # Fill the optional fields once, so that every abstraction is complete and immutable.
         if self.known is None:
-            known = np.ones(self.shape, dtype=bool)
-            known.flags.writeable = False
-            object.__setattr__(self, "known", known)
+            # Every cell known: a read-only broadcast view, nothing per cell until asked for.
+            object.__setattr__(self, "known", np.broadcast_to(np.True_, self.shape))
         if stored(self, "p_y_given_t_display") is None:
             object.__setattr__(self, "p_y_given_t_display", self.p_y_given_t)
         if self.frame is not None:
@@ -312,14 +311,15 @@ def abstraction_from_masks(
             if level == depth:  # cells: p(y|x) p(x), without building the whole joint
                 leaf_mass.append(problem.joint_of_cells(leaf_flat).T)
             else:
-                leaf_mass.append(levels.mass[level].reshape(n_classes, -1)[:, leaf_flat].T)
+                leaf_mass.append(levels.node_masses(level, leaf_flat).T)
         expanded_flat = flat[is_interior]
         if not expanded_flat.size:
             break
         expanded = _node_rows(level, expanded_flat, here)
         interior_rows.append(expanded)
-        i_ty += float(levels.a[level].reshape(-1)[expanded_flat].sum())
-        i_tx += float(levels.b[level].reshape(-1)[expanded_flat].sum())
+        gains, costs = levels.node_values(level, expanded_flat)
+        i_ty += float(gains.sum())
+        i_tx += float(costs.sum())
         below = level_shape(problem.shape, depth, level + 1)
         if (expanded.shape[0] << ndim) * 8 >= np.prod(below, dtype=np.int64):
             # Most of the next level is in the tree: one pass over its mask is cheaper

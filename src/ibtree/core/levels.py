@@ -34,6 +34,8 @@ from functools import cached_property
 
 import numpy as np
 
+from .count_kernels import KERNELS as COUNT_KERNELS
+from .counting import LazyLevels, LevelCounts
 from .kernels import KERNELS
 from .problem import Problem
 
@@ -229,11 +231,14 @@ class Levels:
         A sequence: ``mass[k]`` has shape ``(K, *level_shape(k))``, ``p(t, y)`` of every node
         at level ``k`` for ``k = 0 .. depth`` (``mass[depth]`` is the problem's own joint,
         built on first use).
-    a : tuple of ndarray
+    a : sequence of ndarray
         ``a[k]`` has shape ``level_shape(k)`` for ``k = 0 .. depth - 1``: relevant
         information ``a(t) >= 0`` gained by splitting node ``t``, in bits.
-    b : tuple of ndarray
+    b : sequence of ndarray
         Same shapes: ``b(t) >= 0``, the bits of ``I(T;X)`` that splitting ``t`` costs.
+    counts : LevelCounts or None
+        For a discrete map counted (:mod:`ibtree.core.counting`): the integer counts every
+        level is computed from, each level's ``a``, ``b`` and ``p(t, y)`` on first read.
 
     Notes
     -----
@@ -243,9 +248,10 @@ class Levels:
     """
 
     problem: Problem
-    mass: LevelMasses
-    a: tuple[np.ndarray, ...]
-    b: tuple[np.ndarray, ...]
+    mass: Sequence[np.ndarray]
+    a: Sequence[np.ndarray]
+    b: Sequence[np.ndarray]
+    counts: LevelCounts | None = None
 
     @property
     def depth(self) -> int:
@@ -265,15 +271,35 @@ class Levels:
     def mutual_information(self) -> float:
         """``I(X;Y)`` in bits: the relevant information of the full-resolution map
         (computed once: every search on these levels reports it)."""
+        if self.counts is not None:
+            return self.counts.sums()[0]
         return float(sum(level.sum() for level in self.a))
 
     @cached_property
     def entropy(self) -> float:
         """``H(X)`` in bits: the entropy of the prior over the cells (computed once)."""
+        if self.counts is not None:
+            return self.counts.sums()[1]
         return float(sum(level.sum() for level in self.b))
 
+    def node_values(self, level: int, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``a`` and ``b`` of the nodes at C-order indices ``flat`` of a level: shape (n,)
+        each (for counted levels, computed for these nodes only)."""
+        if self.counts is not None:
+            return self.counts.a_b_at(level, flat)
+        return self.a[level].reshape(-1)[flat], self.b[level].reshape(-1)[flat]
+
+    def node_masses(self, level: int, flat: np.ndarray) -> np.ndarray:
+        """``p(t, y)`` of the nodes at C-order indices ``flat`` of a level ``0 .. depth``:
+        shape ``(K, n)`` (the whole level is not built)."""
+        if level == self.depth:
+            return self.problem.joint_of_cells(flat)
+        if self.counts is not None:
+            return self.counts.masses_at(level, flat)
+        return self.mass[level].reshape(self.problem.n_classes, -1)[:, flat]
+
     def __repr__(self) -> str:
-        nodes = sum(int(level.size) for level in self.a)
+        nodes = sum(int(np.prod(self.level_shape(k), dtype=np.int64)) for k in range(self.depth))
         return (
             f"Levels(shape={self.problem.shape}, depth={self.depth}, K={self.problem.n_classes}, "
             f"interior_nodes={nodes}, I_XY={self.mutual_information:.6g} bits, "
@@ -295,7 +321,7 @@ def as_levels(problem: Problem | Levels) -> Levels:
     raise TypeError(f"expected a Problem or Levels, got {type(problem).__name__}")
 
 
-def compute_levels(problem: Problem, *, fused: bool | None = None) -> Levels:
+def compute_levels(problem: Problem, *, fused: bool | None = None, counting: bool | None = None) -> Levels:
     """Compute ``p(t, y)``, ``a(t)`` and ``b(t)`` for every node of T_W in one bottom-up pass.
 
     Parameters
@@ -308,6 +334,12 @@ def compute_levels(problem: Problem, *, fused: bool | None = None) -> Levels:
         when Numba is already loaded, or of at least :data:`FUSED_LOADS_NUMBA_FROM` cells
         when it is installed. The two agree to rounding (about 1e-16 of each node's
         terms). A map of depth 1 (at most two cells a side) always takes the numpy pass.
+    counting : bool, optional
+        Use the counting pass (:mod:`ibtree.core.counting`: integer counts of a discrete
+        map under a prior uniform over its weighted cells, one byte a cell read once).
+        Default: for such maps when the kernels are compiled or Numba is loaded, or from
+        :data:`FUSED_LOADS_NUMBA_FROM` cells when it is installed; the float passes otherwise.
+        It gives the float pass's values within rounding and the same zeros.
 
     Returns
     -------
@@ -328,6 +360,17 @@ def compute_levels(problem: Problem, *, fused: bool | None = None) -> Levels:
     >>> [a.shape for a in levels.a], [m.shape for m in levels.mass]
     ([(1, 1), (1, 2)], [(2, 1, 1), (2, 1, 2), (2, 1, 3)])
     """
+    countable = problem.discrete is not None and problem.discrete.uniform
+    if counting is None:
+        counting = countable and (
+            COUNT_KERNELS.is_compiled
+            or KERNELS.is_compiled
+            or (problem.n_cells >= FUSED_LOADS_NUMBA_FROM and _have_numba())
+        )
+    if counting:
+        if not countable:
+            raise ValueError("the counting level pass needs a discrete map under a prior uniform over its weighted cells")
+        return _counted(problem)
     if fused is None:
         fused = problem.n_classes == 2 and (
             (KERNELS.is_compiled and problem.n_cells >= FUSED_FROM)
@@ -348,6 +391,32 @@ def compute_levels(problem: Problem, *, fused: bool | None = None) -> Levels:
         mass=LevelMasses(problem, reversed(upper)),
         a=tuple(reversed(a_levels)),
         b=tuple(reversed(b_levels)),
+    )
+
+
+def _counted(problem: Problem) -> Levels:
+    """The levels of a discrete map from its integer counts; every level's ``a``, ``b``
+    and ``p(t, y)`` is computed on first read."""
+    discrete = problem.discrete
+    labels = discrete.levels is None
+    counts = LevelCounts(
+        discrete.values,
+        levels=None if labels else discrete.levels,
+        n_classes=discrete.n_classes if labels else None,
+        support=discrete.support,
+        tolerance=ZERO_TOLERANCE,
+    )
+    depth = problem.depth
+
+    def masses(level: int) -> np.ndarray:
+        return counts.masses(level) if level < depth else problem.joint_by_class
+
+    return Levels(
+        problem=problem,
+        mass=LazyLevels(depth + 1, masses),
+        a=LazyLevels(depth, lambda level: counts.level_values(level)[0]),
+        b=LazyLevels(depth, lambda level: counts.level_values(level)[1]),
+        counts=counts,
     )
 
 

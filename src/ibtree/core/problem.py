@@ -13,11 +13,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cached_property
 
+import dataclasses
+
 import numpy as np
 
 from ..errors import InputError
 from ..io.mapdata import MapData
 from .deferred import Deferred, deferred_field
+from .discrete import DiscreteMap, class_labels, classes_of_labels, grey_levels, occupancy_of_levels, uniform_support
 
 __all__ = ["Problem", "gaussian_prior", "uniform_prior", "tree_depth"]
 
@@ -221,6 +224,10 @@ class Problem:
     occupancy : ndarray of float64, shape ``shape``, or None
         ``p(y = 1 | x)`` for a problem built :meth:`from_occupancy` (K = 2; a read-only copy
         of the input), else None. Half the size of :attr:`conditional`, which it defines.
+        Of a discrete map, built on first read.
+    discrete : DiscreteMap or None
+        The map as the integers it came as (bool, grey levels, labels), and whether the prior
+        is uniform over its weighted cells (then :mod:`ibtree.core.counting` applies).
     """
 
     shape: tuple[int, ...]
@@ -228,11 +235,12 @@ class Problem:
     conditional: np.ndarray = deferred_field()
     weight: np.ndarray
     known: np.ndarray
-    occupancy: np.ndarray | None = None
+    occupancy: np.ndarray | None = deferred_field(None)
+    discrete: DiscreteMap | None = None
 
     # -- construction -------------------------------------------------------------------
     @classmethod
-    def from_occupancy(cls, occupancy, prior=None, *, known=None) -> Problem:
+    def from_occupancy(cls, occupancy, prior=None, *, known=None, levels=None) -> Problem:
         """Build a problem from occupancy probabilities p(y=1 | x) (K = 2).
 
         Parameters
@@ -240,12 +248,16 @@ class Problem:
         occupancy : array_like, shape (M,), (M, N) or (M, N, P)
             Probability that each cell is occupied, in [0, 1]. Copied, unless it is a
             read-only C-contiguous float64 array (such as ``np.load(path, mmap_mode="r")``),
-            which is kept as it is: read-only says nobody changes it.
+            which is kept as it is: read-only says nobody changes it. A bool grid is a
+            binary map, kept as it is (one byte a cell; see :attr:`discrete`).
         prior : array_like, same shape as ``occupancy``, optional
             Non-negative weights p(x) (normalised here); uniform when omitted. Zeros are
             allowed anywhere (cells the agent does not care about, or unknown space).
         known : array_like of bool, same shape, optional
             False where nobody observed the cell (see :attr:`known`); default all True.
+        levels : int, optional
+            With an unsigned integer grid ``0 .. levels``: ``p(y=1|x) = values / levels``
+            (``levels=255`` for a grey image), kept as integers.
 
         Returns
         -------
@@ -258,7 +270,13 @@ class Problem:
         ((2, 2), 1, 2)
         >>> problem.joint[0, 1]
         array([0.  , 0.25])
+        >>> Problem.from_occupancy(np.array([0, 51, 255], dtype=np.uint8), levels=255).occupancy
+        array([0. , 0.2, 1. ])
         """
+        grid = np.asarray(occupancy)
+        if grid.dtype == bool or levels is not None:
+            _check_grid_shape(grid.shape, "occupancy")
+            return cls._from_discrete(grey_levels(grid, levels), prior, known)
         occupancy = _as_float_array(occupancy, "occupancy")
         _check_grid_shape(occupancy.shape, "occupancy")
         _check_probabilities(occupancy, "occupancy")
@@ -275,6 +293,32 @@ class Problem:
             shape=occupancy.shape,
             occupancy=occupancy,
         )
+
+    @classmethod
+    def from_labels(cls, labels, n_classes, prior=None, *, known=None) -> Problem:
+        """Build a problem from class labels ``0 .. n_classes - 1``, one a cell (``p(y|x)``
+        one-hot), kept as uint8 (uint16 beyond 256 classes; see :attr:`discrete`). ``prior``
+        and ``known`` as for :meth:`from_occupancy`.
+
+        >>> problem = Problem.from_labels([[0, 2], [1, 2]], 3)
+        >>> problem.n_classes, problem.conditional[:, 0, 1].tolist()
+        (3, [0.0, 0.0, 1.0])
+        """
+        discrete = class_labels(labels, n_classes)
+        _check_grid_shape(discrete.values.shape, "labels")
+        return cls._from_discrete(discrete, prior, known)
+
+    @classmethod
+    def _from_discrete(cls, discrete: DiscreteMap, prior, known) -> Problem:
+        """The problem of a validated discrete map; the float ``p(y|x)`` is deferred."""
+        shape = discrete.values.shape
+        weight = cls._weights(prior, shape)
+        uniform, support = uniform_support(weight)
+        discrete = dataclasses.replace(discrete, uniform=uniform, support=support)
+        if discrete.levels is None:
+            return cls._finish(Deferred(classes_of_labels), weight, known, shape=shape, discrete=discrete)
+        return cls._finish(Deferred(_classes_of_occupancy), weight, known, shape=shape,
+                           occupancy=Deferred(occupancy_of_levels), discrete=discrete)
 
     @classmethod
     def from_conditional(cls, p_y_given_x, prior=None, *, known=None) -> Problem:
@@ -388,7 +432,7 @@ class Problem:
         return cls.from_conditional(map_data.p_y_given_x, prior=weights, known=map_data.known)
 
     @classmethod
-    def _finish(cls, conditional, weight: np.ndarray, known, *, shape=None, occupancy=None) -> Problem:
+    def _finish(cls, conditional, weight: np.ndarray, known, *, shape=None, occupancy=None, discrete=None) -> Problem:
         """The problem of validated arrays (``conditional`` may be :class:`Deferred`)."""
         shape = tuple(int(s) for s in (conditional.shape[1:] if shape is None else shape))
         known = np.broadcast_to(np.True_, shape) if known is None else _known_mask(known, shape)
@@ -402,6 +446,7 @@ class Problem:
             weight=weight,
             known=known,
             occupancy=occupancy,
+            discrete=discrete,
         )
 
     # -- reading p(y|x) without building it ---------------------------------------------------
@@ -415,6 +460,8 @@ class Problem:
         [[0.0, 0.125], [0.25, 0.125]]
         """
         weight = _take_flat(self.weight, flat_cells)
+        if self.discrete is not None:  # from the integers: the float p(y|x) is not built
+            return self.discrete.classes_at(flat_cells) * weight
         if self.occupancy is None:
             return self.conditional.reshape(self.n_classes, -1)[:, flat_cells] * weight
         occupied = _take_flat(self.occupancy, flat_cells)
@@ -474,6 +521,8 @@ class Problem:
     @property
     def n_classes(self) -> int:
         """Number K of outcomes of the relevant variable Y."""
+        if self.discrete is not None:
+            return self.discrete.n_classes
         return 2 if self.occupancy is not None else self.conditional.shape[0]
 
     @property

@@ -91,6 +91,8 @@ def q_tree_search(problem: Problem | Levels, beta) -> Abstraction:
     """
     beta = validate_beta(beta)
     levels = as_levels(problem)
+    if levels.counts is not None:  # a discrete map: Q from the integer counts, level by level
+        return abstraction_from_masks(levels, levels.counts.q_values(beta), beta=beta, algorithm="qtree")
     depth, ndim = levels.depth, levels.ndim
     q_values: list[np.ndarray | None] = [None] * depth
     below = None

@@ -1,0 +1,509 @@
+"""Loop kernels of the counting level pass: discrete maps under a prior uniform over their
+weighted cells.
+
+Compiled through :data:`KERNELS` (see :mod:`ibtree.core.jit`); this module only defines them.
+
+Every node quantity of such a map depends only on integer counts under the node, in units
+``u`` of mass: ``u = 1 / (L N)`` for a map of values ``v / L`` (``L = 1``: binary) over ``N``
+weighted cells, ``u = 1 / N`` for class labels. With ``phi(x) = x log x`` of integers (a table
+for the counts near the cells) and ``log u`` parts that cancel:
+
+* a node of a binary (``L``-level) map with ``n`` weighted cells whose values sum to ``S`` has
+  the ``phi`` sums ``f = phi(S) + phi(L n - S)`` and ``g = phi(L n)`` (its ``F`` and ``G`` of
+  the float pass are ``u f + L n u log u`` and ``u g + L n u log u``); a label map's node
+  with class counts ``c_y`` has ``f = sum_y phi(c_y)``, ``g = phi(n)``;
+* ``a(t) = u ((sum_c f_c - sum_c g_c) - (f_t - g_t))`` and ``b(t) = u (g_t - sum_c g_c)``.
+
+The zero tolerance of the float pass is applied to the same magnitude it uses (the sum of the
+absolute values of the float terms, ``log u`` parts included), so that both passes call the
+same values zero. A cell of a binary or label map has ``f = g = 0`` (``phi(0) = phi(1) =
+0``), so the level above the cells of such a map depends on its own counts alone, and
+lookup tables indexed by ``(n, S)`` give its ``a``, ``b`` and ``Q``.
+
+Grids are 3-axis views (trailing axes of size 1) except in the ``*_2d`` kernels, which take
+1-D and 2-D maps as 2-D arrays: explicit 2-D indexing streams several times faster than
+3-axis indexing with a trailing axis of size 1 (measured: 9 ms against 53 ms for the block
+sums of 8192^2 cells), and those kernels run over every cell.
+
+Longer than 600 lines would allow a plain module: the kernels are written out loop by loop
+(Numba compiles explicit loops, and a helper that takes arrays costs reference counting on
+every call, measured at ten times a node's own work, so array reads stay inline).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .jit import KernelSet
+
+__all__ = [
+    "BITS_PER_NAT", "GATHER_AB", "GATHER_Q", "KERNELS", "PHI_TABLE", "PHI_TABLE_SIZE", "Q_VALUES", "WRITE_AB",
+    "finish", "phi_int",
+]
+
+BITS_PER_NAT = 1.0 / np.log(2.0)
+#: ``x log x`` (nats) of the integers below its size: every count of the levels near the
+#: cells. A global, so that Numba compiles it in as a constant and no kernel passes it.
+PHI_TABLE_SIZE = 1 << 16
+_X = np.arange(PHI_TABLE_SIZE, dtype=np.float64)
+PHI_TABLE = _X * np.log(np.maximum(_X, 1.0))
+PHI_TABLE.flags.writeable = False
+del _X
+
+#: What :func:`binary_nodes` and :func:`label_nodes` do with each node's ``a`` and ``b``.
+WRITE_AB = 0  #: write them (unless the outputs are empty) and sum them
+GATHER_AB = 1  #: write them for the nodes of ``flat`` only
+Q_VALUES = 2  #: write ``Q(t) = max(a - b / beta + sum_c Q(c), 0)``
+GATHER_Q = 3  #: write ``Q`` of the nodes of ``flat`` only
+
+#: ``range`` in plain Python; ``numba.prange`` once compiled.
+numba_prange = range
+
+
+def phi_int(x):
+    """``x log x`` of a non-negative integer (nats): from :data:`PHI_TABLE` when it holds ``x``."""
+    if x < PHI_TABLE_SIZE:
+        return PHI_TABLE[x]
+    v = float(x)
+    return v * np.log(v)
+
+
+def extent(index, size, side):
+    """Cells along one axis under node ``index`` of block side ``size`` in a grid of ``side``."""
+    low = index * size
+    high = low + size
+    if high > side:
+        high = side
+    return high - low
+
+
+def finish(sf, sg, ft, gt, n, levels, unit, neg_log_unit, tolerance):
+    """``a`` and ``b`` (bits) of a node from its integer ``phi`` sums and its children's.
+
+    ``sf``, ``sg``: sums over the children of their ``f`` and ``g``; ``ft``, ``gt``: the node's;
+    ``n`` its weighted cells. As the float pass, ``b`` is zeroed when at most ``tolerance``
+    times ``|sum_c F_c| + |sum_c G_c| + |G_t|`` and ``a`` with ``|F_t|`` added, where in
+    integer terms ``|F| = u (L n (-log u) - f)`` (every float term is ``<= 0``).
+    """
+    if n == 0:
+        return 0.0, 0.0
+    a = (sf - sg) - (ft - gt)
+    b = gt - sg
+    big = levels * n * neg_log_unit
+    scale_b = 3.0 * big - sf - sg - gt
+    if b <= tolerance * scale_b:
+        b = 0.0
+    if a <= tolerance * (scale_b + big - ft):
+        a = 0.0
+    return a * unit * BITS_PER_NAT, b * unit * BITS_PER_NAT
+
+
+def neumaier_add(total, compensation, value):
+    """Add ``value`` to the compensated sum ``total + compensation`` (Neumaier)."""
+    s = total + value
+    if abs(total) >= abs(value):
+        compensation += (total - s) + value
+    else:
+        compensation += (value - s) + total
+    return s, compensation
+
+
+# -- counts ----------------------------------------------------------------------------------------
+def cell_sums_2d(values, out_s, hist, start, stop):
+    """Rows ``start .. stop - 1`` of the level above the cells of a 1-D or 2-D map with every
+    cell weighted: ``out_s`` the sum of the values of every 2 x 2 block; ``hist[n, s]`` (when
+    not empty) counts the blocks of ``n`` cells and sum ``s``."""
+    rows, cols = values.shape
+    counting = hist.size > 0
+    for i in range(start, stop):
+        if 2 * i + 1 < rows:
+            for j in range(cols // 2):
+                s = (np.int64(values[2 * i, 2 * j]) + values[2 * i, 2 * j + 1]
+                     + values[2 * i + 1, 2 * j] + values[2 * i + 1, 2 * j + 1])
+                out_s[i, j] = s
+                if counting:
+                    hist[4, s] += 1
+            if cols % 2:
+                j = cols // 2
+                s = np.int64(values[2 * i, 2 * j]) + values[2 * i + 1, 2 * j]
+                out_s[i, j] = s
+                if counting:
+                    hist[2, s] += 1
+        else:  # the last, lone row of an odd number of rows (a 1-D map is one row)
+            for j in range(out_s.shape[1]):
+                s = np.int64(values[2 * i, 2 * j])
+                n = 1
+                if 2 * j + 1 < cols:
+                    s += values[2 * i, 2 * j + 1]
+                    n = 2
+                out_s[i, j] = s
+                if counting:
+                    hist[n, s] += 1
+
+
+def cell_sums(values, mask, has_mask, out_s, out_n, hist, start, stop):
+    """Rows ``start .. stop - 1`` of the level above the cells (3-axis views): ``out_s`` the
+    sum of the weighted cells' values of every block, ``out_n`` (with a mask) their number,
+    ``hist[n, s]`` (when not empty) the blocks of each ``(n, s)``."""
+    rows, cols, deep = values.shape
+    counting = hist.size > 0
+    for i in range(start, stop):
+        ni = min(2, rows - 2 * i)
+        for j in range(out_s.shape[1]):
+            nj = min(2, cols - 2 * j)
+            for k in range(out_s.shape[2]):
+                nk = min(2, deep - 2 * k)
+                s = 0
+                n = 0
+                for di in range(ni):
+                    for dj in range(nj):
+                        for dk in range(nk):
+                            if has_mask and not mask[2 * i + di, 2 * j + dj, 2 * k + dk]:
+                                continue
+                            s += np.int64(values[2 * i + di, 2 * j + dj, 2 * k + dk])
+                            n += 1
+                out_s[i, j, k] = s
+                if has_mask:
+                    out_n[i, j, k] = n
+                if counting:
+                    hist[n, s] += 1
+
+
+def cell_labels(labels, mask, has_mask, out_c, start, stop):
+    """Rows ``start .. stop - 1`` of the level above the cells of a label map (3-axis views):
+    the class counts ``out_c[y]`` of the weighted cells of every block."""
+    rows, cols, deep = labels.shape
+    for i in range(start, stop):
+        ni = min(2, rows - 2 * i)
+        for j in range(out_c.shape[2]):
+            nj = min(2, cols - 2 * j)
+            for k in range(out_c.shape[3]):
+                nk = min(2, deep - 2 * k)
+                for y in range(out_c.shape[0]):
+                    out_c[y, i, j, k] = 0
+                for di in range(ni):
+                    for dj in range(nj):
+                        for dk in range(nk):
+                            if has_mask and not mask[2 * i + di, 2 * j + dj, 2 * k + dk]:
+                                continue
+                            out_c[labels[2 * i + di, 2 * j + dj, 2 * k + dk], i, j, k] += 1
+
+
+def level_sums_2d(child, out, start, stop):
+    """Rows ``start .. stop - 1`` of a 2-D level of counts: every node the sum of its children."""
+    rows, cols = child.shape
+    for i in range(start, stop):
+        if 2 * i + 1 < rows:
+            for j in range(cols // 2):
+                out[i, j] = (np.int64(child[2 * i, 2 * j]) + child[2 * i, 2 * j + 1]
+                             + child[2 * i + 1, 2 * j] + child[2 * i + 1, 2 * j + 1])
+            if cols % 2:
+                out[i, cols // 2] = np.int64(child[2 * i, cols - 1]) + child[2 * i + 1, cols - 1]
+        else:
+            for j in range(out.shape[1]):
+                total = np.int64(child[2 * i, 2 * j])
+                if 2 * j + 1 < cols:
+                    total += child[2 * i, 2 * j + 1]
+                out[i, j] = total
+
+
+def level_sums(child, out, start, stop):
+    """Rows ``start .. stop - 1`` of a level of counts from the level below (4 axes, the first
+    the classes or of length 1): every node the sum of its children."""
+    rows, cols, deep = child.shape[1], child.shape[2], child.shape[3]
+    for y in range(out.shape[0]):
+        for i in range(start, stop):
+            ni = min(2, rows - 2 * i)
+            for j in range(out.shape[2]):
+                nj = min(2, cols - 2 * j)
+                for k in range(out.shape[3]):
+                    nk = min(2, deep - 2 * k)
+                    total = 0
+                    for di in range(ni):
+                        for dj in range(nj):
+                            for dk in range(nk):
+                                total += np.int64(child[y, 2 * i + di, 2 * j + dj, 2 * k + dk])
+                    out[y, i, j, k] = total
+
+
+def lookup_level(node_s, node_n, has_mask, table, size, shape, out, start, stop):
+    """``out[i, j, k] = table[n, s]`` for rows ``start .. stop - 1`` of the level above the
+    cells of a binary map (``n`` stored, or from the geometry)."""
+    for i in range(start, stop):
+        ni = extent(i, size[0], shape[0])
+        for j in range(out.shape[1]):
+            nij = ni * extent(j, size[1], shape[1])
+            for k in range(out.shape[2]):
+                if has_mask:
+                    n = np.int64(node_n[i, j, k])
+                else:
+                    n = nij * extent(k, size[2], shape[2])
+                out[i, j, k] = table[n, node_s[i, j, k]]
+
+
+# -- node quantities -------------------------------------------------------------------------------
+def binary_nodes(values, mask, cell_f, child_s, child_n, node_s, node_nn, has_mask, from_cells,
+                 levels, child_size, size, shape, unit, neg_log_unit, tolerance,
+                 mode, flat, beta, below, below_row, child_q, out_a, out_b, out_offset, sums, chunk,
+                 start, stop):
+    """``a``, ``b`` (or ``Q``) of the nodes at positions ``start .. stop - 1`` of a level of a
+    binary (``L``-level) map.
+
+    Positions are C-order indices of the level (``mode`` WRITE_AB or Q_VALUES) or entries of
+    ``flat`` (GATHER_AB). The children are the cells (``from_cells``: ``values``, ``mask``,
+    ``cell_f[v]`` the ``f`` of a cell of value ``v``; only ``L > 1`` reads them) or the level
+    below (``child_s``, ``child_n``). In Q_VALUES mode a child's ``Q`` is ``below`` there, or
+    ``child_q[n, s]`` when that table is not empty (children that are the level above the
+    cells of an ``L = 1`` map). ``below`` may hold a slab of its level: its row 0 is row
+    ``below_row``; Q_VALUES writes position ``p`` at ``out_a[p - out_offset]`` (so a level
+    can be computed a slab at a time), GATHER_Q the ``Q`` of the nodes of ``flat``.
+    ``sums[chunk]`` gets the compensated sums of ``a`` and ``b`` of the positions (WRITE_AB
+    and Q_VALUES: a search gives the level's sums for free).
+    """
+    cols, deep = node_s.shape[1], node_s.shape[2]
+    if from_cells:
+        rows_c, cols_c, deep_c = values.shape
+    else:
+        rows_c, cols_c, deep_c = child_s.shape
+    inverse = 1.0 / beta
+    phi_l = phi_int(levels)
+    read_children = not from_cells or levels > 1
+    q_table = child_q.shape[0] > 0
+    # Children that are whole blocks of a 2-D map without mask: rows and columns of the
+    # level below whose blocks lie inside the grid.
+    plain_2d = not from_cells and not has_mask and deep_c == 1 and shape[2] == 1
+    full_rows = shape[0] // child_size[0]
+    full_cols = shape[1] // child_size[1]
+    full_cells = child_size[0] * child_size[1]
+    full_total = levels * full_cells
+    phi_full = phi_int(full_total)
+    gathering = mode == GATHER_AB or mode == GATHER_Q
+    q_mode = mode == Q_VALUES or mode == GATHER_Q
+    total_a = comp_a = total_b = comp_b = 0.0
+    # (i, j, k) of the first position, then stepped in C order (no division per node).
+    index = start
+    if gathering and start < stop:
+        index = flat[start]
+    i = index // (cols * deep)
+    j = (index // deep) % cols
+    k = index % deep - 1
+    for position in range(start, stop):
+        if gathering:
+            index = flat[position]
+            i = index // (cols * deep)
+            j = (index // deep) % cols
+            k = index % deep
+        else:
+            k += 1
+            if k == deep:
+                k = 0
+                j += 1
+                if j == cols:
+                    j = 0
+                    i += 1
+        sf = 0.0
+        sg = 0.0
+        q_below = 0.0
+        n = 0
+        if (plain_2d and 2 * i + 1 < full_rows and 2 * j + 1 < full_cols):
+            # Four whole children of a 2-D level of counts (the common case), unrolled.
+            for di in range(2):
+                for dj in range(2):
+                    s = np.int64(child_s[2 * i + di, 2 * j + dj, 0])
+                    sf += phi_int(s) + phi_int(full_total - s)
+                    if q_mode:
+                        if q_table:
+                            q_below += child_q[full_cells, s]
+                        else:
+                            q_below += below[2 * i + di - below_row, 2 * j + dj, 0]
+            sg = 4.0 * phi_full
+            n = 4 * full_cells
+        elif read_children:
+            ni = min(2, rows_c - 2 * i)
+            nj = min(2, cols_c - 2 * j)
+            nk = min(2, deep_c - 2 * k)
+            for di in range(ni):
+                ii = 2 * i + di
+                for dj in range(nj):
+                    jj = 2 * j + dj
+                    for dk in range(nk):
+                        kk = 2 * k + dk
+                        if from_cells:
+                            if has_mask and not mask[ii, jj, kk]:
+                                continue
+                            sf += cell_f[values[ii, jj, kk]]
+                            sg += phi_l
+                        else:
+                            s = np.int64(child_s[ii, jj, kk])
+                            if has_mask:
+                                m = np.int64(child_n[ii, jj, kk])
+                            else:
+                                m = (np.int64(extent(ii, child_size[0], shape[0]))
+                                     * extent(jj, child_size[1], shape[1])
+                                     * extent(kk, child_size[2], shape[2]))
+                            t = levels * m
+                            sf += phi_int(s) + phi_int(t - s)
+                            sg += phi_int(t)
+                            if q_mode:
+                                if q_table:
+                                    q_below += child_q[m, s]
+                                else:
+                                    q_below += below[ii - below_row, jj, kk]
+        if has_mask:
+            n = np.int64(node_nn[i, j, k])
+        elif not (plain_2d and 2 * i + 1 < full_rows and 2 * j + 1 < full_cols):
+            n = (np.int64(extent(i, size[0], shape[0])) * extent(j, size[1], shape[1])
+                 * extent(k, size[2], shape[2]))
+        s = np.int64(node_s[i, j, k])
+        t = levels * n
+        a, b = finish(sf, sg, phi_int(s) + phi_int(t - s), phi_int(t), n, levels, unit,
+                      neg_log_unit, tolerance)
+        if mode == GATHER_AB:
+            out_a[position] = a
+            out_b[position] = b
+            continue
+        if q_mode:
+            value = a - b * inverse + q_below
+            if mode == GATHER_Q:
+                out_a[position] = value if value > 0.0 else 0.0
+                continue
+            out_a[position - out_offset] = value if value > 0.0 else 0.0
+        elif out_a.size:
+            out_a[position] = a
+            out_b[position] = b
+        total_a, comp_a = neumaier_add(total_a, comp_a, a)
+        total_b, comp_b = neumaier_add(total_b, comp_b, b)
+    if not gathering:
+        sums[chunk, 0] = total_a + comp_a
+        sums[chunk, 1] = total_b + comp_b
+
+
+def label_nodes(child_c, node_c, from_cells, unit, neg_log_unit, tolerance,
+                mode, flat, beta, below, out_a, out_b, sums, chunk, start, stop):
+    """As :func:`binary_nodes` for a level of a label map (class counts ``(K, ...)``, 4 axes;
+    a cell has ``f = g = 0``, so the level above the cells reads only its own counts)."""
+    n_classes, cols, deep = node_c.shape[0], node_c.shape[2], node_c.shape[3]
+    rows_c, cols_c, deep_c = child_c.shape[1], child_c.shape[2], child_c.shape[3]
+    inverse = 1.0 / beta
+    total_a = comp_a = total_b = comp_b = 0.0
+    index = start
+    if mode == GATHER_AB and start < stop:
+        index = flat[start]
+    i = index // (cols * deep)
+    j = (index // deep) % cols
+    k = index % deep - 1
+    for position in range(start, stop):
+        if mode == GATHER_AB:
+            index = flat[position]
+            i = index // (cols * deep)
+            j = (index // deep) % cols
+            k = index % deep
+        else:
+            k += 1
+            if k == deep:
+                k = 0
+                j += 1
+                if j == cols:
+                    j = 0
+                    i += 1
+        sf = 0.0
+        sg = 0.0
+        q_below = 0.0
+        if not from_cells:
+            ni = min(2, rows_c - 2 * i)
+            nj = min(2, cols_c - 2 * j)
+            nk = min(2, deep_c - 2 * k)
+            for di in range(ni):
+                ii = 2 * i + di
+                for dj in range(nj):
+                    jj = 2 * j + dj
+                    for dk in range(nk):
+                        kk = 2 * k + dk
+                        m = 0
+                        for y in range(n_classes):
+                            c = np.int64(child_c[y, ii, jj, kk])
+                            sf += phi_int(c)
+                            m += c
+                        sg += phi_int(m)
+                        if mode == Q_VALUES:
+                            q_below += below[ii, jj, kk]
+        ft = 0.0
+        n = 0
+        for y in range(n_classes):
+            c = np.int64(node_c[y, i, j, k])
+            ft += phi_int(c)
+            n += c
+        a, b = finish(sf, sg, ft, phi_int(n), n, 1, unit, neg_log_unit, tolerance)
+        if mode == GATHER_AB:
+            out_a[position] = a
+            out_b[position] = b
+            continue
+        if mode == Q_VALUES:
+            value = a - b * inverse + q_below
+            out_a[position] = value if value > 0.0 else 0.0
+        elif out_a.size:
+            out_a[position] = a
+            out_b[position] = b
+        total_a, comp_a = neumaier_add(total_a, comp_a, a)
+        total_b, comp_b = neumaier_add(total_b, comp_b, b)
+    if mode != GATHER_AB:
+        sums[chunk, 0] = total_a + comp_a
+        sums[chunk, 1] = total_b + comp_b
+
+
+# -- parallel drivers ------------------------------------------------------------------------------
+def cell_sums_2d_parallel(values, out_s, hists):
+    """:func:`cell_sums_2d` over all rows in ``hists.shape[0]`` pieces (one histogram each)."""
+    rows = out_s.shape[0]
+    chunks = hists.shape[0]
+    for chunk in numba_prange(chunks):
+        cell_sums_2d(values, out_s, hists[chunk], chunk * rows // chunks, (chunk + 1) * rows // chunks)
+
+
+def level_sums_2d_parallel(child, out, chunks):
+    """:func:`level_sums_2d` over all rows in ``chunks`` pieces."""
+    rows = out.shape[0]
+    for chunk in numba_prange(chunks):
+        level_sums_2d(child, out, chunk * rows // chunks, (chunk + 1) * rows // chunks)
+
+
+def lookup_level_parallel(node_s, node_n, has_mask, table, size, shape, out, chunks):
+    """:func:`lookup_level` over all rows in ``chunks`` pieces."""
+    rows = out.shape[0]
+    for chunk in numba_prange(chunks):
+        lookup_level(node_s, node_n, has_mask, table, size, shape, out,
+                     chunk * rows // chunks, (chunk + 1) * rows // chunks)
+
+
+def binary_nodes_parallel(values, mask, cell_f, child_s, child_n, node_s, node_nn, has_mask, from_cells,
+                          levels, child_size, size, shape, unit, neg_log_unit, tolerance,
+                          mode, flat, beta, below, below_row, child_q, out_a, out_b, out_offset, sums,
+                          first, count):
+    """:func:`binary_nodes` over positions ``first .. first + count - 1`` in ``sums.shape[0]``
+    pieces."""
+    chunks = sums.shape[0]
+    for chunk in numba_prange(chunks):
+        binary_nodes(values, mask, cell_f, child_s, child_n, node_s, node_nn, has_mask, from_cells,
+                     levels, child_size, size, shape, unit, neg_log_unit, tolerance,
+                     mode, flat, beta, below, below_row, child_q, out_a, out_b, out_offset, sums, chunk,
+                     first + chunk * count // chunks, first + (chunk + 1) * count // chunks)
+
+
+def label_nodes_parallel(child_c, node_c, from_cells, unit, neg_log_unit, tolerance,
+                         mode, flat, beta, below, out_a, out_b, sums, count):
+    """:func:`label_nodes` over positions ``0 .. count - 1`` in ``sums.shape[0]`` pieces."""
+    chunks = sums.shape[0]
+    for chunk in numba_prange(chunks):
+        label_nodes(child_c, node_c, from_cells, unit, neg_log_unit, tolerance,
+                    mode, flat, beta, below, out_a, out_b, sums, chunk,
+                    chunk * count // chunks, (chunk + 1) * count // chunks)
+
+
+#: The kernels of this module, compiled on first use (:class:`~ibtree.core.jit.KernelSet`).
+KERNELS = KernelSet(
+    "ibtree.core.count_kernels",
+    serial=("phi_int", "extent", "finish", "neumaier_add", "cell_sums_2d", "cell_sums", "cell_labels",
+            "level_sums_2d", "level_sums", "lookup_level", "binary_nodes", "label_nodes"),
+    parallel=("cell_sums_2d_parallel", "level_sums_2d_parallel", "lookup_level_parallel",
+              "binary_nodes_parallel", "label_nodes_parallel"),
+)

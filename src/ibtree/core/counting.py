@@ -1,0 +1,560 @@
+"""The counting level pass: ``a(t)``, ``b(t)`` of a discrete map from integer counts.
+
+A map whose cells hold one of finitely many values (free or blocked; ``L + 1`` grey levels
+``v / L``; one of ``K`` class labels) under a prior uniform over its weighted cells has node
+quantities that depend only on integer counts under each node (see
+:mod:`ibtree.core.count_kernels`). So the pass reads one byte a cell once and sums integers;
+every logarithm of the levels near the cells is a table entry. What it keeps is the counts
+of every level, one narrow integer per node (``uint8`` for the 2 x 2 blocks of a binary map);
+``a``, ``b``, ``Q`` and ``p(t, y)`` are computed from them when asked for, level by level or
+for a list of nodes, and never stored per cell.
+
+It gives what the float pass of :mod:`ibtree.core.levels` gives within rounding (the same
+zeros: the float pass's tolerance is applied to the float pass's magnitudes), and is used by
+it automatically for such maps.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from . import count_kernels
+from .count_kernels import KERNELS
+
+__all__ = ["LazyLevels", "LazyMask", "LevelCounts"]
+
+#: Levels with fewer nodes run serially: waking the threads of a parallel region costs more
+#: than summing them (as in the float pass).
+_PARALLEL_FROM = 1 << 18
+#: Nodes of a slab of level ``depth - 2`` in the Q pass of a binary map (2 MiB of float64).
+SLAB_NODES = 1 << 18
+_NO_FLAT = np.zeros(0, dtype=np.int64)
+_NO_LEVEL = np.zeros((0, 0, 0))
+_NO_TABLE = np.zeros((0, 0))
+_EMPTY = np.zeros(0)
+_DUMMY = np.zeros((1, 1, 1), dtype=np.uint8)
+
+
+def _as_3d(array: np.ndarray) -> np.ndarray:
+    """A C-contiguous 3-axis view (trailing axes of size 1) of a grid-shaped array."""
+    return array.reshape(array.shape + (1,) * (3 - array.ndim))
+
+
+def _as_2d(array: np.ndarray) -> np.ndarray:
+    """A 2-D view of a 1-D or 2-D grid-shaped array (a 1-D grid is one row)."""
+    return array.reshape((1,) + array.shape) if array.ndim == 1 else array
+
+
+def _level_shape(shape, depth: int, level: int) -> tuple[int, ...]:
+    size = 1 << (depth - level)
+    return tuple(-(-int(s) // size) for s in shape)
+
+
+def _narrow(maximum: int):
+    """The narrowest unsigned dtype that holds ``0 .. maximum``."""
+    for dtype in (np.uint8, np.uint16, np.uint32):
+        if maximum <= np.iinfo(dtype).max:
+            return np.dtype(dtype)
+    return np.dtype(np.int64)
+
+
+class LevelCounts:
+    """Integer counts of every interior level of ``T_W`` over a discrete map.
+
+    Parameters
+    ----------
+    values : ndarray, shape ``shape`` (1 to 3 dimensions)
+        bool (binary), unsigned integers ``0 .. levels`` (the value of a cell is
+        ``values / levels``), or class labels ``0 .. n_classes - 1``.
+    levels : int, optional
+        ``L`` of a binary or grey-level map (1 for bool). Exactly one of ``levels`` and
+        ``n_classes`` is given.
+    n_classes : int, optional
+        ``K`` of a label map.
+    support : ndarray of bool, shape ``shape``, optional
+        The cells with weight (the prior is uniform over them); default every cell.
+    tolerance : float
+        The float pass's zero tolerance (:data:`ibtree.core.levels.ZERO_TOLERANCE`), applied
+        to the float pass's magnitudes so that both passes call the same values zero.
+    threads : int, optional
+        Threads of the parallel kernels (default: Numba's, when compiled).
+
+    Attributes
+    ----------
+    counts : tuple of ndarray
+        ``counts[k]``, ``k = 0 .. depth - 1``: shape ``(C, *level_shape(k))``, the sums ``S`` of
+        the weighted cells' values (``C = 1``) or the class counts (``C = K``) of every node,
+        in the narrowest unsigned dtype that holds them.
+    weighted : tuple of ndarray or None
+        With a ``support`` of a binary or grey-level map, the weighted cells of every node.
+    n_weighted : int
+        Weighted cells of the map.
+    """
+
+    def __init__(self, values: np.ndarray, *, levels: int | None = None, n_classes: int | None = None,
+                 support: np.ndarray | None = None, tolerance: float = 1e-12, threads: int | None = None):
+        if (levels is None) == (n_classes is None):
+            raise ValueError("give exactly one of levels and n_classes")
+        self.shape = tuple(int(s) for s in values.shape)
+        self.ndim = len(self.shape)
+        self.depth = int(max(s - 1 for s in self.shape)).bit_length()
+        self.is_labels = n_classes is not None
+        self.levels = 1 if self.is_labels else int(levels)
+        self.n_classes = int(n_classes) if self.is_labels else 2
+        self.values = values.view(np.uint8) if values.dtype == bool else values
+        self.support = support
+        self.tolerance = float(tolerance)
+        self._kernels = KERNELS.for_size(values.size)
+        if threads is None:
+            threads = _threads() if getattr(self._kernels, "with_numba", False) else 1
+        self._threads = threads
+        self._grid3 = tuple(self.shape) + (1,) * (3 - self.ndim)
+        self._values3 = _as_3d(self.values)
+        self._mask3 = _DUMMY if support is None else _as_3d(support.view(np.uint8))
+        v = np.arange(self.levels + 1, dtype=np.int64)
+        # f of a cell of value v: phi(v) + phi(L - v) (0 for L = 1 and for labels).
+        self._cell_f = np.ascontiguousarray(count_kernels.PHI_TABLE[v] + count_kernels.PHI_TABLE[self.levels - v])
+        self._hist: np.ndarray | None = None
+        counts, weighted = self._count()
+        self.counts = tuple(counts)
+        self.weighted = None if weighted is None else tuple(weighted)
+        for array in self.counts + (self.weighted or ()):
+            array.flags.writeable = False
+        if self.depth == 0:
+            total = int(self.values.size if support is None else np.count_nonzero(support))
+        elif self.is_labels:
+            total = int(self.counts[0].sum())
+        elif self.weighted is not None:
+            total = int(self.weighted[0].sum())
+        else:
+            total = int(np.prod(self.shape, dtype=np.int64))
+        self.n_weighted = total
+        self.unit = 1.0 / (self.levels * total)
+        self.neg_log_unit = math.log(self.levels * total)
+        self._sums: tuple[float, float] | None = None
+        self._values: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    # -- the pass over the cells -------------------------------------------------------------
+    def _chunks(self, count: int, rows: int) -> int:
+        if self._threads > 1 and count >= _PARALLEL_FROM:
+            return max(1, min(rows, 4 * self._threads))
+        return 1
+
+    def _block_cells(self, level: int) -> int:
+        return 1 << (self.ndim * (self.depth - level))
+
+    def _sizes(self, level: int) -> tuple[int, int, int]:
+        size = 1 << (self.depth - level)
+        return tuple(size if axis < self.ndim else 1 for axis in range(3))
+
+    def _count(self):
+        kernels = self._kernels
+        depth = self.depth
+        counts: list[np.ndarray | None] = [None] * depth
+        weighted: list[np.ndarray | None] | None = (
+            [None] * depth if self.support is not None and not self.is_labels else None)
+        binary = not self.is_labels and self.levels == 1
+        for level in range(depth - 1, -1, -1):
+            shape = _level_shape(self.shape, depth, level)
+            cells = self._block_cells(level)
+            width = self.n_classes if self.is_labels else 1
+            out = np.empty((width,) + shape, dtype=_narrow(cells * self.levels))
+            out4 = out.reshape((width,) + _as_3d(out[0]).shape)
+            n_out = None if weighted is None else np.empty(shape, dtype=_narrow(cells))
+            rows = shape[0]
+            chunks = self._chunks(int(np.prod(shape)) << self.ndim if level == depth - 1 else int(np.prod(shape)), rows)
+            if level == depth - 1:
+                children = 8 if self.ndim == 3 else 4
+                hist_shape = (children + 1, children + 1) if binary else (0, 0)
+                if self.is_labels:
+                    kernels.cell_labels(self._values3, self._mask3, self.support is not None, out4, 0, rows)
+                elif self.ndim < 3 and self.support is None:
+                    values2, out2 = _as_2d(self.values), _as_2d(out[0])
+                    if chunks > 1:
+                        hists = np.zeros((chunks,) + hist_shape, dtype=np.int64)
+                        kernels.cell_sums_2d_parallel(values2, out2, hists)
+                        self._hist = hists.sum(axis=0)
+                    else:
+                        self._hist = np.zeros(hist_shape, dtype=np.int64)
+                        kernels.cell_sums_2d(values2, out2, self._hist, 0, out2.shape[0])
+                else:
+                    self._hist = np.zeros(hist_shape, dtype=np.int64)
+                    kernels.cell_sums(self._values3, self._mask3, self.support is not None, out4[0],
+                                      _DUMMY if n_out is None else _as_3d(n_out), self._hist, 0, rows)
+            else:
+                child = counts[level + 1]
+                if self.ndim < 3 and width == 1:
+                    child2, out2 = _as_2d(child[0]), _as_2d(out[0])
+                    if chunks > 1:
+                        kernels.level_sums_2d_parallel(child2, out2, chunks)
+                    else:
+                        kernels.level_sums_2d(child2, out2, 0, out2.shape[0])
+                else:
+                    kernels.level_sums(child.reshape((width,) + _as_3d(child[0]).shape), out4, 0, rows)
+                if n_out is not None:
+                    below = weighted[level + 1]
+                    kernels.level_sums(_as_3d(below)[None], _as_3d(n_out)[None], 0, rows)
+            counts[level] = out
+            if weighted is not None:
+                weighted[level] = n_out
+        return counts, weighted
+
+    # -- node quantities -------------------------------------------------------------------------
+    def level_shape(self, level: int) -> tuple[int, ...]:
+        """Shape of level ``level`` (the nodes that meet the grid)."""
+        return _level_shape(self.shape, self.depth, level)
+
+    def _bottom_tables(self, beta: float | None = None):
+        """``a[n, s]``, ``b[n, s]`` (and ``Q`` for ``beta``) of the level above the cells of a
+        binary map, by the kernels' own :func:`~ibtree.core.count_kernels.finish`."""
+        size = 9 if self.ndim == 3 else 5
+        a = np.zeros((size, size))
+        b = np.zeros((size, size))
+        q = np.zeros((size, size))
+        phi = count_kernels.PHI_TABLE
+        inverse = 1.0 / beta if beta is not None else 0.0
+        for n in range(size):
+            for s in range(n + 1):
+                a[n, s], b[n, s] = count_kernels.finish(
+                    0.0, 0.0, phi[s] + phi[n - s], phi[n], n, 1, self.unit, self.neg_log_unit,
+                    self.tolerance)
+                value = a[n, s] - b[n, s] * inverse
+                q[n, s] = value if value > 0.0 else 0.0
+        return a, b, q
+
+    def _lookup(self, table: np.ndarray, dtype) -> np.ndarray:
+        """``table[n, S]`` over the level above the cells (binary maps)."""
+        level = self.depth - 1
+        shape = self.level_shape(level)
+        out = np.empty(shape, dtype=dtype)
+        node_n = _DUMMY if self.weighted is None else _as_3d(self.weighted[level])
+        args = (_as_3d(self.counts[level][0]), node_n, self.weighted is not None, table,
+                self._sizes(level), self._grid3)
+        chunks = self._chunks(out.size, shape[0])
+        if chunks > 1:
+            self._kernels.lookup_level_parallel(*args, _as_3d(out), chunks)
+        else:
+            self._kernels.lookup_level(*args, _as_3d(out), 0, shape[0])
+        return out
+
+    def _node_args(self, level: int):
+        from_cells = level == self.depth - 1
+        if self.is_labels:
+            node = self.counts[level]
+            node4 = node.reshape(node.shape[:1] + _as_3d(node[0]).shape)
+            if from_cells:
+                child4 = np.zeros((1, 0, 0, 0), dtype=np.uint8)
+            else:
+                child = self.counts[level + 1]
+                child4 = child.reshape(child.shape[:1] + _as_3d(child[0]).shape)
+            return (child4, node4, from_cells, self.unit, self.neg_log_unit, self.tolerance)
+        masked = self.weighted is not None
+        node_n = _as_3d(self.weighted[level]) if masked else _DUMMY
+        if from_cells:
+            child_s = child_n = _DUMMY
+            child_size = (1, 1, 1)
+        else:
+            child_s = _as_3d(self.counts[level + 1][0])
+            child_n = _as_3d(self.weighted[level + 1]) if masked else _DUMMY
+            child_size = self._sizes(level + 1)
+        return (self._values3, self._mask3, self._cell_f, child_s, child_n, _as_3d(self.counts[level][0]),
+                node_n, masked, from_cells, self.levels, child_size, self._sizes(level), self._grid3,
+                self.unit, self.neg_log_unit, self.tolerance)
+
+    def _run(self, level: int, mode: int, flat=_NO_FLAT, beta: float = 1.0, below=_NO_LEVEL,
+             child_q=_NO_TABLE, out_a=_EMPTY, out_b=_EMPTY, *, below_row: int = 0,
+             out_offset: int = 0, first: int = 0, count: int | None = None) -> np.ndarray:
+        """One node kernel over positions ``first .. first + count - 1`` of a level (all of it
+        by default; the entries of ``flat`` in the gather modes). Returns the per-chunk sums."""
+        gathering = mode in (count_kernels.GATHER_AB, count_kernels.GATHER_Q)
+        if count is None:
+            count = flat.size if gathering else int(np.prod(self.level_shape(level))) - first
+        chunks = self._chunks(count, count)
+        sums = np.zeros((chunks, 2))
+        kernels = self._kernels
+        if self.is_labels:
+            args = self._node_args(level) + (mode, flat, float(beta), below, out_a, out_b, sums)
+            if chunks > 1:
+                kernels.label_nodes_parallel(*args, count)
+            else:
+                kernels.label_nodes(*args, 0, 0, count)
+        else:
+            args = self._node_args(level) + (mode, flat, float(beta), below, below_row, child_q, out_a, out_b,
+                                             out_offset, sums)
+            if chunks > 1:
+                kernels.binary_nodes_parallel(*args, first, count)
+            else:
+                kernels.binary_nodes(*args, 0, first, first + count)
+        return sums
+
+    def _bottom_by_table(self) -> bool:
+        return not self.is_labels and self.levels == 1
+
+    def a_b(self, level: int) -> tuple[np.ndarray, np.ndarray]:
+        """``a``, ``b`` (bits) of every node of level ``level``: new arrays of its shape."""
+        shape = self.level_shape(level)
+        if level == self.depth - 1 and self._bottom_by_table():
+            a, b, _ = self._bottom_tables()
+            return self._lookup(a, np.float64), self._lookup(b, np.float64)
+        a = np.empty(shape)
+        b = np.empty(shape)
+        self._run(level, count_kernels.WRITE_AB, out_a=a.reshape(-1), out_b=b.reshape(-1))
+        return a, b
+
+    def level_values(self, level: int) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`a_b` of a level, computed once and kept (read-only)."""
+        if level not in self._values:
+            a, b = self.a_b(level)
+            a.flags.writeable = False
+            b.flags.writeable = False
+            self._values[level] = (a, b)
+        return self._values[level]
+
+    def a_b_at(self, level: int, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``a``, ``b`` of the nodes at C-order indices ``flat`` of level ``level``: shape (n,)."""
+        flat = np.ascontiguousarray(flat, dtype=np.int64)
+        if level in self._values:
+            a, b = self._values[level]
+            return a.reshape(-1)[flat], b.reshape(-1)[flat]
+        if level == self.depth - 1 and self._bottom_by_table():
+            a, b, _ = self._bottom_tables()
+            return self.lookup_at(a, flat), self.lookup_at(b, flat)
+        a = np.empty(flat.size)
+        b = np.empty(flat.size)
+        if flat.size:
+            self._run(level, count_kernels.GATHER_AB, flat=flat, out_a=a, out_b=b)
+        return a, b
+
+    def sums(self) -> tuple[float, float]:
+        """``(I(X;Y), H(X))`` in bits: the sums of ``a`` and of ``b`` over all interior nodes
+        (computed once; a Q pass computes them on the way)."""
+        if self._sums is None:
+            self._set_sums({level: self._run(level, count_kernels.WRITE_AB)
+                            for level in range(self.depth) if not self._by_histogram(level)})
+        return self._sums
+
+    def _by_histogram(self, level: int) -> bool:
+        return level == self.depth - 1 and self._bottom_by_table() and self._hist is not None
+
+    def _set_sums(self, per_level: dict) -> None:
+        """Keep ``(I(X;Y), H(X))`` from the per-chunk sums of every level (those of the level
+        above the cells of a binary map come from its histogram of ``(n, S)``)."""
+        total_a: list[float] = []
+        total_b: list[float] = []
+        for level in range(self.depth):
+            if self._by_histogram(level):
+                a, b, _ = self._bottom_tables()
+                # Products of exact integers and table values, summed compensated.
+                total_a.extend((a * self._hist).reshape(-1).tolist())
+                total_b.extend((b * self._hist).reshape(-1).tolist())
+            else:
+                total_a.extend(per_level[level][:, 0].tolist())
+                total_b.extend(per_level[level][:, 1].tolist())
+        self._sums = (math.fsum(total_a), math.fsum(total_b))
+
+    def q_values(self, beta: float) -> list:
+        """``Q(t; beta)`` of every level, ``k = 0 .. depth - 1``.
+
+        Of a binary map the two levels above the cells are :class:`LazyMask` objects (all a
+        tree reads of them is the entries of its frontier): the level above the cells is a
+        table lookup of its counts, and the next is computed a slab of rows at a time into a
+        small buffer, straight into the level above it, so that neither is stored.
+        """
+        depth = self.depth
+        q: list = [None] * depth
+        below = _NO_LEVEL
+        child_q = _NO_TABLE
+        start = depth - 1
+        per_level: dict[int, list] = {}
+        if self._bottom_by_table() and depth >= 1:
+            _, _, table = self._bottom_tables(beta)
+            q[depth - 1] = LazyMask(self.level_shape(depth - 1),
+                                    lambda flat: self.lookup_at(table > 0.0, flat),
+                                    lambda: self._lookup(table > 0.0, np.bool_))
+            child_q = table
+            start = depth - 2
+            if depth >= 3:
+                q[depth - 2] = LazyMask(self.level_shape(depth - 2),
+                                        lambda flat: self._q_at(depth - 2, beta, table, flat) > 0.0,
+                                        lambda: self._q_level(depth - 2, beta, table) > 0.0)
+                q[depth - 3] = self._q_by_slabs(beta, table, per_level)
+                below = _as_3d(q[depth - 3])
+                child_q = _NO_TABLE
+                start = depth - 4
+        for level in range(start, -1, -1):
+            out = np.empty(self.level_shape(level))
+            per_level[level] = [self._run(level, count_kernels.Q_VALUES, beta=beta, below=below,
+                                          child_q=child_q, out_a=out.reshape(-1))]
+            q[level] = out
+            below = _as_3d(out)
+            child_q = _NO_TABLE
+        if self._sums is None:
+            self._set_sums({level: np.concatenate(parts) for level, parts in per_level.items()})
+        return q
+
+    def _q_level(self, level: int, beta: float, child_q: np.ndarray) -> np.ndarray:
+        """``Q`` of a whole level whose children's ``Q`` is the table ``child_q``."""
+        out = np.empty(self.level_shape(level))
+        self._run(level, count_kernels.Q_VALUES, beta=beta, child_q=child_q, out_a=out.reshape(-1))
+        return out
+
+    def _q_at(self, level: int, beta: float, child_q: np.ndarray, flat) -> np.ndarray:
+        """``Q`` of the nodes at C-order indices ``flat`` of a level whose children's ``Q`` is
+        the table ``child_q``."""
+        flat = np.ascontiguousarray(flat, dtype=np.int64)
+        out = np.empty(flat.size)
+        if flat.size:
+            self._run(level, count_kernels.GATHER_Q, flat=flat, beta=beta, child_q=child_q, out_a=out)
+        return out
+
+    def _q_by_slabs(self, beta: float, table: np.ndarray, per_level: dict) -> np.ndarray:
+        """``Q`` of level ``depth - 3`` of a binary map, from level ``depth - 2`` computed a
+        slab of rows at a time (its children's ``Q`` from ``table``) and never kept whole."""
+        low, high = self.depth - 3, self.depth - 2
+        shape_low, shape_high = self.level_shape(low), self.level_shape(high)
+        row_low = int(np.prod(shape_low[1:], dtype=np.int64))
+        row_high = int(np.prod(shape_high[1:], dtype=np.int64))
+        out = np.empty(shape_low)
+        rows = max(1, SLAB_NODES // max(1, 2 * row_high))
+        per_level[low], per_level[high] = [], []
+        for first in range(0, shape_low[0], rows):
+            last = min(shape_low[0], first + rows)
+            top, bottom = 2 * first, min(2 * last, shape_high[0])
+            slab = np.empty((bottom - top,) + tuple(shape_high[1:]))
+            per_level[high].append(self._run(
+                high, count_kernels.Q_VALUES, beta=beta, child_q=table, out_a=slab.reshape(-1),
+                out_offset=top * row_high, first=top * row_high, count=(bottom - top) * row_high))
+            per_level[low].append(self._run(
+                low, count_kernels.Q_VALUES, beta=beta, below=_as_3d(slab), below_row=top,
+                out_a=out.reshape(-1), first=first * row_low, count=(last - first) * row_low))
+        return out
+
+    def lookup_at(self, table: np.ndarray, flat: np.ndarray) -> np.ndarray:
+        """``table[n, S]`` of the nodes at C-order indices ``flat`` of the level above the cells."""
+        level = self.depth - 1
+        s = self.counts[level][0].reshape(-1)[flat]
+        if self.weighted is not None:
+            n = self.weighted[level].reshape(-1)[flat]
+        else:
+            n = self._geometry_at(level, flat)
+        return table[n, s]
+
+    def _geometry_at(self, level: int, flat: np.ndarray) -> np.ndarray:
+        """Cells under the nodes at C-order indices ``flat`` of level ``level`` (no mask)."""
+        size = 1 << (self.depth - level)
+        n = np.ones(flat.size, dtype=np.int64)
+        for axis, index in enumerate(np.unravel_index(flat, self.level_shape(level))):
+            n *= np.minimum(size, self.shape[axis] - index * size)
+        return n
+
+    def masses(self, level: int) -> np.ndarray:
+        """``p(t, y)`` of every node of level ``level``: shape ``(K, *level_shape)``."""
+        shape = self.level_shape(level)
+        counts = self.counts[level]
+        if self.is_labels:
+            return counts * self.unit
+        total = self._weighted_cells(level, shape) * self.levels
+        mass = np.empty((2,) + shape)
+        np.subtract(total, counts[0], out=mass[0], dtype=np.float64, casting="unsafe")
+        mass[0] *= self.unit
+        np.multiply(counts[0], self.unit, out=mass[1])
+        return mass
+
+    def masses_at(self, level: int, flat: np.ndarray) -> np.ndarray:
+        """``p(t, y)`` of the nodes at C-order indices ``flat``: shape ``(K, n)``."""
+        shape = self.level_shape(level)
+        counts = self.counts[level].reshape(self.counts[level].shape[0], -1)[:, flat]
+        if self.is_labels:
+            return counts * self.unit
+        if self.weighted is not None:
+            n = self.weighted[level].reshape(-1)[flat].astype(np.int64)
+        else:
+            n = self._geometry_at(level, flat)
+        s = counts[0].astype(np.int64)
+        return np.stack([(self.levels * n - s) * self.unit, s * self.unit])
+
+    def _weighted_cells(self, level: int, shape) -> np.ndarray:
+        if self.weighted is not None:
+            return self.weighted[level].astype(np.int64)
+        size = 1 << (self.depth - level)
+        n = np.ones(shape, dtype=np.int64)
+        for axis, side in enumerate(self.shape):
+            along = np.minimum(size, side - np.arange(shape[axis]) * size)
+            n *= along.reshape((-1,) + (1,) * (len(shape) - axis - 1))
+        return n
+
+
+class LazyLevels(Sequence):
+    """A read-only sequence of per-level arrays, each computed on first read and kept.
+
+    Parameters
+    ----------
+    length : int
+        Number of levels.
+    compute : callable
+        ``compute(level)`` gives the array of ``level``.
+    """
+
+    def __init__(self, length: int, compute):
+        self._length = length
+        self._compute = compute
+        self._kept: dict[int, np.ndarray] = {}
+
+    def __len__(self) -> int:
+        return self._length
+
+    def __getitem__(self, level):
+        if isinstance(level, slice):
+            return tuple(self[k] for k in range(self._length)[level])
+        level = range(self._length)[level]  # negative indices, IndexError
+        if level not in self._kept:
+            array = self._compute(level)
+            array.flags.writeable = False
+            self._kept[level] = array
+        return self._kept[level]
+
+
+class LazyMask:
+    """An interior mask of a level that reads only the nodes asked for.
+
+    ``mask.reshape(-1)[flat]`` gives the entries at C-order indices ``flat`` (as a level's
+    array would: a tree reads its frontier only); ``np.asarray(mask)`` builds the whole level.
+
+    Parameters
+    ----------
+    shape : tuple of int
+        The level's shape.
+    at : callable
+        ``at(flat)``: the entries at C-order indices ``flat`` (bool, shape ``(n,)``).
+    whole : callable
+        ``whole()``: the whole level (bool, ``shape``).
+    """
+
+    def __init__(self, shape, at, whole):
+        self.shape = tuple(shape)
+        self.size = int(np.prod(self.shape, dtype=np.int64))
+        self.dtype = np.dtype(bool)
+        self._at = at
+        self._whole = whole
+
+    def reshape(self, *shape):
+        """Itself for ``reshape(-1)`` (indexing takes C-order indices), else the whole level."""
+        if shape in ((-1,), ((-1,),), (self.size,)):
+            return self
+        return np.asarray(self).reshape(*shape)
+
+    def __getitem__(self, flat):
+        return self._at(np.asarray(flat, dtype=np.int64))
+
+    def __array__(self, dtype=None, copy=None):
+        whole = self._whole()
+        return whole if dtype is None else whole.astype(dtype)
+
+
+def _threads() -> int:
+    import numba
+
+    return numba.get_num_threads()

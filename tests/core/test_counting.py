@@ -1,0 +1,253 @@
+"""The counting level pass against the float pass, and the discrete-map API.
+
+The reference is the float pass of :mod:`ibtree.core.levels` on the same map given as float
+probabilities (``Problem.from_occupancy(values / L)`` or one-hot ``from_conditional``): a
+different computation (``p log p`` of float masses, level by level) of the same quantities.
+Both must give the same zeros (the same trees) and values within rounding of the float
+pass's own terms. A direct check from the definitions, in 40-digit decimal arithmetic,
+shows which of the two is the closer.
+"""
+
+from __future__ import annotations
+
+import decimal
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import ibtree
+from ibtree.core.count_kernels import KERNELS
+from ibtree.core.counting import LevelCounts
+from ibtree.core.levels import compute_levels
+from ibtree.core.problem import Problem
+from withoutnumba import run_without_numba
+
+BETAS = (0.5, 10.0, 1e4, math.inf)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def compiled_kernels():
+    """The counting kernels compiled (as in any process that solves large maps); the plain
+    Python ones are checked in a process without Numba below."""
+    KERNELS.compiled()
+
+
+def float_problem(values: np.ndarray, kind: str, n: int, prior=None) -> Problem:
+    """The same map as float probabilities (the float pass's input)."""
+    if kind == "labels":
+        return Problem.from_conditional(np.eye(n)[values], prior=prior)
+    return Problem.from_occupancy(values.astype(np.float64) / n, prior=prior)
+
+
+def discrete_problem(values: np.ndarray, kind: str, n: int, prior=None) -> Problem:
+    if kind == "labels":
+        return Problem.from_labels(values, n, prior=prior)
+    if kind == "binary":
+        return Problem.from_occupancy(values.astype(bool), prior=prior)
+    return Problem.from_occupancy(values, prior=prior, levels=n)
+
+
+def assert_same_levels(counted, floated) -> None:
+    """Same zeros; values within 1e-12 relative, or within 1e-14 of the node's float terms
+    (``p(t) log2(L N)`` bounds them: the float pass's own rounding is relative to them)."""
+    assert counted.counts is not None and floated.counts is None
+    problem = floated.problem
+    scale_of_log = math.log2(problem.n_cells * 255.0) + 1.0
+    for level in range(floated.depth):
+        p_t = floated.mass[level].sum(axis=0)
+        for mine, theirs in ((counted.a[level], floated.a[level]), (counted.b[level], floated.b[level])):
+            assert mine.shape == theirs.shape
+            np.testing.assert_array_equal(mine == 0, theirs == 0)
+            allowed = 1e-12 * np.abs(theirs) + 1e-14 * p_t * scale_of_log
+            assert np.all(np.abs(mine - theirs) <= allowed), level
+        np.testing.assert_allclose(counted.mass[level], floated.mass[level], rtol=1e-13, atol=1e-300)
+    assert counted.mutual_information == pytest.approx(floated.mutual_information, rel=1e-12, abs=1e-15)
+    assert counted.entropy == pytest.approx(floated.entropy, rel=1e-12)
+
+
+def assert_same_trees(counted, floated) -> None:
+    for beta in BETAS:
+        for search in (ibtree.q_tree_search, ibtree.greedy_search):
+            mine, theirs = search(counted, beta), search(floated, beta)
+            np.testing.assert_array_equal(mine.leaves, theirs.leaves)
+            np.testing.assert_allclose(mine.p_t, theirs.p_t, rtol=1e-13, atol=1e-300)
+            assert mine.I_TY == pytest.approx(theirs.I_TY, rel=1e-12, abs=1e-15)
+            assert mine.I_TX == pytest.approx(theirs.I_TX, rel=1e-12, abs=1e-15)
+
+
+@st.composite
+def discrete_maps(draw):
+    """A discrete map in 1-3 D (cropped sides), binary / 255 levels / K labels, with or
+    without a support (the prior uniform over some cells, zero elsewhere)."""
+    ndim = draw(st.sampled_from([1, 2, 3]))
+    side = {1: 70, 2: 24, 3: 9}[ndim]
+    shape = tuple(draw(st.integers(1, side)) for _ in range(ndim))
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    kind = draw(st.sampled_from(["binary", "levels", "labels"]))
+    n = {"binary": 1, "levels": 255, "labels": draw(st.integers(2, 6))}[kind]
+    top = 2 if kind == "binary" else n + (kind == "levels")
+    block = 1 << int(rng.integers(0, 3))
+    coarse = rng.integers(0, top, size=tuple(-(-s // block) for s in shape))
+    for axis in range(ndim):
+        coarse = np.repeat(coarse, block, axis=axis)
+    values = coarse[tuple(slice(0, s) for s in shape)].astype(np.uint8)
+    prior = None
+    if draw(st.booleans()):
+        support = rng.random(shape) < 0.75
+        if support.any():
+            prior = support.astype(np.float64) * 3.0  # uniform over the support, not normalised
+    return values, kind, n, prior
+
+
+@settings(max_examples=60)
+@given(discrete_maps())
+def test_counting_pass_equals_float_pass(case):
+    values, kind, n, prior = case
+    counted = compute_levels(discrete_problem(values, kind, n, prior), counting=True)
+    floated = compute_levels(float_problem(values, kind, n, prior), counting=False)
+    assert_same_levels(counted, floated)
+    assert_same_trees(counted, floated)
+
+
+@pytest.mark.parametrize("kind", ["binary", "levels", "labels"])
+def test_counting_compiled_and_parallel_equal_float(kind):
+    """Maps large enough for the compiled kernels and their parallel chunks (2-D fast paths
+    with odd sides), and a 3-D one."""
+    rng = np.random.default_rng(7)
+    n = {"binary": 1, "levels": 255, "labels": 5}[kind]
+    for shape in ((601, 515), (37, 41, 29)):
+        values = np.repeat(np.repeat(rng.integers(0, 2 if kind == "binary" else n, size=(shape[0] // 3 + 1, shape[1] // 3 + 1)), 3, 0), 3, 1)
+        values = values[: shape[0], : shape[1]]
+        if len(shape) == 3:
+            values = np.repeat(values[..., None], shape[2], axis=2) ^ (rng.random(shape) < 0.05)
+        values = values.astype(np.uint8) % max(n, 2) if kind != "levels" else values.astype(np.uint8)
+        counted = compute_levels(discrete_problem(values, kind, n), counting=True)
+        floated = compute_levels(float_problem(values, kind, n), counting=False)
+        assert_same_levels(counted, floated)
+        for beta in (10.0, math.inf):
+            np.testing.assert_array_equal(ibtree.q_tree_search(counted, beta).leaves,
+                                          ibtree.q_tree_search(floated, beta).leaves)
+
+
+def test_counting_matches_exact_decimals():
+    """``a(t)`` of a 255-level map from the definitions in 40-digit decimals: the counting
+    pass is within 1e-11 relative of it at every node with some gain."""
+    decimal.getcontext().prec = 40
+    D = decimal.Decimal
+    rng = np.random.default_rng(5)
+    values = rng.integers(0, 256, size=(13, 11)).astype(np.uint8)
+    counted = compute_levels(Problem.from_occupancy(values, levels=255), counting=True)
+    floated = compute_levels(Problem.from_occupancy(values / 255.0), counting=False)
+
+    def phi(x: int) -> D:
+        return D(x) * D(x).ln() if x > 0 else D(0)
+
+    def e(block: np.ndarray) -> D:  # N * 255 * E(t), E = sum_y phi(p(t,y)) - phi(p(t))
+        s, total = int(block.sum()), 255 * block.size
+        return phi(s) + phi(total - s) - phi(total)
+
+    unit = D(255 * values.size) * D(2).ln()
+    depth = counted.depth
+    worst_counted = worst_float = 0.0
+    for level in range(depth):
+        size = 1 << (depth - level)
+        half = size // 2
+        for i, j in np.ndindex(counted.a[level].shape):
+            block = values[i * size:(i + 1) * size, j * size:(j + 1) * size].astype(np.int64)
+            children = [block[x:x + half, y:y + half] for x in (0, half) for y in (0, half)]
+            exact = float((sum(e(c) for c in children if c.size) - e(block)) / unit)
+            if exact > 0:
+                worst_counted = max(worst_counted, abs(counted.a[level][i, j] - exact) / exact)
+                worst_float = max(worst_float, abs(floated.a[level][i, j] - exact) / exact)
+    # Both are within rounding of their terms: a(t) is a difference of sums some 1e4 times
+    # larger than itself at the nodes with the least gain.
+    assert worst_counted < 1e-11
+    assert worst_float < 1e-11
+
+
+def test_dispatch_follows_the_map():
+    occupancy = np.zeros((64, 64), dtype=bool)
+    occupancy[10:30, 5:40] = True
+    assert compute_levels(Problem.from_occupancy(occupancy)).counts is not None
+    # A uniform prior over some cells still counts; any other prior takes the float pass.
+    support = np.ones((64, 64))
+    support[:8] = 0.0
+    assert compute_levels(Problem.from_occupancy(occupancy, prior=support)).counts is not None
+    support[8, 8] = 2.0
+    assert compute_levels(Problem.from_occupancy(occupancy, prior=support)).counts is None
+    # Float input is not discrete, even with values 0 and 1.
+    assert compute_levels(Problem.from_occupancy(occupancy.astype(float))).counts is None
+    with pytest.raises(ValueError, match="discrete"):
+        compute_levels(Problem.from_occupancy(occupancy.astype(float)), counting=True)
+
+
+def test_discrete_problem_api():
+    grid = np.array([[0, 255], [51, 102]], dtype=np.uint8)
+    problem = Problem.from_occupancy(grid, levels=255)
+    assert problem.n_classes == 2 and problem.discrete is not None
+    np.testing.assert_array_equal(problem.occupancy, grid / 255.0)
+    np.testing.assert_allclose(problem.joint_at(slice(None))[1], grid / 255.0 / 4, rtol=1e-15)
+    labels = np.array([[0, 2, 2], [1, 0, 2]], dtype=np.uint16)
+    problem = Problem.from_labels(labels, 3)
+    assert problem.n_classes == 3 and problem.shape == (2, 3)
+    np.testing.assert_array_equal(problem.conditional[:, 0, 1], [0.0, 0.0, 1.0])
+    bits = Problem.from_occupancy(np.array([True, False, False, True]))
+    assert bits.discrete.levels == 1
+    np.testing.assert_array_equal(bits.occupancy, [1.0, 0.0, 0.0, 1.0])
+
+
+@pytest.mark.parametrize(
+    ("call", "message"),
+    [
+        (lambda: Problem.from_labels(np.array([0, 3, 1]), 3), r"labels: class 3 at index \(1,\) outside 0 \.\. 2"),
+        (lambda: Problem.from_labels(np.array([0.0, 1.0]), 2), "labels: expected integer class labels"),
+        (lambda: Problem.from_labels(np.array([0, 1]), 1), "n_classes"),
+        (lambda: Problem.from_occupancy(np.array([0, 300], dtype=np.uint16), levels=255), r"occupancy: level 300 at index \(1,\) above levels = 255"),
+        (lambda: Problem.from_occupancy(np.array([0.0, 0.5]), levels=255), "levels = 255 needs an unsigned integer grid"),
+        (lambda: Problem.from_occupancy(np.array([0, 1], dtype=np.uint8), levels=0), "levels"),
+    ],
+)
+def test_discrete_input_errors(call, message):
+    with pytest.raises(ibtree.InputError, match=message):
+        call()
+
+
+def test_level_counts_are_narrow():
+    """One narrow integer per node: uint8 for the 2 x 2 blocks of a binary map, uint16 for
+    256 levels; nothing per cell but the map."""
+    binary = LevelCounts(np.zeros((64, 64), dtype=bool), levels=1)
+    assert binary.counts[-1].dtype == np.uint8 and binary.counts[-1].shape == (1, 32, 32)
+    grey = LevelCounts(np.zeros((64, 64), dtype=np.uint8), levels=255)
+    assert grey.counts[-1].dtype == np.uint16
+
+
+def test_counting_without_numba_equals_float_pass():
+    """The plain-Python kernels (no Numba) give the compiled kernels' levels and trees."""
+    body = """
+from ibtree.core.levels import compute_levels
+from ibtree.core.problem import Problem
+rng = np.random.default_rng(3)
+grid = rng.random((23, 18)) < 0.3
+mask = rng.random((23, 18)) < 0.8
+for prior in (None, mask * 1.0):
+    counted = compute_levels(Problem.from_occupancy(grid, prior=prior), counting=True)
+    tree = ibtree.q_tree_search(counted, 10.0)
+    print(json.dumps([[a.tolist() for a in counted.a], tree.leaves.tolist(), tree.I_TY]))
+"""
+    lines = run_without_numba(body)
+    rng = np.random.default_rng(3)
+    grid = rng.random((23, 18)) < 0.3
+    mask = rng.random((23, 18)) < 0.8
+    for line, prior in zip(lines, (None, mask * 1.0), strict=True):
+        a_levels, leaves, i_ty = json.loads(line)
+        floated = compute_levels(Problem.from_occupancy(grid.astype(float), prior=prior), counting=False)
+        tree = ibtree.q_tree_search(floated, 10.0)
+        assert leaves == tree.leaves.tolist()
+        assert i_ty == pytest.approx(tree.I_TY, rel=1e-12)
+        for mine, theirs in zip(a_levels, floated.a, strict=True):
+            np.testing.assert_allclose(mine, theirs, rtol=1e-12, atol=1e-15)
