@@ -14,7 +14,18 @@ new array, as ``xlogy`` writes one), and the solve's ratio to it.
 
 Each size runs in a fresh subprocess so that peak RSS is that size's alone.
 
-Usage: ``python benchmarks/solve.py [--repeats N] [--sizes 1024,4096,8192]``
+With ``--discrete``: discrete maps of ``--discrete-side``² cells (8192²) given as integers, a
+binary rooms-and-discs bool map, the smooth map at 256 grey levels (uint8, ``levels=255``) and
+cut into 6 class labels, each solved by ``q_tree_search(problem, 100)`` (the counting level
+pass); the median solve time against one xlogy pass over a float64 (2, side, side) p(x, y)
+and against one ``np.count_nonzero`` over the uint8 grid, interleaved in the same process.
+Then the peak RSS of a ``--memory-side``² (32768²) bool map solved in memory, in a process of
+its own (the map is 1 GiB). Goals (issue: counting maps at memory speed): binary <= 0.1 of
+xlogy and <= 25 (aim 10) of count_nonzero; 256 levels and labels <= 0.2 of xlogy; peak
+RSS <= 2 GiB.
+
+Usage: ``python benchmarks/solve.py [--repeats N] [--sizes 1024,4096,8192]``,
+``python benchmarks/solve.py --discrete [--discrete-side 8192] [--memory-side 32768]``
 """
 
 from __future__ import annotations
@@ -101,14 +112,162 @@ def measure(side: int, repeats: int) -> dict:
     }
 
 
+# -- the --discrete section (pasted into benchmarks/solve.py) ----------------------------------------
+def rooms_and_discs(side: int, seed: int = 0):
+    """A MovingAI-like binary map (bool): walls on a 16 x 16 grid of rooms with doors, and
+    random filled discs."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    occupied = np.zeros((side, side), dtype=bool)
+    step = max(side // 16, 64)
+    for k in range(0, side, step):
+        occupied[k:k + 3, :] = True
+        occupied[:, k:k + 3] = True
+    for k in range(0, side, step):
+        for j in range(0, side, step):
+            door = int(rng.integers(8, step - 40))
+            occupied[k:k + 3, j + door:j + door + 32] = False
+            occupied[k + door:k + door + 32, j:j + 3] = False
+    for _ in range(200):
+        row, col = rng.integers(0, side, size=2)
+        radius = int(rng.integers(5, max(side // 40, 6)))
+        rows = slice(max(0, row - radius), min(side, row + radius + 1))
+        cols = slice(max(0, col - radius), min(side, col + radius + 1))
+        y = np.arange(rows.start, rows.stop)[:, None] - row
+        x = np.arange(cols.start, cols.stop)[None, :] - col
+        occupied[rows, cols] |= y * y + x * x <= radius * radius
+    return occupied
+
+
+def discrete_map(kind: str, side: int):
+    """The benchmark's discrete maps: ``binary`` (bool rooms and discs), ``levels`` (the smooth
+    map quantised to 0-255, uint8) and ``labels`` (the smooth map cut into 6 classes, uint8)."""
+    import numpy as np
+
+    if kind == "binary":
+        return rooms_and_discs(side)
+    smooth = smooth_occupancy(side)
+    if kind == "levels":
+        return np.rint(smooth * 255.0).astype(np.uint8)
+    return np.minimum((smooth * 6.0).astype(np.uint8), 5)
+
+
+def discrete_problem(kind: str, grid):
+    import ibtree
+
+    if kind == "labels":
+        return ibtree.Problem.from_labels(grid, 6)
+    if kind == "levels":
+        return ibtree.Problem.from_occupancy(grid, levels=255)
+    return ibtree.Problem.from_occupancy(grid)
+
+
+def measure_discrete(kind: str, side: int, repeats: int) -> dict:
+    """Median solve time of a discrete map against one xlogy pass over a float64 (2, side,
+    side) p(x, y) and one ``np.count_nonzero`` over the uint8 grid, interleaved."""
+    import numpy as np
+    from scipy.special import xlogy
+
+    import ibtree
+    from ibtree.core.count_kernels import KERNELS as COUNT_KERNELS
+
+    # A process that solves maps keeps Numba loaded (its start, about a second, left out).
+    ibtree.core.kernels.KERNELS.compiled()
+    COUNT_KERNELS.compiled()
+    warm = discrete_map(kind, 512)
+    warm.flags.writeable = False
+    ibtree.q_tree_search(discrete_problem(kind, warm), 100)
+
+    grid = discrete_map(kind, side)
+    grid.flags.writeable = False  # kept by the Problem as it is (a caller's array would be copied)
+    as_bytes = grid.view(np.uint8)
+    occupancy = grid / 255.0 if kind == "levels" else grid.astype(np.float64)
+    joint = np.stack([1.0 - occupancy, occupancy]) / occupancy.size
+    del occupancy
+    levels = ibtree.compute_levels(discrete_problem(kind, grid))
+    counted = levels.counts is not None
+    tree = ibtree.q_tree_search(levels, 100)
+    result = (tree.n_leaves, tree.I_TY, tree.I_XY)
+    del tree, levels
+    floor_times, count_times, solve_times = [], [], []
+    for _ in range(repeats):
+        touch_memory(joint.nbytes)
+        start = time.perf_counter()
+        tree = ibtree.q_tree_search(discrete_problem(kind, grid), 100)
+        solve_times.append(time.perf_counter() - start)
+        del tree
+        touch_memory(joint.nbytes)
+        start = time.perf_counter()
+        xlogy(joint, joint)
+        floor_times.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        np.count_nonzero(as_bytes)
+        count_times.append(time.perf_counter() - start)
+    solve, floor, count = (statistics.median(t) for t in (solve_times, floor_times, count_times))
+    return {"kind": kind, "side": side, "solve_s": solve, "xlogy_s": floor, "count_nonzero_s": count,
+            "xlogy_ratio": solve / floor, "count_ratio": solve / count, "counted": counted,
+            "n_leaves": result[0], "I_TY/I_XY": result[1] / result[2]}
+
+
+def measure_discrete_memory(side: int) -> dict:
+    """Peak RSS of solving a ``side``^2 bool map in memory (this process holds nothing else)."""
+    import numpy as np
+
+    import ibtree
+
+    grid = rooms_and_discs(side)
+    grid.flags.writeable = False
+    before = peak_rss()
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(grid), 100)
+    return {"side": side, "map_gib": grid.nbytes / 2**30, "peak_rss_gib": peak_rss() / 2**30,
+            "before_solve_gib": before / 2**30, "n_leaves": tree.n_leaves}
+
+
+def run_discrete(args) -> None:
+    """The --discrete section: the three maps at ``--discrete-side``, then the memory run."""
+    print(f"{'map':>8} {'cells':>11} {'solve':>8} {'xlogy':>8} {'ratio':>6} {'count_nonzero':>14} "
+          f"{'ratio':>7} {'leaves':>9} counted  (medians of {args.repeats}, same run)")
+    for kind in ("binary", "levels", "labels"):
+        row = json.loads(subprocess.run(
+            [sys.executable, __file__, "--discrete-child", kind, "--discrete-side", str(args.discrete_side),
+             "--repeats", str(args.repeats)], capture_output=True, text=True, check=True).stdout)
+        side = row["side"]
+        print(f"{kind:>8} {side:>5}x{side:<5} {row['solve_s']:>7.3f}s {row['xlogy_s']:>7.3f}s "
+              f"{row['xlogy_ratio']:>6.3f} {row['count_nonzero_s'] * 1e3:>12.2f}ms {row['count_ratio']:>7.1f} "
+              f"{row['n_leaves']:>9} {row['counted']}")
+    if args.memory_side:
+        row = json.loads(subprocess.run(
+            [sys.executable, __file__, "--memory-child", str(args.memory_side)],
+            capture_output=True, text=True, check=True).stdout)
+        print(f"bool map {row['side']}^2 in memory: peak RSS {row['peak_rss_gib']:.2f} GiB "
+              f"(map {row['map_gib']:.2f} GiB, {row['before_solve_gib']:.2f} GiB before the solve), "
+              f"{row['n_leaves']} leaves")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--sizes", default="1024,4096,8192")
     parser.add_argument("--child", type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--discrete", action="store_true",
+                        help="discrete maps (bool, 256 levels, 6 labels) solved by counting, and the memory run")
+    parser.add_argument("--discrete-side", type=int, default=8192)
+    parser.add_argument("--memory-side", type=int, default=32768, help="side of the memory run (0: none)")
+    parser.add_argument("--discrete-child", help=argparse.SUPPRESS)
+    parser.add_argument("--memory-child", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
         print(json.dumps(measure(args.child, args.repeats)))
+        return
+    if args.discrete_child:
+        print(json.dumps(measure_discrete(args.discrete_child, args.discrete_side, args.repeats)))
+        return
+    if args.memory_child:
+        print(json.dumps(measure_discrete_memory(args.memory_child)))
+        return
+    if args.discrete:
+        run_discrete(args)
         return
     print(
         f"{'cells':>11} {'p(x,y)':>9} {'xlogy floor':>12} {'solve':>9} {'ratio':>6} "
