@@ -24,6 +24,8 @@ from ibtree.core.count_kernels import KERNELS
 from ibtree.core.counting import LevelCounts
 from ibtree.core.levels import compute_levels
 from ibtree.core.problem import Problem
+from ibtree.io import read_map
+from datafiles import MOVINGAI_MAPS, ROS_MAPS
 from withoutnumba import run_without_numba
 
 BETAS = (0.5, 10.0, 1e4, math.inf)
@@ -251,3 +253,24 @@ for prior in (None, mask * 1.0):
         assert i_ty == pytest.approx(tree.I_TY, rel=1e-12)
         for mine, theirs in zip(a_levels, floated.a, strict=True):
             np.testing.assert_allclose(mine, theirs, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("name", [f"ros/{stem}.yaml" for stem in ROS_MAPS] + [f"movingai/{stem}.map" for stem in MOVINGAI_MAPS])
+def test_counting_on_every_shared_map(name, data_file):
+    """Every shared MovingAI and ROS map, read as it comes (bool, plus the known mask of ROS
+    maps whose unknown space weighs nothing): the counting pass gives the float pass's levels
+    and trees on the same map given as float probabilities."""
+    map_data = read_map(data_file(name))
+    problem = Problem.from_map(map_data)
+    assert problem.discrete is not None and problem.discrete.uniform
+    floated = compute_levels(
+        Problem.from_occupancy(map_data.occupancy.astype(np.float64), prior=map_data.p_x, known=map_data.known),
+        counting=False,
+    )
+    counted = compute_levels(problem)
+    assert_same_levels(counted, floated)
+    for beta in (10.0, 1e4):
+        mine, theirs = ibtree.q_tree_search(counted, beta), ibtree.q_tree_search(floated, beta)
+        np.testing.assert_array_equal(mine.leaves, theirs.leaves)
+        assert mine.I_TY == pytest.approx(theirs.I_TY, rel=1e-12)
+        np.testing.assert_array_equal(mine.known, theirs.known)

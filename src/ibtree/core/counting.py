@@ -445,8 +445,12 @@ class LevelCounts:
     def _geometry_at(self, level: int, flat: np.ndarray) -> np.ndarray:
         """Cells under the nodes at C-order indices ``flat`` of level ``level`` (no mask)."""
         size = 1 << (self.depth - level)
+        shape = self.level_shape(level)
+        if all(side % size == 0 for side in self.shape):
+            # Every node of the level is whole: one count for all, no array per node.
+            return np.broadcast_to(np.int64(size ** self.ndim), flat.shape)
         n = np.ones(flat.size, dtype=np.int64)
-        for axis, index in enumerate(np.unravel_index(flat, self.level_shape(level))):
+        for axis, index in enumerate(np.unravel_index(flat, shape)):
             n *= np.minimum(size, self.shape[axis] - index * size)
         return n
 

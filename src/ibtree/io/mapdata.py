@@ -31,8 +31,9 @@ class MapData:
 
     Attributes
     ----------
-    occupancy : ndarray of float64, shape grid, or None
-        p(y=1|x) for binary maps.
+    occupancy : ndarray of float64 or bool, shape grid, or None
+        p(y=1|x) for binary maps; bool for maps whose cells are free or occupied (MovingAI,
+        ROS trinary with unknown space ignored), kept at one byte a cell.
     p_y_given_x : ndarray of float64, shape (*grid, K), or None
         Class distributions for K-class maps.
     p_x : ndarray of float64, shape grid, or None

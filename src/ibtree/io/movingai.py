@@ -24,7 +24,8 @@ def read_movingai(path: Path) -> MapData:
     r"""Read a MovingAI ``.map`` (octile) grid: ``. G S`` free, ``@ O T W`` occupied.
 
     The header is ``type octile``, ``height H``, ``width W``, ``map``, then H rows of W
-    characters. Returns ``occupancy`` of shape (H, W) with values 0 and 1, row 0 the first
+    characters. Returns ``occupancy`` of shape (H, W), bool (a binary map, one byte a cell:
+    solved by counting, see :mod:`ibtree.core.counting`), row 0 the first
     row of the file (MovingAI's y = 0, the top). There is no metric frame (``frame`` is None);
     MovingAI's ``(x, y)`` is ``(column, row)``.
 
@@ -34,8 +35,8 @@ def read_movingai(path: Path) -> MapData:
     >>> path = pathlib.Path(tempfile.mkdtemp()) / "tiny.map"
     >>> _ = path.write_text("type octile\nheight 2\nwidth 3\nmap\n.@.\nTGS\n")
     >>> read_movingai(path).occupancy
-    array([[0., 1., 0.],
-           [1., 0., 0.]])
+    array([[False,  True, False],
+           [ True, False, False]])
     """
     try:
         lines = path.read_bytes().replace(b"\r\n", b"\n").split(b"\n")
@@ -75,7 +76,7 @@ def read_movingai(path: Path) -> MapData:
             f"{path}: unknown terrain {character!r} at row {row}, column {column} (expected one of . G S @ O T W)"
         )
     return MapData(
-        occupancy=codes.astype(np.float64),
+        occupancy=codes.astype(bool),
         source=str(path),
         meta={"format": "movingai", "height": height, "width": width},
     )

@@ -120,6 +120,10 @@ def read_ros_map(path: Path, *, unknown: str = "ignore") -> MapData:
     else:
         occupancy, known = _ros_decode(shade, alpha, **settings)
     n_unknown = int(known.size - np.count_nonzero(known))
+    if mode == "trinary" and unknown == "ignore":
+        # Free or occupied, unknown cells weighing nothing: a binary map, kept as bool (one
+        # byte a cell, solved by counting; see ibtree.core.counting).
+        occupancy = occupancy > 0.5
     occupancy, p_x = apply_unknown(occupancy, known, unknown, path)
     meta = {
         "format": "ros",
