@@ -26,6 +26,7 @@ extra), and otherwise run as plain Python, correct but far slower.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 from numbers import Integral, Real
 
@@ -97,6 +98,20 @@ class BudgetResult:
         return self.gap == 0.0
 
 
+#: The gain-node structure of every Levels a budget was asked of: built once per Levels (a
+#: Levels never changes; its entry goes with it), so that many budgets on one map share it.
+_STRUCTURES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _structure_of(levels: Levels) -> TreeStructure:
+    """``tree_structure(levels)``, built on the first call for these levels."""
+    structure = _STRUCTURES.get(levels)
+    if structure is None:
+        structure = tree_structure(levels)
+        _STRUCTURES[levels] = structure
+    return structure
+
+
 # -- the leaf budget -------------------------------------------------------------------------
 def _leaf_program(levels: Levels, max_leaves: int, structure: TreeStructure, concave: bool = True):
     """The bottom-up pass of the tree knapsack: the root's vector (``root[j]`` = best
@@ -129,7 +144,7 @@ def _leaf_program(levels: Levels, max_leaves: int, structure: TreeStructure, con
 def best_within_leaves(levels: Levels, max_leaves: int, concave: bool = True) -> list[np.ndarray]:
     """Interior masks of the best tree with at most ``max_leaves`` leaves (fewest on ties)."""
     depth = levels.depth
-    structure = tree_structure(levels)
+    structure = _structure_of(levels)
     if depth == 0 or structure.nodes[0].size == 0:
         return masks_from_flat(structure, [np.zeros(n.size, dtype=bool) for n in structure.nodes])
     kernels = KERNELS.compiled()
@@ -180,7 +195,7 @@ def leaf_budget_curve(problem: Problem | Levels, max_leaves) -> np.ndarray:
     """
     cap = _validate_leaves(max_leaves)
     levels = as_levels(problem)
-    structure = tree_structure(levels)
+    structure = _structure_of(levels)
     curve = np.zeros(cap)
     if levels.depth == 0 or structure.nodes[0].size == 0:
         return curve
@@ -266,7 +281,7 @@ def _feasible_within_bits(path, max_bits: float) -> tuple[list[np.ndarray], floa
 
 def _best_first_within_bits(levels: Levels, max_bits: float) -> list[np.ndarray]:
     """Interior masks of the best-first expansion by ``a / b`` within ``max_bits``."""
-    structure = tree_structure(levels)
+    structure = _structure_of(levels)
     sizes = [n.size for n in structure.nodes]
     if not sizes or sizes[0] == 0:
         return masks_from_flat(structure, [np.zeros(n, dtype=bool) for n in sizes])
