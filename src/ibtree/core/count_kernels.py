@@ -272,6 +272,7 @@ def binary_nodes(values, mask, cell_f, child_s, child_n, node_s, node_nn, has_ma
     # Children that are whole blocks of a 2-D map without mask: rows and columns of the
     # level below whose blocks lie inside the grid.
     plain_2d = not from_cells and not has_mask and deep_c == 1 and shape[2] == 1
+    cells_2d = from_cells and levels > 1 and not has_mask and deep_c == 1
     full_rows = shape[0] // child_size[0]
     full_cols = shape[1] // child_size[1]
     full_cells = child_size[0] * child_size[1]
@@ -318,6 +319,12 @@ def binary_nodes(values, mask, cell_f, child_s, child_n, node_s, node_nn, has_ma
                             q_below += below[2 * i + di - below_row, 2 * j + dj, 0]
             sg = 4.0 * phi_full
             n = 4 * full_cells
+        elif cells_2d and 2 * i + 1 < rows_c and 2 * j + 1 < cols_c:
+            # Four cells of a 2-D grey-level map without mask (the common case), unrolled.
+            sf = (cell_f[values[2 * i, 2 * j, 0]] + cell_f[values[2 * i, 2 * j + 1, 0]]
+                  + cell_f[values[2 * i + 1, 2 * j, 0]] + cell_f[values[2 * i + 1, 2 * j + 1, 0]])
+            sg = 4.0 * phi_l
+            n = 4
         elif read_children:
             ni = min(2, rows_c - 2 * i)
             nj = min(2, cols_c - 2 * j)
@@ -351,7 +358,7 @@ def binary_nodes(values, mask, cell_f, child_s, child_n, node_s, node_nn, has_ma
                                     q_below += below[ii - below_row, jj, kk]
         if has_mask:
             n = np.int64(node_nn[i, j, k])
-        elif not (plain_2d and 2 * i + 1 < full_rows and 2 * j + 1 < full_cols):
+        elif n == 0:
             n = (np.int64(extent(i, size[0], shape[0])) * extent(j, size[1], shape[1])
                  * extent(k, size[2], shape[2]))
         s = np.int64(node_s[i, j, k])
