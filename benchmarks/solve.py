@@ -212,8 +212,6 @@ def measure_discrete(kind: str, side: int, repeats: int) -> dict:
 
 def measure_discrete_memory(side: int) -> dict:
     """Peak RSS of solving a ``side``^2 bool map in memory (this process holds nothing else)."""
-    import numpy as np
-
     import ibtree
 
     grid = rooms_and_discs(side)

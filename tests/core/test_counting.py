@@ -20,12 +20,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import ibtree
+from datafiles import MOVINGAI_MAPS, ROS_MAPS
 from ibtree.core.count_kernels import KERNELS
 from ibtree.core.counting import LevelCounts
 from ibtree.core.levels import compute_levels
 from ibtree.core.problem import Problem
 from ibtree.io import read_map
-from datafiles import MOVINGAI_MAPS, ROS_MAPS
 from withoutnumba import run_without_numba
 
 BETAS = (0.5, 10.0, 1e4, math.inf)
@@ -123,7 +123,8 @@ def test_counting_compiled_and_parallel_equal_float(kind):
     rng = np.random.default_rng(7)
     n = {"binary": 1, "levels": 255, "labels": 5}[kind]
     for shape in ((601, 515), (37, 41, 29)):
-        values = np.repeat(np.repeat(rng.integers(0, 2 if kind == "binary" else n, size=(shape[0] // 3 + 1, shape[1] // 3 + 1)), 3, 0), 3, 1)
+        coarse = rng.integers(0, 2 if kind == "binary" else n, size=(shape[0] // 3 + 1, shape[1] // 3 + 1))
+        values = np.repeat(np.repeat(coarse, 3, 0), 3, 1)
         values = values[: shape[0], : shape[1]]
         if len(shape) == 3:
             values = np.repeat(values[..., None], shape[2], axis=2) ^ (rng.random(shape) < 0.05)
@@ -209,8 +210,14 @@ def test_discrete_problem_api():
         (lambda: Problem.from_labels(np.array([0, 3, 1]), 3), r"labels: class 3 at index \(1,\) outside 0 \.\. 2"),
         (lambda: Problem.from_labels(np.array([0.0, 1.0]), 2), "labels: expected integer class labels"),
         (lambda: Problem.from_labels(np.array([0, 1]), 1), "n_classes"),
-        (lambda: Problem.from_occupancy(np.array([0, 300], dtype=np.uint16), levels=255), r"occupancy: level 300 at index \(1,\) above levels = 255"),
-        (lambda: Problem.from_occupancy(np.array([0.0, 0.5]), levels=255), "levels = 255 needs an unsigned integer grid"),
+        (
+            lambda: Problem.from_occupancy(np.array([0, 300], dtype=np.uint16), levels=255),
+            r"occupancy: level 300 at index \(1,\) above levels = 255",
+        ),
+        (
+            lambda: Problem.from_occupancy(np.array([0.0, 0.5]), levels=255),
+            "levels = 255 needs an unsigned integer grid",
+        ),
         (lambda: Problem.from_occupancy(np.array([0, 1], dtype=np.uint8), levels=0), "levels"),
     ],
 )
@@ -255,7 +262,10 @@ for prior in (None, mask * 1.0):
             np.testing.assert_allclose(mine, theirs, rtol=1e-12, atol=1e-15)
 
 
-@pytest.mark.parametrize("name", [f"ros/{stem}.yaml" for stem in ROS_MAPS] + [f"movingai/{stem}.map" for stem in MOVINGAI_MAPS])
+SHARED_MAPS = [f"ros/{stem}.yaml" for stem in ROS_MAPS] + [f"movingai/{stem}.map" for stem in MOVINGAI_MAPS]
+
+
+@pytest.mark.parametrize("name", SHARED_MAPS)
 def test_counting_on_every_shared_map(name, data_file):
     """Every shared MovingAI and ROS map, read as it comes (bool, plus the known mask of ROS
     maps whose unknown space weighs nothing): the counting pass gives the float pass's levels

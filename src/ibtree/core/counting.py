@@ -469,7 +469,6 @@ class LevelCounts:
 
     def masses_at(self, level: int, flat: np.ndarray) -> np.ndarray:
         """``p(t, y)`` of the nodes at C-order indices ``flat``: shape ``(K, n)``."""
-        shape = self.level_shape(level)
         counts = self.counts[level].reshape(self.counts[level].shape[0], -1)[:, flat]
         if self.is_labels:
             return counts * self.unit

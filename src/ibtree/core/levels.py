@@ -369,7 +369,9 @@ def compute_levels(problem: Problem, *, fused: bool | None = None, counting: boo
         )
     if counting:
         if not countable:
-            raise ValueError("the counting level pass needs a discrete map under a prior uniform over its weighted cells")
+            raise ValueError(
+                "the counting level pass needs a discrete map under a prior uniform over its weighted cells"
+            )
         return _counted(problem)
     if fused is None:
         fused = problem.n_classes == 2 and (

@@ -10,10 +10,9 @@ the paper). They are therefore never stored: every array here has the grid's own
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from functools import cached_property
-
-import dataclasses
 
 import numpy as np
 
