@@ -34,8 +34,11 @@ from functools import cached_property
 
 import numpy as np
 
+from .count_kernels import KERNELS as COUNT_KERNELS
+from .counting import LazyLevels, LevelCounts
 from .kernels import KERNELS
 from .problem import Problem
+from .tree_arrays import as_3d, level_shape, phi, phi_sums, sum_children, upsample
 
 __all__ = [
     "phi",
@@ -61,7 +64,6 @@ __all__ = [
 ZERO_TOLERANCE = 1e-12
 
 _BITS_PER_NAT = 1.0 / np.log(2.0)
-_SMALLEST_POSITIVE = float(np.nextafter(0.0, 1.0))
 #: Cells per slab of the cell-level pass (about 1 MiB of float64 per class).
 _SLAB_CELLS = 1 << 17
 #: Maps with K = 2 and at least this many cells take the fused Numba pass once Numba is
@@ -71,112 +73,6 @@ FUSED_FROM = 1 << 18
 #: costs 1-1.5 s per process even with the machine code cached (measured on a loaded 2-core
 #: machine), about what the fused pass saves on 4096^2 cells.
 FUSED_LOADS_NUMBA_FROM = 1 << 24
-
-
-def phi(values: np.ndarray) -> np.ndarray:
-    """``v log v`` in nats with ``0 log 0 = 0`` exactly and no warnings (new array).
-
-    Equal to ``scipy.special.xlogy(v, v)`` within a few units in the last place (the tests
-    check it), but numpy's vectorised ``log`` runs several times faster. Raising ``v`` to at
-    least the smallest positive float leaves every positive value unchanged and makes
-    ``0 log 0`` a finite ``0 * log(5e-324) = 0`` (one pass, where ``v + (v == 0)`` takes two).
-    """
-    result = np.maximum(values, _SMALLEST_POSITIVE)
-    np.log(result, out=result)
-    result *= values
-    return result
-
-
-def phi_sums(mass: np.ndarray, total: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """``F = sum_y phi(p(., y))`` and ``G = phi(p(.))`` of a class-major mass array
-    (``p(.)`` is ``total`` if given, else the sum over the classes)."""
-    f = phi(mass[0])
-    for y in range(1, mass.shape[0]):
-        f += phi(mass[y])
-    if total is None:
-        total = mass.sum(axis=0)
-    total = np.broadcast_to(total, mass.shape[1:])
-    if total.size and not any(total.strides):  # one value everywhere (a uniform prior)
-        return f, np.full(total.shape, phi(np.array([total.flat[0]]))[0])
-    return f, phi(total)
-
-
-def level_shape(shape, depth: int, level: int) -> tuple[int, ...]:
-    """Shape of level ``level`` of ``T_W`` over a grid: the nodes that meet the grid.
-
-    Parameters
-    ----------
-    shape : tuple of int
-        Grid shape.
-    depth : int
-        Depth of ``T_W`` (smallest ``l`` with ``2**l >=`` every side).
-    level : int
-        ``0 .. depth``.
-
-    Returns
-    -------
-    tuple of int
-        ``ceil(s_i / 2**(depth - level))`` per axis.
-
-    Examples
-    --------
-    >>> [level_shape((3, 2049), 12, k) for k in (0, 1, 11, 12)]
-    [(1, 1), (1, 2), (2, 1025), (3, 2049)]
-    """
-    size = 1 << (depth - level)
-    return tuple(-(-int(s) // size) for s in shape)
-
-
-def sum_children(array: np.ndarray, ndim: int) -> np.ndarray:
-    """Sum the children of every node of a level into their parent (new array).
-
-    ``array`` has shape ``(*lead, n_0, ..., n_{d-1})`` with ``ndim`` trailing grid axes; the
-    result has shape ``(*lead, ceil(n_0 / 2), ...)``. Entry ``i`` sums entries ``2 i + c``
-    that exist: along an axis of odd size the last parent has one child. Summing one axis at
-    a time with strided slices is several times faster than a reshape and a multi-axis sum.
-
-    Examples
-    --------
-    >>> sum_children(np.arange(5.0), 1)
-    array([1., 5., 4.])
-    >>> sum_children(np.ones((3, 2)), 2)
-    array([[4.],
-           [2.]])
-    """
-    lead = array.ndim - ndim
-    for axis in range(lead, array.ndim):
-        size = array.shape[axis]
-        pairs = size // 2
-        before = (slice(None),) * axis
-        even = array[before + (slice(0, 2 * pairs, 2),)]
-        odd = array[before + (slice(1, 2 * pairs, 2),)]
-        if size % 2 == 0:
-            array = even + odd
-        else:
-            out_shape = array.shape[:axis] + (pairs + 1,) + array.shape[axis + 1 :]
-            out = np.empty(out_shape, dtype=array.dtype)
-            np.add(even, odd, out=out[before + (slice(0, pairs),)])
-            out[before + (slice(pairs, pairs + 1),)] = array[before + (slice(size - 1, size),)]
-            array = out
-    return array
-
-
-def upsample(array: np.ndarray, shape) -> np.ndarray:
-    """Give every child the value of its parent: level ``k`` to level ``k + 1`` (new array).
-
-    ``array`` has a level's shape ``(n_0, ..., n_{d-1})``; ``shape`` is the shape of the
-    level below (``ceil(m_i / 2) == n_i``). Entry ``j`` of the result is ``array[j // 2]``.
-
-    Examples
-    --------
-    >>> upsample(np.array([1, 2]), (3,))
-    array([1, 1, 2])
-    """
-    for axis, size in enumerate(shape):
-        array = np.repeat(array, 2, axis=axis)
-        if array.shape[axis] != size:
-            array = array[(slice(None),) * axis + (slice(0, size),)]
-    return np.ascontiguousarray(array)
 
 
 def _zero_small(values: np.ndarray, negative_scale: np.ndarray) -> None:
@@ -229,18 +125,21 @@ class Levels:
         A sequence: ``mass[k]`` has shape ``(K, *level_shape(k))``, ``p(t, y)`` of every node
         at level ``k`` for ``k = 0 .. depth`` (``mass[depth]`` is the problem's own joint,
         built on first use).
-    a : tuple of ndarray
+    a : sequence of ndarray
         ``a[k]`` has shape ``level_shape(k)`` for ``k = 0 .. depth - 1``: relevant
         information ``a(t) >= 0`` gained by splitting node ``t``, in bits.
-    b : tuple of ndarray
+    b : sequence of ndarray
         Same shapes: ``b(t) >= 0``, the bits of ``I(T;X)`` that splitting ``t`` costs.
     variable_levels : tuple of Levels, or None
         For a problem of several variables (:attr:`Problem.variables`): each variable's own
         levels, in order. Then ``a`` holds the combined gain ``A(t) = sum_V s_V a_V(t)``
         (``s_V = +w`` relevant, ``-v`` private), which may be negative (see
         :mod:`ibtree.core.variables`); ``b`` is the first variable's (it depends on the prior
-        alone); ``mass[k]`` stacks the variables' masses, built on each read (:meth:`mass_of`
+        alone); ``mass[k]`` stacks the variables' masses, built on each read (:meth:`node_masses`
         gathers nodes without building it). None for one variable.
+    counts : LevelCounts or None
+        For a discrete map counted (:mod:`ibtree.core.counting`): the integer counts every
+        level is computed from, each level's ``a``, ``b`` and ``p(t, y)`` on first read.
 
     Notes
     -----
@@ -250,9 +149,10 @@ class Levels:
     """
 
     problem: Problem
-    mass: LevelMasses
-    a: tuple[np.ndarray, ...]
-    b: tuple[np.ndarray, ...]
+    mass: Sequence[np.ndarray]
+    a: Sequence[np.ndarray]
+    b: Sequence[np.ndarray]
+    counts: LevelCounts | None = None
     variable_levels: tuple[Levels, ...] | None = None
 
     @property
@@ -273,11 +173,15 @@ class Levels:
     def mutual_information(self) -> float:
         """``I(X;Y)`` in bits: the relevant information of the full-resolution map
         (computed once: every search on these levels reports it)."""
+        if self.counts is not None:
+            return self.counts.sums()[0]
         return float(sum(level.sum() for level in self.a))
 
     @cached_property
     def entropy(self) -> float:
         """``H(X)`` in bits: the entropy of the prior over the cells (computed once)."""
+        if self.counts is not None:
+            return self.counts.sums()[1]
         return float(sum(level.sum() for level in self.b))
 
     # -- several variables ------------------------------------------------------------------
@@ -297,15 +201,27 @@ class Levels:
             return (self.mutual_information,)
         return tuple(own.mutual_information for own in self.variable_levels)
 
-    def mass_of(self, level: int, flat: np.ndarray) -> np.ndarray:
-        """``p(t, y)`` of the nodes of ``level`` (``< depth``) at C-order indices ``flat``:
-        shape ``(K, n)`` (every variable's classes, stacked, for several variables)."""
-        if self.variable_levels is None:
-            return self.mass[level].reshape(self.problem.n_classes, -1)[:, flat]
-        return np.concatenate([own.mass_of(level, flat) for own in self.variable_levels])
+    def node_values(self, level: int, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``a`` and ``b`` of the nodes at C-order indices ``flat`` of a level: shape (n,)
+        each (for counted levels, computed for these nodes only)."""
+        if self.counts is not None:
+            return self.counts.a_b_at(level, flat)
+        return self.a[level].reshape(-1)[flat], self.b[level].reshape(-1)[flat]
+
+    def node_masses(self, level: int, flat: np.ndarray) -> np.ndarray:
+        """``p(t, y)`` of the nodes at C-order indices ``flat`` of a level ``0 .. depth``:
+        shape ``(K, n)``: every variable's classes, stacked, for several variables (the
+        whole level is not built)."""
+        if level == self.depth:
+            return self.problem.joint_of_cells(flat)
+        if self.variable_levels is not None:
+            return np.concatenate([own.node_masses(level, flat) for own in self.variable_levels])
+        if self.counts is not None:
+            return self.counts.masses_at(level, flat)
+        return self.mass[level].reshape(self.problem.n_classes, -1)[:, flat]
 
     def __repr__(self) -> str:
-        nodes = sum(int(level.size) for level in self.a)
+        nodes = sum(int(np.prod(self.level_shape(k), dtype=np.int64)) for k in range(self.depth))
         return (
             f"Levels(shape={self.problem.shape}, depth={self.depth}, K={self.problem.n_classes}, "
             f"interior_nodes={nodes}, I_XY={self.mutual_information:.6g} bits, "
@@ -327,7 +243,7 @@ def as_levels(problem: Problem | Levels) -> Levels:
     raise TypeError(f"expected a Problem or Levels, got {type(problem).__name__}")
 
 
-def compute_levels(problem: Problem, *, fused: bool | None = None) -> Levels:
+def compute_levels(problem: Problem, *, fused: bool | None = None, counting: bool | None = None) -> Levels:
     """Compute ``p(t, y)``, ``a(t)`` and ``b(t)`` for every node of T_W in one bottom-up pass.
 
     Parameters
@@ -340,6 +256,12 @@ def compute_levels(problem: Problem, *, fused: bool | None = None) -> Levels:
         when Numba is already loaded, or of at least :data:`FUSED_LOADS_NUMBA_FROM` cells
         when it is installed. The two agree to rounding (about 1e-16 of each node's
         terms). A map of depth 1 (at most two cells a side) always takes the numpy pass.
+    counting : bool, optional
+        Use the counting pass (:mod:`ibtree.core.counting`: integer counts of a discrete
+        map under a prior uniform over its weighted cells, one byte a cell read once).
+        Default: for such maps when the kernels are compiled or Numba is loaded, or from
+        :data:`FUSED_LOADS_NUMBA_FROM` cells when it is installed; the float passes otherwise.
+        It gives the float pass's values within rounding and the same zeros.
 
     Returns
     -------
@@ -362,6 +284,19 @@ def compute_levels(problem: Problem, *, fused: bool | None = None) -> Levels:
     """
     if problem.variables is not None:
         return _several_variables(problem, fused)
+    countable = problem.discrete is not None and problem.discrete.uniform
+    if counting is None:
+        counting = countable and (
+            COUNT_KERNELS.is_compiled
+            or KERNELS.is_compiled
+            or (problem.n_cells >= FUSED_LOADS_NUMBA_FROM and _have_numba())
+        )
+    if counting:
+        if not countable:
+            raise ValueError(
+                "the counting level pass needs a discrete map under a prior uniform over its weighted cells"
+            )
+        return _counted(problem)
     if fused is None:
         fused = problem.n_classes == 2 and (
             (KERNELS.is_compiled and problem.n_cells >= FUSED_FROM)
@@ -385,6 +320,32 @@ def compute_levels(problem: Problem, *, fused: bool | None = None) -> Levels:
     )
 
 
+def _counted(problem: Problem) -> Levels:
+    """The levels of a discrete map from its integer counts; every level's ``a``, ``b``
+    and ``p(t, y)`` is computed on first read."""
+    discrete = problem.discrete
+    labels = discrete.levels is None
+    counts = LevelCounts(
+        discrete.values,
+        levels=None if labels else discrete.levels,
+        n_classes=discrete.n_classes if labels else None,
+        support=discrete.support,
+        tolerance=ZERO_TOLERANCE,
+    )
+    depth = problem.depth
+
+    def masses(level: int) -> np.ndarray:
+        return counts.masses(level) if level < depth else problem.joint_by_class
+
+    return Levels(
+        problem=problem,
+        mass=LazyLevels(depth + 1, masses),
+        a=LazyLevels(depth, lambda level: counts.level_values(level)[0]),
+        b=LazyLevels(depth, lambda level: counts.level_values(level)[1]),
+        counts=counts,
+    )
+
+
 #: Levels with fewer nodes run serially: waking the threads of a parallel region costs more
 #: (about 15 ms a call measured on a loaded 2-core machine) than summing them.
 PARALLEL_FROM = 1 << 18
@@ -399,19 +360,6 @@ def _threads() -> int:
 def _have_numba() -> bool:
     """Whether the kernels compile (imports Numba: only asked for maps where it pays)."""
     return KERNELS.compiled().with_numba
-
-
-def as_3d(array: np.ndarray) -> np.ndarray:
-    """A view of a 1-, 2- or 3-D grid array with trailing axes of size 1 to make 3.
-
-    The kernels of :mod:`ibtree.core.kernels` take levels as 3-axis arrays; summing children of
-    the size-1 axes finds none, so the sums are those of the grid's own axes, in the same
-    order (the kernels run parallel over axis 0, which stays the grid's first).
-
-    >>> as_3d(np.zeros((4, 5))).shape
-    (4, 5, 1)
-    """
-    return array[(Ellipsis,) + (None,) * (3 - array.ndim)]
 
 
 def _fused_pass(problem: Problem):

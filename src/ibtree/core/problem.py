@@ -10,6 +10,7 @@ the paper). They are therefore never stored: every array here has the grid's own
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -17,178 +18,16 @@ import numpy as np
 
 from ..errors import InputError
 from ..io.mapdata import MapData
+from .checks import as_float_array, check_finite, check_grid_shape, check_probabilities
 from .deferred import Deferred, deferred_field
+from .discrete import DiscreteMap, class_labels, classes_of_labels, grey_levels, occupancy_of_levels, uniform_support
+from .priors import gaussian_prior, uniform_prior
 from .variables import VariableSet, stacked_conditional, validated_variables
 
 __all__ = ["Problem", "gaussian_prior", "uniform_prior", "tree_depth"]
 
-#: Largest number of grid dimensions (an octree).
-MAX_DIMENSIONS = 3
 #: Rows of p(y|x) must sum to 1 within this absolute tolerance.
 ROW_SUM_ATOL = 1e-6
-#: A truncated Gaussian prior keeps the cells within this relative rounding of its cut-off.
-_CUT_OFF_RTOL = 1e-12
-
-
-def _as_float_array(values, name: str) -> np.ndarray:
-    """Convert to a float64 array or raise :class:`InputError` naming ``name``."""
-    array = np.asarray(values)
-    if array.dtype == object or not (np.issubdtype(array.dtype, np.number) or array.dtype == bool):
-        raise InputError(f"{name}: expected a numeric array, got dtype {array.dtype}")
-    if np.issubdtype(array.dtype, np.complexfloating):
-        raise InputError(f"{name}: complex values are not probabilities")
-    return np.asarray(array, dtype=np.float64)
-
-
-def _check_grid_shape(shape: tuple[int, ...], name: str) -> None:
-    if len(shape) == 0:
-        raise InputError(f"{name}: a grid needs 1 to 3 dimensions, got a scalar (0 dimensions)")
-    if len(shape) > MAX_DIMENSIONS:
-        raise InputError(f"{name}: a grid needs 1 to 3 dimensions, got {len(shape)}")
-    if min(shape) == 0:
-        raise InputError(f"{name}: the grid is empty (shape {shape})")
-
-
-def _check_finite(array: np.ndarray, name: str) -> None:
-    if not np.isfinite(array).all():
-        bad = np.argwhere(~np.isfinite(array))[0]
-        raise InputError(f"{name}: NaN or infinite value at index {tuple(int(i) for i in bad)}")
-
-
-def _check_probabilities(array: np.ndarray, name: str) -> None:
-    """Raise :class:`InputError` naming the first NaN, infinite or other entry outside [0, 1].
-
-    Two reductions in the common case: NaN propagates through ``min`` and fails both
-    comparisons, and an infinity is outside [0, 1]; only then are the entries searched.
-    """
-    if array.min() >= 0 and array.max() <= 1:
-        return
-    _check_finite(array, name)
-    if array.min() < 0 or array.max() > 1:
-        bad = np.argwhere((array < 0) | (array > 1))[0]
-        raise InputError(
-            f"{name}: probability {array[tuple(bad)]!r} outside [0, 1] at index {tuple(int(i) for i in bad)}"
-        )
-
-
-def uniform_prior(shape) -> np.ndarray:
-    """The uniform prior p(x) = 1 / (number of cells).
-
-    Parameters
-    ----------
-    shape : tuple of int
-        Grid shape, 1 to 3 dimensions.
-
-    Returns
-    -------
-    prior : ndarray of float64, shape ``shape``
-        Sums to 1.
-
-    Examples
-    --------
-    >>> uniform_prior((2, 2))
-    array([[0.25, 0.25],
-           [0.25, 0.25]])
-    """
-    shape = tuple(int(s) for s in shape)
-    _check_grid_shape(shape, "prior")
-    return np.full(shape, 1.0 / np.prod(shape, dtype=np.float64))
-
-
-def gaussian_prior(shape, mean, cov, *, truncate: float | None = None) -> np.ndarray:
-    """A Gaussian prior p(x) over the cells of a grid, normalised to sum to 1.
-
-    The density of a normal distribution with the given mean and covariance is evaluated at
-    every cell's index and normalised over the grid. Coordinates are cell indices in array
-    axis order: for a 2-D map ``mean = [row, column]``, cell ``(i, j)`` sits at ``(i, j)``.
-    The paper's example (section 5) is ``gaussian_prior((128, 128), [80, 63], 10 * np.eye(2))``.
-
-    Parameters
-    ----------
-    shape : tuple of int
-        Grid shape, 1 to 3 dimensions.
-    mean : array_like, shape (d,)
-        Mean in cell coordinates, one value per axis.
-    cov : float or array_like, shape (d, d)
-        Covariance in cells squared; a number means ``cov * I``.
-    truncate : float, optional
-        Zero beyond this many standard deviations: cells whose Mahalanobis distance from the
-        mean exceeds ``truncate`` (by more than 1e-12 relative: rounding) get ``p(x) = 0``
-        exactly, the rest are renormalised.
-        Default: no truncation (every cell keeps its density).
-
-    Returns
-    -------
-    prior : ndarray of float64, shape ``shape``
-        Non-negative, sums to 1.
-
-    Notes
-    -----
-    The normalisation is done in log space: ``p(x) = exp(log f(x) - logsumexp(log f))`` with
-    ``log f(x) = -d2(x) / 2`` (``d2`` the squared Mahalanobis distance). So a cell's weight is
-    0 only where the normalised density itself is below the smallest float64 (about
-    ``1e-323``, some 38 standard deviations out), never because an intermediate value
-    underflowed. Without ``truncate`` the prior is positive wherever that is representable;
-    with it, zero beyond the cut-off, as the paper's figures look ("the algorithm refines only
-    regions for which p(x) > 0"). A zero weight does not make a cell unknown: it only says the
-    agent does not care about it (:attr:`Problem.known` is separate).
-
-    Examples
-    --------
-    >>> p = gaussian_prior((5,), [2.0], 1.0)
-    >>> round(float(p.sum()), 12), int(p.argmax())
-    (1.0, 2)
-    >>> (gaussian_prior((5,), [2.0], 1.0, truncate=1.5) > 0).tolist()
-    [False, True, True, True, False]
-    """
-    shape = tuple(int(s) for s in shape)
-    _check_grid_shape(shape, "gaussian prior")
-    d = len(shape)
-    mean = _as_float_array(mean, "gaussian prior mean").reshape(-1)
-    if mean.shape != (d,):
-        raise InputError(f"gaussian prior mean: expected {d} values (one per axis), got {mean.size}")
-    _check_finite(mean, "gaussian prior mean")
-    cov = _as_float_array(cov, "gaussian prior covariance")
-    _check_finite(cov, "gaussian prior covariance")
-    if cov.ndim == 0:
-        cov = float(cov) * np.eye(d)
-    if cov.shape != (d, d):
-        raise InputError(f"gaussian prior covariance: expected shape ({d}, {d}), got {cov.shape}")
-    if not np.allclose(cov, cov.T):
-        raise InputError("gaussian prior covariance: the matrix is not symmetric")
-    if truncate is not None:
-        truncate = float(truncate)
-        if not (np.isfinite(truncate) and truncate > 0):
-            raise InputError(
-                f"gaussian prior truncate: expected a finite number > 0 of standard deviations, got {truncate!r}"
-            )
-    try:
-        chol = np.linalg.cholesky(cov)
-    except np.linalg.LinAlgError:
-        raise InputError("gaussian prior covariance: the matrix is not positive definite") from None
-    grids = np.meshgrid(*[np.arange(s, dtype=np.float64) for s in shape], indexing="ij")
-    offsets = np.stack([g - m for g, m in zip(grids, mean)], axis=-1)
-    # Mahalanobis distance through the Cholesky factor: solve L z = (x - mean).
-    from scipy.linalg import solve_triangular
-    from scipy.special import logsumexp
-
-    z = solve_triangular(chol, offsets.reshape(-1, d).T, lower=True)
-    squared = np.einsum("ij,ij->j", z, z)
-    log_density = -0.5 * squared
-    if truncate is not None:
-        # Within rounding of the cut-off counts as on it (kept): the distance through the
-        # Cholesky solve is a few units in the last place off, and a cell exactly
-        # ``truncate`` deviations out (such as (+-9, +-3) cells from the mean at covariance
-        # 10 I and 3 deviations) must not fall either side by chance.
-        inside = squared <= truncate * truncate * (1.0 + _CUT_OFF_RTOL)
-        if not inside.any():
-            raise InputError(
-                f"gaussian prior: no cell lies within {truncate:g} standard deviations of the mean "
-                f"{tuple(float(v) for v in mean)}"
-            )
-        log_density = np.where(inside, log_density, -np.inf)
-    # One exp of log-probabilities: nothing underflows before the normalisation.
-    return np.exp(log_density - logsumexp(log_density)).reshape(shape)
 
 
 @dataclass(frozen=True, eq=False)
@@ -222,6 +61,10 @@ class Problem:
     occupancy : ndarray of float64, shape ``shape``, or None
         ``p(y = 1 | x)`` for a problem built :meth:`from_occupancy` (K = 2; a read-only copy
         of the input), else None. Half the size of :attr:`conditional`, which it defines.
+        Of a discrete map, built on first read.
+    discrete : DiscreteMap or None
+        The map as the integers it came as (bool, grey levels, labels), and whether the prior
+        is uniform over its weighted cells (then :mod:`ibtree.core.counting` applies).
     variables : VariableSet or None
         For a problem of several variables (:meth:`from_variables`): their names, roles,
         weights and rows of :attr:`conditional` (which then stacks every variable's classes,
@@ -236,13 +79,14 @@ class Problem:
     conditional: np.ndarray = deferred_field()
     weight: np.ndarray
     known: np.ndarray
-    occupancy: np.ndarray | None = None
+    occupancy: np.ndarray | None = deferred_field(None)
     variables: VariableSet | None = None
     variable_problems: tuple[Problem, ...] | None = None
+    discrete: DiscreteMap | None = None
 
     # -- construction -------------------------------------------------------------------
     @classmethod
-    def from_occupancy(cls, occupancy, prior=None, *, known=None) -> Problem:
+    def from_occupancy(cls, occupancy, prior=None, *, known=None, levels=None) -> Problem:
         """Build a problem from occupancy probabilities p(y=1 | x) (K = 2).
 
         Parameters
@@ -250,12 +94,16 @@ class Problem:
         occupancy : array_like, shape (M,), (M, N) or (M, N, P)
             Probability that each cell is occupied, in [0, 1]. Copied, unless it is a
             read-only C-contiguous float64 array (such as ``np.load(path, mmap_mode="r")``),
-            which is kept as it is: read-only says nobody changes it.
+            which is kept as it is: read-only says nobody changes it. A bool grid is a
+            binary map, kept as it is (one byte a cell; see :attr:`discrete`).
         prior : array_like, same shape as ``occupancy``, optional
             Non-negative weights p(x) (normalised here); uniform when omitted. Zeros are
             allowed anywhere (cells the agent does not care about, or unknown space).
         known : array_like of bool, same shape, optional
             False where nobody observed the cell (see :attr:`known`); default all True.
+        levels : int, optional
+            With an unsigned integer grid ``0 .. levels``: ``p(y=1|x) = values / levels``
+            (``levels=255`` for a grey image), kept as integers.
 
         Returns
         -------
@@ -268,10 +116,16 @@ class Problem:
         ((2, 2), 1, 2)
         >>> problem.joint[0, 1]
         array([0.  , 0.25])
+        >>> Problem.from_occupancy(np.array([0, 51, 255], dtype=np.uint8), levels=255).occupancy
+        array([0. , 0.2, 1. ])
         """
-        occupancy = _as_float_array(occupancy, "occupancy")
-        _check_grid_shape(occupancy.shape, "occupancy")
-        _check_probabilities(occupancy, "occupancy")
+        grid = np.asarray(occupancy)
+        if grid.dtype == bool or levels is not None:
+            check_grid_shape(grid.shape, "occupancy")
+            return cls._from_discrete(grey_levels(grid, levels), prior, known)
+        occupancy = as_float_array(occupancy, "occupancy")
+        check_grid_shape(occupancy.shape, "occupancy")
+        check_probabilities(occupancy, "occupancy")
         # Only p(y=1|x) is kept; p(y=0|x) = 1 - p(y=1|x) is computed where it is read, with
         # the same rounding everywhere. A copy, since the caller may change their array,
         # unless it is read-only already (a memory map opened read-only, a reader's block).
@@ -284,6 +138,38 @@ class Problem:
             known,
             shape=occupancy.shape,
             occupancy=occupancy,
+        )
+
+    @classmethod
+    def from_labels(cls, labels, n_classes, prior=None, *, known=None) -> Problem:
+        """Build a problem from class labels ``0 .. n_classes - 1``, one a cell (``p(y|x)``
+        one-hot), kept as uint8 (uint16 beyond 256 classes; see :attr:`discrete`). ``prior``
+        and ``known`` as for :meth:`from_occupancy`.
+
+        >>> problem = Problem.from_labels([[0, 2], [1, 2]], 3)
+        >>> problem.n_classes, problem.conditional[:, 0, 1].tolist()
+        (3, [0.0, 0.0, 1.0])
+        """
+        discrete = class_labels(labels, n_classes)
+        check_grid_shape(discrete.values.shape, "labels")
+        return cls._from_discrete(discrete, prior, known)
+
+    @classmethod
+    def _from_discrete(cls, discrete: DiscreteMap, prior, known) -> Problem:
+        """The problem of a validated discrete map; the float ``p(y|x)`` is deferred."""
+        shape = discrete.values.shape
+        weight = cls._weights(prior, shape)
+        uniform, support = uniform_support(weight)
+        discrete = dataclasses.replace(discrete, uniform=uniform, support=support)
+        if discrete.levels is None:
+            return cls._finish(Deferred(classes_of_labels), weight, known, shape=shape, discrete=discrete)
+        return cls._finish(
+            Deferred(_classes_of_occupancy),
+            weight,
+            known,
+            shape=shape,
+            occupancy=Deferred(occupancy_of_levels),
+            discrete=discrete,
         )
 
     @classmethod
@@ -310,17 +196,17 @@ class Problem:
         >>> problem.shape, problem.depth, problem.n_classes
         ((2,), 1, 3)
         """
-        conditional = _as_float_array(p_y_given_x, "p(y|x)")
+        conditional = as_float_array(p_y_given_x, "p(y|x)")
         if conditional.ndim < 2:
             raise InputError(
                 f"p(y|x): expected shape (*grid, K) with 1 to 3 grid dimensions, got shape {conditional.shape}"
             )
         grid_shape = conditional.shape[:-1]
         n_classes = conditional.shape[-1]
-        _check_grid_shape(grid_shape, "p(y|x)")
+        check_grid_shape(grid_shape, "p(y|x)")
         if n_classes < 2:
             raise InputError(f"p(y|x): need K >= 2 outcomes on the last axis, got K = {n_classes}")
-        _check_probabilities(conditional, "p(y|x)")
+        check_probabilities(conditional, "p(y|x)")
         row_sums = conditional.sum(axis=-1)
         off = np.abs(row_sums - 1.0) > ROW_SUM_ATOL
         if off.any():
@@ -339,7 +225,7 @@ class Problem:
         """
         if prior is None:
             return np.broadcast_to(1.0 / np.prod(shape, dtype=np.float64), shape)
-        prior = _as_float_array(prior, "prior")
+        prior = as_float_array(prior, "prior")
         if prior.shape != tuple(shape):
             raise InputError(f"prior: shape {prior.shape} does not match the grid shape {tuple(shape)}")
         # Two reductions in the common case: a NaN fails ``low >= 0`` and an infinity makes
@@ -347,7 +233,7 @@ class Problem:
         with np.errstate(over="ignore"):
             low, total = prior.min(), prior.sum()
         if not (low >= 0 and np.isfinite(total)):
-            _check_finite(prior, "prior")
+            check_finite(prior, "prior")
             if low < 0:
                 bad = tuple(int(i) for i in np.argwhere(prior < 0)[0])
                 raise InputError(f"prior: negative weight {prior[bad]!r} at index {bad}")
@@ -398,7 +284,7 @@ class Problem:
         return cls.from_conditional(map_data.p_y_given_x, prior=weights, known=map_data.known)
 
     @classmethod
-    def _finish(cls, conditional, weight: np.ndarray, known, *, shape=None, occupancy=None) -> Problem:
+    def _finish(cls, conditional, weight: np.ndarray, known, *, shape=None, occupancy=None, discrete=None) -> Problem:
         """The problem of validated arrays (``conditional`` may be :class:`Deferred`)."""
         shape = tuple(int(s) for s in (conditional.shape[1:] if shape is None else shape))
         known = np.broadcast_to(np.True_, shape) if known is None else _known_mask(known, shape)
@@ -412,6 +298,7 @@ class Problem:
             weight=weight,
             known=known,
             occupancy=occupancy,
+            discrete=discrete,
         )
 
     # -- several variables (relevant and private: see ibtree.core.variables) -----------------
@@ -437,11 +324,29 @@ class Problem:
         for array in (weight, known):
             array.flags.writeable = False
         depth = tree_depth(grid)
-        parts = tuple(cls(shape=grid, depth=depth, weight=weight, known=known, **(
-            {"conditional": Deferred(_classes_of_occupancy), "occupancy": array} if array.ndim == len(grid)
-            else {"conditional": array})) for array in arrays)  # K = 2: p(v=1|x) alone
-        return cls(shape=grid, depth=depth, conditional=Deferred(stacked_conditional), weight=weight, known=known,
-                   variables=spec, variable_problems=parts)
+        parts = tuple(
+            cls(
+                shape=grid,
+                depth=depth,
+                weight=weight,
+                known=known,
+                **(
+                    {"conditional": Deferred(_classes_of_occupancy), "occupancy": array}
+                    if array.ndim == len(grid)
+                    else {"conditional": array}
+                ),
+            )
+            for array in arrays
+        )  # K = 2: p(v=1|x) alone
+        return cls(
+            shape=grid,
+            depth=depth,
+            conditional=Deferred(stacked_conditional),
+            weight=weight,
+            known=known,
+            variables=spec,
+            variable_problems=parts,
+        )
 
     # -- reading p(y|x) without building it ---------------------------------------------------
     def joint_of_cells(self, flat_cells: np.ndarray) -> np.ndarray:
@@ -456,6 +361,8 @@ class Problem:
         if self.variable_problems is not None:
             return np.concatenate([part.joint_of_cells(flat_cells) for part in self.variable_problems])
         weight = _take_flat(self.weight, flat_cells)
+        if self.discrete is not None:  # from the integers: the float p(y|x) is not built
+            return self.discrete.classes_at(flat_cells) * weight
         if self.occupancy is None:
             return self.conditional.reshape(self.n_classes, -1)[:, flat_cells] * weight
         occupied = _take_flat(self.occupancy, flat_cells)
@@ -521,6 +428,8 @@ class Problem:
         """Number K of outcomes of the relevant variable Y (all variables' for several)."""
         if self.variables is not None:
             return self.variables.n_columns
+        if self.discrete is not None:
+            return self.discrete.n_classes
         return 2 if self.occupancy is not None else self.conditional.shape[0]
 
     @property
