@@ -68,7 +68,9 @@ html_theme_options = {
     "footer_start": ["copyright"],
     "footer_end": [],
 }
-html_sidebars = {"**": ["sidebar-nav-bs"]}
+# Pages without sub-pages get no left sidebar (it would be empty).
+html_sidebars = {name: [] for name in ("index", "getting_started", "method", "architecture", "benchmarks",
+                                         "contributing", "changelog")}
 html_show_sourcelink = False
 
 sphinx_gallery_conf = {
@@ -115,3 +117,38 @@ def _check_api_pages() -> None:
 
 
 _check_api_pages()
+
+
+def _check_dotted_names() -> None:
+    """Fail the build when a page names ``ibtree.x.y`` in code that does not resolve, so the
+    pages follow the code when modules move (format names such as ``ibtree.path/1`` are not
+    Python names and are skipped)."""
+    import importlib
+    import re
+
+    pattern = re.compile(r"`(ibtree(?:\.[A-Za-z_]\w*)+)(?![\w/])")
+    wrong = []
+    pages = [*HERE.rglob("*.md"), ROOT / "README.md", ROOT / "CONTRIBUTING.md", ROOT / "CHANGELOG.md"]
+    for page in pages:
+        if "_build" in page.parts or page.name == "CHANGELOG.md":  # the changelog names old paths
+            continue
+        for name in sorted(set(pattern.findall(page.read_text()))):
+            parts = name.split(".")
+            for cut in range(len(parts), 0, -1):
+                try:
+                    target = importlib.import_module(".".join(parts[:cut]))
+                except ImportError:
+                    continue
+                try:
+                    for attribute in parts[cut:]:
+                        target = getattr(target, attribute)
+                except AttributeError:
+                    wrong.append(f"{page.relative_to(ROOT)}: {name}")
+                break
+            else:
+                wrong.append(f"{page.relative_to(ROOT)}: {name}")
+    if wrong:
+        raise RuntimeError("names in the docs that do not resolve: " + "; ".join(wrong))
+
+
+_check_dotted_names()
