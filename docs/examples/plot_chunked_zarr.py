@@ -18,7 +18,8 @@ import numpy as np
 import zarr
 
 import ibtree
-from ibtree.io.rasters import open_raster, write_synthetic_zarr
+from ibtree.io.rasters import open_raster
+from ibtree.io.synthetic import write_synthetic_zarr
 
 folder = tempfile.TemporaryDirectory()
 store = Path(folder.name) / "smooth.zarr"

@@ -21,7 +21,11 @@ import numpy as np
 import ibtree
 from ibtree.io import read_map
 
-path = Path(__file__).resolve().parents[2] / "tests" / "data" / "octomap" / "geb079.bt"
+try:
+    repository = Path(__file__).resolve().parents[2]
+except NameError:  # the docs build runs the example in docs/examples, without __file__
+    repository = Path.cwd().resolve().parents[1]
+path = repository / "tests" / "data" / "octomap" / "geb079.bt"
 data = read_map(path)
 print(f"{path.name}: {data.shape} cells, {np.count_nonzero(data.known)} known "
       f"({np.count_nonzero(data.known) / data.known.size:.1%}), resolution {data.frame.resolution} m")

@@ -207,7 +207,7 @@ class Problem:
     depth : int
         Depth of ``T_W``: the smallest ``l`` with ``2**l >= `` every side. Level 0 is the
         root, level ``depth`` the cells.
-    conditional : ndarray of float64, shape (K, *shape)
+    conditional : ndarray of float64, shape ``(K, *shape)``
         ``p(y | x)`` of every cell, class-major, each cell's distribution renormalised to sum
         to 1 (also for cells with ``p(x) = 0``). Read-only. For a problem built
         :meth:`from_occupancy` it is ``(1 - occupancy, occupancy)``, built on first read
