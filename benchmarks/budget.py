@@ -202,7 +202,8 @@ def main() -> None:
     kinds = ["smooth"] if args.quick else ["smooth", "rooms"]
     print(f"512 x 512 maps: DP vs HiGHS (highspy, 1 thread, time limit {args.time_limit:g} s), same run")
     print(
-        "| map | K | DP leaves | I(T;Y)/I(X;Y) | HiGHS / DP time | HiGHS I(T;Y) / DP - 1 | DP peak RSS | HiGHS peak RSS | HiGHS variables |"
+        "| map | K | DP leaves | I(T;Y)/I(X;Y) | HiGHS / DP time | HiGHS I(T;Y) / DP - 1 "
+        "| DP peak RSS | HiGHS peak RSS | HiGHS variables |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
     for kind in kinds:

@@ -119,10 +119,12 @@ def main() -> None:
         result = json.loads(output.strip().splitlines()[-1])
         height, width = result["shape"]
         print(
-            f"\n{name} ({height} x {width}), {result['scenarios']} scenarios, peak RSS {result['peak_rss_mib']:.0f} MiB\n"
+            f"\n{name} ({height} x {width}), {result['scenarios']} scenarios, "
+            f"peak RSS {result['peak_rss_mib']:.0f} MiB\n"
         )
         print(
-            "| budget | leaves | found | cost ratio median | cost ratio p95 | time ratio median | time ratio vs whole-region Dijkstra |"
+            "| budget | leaves | found | cost ratio median | cost ratio p95 | time ratio median "
+            "| time ratio vs whole-region Dijkstra |"
         )
         print("|---|---|---|---|---|---|---|")
         for s in result["summary"]:

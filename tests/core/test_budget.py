@@ -176,7 +176,7 @@ def node_quantities(problem):
         e_below, g_below = e_and_g(block_sums(level + 1))
         n = 1 << level
 
-        def children_sum(values):
+        def children_sum(values, n=n):
             return values.reshape(n, 2, n, 2).sum(axis=(1, 3))
 
         gains.append(((children_sum(e_below) - e_here) / math.log(2)).reshape(-1))

@@ -83,7 +83,7 @@ def test_beta_path_equals_the_zero_prior_cube(problem, algorithm):
     np.testing.assert_allclose(path.breakpoints.I_TX, reference.breakpoints.I_TX, rtol=1e-12, atol=1e-13)
     np.testing.assert_allclose(path.breakpoints.I_TY, reference.breakpoints.I_TY, rtol=1e-12, atol=1e-13)
     # The cropped path counts the leaves that meet the grid; count them in the cube's trees.
-    for j, beta in enumerate(path.breakpoints.beta):
+    for j in range(len(path.breakpoints)):
         above = path.breakpoints.beta[j + 1] if j + 1 < len(path.breakpoints) else math.inf
         tree = reference.at(above if math.isfinite(above) else math.inf)
         assert path.breakpoints.n_leaves[j] == inside_rows(tree, problem.shape).sum()

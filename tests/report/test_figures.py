@@ -70,13 +70,14 @@ def test_curve_figures_draw_both_algorithms(builder, with_exact, small_sweep, tm
     axes = figure.axes[0]
     labels = [line.get_label() for line in axes.get_lines()]
     expected = 4 if with_exact else 2
-    assert len(labels) == expected and any("Greedy" in l for l in labels) and any("Q-tree" in l for l in labels)
+    assert len(labels) == expected
+    assert any("Greedy" in label for label in labels) and any("Q-tree" in label for label in labels)
     if with_exact:
         # The exact curve of Q-tree search passes through one vertex per breakpoint (plus the root).
         line = next(
-            l
-            for l in axes.get_lines()
-            if l.get_label().startswith("Q-tree search (") and "sampled" not in l.get_label()
+            drawn
+            for drawn in axes.get_lines()
+            if drawn.get_label().startswith("Q-tree search (") and "sampled" not in drawn.get_label()
         )
         assert len(line.get_xdata()) >= exact["qtree"].breakpoints.size + 1
     path = tmp_path / "figure.png"
@@ -86,7 +87,7 @@ def test_curve_figures_draw_both_algorithms(builder, with_exact, small_sweep, tm
 
 def test_sampled_markers_are_the_sweep_values(small_sweep):
     figure = cardinality_figure(small_sweep)
-    line = next(l for l in figure.axes[0].get_lines() if l.get_label() == "Q-tree search")
+    line = next(drawn for drawn in figure.axes[0].get_lines() if drawn.get_label() == "Q-tree search")
     finite = np.isfinite(small_sweep.betas)
     np.testing.assert_allclose(line.get_xdata(), small_sweep.betas[finite] / 100)
     np.testing.assert_allclose(line.get_ydata(), small_sweep.curves["qtree"].n_leaves[finite] / small_sweep.n_cells)
@@ -95,7 +96,7 @@ def test_sampled_markers_are_the_sweep_values(small_sweep):
 def test_exact_step_curve_is_drawn_from_its_breakpoints(small_sweep):
     curve = StepCurve(np.array([5.0, 50.0]), np.array([4, 9]), np.array([1.0, 2.0]), np.array([0.1, 0.2]))
     figure = cardinality_figure(small_sweep, exact={"qtree": curve})
-    line = next(l for l in figure.axes[0].get_lines() if l.get_label() == "Q-tree search (exact)")
+    line = next(drawn for drawn in figure.axes[0].get_lines() if drawn.get_label() == "Q-tree search (exact)")
     x, y = np.asarray(line.get_xdata()), np.asarray(line.get_ydata())
     n = small_sweep.n_cells
     # Post steps: root until beta = 5, then 4 leaves until 50, then 9.
@@ -185,7 +186,8 @@ def test_figures_cope_with_a_map_without_information(tmp_path):
     for builder in (cardinality_figure, relevant_information_figure, information_plane_figure):
         figure = builder(sweep, exact=exact_curves(sweep.levels))
         labels = [line.get_label() for line in figure.axes[0].get_lines()]
-        assert any("Greedy" in l for l in labels) and any("Q-tree" in l for l in labels), builder.__name__
+        assert any("Greedy" in label for label in labels), builder.__name__
+        assert any("Q-tree" in label for label in labels), builder.__name__
         save_figure(figure, tmp_path / f"{builder.__name__}.png")
         assert_nontrivial_png(tmp_path / f"{builder.__name__}.png")
 

@@ -70,8 +70,8 @@ def bench_plan_command(
     Writes DIR/plan.csv (one row per scenario and budget), cost_ratio.png, time_ratio.png and
     report.html. --max-leaves trees are the exact best trees within K leaves (planned on their
     corridor); --betas trees come from --algorithm. Without --betas or --max-leaves the
-    budgets are --max-leaves 1000,4000,16000 and --betas inf. Times are ratios against Dijkstra on the whole grid measured in the same
-    run (see the report).
+    budgets are --max-leaves 1000,4000,16000 and --betas inf. Times are ratios against
+    Dijkstra on the whole grid measured in the same run (see the report).
     """
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn

@@ -85,7 +85,7 @@ def check_image_target(path: str) -> str:
     >>> check_image_target("out.jpg")
     Traceback (most recent call last):
     ...
-    ibtree.errors.InputError: --png out.jpg: cannot write '.jpg' images (JPEG is lossy: it blurs leaf borders and shifts colours); use one of .bmp, .gif, .png, .tif, .tiff, .webp
+    ibtree.errors.InputError: --png out.jpg: cannot write '.jpg' images (JPEG is lossy: ...); use one of .bmp, .gif, ...
     """
     suffix = Path(path).suffix.lower()
     if suffix in IMAGE_FORMATS:

@@ -114,7 +114,8 @@ class StagedOutputs:
             image_format = IMAGE_FORMATS.get(target.suffix.lower())
         if image_format not in IMAGE_FORMATS.values():
             raise InputError(
-                f"{target}: cannot write {target.suffix or '(no extension)'!r} images; use one of {', '.join(sorted(IMAGE_FORMATS))}"
+                f"{target}: cannot write {target.suffix or '(no extension)'!r} images; "
+                f"use one of {', '.join(sorted(IMAGE_FORMATS))}"
             )
         if image_format == "PNG":
             self.write_indexed_png(target, indices, palette)

@@ -214,7 +214,7 @@ def _check_dtype(dtype, name: str, *, occupancy: bool) -> None:
         raise InputError(
             f"{name}: dtype {dtype} is not an occupancy; expected uint8 (p = v / 255) or float (p in [0, 1])"
         )
-    if dtype == bool or np.issubdtype(dtype, np.integer) or np.issubdtype(dtype, np.floating):
+    if np.issubdtype(dtype, np.bool_) or np.issubdtype(dtype, np.integer) or np.issubdtype(dtype, np.floating):
         return
     raise InputError(f"{name}: dtype {dtype} is not numeric")
 

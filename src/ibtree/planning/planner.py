@@ -20,8 +20,9 @@ neighbours it passes are traversable (no corner cutting). Searches use
 ``scipy.sparse.csgraph.dijkstra``; graphs are built with array operations.
 
 With ``exact=True`` (the default for the ``beta = inf`` tree of a search, an agent without
-computational limits; not for a hard-budget tree of :func:`~ibtree.best_tree`) the corridor's path length ``U`` bounds a Dijkstra search of the whole
-grid (``limit=U``): the result is a shortest path of the full grid.
+computational limits; not for a hard-budget tree of :func:`~ibtree.best_tree`) the corridor's
+path length ``U`` bounds a Dijkstra search of the whole grid (``limit=U``): the result is a
+shortest path of the full grid.
 """
 
 from __future__ import annotations

@@ -104,7 +104,7 @@ def bench_plan(
     rows : list of dict
         One per scenario and budget, keys :data:`BENCH_COLUMNS`.
     """
-    grid.graph, grid.components  # built once, outside every timing
+    _ = grid.graph, grid.components  # built once, outside every timing
     planners = [Planner(budget.abstraction, grid, threshold=threshold, risk_weight=risk_weight) for budget in budgets]
     rows = []
     for index in range(len(scenarios)):
@@ -266,7 +266,8 @@ def _report_html(summary: Sequence[dict], title: str, intro: str) -> str:
         "<th>time ratio median (vs whole-region Dijkstra)</th><th>full-grid fallbacks</th></tr>"
     )
     body = "".join(
-        f"<tr><td>{html.escape(s['budget'])}</td><td>{'' if s['beta'] is None else format_beta(s['beta'])}</td><td>{s['n_leaves']}</td>"
+        f"<tr><td>{html.escape(s['budget'])}</td>"
+        f"<td>{'' if s['beta'] is None else format_beta(s['beta'])}</td><td>{s['n_leaves']}</td>"
         f"<td>{s['scenarios']}</td><td>{s['found']}</td><td>{s['cost_median']:.4f}</td><td>{s['cost_p95']:.4f}</td>"
         f"<td>{s['time_median']:.3f}</td><td>{s['time_all_median']:.3f}</td><td>{s['fallbacks']}</td></tr>"
         for s in summary
