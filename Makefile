@@ -17,8 +17,11 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/ibtree demo
 
+# Two workers (the machine has two cores), whole files each so that module-scoped fixtures
+# (the brute-force oracle, the demo run) are built once; the compiled kernels are shared
+# through Numba's on-disk cache beside the sources.
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2 --dist loadfile
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/solve.py

@@ -26,3 +26,11 @@ def data_file():
     ``tests/data`` or ``../shared/data``; the test is skipped, naming the shared data folder,
     when neither has it (see ``tests/datafiles.py``)."""
     return data_path
+
+
+def pytest_collection_modifyitems(config, items):
+    """The slow tests first, and the files that hold them first: ``make test`` runs the files
+    on two workers (pytest-xdist, ``--dist loadfile``), and the longest file started last
+    would leave one worker idle while the other finishes it."""
+    slow_files = {item.path for item in items if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: (item.path not in slow_files, item.get_closest_marker("slow") is None))

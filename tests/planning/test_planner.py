@@ -158,39 +158,62 @@ def shared_scenarios():
 def check_scenario_file(scen: Path) -> tuple[int, list[str]]:
     """Run every scenario of one .scen file on the full grid: (count, mismatches).
 
-    Each search is Dijkstra on the whole grid bounded at the printed length plus its
-    precision, so it settles what a Dijkstra stopping at the goal settles; a shorter path
-    would show as a smaller distance, a longer one as the goal not being reached. Scenarios
-    of similar length go in one dijkstra call (16 sources at a time).
+    Each search is A* on the planner's grid graph (``tests/shortestpath_kernels.py``, the
+    octile distance to the goal as its bound), stopped beyond the printed length plus its
+    precision: a shorter path would show as a smaller length, a longer one as the goal not
+    being reached. Every 40th scenario (in order of length) is also searched as the planner
+    searches, scipy's Dijkstra bounded at the same length, 16 sources a call, and both must
+    give the file's length.
     """
     from scipy.sparse import csgraph
+
+    from ibtree.core.jit import KernelSet
 
     scenarios = read_scenarios(scen)
     data = read_map(scenarios.map_path())
     scenarios.check_map(data.shape)
     grid = GridGraph(traversable_cells(data))
+    graph = grid.graph
     columns = data.shape[1]
-    order = np.argsort(scenarios.optimal, kind="stable")
-    mismatches = []
-    for batch in np.array_split(order, max(1, len(order) // 16)):
-        sources = scenarios.start[batch, 0] * columns + scenarios.start[batch, 1]
-        targets = scenarios.goal[batch, 0] * columns + scenarios.goal[batch, 1]
-        bound = float((scenarios.optimal[batch] + scenarios.tolerance[batch]).max()) + 1e-9
-        distances = csgraph.dijkstra(grid.graph, indices=sources, limit=bound)
-        found = distances[np.arange(batch.size), targets]
-        wrong = ~(np.abs(found - scenarios.optimal[batch]) <= scenarios.tolerance[batch])
+    cells = graph.shape[0]
+    sources = scenarios.start[:, 0] * columns + scenarios.start[:, 1]
+    targets = scenarios.goal[:, 0] * columns + scenarios.goal[:, 1]
+    limit = scenarios.optimal + scenarios.tolerance + 1e-9
+    kernels = KernelSet("shortestpath_kernels", ("heap_push", "heap_pop", "octile_astar")).compiled()
+    found = kernels.octile_astar(
+        graph.indptr,
+        graph.indices,
+        graph.data,
+        np.arange(cells) // columns,
+        np.arange(cells) % columns,
+        sources.astype(np.int64),
+        targets.astype(np.int64),
+        limit,
+        np.full(cells, np.inf),
+        np.empty(cells, np.int64),
+        np.empty(graph.nnz + 1),
+        np.empty(graph.nnz + 1, np.int64),
+    )
+    wrong = np.flatnonzero(~(np.abs(found - scenarios.optimal) <= scenarios.tolerance))
+    mismatches = [f"{scen.name} line {scenarios.line[i]}: {found[i]} != {scenarios.optimal[i]}" for i in wrong]
+    sample = np.argsort(scenarios.optimal, kind="stable")[::40]
+    for batch in np.array_split(sample, max(1, len(sample) // 16)):
+        bound = float(limit[batch].max())
+        by_scipy = csgraph.dijkstra(graph, indices=sources[batch], limit=bound)[np.arange(batch.size), targets[batch]]
+        wrong = ~(np.abs(by_scipy - scenarios.optimal[batch]) <= scenarios.tolerance[batch])
         mismatches += [
-            f"{scen.name} line {scenarios.line[i]}: {d} != {scenarios.optimal[i]}"
-            for i, d in zip(batch[wrong], found[wrong])
+            f"{scen.name} line {scenarios.line[i]} (scipy): {d} != {scenarios.optimal[i]}"
+            for i, d in zip(batch[wrong], by_scipy[wrong])
         ]
     return len(scenarios), mismatches
 
 
 @pytest.mark.slow
 def test_full_resolution_reproduces_every_movingai_optimal_length():
-    """All 18,492 scenarios: the full-grid search (plan's exact stage at beta = inf) gives
-    the .scen optimal length, to the digits the file prints. The eight files run in two
-    worker processes, largest first (about 4 minutes on an idle 2-core machine)."""
+    """All 18,492 scenarios: the full-grid graph (what plan searches in its exact stage at
+    beta = inf) gives the .scen optimal length, to the digits the file prints; every 40th
+    scenario also through scipy's Dijkstra, as plan calls it. The eight files run in two
+    worker processes, largest first."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
