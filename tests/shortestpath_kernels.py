@@ -5,8 +5,10 @@ module is longer on loops than on numpy because Numba compiles it (``*kernels*.p
 exists: the MovingAI test checks 18,492 scenarios on maps of up to a million cells, and a
 Dijkstra search from the start settles every cell closer than the goal; A* ordered by the
 octile distance to the goal (a lower bound of every path under the MovingAI moves, and
-consistent, so the goal's distance is final when it is popped) settles a fraction of them,
-which halves the test's time. It searches the graph the planner searches
+consistent, so the goal's distance is final when it is popped) settles a fraction of them.
+On every 40th scenario of each map it took 0.57 of the CPU time of scipy's bounded Dijkstra in
+all (a quarter to a third on the 512 x 512 maps, half on Aurora, about the same on the
+maze-like orz900d). It searches the graph the planner searches
 (:attr:`ibtree.planning.grid.GridGraph.graph`), edges and weights as given; the test checks it
 against scipy's Dijkstra, the planner's engine, on a sample of the same scenarios.
 """
