@@ -19,9 +19,10 @@ demo: $(STAMP)
 
 # Two workers (the machine has two cores), whole files each so that module-scoped fixtures
 # (the brute-force oracle, the demo run) are built once; the compiled kernels are shared
-# through Numba's on-disk cache beside the sources.
+# through Numba's on-disk cache beside the sources. Files go out in collection order, which
+# tests/conftest.py starts with the slow ones (xdist would otherwise send the largest first).
 test: $(STAMP)
-	$(BIN)/python -m pytest -n 2 --dist loadfile
+	$(BIN)/python -m pytest -n 2 --dist loadfile --no-loadscope-reorder
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/solve.py

@@ -30,7 +30,7 @@ def data_file():
 
 def pytest_collection_modifyitems(config, items):
     """The slow tests first, and the files that hold them first: ``make test`` runs the files
-    on two workers (pytest-xdist, ``--dist loadfile``), and the longest file started last
-    would leave one worker idle while the other finishes it."""
+    on two workers in this order (pytest-xdist, ``--dist loadfile --no-loadscope-reorder``),
+    and the longest file started last would leave one worker idle while the other finishes it."""
     slow_files = {item.path for item in items if item.get_closest_marker("slow")}
     items.sort(key=lambda item: (item.path not in slow_files, item.get_closest_marker("slow") is None))
