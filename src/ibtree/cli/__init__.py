@@ -15,6 +15,7 @@ have imported it from.
 
 from __future__ import annotations
 
+import signal
 import sys
 
 import click
@@ -43,10 +44,23 @@ cli.add_command(synth.synth)
 
 
 # -- entry point ---------------------------------------------------------------------------
+class _Interrupted(BaseException):
+    """SIGINT (Ctrl-C) during a command: raised in place of KeyboardInterrupt, which click
+    turns into an abort after printing a blank line."""
+
+
+def _interrupt(signum, frame) -> None:
+    raise _Interrupted()
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Run the CLI; errors become one line on stderr and exit status 2."""
+    """Run the CLI; errors become one line on stderr and exit status 2 (130 for Ctrl-C,
+    after every staged output is removed)."""
+    previous = signal.signal(signal.SIGINT, _interrupt)
     try:
         cli.main(args=argv, prog_name="ibtree", standalone_mode=False)
+    except _Interrupted:
+        _fail("interrupted; nothing was written", 130)
     except InputError as error:
         _fail(str(error), 2)
     except click.exceptions.Abort:
@@ -56,6 +70,8 @@ def main(argv: list[str] | None = None) -> None:
     except OSError as error:
         where = f"{error.filename}: " if error.filename else ""
         _fail(f"{where}{error.strerror or error}", 2)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     sys.exit(0)
 
 

@@ -178,7 +178,7 @@ def parse_prior(text: str | None, shape: tuple[int, ...]) -> np.ndarray | None:
             f"--prior: expected 'uniform', 'gaussian:M0,M1[,M2]:VAR[:SIGMAS]' or a .npy file, got {text!r}"
         )
     try:
-        prior = read_array(path)
+        prior = read_array(path, max_cells=max_cells_option())
     except InputError as error:
         raise InputError(f"--prior: {error}") from None
     if prior.shape != tuple(shape):
@@ -189,10 +189,30 @@ def parse_prior(text: str | None, shape: tuple[int, ...]) -> np.ndarray | None:
 def load_problem(map_path: str, prior_text: str | None, *, unknown: str = "ignore", depth: int | None = None):
     """Read a map and build its Problem; returns ``(map_data, problem)``.
 
-    ``unknown`` and ``depth`` are the reader options of :func:`map_read_options`.
+    ``unknown`` and ``depth`` are the reader options of :func:`map_read_options`; the cell
+    budget is the command's ``--max-cells`` (:func:`max_cells_option`).
     """
-    data: MapData = read_map(map_path, unknown=unknown, depth=depth)
+    data: MapData = read_map(map_path, unknown=unknown, depth=depth, max_cells=max_cells_option())
     return data, build_problem(data, prior_text)
+
+
+MAX_CELLS_HELP = (
+    "Cell budget: refuse a map that would inflate to more cells (K-class .npz: cells x (K - 1)) "
+    "before allocating it  [default: 2**29]."
+)
+_MAX_CELLS_KEY = "ibtree.max_cells"
+
+
+def _store_max_cells(ctx, _param, value):
+    if value is not None:
+        ctx.meta[_MAX_CELLS_KEY] = parse_positive_integer(value, "--max-cells")
+    return value
+
+
+def max_cells_option() -> int | None:
+    """The ``--max-cells`` of the running command (None: the readers' default budget)."""
+    ctx = click.get_current_context(silent=True)
+    return None if ctx is None else ctx.meta.get(_MAX_CELLS_KEY)
 
 
 def build_problem(data: MapData, prior_text: str | None):
@@ -206,11 +226,16 @@ DEPTH_HELP = "OctoMap only: tree depth to densify at (16 = finest; cells 2**(16-
 
 
 def map_read_options(command):
-    """Add the reader options ``--unknown`` and ``--depth`` to a command that reads a MAP.
+    """Add the reader options ``--unknown``, ``--depth`` and ``--max-cells`` to a command that
+    reads a MAP.
 
-    The command receives them as ``unknown`` (str) and ``depth`` (int or None); pass both to
-    :func:`load_problem`.
+    The command receives ``unknown`` (str) and ``depth`` (int or None); pass both to
+    :func:`load_problem`. ``--max-cells`` reaches the readers through the click context
+    (:func:`max_cells_option`), so the commands' signatures do not change.
     """
+    command = click.option(
+        "--max-cells", metavar="N", default=None, expose_value=False, callback=_store_max_cells, help=MAX_CELLS_HELP
+    )(command)
     command = click.option("--depth", "depth", type=int, metavar="D", default=None, help=DEPTH_HELP)(command)
     command = click.option(
         "--unknown",

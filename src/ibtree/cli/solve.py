@@ -24,7 +24,14 @@ from ..export.staging import IMAGE_FORMATS, StagedOutputs
 from ..io.read import read_map
 from ..report.pictures import image_scale
 from .common import summary_lines
-from .options import PRIOR_HELP, build_problem, map_read_options, parse_positive_integer, parse_solve_target
+from .options import (
+    PRIOR_HELP,
+    build_problem,
+    map_read_options,
+    max_cells_option,
+    parse_positive_integer,
+    parse_solve_target,
+)
 from .solve_chunked import chunked_options, chunked_requested, solve_chunked_command
 
 
@@ -285,7 +292,7 @@ def solve(
         )
     algorithm = algorithm or "qtree"
     start = time.perf_counter()
-    data = read_map(map_path, unknown=unknown, depth=depth)
+    data = read_map(map_path, unknown=unknown, depth=depth, max_cells=max_cells_option())
     read_done = time.perf_counter()
     problem = build_problem(data, prior_text)
     scale = parse_scale(scale_text, problem.shape) if png_path else 1

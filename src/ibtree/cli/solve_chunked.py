@@ -12,7 +12,7 @@ import click
 from ..errors import InputError
 from ..export.staging import StagedOutputs
 from .common import summary_lines
-from .options import parse_solve_target
+from .options import max_cells_option, parse_solve_target
 
 CHUNK_HELP = (
     "Chunked (out-of-core) solve: chunk side, a power of two (default 2048 in 2-D, 128 in 3-D). "
@@ -96,7 +96,7 @@ def solve_chunked_command(
     if scheduler_text is not None and scheduler_text not in SCHEDULERS and "://" not in scheduler_text:
         connect_scheduler(scheduler_text)  # raises the one-line error for a bad value
     start = time.perf_counter()
-    source = open_raster(map_path, unknown=unknown)
+    source = open_raster(map_path, unknown=unknown, max_cells=max_cells_option())
     if png_path and len(source.shape) == 1:
         raise InputError("--png: a preview needs a 2-D or 3-D map")
     sinks = []

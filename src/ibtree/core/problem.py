@@ -66,7 +66,7 @@ def _check_probabilities(array: np.ndarray, name: str) -> None:
     if array.min() < 0 or array.max() > 1:
         bad = np.argwhere((array < 0) | (array > 1))[0]
         raise InputError(
-            f"{name}: probability {array[tuple(bad)]!r} outside [0, 1] at index {tuple(int(i) for i in bad)}"
+            f"{name}: probability {float(array[tuple(bad)])!r} outside [0, 1] at index {tuple(int(i) for i in bad)}"
         )
 
 
@@ -340,7 +340,7 @@ class Problem:
             _check_finite(prior, "prior")
             if low < 0:
                 bad = tuple(int(i) for i in np.argwhere(prior < 0)[0])
-                raise InputError(f"prior: negative weight {prior[bad]!r} at index {bad}")
+                raise InputError(f"prior: negative weight {float(prior[bad])!r} at index {bad}")
             # Finite weights whose sum overflows: scale by the largest first.
             prior = prior / prior.max()
             total = prior.sum()

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import json
 import math
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -30,8 +29,11 @@ import numpy as np
 from ..core.abstraction import Abstraction
 from ..errors import InputError
 from ..io.frame import Frame
-from .encoding import json_number, leaf_boxes_in_frame, mask_from_runs, mask_runs, read_json_document
+from ..io.limits import plain, resolve_max_cells
+from ..io.npyfile import NpzArchive
+from .encoding import json_number, leaf_boxes_in_frame, loads_json, mask_from_runs, mask_runs, read_json_document
 from .staging import StagedOutputs
+from .validation import brief, check_depth, check_leaves, check_shape, json_array, json_float, json_list
 
 __all__ = [
     "ABSTRACTION_FORMAT",
@@ -181,6 +183,13 @@ def _abstraction_content(abstraction: Abstraction, frame: Frame | None, extra_me
 
 #: The scalar measures saved with an abstraction.
 _MEASURES = ("I_TX", "I_TY", "I_XY", "H_X", "lagrangian")
+#: The searches that write abstractions (:data:`ibtree.ALGORITHMS` and the hard budgets).
+ALGORITHM_NAMES = ("qtree", "greedy", "budget")
+#: Largest probability a loaded document may hold: 1 and rounding (a sum of p(x) can reach
+#: 1 + 2**-52).
+PROBABILITY_HIGH = 1.0 + 1e-9
+#: Most classes K a loaded document may have.
+MAX_CLASSES = 1 << 16
 
 
 def save(abstraction: Abstraction, path) -> None:
@@ -241,7 +250,7 @@ def _header(abstraction: Abstraction) -> dict:
     }
 
 
-def load(path) -> Abstraction:
+def load(path, *, max_cells: int | None = None) -> Abstraction:
     """Read a saved abstraction (``.npz`` or ``.json``).
 
     Parameters
@@ -249,6 +258,9 @@ def load(path) -> Abstraction:
     path : str or Path
         A file written by :func:`save` or ``ibtree solve --json`` (``ibtree.abstraction/1``).
         Beta-paths (``ibtree path --json``) are read by :func:`ibtree.load_path`.
+    max_cells : int, optional
+        Cell budget for the document's grid (default
+        :data:`~ibtree.io.limits.DEFAULT_MAX_CELLS`), checked before its masks are built.
 
     Returns
     -------
@@ -258,14 +270,17 @@ def load(path) -> Abstraction:
     Raises
     ------
     InputError
-        Missing, unreadable or malformed file, or another format.
+        Missing, unreadable or malformed file, or another format; a document whose leaves do
+        not tile the grid, whose arrays disagree in length or whose numbers are out of range
+        (the message names the field).
     """
     path = Path(path)
+    budget = resolve_max_cells(max_cells)
     suffix = path.suffix.lower()
     if suffix == ".npz":
         if not path.is_file():
             raise InputError(f"{path}: no such file")
-        return _load_npz(path)
+        return _load_npz(path, budget)
     if suffix != ".json":
         raise InputError(f"{path}: ibtree.load reads .npz and .json files, not {suffix or '(no extension)'!r}")
     try:
@@ -275,10 +290,10 @@ def load(path) -> Abstraction:
             raise InputError(f"{path}: an ibtree.path/1 document; read it with ibtree.load_path") from None
         raise
     try:
-        return _abstraction_from_json(document)
+        return _abstraction_from_json(document, path, budget)
     except InputError as error:
         raise InputError(f"{path}: {error}") from None
-    except (KeyError, TypeError, ValueError, IndexError) as error:
+    except (KeyError, TypeError, ValueError, IndexError, OverflowError) as error:  # a check missed
         raise InputError(f"{path}: malformed {ABSTRACTION_FORMAT} document ({type(error).__name__}: {error})") from None
 
 
@@ -306,81 +321,160 @@ def interior_of_leaves(leaves: np.ndarray, ndim: int) -> np.ndarray:
 
 def _table(rows, n_leaves: int, n_classes: int | None, name: str) -> np.ndarray:
     """A ``(n_leaves, K)`` float table from JSON rows, ``None`` rows as NaN."""
-    if len(rows) != n_leaves:
-        raise InputError(f"{name}: {len(rows)} rows for {n_leaves} leaves")
-    width = n_classes if n_classes is not None else next((len(r) for r in rows if r is not None), 0)
-    table = np.full((n_leaves, width), np.nan)
-    for j, row in enumerate(rows):
-        if row is not None:
-            if len(row) != width:
-                raise InputError(f"{name}: row {j} has {len(row)} values, expected {width}")
-            table[j] = [math.nan if v is None else float(v) for v in row]
+    json_list(rows, name, length=n_leaves)
+    if n_classes is None:
+        n_classes = next((len(r) for r in rows if isinstance(r, list)), 2)
+    if not 2 <= n_classes <= MAX_CLASSES:
+        raise InputError(f"{name}: rows of {n_classes} values; K is 2 to {MAX_CLASSES}")
+    table = np.full((n_leaves, n_classes), np.nan)
+    # A leaf without a value is null, or a row of nulls (NaN fills whole rows only).
+    filled = [
+        j
+        for j, row in enumerate(rows)
+        if row is not None and not (isinstance(row, list) and all(v is None for v in row))
+    ]
+    if filled:
+        table[filled] = json_array([rows[j] for j in filled], name, (len(filled), n_classes), low=0.0, high=PROBABILITY_HIGH)
     return table
 
 
-def _abstraction_from_json(document: dict) -> Abstraction:
-    shape = tuple(int(s) for s in document["shape"])
-    ndim = len(shape)
-    leaves = np.asarray(document["leaves"], dtype=np.int64).reshape(-1, 1 + ndim)
+def _abstraction_from_json(document: dict, path: Path, budget: int) -> Abstraction:
+    for name in ("shape", "depth", "leaves", "beta", "algorithm", "metrics", "p_y_given_t", "p_y_given_t_display"):
+        if name not in document:
+            raise InputError(f"{name}: missing")
     if "p_t" not in document:
         raise InputError("written by an ibtree without per-leaf p_t and p_y_given_t; it cannot be loaded")
+    shape = check_shape(document["shape"], "shape", budget, path)
+    depth = check_depth(document["depth"], "depth", shape)
+    ndim = len(shape)
+    leaves = json_array(document["leaves"], "leaves", (None, 1 + ndim), integer=True, most=math.prod(shape))
+    interior = check_leaves(leaves, shape, depth)
     n_leaves = leaves.shape[0]
-    p_t = np.asarray(document["p_t"], dtype=np.float64).reshape(n_leaves)
+    p_t = json_array(document["p_t"], "p_t", (n_leaves,), low=0.0, high=PROBABILITY_HIGH)
     p_y_given_t = _table(document["p_y_given_t"], n_leaves, None, "p_y_given_t")
     display = _table(document["p_y_given_t_display"], n_leaves, p_y_given_t.shape[1], "p_y_given_t_display")
     known = mask_from_runs(document.get("known"), shape)
     frame = document.get("frame")
     metrics = document["metrics"]
+    if not isinstance(metrics, dict):
+        raise InputError(f"metrics: expected a mapping, got {brief(metrics)}")
+    for name in _MEASURES:
+        if name not in metrics:
+            raise InputError(f"metrics.{name}: missing")
+    algorithm = document["algorithm"]
+    if algorithm not in ALGORITHM_NAMES:
+        raise InputError(f"algorithm: expected one of {', '.join(ALGORITHM_NAMES)}, got {brief(algorithm)}")
     return _assemble(
         leaves=leaves,
-        interior=interior_of_leaves(leaves, ndim),
-        depth=int(document["depth"]),
+        interior=interior,
+        depth=depth,
         shape=shape,
-        beta=math.inf if document["beta"] is None else float(document["beta"]),
-        algorithm=str(document["algorithm"]),
+        beta=json_float(document["beta"], "beta", low=0.0, none=math.inf),
+        algorithm=algorithm,
         p_t=p_t,
         p_y_given_t=p_y_given_t,
         display=display,
         known=known,
-        metrics={name: float(metrics[name]) for name in _MEASURES},
+        metrics={name: json_float(metrics[name], f"metrics.{name}") for name in _MEASURES},
         frame=None if frame is None else Frame.from_document(frame, shape),
     )
 
 
-def _load_npz(path: Path) -> Abstraction:
+#: The members of a saved ``.npz`` abstraction and the dtype kinds each may have.
+_NPZ_MEMBERS = {
+    "header": "U",
+    "leaves": "iu",
+    "interior": "iu",
+    "p_t": "f",
+    "p_y_given_t": "f",
+    "p_y_given_t_display": "f",
+    "known": "b",
+}
+#: Characters of the ``.npz`` header member (a short JSON object).
+_HEADER_LIMIT = 1 << 16
+
+
+def _load_npz(path: Path, budget: int) -> Abstraction:
+    with NpzArchive(path) as archive:
+        missing = [name for name in _NPZ_MEMBERS if name not in archive]
+        if missing:
+            raise InputError(f"{path}: not a saved abstraction (no {', '.join(missing)})")
+        try:
+            text = archive.read("header", max_values=1, kinds="U")
+            if text.shape != () or text.dtype.itemsize > 4 * _HEADER_LIMIT:
+                raise InputError(f"header: expected one JSON string, got shape {text.shape}")
+            header = loads_json(str(text))
+            if not isinstance(header, dict) or header.get("format") != ABSTRACTION_FORMAT:
+                found = header.get("format") if isinstance(header, dict) else None
+                raise InputError(f"format {brief(found)} is not {ABSTRACTION_FORMAT!r}")
+            for name in ("shape", "depth", "beta", "algorithm", "metrics"):
+                if name not in header:
+                    raise InputError(f"header.{name}: missing")
+            shape = check_shape(header["shape"], "header.shape", budget, path)
+            depth = check_depth(header["depth"], "header.depth", shape)
+            cells = math.prod(shape)
+            arrays = {}
+            for name, kinds in _NPZ_MEMBERS.items():
+                if name != "header":
+                    arrays[name] = archive.read(
+                        name, max_values=cells if name == "known" else max(budget, cells * (1 + len(shape))), kinds=kinds
+                    )
+        except InputError as error:
+            message = str(error)
+            raise InputError(message if message.startswith(str(path)) else f"{path}: {message}") from None
     try:
-        with np.load(path, allow_pickle=False) as archive:
-            arrays = {name: archive[name] for name in archive.files}
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as error:
-        raise InputError(f"{path}: cannot read .npz archive ({str(error).splitlines()[0]})") from None
-    needed = ("header", "leaves", "interior", "p_t", "p_y_given_t", "p_y_given_t_display", "known")
-    missing = [name for name in needed if name not in arrays]
-    if missing:
-        raise InputError(f"{path}: not a saved abstraction (no {', '.join(missing)})")
-    try:
-        header = json.loads(str(arrays["header"]))
-        if header.get("format") != ABSTRACTION_FORMAT:
-            raise InputError(f"format {header.get('format')!r} is not {ABSTRACTION_FORMAT!r}")
-        shape = tuple(int(s) for s in header["shape"])
+        leaves = arrays["leaves"].astype(np.int64)
+        interior = check_leaves(leaves.reshape(-1, 1 + len(shape)) if leaves.ndim == 2 else leaves, shape, depth)
+        stored = arrays["interior"].astype(np.int64)
+        if stored.shape != interior.shape or not np.array_equal(stored, interior):
+            raise InputError("interior: not the proper ancestors of the leaves")
+        n_leaves = leaves.shape[0]
+        p_t = _column(arrays["p_t"], "p_t", (n_leaves,))
+        p_y_given_t = _column(arrays["p_y_given_t"], "p_y_given_t", (n_leaves, None))
+        display = _column(arrays["p_y_given_t_display"], "p_y_given_t_display", p_y_given_t.shape)
+        if arrays["known"].shape != shape:
+            raise InputError(f"known: shape {arrays['known'].shape}, the grid is {shape}")
+        metrics = header["metrics"]
+        if not isinstance(metrics, dict) or any(name not in metrics for name in _MEASURES):
+            raise InputError(f"header.metrics: expected {', '.join(_MEASURES)}, got {brief(metrics)}")
+        algorithm = header["algorithm"]
+        if algorithm not in ALGORITHM_NAMES:
+            raise InputError(f"header.algorithm: expected one of {', '.join(ALGORITHM_NAMES)}, got {brief(algorithm)}")
         frame = header.get("frame")
         return _assemble(
-            leaves=arrays["leaves"].astype(np.int64),
-            interior=arrays["interior"].astype(np.int64),
-            depth=int(header["depth"]),
+            leaves=leaves,
+            interior=interior,
+            depth=depth,
             shape=shape,
-            beta=math.inf if header["beta"] is None else float(header["beta"]),
-            algorithm=str(header["algorithm"]),
-            p_t=arrays["p_t"].astype(np.float64),
-            p_y_given_t=arrays["p_y_given_t"].astype(np.float64),
-            display=arrays["p_y_given_t_display"].astype(np.float64),
+            beta=json_float(header["beta"], "header.beta", low=0.0, none=math.inf),
+            algorithm=algorithm,
+            p_t=p_t,
+            p_y_given_t=p_y_given_t,
+            display=display,
             known=arrays["known"].astype(bool),
-            metrics={name: float(header["metrics"][name]) for name in _MEASURES},
+            metrics={name: json_float(metrics[name], f"header.metrics.{name}") for name in _MEASURES},
             frame=None if frame is None else Frame.from_document(frame, shape),
         )
     except InputError as error:
         raise InputError(f"{path}: {error}") from None
-    except (KeyError, TypeError, ValueError) as error:
-        raise InputError(f"{path}: malformed saved abstraction ({type(error).__name__}: {error})") from None
+
+
+def _column(array: np.ndarray, name: str, shape) -> np.ndarray:
+    """A float member of the expected shape (None: any length >= 2 on that axis), values in
+    [0, 1] or NaN (whole rows of NaN in the tables)."""
+    if array.ndim != len(shape) or any(want is not None and got != want for got, want in zip(array.shape, shape)):
+        raise InputError(f"{name}: shape {array.shape}, expected {tuple('K' if s is None else s for s in shape)}")
+    if len(shape) == 2 and not 2 <= array.shape[1] <= MAX_CLASSES:
+        raise InputError(f"{name}: {array.shape[1]} classes; K is 2 to {MAX_CLASSES}")
+    values = array.astype(np.float64)
+    with np.errstate(invalid="ignore"):
+        bad = ~((values >= 0.0) & (values <= PROBABILITY_HIGH)) & ~np.isnan(values)
+    if name == "p_t":
+        bad |= np.isnan(values)
+    if bad.any():
+        where = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise InputError(f"{name}: {plain(values[where])} at index {where}, outside [0, 1]")
+    return values
 
 
 def _assemble(*, leaves, interior, depth, shape, beta, algorithm, p_t, p_y_given_t, display, known, metrics, frame):

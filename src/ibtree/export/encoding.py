@@ -5,17 +5,27 @@ Shared by the writers of :mod:`ibtree.export` and the chunked solve's document.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
+import orjson
 
 from ..core.abstraction import Abstraction
 from ..errors import InputError
 from ..io.frame import Frame
+from ..io.mapdata import first_line
+from .validation import brief, json_array
 
-__all__ = ["json_number", "leaf_boxes_in_frame", "mask_from_runs", "mask_runs", "read_json_document", "require_2d"]
+__all__ = [
+    "json_number",
+    "leaf_boxes_in_frame",
+    "loads_json",
+    "mask_from_runs",
+    "mask_runs",
+    "read_json_document",
+    "require_2d",
+]
 
 
 def json_number(value: float) -> float | None:
@@ -51,25 +61,45 @@ def mask_runs(mask: np.ndarray) -> dict | None:
 def mask_from_runs(document: dict | None, shape) -> np.ndarray:
     """The bool mask of :func:`mask_runs` (``None``: all True), a new array of ``shape``.
 
-    Raises :class:`~ibtree.errors.InputError` when the runs do not fill ``shape``.
+    Raises :class:`~ibtree.errors.InputError` (naming ``known``) when the document is not
+    run lengths, or the runs are not counts that fill ``shape`` exactly.
 
     >>> mask_from_runs({"encoding": "runs", "order": "C", "first": True, "runs": [2, 1, 1]}, (2, 2)).tolist()
     [[True, True], [False, True]]
     """
     shape = tuple(int(s) for s in shape)
+    cells = math.prod(shape)
     if document is None:
         return np.ones(shape, dtype=bool)
-    try:
-        if document.get("encoding") != "runs" or document.get("order", "C") != "C":
-            raise ValueError
-        runs = np.asarray(document["runs"], dtype=np.int64)
-        first = bool(document["first"])
-    except (AttributeError, KeyError, TypeError, ValueError):
-        raise InputError(f"known: expected run lengths {{'encoding': 'runs', ...}}, got {document!r}") from None
-    if runs.ndim != 1 or (runs < 0).any() or int(runs.sum()) != int(np.prod(shape)):
-        raise InputError(f"known: the runs cover {int(runs.sum())} cells, the grid has {int(np.prod(shape))}")
-    values = (np.arange(runs.size) % 2 == 0) == first
+    if (
+        not isinstance(document, dict)
+        or document.get("encoding") != "runs"
+        or document.get("order", "C") != "C"
+        or not isinstance(document.get("first"), bool)
+        or not isinstance(document.get("runs"), list)
+    ):
+        raise InputError(
+            f"known: expected run lengths {{'encoding': 'runs', 'first': bool, 'runs': [...]}}, got {brief(document)}"
+        )
+    runs = json_array(document["runs"], "known.runs", (None,), integer=True, high=cells, most=cells + 1)
+    total = int(runs.sum()) if runs.size else 0
+    if total != cells:
+        raise InputError(f"known: the runs cover {total} cells, the grid has {cells}")
+    values = (np.arange(runs.size) % 2 == 0) == document["first"]
     return np.repeat(values, runs).reshape(shape)
+
+
+def loads_json(text):
+    """Parse JSON text (bytes or str) from outside: malformed text, nesting deeper than 1024
+    levels and integers beyond 64 bits raise :class:`~ibtree.errors.InputError`.
+
+    >>> loads_json(b'{"a": [1, 2.5, null]}')
+    {'a': [1, 2.5, None]}
+    """
+    try:
+        return orjson.loads(text)
+    except orjson.JSONDecodeError as error:
+        raise InputError(f"not a JSON file ({first_line(error)})") from None
 
 
 def read_json_document(path, formats: tuple[str, ...]) -> dict:
@@ -82,12 +112,16 @@ def read_json_document(path, formats: tuple[str, ...]) -> dict:
     if not path.is_file():
         raise InputError(f"{path}: no such file")
     try:
-        document = json.loads(path.read_bytes())
-    except (ValueError, UnicodeDecodeError) as error:
-        raise InputError(f"{path}: not a JSON file ({str(error).splitlines()[0]})") from None
+        text = path.read_bytes()
+    except OSError as error:
+        raise InputError(f"{path}: cannot read ({error.strerror})") from None
+    try:
+        document = loads_json(text)
+    except InputError as error:
+        raise InputError(f"{path}: {error}") from None
     kind = document.get("format") if isinstance(document, dict) else None
-    if kind not in formats:
-        raise InputError(f"{path}: format {kind!r} is not {' or '.join(repr(f) for f in formats)}")
+    if not isinstance(kind, str) or kind not in formats:
+        raise InputError(f"{path}: format {brief(kind)} is not {' or '.join(repr(f) for f in formats)}")
     return document
 
 

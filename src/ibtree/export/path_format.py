@@ -16,8 +16,11 @@ import numpy as np
 from ..core.levels import compute_levels
 from ..core.path import BetaPath, Breakpoints
 from ..core.problem import Problem
+from ..core.search import ALGORITHMS
 from ..errors import InputError
+from ..io.limits import resolve_max_cells
 from .encoding import mask_from_runs, mask_runs, read_json_document
+from .validation import brief, check_depth, check_shape, json_array, json_float, json_int, json_list
 
 __all__ = ["PATH_FORMAT", "load_path", "path_document"]
 
@@ -73,12 +76,15 @@ def _problem_content(problem) -> dict:
     }
 
 
-def load_path(path) -> BetaPath:
+def load_path(path, *, max_cells: int | None = None) -> BetaPath:
     """Read a beta-path written by ``ibtree path --json`` (``ibtree.path/1``).
 
     Parameters
     ----------
     path : str or Path
+    max_cells : int, optional
+        Cell budget for the document's grid (default
+        :data:`~ibtree.io.limits.DEFAULT_MAX_CELLS`), checked before its arrays are built.
 
     Returns
     -------
@@ -89,53 +95,78 @@ def load_path(path) -> BetaPath:
     Raises
     ------
     InputError
-        Missing, unreadable or malformed file, or another format.
+        Missing, unreadable or malformed file, or another format; arrays whose lengths do not
+        fit the grid, nodes outside the tree, numbers out of range (the message names the field).
     """
     path = Path(path)
+    budget = resolve_max_cells(max_cells)
     document = read_json_document(path, (PATH_FORMAT,))
     try:
-        return _path_from_json(document)
+        return _path_from_json(document, path, budget)
     except InputError as error:
         raise InputError(f"{path}: {error}") from None
-    except (KeyError, TypeError, ValueError, IndexError) as error:
+    except (KeyError, TypeError, ValueError, IndexError, OverflowError) as error:  # a check missed
         raise InputError(f"{path}: malformed {PATH_FORMAT} document ({type(error).__name__}: {error})") from None
 
 
-def _path_from_json(document: dict) -> BetaPath:
-    shape = tuple(int(s) for s in document["shape"])
+def _path_from_json(document: dict, path: Path, budget: int) -> BetaPath:
     problem_document = document.get("problem")
     if problem_document is None:
         raise InputError(
             "this ibtree.path/1 document has no 'problem' member (written by an older ibtree), "
             "so no tree can be rebuilt from it; rerun 'ibtree path'"
         )
-    n_classes = int(problem_document["n_classes"])
-    conditional = np.asarray(problem_document["conditional"], dtype=np.float64).reshape((n_classes,) + shape)
-    weight = np.asarray(problem_document["weight"], dtype=np.float64).reshape(shape)
+    for name in ("shape", "depth", "algorithm", "nodes", "breakpoints"):
+        if name not in document:
+            raise InputError(f"{name}: missing")
+    shape = check_shape(document["shape"], "shape", budget, path)
+    if not isinstance(problem_document, dict):
+        raise InputError(f"problem: expected a mapping, got {brief(problem_document)}")
+    check_depth(document["depth"], "depth", shape)
+    algorithm = document["algorithm"]
+    if algorithm not in ALGORITHMS:
+        raise InputError(f"algorithm: expected one of {', '.join(ALGORITHMS)}, got {brief(algorithm)}")
+    cells = math.prod(shape)
+    for name in ("n_classes", "conditional", "weight"):
+        if name not in problem_document:
+            raise InputError(f"problem.{name}: missing")
+    n_classes = json_int(problem_document["n_classes"], "problem.n_classes", low=2, high=max(2, budget // cells + 1))
+    conditional = json_array(
+        problem_document["conditional"], "problem.conditional", (n_classes * cells,), low=0.0, high=1.0
+    )
+    weight = json_array(problem_document["weight"], "problem.weight", (cells,), low=0.0)
     known = mask_from_runs(problem_document.get("known"), shape)
-    problem = Problem.from_conditional(np.moveaxis(conditional, 0, -1), prior=weight, known=known)
-    if problem.depth != int(document["depth"]):
-        raise InputError(f"depth {document['depth']} does not fit the shape {shape}")
+    problem = Problem.from_conditional(
+        np.moveaxis(conditional.reshape((n_classes,) + shape), 0, -1), prior=weight.reshape(shape), known=known
+    )
     levels = compute_levels(problem)
     ndim = len(shape)
     beta_star = [np.full(level.shape, math.inf) for level in levels.a]
-    for row in document["nodes"]:
-        level, index, value = int(row[0]), tuple(int(i) for i in row[1 : 1 + ndim]), row[1 + ndim]
-        beta_star[level][index] = math.inf if value is None else float(value)
+    rows = json_list(document["nodes"], "nodes", most=sum(level.size for level in beta_star))
+    for j, row in enumerate(rows):
+        json_list(row, f"nodes[{j}]", length=2 + ndim)
+        level = json_int(row[0], f"nodes[{j}]", low=0, high=len(beta_star) - 1)
+        index = tuple(
+            json_int(i, f"nodes[{j}]", low=0, high=side - 1)
+            for i, side in zip(row[1 : 1 + ndim], beta_star[level].shape)
+        )
+        beta_star[level][index] = json_float(row[1 + ndim], f"nodes[{j}]", low=0.0, none=math.inf)
     for array in beta_star:
         array.flags.writeable = False
-    rows = document["breakpoints"]
+    table = json_list(document["breakpoints"], "breakpoints", most=cells + 1)
+    for j, row in enumerate(table):
+        json_list(row, f"breakpoints[{j}]", length=4)
     columns = [
-        np.array([float(r[0]) for r in rows]),
-        np.array([int(r[1]) for r in rows], dtype=np.int64),
-        np.array([float(r[2]) for r in rows]),
-        np.array([float(r[3]) for r in rows]),
+        np.array([json_float(r[0], f"breakpoints[{j}]", low=0.0, none=math.inf) for j, r in enumerate(table)]),
+        np.array([json_int(r[1], f"breakpoints[{j}]", low=1, high=cells) for j, r in enumerate(table)], dtype=np.int64),
+        np.array([json_float(r[2], f"breakpoints[{j}]", low=0.0) for j, r in enumerate(table)]),
+        np.array([json_float(r[3], f"breakpoints[{j}]", low=0.0) for j, r in enumerate(table)]),
     ]
     for array in columns:
         array.flags.writeable = False
     return BetaPath(
         levels=levels,
-        algorithm=str(document["algorithm"]),
+        algorithm=algorithm,
         beta_star=tuple(beta_star),
         breakpoints=Breakpoints(*columns),
     )

@@ -7,6 +7,7 @@ writers use it for map-frame coordinates.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -113,14 +114,21 @@ class Frame:
         True
         """
         shape = tuple(int(s) for s in shape)
-        try:
-            resolution = float(document["resolution"])
-            origin = [float(v) for v in document["origin"]]
-            axes = list(document["axes"])
-            yaw = float(document.get("yaw", 0.0))
-        except (KeyError, TypeError, ValueError):
-            raise InputError(f"frame: expected resolution, origin and axes, got {document!r}") from None
+        if not isinstance(document, dict) or not all(key in document for key in ("resolution", "origin", "axes")):
+            raise InputError(f"frame: expected resolution, origin and axes, got {_brief(document)}")
+        resolution = _number(document["resolution"], "frame.resolution")
+        if not resolution > 0:
+            raise InputError(f"frame.resolution: expected a number > 0, got {resolution!r}")
+        origin, axes = document["origin"], document["axes"]
+        if not isinstance(origin, list) or not 1 <= len(origin) <= 3:
+            raise InputError(f"frame.origin: expected a list of 1 to 3 numbers, got {_brief(origin)}")
+        origin = [_number(v, "frame.origin") for v in origin]
+        if not isinstance(axes, list) or not all(isinstance(a, str) for a in axes) or not 1 <= len(axes) <= 3:
+            raise InputError(f"frame.axes: expected a list of axis names, got {_brief(axes)}")
+        yaw = _number(document.get("yaw", 0.0), "frame.yaw")
         image_rows = axes == ["-y", "x"]
+        if not image_rows and axes != ["x", "y", "z"][: len(axes)]:
+            raise InputError(f"frame.axes: expected ['-y', 'x'] or ['x', 'y', 'z'][:d], got {_brief(axes)}")
         if image_rows or len(origin) == 3 and len(axes) == 2:
             if len(origin) != 3:
                 raise InputError(f"frame: a 2-D origin is [x, y, yaw], got {origin!r}")
@@ -129,6 +137,24 @@ class Frame:
         if len(origin) != len(shape) or len(axes) != len(shape):
             raise InputError(f"frame: {len(origin)}-D origin for a {len(shape)}-D grid")
         return cls(resolution, tuple(origin), yaw=yaw, image_rows=image_rows, shape=shape)
+
+
+def _brief(value) -> str:
+    text = repr(value) if isinstance(value, (int, float, str, type(None))) else type(value).__name__
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _number(value, field: str) -> float:
+    """A finite JSON number (not a bool) as a float, or :class:`InputError` naming ``field``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(f"{field}: expected a number, got {_brief(value)}")
+    try:
+        number = float(value)
+    except OverflowError:
+        number = math.inf
+    if not math.isfinite(number):
+        raise InputError(f"{field}: expected a finite number, got {_brief(value)}")
+    return number
 
 
 def cell_frame(shape) -> Frame:

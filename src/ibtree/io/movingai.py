@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from .limits import check_cells, resolve_max_cells
 from .mapdata import MapData
 
 __all__ = ["MOVINGAI_FREE", "MOVINGAI_OCCUPIED", "read_movingai"]
@@ -19,14 +20,20 @@ MOVINGAI_FREE = b".GS"
 
 MOVINGAI_OCCUPIED = b"@OTW"
 
+#: The four header lines are short; a header longer than this is not one.
+_HEADER_LIMIT = 4096
+# Whitespace allowed in the blank lines after the last row.
+_BLANK = np.frombuffer(b" \t\n\r\x0b\x0c", dtype=np.uint8)
 
-def read_movingai(path: Path) -> MapData:
+
+def read_movingai(path: Path, *, max_cells: int | None = None) -> MapData:
     r"""Read a MovingAI ``.map`` (octile) grid: ``. G S`` free, ``@ O T W`` occupied.
 
     The header is ``type octile``, ``height H``, ``width W``, ``map``, then H rows of W
     characters. Returns ``occupancy`` of shape (H, W) with values 0 and 1, row 0 the first
     row of the file (MovingAI's y = 0, the top). There is no metric frame (``frame`` is None);
-    MovingAI's ``(x, y)`` is ``(column, row)``.
+    MovingAI's ``(x, y)`` is ``(column, row)``. ``H * W`` is checked against the cell budget
+    (``max_cells``) and against the file's size before the grid is built.
 
     Examples
     --------
@@ -37,33 +44,42 @@ def read_movingai(path: Path) -> MapData:
     array([[0., 1., 0.],
            [1., 0., 0.]])
     """
+    budget = resolve_max_cells(max_cells)
     try:
-        lines = path.read_bytes().replace(b"\r\n", b"\n").split(b"\n")
+        with open(path, "rb") as handle:
+            head = handle.read(_HEADER_LIMIT)
+            header_lines = head.replace(b"\r\n", b"\n").split(b"\n")[:4]
+            header = [line.strip() for line in header_lines]
+            if len(header) < 4 or header[0] != b"type octile" or header[3] != b"map":
+                raise InputError(
+                    f"{path}: not a MovingAI octile map (the header must be 'type octile', "
+                    f"'height H', 'width W', 'map')"
+                )
+            sizes = {}
+            for line, key in zip(header[1:3], (b"height", b"width")):
+                parts = line.split()
+                if (
+                    len(parts) != 2
+                    or parts[0] != key
+                    or not parts[1].isdigit()
+                    or len(parts[1]) > 12
+                    or int(parts[1]) == 0
+                ):
+                    raise InputError(
+                        f"{path}: header line {line.decode('ascii', 'replace')[:40]!r} should be "
+                        f"'{key.decode()} N' with N >= 1"
+                    )
+                sizes[key] = int(parts[1])
+            height, width = sizes[b"height"], sizes[b"width"]
+            check_cells(path, (height, width), budget, what="the map")
+            # The rows are checked against the header in the file's own bytes (no grid is
+            # allocated before they are), so a header claiming more than the file holds costs
+            # nothing.
+            handle.seek(_header_length(head))
+            body = handle.read()
     except OSError as error:
         raise InputError(f"{path}: cannot read ({error.strerror})") from None
-    header = [line.strip() for line in lines[:4]]
-    if len(header) < 4 or header[0] != b"type octile" or header[3] != b"map":
-        raise InputError(
-            f"{path}: not a MovingAI octile map (the header must be 'type octile', 'height H', 'width W', 'map')"
-        )
-    sizes = {}
-    for line, key in zip(header[1:3], (b"height", b"width")):
-        parts = line.split()
-        if len(parts) != 2 or parts[0] != key or not parts[1].isdigit() or int(parts[1]) == 0:
-            raise InputError(
-                f"{path}: header line {line.decode('ascii', 'replace')!r} should be '{key.decode()} N' with N >= 1"
-            )
-        sizes[key] = int(parts[1])
-    height, width = sizes[b"height"], sizes[b"width"]
-    rows = lines[4:]
-    while rows and not rows[-1].strip():
-        rows.pop()
-    if len(rows) != height:
-        raise InputError(f"{path}: the header says height {height} but there are {len(rows)} rows")
-    for number, row in enumerate(rows):
-        if len(row) != width:
-            raise InputError(f"{path}: row {number} has {len(row)} characters, the header says width {width}")
-    grid = np.frombuffer(b"".join(rows), dtype=np.uint8).reshape(height, width)
+    grid = _grid(body, height, width, path)
     table = np.full(256, -1, dtype=np.int8)
     table[np.frombuffer(MOVINGAI_FREE, dtype=np.uint8)] = 0
     table[np.frombuffer(MOVINGAI_OCCUPIED, dtype=np.uint8)] = 1
@@ -79,3 +95,46 @@ def read_movingai(path: Path) -> MapData:
         source=str(path),
         meta={"format": "movingai", "height": height, "width": width},
     )
+
+
+def _header_length(head: bytes) -> int:
+    """Bytes of the four header lines (the ``map`` line's newline included)."""
+    offset = 0
+    for _ in range(4):
+        end = head.find(b"\n", offset)
+        if end < 0:
+            return len(head)
+        offset = end + 1
+    return offset
+
+
+def _grid(body: bytes, height: int, width: int, path: Path) -> np.ndarray:
+    """The (height, width) uint8 grid of the rows after the header (LF or CRLF lines,
+    trailing blank lines allowed), refusing rows of another length or count."""
+    if b"\r" in body:
+        body = body.replace(b"\r\n", b"\n")
+    data = np.frombuffer(body, dtype=np.uint8)
+    stride = width + 1
+    need = height * stride
+    if data.size >= need - 1:
+        rows = data[: need - 1]
+        ends = rows[width::stride]  # the newline after every row but the last
+        rest = data[need - 1 :]
+        tail_ok = rest.size == 0 or (rest[0] == 10 and np.isin(rest[1:], _BLANK).all())
+        if tail_ok and (ends == 10).all() and np.count_nonzero(rows == 10) == height - 1:
+            return np.append(rows, np.uint8(10)).reshape(height, stride)[:, :width]
+    # Wrong layout: say which row is off, counting lines as a reader of the file would.
+    newlines = np.flatnonzero(data == 10)
+    starts = np.concatenate(([0], newlines + 1))
+    lengths = np.append(newlines, data.size) - starts
+    filled = ~np.isin(data, _BLANK)
+    # Lines up to the last one with a non-blank character; blank lines after it do not count.
+    if filled.any():
+        last = data.size - 1 - int(np.argmax(filled[::-1]))
+        count = int(np.searchsorted(newlines, last)) + 1
+    else:
+        count = 0
+    if count != height:
+        raise InputError(f"{path}: the header says height {height} but there are {count} rows")
+    bad = int(np.flatnonzero(lengths[:count] != width)[0])
+    raise InputError(f"{path}: row {bad} has {int(lengths[bad])} characters, the header says width {width}")

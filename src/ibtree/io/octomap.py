@@ -1,155 +1,201 @@
-"""OctoMap binary trees in (``.bt``, 3-D, through the ``octomap`` extra), densified over the
-bounding box at the finest resolution or a given depth; cells without a known voxel are unknown."""
+"""OctoMap binary trees in (``.bt``, 3-D), parsed by ibtree itself (numpy, no native code),
+densified over the bounding box at the finest resolution or a given depth; cells without a
+known voxel are unknown.
+
+The ``.bt`` format: a text header (first line :data:`OCTOMAP_HEADER`, then ``id OcTree``,
+``size N`` (the number of nodes), ``res R`` (metres per voxel) and a ``data`` line), then
+the tree depth-first from the root: for every inner node two bytes, two bits per child
+``i = 0 ... 7`` (bits ``2i``, ``2i + 1`` of the little-endian 16-bit word): ``00`` unknown
+(no child), ``01`` free leaf, ``10`` occupied leaf, ``11`` inner node, whose own two bytes
+follow (after those of the earlier inner children's subtrees). Child ``i`` covers the half
+of its parent with bit 0 of ``i`` along x, bit 1 along y, bit 2 along z; the root at depth 0
+covers keys ``[0, 2**16)`` per axis, the key ``2**15`` holding the origin's voxel.
+"""
 
 from __future__ import annotations
 
 import math
-import os
-import sys
-import tempfile
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
 from .frame import Frame
+from .limits import check_cells, resolve_max_cells
 from .mapdata import MapData, check_unknown
 
-__all__ = ["OCTOMAP_HEADER", "read_octomap"]
+__all__ = ["OCTOMAP_HEADER", "TREE_DEPTH", "OctreeLeaves", "parse_octree", "read_octomap"]
 
-
-# -- OctoMap --------------------------------------------------------------------------------
 OCTOMAP_HEADER = b"# Octomap OcTree binary file"
+#: Depth of every OcTree (OctoMap's fixed 16 levels of 16-bit keys).
+TREE_DEPTH = 16
+#: The header is a few short lines; more than this without a ``data`` line is not a header.
+_HEADER_LIMIT = 4096
+# Child i's offset along (x, y, z): the bits of i.
+_CHILD_BITS = np.array([[(i >> axis) & 1 for axis in range(3)] for i in range(8)], dtype=np.int32)
+# Per byte: its four children's two-bit codes, and how many of them are inner nodes.
+_BYTE_CODES = ((np.arange(256)[:, None] >> (2 * np.arange(4))[None, :]) & 3).astype(np.uint8)
+_BYTE_INNER = np.count_nonzero(_BYTE_CODES == 3, axis=1).astype(np.int64)
+_CODE_FREE, _CODE_OCCUPIED, _CODE_INNER = 1, 2, 3
 
 
-def read_octomap(path: Path, *, unknown: str = "ignore", depth: int | None = None) -> MapData:
-    """Read an OctoMap binary OcTree (``.bt``) as a dense 3-D grid (needs ``pyoctomap``).
+class OctreeLeaves:
+    """The leaves of a parsed OcTree.
+
+    Attributes
+    ----------
+    lower : (L, 3) ndarray of int32
+        Each leaf's lowest voxel key per axis (x, y, z), in ``[0, 2**16)``.
+    depth : (L,) ndarray of int8
+        Each leaf's depth, 1 to 16 (its edge is ``2**(16 - depth)`` voxels).
+    occupied : (L,) ndarray of bool
+        Occupied (True) or free.
+    """
+
+    __slots__ = ("lower", "depth", "occupied")
+
+    def __init__(self, lower: np.ndarray, depth: np.ndarray, occupied: np.ndarray) -> None:
+        self.lower = lower
+        self.depth = depth
+        self.occupied = occupied
+
+    def __len__(self) -> int:
+        return int(self.depth.size)
+
+
+def parse_octree(data, size: int) -> OctreeLeaves:
+    """Parse the depth-first node stream of a ``.bt`` file (after its ``data`` line).
 
     Parameters
     ----------
-    path : Path
-    unknown : {"ignore", "uncertain"}, optional
-        Voxels the tree does not know get ``p(x) = 0`` (default) or ``p(y=1|x) = 0.5``.
-    depth : int, optional
-        OctoMap tree level to densify at, 1 to the tree depth (16): cells have edge
-        ``2**(16 - depth) * resolution``. Default: the finest (the file's resolution).
+    data : bytes-like
+        Everything after the header; it must hold the tree exactly (no bytes after it).
+    size : int
+        The header's node count (root included).
 
     Returns
     -------
-    MapData
-        ``occupancy`` of shape (nx, ny, nz), array axes (x, y, z), over the bounding box of
-        the known voxels (aligned to the cell size); ``frame`` with ``origin`` the box's
-        minimum corner and no flip; ``p_x`` the known fraction of every cell; ``known``
-        False for the cells without any known voxel (under either policy).
+    OctreeLeaves
+
+    Raises
+    ------
+    ValueError
+        With a one-line reason: truncated data, trailing bytes, a node count other than
+        ``size``, an inner node without children, or a tree deeper than 16 levels.
 
     Notes
     -----
-    ``.bt`` files store maximum-likelihood occupancy only (each leaf is free or occupied;
-    the probabilities are not kept). At the finest depth every cell is one voxel: 1 if
-    occupied, 0 if free, unknown otherwise. A coarser cell aggregates the voxels it holds
-    exactly as the tree's own levels do: ``p(y=1|x)`` is the occupied fraction of its known
-    volume and ``p(x)`` is proportional to the known volume (``unknown="ignore"``), or unknown
-    volume counts as ``p(y=1|x) = 0.5`` with full weight (``"uncertain"``).
+    Vectorised over the records (one per inner node, in depth-first order). With ``n_j`` the
+    number of inner children of record ``j``, the Lukasiewicz path ``L[0] = 0``,
+    ``L[j + 1] = L[j] + n_j - 1`` stays ``>= 0`` inside the tree and first reaches ``-1``
+    after its last record. Since ``L`` falls by at most one per record, the ``m``-th inner
+    child of record ``k`` (``m = 0 ... n_k - 1``) is the first record after ``k`` where ``L``
+    equals ``L[k] + n_k - 1 - m``: one sorted search finds every parent.
+
+    Examples
+    --------
+    A root with an occupied leaf as child 0 and an inner child 7 holding one free leaf
+    (child 1): three nodes below the root.
+
+    >>> tree = parse_octree(bytes([0b10, 0b11000000, 0b100, 0]), 4)
+    >>> tree.lower.tolist(), tree.depth.tolist(), tree.occupied.tolist()
+    ([[0, 0, 0], [49152, 32768, 32768]], [1, 2], [True, False])
     """
-    check_unknown(unknown)
-    expected_size, _resolution = _check_octomap_header(path)
-    try:
-        import pyoctomap
-    except ImportError:
-        raise InputError(f"{path}: reading OctoMap .bt files needs pyoctomap: pip install 'ibtree[octomap]'") from None
-    tree = pyoctomap.OcTree(0.1)
-    with _captured_native_output() as captured:
-        ok = tree.readBinary(str(path))
-    if not ok or tree.size() != expected_size:
-        message = " ".join(captured.text().replace("ERROR:", " ").split()) or "the binding refused it"
-        raise InputError(f"{path}: corrupt OctoMap file ({message})")
-    resolution = float(tree.getResolution())
-    tree_depth = int(tree.getTreeDepth())
-    if depth is None:
-        depth = tree_depth
-    if isinstance(depth, bool) or not isinstance(depth, (int, np.integer)) or not 1 <= depth <= tree_depth:
-        raise InputError(f"depth: expected an integer from 1 to {tree_depth}, got {depth!r}")
-    depth = int(depth)
-
-    centres, sizes, occupied = [], [], []
-    for leaf in tree.begin_leafs():
-        centres.append(leaf.getCoordinate())
-        sizes.append(leaf.getDepth())
-        occupied.append(tree.isNodeOccupied(leaf.current_node))
-    if not centres:
-        raise InputError(f"{path}: the OctoMap has no known voxels")
-    centres = np.asarray(centres, dtype=np.float64)
-    leaf_depth = np.asarray(sizes, dtype=np.int64)
-    occupied = np.asarray(occupied, dtype=bool)
-    # Leaf edges in keys (finest voxels) and lower-corner keys relative to the tree centre.
-    edge = np.left_shift(1, tree_depth - leaf_depth)
-    lower_key = np.rint(centres / resolution - edge[:, None] / 2.0).astype(np.int64)
-
-    cell = 1 << (tree_depth - depth)
-    low = np.floor_divide(lower_key.min(axis=0), cell)
-    high = -np.floor_divide(-(lower_key + edge[:, None]).max(axis=0), cell)
-    shape = tuple(int(v) for v in high - low)
-    known_volume = np.zeros(int(np.prod(shape)), dtype=np.float64)
-    occupied_volume = np.zeros_like(known_volume)
-    for size in np.unique(edge):
-        chosen = edge == size
-        per_axis = max(int(size) // cell, 1)
-        fraction = (min(int(size), cell) / cell) ** 3
-        start = np.floor_divide(lower_key[chosen], cell) - low
-        steps = np.stack(np.meshgrid(*[np.arange(per_axis)] * 3, indexing="ij"), axis=-1).reshape(-1, 3)
-        index = (start[:, None, :] + steps[None, :, :]).reshape(-1, 3)
-        flat = np.ravel_multi_index(tuple(index.T), shape)
-        weights = np.full(flat.shape, fraction)
-        known_volume += np.bincount(flat, weights=weights, minlength=known_volume.size)
-        occupied_weights = np.repeat(occupied[chosen], steps.shape[0]) * fraction
-        occupied_volume += np.bincount(flat, weights=occupied_weights, minlength=known_volume.size)
-    known_volume = np.minimum(known_volume, 1.0).reshape(shape)
-    occupied_volume = np.minimum(occupied_volume.reshape(shape), known_volume)
-    if unknown == "uncertain":
-        occupancy = occupied_volume + 0.5 * (1.0 - known_volume)
-        p_x = None
+    if size == 0:
+        if len(data):
+            raise ValueError(f"an empty tree (size 0) followed by {len(data)} bytes")
+        return OctreeLeaves(np.zeros((0, 3), np.int32), np.zeros(0, np.int8), np.zeros(0, bool))
+    raw = np.frombuffer(data, dtype=np.uint8)
+    # Every record is 2 bytes and a tree of `size` nodes has fewer than `size` records.
+    n_bytes = 2 * min(raw.size // 2, size)
+    codes = _BYTE_CODES[raw[:n_bytes]].reshape(-1, 8)  # (R, 8): child i's two bits
+    inner = codes == _CODE_INNER
+    n_inner = _BYTE_INNER[raw[:n_bytes]].reshape(-1, 2).sum(axis=1, dtype=np.int64)
+    path = np.cumsum(n_inner - 1)
+    done = np.flatnonzero(path < 0)
+    if done.size == 0:
+        raise ValueError(f"truncated: {raw.size} bytes of data end inside the tree")
+    n = int(done[0]) + 1
+    if raw.size != 2 * n:
+        raise ValueError(f"{raw.size - 2 * n} bytes after the tree's {2 * n} bytes of data")
+    codes, inner, n_inner = codes[:n], inner[:n], n_inner[:n]
+    nodes = int(np.count_nonzero(codes)) + 1
+    if nodes != size:
+        raise ValueError(f"the header says {size} nodes, the data holds {nodes}")
+    childless = np.flatnonzero(~codes.any(axis=1))
+    if childless.size:
+        raise ValueError(f"inner node {int(childless[0])} (depth-first) has no children")
+    walk = np.empty(n, np.int64)
+    walk[0] = 0
+    walk[1:] = path[: n - 1]
+    del path
+    # Every parent at once (see Notes): search the records sorted by (L, index).
+    stride = np.int64(n + 1)
+    ordered = np.sort(walk * stride + np.arange(n, dtype=np.int64))
+    parent_of, slot = np.nonzero(inner)  # row-major: each record's inner children in order
+    first = np.cumsum(n_inner, dtype=np.int64) - n_inner
+    m = np.arange(parent_of.size, dtype=np.int64) - first[parent_of]
+    target = walk[parent_of] + n_inner[parent_of] - 1 - m
+    found = np.searchsorted(ordered, target * stride + parent_of + 1)
+    child = ordered[np.minimum(found, n - 1)] - target * stride
+    del ordered, first, m, target, found, walk
+    parent = np.zeros(n, np.int64)
+    which = np.zeros(n, np.int64)
+    parent[child] = parent_of
+    which[child] = slot
+    del parent_of, slot, child
+    # Depth: at most 16 rounds of depth = depth[parent] + 1 (parents come first).
+    depth = np.zeros(n, np.int8)
+    for _ in range(TREE_DEPTH):
+        deeper = depth[parent] + np.int8(1)
+        deeper[0] = 0
+        if np.array_equal(deeper, depth):
+            break
+        depth = deeper
     else:
-        occupancy = np.zeros(shape)
-        np.divide(occupied_volume, known_volume, out=occupancy, where=known_volume > 0)
-        p_x = None if (known_volume == 1.0).all() else known_volume
-    occupancy = np.clip(occupancy, 0.0, 1.0)
-    frame = Frame(
-        resolution=resolution * cell,
-        origin=tuple(float(v) for v in low * cell * resolution),
-        shape=shape,
-    )
-    meta = {
-        "format": "octomap",
-        "tree_depth": tree_depth,
-        "depth": depth,
-        "voxel_resolution": resolution,
-        "n_leaves": int(occupied.size),
-        "n_occupied_leaves": int(occupied.sum()),
-        "unknown": unknown,
-    }
-    seen = known_volume > 0
-    known = None if seen.all() else seen
-    return MapData(occupancy=occupancy, p_x=p_x, frame=frame, source=str(path), meta=meta, known=known)
+        raise ValueError(f"deeper than the {TREE_DEPTH} levels of an OcTree")
+    if int(depth.max()) >= TREE_DEPTH:
+        raise ValueError(f"inner nodes at depth {TREE_DEPTH}: deeper than an OcTree")
+    # Lower keys, depth by depth (a node's parent is one level up).
+    key = (_CHILD_BITS[which] << (TREE_DEPTH - depth.astype(np.int32))[:, None]).astype(np.int32)
+    key[0] = 0
+    del which
+    order = np.argsort(depth, kind="stable")
+    counts = np.bincount(depth, minlength=TREE_DEPTH)
+    start = int(counts[0])
+    for level in range(1, TREE_DEPTH):
+        chosen = order[start : start + int(counts[level])]
+        start += int(counts[level])
+        key[chosen] += key[parent[chosen]]
+    del order, parent
+    leaf = np.flatnonzero(((codes == _CODE_FREE) | (codes == _CODE_OCCUPIED)).ravel())
+    record, child_index = leaf >> 3, leaf & 7
+    leaf_depth = depth[record] + np.int8(1)
+    lower = key[record] + (_CHILD_BITS[child_index] << (TREE_DEPTH - leaf_depth.astype(np.int32))[:, None])
+    occupied = codes.ravel()[leaf] == _CODE_OCCUPIED
+    return OctreeLeaves(lower.astype(np.int32), leaf_depth, occupied)
 
 
-def _check_octomap_header(path: Path) -> tuple[int, float]:
-    """Validate the ``.bt`` header ourselves (clear messages); returns ``(size, res)``."""
+def read_octomap_header(path: Path) -> tuple[int, float, int]:
+    """Validate the ``.bt`` header: ``(size, resolution, data_offset)``."""
     with open(path, "rb") as handle:
-        head = handle.read(4096)
+        head = handle.read(_HEADER_LIMIT)
     if not head.startswith(OCTOMAP_HEADER):
         raise InputError(f"{path}: not an OctoMap binary file (first line is not {OCTOMAP_HEADER.decode()!r})")
     fields = {}
-    for line in head.split(b"\n")[1:]:
-        line = line.strip()
+    offset = head.index(b"\n") + 1 if b"\n" in head else len(head)
+    while True:
+        end = head.find(b"\n", offset)
+        if end < 0:
+            raise InputError(f"{path}: truncated OctoMap header (no 'data' line in its first {_HEADER_LIMIT} bytes)")
+        line = head[offset:end].strip()
+        offset = end + 1
         if line == b"data":
             break
         if not line or line.startswith(b"#"):
             continue
         key, _, value = line.partition(b" ")
         fields[key] = value.strip()
-    else:
-        raise InputError(f"{path}: truncated OctoMap header (no 'data' line)")
     if fields.get(b"id") != b"OcTree":
         found = fields.get(b"id", b"none").decode("ascii", "replace")
         raise InputError(f"{path}: the .bt holds tree type {found!r}; only OcTree is supported")
@@ -160,38 +206,142 @@ def _check_octomap_header(path: Path) -> tuple[int, float]:
         raise InputError(f"{path}: OctoMap header needs 'size N' and 'res R' lines") from None
     if size < 0 or not (math.isfinite(resolution) and resolution > 0):
         raise InputError(f"{path}: OctoMap header has size {size} and res {resolution!r}")
-    return size, resolution
+    return size, resolution, offset
 
 
-class _Captured:
-    """What native code printed; :meth:`text` is filled in when the capture ends."""
+def read_octomap(
+    path: Path, *, unknown: str = "ignore", depth: int | None = None, max_cells: int | None = None
+) -> MapData:
+    """Read an OctoMap binary OcTree (``.bt``) as a dense 3-D grid.
 
-    def __init__(self) -> None:
-        self._text = ""
+    Parameters
+    ----------
+    path : Path
+    unknown : {"ignore", "uncertain"}, optional
+        Voxels the tree does not know get ``p(x) = 0`` (default) or ``p(y=1|x) = 0.5``.
+    depth : int, optional
+        OctoMap tree level to densify at, 1 to the tree depth (16): cells have edge
+        ``2**(16 - depth) * resolution``. Default: the finest (the file's resolution).
+    max_cells : int, optional
+        Cell budget of the dense grid (default :data:`~ibtree.io.limits.DEFAULT_MAX_CELLS`),
+        checked before allocating it.
 
-    def text(self) -> str:
-        return self._text
+    Returns
+    -------
+    MapData
+        ``occupancy`` of shape (nx, ny, nz), array axes (x, y, z), over the bounding box of
+        the known voxels (aligned to the cell size); ``frame`` with ``origin`` the box's
+        minimum corner and no flip; ``p_x`` the known fraction of every cell; ``known``
+        False for the cells without any known voxel (under either policy).
+
+    Raises
+    ------
+    InputError
+        A header or node stream that is not a valid OcTree (see :func:`parse_octree`), a
+        tree without known voxels, or a grid over the cell budget.
+
+    Notes
+    -----
+    ``.bt`` files store maximum-likelihood occupancy only (each leaf is free or occupied;
+    the probabilities are not kept). At the finest depth every cell is one voxel: 1 if
+    occupied, 0 if free, unknown otherwise. A coarser cell aggregates the voxels it holds
+    exactly as the tree's own levels do: ``p(y=1|x)`` is the occupied fraction of its known
+    volume and ``p(x)`` is proportional to the known volume (``unknown="ignore"``), or unknown
+    volume counts as ``p(y=1|x) = 0.5`` with full weight (``"uncertain"``).
+    The file is parsed by :func:`parse_octree` (numpy only): its bytes never reach native code.
+    """
+    check_unknown(unknown)
+    budget = resolve_max_cells(max_cells)
+    if depth is None:
+        depth = TREE_DEPTH
+    if isinstance(depth, bool) or not isinstance(depth, (int, np.integer)) or not 1 <= depth <= TREE_DEPTH:
+        raise InputError(f"depth: expected an integer from 1 to {TREE_DEPTH}, got {depth!r}")
+    depth = int(depth)
+    size, resolution, offset = read_octomap_header(path)
+    with open(path, "rb") as handle:
+        handle.seek(offset)
+        data = handle.read()
+    try:
+        leaves = parse_octree(data, size)
+    except ValueError as error:
+        raise InputError(f"{path}: corrupt OctoMap file ({error})") from None
+    del data
+    if not len(leaves):
+        raise InputError(f"{path}: the OctoMap has no known voxels")
+    cell = 1 << (TREE_DEPTH - depth)
+    edge = np.left_shift(np.int64(1), TREE_DEPTH - leaves.depth.astype(np.int64))
+    # Keys relative to the tree centre (key 2**15 holds the voxel at the origin).
+    lower_key = leaves.lower.astype(np.int64) - (1 << (TREE_DEPTH - 1))
+    low = np.floor_divide(lower_key.min(axis=0), cell)
+    high = -np.floor_divide(-(lower_key + edge[:, None]).max(axis=0), cell)
+    shape = tuple(int(v) for v in high - low)
+    check_cells(path, shape, budget, what=f"the OctoMap densified at depth {depth}")
+    del edge
+    known_volume, occupied_volume = _densify(lower_key, leaves.depth, leaves.occupied, cell, low, shape)
+    del lower_key
+    seen = known_volume > 0 if known_volume.dtype != bool else known_volume
+    if unknown == "uncertain":
+        occupancy = occupied_volume + 0.5 * (1.0 - known_volume)
+        p_x = None
+    elif known_volume.dtype == bool:
+        occupancy = occupied_volume.astype(np.float64)  # occupied cells are known
+        p_x = None if seen.all() else known_volume.astype(np.float64)
+    else:
+        occupancy = np.zeros(shape)
+        np.divide(occupied_volume, known_volume, out=occupancy, where=seen)
+        p_x = None if (known_volume == 1.0).all() else known_volume
+    np.clip(occupancy, 0.0, 1.0, out=occupancy)
+    frame = Frame(
+        resolution=resolution * cell,
+        origin=tuple(float(v) for v in low * cell * resolution),
+        shape=shape,
+    )
+    meta = {
+        "format": "octomap",
+        "tree_depth": TREE_DEPTH,
+        "depth": depth,
+        "voxel_resolution": resolution,
+        "n_leaves": len(leaves),
+        "n_occupied_leaves": int(np.count_nonzero(leaves.occupied)),
+        "unknown": unknown,
+    }
+    known = None if seen.all() else seen
+    return MapData(occupancy=occupancy, p_x=p_x, frame=frame, source=str(path), meta=meta, known=known)
 
 
-@contextmanager
-def _captured_native_output():
-    """Collect what native code prints on file descriptors 1 and 2 (OctoMap's errors)."""
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (AttributeError, ValueError, OSError):
-            pass
-    captured = _Captured()
-    with tempfile.TemporaryFile() as sink:
-        saved = [os.dup(1), os.dup(2)]
-        try:
-            os.dup2(sink.fileno(), 1)
-            os.dup2(sink.fileno(), 2)
-            yield captured
-        finally:
-            os.dup2(saved[0], 1)
-            os.dup2(saved[1], 2)
-            for descriptor in saved:
-                os.close(descriptor)
-            sink.seek(0)
-            captured._text = sink.read(4096).decode("utf-8", "replace")
+def _densify(lower_key, leaf_depth, occupied, cell: int, low, shape):
+    """Known and occupied volume of every cell: two ``shape``-shaped arrays (bool when every
+    leaf fills whole cells, else float64 fractions).
+
+    Leaves as large as a cell or larger fill whole cells (flat indices, no weights); smaller
+    leaves add their volume fraction to the cell that holds them. Leaves never overlap.
+    """
+    cells = shape[0] * shape[1] * shape[2]
+    strides = np.array([shape[1] * shape[2], shape[2], 1], dtype=np.int64)
+    whole_known = np.zeros(cells, dtype=bool)
+    whole_occupied = np.zeros(cells, dtype=bool)
+    part_known = part_occupied = None
+    counts = np.bincount(leaf_depth, minlength=TREE_DEPTH + 1)
+    for level in np.flatnonzero(counts):
+        size = 1 << (TREE_DEPTH - int(level))
+        chosen = leaf_depth == level
+        start = (np.floor_divide(lower_key[chosen], cell) - low) @ strides
+        if size >= cell:
+            span = np.arange(size // cell, dtype=np.int64)
+            offsets = (
+                span[:, None, None] * strides[0] + span[None, :, None] * strides[1] + span[None, None, :]
+            ).ravel()
+            flat = (start[:, None] + offsets[None, :]).ravel()
+            whole_known[flat] = True
+            whole_occupied[flat[np.repeat(occupied[chosen], offsets.size)]] = True
+        else:
+            fraction = (size / cell) ** 3
+            if part_known is None:
+                part_known, part_occupied = np.zeros(cells), np.zeros(cells)
+            part_known += np.bincount(start, minlength=cells) * fraction
+            part_occupied += np.bincount(start[occupied[chosen]], minlength=cells) * fraction
+    if part_known is None:
+        return whole_known.reshape(shape), whole_occupied.reshape(shape)
+    known_volume = np.minimum(part_known + whole_known, 1.0)
+    occupied_volume = np.minimum(part_occupied + whole_occupied, known_volume)
+    return known_volume.reshape(shape), occupied_volume.reshape(shape)

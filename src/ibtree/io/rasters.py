@@ -31,12 +31,14 @@ unknown cells. Unknown cells follow the readers' policy (:data:`ibtree.io.UNKNOW
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
 from .frame import Frame
+from .limits import check_cells, resolve_max_cells
 from .mapdata import check_unknown, first_line
 
 __all__ = ["ArraySource", "GeoTiffSource", "RasterSource", "ZarrSource", "check_raster_shape", "open_raster"]
@@ -298,11 +300,16 @@ class ZarrSource(ArraySource):
     unknown : {"ignore", "uncertain"}, optional
     """
 
-    def __init__(self, path, *, unknown: str = "ignore"):
+    def __init__(self, path, *, unknown: str = "ignore", max_cells: int | None = None):
         self.path = str(path)
         arrays, names = self._open_arrays()
         self._names = names
         super().__init__(*arrays, unknown=unknown, source=self.path)
+        budget = resolve_max_cells(max_cells)
+        for name, array in zip(names, arrays):
+            if array is not None:
+                chunks = tuple(int(c) for c in getattr(array, "chunks", array.shape))
+                check_cells(self.path, chunks, budget, what=f"a chunk of {name or 'the array'} (read whole)")
         self._arrays = None
 
     def _open_arrays(self):
@@ -337,6 +344,26 @@ class ZarrSource(ArraySource):
             self._arrays = self._open_arrays()[0]
         return self._arrays
 
+    def read_raw(self, lower, upper):
+        try:
+            return super().read_raw(lower, upper)
+        except InputError:
+            raise
+        except Exception as error:  # zarr and its codecs raise many types for damaged chunks
+            raise InputError(
+                f"{self.path}: cannot read cells {_box_text(lower, upper)} ({first_line(error)})"
+            ) from None
+
+    def read_known(self, lower, upper) -> np.ndarray:
+        try:
+            return super().read_known(lower, upper)
+        except InputError:
+            raise
+        except Exception as error:  # as read_raw
+            raise InputError(
+                f"{self.path}: cannot read cells {_box_text(lower, upper)} ({first_line(error)})"
+            ) from None
+
     def __getstate__(self):
         state = self.__dict__.copy()
         state["_arrays"] = None
@@ -356,7 +383,7 @@ class GeoTiffSource(RasterSource):
     unknown : {"ignore", "uncertain"}, optional
     """
 
-    def __init__(self, path, *, unknown: str = "ignore"):
+    def __init__(self, path, *, unknown: str = "ignore", max_cells: int | None = None):
         self.path = str(path)
         self.source = self.path
         check_unknown(unknown)
@@ -368,16 +395,22 @@ class GeoTiffSource(RasterSource):
         if not Path(path).is_file():
             raise InputError(f"{path}: no such file")
         try:
-            with rasterio.open(self.path) as dataset:
+            with warnings.catch_warnings():
+                # A TIFF without a geotransform is read without a frame (see below).
+                warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)
+                dataset = rasterio.open(self.path)
+            with dataset:
                 self.shape = (int(dataset.height), int(dataset.width))
                 dtype = dataset.dtypes[0]
                 self._masked = dataset.nodata is not None or any(
                     flag.name != "all_valid" for flag in dataset.mask_flag_enums[0]
                 )
                 transform = dataset.transform
-        except rasterio.errors.RasterioIOError as error:
+                block = tuple(int(b) for b in dataset.block_shapes[0])
+        except (rasterio.errors.RasterioError, ValueError, TypeError, IndexError) as error:
             raise InputError(f"{path}: cannot read as GeoTIFF ({first_line(error)})") from None
         check_raster_shape(self.shape, self.path)
+        check_cells(self.path, block, resolve_max_cells(max_cells), what="a block of band 1 (read whole)")
         _check_dtype(dtype, f"{self.path}: band 1", occupancy=True)
         if transform.b == 0 and transform.d == 0 and transform.a > 0 and math.isclose(transform.a, -transform.e):
             bottom = transform.f + transform.e * self.shape[0]
@@ -398,14 +431,25 @@ class GeoTiffSource(RasterSource):
         from rasterio.windows import Window
 
         window = Window(lower[1], lower[0], upper[1] - lower[1], upper[0] - lower[0])
-        with rasterio.open(self.path) as dataset:
-            values = dataset.read(1, window=window)
-            known = dataset.read_masks(1, window=window) if self._masked else None
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)
+                dataset = rasterio.open(self.path)
+            with dataset:
+                values = dataset.read(1, window=window)
+                known = dataset.read_masks(1, window=window) if self._masked else None
+        except (rasterio.errors.RasterioError, ValueError, TypeError, IndexError) as error:
+            raise InputError(
+                f"{self.path}: cannot read cells {_box_text(lower, upper)} ({first_line(error)})"
+            ) from None
         return values, None, known
 
 
-def open_raster(path, *, unknown: str = "ignore") -> RasterSource:
+def open_raster(path, *, unknown: str = "ignore", max_cells: int | None = None) -> RasterSource:
     """Open a map for the chunked solve by extension: ``.zarr`` or ``.tif``/``.tiff`` (GeoTIFF).
+
+    The map itself is not limited by the cell budget (it is read window by window), but one
+    chunk (zarr) or block (GeoTIFF) is read whole, so each must fit ``max_cells``.
 
     Raises
     ------
@@ -423,7 +467,7 @@ def open_raster(path, *, unknown: str = "ignore") -> RasterSource:
     """
     suffix = Path(path).suffix.lower()
     if suffix == ".zarr":
-        return ZarrSource(path, unknown=unknown)
+        return ZarrSource(path, unknown=unknown, max_cells=max_cells)
     if suffix in (".tif", ".tiff"):
-        return GeoTiffSource(path, unknown=unknown)
+        return GeoTiffSource(path, unknown=unknown, max_cells=max_cells)
     raise InputError(f"{path}: the chunked solve reads .zarr stores and GeoTIFF (.tif, .tiff) files")

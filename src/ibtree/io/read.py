@@ -38,6 +38,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from .arrays import read_image, read_npy, read_npz
+from .limits import resolve_max_cells
 from .mapdata import MapData, check_unknown
 from .movingai import read_movingai
 from .octomap import read_octomap
@@ -63,7 +64,7 @@ READERS = {
 }
 
 
-def read_map(path, *, unknown: str = "ignore", depth: int | None = None) -> MapData:
+def read_map(path, *, unknown: str = "ignore", depth: int | None = None, max_cells: int | None = None) -> MapData:
     """Read a map, choosing the reader by file extension.
 
     Parameters
@@ -74,6 +75,12 @@ def read_map(path, *, unknown: str = "ignore", depth: int | None = None) -> MapD
         ``p(y=1|x) = 0.5``. Formats without unknown space ignore it.
     depth : int, optional
         OctoMap only: the tree depth to densify at (see :func:`read_octomap`).
+    max_cells : int, optional
+        The cell budget: the most cells (for a K-class ``.npz``, cells times ``K - 1``) a
+        reader may inflate into memory, checked against the file's header before allocating
+        (default :data:`~ibtree.io.limits.DEFAULT_MAX_CELLS`, ``2**29``: a 20000 x 20000 map
+        fits). Headers claiming more data than their file holds are refused whatever the
+        budget.
 
     Returns
     -------
@@ -108,8 +115,8 @@ def read_map(path, *, unknown: str = "ignore", depth: int | None = None) -> MapD
     except OSError as error:
         raise InputError(f"{path}: cannot open ({error.strerror})") from None
     check_unknown(unknown)
+    options = {"max_cells": resolve_max_cells(max_cells)}
     accepted = inspect.signature(reader).parameters
-    options = {}
     if "unknown" in accepted:
         options["unknown"] = unknown
     if depth is not None:

@@ -30,6 +30,8 @@ __all__ = ["ScenarioSet", "read_scenarios"]
 SIGNIFICANT_TOLERANCE = 1e-5
 #: Absolute precision of a length printed with two decimals.
 FIXED_TOLERANCE = 0.005
+#: Largest map side a scenario may give (2**31 - 1: a cell index fits 32 bits).
+MAX_SIDE = 2**31 - 1
 
 
 @dataclass(frozen=True, eq=False)
@@ -164,6 +166,10 @@ def read_scenarios(path) -> ScenarioSet:
         width, height, start_x, start_y, goal_x, goal_y = values
         if width < 1 or height < 1:
             raise InputError(f"{path}: line {number}: map width and height must be >= 1")
+        if width > MAX_SIDE or height > MAX_SIDE or not -(2**63) <= bucket < 2**63:
+            raise InputError(
+                f"{path}: line {number}: the bucket must fit 64 bits and the map sides be at most {MAX_SIDE}"
+            )
         if map_name is None:
             map_name, sizes = fields[1], (height, width)
         elif fields[1] != map_name or (height, width) != sizes:

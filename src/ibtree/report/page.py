@@ -8,6 +8,7 @@ is escaped.
 from __future__ import annotations
 
 import html
+import urllib.parse
 from collections.abc import Callable, Sequence
 from importlib import resources
 from pathlib import Path
@@ -31,7 +32,7 @@ from .pictures import image_plane, mark_point, plane_point, png_scale
 from .runs import ReportRun, summary_records
 from .sweep import Sweep, write_sweep_csv
 
-__all__ = ["report_file_count", "write_report"]
+__all__ = ["REPORT_POLICY", "report_file_count", "write_report"]
 
 
 def report_file_count(runs: Sequence[ReportRun]) -> int:
@@ -240,14 +241,21 @@ def _css() -> str:
 
 def _figure_html(name: str, caption: str, css_class: str = "") -> str:
     attribute = f' class="{css_class}"' if css_class else ""
+    link = _link(name)
     return (
-        f'<figure{attribute}><a href="{html.escape(name)}"><img src="{html.escape(name)}" '
+        f'<figure{attribute}><a href="{link}"><img src="{link}" '
         f'alt="{html.escape(name)}"></a><figcaption>{html.escape(caption)}</figcaption></figure>'
     )
 
 
+def _link(name: str) -> str:
+    """A file beside the report as an attribute value: a relative URL (``%``-quoted, so no
+    ``:``, ``#`` or ``?`` in a name makes it a scheme, fragment or query), then HTML-escaped."""
+    return html.escape(urllib.parse.quote(name))
+
+
 def _viewer_frame_html(name: str, caption: str) -> str:
-    source = html.escape(name)
+    source = _link(name)
     return (
         f'<figure class="viewer"><iframe src="{source}" title="{html.escape(caption)}">'
         f'</iframe><figcaption>{html.escape(caption)} (<a href="{source}">open alone</a>)'
@@ -279,9 +287,15 @@ def _summary_table_html(records: list[dict[str, object]]) -> str:
     return f"<table>{header}{rows}</table>"
 
 
+#: The report's Content-Security-Policy: nothing runs and nothing loads from the network; only
+#: its own styles, the figures beside it and the viewer pages it frames.
+REPORT_POLICY = "default-src 'none'; style-src 'unsafe-inline'; img-src 'self' file: data:; frame-src 'self' file:"
+
+
 def _page(title: str, intro: str, sections: list[str]) -> str:
     return (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+        f'<meta http-equiv="Content-Security-Policy" content="{REPORT_POLICY}">'
         f"<title>{html.escape(title)}</title><style>\n{_css()}</style></head><body>"
         f"<h1>{html.escape(title)}</h1><p>{html.escape(intro)}</p>"
         + "".join(sections)

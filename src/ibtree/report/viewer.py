@@ -30,6 +30,7 @@ from __future__ import annotations
 import base64
 import html
 import json
+import re
 import zlib
 from collections.abc import Sequence
 from importlib import resources
@@ -44,7 +45,7 @@ from ..errors import InputError
 from ..export.image import UNKNOWN_RGB
 from ..io.frame import Frame
 
-__all__ = ["VIEWER_FORMAT", "viewer_data", "viewer_html", "write_viewer"]
+__all__ = ["VIEWER_FORMAT", "script_json", "viewer_data", "viewer_html", "write_viewer"]
 
 #: Version tag of the data block the page reads.
 VIEWER_FORMAT = "ibtree.viewer/1"
@@ -295,19 +296,31 @@ def viewer_html(problem: Problem | Levels, **options) -> str:
         text, spec["shuffled"] = _encode(arrays[spec["name"]])
         blocks.append(f'<script type="application/octet-stream" id="ibtree-array-{spec["name"]}">{text}</script>')
     blocks = "\n".join(blocks)
-    # "</" cannot occur in JSON of numbers and escaped strings once "/" is escaped.
-    meta_text = json.dumps(meta, allow_nan=False, default=_json_default).replace("</", "<\\/")
-    page = _asset("viewer.html")
+    meta_text = script_json(meta)
     replacements = {
-        "{{TITLE}}": html.escape(meta["title"] or "ibtree viewer"),
-        "{{CSS}}": _asset("viewer.css"),
-        "{{META}}": meta_text,
-        "{{ARRAYS}}": blocks,
-        "{{SCRIPT}}": _asset("viewer.js"),
+        "TITLE": html.escape(meta["title"] or "ibtree viewer"),
+        "CSS": _asset("viewer.css"),
+        "META": meta_text,
+        "ARRAYS": blocks,
+        "SCRIPT": _asset("viewer.js"),
     }
-    for key, value in replacements.items():
-        page = page.replace(key, value)
-    return page
+    # One pass over the template: a title holding "{{SCRIPT}}" stays text.
+    return _FIELD.sub(lambda match: replacements[match.group(1)], _asset("viewer.html"))
+
+
+_FIELD = re.compile(r"\{\{(TITLE|CSS|META|ARRAYS|SCRIPT)\}\}")
+
+
+def script_json(value) -> str:
+    """JSON safe inside a ``<script>`` element: ``<``, ``>`` and ``&`` (which JSON holds only
+    in strings) as ``\\u`` escapes, so no ``</script>``, ``<!--`` or ``</textarea>`` in a map
+    name can end the element or change how the page is parsed.
+
+    >>> script_json({"title": "</script><!--"})
+    '{"title": "\\\\u003c/script\\\\u003e\\\\u003c!--"}'
+    """
+    text = json.dumps(value, allow_nan=False, default=_json_default)
+    return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
 
 
 def _json_default(value):
