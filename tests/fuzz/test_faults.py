@@ -70,20 +70,7 @@ WRITERS = {
     ],
     "path_json": ["path", str(ROS_MAP), "--json", "path.json"],
     "view_html": ["view", str(ROS_MAP), "--out", "view.html"],
-    "plan_json": [
-        "plan",
-        str(ROS_MAP),
-        "--start",
-        "100,100",
-        "--goal",
-        "250,250",
-        "--beta",
-        "50",
-        "--json",
-        "plan.json",
-        "--png",
-        "plan.png",
-    ],
+    "plan_json": ["plan", "{free}", "--start", "1,1", "--goal", "60,50", "--beta", "50", "--json", "p.json", "--png", "p.png"],
     "sweep_dir": ["sweep", str(ROS_MAP), "--betas", "1:100:4", "--render", "10", "--out", "report"],
 }
 
@@ -91,11 +78,15 @@ WRITERS = {
 @pytest.mark.skipif(_NO_TMPFS is not None, reason=str(_NO_TMPFS))
 @pytest.mark.parametrize("name", sorted(WRITERS))
 def test_full_disk_exit_2_and_no_partial_file(tmp_path, name):
-    finished = _on_full_disk(tmp_path / "out", WRITERS[name])
+    free = tmp_path / "free.npy"
+    np.save(free, np.zeros((64, 64)))
+    finished = _on_full_disk(tmp_path / "out", [a.replace("{free}", str(free)) for a in WRITERS[name]])
+    # Progress bars (sweep) may come first; the error is one line, the last, and no traceback.
     lines = [line for line in finished.stderr.splitlines() if line.strip()]
+    errors = [line for line in lines if line.startswith("ibtree:")]
     assert finished.returncode == 2, (finished.returncode, finished.stderr[-2000:])
-    assert len(lines) == 1 and lines[0].startswith("ibtree: error:"), finished.stderr[-2000:]
-    assert "No space left" in lines[0] or "space" in lines[0].lower(), lines[0]
+    assert len(errors) == 1 and lines[-1] == errors[0] and "Traceback" not in finished.stderr, finished.stderr[-2000:]
+    assert "No space left on device" in errors[0], errors[0]
     left = [name for name in finished.stdout.split() if not name.startswith("grid")]
     # `ls -A` printed what stayed in the output folder: nothing, or an empty report folder.
     assert all(not entry.endswith((".json", ".png", ".geojson", ".yaml", ".pgm", ".html", ".csv")) for entry in left), (
