@@ -151,14 +151,24 @@ def _check_pixel_data(image, handle, path: Path, size: int) -> None:
         if codec == "raw":
             x0, y0, x1, y1 = tile[1]
             tile_bytes = -(-(x1 - x0) * bits // 8) * (y1 - y0)
-            check_claim(path, offset + tile_bytes, size, "header and pixel data")
+            _check_in_file(path, offset + tile_bytes, size, "header and pixel data")
         elif codec == "ppm_plain":
             # Every sample of a plain PNM is at least one character.
-            check_claim(path, offset + width * height, size, "header and pixel text")
+            _check_in_file(path, offset + width * height, size, "header and pixel text")
         elif offset > size:
-            check_claim(path, offset, size, "header")
+            _check_in_file(path, offset, size, "header")
     if need > _MAX_RATIO * size:
-        check_claim(path, math.ceil(need / _MAX_RATIO), size, f"compressed pixel data ({need} bytes inflated)")
+        _check_in_file(path, math.ceil(need / _MAX_RATIO), size, f"compressed pixel data ({need} bytes inflated)")
+
+
+def _check_in_file(path: Path, claimed: int, size: int, what: str) -> None:
+    """:func:`~ibtree.io.limits.check_claim`, worded as every damaged image is."""
+    try:
+        check_claim(path, claimed, size, what)
+    except InputError:
+        raise InputError(
+            f"{path}: truncated or corrupt image (the header claims {claimed} bytes of {what}, the file holds {size})"
+        ) from None
 
 
 def _check_png_stream(handle, path: Path) -> None:
