@@ -319,7 +319,11 @@ class ZarrSource(ArraySource):
         if not path.exists():
             raise InputError(f"{path}: no such zarr store")
         try:
-            node = zarr.open(store=str(path), mode="r")
+            with warnings.catch_warnings():
+                # zarr warns about entries of a damaged store that it then skips; the arrays
+                # it finds are validated below.
+                warnings.simplefilter("ignore")
+                node = zarr.open(store=str(path), mode="r")
         except Exception as error:  # zarr raises many types for a damaged store
             raise InputError(f"{path}: cannot open as zarr ({first_line(error)})") from None
         if isinstance(node, zarr.Array):
