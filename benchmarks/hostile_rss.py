@@ -1,6 +1,7 @@
 """Peak resident memory of fresh ``ibtree`` processes refusing the hostile corpus.
 
-For every file of ``tests/data/fuzz/corpus/``: maps through ``ibtree solve FILE --beta 10``,
+For every file of ``tests/data/fuzz/corpus/``: maps through ``ibtree solve FILE --beta 10
+--max-cells 4194304`` (the fuzz budget),
 documents through ``ibtree.load`` / ``ibtree.load_path``, scenarios through
 ``ibtree.io.read_scenarios``, each in a new process. Prints, per file, the exit status, the
 lines on stderr, the peak RSS (``getrusage`` of the child) against the allowance of
@@ -63,7 +64,7 @@ def main() -> None:
             elif target == "movingai_scen":
                 command = [sys.executable, "-c", _SCEN, name]
             else:
-                command = ibtree + ["solve", name, "--beta", "10"]
+                command = ibtree + ["solve", name, "--beta", "10", "--max-cells", str(2**22)]
             code, stderr, peak = _run(command, folder)
         size = path.stat().st_size
         lines = [line for line in stderr.splitlines() if line.strip()]
