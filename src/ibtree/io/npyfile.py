@@ -48,6 +48,8 @@ ZIP_ERRORS = (
     zlib.error,
 )
 
+#: Longest .npy header read (numpy's own limit).
+_HEADER_BYTES = 10000
 #: Longest side an array may claim (any longer is refused, whatever the other sides).
 MAX_SIDE = 2**31
 #: Bytes inflated per piece when checking a compressed member.
@@ -80,6 +82,13 @@ def read_npy_header(handle, path, name: str, *, kinds: str = NUMERIC_KINDS) -> N
     kind is not in ``kinds`` (see :func:`~ibtree.io.values.check_dtype`)."""
     try:
         version = np.lib.format.read_magic(handle)
+        # numpy reads the header's claimed length before checking it: check it first.
+        start = handle.tell()
+        width = 2 if version == (1, 0) else 4
+        claimed = int.from_bytes(handle.read(width), "little")
+        if claimed > _HEADER_BYTES:
+            raise ValueError(f"header of {claimed} bytes (at most {_HEADER_BYTES})")
+        handle.seek(start)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # numpy's note on headers written by Python 2
             if version == (1, 0):
