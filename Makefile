@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
 
-.PHONY: demo test bench docs lint clean
+.PHONY: demo test bench docs lint fuzz clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -50,5 +50,18 @@ lint: $(LINT_STAMP)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
 
+# Fuzz every reader and loader: FUZZ_INPUTS inputs per target (Atheris when the fuzz extra
+# installs, else the seeded mutator of tests/fuzz/mutate.py), then a table. Failing inputs
+# are kept in fuzz-out/<target>/.
+FUZZ_INPUTS ?= 100000
+FUZZ_STAMP := $(VENV)/.fuzz-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
+
+$(FUZZ_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -e ".[fuzz]" || echo "atheris did not install: fuzzing with tests/fuzz/mutate.py"
+	touch $(FUZZ_STAMP)
+
+fuzz: $(FUZZ_STAMP)
+	$(BIN)/python tests/fuzz/run.py --inputs $(FUZZ_INPUTS) --out fuzz-out
+
 clean:
-	rm -rf $(VENV) ibtree-demo .pytest_cache .hypothesis docs/_build docs/auto_examples docs/api/generated
+	rm -rf $(VENV) ibtree-demo .pytest_cache .hypothesis docs/_build docs/auto_examples docs/api/generated fuzz-out

@@ -24,7 +24,14 @@ from ..export.staging import IMAGE_FORMATS, StagedOutputs
 from ..io.read import read_map
 from ..report.pictures import image_scale
 from .common import summary_lines
-from .options import PRIOR_HELP, build_problem, map_read_options, parse_positive_integer, parse_solve_target
+from .options import (
+    PRIOR_HELP,
+    build_problem,
+    map_read_options,
+    max_cells_option,
+    parse_positive_integer,
+    parse_solve_target,
+)
 from .solve_chunked import chunked_options, chunked_requested, solve_chunked_command
 from .variables import several_variable_problem, variable_lines, variable_options
 
@@ -302,7 +309,7 @@ def solve(
         if png_variable is not None:
             problem.variables.by_name(png_variable)  # an unknown name fails before the solve
     else:
-        data = read_map(map_path, unknown=unknown, depth=depth)
+        data = read_map(map_path, unknown=unknown, depth=depth, max_cells=max_cells_option())
         problem, frame = build_problem(data, prior_text), data.frame
     read_done = time.perf_counter()
     scale = parse_scale(scale_text, problem.shape) if png_path else 1

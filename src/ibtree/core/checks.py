@@ -51,5 +51,5 @@ def check_probabilities(array: np.ndarray, name: str) -> None:
     if array.min() < 0 or array.max() > 1:
         bad = np.argwhere((array < 0) | (array > 1))[0]
         raise InputError(
-            f"{name}: probability {array[tuple(bad)]!r} outside [0, 1] at index {tuple(int(i) for i in bad)}"
+            f"{name}: probability {float(array[tuple(bad)])!r} outside [0, 1] at index {tuple(int(i) for i in bad)}"
         )

@@ -236,7 +236,7 @@ class Problem:
             check_finite(prior, "prior")
             if low < 0:
                 bad = tuple(int(i) for i in np.argwhere(prior < 0)[0])
-                raise InputError(f"prior: negative weight {prior[bad]!r} at index {bad}")
+                raise InputError(f"prior: negative weight {float(prior[bad])!r} at index {bad}")
             # Finite weights whose sum overflows: scale by the largest first.
             prior = prior / prior.max()
             total = prior.sum()
