@@ -71,10 +71,14 @@ def main() -> None:
         ok = code == 2 and len(lines) == 1 and "Traceback" not in stderr and peak <= ALLOWANCE + 20 * size
         rows.append((ok, f"{target}/{path.name}", code, len(lines), peak, ALLOWANCE + 20 * size))
     for ok, name, code, count, peak, allowed in rows:
-        print(f"{'ok  ' if ok else 'FAIL'} {name:<60} exit {code} lines {count} peak {peak / 2**20:7.1f} MiB of {allowed / 2**20:7.1f}")
+        print(
+            f"{'ok  ' if ok else 'FAIL'} {name:<60} exit {code} lines {count} peak {peak / 2**20:7.1f} MiB of {allowed / 2**20:7.1f}"
+        )
     failed = sum(not ok for ok, *_ in rows)
-    print(f"{len(rows) - failed} of {len(rows)} refused in one line within 100 MiB + 20 x their size; largest peak "
-          f"{max(r[4] for r in rows) / 2**20:.1f} MiB")
+    print(
+        f"{len(rows) - failed} of {len(rows)} refused in one line within 100 MiB + 20 x their size; largest peak "
+        f"{max(r[4] for r in rows) / 2**20:.1f} MiB"
+    )
     sys.exit(1 if failed else 0)
 
 

@@ -73,16 +73,25 @@ def measure(side: int, updates: int) -> dict:
         for _ in range(updates // 3):
             row, col = (int(v) for v in rng.integers(0, side - patch + 1, size=2))
             noise = rng.normal(0, 0.05, (patch, patch))
-            values = np.clip(occupancy[row:row + patch, col:col + patch] + noise, 0, 1)
+            values = np.clip(occupancy[row : row + patch, col : col + patch] + noise, 0, 1)
             start = time.perf_counter()
             live.update((row, col), values)
             times.append(time.perf_counter() - start)
     final = ibtree.q_tree_search(live.problem, beta)
     equal = bool(final.leaves.shape == live.leaves.shape and (final.leaves == live.leaves).all())
     update, solve = statistics.median(times), statistics.median(fresh)
-    return {"side": side, "patch": patch, "beta": beta, "leaves": leaves, "update_s": update,
-            "fresh_s": solve, "ratio": update / solve, "target": target, "equal": equal,
-            "peak_rss_gib": peak_rss() / 2**30}
+    return {
+        "side": side,
+        "patch": patch,
+        "beta": beta,
+        "leaves": leaves,
+        "update_s": update,
+        "fresh_s": solve,
+        "ratio": update / solve,
+        "target": target,
+        "equal": equal,
+        "peak_rss_gib": peak_rss() / 2**30,
+    }
 
 
 def main() -> None:
@@ -95,14 +104,20 @@ def main() -> None:
         print(json.dumps(measure(args.one, args.updates)))
         return
     for side in (int(s) for s in args.sizes.split(",")):
-        result = subprocess.run([sys.executable, __file__, "--one", str(side), "--updates", str(args.updates)],
-                                capture_output=True, text=True, check=True)
+        result = subprocess.run(
+            [sys.executable, __file__, "--one", str(side), "--updates", str(args.updates)],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
         r = json.loads(result.stdout.strip().splitlines()[-1])
         verdict = "holds" if r["ratio"] <= r["target"] and r["equal"] else "MISSED"
-        print(f"{side}^2, {r['patch']}x{r['patch']} patch, beta {r['beta']:.4g} ({r['leaves']} leaves): "
-              f"update median {1000 * r['update_s']:.3f} ms, fresh q_tree_search median {r['fresh_s']:.3f} s, "
-              f"ratio {r['ratio']:.5f} (target <= {r['target']}: {verdict}); final tree equal to a fresh one: "
-              f"{r['equal']}; peak RSS {r['peak_rss_gib']:.2f} GiB")
+        print(
+            f"{side}^2, {r['patch']}x{r['patch']} patch, beta {r['beta']:.4g} ({r['leaves']} leaves): "
+            f"update median {1000 * r['update_s']:.3f} ms, fresh q_tree_search median {r['fresh_s']:.3f} s, "
+            f"ratio {r['ratio']:.5f} (target <= {r['target']}: {verdict}); final tree equal to a fresh one: "
+            f"{r['equal']}; peak RSS {r['peak_rss_gib']:.2f} GiB"
+        )
 
 
 if __name__ == "__main__":

@@ -122,13 +122,13 @@ def rooms_and_discs(side: int, seed: int = 0):
     occupied = np.zeros((side, side), dtype=bool)
     step = max(side // 16, 64)
     for k in range(0, side, step):
-        occupied[k:k + 3, :] = True
-        occupied[:, k:k + 3] = True
+        occupied[k : k + 3, :] = True
+        occupied[:, k : k + 3] = True
     for k in range(0, side, step):
         for j in range(0, side, step):
             door = int(rng.integers(8, step - 40))
-            occupied[k:k + 3, j + door:j + door + 32] = False
-            occupied[k + door:k + door + 32, j:j + 3] = False
+            occupied[k : k + 3, j + door : j + door + 32] = False
+            occupied[k + door : k + door + 32, j : j + 3] = False
     for _ in range(200):
         row, col = rng.integers(0, side, size=2)
         radius = int(rng.integers(5, max(side // 40, 6)))
@@ -205,9 +205,18 @@ def measure_discrete(kind: str, side: int, repeats: int) -> dict:
         np.count_nonzero(as_bytes)
         count_times.append(time.perf_counter() - start)
     solve, floor, count = (statistics.median(t) for t in (solve_times, floor_times, count_times))
-    return {"kind": kind, "side": side, "solve_s": solve, "xlogy_s": floor, "count_nonzero_s": count,
-            "xlogy_ratio": solve / floor, "count_ratio": solve / count, "counted": counted,
-            "n_leaves": result[0], "I_TY/I_XY": result[1] / result[2]}
+    return {
+        "kind": kind,
+        "side": side,
+        "solve_s": solve,
+        "xlogy_s": floor,
+        "count_nonzero_s": count,
+        "xlogy_ratio": solve / floor,
+        "count_ratio": solve / count,
+        "counted": counted,
+        "n_leaves": result[0],
+        "I_TY/I_XY": result[1] / result[2],
+    }
 
 
 def measure_discrete_memory(side: int) -> dict:
@@ -218,29 +227,59 @@ def measure_discrete_memory(side: int) -> dict:
     grid.flags.writeable = False
     before = peak_rss()
     tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(grid), 100)
-    return {"side": side, "map_gib": grid.nbytes / 2**30, "peak_rss_gib": peak_rss() / 2**30,
-            "before_solve_gib": before / 2**30, "n_leaves": tree.n_leaves}
+    return {
+        "side": side,
+        "map_gib": grid.nbytes / 2**30,
+        "peak_rss_gib": peak_rss() / 2**30,
+        "before_solve_gib": before / 2**30,
+        "n_leaves": tree.n_leaves,
+    }
 
 
 def run_discrete(args) -> None:
     """The --discrete section: the three maps at ``--discrete-side``, then the memory run."""
-    print(f"{'map':>8} {'cells':>11} {'solve':>8} {'xlogy':>8} {'ratio':>6} {'count_nonzero':>14} "
-          f"{'ratio':>7} {'leaves':>9} counted  (medians of {args.repeats}, same run)")
+    print(
+        f"{'map':>8} {'cells':>11} {'solve':>8} {'xlogy':>8} {'ratio':>6} {'count_nonzero':>14} "
+        f"{'ratio':>7} {'leaves':>9} counted  (medians of {args.repeats}, same run)"
+    )
     for kind in ("binary", "levels", "labels"):
-        row = json.loads(subprocess.run(
-            [sys.executable, __file__, "--discrete-child", kind, "--discrete-side", str(args.discrete_side),
-             "--repeats", str(args.repeats)], capture_output=True, text=True, check=True).stdout)
+        row = json.loads(
+            subprocess.run(
+                [
+                    sys.executable,
+                    __file__,
+                    "--discrete-child",
+                    kind,
+                    "--discrete-side",
+                    str(args.discrete_side),
+                    "--repeats",
+                    str(args.repeats),
+                ],
+                capture_output=True,
+                text=True,
+                check=True,
+            ).stdout
+        )
         side = row["side"]
-        print(f"{kind:>8} {side:>5}x{side:<5} {row['solve_s']:>7.3f}s {row['xlogy_s']:>7.3f}s "
-              f"{row['xlogy_ratio']:>6.3f} {row['count_nonzero_s'] * 1e3:>12.2f}ms {row['count_ratio']:>7.1f} "
-              f"{row['n_leaves']:>9} {row['counted']}")
+        print(
+            f"{kind:>8} {side:>5}x{side:<5} {row['solve_s']:>7.3f}s {row['xlogy_s']:>7.3f}s "
+            f"{row['xlogy_ratio']:>6.3f} {row['count_nonzero_s'] * 1e3:>12.2f}ms {row['count_ratio']:>7.1f} "
+            f"{row['n_leaves']:>9} {row['counted']}"
+        )
     if args.memory_side:
-        row = json.loads(subprocess.run(
-            [sys.executable, __file__, "--memory-child", str(args.memory_side)],
-            capture_output=True, text=True, check=True).stdout)
-        print(f"bool map {row['side']}^2 in memory: peak RSS {row['peak_rss_gib']:.2f} GiB "
-              f"(map {row['map_gib']:.2f} GiB, {row['before_solve_gib']:.2f} GiB before the solve), "
-              f"{row['n_leaves']} leaves")
+        row = json.loads(
+            subprocess.run(
+                [sys.executable, __file__, "--memory-child", str(args.memory_side)],
+                capture_output=True,
+                text=True,
+                check=True,
+            ).stdout
+        )
+        print(
+            f"bool map {row['side']}^2 in memory: peak RSS {row['peak_rss_gib']:.2f} GiB "
+            f"(map {row['map_gib']:.2f} GiB, {row['before_solve_gib']:.2f} GiB before the solve), "
+            f"{row['n_leaves']} leaves"
+        )
 
 
 def main() -> None:
@@ -248,8 +287,11 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--sizes", default="1024,4096,8192")
     parser.add_argument("--child", type=int, help=argparse.SUPPRESS)
-    parser.add_argument("--discrete", action="store_true",
-                        help="discrete maps (bool, 256 levels, 6 labels) solved by counting, and the memory run")
+    parser.add_argument(
+        "--discrete",
+        action="store_true",
+        help="discrete maps (bool, 256 levels, 6 labels) solved by counting, and the memory run",
+    )
     parser.add_argument("--discrete-side", type=int, default=8192)
     parser.add_argument("--memory-side", type=int, default=32768, help="side of the memory run (0: none)")
     parser.add_argument("--discrete-child", help=argparse.SUPPRESS)

@@ -50,7 +50,7 @@ def fresh_and_compare(bag: Path, out: Path, beta: float) -> tuple[float, int, in
                 current = message.data.copy()
             elif message.data.size:
                 h, w = message.data.shape
-                current[message.y:message.y + h, message.x:message.x + w] = message.data
+                current[message.y : message.y + h, message.x : message.x + w] = message.data
             occupancy, known, prior = grid_problem_arrays(current)
             start = time.perf_counter()
             tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior, known=known), beta)
@@ -64,14 +64,19 @@ def fresh_and_compare(bag: Path, out: Path, beta: float) -> tuple[float, int, in
             else:
                 changed = np.nonzero(previous != expected)
                 if changed[0].size:
-                    box = (int(changed[1].min()), int(changed[0].min()),
-                           int(changed[1].max() - changed[1].min() + 1), int(changed[0].max() - changed[0].min() + 1))
+                    box = (
+                        int(changed[1].min()),
+                        int(changed[0].min()),
+                        int(changed[1].max() - changed[1].min() + 1),
+                        int(changed[0].max() - changed[0].min() + 1),
+                    )
                 else:
                     box = (0, 0, 0, 0)
                 good &= (answer.x, answer.y, answer.width, answer.height) == box
                 if answer.width:
-                    state[answer.y:answer.y + answer.height, answer.x:answer.x + answer.width] = \
-                        np.asarray(answer.data).reshape(answer.height, answer.width)
+                    state[answer.y : answer.y + answer.height, answer.x : answer.x + answer.width] = np.asarray(
+                        answer.data
+                    ).reshape(answer.height, answer.width)
             good &= bool((state == expected).all())
             unequal += not good
             count += 1
@@ -91,18 +96,34 @@ def main() -> None:
     folder = Path(tempfile.mkdtemp(prefix="ibtree-stream-"))
     try:
         bag, out = folder / "run.bag", folder / "abstraction"
-        subprocess.run(ibtree_cli + ["synth", "--explore", str(args.map), "--out", str(bag),
-                                     "--messages", str(args.messages), "--full-every", "50"], check=True)
+        subprocess.run(
+            ibtree_cli
+            + [
+                "synth",
+                "--explore",
+                str(args.map),
+                "--out",
+                str(bag),
+                "--messages",
+                str(args.messages),
+                "--full-every",
+                "50",
+            ],
+            check=True,
+        )
         start = time.perf_counter()
-        subprocess.run(ibtree_cli + ["stream", str(bag), "--beta", str(args.beta), "--out", str(out),
-                                     "--no-progress"], check=True)
+        subprocess.run(
+            ibtree_cli + ["stream", str(bag), "--beta", str(args.beta), "--out", str(out), "--no-progress"], check=True
+        )
         streamed = time.perf_counter() - start
         fresh, unequal, count = fresh_and_compare(bag, out, args.beta)
         ratio = streamed / fresh
         verdict = "holds" if ratio <= 0.1 and unequal == 0 else "MISSED"
-        print(f"{args.map.name}, {count} messages, beta {args.beta:g}: ibtree stream {streamed:.2f} s wall "
-              f"(process start included); fresh solves {fresh:.2f} s; ratio {ratio:.4f} (target <= 0.1: {verdict}); "
-              f"messages unequal to the fresh solve: {unequal}")
+        print(
+            f"{args.map.name}, {count} messages, beta {args.beta:g}: ibtree stream {streamed:.2f} s wall "
+            f"(process start included); fresh solves {fresh:.2f} s; ratio {ratio:.4f} (target <= 0.1: {verdict}); "
+            f"messages unequal to the fresh solve: {unequal}"
+        )
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 

@@ -66,8 +66,10 @@ def main() -> None:
         "one variable, from_occupancy (2 columns)": lambda: ibtree.Problem.from_occupancy(occupancy),
         "one variable, from_conditional (2 columns)": lambda: ibtree.Problem.from_conditional(as_classes),
         "three variables, from_variables (7 columns)": lambda: ibtree.Problem.from_variables(
-            relevant={"occupancy": as_classes, "terrain": terrain}, private={"people": people},
-            weights={"terrain": 0.5, "people": 0.5}),
+            relevant={"occupancy": as_classes, "terrain": terrain},
+            private={"people": people},
+            weights={"terrain": 0.5, "people": 0.5},
+        ),
     }
     results = {}
     for name, build in solves.items():  # warm code and allocator, and check what is solved
@@ -89,8 +91,10 @@ def main() -> None:
     for name, value in medians.items():
         leaves, information = results[name]
         ratio = several / value
-        print(f"  {name:<46} {value:7.3f} s   three-variable / this = {ratio:5.2f}   "
-              f"{leaves} leaves, I(T;V) {information}")
+        print(
+            f"  {name:<46} {value:7.3f} s   three-variable / this = {ratio:5.2f}   "
+            f"{leaves} leaves, I(T;V) {information}"
+        )
     print(f"  peak RSS of the run: {peak_rss() / 2**30:.2f} GiB")
 
 

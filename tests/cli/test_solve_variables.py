@@ -37,11 +37,31 @@ ARGS = ["--relevant", "occupancy=1", "--relevant", "terrain=0.5", "--private", "
 def test_solve_several_variables_matches_the_library_and_the_encoder(three_variables, tmp_path, capsys):
     path, arrays, p_x = three_variables
     out_json, out_geojson = tmp_path / "t.json", tmp_path / "t.geojson"
-    code, out, err = run(["solve", path, "--beta", "3000", *ARGS, "--json", out_json, "--geojson", out_geojson,
-                          "--png", tmp_path / "t.png", "--png-variable", "people"], capsys)
+    code, out, err = run(
+        [
+            "solve",
+            path,
+            "--beta",
+            "3000",
+            *ARGS,
+            "--json",
+            out_json,
+            "--geojson",
+            out_geojson,
+            "--png",
+            tmp_path / "t.png",
+            "--png-variable",
+            "people",
+        ],
+        capsys,
+    )
     assert code == 0, err
-    problem = ibtree.Problem.from_variables({"occupancy": arrays["occupancy"], "terrain": arrays["terrain"]},
-                                            {"people": arrays["people"]}, {"terrain": 0.5, "people": 0.5}, prior=p_x)
+    problem = ibtree.Problem.from_variables(
+        {"occupancy": arrays["occupancy"], "terrain": arrays["terrain"]},
+        {"people": arrays["people"]},
+        {"terrain": 0.5, "people": 0.5},
+        prior=p_x,
+    )
     expected = ibtree.q_tree_search(problem, 3000)
     loaded = ibtree.load(out_json)
     assert loaded.leaves.tolist() == expected.leaves.tolist() and expected.n_leaves > 1
@@ -61,8 +81,21 @@ def test_solve_movingai_traversable_and_terrain(tmp_path, capsys):
     path = tmp_path / "tiny.map"
     rows = ["..TT....", "..TT.@@.", "WW....@.", "WW..S...", "........", ".@@.....", ".@@..TT.", "......T."]
     path.write_text("type octile\nheight 8\nwidth 8\nmap\n" + "\n".join(rows) + "\n")
-    code, out, err = run(["solve", path, "--beta", "inf", "--relevant", "traversable", "--relevant", "terrain=0.5",
-                          "--json", tmp_path / "t.json"], capsys)
+    code, out, err = run(
+        [
+            "solve",
+            path,
+            "--beta",
+            "inf",
+            "--relevant",
+            "traversable",
+            "--relevant",
+            "terrain=0.5",
+            "--json",
+            tmp_path / "t.json",
+        ],
+        capsys,
+    )
     assert code == 0, err
     tree = ibtree.load(tmp_path / "t.json")
     # Every terrain boundary is kept at beta = inf: the terrain of each leaf is pure.
@@ -75,18 +108,27 @@ def test_solve_movingai_traversable_and_terrain(tmp_path, capsys):
 
 
 BAD = {
-    "different grids": ({"a": as_classes(np.zeros((4, 4))), "b": as_classes(np.zeros((4, 5)))},
-                        ["--relevant", "a", "--relevant", "b"], "differs from the grid"),
+    "different grids": (
+        {"a": as_classes(np.zeros((4, 4))), "b": as_classes(np.zeros((4, 5)))},
+        ["--relevant", "a", "--relevant", "b"],
+        "differs from the grid",
+    ),
     "rows not summing to 1": ({"a": np.full((4, 4, 2), 0.6)}, ["--relevant", "a"], "sums to 1.2"),
-    "negative weight": ({"a": as_classes(np.zeros((4, 4))), "b": as_classes(np.ones((4, 4)))},
-                        ["--relevant", "a", "--private", "b=-1"], "expected a number >= 0"),
+    "negative weight": (
+        {"a": as_classes(np.zeros((4, 4))), "b": as_classes(np.ones((4, 4)))},
+        ["--relevant", "a", "--private", "b=-1"],
+        "expected a number >= 0",
+    ),
     "NaN weight": ({"a": as_classes(np.zeros((4, 4)))}, ["--relevant", "a=nan"], "finite number"),
     "not a number": ({"a": as_classes(np.zeros((4, 4)))}, ["--relevant", "a=x"], "expected NAME=WEIGHT"),
     "unknown name": ({"a": as_classes(np.zeros((4, 4)))}, ["--relevant", "a", "--private", "c"], "no array 'c'"),
     "repeated name": ({"a": as_classes(np.zeros((4, 4)))}, ["--relevant", "a", "--private", "a"], "given twice"),
     "no relevant variable": ({"a": as_classes(np.zeros((4, 4)))}, ["--private", "a"], "at least one relevant"),
-    "unknown --png-variable": ({"a": as_classes(np.zeros((4, 4)))}, ["--relevant", "a", "--png-variable", "z"],
-                               "no variable named 'z'"),
+    "unknown --png-variable": (
+        {"a": as_classes(np.zeros((4, 4)))},
+        ["--relevant", "a", "--png-variable", "z"],
+        "no variable named 'z'",
+    ),
 }
 
 

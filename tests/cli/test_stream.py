@@ -32,8 +32,9 @@ def movingai_world(path, rows=40, cols=56, seed=0):
 def exploration(tmp_path, capsys):
     world = movingai_world(tmp_path / "rooms.map")
     bag = tmp_path / "run.bag"
-    status, out, err = run(["synth", "--explore", world, "--out", bag, "--messages", 60, "--full-every", 10,
-                            "--seed", 4], capsys)
+    status, out, err = run(
+        ["synth", "--explore", world, "--out", bag, "--messages", 60, "--full-every", 10, "--seed", 4], capsys
+    )
     assert status == 0, err
     assert "60 messages" in out
     return bag
@@ -71,10 +72,11 @@ def test_every_output_equals_a_fresh_solve_of_its_message(tmp_path, exploration,
             else:
                 if message.data.size:
                     h, w = message.data.shape
-                    current[message.y:message.y + h, message.x:message.x + w] = message.data
+                    current[message.y : message.y + h, message.x : message.x + w] = message.data
                 if answer.width:
-                    state[answer.y:answer.y + answer.height, answer.x:answer.x + answer.width] = \
-                        np.asarray(answer.data).reshape(answer.height, answer.width)
+                    state[answer.y : answer.y + answer.height, answer.x : answer.x + answer.width] = np.asarray(
+                        answer.data
+                    ).reshape(answer.height, answer.width)
             assert (state == solve_grid(current, 30)).all()
 
 
@@ -115,8 +117,9 @@ def test_an_existing_output_is_refused(tmp_path, exploration, capsys):
 
 def test_synth_explore_writes_ros2_bags_too(tmp_path, capsys):
     world = movingai_world(tmp_path / "rooms.map", rows=20, cols=30)
-    status, out, err = run(["synth", "--explore", world, "--out", tmp_path / "run2", "--messages", 12,
-                            "--full-every", 5], capsys)
+    status, out, err = run(
+        ["synth", "--explore", world, "--out", tmp_path / "run2", "--messages", 12, "--full-every", 5], capsys
+    )
     assert status == 0, err
     with open_grid_bag(tmp_path / "run2") as bag:
         kinds = [m.kind for m in bag]

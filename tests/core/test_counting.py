@@ -133,8 +133,9 @@ def test_counting_compiled_and_parallel_equal_float(kind):
         floated = compute_levels(float_problem(values, kind, n), counting=False)
         assert_same_levels(counted, floated)
         for beta in (10.0, math.inf):
-            np.testing.assert_array_equal(ibtree.q_tree_search(counted, beta).leaves,
-                                          ibtree.q_tree_search(floated, beta).leaves)
+            np.testing.assert_array_equal(
+                ibtree.q_tree_search(counted, beta).leaves, ibtree.q_tree_search(floated, beta).leaves
+            )
 
 
 def test_counting_matches_exact_decimals():
@@ -161,8 +162,8 @@ def test_counting_matches_exact_decimals():
         size = 1 << (depth - level)
         half = size // 2
         for i, j in np.ndindex(counted.a[level].shape):
-            block = values[i * size:(i + 1) * size, j * size:(j + 1) * size].astype(np.int64)
-            children = [block[x:x + half, y:y + half] for x in (0, half) for y in (0, half)]
+            block = values[i * size : (i + 1) * size, j * size : (j + 1) * size].astype(np.int64)
+            children = [block[x : x + half, y : y + half] for x in (0, half) for y in (0, half)]
             exact = float((sum(e(c) for c in children if c.size) - e(block)) / unit)
             if exact > 0:
                 worst_counted = max(worst_counted, abs(counted.a[level][i, j] - exact) / exact)

@@ -174,8 +174,9 @@ def test_the_oracle_cases_have_private_variables(oracle_case):
 
 
 def test_some_oracle_cases_have_negative_combined_gains():
-    negative = [seed for seed in ORACLE_SEEDS
-                if any((a < 0).any() for a in ibtree.compute_levels(random_case(seed).problem).a)]
+    negative = [
+        seed for seed in ORACLE_SEEDS if any((a < 0).any() for a in ibtree.compute_levels(random_case(seed).problem).a)
+    ]
     assert len(negative) >= len(ORACLE_SEEDS) // 2
 
 

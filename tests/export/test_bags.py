@@ -11,8 +11,13 @@ from ibtree import InputError  # noqa: E402
 from ibtree.export.bags import GridBagWriter  # noqa: E402
 from ibtree.io.bags import GridInfo  # noqa: E402
 
-INFO = GridInfo(resolution=0.125,  # float32 in the message: exact here
-                 width=5, height=3, origin=(1.5, -2.0, 0.0, 0.0, 0.0, 0.0, 1.0), map_load_time=(7, 8))
+INFO = GridInfo(
+    resolution=0.125,  # float32 in the message: exact here
+    width=5,
+    height=3,
+    origin=(1.5, -2.0, 0.0, 0.0, 0.0, 0.0, 1.0),
+    map_load_time=(7, 8),
+)
 GRID = np.array([[0, 100, -1, 50, 0], [-1, -1, 0, 0, 100], [1, 2, 3, 4, 5]], dtype=np.int8)
 
 
@@ -34,8 +39,9 @@ def test_outlines_are_a_line_list_marker(tmp_path):
     path = tmp_path / "m"
     with GridBagWriter(path) as writer:
         writer.write_grid("/map", 1, (0, 0), "map", INFO, GRID)
-        writer.write_outlines("/map/leaves", 1, (0, 0), "map", np.array([[0.0, 0.0, 1.0, 0.0], [1.0, 0.0, 1.0, 2.0]]),
-                              width=0.05)
+        writer.write_outlines(
+            "/map/leaves", 1, (0, 0), "map", np.array([[0.0, 0.0, 1.0, 0.0], [1.0, 0.0, 1.0, 2.0]]), width=0.05
+        )
     from rosbags.highlevel import AnyReader
 
     with AnyReader([path]) as reader:

@@ -21,8 +21,13 @@ def several():
     known = rng.random((13, 11)) > 0.1
     prior = rng.random((13, 11))
     prior[:3, :] = 0.0  # known cells of weight 0: leaves without mass show the mean of p(v|x)
-    problem = ibtree.Problem.from_variables({"occupancy": occupancy, "terrain": terrain}, {"people": people},
-                                            {"terrain": 0.5, "people": 1.5}, prior=prior, known=known)
+    problem = ibtree.Problem.from_variables(
+        {"occupancy": occupancy, "terrain": terrain},
+        {"people": people},
+        {"terrain": 0.5, "people": 1.5},
+        prior=prior,
+        known=known,
+    )
     return ibtree.q_tree_search(problem, 60)
 
 
@@ -78,5 +83,6 @@ def _problem_of_several():
     occupancy = np.eye(2)[(rng.random((9, 12)) < 0.3).astype(int)]
     terrain = rng.dirichlet(np.ones(3), size=(9, 12))
     people = np.eye(2)[(rng.random((9, 12)) < 0.5).astype(int)]
-    return ibtree.Problem.from_variables({"occupancy": occupancy, "terrain": terrain}, {"people": people},
-                                         {"people": 0.3})
+    return ibtree.Problem.from_variables(
+        {"occupancy": occupancy, "terrain": terrain}, {"people": people}, {"people": 0.3}
+    )

@@ -70,7 +70,20 @@ WRITERS = {
     ],
     "path_json": ["path", str(ROS_MAP), "--json", "path.json"],
     "view_html": ["view", str(ROS_MAP), "--out", "view.html"],
-    "plan_json": ["plan", "{free}", "--start", "1,1", "--goal", "60,50", "--beta", "50", "--json", "p.json", "--png", "p.png"],
+    "plan_json": [
+        "plan",
+        "{free}",
+        "--start",
+        "1,1",
+        "--goal",
+        "60,50",
+        "--beta",
+        "50",
+        "--json",
+        "p.json",
+        "--png",
+        "p.png",
+    ],
     "sweep_dir": ["sweep", str(ROS_MAP), "--betas", "1:100:4", "--render", "10", "--out", "report"],
 }
 
@@ -115,7 +128,9 @@ def test_eight_first_runs_on_an_empty_numba_cache_agree(tmp_path):
     environment = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
     source = tmp_path / "map.npy"
     rng = np.random.default_rng(5)
-    np.save(source, rng.random((48, 40)) ** 4)
+    # Some 67,000 interior nodes: past ibtree.core.jit.COMPILE_FROM, so every process compiles
+    # (or loads) the beta-path kernels rather than running them as plain Python.
+    np.save(source, rng.random((400, 500)) ** 4)
     processes = [
         subprocess.Popen(
             IBTREE + ["path", str(source), "--json", str(tmp_path / f"path{i}.json")],

@@ -12,8 +12,13 @@ from ibtree import InputError  # noqa: E402
 from ibtree.export.bags import GridBagWriter  # noqa: E402
 from ibtree.io.bags import GRID_TYPE, UPDATE_TYPE, GridInfo, open_grid_bag, typestore  # noqa: E402
 
-INFO = GridInfo(resolution=0.125,  # float32 in the message: exact here
-                 width=5, height=3, origin=(1.5, -2.0, 0.0, 0.0, 0.0, 0.0, 1.0), map_load_time=(7, 8))
+INFO = GridInfo(
+    resolution=0.125,  # float32 in the message: exact here
+    width=5,
+    height=3,
+    origin=(1.5, -2.0, 0.0, 0.0, 0.0, 0.0, 1.0),
+    map_load_time=(7, 8),
+)
 GRID = np.array([[0, 100, -1, 50, 0], [-1, -1, 0, 0, 100], [1, 2, 3, 4, 5]], dtype=np.int8)
 
 
@@ -50,8 +55,9 @@ def test_a_ros2_sqlite3_bag_is_read(tmp_path):
     with Writer(tmp_path / "sq", version=8, storage_plugin=StoragePlugin.SQLITE3) as writer:
         connection = writer.add_connection("/costmap", GRID_TYPE, typestore=store)
         point = types["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0)
-        pose = types["geometry_msgs/msg/Pose"](position=point, orientation=types["geometry_msgs/msg/Quaternion"](
-            x=0.0, y=0.0, z=0.0, w=1.0))
+        pose = types["geometry_msgs/msg/Pose"](
+            position=point, orientation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
+        )
         time = types["builtin_interfaces/msg/Time"](sec=4, nanosec=2)
         info = types["nav_msgs/msg/MapMetaData"](map_load_time=time, resolution=1.0, width=2, height=1, origin=pose)
         header = types["std_msgs/msg/Header"](stamp=time, frame_id="map")
@@ -89,11 +95,14 @@ def test_a_missing_bag_or_topic_is_named(tmp_path):
         open_grid_bag(path, topic="/scan")
 
 
-@pytest.mark.parametrize("width, data, message", [
-    (3, np.array([0, 1], dtype=np.int8), "2 cell values for 3 x 1 cells"),
-    (2, np.array([0, 101], dtype=np.int8), "cell value 101 at index 1"),
-    (2, np.array([-2, 0], dtype=np.int8), "cell value -2 at index 0"),
-])
+@pytest.mark.parametrize(
+    "width, data, message",
+    [
+        (3, np.array([0, 1], dtype=np.int8), "2 cell values for 3 x 1 cells"),
+        (2, np.array([0, 101], dtype=np.int8), "cell value 101 at index 1"),
+        (2, np.array([-2, 0], dtype=np.int8), "cell value -2 at index 0"),
+    ],
+)
 def test_a_malformed_message_is_named(tmp_path, width, data, message):
     from rosbags.rosbag2 import StoragePlugin, Writer
 
@@ -102,9 +111,9 @@ def test_a_malformed_message_is_named(tmp_path, width, data, message):
     header = types["std_msgs/msg/Header"](stamp=types["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id="m")
     point = types["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0)
     pose = types["geometry_msgs/msg/Pose"](
-        position=point, orientation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0))
-    info = types["nav_msgs/msg/MapMetaData"](map_load_time=header.stamp, resolution=1.0, width=2, height=1,
-                                             origin=pose)
+        position=point, orientation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
+    )
+    info = types["nav_msgs/msg/MapMetaData"](map_load_time=header.stamp, resolution=1.0, width=2, height=1, origin=pose)
     grid = types[GRID_TYPE](header=header, info=info, data=np.zeros(2, dtype=np.int8))
     update = types[UPDATE_TYPE](header=header, x=0, y=0, width=width, height=1, data=data)
     with Writer(tmp_path / "bad", version=9, storage_plugin=StoragePlugin.MCAP) as writer:

@@ -79,7 +79,11 @@ def test_the_budget_must_be_a_positive_integer(tmp_path, value):
         ("bomb.npy", _npy_header("<f8", (200000, 200000)) + bytes(64), "200000 x 200000 = 40000000000 cells"),
         ("lie.npy", _npy_header("<f8", (1000, 1000)) + bytes(800), "claims 8000128 bytes"),
         ("bomb.pgm", b"P5\n100000 100000\n255\n", "100000 x 100000"),
-        ("lie.pgm", b"P5\n4000 3000\n255\n" + bytes(1000), "claims 12000017 bytes of header and pixel data, the file holds 1017"),
+        (
+            "lie.pgm",
+            b"P5\n4000 3000\n255\n" + bytes(1000),
+            "claims 12000017 bytes of header and pixel data, the file holds 1017",
+        ),
         ("plain.pgm", b"P2\n4000 3000\n255\n" + b"0 " * 100, "pixel text"),
         ("bomb.png", _png(200000, 200000, zlib.compress(bytes(2000))), "200000 x 200000"),
         ("short.png", _png(20000, 20000, zlib.compress(bytes(200000))), "inflates to 200000 of 400020000 bytes"),

@@ -118,7 +118,7 @@ def test_weights_that_grow_many_fold_keep_the_tree_exact():
     known[:5] = True
     live = LiveAbstraction.from_occupancy(occupancy, known.astype(float), known=known, beta=40)
     for row in range(5, 37, 2):
-        live.update((row, 0), occupancy[row:row + 2], known=np.ones((2, 29), bool), prior=np.ones((2, 29)))
+        live.update((row, 0), occupancy[row : row + 2], known=np.ones((2, 29), bool), prior=np.ones((2, 29)))
         assert_fresh(live)
     assert live.prior_total == 37 * 29
     assert live.rebuilds >= 2  # 5 rows to 37: the stored sums were rescaled on the way
@@ -140,8 +140,9 @@ def test_leaf_display_is_the_fresh_search_bit_for_bit_under_integer_weights():
             corner = tuple(int(rng.integers(0, s - z + 1)) for s, z in zip(shape, size, strict=True))
             patch_known = rng.random(size) < 0.8
             try:
-                live.update(corner, np.round(rng.random(size) * 100) / 100, known=patch_known,
-                            prior=patch_known.astype(float))
+                live.update(
+                    corner, np.round(rng.random(size) * 100) / 100, known=patch_known, prior=patch_known.astype(float)
+                )
             except InputError:
                 continue
             fresh = q_tree_search(live.problem, live.beta)
@@ -150,15 +151,18 @@ def test_leaf_display_is_the_fresh_search_bit_for_bit_under_integer_weights():
             assert ((mine == want) | (np.isnan(mine) & np.isnan(want))).all()
 
 
-@pytest.mark.parametrize("corner, patch, message", [
-    ((3, 0), np.zeros((2, 2)), "outside the grid"),
-    ((0, -1), np.zeros((2, 2)), "outside the grid"),
-    ((0, 0), np.zeros(2), "2 dimensions"),
-    ((0, 0), np.full((1, 1), 1.5), "not a probability"),
-    ((0, 0), np.array([[0.5, np.nan]]), "not a probability"),
-    ((0, 0), np.array([[-0.1]]), "not a probability"),
-    ((0,), np.zeros((1, 1)), "2 integers"),
-])
+@pytest.mark.parametrize(
+    "corner, patch, message",
+    [
+        ((3, 0), np.zeros((2, 2)), "outside the grid"),
+        ((0, -1), np.zeros((2, 2)), "outside the grid"),
+        ((0, 0), np.zeros(2), "2 dimensions"),
+        ((0, 0), np.full((1, 1), 1.5), "not a probability"),
+        ((0, 0), np.array([[0.5, np.nan]]), "not a probability"),
+        ((0, 0), np.array([[-0.1]]), "not a probability"),
+        ((0,), np.zeros((1, 1)), "2 integers"),
+    ],
+)
 def test_a_bad_patch_is_refused_and_changes_nothing(corner, patch, message):
     occupancy = np.array([[0.0, 0.2, 0.9], [0.1, 0.0, 1.0], [0.7, 0.7, 0.0], [0.0, 0.5, 0.5]])
     live = LiveAbstraction(Problem.from_occupancy(occupancy), beta=30)

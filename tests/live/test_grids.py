@@ -36,7 +36,8 @@ def save_raw_map(path, data, resolution=0.05):
     Image.fromarray(pixels, mode="L").save(path.with_suffix(".pgm"))
     path.with_suffix(".yaml").write_text(
         f"image: {path.with_suffix('.pgm').name}\nmode: raw\nresolution: {resolution}\n"
-        "origin: [1.0, -2.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n")
+        "origin: [1.0, -2.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n"
+    )
     return path.with_suffix(".yaml")
 
 
@@ -83,13 +84,13 @@ def test_every_message_equals_a_fresh_solve_and_updates_cover_exactly_the_change
                 continue
             h, w = int(rng.integers(1, height + 1)), int(rng.integers(1, width + 1))
             y, x = int(rng.integers(0, height - h + 1)), int(rng.integers(0, width - w + 1))
-            patch = np.where(rng.random((h, w)) < 0.7, truth[y:y + h, x:x + w], -1).astype(np.int8)
+            patch = np.where(rng.random((h, w)) < 0.7, truth[y : y + h, x : x + w], -1).astype(np.int8)
             rest = grid >= 0
-            rest[y:y + h, x:x + w] = False
+            rest[y : y + h, x : x + w] = False
             if unknown == "ignore" and not (patch >= 0).any() and not rest.any():
                 continue  # would leave no known cell
             out = live.update(x, y, patch)
-            grid[y:y + h, x:x + w] = patch
+            grid[y : y + h, x : x + w] = patch
             expected = solve_grid(grid, beta, unknown=unknown)
             assert (live.values == expected).all()
             changed = np.nonzero(previous != expected)
@@ -155,8 +156,9 @@ def test_leaf_outlines_trace_every_leaf_border_once():
 
 
 def test_leaf_outlines_follow_the_origin_pose():
-    info = GridInfo(resolution=2.0, width=1, height=1,
-                    origin=(10.0, 20.0, 0.0, 0.0, 0.0, np.sin(np.pi / 4), np.cos(np.pi / 4)))  # yaw 90 degrees
+    info = GridInfo(
+        resolution=2.0, width=1, height=1, origin=(10.0, 20.0, 0.0, 0.0, 0.0, np.sin(np.pi / 4), np.cos(np.pi / 4))
+    )  # yaw 90 degrees
     segments = leaf_outlines(np.array([[0, 0, 0]]), 0, (1, 1), info)
     # The cell's corner (2, 0) in the grid frame is (10, 22) in the map frame.
     ends = {tuple(np.round(p, 9)) for p in segments.reshape(-1, 2).tolist()}
@@ -190,7 +192,7 @@ def test_an_exploration_reveals_the_world_behind_no_wall():
             grid = message.data.copy()
         elif message.data.size:
             h, w = message.data.shape
-            grid[message.y:message.y + h, message.x:message.x + w] = message.data
+            grid[message.y : message.y + h, message.x : message.x + w] = message.data
     seen = grid[::-1] >= 0
     assert seen.any()
     rows, cols = np.nonzero(seen)

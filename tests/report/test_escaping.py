@@ -95,8 +95,22 @@ def _sweep_report(tmp_path, name):
     target.write_text((folder / "map.yaml").read_text())
     out = tmp_path / "report"
     finished = subprocess.run(
-        [sys.executable, "-m", "ibtree", "sweep", str(target), "--betas", "1:100:3", "--render", "10", "--out", str(out)],
-        capture_output=True, text=True, timeout=600,
+        [
+            sys.executable,
+            "-m",
+            "ibtree",
+            "sweep",
+            str(target),
+            "--betas",
+            "1:100:3",
+            "--render",
+            "10",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert finished.returncode == 0, finished.stderr[-2000:]
     return out / "report.html"
@@ -119,7 +133,9 @@ def test_view_page_escapes_the_map_file_name(tmp_path):
     np.save(source, np.array([[0.0, 1.0], [0.5, 0.0]]))
     out = tmp_path / "view.html"
     finished = subprocess.run(
-        [sys.executable, "-m", "ibtree", "view", str(source), "--out", str(out)], capture_output=True, text=True,
+        [sys.executable, "-m", "ibtree", "view", str(source), "--out", str(out)],
+        capture_output=True,
+        text=True,
         timeout=600,
     )
     assert finished.returncode == 0, finished.stderr[-2000:]

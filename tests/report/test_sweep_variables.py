@@ -18,8 +18,9 @@ def problem_and_joints():
     occupancy = np.eye(2)[(rng.random((16, 16)) < 0.3).astype(int)]
     terrain = np.kron(rng.dirichlet(np.ones(3), size=(4, 4)), np.ones((4, 4, 1)))
     people = np.eye(2)[np.kron(rng.integers(0, 2, size=(2, 2)), np.ones((8, 8), dtype=int))]
-    problem = ibtree.Problem.from_variables({"occupancy": occupancy, "terrain": terrain}, {"people": people},
-                                            {"terrain": 0.5, "people": 0.7})
+    problem = ibtree.Problem.from_variables(
+        {"occupancy": occupancy, "terrain": terrain}, {"people": people}, {"terrain": 0.5, "people": 0.7}
+    )
     joints = {"occupancy": occupancy / 256, "terrain": terrain / 256, "people": people / 256}
     return problem, joints
 
@@ -42,8 +43,9 @@ def test_sweep_keeps_one_curve_per_variable(problem_and_joints, tmp_path):
     assert len(rows) == 2 * len(betas)
     last = [row for row in rows if row["algorithm"] == "qtree"][-1]
     assert float(last["I_TV:people"]) == pytest.approx(sweep.curves["qtree"].information["people"][-1])
-    assert float(last["I_XV:terrain"]) == pytest.approx(measures_from_encoder(
-        joints["terrain"], np.arange(256).reshape(16, 16))[0])
+    assert float(last["I_XV:terrain"]) == pytest.approx(
+        measures_from_encoder(joints["terrain"], np.arange(256).reshape(16, 16))[0]
+    )
     figure = variable_plane_figure(sweep, exact=ibtree.beta_path(sweep.levels))
     assert len(figure.axes[0].get_legend().get_texts()) == 3
     save_figure(figure, tmp_path / "plane.png")

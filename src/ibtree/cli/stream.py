@@ -15,11 +15,20 @@ ABSTRACTION_TOPIC_SUFFIX = "_abstraction"
 @click.command("stream")
 @click.argument("bag", metavar="IN")
 @click.option("--topic", default="/map", show_default=True, help="Topic of nav_msgs/OccupancyGrid messages.")
-@click.option("--updates-topic", default="/map_updates", show_default=True,
-              help="Topic of map_msgs/OccupancyGridUpdate messages ('' for none).")
+@click.option(
+    "--updates-topic",
+    default="/map_updates",
+    show_default=True,
+    help="Topic of map_msgs/OccupancyGridUpdate messages ('' for none).",
+)
 @click.option("--beta", type=float, required=True, help="Trade-off beta > 0 (inf allowed).")
-@click.option("--unknown", type=click.Choice(["ignore", "uncertain"]), default="ignore", show_default=True,
-              help="Unknown cells get p(x) = 0 (ignore) or p(y=1|x) = 0.5 (uncertain); unknown in every output.")
+@click.option(
+    "--unknown",
+    type=click.Choice(["ignore", "uncertain"]),
+    default="ignore",
+    show_default=True,
+    help="Unknown cells get p(x) = 0 (ignore) or p(y=1|x) = 0.5 (uncertain); unknown in every output.",
+)
 @click.option("--out", "out_path", metavar="OUT", required=True, help="New ROS 2 bag (a folder, mcap storage).")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: on a terminal).")
 def stream(bag, topic, updates_topic, beta, unknown, out_path, progress) -> None:
@@ -56,8 +65,14 @@ def stream(bag, topic, updates_topic, beta, unknown, out_path, progress) -> None
                         info = message.info
                         out = live.grid(info, message.data)
                         writer.write_grid(grid_out, message.timestamp, message.stamp, message.frame_id, info, out.data)
-                        writer.write_outlines(leaves_out, message.timestamp, message.stamp, message.frame_id,
-                                              live.outlines(info), width=info.resolution / 4)
+                        writer.write_outlines(
+                            leaves_out,
+                            message.timestamp,
+                            message.stamp,
+                            message.frame_id,
+                            live.outlines(info),
+                            width=info.resolution / 4,
+                        )
                     elif info is None:
                         before_grid += 1
                     else:
@@ -66,8 +81,9 @@ def stream(bag, topic, updates_topic, beta, unknown, out_path, progress) -> None
                         except InputError as error:
                             raise InputError(f"{bag}: {message.topic}: {error}") from None
                         update_seconds += out.seconds
-                        writer.write_update(updates_out, message.timestamp, message.stamp, message.frame_id,
-                                            out.x, out.y, out.data)
+                        writer.write_update(
+                            updates_out, message.timestamp, message.stamp, message.frame_id, out.x, out.y, out.data
+                        )
                     counts[message.kind] += 1
                     advance()
         except BaseException:
@@ -89,8 +105,10 @@ def stream(bag, topic, updates_topic, beta, unknown, out_path, progress) -> None
     if other:
         detail = ", ".join(f"{n} {t} on {p}" for (p, t), n in sorted(skipped.items()))
         lines.append(f"skipped   {other} messages of other topics or types ({detail})")
-    lines.append(f"wrote     {out_path} (ROS 2, mcap): {grid_out}, {updates_out}, {leaves_out} "
-                 f"in {time.perf_counter() - started:.1f} s")
+    lines.append(
+        f"wrote     {out_path} (ROS 2, mcap): {grid_out}, {updates_out}, {leaves_out} "
+        f"in {time.perf_counter() - started:.1f} s"
+    )
     for line in lines:
         click.echo(line)
 
@@ -111,8 +129,9 @@ class _progress:
             return lambda: None
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-        self._bar = Progress(TextColumn("stream"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                             transient=True)
+        self._bar = Progress(
+            TextColumn("stream"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), transient=True
+        )
         self._bar.start()
         task = self._bar.add_task("messages", total=self.total)
         return lambda: self._bar.advance(task)
@@ -120,4 +139,3 @@ class _progress:
     def __exit__(self, *exc) -> None:
         if self._bar is not None:
             self._bar.stop()
-

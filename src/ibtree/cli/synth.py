@@ -35,19 +35,45 @@ PERIOD_NS = 200_000_000
 
 
 @click.command("synth")
-@click.option("--shape", "shape_text", metavar="S0,S1[,S2]", default=None,
-              help="Map shape, 1 to 3 sides: a smooth random map as a zarr store.")
-@click.option("--explore", "explore_map", metavar="MAP", default=None,
-              help="A map (MovingAI, ROS, ...) for a simulated robot to explore: a bag of /map and /map_updates.")
-@click.option("--out", "out_path", metavar="OUT", required=True,
-              help="New zarr store (--shape), or new bag (--explore: a .bag file is ROS 1, a folder ROS 2 mcap).")
+@click.option(
+    "--shape",
+    "shape_text",
+    metavar="S0,S1[,S2]",
+    default=None,
+    help="Map shape, 1 to 3 sides: a smooth random map as a zarr store.",
+)
+@click.option(
+    "--explore",
+    "explore_map",
+    metavar="MAP",
+    default=None,
+    help="A map (MovingAI, ROS, ...) for a simulated robot to explore: a bag of /map and /map_updates.",
+)
+@click.option(
+    "--out",
+    "out_path",
+    metavar="OUT",
+    required=True,
+    help="New zarr store (--shape), or new bag (--explore: a .bag file is ROS 1, a folder ROS 2 mcap).",
+)
 @click.option("--seed", type=int, default=0, show_default=True, help="Random seed (same seed, same map).")
-@click.option("--messages", type=click.IntRange(min=1), default=1000, show_default=True,
-              help="--explore: messages to write.")
-@click.option("--full-every", type=click.IntRange(min=1), default=50, show_default=True,
-              help="--explore: a whole grid on /map every N messages, patches on /map_updates between.")
-@click.option("--range", "sensor_range", type=click.IntRange(min=1), default=None,
-              help="--explore: sensor range in cells (default an eighth of the smaller side).")
+@click.option(
+    "--messages", type=click.IntRange(min=1), default=1000, show_default=True, help="--explore: messages to write."
+)
+@click.option(
+    "--full-every",
+    type=click.IntRange(min=1),
+    default=50,
+    show_default=True,
+    help="--explore: a whole grid on /map every N messages, patches on /map_updates between.",
+)
+@click.option(
+    "--range",
+    "sensor_range",
+    type=click.IntRange(min=1),
+    default=None,
+    help="--explore: sensor range in cells (default an eighth of the smaller side).",
+)
 def synth(shape_text, explore_map, out_path, seed, messages, full_every, sensor_range) -> None:
     """Write a synthetic map: a smooth random zarr store (--shape), or the bag of an exploration (--explore).
 
@@ -64,8 +90,9 @@ def synth(shape_text, explore_map, out_path, seed, messages, full_every, sensor_
         raise InputError("synth: give exactly one of --shape (a zarr map) and --explore MAP (a bag of an exploration)")
     start = time.perf_counter()
     if explore_map is not None:
-        summary = explore_bag(explore_map, out_path, messages=messages, full_every=full_every,
-                              sensor_range=sensor_range, seed=seed)
+        summary = explore_bag(
+            explore_map, out_path, messages=messages, full_every=full_every, sensor_range=sensor_range, seed=seed
+        )
         click.echo(f"{summary}, seed {seed}, in {time.perf_counter() - start:.1f} s")
         return
     from ..io.synthetic import write_synthetic_zarr
@@ -96,12 +123,22 @@ def explore_bag(map_path, out_path, *, messages: int, full_every: int, sensor_ra
     resolution = float(frame.resolution) if frame is not None else DEFAULT_RESOLUTION
     x, y = (float(frame.origin[0]), float(frame.origin[1])) if frame is not None else (0.0, 0.0)
     yaw = float(frame.yaw) if frame is not None else 0.0
-    info = GridInfo(resolution=resolution, width=cols, height=rows,
-                    origin=(x, y, 0.0, 0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)))
+    info = GridInfo(
+        resolution=resolution,
+        width=cols,
+        height=rows,
+        origin=(x, y, 0.0, 0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)),
+    )
     counts = {"grid": 0, "update": 0}
     with GridBagWriter(out_path) as writer:
-        steps = explore(world.occupancy, messages=messages, full_every=full_every, sensor_range=sensor_range,
-                        seed=seed, known=world.known)
+        steps = explore(
+            world.occupancy,
+            messages=messages,
+            full_every=full_every,
+            sensor_range=sensor_range,
+            seed=seed,
+            known=world.known,
+        )
         for index, message in enumerate(steps):
             timestamp = START_NS + index * PERIOD_NS
             stamp = (timestamp // 10**9, timestamp % 10**9)
@@ -110,5 +147,7 @@ def explore_bag(map_path, out_path, *, messages: int, full_every: int, sensor_ra
             else:
                 writer.write_update("/map_updates", timestamp, stamp, "map", message.x, message.y, message.data)
             counts[message.kind] += 1
-    return (f"wrote {out_path} (ROS {writer.ros_version}): {messages} messages of a {cols} x {rows} map, "
-            f"{counts['grid']} on /map and {counts['update']} on /map_updates")
+    return (
+        f"wrote {out_path} (ROS {writer.ros_version}): {messages} messages of a {cols} x {rows} map, "
+        f"{counts['grid']} on /map and {counts['update']} on /map_updates"
+    )

@@ -29,17 +29,26 @@ def variable_options(command):
     """Add ``--relevant``, ``--private`` (each repeatable) and ``--png-variable`` to a command;
     it receives ``relevant`` and ``private`` (tuples of str) and ``png_variable``."""
     command = click.option(
-        "--png-variable", "png_variable", metavar="NAME", default=None,
+        "--png-variable",
+        "png_variable",
+        metavar="NAME",
+        default=None,
         help="With several variables: the variable --png (and --ros-map) shows [default: the first relevant].",
     )(command)
     command = click.option(
-        "--private", "private", metavar="NAME=W", multiple=True,
+        "--private",
+        "private",
+        metavar="NAME=W",
+        multiple=True,
         help="A private variable to hide, with weight W >= 0 (NAME alone: 1); repeatable.",
     )(command)
     return click.option(
-        "--relevant", "relevant", metavar="NAME=W", multiple=True,
+        "--relevant",
+        "relevant",
+        metavar="NAME=W",
+        multiple=True,
         help="A relevant variable of a several-variable .npz (or MovingAI: traversable, terrain), "
-             "weight W > 0 (NAME alone: 1); repeatable.",
+        "weight W > 0 (NAME alone: 1); repeatable.",
     )(command)
 
 
@@ -88,18 +97,24 @@ def several_variable_problem(map_path, relevant_texts, private_texts, prior_text
         available = movingai_variables(data)
         for name in names:
             if name not in available:
-                raise InputError(f"{map_path}: a MovingAI map has the variables {', '.join(MOVINGAI_VARIABLES)}, "
-                                 f"not {name!r}")
+                raise InputError(
+                    f"{map_path}: a MovingAI map has the variables {', '.join(MOVINGAI_VARIABLES)}, not {name!r}"
+                )
         arrays, p_x, known, frame = {n: available[n] for n in names}, data.p_x, data.known, data.frame
     else:
-        raise InputError(f"--relevant/--private: several variables are read from a .npz or a MovingAI .map, "
-                         f"not {suffix or '(no extension)'!r}")
+        raise InputError(
+            f"--relevant/--private: several variables are read from a .npz or a MovingAI .map, "
+            f"not {suffix or '(no extension)'!r}"
+        )
     grid = next(iter(arrays.values())).shape[:-1] if arrays else None
     prior = parse_prior(prior_text, grid) if grid is not None else None
     weights = p_x if prior is None else (prior if p_x is None else np.asarray(p_x) * prior)
     problem = Problem.from_variables(
-        {n: arrays[n] for n in relevant}, {n: arrays[n] for n in private}, {**relevant, **private},
-        prior=weights, known=known,
+        {n: arrays[n] for n in relevant},
+        {n: arrays[n] for n in private},
+        {**relevant, **private},
+        prior=weights,
+        known=known,
     )
     return problem, frame
 
@@ -110,6 +125,8 @@ def variable_lines(tree) -> list[str]:
     for variable in getattr(tree, "variables", None) or ():  # a chunked solution has one variable
         kept, total = tree.information[variable.name], tree.information_xv[variable.name]
         share = f" ({kept / total:.2%})" if total > 0 else ""
-        lines.append(f"{variable.role:<8} {variable.name} (weight {variable.weight:g}): I(T;V) {kept:.6f} bits of "
-                     f"I(X;V) = {total:.6f}{share}")
+        lines.append(
+            f"{variable.role:<8} {variable.name} (weight {variable.weight:g}): I(T;V) {kept:.6f} bits of "
+            f"I(X;V) = {total:.6f}{share}"
+        )
     return lines

@@ -37,8 +37,16 @@ import numpy as np
 from .jit import KernelSet
 
 __all__ = [
-    "BITS_PER_NAT", "GATHER_AB", "GATHER_Q", "KERNELS", "PHI_TABLE", "PHI_TABLE_SIZE", "Q_VALUES", "WRITE_AB",
-    "finish", "phi_int",
+    "BITS_PER_NAT",
+    "GATHER_AB",
+    "GATHER_Q",
+    "KERNELS",
+    "PHI_TABLE",
+    "PHI_TABLE_SIZE",
+    "Q_VALUES",
+    "WRITE_AB",
+    "finish",
+    "phi_int",
 ]
 
 BITS_PER_NAT = 1.0 / np.log(2.0)
@@ -118,8 +126,12 @@ def cell_sums_2d(values, out_s, hist, start, stop):
     for i in range(start, stop):
         if 2 * i + 1 < rows:
             for j in range(cols // 2):
-                s = (np.int64(values[2 * i, 2 * j]) + values[2 * i, 2 * j + 1]
-                     + values[2 * i + 1, 2 * j] + values[2 * i + 1, 2 * j + 1])
+                s = (
+                    np.int64(values[2 * i, 2 * j])
+                    + values[2 * i, 2 * j + 1]
+                    + values[2 * i + 1, 2 * j]
+                    + values[2 * i + 1, 2 * j + 1]
+                )
                 out_s[i, j] = s
                 if counting:
                     hist[4, s] += 1
@@ -195,8 +207,12 @@ def level_sums_2d(child, out, start, stop):
     for i in range(start, stop):
         if 2 * i + 1 < rows:
             for j in range(cols // 2):
-                out[i, j] = (np.int64(child[2 * i, 2 * j]) + child[2 * i, 2 * j + 1]
-                             + child[2 * i + 1, 2 * j] + child[2 * i + 1, 2 * j + 1])
+                out[i, j] = (
+                    np.int64(child[2 * i, 2 * j])
+                    + child[2 * i, 2 * j + 1]
+                    + child[2 * i + 1, 2 * j]
+                    + child[2 * i + 1, 2 * j + 1]
+                )
             if cols % 2:
                 out[i, cols // 2] = np.int64(child[2 * i, cols - 1]) + child[2 * i + 1, cols - 1]
         else:
@@ -242,10 +258,37 @@ def lookup_level(node_s, node_n, has_mask, table, size, shape, out, start, stop)
 
 
 # -- node quantities -------------------------------------------------------------------------------
-def binary_nodes(values, mask, cell_f, child_s, child_n, node_s, node_nn, has_mask, from_cells,
-                 levels, child_size, size, shape, unit, neg_log_unit, tolerance,
-                 mode, flat, beta, below, below_row, child_q, out_a, out_b, out_offset, sums, chunk,
-                 start, stop):
+def binary_nodes(
+    values,
+    mask,
+    cell_f,
+    child_s,
+    child_n,
+    node_s,
+    node_nn,
+    has_mask,
+    from_cells,
+    levels,
+    child_size,
+    size,
+    shape,
+    unit,
+    neg_log_unit,
+    tolerance,
+    mode,
+    flat,
+    beta,
+    below,
+    below_row,
+    child_q,
+    out_a,
+    out_b,
+    out_offset,
+    sums,
+    chunk,
+    start,
+    stop,
+):
     """``a``, ``b`` (or ``Q``) of the nodes at positions ``start .. stop - 1`` of a level of a
     binary (``L``-level) map.
 
@@ -306,7 +349,7 @@ def binary_nodes(values, mask, cell_f, child_s, child_n, node_s, node_nn, has_ma
         sg = 0.0
         q_below = 0.0
         n = 0
-        if (plain_2d and 2 * i + 1 < full_rows and 2 * j + 1 < full_cols):
+        if plain_2d and 2 * i + 1 < full_rows and 2 * j + 1 < full_cols:
             # Four whole children of a 2-D level of counts (the common case), unrolled.
             for di in range(2):
                 for dj in range(2):
@@ -321,8 +364,12 @@ def binary_nodes(values, mask, cell_f, child_s, child_n, node_s, node_nn, has_ma
             n = 4 * full_cells
         elif cells_2d and 2 * i + 1 < rows_c and 2 * j + 1 < cols_c:
             # Four cells of a 2-D grey-level map without mask (the common case), unrolled.
-            sf = (cell_f[values[2 * i, 2 * j, 0]] + cell_f[values[2 * i, 2 * j + 1, 0]]
-                  + cell_f[values[2 * i + 1, 2 * j, 0]] + cell_f[values[2 * i + 1, 2 * j + 1, 0]])
+            sf = (
+                cell_f[values[2 * i, 2 * j, 0]]
+                + cell_f[values[2 * i, 2 * j + 1, 0]]
+                + cell_f[values[2 * i + 1, 2 * j, 0]]
+                + cell_f[values[2 * i + 1, 2 * j + 1, 0]]
+            )
             sg = 4.0 * phi_l
             n = 4
         elif read_children:
@@ -345,9 +392,11 @@ def binary_nodes(values, mask, cell_f, child_s, child_n, node_s, node_nn, has_ma
                             if has_mask:
                                 m = np.int64(child_n[ii, jj, kk])
                             else:
-                                m = (np.int64(extent(ii, child_size[0], shape[0]))
-                                     * extent(jj, child_size[1], shape[1])
-                                     * extent(kk, child_size[2], shape[2]))
+                                m = (
+                                    np.int64(extent(ii, child_size[0], shape[0]))
+                                    * extent(jj, child_size[1], shape[1])
+                                    * extent(kk, child_size[2], shape[2])
+                                )
                             t = levels * m
                             sf += phi_int(s) + phi_int(t - s)
                             sg += phi_int(t)
@@ -359,12 +408,10 @@ def binary_nodes(values, mask, cell_f, child_s, child_n, node_s, node_nn, has_ma
         if has_mask:
             n = np.int64(node_nn[i, j, k])
         elif n == 0:
-            n = (np.int64(extent(i, size[0], shape[0])) * extent(j, size[1], shape[1])
-                 * extent(k, size[2], shape[2]))
+            n = np.int64(extent(i, size[0], shape[0])) * extent(j, size[1], shape[1]) * extent(k, size[2], shape[2])
         s = np.int64(node_s[i, j, k])
         t = levels * n
-        a, b = finish(sf, sg, phi_int(s) + phi_int(t - s), phi_int(t), n, levels, unit,
-                      neg_log_unit, tolerance)
+        a, b = finish(sf, sg, phi_int(s) + phi_int(t - s), phi_int(t), n, levels, unit, neg_log_unit, tolerance)
         if mode == GATHER_AB:
             out_a[position] = a
             out_b[position] = b
@@ -385,8 +432,24 @@ def binary_nodes(values, mask, cell_f, child_s, child_n, node_s, node_nn, has_ma
         sums[chunk, 1] = total_b + comp_b
 
 
-def label_nodes(child_c, node_c, from_cells, unit, neg_log_unit, tolerance,
-                mode, flat, beta, below, out_a, out_b, sums, chunk, start, stop):
+def label_nodes(
+    child_c,
+    node_c,
+    from_cells,
+    unit,
+    neg_log_unit,
+    tolerance,
+    mode,
+    flat,
+    beta,
+    below,
+    out_a,
+    out_b,
+    sums,
+    chunk,
+    start,
+    stop,
+):
     """As :func:`binary_nodes` for a level of a label map (class counts ``(K, ...)``, 4 axes;
     a cell has ``f = g = 0``, so the level above the cells reads only its own counts)."""
     n_classes, cols, deep = node_c.shape[0], node_c.shape[2], node_c.shape[3]
@@ -478,39 +541,126 @@ def lookup_level_parallel(node_s, node_n, has_mask, table, size, shape, out, chu
     """:func:`lookup_level` over all rows in ``chunks`` pieces."""
     rows = out.shape[0]
     for chunk in numba_prange(chunks):
-        lookup_level(node_s, node_n, has_mask, table, size, shape, out,
-                     chunk * rows // chunks, (chunk + 1) * rows // chunks)
+        lookup_level(
+            node_s, node_n, has_mask, table, size, shape, out, chunk * rows // chunks, (chunk + 1) * rows // chunks
+        )
 
 
-def binary_nodes_parallel(values, mask, cell_f, child_s, child_n, node_s, node_nn, has_mask, from_cells,
-                          levels, child_size, size, shape, unit, neg_log_unit, tolerance,
-                          mode, flat, beta, below, below_row, child_q, out_a, out_b, out_offset, sums,
-                          first, count):
+def binary_nodes_parallel(
+    values,
+    mask,
+    cell_f,
+    child_s,
+    child_n,
+    node_s,
+    node_nn,
+    has_mask,
+    from_cells,
+    levels,
+    child_size,
+    size,
+    shape,
+    unit,
+    neg_log_unit,
+    tolerance,
+    mode,
+    flat,
+    beta,
+    below,
+    below_row,
+    child_q,
+    out_a,
+    out_b,
+    out_offset,
+    sums,
+    first,
+    count,
+):
     """:func:`binary_nodes` over positions ``first .. first + count - 1`` in ``sums.shape[0]``
     pieces."""
     chunks = sums.shape[0]
     for chunk in numba_prange(chunks):
-        binary_nodes(values, mask, cell_f, child_s, child_n, node_s, node_nn, has_mask, from_cells,
-                     levels, child_size, size, shape, unit, neg_log_unit, tolerance,
-                     mode, flat, beta, below, below_row, child_q, out_a, out_b, out_offset, sums, chunk,
-                     first + chunk * count // chunks, first + (chunk + 1) * count // chunks)
+        binary_nodes(
+            values,
+            mask,
+            cell_f,
+            child_s,
+            child_n,
+            node_s,
+            node_nn,
+            has_mask,
+            from_cells,
+            levels,
+            child_size,
+            size,
+            shape,
+            unit,
+            neg_log_unit,
+            tolerance,
+            mode,
+            flat,
+            beta,
+            below,
+            below_row,
+            child_q,
+            out_a,
+            out_b,
+            out_offset,
+            sums,
+            chunk,
+            first + chunk * count // chunks,
+            first + (chunk + 1) * count // chunks,
+        )
 
 
-def label_nodes_parallel(child_c, node_c, from_cells, unit, neg_log_unit, tolerance,
-                         mode, flat, beta, below, out_a, out_b, sums, count):
+def label_nodes_parallel(
+    child_c, node_c, from_cells, unit, neg_log_unit, tolerance, mode, flat, beta, below, out_a, out_b, sums, count
+):
     """:func:`label_nodes` over positions ``0 .. count - 1`` in ``sums.shape[0]`` pieces."""
     chunks = sums.shape[0]
     for chunk in numba_prange(chunks):
-        label_nodes(child_c, node_c, from_cells, unit, neg_log_unit, tolerance,
-                    mode, flat, beta, below, out_a, out_b, sums, chunk,
-                    chunk * count // chunks, (chunk + 1) * count // chunks)
+        label_nodes(
+            child_c,
+            node_c,
+            from_cells,
+            unit,
+            neg_log_unit,
+            tolerance,
+            mode,
+            flat,
+            beta,
+            below,
+            out_a,
+            out_b,
+            sums,
+            chunk,
+            chunk * count // chunks,
+            (chunk + 1) * count // chunks,
+        )
 
 
 #: The kernels of this module, compiled on first use (:class:`~ibtree.core.jit.KernelSet`).
 KERNELS = KernelSet(
     "ibtree.core.count_kernels",
-    serial=("phi_int", "extent", "finish", "neumaier_add", "cell_sums_2d", "cell_sums", "cell_labels",
-            "level_sums_2d", "level_sums", "lookup_level", "binary_nodes", "label_nodes"),
-    parallel=("cell_sums_2d_parallel", "level_sums_2d_parallel", "lookup_level_parallel",
-              "binary_nodes_parallel", "label_nodes_parallel"),
+    serial=(
+        "phi_int",
+        "extent",
+        "finish",
+        "neumaier_add",
+        "cell_sums_2d",
+        "cell_sums",
+        "cell_labels",
+        "level_sums_2d",
+        "level_sums",
+        "lookup_level",
+        "binary_nodes",
+        "label_nodes",
+    ),
+    parallel=(
+        "cell_sums_2d_parallel",
+        "level_sums_2d_parallel",
+        "lookup_level_parallel",
+        "binary_nodes_parallel",
+        "label_nodes_parallel",
+    ),
 )

@@ -94,8 +94,16 @@ class LevelCounts:
         Weighted cells of the map.
     """
 
-    def __init__(self, values: np.ndarray, *, levels: int | None = None, n_classes: int | None = None,
-                 support: np.ndarray | None = None, tolerance: float = 1e-12, threads: int | None = None):
+    def __init__(
+        self,
+        values: np.ndarray,
+        *,
+        levels: int | None = None,
+        n_classes: int | None = None,
+        support: np.ndarray | None = None,
+        tolerance: float = 1e-12,
+        threads: int | None = None,
+    ):
         if (levels is None) == (n_classes is None):
             raise ValueError("give exactly one of levels and n_classes")
         self.shape = tuple(int(s) for s in values.shape)
@@ -155,7 +163,8 @@ class LevelCounts:
         depth = self.depth
         counts: list[np.ndarray | None] = [None] * depth
         weighted: list[np.ndarray | None] | None = (
-            [None] * depth if self.support is not None and not self.is_labels else None)
+            [None] * depth if self.support is not None and not self.is_labels else None
+        )
         binary = not self.is_labels and self.levels == 1
         for level in range(depth - 1, -1, -1):
             shape = _level_shape(self.shape, depth, level)
@@ -182,8 +191,16 @@ class LevelCounts:
                         kernels.cell_sums_2d(values2, out2, self._hist, 0, out2.shape[0])
                 else:
                     self._hist = np.zeros(hist_shape, dtype=np.int64)
-                    kernels.cell_sums(self._values3, self._mask3, self.support is not None, out4[0],
-                                      _DUMMY if n_out is None else _as_3d(n_out), self._hist, 0, rows)
+                    kernels.cell_sums(
+                        self._values3,
+                        self._mask3,
+                        self.support is not None,
+                        out4[0],
+                        _DUMMY if n_out is None else _as_3d(n_out),
+                        self._hist,
+                        0,
+                        rows,
+                    )
             else:
                 child = counts[level + 1]
                 if self.ndim < 3 and width == 1:
@@ -219,8 +236,8 @@ class LevelCounts:
         for n in range(size):
             for s in range(n + 1):
                 a[n, s], b[n, s] = count_kernels.finish(
-                    0.0, 0.0, phi[s] + phi[n - s], phi[n], n, 1, self.unit, self.neg_log_unit,
-                    self.tolerance)
+                    0.0, 0.0, phi[s] + phi[n - s], phi[n], n, 1, self.unit, self.neg_log_unit, self.tolerance
+                )
                 value = a[n, s] - b[n, s] * inverse
                 q[n, s] = value if value > 0.0 else 0.0
         return a, b, q
@@ -231,8 +248,14 @@ class LevelCounts:
         shape = self.level_shape(level)
         out = np.empty(shape, dtype=dtype)
         node_n = _DUMMY if self.weighted is None else _as_3d(self.weighted[level])
-        args = (_as_3d(self.counts[level][0]), node_n, self.weighted is not None, table,
-                self._sizes(level), self._grid3)
+        args = (
+            _as_3d(self.counts[level][0]),
+            node_n,
+            self.weighted is not None,
+            table,
+            self._sizes(level),
+            self._grid3,
+        )
         chunks = self._chunks(out.size, shape[0])
         if chunks > 1:
             self._kernels.lookup_level_parallel(*args, _as_3d(out), chunks)
@@ -260,13 +283,41 @@ class LevelCounts:
             child_s = _as_3d(self.counts[level + 1][0])
             child_n = _as_3d(self.weighted[level + 1]) if masked else _DUMMY
             child_size = self._sizes(level + 1)
-        return (self._values3, self._mask3, self._cell_f, child_s, child_n, _as_3d(self.counts[level][0]),
-                node_n, masked, from_cells, self.levels, child_size, self._sizes(level), self._grid3,
-                self.unit, self.neg_log_unit, self.tolerance)
+        return (
+            self._values3,
+            self._mask3,
+            self._cell_f,
+            child_s,
+            child_n,
+            _as_3d(self.counts[level][0]),
+            node_n,
+            masked,
+            from_cells,
+            self.levels,
+            child_size,
+            self._sizes(level),
+            self._grid3,
+            self.unit,
+            self.neg_log_unit,
+            self.tolerance,
+        )
 
-    def _run(self, level: int, mode: int, flat=_NO_FLAT, beta: float = 1.0, below=_NO_LEVEL,
-             child_q=_NO_TABLE, out_a=_EMPTY, out_b=_EMPTY, *, below_row: int = 0,
-             out_offset: int = 0, first: int = 0, count: int | None = None) -> np.ndarray:
+    def _run(
+        self,
+        level: int,
+        mode: int,
+        flat=_NO_FLAT,
+        beta: float = 1.0,
+        below=_NO_LEVEL,
+        child_q=_NO_TABLE,
+        out_a=_EMPTY,
+        out_b=_EMPTY,
+        *,
+        below_row: int = 0,
+        out_offset: int = 0,
+        first: int = 0,
+        count: int | None = None,
+    ) -> np.ndarray:
         """One node kernel over positions ``first .. first + count - 1`` of a level (all of it
         by default; the entries of ``flat`` in the gather modes). Returns the per-chunk sums."""
         gathering = mode in (count_kernels.GATHER_AB, count_kernels.GATHER_Q)
@@ -282,8 +333,18 @@ class LevelCounts:
             else:
                 kernels.label_nodes(*args, 0, 0, count)
         else:
-            args = self._node_args(level) + (mode, flat, float(beta), below, below_row, child_q, out_a, out_b,
-                                             out_offset, sums)
+            args = self._node_args(level) + (
+                mode,
+                flat,
+                float(beta),
+                below,
+                below_row,
+                child_q,
+                out_a,
+                out_b,
+                out_offset,
+                sums,
+            )
             if chunks > 1:
                 kernels.binary_nodes_parallel(*args, first, count)
             else:
@@ -332,8 +393,13 @@ class LevelCounts:
         """``(I(X;Y), H(X))`` in bits: the sums of ``a`` and of ``b`` over all interior nodes
         (computed once; a Q pass computes them on the way)."""
         if self._sums is None:
-            self._set_sums({level: self._run(level, count_kernels.WRITE_AB)
-                            for level in range(self.depth) if not self._by_histogram(level)})
+            self._set_sums(
+                {
+                    level: self._run(level, count_kernels.WRITE_AB)
+                    for level in range(self.depth)
+                    if not self._by_histogram(level)
+                }
+            )
         return self._sums
 
     def _by_histogram(self, level: int) -> bool:
@@ -371,23 +437,28 @@ class LevelCounts:
         per_level: dict[int, list] = {}
         if self._bottom_by_table() and depth >= 1:
             _, _, table = self._bottom_tables(beta)
-            q[depth - 1] = LazyMask(self.level_shape(depth - 1),
-                                    lambda flat: self.lookup_at(table > 0.0, flat),
-                                    lambda: self._lookup(table > 0.0, np.bool_))
+            q[depth - 1] = LazyMask(
+                self.level_shape(depth - 1),
+                lambda flat: self.lookup_at(table > 0.0, flat),
+                lambda: self._lookup(table > 0.0, np.bool_),
+            )
             child_q = table
             start = depth - 2
             if depth >= 3:
-                q[depth - 2] = LazyMask(self.level_shape(depth - 2),
-                                        lambda flat: self._q_at(depth - 2, beta, table, flat) > 0.0,
-                                        lambda: self._q_level(depth - 2, beta, table) > 0.0)
+                q[depth - 2] = LazyMask(
+                    self.level_shape(depth - 2),
+                    lambda flat: self._q_at(depth - 2, beta, table, flat) > 0.0,
+                    lambda: self._q_level(depth - 2, beta, table) > 0.0,
+                )
                 q[depth - 3] = self._q_by_slabs(beta, table, per_level)
                 below = _as_3d(q[depth - 3])
                 child_q = _NO_TABLE
                 start = depth - 4
         for level in range(start, -1, -1):
             out = np.empty(self.level_shape(level))
-            per_level[level] = [self._run(level, count_kernels.Q_VALUES, beta=beta, below=below,
-                                          child_q=child_q, out_a=out.reshape(-1))]
+            per_level[level] = [
+                self._run(level, count_kernels.Q_VALUES, beta=beta, below=below, child_q=child_q, out_a=out.reshape(-1))
+            ]
             q[level] = out
             below = _as_3d(out)
             child_q = _NO_TABLE
@@ -424,12 +495,30 @@ class LevelCounts:
             last = min(shape_low[0], first + rows)
             top, bottom = 2 * first, min(2 * last, shape_high[0])
             slab = np.empty((bottom - top,) + tuple(shape_high[1:]))
-            per_level[high].append(self._run(
-                high, count_kernels.Q_VALUES, beta=beta, child_q=table, out_a=slab.reshape(-1),
-                out_offset=top * row_high, first=top * row_high, count=(bottom - top) * row_high))
-            per_level[low].append(self._run(
-                low, count_kernels.Q_VALUES, beta=beta, below=_as_3d(slab), below_row=top,
-                out_a=out.reshape(-1), first=first * row_low, count=(last - first) * row_low))
+            per_level[high].append(
+                self._run(
+                    high,
+                    count_kernels.Q_VALUES,
+                    beta=beta,
+                    child_q=table,
+                    out_a=slab.reshape(-1),
+                    out_offset=top * row_high,
+                    first=top * row_high,
+                    count=(bottom - top) * row_high,
+                )
+            )
+            per_level[low].append(
+                self._run(
+                    low,
+                    count_kernels.Q_VALUES,
+                    beta=beta,
+                    below=_as_3d(slab),
+                    below_row=top,
+                    out_a=out.reshape(-1),
+                    first=first * row_low,
+                    count=(last - first) * row_low,
+                )
+            )
         return out
 
     def lookup_at(self, table: np.ndarray, flat: np.ndarray) -> np.ndarray:
@@ -448,7 +537,7 @@ class LevelCounts:
         shape = self.level_shape(level)
         if all(side % size == 0 for side in self.shape):
             # Every node of the level is whole: one count for all, no array per node.
-            return np.broadcast_to(np.int64(size ** self.ndim), flat.shape)
+            return np.broadcast_to(np.int64(size**self.ndim), flat.shape)
         n = np.ones(flat.size, dtype=np.int64)
         for axis, index in enumerate(np.unravel_index(flat, shape)):
             n *= np.minimum(size, self.shape[axis] - index * size)

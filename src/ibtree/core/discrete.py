@@ -17,8 +17,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["DiscreteMap", "class_labels", "classes_of_labels", "grey_levels", "occupancy_of_levels",
-           "uniform_support"]
+__all__ = ["DiscreteMap", "class_labels", "classes_of_labels", "grey_levels", "occupancy_of_levels", "uniform_support"]
 
 #: Largest number of grey levels ``L`` (values ``0 .. L`` in uint16).
 MAX_LEVELS = 65535
@@ -139,8 +138,9 @@ def class_labels(labels, n_classes) -> DiscreteMap:
     if array.size and (array.min() < 0 or array.max() >= n_classes):
         bad = _first_bad((array < 0) | (array >= n_classes))
         raise InputError(f"labels: class {int(array[bad])} at index {bad} outside 0 .. {n_classes - 1}")
-    return DiscreteMap(values=_kept(array, np.uint8 if n_classes <= 256 else np.uint16), levels=None,
-                       n_classes=n_classes)
+    return DiscreteMap(
+        values=_kept(array, np.uint8 if n_classes <= 256 else np.uint16), levels=None, n_classes=n_classes
+    )
 
 
 def uniform_support(weight: np.ndarray) -> tuple[bool, np.ndarray | None]:

@@ -122,8 +122,16 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["Variable", "VariableSet", "ROLES", "SINGLE_NAME", "ROW_SUM_ATOL", "variable_set", "validated_variables",
-           "stacked_conditional"]
+__all__ = [
+    "Variable",
+    "VariableSet",
+    "ROLES",
+    "SINGLE_NAME",
+    "ROW_SUM_ATOL",
+    "variable_set",
+    "validated_variables",
+    "stacked_conditional",
+]
 
 #: The two roles a variable can have in the objective.
 ROLES = ("relevant", "private")
@@ -240,8 +248,7 @@ class VariableSet(Sequence):
     def describe(self) -> list[dict]:
         """The variables as JSON-ready dicts (name, role, weight, columns)."""
         return [
-            {"name": v.name, "role": v.role, "weight": v.weight, "columns": [v.start, v.stop]}
-            for v in self.variables
+            {"name": v.name, "role": v.role, "weight": v.weight, "columns": [v.start, v.stop]} for v in self.variables
         ]
 
 
@@ -264,8 +271,9 @@ def _check_name(name) -> str:
     return name
 
 
-def variable_set(relevant: Mapping[str, int], private: Mapping[str, int] | None = None,
-                 weights: Mapping[str, float] | None = None) -> VariableSet:
+def variable_set(
+    relevant: Mapping[str, int], private: Mapping[str, int] | None = None, weights: Mapping[str, float] | None = None
+) -> VariableSet:
     """Validate names and weights and lay the variables' class rows out one after another.
 
     Parameters
@@ -323,13 +331,17 @@ def _probabilities(values, label: str) -> np.ndarray:
     """``values`` as a float64 array of shape ``(*grid, K)`` of distributions, or the one-line
     :class:`InputError` naming ``label`` and the first bad entry."""
     array = np.asarray(values)
-    if array.dtype == object or not (np.issubdtype(array.dtype, np.number) or array.dtype == bool) \
-            or np.issubdtype(array.dtype, np.complexfloating):
+    if (
+        array.dtype == object
+        or not (np.issubdtype(array.dtype, np.number) or array.dtype == bool)
+        or np.issubdtype(array.dtype, np.complexfloating)
+    ):
         raise InputError(f"{label}: expected a real numeric array, got dtype {array.dtype}")
     array = np.asarray(array, dtype=np.float64)
     if not 2 <= array.ndim <= _MAX_DIMENSIONS + 1 or min(array.shape) == 0:
-        raise InputError(f"{label}: expected shape (*grid, K) with 1 to 3 non-empty grid dimensions, "
-                         f"got shape {array.shape}")
+        raise InputError(
+            f"{label}: expected shape (*grid, K) with 1 to 3 non-empty grid dimensions, got shape {array.shape}"
+        )
     if array.shape[-1] < 2:
         raise InputError(f"{label}: need K >= 2 outcomes on the last axis, got K = {array.shape[-1]}")
     if not (array.min() >= 0 and array.max() <= 1):  # NaN fails both
@@ -378,8 +390,7 @@ def validated_variables(relevant: Mapping, private: Mapping | None = None, weigh
         elif array.shape[:-1] != grid:
             raise InputError(f"{label}: grid {array.shape[:-1]} differs from the grid {grid} of {first!r}")
         arrays[name] = array
-    spec = variable_set({n: arrays[n].shape[-1] for n in relevant}, {n: arrays[n].shape[-1] for n in private},
-                        weights)
+    spec = variable_set({n: arrays[n].shape[-1] for n in relevant}, {n: arrays[n].shape[-1] for n in private}, weights)
     out = []
     for variable in spec:
         array = arrays[variable.name]

@@ -214,9 +214,11 @@ def _variables_of(entries, width: int) -> dict:
     by_name = {e["name"]: e for e in entries}
     if [list(by_name[v.name]["columns"]) for v in spec] != [[v.start, v.stop] for v in spec] or spec.n_columns != width:
         raise InputError(f"variables: columns {[e['columns'] for e in entries]} do not lay out p_y_given_t's {width}")
-    return {"variables": VariableSet(spec.variables),
-            "variable_information": tuple(float(by_name[v.name]["I_TV"]) for v in spec),
-            "variable_I_XV": tuple(float(by_name[v.name]["I_XV"]) for v in spec)}
+    return {
+        "variables": VariableSet(spec.variables),
+        "variable_information": tuple(float(by_name[v.name]["I_TV"]) for v in spec),
+        "variable_I_XV": tuple(float(by_name[v.name]["I_XV"]) for v in spec),
+    }
 
 
 #: The scalar measures saved with an abstraction.
@@ -373,7 +375,9 @@ def _table(rows, n_leaves: int, n_classes: int | None, name: str) -> np.ndarray:
         if row is not None and not (isinstance(row, list) and all(v is None for v in row))
     ]
     if filled:
-        table[filled] = json_array([rows[j] for j in filled], name, (len(filled), n_classes), low=0.0, high=PROBABILITY_HIGH)
+        table[filled] = json_array(
+            [rows[j] for j in filled], name, (len(filled), n_classes), low=0.0, high=PROBABILITY_HIGH
+        )
     return table
 
 
@@ -457,7 +461,9 @@ def _load_npz(path: Path, budget: int) -> Abstraction:
             for name, kinds in _NPZ_MEMBERS.items():
                 if name != "header":
                     arrays[name] = archive.read(
-                        name, max_values=cells if name == "known" else max(budget, cells * (1 + len(shape))), kinds=kinds
+                        name,
+                        max_values=cells if name == "known" else max(budget, cells * (1 + len(shape))),
+                        kinds=kinds,
                     )
         except InputError as error:
             message = str(error)
@@ -518,8 +524,9 @@ def _column(array: np.ndarray, name: str, shape) -> np.ndarray:
     return values
 
 
-def _assemble(*, leaves, interior, depth, shape, beta, algorithm, p_t, p_y_given_t, display, known, metrics, frame,
-              **several):
+def _assemble(
+    *, leaves, interior, depth, shape, beta, algorithm, p_t, p_y_given_t, display, known, metrics, frame, **several
+):
     if known.shape != shape:
         raise InputError(f"known: shape {known.shape}, the grid is {shape}")
     for array in (leaves, interior, p_t, p_y_given_t, display, known):

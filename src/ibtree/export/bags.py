@@ -90,8 +90,10 @@ class GridBagWriter:
 
     def _header(self, stamp, frame_id: str):
         types = self._store.types
-        fields = {"stamp": types["builtin_interfaces/msg/Time"](sec=int(stamp[0]), nanosec=int(stamp[1])),
-                  "frame_id": frame_id}
+        fields = {
+            "stamp": types["builtin_interfaces/msg/Time"](sec=int(stamp[0]), nanosec=int(stamp[1])),
+            "frame_id": frame_id,
+        }
         if self.ros_version == 1:
             fields["seq"] = 0
         return types["std_msgs/msg/Header"](**fields)
@@ -106,24 +108,38 @@ class GridBagWriter:
         x, y, z, qx, qy, qz, qw = info.origin
         pose = types["geometry_msgs/msg/Pose"](
             position=types["geometry_msgs/msg/Point"](x=x, y=y, z=z),
-            orientation=types["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw))
+            orientation=types["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw),
+        )
         time = types["builtin_interfaces/msg/Time"](sec=int(info.map_load_time[0]), nanosec=int(info.map_load_time[1]))
-        meta = types["nav_msgs/msg/MapMetaData"](map_load_time=time, resolution=float(info.resolution),
-                                                 width=int(info.width), height=int(info.height), origin=pose)
-        message = types[GRID_TYPE](header=self._header(stamp, frame_id), info=meta,
-                                   data=np.ascontiguousarray(data, dtype=np.int8).reshape(-1))
+        meta = types["nav_msgs/msg/MapMetaData"](
+            map_load_time=time,
+            resolution=float(info.resolution),
+            width=int(info.width),
+            height=int(info.height),
+            origin=pose,
+        )
+        message = types[GRID_TYPE](
+            header=self._header(stamp, frame_id), info=meta, data=np.ascontiguousarray(data, dtype=np.int8).reshape(-1)
+        )
         self._write(topic, GRID_TYPE, timestamp, message)
 
     def write_update(self, topic: str, timestamp: int, stamp, frame_id: str, x: int, y: int, data: np.ndarray) -> None:
         """A ``map_msgs/OccupancyGridUpdate`` of the cells ``data`` (height, width) at ``(x, y)``."""
         data = np.ascontiguousarray(data, dtype=np.int8)
         height, width = data.shape
-        message = self._store.types[UPDATE_TYPE](header=self._header(stamp, frame_id), x=int(x), y=int(y),
-                                                width=int(width), height=int(height), data=data.reshape(-1))
+        message = self._store.types[UPDATE_TYPE](
+            header=self._header(stamp, frame_id),
+            x=int(x),
+            y=int(y),
+            width=int(width),
+            height=int(height),
+            data=data.reshape(-1),
+        )
         self._write(topic, UPDATE_TYPE, timestamp, message)
 
-    def write_outlines(self, topic: str, timestamp: int, stamp, frame_id: str, segments: np.ndarray,
-                       *, width: float, z: float = 0.0) -> None:
+    def write_outlines(
+        self, topic: str, timestamp: int, stamp, frame_id: str, segments: np.ndarray, *, width: float, z: float = 0.0
+    ) -> None:
         """A ``visualization_msgs/MarkerArray`` with one line list: ``segments`` (n, 4) rows
         ``x0, y0, x1, y1`` in the map frame (metres), lines ``width`` metres wide."""
         types = self._store.types
@@ -131,14 +147,22 @@ class GridBagWriter:
         ends = np.asarray(segments, dtype=np.float64).reshape(-1, 2)
         header = self._header(stamp, frame_id)
         fields = dict(
-            header=header, ns="ibtree_leaves", id=0, type=_LINE_LIST, action=0,
+            header=header,
+            ns="ibtree_leaves",
+            id=0,
+            type=_LINE_LIST,
+            action=0,
             pose=types["geometry_msgs/msg/Pose"](
                 position=point(x=0.0, y=0.0, z=0.0),
-                orientation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)),
+                orientation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+            ),
             scale=types["geometry_msgs/msg/Vector3"](x=float(width), y=0.0, z=0.0),
             color=types["std_msgs/msg/ColorRGBA"](r=0.25, g=0.25, b=0.25, a=1.0),
             lifetime=types["builtin_interfaces/msg/Duration"](sec=0, nanosec=0),
-            frame_locked=False, colors=[], text="", mesh_resource="",
+            frame_locked=False,
+            colors=[],
+            text="",
+            mesh_resource="",
             mesh_use_embedded_materials=False,
         )
         marker_type = types["visualization_msgs/msg/Marker"]
@@ -179,7 +203,7 @@ class GridBagWriter:
             # The storage file is named after the folder: rename it with the folder.
             for name in os.listdir(self._staging):
                 if name.startswith(self._staging.name) and not name.endswith(".yaml"):
-                    os.replace(self._staging / name, self._staging / (self.path.name + name[len(self._staging.name):]))
+                    os.replace(self._staging / name, self._staging / (self.path.name + name[len(self._staging.name) :]))
             metadata = self._staging / "metadata.yaml"
             metadata.write_text(metadata.read_text().replace(self._staging.name, self.path.name))
         os.replace(self._staging, self.path)
@@ -205,15 +229,26 @@ def _splice_points(serialized, point, xyz: np.ndarray) -> bytes:
     point takes 24 bytes."""
     first, second = (float(v) for v in (xyz[0, 0], xyz[1, 0]))
     one = bytes(serialized([point(x=first, y=float(xyz[0, 1]), z=float(xyz[0, 2]))]))
-    two = bytes(serialized([point(x=first, y=float(xyz[0, 1]), z=float(xyz[0, 2])),
-                            point(x=second, y=float(xyz[1, 1]), z=float(xyz[1, 2]))]))
+    two = bytes(
+        serialized(
+            [
+                point(x=first, y=float(xyz[0, 1]), z=float(xyz[0, 2])),
+                point(x=second, y=float(xyz[1, 1]), z=float(xyz[1, 2])),
+            ]
+        )
+    )
     at = next(i for i, (a, b) in enumerate(zip(one, two, strict=False)) if a != b)  # the length: 1, then 2
     at -= at % 4
     head = np.asarray(xyz[0], dtype="<f8").tobytes()
-    pad = next(p for p in (0, 4) if one[at + 4 + p:at + 4 + p + 24] == head)
+    pad = next(p for p in (0, 4) if one[at + 4 + p : at + 4 + p + 24] == head)
     count = np.array([xyz.shape[0]], dtype="<u4").tobytes()
-    return one[:at] + count + one[at + 4:at + 4 + pad] + np.ascontiguousarray(xyz, dtype="<f8").tobytes() + \
-        one[at + 4 + pad + 24:]
+    return (
+        one[:at]
+        + count
+        + one[at + 4 : at + 4 + pad]
+        + np.ascontiguousarray(xyz, dtype="<f8").tobytes()
+        + one[at + 4 + pad + 24 :]
+    )
 
 
 def _remove(path: Path) -> None:
@@ -221,4 +256,3 @@ def _remove(path: Path) -> None:
         shutil.rmtree(path, ignore_errors=True)
     elif path.exists():
         path.unlink()
-

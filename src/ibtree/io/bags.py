@@ -24,7 +24,13 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = [
-    "GRID_TYPE", "UPDATE_TYPE", "UPDATE_MSGDEF", "GridInfo", "GridMessage", "GridBag", "open_grid_bag",
+    "GRID_TYPE",
+    "UPDATE_TYPE",
+    "UPDATE_MSGDEF",
+    "GridInfo",
+    "GridMessage",
+    "GridBag",
+    "open_grid_bag",
     "typestore",
 ]
 
@@ -185,7 +191,8 @@ class GridBag:
             raise
         except Exception as error:  # noqa: BLE001 - a truncated or corrupt file
             raise InputError(
-                f"{self.path}: truncated or corrupt bag after {count} messages ({_first_line(error)})") from None
+                f"{self.path}: truncated or corrupt bag after {count} messages ({_first_line(error)})"
+            ) from None
 
 
 def open_grid_bag(path, *, topic: str = "/map", updates_topic: str | None = "/map_updates") -> GridBag:
@@ -223,10 +230,18 @@ def _grid_message(message, topic: str, msgtype: str, timestamp: int, path: Path,
         info = message.info
         pose = info.origin
         grid_info = GridInfo(
-            resolution=float(info.resolution), width=int(info.width), height=int(info.height),
-            origin=(float(pose.position.x), float(pose.position.y), float(pose.position.z),
-                    float(pose.orientation.x), float(pose.orientation.y), float(pose.orientation.z),
-                    float(pose.orientation.w)),
+            resolution=float(info.resolution),
+            width=int(info.width),
+            height=int(info.height),
+            origin=(
+                float(pose.position.x),
+                float(pose.position.y),
+                float(pose.position.z),
+                float(pose.orientation.x),
+                float(pose.orientation.y),
+                float(pose.orientation.z),
+                float(pose.orientation.w),
+            ),
             map_load_time=(int(info.map_load_time.sec), int(info.map_load_time.nanosec)),
         )
         width, height, x, y = grid_info.width, grid_info.height, 0, 0
@@ -244,10 +259,18 @@ def _grid_message(message, topic: str, msgtype: str, timestamp: int, path: Path,
     bad = (data < -1) | (data > 100)
     if bad.any():
         first = int(np.flatnonzero(bad)[0])
-        raise InputError(
-            f"{where}: cell value {int(data[first])} at index {first} is neither -1 (unknown) nor 0..100")
-    return GridMessage(kind=kind, topic=topic, timestamp=timestamp, stamp=stamp, frame_id=str(header.frame_id),
-                       info=grid_info, x=x, y=y, data=data.reshape(height, width))
+        raise InputError(f"{where}: cell value {int(data[first])} at index {first} is neither -1 (unknown) nor 0..100")
+    return GridMessage(
+        kind=kind,
+        topic=topic,
+        timestamp=timestamp,
+        stamp=stamp,
+        frame_id=str(header.frame_id),
+        info=grid_info,
+        x=x,
+        y=y,
+        data=data.reshape(height, width),
+    )
 
 
 def _first_line(error: BaseException) -> str:

@@ -10,8 +10,14 @@ from ..errors import InputError
 from .limits import check_cells, resolve_max_cells
 from .mapdata import MapData
 
-__all__ = ["MOVINGAI_FREE", "MOVINGAI_OCCUPIED", "MOVINGAI_VARIABLES", "TERRAIN_CLASSES", "movingai_variables",
-           "read_movingai"]
+__all__ = [
+    "MOVINGAI_FREE",
+    "MOVINGAI_OCCUPIED",
+    "MOVINGAI_VARIABLES",
+    "TERRAIN_CLASSES",
+    "movingai_variables",
+    "read_movingai",
+]
 
 
 # -- MovingAI -------------------------------------------------------------------------------

@@ -294,10 +294,21 @@ def variable_plane_figure(sweep: Sweep, *, algorithm: str = "qtree", exact=None,
         role = "" if problem.variables is None else f" ({problem.variables.by_name(name).role})"
         if plane is not None:
             x = np.concatenate([[0.0], exact.breakpoints.I_TX])
-            axes.step(ratio(x, sweep.H_X), ratio(np.concatenate([[0.0], plane[name]]), totals[name]), where="post",
-                      color=colour, linewidth=1.2)
-        axes.plot(ratio(curve.I_TX, sweep.H_X), ratio(curve.information[name], totals[name]), "o", color=colour,
-                  markersize=3.5, label=f"{name}{role}")
+            axes.step(
+                ratio(x, sweep.H_X),
+                ratio(np.concatenate([[0.0], plane[name]]), totals[name]),
+                where="post",
+                color=colour,
+                linewidth=1.2,
+            )
+        axes.plot(
+            ratio(curve.I_TX, sweep.H_X),
+            ratio(curve.information[name], totals[name]),
+            "o",
+            color=colour,
+            markersize=3.5,
+            label=f"{name}{role}",
+        )
     axes.set_xlabel(r"$I(T;X) \,/\, H(X)$")
     axes.set_ylabel(r"$I(T;V) \,/\, I(X;V)$")
     axes.set_title(title or "Information plane, one curve per variable", fontsize=11)

@@ -311,8 +311,11 @@ def sweep_betas(
             I_TX=_frozen(np.array(column["I_TX"], dtype=np.float64)),
             I_TY=_frozen(np.array(column["I_TY"], dtype=np.float64)),
             lagrangian=_frozen(np.array(column["lagrangian"], dtype=np.float64)),
-            information={key.removeprefix("variable "): _frozen(np.array(values, dtype=np.float64))
-                         for key, values in column.items() if key.startswith("variable ")},
+            information={
+                key.removeprefix("variable "): _frozen(np.array(values, dtype=np.float64))
+                for key, values in column.items()
+                if key.startswith("variable ")
+            },
         )
         for name, column in columns.items()
     }
