@@ -25,8 +25,14 @@ CORPUS = ROOT / "tests" / "data" / "fuzz" / "corpus"
 SEEDS = ROOT / "tests" / "data" / "fuzz" / "seeds"
 ALLOWANCE = 100 << 20
 
-_LOAD = "import sys, ibtree\ntry:\n    ibtree.{0}(sys.argv[1])\nexcept ibtree.InputError as e:\n    print('ibtree: error:', e, file=sys.stderr); sys.exit(2)\n"
-_SCEN = "import sys, ibtree\ntry:\n    ibtree.io.read_scenarios(sys.argv[1])\nexcept ibtree.InputError as e:\n    print('ibtree: error:', e, file=sys.stderr); sys.exit(2)\n"
+_LOAD = (
+    "import sys, ibtree\ntry:\n    ibtree.{0}(sys.argv[1])\nexcept ibtree.InputError as e:\n"
+    "    print('ibtree: error:', e, file=sys.stderr); sys.exit(2)\n"
+)
+_SCEN = (
+    "import sys, ibtree\ntry:\n    ibtree.io.read_scenarios(sys.argv[1])\nexcept ibtree.InputError as e:\n"
+    "    print('ibtree: error:', e, file=sys.stderr); sys.exit(2)\n"
+)
 
 
 def _run(command, cwd) -> tuple[int, str, int]:
@@ -72,7 +78,8 @@ def main() -> None:
         rows.append((ok, f"{target}/{path.name}", code, len(lines), peak, ALLOWANCE + 20 * size))
     for ok, name, code, count, peak, allowed in rows:
         print(
-            f"{'ok  ' if ok else 'FAIL'} {name:<60} exit {code} lines {count} peak {peak / 2**20:7.1f} MiB of {allowed / 2**20:7.1f}"
+            f"{'ok  ' if ok else 'FAIL'} {name:<60} exit {code} lines {count} "
+            f"peak {peak / 2**20:7.1f} MiB of {allowed / 2**20:7.1f}"
         )
     failed = sum(not ok for ok, *_ in rows)
     print(

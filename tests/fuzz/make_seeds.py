@@ -25,7 +25,10 @@ sys.path.insert(0, str(HERE))
 from targets import SEEDS  # noqa: E402
 
 REPO_DATA = HERE.parent / "data"
-_YAML = "image: {image}\nresolution: 0.05\norigin: [-1.2, -0.8, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n"
+_YAML = (
+    "image: {image}\nresolution: 0.05\norigin: [-1.2, -0.8, 0.0]\nnegate: 0\n"
+    "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
+)
 
 
 def _crop() -> np.ndarray:

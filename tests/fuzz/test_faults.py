@@ -46,7 +46,8 @@ def _on_full_disk(out_dir: Path, arguments: list[str], size: str = "8k") -> subp
     """Run ibtree with ``out_dir`` a tmpfs of ``size`` (ENOSPC past it), in its own mount namespace."""
     out_dir.mkdir(parents=True, exist_ok=True)
     command = " ".join(shlex.quote(a) for a in IBTREE + arguments)
-    script = f"mount -t tmpfs -o size={size} tmpfs {shlex.quote(str(out_dir))} && cd {shlex.quote(str(out_dir))} && {command}; status=$?; ls -A; exit $status"
+    folder = shlex.quote(str(out_dir))
+    script = f"mount -t tmpfs -o size={size} tmpfs {folder} && cd {folder} && {command}; status=$?; ls -A; exit $status"
     return subprocess.run(["unshare", "-m", "sh", "-c", script], capture_output=True, text=True, timeout=600)
 
 
@@ -141,7 +142,7 @@ def test_eight_first_runs_on_an_empty_numba_cache_agree(tmp_path):
         for i in range(8)
     ]
     results = [process.communicate(timeout=900) for process in processes]
-    for process, (out, err) in zip(processes, results):
+    for process, (_out, err) in zip(processes, results):
         assert process.returncode == 0, err.decode()[-3000:]
     digests = {hashlib.sha256((tmp_path / f"path{i}.json").read_bytes()).hexdigest() for i in range(8)}
     assert len(digests) == 1

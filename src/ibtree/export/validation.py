@@ -232,7 +232,7 @@ def check_leaves(leaves: np.ndarray, shape: tuple[int, ...], depth: int, field: 
     >>> check_leaves(np.array([[1, 0], [2, 2]]), (4,), 2)
     Traceback (most recent call last):
     ...
-    ibtree.errors.InputError: leaves: do not cover the grid (node (1, 1) is split but some of its children are neither leaves nor split)
+    ibtree.errors.InputError: leaves: do not cover the grid (node (1, 1) is split but ...)
     """
     ndim = len(shape)
     leaves = np.asarray(leaves)
@@ -292,7 +292,8 @@ def check_leaves(leaves: np.ndarray, shape: tuple[int, ...], depth: int, field: 
     if needed != leaves.shape[0] + interior.shape[0] - 1:
         missing = _first_missing(interior, leaf_keys, interior_keys, keys, sizes)
         raise InputError(
-            f"{field}: do not cover the grid (node {missing} is split but some of its children are neither leaves nor split)"
+            f"{field}: do not cover the grid (node {missing} is split but some of its children are "
+            "neither leaves nor split)"
         )
     return interior.astype(np.int64)
 

@@ -34,7 +34,7 @@ def check_cells(path, shape, max_cells: int, *, what: str = "the map") -> None:
     >>> check_cells("m.npy", (100000, 100000), 2**29)
     Traceback (most recent call last):
     ...
-    ibtree.errors.InputError: m.npy: the map has 100000 x 100000 = 10000000000 cells, over the cell budget of 536870912 (raise it with max_cells= or --max-cells)
+    ibtree.errors.InputError: m.npy: the map has 100000 x 100000 = 10000000000 cells, over the cell budget ...
     """
     if isinstance(shape, numbers.Integral):
         count, described = int(shape), f"{int(shape)}"
