@@ -125,27 +125,7 @@ def read_npz(path: Path, *, max_cells: int | None = None) -> MapData:
             validate=_distributions(path, shape),
             row=n_classes,
         )
-        p_x = known = None
-        for name in ("p_x", "known"):
-            if name not in archive:
-                continue
-            member = archive.header(name)
-            if member.shape != grid:
-                raise InputError(f"{path}: {name} has shape {member.shape} but p_y_given_x's grid is {grid}")
-            if name == "known" and member.dtype != bool:
-                raise InputError(f"{path}: 'known' must be a bool array, got dtype {member.dtype}")
-            if name == "p_x":
-                p_x = archive.read(
-                    "p_x",
-                    max_values=cells,
-                    validate=lambda values, offset: check_weights(values, path, "p_x", offset=offset, shape=grid),
-                )
-            else:
-                known = archive.read("known", max_values=cells)
-    if p_x is not None:
-        p_x = np.asarray(p_x, dtype=np.float64)
-    if known is not None:
-        known = None if known.all() else np.ascontiguousarray(known)
+        p_x, known = _prior_and_known(archive, path, grid, "p_y_given_x's grid")
     return MapData(p_y_given_x=np.asarray(conditional, dtype=np.float64), p_x=p_x, source=str(path), known=known)
 
 
@@ -247,25 +227,32 @@ def read_npz_variables(
                 ),
             )
             arrays[name] = np.asarray(values, dtype=np.float64)
-        p_x = known = None
-        for name in ("p_x", "known"):
-            if name not in archive:
-                continue
-            member = archive.header(name)
-            if member.shape != grid:
-                raise InputError(f"{path}: {name} has shape {member.shape} but {names[0]!r} has the grid {grid}")
-            if name == "known" and member.dtype != bool:
-                raise InputError(f"{path}: 'known' must be a bool array, got dtype {member.dtype}")
-            if name == "p_x":
-                p_x = archive.read(
-                    "p_x",
-                    max_values=math.prod(grid),
-                    validate=lambda v, offset: check_weights(v, path, "p_x", offset=offset, shape=grid),
-                )
-            else:
-                known = archive.read("known", max_values=math.prod(grid))
+        p_x, known = _prior_and_known(archive, path, grid, f"{names[0]!r}'s grid")
+    return arrays, p_x, known
+
+
+def _prior_and_known(archive, path: Path, grid, what: str):
+    """The optional ``p_x`` (float64, checked weights) and ``known`` (bool; None when all
+    True) members of an ``.npz``, each of shape ``grid`` (``what`` names where it came from)."""
+    p_x = known = None
+    for name in ("p_x", "known"):
+        if name not in archive:
+            continue
+        member = archive.header(name)
+        if member.shape != grid:
+            raise InputError(f"{path}: {name} has shape {member.shape} but {what} is {grid}")
+        if name == "known" and member.dtype != bool:
+            raise InputError(f"{path}: 'known' must be a bool array, got dtype {member.dtype}")
+        if name == "p_x":
+            p_x = archive.read(
+                "p_x",
+                max_values=math.prod(grid),
+                validate=lambda values, offset: check_weights(values, path, "p_x", offset=offset, shape=grid),
+            )
+        else:
+            known = archive.read("known", max_values=math.prod(grid))
     if p_x is not None:
         p_x = np.asarray(p_x, dtype=np.float64)
     if known is not None:
         known = None if known.all() else np.ascontiguousarray(known)
-    return arrays, p_x, known
+    return p_x, known
