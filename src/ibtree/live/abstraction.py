@@ -177,6 +177,11 @@ class LiveAbstraction:
             self._f.append(f)
             self._g.append(g)
         self._q = [None] * self._depth
+        self._search_all()
+
+    def _search_all(self) -> None:
+        """Q of every node bottom-up from the kept sums, then the interior status top-down
+        (Q-tree search on the whole tree, no pass over the cells)."""
         below = None
         for level in range(self._depth - 1, -1, -1):
             self._q[level] = self._q_of(level, None, below)
@@ -426,18 +431,7 @@ class LiveAbstraction:
         beta = validate_beta(beta)
         before = self._interior
         self._beta = beta
-        below = None
-        for level in range(self._depth - 1, -1, -1):
-            self._q[level] = self._q_of(level, None, below)
-            below = self._q[level]
-        self._interior = []
-        parent = None
-        for level in range(self._depth):
-            here = self._q[level] > 0
-            if parent is not None:
-                here &= upsample(parent, here.shape)
-            self._interior.append(here)
-            parent = here
+        self._search_all()
         self._abstraction = None
         old = leaf_rows(before, self._shape, self._depth)
         new = leaf_rows(self._interior, self._shape, self._depth)
