@@ -1,7 +1,13 @@
 """The public API: every name in __all__ resolves, and import stays light."""
 
+from __future__ import annotations
+
+import importlib.resources
+import re
 import subprocess
 import sys
+import tomllib
+from pathlib import Path
 
 import ibtree
 
@@ -62,10 +68,18 @@ def test_no_module_imports_a_private_name_of_another():
     """Only public names cross modules: no ``from .x import _y`` anywhere in the package or
     the tests (read as text, so lazy imports count)."""
     import pathlib
-    import re
 
     root = pathlib.Path(ibtree.__file__).parent
     pattern = re.compile(r"^\s*from\s+[.\w]+\s+import\s+\(?[^#\n]*\b_[A-Za-z]\w*", re.M)
     files = list(root.rglob("*.py")) + list(pathlib.Path(__file__).parent.rglob("*.py"))
     offenders = [str(path) for path in files if pattern.search(path.read_text(encoding="utf-8"))]
     assert offenders == []
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_package_metadata_spdx_licence_and_py_typed():
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert project["license"] == "BSD-3-Clause"  # an SPDX expression, not a TOML table
+    assert (importlib.resources.files("ibtree") / "py.typed").is_file()

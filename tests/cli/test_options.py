@@ -1,13 +1,9 @@
-"""Command-line details: image formats and scale, overflowing numbers, the first-split hint,
-``python -m ibtree``, package metadata, summarising reprs."""
+"""Option values on the command line: image formats and scale, numbers that overflow, betas, the
+first-split hint (``ibtree/cli/options.py``)."""
 
 from __future__ import annotations
 
-import importlib.resources
 import re
-import subprocess
-import sys
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -138,41 +134,3 @@ def test_a_map_without_information_says_no_beta_splits_it(tmp_path, capsys):
     np.save(tmp_path / "flat.npy", np.full((5, 5), 0.3))
     code, out, _err = run(["solve", tmp_path / "flat.npy", "--beta", "inf"], capsys)
     assert code == 0 and "the root alone for every beta" in out
-
-
-def test_python_dash_m_ibtree_runs_the_cli(map_file):
-    path, _ = map_file
-    done = subprocess.run(
-        [sys.executable, "-m", "ibtree", "solve", str(path), "--beta", "5"], capture_output=True, text=True, check=False
-    )
-    assert done.returncode == 0, done.stderr
-    assert done.stdout.startswith("grid 30x21")
-    done = subprocess.run(
-        [sys.executable, "-m", "ibtree", "solve", str(path), "--beta", "-1"],
-        capture_output=True,
-        text=True,
-        check=False,
-    )
-    assert done.returncode == 2 and done.stderr.startswith("ibtree: error: --beta")
-
-
-def test_package_metadata_spdx_licence_and_py_typed():
-    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
-    assert project["license"] == "BSD-3-Clause"  # an SPDX expression, not a TOML table
-    assert (importlib.resources.files("ibtree") / "py.typed").is_file()
-
-
-def test_reprs_summarise_instead_of_dumping_arrays():
-    occupancy = np.random.default_rng(0).random((40, 30))
-    problem = ibtree.Problem.from_occupancy(occupancy, known=occupancy > 0.1)
-    levels = ibtree.compute_levels(problem)
-    path = ibtree.beta_path(levels)
-    tree = path.at(100.0)
-    texts = [repr(x) for x in (problem, levels, path, path.breakpoints, tree)]
-    for text in texts:
-        assert "array(" not in text and "\n" not in text and len(text) < 300, text
-    assert texts[0].startswith("Problem(shape=(40, 30), depth=6, K=2")
-    assert f"known={int((occupancy > 0.1).sum())}" in texts[0]
-    assert texts[1].startswith("Levels(shape=(40, 30), depth=6")
-    assert texts[2].startswith("BetaPath(shape=(40, 30), depth=6, algorithm='qtree'")
-    assert f"leaves={tree.n_leaves}" in texts[4] and f"unknown_cells={int((occupancy <= 0.1).sum())}" in texts[4]

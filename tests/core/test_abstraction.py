@@ -188,3 +188,19 @@ def test_display_values_are_computed_on_first_read_and_survive_pickling():
     assert copy.p_y_given_t_display[massless[0], 1] == pytest.approx((0.2 + 0.6 + 0.8) / 3, rel=1e-15)
     np.testing.assert_array_equal(copy.p_y_given_t_display, tree.p_y_given_t_display)
     np.testing.assert_array_equal(copy.leaves, tree.leaves)
+
+
+def test_reprs_summarise_instead_of_dumping_arrays():
+    occupancy = np.random.default_rng(0).random((40, 30))
+    problem = ibtree.Problem.from_occupancy(occupancy, known=occupancy > 0.1)
+    levels = ibtree.compute_levels(problem)
+    path = ibtree.beta_path(levels)
+    tree = path.at(100.0)
+    texts = [repr(x) for x in (problem, levels, path, path.breakpoints, tree)]
+    for text in texts:
+        assert "array(" not in text and "\n" not in text and len(text) < 300, text
+    assert texts[0].startswith("Problem(shape=(40, 30), depth=6, K=2")
+    assert f"known={int((occupancy > 0.1).sum())}" in texts[0]
+    assert texts[1].startswith("Levels(shape=(40, 30), depth=6")
+    assert texts[2].startswith("BetaPath(shape=(40, 30), depth=6, algorithm='qtree'")
+    assert f"leaves={tree.n_leaves}" in texts[4] and f"unknown_cells={int((occupancy <= 0.1).sum())}" in texts[4]

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import hashlib
+import os
+import subprocess
+import sys
 import threading
 
 import numpy as np
@@ -56,3 +60,34 @@ def test_concurrent_first_calls_build_one_namespace():
 def test_large_counts_compile():
     fresh = KernelSet("ibtree.core.kernels", serial=("phi",))
     assert fresh.for_size(COMPILE_FROM) is fresh.compiled()
+
+
+IBTREE = [sys.executable, "-m", "ibtree"]
+
+
+def test_eight_first_runs_on_an_empty_numba_cache_agree(tmp_path):
+    pytest.importorskip("numba")
+    cache = tmp_path / "numba-cache"
+    cache.mkdir()
+    environment = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+    source = tmp_path / "map.npy"
+    rng = np.random.default_rng(5)
+    # Some 67,000 interior nodes: past ibtree.core.jit.COMPILE_FROM, so every process compiles
+    # (or loads) the beta-path kernels rather than running them as plain Python.
+    np.save(source, rng.random((400, 500)) ** 4)
+    processes = [
+        subprocess.Popen(
+            IBTREE + ["path", str(source), "--json", str(tmp_path / f"path{i}.json")],
+            env=environment,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+        )
+        for i in range(8)
+    ]
+    results = [process.communicate(timeout=900) for process in processes]
+    for process, (_out, err) in zip(processes, results):
+        assert process.returncode == 0, err.decode()[-3000:]
+    digests = {hashlib.sha256((tmp_path / f"path{i}.json").read_bytes()).hexdigest() for i in range(8)}
+    assert len(digests) == 1
+    assert len({out for out, _ in results}) == 1
+    assert any(cache.rglob("*.nbi")), "the kernels were not cached"

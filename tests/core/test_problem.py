@@ -2,12 +2,20 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from scipy.stats import multivariate_normal
 
 import ibtree
+import ibtree.cli
+from datafiles import REPO_DATA
+from handmade import unknown_by_hand
 from ibtree.core.problem import Problem
+from ibtree.export.image import UNKNOWN_RGB
+from ibtree.export.rosmap import ros_map_image
+from ibtree.io import read_map
 
 
 @pytest.mark.parametrize(
@@ -261,3 +269,26 @@ def test_truncated_gaussian_keeps_the_cells_exactly_on_the_cut_off():
     np.testing.assert_array_equal(prior > 0, squared <= 9)
     density = np.where(squared <= 9, np.exp(-squared / 2), 0.0)
     np.testing.assert_allclose(prior, density / density.sum(), rtol=1e-12, atol=0)
+
+
+def test_an_unknown_cell_keeps_its_weight_under_uncertain_but_stays_unknown():
+    path = REPO_DATA / "ros" / "turtlebot3_world.yaml"
+    unknown = unknown_by_hand(path)
+    data = read_map(path, unknown="uncertain")
+    problem = ibtree.Problem.from_map(data)
+    assert (problem.weight > 0).all()  # every cell weighs: the search sees p = 1/2 there
+    np.testing.assert_array_equal(problem.known, ~unknown)
+    tree = ibtree.q_tree_search(problem, math.inf)
+    np.testing.assert_array_equal(ros_map_image(tree) == 255, unknown)
+    image = ibtree.render_image(tree, borders=False)
+    np.testing.assert_array_equal((image == UNKNOWN_RGB[0]).all(axis=-1), unknown)
+
+
+def test_problem_known_is_checked_and_independent_of_the_weight():
+    problem = ibtree.Problem.from_occupancy([[0.0, 1.0]], prior=[[0.0, 1.0]], known=[[True, False]])
+    assert problem.known.tolist() == [[True, False]] and problem.weight.tolist() == [[0.0, 1.0]]
+    assert not problem.known.flags.writeable
+    with pytest.raises(ibtree.InputError, match="known: shape"):
+        ibtree.Problem.from_occupancy([[0.0, 1.0]], known=[True, False])
+    with pytest.raises(ibtree.InputError, match="bool"):
+        ibtree.Problem.from_occupancy([0.0, 1.0], known=[0.5, 1.0])

@@ -11,9 +11,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import ibtree
+from handmade import two_by_four_tree
 from ibtree.cli import main
-from ibtree.export.abstraction_format import interior_of_leaves
-from ibtree.io.frame import Frame
+from ibtree.export.abstraction_format import abstraction_document, interior_of_leaves
+from ibtree.export.path_format import path_document
+from ibtree.export.staging import StagedOutputs
+from ibtree.io import Frame
 from strategies import betas, problems
 
 
@@ -83,7 +86,6 @@ def test_save_then_load_gives_an_equal_abstraction(tmp_path_factory, problem, se
 @settings(max_examples=30)
 @given(problem=problems(), seed=st.integers(0, 2**32 - 1), data=st.data())
 def test_a_loaded_beta_path_gives_every_tree(tmp_path_factory, problem, seed, data):
-    from ibtree.export.path_format import path_document
     from ibtree.export.staging import StagedOutputs
 
     problem = with_known(problem, seed, "random")
@@ -179,3 +181,105 @@ def test_a_frame_made_for_another_grid_is_refused():
     with pytest.raises(ValueError, match="3-D frame"):
         tree.with_frame(Frame(1.0, (0.0, 0.0, 0.0)))
     assert tree.with_frame(Frame(1.0, (0.0, 0.0))).frame.shape == (2, 3)
+
+
+# -- JSON ----------------------------------------------------------------------------------
+def test_json_leaf_boxes_in_metres_by_hand():
+    tree = two_by_four_tree()
+    frame = Frame(0.5, (10.0, -1.0), yaw=0.25, image_rows=True, shape=(2, 4))
+    document = abstraction_document(tree, frame)
+    assert document["frame"] == {"resolution": 0.5, "origin": [10.0, -1.0, 0.25], "axes": ["-y", "x"]}
+    # The map spans x in [10, 12], y in [-1, 0]; row 0 is the top (y in [-0.5, 0]).
+    assert document["leaf_boxes"] == [
+        [10.0, -1.0, 11.0, 0.0],  # level-1 block: rows 0-1, columns 0-1
+        [11.0, -0.5, 11.5, 0.0],  # cell (0, 2)
+        [11.5, -0.5, 12.0, 0.0],  # cell (0, 3)
+        [11.0, -1.0, 11.5, -0.5],  # cell (1, 2)
+        [11.5, -1.0, 12.0, -0.5],  # cell (1, 3)
+    ]
+
+
+def test_json_without_frame_has_no_frame_keys():
+    document = abstraction_document(two_by_four_tree())
+    assert "frame" not in document and "leaf_boxes" not in document
+
+
+def test_json_3d_boxes_have_six_numbers():
+    occupancy = np.zeros((2, 2, 2))
+    occupancy[1, 1, 1] = 1.0
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), float("inf"))
+    document = abstraction_document(tree, Frame(0.1, (0.0, 1.0, 2.0), shape=(2, 2, 2)))
+    boxes = np.array(document["leaf_boxes"])
+    assert boxes.shape == (8, 6)
+    last = tree.leaves.tolist().index([1, 1, 1, 1])
+    np.testing.assert_allclose(boxes[last], [0.1, 1.1, 2.1, 0.2, 1.2, 2.2])
+
+
+def test_write_abstraction_writes_the_same_json_as_the_document(tmp_path):
+    from ibtree.export.abstraction_format import write_abstraction
+
+    occupancy = np.random.default_rng(4).random((20, 12))
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), 200)
+    frame = Frame(0.05, (-1.5, 2.25), image_rows=True, shape=(20, 12))
+    with StagedOutputs() as staged:
+        write_abstraction(staged, tmp_path / "fast.json", tree, frame)
+    written = (tmp_path / "fast.json").read_text()
+    # The standard library's serialisation of the list document, independently.
+    expected = json.dumps(abstraction_document(tree, frame), separators=(",", ":"), allow_nan=False)
+    assert json.loads(written) == json.loads(expected)
+    assert written == expected + "\n"
+
+
+@pytest.fixture(scope="module")
+def several():
+    rng = np.random.default_rng(5)
+    occupancy = np.eye(2)[(rng.random((13, 11)) < 0.3).astype(int)]
+    terrain = np.kron(rng.dirichlet(np.ones(4), size=(4, 3)), np.ones((4, 4, 1)))[:13, :11]
+    people = np.eye(2)[np.kron(rng.integers(0, 2, size=(7, 6)), np.ones((2, 2), dtype=int))[:13, :11]]
+    known = rng.random((13, 11)) > 0.1
+    prior = rng.random((13, 11))
+    prior[:3, :] = 0.0  # known cells of weight 0: leaves without mass show the mean of p(v|x)
+    problem = ibtree.Problem.from_variables(
+        {"occupancy": occupancy, "terrain": terrain},
+        {"people": people},
+        {"terrain": 0.5, "people": 1.5},
+        prior=prior,
+        known=known,
+    )
+    return ibtree.q_tree_search(problem, 60)
+
+
+@pytest.mark.parametrize("suffix", [".json", ".npz"])
+def test_several_variable_tree_loads_back_equal(several, suffix, tmp_path):
+    target = tmp_path / f"tree{suffix}"
+    ibtree.save(several, target)
+    loaded = ibtree.load(target)
+    assert loaded.leaves.tolist() == several.leaves.tolist()
+    assert loaded.variables == several.variables
+    assert loaded.information == several.information
+    assert loaded.information_xv == several.information_xv
+    for name in several.variables.names:
+        np.testing.assert_array_equal(loaded.p_v_given_t(name), several.p_v_given_t(name))
+        np.testing.assert_array_equal(loaded.p_v_given_t(name, display=True), several.p_v_given_t(name, display=True))
+    for measure in ("I_TY", "I_TX", "I_XY", "H_X", "lagrangian"):
+        assert getattr(loaded, measure) == getattr(several, measure)
+
+
+def test_the_json_lists_each_variable_with_its_columns_and_bits(several, tmp_path):
+    ibtree.save(several, tmp_path / "tree.json")
+    document = json.loads((tmp_path / "tree.json").read_text())
+    entries = {entry["name"]: entry for entry in document["variables"]}
+    assert [entries[n]["columns"] for n in ("occupancy", "terrain", "people")] == [[0, 2], [2, 6], [6, 8]]
+    assert entries["people"]["role"] == "private" and entries["people"]["weight"] == 1.5
+    rows = [row for row in document["p_y_given_t"] if row is not None and row[0] is not None]  # no mass: null
+    for row in rows:  # every variable's block of a leaf is a distribution
+        assert math.fsum(row[0:2]) == pytest.approx(1.0) and math.fsum(row[2:6]) == pytest.approx(1.0)
+
+
+def test_a_document_whose_columns_do_not_fit_is_refused(several, tmp_path):
+    ibtree.save(several, tmp_path / "tree.json")
+    document = json.loads((tmp_path / "tree.json").read_text())
+    document["variables"][1]["columns"] = [2, 5]
+    (tmp_path / "bad.json").write_text(json.dumps(document))
+    with pytest.raises(ibtree.InputError, match="do not lay out"):
+        ibtree.load(tmp_path / "bad.json")

@@ -2,8 +2,7 @@
 
 Each claim is checked against computations independent of the code under test: direct
 searches at every beta, node sets compared as Python sets, the exact step curves of
-:mod:`ibtree.path` against the sampled points.
-"""
+:mod:`ibtree.path` against the sampled points."""
 
 from __future__ import annotations
 
@@ -18,6 +17,7 @@ import pytest
 import ibtree
 from ibtree.errors import InputError
 from ibtree.report.demo import PAPER_BETAS
+from ibtree.report.figures import save_figure, variable_plane_figure
 from ibtree.report.sweep import (
     CSV_COLUMNS,
     PAPER_GAUSSIAN_COV,
@@ -29,10 +29,17 @@ from ibtree.report.sweep import (
     sweep_betas,
     write_sweep_csv,
 )
+from oracle import measures_from_encoder
 
 ROOT = Path(__file__).resolve().parents[2]
+
+
 HOUSE_PGM = ROOT / "tests" / "data" / "ros" / "aws_small_house.pgm"  # MIT-0, in the repository
+
+
 PAPER_VALUES = sorted({*PAPER_BETAS["uniform"], *PAPER_BETAS["gaussian"]})
+
+
 BETAS = log_beta_grid(1.0, 1e5, 61, include=[*PAPER_VALUES, math.inf])
 
 
@@ -213,3 +220,50 @@ def test_csv_has_one_row_per_prior_algorithm_and_beta_and_round_trips(tmp_path, 
         assert float(record["I_TY"]) == tree.I_TY and float(record["I_TX"]) == tree.I_TX
         assert float(record["lagrangian"]) == tree.lagrangian
         assert float(record["I_XY"]) == tree.I_XY and float(record["H_X"]) == tree.H_X
+
+
+@pytest.fixture(scope="module")
+def problem_and_joints():
+    rng = np.random.default_rng(11)
+    occupancy = np.eye(2)[(rng.random((16, 16)) < 0.3).astype(int)]
+    terrain = np.kron(rng.dirichlet(np.ones(3), size=(4, 4)), np.ones((4, 4, 1)))
+    people = np.eye(2)[np.kron(rng.integers(0, 2, size=(2, 2)), np.ones((8, 8), dtype=int))]
+    problem = ibtree.Problem.from_variables(
+        {"occupancy": occupancy, "terrain": terrain}, {"people": people}, {"terrain": 0.5, "people": 0.7}
+    )
+    joints = {"occupancy": occupancy / 256, "terrain": terrain / 256, "people": people / 256}
+    return problem, joints
+
+
+def test_sweep_keeps_one_curve_per_variable(problem_and_joints, tmp_path):
+    problem, joints = problem_and_joints
+    betas = [1.0, 10.0, 100.0, float("inf")]
+    sweep = ibtree.sweep_betas(problem, betas)
+    for name in ("greedy", "qtree"):
+        curve = sweep.curves[name]
+        assert set(curve.information) == {"occupancy", "terrain", "people"}
+        for position, beta in enumerate(sweep.betas):
+            tree = sweep.solve(name, beta)
+            for variable, joint in joints.items():
+                info, _ = measures_from_encoder(joint, np.asarray(tree.encoder))
+                assert curve.information[variable][position] == pytest.approx(info, abs=1e-11)
+    ibtree.write_sweep_csv(tmp_path / "sweep.csv", [sweep])
+    with open(tmp_path / "sweep.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 2 * len(betas)
+    last = [row for row in rows if row["algorithm"] == "qtree"][-1]
+    assert float(last["I_TV:people"]) == pytest.approx(sweep.curves["qtree"].information["people"][-1])
+    assert float(last["I_XV:terrain"]) == pytest.approx(
+        measures_from_encoder(joints["terrain"], np.arange(256).reshape(16, 16))[0]
+    )
+    figure = variable_plane_figure(sweep, exact=ibtree.beta_path(sweep.levels))
+    assert len(figure.axes[0].get_legend().get_texts()) == 3
+    save_figure(figure, tmp_path / "plane.png")
+    assert (tmp_path / "plane.png").stat().st_size > 0
+
+
+def test_a_one_variable_sweep_csv_is_unchanged(tmp_path):
+    sweep = ibtree.sweep_betas(ibtree.Problem.from_occupancy(np.eye(4)), [1.0, 10.0])
+    ibtree.write_sweep_csv(tmp_path / "sweep.csv", [sweep])
+    header = (tmp_path / "sweep.csv").read_text().splitlines()[0]
+    assert header == "prior,algorithm,beta,n_leaves,n_cells,I_TX,I_TY,I_XY,H_X,lagrangian"

@@ -7,6 +7,8 @@ import base64
 import math
 import re
 import shutil
+import subprocess
+import sys
 import tempfile
 from html.parser import HTMLParser
 from pathlib import Path
@@ -16,12 +18,16 @@ import pytest
 
 import ibtree
 from cliutil import run_cli
+from handmade import parse_page
+from ibtree.core.problem import Problem
 from ibtree.export.staging import StagedOutputs
 from ibtree.io import Frame, read_map
-from ibtree.report.viewer import viewer_data, viewer_html, write_viewer
+from ibtree.report.viewer import script_json, viewer_data, viewer_html, write_viewer
 
 #: A ROS map with unknown pixels and a frame, shipped in tests/data (MIT-0).
 ROS_MAP = Path(__file__).resolve().parents[1] / "data" / "ros" / "aws_small_house.yaml"
+
+
 CHROMIUM_ARGS = [
     "--headless",
     "--no-sandbox",
@@ -32,6 +38,8 @@ CHROMIUM_ARGS = [
     "--disable-component-update",
     "--disable-sync",
 ]
+
+
 INSTALL_HINT = (
     "chromium not found: install Debian's browser with `apt-get install -y chromium` "
     "(.ci/run does this as root); Playwright's own browser download is not used"
@@ -481,3 +489,58 @@ def test_browser_draws_known_cells_without_weight_and_unknown_cells_as_the_rende
         page.check_clean()
     finally:
         page.close()
+
+
+HOSTILE = [
+    '<script>alert("x")</script>',
+    "</textarea><img src=x onerror=alert(1)>",
+    "\" onmouseover='alert(1)' x=\"",
+    "{{SCRIPT}}{{META}}",
+    "<!--<script>",
+    "a&amp;b & </title>",
+]
+
+
+@pytest.fixture(scope="module")
+def plain_viewer():
+    return parse_page(viewer_html(Problem.from_occupancy([[0.0, 1.0], [0.5, 0.0]]), title="plain", source="plain"))
+
+
+@pytest.mark.parametrize("name", HOSTILE)
+def test_viewer_title_and_source_stay_text(name, plain_viewer):
+    page = viewer_html(Problem.from_occupancy([[0.0, 1.0], [0.5, 0.0]]), title=name, source=name)
+    elements = parse_page(page)
+    assert elements.tags == plain_viewer.tags  # no element added or lost
+    assert elements.texts["title"] == name and elements.texts["h1"] == name
+    assert elements.policy == plain_viewer.policy and elements.policy.startswith("default-src 'none'")
+    for fragment in ("<script>alert", "</textarea><img"):
+        assert fragment not in page
+
+
+@pytest.mark.parametrize("text", HOSTILE)
+def test_script_json_reads_back_and_holds_no_markup(text):
+    encoded = script_json({"title": text})
+    assert "<" not in encoded and ">" not in encoded and "&" not in encoded
+    import json
+
+    assert json.loads(encoded) == {"title": text}
+
+
+def test_view_page_escapes_the_map_file_name(tmp_path):
+    name = "<script>alert(1)<\\script>&\"'"
+    source = tmp_path / f"{name}.npy"
+    np.save(source, np.array([[0.0, 1.0], [0.5, 0.0]]))
+    out = tmp_path / "view.html"
+    finished = subprocess.run(
+        [sys.executable, "-m", "ibtree", "view", str(source), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert finished.returncode == 0, finished.stderr[-2000:]
+    page = out.read_text(encoding="utf-8")
+    elements = parse_page(page)
+    assert elements.tags.count("script") == page.count("</script>")  # every script is ours
+    assert name in elements.texts["title"]
+    assert name not in page and "<script>alert" not in page
+    assert elements.policy.startswith("default-src 'none'")

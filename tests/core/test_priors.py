@@ -1,8 +1,5 @@
-"""Unknown is not zero weight: the input's unknown cells, and only they, are unknown in every output.
-
-The expected unknown cells come from the input decoded independently: the PGM bytes parsed by
-hand (``decoders.read_pgm_by_hand``) and nav2's trinary thresholds applied here.
-"""
+"""Priors p(x): Gaussian priors normalised in log space, and priors with zeros or on a ROS map
+never change which cells are known (``ibtree/core/priors.py``)."""
 
 from __future__ import annotations
 
@@ -11,67 +8,18 @@ import math
 
 import numpy as np
 import pytest
-import yaml
 
 import ibtree
 import ibtree.cli
 from cliutil import run
-from datafiles import REPO_DATA, ROS_MAPS, ros_yaml
+from datafiles import REPO_DATA
 from decoders import read_pgm_by_hand
+from handmade import unknown_by_hand
 from ibtree.export.abstraction_format import abstraction_document
 from ibtree.export.geojson import geojson_document
 from ibtree.export.image import UNKNOWN_RGB
-from ibtree.export.rosmap import ros_map_image, write_ros_map
-from ibtree.export.staging import StagedOutputs
+from ibtree.export.rosmap import ros_map_image
 from ibtree.io import read_map
-
-#: Betas each ROS map is exported at: coarse (the root or a few leaves), middling, finest.
-EXPORT_BETAS = (30.0, 1000.0, math.inf)
-
-
-def unknown_by_hand(yaml_path):
-    """The unknown pixels of a trinary ROS map, from its PGM's bytes and its YAML thresholds."""
-    meta = yaml.safe_load(yaml_path.read_text())
-    assert meta.get("mode", "trinary") == "trinary" and meta["negate"] == 0  # all the shared maps
-    pixels = read_pgm_by_hand(yaml_path.parent / meta["image"]).astype(np.float64)
-    p = (255.0 - pixels) / 255.0
-    return ~((p > meta["occupied_thresh"]) | (p < meta["free_thresh"]))
-
-
-@pytest.mark.parametrize("stem", ROS_MAPS)
-def test_every_ros_map_exported_keeps_exactly_its_unknown_cells_at_255(stem, tmp_path, capsys):
-    path = ros_yaml(stem)
-    unknown = unknown_by_hand(path)
-    # Through the command line once (reader, prior, solve, writer) ...
-    code, out, err = run(["solve", path, "--beta", "200", "--ros-map", tmp_path / "cli.yaml"], capsys)
-    assert code == 0, err
-    written = read_pgm_by_hand(tmp_path / "cli.pgm")
-    np.testing.assert_array_equal(written == 255, unknown)
-    # ... and through the library at several betas, under both unknown-space policies.
-    for policy in ("ignore", "uncertain"):
-        data = read_map(path, unknown=policy)
-        levels = ibtree.compute_levels(ibtree.Problem.from_map(data))
-        for beta in EXPORT_BETAS if policy == "ignore" else (300.0,):
-            tree = ibtree.q_tree_search(levels, beta).with_frame(data.frame)
-            target = tmp_path / f"{policy}_{beta:g}.yaml"
-            with StagedOutputs() as staged:
-                write_ros_map(staged, target, tree)
-            written = read_pgm_by_hand(target.with_suffix(".pgm"))
-            np.testing.assert_array_equal(written == 255, unknown, err_msg=f"{stem} {policy} beta {beta}")
-            assert written[~unknown].max() <= 100
-
-
-def test_leaves_that_mix_known_and_unknown_cells_are_split_in_the_export_cell_by_cell():
-    # willow at a small beta: leaves hold both kinds of cell, and the export still follows the
-    # input pixel by pixel (the old writer painted each leaf's p(y|t) over its unknown cells).
-    path = REPO_DATA / "ros" / "willow-2010-02-18-0.10.yaml"
-    unknown = unknown_by_hand(path)
-    tree = ibtree.q_tree_search(ibtree.Problem.from_map(read_map(path)), 100.0)
-    counts = tree.leaf_known_cells
-    mixed = (counts > 0) & (counts < tree.leaf_cells)
-    assert mixed.sum() > 0
-    pixels = ros_map_image(tree)
-    np.testing.assert_array_equal(pixels == 255, unknown)
 
 
 def known_everywhere(tree):
@@ -142,54 +90,6 @@ def test_a_prior_on_a_ros_map_changes_weights_never_the_unknown_cells(prior_text
     for feature in json.loads((tmp_path / "p.geojson").read_text())["features"]:
         if feature["properties"]["known_fraction"] > 0:
             assert feature["properties"]["p_occupied"] is not None
-
-
-def test_an_unknown_cell_keeps_its_weight_under_uncertain_but_stays_unknown():
-    path = REPO_DATA / "ros" / "turtlebot3_world.yaml"
-    unknown = unknown_by_hand(path)
-    data = read_map(path, unknown="uncertain")
-    problem = ibtree.Problem.from_map(data)
-    assert (problem.weight > 0).all()  # every cell weighs: the search sees p = 1/2 there
-    np.testing.assert_array_equal(problem.known, ~unknown)
-    tree = ibtree.q_tree_search(problem, math.inf)
-    np.testing.assert_array_equal(ros_map_image(tree) == 255, unknown)
-    image = ibtree.render_image(tree, borders=False)
-    np.testing.assert_array_equal((image == UNKNOWN_RGB[0]).all(axis=-1), unknown)
-
-
-def test_the_unknown_colour_is_no_occupancy_shade_and_no_class_mix():
-    from ibtree.export.image import leaf_colours
-
-    shades = leaf_colours(np.column_stack([1 - np.linspace(0, 1, 1001), np.linspace(0, 1, 1001)]))
-    assert not (shades == UNKNOWN_RGB[0]).all(axis=1).any()
-    rng = np.random.default_rng(0)
-    for k in (3, 5, 11):
-        mixes = leaf_colours(rng.dirichlet(np.ones(k), size=20_000))
-        assert not (mixes == UNKNOWN_RGB[0]).all(axis=1).any()
-    assert (leaf_colours(np.full((1, 2), np.nan)) == UNKNOWN_RGB[0]).all()
-
-
-def test_octomap_unknown_voxels_are_unknown_under_both_policies():
-    path = REPO_DATA / "octomap" / "geb079.bt"
-    ignore = read_map(path, depth=13)
-    uncertain = read_map(path, depth=13, unknown="uncertain")
-    np.testing.assert_array_equal(ignore.known, ignore.p_x > 0)  # known iff some voxel is known
-    np.testing.assert_array_equal(uncertain.known, ignore.known)
-    assert (~ignore.known).any() and ignore.known.any()
-    tree = ibtree.q_tree_search(ibtree.Problem.from_map(uncertain), 100.0)
-    np.testing.assert_array_equal(tree.known, ignore.known)
-    cells = tree.cell_display_values()
-    np.testing.assert_array_equal(np.isnan(cells[..., 0]), ~ignore.known)
-
-
-def test_problem_known_is_checked_and_independent_of_the_weight():
-    problem = ibtree.Problem.from_occupancy([[0.0, 1.0]], prior=[[0.0, 1.0]], known=[[True, False]])
-    assert problem.known.tolist() == [[True, False]] and problem.weight.tolist() == [[0.0, 1.0]]
-    assert not problem.known.flags.writeable
-    with pytest.raises(ibtree.InputError, match="known: shape"):
-        ibtree.Problem.from_occupancy([[0.0, 1.0]], known=[True, False])
-    with pytest.raises(ibtree.InputError, match="bool"):
-        ibtree.Problem.from_occupancy([0.0, 1.0], known=[0.5, 1.0])
 
 
 @pytest.mark.parametrize(

@@ -1,29 +1,44 @@
-"""Hostile surroundings: a full disk or a read-only folder under every writer, eight first
-runs at once on an empty Numba cache, SIGINT in the middle of a long command.
-
-The full disk is real: the command runs in a private mount namespace (``unshare -m``) whose
-output folder is a tmpfs of a few KiB, so every write past it fails with ENOSPC as on a full
-drive. Where namespaces or tmpfs mounts are not allowed the test is skipped, saying so.
-"""
+"""All-or-nothing outputs: one writer per file, the usual permissions, and no partial file on a
+full disk or a read-only folder under every writer (``ibtree/export/staging.py``)."""
 
 from __future__ import annotations
 
-import hashlib
 import os
 import shlex
 import shutil
-import signal
+import stat
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from datafiles import REPO_DATA
+from ibtree.errors import InputError
+from ibtree.export.staging import StagedOutputs
+
+
+# -- staging -------------------------------------------------------------------------------
+def test_staged_outputs_refuse_two_writers_for_one_file(tmp_path):
+    with pytest.raises(InputError, match="same file"):
+        with StagedOutputs() as staged:
+            staged.write_json(tmp_path / "a.json", {})
+            staged.write_json(tmp_path / "a.json", {})
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_staged_outputs_get_the_usual_permissions(tmp_path):
+    with StagedOutputs() as staged:
+        staged.write_json(tmp_path / "a.json", {"x": 1})
+    current = os.umask(0)
+    os.umask(current)
+    assert stat.S_IMODE((tmp_path / "a.json").stat().st_mode) == 0o666 & ~current
+
 
 IBTREE = [sys.executable, "-m", "ibtree"]
+
+
 ROS_MAP = REPO_DATA / "ros" / "turtlebot3_world.yaml"
 
 
@@ -120,89 +135,3 @@ def test_read_only_folder_exit_2_and_no_partial_file(tmp_path, name):
         out.chmod(0o755)
     assert finished.returncode == 2 and finished.stderr.startswith("ibtree: error:"), finished.stderr
     assert list(out.iterdir()) == []
-
-
-def test_eight_first_runs_on_an_empty_numba_cache_agree(tmp_path):
-    pytest.importorskip("numba")
-    cache = tmp_path / "numba-cache"
-    cache.mkdir()
-    environment = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
-    source = tmp_path / "map.npy"
-    rng = np.random.default_rng(5)
-    # Some 67,000 interior nodes: past ibtree.core.jit.COMPILE_FROM, so every process compiles
-    # (or loads) the beta-path kernels rather than running them as plain Python.
-    np.save(source, rng.random((400, 500)) ** 4)
-    processes = [
-        subprocess.Popen(
-            IBTREE + ["path", str(source), "--json", str(tmp_path / f"path{i}.json")],
-            env=environment,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-        )
-        for i in range(8)
-    ]
-    results = [process.communicate(timeout=900) for process in processes]
-    for process, (_out, err) in zip(processes, results):
-        assert process.returncode == 0, err.decode()[-3000:]
-    digests = {hashlib.sha256((tmp_path / f"path{i}.json").read_bytes()).hexdigest() for i in range(8)}
-    assert len(digests) == 1
-    assert len({out for out, _ in results}) == 1
-    assert any(cache.rglob("*.nbi")), "the kernels were not cached"
-
-
-def _resident(pid: int) -> int:
-    try:
-        with open(f"/proc/{pid}/status") as handle:
-            return next((int(line.split()[1]) << 10 for line in handle if line.startswith("VmRSS:")), 0)
-    except OSError:
-        return 0
-
-
-def _interrupted(arguments, cwd: Path, *, resident: int) -> subprocess.CompletedProcess:
-    """Start ibtree, send SIGINT once it holds ``resident`` bytes (it is past its imports and
-    into the map), and collect how it ended."""
-    process = subprocess.Popen(IBTREE + arguments, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 300
-    while process.poll() is None and _resident(process.pid) < resident and time.monotonic() < deadline:
-        time.sleep(0.05)
-    time.sleep(0.5)
-    process.send_signal(signal.SIGINT)
-    out, err = process.communicate(timeout=300)
-    return subprocess.CompletedProcess(arguments, process.returncode, out, err)
-
-
-@pytest.fixture(scope="module")
-def large_map(tmp_path_factory):
-    path = tmp_path_factory.mktemp("big") / "large.npy"
-    rng = np.random.default_rng(11)
-    np.save(path, (rng.random((3000, 3000)) ** 3).astype(np.float64))
-    return path
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize(
-    "command",
-    [
-        "solve",
-        "sweep",
-        pytest.param(
-            "path",
-            marks=pytest.mark.xfail(
-                reason="SIGINT in the beta-path kernels has ended in SIGSEGV (exit -11): open", strict=False
-            ),
-        ),
-    ],
-)
-def test_sigint_ends_with_one_line_and_no_partial_output(tmp_path, large_map, command):
-    arguments = {
-        "solve": ["solve", str(large_map), "--beta", "100", "--json", "tree.json", "--png", "tree.png"],
-        "sweep": ["sweep", str(large_map), "--betas", "1:1e4:30", "--out", "report"],
-        "path": ["path", str(large_map), "--json", "path.json"],
-    }[command]
-    finished = _interrupted(arguments, tmp_path, resident=600 << 20)
-    lines = [line for line in finished.stderr.splitlines() if line.strip()]
-    assert finished.returncode == 130, (finished.returncode, "the command ended before the signal? make the map larger")
-    assert len(lines) == 1 and lines[0].startswith("ibtree:"), finished.stderr[-3000:]
-    assert finished.stderr.count("\n") <= 1 and "Traceback" not in finished.stderr
-    left = sorted(p.name for p in tmp_path.rglob("*") if p.is_file())
-    assert left == [], left

@@ -1,5 +1,6 @@
-"""`ibtree solve --relevant/--private` on a several-variable .npz and a MovingAI map, and its
-bad input: one line, exit status 2, no output file."""
+"""``--relevant`` / ``--private`` on the command line: a several-variable ``.npz`` and a MovingAI
+map solved as the library solves them, and bad input one line, exit 2, no file
+(``ibtree/cli/variables.py``)."""
 
 from __future__ import annotations
 

@@ -1,0 +1,121 @@
+"""Hand-made files, trees and page parsers shared by several test files."""
+
+from __future__ import annotations
+
+import html.parser
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from PIL import Image
+
+import ibtree
+import ibtree.cli
+from decoders import read_pgm_by_hand
+from ibtree import InputError
+from ibtree.io import read_map
+
+
+def write_ros(folder: Path, pixels, *, name="m", image_mode=None, **fields) -> Path:
+    """A YAML + PNG map in ``folder``; ``fields`` override the usual map_server keys."""
+    image = folder / f"{name}.png"
+    Image.fromarray(np.asarray(pixels, dtype=np.uint8), mode=image_mode).save(image) if image_mode else Image.fromarray(
+        np.asarray(pixels, dtype=np.uint8)
+    ).save(image)
+    document = {
+        "image": image.name,
+        "resolution": 0.5,
+        "origin": [1.0, 2.0, 0.0],
+        "negate": 0,
+        "occupied_thresh": 0.65,
+        "free_thresh": 0.196,
+    }
+    document.update(fields)
+    document = {k: v for k, v in document.items() if v is not None}
+    path = folder / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(document))
+    return path
+
+
+# -- ROS: modes, by hand -------------------------------------------------------------------
+GREYS = [[0, 50, 100, 205, 254, 255]]
+
+
+# -- ROS: bad files ------------------------------------------------------------------------
+def one_line_error(path, **options) -> str:
+    with pytest.raises(InputError) as raised:
+        read_map(path, **options)
+    message = str(raised.value)
+    assert "\n" not in message
+    return message
+
+
+YAML = (
+    "image: {image}\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n"
+)
+
+
+def npy_header(descr: str, shape: tuple) -> bytes:
+    text = f"{{'descr': {descr!r}, 'fortran_order': False, 'shape': {shape!r}, }}"
+    text += " " * (-(len(text) + 11) % 64) + "\n"
+    return b"\x93NUMPY\x01\x00" + struct.pack("<H", len(text)) + text.encode()
+
+
+def two_by_four_tree():
+    """A 2 x 4 map whose left half is free and right half alternates: at beta = inf the
+    tree (depth 2, padded to 4 x 4) keeps the left 2 x 2 block whole and splits the right."""
+    occupancy = np.array([[0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), float("inf"))
+    assert tree.leaves.tolist() == [[1, 0, 0], [2, 0, 2], [2, 0, 3], [2, 1, 2], [2, 1, 3]]
+    return tree
+
+
+def assert_nontrivial_png(path, min_bytes=2000, min_colours=3):
+    assert path.stat().st_size >= min_bytes, path
+    with Image.open(path) as image:
+        assert image.format == "PNG"
+        pixels = np.asarray(image.convert("RGB"))
+    assert pixels.shape[0] >= 64 and pixels.shape[1] >= 64
+    assert np.unique(pixels.reshape(-1, 3), axis=0).shape[0] >= min_colours, path
+
+
+class PageElements(html.parser.HTMLParser):
+    """Start tags, the text of <title> and <h1>, and the CSP meta content of a page."""
+
+    def __init__(self):
+        super().__init__(convert_charrefs=True)
+        self.tags = []
+        self.texts = {}
+        self.policy = None
+        self._open = None
+
+    def handle_starttag(self, tag, attrs):
+        self.tags.append(tag)
+        attributes = dict(attrs)
+        if tag == "meta" and attributes.get("http-equiv") == "Content-Security-Policy":
+            self.policy = attributes.get("content")
+        self._open = tag if tag in ("title", "h1") else None
+
+    def handle_data(self, data):
+        if self._open:
+            self.texts[self._open] = self.texts.get(self._open, "") + data
+
+    def handle_endtag(self, tag):
+        self._open = None
+
+
+def parse_page(page: str) -> PageElements:
+    parser = PageElements()
+    parser.feed(page)
+    return parser
+
+
+def unknown_by_hand(yaml_path):
+    """The unknown pixels of a trinary ROS map, from its PGM's bytes and its YAML thresholds."""
+    meta = yaml.safe_load(yaml_path.read_text())
+    assert meta.get("mode", "trinary") == "trinary" and meta["negate"] == 0  # all the shared maps
+    pixels = read_pgm_by_hand(yaml_path.parent / meta["image"]).astype(np.float64)
+    p = (255.0 - pixels) / 255.0
+    return ~((p > meta["occupied_thresh"]) | (p < meta["free_thresh"]))

@@ -1,0 +1,33 @@
+"""Images in, bounded by the file: maps past Pillow's own bomb limit read within the cell budget,
+and only map image formats opened (``ibtree/io/images.py``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from handmade import YAML
+from ibtree import InputError
+from ibtree.io import read_map
+
+
+def test_images_past_pillows_own_limit_are_read_within_the_budget(tmp_path, monkeypatch):
+    # Pillow refuses images of more than 2 * MAX_IMAGE_PIXELS pixels; the cell budget replaces
+    # that limit (lowered here so that a small image is over it).
+    monkeypatch.setattr(Image, "MAX_IMAGE_PIXELS", 100)
+    pixels = np.full((60, 70), 255, dtype=np.uint8)
+    for ext in ("png", "pgm", "bmp", "tif"):
+        Image.fromarray(pixels).save(tmp_path / f"m.{ext}")
+        with pytest.raises(Image.DecompressionBombError):
+            Image.open(tmp_path / f"m.{ext}")
+        assert read_map(tmp_path / f"m.{ext}").shape == (60, 70)
+        (tmp_path / "m.yaml").write_text(YAML.format(image=f"m.{ext}"))
+        assert read_map(tmp_path / "m.yaml").shape == (60, 70)
+
+
+def test_only_map_image_formats_are_opened(tmp_path):
+    Image.new("L", (8, 8)).save(tmp_path / "x.gif")
+    (tmp_path / "m.png").write_bytes((tmp_path / "x.gif").read_bytes())
+    with pytest.raises(InputError, match="PNG, PPM, BMP, TIFF"):
+        read_map(tmp_path / "m.png")

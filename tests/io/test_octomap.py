@@ -1,0 +1,310 @@
+"""OctoMap ``.bt`` in: our parser against pyoctomap and a hand decoder on every shared and test
+file, depths, unknown voxels, corrupt streams, the cell budget (``ibtree/io/octomap.py``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ibtree
+import ibtree.cli
+from datafiles import REPO_DATA, SHARED_DATA
+from handmade import one_line_error
+from ibtree import InputError
+from ibtree.io import read_map
+from ibtree.io.octomap import TREE_DEPTH, parse_octree, read_octomap, read_octomap_header
+
+# The permissively licensed maps are in the repository (tests/data); the GPL ones only in the
+# shared data folder, and their tests skip (naming that folder) when it is absent.
+OCTOMAP = REPO_DATA / "octomap" / "geb079.bt"
+
+
+# -- OctoMap -------------------------------------------------------------------------------
+def decode_bt_by_hand(path: Path):
+    """Decode a .bt following shared/data/README.md; returns (res, leaves) with leaves rows
+    (key_x, key_y, key_z, edge_in_keys, occupied), keys from 0 at the tree's minimum corner."""
+    data = path.read_bytes()
+    end = data.index(b"\ndata\n") + len(b"\ndata\n")
+    header = dict(line.split(" ", 1) for line in data[:end].decode().splitlines()[1:-1] if not line.startswith("#"))
+    resolution, size = float(header["res"]), int(header["size"])
+    body = memoryview(data)[end:]
+    leaves, position, count = [], 0, 1
+    stack = [(0, 0, 0, 1 << 16)]  # pre-order; children with children are read in index order
+    while stack:
+        x, y, z, edge = stack.pop()
+        bits = body[position] | (body[position + 1] << 8)
+        position += 2
+        half = edge // 2
+        inner = []
+        for child in range(8):
+            code = (bits >> (2 * child)) & 3
+            corner = (x + (child & 1) * half, y + ((child >> 1) & 1) * half, z + ((child >> 2) & 1) * half)
+            if code:
+                count += 1
+            if code == 1 or code == 2:
+                leaves.append((*corner, half, code == 2))
+            elif code == 3:
+                inner.append((*corner, half))
+        stack.extend(reversed(inner))
+    assert count == size and position == len(body)
+    return resolution, np.array(leaves, dtype=np.int64)
+
+
+@pytest.fixture(scope="module")
+def geb079_by_hand():
+    resolution, leaves = decode_bt_by_hand(OCTOMAP)
+    low = leaves[:, :3].min(axis=0)
+    high = (leaves[:, :3] + leaves[:, 3:4]).max(axis=0)
+    known = np.zeros(tuple(high - low), dtype=bool)
+    occupied = np.zeros_like(known)
+    for x, y, z, edge, occ in leaves:
+        box = (
+            slice(x - low[0], x - low[0] + edge),
+            slice(y - low[1], y - low[1] + edge),
+            slice(z - low[2], z - low[2] + edge),
+        )
+        known[box] = True
+        occupied[box] = bool(occ)
+    return resolution, leaves, low, known, occupied
+
+
+def test_real_octomap_finest_grid_equals_the_file_decoded_by_hand(geb079_by_hand):
+    resolution, leaves, low, known, occupied = geb079_by_hand
+    assert (leaves[:, 4] == 1).sum() == 143_729 and (leaves[:, 4] == 0).sum() == 284_415  # README
+    data = read_octomap(OCTOMAP)
+    assert data.shape == known.shape
+    np.testing.assert_array_equal(data.p_x, known.astype(float))
+    np.testing.assert_array_equal(data.occupancy[known], occupied[known].astype(float))
+    assert data.frame.resolution == resolution and not data.frame.image_rows
+    # Keys count from the tree's minimum corner, -2**15 voxels from the origin.
+    np.testing.assert_allclose(data.frame.origin, (low - 2**15) * resolution, atol=1e-9)
+    np.testing.assert_allclose(data.frame.origin, (-8.0, -7.52, -0.32), atol=1e-9)  # README extent
+
+
+def test_real_octomap_solves_at_its_finest_resolution(geb079_by_hand):
+    # 487 x 187 x 39 voxels padded to 512**3: about 13 s and 3 GB here, the largest solve of
+    # the suite. The measures come out as computed from the hand-decoded voxels: occupancy is
+    # 0 or 1 on every known voxel, so I(X;Y) = H(Y) = h(occupied / known) and H(X) = log2(known).
+    _resolution, _leaves, _low, known, occupied = geb079_by_hand
+    tree = ibtree.q_tree_search(ibtree.Problem.from_map(read_octomap(OCTOMAP)), 100.0)
+    fraction = occupied[known].mean()
+    entropy_y = -(fraction * np.log2(fraction) + (1 - fraction) * np.log2(1 - fraction))
+    assert tree.I_XY == pytest.approx(entropy_y, rel=1e-9)
+    assert tree.H_X == pytest.approx(np.log2(known.sum()), rel=1e-12)
+    assert 1 < tree.n_leaves < known.size and 0 < tree.I_TY <= tree.I_XY + 1e-12
+    assert tree.p_t.sum() == pytest.approx(1.0, abs=1e-9)
+
+
+def test_real_octomap_coarser_depth_aggregates_voxels(geb079_by_hand):
+    resolution, _leaves, low, known, occupied = geb079_by_hand
+    data = read_octomap(OCTOMAP, depth=15)
+    # Cells of 2 x 2 x 2 voxels aligned to even keys: pad the fine grid to even key bounds.
+    start = low % 2
+    shape = tuple((start + np.array(known.shape) + 1) // 2 * 2)
+
+    def blocks(array):
+        padded = np.zeros(shape)
+        padded[
+            start[0] : start[0] + known.shape[0],
+            start[1] : start[1] + known.shape[1],
+            start[2] : start[2] + known.shape[2],
+        ] = array
+        return padded.reshape(shape[0] // 2, 2, shape[1] // 2, 2, shape[2] // 2, 2).sum(axis=(1, 3, 5)) / 8
+
+    known_fraction, occupied_fraction = blocks(known), blocks(occupied)
+    assert data.shape == known_fraction.shape
+    np.testing.assert_allclose(data.p_x, known_fraction)
+    seen = known_fraction > 0
+    np.testing.assert_allclose(data.occupancy[seen], occupied_fraction[seen] / known_fraction[seen])
+    assert data.frame.resolution == 2 * resolution
+    np.testing.assert_allclose(data.frame.origin, ((low - start) - 2**15) * resolution, atol=1e-9)
+
+
+def test_real_octomap_unknown_uncertain_fills_the_box(geb079_by_hand):
+    _resolution, _leaves, _low, known, occupied = geb079_by_hand
+    data = read_octomap(OCTOMAP, unknown="uncertain", depth=16)
+    assert data.p_x is None
+    np.testing.assert_array_equal(data.occupancy, np.where(known, occupied, 0.5))
+
+
+def test_octomap_depth_is_checked():
+    for depth in (0, 17):
+        assert "depth" in one_line_error(OCTOMAP, depth=depth)
+
+
+@pytest.mark.parametrize("cut", ["half", "header", "body_garbage", "empty", "wrong_id", "bad_res"])
+def test_corrupt_octomap_is_a_one_line_error(tmp_path, cut, capfd):
+    data = OCTOMAP.read_bytes()
+    body = data.index(b"\ndata\n") + len(b"\ndata\n")
+    content = {
+        "half": data[: len(data) // 2],
+        "header": data[:60],
+        "body_garbage": data[:body] + bytes(range(256)) * 8,
+        "empty": b"",
+        "wrong_id": data.replace(b"id OcTree", b"id ColorOcTree", 1),
+        "bad_res": data.replace(b"res 0.08", b"res zero", 1),
+    }[cut]
+    path = tmp_path / "corrupt.bt"
+    path.write_bytes(content)
+    one_line_error(path)
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""  # the binding's own complaints do not leak
+
+
+pyoctomap = pytest.importorskip("pyoctomap")
+
+
+TEST_FILE = REPO_DATA / "octomap" / "geb079.bt"
+
+
+SEED_FILE = REPO_DATA / "fuzz" / "seeds" / "octomap_bt" / "small.bt"
+
+
+def _shared_files():
+    folder = SHARED_DATA / "octomap"
+    return sorted(folder.glob("*.bt")) if folder.is_dir() else []
+
+
+def _reference_leaves(path):
+    """Leaves as pyoctomap reads them: rows (x, y, z) of lower keys, depth, occupied."""
+    tree = pyoctomap.OcTree(0.1)
+    assert tree.readBinary(str(path))
+    resolution = tree.getResolution()
+    rows = []
+    for leaf in tree.begin_leafs():
+        depth = leaf.getDepth()
+        edge = 1 << (TREE_DEPTH - depth)
+        centre = np.asarray(leaf.getCoordinate(), dtype=np.float64)
+        lower = np.rint(centre / resolution - edge / 2.0).astype(np.int64) + (1 << (TREE_DEPTH - 1))
+        rows.append((*lower, depth, int(tree.isNodeOccupied(leaf.current_node))))
+    table = np.array(rows, dtype=np.int64).reshape(-1, 5)
+    return table[np.lexsort(table.T[::-1])], resolution, int(tree.size())
+
+
+def _our_leaves(path):
+    size, resolution, offset = read_octomap_header(path)
+    leaves = parse_octree(path.read_bytes()[offset:], size)
+    table = np.column_stack([leaves.lower, leaves.depth, leaves.occupied]).astype(np.int64)
+    return table[np.lexsort(table.T[::-1])], resolution, size
+
+
+def _dense_reference(path, depth, unknown):
+    """The grid built from pyoctomap's leaves by a plain loop over cells (no shared code)."""
+    table, resolution, _ = _reference_leaves(path)
+    cell = 1 << (TREE_DEPTH - depth)
+    lower = table[:, :3] - (1 << (TREE_DEPTH - 1))
+    edge = 1 << (TREE_DEPTH - table[:, 3])
+    low = np.floor_divide(lower.min(axis=0), cell)
+    high = -np.floor_divide(-(lower + edge[:, None]).max(axis=0), cell)
+    shape = tuple(int(v) for v in high - low)
+    known = np.zeros(shape)
+    occupied = np.zeros(shape)
+    for (x, y, z), size, occ in zip(lower, edge, table[:, 4]):
+        start = np.floor_divide([x, y, z], cell) - low
+        stop = np.floor_divide(np.array([x, y, z]) + size - 1, cell) - low + 1
+        fraction = min(size, cell) ** 3 / cell**3
+        box = tuple(slice(a, b) for a, b in zip(start, stop))
+        known[box] += fraction
+        occupied[box] += fraction * occ
+    if unknown == "uncertain":
+        occupancy = occupied + 0.5 * (1 - known)
+    else:
+        occupancy = np.divide(occupied, known, out=np.zeros(shape), where=known > 0)
+    return occupancy, known, low * cell * resolution
+
+
+FILES = [TEST_FILE, SEED_FILE]
+
+
+@pytest.mark.parametrize("path", FILES + _shared_files(), ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_leaves_equal_pyoctomap(path):
+    ours, resolution, size = _our_leaves(path)
+    reference, reference_resolution, reference_size = _reference_leaves(path)
+    assert size == reference_size and resolution == reference_resolution
+    np.testing.assert_array_equal(ours, reference)
+
+
+@pytest.mark.parametrize("depth", [16, 15, 13, 9, 1])
+@pytest.mark.parametrize("unknown", ["ignore", "uncertain"])
+def test_dense_grid_equals_pyoctomap_leaves_densified_by_a_loop(depth, unknown):
+    path = SEED_FILE
+    data = read_octomap(path, depth=depth, unknown=unknown)
+    occupancy, known, origin = _dense_reference(path, depth, unknown)
+    assert data.shape == occupancy.shape
+    np.testing.assert_allclose(data.occupancy, occupancy, atol=1e-12)
+    np.testing.assert_array_equal(data.known if data.known is not None else np.ones(data.shape, bool), known > 0)
+    if unknown == "ignore":
+        weights = data.p_x if data.p_x is not None else np.ones(data.shape)
+        np.testing.assert_allclose(weights, known, atol=1e-12)
+    np.testing.assert_allclose(data.frame.origin, origin, atol=1e-9)
+
+
+def test_geb079_dense_grid_and_mask_equal_pyoctomap():
+    data = read_octomap(TEST_FILE)
+    occupancy, known, origin = _dense_reference(TEST_FILE, 16, "ignore")
+    np.testing.assert_array_equal(data.occupancy, occupancy)
+    np.testing.assert_array_equal(data.known, known > 0)
+    np.testing.assert_allclose(data.frame.origin, origin, atol=1e-9)
+
+
+def _bt(records: bytes, size: int, res: float = 0.1) -> bytes:
+    header = f"# Octomap OcTree binary file\n# comment\nid OcTree\nsize {size}\nres {res}\ndata\n"
+    return header.encode() + records
+
+
+def test_a_hand_made_tree():
+    # Root: child 0 an occupied leaf (bits 10), child 7 inner (11); that node: child 1 free (01).
+    records = bytes([0b10, 0b11000000, 0b0100, 0])
+    leaves = parse_octree(records, 4)
+    assert leaves.lower.tolist() == [[0, 0, 0], [3 * 2**14, 2**15, 2**15]]
+    assert leaves.depth.tolist() == [1, 2] and leaves.occupied.tolist() == [True, False]
+
+
+@pytest.mark.parametrize(
+    "records, size, words",
+    [
+        (bytes([0b11, 0]), 2, "truncated"),  # an inner child whose record is missing
+        (bytes([0b10, 0, 0]), 2, "after the tree"),  # a trailing byte
+        (bytes([0b10, 0]), 3, "says 3 nodes"),
+        (bytes([0b11, 0, 0, 0]), 2, "no children"),
+        (bytes([0b11, 0]) * 16 + bytes([0b10, 0]), 18, "deeper"),  # a chain of 17 levels
+    ],
+)
+def test_corrupt_node_streams_are_refused(records, size, words):
+    with pytest.raises(ValueError, match=words):
+        parse_octree(records, size)
+
+
+def test_the_same_files_are_refused_through_read_map(tmp_path):
+    path = tmp_path / "chain.bt"
+    path.write_bytes(_bt(bytes([0b11, 0]) * 16 + bytes([0b10, 0]), 18))
+    with pytest.raises(InputError, match="corrupt OctoMap file.*deeper"):
+        ibtree.io.read_map(path)
+
+
+def test_the_cell_budget_applies_to_the_densified_grid(tmp_path):
+    # Two occupied leaves at opposite corners of the root: a 2**16 cube at the finest depth.
+    path = tmp_path / "corners.bt"
+    path.write_bytes(_bt(bytes([0b10, 0b10000000]), 3))
+    with pytest.raises(InputError, match="cell budget"):
+        ibtree.io.read_map(path)
+    data = ibtree.io.read_map(path, depth=2)
+    assert data.shape == (4, 4, 4)
+    assert ibtree.io.read_map(path, depth=6, max_cells=64**3).shape == (64, 64, 64)
+    with pytest.raises(InputError, match="cell budget of 1000"):
+        ibtree.io.read_map(path, depth=6, max_cells=1000)
+
+
+def test_octomap_unknown_voxels_are_unknown_under_both_policies():
+    path = REPO_DATA / "octomap" / "geb079.bt"
+    ignore = read_map(path, depth=13)
+    uncertain = read_map(path, depth=13, unknown="uncertain")
+    np.testing.assert_array_equal(ignore.known, ignore.p_x > 0)  # known iff some voxel is known
+    np.testing.assert_array_equal(uncertain.known, ignore.known)
+    assert (~ignore.known).any() and ignore.known.any()
+    tree = ibtree.q_tree_search(ibtree.Problem.from_map(uncertain), 100.0)
+    np.testing.assert_array_equal(tree.known, ignore.known)
+    cells = tree.cell_display_values()
+    np.testing.assert_array_equal(np.isnan(cells[..., 0]), ~ignore.known)
