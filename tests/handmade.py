@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import html.parser
 import struct
 from pathlib import Path
@@ -119,3 +120,9 @@ def unknown_by_hand(yaml_path):
     pixels = read_pgm_by_hand(yaml_path.parent / meta["image"]).astype(np.float64)
     p = (255.0 - pixels) / 255.0
     return ~((p > meta["occupied_thresh"]) | (p < meta["free_thresh"]))
+
+
+def read_csv(path):
+    with open(path, newline="", encoding="utf-8") as handle:
+        rows = list(csv.reader(handle))
+    return rows[0], [dict(zip(rows[0], row)) for row in rows[1:]]

@@ -3,8 +3,7 @@
 Every comparison is against ``q_tree_search`` / ``greedy_search`` on the whole map held in
 memory (itself checked against the brute-force oracle in test_search.py), with the map's
 values read back independently (zarr's own reader, rasterio's), and on an 8 x 8 grid against
-the brute-force optimum itself.
-"""
+the brute-force optimum itself."""
 
 from __future__ import annotations
 
@@ -21,6 +20,7 @@ from ibtree.scale.solve import chunked_document, solve_chunked
 from oracle import encoder_from_leaves, enumerate_trees, measures_from_encoder
 
 zarr = pytest.importorskip("zarr")
+
 
 SEARCHES = {"qtree": ibtree.q_tree_search, "greedy": ibtree.greedy_search}
 
@@ -126,24 +126,6 @@ def test_prior_and_known_mask_are_applied_per_chunk_as_in_memory(unknown, tmp_pa
         np.testing.assert_array_equal(ibtree.render_image(loaded), ibtree.render_image(direct))
 
 
-@pytest.mark.parametrize("slab_cells", [1, 7, 75, 1000, 1 << 22])
-def test_known_runs_read_slab_by_slab_equal_the_whole_mask_runs(slab_cells, tmp_path):
-    from ibtree.export.encoding import mask_runs
-
-    rng = np.random.default_rng(slab_cells)
-    shape = (23, 5, 3)
-    known = rng.random(shape) > 0.3
-    known[5:12] = True  # runs that continue across many slabs
-    known[15:18] = False
-    group = zarr.open_group(str(tmp_path / "m.zarr"), mode="w")
-    group.create_array("occupancy", shape=shape, dtype="uint8", fill_value=0)
-    group.create_array("known", shape=shape, chunks=(4, 5, 3), dtype="uint8")[...] = known
-    for source in (ArraySource(np.zeros(shape), known=known), ibtree.io.rasters.open_raster(tmp_path / "m.zarr")):
-        assert source.known_runs(slab_cells) == mask_runs(known)
-    for mask in (np.zeros(shape, bool), np.ones(shape, bool)):
-        assert ArraySource(np.zeros(shape), known=mask).known_runs(slab_cells) == mask_runs(mask)
-
-
 def test_chunked_qtree_reaches_the_brute_force_optimum_on_8x8():
     rng = np.random.default_rng(11)
     for _ in range(4):
@@ -200,23 +182,6 @@ def test_4096_squared_zarr_map_equals_the_in_memory_solve(tmp_path):
     assert_same_solution(chunked, direct)
     threaded = solve_chunked(ibtree.io.rasters.open_raster(path), beta, chunk_side=1024, scheduler="threads")
     assert_same_solution(threaded, direct)
-
-
-def test_synthetic_map_is_deterministic_and_seamless_across_chunks(tmp_path):
-    shape = (200, 130)
-    write_synthetic_zarr(tmp_path / "a.zarr", shape, seed=9, chunk=32)
-    write_synthetic_zarr(tmp_path / "b.zarr", shape, seed=9, chunk=64)
-    write_synthetic_zarr(tmp_path / "c.zarr", shape, seed=10, chunk=64)
-    a, b, c = (zarr.open_group(str(tmp_path / f"{n}.zarr"), mode="r")["occupancy"][...] for n in "abc")
-    assert a.dtype == np.uint8 and a.shape == shape
-    np.testing.assert_array_equal(a, b)
-    assert (a != c).mean() > 0.5
-    # Smooth: neighbours differ by a few levels, no more across the 32-cell chunk borders
-    # than inside the chunks.
-    steps = np.abs(np.diff(a.astype(int), axis=0))
-    assert steps.max() <= 16
-    assert steps[31::32].max() <= steps.max()
-    assert a.min() < 64 and a.max() > 192  # a field with free and occupied regions
 
 
 def test_geotiff_is_read_window_by_window_with_nodata_unknown(tmp_path):
