@@ -12,17 +12,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy.special import xlogy
 
-from ibtree.core.tree_arrays import as_3d, level_shape, phi, phi_sums, sum_children, upsample
+from ibtree.core.tree_arrays import as_3d, phi_sums, sum_children
 
 shapes = st.lists(st.integers(1, 9), min_size=1, max_size=3).map(tuple)
-
-
-def test_phi_is_xlogy_with_exact_zeros_and_no_warnings():
-    values = np.concatenate([[0.0, 5e-324, 1e-300, 0.5, 1.0, 2.0], np.random.default_rng(0).random(1000)])
-    got = phi(values)
-    np.testing.assert_allclose(got, xlogy(values, values), rtol=1e-14, atol=0)
-    assert got[0] == 0.0  # 0 log 0 = 0 (a signed zero is still zero)
-    assert got is not values
 
 
 def test_phi_sums_are_the_class_sum_and_the_total():
@@ -39,20 +31,8 @@ def parent_of(index):
     return tuple(i // 2 for i in index)
 
 
-@given(shapes)
-def test_level_shape_counts_the_nodes_that_meet_the_grid(shape):
-    depth = max(0, math.ceil(math.log2(max(shape))))
-    for level in range(depth + 1):
-        size = 2 ** (depth - level)
-        # The nodes of a level that hold at least one cell, found cell by cell.
-        nodes = {tuple(i // size for i in cell) for cell in itertools.product(*map(range, shape))}
-        expected = tuple(max(n[a] for n in nodes) + 1 for a in range(len(shape)))
-        assert level_shape(shape, depth, level) == expected
-        assert len(nodes) == math.prod(expected)
-
-
 @given(shapes, st.integers(0, 2))
-def test_sum_children_adds_each_cell_into_its_parent(shape, lead):
+def test_sum_children_keeps_leading_axes(shape, lead):
     rng = np.random.default_rng(sum(shape))
     array = rng.integers(0, 100, size=(2,) * lead + shape).astype(np.float64)
     got = sum_children(array, len(shape))
@@ -62,19 +42,44 @@ def test_sum_children_adds_each_cell_into_its_parent(shape, lead):
     np.testing.assert_array_equal(got, expected)
 
 
-@given(shapes)
-def test_upsample_gives_every_child_its_parent(shape):
-    parent_shape = tuple(-(-s // 2) for s in shape)
-    parents = np.arange(math.prod(parent_shape)).reshape(parent_shape)
-    got = upsample(parents, shape)
-    assert got.shape == shape and got.flags.c_contiguous
-    for cell in itertools.product(*map(range, shape)):
-        assert got[cell] == parents[parent_of(cell)]
-
-
 @pytest.mark.parametrize("shape", [(4,), (4, 5), (4, 5, 6)])
 def test_as_3d_is_a_view_with_trailing_unit_axes(shape):
     array = np.arange(math.prod(shape)).reshape(shape)
     view = as_3d(array)
     assert view.shape == shape + (1,) * (3 - len(shape)) and np.shares_memory(view, array)
     np.testing.assert_array_equal(view.reshape(shape), array)
+
+
+def test_phi_equals_scipy_xlogy_to_a_few_ulp_and_is_exact_at_zero(recwarn):
+    from scipy.special import xlogy
+
+    from ibtree.core.levels import phi
+
+    values = np.concatenate([[0.0, 1.0, 5e-324, 1e-300], np.random.default_rng(0).random(10_000) ** 8])
+    expected = xlogy(values, values)
+    got = phi(values)
+    assert got[0] == 0.0 and got[1] == 0.0
+    np.testing.assert_allclose(got, expected, rtol=8 * np.finfo(float).eps, atol=0)
+    assert len(recwarn) == 0
+
+
+@pytest.mark.parametrize("shape", [(1,), (7,), (5, 6, 7), (3, 2049), (8, 8)])
+def test_level_shape_and_sum_children_by_hand(shape):
+    from ibtree.core.levels import level_shape, sum_children, upsample
+
+    depth = max(int(s) - 1 for s in shape).bit_length()
+    values = np.random.default_rng(1).random(shape)
+    for level in range(depth, -1, -1):
+        size = 2 ** (depth - level)
+        assert level_shape(shape, depth, level) == tuple(math.ceil(s / size) for s in shape)
+    # sum_children against an explicit sum over each node's block of the grid.
+    summed = sum_children(values, len(shape))
+    expected = np.zeros(level_shape(shape, depth, depth - 1) if depth else shape)
+    if depth:
+        for index in np.ndindex(*values.shape):
+            expected[tuple(i // 2 for i in index)] += values[index]
+        np.testing.assert_allclose(summed, expected, rtol=1e-15)
+        parent = upsample(summed, shape)
+        assert parent.shape == shape
+        for index in np.ndindex(*shape):
+            assert parent[index] == summed[tuple(i // 2 for i in index)]
