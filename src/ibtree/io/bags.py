@@ -148,11 +148,19 @@ class GridBag:
         if updates_topic:
             self._wanted[updates_topic] = UPDATE_TYPE
         self.ros_version = 1 if self.path.suffix == ".bag" else 2
+        self._reader = None
         try:
-            self._reader = AnyReader([self.path], default_typestore=typestore(self.ros_version))
+            # Bags that carry their message definitions (ROS 1, ROS 2 mcap, recent sqlite3)
+            # need no type store; building one costs more than reading a thousand messages.
+            self._reader = AnyReader([self.path])
             self._reader.open()
-        except Exception as error:  # noqa: BLE001 - any failure of a foreign file is bad input
-            raise InputError(f"{self.path}: not a readable ROS bag ({_first_line(error)})") from None
+        except Exception:  # noqa: BLE001 - no definitions in the bag, or not a bag: try with the store
+            try:
+                self._reader = AnyReader([self.path], default_typestore=typestore(self.ros_version))
+                self._reader.open()
+            except Exception as error:  # noqa: BLE001 - any failure of a foreign file is bad input
+                self._reader = None
+                raise InputError(f"{self.path}: not a readable ROS bag ({_first_line(error)})") from None
         self._connections = []
         self.skipped: Counter = Counter()
         for connection in self._reader.connections:

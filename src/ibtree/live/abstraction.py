@@ -32,27 +32,18 @@ from ..core.search import validate_beta
 from ..errors import InputError
 from .budget import beta_for_leaves
 from .display import Cells, display_at_level
-from .nodes import (
-    EMPTY,
-    LeafChanges,
-    changes_between,
-    children_flat,
-    leaf_rows,
-    node_rows,
-    region_rows,
-    rows_in,
-    sorted_rows,
-)
+from .kernels import ADDED, KERNELS, REFRESHED, REMOVED
+from .nodes import LeafChanges, leaf_rows, rows_in, rows_of_ids
 from .patches import check_patch
-from .sums import cell_phi_sums
 
 __all__ = ["LiveAbstraction"]
 
-_BITS_PER_NAT = 1.0 / math.log(2.0)
 #: The stored masses are ``p(x) * total / reference``; once the prior's total drifts beyond
 #: this factor of the reference either way, every level is rebuilt at the new total (so the
 #: masses stay in (0, 1], where ``phi`` keeps one sign and the rounding tolerance its scale).
 _RESCALE_FACTOR = 2.0
+#: The weights a uniform prior passes to the kernels (never read).
+_NO_WEIGHTS = np.zeros((1, 1, 1))
 
 
 class LiveAbstraction:
@@ -156,6 +147,9 @@ class LiveAbstraction:
         self._levels_cache = None
         self._abstraction = None
         self.rebuilds = 0
+        # Compiled once the map is large enough for that to pay (or Numba is loaded already).
+        self._kernels = KERNELS.for_size(int(np.prod(self._shape, dtype=np.int64)))
+        self._compiled = getattr(self._kernels, "with_numba", False)
         self._build()
         if max_leaves is not None:
             self.set_beta(beta_for_leaves(self._current_levels(copy=False), max_leaves))
@@ -165,34 +159,55 @@ class LiveAbstraction:
         return 1.0 if self._weight is None else float(self._weight.sum())
 
     def _build(self) -> None:
-        """Every level from scratch (at construction, after a rescale)."""
+        """Every level from scratch (at construction): by the update kernel over the whole
+        grid once it is compiled, else by the level pass and a Q-tree search."""
         self._reference = self._total = self._prior_total()
+        self._allocate()
+        if self._compiled:
+            self._propagate((0,) * self._ndim, self._shape)
+            return
         levels = compute_levels(self.problem)
-        self._mass = [np.array(m) for m in levels.mass[: self._depth]]
-        self._a = [np.array(x) for x in levels.a]
-        self._b = [np.array(x) for x in levels.b]
-        self._f, self._g = [], []
-        for mass in self._mass:
-            f, g = phi_sums(mass)
-            self._f.append(f)
-            self._g.append(g)
-        self._q = [None] * self._depth
+        for level in range(self._depth):
+            self._mass[level][...] = levels.mass[level]
+            self._a[level][...] = levels.a[level]
+            self._b[level][...] = levels.b[level]
+            self._f[level][...], self._g[level][...] = phi_sums(self._mass[level])
         self._search_all()
+
+    def _allocate(self) -> None:
+        """The flat node arrays of :mod:`ibtree.live.kernels` (levels ``0 .. depth - 1`` one
+        after another) and, per level, views of them in the level's shape."""
+        shapes = [tuple(s) + (1,) * (3 - self._ndim) for s in self._shapes]
+        sizes = [int(np.prod(s, dtype=np.int64)) for s in shapes[: self._depth]]
+        offsets = np.zeros(self._depth + 1, dtype=np.int64)
+        np.cumsum(sizes, out=offsets[1:])
+        self._offsets = offsets
+        self._shapes3 = np.array(shapes, dtype=np.int64)
+        n = int(offsets[-1])
+        self._flat_mass = np.zeros((self._classes, n))
+        self._flat = {name: np.zeros(n) for name in ("f", "g", "a", "b", "q")}
+        self._flat_interior = np.zeros(n, dtype=bool)
+
+        def views(flat, lead=()):
+            return [flat[..., offsets[k] : offsets[k + 1]].reshape(lead + self._shapes[k]) for k in range(self._depth)]
+
+        self._mass = views(self._flat_mass, (self._classes,))
+        self._f, self._g, self._a, self._b, self._q = (views(self._flat[name]) for name in ("f", "g", "a", "b", "q"))
+        self._interior = views(self._flat_interior)
 
     def _search_all(self) -> None:
         """Q of every node bottom-up from the kept sums, then the interior status top-down
         (Q-tree search on the whole tree, no pass over the cells)."""
         below = None
         for level in range(self._depth - 1, -1, -1):
-            self._q[level] = self._q_of(level, None, below)
+            self._q[level][...] = self._q_of(level, None, below)
             below = self._q[level]
-        self._interior = []
         parent = None
         for level in range(self._depth):
             here = self._q[level] > 0
             if parent is not None:
                 here &= upsample(parent, here.shape)
-            self._interior.append(here)
+            self._interior[level][...] = here
             parent = here
 
     def _q_of(self, level: int, box, below_q):
@@ -286,6 +301,9 @@ class LiveAbstraction:
     @property
     def leaves(self) -> np.ndarray:
         """The current tree's leaves ``(level, i_0, ...)``, sorted: int64, shape (n, 1 + d)."""
+        if self._compiled:
+            ids = self._kernels.tree_leaves(self._flat_interior, self._shapes3, self._offsets)
+            return rows_of_ids(ids, self._offsets, self._shapes3, self._ndim)
         return leaf_rows(self._interior, self._shape, self._depth)
 
     @property
@@ -299,19 +317,35 @@ class LiveAbstraction:
         rows = np.asarray(nodes, dtype=np.int64).reshape(-1, 1 + self._ndim)
         out = np.empty((rows.shape[0], self._classes))
         scale = self._reference / self._total
-        for level in np.unique(rows[:, 0]):
-            chosen = np.flatnonzero(rows[:, 0] == level)
+        level = rows[:, 0]
+        upper = level < self._depth
+        if upper.all():
+            out[:] = self._flat_mass[:, self._ids(rows)].T
+        else:
+            out[upper] = self._flat_mass[:, self._ids(rows[upper])].T
+        if scale != 1.0:
+            out *= scale
+        if not upper.all():
+            chosen = np.flatnonzero(~upper)
             index = tuple(rows[chosen, 1:].T)
-            if level < self._depth:
-                out[chosen] = self._mass[int(level)][(slice(None),) + index].T * scale
+            weight = self._uniform if self._weight is None else self._weight[index] / self._total
+            if self._occupancy is not None:
+                occupied = self._occupancy[index]
+                out[chosen] = np.column_stack([(1.0 - occupied) * weight, occupied * weight])
             else:
-                weight = self._uniform if self._weight is None else self._weight[index] / self._total
-                if self._occupancy is not None:
-                    occupied = self._occupancy[index]
-                    out[chosen] = np.column_stack([(1.0 - occupied) * weight, occupied * weight])
-                else:
-                    out[chosen] = (self._conditional[(slice(None),) + index] * weight).T
+                out[chosen] = (self._conditional[(slice(None),) + index] * weight).T
         return out
+
+    def _ids(self, rows: np.ndarray) -> np.ndarray:
+        """Flat ids (:mod:`ibtree.live.kernels`) of rows of nodes above the cells."""
+        shapes = self._shapes3[rows[:, 0]]
+        ids = rows[:, 1].copy()
+        for axis in (1, 2):
+            ids *= shapes[:, axis]
+            if axis < self._ndim:
+                ids += rows[:, 1 + axis]
+        ids += self._offsets[rows[:, 0]]
+        return ids
 
     def leaf_display(self, leaves) -> np.ndarray:
         """:attr:`~ibtree.abstraction.Abstraction.p_y_given_t_display` of some leaves of the
@@ -416,10 +450,10 @@ class LiveAbstraction:
         self._levels_cache = None
         self._abstraction = None
         if rebuild:
+            # Every node afresh at the new total (the leaves over the patch are refreshed).
             self.rebuilds += 1
-            before = [x.copy() for x in self._interior]
-            self._build()
-            return changes_between(before, self._interior, self._shape, self._depth, self._shapes, box)
+            self._reference = self._total = self._prior_total()
+            return self._propagate((0,) * self._ndim, self._shape, refresh=(corner, size))
         return self._propagate(corner, size)
 
     def set_beta(self, beta) -> LeafChanges:
@@ -429,7 +463,7 @@ class LiveAbstraction:
         array operation per level, no pass over the cells), then the interior status.
         """
         beta = validate_beta(beta)
-        before = self._interior
+        before = [x.copy() for x in self._interior]
         self._beta = beta
         self._search_all()
         self._abstraction = None
@@ -444,149 +478,58 @@ class LiveAbstraction:
         from the kept levels); return the leaves removed and added."""
         return self.set_beta(beta_for_leaves(self._current_levels(copy=False), max_leaves))
 
-    def _cell_weights(self, box) -> np.ndarray:
+    def _propagate(self, corner, size, refresh=None) -> LeafChanges:
+        """The ancestors of the cells of a box bottom-up, then the statuses top-down: one
+        call of :func:`ibtree.live.kernels.update_tree`. ``refresh``: the box ``(corner,
+        size)`` of the cells whose leaves count as refreshed (default: the same)."""
+        lower, upper = self._box3(corner, size)
+        refresh_lower, refresh_upper = (lower, upper) if refresh is None else self._box3(*refresh)
+        cells3 = tuple(self._shapes3[self._depth])
+        if self._occupancy is not None:
+            cells = self._occupancy.reshape((1,) + cells3)
+        else:
+            cells = self._conditional.reshape((self._classes,) + cells3)
         if self._weight is None:
-            return np.full(tuple(s.stop - s.start for s in box), self._uniform)
-        if self._reference == 1.0:
-            return self._weight[box]
-        return self._weight[box] / self._reference
-
-    def _propagate(self, corner, size) -> LeafChanges:
-        depth, ndim = self._depth, self._ndim
-        lower = list(corner)
-        upper = [c + s for c, s in zip(corner, size, strict=True)]  # exclusive, at the current level
-        # Bottom-up: the boxes of the changed cells' ancestors, level by level.
-        boxes = [None] * depth + [tuple(slice(lo, hi) for lo, hi in zip(lower, upper, strict=True))]
-        for level in range(depth - 1, -1, -1):
-            below_shape = self._shapes[level + 1]
-            plo = [x >> 1 for x in lower]
-            phi_ = [((x - 1) >> 1) + 1 for x in upper]
-            clo = [2 * x for x in plo]
-            chi = [min(2 * x, n) for x, n in zip(phi_, below_shape, strict=True)]
-            cbox = tuple(slice(lo, hi) for lo, hi in zip(clo, chi, strict=True))
-            pbox = tuple(slice(lo, hi) for lo, hi in zip(plo, phi_, strict=True))
-            if level == depth - 1:
-                weight = self._cell_weights(cbox)
-                if self._occupancy is not None:
-                    occupied = self._occupancy[cbox]
-                    joint = np.empty((2,) + occupied.shape)
-                    np.subtract(1.0, occupied, out=joint[0])
-                    joint[0] *= weight
-                    np.multiply(occupied, weight, out=joint[1])
-                    child_f, child_g = cell_phi_sums(joint, occupied, weight)
-                else:
-                    joint = self._conditional[(slice(None),) + cbox] * weight
-                    child_f, child_g = phi_sums(joint, weight)
-                child_mass = joint
-            else:
-                child_mass = self._mass[level + 1][(slice(None),) + cbox]
-                child_f, child_g = self._f[level + 1][cbox], self._g[level + 1][cbox]
-            mass = sum_children(child_mass, ndim)
-            f, g = phi_sums(mass)
-            sum_f = sum_children(child_f, ndim)
-            sum_g = sum_children(child_g, ndim)
-            a = sum_f - sum_g
-            a -= f
-            a += g
-            b = g - sum_g
-            # The rounding tolerance relative to the terms' magnitudes (every phi <= 0 here).
-            scale = np.abs(sum_f) + np.abs(sum_g)
-            scale += np.abs(g)
-            b[b <= ZERO_TOLERANCE * scale] = 0.0
-            scale += np.abs(f)
-            a[a <= ZERO_TOLERANCE * scale] = 0.0
-            self._mass[level][(slice(None),) + pbox] = mass
-            self._f[level][pbox] = f
-            self._g[level][pbox] = g
-            self._a[level][pbox] = a * _BITS_PER_NAT
-            self._b[level][pbox] = b * _BITS_PER_NAT
-            below_q = None if level == depth - 1 else self._q[level + 1][cbox]
-            self._q[level][pbox] = self._q_of(level, pbox, below_q)
-            boxes[level] = pbox
-            lower, upper = plo, phi_
-        return self._statuses(boxes, corner, size)
-
-    def _statuses(self, boxes, corner, size) -> LeafChanges:
-        """Interior status top-down where ``Q`` or the parent's status may have changed.
-
-        ``boxes[k]`` is the box of level ``k`` whose ``Q`` was recomputed (the changed cells'
-        ancestors; ``boxes[depth]`` the cells themselves). At level ``k`` the status can change
-        in the children of ``boxes[k - 1]`` (a region, by slices) and in the children of
-        the nodes outside it whose status changed (by index arrays: a subtree that opens or
-        closes with its root).
-        """
-        depth, ndim, shapes = self._depth, self._ndim, self._shapes
-        removed, added, refreshed = [], [], []
-        parent_flipped = None  # bool over boxes[k - 1]: status changes there
-        outside = EMPTY  # flat indices, at level k - 1, of status changes outside boxes[k - 1]
-        for level in range(depth + 1):
-            shape = shapes[level]
-            if level == 0:
-                region = (slice(0, 1),) * ndim
-                parent_after = np.ones((1,) * ndim, dtype=bool)
-                parent_before = parent_after
-            else:
-                above = boxes[level - 1]
-                region = tuple(slice(2 * s.start, min(2 * s.stop, n)) for s, n in zip(above, shape, strict=True))
-                extent = tuple(r.stop - r.start for r in region)
-                parent_after = upsample(self._interior[level - 1][above], extent)
-                parent_before = parent_after ^ upsample(parent_flipped, extent)
-            if level < depth:
-                before = self._interior[level][region].copy()
-                after = (self._q[level][region] > 0) & parent_after
-                self._interior[level][region] = after
-                flipped = before != after
-            else:
-                before = after = np.zeros(parent_after.shape, dtype=bool)
-                flipped = None
-            leaf_before = parent_before & ~before
-            leaf_after = parent_after & ~after
-            start = tuple(r.start for r in region)
-            gone = leaf_before & ~leaf_after
-            new = leaf_after & ~leaf_before
-            if gone.any():
-                removed.append(region_rows(level, gone, start))
-            if new.any():
-                added.append(region_rows(level, new, start))
-            # Leaves over changed cells whose place in the tree did not change.
-            own = boxes[level]
-            inner = tuple(slice(o.start - r.start, o.stop - r.start) for o, r in zip(own, region, strict=True))
-            kept = (leaf_after & leaf_before)[inner]
-            if kept.any():
-                refreshed.append(region_rows(level, kept, tuple(o.start for o in own)))
-            # Outside the region: children of status changes outside boxes[level - 1].
-            next_outside = EMPTY
-            if outside.size:
-                children = children_flat(outside, shapes[level - 1], shape)
-                parent_now = self._interior[level - 1].reshape(-1)[
-                    np.ravel_multi_index(tuple(c >> 1 for c in np.unravel_index(children, shape)), shapes[level - 1])
-                ]
-                if level < depth:
-                    flat = self._interior[level].reshape(-1)
-                    was = flat[children]
-                    now = (self._q[level].reshape(-1)[children] > 0) & parent_now
-                    flat[children] = now
-                    next_outside = children[was != now]
-                else:
-                    was = now = np.zeros(children.size, dtype=bool)
-                leaf_was = ~parent_now & ~was
-                leaf_now = parent_now & ~now
-                for keep, out in ((leaf_was & ~leaf_now, removed), (leaf_now & ~leaf_was, added)):
-                    if keep.any():
-                        out.append(node_rows(level, children[keep], shape))
-            if level < depth:
-                # Status changes in the region but outside boxes[level] join the index list.
-                mask = flipped.copy()
-                mask[inner] = False
-                if mask.any():
-                    local = np.nonzero(mask)
-                    extra = np.ravel_multi_index(tuple(i + s for i, s in zip(local, start, strict=True)), shape)
-                    next_outside = np.concatenate([next_outside, extra]) if next_outside.size else extra
-                parent_flipped = flipped[inner]
-                outside = next_outside
-        empty = np.empty((0, 1 + ndim), dtype=np.int64)
-        return LeafChanges(
-            removed=sorted_rows(np.concatenate(removed)) if removed else empty,
-            added=sorted_rows(np.concatenate(added)) if added else empty,
-            refreshed=sorted_rows(np.concatenate(refreshed)) if refreshed else empty,
+            weight, uniform = _NO_WEIGHTS, self._uniform
+        else:
+            weight, uniform = self._weight.reshape(cells3), 0.0
+        codes = self._kernels.update_tree(
+            cells,
+            self._occupancy is not None,
+            weight,
+            uniform,
+            float(self._reference),
+            self._flat_mass,
+            self._flat["f"],
+            self._flat["g"],
+            self._flat["a"],
+            self._flat["b"],
+            self._flat["q"],
+            self._flat_interior,
+            self._shapes3,
+            self._offsets,
+            lower,
+            upper,
+            refresh_lower,
+            refresh_upper,
+            float(self._beta),
+            ZERO_TOLERANCE,
         )
+        return self._changes_of(codes)
+
+    def _box3(self, corner, size):
+        """A box of cells as the kernels' 3-axis first and past-last indices."""
+        pad = 3 - self._ndim
+        lower = np.array(tuple(corner) + (0,) * pad, dtype=np.int64)
+        upper = lower + np.array(tuple(size) + (1,) * pad, dtype=np.int64)
+        return lower, upper
+
+    def _changes_of(self, codes: np.ndarray) -> LeafChanges:
+        """:class:`LeafChanges` of the codes ``id * 3 + kind`` of :func:`~ibtree.live.kernels.update_tree`."""
+        kind = codes % 3
+        ids = codes // 3
+        out = []
+        for code in (REMOVED, ADDED, REFRESHED):
+            chosen = np.sort(ids[kind == code])
+            out.append(rows_of_ids(chosen, self._offsets, self._shapes3, self._ndim))
+        return LeafChanges(removed=out[0], added=out[1], refreshed=out[2])

@@ -22,13 +22,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.abstraction import Abstraction, leaf_encoder
+from ..core.abstraction import Abstraction
 from ..core.problem import Problem
 from ..core.search import q_tree_search, validate_beta
 from ..errors import InputError
 from ..io import check_unknown
 from ..io.bags import GridInfo
 from .abstraction import LiveAbstraction
+from .kernels import KERNELS
+
+#: The low 21 bits (of a leaf key, :func:`_keys`).
+_LOW = (1 << 21) - 1
 
 __all__ = [
     "GridOutput",
@@ -123,26 +127,19 @@ def leaf_outlines(leaves: np.ndarray, depth: int, shape, info: GridInfo) -> np.n
     >>> leaf_outlines(np.array([[1, 0, 0], [1, 0, 1]]), 1, (1, 2), info).tolist()
     [[0.0, 1.0, 2.0, 1.0], [0.0, 0.0, 2.0, 0.0], [0.0, 0.0, 0.0, 1.0], [1.0, 0.0, 1.0, 1.0], [2.0, 0.0, 2.0, 1.0]]
     """
-    height, width = shape
-    codes = leaf_encoder(leaves, depth, tuple(shape))
-    lines = []
-    # Horizontal lines: line r is the top edge of array row r (ROS y = height - r).
-    edge = np.ones((height + 1, width + 2), dtype=np.int8)
-    edge[:, 0] = edge[:, -1] = 0
-    edge[1:height, 1:-1] = codes[:-1] != codes[1:]
-    step = np.diff(edge, axis=1)
-    row, start = np.nonzero(step == 1)
-    _, stop = np.nonzero(step == -1)
-    y = (height - row).astype(np.float64)
-    lines.append(np.column_stack([start, y, stop, y]))
-    # Vertical lines: line c is the left edge of column c, runs over array rows.
-    edge = np.ones((height + 2, width + 1), dtype=np.int8)
-    edge[0, :] = edge[-1, :] = 0
-    edge[1:-1, 1:width] = codes[:, :-1] != codes[:, 1:]
-    step = np.diff(edge, axis=0)
-    column, start = np.nonzero((step == 1).T)
-    _, stop = np.nonzero((step == -1).T)
-    x = column.astype(np.float64)
+    height, width = (int(n) for n in shape)
+    leaves = np.asarray(leaves, dtype=np.int64).reshape(-1, 3)
+    side = np.left_shift(1, depth - leaves[:, 0])
+    top, left = leaves[:, 1] * side, leaves[:, 2] * side
+    # A line's unit edges between two leaves are the top (left) edges of the leaves whose
+    # top row (left column) is on it; the bottom (right) border closes the grid.
+    horizontal = _joined(np.append(top, height), np.append(left, 0), np.append(np.minimum(left + side, width), width))
+    vertical = _joined(np.append(left, width), np.append(top, 0), np.append(np.minimum(top + side, height), height))
+    line, start, stop = horizontal
+    y = (height - line).astype(np.float64)
+    lines = [np.column_stack([start, y, stop, y])]
+    line, start, stop = vertical
+    x = line.astype(np.float64)
     lines.append(np.column_stack([x, height - stop, x, height - start]))
     cells = np.concatenate(lines).astype(np.float64)
     x0, y0, z0, qx, qy, qz, qw = info.origin
@@ -214,7 +211,7 @@ class LiveGrid:
         # Leaves whose exact value 100 p(y=1|t) is an integer and a half: their rounding
         # follows the last bit of p(y=1|t), which moves with the prior's total (the number
         # of known cells under "ignore"), so they are drawn again whenever it changes.
-        self._halves: set[tuple[int, ...]] = set()
+        self._halves: set[int] = set()  # keys of leaf rows (_keys)
 
     @property
     def values(self) -> np.ndarray:
@@ -290,14 +287,16 @@ class LiveGrid:
         mass = self.live.node_mass(leaves)
         self._track_halves(changes.removed, leaves, mass)
         if self.live.prior_total != total and self._halves:
-            leaves = np.unique(np.concatenate([leaves, np.array(sorted(self._halves), dtype=np.int64)]), axis=0)
+            halves = np.array(sorted(self._halves), dtype=np.int64)
+            halves = np.column_stack([halves >> 42, (halves >> 21) & _LOW, halves & _LOW])
+            leaves = np.unique(np.concatenate([leaves, halves]), axis=0)
             mass = self.live.node_mass(leaves)
         patch = (slice(r0, r0 + cells.shape[0]), slice(c0, c0 + cells.shape[1]))
         return self._render(leaves, mass, patch)
 
     def _track_halves(self, removed: np.ndarray, leaves: np.ndarray, mass: np.ndarray) -> None:
-        for row in removed.tolist():
-            self._halves.discard(tuple(row))
+        if removed.size:
+            self._halves.difference_update(_keys(removed).tolist())
         if not leaves.size or self.unknown != "ignore":
             return
         # Under "ignore" every known cell weighs 1 / (known cells): a leaf's known cells and
@@ -306,11 +305,9 @@ class LiveGrid:
         count = np.rint(counts.sum(axis=1)).astype(np.int64)
         percent = np.rint(100.0 * counts[:, 1]).astype(np.int64)
         half = (count > 0) & ((2 * percent) % np.maximum(2 * count, 1) == count)
-        for row, is_half in zip(leaves.tolist(), half.tolist(), strict=True):
-            if is_half:
-                self._halves.add(tuple(row))
-            else:
-                self._halves.discard(tuple(row))
+        keys = _keys(leaves)
+        self._halves.difference_update(keys[~half].tolist())
+        self._halves.update(keys[half].tolist())
 
     def _render(self, leaves: np.ndarray, mass: np.ndarray, patch=None):
         """Write the values of ``leaves`` (their ``p(t, y)``: ``mass``) into the output grid,
@@ -326,33 +323,25 @@ class LiveGrid:
         the rounding is the search's, bit for bit.
         """
         live = self.live
-        rows, cols = self._values.shape
         boxes = []
         if leaves.size:
-            p_t = mass.sum(axis=1)
+            p_t = mass[:, 0] + mass[:, 1]
             weighed = p_t > 0
-            leaves, mass, p_t = leaves[weighed], mass[weighed], p_t[weighed]
+            if not weighed.all():
+                leaves, mass, p_t = leaves[weighed], mass[weighed], p_t[weighed]
             percent = 100.0 * (mass[:, 1] / p_t)
             near = np.abs(percent - np.floor(percent) - 0.5) < 1e-7
             if near.any():
                 percent[near] = 100.0 * live.leaf_display(leaves[near])[:, 1]
             value = np.rint(percent).astype(np.int8)
-            for level in np.unique(leaves[:, 0]):
-                chosen = leaves[:, 0] == level
-                side = 1 << (live.depth - int(level))
-                r = leaves[chosen, 1, None, None] * side + np.arange(side)[None, :, None]
-                c = leaves[chosen, 2, None, None] * side + np.arange(side)[None, None, :]
-                valid = (r < rows) & (c < cols)
-                r = np.broadcast_to(np.minimum(r, rows - 1), valid.shape)[valid]
-                c = np.broadcast_to(np.minimum(c, cols - 1), valid.shape)[valid]
-                v = np.broadcast_to(value[chosen, None, None], valid.shape)[valid]
-                new = np.where(live.known_at((r, c)), v, np.int8(-1))
-                differs = self._values[r, c] != new
-                if differs.any():
-                    boxes.append((r[differs].min(), c[differs].min(), r[differs].max() + 1, c[differs].max() + 1))
-                    self._values[r[differs], c[differs]] = new[differs]
+            kernels = KERNELS.for_size(self._values.size)
+            r0, c0, r1, c1 = kernels.paint_leaves(
+                leaves[:, 0], leaves[:, 1], leaves[:, 2], value, self._cells, self._values, live.depth
+            )
+            if r1 > 0:
+                boxes.append((r0, c0, r1, c1))
         if patch is not None:
-            differs = ~live.known_at(patch) & (self._values[patch] != -1)
+            differs = (self._cells[patch] < 0) & (self._values[patch] != -1)
             if differs.any():
                 local = np.nonzero(differs)
                 r, c = local[0] + patch[0].start, local[1] + patch[1].start
@@ -362,3 +351,20 @@ class LiveGrid:
             return None
         boxes = np.array(boxes)
         return (int(boxes[:, 0].min()), int(boxes[:, 1].min())), (int(boxes[:, 2].max()), int(boxes[:, 3].max()))
+
+
+def _joined(line: np.ndarray, start: np.ndarray, stop: np.ndarray):
+    """Intervals ``[start, stop)`` on lines, disjoint on each line, joined where one ends
+    where the next starts: ``(line, start, stop)`` of the joined runs, by line and start."""
+    order = np.lexsort((start, line))
+    line, start, stop = line[order], start[order], stop[order]
+    first = np.ones(line.size, dtype=bool)
+    first[1:] = (line[1:] != line[:-1]) | (start[1:] != stop[:-1])
+    heads = np.flatnonzero(first)
+    tails = np.append(heads[1:] - 1, line.size - 1)
+    return line[heads], start[heads], stop[tails]
+
+
+def _keys(rows: np.ndarray) -> np.ndarray:
+    """One integer per leaf row ``(level, row, column)`` (sides below 2**21)."""
+    return (rows[:, 0] << 42) | (rows[:, 1] << 21) | rows[:, 2]

@@ -10,31 +10,14 @@ import numpy as np
 from ..core.levels import level_shape, upsample
 
 __all__ = [
-    "EMPTY",
     "LeafChanges",
-    "changes_between",
     "c_order",
-    "children_flat",
     "leaf_rows",
-    "leaves_over",
     "node_rows",
-    "region_rows",
     "rows_in",
+    "rows_of_ids",
     "sorted_rows",
 ]
-
-#: No flat indices.
-EMPTY = np.empty(0, dtype=np.int64)
-
-
-def region_rows(level: int, mask: np.ndarray, start) -> np.ndarray:
-    """Rows ``(level, i...)`` of the True entries of ``mask``, a region at ``start``."""
-    local = np.nonzero(mask)
-    rows = np.empty((local[0].size, 1 + mask.ndim), dtype=np.int64)
-    rows[:, 0] = level
-    for axis, (index, offset) in enumerate(zip(local, start, strict=True), start=1):
-        rows[:, axis] = index + offset
-    return rows
 
 
 def c_order(cells, known, shape) -> np.ndarray:
@@ -43,29 +26,34 @@ def c_order(cells, known, shape) -> np.ndarray:
     return np.argsort(flat, kind="stable")
 
 
-def children_flat(parent_flat: np.ndarray, parent_shape, shape) -> np.ndarray:
-    if not parent_flat.size:
-        return np.empty(0, dtype=np.int64)
-    ndim = len(shape)
-    coords = np.unravel_index(parent_flat, parent_shape)
-    flat = np.zeros((parent_flat.size, 1 << ndim), dtype=np.int64)
-    inside = np.ones(flat.shape, dtype=bool)
-    for axis, size in enumerate(shape):
-        offsets = (np.arange(1 << ndim) >> (ndim - 1 - axis)) & 1
-        index = 2 * coords[axis][:, None] + offsets[None, :]
-        inside &= index < size
-        flat *= size
-        flat += index
-    out = flat[inside]
-    out.sort()
-    return out
-
-
 def node_rows(level: int, flat: np.ndarray, shape) -> np.ndarray:
     rows = np.empty((flat.size, 1 + len(shape)), dtype=np.int64)
     rows[:, 0] = level
     for axis, index in enumerate(np.unravel_index(flat, shape), start=1):
         rows[:, axis] = index
+    return rows
+
+
+def rows_of_ids(ids: np.ndarray, offsets: np.ndarray, shapes: np.ndarray, ndim: int) -> np.ndarray:
+    """Rows ``(level, i_0, ..., i_{d-1})`` of node ids (:mod:`ibtree.live.kernels`: levels
+    ``0 .. depth - 1`` one after another from ``offsets``, then the cells; ``shapes`` the
+    levels' 3-axis shapes), in the order of ``ids``.
+
+    >>> offsets, shapes = np.array([0, 1]), np.array([[1, 1, 1], [2, 1, 1]])
+    >>> rows_of_ids(np.array([0, 2]), offsets, shapes, 1).tolist()
+    [[0, 0], [1, 1]]
+    """
+    rows = np.empty((ids.size, 1 + ndim), dtype=np.int64)
+    if not ids.size:
+        return rows
+    level = np.searchsorted(offsets, ids, side="right") - 1
+    rows[:, 0] = level
+    local = ids - offsets[level]
+    deep = shapes[level, 2]
+    cols = shapes[level, 1]
+    index = (local // deep // cols, local // deep % cols, local % deep)
+    for axis in range(ndim):
+        rows[:, 1 + axis] = index[axis]
     return rows
 
 
@@ -96,45 +84,25 @@ def leaf_rows(interior, shape, depth) -> np.ndarray:
     return sorted_rows(np.concatenate(rows))
 
 
-def leaves_over(interior, shapes, corner, size) -> np.ndarray:
-    """Sorted leaf rows of the tree of per-level ``interior`` masks (level shapes
-    ``shapes``, cells last) that hold cells of the box at ``corner`` of ``size``."""
-    depth = len(shapes) - 1
-    rows = []
-    lower = list(corner)
-    upper = [c + s for c, s in zip(corner, size, strict=True)]
-    boxes = []
-    for level in range(depth, -1, -1):
-        boxes.append((level, tuple(slice(lo, hi) for lo, hi in zip(lower, upper, strict=True))))
-        lower = [x >> 1 for x in lower]
-        upper = [((x - 1) >> 1) + 1 for x in upper]
-    for level, box in reversed(boxes):
-        shape = shapes[level]
-        if level == 0:
-            parent = np.ones((1,) * len(corner), dtype=bool)
-        else:
-            parent = interior[level - 1][np.ix_(*[np.arange(s.start, s.stop) >> 1 for s in box])]
-        here = interior[level][box] if level < depth else np.zeros(parent.shape, dtype=bool)
-        leaf = parent & ~here
-        if leaf.any():
-            local = np.nonzero(leaf)
-            flat = np.ravel_multi_index(tuple(i + s.start for i, s in zip(local, box, strict=True)), shape)
-            rows.append(node_rows(level, flat, shape))
-    if not rows:
-        return np.empty((0, 1 + len(corner)), dtype=np.int64)
-    return sorted_rows(np.concatenate(rows))
-
-
 @dataclass(frozen=True, eq=False)
 class LeafChanges:
-    """What an update changed in the tree.
+    """What an update changed in the tree: the return value of
+    :meth:`~ibtree.live.LiveAbstraction.update` and of its ``set_beta``.
+
+    The tree after the change is the tree before it, less the ``removed`` leaves, plus the
+    ``added`` ones (the two never share a row). Rows are ``(level, i_0, ..., i_{d-1})``:
+    level 0 is the root, level ``depth`` the cells, and the node of level ``k`` with index
+    ``i`` covers cells ``[i * 2**(depth - k), (i + 1) * 2**(depth - k))`` on each axis. Every
+    array is int64 and sorted lexicographically (level first); this layout is kept stable
+    for code that follows a live tree (a planner's leaf graph).
 
     Attributes
     ----------
     removed, added : ndarray of int64, shape (n, 1 + d)
-        Leaves ``(level, i_0, ..., i_{d-1})`` that left the tree and that joined it, sorted.
+        Leaves that left the tree and that joined it.
     refreshed : ndarray of int64, shape (m, 1 + d)
-        Leaves that stayed but hold changed cells (their ``p(t, y)`` changed), sorted.
+        Leaves that stayed but hold changed cells (their ``p(t, y)`` changed; empty after
+        ``set_beta``).
     """
 
     removed: np.ndarray
@@ -145,19 +113,3 @@ class LeafChanges:
     def n_changed(self) -> int:
         """Leaves removed plus leaves added."""
         return int(self.removed.shape[0] + self.added.shape[0])
-
-
-def changes_between(before, after, shape, depth: int, shapes, box) -> LeafChanges:
-    """The leaves removed and added between two trees' interior masks (``before``, ``after``:
-    one bool array per level), and the leaves of ``after`` over the cells of ``box`` (a tuple
-    of slices) whose values may have changed (``refreshed``, the added ones left out)."""
-    corner = tuple(s.start for s in box)
-    size = tuple(s.stop - s.start for s in box)
-    old = leaf_rows(before, shape, depth)
-    new = leaf_rows(after, shape, depth)
-    removed = sorted_rows(old[~rows_in(old, new)])
-    added = sorted_rows(new[~rows_in(new, old)])
-    refreshed = leaves_over(after, shapes, corner, size)
-    if added.size and refreshed.size:
-        refreshed = refreshed[~rows_in(refreshed, added)]
-    return LeafChanges(removed=removed, added=added, refreshed=refreshed)

@@ -1,0 +1,488 @@
+"""Loop kernels of a live tree: one update (the changed cells' ancestors bottom-up, then the
+interior status top-down) in one call, and the painting of a grid's leaves.
+
+Every kernel is plain Python compiled through :data:`KERNELS` (:mod:`ibtree.core.jit`), so a
+stream of updates costs one call each instead of some hundred whole-array numpy operations
+per update (measured: about 5 ms an update of a 40 x 65 patch on a 1024 x 768 map with
+numpy, against 0.1 ms here once compiled).
+
+Layout. The nodes of levels ``0 .. depth - 1`` are stored level after level in flat arrays
+(C order within a level, each level a 3-axis array ``(s0, s1, s2)``, 1- and 2-D grids with
+trailing axes of size 1); level ``k`` starts at ``offsets[k]``, and ``offsets[depth]`` is the
+count of those nodes. A node's *id* is its position there; a cell's id is
+``offsets[depth]`` plus its C-order index. Ids sort as the rows ``(level, i_0, ...)`` do.
+
+The sums are the level pass's, in its order (children summed axis 0 first, then 1, then 2,
+as :func:`ibtree.core.levels.sum_children` and the fused kernels of
+:mod:`ibtree.core.kernels` sum them), and each node's ``a``, ``b`` and ``Q`` come from its
+children's stored values: nothing is accumulated across updates, so nothing drifts.
+This module is longer than most because each kernel spells its loops out by hand.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..core.jit import KernelSet
+
+__all__ = ["KERNELS", "REMOVED", "ADDED", "REFRESHED", "paint_leaves", "tree_leaves", "update_tree"]
+
+#: Codes of the changes :func:`update_tree` reports (``id * 3 + code``).
+REMOVED, ADDED, REFRESHED = 0, 1, 2
+#: Bits per nat.
+BITS_PER_NAT = 1.0 / np.log(2.0)
+
+
+def phi(value):
+    """``v log v`` in nats with ``0 log 0 = 0``."""
+    if value > 0.0:
+        return value * np.log(value)
+    return 0.0
+
+
+def children_sum(values, start, rows, cols, deep, i, j, k):
+    """Sum of the children of node ``(i, j, k)`` in the level of shape ``(rows, cols, deep)``
+    stored flat in ``values`` from ``start``, in the level pass's order."""
+    total = 0.0
+    for dk in range(2):
+        kk = 2 * k + dk
+        if kk >= deep:
+            break
+        t = 0.0
+        for dj in range(2):
+            jj = 2 * j + dj
+            if jj >= cols:
+                break
+            u = 0.0
+            for di in range(2):
+                ii = 2 * i + di
+                if ii >= rows:
+                    break
+                u += values[start + (ii * cols + jj) * deep + kk]
+            t += u
+        total += t
+    return total
+
+
+def cell_term(cells, occupancy, weight, uniform, reference, what, ii, jj, kk):
+    """One cell's ``p(x, y)`` (``what = y``), ``F`` (``what = K``) or ``G`` (``what = K + 1``).
+
+    ``occupancy``: ``cells[0]`` holds ``p(y=1|x)`` and ``p(y=0|x) = 1 - p(y=1|x)``; else
+    ``cells[y]`` holds ``p(y|x)``. ``uniform > 0``: every cell weighs that (``weight`` not
+    read); else ``weight / reference`` (1 is not divided by).
+    """
+    classes = 2 if occupancy else cells.shape[0]
+    if uniform > 0.0:
+        w = uniform
+    else:
+        w = weight[ii, jj, kk]
+        if reference != 1.0:
+            w = w / reference
+    if what == classes + 1:
+        return phi(w)
+    if occupancy:
+        q1 = cells[0, ii, jj, kk]
+        q0 = 1.0 - q1
+        if what == 0:
+            return q0 * w
+        if what == 1:
+            return q1 * w
+        # One class holding all of p(x): F = G exactly (as the level pass has it).
+        if q0 == 0.0 or q1 == 0.0:
+            return phi(w)
+        return phi(q0 * w) + phi(q1 * w)
+    if what < classes:
+        return cells[what, ii, jj, kk] * w
+    f = phi(cells[0, ii, jj, kk] * w)
+    for y in range(1, classes):
+        f += phi(cells[y, ii, jj, kk] * w)
+    return f
+
+
+def cells_sum(cells, occupancy, weight, uniform, reference, what, i, j, k):
+    """:func:`children_sum` of a cell quantity (:func:`cell_term`) over the cells of node
+    ``(i, j, k)`` of the level above the cells."""
+    rows, cols, deep = cells.shape[1], cells.shape[2], cells.shape[3]
+    total = 0.0
+    for dk in range(2):
+        kk = 2 * k + dk
+        if kk >= deep:
+            break
+        t = 0.0
+        for dj in range(2):
+            jj = 2 * j + dj
+            if jj >= cols:
+                break
+            u = 0.0
+            for di in range(2):
+                ii = 2 * i + di
+                if ii >= rows:
+                    break
+                u += cell_term(cells, occupancy, weight, uniform, reference, what, ii, jj, kk)
+            t += u
+        total += t
+    return total
+
+
+def occupancy_node(cells, weight, uniform, reference, i, j, k, last_w, last_phi):
+    """``p(t, y=0)``, ``p(t, y=1)`` and the children's summed ``F`` and ``G`` of node
+    ``(i, j, k)`` of the level above the cells of an occupancy map, reading each cell once
+    (the sums of :func:`cells_sum`, bit for bit). ``phi`` of the last weight seen is kept
+    (``last_w``, ``last_phi``, returned updated): a known mask has one weight."""
+    rows, cols, deep = cells.shape[1], cells.shape[2], cells.shape[3]
+    s0 = s1 = sf = sg = 0.0
+    for dk in range(2):
+        kk = 2 * k + dk
+        if kk >= deep:
+            break
+        t0 = t1 = tf = tg = 0.0
+        for dj in range(2):
+            jj = 2 * j + dj
+            if jj >= cols:
+                break
+            u0 = u1 = uf = ug = 0.0
+            for di in range(2):
+                ii = 2 * i + di
+                if ii >= rows:
+                    break
+                if uniform > 0.0:
+                    w = uniform
+                else:
+                    w = weight[ii, jj, kk]
+                    if reference != 1.0:
+                        w = w / reference
+                if w != last_w:
+                    last_w = w
+                    last_phi = phi(w)
+                q1 = cells[0, ii, jj, kk]
+                q0 = 1.0 - q1
+                p0 = q0 * w
+                p1 = q1 * w
+                u0 += p0
+                u1 += p1
+                if q0 == 0.0 or q1 == 0.0:
+                    uf += last_phi
+                else:
+                    uf += phi(p0) + phi(p1)
+                ug += last_phi
+            t0 += u0
+            t1 += u1
+            tf += uf
+            tg += ug
+        s0 += t0
+        s1 += t1
+        sf += tf
+        sg += tg
+    return s0, s1, sf, sg, last_w, last_phi
+
+
+def push(buffer, count, value):
+    """Append ``value`` to ``buffer`` holding ``count`` entries (doubled when full)."""
+    if count == buffer.shape[0]:
+        bigger = np.empty(2 * buffer.shape[0] + 16, dtype=np.int64)
+        bigger[:count] = buffer[:count]
+        buffer = bigger
+    buffer[count] = value
+    return buffer, count + 1
+
+
+def level_boxes(shapes, depth, lower, upper):
+    """The boxes of a box of cells' ancestors: ``(depth + 1, 3)`` arrays of first and past-last
+    indices per level (the cells' own last)."""
+    lo = np.empty((depth + 1, 3), dtype=np.int64)
+    hi = np.empty((depth + 1, 3), dtype=np.int64)
+    for axis in range(3):
+        lo[depth, axis] = lower[axis]
+        hi[depth, axis] = upper[axis]
+    for level in range(depth - 1, -1, -1):
+        for axis in range(3):
+            lo[level, axis] = lo[level + 1, axis] >> 1
+            hi[level, axis] = ((hi[level + 1, axis] - 1) >> 1) + 1
+    return lo, hi
+
+
+def update_tree(
+    cells,
+    occupancy,
+    weight,
+    uniform,
+    reference,
+    mass,
+    f,
+    g,
+    a,
+    b,
+    q,
+    interior,
+    shapes,
+    offsets,
+    lower,
+    upper,
+    refresh_lower,
+    refresh_upper,
+    beta,
+    tolerance,
+):
+    """Recompute the ancestors of the cells of a box, then the interior status; report the
+    leaves that changed.
+
+    Parameters
+    ----------
+    cells : (C, *cells) float64
+        ``p(y=1|x)`` (``occupancy``, C = 1) or ``p(y|x)`` (C = K), the current cells.
+    occupancy : bool
+    weight : (*cells) float64
+        Prior weights (read only if ``uniform <= 0``), ``p(x) = weight / reference``.
+    uniform : float
+        Every cell's ``p(x)``, or 0.
+    reference : float
+    mass : (K, n) float64
+        ``p(t, y)`` of every node (``n = offsets[depth]``); ``f``, ``g``, ``a``, ``b``, ``q``:
+        (n,) float64, the nodes' ``phi`` sums, ``a``, ``b`` (bits) and ``Q``; ``interior``:
+        (n,) bool. All updated in place.
+    shapes : (depth + 1, 3) int64
+        Level shapes, the cells' last.
+    offsets : (depth + 1,) int64
+    lower, upper : (3,) int64
+        The box of changed cells (past-last upper bounds).
+    refresh_lower, refresh_upper : (3,) int64
+        The cells whose leaves count as refreshed (a box inside the first).
+    beta, tolerance : float
+
+    Returns
+    -------
+    (m,) int64
+        ``id * 3 + code`` of every change (:data:`REMOVED`, :data:`ADDED`, :data:`REFRESHED`).
+    """
+    depth = shapes.shape[0] - 1
+    classes = mass.shape[0]
+    lo, hi = level_boxes(shapes, depth, lower, upper)
+    rlo, rhi = level_boxes(shapes, depth, refresh_lower, refresh_upper)
+    # Bottom-up: the boxes of the ancestors.
+    last_w, last_phi = 0.0, 0.0
+    for level in range(depth - 1, -1, -1):
+        start = offsets[level]
+        rows, cols, deep = shapes[level, 0], shapes[level, 1], shapes[level, 2]
+        below = offsets[level + 1]
+        brows, bcols, bdeep = shapes[level + 1, 0], shapes[level + 1, 1], shapes[level + 1, 2]
+        for i in range(lo[level, 0], hi[level, 0]):
+            for j in range(lo[level, 1], hi[level, 1]):
+                for k in range(lo[level, 2], hi[level, 2]):
+                    node = start + (i * cols + j) * deep + k
+                    if level == depth - 1 and occupancy:
+                        m0, m1, sum_f, sum_g, last_w, last_phi = occupancy_node(
+                            cells, weight, uniform, reference, i, j, k, last_w, last_phi
+                        )
+                        mass[0, node] = m0
+                        mass[1, node] = m1
+                        sum_q = 0.0
+                    elif level == depth - 1:
+                        sum_f = cells_sum(cells, occupancy, weight, uniform, reference, classes, i, j, k)
+                        sum_g = cells_sum(cells, occupancy, weight, uniform, reference, classes + 1, i, j, k)
+                        for y in range(classes):
+                            mass[y, node] = cells_sum(cells, occupancy, weight, uniform, reference, y, i, j, k)
+                        sum_q = 0.0
+                    else:
+                        sum_f = children_sum(f, below, brows, bcols, bdeep, i, j, k)
+                        sum_g = children_sum(g, below, brows, bcols, bdeep, i, j, k)
+                        for y in range(classes):
+                            mass[y, node] = children_sum(mass[y], below, brows, bcols, bdeep, i, j, k)
+                        sum_q = children_sum(q, below, brows, bcols, bdeep, i, j, k)
+                    node_f = phi(mass[0, node])
+                    p_t = mass[0, node]
+                    for y in range(1, classes):
+                        node_f += phi(mass[y, node])
+                        p_t += mass[y, node]
+                    node_g = phi(p_t)
+                    gain = sum_f - sum_g
+                    gain -= node_f
+                    gain += node_g
+                    cost = node_g - sum_g
+                    # The rounding tolerance relative to the magnitudes of the terms.
+                    scale = abs(sum_f) + abs(sum_g)
+                    scale += abs(node_g)
+                    if cost <= tolerance * scale:
+                        cost = 0.0
+                    scale += abs(node_f)
+                    if gain <= tolerance * scale:
+                        gain = 0.0
+                    f[node] = node_f
+                    g[node] = node_g
+                    a[node] = gain * BITS_PER_NAT
+                    b[node] = cost * BITS_PER_NAT
+                    value = (a[node] - b[node] / beta) + sum_q
+                    q[node] = value if value > 0.0 else 0.0
+    # Top-down: the status where Q or the parent's status may have changed.
+    changes = np.empty(64, dtype=np.int64)
+    count = 0
+    outside = np.empty(0, dtype=np.int64)  # ids of status changes outside the box, level above
+    n_outside = 0
+    before = np.ones(1, dtype=np.bool_)  # the old status of the box of the level above
+    for level in range(depth + 1):
+        start = offsets[level]
+        rows, cols, deep = shapes[level, 0], shapes[level, 1], shapes[level, 2]
+        cells_level = level == depth
+        if level == 0:
+            r0, r1, c0, c1, d0, d1 = 0, 1, 0, 1, 0, 1
+        else:
+            r0, r1 = 2 * lo[level - 1, 0], min(2 * hi[level - 1, 0], rows)
+            c0, c1 = 2 * lo[level - 1, 1], min(2 * hi[level - 1, 1], cols)
+            d0, d1 = 2 * lo[level - 1, 2], min(2 * hi[level - 1, 2], deep)
+        pcols = shapes[level - 1, 1] if level > 0 else 1
+        pdeep = shapes[level - 1, 2] if level > 0 else 1
+        plo0, plo1, plo2 = (lo[level - 1, 0], lo[level - 1, 1], lo[level - 1, 2]) if level > 0 else (0, 0, 0)
+        pw1 = (hi[level - 1, 1] - plo1) if level > 0 else 1
+        pw2 = (hi[level - 1, 2] - plo2) if level > 0 else 1
+        own_lo0, own_lo1, own_lo2 = lo[level, 0], lo[level, 1], lo[level, 2]
+        own_hi0, own_hi1, own_hi2 = hi[level, 0], hi[level, 1], hi[level, 2]
+        now_before = np.empty((own_hi0 - own_lo0) * (own_hi1 - own_lo1) * (own_hi2 - own_lo2), dtype=np.bool_)
+        next_outside = np.empty(16, dtype=np.int64)
+        n_next = 0
+        for i in range(r0, r1):
+            for j in range(c0, c1):
+                for k in range(d0, d1):
+                    if level == 0:
+                        parent_now = True
+                        parent_was = True
+                    else:
+                        parent = offsets[level - 1] + ((i >> 1) * pcols + (j >> 1)) * pdeep + (k >> 1)
+                        parent_now = interior[parent]
+                        parent_was = before[(((i >> 1) - plo0) * pw1 + (j >> 1) - plo1) * pw2 + (k >> 1) - plo2]
+                    node = start + (i * cols + j) * deep + k
+                    if cells_level:
+                        was = now = False
+                    else:
+                        was = interior[node]
+                        now = q[node] > 0.0 and parent_now
+                        interior[node] = now
+                    mine = own_lo0 <= i < own_hi0 and own_lo1 <= j < own_hi1 and own_lo2 <= k < own_hi2
+                    if mine:
+                        now_before[
+                            ((i - own_lo0) * (own_hi1 - own_lo1) + j - own_lo1) * (own_hi2 - own_lo2) + k - own_lo2
+                        ] = was
+                    elif was != now:
+                        next_outside, n_next = push(next_outside, n_next, node)
+                    leaf_was = parent_was and not was
+                    leaf_now = parent_now and not now
+                    if leaf_was and not leaf_now:
+                        changes, count = push(changes, count, node * 3 + REMOVED)
+                    elif leaf_now and not leaf_was:
+                        changes, count = push(changes, count, node * 3 + ADDED)
+                    elif (
+                        leaf_now
+                        and rlo[level, 0] <= i < rhi[level, 0]
+                        and rlo[level, 1] <= j < rhi[level, 1]
+                        and rlo[level, 2] <= k < rhi[level, 2]
+                    ):
+                        changes, count = push(changes, count, node * 3 + REFRESHED)
+        # The children of status changes outside the box above: their parent flipped.
+        if level > 0:
+            above = offsets[level - 1]
+            pcols_, pdeep_ = shapes[level - 1, 1], shapes[level - 1, 2]
+            for index in range(n_outside):
+                parent = outside[index]
+                local = parent - above
+                pk = local % pdeep_
+                pj = (local // pdeep_) % pcols_
+                pi = local // (pdeep_ * pcols_)
+                parent_now = interior[parent]
+                for di in range(2):
+                    i = 2 * pi + di
+                    if i >= rows:
+                        break
+                    for dj in range(2):
+                        j = 2 * pj + dj
+                        if j >= cols:
+                            break
+                        for dk in range(2):
+                            k = 2 * pk + dk
+                            if k >= deep:
+                                break
+                            node = start + (i * cols + j) * deep + k
+                            if cells_level:
+                                was = now = False
+                            else:
+                                was = interior[node]
+                                now = q[node] > 0.0 and parent_now
+                                interior[node] = now
+                                if was != now:
+                                    next_outside, n_next = push(next_outside, n_next, node)
+                            leaf_was = (not parent_now) and not was
+                            leaf_now = parent_now and not now
+                            if leaf_was and not leaf_now:
+                                changes, count = push(changes, count, node * 3 + REMOVED)
+                            elif leaf_now and not leaf_was:
+                                changes, count = push(changes, count, node * 3 + ADDED)
+        outside, n_outside = next_outside, n_next
+        before = now_before
+    return changes[:count].copy()
+
+
+def tree_leaves(interior, shapes, offsets):
+    """The ids of the leaves of the tree of ``interior`` (see :func:`update_tree`), sorted:
+    the nodes whose parent is interior (the root: always) and that are not."""
+    depth = shapes.shape[0] - 1
+    count = 0
+    for phase in range(2):
+        if phase == 1:
+            out = np.empty(count, dtype=np.int64)
+            count = 0
+        for level in range(depth + 1):
+            rows, cols, deep = shapes[level, 0], shapes[level, 1], shapes[level, 2]
+            start = offsets[level]
+            if level > 0:
+                above = offsets[level - 1]
+                pcols, pdeep = shapes[level - 1, 1], shapes[level - 1, 2]
+            for i in range(rows):
+                for j in range(cols):
+                    for k in range(deep):
+                        if level > 0 and not interior[above + ((i >> 1) * pcols + (j >> 1)) * pdeep + (k >> 1)]:
+                            continue
+                        node = start + (i * cols + j) * deep + k
+                        if level < depth and interior[node]:
+                            continue
+                        if phase == 1:
+                            out[count] = node
+                        count += 1
+    return out
+
+
+def paint_leaves(levels, rows_, cols_, values, cells, out, depth):
+    """Write leaf values into a grid: every known cell (``cells >= 0``) of leaf ``n`` (level
+    ``levels[n]``, index ``rows_[n], cols_[n]``) gets ``values[n]``, every unknown one -1
+    (``out``: int8, array order, the shape of ``cells``). Returns ``(r0, c0, r1, c1)``, the box of the cells
+    whose value changed (``r1 = 0`` if none)."""
+    height, width = out.shape
+    r0, c0, r1, c1 = height, width, 0, 0
+    for n in range(levels.shape[0]):
+        side = 1 << (depth - levels[n])
+        top = rows_[n] * side
+        left = cols_[n] * side
+        for r in range(top, min(top + side, height)):
+            for c in range(left, min(left + side, width)):
+                new = values[n] if cells[r, c] >= 0 else -1
+                if out[r, c] != new:
+                    out[r, c] = new
+                    r0 = min(r0, r)
+                    c0 = min(c0, c)
+                    r1 = max(r1, r + 1)
+                    c1 = max(c1, c + 1)
+    return r0, c0, r1, c1
+
+
+#: The kernels of this module, compiled on first use (:class:`~ibtree.core.jit.KernelSet`).
+KERNELS = KernelSet(
+    __name__,
+    serial=(
+        "phi",
+        "children_sum",
+        "cell_term",
+        "cells_sum",
+        "occupancy_node",
+        "push",
+        "level_boxes",
+        "update_tree",
+        "tree_leaves",
+        "paint_leaves",
+    ),
+)
