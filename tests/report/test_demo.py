@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import base64
 import csv
 import html
+import io
 import math
 from html.parser import HTMLParser
 
@@ -14,7 +16,18 @@ from PIL import Image
 import ibtree
 import ibtree.cli
 from cliutil import run_cli
-from ibtree.report.demo import DEMO_TITLE, PAPER_BETAS, demo_intro, demo_specs, demo_viewers
+from ibtree.live import grid_problem_arrays, solve_grid
+from ibtree.report.demo import (
+    DEMO_TITLE,
+    EXPLORATION_BETA,
+    EXPLORATION_FRAMES,
+    EXPLORATION_MESSAGES,
+    PAPER_BETAS,
+    demo_intro,
+    demo_specs,
+    demo_viewers,
+    exploration_frames,
+)
 from ibtree.report.sweep import CSV_COLUMNS, PAPER_GAUSSIAN_COV, PAPER_GAUSSIAN_MEAN
 
 #: The demo's priors and the betas each is rendered at; the truncated Gaussian (zero beyond
@@ -66,6 +79,7 @@ def demo(tmp_path_factory):
 
 def expected_demo_files():
     names = {"map.png", "map_prior_gaussian.png", "map_prior_gaussian_truncated.png", "sweep.csv", "report.html"}
+    names.add("exploration.html")  # the exploration strip
     for prior in DEMO_RENDER_BETAS:
         names.add(f"viewer_{prior}.html")  # the interactive viewer of each prior
         names |= {
@@ -257,9 +271,35 @@ def test_demo_viewers_give_a_titled_page_per_run():
     assert [(name, caption) for name, caption, _page in pages] == [
         ("viewer_tiny.html", "A tiny map"),
         ("viewer_twin.html", "Its twin"),
+        ("exploration.html", "An exploration of the demo map, frame by frame"),
     ]
     assert "<title>ibtree demo: A tiny map</title>" in pages[0][2]
     assert "<title>ibtree demo: Its twin</title>" in pages[1][2]
+
+
+def test_the_demo_report_shows_the_exploration_as_a_strip_of_frames(demo):
+    out, _stdout, _stderr = demo
+    assert '<iframe src="exploration.html"' in (out / "report.html").read_text(encoding="utf-8")
+    strip = References()
+    strip.feed((out / "exploration.html").read_text(encoding="utf-8"))
+    assert len(strip.images) == EXPLORATION_FRAMES
+    for source in strip.images:  # inline PNGs of the frames' abstractions, 2 pixels a cell
+        assert source.startswith("data:image/png;base64,")
+        with Image.open(io.BytesIO(base64.b64decode(source.split(",", 1)[1]))) as image:
+            assert image.size == (256, 256)
+
+
+def test_the_exploration_frames_are_fresh_solves_of_the_map_known_so_far():
+    frames = exploration_frames(ibtree.default_map())
+    spaced = np.rint(np.linspace(0, EXPLORATION_MESSAGES - 1, EXPLORATION_FRAMES)).astype(int).tolist()
+    assert [frame.message for frame in frames] == spaced
+    known = [int((frame.cells >= 0).sum()) for frame in frames]
+    assert known == sorted(known) and known[0] < known[-1]  # the map fills in
+    for frame in frames:
+        assert (frame.values == solve_grid(frame.cells, EXPLORATION_BETA)).all()
+        occupancy, mask, prior = grid_problem_arrays(frame.cells)
+        fresh = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior, known=mask), EXPLORATION_BETA)
+        assert (frame.tree.leaves == fresh.leaves).all()
 
 
 @pytest.mark.parametrize("betas", ["1:10", "0:10:5", "a:b:c", "10:1:5", "1:10:0", "1:inf:5"])

@@ -33,7 +33,7 @@ from ..errors import InputError
 from .budget import beta_for_leaves
 from .display import Cells, display_at_level
 from .kernels import ADDED, KERNELS, REFRESHED, REMOVED
-from .nodes import LeafChanges, leaf_rows, rows_in, rows_of_ids
+from .nodes import LeafChanges, changes_between, leaf_rows, rows_in, rows_of_ids
 from .patches import check_patch
 
 __all__ = ["LiveAbstraction"]
@@ -159,8 +159,9 @@ class LiveAbstraction:
         return 1.0 if self._weight is None else float(self._weight.sum())
 
     def _build(self) -> None:
-        """Every level from scratch (at construction): by the update kernel over the whole
-        grid once it is compiled, else by the level pass and a Q-tree search."""
+        """Every level from scratch (at construction, and at a rescale without Numba): by
+        the update kernel over the whole grid once it is compiled, else by the level pass
+        and a Q-tree search."""
         self._reference = self._total = self._prior_total()
         self._allocate()
         if self._compiled:
@@ -450,10 +451,15 @@ class LiveAbstraction:
         self._levels_cache = None
         self._abstraction = None
         if rebuild:
-            # Every node afresh at the new total (the leaves over the patch are refreshed).
+            # Every node afresh at the new total (the leaves over the patch are refreshed):
+            # by the compiled kernel over the whole grid, or by the level pass.
             self.rebuilds += 1
-            self._reference = self._total = self._prior_total()
-            return self._propagate((0,) * self._ndim, self._shape, refresh=(corner, size))
+            if self._compiled:
+                self._reference = self._total = self._prior_total()
+                return self._propagate((0,) * self._ndim, self._shape, refresh=(corner, size))
+            before = [x.copy() for x in self._interior]
+            self._build()
+            return changes_between(before, self._interior, self._shape, self._depth, self._shapes, box)
         return self._propagate(corner, size)
 
     def set_beta(self, beta) -> LeafChanges:

@@ -12,7 +12,9 @@ from ..core.levels import level_shape, upsample
 __all__ = [
     "LeafChanges",
     "c_order",
+    "changes_between",
     "leaf_rows",
+    "leaves_over",
     "node_rows",
     "rows_in",
     "rows_of_ids",
@@ -113,3 +115,49 @@ class LeafChanges:
     def n_changed(self) -> int:
         """Leaves removed plus leaves added."""
         return int(self.removed.shape[0] + self.added.shape[0])
+
+
+def leaves_over(interior, shapes, corner, size) -> np.ndarray:
+    """Sorted leaf rows of the tree of per-level ``interior`` masks (level shapes
+    ``shapes``, cells last) that hold cells of the box at ``corner`` of ``size``."""
+    depth = len(shapes) - 1
+    rows = []
+    lower = list(corner)
+    upper = [c + s for c, s in zip(corner, size, strict=True)]
+    boxes = []
+    for level in range(depth, -1, -1):
+        boxes.append((level, tuple(slice(lo, hi) for lo, hi in zip(lower, upper, strict=True))))
+        lower = [x >> 1 for x in lower]
+        upper = [((x - 1) >> 1) + 1 for x in upper]
+    for level, box in reversed(boxes):
+        shape = shapes[level]
+        if level == 0:
+            parent = np.ones((1,) * len(corner), dtype=bool)
+        else:
+            parent = interior[level - 1][np.ix_(*[np.arange(s.start, s.stop) >> 1 for s in box])]
+        here = interior[level][box] if level < depth else np.zeros(parent.shape, dtype=bool)
+        leaf = parent & ~here
+        if leaf.any():
+            local = np.nonzero(leaf)
+            flat = np.ravel_multi_index(tuple(i + s.start for i, s in zip(local, box, strict=True)), shape)
+            rows.append(node_rows(level, flat, shape))
+    if not rows:
+        return np.empty((0, 1 + len(corner)), dtype=np.int64)
+    return sorted_rows(np.concatenate(rows))
+
+
+
+def changes_between(before, after, shape, depth: int, shapes, box) -> LeafChanges:
+    """The leaves removed and added between two trees' interior masks (``before``, ``after``:
+    one bool array per level), and the leaves of ``after`` over the cells of ``box`` (a tuple
+    of slices) whose values may have changed (``refreshed``, the added ones left out)."""
+    corner = tuple(s.start for s in box)
+    size = tuple(s.stop - s.start for s in box)
+    old = leaf_rows(before, shape, depth)
+    new = leaf_rows(after, shape, depth)
+    removed = sorted_rows(old[~rows_in(old, new)])
+    added = sorted_rows(new[~rows_in(new, old)])
+    refreshed = leaves_over(after, shapes, corner, size)
+    if added.size and refreshed.size:
+        refreshed = refreshed[~rows_in(refreshed, added)]
+    return LeafChanges(removed=removed, added=added, refreshed=refreshed)

@@ -17,17 +17,31 @@ column), row 0 at the top; measures are in bits.
 
 from __future__ import annotations
 
+import base64
+import html
+import io
 import math
+from dataclasses import dataclass
 from importlib import resources
 
 import numpy as np
 
+from ..core.abstraction import Abstraction
 from ..core.problem import Problem, gaussian_prior
+from ..export.image import render_image
+from ..io.bags import GridInfo
+from ..live import LiveGrid, explore
 from .pictures import map_image
 from .sweep import log_beta_grid
 from .viewer import viewer_html
 
 __all__ = [
+    "EXPLORATION_BETA",
+    "EXPLORATION_FRAMES",
+    "EXPLORATION_MESSAGES",
+    "ExplorationFrame",
+    "exploration_frames",
+    "exploration_page",
     "DEMO_TITLE",
     "DEMO_TRUNCATION",
     "PAPER_BETAS",
@@ -59,6 +73,12 @@ PAPER_GAUSSIAN_COV = 10.0
 
 #: The demo's truncated Gaussian prior is zero beyond this many standard deviations.
 DEMO_TRUNCATION = 3.0
+
+#: The exploration strip: messages of the simulated robot on the demo map (a whole grid
+#: first, then updates), frames shown, and the beta of their abstractions.
+EXPLORATION_MESSAGES = 40
+EXPLORATION_FRAMES = 5
+EXPLORATION_BETA = 100.0
 
 
 def default_map() -> np.ndarray:
@@ -269,7 +289,9 @@ def demo_map_image(occupancy: np.ndarray) -> np.ndarray:
 
 
 def demo_viewers(specs: list[dict]) -> list[tuple[str, str, str]]:
-    """The viewer page of each demo run, both algorithms: ``(file name, caption, HTML)``.
+    """The viewer page of each demo run, both algorithms, and the exploration strip
+    (:func:`exploration_page` of :func:`exploration_frames` of the uniform run's map):
+    ``(file name, caption, HTML)``.
 
     Parameters
     ----------
@@ -280,7 +302,8 @@ def demo_viewers(specs: list[dict]) -> list[tuple[str, str, str]]:
     -------
     list of (str, str, str)
         ``("viewer_<slug>.html", title, page)`` per spec, the page of
-        :func:`~ibtree.report.viewer.viewer_html` titled ``"ibtree demo: <title>"``.
+        :func:`~ibtree.report.viewer.viewer_html` titled ``"ibtree demo: <title>"``; then
+        ``("exploration.html", caption, page)``.
     """
     pages = []
     for spec in specs:
@@ -294,4 +317,131 @@ def demo_viewers(specs: list[dict]) -> list[tuple[str, str, str]]:
             source=f"demo map, p(x) {spec['label']}",
         )
         pages.append((f"viewer_{spec['slug']}.html", spec["title"], page))
+    world = specs[0]["problem"].occupancy
+    pages.append(
+        (
+            "exploration.html",
+            "An exploration of the demo map, frame by frame",
+            exploration_page(exploration_frames(world)),
+        )
+    )
     return pages
+
+
+# -- the exploration strip -------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class ExplorationFrame:
+    """One frame of the exploration strip.
+
+    Attributes
+    ----------
+    message : int
+        Index of the exploration's message after which the frame is taken.
+    cells : ndarray of int8, shape (rows, columns)
+        The robot's grid then, ROS order (row 0 the bottom row): -1 unknown, else percent.
+    values : ndarray of int8, same shape
+        The live abstraction's grid, as ``ibtree stream`` writes it (ROS order).
+    tree : Abstraction
+        The live abstraction itself.
+    """
+
+    message: int
+    cells: np.ndarray
+    values: np.ndarray
+    tree: Abstraction
+
+
+def exploration_frames(
+    world: np.ndarray,
+    *,
+    messages: int = EXPLORATION_MESSAGES,
+    frames: int = EXPLORATION_FRAMES,
+    beta: float = EXPLORATION_BETA,
+    seed: int = 0,
+) -> list[ExplorationFrame]:
+    """A simulated exploration of ``world`` (:func:`~ibtree.live.explore`, as ``ibtree synth
+    --explore`` runs it) abstracted message by message by a :class:`~ibtree.live.LiveGrid`
+    (as ``ibtree stream`` does), with ``frames`` snapshots evenly spaced over the messages
+    (the first and the last included).
+
+    Parameters
+    ----------
+    world : ndarray of float, shape (rows, columns)
+        ``p(y=1|x)``, array order.
+    messages, frames : int
+    beta : float
+    seed : int
+
+    Returns
+    -------
+    list of ExplorationFrame
+
+    Examples
+    --------
+    >>> world = np.zeros((16, 16)); world[:, 8] = 1.0
+    >>> strip = exploration_frames(world, messages=4, frames=2, beta=10)
+    >>> [frame.message for frame in strip], strip[0].values.shape
+    ([0, 3], (16, 16))
+    """
+    rows, cols = np.shape(world)
+    info = GridInfo(resolution=1.0, width=cols, height=rows, origin=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0))
+    wanted = set(np.rint(np.linspace(0, messages - 1, frames)).astype(int).tolist())
+    live = LiveGrid(beta)
+    cells = None
+    out = []
+    for index, message in enumerate(explore(world, messages=messages, full_every=messages, seed=seed)):
+        if message.kind == "grid":
+            cells = message.data.copy()
+            live.grid(info, message.data)
+        else:
+            height, width = message.data.shape
+            cells[message.y : message.y + height, message.x : message.x + width] = message.data
+            live.update(message.x, message.y, message.data)
+        if index in wanted:
+            out.append(ExplorationFrame(index, cells.copy(), live.values.copy(), live.live.abstraction))
+    return out
+
+
+def _png_data_uri(rgb: np.ndarray) -> str:
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    Image.fromarray(rgb).save(buffer, format="PNG")
+    return "data:image/png;base64," + base64.b64encode(buffer.getvalue()).decode("ascii")
+
+
+#: The strip page's policy: no script, nothing from the network; its images are inline.
+_STRIP_POLICY = "default-src 'none'; style-src 'unsafe-inline'; img-src data:"
+
+
+def exploration_page(frames: list[ExplorationFrame], *, beta: float = EXPLORATION_BETA) -> str:
+    """The exploration strip as a self-contained HTML page: each frame's abstraction drawn
+    (:func:`~ibtree.export.image.render_image`, leaf borders; unknown cells blue-grey),
+    captioned with its message, leaves and known cells.
+
+    >>> world = np.zeros((16, 16)); world[:, 8] = 1.0
+    >>> page = exploration_page(exploration_frames(world, messages=4, frames=2, beta=10), beta=10)
+    >>> page.count("<img ")
+    2
+    """
+    figures = []
+    for frame in frames:
+        tree = frame.tree
+        known = float((frame.cells >= 0).mean())
+        caption = f"message {frame.message + 1}: {tree.n_leaves} leaves, {100 * known:.0f}% of the cells known"
+        figures.append(
+            f'<figure><img src="{_png_data_uri(render_image(tree, scale=2))}" alt="{html.escape(caption)}">'
+            f"<figcaption>{html.escape(caption)}</figcaption></figure>"
+        )
+    title = f"An exploration of the demo map, abstracted as it is mapped (beta {beta:g})"
+    return (
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+        f'<meta http-equiv="Content-Security-Policy" content="{_STRIP_POLICY}">'
+        f"<title>{html.escape(title)}</title><style>"
+        "body{font-family:sans-serif;margin:0.5em}div{display:flex;flex-wrap:wrap;gap:0.5em}"
+        "figure{margin:0}figcaption{font-size:0.8em;max-width:256px}</style></head><body>"
+        f"<p>{html.escape(title)}: a simulated robot with a range sensor (ibtree synth --explore) "
+        "drives through the map; after each message the live abstraction (ibtree stream) is "
+        "updated, and equals a fresh Q-tree search of the map known so far.</p>"
+        f"<div>{''.join(figures)}</div></body></html>\n"
+    )
