@@ -146,7 +146,6 @@ def leaves_over(interior, shapes, corner, size) -> np.ndarray:
     return sorted_rows(np.concatenate(rows))
 
 
-
 def changes_between(before, after, shape, depth: int, shapes, box) -> LeafChanges:
     """The leaves removed and added between two trees' interior masks (``before``, ``after``:
     one bool array per level), and the leaves of ``after`` over the cells of ``box`` (a tuple
