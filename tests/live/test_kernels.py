@@ -1,0 +1,75 @@
+"""The compiled update kernels: a map large enough for a live tree to compile them, checked
+update by update against fresh Q-tree searches (the small maps of the other live tests run
+the same kernels as plain Python)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ibtree import Problem, q_tree_search
+from ibtree.core.jit import COMPILE_FROM, numba_available
+from ibtree.io.bags import GridInfo
+from ibtree.live import LiveAbstraction, LiveGrid, explore, solve_grid
+from ibtree.live.kernels import KERNELS
+
+pytestmark = pytest.mark.skipif(not numba_available(), reason="the compiled kernels need Numba (the speed extra)")
+
+SIDE = 256  # SIDE**2 cells reach COMPILE_FROM: the live tree compiles its kernels
+
+
+def smooth_map(rng, shape):
+    coarse = rng.random((shape[0] // 32 + 2, shape[1] // 32 + 2))
+    rows = np.linspace(0, coarse.shape[0] - 1.001, shape[0])
+    cols = np.linspace(0, coarse.shape[1] - 1.001, shape[1])
+    values = coarse[rows.astype(int)][:, cols.astype(int)]
+    return np.clip(values**3, 0, 1)
+
+
+def test_the_compiled_update_keeps_the_fresh_tree_of_every_map_it_passes_through():
+    assert SIDE * SIDE >= COMPILE_FROM
+    rng = np.random.default_rng(11)
+    occupancy = smooth_map(rng, (SIDE, SIDE + 3))
+    known = np.zeros(occupancy.shape, dtype=bool)
+    known[100:140, 50:90] = True
+    live = LiveAbstraction.from_occupancy(occupancy, known.astype(float), known=known, beta=200)
+    assert KERNELS.is_compiled
+    for step in range(12):
+        r, c = (int(x) for x in rng.integers(0, 200, size=2))
+        h, w = (int(x) for x in rng.integers(1, 56, size=2))
+        patch = np.round(rng.random((h, w)), 1)
+        seen = rng.random((h, w)) < 0.8
+        known[r : r + h, c : c + w] |= seen
+        before = live.leaves
+        changes = live.update((r, c), patch, known=known[r : r + h, c : c + w], prior=known[r : r + h, c : c + w] * 1.0)
+        occupancy[r : r + h, c : c + w] = patch
+        fresh = q_tree_search(Problem.from_occupancy(occupancy, known.astype(float), known=known), 200)
+        assert (live.leaves == fresh.leaves).all(), step
+        assert (live.abstraction.leaves == fresh.leaves).all()
+        for name in ("I_TY", "I_TX", "I_XY", "H_X"):
+            want, got = getattr(fresh, name), getattr(live.abstraction, name)
+            assert abs(got - want) <= 1e-12 * abs(want), (step, name)
+        # The changes are the difference of the two trees.
+        old = {tuple(row) for row in before.tolist()}
+        new = {tuple(row) for row in fresh.leaves.tolist()}
+        assert {tuple(row) for row in changes.removed.tolist()} == old - new
+        assert {tuple(row) for row in changes.added.tolist()} == new - old
+    assert live.rebuilds > 0  # the known cells grew past twice their first count
+
+
+def test_a_compiled_live_grid_writes_every_message_as_a_fresh_solve():
+    rng = np.random.default_rng(5)
+    world = (smooth_map(rng, (SIDE, SIDE)) > 0.4).astype(float)
+    info = GridInfo(resolution=0.05, width=SIDE, height=SIDE, origin=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0))
+    live = LiveGrid(60.0)
+    cells = None
+    for message in explore(world, messages=25, full_every=10, seed=2):
+        if message.kind == "grid":
+            cells = message.data.copy()
+            live.grid(info, message.data)
+        elif message.data.size:
+            height, width = message.data.shape
+            cells[message.y : message.y + height, message.x : message.x + width] = message.data
+            live.update(message.x, message.y, message.data)
+        assert (live.values == solve_grid(cells, 60.0)).all()
+    assert KERNELS.is_compiled
