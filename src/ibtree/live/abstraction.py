@@ -69,6 +69,12 @@ class LiveAbstraction:
     per level above it, and the nodes whose status changed. :attr:`abstraction` is assembled
     on first read (``O(tree)`` plus the whole-map sums ``I(X;Y)`` and ``H(X)``).
 
+    The nodes are stored level after level in flat arrays, and an update is one call of
+    :func:`ibtree.live.kernels.update_tree`: compiled by Numba for maps of at least
+    :data:`~ibtree.core.jit.COMPILE_FROM` cells (or once Numba is loaded), plain Python
+    below. A compiled live tree builds its levels and rescales with the same kernel over
+    the whole grid.
+
     Prior weights are kept as given: ``p(x) = w / sum(w)``. The stored sums use the total at
     the last rebuild; a patch that moves the total beyond a factor of 2 rebuilds every level
     (:attr:`rebuilds` counts them), so that the stored masses stay in (0, 1].
@@ -410,6 +416,9 @@ class LiveAbstraction:
         Returns
         -------
         LeafChanges
+            The leaves removed and added (the tree after is the tree before less
+            ``removed`` plus ``added``) and the leaves refreshed, as sorted int64 rows
+            ``(level, i_0, ..., i_{d-1})``; see :class:`~ibtree.live.LeafChanges`.
 
         Raises
         ------
