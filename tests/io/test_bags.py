@@ -68,6 +68,35 @@ def test_a_ros2_sqlite3_bag_is_read(tmp_path):
     assert only.data.tolist() == [[3, -1]] and only.stamp == (4, 2) and only.timestamp == 99
 
 
+def test_a_ros2_bag_without_message_definitions_is_read_with_the_bundled_types(tmp_path):
+    import sqlite3
+
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    store = typestore(2)
+    types = store.types
+    time = types["builtin_interfaces/msg/Time"](sec=1, nanosec=3)
+    header = types["std_msgs/msg/Header"](stamp=time, frame_id="m")
+    origin = types["geometry_msgs/msg/Pose"](
+        position=types["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0),
+        orientation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+    )
+    info = types["nav_msgs/msg/MapMetaData"](map_load_time=time, resolution=1.0, width=1, height=3, origin=origin)
+    grid = types[GRID_TYPE](header=header, info=info, data=np.array([0, 0, 0], dtype=np.int8))
+    update = types[UPDATE_TYPE](header=header, x=0, y=1, width=1, height=2, data=np.array([5, -1], dtype=np.int8))
+    with Writer(tmp_path / "old", version=8, storage_plugin=StoragePlugin.SQLITE3) as writer:
+        for topic, msgtype, message in (("/map", GRID_TYPE, grid), ("/map_updates", UPDATE_TYPE, update)):
+            connection = writer.add_connection(topic, msgtype, typestore=store)
+            writer.write(connection, 7, store.serialize_cdr(message, msgtype))
+    (database,) = (tmp_path / "old").glob("*.db3")
+    with sqlite3.connect(database) as db:  # as bags of older ROS 2 releases: no definitions
+        db.execute("DELETE FROM message_definitions")
+    with open_grid_bag(tmp_path / "old") as bag:
+        first, second = list(bag)
+    assert (first.kind, first.data.tolist(), first.stamp) == ("grid", [[0], [0], [0]], (1, 3))
+    assert (second.kind, second.x, second.y, second.data.tolist()) == ("update", 0, 1, [[5], [-1]])
+
+
 def test_a_truncated_bag_is_one_input_error(tmp_path):
     path = write_sample(tmp_path / "run.bag")
     data = path.read_bytes()
