@@ -3,7 +3,9 @@ checked against the library's searches and the paper's betas."""
 
 from __future__ import annotations
 
+import base64
 import html
+import io
 import math
 from html.parser import HTMLParser
 
@@ -15,7 +17,7 @@ import ibtree
 import ibtree.cli
 from cliutil import run_cli
 from handmade import read_csv
-from ibtree.report.demo import DEMO_TITLE, PAPER_BETAS, demo_intro, demo_specs
+from ibtree.report.demo import DEMO_TITLE, EXPLORATION_FRAMES, PAPER_BETAS, demo_intro, demo_specs
 from ibtree.report.sweep import CSV_COLUMNS, PAPER_GAUSSIAN_COV, PAPER_GAUSSIAN_MEAN
 
 #: The demo's priors and the betas each is rendered at; the truncated Gaussian (zero beyond
@@ -61,6 +63,7 @@ def demo(tmp_path_factory):
 
 def expected_demo_files():
     names = {"map.png", "map_prior_gaussian.png", "map_prior_gaussian_truncated.png", "sweep.csv", "report.html"}
+    names.add("exploration.html")  # the exploration strip
     for prior in DEMO_RENDER_BETAS:
         names.add(f"viewer_{prior}.html")  # the interactive viewer of each prior
         names |= {
@@ -186,3 +189,15 @@ def test_the_demo_report_carries_the_demo_texts(demo):
     assert f"<p>{html.escape(demo_intro(DEMO_BETAS))}</p>" in page and "run at 68 betas for each prior" in page
     for spec in demo_specs(ibtree.default_map())[1:]:
         assert html.escape(spec["note"]) in page
+
+
+def test_the_demo_report_shows_the_exploration_as_a_strip_of_frames(demo):
+    out, _stdout, _stderr = demo
+    assert '<iframe src="exploration.html"' in (out / "report.html").read_text(encoding="utf-8")
+    strip = References()
+    strip.feed((out / "exploration.html").read_text(encoding="utf-8"))
+    assert len(strip.images) == EXPLORATION_FRAMES
+    for source in strip.images:  # inline PNGs of the frames' abstractions, 2 pixels a cell
+        assert source.startswith("data:image/png;base64,")
+        with Image.open(io.BytesIO(base64.b64decode(source.split(",", 1)[1]))) as image:
+            assert image.size == (256, 256)

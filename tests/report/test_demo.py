@@ -9,7 +9,15 @@ import numpy as np
 
 import ibtree
 import ibtree.cli
-from ibtree.report.demo import demo_specs, demo_viewers
+from ibtree.live import grid_problem_arrays, solve_grid
+from ibtree.report.demo import (
+    EXPLORATION_BETA,
+    EXPLORATION_FRAMES,
+    EXPLORATION_MESSAGES,
+    demo_specs,
+    demo_viewers,
+    exploration_frames,
+)
 
 
 # -- ibtree.demo: the demo's runs and texts ----------------------------------------------
@@ -76,6 +84,20 @@ def test_demo_viewers_give_a_titled_page_per_run():
     assert [(name, caption) for name, caption, _page in pages] == [
         ("viewer_tiny.html", "A tiny map"),
         ("viewer_twin.html", "Its twin"),
+        ("exploration.html", "An exploration of the demo map, frame by frame"),
     ]
     assert "<title>ibtree demo: A tiny map</title>" in pages[0][2]
     assert "<title>ibtree demo: Its twin</title>" in pages[1][2]
+
+
+def test_the_exploration_frames_are_fresh_solves_of_the_map_known_so_far():
+    frames = exploration_frames(ibtree.default_map())
+    spaced = np.rint(np.linspace(0, EXPLORATION_MESSAGES - 1, EXPLORATION_FRAMES)).astype(int).tolist()
+    assert [frame.message for frame in frames] == spaced
+    known = [int((frame.cells >= 0).sum()) for frame in frames]
+    assert known == sorted(known) and known[0] < known[-1]  # the map fills in
+    for frame in frames:
+        assert (frame.values == solve_grid(frame.cells, EXPLORATION_BETA)).all()
+        occupancy, mask, prior = grid_problem_arrays(frame.cells)
+        fresh = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior, known=mask), EXPLORATION_BETA)
+        assert (frame.tree.leaves == fresh.leaves).all()
