@@ -14,17 +14,26 @@ and 35 %, rooms joined by doors, a maze of corridors, smooth caves. Their querie
 pairs of cells of the largest component, the longer half kept, optimal lengths from
 nano-astar (which reproduces the MovingAI lengths).
 
-Each subprocess also measures, on its map, a fresh interpreter's first query: ``import
-ibtree``, then the Planner's construction and the first ``plan`` call (map reading and tree
-building excluded), with the extra peak RSS of the latter (``/proc/self/clear_refs`` resets
-the peak to the current RSS first).
+Each subprocess also measures, on its map, the construction of one :class:`ibtree.Planner`
+(middle budget) with the compiled code loaded: the median of ``--repeats`` constructions, and
+the extra peak RSS of one (``/proc/self/clear_refs`` resets the peak to the current RSS
+first); and a fresh interpreter's first query, process start included: ``import ibtree``, the
+abstraction and the grid read from files (saved beforehand: no tree is built and no compiled
+code runs before), the Planner's construction and one ``plan`` call.
+
+``--first-query``: that fresh-process measurement alone, ``--first-query-runs`` times,
+interleaved with the same for nano-astar (``import numpy, nano_astar``, the grid read, one
+query) and with a floor (``import numpy`` and the grid read); medians, and the planner's
+import, construction and query parts.
 
 Printed: one markdown table per map, then the issue's goals: per map the fast mode at the
 best budget whose median cost ratio is <= 1.01 and 95th percentile <= 1.05, the geometric
-mean of those time ratios, the exact mode's worst time ratio over the budgets.
+mean of those time ratios, the exact mode's worst time ratio over the budgets, the
+construction's median seconds and extra peak RSS, and the first query's seconds.
 
 Usage: ``python benchmarks/plan.py [--every 4] [--repeats 3] [--maps den520d,arena] [--unseen]
-[--max-leaves 1000,2000,4000,8000,16000]``
+[--max-leaves 1000,2000,4000,8000,16000]`` or ``python benchmarks/plan.py --first-query
+[--first-query-map random512-20-0] [--first-query-runs 7]``
 """
 
 from __future__ import annotations
@@ -32,8 +41,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -148,58 +159,162 @@ def run_map(name: str, every: int, repeats: int, leaf_budgets: list[int]) -> dic
         Budget(f"max_leaves={count}", ibtree.best_tree(levels, max_leaves=count).abstraction) for count in leaf_budgets
     ]
     rows = bench_plan(scenarios, grid, budgets, repeats=repeats)
-    imported, first, extra_peak_mib = first_query(name, leaf_budgets[len(leaf_budgets) // 2])
+    middle = budgets[len(budgets) // 2]
+    construction_s, construction_cpu_s, extra_peak_mib = construction(middle.abstraction, grid, repeats)
+    query = (tuple(int(v) for v in scenarios.start[-1]), tuple(int(v) for v in scenarios.goal[-1]))
+    with tempfile.TemporaryDirectory() as folder:
+        saved = save_query(Path(folder), middle.abstraction, free, query)
+        first = fresh_process(IBTREE_FIRST_QUERY, saved)
     return {
         "map": name,
         "shape": list(free.shape),
         "scenarios": len(scenarios),
         "summary": bench_summary(rows),
+        "construction_s": construction_s,
+        "construction_cpu_s": construction_cpu_s,
         "extra_peak_rss_mib": extra_peak_mib,
-        "rss_budget": budgets[len(budgets) // 2].label,
-        "first_query_s": [imported, first],
+        "rss_budget": middle.label,
+        "first_query_s": first,
     }
 
 
-FIRST_QUERY = r"""
-import gc, sys, time, json
-from pathlib import Path
+def construction(abstraction, grid, repeats: int) -> tuple[float, float, float]:
+    """Median wall and CPU seconds of ``repeats`` constructions of a Planner (compiled code
+    loaded by the benchmark before; the CPU seconds say what a loaded machine hides), and the
+    extra peak RSS (MiB) of one more."""
+    import gc
+
+    import ibtree
+
+    seconds, cpu = [], []
+    for _ in range(max(1, repeats)):
+        began, began_cpu = time.perf_counter(), time.process_time()
+        ibtree.Planner(abstraction, grid)
+        seconds.append(time.perf_counter() - began)
+        cpu.append(time.process_time() - began_cpu)
+    gc.collect()
+    Path("/proc/self/clear_refs").write_text("5")  # the peak RSS is now the current RSS
+    before = rss_kib("VmRSS")
+    planner = ibtree.Planner(abstraction, grid)
+    extra = (rss_kib("VmHWM") - before) / 1024
+    del planner
+    return statistics.median(seconds), statistics.median(cpu), extra
+
+
+def save_query(folder: Path, abstraction, free, query) -> dict:
+    """The abstraction, the grid and a query in files, for the fresh processes."""
+    import numpy as np
+
+    import ibtree
+
+    ibtree.save(abstraction, folder / "tree.npz")
+    np.save(folder / "free.npy", free)
+    return {"tree": str(folder / "tree.npz"), "free": str(folder / "free.npy"), "query": query}
+
+
+#: A fresh interpreter's first query: import, the files read, the Planner, one plan; it prints
+#: the parts' seconds (the parent times the whole process).
+IBTREE_FIRST_QUERY = r"""
+import time
 began = time.perf_counter()
-import ibtree
-imported = time.perf_counter() - began
-sys.path.insert(0, {here!r})
-from plan import unseen_map, rss_kib, UNSEEN, DATA
+import json
 import numpy as np
-name, budget = {name!r}, {budget}
-if name in UNSEEN:
-    free = unseen_map(name)
-    problem = ibtree.Problem.from_occupancy((~free).astype(np.float64))
-    start, goal = [tuple(c) for c in np.argwhere(free)[[0, -1]]]
-else:
-    from ibtree.io.read import read_map
-    from ibtree.io.scenarios import read_scenarios
-    scenarios = read_scenarios(DATA / f"{{name}}.map.scen")
-    data = read_map(scenarios.map_path())
-    free = ibtree.traversable_cells(data)
-    problem = ibtree.Problem.from_map(data)
-    start, goal = tuple(scenarios.start[-1]), tuple(scenarios.goal[-1])
-tree = ibtree.best_tree(ibtree.compute_levels(problem), max_leaves=budget).abstraction
-gc.collect()
-Path("/proc/self/clear_refs").write_text("5")  # the peak RSS is now the current RSS
-before = rss_kib("VmRSS")
-began = time.perf_counter()
-result = ibtree.Planner(tree, free).plan(start, goal)
-first = time.perf_counter() - began
-print(json.dumps([imported, first, (rss_kib("VmHWM") - before) / 1024, bool(result.found)]))
+import ibtree
+imported = time.perf_counter()
+tree, free = ibtree.load({tree!r}), np.load({free!r})
+loaded = time.perf_counter()
+planner = ibtree.Planner(tree, free)
+built = time.perf_counter()
+result = planner.plan(*{query!r})
+done = time.perf_counter()
+print(json.dumps([imported - began, loaded - imported, built - loaded, done - built, result.length]))
+"""
+
+#: The same for nano-astar, as its users call it.
+ASTAR_FIRST_QUERY = r"""
+import json
+import numpy as np
+from nano_astar import astar
+free = np.load({free!r})
+path, length = astar(np.ascontiguousarray(~free, dtype=np.uint8), *{query!r})
+print(json.dumps([length]))
+"""
+
+#: What any process of numpy pays: the interpreter, ``import numpy``, the grid read.
+FLOOR = r"""
+import numpy as np
+free = np.load({free!r})
 """
 
 
-def first_query(name: str, budget: int) -> list[float]:
-    """In a fresh interpreter: ``import ibtree`` and ``Planner + first plan`` in seconds, and
-    the extra peak RSS (MiB) of the latter (``/proc/self/clear_refs`` resets the peak)."""
-    script = FIRST_QUERY.format(here=str(Path(__file__).resolve().parent), name=name, budget=budget)
-    output = subprocess.run([sys.executable, "-c", script], check=True, capture_output=True, text=True).stdout
-    imported, first, extra_peak_mib, _found = json.loads(output.strip().splitlines()[-1])
-    return [imported, first, extra_peak_mib]
+def fresh_process(script: str, saved: dict) -> dict:
+    """Run ``script`` (filled from ``saved``) in a fresh interpreter: the wall seconds of the
+    whole process and what it printed (JSON)."""
+    began = time.perf_counter()
+    output = subprocess.run(
+        [sys.executable, "-c", script.format(**saved)], check=True, capture_output=True, text=True
+    ).stdout
+    seconds = time.perf_counter() - began
+    lines = output.strip().splitlines()
+    return {"process_s": seconds, "printed": json.loads(lines[-1]) if lines else None}
+
+
+def first_query_main(name: str, runs: int, budget: int) -> None:
+    """``--first-query``: fresh processes of the planner, nano-astar and the floor, interleaved."""
+    import numpy as np
+
+    import ibtree
+    from ibtree.io.read import read_map
+    from ibtree.io.scenarios import read_scenarios
+
+    if name in UNSEEN:
+        free = unseen_map(name)
+        problem = ibtree.Problem.from_occupancy((~free).astype(np.float64))
+        cells = np.argwhere(free)
+        query = (tuple(int(v) for v in cells[0]), tuple(int(v) for v in cells[-1]))
+    else:
+        scenarios = read_scenarios(DATA / f"{name}.map.scen")
+        data = read_map(scenarios.map_path())
+        free = ibtree.traversable_cells(data)
+        problem = ibtree.Problem.from_map(data)
+        query = (tuple(int(v) for v in scenarios.start[-1]), tuple(int(v) for v in scenarios.goal[-1]))
+    tree = ibtree.best_tree(ibtree.compute_levels(problem), max_leaves=budget).abstraction
+    scripts = {"ibtree": IBTREE_FIRST_QUERY, "nano-astar": ASTAR_FIRST_QUERY, "floor": FLOOR}
+    times = {key: [] for key in scripts}
+    parts = []
+    with tempfile.TemporaryDirectory() as folder:
+        saved = save_query(Path(folder), tree, free, query)
+        fresh_process(IBTREE_FIRST_QUERY, saved)  # the compiled code's cache is written once
+        for run in range(runs):
+            order = list(scripts)
+            if run % 2:
+                order.reverse()
+            for key in order:
+                result = fresh_process(scripts[key], saved)
+                times[key].append(result["process_s"])
+                if key == "ibtree":
+                    parts.append(result["printed"][:4])
+                    planner_length = result["printed"][4]
+                elif key == "nano-astar":
+                    astar_length = result["printed"][0]
+    median = {key: statistics.median(values) for key, values in times.items()}
+    imported, loaded, built, planned = (statistics.median(column) for column in zip(*parts, strict=True))
+    print(
+        f"first query in a fresh process, {name} {free.shape[0]} x {free.shape[1]}, max_leaves={budget}, "
+        f"{runs} runs (medians, process start included):\n"
+    )
+    print("| process | seconds | over nano-astar | over the floor |")
+    print("|---|---|---|---|")
+    for key in scripts:
+        print(
+            f"| {key} | {median[key]:.3f} | {median[key] / median['nano-astar']:.2f} "
+            f"| {median[key] / median['floor']:.2f} |"
+        )
+    print(
+        f"\nibtree's parts (in-process medians): import {imported:.3f} s, files {loaded:.3f} s, "
+        f"Planner {built:.3f} s (its compiled code loaded from the cache), first plan {planned:.3f} s; "
+        f"lengths {planner_length:.4f} (ibtree) and {astar_length:.4f} (nano-astar)"
+    )
 
 
 def best_fast(summary: list[dict]) -> dict | None:
@@ -216,9 +331,15 @@ def main() -> None:
     parser.add_argument("--maps", default=None, help="comma-separated map names (MovingAI stems or unseen kinds)")
     parser.add_argument("--unseen", action="store_true", help="also the unseen maps " + ", ".join(UNSEEN))
     parser.add_argument("--max-leaves", default="1000,2000,4000,8000,16000", help="leaf budgets K (comma-separated)")
+    parser.add_argument("--first-query", action="store_true", help="only the fresh-process first query")
+    parser.add_argument("--first-query-map", default="random512-20-0")
+    parser.add_argument("--first-query-runs", type=int, default=7)
     parser.add_argument("--one", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     budgets = [int(k) for k in args.max_leaves.split(",")]
+    if args.first_query:
+        first_query_main(args.first_query_map, args.first_query_runs, budgets[len(budgets) // 2])
+        return
     if args.one:
         print(json.dumps(run_map(args.one, args.every, args.repeats, budgets)))
         return
@@ -247,12 +368,12 @@ def main() -> None:
         ).stdout
         result = json.loads(output.strip().splitlines()[-1])
         height, width = result["shape"]
-        imported, first = result["first_query_s"]
         print(
             f"\n{name} ({height} x {width}), {result['scenarios']} scenarios (longer half), "
-            f"{time.perf_counter() - began:.0f} s; one Planner ({result['rss_budget']}): extra peak RSS "
-            f"{result['extra_peak_rss_mib']:.1f} MiB; fresh process: import {imported:.2f} s, "
-            f"Planner + first query {first:.2f} s\n"
+            f"{time.perf_counter() - began:.0f} s; one Planner ({result['rss_budget']}): construction "
+            f"{result['construction_s']:.3f} s (median; CPU {result['construction_cpu_s']:.3f} s), "
+            f"extra peak RSS {result['extra_peak_rss_mib']:.1f} MiB; "
+            f"fresh process, import + files + Planner + first query: {result['first_query_s']['process_s']:.2f} s\n"
         )
         print(
             "| budget | mode | leaves | found | cost median | cost p95 | planner ms | nano-astar ms | time ratio "
@@ -271,14 +392,13 @@ def main() -> None:
     print("\nGoals\n")
     print(
         "| map | fast: best budget | cost median / p95 | time ratio | exact: worst time ratio | "
-        "preprocessing s (max) | extra peak RSS MiB | import + first query s |"
+        "Planner s (median) | Planner CPU s | extra peak RSS MiB | fresh process + first query s |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     ratios = []
     for name, result in goals:
         best = best_fast(result["summary"])
         exact = max(s["time_ratio"] for s in result["summary"] if s["mode"] == "exact")
-        build = max(s["preprocessing_s"] for s in result["summary"])
         fast = (
             ("none fits", "", "")
             if best is None
@@ -287,8 +407,9 @@ def main() -> None:
         if best is not None:
             ratios.append(best["time_ratio"])
         print(
-            f"| {name} | {fast[0]} | {fast[1]} | {fast[2]} | {exact:.3f} | {build:.2f} | "
-            f"{result['extra_peak_rss_mib']:.1f} | {sum(result['first_query_s']):.2f} |"
+            f"| {name} | {fast[0]} | {fast[1]} | {fast[2]} | {exact:.3f} | {result['construction_s']:.3f} | "
+            f"{result['construction_cpu_s']:.3f} | "
+            f"{result['extra_peak_rss_mib']:.1f} | {result['first_query_s']['process_s']:.2f} |"
         )
     if ratios:
         geometric = math.exp(sum(math.log(r) for r in ratios) / len(ratios))

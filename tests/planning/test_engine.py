@@ -249,3 +249,114 @@ def test_the_plain_python_kernels_give_the_same_paths():
         if found:
             assert assert_valid_path(free, np.array(cells), (0, 0), (13, 16)) == pytest.approx(length)
             assert optimal - 1e-9 <= length <= bound * optimal + 1e-9
+
+
+# -- a map that changes ----------------------------------------------------------------------------
+def changing_map(seed: int):
+    """A random grid of scattered obstacles and blocks, and a stream of random patches, each
+    blocking or freeing a rectangle (or scattering both)."""
+    rng = np.random.default_rng(seed)
+    shape = tuple(int(v) for v in rng.integers(6, 22, size=2))
+    occupied = rng.random(shape) < float(rng.choice([0.1, 0.3]))
+    patches = []
+    for _ in range(6):
+        height, width = (int(rng.integers(1, 1 + s // 2)) for s in shape)
+        corner = (int(rng.integers(0, shape[0] - height + 1)), int(rng.integers(0, shape[1] - width + 1)))
+        kind = rng.choice(["block", "free", "scatter"])
+        patch = np.full((height, width), kind == "block") if kind != "scatter" else rng.random((height, width)) < 0.4
+        patches.append((corner, patch))
+    return rng, occupied, patches
+
+
+def check_queries(planner: Planner, free: np.ndarray, rng, starts: int = 2, goals: int = 12) -> None:
+    """Random queries against the plain Dijkstra: found exactly when reachable, valid moves,
+    exact lengths in exact mode, within the weight in fast mode."""
+    cells = np.argwhere(free)
+    if cells.size == 0:
+        return
+    for start in cells[rng.integers(0, cells.shape[0], starts)]:
+        start = tuple(int(v) for v in start)
+        distances = reference_distances(free, start)
+        for goal in cells[rng.integers(0, cells.shape[0], goals)]:
+            goal = tuple(int(v) for v in goal)
+            optimal = distances[goal]
+            for exact in (True, False):
+                result = planner.plan(start, goal, exact=exact)
+                assert result.found == math.isfinite(optimal)
+                if result.found:
+                    length = assert_valid_path(free, result.cells, start, goal)
+                    assert result.length == pytest.approx(length, abs=1e-9)
+                    bound = 1.0 if exact else FAST_WEIGHT
+                    assert optimal - 1e-9 <= length <= bound * optimal + 1e-9
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.sampled_from([(4, False), (0, False), (16, None)]), st.booleans())
+def test_update_after_a_live_abstraction_keeps_planning_valid(seed, guides, with_changes):
+    landmarks, path_table = guides
+    rng, occupied, patches = changing_map(seed)
+    live = ibtree.LiveAbstraction.from_occupancy(occupied.astype(np.float64), max_leaves=40)
+    planner = Planner(live.abstraction, ~occupied, landmarks=landmarks, path_table=path_table)
+    for corner, patch in patches:
+        changes = live.update(corner, patch.astype(np.float64))
+        box = tuple(slice(c, c + s) for c, s in zip(corner, patch.shape, strict=True))
+        freed = bool((occupied[box] & ~patch).any())
+        stale_before = not planner.guides_current
+        occupied[box] = patch
+        planner.update(live.abstraction, ~occupied, changes if with_changes else None)
+        if freed and (landmarks or path_table is None):
+            assert not planner.guides_current  # they would overestimate: not used until rebuilt
+        elif not stale_before and not (path_table is None and patch.size):
+            assert planner.guides_current
+        check_queries(planner, ~occupied, rng)
+    planner.refresh()
+    assert planner.guides_current
+    check_queries(planner, ~occupied, rng)
+
+
+def test_stale_landmarks_are_rebuilt_after_enough_queries():
+    from ibtree.planning.engine import REBUILD_AFTER
+
+    occupied = np.zeros((12, 40), dtype=bool)
+    occupied[:10, 20] = True  # a wall with a gap at the bottom
+    tree = tree_for(occupied, 30)
+    planner = Planner(tree, ~occupied, landmarks=4, path_table=False)
+    around = reference_distances(~occupied, (0, 19))[0, 21]
+    assert planner.plan((0, 19), (0, 21), exact=True).length == pytest.approx(around, abs=1e-9)
+    occupied[0, 20] = False  # a gap at the top: the landmarks' bounds are now too high there
+    planner.update(tree_for(occupied, 30), ~occupied)
+    assert not planner.guides_current
+    for _ in range(REBUILD_AFTER):
+        assert planner.plan((0, 19), (0, 21), exact=True).length == 2.0
+    assert not planner.guides_current
+    assert planner.plan((0, 19), (0, 21), exact=True).length == 2.0
+    assert planner.guides_current
+    occupied[5, :] = True  # blocking only: the landmarks stay lower bounds and are kept
+    planner.update(tree_for(occupied, 30), ~occupied)
+    assert planner.guides_current
+    assert not planner.plan((0, 0), (11, 0)).found
+    with pytest.raises(InputError, match=r"the changed map's grid \(12, 41\) is not the planner's \(12, 40\)"):
+        planner.update(tree_for(np.zeros((12, 41), dtype=bool), 30), np.ones((12, 41), dtype=bool))
+
+
+def test_path_table_and_search_give_the_same_lengths():
+    rng = np.random.default_rng(3)
+    occupied = rng.random((30, 37)) < 0.3
+    tree = tree_for(occupied, 50)
+    table = Planner(tree, ~occupied, path_table=True)
+    search = Planner(tree, ~occupied, path_table=False, landmarks=3)
+    cells = np.argwhere(~occupied)
+    start = tuple(int(v) for v in cells[0])
+    distances = reference_distances(~occupied, start)
+    for goal in cells[rng.choice(cells.shape[0], 40)]:
+        goal = tuple(int(v) for v in goal)
+        a, b = table.plan(start, goal, exact=False), search.plan(start, goal, exact=True)
+        assert a.found == b.found == math.isfinite(distances[goal])
+        if a.found:
+            assert assert_valid_path(~occupied, a.cells, start, goal) == pytest.approx(distances[goal], abs=1e-9)
+            assert a.length == pytest.approx(b.length, abs=1e-9)
+            assert a.abstract_leaves.tolist() == [
+                int(leaf)
+                for i, leaf in enumerate(tree.leaf_of(a.cells))
+                if i == 0 or leaf != tree.leaf_of(a.cells)[i - 1]
+            ]

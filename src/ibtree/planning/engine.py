@@ -1,25 +1,35 @@
 """The query engine: many shortest-path queries on one grid, answered by compiled code.
 
 :class:`Planner` is built once per (map, abstraction) and answers each query with one call of
-compiled code (:func:`~ibtree.planning.search_kernels.jps_search`: jump point search under the
-MovingAI rules, guided by landmarks):
+compiled code (:func:`~ibtree.planning.search_kernels.query`):
 
 * ``exact=True``: a shortest path of the full grid;
 * ``exact=False`` (fast): the heuristic is weighted by ``weight`` (:data:`FAST_WEIGHT`), so the
   search expands far fewer jump points, for a path at most about ``weight`` times the
   shortest.
 
-What every query reuses is built in the constructor:
+The search is jump point search under the MovingAI rules, guided by landmarks
+(:func:`~ibtree.planning.search_kernels.jps_search`). What every query reuses is built in the
+constructor:
 
-* the padded grid and its connected components: a query between two components answers
-  ``found=False`` without searching, and every other query finds its path;
+* the padded grid and its connected components (compiled): a query between two components
+  answers ``found=False`` without searching, and every other query finds its path;
 * the landmarks (ALT, Goldberg and Harrelson 2005): the distances from a few cells far apart,
   chosen farthest-first, to every cell. Their triangle bound ``|d(L, x) - d(L, goal)|`` is a
   lower bound of the distance that is far tighter than the octile distance around
   obstacles, so a search expands few jump points off the shortest path;
 * the straight scans' shortcuts through the abstraction's leaves whose cells are all free;
+* on a map of at most :data:`PATH_TABLE_CELLS` free cells, a path database instead of the
+  search: the first move of a shortest path between every two free cells (one byte a pair,
+  one search from each cell), so that a query only follows moves (both modes: exact paths);
 * the search's work space (one per planner: queries on one planner run one at a time, under a
   lock).
+
+:meth:`Planner.update` follows a map that changes (as :class:`~ibtree.LiveAbstraction` does):
+it redoes the shortcuts of the leaves that changed and the components, and keeps the
+landmarks while they stay lower bounds (cells only blocked); when cells are freed, queries
+use the octile distance alone until the landmarks are rebuilt, after
+:data:`REBUILD_AFTER` queries or on :meth:`Planner.refresh`.
 """
 
 from __future__ import annotations
@@ -31,12 +41,13 @@ import time
 import numpy as np
 
 from ..core.abstraction import Abstraction
+from ..core.graph import leaf_boxes
 from ..errors import InputError
 from .grid import GridGraph
 from .planner import PlanResult
-from .search_kernels import DIAGONAL, HEAP_FULL, KERNELS
+from .search_kernels import DIAGONAL, KERNELS
 
-__all__ = ["FAST_WEIGHT", "LANDMARKS", "LANDMARK_BYTES", "Planner"]
+__all__ = ["FAST_WEIGHT", "LANDMARKS", "LANDMARK_BYTES", "PATH_TABLE_CELLS", "Planner", "REBUILD_AFTER"]
 
 #: Heuristic weight of the fast mode: paths at most about 2 % longer than the shortest.
 FAST_WEIGHT = 1.02
@@ -45,6 +56,17 @@ LANDMARKS = 16
 #: Bytes the landmarks' table may take by default (4 bytes a cell and landmark): a 512 x 512
 #: map gets all 16, a 2048 x 2048 one 3, a 4096 x 4096 one none (the octile distance alone).
 LANDMARK_BYTES = 64 * 2**20
+#: Free cells up to which a :class:`Planner` keeps a path database by default (one byte a
+#: pair: 16 MiB, and one search of the map from each free cell to build).
+PATH_TABLE_CELLS = 4096
+#: Queries after an update that freed cells before the landmarks (and the path database) are
+#: rebuilt: a stream of updates does not pay a rebuild each, a stream of queries soon gets
+#: them back.
+REBUILD_AFTER = 64
+
+_EMPTY_CELLS = np.empty((0, 2), dtype=np.int64)
+_EMPTY_LEAVES = np.empty(0, dtype=np.int64)
+_NO_TABLE = np.empty((0, 0), dtype=np.uint8)
 
 
 class Planner:
@@ -65,6 +87,10 @@ class Planner:
         search of the whole grid in the constructor and 4 bytes a cell. Default:
         :data:`LANDMARKS`, fewer on maps so large that their table would pass
         :data:`LANDMARK_BYTES`.
+    path_table : bool, optional
+        Keep a path database (the first move of a shortest path between every two free
+        cells) and answer queries from it instead of searching. Default: when the map has at
+        most :data:`PATH_TABLE_CELLS` free cells.
 
     Attributes
     ----------
@@ -88,90 +114,96 @@ class Planner:
     """
 
     def __init__(
-        self, abstraction: Abstraction, traversable, *, weight: float = FAST_WEIGHT, landmarks: int | None = None
+        self,
+        abstraction: Abstraction,
+        traversable,
+        *,
+        weight: float = FAST_WEIGHT,
+        landmarks: int | None = None,
+        path_table: bool | None = None,
     ) -> None:
         began = time.perf_counter()
         grid = traversable if isinstance(traversable, GridGraph) else GridGraph(traversable)
-        if abstraction.shape != grid.shape:
-            raise InputError(f"plan: the abstraction's grid {abstraction.shape} is not the map's {grid.shape}")
+        _check_fit(abstraction, grid)
         if not (isinstance(weight, (int, float)) and math.isfinite(weight) and weight >= 1.0):
             raise InputError(f"plan: weight must be a finite number >= 1, got {weight!r}")
         if landmarks is None:
             landmarks = min(LANDMARKS, LANDMARK_BYTES // (4 * (grid.shape[0] + 2) * (grid.shape[1] + 2)))
         if not (isinstance(landmarks, int) and landmarks >= 0):
             raise InputError(f"plan: landmarks must be an integer >= 0, got {landmarks!r}")
+        if path_table not in (None, True, False):
+            raise InputError(f"plan: path_table must be True, False or None, got {path_table!r}")
         rows, columns = grid.shape
         cells = (rows + 2) * (columns + 2)
         if cells >= 2**31:
             raise InputError(f"plan: a {rows} x {columns} grid is too large for the search (2^31 cells)")
-        self.abstraction = abstraction
-        self.grid = grid
         self.weight = float(weight)
+        self._landmark_count = landmarks
+        self._path_table = path_table
+        self._rows, self._columns = rows, columns
         self._width = columns + 2
+        # Compiled whatever the size: a planner answers many queries (plain Python without Numba).
+        self._kernels = KERNELS.compiled()
         padded = np.zeros((rows + 2, columns + 2), dtype=np.uint8)
         padded[1:-1, 1:-1] = grid.traversable
         self._free = padded.ravel()
-        # Compiled whatever the size: a planner answers many queries (plain Python without Numba).
-        self._kernels = KERNELS.compiled()
         self._skip = np.zeros((4, cells), dtype=np.int32)
+        self._labels = np.empty(cells, dtype=np.int32)
+        self._set_tree(abstraction, grid)
         lower, upper = abstraction.leaf_boxes()
-        traversable_count = np.bincount(
-            abstraction.encoder.ravel(), weights=grid.traversable.ravel(), minlength=abstraction.n_leaves
-        )
-        all_free = traversable_count == np.prod(upper - lower, axis=1)
-        self._kernels.leaf_skips(
-            self._width, lower.astype(np.int64), upper.astype(np.int64), all_free, self._free, self._skip
-        )
-        self._components = grid.labels
-        self._landmarks = self._place_landmarks(landmarks)
+        self._kernels.leaf_skips(self._width, lower, upper, self._free, self._skip, False)
+        self._relabel()
+        self._build_guides()
         self._g = np.zeros(cells, dtype=np.float64)
         self._seen = np.zeros(cells, dtype=np.int32)
         self._closed = np.zeros(cells, dtype=np.int32)
         self._parent = np.zeros(cells, dtype=np.int32)
         self._epoch = 0
-        self._heap_size = max(64, cells // 4)
-        self._heap = self._new_heap(self._heap_size)
-        self._leaf_of = np.ascontiguousarray(abstraction.encoder, dtype=np.int64).ravel()
+        self._heap = self._new_heap(max(64, cells // 4))
         self._cells = np.empty((cells, 2), dtype=np.int64)
         self._leaves = np.empty(cells, dtype=np.int64)
         self._lock = threading.Lock()
         self.preprocessing_s = time.perf_counter() - began
 
-    def _place_landmarks(self, count: int) -> np.ndarray:
-        """Distances (float32, shape (cells, count)) from ``count`` landmarks: the first the
-        cell farthest from a cell of the largest component, each next one the cell farthest
-        from those chosen (0 where a landmark does not reach)."""
+    # -- what the queries reuse --------------------------------------------------------------
+    def _set_tree(self, abstraction: Abstraction, grid: GridGraph) -> None:
+        self.abstraction = abstraction
+        self.grid = grid
+        self._leaf_of = np.ascontiguousarray(abstraction.encoder, dtype=np.int64).ravel()
+        self._n_leaves = abstraction.n_leaves
+        self._beta = math.nan if abstraction.hard_budget else float(abstraction.beta)
+        self._default_exact = _unlimited(abstraction)
+
+    def _relabel(self) -> None:
+        self._kernels.label_components(self._free, self._width, self._labels, np.empty(self._free.size, np.int64))
+
+    def _build_guides(self) -> None:
+        """The landmarks' table (float32, shape (cells, L)) and the path database, from the
+        current grid."""
         cells = self._free.size
-        table = np.zeros((cells, count), dtype=np.float32)
-        if count == 0 or not self.grid.traversable.any():
-            return table
-        labels = self._components
-        largest = int(np.bincount(labels.ravel())[1:].argmax()) + 1
-        row, column = np.argwhere(labels == largest)[0]
-        source = (int(row) + 1) * self._width + int(column) + 1
-        distance = np.empty(cells, dtype=np.float64)
-        head = np.empty(4, dtype=np.int64)
-        pool = 4 * cells
-        entry_cell, entry_next = np.empty(pool, dtype=np.int32), np.empty(pool, dtype=np.int32)
-        nearest = np.full(cells, np.inf)
-        scratch = np.zeros((cells, 1), dtype=np.float32)
-        for k in range(-1, count):
-            while (
-                self._kernels.distances_from(self._free, self._width, source, distance, head, entry_cell, entry_next)
-                < 0
-            ):  # pragma: no cover - 4 entries a cell suffice
-                pool *= 2
-                entry_cell, entry_next = np.empty(pool, dtype=np.int32), np.empty(pool, dtype=np.int32)
-            # The first search only finds a far cell to start from: the first landmark.
-            source = self._kernels.store_landmark(
-                distance, table if k >= 0 else scratch, max(k, 0), nearest if k >= 0 else np.full(cells, np.inf)
-            )
-        return table
+        self._landmarks = np.zeros((cells, 0), dtype=np.float32)
+        self._table = _NO_TABLE
+        self._index_of = np.empty(0, dtype=np.int32)
+        self._queries_to_rebuild = -1  # the guides are current
+        members = np.flatnonzero(self._free)
+        wanted = self._path_table
+        if wanted or (wanted is None and members.size <= PATH_TABLE_CELLS):
+            index_of = np.full(cells, -1, dtype=np.int32)
+            index_of[members] = np.arange(members.size, dtype=np.int32)
+            table = np.empty((members.size, members.size), dtype=np.uint8)
+            self._kernels.path_table(self._free, self._width, members, index_of, table)
+            self._table, self._index_of = table, index_of
+            return
+        if self._landmark_count:
+            table = np.zeros((cells, self._landmark_count), dtype=np.float32)
+            self._kernels.place_landmarks(self._free, self._width, self._labels, table)
+            self._landmarks = table
 
     @staticmethod
     def _new_heap(size: int):
         return np.empty(size, dtype=np.float64), np.empty(size, dtype=np.float64), np.empty(size, dtype=np.int32)
 
+    # -- queries -----------------------------------------------------------------------------
     def plan(self, start, goal, *, exact: bool | None = None) -> PlanResult:
         """A path from ``start`` to ``goal``: ``found`` exactly when one exists.
 
@@ -194,50 +226,68 @@ class Planner:
         InputError
             Start or goal outside the grid or not traversable.
         """
-        grid = self.grid
-        start = grid.check_cell(start, "start")
-        goal = grid.check_cell(goal, "goal")
-        if exact is None:
-            exact = _unlimited(self.abstraction)
-        weight = 1.0 if exact else self.weight
         began = time.perf_counter()
-        cells = np.empty((0, 2), dtype=np.int64)
-        leaves = np.empty(0, dtype=np.int64)
-        length = math.inf
+        # The common case is checked here with a few comparisons; anything else goes through
+        # the grid's checks, which say what is wrong.
+        try:
+            start_row, start_column = start
+            goal_row, goal_column = goal
+            start_row, start_column = int(start_row), int(start_column)
+            goal_row, goal_column = int(goal_row), int(goal_column)
+        except (TypeError, ValueError):
+            start_row = goal_row = -1
+        rows, columns = self._rows, self._columns
+        if not (
+            0 <= start_row < rows
+            and 0 <= start_column < columns
+            and 0 <= goal_row < rows
+            and 0 <= goal_column < columns
+        ):
+            self.grid.check_cell(start, "start")
+            self.grid.check_cell(goal, "goal")
+        if exact is None:
+            exact = self._default_exact
         width = self._width
-        if self._components[start] == self._components[goal]:
-            source = (start[0] + 1) * width + start[1] + 1
-            target = (goal[0] + 1) * width + goal[1] + 1
-            with self._lock:
-                if self._search(source, target, weight) < 0:  # pragma: no cover - the components say a path exists
-                    raise RuntimeError(f"plan: no path found from {start} to {goal} in one component")
-                count, diagonal, runs = self._kernels.trace_path(
-                    self._parent, width, target, self._leaf_of, self._cells, self._leaves
-                )
+        source = (start_row + 1) * width + start_column + 1
+        target = (goal_row + 1) * width + goal_column + 1
+        with self._lock:
+            count, diagonal, runs = self._query(source, target, 1.0 if exact else self.weight)
+            if count > 0:
                 cells = self._cells[:count].copy()
                 leaves = self._leaves[:runs].copy()
+        if count < 0:
+            self.grid.check_cell(start, "start")
+            self.grid.check_cell(goal, "goal")
+        if count == 0:
+            cells, leaves, length = _EMPTY_CELLS.copy(), _EMPTY_LEAVES.copy(), math.inf
+        else:
             # The length of the cells (as path_length counts it), not the search's sum.
             length = float(count - 1 - diagonal) + diagonal * DIAGONAL
-        done = time.perf_counter()
+        total = time.perf_counter() - began
         return PlanResult(
-            start=start,
-            goal=goal,
-            found=bool(math.isfinite(length)),
-            length=float(length),
-            cells=cells,
-            abstract_leaves=leaves,
-            abstract_length=math.nan,
-            n_leaves=self.abstraction.n_leaves,
-            beta=math.nan if self.abstraction.hard_budget else float(self.abstraction.beta),
-            corridor_cells=0,
-            rings=0,
-            fallback=False,
-            timing={"abstract": 0.0, "refine": done - began, "total": done - began},
+            (start_row, start_column),
+            (goal_row, goal_column),
+            count > 0,
+            length,
+            cells,
+            leaves,
+            math.nan,
+            self._n_leaves,
+            self._beta,
+            0,
+            0,
+            False,
+            {"abstract": 0.0, "refine": total, "total": total},
         )
 
-    def _search(self, source: int, target: int, weight: float) -> float:
-        """One search under the lock: its length (the path is in ``_parent``); the heap grows
-        when it overflows."""
+    def _query(self, source: int, target: int, weight: float) -> tuple[int, int, int]:
+        """One compiled query under the lock: ``(cells, diagonal steps, leaves)`` of
+        :func:`~ibtree.planning.search_kernels.query`; the heap grows when it overflows."""
+        if self._queries_to_rebuild >= 0:
+            if self._queries_to_rebuild == 0:
+                self._build_guides()
+            else:
+                self._queries_to_rebuild -= 1
         while True:
             self._epoch += 1
             if self._epoch == 2**31 - 1:  # the marks would overflow: start again from zero
@@ -245,10 +295,13 @@ class Planner:
                 self._closed[:] = 0
                 self._epoch = 1
             key, cost, node = self._heap
-            length = self._kernels.jps_search(
+            found = self._kernels.query(
                 self._free,
                 self._skip,
                 self._landmarks,
+                self._labels,
+                self._table,
+                self._index_of,
                 self._width,
                 source,
                 target,
@@ -261,11 +314,103 @@ class Planner:
                 key,
                 cost,
                 node,
+                self._leaf_of,
+                self._cells,
+                self._leaves,
             )
-            if length != HEAP_FULL:
-                return length
-            self._heap_size *= 2
-            self._heap = self._new_heap(self._heap_size)
+            if found[0] != -3:
+                return found
+            self._heap = self._new_heap(2 * key.size)
+
+    # -- a map that changes ------------------------------------------------------------------
+    def update(self, abstraction: Abstraction, traversable, changes=None) -> None:
+        """Follow a change of the map: the new abstraction and traversable cells.
+
+        Parameters
+        ----------
+        abstraction : Abstraction
+            The abstraction of the changed map (``LiveAbstraction.abstraction``).
+        traversable : GridGraph or array_like of bool, shape (rows, columns)
+            The changed map's traversable cells (the same shape).
+        changes : optional
+            What the abstraction's update changed (``LiveAbstraction.update``'s return value:
+            ``added`` rows ``(level, i, j)``): only these leaves and the leaves holding cells
+            whose traversability changed get their shortcuts redone. Default: every leaf.
+
+        Notes
+        -----
+        The components are relabelled (one compiled pass of the grid). The landmarks stay
+        while every changed cell was blocked (distances only grow, so their bounds stay lower
+        bounds, and consistent); once a cell is freed they would overestimate, so queries use
+        the octile distance alone until they are rebuilt, after :data:`REBUILD_AFTER` queries
+        or on :meth:`refresh`. A path database is dropped the same way on any change. Paths
+        stay exact in exact mode throughout.
+
+        Raises
+        ------
+        InputError
+            An abstraction or grid of another shape.
+
+        Examples
+        --------
+        >>> import ibtree
+        >>> occupancy = np.zeros((6, 6)); occupancy[3, :5] = 1
+        >>> tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), 100)
+        >>> planner = Planner(tree, occupancy < 0.5)
+        >>> round(planner.plan((5, 0), (0, 0), exact=True).length, 4)
+        12.2426
+        >>> occupancy[3, 0] = 0  # a gap opens
+        >>> planner.update(ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), 100), occupancy < 0.5)
+        >>> planner.plan((5, 0), (0, 0), exact=True).length
+        5.0
+        """
+        grid = traversable if isinstance(traversable, GridGraph) else GridGraph(traversable)
+        if grid.shape != self.grid.shape:
+            raise InputError(f"plan: the changed map's grid {grid.shape} is not the planner's {self.grid.shape}")
+        _check_fit(abstraction, grid)
+        if changes is not None:
+            added = np.asarray(changes.added, dtype=np.int64).reshape(-1, 3)
+        changed = np.flatnonzero(grid.traversable.ravel() != self.grid.traversable.ravel())
+        with self._lock:
+            self._set_tree(abstraction, grid)
+            row, column = np.divmod(changed, self._columns)
+            padded = (row + 1) * self._width + column + 1
+            self._free[padded] = grid.traversable.ravel()[changed]
+            if changes is None:
+                lower, upper = abstraction.leaf_boxes()
+            else:
+                holding = abstraction.leaves[np.unique(self._leaf_of[changed])]
+                lower, upper = leaf_boxes(np.concatenate([added, holding]), abstraction.depth, grid.shape)
+            self._kernels.leaf_skips(self._width, lower, upper, self._free, self._skip, True)
+            if changed.size:
+                self._relabel()
+                freed = bool(grid.traversable.ravel()[changed].any())
+                if self._table.size or (freed and self._landmarks.shape[1]):
+                    # Stale guides: the octile distance alone until the rebuild.
+                    self._landmarks = np.zeros((self._free.size, 0), dtype=np.float32)
+                    self._table = _NO_TABLE
+                    self._index_of = np.empty(0, dtype=np.int32)
+                    self._queries_to_rebuild = REBUILD_AFTER
+                elif self._queries_to_rebuild >= 0:
+                    self._queries_to_rebuild = REBUILD_AFTER
+
+    def refresh(self) -> None:
+        """Rebuild the landmarks (and the path database) now, if an :meth:`update` left them
+        stale."""
+        with self._lock:
+            if self._queries_to_rebuild >= 0:
+                self._build_guides()
+
+    @property
+    def guides_current(self) -> bool:
+        """Whether the landmarks and the path database match the current map (False between
+        an :meth:`update` that made them stale and their rebuild)."""
+        return self._queries_to_rebuild < 0
+
+
+def _check_fit(abstraction: Abstraction, grid: GridGraph) -> None:
+    if abstraction.shape != grid.shape:
+        raise InputError(f"plan: the abstraction's grid {abstraction.shape} is not the map's {grid.shape}")
 
 
 def _unlimited(abstraction: Abstraction) -> bool:

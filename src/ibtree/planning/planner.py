@@ -41,10 +41,11 @@ __all__ = ["CorridorPlanner", "PlanResult", "plan"]
 
 
 # -- planning on the abstraction ---------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
+@dataclass(eq=False, slots=True)
 class PlanResult:
     """What :func:`plan`, :meth:`CorridorPlanner.plan` and
-    :meth:`~ibtree.planning.engine.Planner.plan` return.
+    :meth:`~ibtree.planning.engine.Planner.plan` return (to be read, not changed: not frozen,
+    because a frozen dataclass costs several microseconds a query to build).
 
     Attributes
     ----------

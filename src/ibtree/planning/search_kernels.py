@@ -37,9 +37,17 @@ __all__ = [
     "heuristic",
     "jps_search",
     "jump",
+    "bucket_queue",
+    "grown_queue",
+    "label_components",
+    "leaf_runs",
     "leaf_skips",
     "octile",
+    "path_table",
+    "place_landmarks",
+    "query",
     "scan_straight",
+    "step_of",
     "store_landmark",
     "trace_path",
 ]
@@ -126,23 +134,35 @@ def heap_pop(key, cost, node, size):
     node[i] = last_node
 
 
-def leaf_skips(width, lower, upper, all_free, free, skip):
-    """Fill ``skip`` (int32, shape (4, cells), zeros) with how far a straight scan may jump,
-    and mark the cells concerned with 2 in ``free``.
+def leaf_skips(width, lower, upper, free, skip, clear):
+    """Fill ``skip`` (int32, shape (4, cells)) with how far a straight scan may jump inside
+    the given leaves, and mark the cells concerned with 2 in ``free``.
 
     ``skip[k, x]`` for the directions east, west, south, north (k = 0..3): the number of
     cells from ``x`` to the first cell past the far side of ``x``'s leaf, when that leaf's
-    cells are all free (``all_free``) and ``x`` lies on a row (for east and west) or column
-    (south and north) strictly inside it; 0 otherwise. ``lower``, ``upper``: leaf boxes of the
-    map (not padded), shape (leaves, 2).
+    cells are all free and ``x`` lies on a row (for east and west) or column (south and
+    north) strictly inside it; 0 otherwise. ``lower``, ``upper``: leaf boxes of the map (not
+    padded), shape (leaves, 2). With ``clear``, each box's entries and marks are reset first
+    (a leaf whose cells or extent changed); otherwise ``skip`` and the marks start at zero.
     """
     for leaf in range(lower.shape[0]):
-        if not all_free[leaf]:
-            continue
         r0 = lower[leaf, 0] + 1
         c0 = lower[leaf, 1] + 1
         r1 = upper[leaf, 0] + 1
         c1 = upper[leaf, 1] + 1
+        all_free = True
+        for r in range(r0, r1):
+            for c in range(c0, c1):
+                x = r * width + c
+                if free[x] == 0:
+                    all_free = False
+                elif clear:
+                    free[x] = 1
+                if clear:
+                    for k in range(4):
+                        skip[k, x] = 0
+        if not all_free:
+            continue
         for r in range(r0, r1):
             inner_row = r0 < r < r1 - 1
             for c in range(c0, c1):
@@ -156,6 +176,34 @@ def leaf_skips(width, lower, upper, all_free, free, skip):
                 if inner_column:
                     skip[2, x] = r1 - r
                     skip[3, x] = r - r0 + 1
+
+
+def label_components(free, width, labels, stack):
+    """Connected components of the free cells (4-connected: without corner cutting a
+    diagonal step joins nothing that two straight ones do not) into ``labels`` (int32, 0 on
+    blocked cells, 1, 2, ... in scan order); ``stack``: work space of the grid's size.
+    Returns the number of components."""
+    count = 0
+    for x in range(free.shape[0]):
+        labels[x] = 0
+    for x in range(free.shape[0]):
+        if free[x] == 0 or labels[x] != 0:
+            continue
+        count += 1
+        labels[x] = count
+        top = 0
+        stack[0] = x
+        top = 1
+        while top > 0:
+            top -= 1
+            y = stack[top]
+            for d in (1, -1, width, -width):
+                z = y + d
+                if free[z] != 0 and labels[z] == 0:
+                    labels[z] = count
+                    stack[top] = z
+                    top += 1
+    return count
 
 
 def scan_straight(free, skip, width, x, d, k, goal):
@@ -312,63 +360,67 @@ def jps_search(free, skip, landmarks, width, start, goal, weight, g, seen, close
     return NOT_FOUND
 
 
-def distances_from(free, width, source, distance, head, entry_cell, entry_next):
+def distances_from(free, width, source, distance, queue, via):
     """Shortest distances from ``source`` to every cell, into ``distance`` (inf: unreachable).
 
     Dial's buckets of width 1, the shortest step: a cell in the lowest bucket cannot be
     improved by another cell of that bucket, so it is final when taken (exact, no heap).
-    ``head``: 4 bucket heads (steps are < 2 long, so 3 live buckets suffice);
-    ``entry_cell``, ``entry_next``: the entries' pool. Returns the entries used, or -1 when
-    the pool is too small.
+    Steps are shorter than 2, so a cell of bucket ``b`` only adds to buckets ``b + 1`` and
+    ``b + 2``: ``queue`` (int32, shape (4, capacity)) holds 4 buckets in turn, each filled
+    and read in order (no linked list to chase). ``via`` (uint8, the grid's size, or empty:
+    not recorded): the step number ``k`` (:func:`step_of`) of the last step into each cell on
+    a shortest path from ``source``, so that ``x - step_of(via[x], width)`` is one step
+    nearer the source. Returns 0, or -1 when a bucket outgrows ``queue`` (grow it and call
+    again).
     """
     distance[:] = np.inf
     distance[source] = 0.0
-    buckets = head.shape[0]
-    for i in range(buckets):
-        head[i] = -1
+    buckets = queue.shape[0]
+    capacity = queue.shape[1]
+    filled = np.zeros(buckets, dtype=np.int64)
     # The 8 steps; a diagonal one also needs the two cells beside it (side_a, side_b) free.
     step = np.array([1, -1, width, -width, width + 1, width - 1, -width + 1, -width - 1])
     side_a = np.array([0, 0, 0, 0, 1, -1, 1, -1])
     side_b = np.array([0, 0, 0, 0, width, width, -width, -width])
-    entry_cell[0] = source
-    entry_next[0] = -1
-    head[0] = 0
-    used = 1
-    pending = 1
+    record = via.shape[0] > 0
+    queue[0, 0] = source
+    filled[0] = 1
     bucket = 0
-    while pending > 0:
+    idle = 0
+    while idle < buckets:
         slot = bucket % buckets
-        e = head[slot]
-        if e < 0:
+        if filled[slot] == 0:
+            idle += 1
             bucket += 1
             continue
-        head[slot] = entry_next[e]
-        pending -= 1
-        x = entry_cell[e]
-        gx = distance[x]
-        if int(gx) != bucket:
-            continue  # improved since: this entry is stale
-        for k in range(8):
-            y = x + step[k]
-            if free[y] == 0:
-                continue
-            if k >= 4:
-                if free[x + side_a[k]] == 0 or free[x + side_b[k]] == 0:
+        idle = 0
+        for i in range(filled[slot]):
+            x = queue[slot, i]
+            gx = distance[x]
+            if int(gx) != bucket:
+                continue  # improved since into an earlier bucket: this entry is stale
+            for k in range(8):
+                y = x + step[k]
+                if free[y] == 0:
                     continue
-                gy = gx + DIAGONAL
-            else:
-                gy = gx + 1.0
-            if gy < distance[y]:
-                distance[y] = gy
-                if used == entry_cell.shape[0]:
-                    return -1
-                slot_y = int(gy) % buckets
-                entry_cell[used] = y
-                entry_next[used] = head[slot_y]
-                head[slot_y] = used
-                used += 1
-                pending += 1
-    return used
+                if k >= 4:
+                    if free[x + side_a[k]] == 0 or free[x + side_b[k]] == 0:
+                        continue
+                    gy = gx + DIAGONAL
+                else:
+                    gy = gx + 1.0
+                if gy < distance[y]:
+                    distance[y] = gy
+                    if record:
+                        via[y] = k
+                    slot_y = int(gy) % buckets
+                    if filled[slot_y] == capacity:
+                        return -1
+                    queue[slot_y, filled[slot_y]] = y
+                    filled[slot_y] += 1
+        filled[slot] = 0
+        bucket += 1
+    return 0
 
 
 def store_landmark(distance, table, k, nearest):
@@ -426,14 +478,169 @@ def trace_path(parent, width, goal, encoder, cells, leaves):
             i -= 1
             cells[i, 0] = x // width - 1
             cells[i, 1] = x % width - 1
-    columns = width - 2
+    return count, diagonal, leaf_runs(cells, count, encoder, width - 2, leaves)
+
+
+def leaf_runs(cells, count, encoder, columns, leaves):
+    """The leaves that the first ``count`` cells pass through, in order and each run once,
+    into ``leaves``; their number."""
     runs = 0
     for i in range(count):
         leaf = encoder[cells[i, 0] * columns + cells[i, 1]]
         if runs == 0 or leaves[runs - 1] != leaf:
             leaves[runs] = leaf
             runs += 1
-    return count, diagonal, runs
+    return runs
+
+
+def step_of(k, width):
+    """The offset of step number ``k`` of :func:`distances_from` on a grid of ``width``: east,
+    west, south, north, then south-east, south-west, north-east, north-west."""
+    if k == 0:
+        return 1
+    if k == 1:
+        return -1
+    if k == 2:
+        return width
+    if k == 3:
+        return -width
+    if k == 4:
+        return width + 1
+    if k == 5:
+        return width - 1
+    if k == 6:
+        return -width + 1
+    return -width - 1
+
+
+def bucket_queue(cells):
+    """A work space for :func:`distances_from` on a grid of ``cells`` cells."""
+    return np.empty((4, max(64, cells // 4)), dtype=np.int32)
+
+
+def grown_queue(queue):
+    """The work space of :func:`distances_from`, twice as large."""
+    return np.empty((queue.shape[0], 2 * queue.shape[1]), dtype=np.int32)
+
+
+def place_landmarks(free, width, labels, table):
+    """Fill ``table`` (float32, shape (cells, L), zeros) with the distances from L landmarks
+    (0 where a landmark does not reach): the first the cell farthest from a cell of the
+    largest component (``labels``: :func:`label_components`), each next one the cell
+    farthest from those chosen (farthest-first)."""
+    cells = free.shape[0]
+    count = table.shape[1]
+    if count == 0:
+        return
+    sizes = np.zeros(cells + 1, dtype=np.int64)
+    for x in range(cells):
+        sizes[labels[x]] += 1
+    largest = 1
+    for label in range(2, cells + 1):
+        if sizes[label] > sizes[largest]:
+            largest = label
+    if sizes[largest] == 0:
+        return
+    source = 0
+    while labels[source] != largest:
+        source += 1
+    distance = np.empty(cells, dtype=np.float64)
+    queue = bucket_queue(cells)
+    no_via = np.empty(0, dtype=np.uint8)
+    nearest = np.full(cells, np.inf)
+    for k in range(-1, count):
+        while distances_from(free, width, source, distance, queue, no_via) < 0:
+            queue = grown_queue(queue)
+        if k < 0:
+            # The first search only finds a far cell to start from: the first landmark.
+            far = -1.0
+            for x in range(cells):
+                if distance[x] < np.inf and distance[x] > far:
+                    far = distance[x]
+                    source = x
+        else:
+            source = store_landmark(distance, table, k, nearest)
+
+
+def path_table(free, width, members, index_of, table):
+    """The first moves of every shortest path between free cells (a path database):
+    ``table[i, j]`` (uint8, shape (n, n)) is the step number (:func:`step_of`) such that
+    ``members[j] - step_of(table[i, j], width)`` is one step nearer ``members[i]`` on a
+    shortest path; 255 where ``j`` is ``i`` or does not reach it. ``members``: the free
+    cells (padded numbers, int64, shape (n,)); ``index_of``: each cell's position in
+    ``members`` (-1 elsewhere). One search from each cell (moves are symmetric)."""
+    cells = free.shape[0]
+    distance = np.empty(cells, dtype=np.float64)
+    queue = bucket_queue(cells)
+    via = np.zeros(cells, dtype=np.uint8)
+    for i in range(members.shape[0]):
+        while distances_from(free, width, members[i], distance, queue, via) < 0:
+            queue = grown_queue(queue)
+        for j in range(members.shape[0]):
+            x = members[j]
+            table[i, j] = 255 if (j == i or distance[x] == np.inf) else via[x]
+
+
+def query(
+    free,
+    skip,
+    landmarks,
+    labels,
+    table,
+    index_of,
+    width,
+    start,
+    goal,
+    weight,
+    g,
+    seen,
+    closed,
+    parent,
+    epoch,
+    key,
+    cost,
+    node,
+    encoder,
+    cells,
+    leaves,
+):
+    """One query, from ``start`` to ``goal`` (padded cells): the path's cells and leaves into
+    ``cells`` and ``leaves`` (see :func:`trace_path`).
+
+    With a path database (``table``, non-empty: :func:`path_table`) the path follows its first
+    moves; otherwise it is found by :func:`jps_search` (the other arguments are its own).
+    Returns ``(cells, diagonal steps, leaves)``; ``cells`` is 0 when no path joins the two
+    (``labels`` differ), -1 or -2 when the start or the goal is not free, -3 when the heap is
+    full (grow it and ask again).
+    """
+    if free[start] == 0:
+        return -1, 0, 0
+    if free[goal] == 0:
+        return -2, 0, 0
+    if labels[start] != labels[goal]:
+        return 0, 0, 0
+    if table.shape[0] == 0:
+        length = jps_search(
+            free, skip, landmarks, width, start, goal, weight, g, seen, closed, parent, epoch, key, cost, node
+        )
+        if length == HEAP_FULL:
+            return -3, 0, 0
+        return trace_path(parent, width, goal, encoder, cells, leaves)
+    row = index_of[goal]
+    x = start
+    count = 0
+    diagonal = 0
+    while True:
+        cells[count, 0] = x // width - 1
+        cells[count, 1] = x % width - 1
+        count += 1
+        if x == goal:
+            break
+        k = table[row, index_of[x]]
+        if k >= 4:
+            diagonal += 1
+        x -= step_of(k, width)
+    return count, diagonal, leaf_runs(cells, count, encoder, width - 2, leaves)
 
 
 #: The kernels of this module, compiled on first use (:class:`~ibtree.core.jit.KernelSet`).
@@ -451,5 +658,13 @@ KERNELS = KernelSet(
         "jump",
         "jps_search",
         "trace_path",
+        "leaf_runs",
+        "label_components",
+        "step_of",
+        "bucket_queue",
+        "grown_queue",
+        "place_landmarks",
+        "path_table",
+        "query",
     ],
 )
