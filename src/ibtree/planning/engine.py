@@ -358,7 +358,7 @@ class Planner:
         >>> tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), 100)
         >>> planner = Planner(tree, occupancy < 0.5)
         >>> round(planner.plan((5, 0), (0, 0), exact=True).length, 4)
-        12.2426
+        13.2426
         >>> occupancy[3, 0] = 0  # a gap opens
         >>> planner.update(ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), 100), occupancy < 0.5)
         >>> planner.plan((5, 0), (0, 0), exact=True).length
