@@ -160,11 +160,13 @@ def run_map(name: str, every: int, repeats: int, leaf_budgets: list[int]) -> dic
     ]
     rows = bench_plan(scenarios, grid, budgets, repeats=repeats)
     middle = budgets[len(budgets) // 2]
-    construction_s, construction_cpu_s, extra_peak_mib = construction(middle.abstraction, grid, repeats)
+    construction_s, construction_cpu_s = construction(middle.abstraction, grid, repeats)
     query = (tuple(int(v) for v in scenarios.start[-1]), tuple(int(v) for v in scenarios.goal[-1]))
     with tempfile.TemporaryDirectory() as folder:
         saved = save_query(Path(folder), middle.abstraction, free, query)
         first = fresh_process(IBTREE_FIRST_QUERY, saved)
+        # In a fresh process: here the allocator keeps the memory of the planners before.
+        extra_peak_mib = fresh_process(PEAK_RSS, saved)["printed"][0]
     return {
         "map": name,
         "shape": list(free.shape),
@@ -178,12 +180,9 @@ def run_map(name: str, every: int, repeats: int, leaf_budgets: list[int]) -> dic
     }
 
 
-def construction(abstraction, grid, repeats: int) -> tuple[float, float, float]:
+def construction(abstraction, grid, repeats: int) -> tuple[float, float]:
     """Median wall and CPU seconds of ``repeats`` constructions of a Planner (compiled code
-    loaded by the benchmark before; the CPU seconds say what a loaded machine hides), and the
-    extra peak RSS (MiB) of one more."""
-    import gc
-
+    loaded by the benchmark before; the CPU seconds say what a loaded machine hides)."""
     import ibtree
 
     seconds, cpu = [], []
@@ -192,13 +191,7 @@ def construction(abstraction, grid, repeats: int) -> tuple[float, float, float]:
         ibtree.Planner(abstraction, grid)
         seconds.append(time.perf_counter() - began)
         cpu.append(time.process_time() - began_cpu)
-    gc.collect()
-    Path("/proc/self/clear_refs").write_text("5")  # the peak RSS is now the current RSS
-    before = rss_kib("VmRSS")
-    planner = ibtree.Planner(abstraction, grid)
-    extra = (rss_kib("VmHWM") - before) / 1024
-    del planner
-    return statistics.median(seconds), statistics.median(cpu), extra
+    return statistics.median(seconds), statistics.median(cpu)
 
 
 def save_query(folder: Path, abstraction, free, query) -> dict:
@@ -228,6 +221,29 @@ built = time.perf_counter()
 result = planner.plan(*{query!r})
 done = time.perf_counter()
 print(json.dumps([imported - began, loaded - imported, built - loaded, done - built, result.length]))
+"""
+
+#: The extra peak RSS (MiB) of one Planner's construction in a fresh process, its compiled
+#: code loaded before by a planner on a tiny grid (``/proc/self/clear_refs`` resets the peak).
+PEAK_RSS = r"""
+import gc, json
+from pathlib import Path
+import numpy as np
+import ibtree
+tree, free = ibtree.load({tree!r}), np.load({free!r})
+tiny = np.ones((4, 4), dtype=bool)
+small = ibtree.q_tree_search(ibtree.Problem.from_occupancy(np.zeros((4, 4))), 1.0)
+for table in (False, True):
+    ibtree.Planner(small, tiny, landmarks=1, path_table=table).plan((0, 0), (3, 3))
+gc.collect()
+def rss_kib(field):
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith(field + ":"):
+            return int(line.split()[1])
+Path("/proc/self/clear_refs").write_text("5")
+before = rss_kib("VmRSS")
+planner = ibtree.Planner(tree, free)
+print(json.dumps([(rss_kib("VmHWM") - before) / 1024]))
 """
 
 #: The same for nano-astar, as its users call it.

@@ -45,11 +45,16 @@ def tree_for(occupied: np.ndarray, budget: int):
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.integers(0, 2**31 - 1), st.sampled_from([1, 4, 30, 10**6]), st.sampled_from([0, 1, 3, 16]))
-def test_found_exactly_when_reachable_exact_lengths_and_valid_moves(seed, budget, landmarks):
+@given(
+    st.integers(0, 2**31 - 1),
+    st.sampled_from([1, 4, 30, 10**6]),
+    st.sampled_from([0, 1, 3, 16]),
+    st.sampled_from([None, False]),
+)
+def test_found_exactly_when_reachable_exact_lengths_and_valid_moves(seed, budget, landmarks, path_table):
     occupied, start, goal = random_grid(seed)
     free = ~occupied
-    planner = Planner(tree_for(occupied, budget), free, landmarks=landmarks)
+    planner = Planner(tree_for(occupied, budget), free, landmarks=landmarks, path_table=path_table)
     optimal = reference_distances(free, start)[goal]
     # Reachability by scipy's 4-connected labels: with no corner cutting, a diagonal step
     # joins nothing that two straight ones do not.
@@ -132,6 +137,10 @@ def test_bad_input_raises_one_line_input_errors():
         Planner(tree, ~occupied, weight=0.5)
     with pytest.raises(InputError, match="landmarks must be an integer >= 0"):
         Planner(tree, ~occupied, landmarks=-1)
+    with pytest.raises(InputError, match="path_table must be True, False or None"):
+        Planner(tree, ~occupied, path_table="yes")
+    with pytest.raises(InputError, match=r"start: expected a cell \(row, column\), got 3"):
+        planner.plan(3, (0, 0))
 
 
 def test_unknown_cells_are_not_crossed_unless_asked(tmp_path):
@@ -232,18 +241,19 @@ def test_the_plain_python_kernels_give_the_same_paths():
         "occupied = rng.random((14, 17)) < 0.3\n"
         "occupied[0, 0] = occupied[13, 16] = False\n"
         "tree = ibtree.best_tree(ibtree.Problem.from_occupancy(occupied * 1.0), max_leaves=12).abstraction\n"
-        "planner = ibtree.Planner(tree, ~occupied, landmarks=2)\n"
         "from ibtree.planning.search_kernels import KERNELS\n"
         "print(json.dumps([KERNELS.compiled().with_numba, occupied.tolist()]))\n"
-        "for exact in (True, False):\n"
-        "    r = planner.plan((0, 0), (13, 16), exact=exact)\n"
-        "    print(json.dumps([r.found, r.length, r.cells.tolist()]))\n"
+        "for table in (False, True):\n"
+        "    planner = ibtree.Planner(tree, ~occupied, landmarks=2, path_table=table)\n"
+        "    for exact in (True, False):\n"
+        "        r = planner.plan((0, 0), (13, 16), exact=exact)\n"
+        "        print(json.dumps([r.found, r.length, r.cells.tolist()]))\n"
     )
     with_numba, occupied = json.loads(lines[0])
     assert with_numba is False
     free = ~np.array(occupied)
     optimal = reference_distances(free, (0, 0))[13, 16]
-    for line, bound in zip(lines[1:], (1.0, FAST_WEIGHT), strict=True):
+    for line, bound in zip(lines[1:], (1.0, FAST_WEIGHT, 1.0, 1.0), strict=True):
         found, length, cells = json.loads(line)
         assert found == math.isfinite(optimal)
         if found:

@@ -267,7 +267,7 @@ class Planner:
         return PlanResult(
             (start_row, start_column),
             (goal_row, goal_column),
-            count > 0,
+            bool(count > 0),
             length,
             cells,
             leaves,

@@ -17,7 +17,10 @@ neighbour, so it jumps to the leaf's far side in one step (:func:`leaf_skips`).
 
 Every kernel is a module-level function compiled through :data:`KERNELS` (see
 :mod:`ibtree.core.jit`); without Numba they run as plain Python (same results, some hundred
-times slower). This module only defines them, so importing it is light (numpy only).
+times slower). This module only defines them, so importing it is light (numpy only). It is longer than
+600 lines because what one query runs compiles as one unit: the kernels call each other by
+name (the query, the search, its scans and heap, the path database and the distance searches
+that the landmarks and the database are made of).
 """
 
 from __future__ import annotations
