@@ -23,8 +23,9 @@ code runs before), the Planner's construction and one ``plan`` call.
 
 ``--first-query``: that fresh-process measurement alone, ``--first-query-runs`` times,
 interleaved with the same for nano-astar (``import numpy, nano_astar``, the grid read, one
-query) and with a floor (``import numpy`` and the grid read); medians, and the planner's
-import, construction and query parts.
+query), with what ibtree's compiled code costs before any Planner (``import ibtree`` and
+Numba's first call of a cached kernel) and with a floor (``import numpy`` and the grid read);
+medians, and the planner's import, construction and query parts.
 
 Printed: one markdown table per map, then the issue's goals: per map the fast mode at the
 best budget whose median cost ratio is <= 1.01 and 95th percentile <= 1.05, the geometric
@@ -256,6 +257,18 @@ path, length = astar(np.ascontiguousarray(~free, dtype=np.uint8), *{query!r})
 print(json.dumps([length]))
 """
 
+#: What any first query through ibtree's compiled code pays before the Planner: ``import
+#: ibtree`` and Numba's first call of a cached kernel (Numba's import and start-up).
+NUMBA_FLOOR = r"""
+import numpy as np
+import ibtree
+from ibtree.planning.search_kernels import KERNELS
+free = np.load({free!r})
+cell = np.zeros(9, dtype=np.uint8)
+cell[4] = 1
+KERNELS.compiled().label_components(cell, 3, np.empty(9, dtype=np.int32), np.empty(9, dtype=np.int64))
+"""
+
 #: What any process of numpy pays: the interpreter, ``import numpy``, the grid read.
 FLOOR = r"""
 import numpy as np
@@ -295,7 +308,12 @@ def first_query_main(name: str, runs: int, budget: int) -> None:
         problem = ibtree.Problem.from_map(data)
         query = (tuple(int(v) for v in scenarios.start[-1]), tuple(int(v) for v in scenarios.goal[-1]))
     tree = ibtree.best_tree(ibtree.compute_levels(problem), max_leaves=budget).abstraction
-    scripts = {"ibtree": IBTREE_FIRST_QUERY, "nano-astar": ASTAR_FIRST_QUERY, "floor": FLOOR}
+    scripts = {
+        "ibtree": IBTREE_FIRST_QUERY,
+        "ibtree import + Numba start-up": NUMBA_FLOOR,
+        "nano-astar": ASTAR_FIRST_QUERY,
+        "floor": FLOOR,
+    }
     times = {key: [] for key in scripts}
     parts = []
     with tempfile.TemporaryDirectory() as folder:
