@@ -34,7 +34,9 @@ construction's median seconds and extra peak RSS, and the first query's seconds.
 
 Usage: ``python benchmarks/plan.py [--every 4] [--repeats 3] [--maps den520d,arena] [--unseen]
 [--max-leaves 1000,2000,4000,8000,16000]`` or ``python benchmarks/plan.py --first-query
-[--first-query-map random512-20-0] [--first-query-runs 7]``
+[--first-query-map random512-20-0] [--first-query-runs 7]`` or ``python benchmarks/plan.py
+--update`` (``Planner.update`` after ``LiveAbstraction.update`` of a 16 x 16 patch, against
+a fresh Planner, same run).
 """
 
 from __future__ import annotations
@@ -351,6 +353,57 @@ def first_query_main(name: str, runs: int, budget: int) -> None:
     )
 
 
+def update_main(name: str, runs: int, budget: int, patch: int = 16) -> None:
+    """``--update``: ``Planner.update`` after ``LiveAbstraction.update`` against a fresh
+    Planner on the same tree and grid, same run; each update's exact query checked against
+    nano-astar's length."""
+    import numpy as np
+
+    import ibtree
+    from ibtree.report.plan_bench import load_astar
+
+    astar = load_astar()
+    if name in UNSEEN:
+        free = unseen_map(name)
+    else:
+        from ibtree.io.read import read_map
+
+        free = ibtree.traversable_cells(read_map(DATA / f"{name}.map"))
+    occupancy = (~free).astype(np.float64)
+    live = ibtree.LiveAbstraction.from_occupancy(occupancy, max_leaves=budget)
+    planner = ibtree.Planner(live.abstraction, free)
+    rng = np.random.default_rng(3)
+    update_s, fresh_s, mismatches = [], [], 0
+    for run in range(runs):
+        corner = tuple(int(v) for v in rng.integers(0, np.array(free.shape) - patch))
+        box = tuple(slice(c, c + patch) for c in corner)
+        value = float(run % 2 == 0)  # block, then free, in turn
+        changes = live.update(corner, np.full((patch, patch), value))
+        occupancy[box] = value
+        free = occupancy < 0.5
+        tree = live.abstraction
+        began = time.perf_counter()
+        planner.update(tree, free, changes)
+        update_s.append(time.perf_counter() - began)
+        began = time.perf_counter()
+        ibtree.Planner(tree, free)
+        fresh_s.append(time.perf_counter() - began)
+        cells = np.argwhere(free)
+        start, goal = (tuple(int(v) for v in cells[i]) for i in rng.integers(0, cells.shape[0], 2))
+        result = planner.plan(start, goal, exact=True)
+        answer = astar(np.ascontiguousarray(~free, dtype=np.uint8), start, goal)  # None: no path
+        reference = math.inf if answer is None else answer[1]
+        if result.found != math.isfinite(reference) or (result.found and abs(result.length - reference) > 1e-6):
+            mismatches += 1
+    update, fresh = statistics.median(update_s), statistics.median(fresh_s)
+    print(
+        f"Planner.update after a {patch} x {patch} patch (blocked and freed in turn), {name} "
+        f"{free.shape[0]} x {free.shape[1]}, LiveAbstraction max_leaves={budget}, {runs} updates: median "
+        f"{update * 1e3:.2f} ms against {fresh * 1e3:.2f} ms for a fresh Planner (ratio {update / fresh:.3f}); "
+        f"exact queries after each update that differ from nano-astar: {mismatches}"
+    )
+
+
 def best_fast(summary: list[dict]) -> dict | None:
     """The fast-mode budget with the smallest time ratio among those with median cost ratio
     <= 1.01 and 95th percentile <= 1.05."""
@@ -366,11 +419,15 @@ def main() -> None:
     parser.add_argument("--unseen", action="store_true", help="also the unseen maps " + ", ".join(UNSEEN))
     parser.add_argument("--max-leaves", default="1000,2000,4000,8000,16000", help="leaf budgets K (comma-separated)")
     parser.add_argument("--first-query", action="store_true", help="only the fresh-process first query")
-    parser.add_argument("--first-query-map", default="random512-20-0")
+    parser.add_argument("--update", action="store_true", help="only Planner.update against a fresh Planner")
+    parser.add_argument("--first-query-map", default="random512-20-0", help="the map of --first-query and --update")
     parser.add_argument("--first-query-runs", type=int, default=7)
     parser.add_argument("--one", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     budgets = [int(k) for k in args.max_leaves.split(",")]
+    if args.update:
+        update_main(args.first_query_map, args.first_query_runs, budgets[len(budgets) // 2])
+        return
     if args.first_query:
         first_query_main(args.first_query_map, args.first_query_runs, budgets[len(budgets) // 2])
         return
