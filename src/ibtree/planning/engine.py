@@ -57,7 +57,8 @@ LANDMARKS = 16
 #: map gets all 16, a 2048 x 2048 one 3, a 4096 x 4096 one none (the octile distance alone).
 LANDMARK_BYTES = 64 * 2**20
 #: Free cells up to which a :class:`Planner` keeps a path database by default (one byte a
-#: pair: 16 MiB, and one search of the map from each free cell to build).
+#: pair: 16 MiB, and one search of the map from each free cell to build), on a grid of at
+#: most four times as many cells, the ring of padding included.
 PATH_TABLE_CELLS = 4096
 #: Queries after an update that freed cells before the landmarks (and the path database) are
 #: rebuilt: a stream of updates does not pay a rebuild each, a stream of queries soon gets
@@ -90,7 +91,7 @@ class Planner:
     path_table : bool, optional
         Keep a path database (the first move of a shortest path between every two free
         cells) and answer queries from it instead of searching. Default: when the map has at
-        most :data:`PATH_TABLE_CELLS` free cells.
+        most :data:`PATH_TABLE_CELLS` free cells and at most four times as many cells.
 
     Attributes
     ----------
@@ -187,7 +188,8 @@ class Planner:
         self._queries_to_rebuild = -1  # the guides are current
         members = np.flatnonzero(self._free)
         wanted = self._path_table
-        if wanted or (wanted is None and members.size <= PATH_TABLE_CELLS):
+        # Each of its searches clears the whole grid: a small grid only, not few free cells.
+        if wanted or (wanted is None and cells <= 4 * PATH_TABLE_CELLS and members.size <= PATH_TABLE_CELLS):
             index_of = np.full(cells, -1, dtype=np.int32)
             index_of[members] = np.arange(members.size, dtype=np.int32)
             table = np.empty((members.size, members.size), dtype=np.uint8)
