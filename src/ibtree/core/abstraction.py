@@ -463,16 +463,25 @@ def abstraction_from_masks(
 def _node_rows(level: int, flat: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
     """Rows ``(level, i_0, ..., i_{d-1})`` of the nodes at C-order indices ``flat`` of a
     level of ``shape``: int64, shape ``(n, 1 + d)``."""
-    rows = np.empty((flat.size, 1 + len(shape)), dtype=np.int64)
-    rows[:, 0] = level
-    for axis, index in enumerate(np.unravel_index(flat, shape), start=1):
-        rows[:, axis] = index
-    return rows
+    ndim = len(shape)
+    # Axis by axis into contiguous rows of a (1 + d, n) array: one division an axis (as
+    # unravel_index does, at less than half its cost), then its transpose.
+    rows = np.empty((1 + ndim, flat.size), dtype=np.int64)
+    rows[0] = level
+    rest = flat
+    for axis in range(ndim - 1, 0, -1):
+        np.divmod(rest, shape[axis], out=(rows[axis], rows[axis + 1]))
+        rest = rows[axis]
+    if ndim == 1:
+        rows[1] = flat
+    return rows.T
 
 
 def _children_flat(parents: np.ndarray, below: tuple[int, ...], offsets: np.ndarray) -> np.ndarray:
     """Sorted C-order indices, in the level of shape ``below``, of the children of the nodes
-    ``parents`` (index rows, shape ``(n, d)``) that meet the grid."""
+    ``parents`` (index rows, shape ``(n, d)``, sorted) that meet the grid."""
+    if len(below) == 2 and parents.shape[0]:
+        return _children_flat_2d(parents, below)
     flat = np.zeros((parents.shape[0], offsets.shape[0]), dtype=np.int64)
     inside = np.ones(flat.shape, dtype=bool)
     for axis, size in enumerate(below):
@@ -483,6 +492,42 @@ def _children_flat(parents: np.ndarray, below: tuple[int, ...], offsets: np.ndar
     flat = flat[inside]
     flat.sort()
     return flat
+
+
+def _children_flat_2d(parents: np.ndarray, below: tuple[int, int]) -> np.ndarray:
+    """:func:`_children_flat` of sorted 2-D parents, in order without a sort: the children
+    of the parents of one row ``i`` are, in C order, row ``2 i`` of every parent's children
+    then row ``2 i + 1``."""
+    rows, cols = below
+    n = parents.shape[0]
+    first = parents[:, 0]
+    new_row = np.empty(n, dtype=bool)
+    new_row[0] = True
+    np.not_equal(first[1:], first[:-1], out=new_row[1:])
+    starts = np.flatnonzero(new_row)
+    lengths = np.diff(starts, append=n)
+    # The j-th parent of a row starting at parent s, of L parents: its children of row 2 i
+    # at pair 2 s + j (pairs of columns 2 p_1, 2 p_1 + 1), those of row 2 i + 1 at 2 s + L + j.
+    upper = np.repeat(starts, lengths)
+    upper += np.arange(n)
+    lower = upper + np.repeat(lengths, lengths)
+    base = 2 * first * cols + 2 * parents[:, 1]
+    flat = np.empty((2 * n, 2), dtype=np.int64)
+    flat[upper, 0] = base
+    flat[upper, 1] = base + 1
+    base += cols
+    flat[lower, 0] = base
+    flat[lower, 1] = base + 1
+    if not (rows % 2 or cols % 2):
+        return flat.reshape(-1)
+    inside = np.ones(flat.shape, dtype=bool)
+    if cols % 2:  # the last column of a level of odd width has no right-hand children
+        right = 2 * parents[:, 1] + 1 < cols
+        inside[upper, 1] = right
+        inside[lower, 1] = right
+    if rows % 2:
+        inside[lower] &= (2 * first + 1 < rows)[:, None]
+    return flat[inside]
 
 
 def _display_values(problem, tree: Abstraction) -> np.ndarray:

@@ -521,6 +521,233 @@ def label_nodes(
         sums[chunk, 1] = total_b + comp_b
 
 
+# -- binary 2-D maps without mask: the three levels above the cells in one pass ----------------
+def pattern_index(s00, s01, s10, s11):
+    """The index ``125 s00 + 25 s01 + 5 s10 + s11`` of a node of level ``depth - 2`` whose
+    four children are whole 2 x 2 blocks of a binary map (sums ``0 .. 4``, C order)."""
+    return 125 * s00 + 25 * s01 + 5 * s10 + s11
+
+
+def pattern_tables(q_cells, unit, neg_log_unit, tolerance, beta, out_a, out_b, out_q):
+    """``a``, ``b`` and ``Q`` of a whole node of level ``depth - 2`` of a binary map (16
+    cells) for each of the 625 :func:`pattern_index` of its children's sums, computed as
+    :func:`binary_nodes` computes them (same terms, same order: the same bits);
+    ``q_cells[4, s]`` is the ``Q`` of a child of sum ``s``."""
+    inverse = 1.0 / beta
+    phi_4 = phi_int(4)
+    for s00 in range(5):
+        for s01 in range(5):
+            for s10 in range(5):
+                for s11 in range(5):
+                    sf = 0.0
+                    q_below = 0.0
+                    for s in (s00, s01, s10, s11):
+                        sf += phi_int(s) + phi_int(4 - s)
+                        q_below += q_cells[4, s]
+                    total = s00 + s01 + s10 + s11
+                    a, b = finish(
+                        sf,
+                        4.0 * phi_4,
+                        phi_int(total) + phi_int(16 - total),
+                        phi_int(16),
+                        16,
+                        1,
+                        unit,
+                        neg_log_unit,
+                        tolerance,
+                    )
+                    index = pattern_index(s00, s01, s10, s11)
+                    out_a[index] = a
+                    out_b[index] = b
+                    value = a - b * inverse + q_below
+                    out_q[index] = value if value > 0.0 else 0.0
+
+
+def binary_bottom_2d(
+    values, words, s1, pairs, s2, s3, hist, patterns, part_sums, unit, neg_log_unit, tolerance, chunk, start, stop
+):
+    """Rows ``start .. stop - 1`` of level ``depth - 3`` of a binary 2-D map without mask,
+    with the two levels below it, in one pass over the cells (four rows at a time).
+
+    ``s1``, ``s2``, ``s3``: the sums of levels ``depth - 1``, ``depth - 2``, ``depth - 3``.
+    A whole node of level ``depth - 2`` (16 cells) is counted in ``patterns[j & 1, index]``
+    by the :func:`pattern_index` of its children (two histograms, so that runs of one
+    pattern do not wait on one counter); of any other, the children are counted in
+    ``hist[n, s]`` and its own ``a``, ``b`` added to ``part_sums[chunk]`` (compensated).
+
+    When the width is a multiple of 4, ``words`` is ``values`` seen as ``uint32`` (four
+    cells a word) and ``pairs`` is ``s1`` seen as ``uint16``; else both are empty. Then the
+    sums of a whole node are taken four cells at a time within the words (cells are 0 or 1,
+    so no byte of a sum carries into the next): about a third of the time of 16 byte loads.
+    """
+    rows, cols = values.shape
+    rows1, cols1 = s1.shape
+    rows2, cols2 = s2.shape
+    total_a = comp_a = total_b = comp_b = 0.0
+    for i3 in range(start, stop):
+        for i2 in range(2 * i3, min(2 * i3 + 2, rows2)):
+            whole_row = 4 * i2 + 4 <= rows
+            whole_cols = cols // 4 if whole_row else 0
+            if whole_row:
+                r0 = values[4 * i2]
+                r1 = values[4 * i2 + 1]
+                r2 = values[4 * i2 + 2]
+                r3 = values[4 * i2 + 3]
+                t0 = s1[2 * i2]
+                t1 = s1[2 * i2 + 1]
+                u = s2[i2]
+                if words.shape[1] > 0:
+                    w0 = words[4 * i2]
+                    w1 = words[4 * i2 + 1]
+                    w2 = words[4 * i2 + 2]
+                    w3 = words[4 * i2 + 3]
+                    p0 = pairs[2 * i2]
+                    p1 = pairs[2 * i2 + 1]
+                    for j2 in range(whole_cols):
+                        x = w0[j2] + w1[j2]  # bytes: the column sums of the two upper rows
+                        y = w2[j2] + w3[j2]
+                        x = (x + (x >> 8)) & 0x00FF00FF  # 16-bit lanes: s00 low, s01 high
+                        y = (y + (y >> 8)) & 0x00FF00FF
+                        p0[j2] = (x | (x >> 8)) & 0xFFFF  # bytes s00, s01 (little-endian)
+                        p1[j2] = (y | (y >> 8)) & 0xFFFF
+                        s00 = np.int64(x & 0xFF)
+                        s01 = np.int64(x >> 16)
+                        s10 = np.int64(y & 0xFF)
+                        s11 = np.int64(y >> 16)
+                        u[j2] = s00 + s01 + s10 + s11
+                        patterns[j2 & 1, pattern_index(s00, s01, s10, s11)] += 1
+                    whole_cols_done = whole_cols
+                else:
+                    whole_cols_done = 0
+                for j2 in range(whole_cols_done, whole_cols):
+                    c = 4 * j2
+                    s00 = np.int64(r0[c]) + r0[c + 1] + r1[c] + r1[c + 1]
+                    s01 = np.int64(r0[c + 2]) + r0[c + 3] + r1[c + 2] + r1[c + 3]
+                    s10 = np.int64(r2[c]) + r2[c + 1] + r3[c] + r3[c + 1]
+                    s11 = np.int64(r2[c + 2]) + r2[c + 3] + r3[c + 2] + r3[c + 3]
+                    t0[2 * j2] = s00
+                    t0[2 * j2 + 1] = s01
+                    t1[2 * j2] = s10
+                    t1[2 * j2 + 1] = s11
+                    u[j2] = s00 + s01 + s10 + s11
+                    patterns[j2 & 1, pattern_index(s00, s01, s10, s11)] += 1
+            for j2 in range(whole_cols, cols2):
+                # A node at the grid's edge: its children one by one, as binary_nodes does.
+                sf = 0.0
+                sg = 0.0
+                total = 0
+                n = 0
+                for di in range(min(2, rows1 - 2 * i2)):
+                    i1 = 2 * i2 + di
+                    for dj in range(min(2, cols1 - 2 * j2)):
+                        j1 = 2 * j2 + dj
+                        s = 0
+                        m = 0
+                        for ei in range(min(2, rows - 2 * i1)):
+                            for ej in range(min(2, cols - 2 * j1)):
+                                s += np.int64(values[2 * i1 + ei, 2 * j1 + ej])
+                                m += 1
+                        s1[i1, j1] = s
+                        hist[m, s] += 1
+                        sf += phi_int(s) + phi_int(m - s)
+                        sg += phi_int(m)
+                        total += s
+                        n += m
+                s2[i2, j2] = total
+                a, b = finish(
+                    sf, sg, phi_int(total) + phi_int(n - total), phi_int(n), n, 1, unit, neg_log_unit, tolerance
+                )
+                total_a, comp_a = neumaier_add(total_a, comp_a, a)
+                total_b, comp_b = neumaier_add(total_b, comp_b, b)
+        for j3 in range(s3.shape[1]):
+            total = 0
+            for i2 in range(2 * i3, min(2 * i3 + 2, rows2)):
+                for j2 in range(2 * j3, min(2 * j3 + 2, cols2)):
+                    total += np.int64(s2[i2, j2])
+            s3[i3, j3] = total
+    part_sums[chunk, 0] = total_a + comp_a
+    part_sums[chunk, 1] = total_b + comp_b
+
+
+def binary_q3_2d(
+    s1, s2, s3, q_cells, q_patterns, shape, beta, unit, neg_log_unit, tolerance, out_q, sums, chunk, start, stop
+):
+    """``Q`` of rows ``start .. stop - 1`` of level ``depth - 3`` of a binary 2-D map without
+    mask, from the sums of the three levels above the cells: a whole child (16 cells) has
+    its ``Q`` from ``q_patterns`` (:func:`pattern_tables`), any other is computed from its
+    children (``Q`` of a child of ``m`` cells and sum ``s``: ``q_cells[m, s]``), as
+    :func:`binary_nodes` computes them. ``sums[chunk]`` gets the compensated sums of ``a``
+    and ``b`` of these rows of level ``depth - 3``."""
+    rows, cols = shape[0], shape[1]
+    rows1, cols1 = s1.shape
+    rows2, cols2 = s2.shape
+    inverse = 1.0 / beta
+    phi_16 = phi_int(16)
+    total_a = comp_a = total_b = comp_b = 0.0
+    for i3 in range(start, stop):
+        whole_row = 8 * i3 + 8 <= rows
+        for j3 in range(s3.shape[1]):
+            sf = 0.0
+            sg = 0.0
+            q_below = 0.0
+            if whole_row and 8 * j3 + 8 <= cols:
+                for di in range(2):
+                    i2 = 2 * i3 + di
+                    for dj in range(2):
+                        j2 = 2 * j3 + dj
+                        s = np.int64(s2[i2, j2])
+                        sf += phi_int(s) + phi_int(16 - s)
+                        q_below += q_patterns[
+                            pattern_index(
+                                np.int64(s1[2 * i2, 2 * j2]),
+                                np.int64(s1[2 * i2, 2 * j2 + 1]),
+                                np.int64(s1[2 * i2 + 1, 2 * j2]),
+                                np.int64(s1[2 * i2 + 1, 2 * j2 + 1]),
+                            )
+                        ]
+                sg = 4.0 * phi_16
+                n = 64
+            else:
+                n = 0
+                for di in range(min(2, rows2 - 2 * i3)):
+                    i2 = 2 * i3 + di
+                    for dj in range(min(2, cols2 - 2 * j3)):
+                        j2 = 2 * j3 + dj
+                        m2 = np.int64(extent(i2, 4, rows)) * extent(j2, 4, cols)
+                        s = np.int64(s2[i2, j2])
+                        sf += phi_int(s) + phi_int(m2 - s)
+                        sg += phi_int(m2)
+                        n += m2
+                        # This child's own a, b and Q from its children.
+                        cf = 0.0
+                        cg = 0.0
+                        cq = 0.0
+                        for ei in range(min(2, rows1 - 2 * i2)):
+                            i1 = 2 * i2 + ei
+                            for ej in range(min(2, cols1 - 2 * j2)):
+                                j1 = 2 * j2 + ej
+                                m1 = np.int64(extent(i1, 2, rows)) * extent(j1, 2, cols)
+                                c = np.int64(s1[i1, j1])
+                                cf += phi_int(c) + phi_int(m1 - c)
+                                cg += phi_int(m1)
+                                cq += q_cells[m1, c]
+                        if m2 == 16:
+                            cg = 4.0 * phi_int(4)
+                        a, b = finish(
+                            cf, cg, phi_int(s) + phi_int(m2 - s), phi_int(m2), m2, 1, unit, neg_log_unit, tolerance
+                        )
+                        value = a - b * inverse + cq
+                        q_below += value if value > 0.0 else 0.0
+            s = np.int64(s3[i3, j3])
+            a, b = finish(sf, sg, phi_int(s) + phi_int(n - s), phi_int(n), n, 1, unit, neg_log_unit, tolerance)
+            value = a - b * inverse + q_below
+            out_q[i3, j3] = value if value > 0.0 else 0.0
+            total_a, comp_a = neumaier_add(total_a, comp_a, a)
+            total_b, comp_b = neumaier_add(total_b, comp_b, b)
+    sums[chunk, 0] = total_a + comp_a
+    sums[chunk, 1] = total_b + comp_b
+
+
 # -- parallel drivers ------------------------------------------------------------------------------
 def cell_sums_2d_parallel(values, out_s, hists):
     """:func:`cell_sums_2d` over all rows in ``hists.shape[0]`` pieces (one histogram each)."""
@@ -639,6 +866,57 @@ def label_nodes_parallel(
         )
 
 
+def binary_bottom_2d_parallel(
+    values, words, s1, pairs, s2, s3, hists, patterns, part_sums, unit, neg_log_unit, tolerance
+):
+    """:func:`binary_bottom_2d` over all rows of level ``depth - 3`` in ``hists.shape[0]``
+    pieces (one set of histograms each)."""
+    rows = s3.shape[0]
+    chunks = hists.shape[0]
+    for chunk in numba_prange(chunks):
+        binary_bottom_2d(
+            values,
+            words,
+            s1,
+            pairs,
+            s2,
+            s3,
+            hists[chunk],
+            patterns[chunk],
+            part_sums,
+            unit,
+            neg_log_unit,
+            tolerance,
+            chunk,
+            chunk * rows // chunks,
+            (chunk + 1) * rows // chunks,
+        )
+
+
+def binary_q3_2d_parallel(s1, s2, s3, q_cells, q_patterns, shape, beta, unit, neg_log_unit, tolerance, out_q, sums):
+    """:func:`binary_q3_2d` over all rows in ``sums.shape[0]`` pieces."""
+    rows = s3.shape[0]
+    chunks = sums.shape[0]
+    for chunk in numba_prange(chunks):
+        binary_q3_2d(
+            s1,
+            s2,
+            s3,
+            q_cells,
+            q_patterns,
+            shape,
+            beta,
+            unit,
+            neg_log_unit,
+            tolerance,
+            out_q,
+            sums,
+            chunk,
+            chunk * rows // chunks,
+            (chunk + 1) * rows // chunks,
+        )
+
+
 #: The kernels of this module, compiled on first use (:class:`~ibtree.core.jit.KernelSet`).
 KERNELS = KernelSet(
     "ibtree.core.count_kernels",
@@ -655,6 +933,10 @@ KERNELS = KernelSet(
         "lookup_level",
         "binary_nodes",
         "label_nodes",
+        "pattern_index",
+        "pattern_tables",
+        "binary_bottom_2d",
+        "binary_q3_2d",
     ),
     parallel=(
         "cell_sums_2d_parallel",
@@ -662,5 +944,7 @@ KERNELS = KernelSet(
         "lookup_level_parallel",
         "binary_nodes_parallel",
         "label_nodes_parallel",
+        "binary_bottom_2d_parallel",
+        "binary_q3_2d_parallel",
     ),
 )

@@ -36,6 +36,13 @@ _NO_LEVEL = np.zeros((0, 0, 0))
 _NO_TABLE = np.zeros((0, 0))
 _EMPTY = np.zeros(0)
 _DUMMY = np.zeros((1, 1, 1), dtype=np.uint8)
+_NO_WORDS = np.zeros((0, 0), dtype=np.uint32)
+_NO_PAIRS = np.zeros((0, 0), dtype=np.uint16)
+
+
+#: The children's sums of each pattern index of a whole node of level ``depth - 2`` of a
+#: binary map (:func:`~ibtree.core.count_kernels.pattern_index`): shape ``(625, 4)``.
+_PATTERN_DIGITS = np.array([[p // 125, p // 25 % 5, p // 5 % 5, p % 5] for p in range(625)], dtype=np.int64)
 
 
 def _as_3d(array: np.ndarray) -> np.ndarray:
@@ -166,7 +173,13 @@ class LevelCounts:
             [None] * depth if self.support is not None and not self.is_labels else None
         )
         binary = not self.is_labels and self.levels == 1
-        for level in range(depth - 1, -1, -1):
+        self._patterns = None
+        top = depth - 1
+        if binary and self.ndim == 2 and self.support is None and depth >= 3:
+            # The three levels above the cells in one pass over the cells.
+            self._patterns, self._part_sums = self._count_bottom(counts)
+            top = depth - 4
+        for level in range(top, -1, -1):
             shape = _level_shape(self.shape, depth, level)
             cells = self._block_cells(level)
             width = self.n_classes if self.is_labels else 1
@@ -218,6 +231,54 @@ class LevelCounts:
             if weighted is not None:
                 weighted[level] = n_out
         return counts, weighted
+
+    def _count_bottom(self, counts: list):
+        """Levels ``depth - 1 .. depth - 3`` of a binary 2-D map without mask by
+        :func:`~ibtree.core.count_kernels.binary_bottom_2d`: sets ``counts`` there and the
+        histogram of ``(n, S)`` of level ``depth - 1``; returns the histogram of the
+        children's patterns of the whole nodes of level ``depth - 2`` (shape ``(625,)``) and
+        the sums of ``a``, ``b`` of its other nodes."""
+        depth = self.depth
+        shapes = [self.level_shape(depth - k) for k in (1, 2, 3)]
+        s1 = np.empty(shapes[0], dtype=np.uint8)
+        s2 = np.empty(shapes[1], dtype=np.uint8)
+        s3 = np.empty(shapes[2], dtype=np.uint8)
+        rows = shapes[2][0]
+        chunks = self._chunks(self.values.size >> 2, rows)
+        hists = np.zeros((chunks, 5, 5), dtype=np.int64)
+        patterns = np.zeros((chunks, 2, 625), dtype=np.int64)
+        part_sums = np.zeros((chunks, 2))
+        total = int(np.prod(self.shape, dtype=np.int64))
+        unit, neg_log_unit = 1.0 / total, math.log(total)
+        if self.shape[1] % 4 == 0 and self.values.flags.c_contiguous:
+            words, pairs = self.values.view(np.uint32), s1.view(np.uint16)
+        else:
+            words, pairs = _NO_WORDS, _NO_PAIRS
+        grids = (self.values, words, s1, pairs, s2, s3)
+        scalars = (unit, neg_log_unit, self.tolerance)
+        if chunks > 1:
+            self._kernels.binary_bottom_2d_parallel(*grids, hists, patterns, part_sums, *scalars)
+        else:
+            self._kernels.binary_bottom_2d(*grids, hists[0], patterns[0], part_sums, *scalars, 0, 0, rows)
+        patterns = patterns.sum(axis=(0, 1))
+        hist = hists.sum(axis=0)
+        digits = _PATTERN_DIGITS
+        for k in range(4):
+            np.add.at(hist[4], digits[:, k], patterns)
+        self._hist = hist
+        counts[depth - 1] = s1[None]
+        counts[depth - 2] = s2[None]
+        counts[depth - 3] = s3[None]
+        return patterns, (math.fsum(part_sums[:, 0]), math.fsum(part_sums[:, 1]))
+
+    def _pattern_tables(self, beta: float = 1.0):
+        """``a``, ``b``, ``Q`` (shape ``(625,)`` each) of a whole node of level ``depth - 2``
+        of a binary map by its children's pattern."""
+        _, _, q_cells = self._bottom_tables(beta)
+        out = np.empty((3, 625))
+        kernels = self._kernels
+        kernels.pattern_tables(q_cells, self.unit, self.neg_log_unit, self.tolerance, float(beta), *out)
+        return out
 
     # -- node quantities -------------------------------------------------------------------------
     def level_shape(self, level: int) -> tuple[int, ...]:
@@ -403,6 +464,8 @@ class LevelCounts:
         return self._sums
 
     def _by_histogram(self, level: int) -> bool:
+        if level == self.depth - 2:
+            return self._patterns is not None
         return level == self.depth - 1 and self._bottom_by_table() and self._hist is not None
 
     def _set_sums(self, per_level: dict) -> None:
@@ -411,7 +474,11 @@ class LevelCounts:
         total_a: list[float] = []
         total_b: list[float] = []
         for level in range(self.depth):
-            if self._by_histogram(level):
+            if self._by_histogram(level) and level == self.depth - 2:
+                a, b, _ = self._pattern_tables()
+                total_a.extend((a * self._patterns).tolist() + [self._part_sums[0]])
+                total_b.extend((b * self._patterns).tolist() + [self._part_sums[1]])
+            elif self._by_histogram(level):
                 a, b, _ = self._bottom_tables()
                 # Products of exact integers and table values, summed compensated.
                 total_a.extend((a * self._hist).reshape(-1).tolist())
@@ -450,7 +517,10 @@ class LevelCounts:
                     lambda flat: self._q_at(depth - 2, beta, table, flat) > 0.0,
                     lambda: self._q_level(depth - 2, beta, table) > 0.0,
                 )
-                q[depth - 3] = self._q_by_slabs(beta, table, per_level)
+                if self._patterns is not None:
+                    q[depth - 3] = self._q_bottom(beta, table, per_level)
+                else:
+                    q[depth - 3] = self._q_by_slabs(beta, table, per_level)
                 below = _as_3d(q[depth - 3])
                 child_q = _NO_TABLE
                 start = depth - 4
@@ -479,6 +549,36 @@ class LevelCounts:
         out = np.empty(flat.size)
         if flat.size:
             self._run(level, count_kernels.GATHER_Q, flat=flat, beta=beta, child_q=child_q, out_a=out)
+        return out
+
+    def _q_bottom(self, beta: float, table: np.ndarray, per_level: dict) -> np.ndarray:
+        """``Q`` of level ``depth - 3`` of a binary 2-D map without mask, from the sums of the
+        three levels above the cells (:func:`~ibtree.core.count_kernels.binary_q3_2d`)."""
+        level = self.depth - 3
+        shape = self.level_shape(level)
+        out = np.empty(shape)
+        chunks = self._chunks(out.size, shape[0])
+        sums = np.zeros((chunks, 2))
+        q_patterns = self._pattern_tables(beta)[2]
+        args = (
+            self.counts[level + 2][0],
+            self.counts[level + 1][0],
+            self.counts[level][0],
+            table,
+            q_patterns,
+            self.shape,
+            float(beta),
+            self.unit,
+            self.neg_log_unit,
+            self.tolerance,
+            out,
+            sums,
+        )
+        if chunks > 1:
+            self._kernels.binary_q3_2d_parallel(*args)
+        else:
+            self._kernels.binary_q3_2d(*args, 0, 0, shape[0])
+        per_level[level] = [sums]
         return out
 
     def _q_by_slabs(self, beta: float, table: np.ndarray, per_level: dict) -> np.ndarray:
