@@ -236,6 +236,31 @@ def test_level_counts_are_narrow():
     assert grey.counts[-1].dtype == np.uint16
 
 
+@pytest.mark.parametrize("shape", [(430, 516), (427, 515)])
+def test_binary_bottom_pass_in_parallel(shape):
+    """The one pass over the cells of a binary 2-D map (four cells a word when the width is
+    a multiple of 4, else byte by byte), split among threads: the block sums of numpy's
+    reshape-and-sum, and the serial pass's ``Q`` and sums."""
+    rng = np.random.default_rng(11)
+    coarse = rng.random((shape[0] // 5 + 1, shape[1] // 5 + 1)) < 0.4
+    grid = np.repeat(np.repeat(coarse, 5, 0), 5, 1)[: shape[0], : shape[1]] ^ (rng.random(shape) < 0.01)
+    parallel = LevelCounts(grid, levels=1, threads=2, parallel_from=1 << 12)
+    serial = LevelCounts(grid, levels=1, threads=1)
+    padded = np.zeros((1024, 1024), dtype=np.int64)
+    padded[: shape[0], : shape[1]] = grid
+    for level in range(parallel.depth):
+        block = 1 << (parallel.depth - level)
+        rows, cols = parallel.level_shape(level)
+        expected = padded.reshape(1024 // block, block, 1024 // block, block).sum(axis=(1, 3))[:rows, :cols]
+        np.testing.assert_array_equal(parallel.counts[level][0], expected)
+        np.testing.assert_array_equal(serial.counts[level][0], expected)
+    for beta in (3.0, 100.0):
+        mine, theirs = parallel.q_values(beta), serial.q_values(beta)
+        for level in range(parallel.depth - 2):
+            np.testing.assert_array_equal(mine[level], theirs[level])
+    assert parallel.sums() == pytest.approx(serial.sums(), rel=1e-13)
+
+
 def test_counting_without_numba_equals_float_pass():
     """The plain-Python kernels (no Numba) give the compiled kernels' levels and trees."""
     body = """

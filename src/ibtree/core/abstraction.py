@@ -420,9 +420,13 @@ def abstraction_from_masks(
             flat = _children_flat(expanded[:, 1:], below, offsets)
 
     width = 1 + ndim
+    # Each list goes as soon as it is joined (a map of millions of leaves: 40 bytes a leaf).
     leaves = np.concatenate(leaf_rows) if leaf_rows else np.empty((0, width), dtype=np.int64)
+    del leaf_rows
     interior = np.concatenate(interior_rows) if interior_rows else np.empty((0, width), dtype=np.int64)
+    del interior_rows
     mass = np.concatenate(leaf_mass)
+    del leaf_mass
     # p(t) = sum_y p(t, y), class by class in order (the sum along a short axis costs more).
     p_t = mass[:, 0].copy()
     # Several variables: every variable's classes sum to p(t); the first variable's are used.
@@ -430,7 +434,7 @@ def abstraction_from_masks(
         p_t += mass[:, y]
     # p(y|t) is NaN where p(t) = 0: then every p(t, y) is 0 too, and 0 / 0 is NaN.
     with np.errstate(invalid="ignore"):
-        p_y_given_t = mass / p_t[:, None]
+        p_y_given_t = np.divide(mass, p_t[:, None], out=mass)  # in place: mass is not kept
     for array in (leaves, interior, p_t, p_y_given_t):
         array.flags.writeable = False
     # Display values differ from p(y|t) only for a leaf without mass holding a known cell

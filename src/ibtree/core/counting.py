@@ -88,6 +88,9 @@ class LevelCounts:
         to the float pass's magnitudes so that both passes call the same values zero.
     threads : int, optional
         Threads of the parallel kernels (default: Numba's, when compiled).
+    parallel_from : int, optional
+        Levels (and passes over the cells, counted in 2 x 2 blocks) of fewer nodes run
+        serially.
 
     Attributes
     ----------
@@ -110,6 +113,7 @@ class LevelCounts:
         support: np.ndarray | None = None,
         tolerance: float = 1e-12,
         threads: int | None = None,
+        parallel_from: int = _PARALLEL_FROM,
     ):
         if (levels is None) == (n_classes is None):
             raise ValueError("give exactly one of levels and n_classes")
@@ -126,6 +130,7 @@ class LevelCounts:
         if threads is None:
             threads = _threads() if getattr(self._kernels, "with_numba", False) else 1
         self._threads = threads
+        self._parallel_from = int(parallel_from)
         self._grid3 = tuple(self.shape) + (1,) * (3 - self.ndim)
         self._values3 = _as_3d(self.values)
         self._mask3 = _DUMMY if support is None else _as_3d(support.view(np.uint8))
@@ -154,7 +159,7 @@ class LevelCounts:
 
     # -- the pass over the cells -------------------------------------------------------------
     def _chunks(self, count: int, rows: int) -> int:
-        if self._threads > 1 and count >= _PARALLEL_FROM:
+        if self._threads > 1 and count >= self._parallel_from:
             return max(1, min(rows, 4 * self._threads))
         return 1
 
