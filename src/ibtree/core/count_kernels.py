@@ -670,78 +670,163 @@ def binary_bottom_2d(
 
 
 def binary_q3_2d(
-    s1, s2, s3, q_cells, q_patterns, shape, beta, unit, neg_log_unit, tolerance, out_q, sums, chunk, start, stop
+    s1,
+    s2,
+    s3,
+    q_cells,
+    q_patterns,
+    shape,
+    beta,
+    unit,
+    neg_log_unit,
+    tolerance,
+    flat,
+    out_q,
+    out_offset,
+    sums,
+    chunk,
+    start,
+    stop,
 ):
-    """``Q`` of rows ``start .. stop - 1`` of level ``depth - 3`` of a binary 2-D map without
-    mask, from the sums of the three levels above the cells: a whole child (16 cells) has
-    its ``Q`` from ``q_patterns`` (:func:`pattern_tables`), any other is computed from its
-    children (``Q`` of a child of ``m`` cells and sum ``s``: ``q_cells[m, s]``), as
-    :func:`binary_nodes` computes them. ``sums[chunk]`` gets the compensated sums of ``a``
-    and ``b`` of these rows of level ``depth - 3``."""
+    """``Q`` of the nodes at positions ``start .. stop - 1`` of level ``depth - 3`` of a
+    binary 2-D map without mask, from the sums of the three levels above the cells.
+
+    Positions are C-order indices of the level (``flat`` empty: position ``p`` is written at
+    ``out_q[p - out_offset]``, so that the level can be computed a slab at a time, and
+    ``sums[chunk]`` gets the compensated sums of their ``a`` and ``b``) or entries of
+    ``flat`` (written at ``out_q[p]``). A whole child (16 cells) has its ``Q`` from
+    ``q_patterns`` (:func:`pattern_tables`), any other is computed from its children (``Q``
+    of a child of ``m`` cells and sum ``s``: ``q_cells[m, s]``), as :func:`binary_nodes`
+    computes them (same terms, same order)."""
     rows, cols = shape[0], shape[1]
     rows1, cols1 = s1.shape
     rows2, cols2 = s2.shape
+    cols3 = s3.shape[1]
+    gathering = flat.size > 0
     inverse = 1.0 / beta
     phi_16 = phi_int(16)
     total_a = comp_a = total_b = comp_b = 0.0
-    for i3 in range(start, stop):
-        whole_row = 8 * i3 + 8 <= rows
-        for j3 in range(s3.shape[1]):
+    i3 = start // cols3
+    j3 = start % cols3 - 1
+    for position in range(start, stop):
+        if gathering:
+            index = flat[position]
+            i3 = index // cols3
+            j3 = index - i3 * cols3
+        else:
+            j3 += 1
+            if j3 == cols3:
+                j3 = 0
+                i3 += 1
+        sf = 0.0
+        sg = 0.0
+        q_below = 0.0
+        if 8 * i3 + 8 <= rows and 8 * j3 + 8 <= cols:
+            for di in range(2):
+                i2 = 2 * i3 + di
+                for dj in range(2):
+                    j2 = 2 * j3 + dj
+                    s = np.int64(s2[i2, j2])
+                    sf += phi_int(s) + phi_int(16 - s)
+                    q_below += q_patterns[
+                        pattern_index(
+                            np.int64(s1[2 * i2, 2 * j2]),
+                            np.int64(s1[2 * i2, 2 * j2 + 1]),
+                            np.int64(s1[2 * i2 + 1, 2 * j2]),
+                            np.int64(s1[2 * i2 + 1, 2 * j2 + 1]),
+                        )
+                    ]
+            sg = 4.0 * phi_16
+            n = 64
+        else:
+            n = 0
+            for di in range(min(2, rows2 - 2 * i3)):
+                i2 = 2 * i3 + di
+                for dj in range(min(2, cols2 - 2 * j3)):
+                    j2 = 2 * j3 + dj
+                    m2 = np.int64(extent(i2, 4, rows)) * extent(j2, 4, cols)
+                    s = np.int64(s2[i2, j2])
+                    sf += phi_int(s) + phi_int(m2 - s)
+                    sg += phi_int(m2)
+                    n += m2
+                    # This child's own a, b and Q from its children.
+                    cf = 0.0
+                    cg = 0.0
+                    cq = 0.0
+                    for ei in range(min(2, rows1 - 2 * i2)):
+                        i1 = 2 * i2 + ei
+                        for ej in range(min(2, cols1 - 2 * j2)):
+                            j1 = 2 * j2 + ej
+                            m1 = np.int64(extent(i1, 2, rows)) * extent(j1, 2, cols)
+                            c = np.int64(s1[i1, j1])
+                            cf += phi_int(c) + phi_int(m1 - c)
+                            cg += phi_int(m1)
+                            cq += q_cells[m1, c]
+                    if m2 == 16:
+                        cg = 4.0 * phi_int(4)
+                    a, b = finish(
+                        cf, cg, phi_int(s) + phi_int(m2 - s), phi_int(m2), m2, 1, unit, neg_log_unit, tolerance
+                    )
+                    value = a - b * inverse + cq
+                    q_below += value if value > 0.0 else 0.0
+        s = np.int64(s3[i3, j3])
+        a, b = finish(sf, sg, phi_int(s) + phi_int(n - s), phi_int(n), n, 1, unit, neg_log_unit, tolerance)
+        value = a - b * inverse + q_below
+        if gathering:
+            out_q[position] = value if value > 0.0 else 0.0
+            continue
+        out_q[position - out_offset] = value if value > 0.0 else 0.0
+        total_a, comp_a = neumaier_add(total_a, comp_a, a)
+        total_b, comp_b = neumaier_add(total_b, comp_b, b)
+    if not gathering:
+        sums[chunk, 0] = total_a + comp_a
+        sums[chunk, 1] = total_b + comp_b
+
+
+def binary_q_2d(
+    child_s, node_s, below, below_row, size, shape, beta, unit, neg_log_unit, tolerance, out_q, sums, chunk, start, stop
+):
+    """``Q`` of rows ``start .. stop - 1`` of a level of a binary 2-D map without mask
+    (nodes of side ``size`` cells; ``below`` the ``Q`` of the level below, or a slab of it
+    whose row 0 is row ``below_row``), as
+    :func:`binary_nodes` computes it in Q_VALUES mode (same terms, same order), with 2-D
+    indexing. ``sums[chunk]`` gets the compensated sums of the rows' ``a`` and ``b``."""
+    rows, cols = shape[0], shape[1]
+    rows_c, cols_c = child_s.shape
+    half = size // 2
+    whole = half * half
+    phi_whole = phi_int(whole)
+    inverse = 1.0 / beta
+    total_a = comp_a = total_b = comp_b = 0.0
+    for i in range(start, stop):
+        whole_row = (i + 1) * size <= rows
+        for j in range(node_s.shape[1]):
             sf = 0.0
             sg = 0.0
             q_below = 0.0
-            if whole_row and 8 * j3 + 8 <= cols:
+            if whole_row and (j + 1) * size <= cols:
                 for di in range(2):
-                    i2 = 2 * i3 + di
                     for dj in range(2):
-                        j2 = 2 * j3 + dj
-                        s = np.int64(s2[i2, j2])
-                        sf += phi_int(s) + phi_int(16 - s)
-                        q_below += q_patterns[
-                            pattern_index(
-                                np.int64(s1[2 * i2, 2 * j2]),
-                                np.int64(s1[2 * i2, 2 * j2 + 1]),
-                                np.int64(s1[2 * i2 + 1, 2 * j2]),
-                                np.int64(s1[2 * i2 + 1, 2 * j2 + 1]),
-                            )
-                        ]
-                sg = 4.0 * phi_16
-                n = 64
+                        s = np.int64(child_s[2 * i + di, 2 * j + dj])
+                        sf += phi_int(s) + phi_int(whole - s)
+                        q_below += below[2 * i + di - below_row, 2 * j + dj]
+                sg = 4.0 * phi_whole
+                n = 4 * whole
             else:
-                n = 0
-                for di in range(min(2, rows2 - 2 * i3)):
-                    i2 = 2 * i3 + di
-                    for dj in range(min(2, cols2 - 2 * j3)):
-                        j2 = 2 * j3 + dj
-                        m2 = np.int64(extent(i2, 4, rows)) * extent(j2, 4, cols)
-                        s = np.int64(s2[i2, j2])
-                        sf += phi_int(s) + phi_int(m2 - s)
-                        sg += phi_int(m2)
-                        n += m2
-                        # This child's own a, b and Q from its children.
-                        cf = 0.0
-                        cg = 0.0
-                        cq = 0.0
-                        for ei in range(min(2, rows1 - 2 * i2)):
-                            i1 = 2 * i2 + ei
-                            for ej in range(min(2, cols1 - 2 * j2)):
-                                j1 = 2 * j2 + ej
-                                m1 = np.int64(extent(i1, 2, rows)) * extent(j1, 2, cols)
-                                c = np.int64(s1[i1, j1])
-                                cf += phi_int(c) + phi_int(m1 - c)
-                                cg += phi_int(m1)
-                                cq += q_cells[m1, c]
-                        if m2 == 16:
-                            cg = 4.0 * phi_int(4)
-                        a, b = finish(
-                            cf, cg, phi_int(s) + phi_int(m2 - s), phi_int(m2), m2, 1, unit, neg_log_unit, tolerance
-                        )
-                        value = a - b * inverse + cq
-                        q_below += value if value > 0.0 else 0.0
-            s = np.int64(s3[i3, j3])
+                for di in range(min(2, rows_c - 2 * i)):
+                    ii = 2 * i + di
+                    for dj in range(min(2, cols_c - 2 * j)):
+                        jj = 2 * j + dj
+                        s = np.int64(child_s[ii, jj])
+                        m = np.int64(extent(ii, half, rows)) * extent(jj, half, cols)
+                        sf += phi_int(s) + phi_int(m - s)
+                        sg += phi_int(m)
+                        q_below += below[ii - below_row, jj]
+                n = np.int64(extent(i, size, rows)) * extent(j, size, cols)
+            s = np.int64(node_s[i, j])
             a, b = finish(sf, sg, phi_int(s) + phi_int(n - s), phi_int(n), n, 1, unit, neg_log_unit, tolerance)
             value = a - b * inverse + q_below
-            out_q[i3, j3] = value if value > 0.0 else 0.0
+            out_q[i, j] = value if value > 0.0 else 0.0
             total_a, comp_a = neumaier_add(total_a, comp_a, a)
             total_b, comp_b = neumaier_add(total_b, comp_b, b)
     sums[chunk, 0] = total_a + comp_a
@@ -893,9 +978,26 @@ def binary_bottom_2d_parallel(
         )
 
 
-def binary_q3_2d_parallel(s1, s2, s3, q_cells, q_patterns, shape, beta, unit, neg_log_unit, tolerance, out_q, sums):
-    """:func:`binary_q3_2d` over all rows in ``sums.shape[0]`` pieces."""
-    rows = s3.shape[0]
+def binary_q3_2d_parallel(
+    s1,
+    s2,
+    s3,
+    q_cells,
+    q_patterns,
+    shape,
+    beta,
+    unit,
+    neg_log_unit,
+    tolerance,
+    flat,
+    out_q,
+    out_offset,
+    sums,
+    first,
+    count,
+):
+    """:func:`binary_q3_2d` over positions ``first .. first + count - 1`` in ``sums.shape[0]``
+    pieces."""
     chunks = sums.shape[0]
     for chunk in numba_prange(chunks):
         binary_q3_2d(
@@ -909,11 +1011,38 @@ def binary_q3_2d_parallel(s1, s2, s3, q_cells, q_patterns, shape, beta, unit, ne
             unit,
             neg_log_unit,
             tolerance,
+            flat,
+            out_q,
+            out_offset,
+            sums,
+            chunk,
+            first + chunk * count // chunks,
+            first + (chunk + 1) * count // chunks,
+        )
+
+
+def binary_q_2d_parallel(
+    child_s, node_s, below, below_row, size, shape, beta, unit, neg_log_unit, tolerance, out_q, sums, first, count
+):
+    """:func:`binary_q_2d` over rows ``first .. first + count - 1`` in ``sums.shape[0]`` pieces."""
+    chunks = sums.shape[0]
+    for chunk in numba_prange(chunks):
+        binary_q_2d(
+            child_s,
+            node_s,
+            below,
+            below_row,
+            size,
+            shape,
+            beta,
+            unit,
+            neg_log_unit,
+            tolerance,
             out_q,
             sums,
             chunk,
-            chunk * rows // chunks,
-            (chunk + 1) * rows // chunks,
+            first + chunk * count // chunks,
+            first + (chunk + 1) * count // chunks,
         )
 
 
@@ -937,6 +1066,7 @@ KERNELS = KernelSet(
         "pattern_tables",
         "binary_bottom_2d",
         "binary_q3_2d",
+        "binary_q_2d",
     ),
     parallel=(
         "cell_sums_2d_parallel",
@@ -946,5 +1076,6 @@ KERNELS = KernelSet(
         "label_nodes_parallel",
         "binary_bottom_2d_parallel",
         "binary_q3_2d_parallel",
+        "binary_q_2d_parallel",
     ),
 )
