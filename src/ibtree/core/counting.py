@@ -36,6 +36,13 @@ _NO_LEVEL = np.zeros((0, 0, 0))
 _NO_TABLE = np.zeros((0, 0))
 _EMPTY = np.zeros(0)
 _DUMMY = np.zeros((1, 1, 1), dtype=np.uint8)
+_NO_WORDS = np.zeros((0, 0), dtype=np.uint32)
+_NO_PAIRS = np.zeros((0, 0), dtype=np.uint16)
+
+
+#: The children's sums of each pattern index of a whole node of level ``depth - 2`` of a
+#: binary map (:func:`~ibtree.core.count_kernels.pattern_index`): shape ``(625, 4)``.
+_PATTERN_DIGITS = np.array([[p // 125, p // 25 % 5, p // 5 % 5, p % 5] for p in range(625)], dtype=np.int64)
 
 
 def _as_3d(array: np.ndarray) -> np.ndarray:
@@ -81,6 +88,9 @@ class LevelCounts:
         to the float pass's magnitudes so that both passes call the same values zero.
     threads : int, optional
         Threads of the parallel kernels (default: Numba's, when compiled).
+    parallel_from : int, optional
+        Levels (and passes over the cells, counted in 2 x 2 blocks) of fewer nodes run
+        serially.
 
     Attributes
     ----------
@@ -103,6 +113,7 @@ class LevelCounts:
         support: np.ndarray | None = None,
         tolerance: float = 1e-12,
         threads: int | None = None,
+        parallel_from: int = _PARALLEL_FROM,
     ):
         if (levels is None) == (n_classes is None):
             raise ValueError("give exactly one of levels and n_classes")
@@ -119,6 +130,7 @@ class LevelCounts:
         if threads is None:
             threads = _threads() if getattr(self._kernels, "with_numba", False) else 1
         self._threads = threads
+        self._parallel_from = int(parallel_from)
         self._grid3 = tuple(self.shape) + (1,) * (3 - self.ndim)
         self._values3 = _as_3d(self.values)
         self._mask3 = _DUMMY if support is None else _as_3d(support.view(np.uint8))
@@ -147,7 +159,7 @@ class LevelCounts:
 
     # -- the pass over the cells -------------------------------------------------------------
     def _chunks(self, count: int, rows: int) -> int:
-        if self._threads > 1 and count >= _PARALLEL_FROM:
+        if self._threads > 1 and count >= self._parallel_from:
             return max(1, min(rows, 4 * self._threads))
         return 1
 
@@ -166,7 +178,13 @@ class LevelCounts:
             [None] * depth if self.support is not None and not self.is_labels else None
         )
         binary = not self.is_labels and self.levels == 1
-        for level in range(depth - 1, -1, -1):
+        self._patterns = None
+        top = depth - 1
+        if binary and self.ndim == 2 and self.support is None and depth >= 3:
+            # The three levels above the cells in one pass over the cells.
+            self._patterns, self._part_sums = self._count_bottom(counts)
+            top = depth - 4
+        for level in range(top, -1, -1):
             shape = _level_shape(self.shape, depth, level)
             cells = self._block_cells(level)
             width = self.n_classes if self.is_labels else 1
@@ -218,6 +236,54 @@ class LevelCounts:
             if weighted is not None:
                 weighted[level] = n_out
         return counts, weighted
+
+    def _count_bottom(self, counts: list):
+        """Levels ``depth - 1 .. depth - 3`` of a binary 2-D map without mask by
+        :func:`~ibtree.core.count_kernels.binary_bottom_2d`: sets ``counts`` there and the
+        histogram of ``(n, S)`` of level ``depth - 1``; returns the histogram of the
+        children's patterns of the whole nodes of level ``depth - 2`` (shape ``(625,)``) and
+        the sums of ``a``, ``b`` of its other nodes."""
+        depth = self.depth
+        shapes = [self.level_shape(depth - k) for k in (1, 2, 3)]
+        s1 = np.empty(shapes[0], dtype=np.uint8)
+        s2 = np.empty(shapes[1], dtype=np.uint8)
+        s3 = np.empty(shapes[2], dtype=np.uint8)
+        rows = shapes[2][0]
+        chunks = self._chunks(self.values.size >> 2, rows)
+        hists = np.zeros((chunks, 5, 5), dtype=np.int64)
+        patterns = np.zeros((chunks, 2, 625), dtype=np.int64)
+        part_sums = np.zeros((chunks, 2))
+        total = int(np.prod(self.shape, dtype=np.int64))
+        unit, neg_log_unit = 1.0 / total, math.log(total)
+        if self.shape[1] % 4 == 0 and self.values.flags.c_contiguous:
+            words, pairs = self.values.view(np.uint32), s1.view(np.uint16)
+        else:
+            words, pairs = _NO_WORDS, _NO_PAIRS
+        grids = (self.values, words, s1, pairs, s2, s3)
+        scalars = (unit, neg_log_unit, self.tolerance)
+        if chunks > 1:
+            self._kernels.binary_bottom_2d_parallel(*grids, hists, patterns, part_sums, *scalars)
+        else:
+            self._kernels.binary_bottom_2d(*grids, hists[0], patterns[0], part_sums, *scalars, 0, 0, rows)
+        patterns = patterns.sum(axis=(0, 1))
+        hist = hists.sum(axis=0)
+        digits = _PATTERN_DIGITS
+        for k in range(4):
+            np.add.at(hist[4], digits[:, k], patterns)
+        self._hist = hist
+        counts[depth - 1] = s1[None]
+        counts[depth - 2] = s2[None]
+        counts[depth - 3] = s3[None]
+        return patterns, (math.fsum(part_sums[:, 0]), math.fsum(part_sums[:, 1]))
+
+    def _pattern_tables(self, beta: float = 1.0):
+        """``a``, ``b``, ``Q`` (shape ``(625,)`` each) of a whole node of level ``depth - 2``
+        of a binary map by its children's pattern."""
+        _, _, q_cells = self._bottom_tables(beta)
+        out = np.empty((3, 625))
+        kernels = self._kernels
+        kernels.pattern_tables(q_cells, self.unit, self.neg_log_unit, self.tolerance, float(beta), *out)
+        return out
 
     # -- node quantities -------------------------------------------------------------------------
     def level_shape(self, level: int) -> tuple[int, ...]:
@@ -403,6 +469,8 @@ class LevelCounts:
         return self._sums
 
     def _by_histogram(self, level: int) -> bool:
+        if level == self.depth - 2:
+            return self._patterns is not None
         return level == self.depth - 1 and self._bottom_by_table() and self._hist is not None
 
     def _set_sums(self, per_level: dict) -> None:
@@ -411,7 +479,11 @@ class LevelCounts:
         total_a: list[float] = []
         total_b: list[float] = []
         for level in range(self.depth):
-            if self._by_histogram(level):
+            if self._by_histogram(level) and level == self.depth - 2:
+                a, b, _ = self._pattern_tables()
+                total_a.extend((a * self._patterns).tolist() + [self._part_sums[0]])
+                total_b.extend((b * self._patterns).tolist() + [self._part_sums[1]])
+            elif self._by_histogram(level):
                 a, b, _ = self._bottom_tables()
                 # Products of exact integers and table values, summed compensated.
                 total_a.extend((a * self._hist).reshape(-1).tolist())
@@ -427,7 +499,10 @@ class LevelCounts:
         Of a binary map the two levels above the cells are :class:`LazyMask` objects (all a
         tree reads of them is the entries of its frontier): the level above the cells is a
         table lookup of its counts, and the next is computed a slab of rows at a time into a
-        small buffer, straight into the level above it, so that neither is stored.
+        small buffer, straight into the level above it, so that neither is stored. Of a 2-D
+        binary map without mask the third is lazy too: a node of the second is a lookup of
+        its children's pattern (625 of them), so that the third is computed a slab at a time
+        straight from the counts into the fourth.
         """
         depth = self.depth
         q: list = [None] * depth
@@ -450,12 +525,19 @@ class LevelCounts:
                     lambda flat: self._q_at(depth - 2, beta, table, flat) > 0.0,
                     lambda: self._q_level(depth - 2, beta, table) > 0.0,
                 )
-                q[depth - 3] = self._q_by_slabs(beta, table, per_level)
-                below = _as_3d(q[depth - 3])
+                if self._patterns is not None:
+                    start = self._q_bottom(beta, table, q, per_level)
+                else:
+                    q[depth - 3] = self._q_by_slabs(beta, table, per_level)
+                    below = _as_3d(q[depth - 3])
+                    start = depth - 4
                 child_q = _NO_TABLE
-                start = depth - 4
         for level in range(start, -1, -1):
             out = np.empty(self.level_shape(level))
+            if self._patterns is not None:  # binary, 2-D, no mask: the kernel with 2-D indexing
+                per_level[level] = [self._q_level_2d(level, beta, q[level + 1], out)]
+                q[level] = out
+                continue
             per_level[level] = [
                 self._run(level, count_kernels.Q_VALUES, beta=beta, below=below, child_q=child_q, out_a=out.reshape(-1))
             ]
@@ -480,6 +562,123 @@ class LevelCounts:
         if flat.size:
             self._run(level, count_kernels.GATHER_Q, flat=flat, beta=beta, child_q=child_q, out_a=out)
         return out
+
+    def _q_bottom(self, beta: float, table: np.ndarray, q: list, per_level: dict) -> int:
+        """``Q`` of levels ``depth - 3`` and ``depth - 4`` of a binary 2-D map without mask,
+        from the sums of the three levels above the cells: level ``depth - 3`` a slab of rows
+        at a time (:func:`~ibtree.core.count_kernels.binary_q3_2d`), straight into level
+        ``depth - 4``, and kept as a :class:`LazyMask`. Returns the next level to compute."""
+        low, high = self.depth - 4, self.depth - 3
+        q_patterns = self._pattern_tables(beta)[2]
+        shape_high = self.level_shape(high)
+        if low < 0:  # level depth - 3 is the root: one node, kept as it is
+            q[high] = self._q3(beta, table, q_patterns, per_level=per_level)
+            return low
+        q[high] = LazyMask(
+            shape_high,
+            lambda flat: self._q3(beta, table, q_patterns, flat=flat) > 0.0,
+            lambda: self._q3(beta, table, q_patterns) > 0.0,
+        )
+        shape_low = self.level_shape(low)
+        out = np.empty(shape_low)
+        rows = max(1, SLAB_NODES // max(1, 2 * shape_high[1]))
+        per_level[low], per_level[high] = [], []
+        for first in range(0, shape_low[0], rows):
+            last = min(shape_low[0], first + rows)
+            top, bottom = 2 * first, min(2 * last, shape_high[0])
+            slab = self._q3(beta, table, q_patterns, rows=(top, bottom), per_level=per_level)
+            per_level[low].append(self._q_level_2d(low, beta, slab, out, below_row=top, rows=(first, last)))
+        q[low] = out
+        return low - 1
+
+    def _q3(
+        self,
+        beta: float,
+        table: np.ndarray,
+        q_patterns: np.ndarray,
+        *,
+        flat: np.ndarray | None = None,
+        rows: tuple[int, int] | None = None,
+        per_level: dict | None = None,
+    ) -> np.ndarray:
+        """``Q`` of level ``depth - 3`` of a binary 2-D map without mask: of the nodes at
+        C-order indices ``flat`` (shape ``(n,)``), or of rows ``rows`` (default all; shape
+        ``(rows, width)``, their sums of ``a`` and ``b`` appended to ``per_level``)."""
+        level = self.depth - 3
+        shape = self.level_shape(level)
+        if flat is not None:
+            flat = np.ascontiguousarray(flat, dtype=np.int64)
+            first, count, offset = 0, flat.size, 0
+            out = np.empty(flat.size)
+            if not flat.size:
+                return out
+        else:
+            top, bottom = rows if rows is not None else (0, shape[0])
+            first, count, offset = top * shape[1], (bottom - top) * shape[1], top * shape[1]
+            out = np.empty((bottom - top, shape[1]))
+            flat = _NO_FLAT
+        chunks = self._chunks(count, count)
+        sums = np.zeros((chunks, 2))
+        args = (
+            self.counts[level + 2][0],
+            self.counts[level + 1][0],
+            self.counts[level][0],
+            table,
+            q_patterns,
+            self.shape,
+            float(beta),
+            self.unit,
+            self.neg_log_unit,
+            self.tolerance,
+            flat,
+            out.reshape(-1),
+            offset,
+            sums,
+        )
+        if chunks > 1:
+            self._kernels.binary_q3_2d_parallel(*args, first, count)
+        else:
+            self._kernels.binary_q3_2d(*args, 0, first, first + count)
+        if per_level is not None:
+            per_level.setdefault(level, []).append(sums)
+        return out
+
+    def _q_level_2d(
+        self,
+        level: int,
+        beta: float,
+        below: np.ndarray,
+        out: np.ndarray,
+        *,
+        below_row: int = 0,
+        rows: tuple[int, int] | None = None,
+    ) -> np.ndarray:
+        """``Q`` of rows ``rows`` (default all) of a level of a binary 2-D map without mask
+        into ``out`` from the ``Q`` of the level below (or a slab of it whose row 0 is row
+        ``below_row``; :func:`~ibtree.core.count_kernels.binary_q_2d`); returns the
+        per-chunk sums of ``a`` and ``b``."""
+        first, last = rows if rows is not None else (0, out.shape[0])
+        chunks = self._chunks((last - first) * out.shape[1], last - first)
+        sums = np.zeros((chunks, 2))
+        args = (
+            self.counts[level + 1][0],
+            self.counts[level][0],
+            below,
+            below_row,
+            1 << (self.depth - level),
+            self.shape,
+            float(beta),
+            self.unit,
+            self.neg_log_unit,
+            self.tolerance,
+            out,
+            sums,
+        )
+        if chunks > 1:
+            self._kernels.binary_q_2d_parallel(*args, first, last - first)
+        else:
+            self._kernels.binary_q_2d(*args, 0, first, last)
+        return sums
 
     def _q_by_slabs(self, beta: float, table: np.ndarray, per_level: dict) -> np.ndarray:
         """``Q`` of level ``depth - 3`` of a binary map, from level ``depth - 2`` computed a
