@@ -35,8 +35,9 @@ from functools import cached_property
 import numpy as np
 
 from .count_kernels import KERNELS as COUNT_KERNELS
-from .counting import LazyLevels, LevelCounts
+from .counting import LevelCounts
 from .kernels import KERNELS
+from .lazy_levels import LazyLevels
 from .problem import Problem
 from .tree_arrays import as_3d, level_shape, phi, phi_sums, sum_children, upsample
 

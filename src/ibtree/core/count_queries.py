@@ -1,0 +1,259 @@
+"""Q(t; beta) of a discrete map from its counts: the part of :class:`~ibtree.core.counting.LevelCounts`
+that answers the searches, level by level or for the nodes a tree reaches.
+
+Of a bool map the levels just above the cells are never stored: their Q is computed a slab
+of rows at a time from the pattern tables of :mod:`ibtree.core.count_kernels`, and the two
+lowest are :class:`~ibtree.core.lazy_levels.LazyMask` objects that read only the entries a
+tree's frontier asks for. :class:`CountQueries` is a mixin: its methods read the counts,
+tables and kernels :class:`~ibtree.core.counting.LevelCounts` builds."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import count_kernels
+from .lazy_levels import LazyMask
+
+__all__ = ["SLAB_NODES", "CountQueries"]
+
+#: Nodes of a slab of level ``depth - 2`` in the Q pass of a binary map (2 MiB of float64).
+SLAB_NODES = 1 << 18
+_NO_FLAT = np.zeros(0, dtype=np.int64)
+_NO_LEVEL = np.zeros((0, 0, 0))
+_NO_TABLE = np.zeros((0, 0))
+
+
+def _as_3d(array: np.ndarray) -> np.ndarray:
+    """A C-contiguous 3-axis view (trailing axes of size 1) of a grid-shaped array."""
+    return array.reshape(array.shape + (1,) * (3 - array.ndim))
+
+
+class CountQueries:
+    """Q of every level, of one level, or at a list of nodes (a mixin of ``LevelCounts``)."""
+
+    def q_values(self, beta: float) -> list:
+        """``Q(t; beta)`` of every level, ``k = 0 .. depth - 1``.
+
+        Of a binary map the two levels above the cells are :class:`LazyMask` objects (all a
+        tree reads of them is the entries of its frontier): the level above the cells is a
+        table lookup of its counts, and the next is computed a slab of rows at a time into a
+        small buffer, straight into the level above it, so that neither is stored. Of a 2-D
+        binary map without mask the third is lazy too: a node of the second is a lookup of
+        its children's pattern (625 of them), so that the third is computed a slab at a time
+        straight from the counts into the fourth.
+        """
+        depth = self.depth
+        q: list = [None] * depth
+        below = _NO_LEVEL
+        child_q = _NO_TABLE
+        start = depth - 1
+        per_level: dict[int, list] = {}
+        if self._bottom_by_table() and depth >= 1:
+            _, _, table = self._bottom_tables(beta)
+            q[depth - 1] = LazyMask(
+                self.level_shape(depth - 1),
+                lambda flat: self.lookup_at(table > 0.0, flat),
+                lambda: self._lookup(table > 0.0, np.bool_),
+            )
+            child_q = table
+            start = depth - 2
+            if depth >= 3:
+                q[depth - 2] = LazyMask(
+                    self.level_shape(depth - 2),
+                    lambda flat: self._q_at(depth - 2, beta, table, flat) > 0.0,
+                    lambda: self._q_level(depth - 2, beta, table) > 0.0,
+                )
+                if self._patterns is not None:
+                    start = self._q_bottom(beta, table, q, per_level)
+                else:
+                    q[depth - 3] = self._q_by_slabs(beta, table, per_level)
+                    below = _as_3d(q[depth - 3])
+                    start = depth - 4
+                child_q = _NO_TABLE
+        for level in range(start, -1, -1):
+            out = np.empty(self.level_shape(level))
+            if self._patterns is not None:  # binary, 2-D, no mask: the kernel with 2-D indexing
+                per_level[level] = [self._q_level_2d(level, beta, q[level + 1], out)]
+                q[level] = out
+                continue
+            per_level[level] = [
+                self._run(level, count_kernels.Q_VALUES, beta=beta, below=below, child_q=child_q, out_a=out.reshape(-1))
+            ]
+            q[level] = out
+            below = _as_3d(out)
+            child_q = _NO_TABLE
+        if self._sums is None:
+            self._set_sums({level: np.concatenate(parts) for level, parts in per_level.items()})
+        return q
+
+    def _q_level(self, level: int, beta: float, child_q: np.ndarray) -> np.ndarray:
+        """``Q`` of a whole level whose children's ``Q`` is the table ``child_q``."""
+        out = np.empty(self.level_shape(level))
+        self._run(level, count_kernels.Q_VALUES, beta=beta, child_q=child_q, out_a=out.reshape(-1))
+        return out
+
+    def _q_at(self, level: int, beta: float, child_q: np.ndarray, flat) -> np.ndarray:
+        """``Q`` of the nodes at C-order indices ``flat`` of a level whose children's ``Q`` is
+        the table ``child_q``."""
+        flat = np.ascontiguousarray(flat, dtype=np.int64)
+        out = np.empty(flat.size)
+        if flat.size:
+            self._run(level, count_kernels.GATHER_Q, flat=flat, beta=beta, child_q=child_q, out_a=out)
+        return out
+
+    def _q_bottom(self, beta: float, table: np.ndarray, q: list, per_level: dict) -> int:
+        """``Q`` of levels ``depth - 3`` and ``depth - 4`` of a binary 2-D map without mask,
+        from the sums of the three levels above the cells: level ``depth - 3`` a slab of rows
+        at a time (:func:`~ibtree.core.count_kernels.binary_q3_2d`), straight into level
+        ``depth - 4``, and kept as a :class:`LazyMask`. Returns the next level to compute."""
+        low, high = self.depth - 4, self.depth - 3
+        q_patterns = self._pattern_tables(beta)[2]
+        shape_high = self.level_shape(high)
+        if low < 0:  # level depth - 3 is the root: one node, kept as it is
+            q[high] = self._q3(beta, table, q_patterns, per_level=per_level)
+            return low
+        q[high] = LazyMask(
+            shape_high,
+            lambda flat: self._q3(beta, table, q_patterns, flat=flat) > 0.0,
+            lambda: self._q3(beta, table, q_patterns) > 0.0,
+        )
+        shape_low = self.level_shape(low)
+        out = np.empty(shape_low)
+        rows = max(1, SLAB_NODES // max(1, 2 * shape_high[1]))
+        per_level[low], per_level[high] = [], []
+        for first in range(0, shape_low[0], rows):
+            last = min(shape_low[0], first + rows)
+            top, bottom = 2 * first, min(2 * last, shape_high[0])
+            slab = self._q3(beta, table, q_patterns, rows=(top, bottom), per_level=per_level)
+            per_level[low].append(self._q_level_2d(low, beta, slab, out, below_row=top, rows=(first, last)))
+        q[low] = out
+        return low - 1
+
+    def _q3(
+        self,
+        beta: float,
+        table: np.ndarray,
+        q_patterns: np.ndarray,
+        *,
+        flat: np.ndarray | None = None,
+        rows: tuple[int, int] | None = None,
+        per_level: dict | None = None,
+    ) -> np.ndarray:
+        """``Q`` of level ``depth - 3`` of a binary 2-D map without mask: of the nodes at
+        C-order indices ``flat`` (shape ``(n,)``), or of rows ``rows`` (default all; shape
+        ``(rows, width)``, their sums of ``a`` and ``b`` appended to ``per_level``)."""
+        level = self.depth - 3
+        shape = self.level_shape(level)
+        if flat is not None:
+            flat = np.ascontiguousarray(flat, dtype=np.int64)
+            first, count, offset = 0, flat.size, 0
+            out = np.empty(flat.size)
+            if not flat.size:
+                return out
+        else:
+            top, bottom = rows if rows is not None else (0, shape[0])
+            first, count, offset = top * shape[1], (bottom - top) * shape[1], top * shape[1]
+            out = np.empty((bottom - top, shape[1]))
+            flat = _NO_FLAT
+        chunks = self._chunks(count, count)
+        sums = np.zeros((chunks, 2))
+        args = (
+            self.counts[level + 2][0],
+            self.counts[level + 1][0],
+            self.counts[level][0],
+            table,
+            q_patterns,
+            self.shape,
+            float(beta),
+            self.unit,
+            self.neg_log_unit,
+            self.tolerance,
+            flat,
+            out.reshape(-1),
+            offset,
+            sums,
+        )
+        if chunks > 1:
+            self._kernels.binary_q3_2d_parallel(*args, first, count)
+        else:
+            self._kernels.binary_q3_2d(*args, 0, first, first + count)
+        if per_level is not None:
+            per_level.setdefault(level, []).append(sums)
+        return out
+
+    def _q_level_2d(
+        self,
+        level: int,
+        beta: float,
+        below: np.ndarray,
+        out: np.ndarray,
+        *,
+        below_row: int = 0,
+        rows: tuple[int, int] | None = None,
+    ) -> np.ndarray:
+        """``Q`` of rows ``rows`` (default all) of a level of a binary 2-D map without mask
+        into ``out`` from the ``Q`` of the level below (or a slab of it whose row 0 is row
+        ``below_row``; :func:`~ibtree.core.count_kernels.binary_q_2d`); returns the
+        per-chunk sums of ``a`` and ``b``."""
+        first, last = rows if rows is not None else (0, out.shape[0])
+        chunks = self._chunks((last - first) * out.shape[1], last - first)
+        sums = np.zeros((chunks, 2))
+        args = (
+            self.counts[level + 1][0],
+            self.counts[level][0],
+            below,
+            below_row,
+            1 << (self.depth - level),
+            self.shape,
+            float(beta),
+            self.unit,
+            self.neg_log_unit,
+            self.tolerance,
+            out,
+            sums,
+        )
+        if chunks > 1:
+            self._kernels.binary_q_2d_parallel(*args, first, last - first)
+        else:
+            self._kernels.binary_q_2d(*args, 0, first, last)
+        return sums
+
+    def _q_by_slabs(self, beta: float, table: np.ndarray, per_level: dict) -> np.ndarray:
+        """``Q`` of level ``depth - 3`` of a binary map, from level ``depth - 2`` computed a
+        slab of rows at a time (its children's ``Q`` from ``table``) and never kept whole."""
+        low, high = self.depth - 3, self.depth - 2
+        shape_low, shape_high = self.level_shape(low), self.level_shape(high)
+        row_low = int(np.prod(shape_low[1:], dtype=np.int64))
+        row_high = int(np.prod(shape_high[1:], dtype=np.int64))
+        out = np.empty(shape_low)
+        rows = max(1, SLAB_NODES // max(1, 2 * row_high))
+        per_level[low], per_level[high] = [], []
+        for first in range(0, shape_low[0], rows):
+            last = min(shape_low[0], first + rows)
+            top, bottom = 2 * first, min(2 * last, shape_high[0])
+            slab = np.empty((bottom - top,) + tuple(shape_high[1:]))
+            per_level[high].append(
+                self._run(
+                    high,
+                    count_kernels.Q_VALUES,
+                    beta=beta,
+                    child_q=table,
+                    out_a=slab.reshape(-1),
+                    out_offset=top * row_high,
+                    first=top * row_high,
+                    count=(bottom - top) * row_high,
+                )
+            )
+            per_level[low].append(
+                self._run(
+                    low,
+                    count_kernels.Q_VALUES,
+                    beta=beta,
+                    below=_as_3d(slab),
+                    below_row=top,
+                    out_a=out.reshape(-1),
+                    first=first * row_low,
+                    count=(last - first) * row_low,
+                )
+            )
+        return out

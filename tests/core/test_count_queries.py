@@ -1,0 +1,73 @@
+"""Q(t; beta) from the counts of a discrete map (``ibtree/core/count_queries.py``), against
+``Q(t) = max(a(t) - b(t) / beta + sum_c Q(c), 0)`` computed here with numpy from the float
+pass's a(t) and b(t); the lazily computed levels give the same interior masks, whatever the
+slab size."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import ibtree
+from ibtree.core import count_queries
+from ibtree.core.counting import LevelCounts
+from ibtree.core.tree_arrays import sum_children
+
+
+def reference_q(levels, beta):
+    """Q of every level from the float pass's a and b, bottom-up, in numpy."""
+    q, below = [None] * levels.depth, None
+    for level in range(levels.depth - 1, -1, -1):
+        gain = levels.a[level] - (0.0 if math.isinf(beta) else levels.b[level] / beta)
+        if below is not None:
+            gain = gain + sum_children(below, levels.ndim)
+        q[level] = below = np.maximum(gain, 0.0)
+    return q
+
+
+def blocky_map(shape, seed):
+    rng = np.random.default_rng(seed)
+    coarse = rng.random(tuple(s // 4 + 1 for s in shape)) < 0.4
+    for axis in range(len(shape)):
+        coarse = np.repeat(coarse, 4, axis=axis)
+    return coarse[tuple(slice(0, s) for s in shape)] ^ (rng.random(shape) < 0.02)
+
+
+def assert_q_agrees(counts, reference):
+    for level, (mine, theirs) in enumerate(zip(counts, reference)):
+        mine = np.asarray(mine)
+        clear = np.abs(theirs) > 1e-9 * max(1.0, float(np.abs(theirs).max()))  # no rounding ties
+        if mine.dtype == bool:  # a lazily computed level: the interior mask Q > 0
+            np.testing.assert_array_equal(mine[clear], theirs[clear] > 0, err_msg=f"level {level}")
+        else:
+            np.testing.assert_allclose(mine, theirs, rtol=1e-9, atol=1e-12, err_msg=f"level {level}")
+
+
+@pytest.mark.parametrize("shape", [(97, 130), (64, 64), (300,), (9, 12, 7)])
+@pytest.mark.parametrize("beta", [2.0, 40.0, math.inf])
+def test_q_of_the_counts_is_the_float_pass_q(shape, beta):
+    grid = blocky_map(shape, seed=len(shape))
+    floated = ibtree.compute_levels(ibtree.Problem.from_occupancy(grid.astype(np.float64)), counting=False)
+    assert_q_agrees(LevelCounts(grid, levels=1).q_values(beta), reference_q(floated, beta))
+
+
+def test_slabs_of_any_size_give_the_same_levels(monkeypatch):
+    grid = blocky_map((203, 150), seed=3)
+    whole = LevelCounts(grid, levels=1).q_values(25.0)
+    monkeypatch.setattr(count_queries, "SLAB_NODES", 16)
+    sliced = LevelCounts(grid, levels=1).q_values(25.0)
+    for mine, theirs in zip(sliced, whole):
+        np.testing.assert_array_equal(np.asarray(mine), np.asarray(theirs))
+
+
+def test_grey_levels_and_labels_give_the_float_pass_q():
+    rng = np.random.default_rng(9)
+    grey = rng.integers(0, 256, size=(40, 37)).astype(np.uint8)
+    floated = ibtree.compute_levels(ibtree.Problem.from_occupancy(grey / 255.0), counting=False)
+    assert_q_agrees(LevelCounts(grey, levels=255).q_values(10.0), reference_q(floated, 10.0))
+    labels = rng.integers(0, 4, size=(33, 29)).astype(np.uint8)
+    one_hot = np.eye(4)[labels]
+    floated = ibtree.compute_levels(ibtree.Problem.from_conditional(one_hot), counting=False)
+    assert_q_agrees(LevelCounts(labels, n_classes=4).q_values(10.0), reference_q(floated, 10.0))
