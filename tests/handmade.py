@@ -1,4 +1,5 @@
-"""Hand-made files, trees and page parsers shared by several test files."""
+"""Helpers shared by several test files: small files, maps and trees made by hand, page
+parsers, and the checks that compare a result with a fresh computation."""
 
 from __future__ import annotations
 
@@ -15,8 +16,10 @@ from PIL import Image
 import ibtree
 import ibtree.cli
 from decoders import read_pgm_by_hand
-from ibtree import InputError
+from gridpaths import reference_distances
+from ibtree import InputError, q_tree_search
 from ibtree.io import read_map
+from ibtree.live import LiveAbstraction
 
 
 def write_ros(folder: Path, pixels, *, name="m", image_mode=None, **fields) -> Path:
@@ -126,3 +129,91 @@ def read_csv(path):
     with open(path, newline="", encoding="utf-8") as handle:
         rows = list(csv.reader(handle))
     return rows[0], [dict(zip(rows[0], row)) for row in rows[1:]]
+
+
+def movingai_world(path, rows=40, cols=56, seed=0):
+    """A MovingAI map of rooms: walls every 14 cells with doors."""
+    rng = np.random.default_rng(seed)
+    world = np.full((rows, cols), ".")
+    world[::13, :] = "@"
+    world[:, ::14] = "@"
+    world[rng.random((rows, cols)) < 0.03] = "T"
+    for r in range(6, rows, 13):
+        world[r, ::14] = "."
+    for c in range(7, cols, 14):
+        world[::13, c] = "."
+    path.write_text(f"type octile\nheight {rows}\nwidth {cols}\nmap\n" + "\n".join("".join(r) for r in world) + "\n")
+    return path
+
+
+ROWS = [
+    "........",
+    "........",
+    "..@@@@@.",
+    "..@...@.",
+    "..@.@.@.",
+    "..@...@.",
+    "@@@@@@@.",
+    "........",
+]
+
+
+FREE = np.array([[ch == "." for ch in row] for row in ROWS])
+
+
+def write_map(folder, rows=ROWS, name="tiny.map"):
+    path = folder / name
+    path.write_text(f"type octile\nheight {len(rows)}\nwidth {len(rows[0])}\nmap\n" + "\n".join(rows) + "\n")
+    return path
+
+
+def scenario_file(folder, lines, version="version 1", name="tiny.map.scen"):
+    path = folder / name
+    path.write_text(version + "\n" + "".join(f"0\tmaps/t/tiny.map\t{line}\n" for line in lines))
+    return path
+
+
+def optimal_line(start, goal, width=8, height=8):
+    length = reference_distances(FREE, start)[goal]
+    return f"{width}\t{height}\t{start[1]}\t{start[0]}\t{goal[1]}\t{goal[0]}\t{length:g}"
+
+
+MEASURES = ("I_TY", "I_TX", "I_XY", "H_X", "lagrangian")
+
+
+def assert_fresh(live: LiveAbstraction):
+    """The live tree equals a fresh Q-tree search of ``live.problem``; returns the fresh tree."""
+    fresh = q_tree_search(live.problem, live.beta)
+    mine = live.abstraction
+    assert mine.leaves.shape == fresh.leaves.shape
+    assert (mine.leaves == fresh.leaves).all()
+    assert (live.leaves == fresh.leaves).all()
+    for name in MEASURES:
+        want, got = getattr(fresh, name), getattr(mine, name)
+        assert got == want or abs(got - want) <= 1e-12 * abs(want), name
+    np.testing.assert_allclose(mine.p_t, fresh.p_t, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(mine.p_y_given_t, fresh.p_y_given_t, rtol=1e-12, atol=1e-300)
+    assert (mine.known == fresh.known).all()
+    return fresh
+
+
+def random_grid(seed: int, largest: int = 24):
+    """A random grid (scattered cells or blocks of rooms and walls) and two free cells."""
+    rng = np.random.default_rng(seed)
+    shape = tuple(int(v) for v in rng.integers(1, largest, size=2))
+    density = float(rng.choice([0.0, 0.1, 0.25, 0.4]))
+    if rng.random() < 0.5:
+        coarse = rng.random((shape[0] // 4 + 1, shape[1] // 4 + 1)) < density
+        occupied = np.repeat(np.repeat(coarse, 4, axis=0), 4, axis=1)[: shape[0], : shape[1]]
+        occupied |= rng.random(shape) < density / 4
+    else:
+        occupied = rng.random(shape) < density
+    occupied[0, 0] = False
+    free_cells = np.argwhere(~occupied)
+    start, goal = (tuple(int(v) for v in free_cells[i]) for i in rng.choice(free_cells.shape[0], 2))
+    return occupied, start, goal
+
+
+def tree_for(occupied: np.ndarray, budget: int):
+    problem = ibtree.Problem.from_occupancy(occupied.astype(np.float64))
+    return ibtree.best_tree(problem, max_leaves=budget).abstraction

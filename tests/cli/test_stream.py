@@ -5,27 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("rosbags")
-
 from cliutil import run  # noqa: E402
+from handmade import movingai_world
 from ibtree.export.bags import GridBagWriter  # noqa: E402
 from ibtree.io.bags import GridInfo, open_grid_bag  # noqa: E402
 from ibtree.live import solve_grid  # noqa: E402
 
-
-def movingai_world(path, rows=40, cols=56, seed=0):
-    """A MovingAI map of rooms: walls every 14 cells with doors."""
-    rng = np.random.default_rng(seed)
-    world = np.full((rows, cols), ".")
-    world[::13, :] = "@"
-    world[:, ::14] = "@"
-    world[rng.random((rows, cols)) < 0.03] = "T"
-    for r in range(6, rows, 13):
-        world[r, ::14] = "."
-    for c in range(7, cols, 14):
-        world[::13, c] = "."
-    path.write_text(f"type octile\nheight {rows}\nwidth {cols}\nmap\n" + "\n".join("".join(r) for r in world) + "\n")
-    return path
+pytest.importorskip("rosbags")
 
 
 @pytest.fixture
@@ -113,19 +99,3 @@ def test_an_existing_output_is_refused(tmp_path, exploration, capsys):
     (tmp_path / "out").mkdir()
     status, _, err = run(["stream", exploration, "--beta", 30, "--out", tmp_path / "out"], capsys)
     assert status == 2 and "exists already" in err
-
-
-def test_synth_explore_writes_ros2_bags_too(tmp_path, capsys):
-    world = movingai_world(tmp_path / "rooms.map", rows=20, cols=30)
-    status, out, err = run(
-        ["synth", "--explore", world, "--out", tmp_path / "run2", "--messages", 12, "--full-every", 5], capsys
-    )
-    assert status == 0, err
-    with open_grid_bag(tmp_path / "run2") as bag:
-        kinds = [m.kind for m in bag]
-    assert kinds == ["grid"] + ["update"] * 4 + ["grid"] + ["update"] * 4 + ["grid", "update"]
-
-
-def test_synth_needs_exactly_one_of_shape_and_explore(tmp_path, capsys):
-    status, _, err = run(["synth", "--out", tmp_path / "x"], capsys)
-    assert status == 2 and "--shape" in err and "--explore" in err

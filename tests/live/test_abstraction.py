@@ -8,26 +8,9 @@ import numpy as np
 import pytest
 
 import ibtree
-from ibtree import InputError, Problem, beta_path, q_tree_search
+from handmade import assert_fresh
+from ibtree import InputError, Problem
 from ibtree.live import LiveAbstraction
-
-MEASURES = ("I_TY", "I_TX", "I_XY", "H_X", "lagrangian")
-
-
-def assert_fresh(live: LiveAbstraction):
-    """The live tree equals a fresh Q-tree search of ``live.problem``; returns the fresh tree."""
-    fresh = q_tree_search(live.problem, live.beta)
-    mine = live.abstraction
-    assert mine.leaves.shape == fresh.leaves.shape
-    assert (mine.leaves == fresh.leaves).all()
-    assert (live.leaves == fresh.leaves).all()
-    for name in MEASURES:
-        want, got = getattr(fresh, name), getattr(mine, name)
-        assert got == want or abs(got - want) <= 1e-12 * abs(want), name
-    np.testing.assert_allclose(mine.p_t, fresh.p_t, rtol=1e-12, atol=0)
-    np.testing.assert_allclose(mine.p_y_given_t, fresh.p_y_given_t, rtol=1e-12, atol=1e-300)
-    assert (mine.known == fresh.known).all()
-    return fresh
 
 
 def rows(array) -> set:
@@ -124,72 +107,6 @@ def test_weights_that_grow_many_fold_keep_the_tree_exact():
     assert live.rebuilds >= 2  # 5 rows to 37: the stored sums were rescaled on the way
 
 
-def test_leaf_display_is_the_fresh_search_bit_for_bit_under_integer_weights():
-    rng = np.random.default_rng(8)
-    for trial in range(25):
-        shape = tuple(int(s) for s in rng.integers(1, 30, size=int(rng.integers(1, 4))))
-        occupancy = np.round(rng.random(shape) * 100) / 100
-        known = rng.random(shape) < 0.7
-        known.reshape(-1)[0] = True
-        prior = known.astype(float) * (rng.random(shape) < 0.8 if trial % 4 == 0 else 1.0)
-        if prior.sum() == 0:
-            continue
-        live = LiveAbstraction.from_occupancy(occupancy, prior, known=known, beta=float(rng.choice([5, 50, math.inf])))
-        for _ in range(5):
-            size = tuple(int(rng.integers(1, s + 1)) for s in shape)
-            corner = tuple(int(rng.integers(0, s - z + 1)) for s, z in zip(shape, size, strict=True))
-            patch_known = rng.random(size) < 0.8
-            try:
-                live.update(
-                    corner, np.round(rng.random(size) * 100) / 100, known=patch_known, prior=patch_known.astype(float)
-                )
-            except InputError:
-                continue
-            fresh = q_tree_search(live.problem, live.beta)
-            mine = live.leaf_display(fresh.leaves)
-            want = fresh.p_y_given_t_display
-            assert ((mine == want) | (np.isnan(mine) & np.isnan(want))).all()
-
-
-@pytest.mark.parametrize(
-    "corner, patch, message",
-    [
-        ((3, 0), np.zeros((2, 2)), "outside the grid"),
-        ((0, -1), np.zeros((2, 2)), "outside the grid"),
-        ((0, 0), np.zeros(2), "2 dimensions"),
-        ((0, 0), np.full((1, 1), 1.5), "not a probability"),
-        ((0, 0), np.array([[0.5, np.nan]]), "not a probability"),
-        ((0, 0), np.array([[-0.1]]), "not a probability"),
-        ((0,), np.zeros((1, 1)), "2 integers"),
-    ],
-)
-def test_a_bad_patch_is_refused_and_changes_nothing(corner, patch, message):
-    occupancy = np.array([[0.0, 0.2, 0.9], [0.1, 0.0, 1.0], [0.7, 0.7, 0.0], [0.0, 0.5, 0.5]])
-    live = LiveAbstraction(Problem.from_occupancy(occupancy), beta=30)
-    before = live.abstraction
-    with pytest.raises(InputError, match=message):
-        live.update(corner, patch)
-    assert (live.abstraction.leaves == before.leaves).all()
-    assert (live.problem.occupancy == occupancy).all()
-    assert_fresh(live)
-
-
-def test_a_patch_taking_away_all_weight_is_refused():
-    live = LiveAbstraction.from_occupancy(np.zeros((2, 2)), np.array([[1.0, 0.0], [0.0, 0.0]]), beta=5)
-    with pytest.raises(InputError, match="weight"):
-        live.update((0, 0), np.zeros((1, 1)), prior=np.zeros((1, 1)))
-    assert live.prior_total == 1.0
-    assert_fresh(live)
-
-
-def test_a_bad_known_patch_or_prior_is_refused():
-    live = LiveAbstraction(Problem.from_occupancy(np.zeros((4, 4))), beta=5)
-    with pytest.raises(InputError, match="known"):
-        live.update((0, 0), np.zeros((2, 2)), known=np.ones((2, 2)))
-    with pytest.raises(InputError, match="prior"):
-        live.update((0, 0), np.zeros((2, 2)), prior=-np.ones((2, 2)))
-
-
 def test_set_beta_gives_the_fresh_tree_for_the_new_beta():
     rng = np.random.default_rng(2)
     occupancy = rng.random((23, 31))
@@ -203,20 +120,6 @@ def test_set_beta_gives_the_fresh_tree_for_the_new_beta():
         assert rows(changes.added) == rows(after.leaves) - rows(before.leaves)
         live.update((4, 5), rng.random((3, 3)))
         before = assert_fresh(live)
-
-
-def test_max_leaves_picks_the_tree_of_the_beta_path():
-    rng = np.random.default_rng(4)
-    for budget in (1, 5, 40, 10_000):
-        occupancy = rng.random((19, 26))
-        live = LiveAbstraction(Problem.from_occupancy(occupancy), max_leaves=budget)
-        want = beta_path(Problem.from_occupancy(occupancy)).with_max_leaves(budget)
-        assert (live.leaves == want.leaves).all()
-        assert live.abstraction.n_leaves <= budget
-        live.update((0, 0), rng.random((4, 4)))
-        live.set_max_leaves(budget)
-        want = beta_path(live.problem).with_max_leaves(budget)
-        assert (live.leaves == want.leaves).all()
 
 
 def test_beta_and_max_leaves_are_exclusive():

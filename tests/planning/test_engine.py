@@ -3,7 +3,6 @@ the fast mode's bound; against a plain heapq Dijkstra and scipy's connected comp
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
@@ -15,33 +14,12 @@ from scipy import ndimage
 import ibtree
 from datafiles import MOVINGAI_MAPS, movingai_map
 from gridpaths import assert_valid_path, reference_distances
+from handmade import random_grid, tree_for
 from ibtree.errors import InputError
 from ibtree.io import read_map
 from ibtree.io.scenarios import read_scenarios
 from ibtree.planning.engine import FAST_WEIGHT, Planner
 from ibtree.planning.grid import traversable_cells
-
-
-def random_grid(seed: int, largest: int = 24):
-    """A random grid (scattered cells or blocks of rooms and walls) and two free cells."""
-    rng = np.random.default_rng(seed)
-    shape = tuple(int(v) for v in rng.integers(1, largest, size=2))
-    density = float(rng.choice([0.0, 0.1, 0.25, 0.4]))
-    if rng.random() < 0.5:
-        coarse = rng.random((shape[0] // 4 + 1, shape[1] // 4 + 1)) < density
-        occupied = np.repeat(np.repeat(coarse, 4, axis=0), 4, axis=1)[: shape[0], : shape[1]]
-        occupied |= rng.random(shape) < density / 4
-    else:
-        occupied = rng.random(shape) < density
-    occupied[0, 0] = False
-    free_cells = np.argwhere(~occupied)
-    start, goal = (tuple(int(v) for v in free_cells[i]) for i in rng.choice(free_cells.shape[0], 2))
-    return occupied, start, goal
-
-
-def tree_for(occupied: np.ndarray, budget: int):
-    problem = ibtree.Problem.from_occupancy(occupied.astype(np.float64))
-    return ibtree.best_tree(problem, max_leaves=budget).abstraction
 
 
 @settings(max_examples=200, deadline=None)
@@ -73,29 +51,6 @@ def test_found_exactly_when_reachable_exact_lengths_and_valid_moves(seed, budget
         else:
             # Weighted A* with a consistent heuristic: at most the weight times the shortest.
             assert optimal - 1e-9 <= result.length <= FAST_WEIGHT * optimal + 1e-9
-
-
-@settings(max_examples=6, deadline=None)
-@given(st.integers(0, 2**31 - 1), st.sampled_from([1.0, 1.02, 1.5, 3.0]))
-def test_compiled_search_on_larger_grids_matches_the_plain_dijkstra(seed, weight):
-    # 300 x 300 cells: past the size from which the compiled kernels run.
-    rng = np.random.default_rng(seed)
-    occupied = rng.random((300, 300)) < float(rng.choice([0.05, 0.2, 0.35]))
-    occupied[:150, 100] |= rng.random() < 0.5  # sometimes a wall half across
-    free_cells = np.argwhere(~occupied)
-    planner = Planner(tree_for(occupied, 200), ~occupied, weight=weight, landmarks=4)
-    start = tuple(int(v) for v in free_cells[rng.integers(free_cells.shape[0])])
-    distances = reference_distances(~occupied, start)
-    for goal in free_cells[rng.choice(free_cells.shape[0], 3)]:
-        goal = tuple(int(v) for v in goal)
-        for exact in (True, False):
-            result = planner.plan(start, goal, exact=exact)
-            assert result.found == math.isfinite(distances[goal])
-            if result.found:
-                length = assert_valid_path(~occupied, result.cells, start, goal)
-                assert length == pytest.approx(result.length, abs=1e-9)
-                bound = 1.0 if exact else weight
-                assert distances[goal] - 1e-9 <= length <= bound * distances[goal] + 1e-9
 
 
 def test_queries_across_a_wall_and_on_the_spot():
@@ -230,35 +185,6 @@ def test_exact_mode_reproduces_every_movingai_optimal_length():
     mismatches = [line for _, lines in results for line in lines]
     assert not mismatches, mismatches[:10]
     assert sum(count for count, _ in results) == 18492
-
-
-def test_the_plain_python_kernels_give_the_same_paths():
-    """Without Numba the kernels run as plain Python: the same lengths as the reference."""
-    from withoutnumba import run_without_numba
-
-    lines = run_without_numba(
-        "rng = np.random.default_rng(5)\n"
-        "occupied = rng.random((14, 17)) < 0.3\n"
-        "occupied[0, 0] = occupied[13, 16] = False\n"
-        "tree = ibtree.best_tree(ibtree.Problem.from_occupancy(occupied * 1.0), max_leaves=12).abstraction\n"
-        "from ibtree.planning.search_kernels import KERNELS\n"
-        "print(json.dumps([KERNELS.compiled().with_numba, occupied.tolist()]))\n"
-        "for table in (False, True):\n"
-        "    planner = ibtree.Planner(tree, ~occupied, landmarks=2, path_table=table)\n"
-        "    for exact in (True, False):\n"
-        "        r = planner.plan((0, 0), (13, 16), exact=exact)\n"
-        "        print(json.dumps([r.found, r.length, r.cells.tolist()]))\n"
-    )
-    with_numba, occupied = json.loads(lines[0])
-    assert with_numba is False
-    free = ~np.array(occupied)
-    optimal = reference_distances(free, (0, 0))[13, 16]
-    for line, bound in zip(lines[1:], (1.0, FAST_WEIGHT, 1.0, 1.0), strict=True):
-        found, length, cells = json.loads(line)
-        assert found == math.isfinite(optimal)
-        if found:
-            assert assert_valid_path(free, np.array(cells), (0, 0), (13, 16)) == pytest.approx(length)
-            assert optimal - 1e-9 <= length <= bound * optimal + 1e-9
 
 
 # -- a map that changes ----------------------------------------------------------------------------

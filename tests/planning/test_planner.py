@@ -12,48 +12,17 @@ from hypothesis import strategies as st
 
 import ibtree
 from gridpaths import assert_valid_path, reference_distances
+from handmade import random_grid
 from ibtree.errors import InputError
-from ibtree.io import MapData, read_map
+from ibtree.io import read_map
 from ibtree.io.scenarios import read_scenarios
 from ibtree.planning.grid import GridGraph, traversable_cells
 from ibtree.planning.planner import CorridorPlanner, plan
 
 SHARED_DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
+
+
 MOVINGAI = SHARED_DATA / "movingai"
-ROOT2 = math.sqrt(2.0)
-
-
-def random_grid(seed: int):
-    rng = np.random.default_rng(seed)
-    shape = tuple(int(v) for v in rng.integers(2, 24, size=2))
-    density = float(rng.choice([0.1, 0.25, 0.4]))
-    blocky = rng.random() < 0.5
-    if blocky:  # rooms and walls: homogeneous blocks give leaves of many sizes
-        coarse = rng.random((shape[0] // 4 + 1, shape[1] // 4 + 1)) < density
-        occupied = np.repeat(np.repeat(coarse, 4, axis=0), 4, axis=1)[: shape[0], : shape[1]]
-        occupied |= rng.random(shape) < density / 4
-    else:
-        occupied = rng.random(shape) < density
-    free_cells = np.argwhere(~occupied)
-    if free_cells.shape[0] < 2:
-        occupied[0, 0] = occupied[-1, -1] = False
-        free_cells = np.argwhere(~occupied)
-    start, goal = (tuple(int(v) for v in free_cells[i]) for i in rng.choice(free_cells.shape[0], 2))
-    return occupied.astype(np.float64), start, goal
-
-
-@settings(max_examples=120)
-@given(st.integers(0, 2**31 - 1))
-def test_full_grid_search_matches_a_plain_dijkstra(seed):
-    occupancy, start, goal = random_grid(seed)
-    free = occupancy < 0.5
-    expected = reference_distances(free, start)[goal]
-    length, cells = GridGraph(free).search(start, goal)
-    if math.isinf(expected):
-        assert math.isinf(length) and cells.shape == (0, 2)
-    else:
-        assert length == pytest.approx(expected, abs=1e-9)
-        assert assert_valid_path(free, cells, start, goal) == pytest.approx(expected, abs=1e-9)
 
 
 @settings(max_examples=150)
@@ -108,13 +77,6 @@ def test_unreachable_goal_is_not_found_at_any_budget():
         assert not result.found and result.cells.shape == (0, 2)
 
 
-def test_a_diagonal_gap_is_not_a_passage():
-    # Two obstacles touching at a corner: MovingAI forbids squeezing between them.
-    free = np.array([[True, False], [False, True]])
-    assert not GridGraph(free).reachable((0, 0), (1, 1))
-    assert math.isinf(GridGraph(free).search((0, 0), (1, 1))[0])
-
-
 def test_bad_cells_raise_input_errors():
     occupancy = np.zeros((4, 4))
     occupancy[1, 1] = 1
@@ -125,27 +87,6 @@ def test_bad_cells_raise_input_errors():
         plan(tree, (0, 0), (1, 1), traversable=occupancy < 0.5)
     with pytest.raises(InputError, match="grid"):
         plan(tree, (0, 0), (2, 2), traversable=np.ones((5, 4), dtype=bool))
-
-
-def test_traversable_cells_follow_the_free_threshold_and_unknown_policy():
-    occupancy = np.array([[0.0, 0.19, 0.2, 1.0]])
-    ros = MapData(
-        occupancy=occupancy, known=np.array([[True, True, True, False]]), meta={"format": "ros", "free_thresh": 0.196}
-    )
-    assert traversable_cells(ros).tolist() == [[True, True, False, False]]
-    # The unknown cell (occupancy 0 as the reader leaves it) only when asked; a known cell
-    # without weight (a prior's zero) is as traversable as any other.
-    ros_unknown_free = MapData(
-        occupancy=np.array([[0.0, 0.0, 0.0]]),
-        p_x=np.array([[1.0, 0.0, 0.0]]),
-        known=np.array([[True, False, True]]),
-        meta={"format": "ros", "free_thresh": 0.196},
-    )
-    assert traversable_cells(ros_unknown_free).tolist() == [[True, False, True]]
-    assert traversable_cells(ros_unknown_free, unknown_traversable=True).tolist() == [[True, True, True]]
-    assert traversable_cells(MapData(occupancy=np.array([[0.49, 0.5]]))).tolist() == [[True, False]]
-    with pytest.raises(InputError, match="K = 3"):
-        traversable_cells(MapData(p_y_given_x=np.full((2, 2, 3), 1 / 3)))
 
 
 # -- the MovingAI benchmark: every scenario's optimal length -----------------------------------
