@@ -54,6 +54,9 @@ class KernelSet:
     parallel : sequence of str, optional
         Kernels compiled with ``numba.njit(cache=True, parallel=True)`` (their loops use the
         module's ``numba_prange``).
+    options : mapping, optional
+        More ``numba.njit`` options for every kernel of the set, e.g. ``{"error_model":
+        "numpy"}`` (a float division then has no zero check, so a loop can be vectorised).
 
     Examples
     --------
@@ -64,8 +67,9 @@ class KernelSet:
     1.386294
     """
 
-    def __init__(self, module: str, serial: Sequence[str], parallel: Sequence[str] = ()):
+    def __init__(self, module: str, serial: Sequence[str], parallel: Sequence[str] = (), options=None):
         self._module = module
+        self._options = dict(options or {})
         self._serial = tuple(serial)
         self._parallel = tuple(parallel)
         self._lock = threading.Lock()
@@ -117,7 +121,7 @@ class KernelSet:
         namespace["numba_prange"] = numba.prange
         # Fresh function objects over the same code, whose globals are this namespace: a
         # kernel's call of another kernel then resolves to that kernel's dispatcher.
-        for names, options in ((self._serial, {}), (self._parallel, {"parallel": True})):
+        for names, options in ((self._serial, self._options), (self._parallel, {**self._options, "parallel": True})):
             for name in names:
                 plain = getattr(module, name)
                 function = types.FunctionType(

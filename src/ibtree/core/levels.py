@@ -39,6 +39,7 @@ from .counting import LazyLevels, LevelCounts
 from .kernels import KERNELS
 from .problem import Problem
 from .tree_arrays import as_3d, level_shape, phi, phi_sums, sum_children, upsample
+from .variables import fused_variable_levels, stacked_forms, use_kernels
 
 __all__ = [
     "phi",
@@ -480,14 +481,38 @@ def _several_variables(problem: Problem, fused: bool | None) -> Levels:
     function of the prior alone) is that of the first variable. The masses stay the
     variables' own: nothing of the grid's size is copied.
     """
-    own = tuple(
-        compute_levels(part, fused=None if fused is None else fused and part.n_classes == 2)
-        for part in problem.variable_problems
-    )
+    if fused is None:
+        fused = use_kernels(problem.n_cells)
+    if fused and problem.depth >= 1:
+        return _fused_variables(problem)
+    own = tuple(compute_levels(part, fused=fused and part.n_classes == 2) for part in problem.variable_problems)
     combined = tuple(problem.variables.combine([levels.a[k] for levels in own]) for k in range(problem.depth))
     for array in combined:
         array.flags.writeable = False
     return Levels(problem=problem, mass=_StackedMasses(problem, own), a=combined, b=own[0].b, variable_levels=own)
+
+
+def _fused_variables(problem: Problem) -> Levels:
+    """Levels of a several-variable problem by the fused pass of every variable at once
+    (:func:`~ibtree.core.variables.fused_variable_levels`); each variable's own levels are
+    views of the stacked arrays."""
+    parts = problem.variable_problems
+    spec = problem.variables
+    grid, depth = problem.shape, problem.depth
+    forms = stacked_forms([part.occupancy if part.occupancy is not None else part.conditional for part in parts], grid)
+    shapes = [level_shape(grid, depth, level) for level in range(depth + 1)]
+    bottom_first = fused_variable_levels(spec, forms, problem.weight, shapes, ZERO_TOLERANCE)
+    masses, gains, combined, b = (tuple(reversed(column)) for column in zip(*bottom_first))
+    own = tuple(
+        Levels(
+            problem=part,
+            mass=LevelMasses(part, [mass[variable.columns] for mass in masses]),
+            a=tuple(gain[index] for gain in gains),
+            b=b,
+        )
+        for index, (part, variable) in enumerate(zip(parts, spec))
+    )
+    return Levels(problem=problem, mass=LevelMasses(problem, masses), a=combined, b=b, variable_levels=own)
 
 
 class _StackedMasses(LevelMasses):

@@ -121,6 +121,8 @@ from numbers import Real
 import numpy as np
 
 from ..errors import InputError
+from .kernels import KERNELS as LEVEL_KERNELS
+from .variable_kernels import KERNELS
 
 __all__ = [
     "Variable",
@@ -131,6 +133,11 @@ __all__ = [
     "variable_set",
     "validated_variables",
     "stacked_conditional",
+    "stacked_forms",
+    "use_kernels",
+    "fused_variable_levels",
+    "KERNELS_FROM",
+    "KERNELS_LOAD_NUMBA_FROM",
 ]
 
 #: The two roles a variable can have in the objective.
@@ -327,9 +334,10 @@ def variable_set(
     return VariableSet(tuple(variables))
 
 
-def _probabilities(values, label: str) -> np.ndarray:
+def _probabilities(values, label: str, check_values: bool = True) -> np.ndarray:
     """``values`` as a float64 array of shape ``(*grid, K)`` of distributions, or the one-line
-    :class:`InputError` naming ``label`` and the first bad entry."""
+    :class:`InputError` naming ``label`` and the first bad entry (the values in [0, 1] are
+    checked only with ``check_values``: the kernel checks them with the row sums)."""
     array = np.asarray(values)
     if (
         array.dtype == object
@@ -344,12 +352,66 @@ def _probabilities(values, label: str) -> np.ndarray:
         )
     if array.shape[-1] < 2:
         raise InputError(f"{label}: need K >= 2 outcomes on the last axis, got K = {array.shape[-1]}")
-    if not (array.min() >= 0 and array.max() <= 1):  # NaN fails both
+    if check_values and not (array.min() >= 0 and array.max() <= 1):  # NaN fails both
         bad = tuple(int(i) for i in np.argwhere(~((array >= 0) & (array <= 1)))[0])
         value = float(array[bad])
         what = "NaN" if math.isnan(value) else f"probability {value!r} outside [0, 1]"
         raise InputError(f"{label}: {what} at index {bad}")
     return array
+
+
+#: From this many cells the checks and the level pass of several variables run as compiled
+#: kernels once Numba is loaded (as the one-variable fused pass: ``ibtree.core.levels``).
+KERNELS_FROM = 1 << 18
+#: From this many cells they do even if that means loading Numba (about a second per process).
+KERNELS_LOAD_NUMBA_FROM = 1 << 24
+
+
+def use_kernels(n_cells: int) -> bool:
+    """Whether a map of ``n_cells`` cells takes the compiled checks and level pass: from
+    :data:`KERNELS_FROM` cells once Numba is loaded, from :data:`KERNELS_LOAD_NUMBA_FROM`
+    cells when it is installed."""
+    if n_cells >= KERNELS_FROM and (KERNELS.is_compiled or LEVEL_KERNELS.is_compiled):
+        return True
+    return n_cells >= KERNELS_LOAD_NUMBA_FROM and KERNELS.compiled().with_numba
+
+
+def _check_sums(variable: Variable, array: np.ndarray, form: np.ndarray) -> None:
+    """Check the row sums of ``array`` (``(*grid, K)``) and store the renormalised rows in
+    ``form`` (``(R_V, *grid)``: ``p(v=1|x)`` for K = 2, else the K class rows), with numpy."""
+    sums = array[..., 0] + array[..., 1]
+    for y in range(2, variable.n_classes):
+        sums += array[..., y]
+    # Two reductions, no temporary of the grid's size (fresh memory is slow to touch).
+    if not (sums.min() >= 1.0 - ROW_SUM_ATOL and sums.max() <= 1.0 + ROW_SUM_ATOL):
+        bad = tuple(int(i) for i in np.argwhere(np.abs(sums - 1.0) > ROW_SUM_ATOL)[0])
+        raise InputError(f"p({variable.name}|x): the distribution at cell {bad} sums to {sums[bad]:.9g}, not 1")
+    if variable.n_classes == 2:
+        np.divide(array[..., 1], sums, out=form[0])
+    else:
+        for y in range(variable.n_classes):
+            np.divide(array[..., y], sums, out=form[y])
+
+
+def _check_compiled(variable: Variable, array: np.ndarray, form: np.ndarray) -> None:
+    """:func:`_check_sums` and the range check of :func:`_probabilities` in one parallel
+    pass of :func:`~ibtree.core.variable_kernels.check_rows`; on a bad row, the numpy checks
+    give the message (the same one)."""
+    compiled = KERNELS.compiled()
+    rows = array.reshape(-1, variable.n_classes)
+    out = form.reshape(form.shape[0], -1)
+    chunks = 4 * _threads()
+    if compiled.check_rows_parallel(rows, ROW_SUM_ATOL, out, chunks) < rows.shape[0]:
+        label = f"p({variable.name}|x)"
+        _probabilities(array, label)
+        _check_sums(variable, array, form)
+        raise AssertionError(f"{label}: the kernel found a bad row the numpy checks did not")  # pragma: no cover
+
+
+def _threads() -> int:
+    import numba
+
+    return numba.get_num_threads()
 
 
 def validated_variables(relevant: Mapping, private: Mapping | None = None, weights: Mapping | None = None):
@@ -372,7 +434,9 @@ def validated_variables(relevant: Mapping, private: Mapping | None = None, weigh
         (the form of :meth:`ibtree.Problem.from_occupancy`); for K >= 3, ``p(v|x)``
         class-major, shape ``(K, *grid)``. Rows are renormalised to sum to 1 exactly (row
         sums added class by class: a reduction along a short last axis is several times
-        slower).
+        slower). They are views of one array, the forms stacked (:func:`stacked_forms`).
+        Large maps are checked by a compiled parallel pass (:func:`use_kernels`), which
+        finds the same errors.
 
     Raises
     ------
@@ -382,34 +446,54 @@ def validated_variables(relevant: Mapping, private: Mapping | None = None, weigh
     """
     relevant, private = dict(relevant), dict(private or {})
     arrays, grid, first = {}, None, None
+    shapes = {}
     for name, values in list(relevant.items()) + list(private.items()):
-        label = f"p({name}|x)"
-        array = _probabilities(values, label)
+        array = _probabilities(values, f"p({name}|x)", check_values=False)
         if grid is None:
             grid, first = array.shape[:-1], name
         elif array.shape[:-1] != grid:
-            raise InputError(f"{label}: grid {array.shape[:-1]} differs from the grid {grid} of {first!r}")
-        arrays[name] = array
-    spec = variable_set({n: arrays[n].shape[-1] for n in relevant}, {n: arrays[n].shape[-1] for n in private}, weights)
-    out = []
-    for variable in spec:
-        array = arrays[variable.name]
-        sums = array[..., 0] + array[..., 1]
-        for y in range(2, variable.n_classes):
-            sums += array[..., y]
-        # Two reductions, no temporary of the grid's size (fresh memory is slow to touch).
-        if not (sums.min() >= 1.0 - ROW_SUM_ATOL and sums.max() <= 1.0 + ROW_SUM_ATOL):
-            bad = tuple(int(i) for i in np.argwhere(np.abs(sums - 1.0) > ROW_SUM_ATOL)[0])
-            raise InputError(f"p({variable.name}|x): the distribution at cell {bad} sums to {sums[bad]:.9g}, not 1")
-        if variable.n_classes == 2:
-            form = np.divide(array[..., 1], sums, out=sums)
+            raise InputError(f"p({name}|x): grid {array.shape[:-1]} differs from the grid {grid} of {first!r}")
+        arrays[name], shapes[name] = array, array.shape[-1]
+    spec = variable_set({n: shapes[n] for n in relevant}, {n: shapes[n] for n in private}, weights)
+    compiled = use_kernels(int(np.prod(grid)))
+    rows = [1 if v.n_classes == 2 else v.n_classes for v in spec]
+    stacked = np.empty((sum(rows),) + tuple(grid))
+    out, row = [], 0
+    for variable, count in zip(spec, rows):
+        array, form = arrays[variable.name], stacked[row : row + count]
+        row += count
+        if compiled:
+            _check_compiled(variable, array, form)
         else:
-            form = np.empty((variable.n_classes,) + grid)
-            for y in range(variable.n_classes):
-                np.divide(array[..., y], sums, out=form[y])
+            _probabilities(array, f"p({variable.name}|x)")
+            _check_sums(variable, array, form)
+        out.append(form[0] if variable.n_classes == 2 else form)
+    stacked.flags.writeable = False
+    for form in out:
         form.flags.writeable = False
-        out.append(form)
     return spec, tuple(int(s) for s in grid), tuple(out)
+
+
+def stacked_forms(forms: Sequence[np.ndarray], grid: tuple[int, ...]) -> np.ndarray:
+    """The forms of :func:`validated_variables` (``p(v=1|x)`` of shape ``grid`` for K = 2,
+    ``(K, *grid)`` otherwise) as one array ``(R, *grid)``: their common base when they are its
+    consecutive rows, as :func:`validated_variables` makes them (no copy), else a new array.
+
+    >>> spec, grid, forms = validated_variables({"a": np.full((2, 3, 2), 0.5), "b": np.full((2, 3, 3), 1 / 3)})
+    >>> stacked = stacked_forms(forms, grid)
+    >>> stacked.shape, np.shares_memory(stacked, forms[1])
+    ((4, 2, 3), True)
+    """
+    rows = [form[None] if form.ndim == len(grid) else form for form in forms]
+    base = rows[0].base
+    if base is not None and all(row.base is base for row in rows) and base.shape == (sum(len(r) for r in rows),) + grid:
+        step = base.strides[0]
+        start = base.__array_interface__["data"][0]
+        offsets = [row.__array_interface__["data"][0] for row in rows]
+        expected = np.cumsum([0] + [len(r) for r in rows[:-1]]) * step + start
+        if offsets == expected.tolist() and base.flags.c_contiguous:
+            return base
+    return np.concatenate(rows)
 
 
 def stacked_conditional(problem) -> np.ndarray:
@@ -419,3 +503,83 @@ def stacked_conditional(problem) -> np.ndarray:
     stacked = np.concatenate([np.asarray(part.conditional) for part in problem.variable_problems])
     stacked.flags.writeable = False
     return stacked
+
+
+#: Levels with fewer nodes run serially (a parallel region costs a thread wake-up).
+_PARALLEL_FROM = 1 << 18
+
+
+def _as_4d(array: np.ndarray) -> np.ndarray:
+    """A ``(C, *level)`` array as ``(C, n0, n1, n2)`` (trailing axes of size 1)."""
+    return array[(Ellipsis,) + (None,) * (4 - array.ndim)]
+
+
+def _as_3d(array: np.ndarray) -> np.ndarray:
+    return array[(Ellipsis,) + (None,) * (3 - array.ndim)]
+
+
+def fused_variable_levels(spec: VariableSet, forms: np.ndarray, weight: np.ndarray, level_shapes, tolerance: float):
+    """Every variable's node quantities in one pass over the cells, then a level at a time
+    (the kernels of :mod:`ibtree.core.variable_kernels`, compiled, parallel over rows).
+
+    Parameters
+    ----------
+    spec : VariableSet
+    forms : ndarray, shape (R, *grid)
+        :func:`stacked_forms` of the variables' forms.
+    weight : ndarray, shape grid
+        ``p(x)`` (a broadcast view of one value for a uniform prior is read as one value).
+    level_shapes : sequence of tuple of int
+        Shapes of levels ``0 .. depth`` (the last is the grid; depth >= 1).
+    tolerance : float
+        The relative zero tolerance of ``a`` and ``b`` (``ibtree.core.levels.ZERO_TOLERANCE``).
+
+    Returns
+    -------
+    list of (mass, gains, combined, b)
+        Levels ``depth - 1 .. 0``, bottom first: ``mass`` ``(C, *shape)`` (every variable's
+        ``p(t, v)``, stacked as :attr:`Variable.columns`), ``gains`` ``(V, *shape)`` (each
+        ``a_V``, bits), ``combined`` (``A = sum_V s_V a_V``), ``b`` (bits); all read-only.
+
+    Notes
+    -----
+    The same sums as one one-variable pass per variable, within rounding (about 1e-16 of
+    each node's terms), except that ``p(t)`` and ``G(t) = phi(p(t))`` are computed once per
+    node (from the first variable's classes) and ``phi(p(x))`` once per cell.
+    """
+    compiled = KERNELS.compiled()
+    threads = _threads()
+    layout = np.zeros((len(spec), 3), dtype=np.int64)
+    row = 0
+    for index, variable in enumerate(spec):
+        layout[index] = (row, variable.n_classes, variable.start)
+        row += 1 if variable.n_classes == 2 else variable.n_classes
+    signed = np.array([variable.signed_weight for variable in spec])
+    uniform = float(weight.reshape(-1)[0]) if not any(weight.strides) else 0.0
+    depth = len(level_shapes) - 1
+    levels, inputs = [], None
+    for level in range(depth - 1, -1, -1):
+        shape = tuple(level_shapes[level])
+        mass = np.empty((spec.n_columns,) + shape)
+        phi_f = np.empty((len(spec),) + shape)
+        gains = np.empty((len(spec),) + shape)
+        phi_g, combined, b = (np.empty(shape) for _ in range(3))
+        out = (_as_4d(mass), _as_4d(phi_f), _as_3d(phi_g), _as_4d(gains), _as_3d(combined), _as_3d(b), tolerance)
+        # The call over the cells counts as a pass over the cells.
+        size = phi_g.size * (1 << len(shape) if inputs is None else 1)
+        parallel = threads > 1 and size >= _PARALLEL_FROM
+        if inputs is None:
+            args = (_as_4d(forms), layout, signed, _as_3d(weight), uniform, *out)
+            kernels = (compiled.several_cells_parallel, compiled.several_cells)
+        else:
+            args = (*inputs, layout, signed, *out)
+            kernels = (compiled.several_level_parallel, compiled.several_level)
+        if parallel:
+            kernels[0](*args, min(shape[0], 4 * threads))
+        else:
+            kernels[1](*args, 0, shape[0])
+        inputs = (_as_4d(mass), _as_4d(phi_f), _as_3d(phi_g))
+        for array in (mass, gains, combined, b):
+            array.flags.writeable = False
+        levels.append((mass, gains, combined, b))
+    return levels

@@ -1,0 +1,349 @@
+"""Loop kernels of the several-variable level pass and of the checks of ``p(v | x)``.
+
+Plain Python, compiled by Numba through :data:`KERNELS` (:class:`~ibtree.core.jit.KernelSet`).
+Over 600 lines would be allowed here (a kernel module); the nested loops are written out by
+hand because Numba compiles loops, not whole-array expressions, and one pass over the cells
+computing every variable's sums is the point: a pass per variable reads the prior and
+computes ``phi(p(x))`` once per variable, and writes every level once per variable.
+
+Layout of the inputs (:mod:`ibtree.core.variables` builds it):
+
+* ``forms`` has shape ``(R, rows, cols, deep)``: the grid as 3 axes (trailing axes of size 1
+  for 1-D and 2-D grids), one row per stored form: ``p(v=1|x)`` alone for a variable with
+  K = 2 (``p(v=0|x) = 1 - p(v=1|x)``, as :meth:`ibtree.Problem.from_occupancy` reads), else
+  its K class rows;
+* ``layout`` has shape ``(V, 3)``, int64: per variable its first form row, its ``K`` and its
+  first column among the stacked class columns (``C = sum_V K_V`` of them);
+* ``signed`` has shape ``(V,)``: the signed weight ``s_V`` (``+w`` relevant, ``-v`` private).
+
+Outputs of a level of shape ``(n0, n1, n2)``: ``mass`` ``(C, n0, n1, n2)`` (every variable's
+``p(t, v)``), ``f`` ``(V, n0, n1, n2)`` (each variable's ``F(t) = sum_v phi(p(t, v))``), ``g``
+(``G(t) = phi(p(t))``, one for all: ``p(t)`` is the first variable's class sum), ``a``
+``(V, n0, n1, n2)`` (each ``a_V``, bits), ``combined`` (``A = sum_V s_V a_V``) and ``b`` (bits).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .jit import KernelSet
+
+__all__ = ["KERNELS"]
+
+#: Bits per nat.
+BITS_PER_NAT = 1.0 / np.log(2.0)
+
+
+def phi(value):
+    """``v log v`` in nats with ``0 log 0 = 0``."""
+    if value > 0.0:
+        return value * np.log(value)
+    return 0.0
+
+
+#: Constants of the logarithm of :func:`phi_many` (fdlibm's ``e_log.c``: ``log(1 + f) =
+#: f - hfsq + s (hfsq + R(z))``, ``s = f / (2 + f)``, |error| < 1 ulp of the reduction).
+LN2_HI = 6.93147180369123816490e-01
+LN2_LO = 1.90821492927058770002e-10
+LG1 = 6.666666666666735130e-01
+LG2 = 3.999999999940941908e-01
+LG3 = 2.857142874366239149e-01
+LG4 = 2.222219843214978396e-01
+LG5 = 1.818357216161805012e-01
+LG6 = 1.531383769920937332e-01
+LG7 = 1.479819860511658591e-01
+SQRT2 = 1.4142135623730951
+#: The smallest normal float64: below it ``phi`` is taken as 0 (|v log v| < 1.7e-305).
+TINY = 2.2250738585072014e-308
+#: ``2**52 + 1023``: the biased exponent ``e`` in the mantissa of ``2**52`` reads ``e - 1023``.
+EXPONENT_MAGIC = 4503599627371519.0
+
+
+def phi_many(x, bits, out, n):
+    """``out[j] = x[j] log x[j]`` (nats; 0 for ``x[j] < TINY``) for ``j < n``: contiguous
+    ``x`` and ``out``, ``bits`` an int64 scratch of ``2 n``.
+
+    The logarithm is fdlibm's (within 2 ulp of ``np.log``, tested), written as two loops of
+    plain arithmetic on the bits so that LLVM turns them into vector instructions: this
+    build of Numba has no vector ``log`` (no SVML), and a scalar ``log`` is most of the
+    cost of a pass over several variables' cells. The exponent is read from the bits as a
+    float (``2**52 + e`` by its mantissa) because AVX2 has no int64-to-float conversion.
+    """
+    xi = x.view(np.int64)
+    for j in range(n):
+        word = xi[j]
+        bits[j] = (word & 0x000FFFFFFFFFFFFF) | 0x3FF0000000000000
+        bits[n + j] = 0x4330000000000000 | ((word >> 52) & 0x7FF)
+    floats = bits.view(np.float64)
+    for j in range(n):
+        value = x[j]
+        f = floats[j]
+        k = floats[n + j] - EXPONENT_MAGIC
+        big = f > SQRT2
+        f = f * 0.5 if big else f
+        k = k + 1.0 if big else k
+        f = f - 1.0
+        s = f / (2.0 + f)
+        z = s * s
+        w = z * z
+        t1 = w * (LG2 + w * (LG4 + w * LG6))
+        t2 = z * (LG1 + w * (LG3 + w * (LG5 + w * LG7)))
+        r = t2 + t1
+        hfsq = 0.5 * f * f
+        logarithm = k * LN2_HI - ((hfsq - (s * (hfsq + r) + k * LN2_LO)) - f)
+        out[j] = value * logarithm if value >= TINY else 0.0
+
+
+def finish_row(acc_m, acc_f, acc_g, layout, signed, i, mass, f, g, a, combined, b, tolerance, node_phi, total, bits):
+    """Store row ``i`` of a level from its nodes' masses ``acc_m`` (C, n) and children's sums
+    ``acc_f`` (V, n) and ``acc_g`` (n,) (``n = n1 * n2`` nodes, C order): each node's ``F``,
+    ``G``, ``a_V``, ``A`` and ``b``, with the arithmetic of the one-variable ``finish_node``
+    of :mod:`ibtree.core.kernels` per variable; ``p(t)`` is the first variable's class sum.
+    ``node_phi`` (C, n), ``total`` (2, n) and ``bits`` (2 n) are scratch."""
+    n1, n2 = mass.shape[2], mass.shape[3]
+    n = n1 * n2
+    first, first_k = layout[0, 2], layout[0, 1]
+    for node in range(n):
+        value = 0.0
+        for y in range(first_k):
+            value += acc_m[first + y, node]
+        total[0, node] = value
+    phi_many(total[0], bits, total[1], n)
+    for c in range(acc_m.shape[0]):
+        phi_many(acc_m[c], bits, node_phi[c], n)
+    for node in range(n):
+        j = node // n2
+        k = node - j * n2
+        sum_g = acc_g[node]
+        node_g = total[1, node]
+        # b is the first variable's, with finish_node's scale (sum_f + sum_g + g).
+        node_b = node_g - sum_g
+        scale_b = acc_f[0, node] + sum_g
+        scale_b += node_g
+        if node_b <= -tolerance * scale_b:
+            node_b = 0.0
+        gain = 0.0
+        for v in range(layout.shape[0]):
+            column = layout[v, 2]
+            node_f = 0.0
+            for y in range(layout[v, 1]):
+                mass[column + y, i, j, k] = acc_m[column + y, node]
+                node_f += node_phi[column + y, node]
+            sum_f = acc_f[v, node]
+            node_a = sum_f - sum_g
+            node_a -= node_f
+            node_a += node_g
+            scale = sum_f + sum_g
+            scale += node_g
+            scale += node_f
+            if node_a <= -tolerance * scale:
+                node_a = 0.0
+            node_a *= BITS_PER_NAT
+            f[v, i, j, k] = node_f
+            a[v, i, j, k] = node_a
+            if v == 0:
+                gain = signed[0] * node_a
+            else:
+                gain += signed[v] * node_a
+        g[i, j, k] = node_g
+        combined[i, j, k] = gain
+        b[i, j, k] = node_b * BITS_PER_NAT
+
+
+def several_cells(forms, layout, signed, weight, uniform, mass, f, g, a, combined, b, tolerance, start, stop):
+    """The level above the cells, every variable at once (rows ``start .. stop - 1`` of that
+    level along axis 0; serial, see :func:`several_cells_parallel`).
+
+    ``weight`` (``p(x)``, the grid as 3 axes, any strides) is not read when ``uniform > 0``
+    (the weight of every cell under a uniform prior). A cell's ``G = phi(p(x))`` (its weight,
+    not the rounded sum of its classes), as in the one-variable pass. A row of cells at a
+    time: ``p(x, v)`` of the row, then its ``phi`` by :func:`phi_many`, then the sums into
+    the parents.
+    """
+    rows, cols, deep = forms.shape[1], forms.shape[2], forms.shape[3]
+    n_columns, n_variables = mass.shape[0], layout.shape[0]
+    n1, n2 = mass.shape[2], mass.shape[3]
+    width, parents = cols * deep, n1 * n2
+    p = np.empty(width)
+    phis = np.empty(width)
+    w = np.empty(width)
+    cell_g = np.empty(width)
+    bits = np.empty(2 * max(width, parents), dtype=np.int64)
+    acc_m = np.empty((n_columns, parents))
+    acc_f = np.empty((n_variables, parents))
+    acc_g = np.empty(parents)
+    node_phi = np.empty((n_columns, parents))
+    total = np.empty((2, parents))
+    parent_of = np.empty(width, dtype=np.int64)
+    for jj in range(cols):
+        for kk in range(deep):
+            parent_of[jj * deep + kk] = (jj // 2) * n2 + kk // 2
+    if uniform > 0.0:
+        w[:] = uniform
+        phi_many(w, bits, cell_g, width)
+    for i in range(start, stop):
+        acc_m[:] = 0.0
+        acc_f[:] = 0.0
+        acc_g[:] = 0.0
+        for di in range(2):
+            ii = 2 * i + di
+            if ii >= rows:
+                break
+            if uniform <= 0.0:
+                for jj in range(cols):
+                    for kk in range(deep):
+                        w[jj * deep + kk] = weight[ii, jj, kk]
+                phi_many(w, bits, cell_g, width)
+            for x in range(width):
+                acc_g[parent_of[x]] += cell_g[x]
+            for v in range(n_variables):
+                row, n_classes, column = layout[v, 0], layout[v, 1], layout[v, 2]
+                for y in range(n_classes):
+                    if n_classes == 2:  # p(v=0|x) = 1 - p(v=1|x), as for occupancy
+                        source = row
+                        for jj in range(cols):
+                            for kk in range(deep):
+                                x = jj * deep + kk
+                                q = forms[source, ii, jj, kk]
+                                p[x] = (q if y == 1 else 1.0 - q) * w[x]
+                    else:
+                        source = row + y
+                        for jj in range(cols):
+                            for kk in range(deep):
+                                x = jj * deep + kk
+                                p[x] = forms[source, ii, jj, kk] * w[x]
+                    phi_many(p, bits, phis, width)
+                    for x in range(width):
+                        parent = parent_of[x]
+                        acc_m[column + y, parent] += p[x]
+                        acc_f[v, parent] += phis[x]
+        finish_row(acc_m, acc_f, acc_g, layout, signed, i, mass, f, g, a, combined, b, tolerance, node_phi, total, bits)
+
+
+def several_level(child_mass, child_f, child_g, layout, signed, mass, f, g, a, combined, b, tolerance, start, stop):
+    """One level above another, every variable at once: as :func:`several_cells`, from the
+    children's masses ``child_mass`` (C, ...), ``phi`` sums ``child_f`` (V, ...) and
+    ``child_g`` (3-axis views of that level)."""
+    rows, cols, deep = child_g.shape
+    n_columns, n_variables = mass.shape[0], layout.shape[0]
+    n1, n2 = mass.shape[2], mass.shape[3]
+    parents = n1 * n2
+    bits = np.empty(2 * parents, dtype=np.int64)
+    acc_m = np.empty((n_columns, parents))
+    acc_f = np.empty((n_variables, parents))
+    acc_g = np.empty(parents)
+    node_phi = np.empty((n_columns, parents))
+    total = np.empty((2, parents))
+    for i in range(start, stop):
+        acc_m[:] = 0.0
+        acc_f[:] = 0.0
+        acc_g[:] = 0.0
+        for di in range(2):
+            ii = 2 * i + di
+            if ii >= rows:
+                break
+            for jj in range(cols):
+                for kk in range(deep):
+                    parent = (jj // 2) * n2 + kk // 2
+                    for c in range(n_columns):
+                        acc_m[c, parent] += child_mass[c, ii, jj, kk]
+                    for v in range(n_variables):
+                        acc_f[v, parent] += child_f[v, ii, jj, kk]
+                    acc_g[parent] += child_g[ii, jj, kk]
+        finish_row(acc_m, acc_f, acc_g, layout, signed, i, mass, f, g, a, combined, b, tolerance, node_phi, total, bits)
+
+
+def several_cells_parallel(forms, layout, signed, weight, uniform, mass, f, g, a, combined, b, tolerance, chunks):
+    """:func:`several_cells` over all rows in ``chunks`` pieces, in parallel once compiled."""
+    rows = mass.shape[1]
+    for chunk in numba_prange(chunks):
+        several_cells(
+            forms,
+            layout,
+            signed,
+            weight,
+            uniform,
+            mass,
+            f,
+            g,
+            a,
+            combined,
+            b,
+            tolerance,
+            chunk * rows // chunks,
+            (chunk + 1) * rows // chunks,
+        )
+
+
+def several_level_parallel(child_mass, child_f, child_g, layout, signed, mass, f, g, a, combined, b, tolerance, chunks):
+    """:func:`several_level` over all rows in ``chunks`` pieces, in parallel once compiled."""
+    rows = mass.shape[1]
+    for chunk in numba_prange(chunks):
+        several_level(
+            child_mass,
+            child_f,
+            child_g,
+            layout,
+            signed,
+            mass,
+            f,
+            g,
+            a,
+            combined,
+            b,
+            tolerance,
+            chunk * rows // chunks,
+            (chunk + 1) * rows // chunks,
+        )
+
+
+# -- checks and forms of p(v | x) ----------------------------------------------------------------
+def check_rows(values, atol, out, start, stop):
+    """Check and store the rows ``start .. stop - 1`` of ``values`` (``(n, K)``: ``n`` cells'
+    ``p(v | x)``), returning the first bad row (``stop`` if none).
+
+    A row is bad if an entry is NaN or outside [0, 1] or the row does not sum to 1 within
+    ``atol``. Good rows are stored renormalised (divided by their sum): ``out`` has shape
+    ``(1, n)`` for K = 2 (``p(v=1|x)``) or ``(K, n)``.
+    """
+    n_classes = values.shape[1]
+    for cell in range(start, stop):
+        total = 0.0
+        for y in range(n_classes):
+            value = values[cell, y]
+            if not (value >= 0.0 and value <= 1.0):  # NaN fails both
+                return cell
+            total += value
+        if not (total >= 1.0 - atol and total <= 1.0 + atol):
+            return cell
+        if n_classes == 2:
+            out[0, cell] = values[cell, 1] / total
+        else:
+            for y in range(n_classes):
+                out[y, cell] = values[cell, y] / total
+    return stop
+
+
+def check_rows_parallel(values, atol, out, chunks):
+    """:func:`check_rows` over all rows in ``chunks`` pieces, in parallel once compiled; the
+    first bad row overall (``n`` if none)."""
+    n = values.shape[0]
+    first = np.full(chunks, n)
+    for chunk in numba_prange(chunks):
+        stop = (chunk + 1) * n // chunks
+        found = check_rows(values, atol, out, chunk * n // chunks, stop)
+        if found < stop:
+            first[chunk] = found
+    return first.min()
+
+
+#: ``range`` in plain Python; ``numba.prange`` once compiled.
+numba_prange = range
+
+#: The kernels of this module, compiled on first use.
+KERNELS = KernelSet(
+    __name__,
+    serial=("phi", "phi_many", "finish_row", "several_cells", "several_level", "check_rows"),
+    parallel=("several_cells_parallel", "several_level_parallel", "check_rows_parallel"),
+    options={"error_model": "numpy"},
+)
