@@ -11,8 +11,11 @@ At 4096² (by default) it times, in the same process and alternating within ever
 
 each from the input arrays to the finished tree (validation, the level pass, the search and
 the result), and prints the medians and the ratio of the three-variable solve to each
-one-variable solve. Goal: <= 3.5 (the ratio of columns, 7 / 2), aim <= 2. Peak RSS of the
-whole run is printed too (one process).
+one-variable solve. The goal's denominator is the ``from_occupancy`` solve (the one a user
+runs on an occupancy map); the ``from_conditional`` one is printed beside it. Goal: <= 3.5
+(the ratio of columns, 7 / 2), aim <= 2. Process CPU time (both threads) is timed too: on a
+machine others load, it is the steadier of the two. Peak RSS of the whole run is printed
+(one process).
 
 Usage: ``python benchmarks/variables.py [--repeats N] [--side 4096]``
 """
@@ -77,24 +80,30 @@ def main() -> None:
         results[name] = (tree.n_leaves, {k: round(v, 4) for k, v in tree.information.items()})
         del tree
     times = {name: [] for name in solves}
+    cpu = {name: [] for name in solves}
     scratch = 3 * as_classes.nbytes
     for _ in range(args.repeats):
         for name, build in solves.items():
             touch_memory(scratch)
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             tree = ibtree.q_tree_search(build(), 100)
             times[name].append(time.perf_counter() - start)
+            cpu[name].append(time.process_time() - start_cpu)
             del tree
     medians = {name: statistics.median(values) for name, values in times.items()}
+    cpu_medians = {name: statistics.median(values) for name, values in cpu.items()}
     several = medians["three variables, from_variables (7 columns)"]
+    several_cpu = cpu_medians["three variables, from_variables (7 columns)"]
     print(f"{args.side}x{args.side}, beta = 100, medians of {args.repeats} (alternating)")
     for name, value in medians.items():
         leaves, information = results[name]
         ratio = several / value
         print(
-            f"  {name:<46} {value:7.3f} s   three-variable / this = {ratio:5.2f}   "
-            f"{leaves} leaves, I(T;V) {information}"
+            f"  {name:<46} {value:7.3f} s (CPU {cpu_medians[name]:6.3f} s)   three-variable / this = "
+            f"{ratio:5.2f} (CPU {several_cpu / cpu_medians[name]:5.2f})   {leaves} leaves, I(T;V) {information}"
         )
+    goal = several / medians["one variable, from_occupancy (2 columns)"]
+    print(f"  goal: three-variable / one-variable (from_occupancy) = {goal:.2f} <= 3.5 (aim <= 2)")
     print(f"  peak RSS of the run: {peak_rss() / 2**30:.2f} GiB")
 
 

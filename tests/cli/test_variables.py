@@ -133,14 +133,36 @@ BAD = {
 }
 
 
-@pytest.mark.parametrize("case", sorted(BAD))
-def test_bad_several_variable_input_is_one_line_exit_2_no_file(case, tmp_path, capsys):
+BAD["markup in a name"] = (
+    {"<script>": as_classes(np.zeros((4, 4)))},
+    ["--relevant", "<script>"],
+    "expected a non-empty identifier",
+)
+#: Each command that takes --relevant/--private, with its output option (--png-variable is
+#: solve's alone).
+COMMANDS = {
+    "solve": lambda out: ["--beta", "5", "--json", out],
+    "sweep": lambda out: ["--betas", "1:100:3", "--render", "10", "--out", out],
+    "view": lambda out: ["--out", out],
+}
+
+
+@pytest.mark.parametrize(
+    ("case", "command"),
+    [
+        (case, command)
+        for case in sorted(BAD)
+        for command in sorted(COMMANDS)
+        if command == "solve" or "--png-variable" not in BAD[case][1]
+    ],
+)
+def test_bad_several_variable_input_is_one_line_exit_2_no_file(case, command, tmp_path, capsys):
     arrays, options, message = BAD[case]
     path = tmp_path / "map.npz"
     np.savez(path, **arrays)
-    out = tmp_path / "t.json"
-    code, stdout, err = run(["solve", path, "--beta", "5", *options, "--json", out], capsys)
-    assert code == 2
+    out = tmp_path / "t.out"
+    code, stdout, err = run([command, path, *options, *COMMANDS[command](out)], capsys)
+    assert code == 2, err
     assert message in err and err.count("\n") == 1 and "Traceback" not in err
     assert not out.exists()
 

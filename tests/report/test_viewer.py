@@ -544,3 +544,80 @@ def test_view_page_escapes_the_map_file_name(tmp_path):
     assert name in elements.texts["title"]
     assert name not in page and "<script>alert" not in page
     assert elements.policy.startswith("default-src 'none'")
+
+
+# -- several variables: the layer selector and each variable's readouts ----------------------
+def several_variable_problem():
+    rng = np.random.default_rng(8)
+    as_classes = lambda p: np.stack([1.0 - p, p], axis=-1)  # noqa: E731
+    occupancy = as_classes(smooth_map((32, 32), 5))
+    terrain = np.kron(rng.dirichlet(np.ones(3), size=(8, 8)), np.ones((4, 4, 1)))
+    zone = np.zeros((32, 32))
+    zone[4:20, 10:30] = 1.0
+    return ibtree.Problem.from_variables(
+        {"occupancy": occupancy, "terrain": terrain}, {"people": as_classes(zone)}, {"terrain": 0.5, "people": 0.4}
+    )
+
+
+def test_several_variable_page_has_every_layer_and_variable():
+    problem = several_variable_problem()
+    meta, arrays = viewer_data(problem)
+    labels = [layer["label"] for layer in meta["layers"]]
+    assert labels == [
+        "p(occupancy = 1 | t)",
+        "p(terrain = 0 | t)",
+        "p(terrain = 1 | t)",
+        "p(terrain = 2 | t)",
+        "p(people = 1 | t)",
+    ]
+    assert [v["name"] for v in meta["variables"]] == ["occupancy", "terrain", "people"]
+    # Each layer's node values are its class mass over p(t), summed over the cells here.
+    joint = problem.conditional * problem.weight
+    top = 3  # level 3 of depth 5: blocks of 4 x 4 cells
+    size = 1 << (problem.depth - top)
+    blocks = joint.reshape(joint.shape[0], 8, size, 8, size).sum(axis=(2, 4))
+    p_t = blocks[:2].sum(axis=0)
+    for n, column in enumerate([1, 2, 3, 4, 6]):
+        values = level_arrays(meta, arrays[f"p_{n}"], problem.depth + 1)[top]
+        np.testing.assert_allclose(values, blocks[column] / p_t, rtol=1e-6)
+
+
+def test_browser_layer_selector_and_per_variable_readouts(browser, tmp_path):
+    problem = several_variable_problem()
+    target = tmp_path / "several.html"
+    with StagedOutputs() as staged:
+        write_viewer(staged, target, problem, title="three variables")
+    page = Page(browser, target)
+    options = page.page.locator("#layer-select option").all_inner_texts()
+    assert options[0] == "p(occupancy = 1 | t)" and options[-1] == "p(people = 1 | t)" and len(options) == 5
+    for beta in (3.0, 40.0, math.inf):
+        page("beta => window.ibtree.setBeta(beta)", beta)
+        tree = ibtree.q_tree_search(problem, beta)
+        state = page.state()
+        assert state["n_leaves"] == tree.n_leaves
+        for name, bits in tree.information.items():
+            assert state["information"][name] == pytest.approx(bits, abs=1e-9)
+        # The selector changes the colours: each K = 2 layer is that variable's rendering.
+        for label, name in (("p(people = 1 | t)", "people"), ("p(occupancy = 1 | t)", "occupancy")):
+            page.page.select_option("#layer-select", label=label)
+            assert page.state()["layer"] == label
+            expected = ibtree.render_image(tree.for_variable(name), borders=False)
+            np.testing.assert_array_equal(page.cell_rgb(), expected)
+        # The leaf under a cell reads every variable's p(v | t).
+        for row, col in [(0, 0), (10, 20), (31, 31)]:
+            leaf = page("([r, c]) => window.ibtree.leafAt(r, c)", [row, col])
+            number = tree.encoder[row, col]
+            terrain = tree.p_v_given_t("terrain")[number]
+            assert leaf["layers"]["p(occupancy = 1 | t)"] == pytest.approx(tree.p_v_given_t("occupancy")[number, 1])
+            assert leaf["layers"]["p(people = 1 | t)"] == pytest.approx(tree.p_v_given_t("people")[number, 1])
+            for y in range(3):
+                assert leaf["layers"][f"p(terrain = {y} | t)"] == pytest.approx(terrain[y])
+    readouts = page.page.locator("#readouts").inner_text()
+    for name in ("I(T;occupancy)", "I(T;terrain)", "I(T;people)"):
+        assert name in readouts
+    box = page.page.locator("#map").bounding_box()
+    page.page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+    tooltip = page.page.locator("#tooltip").inner_text()
+    assert "p(terrain = 2 | t)" in tooltip and "p(people = 1 | t)" in tooltip
+    page.check_clean()
+    page.close()

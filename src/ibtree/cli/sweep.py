@@ -13,6 +13,7 @@ from ..report.pictures import map_image
 from ..report.sweep import log_beta_grid
 from .common import sweep_report
 from .options import PRIOR_HELP, load_problem, map_read_options, parse_beta_list, parse_number
+from .variables import relevant_private_options, several_variable_problem, variable_map_image
 
 
 def parse_beta_grid(text: str) -> tuple[float, float, int]:
@@ -59,16 +60,24 @@ def parse_beta_grid(text: str) -> tuple[float, float, int]:
     help="Betas whose trees are rendered and tabulated.",
 )
 @click.option("--out", "out_dir", metavar="DIR", required=True, help="Output folder (created if missing).")
+@relevant_private_options
 @map_read_options
-def sweep(map_path, prior_text, betas_text, render_text, out_dir, unknown, depth) -> None:
+def sweep(map_path, prior_text, betas_text, render_text, out_dir, unknown, depth, relevant, private) -> None:
     """Sweep beta on MAP with Greedy and Q-tree search, as the demo does for its map.
 
     Writes the figures (map, |T|/|X| and I(T;Y)/I(X;Y) against beta/100, information plane,
-    renderings), sweep.csv and report.html into DIR and prints a summary table.
+    renderings), sweep.csv and report.html into DIR and prints a summary table. With
+    --relevant/--private (a several-variable .npz or a MovingAI .map), the information plane
+    has one curve per variable and sweep.csv its I(T;V) columns.
     """
     low, high, count = parse_beta_grid(betas_text)
     render_betas = parse_beta_list(render_text, "--render")
-    data, problem = load_problem(map_path, prior_text, unknown=unknown, depth=depth)
+    if relevant or private:
+        problem, _frame = several_variable_problem(map_path, relevant, private, prior_text)
+        source, map_rgb = Path(map_path).name, variable_map_image(problem)
+    else:
+        data, problem = load_problem(map_path, prior_text, unknown=unknown, depth=depth)
+        source, map_rgb = data.source, map_image(data.conditional, data.known)
     betas = log_beta_grid(low, high, count, include=[*render_betas, math.inf])
     label = prior_text or "uniform"
     prior = mean = None
@@ -90,14 +99,17 @@ def sweep(map_path, prior_text, betas_text, render_text, out_dir, unknown, depth
         )
     ]
     intro = (
-        f"Greedy and Q-tree search on {data.source} ({'x'.join(map(str, problem.shape))} cells) at "
+        f"Greedy and Q-tree search on {source} ({'x'.join(map(str, problem.shape))} cells) at "
         f"{betas.size} betas, p(x) = {label}. Coordinates are cell indices in array axis order."
     )
+    if problem.variables is not None:
+        described = ", ".join(f"{v.name} ({v.role}, weight {v.weight:g})" for v in problem.variables)
+        intro += f" Variables: {described}; the map picture shows {problem.variables[0].name}."
     sweep_report(
         out_dir,
         specs,
         betas,
-        map_rgb=map_image(data.conditional, data.known),
+        map_rgb=map_rgb,
         title=f"ibtree sweep: {Path(map_path).name}",
         intro=intro,
     )

@@ -20,9 +20,17 @@ from ..io.arrays import read_npz_variables
 from ..io.frame import Frame
 from ..io.movingai import MOVINGAI_VARIABLES, movingai_variables
 from ..io.read import read_map
+from ..report.pictures import map_image
 from .options import parse_prior
 
-__all__ = ["parse_weights", "several_variable_problem", "variable_lines", "variable_options"]
+__all__ = [
+    "parse_weights",
+    "relevant_private_options",
+    "several_variable_problem",
+    "variable_lines",
+    "variable_map_image",
+    "variable_options",
+]
 
 
 def variable_options(command):
@@ -35,6 +43,12 @@ def variable_options(command):
         default=None,
         help="With several variables: the variable --png (and --ros-map) shows [default: the first relevant].",
     )(command)
+    return relevant_private_options(command)
+
+
+def relevant_private_options(command):
+    """Add ``--relevant`` and ``--private`` (each repeatable) to a command; it receives
+    ``relevant`` and ``private`` (tuples of str)."""
     command = click.option(
         "--private",
         "private",
@@ -130,3 +144,12 @@ def variable_lines(tree) -> list[str]:
             f"I(X;V) = {total:.6f}{share}"
         )
     return lines
+
+
+def variable_map_image(problem: Problem, name: str | None = None) -> np.ndarray:
+    """The map picture of variable ``name`` (default: the first relevant) of a several-variable
+    problem: each cell coloured from its own ``p(v | x)``, as :func:`~ibtree.report.pictures.map_image`
+    colours a one-variable map."""
+    variable = problem.variables.by_name(name) if name is not None else problem.variables[0]
+    part = problem.variable_problems[problem.variables.index(variable.name)]
+    return map_image(np.moveaxis(np.asarray(part.conditional), 0, -1), problem.known)

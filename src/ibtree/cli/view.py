@@ -9,6 +9,7 @@ import click
 
 from ..export.staging import StagedOutputs
 from .options import PRIOR_HELP, load_problem, map_read_options
+from .variables import relevant_private_options, several_variable_problem
 
 VIEW_ALGORITHMS = {"qtree": ("qtree",), "greedy": ("greedy",), "both": ("qtree", "greedy")}
 
@@ -24,8 +25,9 @@ VIEW_ALGORITHMS = {"qtree": ("qtree",), "greedy": ("greedy",), "both": ("qtree",
     help="The beta-path(s) to show; 'both' toggles between Q-tree search and Greedy.",
 )
 @click.option("--out", "out_path", metavar="VIEW.html", required=True, help="The page to write.")
+@relevant_private_options
 @map_read_options
-def view_command(map_path, prior_text, algorithm, out_path, unknown, depth) -> None:
+def view_command(map_path, prior_text, algorithm, out_path, unknown, depth, relevant, private) -> None:
     """Write an interactive viewer of every optimal tree of MAP (2-D occupancy maps).
 
     One self-contained HTML file that works offline: a slider over beta that stops at every
@@ -36,14 +38,18 @@ def view_command(map_path, prior_text, algorithm, out_path, unknown, depth) -> N
     from ..report.viewer import write_viewer
 
     started = time.perf_counter()
-    data, problem = load_problem(map_path, prior_text, unknown=unknown, depth=depth)
+    if relevant or private:
+        problem, frame = several_variable_problem(map_path, relevant, private, prior_text)
+    else:
+        data, problem = load_problem(map_path, prior_text, unknown=unknown, depth=depth)
+        frame = data.frame
     with StagedOutputs() as staged:
         write_viewer(
             staged,
             out_path,
             problem,
             algorithms=VIEW_ALGORITHMS[algorithm],
-            frame=data.frame,
+            frame=frame,
             known=problem.known,
             title=f"ibtree viewer: {Path(map_path).name}",
             source=f"p(x) = {prior_text or 'uniform'}",

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.path import beta_path
 from ..export.image import render_indexed
 from ..export.staging import StagedOutputs
 from .figures import (
@@ -27,6 +28,7 @@ from .figures import (
     ratio,
     relevant_information_figure,
     save_figure,
+    variable_plane_figure,
 )
 from .pictures import image_plane, mark_point, plane_point, png_scale
 from .runs import ReportRun, summary_records
@@ -37,8 +39,31 @@ __all__ = ["REPORT_POLICY", "report_file_count", "write_report"]
 
 def report_file_count(runs: Sequence[ReportRun]) -> int:
     """The number of files :func:`write_report` writes for ``runs`` (for a progress bar)."""
-    per_run = (3 + 2 * len(run.render_betas) + (run.prior is not None) + (run.budget_curve is not None) for run in runs)
+    per_run = (
+        3
+        + 2 * len(run.render_betas)
+        + (run.prior is not None)
+        + (run.budget_curve is not None)
+        + (run.sweep.levels.problem.variables is not None)
+        for run in runs
+    )
     return 3 + sum(per_run)
+
+
+def _variable_plane(sweep) -> tuple:
+    """For a several-variable sweep, its information plane with one curve per variable (the
+    lines from Q-tree search's exact beta-path); nothing for one variable."""
+    if sweep.levels.problem.variables is None:
+        return ()
+
+    def builder(sweep, *, exact, title):
+        return variable_plane_figure(sweep, exact=beta_path(sweep.levels), title=title)
+
+    text = (
+        "Information plane of every variable: I(T;V)/I(X;V) of Q-tree search's trees against "
+        "I(T;X)/H(X), one curve per variable (relevant ones kept, private ones hidden)."
+    )
+    return (("variable_plane", builder, text),)
 
 
 def write_report(
@@ -143,7 +168,7 @@ def write_report(
                     "Q-tree search is optimal (Theorem Qsearch3), so no tree lies above its curve; Greedy's "
                     "points lie on or below it. Increasing beta moves right.",
                 ),
-            ):
+            ) + _variable_plane(sweep):
                 name = f"{kind}_{run.slug}.png"
                 save_figure(builder(sweep, exact=run.exact, title=f"{run.title}"), stage(name))
                 done(name)

@@ -147,8 +147,9 @@ def viewer_data(
     """
     levels = problem if isinstance(problem, Levels) else compute_levels(problem)
     problem = levels.problem
-    if problem.ndim != 2 or problem.n_classes != 2:
+    if problem.ndim != 2 or (problem.variables is None and problem.n_classes != 2):
         raise InputError(f"view: needs a 2-D occupancy map (K = 2), got {problem.ndim}-D with K = {problem.n_classes}")
+    layers = _layers(problem)
     for name in algorithms:
         if name not in ALGORITHMS:
             raise InputError(f"view: algorithm {name!r} is not one of {', '.join(ALGORITHMS)}")
@@ -157,43 +158,54 @@ def viewer_data(
     sizes = [int(np.prod(shape)) for shape in level_shapes]
     total = sum(sizes)
     # Filled level by level in place: no list of parts and no second copy at concatenation.
-    arrays: dict[str, np.ndarray] = {
-        "step": np.empty(total, dtype=np.uint8),
-        "p_occupied": np.empty(total, dtype=np.float32),
-        "log2_p_t": np.empty(total, dtype=np.float32),
-    }
+    # One layer (colour and readout of every node) per shown class: p(occupied | t) for one
+    # variable ("step", "p_occupied"); for several, "step_<n>" and "p_<n>" of layer n.
+    names = (
+        [("step", "p_occupied")] if problem.variables is None else [(f"step_{n}", f"p_{n}") for n in range(len(layers))]
+    )
+    arrays: dict[str, np.ndarray] = {}
+    for step_name, p_name in names:
+        arrays[step_name] = np.empty(total, dtype=np.uint8)
+        arrays[p_name] = np.empty(total, dtype=np.float32)
+    arrays["log2_p_t"] = np.empty(total, dtype=np.float32)
     known = problem.known if known is None else np.asarray(known, dtype=bool)
     if known.shape != problem.shape:
         raise InputError(f"view: known mask of shape {known.shape} for a map of shape {problem.shape}")
-    # A node without mass is coloured as Abstraction.p_y_given_t_display does: the plain mean
-    # of p(occupied | x) over its known cells (per level: known cells and their sum).
-    known_cells = [known.astype(np.float64)]
-    known_occupied = [np.where(known, problem.conditional[1], 0.0)]
-    for _level in range(depth):
-        known_cells.insert(0, sum_children(known_cells[0], 2))
-        known_occupied.insert(0, sum_children(known_occupied[0], 2))
-    start = 0
-    for level, (shape, size) in enumerate(zip(level_shapes, sizes)):
-        here = slice(start, start + size)
-        start += size
-        mass = _crop(levels.mass[level], shape)
-        p_t = mass.sum(axis=0).reshape(-1)
-        has_mass = p_t > 0
-        occupied = np.full(p_t.shape, np.nan)
-        np.divide(mass[1].reshape(-1), p_t, out=occupied, where=has_mass)
-        arrays["p_occupied"][here] = occupied
-        step = arrays["step"][here]
-        step.fill(_NO_MASS)
-        step[has_mass] = np.rint(occupied[has_mass] * _STEPS)
-        count = known_cells[level].reshape(-1)
-        shown = ~has_mass & (count > 0)
-        step[shown] = np.rint(known_occupied[level].reshape(-1)[shown] / count[shown] * _STEPS)
-        del occupied, count, shown
-        log_mass = np.full(p_t.shape, -np.inf)
-        np.log2(p_t, out=log_mass, where=has_mass)
-        arrays["log2_p_t"][here] = log_mass
-        del log_mass, p_t
-    del known_cells, known_occupied
+    # p(t) from the first variable's classes (every variable's sum to it).
+    first = slice(0, 2) if problem.variables is None else problem.variables[0].columns
+    for (step_name, p_name), layer in zip(names, layers):
+        column = layer["column"]
+        # A node without mass is coloured as Abstraction.p_y_given_t_display does: the plain
+        # mean of p(v | x) over its known cells (per level: known cells and their sum).
+        known_cells = [known.astype(np.float64)]
+        known_occupied = [np.where(known, problem.conditional[column], 0.0)]
+        for _level in range(depth):
+            known_cells.insert(0, sum_children(known_cells[0], 2))
+            known_occupied.insert(0, sum_children(known_occupied[0], 2))
+        start = 0
+        for level, (shape, size) in enumerate(zip(level_shapes, sizes)):
+            here = slice(start, start + size)
+            start += size
+            mass = _crop(levels.mass[level], shape)
+            p_t = mass[first].sum(axis=0).reshape(-1)
+            has_mass = p_t > 0
+            occupied = np.full(p_t.shape, np.nan)
+            np.divide(mass[column].reshape(-1), p_t, out=occupied, where=has_mass)
+            arrays[p_name][here] = occupied
+            step = arrays[step_name][here]
+            step.fill(_NO_MASS)
+            step[has_mass] = np.rint(np.clip(occupied[has_mass], 0.0, 1.0) * _STEPS)
+            count = known_cells[level].reshape(-1)
+            shown = ~has_mass & (count > 0)
+            step[shown] = np.rint(known_occupied[level].reshape(-1)[shown] / count[shown] * _STEPS)
+            del occupied, count, shown
+            if step_name == names[0][0]:
+                log_mass = np.full(p_t.shape, -np.inf)
+                np.log2(p_t, out=log_mass, where=has_mass)
+                arrays["log2_p_t"][here] = log_mass
+                del log_mass
+            del p_t
+        del known_cells, known_occupied
     if not known.all():
         arrays["known"] = known.reshape(-1).astype(np.uint8)
     paths = {}
@@ -205,6 +217,10 @@ def viewer_data(
         arrays[f"bp_n_leaves_{name}"] = np.asarray(table.n_leaves, dtype=np.int32)
         arrays[f"bp_I_TX_{name}"] = np.asarray(table.I_TX, dtype=np.float64)
         arrays[f"bp_I_TY_{name}"] = np.asarray(table.I_TY, dtype=np.float64)
+        if problem.variables is not None:  # each variable's I(T;V) at every breakpoint
+            plane = path.information_plane()
+            for index, variable in enumerate(problem.variables):
+                arrays[f"bp_I_TV_{name}_{index}"] = np.asarray(plane[variable.name], dtype=np.float64)
         paths[name] = {"n_breakpoints": len(table)}
     meta = {
         "format": VIEWER_FORMAT,
@@ -220,11 +236,33 @@ def viewer_data(
         "frame": None if frame is None else _frame_document(frame),
         "palette": _palette(),
         "colour_slots": {"no_mass": _NO_MASS, "unknown": _UNKNOWN},
+        "layers": [{"label": layer["label"], "variable": layer["variable"]} for layer in layers],
+        "variables": None
+        if problem.variables is None
+        else [
+            {"name": v.name, "role": v.role, "weight": v.weight, "I_XV": bits}
+            for v, bits in zip(problem.variables, levels.information_by_variable)
+        ],
         "arrays": [
             {"name": key, "dtype": value.dtype.name, "length": int(value.size)} for key, value in arrays.items()
         ],
     }
     return meta, arrays
+
+
+def _layers(problem: Problem) -> list[dict]:
+    """The colour layers of the page: ``p(occupied | t)`` for one variable; for several, each
+    variable's ``p(v = 1 | t)`` (K = 2) or each of its classes' ``p(v = y | t)`` (K >= 3).
+    ``column``: the class's row among the masses; ``variable``: the variable's position."""
+    if problem.variables is None:
+        return [{"label": "p(occupied | t)", "variable": 0, "column": 1}]
+    layers = []
+    for index, variable in enumerate(problem.variables):
+        classes = (1,) if variable.n_classes == 2 else range(variable.n_classes)
+        for y in classes:
+            label = f"p({variable.name} = {y} | t)"
+            layers.append({"label": label, "variable": index, "column": variable.start + y})
+    return layers
 
 
 def _frame_document(frame: Frame) -> dict:

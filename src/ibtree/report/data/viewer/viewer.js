@@ -72,7 +72,7 @@
   const data = {};
   const algorithms = Object.keys(meta.algorithms);
   const view = { scale: 1, x: 0, y: 0 };
-  const state = { algorithm: algorithms[0], position: 0, beta: Infinity, nLeaves: 1, drawn: null };
+  const state = { algorithm: algorithms[0], position: 0, beta: Infinity, nLeaves: 1, drawn: null, layer: 0 };
   let interior = [];
   let cellImage, cellPixels, cellCanvas, palette32;
   const timings = {};
@@ -81,8 +81,11 @@
   function minPosition(t) { return t.m > 0 && t.beta[0] === 0 ? 1 : 0; }
   function positionBeta(t, p) { return p < t.m ? t.beta[p] : Infinity; }
   function measures(t, p) {
-    if (p === 0) return { nLeaves: 1, I_TX: 0, I_TY: 0 };
-    return { nLeaves: t.nLeaves[p - 1], I_TX: t.I_TX[p - 1], I_TY: t.I_TY[p - 1] };
+    // Several variables: each one's I(T;V) too, by name (bits).
+    const information = {};
+    (meta.variables || []).forEach((v, n) => { information[v.name] = p === 0 ? 0 : t.I_TV[n][p - 1]; });
+    if (p === 0) return { nLeaves: 1, I_TX: 0, I_TY: 0, information: information };
+    return { nLeaves: t.nLeaves[p - 1], I_TX: t.I_TX[p - 1], I_TY: t.I_TY[p - 1], information: information };
   }
 
   // -- drawing the tree at cell resolution --------------------------------------------------
@@ -237,9 +240,15 @@
       box = o.map((offset, a) => offset + m[a][0] * v[0] + m[a][1] * v[1] + m[a][2] * v[2] + m[a][3] * v[3]);
     }
     const pOccupied = data.p_occupied[node];
+    // Several variables: every layer's p(v | t) of the leaf, by label (null where p(t) = 0).
+    const layers = {};
+    for (const [n, layer] of meta.layers.entries()) {
+      const value = data.layers[n].p[node];
+      layers[layer.label] = Number.isNaN(value) ? null : value;
+    }
     return {
       level: k, index: [i, j], rows: rows, cols: cols, box_m: box,
-      p_occupied: Number.isNaN(pOccupied) ? null : pOccupied,
+      p_occupied: Number.isNaN(pOccupied) ? null : pOccupied, layers: layers,
       p_t: Math.pow(2, data.log2_p_t[node]),
       known: data.known ? data.known[row * W + col] === 1 : true,
       cell: [row, col],
@@ -260,7 +269,13 @@
       const b = leaf.box_m.map((v) => v.toFixed(3));
       lines.push("x [" + b[0] + ", " + b[2] + "] m, y [" + b[1] + ", " + b[3] + "] m");
     }
-    lines.push("p(occupied | t) " + (leaf.p_occupied === null ? "undefined (p(t) = 0)" : leaf.p_occupied.toFixed(4)));
+    if (meta.variables) {
+      for (const [label, value] of Object.entries(leaf.layers)) {
+        lines.push(label + " " + (value === null ? "undefined (p(t) = 0)" : value.toFixed(4)));
+      }
+    } else {
+      lines.push("p(occupied | t) " + (leaf.p_occupied === null ? "undefined (p(t) = 0)" : leaf.p_occupied.toFixed(4)));
+    }
     lines.push("p(t) " + formatNumber(leaf.p_t, 4));
     lines.push("cell (" + leaf.cell.join(", ") + ")" + (leaf.known ? "" : ": unknown"));
     tooltip.textContent = lines.join("\n");
@@ -418,6 +433,17 @@
       ["I(T;Y)/I(X;Y)", meta.I_XY > 0 ? (m.I_TY / meta.I_XY).toFixed(6) : "n/a"],
       ["L", lagrangian(m, state.beta).toFixed(6) + " bits"],
     ];
+    if (meta.variables) {
+      // Several variables: I(T;Y) above is the weighted sum; each variable's own bits follow.
+      rows[5][0] = "sum w I(T;V)";
+      rows[7][0] = "of sum w I(X;V)";
+      rows.push(["colours", meta.layers[state.layer].label]);
+      for (const v of meta.variables) {
+        const kept = m.information[v.name];
+        const share = v.I_XV > 0 ? "  (" + (kept / v.I_XV).toFixed(4) + " of I(X;V))" : "";
+        rows.push(["I(T;" + v.name + ")", kept.toFixed(6) + " bits" + share + ", " + v.role + " w " + v.weight]);
+      }
+    }
     readouts.innerHTML = "";
     for (const [name, value] of rows) {
       const tr = document.createElement("tr");
@@ -636,7 +662,42 @@
       beta: state.beta, n_leaves: state.nLeaves, I_TY: m.I_TY, I_TX: m.I_TX,
       lagrangian: lagrangian(m, state.beta), algorithm: state.algorithm,
       position: state.position, n_breakpoints: t.m,
+      layer: meta.layers[state.layer].label, information: m.information,
     };
+  }
+
+  function setLayer(which) {
+    // A layer by position or label: its p(v | t) colours the leaves.
+    const n = typeof which === "number" ? which : meta.layers.findIndex((layer) => layer.label === which);
+    if (!(n >= 0 && n < meta.layers.length)) throw new Error("ibtree viewer: no layer " + which);
+    state.layer = n;
+    data.step = data.layers[n].step;
+    data.p_occupied = data.layers[n].p;
+    const select = document.getElementById("layer-select");
+    if (select) select.value = String(n);
+    redraw();
+  }
+
+  function installLayers() {
+    // Several variables: a selector of the layer that colours the leaves (labels as text).
+    if (!meta.variables) return;
+    const box = document.createElement("div");
+    box.id = "layer-box";
+    const label = document.createElement("label");
+    label.htmlFor = "layer-select";
+    label.textContent = "colour by ";
+    const select = document.createElement("select");
+    select.id = "layer-select";
+    meta.layers.forEach((layer, n) => {
+      const option = document.createElement("option");
+      option.value = String(n);
+      option.textContent = layer.label;
+      select.appendChild(option);
+    });
+    select.addEventListener("change", () => setLayer(Number(select.value)));
+    box.appendChild(label);
+    box.appendChild(select);
+    document.querySelector("header").appendChild(box);
   }
 
   function redraw() {
@@ -648,7 +709,8 @@
   }
 
   function legend() {
-    const entries = [["#ffffff", "free, p(occupied | t) = 0"], ["#c80000", "occupied, 1"],
+    const entries = [["#ffffff", meta.variables ? "the chosen p(v | t) = 0" : "free, p(occupied | t) = 0"],
+                     ["#c80000", meta.variables ? "1" : "occupied, 1"],
                      ["rgb(" + meta.palette[meta.colour_slots.no_mass].join(",") + ")", "no mass, p(t) = 0"]];
     if (data.known) entries.push(["rgb(" + meta.palette[meta.colour_slots.unknown].join(",") + ")", "unknown cell"]);
     const box = document.getElementById("legend");
@@ -666,8 +728,11 @@
     const decoded = await Promise.all(meta.arrays.map(decodeArray));
     const arrays = {};
     meta.arrays.forEach((spec, n) => { arrays[spec.name] = decoded[n]; });
-    data.step = arrays.step;
-    data.p_occupied = arrays.p_occupied;
+    data.layers = meta.variables
+      ? meta.layers.map((layer, n) => ({ step: arrays["step_" + n], p: arrays["p_" + n] }))
+      : [{ step: arrays.step, p: arrays.p_occupied }];
+    data.step = data.layers[0].step;
+    data.p_occupied = data.layers[0].p;
     data.log2_p_t = arrays.log2_p_t;
     data.known = arrays.known || null;
     data.algorithms = {};
@@ -675,6 +740,7 @@
       const t = {
         rank: arrays["rank_" + name], beta: arrays["bp_beta_" + name], nLeaves: arrays["bp_n_leaves_" + name],
         I_TX: arrays["bp_I_TX_" + name], I_TY: arrays["bp_I_TY_" + name],
+        I_TV: (meta.variables || []).map((v, n) => arrays["bp_I_TV_" + name + "_" + n]),
       };
       t.m = t.beta.length;
       data.algorithms[name] = t;
@@ -703,6 +769,7 @@
       ", I(X;Y) = " + meta.I_XY.toFixed(4) + " bits, H(X) = " + meta.H_X.toFixed(4) + " bits";
     computeLogRange();
     installToggle();
+    installLayers();
     installControls();
     installMapEvents();
     installPlotEvents();
@@ -722,6 +789,7 @@
     ready: false,
     setBeta: setBeta,
     setAlgorithm: setAlgorithm,
+    setLayer: setLayer,
     setPosition: (p) => setPosition(Math.min(table().m, Math.max(minPosition(table()), p))),
     state: currentState,
     leafAt: leafAt,
