@@ -385,7 +385,9 @@ FUSED_MAPS = {
     "2-D 16x16 prior with zeros": ((16, 16), "zeros"),
     "3-D 9x8x5": ((9, 8, 5), None),
     "1-D 300 prior": ((300,), "random"),
-    "2-D 2x1": ((2, 1), None),
+    "2-D 2x1 (numpy pass: depth 1)": ((2, 1), None),
+    "2-D 4x3": ((4, 3), None),
+    "2-D 1030x1024 prior (parallel rows)": ((1030, 1024), "random"),
 }
 
 
@@ -430,7 +432,7 @@ def test_fused_several_variable_pass_equals_the_numpy_pass(name):
         # The zeros (homogeneous blocks, nodes with one child of mass) are the same zeros.
         np.testing.assert_array_equal(fused.b[level] == 0, numpy_levels.b[level] == 0)
     joints = {n: raw_joint(arrays[n], prior) for n in arrays}
-    for beta in BETAS:
+    for beta in BETAS if problem.n_cells < 1 << 16 else [30.0]:  # the large map: one beta
         expected, got = ibtree.q_tree_search(numpy_levels, beta), ibtree.q_tree_search(fused, beta)
         assert interior_set(got) == interior_set(expected)
         encoder = np.asarray(got.encoder)

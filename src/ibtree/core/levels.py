@@ -483,7 +483,7 @@ def _several_variables(problem: Problem, fused: bool | None) -> Levels:
     """
     if fused is None:
         fused = use_kernels(problem.n_cells)
-    if fused and problem.depth >= 1:
+    if fused and problem.depth >= 2:  # the fused kernels start two levels up
         return _fused_variables(problem)
     own = tuple(compute_levels(part, fused=fused and part.n_classes == 2) for part in problem.variable_problems)
     combined = tuple(problem.variables.combine([levels.a[k] for levels in own]) for k in range(problem.depth))

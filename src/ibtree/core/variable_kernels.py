@@ -94,11 +94,14 @@ def phi_many(x, bits, out, n):
         out[j] = value * logarithm if value >= TINY else 0.0
 
 
-def finish_row(acc_m, acc_f, acc_g, layout, signed, i, mass, f, g, a, combined, b, tolerance, node_phi, total, bits):
+def finish_row(
+    acc_m, acc_f, acc_g, layout, signed, i, mass, a, combined, b, tolerance, node_phi, total, bits, f_row, g_row
+):
     """Store row ``i`` of a level from its nodes' masses ``acc_m`` (C, n) and children's sums
-    ``acc_f`` (V, n) and ``acc_g`` (n,) (``n = n1 * n2`` nodes, C order): each node's ``F``,
-    ``G``, ``a_V``, ``A`` and ``b``, with the arithmetic of the one-variable ``finish_node``
-    of :mod:`ibtree.core.kernels` per variable; ``p(t)`` is the first variable's class sum.
+    ``acc_f`` (V, n) and ``acc_g`` (n,) (``n = n1 * n2`` nodes, C order): each node's
+    masses, ``a_V``, ``A`` and ``b`` in the level's arrays, its ``F`` and ``G`` in ``f_row``
+    (V, n) and ``g_row`` (n,), with the arithmetic of the one-variable ``finish_node`` of
+    :mod:`ibtree.core.kernels` per variable; ``p(t)`` is the first variable's class sum.
     ``node_phi`` (C, n), ``total`` (2, n) and ``bits`` (2 n) are scratch."""
     n1, n2 = mass.shape[2], mass.shape[3]
     n = n1 * n2
@@ -139,31 +142,38 @@ def finish_row(acc_m, acc_f, acc_g, layout, signed, i, mass, f, g, a, combined, 
             if node_a <= -tolerance * scale:
                 node_a = 0.0
             node_a *= BITS_PER_NAT
-            f[v, i, j, k] = node_f
+            f_row[v, node] = node_f
             a[v, i, j, k] = node_a
             if v == 0:
                 gain = signed[0] * node_a
             else:
                 gain += signed[v] * node_a
-        g[i, j, k] = node_g
+        g_row[node] = node_g
         combined[i, j, k] = gain
         b[i, j, k] = node_b * BITS_PER_NAT
 
 
-def several_cells(forms, layout, signed, weight, uniform, mass, f, g, a, combined, b, tolerance, start, stop):
-    """The level above the cells, every variable at once (rows ``start .. stop - 1`` of that
-    level along axis 0; serial, see :func:`several_cells_parallel`).
+def several_cells(
+    forms, layout, signed, weight, uniform, pmass, pa, pcombined, pb, mass, f, g, a, combined, b, tolerance, start, stop
+):
+    """The two levels above the cells, every variable at once, reading every cell once (rows
+    ``start .. stop - 1`` of the upper level along axis 0; serial, see
+    :func:`several_cells_parallel`).
 
     ``weight`` (``p(x)``, the grid as 3 axes, any strides) is not read when ``uniform > 0``
-    (the weight of every cell under a uniform prior). A cell's ``G = phi(p(x))`` (its weight,
-    not the rounded sum of its classes), as in the one-variable pass. A row of cells at a
-    time: ``p(x, v)`` of the row, then its ``phi`` by :func:`phi_many`, then the sums into
-    the parents.
+    (the weight of every cell under a uniform prior). The cells' parents get their masses
+    ``pmass``, ``pa`` (``a_V``), ``pcombined`` and ``pb``; their ``phi`` sums go straight into
+    the upper level and are never stored (as in the one-variable ``fused_cells``). The upper
+    level gets ``mass``, ``f``, ``g`` (what the level above needs), ``a``, ``combined``, ``b``.
+    A cell's ``G = phi(p(x))`` (its weight, not the rounded sum of its classes), as in the
+    one-variable pass. A row of cells at a time: ``p(x, v)`` of the row, its ``phi`` by
+    :func:`phi_many`, then the sums into the parents.
     """
     rows, cols, deep = forms.shape[1], forms.shape[2], forms.shape[3]
     n_columns, n_variables = mass.shape[0], layout.shape[0]
+    prows, p1, p2 = pmass.shape[1], pmass.shape[2], pmass.shape[3]
     n1, n2 = mass.shape[2], mass.shape[3]
-    width, parents = cols * deep, n1 * n2
+    width, parents, uppers = cols * deep, p1 * p2, n1 * n2
     p = np.empty(width)
     phis = np.empty(width)
     w = np.empty(width)
@@ -174,50 +184,120 @@ def several_cells(forms, layout, signed, weight, uniform, mass, f, g, a, combine
     acc_g = np.empty(parents)
     node_phi = np.empty((n_columns, parents))
     total = np.empty((2, parents))
+    f_row = np.empty((n_variables, parents))
+    g_row = np.empty(parents)
+    up_m = np.empty((n_columns, uppers))
+    up_f = np.empty((n_variables, uppers))
+    up_g = np.empty(uppers)
+    up_f_row = np.empty((n_variables, uppers))
+    up_g_row = np.empty(uppers)
     parent_of = np.empty(width, dtype=np.int64)
     for jj in range(cols):
         for kk in range(deep):
-            parent_of[jj * deep + kk] = (jj // 2) * n2 + kk // 2
+            parent_of[jj * deep + kk] = (jj // 2) * p2 + kk // 2
+    upper_of = np.empty(parents, dtype=np.int64)
+    for jp in range(p1):
+        for kp in range(p2):
+            upper_of[jp * p2 + kp] = (jp // 2) * n2 + kp // 2
     if uniform > 0.0:
         w[:] = uniform
         phi_many(w, bits, cell_g, width)
-    for i in range(start, stop):
-        acc_m[:] = 0.0
-        acc_f[:] = 0.0
-        acc_g[:] = 0.0
-        for di in range(2):
-            ii = 2 * i + di
-            if ii >= rows:
+    for upper in range(start, stop):
+        up_m[:] = 0.0
+        up_f[:] = 0.0
+        up_g[:] = 0.0
+        for dp in range(2):
+            i = 2 * upper + dp
+            if i >= prows:
                 break
-            if uniform <= 0.0:
-                for jj in range(cols):
-                    for kk in range(deep):
-                        w[jj * deep + kk] = weight[ii, jj, kk]
-                phi_many(w, bits, cell_g, width)
-            for x in range(width):
-                acc_g[parent_of[x]] += cell_g[x]
-            for v in range(n_variables):
-                row, n_classes, column = layout[v, 0], layout[v, 1], layout[v, 2]
-                for y in range(n_classes):
-                    if n_classes == 2:  # p(v=0|x) = 1 - p(v=1|x), as for occupancy
-                        source = row
-                        for jj in range(cols):
-                            for kk in range(deep):
-                                x = jj * deep + kk
-                                q = forms[source, ii, jj, kk]
-                                p[x] = (q if y == 1 else 1.0 - q) * w[x]
-                    else:
-                        source = row + y
-                        for jj in range(cols):
-                            for kk in range(deep):
-                                x = jj * deep + kk
-                                p[x] = forms[source, ii, jj, kk] * w[x]
-                    phi_many(p, bits, phis, width)
-                    for x in range(width):
-                        parent = parent_of[x]
-                        acc_m[column + y, parent] += p[x]
-                        acc_f[v, parent] += phis[x]
-        finish_row(acc_m, acc_f, acc_g, layout, signed, i, mass, f, g, a, combined, b, tolerance, node_phi, total, bits)
+            acc_m[:] = 0.0
+            acc_f[:] = 0.0
+            acc_g[:] = 0.0
+            for di in range(2):
+                ii = 2 * i + di
+                if ii >= rows:
+                    break
+                if uniform <= 0.0:
+                    for jj in range(cols):
+                        for kk in range(deep):
+                            w[jj * deep + kk] = weight[ii, jj, kk]
+                    phi_many(w, bits, cell_g, width)
+                for x in range(width):
+                    acc_g[parent_of[x]] += cell_g[x]
+                for v in range(n_variables):
+                    row, n_classes, column = layout[v, 0], layout[v, 1], layout[v, 2]
+                    for y in range(n_classes):
+                        if n_classes == 2:  # p(v=0|x) = 1 - p(v=1|x), as for occupancy
+                            for jj in range(cols):
+                                for kk in range(deep):
+                                    x = jj * deep + kk
+                                    q = forms[row, ii, jj, kk]
+                                    p[x] = (q if y == 1 else 1.0 - q) * w[x]
+                        else:
+                            for jj in range(cols):
+                                for kk in range(deep):
+                                    x = jj * deep + kk
+                                    p[x] = forms[row + y, ii, jj, kk] * w[x]
+                        phi_many(p, bits, phis, width)
+                        for x in range(width):
+                            parent = parent_of[x]
+                            acc_m[column + y, parent] += p[x]
+                            acc_f[v, parent] += phis[x]
+            finish_row(
+                acc_m,
+                acc_f,
+                acc_g,
+                layout,
+                signed,
+                i,
+                pmass,
+                pa,
+                pcombined,
+                pb,
+                tolerance,
+                node_phi,
+                total,
+                bits,
+                f_row,
+                g_row,
+            )
+            for node in range(parents):
+                target = upper_of[node]
+                for c in range(n_columns):
+                    up_m[c, target] += acc_m[c, node]
+                for v in range(n_variables):
+                    up_f[v, target] += f_row[v, node]
+                up_g[target] += g_row[node]
+        finish_row(
+            up_m,
+            up_f,
+            up_g,
+            layout,
+            signed,
+            upper,
+            mass,
+            a,
+            combined,
+            b,
+            tolerance,
+            node_phi,
+            total,
+            bits,
+            up_f_row,
+            up_g_row,
+        )
+        store_row(up_f_row, up_g_row, upper, f, g)
+
+
+def store_row(f_row, g_row, i, f, g):
+    """Copy a row's ``F`` (V, n) and ``G`` (n,) into row ``i`` of the level's ``f``, ``g``."""
+    n2 = g.shape[2]
+    for node in range(g_row.shape[0]):
+        j = node // n2
+        k = node - j * n2
+        for v in range(f_row.shape[0]):
+            f[v, i, j, k] = f_row[v, node]
+        g[i, j, k] = g_row[node]
 
 
 def several_level(child_mass, child_f, child_g, layout, signed, mass, f, g, a, combined, b, tolerance, start, stop):
@@ -234,6 +314,8 @@ def several_level(child_mass, child_f, child_g, layout, signed, mass, f, g, a, c
     acc_g = np.empty(parents)
     node_phi = np.empty((n_columns, parents))
     total = np.empty((2, parents))
+    f_row = np.empty((n_variables, parents))
+    g_row = np.empty(parents)
     for i in range(start, stop):
         acc_m[:] = 0.0
         acc_f[:] = 0.0
@@ -250,11 +332,16 @@ def several_level(child_mass, child_f, child_g, layout, signed, mass, f, g, a, c
                     for v in range(n_variables):
                         acc_f[v, parent] += child_f[v, ii, jj, kk]
                     acc_g[parent] += child_g[ii, jj, kk]
-        finish_row(acc_m, acc_f, acc_g, layout, signed, i, mass, f, g, a, combined, b, tolerance, node_phi, total, bits)
+        finish_row(
+            acc_m, acc_f, acc_g, layout, signed, i, mass, a, combined, b, tolerance, node_phi, total, bits, f_row, g_row
+        )
+        store_row(f_row, g_row, i, f, g)
 
 
-def several_cells_parallel(forms, layout, signed, weight, uniform, mass, f, g, a, combined, b, tolerance, chunks):
-    """:func:`several_cells` over all rows in ``chunks`` pieces, in parallel once compiled."""
+def several_cells_parallel(
+    forms, layout, signed, weight, uniform, pmass, pa, pcombined, pb, mass, f, g, a, combined, b, tolerance, chunks
+):
+    """:func:`several_cells` over all upper rows in ``chunks`` pieces, in parallel once compiled."""
     rows = mass.shape[1]
     for chunk in numba_prange(chunks):
         several_cells(
@@ -263,6 +350,10 @@ def several_cells_parallel(forms, layout, signed, weight, uniform, mass, f, g, a
             signed,
             weight,
             uniform,
+            pmass,
+            pa,
+            pcombined,
+            pb,
             mass,
             f,
             g,
@@ -343,7 +434,7 @@ numba_prange = range
 #: The kernels of this module, compiled on first use.
 KERNELS = KernelSet(
     __name__,
-    serial=("phi", "phi_many", "finish_row", "several_cells", "several_level", "check_rows"),
+    serial=("phi", "phi_many", "finish_row", "store_row", "several_cells", "several_level", "check_rows"),
     parallel=("several_cells_parallel", "several_level_parallel", "check_rows_parallel"),
     options={"error_model": "numpy"},
 )

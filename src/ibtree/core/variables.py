@@ -530,7 +530,7 @@ def fused_variable_levels(spec: VariableSet, forms: np.ndarray, weight: np.ndarr
     weight : ndarray, shape grid
         ``p(x)`` (a broadcast view of one value for a uniform prior is read as one value).
     level_shapes : sequence of tuple of int
-        Shapes of levels ``0 .. depth`` (the last is the grid; depth >= 1).
+        Shapes of levels ``0 .. depth`` (the last is the grid; depth >= 2).
     tolerance : float
         The relative zero tolerance of ``a`` and ``b`` (``ibtree.core.levels.ZERO_TOLERANCE``).
 
@@ -557,29 +557,45 @@ def fused_variable_levels(spec: VariableSet, forms: np.ndarray, weight: np.ndarr
     signed = np.array([variable.signed_weight for variable in spec])
     uniform = float(weight.reshape(-1)[0]) if not any(weight.strides) else 0.0
     depth = len(level_shapes) - 1
-    levels, inputs = [], None
-    for level in range(depth - 1, -1, -1):
-        shape = tuple(level_shapes[level])
-        mass = np.empty((spec.n_columns,) + shape)
-        phi_f = np.empty((len(spec),) + shape)
-        gains = np.empty((len(spec),) + shape)
-        phi_g, combined, b = (np.empty(shape) for _ in range(3))
-        out = (_as_4d(mass), _as_4d(phi_f), _as_3d(phi_g), _as_4d(gains), _as_3d(combined), _as_3d(b), tolerance)
-        # The call over the cells counts as a pass over the cells.
-        size = phi_g.size * (1 << len(shape) if inputs is None else 1)
-        parallel = threads > 1 and size >= _PARALLEL_FROM
-        if inputs is None:
-            args = (_as_4d(forms), layout, signed, _as_3d(weight), uniform, *out)
-            kernels = (compiled.several_cells_parallel, compiled.several_cells)
-        else:
-            args = (*inputs, layout, signed, *out)
-            kernels = (compiled.several_level_parallel, compiled.several_level)
-        if parallel:
-            kernels[0](*args, min(shape[0], 4 * threads))
-        else:
-            kernels[1](*args, 0, shape[0])
-        inputs = (_as_4d(mass), _as_4d(phi_f), _as_3d(phi_g))
+
+    def new_level(shape):
+        return (
+            np.empty((spec.n_columns,) + shape),  # masses
+            np.empty((len(spec),) + shape),  # F per variable
+            np.empty(shape),  # G
+            np.empty((len(spec),) + shape),  # a per variable
+            np.empty(shape),  # A
+            np.empty(shape),  # b
+        )
+
+    def finished(mass, _f, _g, gains, combined, b):
         for array in (mass, gains, combined, b):
             array.flags.writeable = False
-        levels.append((mass, gains, combined, b))
+        return mass, gains, combined, b
+
+    # The cells' parents and grandparents in one pass over the cells: the parents' F and G
+    # are never stored (they are summed into the grandparents as they are made).
+    parent = new_level(tuple(level_shapes[depth - 1]))
+    upper = new_level(tuple(level_shapes[depth - 2]))
+    shape = upper[2].shape
+    out = (_as_4d(upper[0]), _as_4d(upper[1]), _as_3d(upper[2]), _as_4d(upper[3]), _as_3d(upper[4]))
+    args = (_as_4d(forms), layout, signed, _as_3d(weight), uniform, _as_4d(parent[0]), _as_4d(parent[3]))
+    args += (_as_3d(parent[4]), _as_3d(parent[5]), *out, _as_3d(upper[5]), tolerance)
+    if threads > 1 and parent[2].size >= _PARALLEL_FROM:
+        compiled.several_cells_parallel(*args, min(shape[0], 4 * threads))
+    else:
+        compiled.several_cells(*args, 0, shape[0])
+    levels = [finished(*parent), finished(*upper)]
+    below = upper
+    for level in range(depth - 3, -1, -1):
+        shape = tuple(level_shapes[level])
+        here = new_level(shape)
+        out = (_as_4d(here[0]), _as_4d(here[1]), _as_3d(here[2]), _as_4d(here[3]), _as_3d(here[4]), _as_3d(here[5]))
+        args = (_as_4d(below[0]), _as_4d(below[1]), _as_3d(below[2]), layout, signed, *out, tolerance)
+        if threads > 1 and here[2].size >= _PARALLEL_FROM:
+            compiled.several_level_parallel(*args, min(shape[0], 4 * threads))
+        else:
+            compiled.several_level(*args, 0, shape[0])
+        levels.append(finished(*here))
+        below = here
     return levels
