@@ -222,27 +222,23 @@ def several_cells(
                         for kk in range(deep):
                             w[jj * deep + kk] = weight[ii, jj, kk]
                     phi_many(w, bits, cell_g, width)
-                for x in range(width):
-                    acc_g[parent_of[x]] += cell_g[x]
+                add_one(cell_g, acc_g, parent_of, deep)
                 for v in range(n_variables):
                     row, n_classes, column = layout[v, 0], layout[v, 1], layout[v, 2]
                     for y in range(n_classes):
-                        if n_classes == 2:  # p(v=0|x) = 1 - p(v=1|x), as for occupancy
+                        source = forms[row + (y if n_classes > 2 else 0), ii]
+                        if n_classes == 2 and y == 0:  # p(v=0|x) = 1 - p(v=1|x), as for occupancy
                             for jj in range(cols):
                                 for kk in range(deep):
                                     x = jj * deep + kk
-                                    q = forms[row, ii, jj, kk]
-                                    p[x] = (q if y == 1 else 1.0 - q) * w[x]
+                                    p[x] = (1.0 - source[jj, kk]) * w[x]
                         else:
                             for jj in range(cols):
                                 for kk in range(deep):
                                     x = jj * deep + kk
-                                    p[x] = forms[row + y, ii, jj, kk] * w[x]
+                                    p[x] = source[jj, kk] * w[x]
                         phi_many(p, bits, phis, width)
-                        for x in range(width):
-                            parent = parent_of[x]
-                            acc_m[column + y, parent] += p[x]
-                            acc_f[v, parent] += phis[x]
+                        add_children(p, phis, acc_m[column + y], acc_f[v], parent_of, deep, p2)
             finish_row(
                 acc_m,
                 acc_f,
@@ -287,6 +283,40 @@ def several_cells(
             up_g_row,
         )
         store_row(up_f_row, up_g_row, upper, f, g)
+
+
+def add_children(values, phis, mass_sums, phi_sums, parent_of, deep, p2):
+    """Add a row of cells' ``values`` and ``phis`` into their parents' sums (C order of the
+    parent row; ``parent_of`` maps a cell of the row to its parent). A 2-D grid (``deep ==
+    1``) adds the two children of a parent in one step, without the index table."""
+    width = values.shape[0]
+    if deep == 1:
+        pairs = width // 2
+        for parent in range(pairs):
+            mass_sums[parent] += values[2 * parent] + values[2 * parent + 1]
+            phi_sums[parent] += phis[2 * parent] + phis[2 * parent + 1]
+        if width % 2 == 1:
+            mass_sums[pairs] += values[width - 1]
+            phi_sums[pairs] += phis[width - 1]
+        return
+    for x in range(width):
+        parent = parent_of[x]
+        mass_sums[parent] += values[x]
+        phi_sums[parent] += phis[x]
+
+
+def add_one(values, sums, parent_of, deep):
+    """:func:`add_children` of one row of values (the cells' ``G``)."""
+    width = values.shape[0]
+    if deep == 1:
+        pairs = width // 2
+        for parent in range(pairs):
+            sums[parent] += values[2 * parent] + values[2 * parent + 1]
+        if width % 2 == 1:
+            sums[pairs] += values[width - 1]
+        return
+    for x in range(width):
+        sums[parent_of[x]] += values[x]
 
 
 def store_row(f_row, g_row, i, f, g):
@@ -434,7 +464,17 @@ numba_prange = range
 #: The kernels of this module, compiled on first use.
 KERNELS = KernelSet(
     __name__,
-    serial=("phi", "phi_many", "finish_row", "store_row", "several_cells", "several_level", "check_rows"),
+    serial=(
+        "phi",
+        "phi_many",
+        "finish_row",
+        "add_children",
+        "add_one",
+        "store_row",
+        "several_cells",
+        "several_level",
+        "check_rows",
+    ),
     parallel=("several_cells_parallel", "several_level_parallel", "check_rows_parallel"),
     options={"error_model": "numpy"},
 )
