@@ -473,13 +473,13 @@ def _numpy_pass(problem: Problem):
 
 # -- several variables (relevant and private; see ibtree.core.variables) ----------------------
 def _several_variables(problem: Problem, fused: bool | None) -> Levels:
-    """Levels of a several-variable problem: each variable's own pass, then the combined gain.
+    """Levels of a several-variable problem.
 
-    Each variable is a one-variable problem over the same prior
-    (:attr:`Problem.variable_problems`), so a K = 2 variable takes the fused pass exactly
-    where a one-variable map would (``fused`` applies to the K = 2 variables), and ``b`` (a
-    function of the prior alone) is that of the first variable. The masses stay the
-    variables' own: nothing of the grid's size is copied.
+    Fused (default from :func:`~ibtree.core.variables.use_kernels`'s size): one compiled pass
+    over the cells for every variable at once (:func:`_fused_variables`). Otherwise each
+    variable's own numpy pass (:attr:`Problem.variable_problems`: one-variable problems over
+    the same prior), then the combined gain; ``b`` (a function of the prior alone) is that of
+    the first variable. The two agree within 1e-12 (tested).
     """
     if fused is None:
         fused = use_kernels(problem.n_cells)

@@ -104,8 +104,10 @@ Representation
 --------------
 A several-variable :class:`~ibtree.core.problem.Problem` holds each variable as a
 one-variable problem over the same prior and known mask (``variable_problems``; a K = 2
-variable keeps ``p(v=1|x)`` alone, as ``from_occupancy`` does), so each variable's level pass
-is the one-variable pass, fused where that one is. Its ``conditional`` stacks the variables'
+variable keeps ``p(v=1|x)`` alone, as ``from_occupancy`` does); the variables' forms are rows
+of one array (:func:`stacked_forms`). Small maps take one numpy level pass per variable; large
+ones (:func:`use_kernels`) one compiled pass over the cells for every variable at once
+(:func:`fused_variable_levels`), and their checks are compiled too. Its ``conditional`` stacks the variables'
 class rows (``sum_V K_V`` of them), built only on first read; a :class:`Variable` says which
 rows are its own (``start:stop``), its role and its weight. This module knows nothing of
 problems or levels (they import it).
