@@ -511,15 +511,6 @@ def stacked_conditional(problem) -> np.ndarray:
 _PARALLEL_FROM = 1 << 18
 
 
-def _as_4d(array: np.ndarray) -> np.ndarray:
-    """A ``(C, *level)`` array as ``(C, n0, n1, n2)`` (trailing axes of size 1)."""
-    return array[(Ellipsis,) + (None,) * (4 - array.ndim)]
-
-
-def _as_3d(array: np.ndarray) -> np.ndarray:
-    return array[(Ellipsis,) + (None,) * (3 - array.ndim)]
-
-
 def fused_variable_levels(spec: VariableSet, forms: np.ndarray, weight: np.ndarray, level_shapes, tolerance: float):
     """Every variable's node quantities in one pass over the cells, then a level at a time
     (the kernels of :mod:`ibtree.core.variable_kernels`, compiled, parallel over rows).
@@ -550,6 +541,8 @@ def fused_variable_levels(spec: VariableSet, forms: np.ndarray, weight: np.ndarr
     node (from the first variable's classes) and ``phi(p(x))`` once per cell.
     """
     compiled = KERNELS.compiled()
+    if not compiled.with_numba:
+        raise ValueError("the fused level pass needs Numba (the speed extra)")
     threads = _threads()
     layout = np.zeros((len(spec), 3), dtype=np.int64)
     row = 0
@@ -559,6 +552,7 @@ def fused_variable_levels(spec: VariableSet, forms: np.ndarray, weight: np.ndarr
     signed = np.array([variable.signed_weight for variable in spec])
     uniform = float(weight.reshape(-1)[0]) if not any(weight.strides) else 0.0
     depth = len(level_shapes) - 1
+    pad = (Ellipsis,) + (None,) * (3 - len(level_shapes[0]))  # the kernels' 3 grid axes
 
     def new_level(shape):
         return (
@@ -580,9 +574,8 @@ def fused_variable_levels(spec: VariableSet, forms: np.ndarray, weight: np.ndarr
     parent = new_level(tuple(level_shapes[depth - 1]))
     upper = new_level(tuple(level_shapes[depth - 2]))
     shape = upper[2].shape
-    out = (_as_4d(upper[0]), _as_4d(upper[1]), _as_3d(upper[2]), _as_4d(upper[3]), _as_3d(upper[4]))
-    args = (_as_4d(forms), layout, signed, _as_3d(weight), uniform, _as_4d(parent[0]), _as_4d(parent[3]))
-    args += (_as_3d(parent[4]), _as_3d(parent[5]), *out, _as_3d(upper[5]), tolerance)
+    args = (forms[pad], layout, signed, weight[pad], uniform, *(parent[n][pad] for n in (0, 3, 4, 5)))
+    args += (*(array[pad] for array in upper), tolerance)
     if threads > 1 and parent[2].size >= _PARALLEL_FROM:
         compiled.several_cells_parallel(*args, min(shape[0], 4 * threads))
     else:
@@ -592,8 +585,7 @@ def fused_variable_levels(spec: VariableSet, forms: np.ndarray, weight: np.ndarr
     for level in range(depth - 3, -1, -1):
         shape = tuple(level_shapes[level])
         here = new_level(shape)
-        out = (_as_4d(here[0]), _as_4d(here[1]), _as_3d(here[2]), _as_4d(here[3]), _as_3d(here[4]), _as_3d(here[5]))
-        args = (_as_4d(below[0]), _as_4d(below[1]), _as_3d(below[2]), layout, signed, *out, tolerance)
+        args = (*(array[pad] for array in below[:3]), layout, signed, *(array[pad] for array in here), tolerance)
         if threads > 1 and here[2].size >= _PARALLEL_FROM:
             compiled.several_level_parallel(*args, min(shape[0], 4 * threads))
         else:
