@@ -44,7 +44,7 @@ from .problem import Problem
 from .search import ALGORITHMS, validate_beta
 from .variables import SINGLE_NAME
 
-__all__ = ["BetaPath", "Breakpoints", "beta_path"]
+__all__ = ["BetaPath", "Breakpoints", "beta_path", "critical_groups"]
 
 #: The algorithms a path can follow, named as in :class:`~ibtree.core.abstraction.Abstraction`.
 
@@ -561,3 +561,40 @@ def beta_path(problem: Problem | Levels, *, algorithm: str = "qtree") -> BetaPat
     for array in per_level:
         array.flags.writeable = False
     return BetaPath(levels=levels, algorithm=algorithm, beta_star=per_level, breakpoints=table)
+
+
+def critical_groups(problem: Problem | Levels, *, algorithm: str = "qtree"):
+    """Every node's critical value before ties are joined, and the final groups.
+
+    What :func:`beta_path` computes before it sorts the groups into breakpoints: a map cut
+    into pieces (:mod:`ibtree.scale`) merges the groups of its pieces instead.
+
+    Parameters
+    ----------
+    problem : Problem or Levels
+    algorithm : {"qtree", "greedy"}, optional
+
+    Returns
+    -------
+    beta_star : tuple of ndarray of float64
+        Per level, the shapes of :attr:`BetaPath.beta_star`; exact ties not yet joined.
+    groups : tuple of 4 ndarray, each of shape (n_groups,)
+        For every group with a finite critical value (Greedy: every node): that value
+        (float64), its summed ``a`` and ``b`` in bits (float64) and its change in the
+        number of leaves (int64), in no particular order.
+
+    Examples
+    --------
+    >>> import ibtree
+    >>> beta_star, (keys, gains, costs, leaves) = critical_groups(ibtree.Problem.from_occupancy([0.0, 1.0]))
+    >>> beta_star[0].tolist(), keys.tolist(), gains.tolist(), costs.tolist(), leaves.tolist()
+    ([1.0], [1.0], [1.0], [1.0], [1])
+    """
+    if algorithm not in ALGORITHMS:
+        raise InputError(f"algorithm: expected one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
+    levels = as_levels(problem)
+    if levels.depth == 0:
+        return (), (np.empty(0), np.empty(0), np.empty(0), np.empty(0, dtype=np.int64))
+    per_level, groups = (_qtree_beta_star if algorithm == "qtree" else _greedy_beta_star)(levels)
+    keys, gains, costs, leaves = groups
+    return per_level, (keys, gains.astype(np.float64), costs.astype(np.float64), leaves.astype(np.int64))

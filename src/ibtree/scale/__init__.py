@@ -2,10 +2,13 @@
 
 :mod:`~ibtree.scale.chunks` solves one chunk, :mod:`~ibtree.scale.schedule` runs them,
 :mod:`~ibtree.scale.sinks` takes the leaves as they come and :mod:`~ibtree.scale.solve`
-puts it together (:func:`solve_chunked`).
+puts it together (:func:`solve_chunked`); :mod:`~ibtree.scale.path` gives the exact beta-path
+(:func:`path_chunked`).
 """
 
 from .chunks import ChunkSummary, default_chunk_side
+from .path import ChunkedPath, path_chunked, write_path_curve
+from .path_nodes import NodeTableWriter
 from .schedule import SCHEDULERS, connect_scheduler
 from .sinks import LeafCollector, PreviewImage, ZarrLeafWriter
 from .solve import ChunkedSolution, chunked_document, solve_chunked
@@ -13,12 +16,16 @@ from .solve import ChunkedSolution, chunked_document, solve_chunked
 __all__ = [
     "SCHEDULERS",
     "ChunkSummary",
+    "ChunkedPath",
     "ChunkedSolution",
     "LeafCollector",
+    "NodeTableWriter",
     "PreviewImage",
     "ZarrLeafWriter",
     "chunked_document",
     "connect_scheduler",
     "default_chunk_side",
+    "path_chunked",
     "solve_chunked",
+    "write_path_curve",
 ]
