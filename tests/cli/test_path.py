@@ -186,3 +186,79 @@ def test_path_needs_json_and_a_known_algorithm(map_file, tmp_path, capsys):
     assert code == 2 and err.startswith("ibtree: error: ") and "--json" in err
     code, _out, err = run(["path", path, "--algorithm", "exhaustive", "--json", tmp_path / "p.json"], capsys)
     assert code == 2 and err.count("\n") == 1 and not (tmp_path / "p.json").exists()
+
+
+# -- chunked maps ------------------------------------------------------------------------------
+@pytest.fixture
+def zarr_map(tmp_path):
+    """A 40 x 56 uint8 zarr map and the in-memory problem of its occupancy v / 255."""
+    zarr = pytest.importorskip("zarr")
+    from ibtree.io.synthetic import synthetic_block
+
+    shape = (40, 56)
+    values = (synthetic_block(shape, (0, 0), shape, seed=4) // 16 * 16).astype(np.uint8)
+    values[np.random.default_rng(1).random(shape) < 0.03] = 255
+    path = tmp_path / "map.zarr"
+    zarr.open_group(str(path), mode="w").create_array("occupancy", shape=shape, chunks=(16, 16), dtype="uint8")[...] = (
+        values
+    )
+    return path, ibtree.Problem.from_occupancy(values / 255.0)
+
+
+def test_path_of_a_zarr_map_writes_the_in_memory_curve_and_the_node_table(zarr_map, tmp_path, capsys):
+    zarr = pytest.importorskip("zarr")
+    path, problem = zarr_map
+    direct = ibtree.beta_path(problem)
+    out_json, nodes = tmp_path / "p.json", tmp_path / "nodes.zarr"
+    code, out, err = run(["path", path, "--chunk", "16", "--json", out_json, "--nodes", nodes], capsys)
+    assert code == 0 and err == ""
+    document = strict_json(out_json)
+    assert document["format"] == "ibtree.path/1" and document["shape"] == [40, 56] and document["depth"] == 6
+    assert document["node_table"] == str(nodes) and document["chunk_side"] == 16
+    rows = np.array(document["breakpoints"], dtype=float)
+    table = direct.breakpoints
+    # This map's ties are exact at both scales: the same breakpoints, one for one.
+    assert rows.shape == (len(table), 4)
+    np.testing.assert_allclose(rows[:, 0], table.beta, rtol=1e-9)
+    np.testing.assert_array_equal(rows[:, 1], table.n_leaves)
+    np.testing.assert_allclose(rows[:, 2:], np.column_stack([table.I_TX, table.I_TY]), rtol=1e-9, atol=1e-13)
+    group = zarr.open_group(str(nodes), mode="r")
+    for level, expected in enumerate(direct.beta_star):
+        np.testing.assert_allclose(group[f"level_{level}"][...], expected, rtol=1e-9)
+    assert f"breakpoints {len(table)}," in out and "chunks  12 of side 16" in out
+
+
+@pytest.mark.parametrize("option, budgets", [("--beta-for-leaves", [1, 30, 400, 10**6]), ("--beta-for-bits", [0, 2.5])])
+def test_solve_zarr_beta_for_a_budget_is_the_in_memory_path_tree(zarr_map, tmp_path, capsys, option, budgets):
+    path, problem = zarr_map
+    direct = ibtree.beta_path(problem)
+    for budget in budgets:
+        out_json = tmp_path / f"t{budget}.json"
+        code, out, err = run(["solve", path, option, budget, "--chunk", "16", "--json", out_json], capsys)
+        assert code == 0 and err == ""
+        document = strict_json(out_json)
+        tree = direct.with_max_leaves(budget) if option == "--beta-for-leaves" else direct.with_max_bits(budget)
+        assert document["leaves"] == tree.leaves.tolist()
+        assert (document["beta"] is None) == math.isinf(tree.beta)
+        if document["beta"] is not None:
+            assert document["beta"] == pytest.approx(tree.beta, rel=1e-9)
+        assert document["metrics"]["I_TY"] == pytest.approx(tree.I_TY, rel=1e-12, abs=1e-15)
+
+
+def test_chunked_path_errors_are_one_line_and_write_nothing(zarr_map, tmp_path, capsys):
+    path, _problem = zarr_map
+    out_json = tmp_path / "p.json"
+    (tmp_path / "taken.zarr").mkdir()
+    before = sorted(p.name for p in tmp_path.iterdir())
+    cases = [
+        (["path", path, "--json", out_json, "--nodes", tmp_path / "taken.zarr"], "exists already"),
+        (["path", path, "--json", out_json, "--chunk", "12"], "--chunk: expected a power of two"),
+        (["path", path, "--json", out_json, "--prior", "gaussian:1,1:3"], "'prior' array"),
+        (["path", path, "--json", out_json, "--scheduler", "fast"], "--scheduler: expected threads"),
+        (["solve", path, "--beta-for-leaves", "0", "--json", out_json], "--beta-for-leaves: expected an integer"),
+    ]
+    for argv, message in cases:
+        code, out, err = run(argv, capsys)
+        assert code == 2 and out == "", argv
+        assert err.startswith("ibtree: error: ") and err.count("\n") == 1 and message in err, (argv, err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == before

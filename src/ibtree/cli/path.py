@@ -1,5 +1,5 @@
 """``ibtree path``: the critical beta of every node (every optimal tree at once), as
-``ibtree.path/1`` JSON."""
+``ibtree.path/1`` JSON; chunk by chunk for maps past memory."""
 
 from __future__ import annotations
 
@@ -10,6 +10,12 @@ from ..core.search import ALGORITHMS
 from ..export.path_format import path_document
 from ..export.staging import StagedOutputs
 from .options import PRIOR_HELP, load_problem, map_read_options
+from .solve_chunked import CHUNK_HELP, SCHEDULER_HELP, breakpoint_line, chunked_path_command, chunked_requested
+
+NODES_HELP = (
+    "Chunked maps: write every node's critical beta as a new zarr store (one array per level); "
+    "the JSON then holds the breakpoints only."
+)
 
 
 @click.command("path")
@@ -23,24 +29,37 @@ from .options import PRIOR_HELP, load_problem, map_read_options
     required=True,
     help="Write the critical beta of every node and every breakpoint as JSON.",
 )
+@click.option("--chunk", "chunk_text", metavar="C", default=None, help=CHUNK_HELP)
+@click.option("--scheduler", "scheduler_text", metavar="S", default=None, help=SCHEDULER_HELP)
+@click.option("--nodes", "nodes_path", metavar="OUT.zarr", default=None, help=NODES_HELP)
 @map_read_options
-def path_command(map_path, algorithm, prior_text, json_path, unknown, depth) -> None:
+def path_command(
+    map_path, algorithm, prior_text, json_path, chunk_text, scheduler_text, nodes_path, unknown, depth
+) -> None:
     """Compute the critical beta of every node of MAP: every optimal tree at once.
 
     Node t is interior in the tree for beta iff beta > beta*(t). Writes the ibtree.path/1
     JSON (every node's beta*, and every breakpoint with the leaves, I(T;X) and I(T;Y) of
-    the tree just above it) and prints a summary.
+    the tree just above it) and prints a summary. A .zarr map (or any map with --chunk or
+    --scheduler) is done chunk by chunk: the JSON holds the breakpoints, and --nodes writes
+    every node's beta* to a zarr store.
     """
+    if chunked_requested(map_path, chunk_text=chunk_text, scheduler_text=scheduler_text, leaves_path=nodes_path):
+        chunked_path_command(
+            map_path,
+            algorithm=algorithm,
+            prior_text=prior_text,
+            json_path=json_path,
+            unknown=unknown,
+            depth=depth,
+            chunk_text=chunk_text,
+            scheduler_text=scheduler_text,
+            nodes_path=nodes_path,
+        )
+        return
     _data, problem = load_problem(map_path, prior_text, unknown=unknown, depth=depth)
     path = beta_path(problem, algorithm=algorithm)
     with StagedOutputs() as staged:
         staged.write_json(json_path, path_document(path))
-    table = path.breakpoints
     click.echo(f"grid {'x'.join(map(str, problem.shape))} (depth {problem.depth}), algorithm {algorithm}")
-    if len(table):
-        click.echo(
-            f"breakpoints {len(table)}, beta {table.beta[0]:.6g} to {table.beta[-1]:.6g}; "
-            f"leaves 1 to {int(table.n_leaves[-1])}, I(T;Y) up to {table.I_TY[-1]:.6f} bits"
-        )
-    else:
-        click.echo("breakpoints 0: the root alone for every beta")
+    click.echo(breakpoint_line(path.breakpoints))

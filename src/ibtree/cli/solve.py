@@ -269,12 +269,7 @@ def solve(
     if png_variable is not None and not relevant:
         raise InputError("--png-variable: only with several variables (--relevant)")
     if chunked_requested(map_path, **chunked):
-        for option, given in (
-            ("--exact", exact),
-            ("--beta-for-leaves", beta_for_leaves_text),
-            ("--beta-for-bits", beta_for_bits_text),
-            ("--scale", scale_text),
-        ):
+        for option, given in (("--exact", exact), ("--scale", scale_text)):
             if given:
                 raise InputError(f"{option}: not available for maps solved out of core ({map_path})")
         solve_chunked_command(
@@ -282,6 +277,8 @@ def solve(
             beta_text=beta_text,
             max_leaves_text=max_leaves_text,
             max_bits_text=max_bits_text,
+            beta_for_leaves_text=beta_for_leaves_text,
+            beta_for_bits_text=beta_for_bits_text,
             algorithm=algorithm or "qtree",
             prior_text=prior_text,
             json_path=json_path,

@@ -4,6 +4,7 @@ and ``--leaves``, the test of whether a solve runs chunked, and the chunked solv
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
@@ -66,6 +67,8 @@ def solve_chunked_command(
     max_bits_text,
     algorithm,
     prior_text,
+    beta_for_leaves_text=None,
+    beta_for_bits_text=None,
     json_path,
     png_path,
     other_outputs,
@@ -78,13 +81,17 @@ def solve_chunked_command(
 ) -> None:
     """``ibtree solve`` on a chunked map: parse, connect, solve, write, print."""
     from ..io.rasters import open_raster
+    from ..scale.path import path_chunked
     from ..scale.schedule import SCHEDULERS, connect_scheduler
     from ..scale.sinks import LeafCollector, PreviewImage, ZarrLeafWriter
     from ..scale.solve import chunked_document, solve_chunked
 
-    name, beta = parse_solve_target(beta_text, max_leaves_text, max_bits_text)
-    if name != "beta":
-        raise InputError("solve: chunked maps take --beta (--max-leaves and --max-bits need the in-memory path)")
+    name, beta = parse_solve_target(beta_text, max_leaves_text, max_bits_text, beta_for_leaves_text, beta_for_bits_text)
+    if name in ("max_leaves", "max_bits"):
+        raise InputError(
+            "solve: chunked maps take --beta, --beta-for-leaves or --beta-for-bits "
+            "(--max-leaves and --max-bits need the in-memory path)"
+        )
     given = [option for option, value in other_outputs.items() if value]
     if given:
         raise InputError(f"solve: {given[0]} is not available for chunked maps; use --leaves OUT.zarr, --json or --png")
@@ -110,6 +117,14 @@ def solve_chunked_command(
     sinks += [sink for sink in (collector, preview) if sink is not None]
     client = connect_scheduler(scheduler_text) if scheduler_text and "://" in scheduler_text else None
     try:
+        budget = None
+        if name != "beta":
+            # The budget's beta from the exact chunked path; the solve runs strictly inside the
+            # interval of beta that gives that tree (at its end, a breakpoint, a direct search may
+            # break the tie either way) and reports the interval's end, as the in-memory path does.
+            path = path_chunked(source, algorithm=algorithm, chunk_side=side, scheduler=client or scheduler_text)
+            budget = path.beta_for_leaves(beta) if name == "beta_for_leaves" else path.beta_for_bits(beta)
+            beta = path.beta_inside(budget)
         solution = solve_chunked(
             source,
             beta,
@@ -118,6 +133,8 @@ def solve_chunked_command(
             scheduler=client or scheduler_text,
             sink=sinks or [LeafCollector()],
         )
+        if budget is not None:
+            solution = dataclasses.replace(solution, beta=budget)
     finally:
         if client is not None:
             client.close()
@@ -138,3 +155,53 @@ def solve_chunked_command(
 
 #: Longest side in pixels of ``--png`` for chunked maps (a sampled preview, not every cell).
 PREVIEW_MAX_SIDE = 2048
+
+
+def breakpoint_line(table) -> str:
+    """The summary line of a path's breakpoints (:class:`~ibtree.core.path.Breakpoints`)."""
+    if not len(table):
+        return "breakpoints 0: the root alone for every beta"
+    return (
+        f"breakpoints {len(table)}, beta {table.beta[0]:.6g} to {table.beta[-1]:.6g}; "
+        f"leaves 1 to {int(table.n_leaves[-1])}, I(T;Y) up to {table.I_TY[-1]:.6f} bits"
+    )
+
+
+def _chunked_source(map_path, prior_text, depth, chunk_text, scheduler_text, unknown):
+    """Checks shared by the chunked commands; returns ``(source, side, scheduler, client)``."""
+    from ..io.rasters import open_raster
+    from ..scale.schedule import SCHEDULERS, connect_scheduler
+
+    if prior_text not in (None, "uniform"):
+        raise InputError("--prior: chunked maps take their prior from the zarr group's 'prior' array")
+    if depth is not None:
+        raise InputError(f"{map_path}: --depth applies to OctoMap .bt files only")
+    side = parse_chunk(chunk_text)
+    if scheduler_text is not None and scheduler_text not in SCHEDULERS and "://" not in scheduler_text:
+        connect_scheduler(scheduler_text)  # raises the one-line error for a bad value
+    source = open_raster(map_path, unknown=unknown, max_cells=max_cells_option())
+    client = connect_scheduler(scheduler_text) if scheduler_text and "://" in scheduler_text else None
+    return source, side, client or scheduler_text, client
+
+
+def chunked_path_command(
+    map_path, *, algorithm, prior_text, json_path, unknown, depth, chunk_text, scheduler_text, nodes_path
+) -> None:
+    """``ibtree path`` on a chunked map: the breakpoints as ``ibtree.path/1``, nodes to zarr."""
+    from ..scale.path import NodeTableWriter, path_chunked, write_path_curve
+
+    if nodes_path is not None:
+        NodeTableWriter(nodes_path)  # checks the target now, not after the passes
+    StagedOutputs().path_for(json_path).unlink()
+    source, side, scheduler, client = _chunked_source(map_path, prior_text, depth, chunk_text, scheduler_text, unknown)
+    try:
+        path = path_chunked(source, algorithm=algorithm, chunk_side=side, scheduler=scheduler, node_table=nodes_path)
+    finally:
+        if client is not None:
+            client.close()
+    with StagedOutputs() as staged:
+        with staged.path_for(json_path).open("wb") as file:
+            write_path_curve(path, file)
+    click.echo(f"grid {'x'.join(map(str, path.shape))} (depth {path.depth}), algorithm {algorithm}")
+    click.echo(breakpoint_line(path.breakpoints))
+    click.echo(f"chunks  {path.n_chunks} of side {path.chunk_side}")
