@@ -283,3 +283,22 @@ def test_a_document_whose_columns_do_not_fit_is_refused(several, tmp_path):
     (tmp_path / "bad.json").write_text(json.dumps(document))
     with pytest.raises(ibtree.InputError, match="do not lay out"):
         ibtree.load(tmp_path / "bad.json")
+
+
+@pytest.mark.parametrize("rows_per_block", [1, 3, 1000])
+def test_streamed_json_is_the_whole_documents_json(rows_per_block):
+    """Block by block, the same bytes orjson writes for the whole document."""
+    import io
+
+    import orjson
+
+    from ibtree.export.abstraction_format import write_json_streamed
+
+    rng = np.random.default_rng(rows_per_block)
+    table = rng.random((10, 2))
+    table[[2, 7]] = np.nan
+    document = {"format": "x", "leaves": rng.integers(0, 9, (10, 3)), "p_y": table, "empty": np.empty((0, 2)), "n": 4}
+    file = io.BytesIO()
+    write_json_streamed(file, document, rows_per_block=rows_per_block)
+    whole = orjson.dumps(document, option=orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_APPEND_NEWLINE)
+    assert file.getvalue() == whole

@@ -15,9 +15,11 @@ import numpy as np
 import pytest
 
 import ibtree
+from ibtree.export.abstraction_format import write_abstraction
+from ibtree.export.staging import StagedOutputs
 from ibtree.io.rasters import ArraySource
 from ibtree.io.synthetic import synthetic_block, write_synthetic_zarr
-from ibtree.scale.solve import chunked_document, solve_chunked
+from ibtree.scale.solve import chunked_document, solve_chunked, write_chunked_document
 from oracle import encoder_from_leaves, enumerate_trees, measures_from_encoder
 
 zarr = pytest.importorskip("zarr")
@@ -124,6 +126,19 @@ def test_prior_and_known_mask_are_applied_per_chunk_as_in_memory(unknown, tmp_pa
         np.testing.assert_allclose(loaded.p_y_given_t_display, direct.p_y_given_t_display, rtol=1e-10, atol=1e-15)
         np.testing.assert_array_equal(loaded.leaf_known_cells, chunked.known_cells)
         np.testing.assert_array_equal(ibtree.render_image(loaded), ibtree.render_image(direct))
+        # Written as a stream, it is the in-memory writer's document (plus known_cells).
+        streamed, memory = tmp_path / f"{algorithm}-streamed.json", tmp_path / f"{algorithm}-memory.json"
+        with StagedOutputs() as staged:
+            write_chunked_document(staged, streamed, chunked, source)
+            write_abstraction(staged, memory, direct)
+        mine, theirs = json.loads(streamed.read_text()), json.loads(memory.read_text())
+        assert set(mine) == set(theirs) | {"known_cells"} and mine["known_cells"] == chunked.known_cells.tolist()
+        for key in ("format", "algorithm", "shape", "depth", "leaves", "known"):
+            assert mine[key] == theirs[key], key
+        for key in ("p_t", "p_y_given_t", "p_y_given_t_display"):
+            np.testing.assert_allclose(np.array(mine[key], float), np.array(theirs[key], float), rtol=1e-10, atol=1e-15)
+        for key, value in theirs["metrics"].items():
+            assert mine["metrics"][key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
 
 
 @pytest.mark.parametrize("slab_cells", [1, 7, 75, 1000, 1 << 22])

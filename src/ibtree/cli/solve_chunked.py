@@ -84,7 +84,7 @@ def solve_chunked_command(
     from ..scale.path import path_chunked
     from ..scale.schedule import SCHEDULERS, connect_scheduler
     from ..scale.sinks import LeafCollector, PreviewImage, ZarrLeafWriter
-    from ..scale.solve import chunked_document, solve_chunked
+    from ..scale.solve import solve_chunked, write_chunked_document
 
     name, beta = parse_solve_target(beta_text, max_leaves_text, max_bits_text, beta_for_leaves_text, beta_for_bits_text)
     if name in ("max_leaves", "max_bits"):
@@ -141,7 +141,7 @@ def solve_chunked_command(
     solve_done = time.perf_counter()
     with StagedOutputs() as staged:
         if json_path:
-            staged.write_json(json_path, chunked_document(solution, source))
+            write_chunked_document(staged, json_path, solution, source)
         if png_path:
             staged.write_indexed_png(png_path, *preview.image())
     for line in summary_lines(solution):

@@ -45,6 +45,7 @@ __all__ = [
     "load",
     "save",
     "write_abstraction",
+    "write_json_streamed",
 ]
 
 
@@ -143,6 +144,43 @@ def as_json_lists(document: dict) -> dict:
     for key in ("p_y_given_t", "p_y_given_t_display"):
         document[key] = [None if math.isnan(row[0]) else row for row in document[key].tolist()]
     return document
+
+
+#: Rows of an array serialised at a time by :func:`write_json_streamed`.
+ROWS_PER_BLOCK = 1 << 16
+
+
+def write_json_streamed(file, document: dict, *, rows_per_block: int = ROWS_PER_BLOCK) -> None:
+    """Write a :func:`leaf_table_content` document to a binary file, its arrays block by block.
+
+    The same JSON as ``StagedOutputs.write_json`` gives (orjson; a NaN in an array as
+    ``null``), without the whole text in memory at once: an array of more than
+    ``rows_per_block`` rows is serialised that many rows at a time. Memory: the document's
+    arrays (which the caller holds) and one block.
+
+    Examples
+    --------
+    >>> import io, orjson
+    >>> file = io.BytesIO()
+    >>> write_json_streamed(file, {"a": 1, "rows": np.arange(6).reshape(3, 2)}, rows_per_block=2)
+    >>> orjson.loads(file.getvalue())
+    {'a': 1, 'rows': [[0, 1], [2, 3], [4, 5]]}
+    """
+    import orjson
+
+    options = orjson.OPT_SERIALIZE_NUMPY
+    file.write(b"{")
+    for position, (key, value) in enumerate(document.items()):
+        file.write((b"," if position else b"") + orjson.dumps(str(key)) + b":")
+        if isinstance(value, np.ndarray) and value.ndim >= 1 and value.shape[0] > rows_per_block:
+            file.write(b"[")
+            for start in range(0, value.shape[0], rows_per_block):
+                block = np.ascontiguousarray(value[start : start + rows_per_block])
+                file.write((b"," if start else b"") + orjson.dumps(block, option=options)[1:-1])
+            file.write(b"]")
+        else:
+            file.write(orjson.dumps(value, option=options))
+    file.write(b"}\n")
 
 
 def write_abstraction(

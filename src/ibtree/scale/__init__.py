@@ -11,7 +11,7 @@ from .path import ChunkedPath, path_chunked, write_path_curve
 from .path_nodes import NodeTableWriter
 from .schedule import SCHEDULERS, connect_scheduler
 from .sinks import LeafCollector, PreviewImage, ZarrLeafWriter
-from .solve import ChunkedSolution, chunked_document, solve_chunked
+from .solve import ChunkedSolution, chunked_document, solve_chunked, write_chunked_document
 
 __all__ = [
     "SCHEDULERS",
@@ -27,5 +27,6 @@ __all__ = [
     "default_chunk_side",
     "path_chunked",
     "solve_chunked",
+    "write_chunked_document",
     "write_path_curve",
 ]

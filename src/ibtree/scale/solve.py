@@ -48,13 +48,13 @@ from ..core.levels import compute_levels, level_shape, sum_children, upsample
 from ..core.problem import Problem, tree_depth
 from ..core.search import validate_beta
 from ..errors import InputError
-from ..export.abstraction_format import as_json_lists, leaf_table_content
+from ..export.abstraction_format import as_json_lists, leaf_table_content, write_json_streamed
 from ..io.rasters import RasterSource
 from .chunks import default_chunk_side
 from .schedule import is_client, run_chunks
 from .sinks import LeafCollector, PreviewImage, Sinks
 
-__all__ = ["ChunkedSolution", "chunked_document", "solve_chunked"]
+__all__ = ["ChunkedSolution", "chunked_document", "solve_chunked", "write_chunked_document"]
 
 
 # -- result ----------------------------------------------------------------------------------------
@@ -161,27 +161,52 @@ def chunked_document(solution: ChunkedSolution, source: RasterSource, frame=None
     >>> document["known"]["runs"], document["known_cells"]
     ([1, 15], [15])
     """
+    document = as_json_lists(_document_arrays(solution, source, frame))
+    document["known_cells"] = solution.known_cells.tolist()
+    return document
+
+
+def write_chunked_document(staged, target, solution: ChunkedSolution, source: RasterSource, frame=None) -> None:
+    """Stage :func:`chunked_document` as a JSON file, written as a stream.
+
+    The arrays go to the serialiser block by block
+    (:func:`~ibtree.export.abstraction_format.write_json_streamed`), as the in-memory
+    writer's do (a row of ``p(y|t)`` without mass as ``[null, null]``): memory is the
+    solution's leaf arrays and one block, not a document of Python lists.
+
+    Parameters
+    ----------
+    staged : StagedOutputs
+    target : str or Path
+    solution : ChunkedSolution
+        With its leaves collected.
+    source : RasterSource
+    frame : Frame, optional
+    """
+    document = _document_arrays(solution, source, frame)
+    document["known_cells"] = np.ascontiguousarray(solution.known_cells, dtype=np.int64)
+    with staged.path_for(target).open("wb") as file:
+        write_json_streamed(file, document)
+
+
+def _document_arrays(solution: ChunkedSolution, source: RasterSource, frame) -> dict:
     if frame is None:
         frame = source.frame
     boxes = None if frame is None else frame.boxes(*leaf_boxes(solution.leaves, solution.depth, solution.shape))
-    document = as_json_lists(
-        leaf_table_content(
-            algorithm=solution.algorithm,
-            beta=solution.beta,
-            shape=solution.shape,
-            depth=solution.depth,
-            leaves=solution.leaves,
-            metrics=solution.metrics,
-            p_t=solution.p_t,
-            p_y_given_t=solution.p_y_given_t,
-            p_y_given_t_display=solution.p_y_given_t_display,
-            known=source.known_runs(),
-            frame=frame,
-            frame_boxes=boxes,
-        )
+    return leaf_table_content(
+        algorithm=solution.algorithm,
+        beta=solution.beta,
+        shape=solution.shape,
+        depth=solution.depth,
+        leaves=solution.leaves,
+        metrics=solution.metrics,
+        p_t=solution.p_t,
+        p_y_given_t=solution.p_y_given_t,
+        p_y_given_t_display=solution.p_y_given_t_display,
+        known=source.known_runs(),
+        frame=frame,
+        frame_boxes=boxes,
     )
-    document["known_cells"] = solution.known_cells.tolist()
-    return document
 
 
 # -- the top of the tree ---------------------------------------------------------------------------
