@@ -17,7 +17,16 @@ from ..core.levels import compute_levels, level_shape
 from ..core.path import critical_groups
 from ..core.problem import Problem, tree_depth
 
-__all__ = ["GROUP_COLUMNS", "ChunkGroups", "greedy_top", "path_chunk", "qtree_top", "top_levels", "top_masses"]
+__all__ = [
+    "GROUP_COLUMNS",
+    "ChunkGroups",
+    "greedy_top",
+    "join_equal_keys",
+    "path_chunk",
+    "qtree_top",
+    "top_levels",
+    "top_masses",
+]
 
 GROUP_COLUMNS = ("keys", "gains", "costs", "leaves")
 
@@ -82,8 +91,8 @@ def path_chunk(source, index, side, algorithm, spill_dir=None, keep_nodes=False,
     levels = compute_levels(Problem.from_occupancy(occupancy, prior=weight, known=known))
     beta_star, groups = critical_groups(levels, algorithm=algorithm)
     del levels
-    order = np.argsort(groups[0], kind="stable")
-    groups = tuple(np.ascontiguousarray(column[order]) for column in groups)
+    groups = join_equal_keys(*(np.ascontiguousarray(column[order]) for column, order in _sorted(groups)))
+    count = int(groups[0].size)
     name = "chunk-" + "-".join(map(str, index))
     if spill_dir is not None:
         folder = Path(spill_dir) / name
@@ -98,7 +107,31 @@ def path_chunk(source, index, side, algorithm, spill_dir=None, keep_nodes=False,
             path = Path(spill_dir) / f"{name}-nodes.npz"
             np.savez(path, **{f"level_{k}": values for k, values in enumerate(beta_star)})
             stars = str(path)
-    return ChunkGroups(index, total, occupied, chain, int(order.size), groups, stars)
+    return ChunkGroups(index, total, occupied, chain, count, groups, stars)
+
+
+def _sorted(groups):
+    order = np.argsort(groups[0], kind="stable")
+    return [(column, order) for column in groups]
+
+
+def join_equal_keys(keys, gains, costs, leaves):
+    """Sorted groups with equal critical values summed into one (repeated blocks of a map).
+
+    Groups of one critical value always fall in the same breakpoint, and a node above
+    absorbs all of them or none (absorbing one leaves its value above the others), so one
+    group stands for them: the top and the table then hold a map's distinct values, not its
+    nodes.
+
+    >>> join_equal_keys(np.array([1.0, 2.0, 2.0]), np.ones(3), np.ones(3), np.array([1, 3, 3]))
+    (array([1., 2.]), array([1., 2.]), array([1., 2.]), array([1, 6]))
+    """
+    if not keys.size:
+        return keys, gains, costs, leaves
+    starts = np.flatnonzero(np.concatenate([[True], keys[1:] != keys[:-1]]))
+    if starts.size == keys.size:
+        return keys, gains, costs, leaves
+    return keys[starts], np.add.reduceat(gains, starts), np.add.reduceat(costs, starts), np.add.reduceat(leaves, starts)
 
 
 # -- the top of the tree --------------------------------------------------------------------
