@@ -150,7 +150,7 @@ def test_bad_chunked_input_is_one_line_exit_2_and_writes_nothing(zarr_map, tmp_p
             "cannot reach a dask scheduler",
         ),
         (["solve", path, "--beta", "5", "--chunk", "48", "--json", out], "--chunk: expected a power of two"),
-        (["solve", path, "--beta", "5", "--geojson", tmp_path / "t.geojson"], "--geojson is not available"),
+        (["solve", path, "--beta", "5", "--ros-map", tmp_path / "t.png"], "a ROS map is written as a .yaml file"),
         (["solve", path, "--max-leaves", "5", "--json", out], "chunked maps take --beta"),
         (["solve", path, "--beta", "5", "--prior", "gaussian:1,1:3", "--json", out], "'prior' array"),
         (["solve", path, "--beta", "5", "--leaves", path], "exists already"),
@@ -269,3 +269,21 @@ def test_solve_zarr_with_known_mask_writes_display_values_known_counts_and_unkno
     rendering = ibtree.render_image(tree, borders=False)
     np.testing.assert_array_equal(picture, rendering)
     np.testing.assert_array_equal((picture == UNKNOWN_RGB[0]).all(axis=-1), ~known)
+
+
+def test_solve_zarr_geojson_and_ros_map_are_the_in_memory_writers_output(zarr_map, tmp_path, capsys):
+    from PIL import Image
+
+    path, occupancy = zarr_map
+    geojson, ros = tmp_path / "m.geojson", tmp_path / "m.yaml"
+    code, _out, err = run(
+        ["solve", path, "--beta", "60", "--chunk", "32", "--geojson", geojson, "--ros-map", ros], capsys
+    )
+    assert code == 0 and err == ""
+    direct = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), 60)
+    features = json.loads(geojson.read_text())["features"]
+    expected = ibtree.export.geojson.geojson_document(direct)["features"]
+    key = lambda f: (f["properties"]["level"], json.dumps(f["geometry"]))  # noqa: E731
+    assert sorted(map(key, features)) == sorted(map(key, expected))
+    pixels = np.asarray(Image.open(tmp_path / "m.pgm"))
+    assert np.abs(pixels.astype(int) - ibtree.export.rosmap.ros_map_image(direct)).max() <= 1

@@ -85,6 +85,7 @@ def solve_chunked_command(
     from ..scale.schedule import SCHEDULERS, connect_scheduler
     from ..scale.sinks import LeafCollector, PreviewImage, ZarrLeafWriter
     from ..scale.solve import solve_chunked, write_chunked_document
+    from ..scale.writers import GeoJsonWriter, RosMapWriter
 
     name, beta = parse_solve_target(beta_text, max_leaves_text, max_bits_text, beta_for_leaves_text, beta_for_bits_text)
     if name in ("max_leaves", "max_bits"):
@@ -92,9 +93,6 @@ def solve_chunked_command(
             "solve: chunked maps take --beta, --beta-for-leaves or --beta-for-bits "
             "(--max-leaves and --max-bits need the in-memory path)"
         )
-    given = [option for option, value in other_outputs.items() if value]
-    if given:
-        raise InputError(f"solve: {given[0]} is not available for chunked maps; use --leaves OUT.zarr, --json or --png")
     if prior_text not in (None, "uniform"):
         raise InputError("--prior: chunked maps take their prior from the zarr group's 'prior' array")
     if depth is not None:
@@ -109,6 +107,10 @@ def solve_chunked_command(
     sinks = []
     if leaves_path:
         sinks.append(ZarrLeafWriter(leaves_path))
+    if other_outputs.get("--geojson"):
+        sinks.append(GeoJsonWriter(other_outputs["--geojson"], source.frame))
+    if other_outputs.get("--ros-map"):
+        sinks.append(RosMapWriter(other_outputs["--ros-map"], source))
     for target in (json_path, png_path):
         if target:
             StagedOutputs().path_for(target).unlink()  # checks the folder now, not after the solve

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ..core.abstraction import Abstraction
 from ..io.frame import Frame, cell_frame
 from .abstraction_format import ABSTRACTION_FORMAT
 from .encoding import leaf_boxes_in_frame, require_2d
 
-__all__ = ["geojson_document"]
+__all__ = ["geojson_document", "geojson_member", "leaf_features"]
 
 
 def geojson_document(abstraction: Abstraction, frame: Frame | None = None) -> dict:
@@ -64,23 +66,63 @@ def geojson_document(abstraction: Abstraction, frame: Frame | None = None) -> di
         frame = cell_frame(abstraction.shape)
         units = "cells"
     minimum, maximum = leaf_boxes_in_frame(abstraction, frame)
+    features = leaf_features(
+        abstraction.leaves[:, 0],
+        minimum,
+        maximum,
+        abstraction.p_t,
+        abstraction.p_y_given_t_display,
+        abstraction.leaf_known_cells,
+        abstraction.leaf_cells,
+        several=_per_variable(abstraction),
+    )
+    return {
+        "type": "FeatureCollection",
+        "features": features,
+        "ibtree": geojson_member(frame, units),
+    }
+
+
+def geojson_member(frame: Frame, units: str) -> dict:
+    """The foreign member ``"ibtree"`` of a FeatureCollection: format, units and frame."""
+    return {"format": ABSTRACTION_FORMAT, "units": units, "frame": frame.to_document()}
+
+
+def leaf_features(levels, minimum, maximum, p_t, p_y_given_t_display, known_cells, leaf_cells, *, several=None) -> list:
+    """The GeoJSON Features of a table of leaves (see :func:`geojson_document`).
+
+    Parameters
+    ----------
+    levels : array_like of int, shape (n,)
+    minimum, maximum : ndarray of float64, shape (n, 2)
+        The leaves' corners in the frame.
+    p_t : array_like of float, shape (n,)
+    p_y_given_t_display : ndarray of float64, shape (n, K)
+    known_cells, leaf_cells : array_like of int, shape (n,)
+        Known cells of every leaf, and its cells inside the grid.
+    several : dict, optional
+        Several variables: property name to per-leaf values (replacing ``p_occupied``).
+
+    Returns
+    -------
+    list of dict
+    """
     x0, y0 = minimum[:, 0].tolist(), minimum[:, 1].tolist()
     x1, y1 = maximum[:, 0].tolist(), maximum[:, 1].tolist()
-    levels = abstraction.leaves[:, 0].tolist()
-    p_t = abstraction.p_t.tolist()
-    binary = abstraction.p_y_given_t.shape[1] == 2
-    conditional = abstraction.p_y_given_t_display
-    known_cells = abstraction.leaf_known_cells
-    fraction = (known_cells / abstraction.leaf_cells).tolist()
+    levels = np.asarray(levels).tolist()
+    p_t = np.asarray(p_t).tolist()
+    conditional = np.asarray(p_y_given_t_display)
+    binary = conditional.shape[1] == 2
+    known_cells = np.asarray(known_cells)
+    fraction = (known_cells / np.asarray(leaf_cells)).tolist()
     unknown = (known_cells == 0).tolist()
     if binary:
         occupied = [None if math.isnan(v) else v for v in conditional[:, 1].tolist()]
     else:
         rows = conditional.tolist()
         classes = [None if math.isnan(row[0]) else row for row in rows]
-    several = _per_variable(abstraction)
     features = []
-    for j in range(abstraction.n_leaves):
+    for j in range(len(levels)):
         properties = {"level": levels[j]}
         if several:
             properties.update((key, values[j]) for key, values in several.items())
@@ -99,11 +141,7 @@ def geojson_document(abstraction: Abstraction, frame: Frame | None = None) -> di
                 "properties": properties,
             }
         )
-    return {
-        "type": "FeatureCollection",
-        "features": features,
-        "ibtree": {"format": ABSTRACTION_FORMAT, "units": units, "frame": frame.to_document()},
-    }
+    return features
 
 
 def _per_variable(abstraction: Abstraction) -> dict[str, list]:

@@ -12,7 +12,7 @@ from ..io.frame import Frame, cell_frame
 from .encoding import require_2d
 from .staging import StagedOutputs
 
-__all__ = ["ROS_RAW_UNKNOWN", "ros_map_image", "write_ros_map"]
+__all__ = ["ROS_RAW_UNKNOWN", "ros_map_image", "ros_map_yaml", "ros_percent", "write_ros_map"]
 
 
 #: Pixel value of an unknown cell in a ``mode: raw`` map (int8 -1 in the OccupancyGrid).
@@ -54,15 +54,40 @@ def ros_map_image(abstraction: Abstraction, frame: Frame | None = None) -> np.nd
         )
     if frame is None:
         frame = abstraction.frame
-    occupied = abstraction.p_y_given_t_display[:, 1]
     # A leaf without any value has no known cell: its cells are all set to 255 below.
-    percent = np.rint(100.0 * np.nan_to_num(occupied, nan=0.0))
-    leaf_pixels = np.clip(percent, 0, 100).astype(np.uint8)
+    leaf_pixels = ros_percent(abstraction.p_y_given_t_display[:, 1])
     pixels = leaf_pixels[abstraction.encoder]
     pixels[~abstraction.known] = ROS_RAW_UNKNOWN
     if frame is not None and not frame.image_rows:
         pixels = pixels.T[::-1]  # array axes (x, y) -> image rows from the top, columns along x
     return np.ascontiguousarray(pixels)
+
+
+def ros_percent(occupied: np.ndarray) -> np.ndarray:
+    """A ``mode: raw`` pixel per leaf: ``round(100 * p(y=1|t))``, 0 to 100 (NaN: 0), uint8.
+
+    >>> ros_percent(np.array([0.0, 0.004, 0.5, 1.0, np.nan])).tolist()
+    [0, 0, 50, 100, 0]
+    """
+    percent = np.rint(100.0 * np.nan_to_num(occupied, nan=0.0))
+    return np.clip(percent, 0, 100).astype(np.uint8)
+
+
+def ros_map_yaml(image_name: str, frame: Frame) -> str:
+    """The map_server YAML of a ``mode: raw`` map whose image is ``image_name`` (see
+    :func:`write_ros_map`)."""
+    if len(frame.origin) != 2:
+        raise InputError(f"frame: a ROS map needs a 2-D frame, got {len(frame.origin)}-D")
+    origin = [float(frame.origin[0]), float(frame.origin[1]), float(frame.yaw)]
+    return (
+        f"image: {image_name}\n"
+        "mode: raw\n"
+        f"resolution: {float(frame.resolution)!r}\n"
+        f"origin: [{origin[0]!r}, {origin[1]!r}, {origin[2]!r}]\n"
+        "negate: 0\n"
+        "occupied_thresh: 0.65\n"
+        "free_thresh: 0.196\n"
+    )
 
 
 def write_ros_map(staged: StagedOutputs, target, abstraction: Abstraction, frame: Frame | None = None) -> Path:
@@ -103,19 +128,8 @@ def write_ros_map(staged: StagedOutputs, target, abstraction: Abstraction, frame
         frame = abstraction.frame
     if frame is None:
         frame = cell_frame(abstraction.shape)
-    if len(frame.origin) != 2:
-        raise InputError(f"frame: a ROS map needs a 2-D frame, got {len(frame.origin)}-D")
     image_target = target.with_suffix(".pgm")
-    origin = [float(frame.origin[0]), float(frame.origin[1]), float(frame.yaw)]
-    text = (
-        f"image: {image_target.name}\n"
-        "mode: raw\n"
-        f"resolution: {float(frame.resolution)!r}\n"
-        f"origin: [{origin[0]!r}, {origin[1]!r}, {origin[2]!r}]\n"
-        "negate: 0\n"
-        "occupied_thresh: 0.65\n"
-        "free_thresh: 0.196\n"
-    )
+    text = ros_map_yaml(image_target.name, frame)
     from PIL import Image
 
     Image.fromarray(pixels).save(staged.path_for(image_target), format="PPM")
