@@ -17,7 +17,16 @@ from ..core.problem import Problem, tree_depth
 from ..core.search import greedy_search, q_tree_search
 from ..io.rasters import RasterSource
 
-__all__ = ["DEFAULT_CHUNK_CELLS", "LEAF_COLUMNS", "ChunkSummary", "default_chunk_side", "load_leaves", "solve_chunk"]
+__all__ = [
+    "DEFAULT_CHUNK_CELLS",
+    "LEAF_COLUMNS",
+    "ChunkData",
+    "ChunkSummary",
+    "default_chunk_side",
+    "load_leaves",
+    "read_chunk",
+    "solve_chunk",
+]
 
 
 #: Default chunk: about 4 M cells (2-D: 2048 x 2048; one chunk's solve then needs ~0.3 GB).
@@ -126,28 +135,17 @@ def solve_chunk(
     index = tuple(int(i) for i in index)
     lower = tuple(i * side for i in index)
     upper = tuple(min(a + side, s) for a, s in zip(lower, source.shape))
-    occupancy, weight, known = source.read(lower, upper)
-    if known is None:
-        known_cells, known_occupied = int(occupancy.size), float(occupancy.sum())
-    else:
-        known_cells, known_occupied = int(np.count_nonzero(known)), float(occupancy[known].sum())
+    chunk = read_chunk(source, lower, upper)
+    known, known_cells, known_occupied = chunk.known, chunk.known_cells, chunk.known_occupied
     unknown_samples = _unknown_samples(known, lower, upper, source.shape, samples)
-    if weight is None:
-        total = float(occupancy.size)
-        # Every cell weighs 1: with every cell known too, the sum above is this one.
-        occupied = known_occupied if known is None else float(occupancy.sum())
-    else:
-        total = float(weight.sum())
-        occupied = float((occupancy * weight).sum())
-    if not total > 0:
+    if chunk.problem is None:
         return ChunkSummary(index, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, known_cells, known_occupied, unknown_samples)
-    # Unknown is not zero weight: the chunk's problem carries the mask, so that its
-    # abstraction's display values (and known counts) are those of the in-memory solve.
-    levels = compute_levels(Problem.from_occupancy(occupancy, prior=weight, known=known))
+    total, occupied = chunk.weight, chunk.occupied
+    levels = compute_levels(chunk.problem)
     search = q_tree_search if algorithm == "qtree" else greedy_search
     tree = search(levels, beta)
     expanded = tree.interior.shape[0] > 0
-    local_depth = tree_depth(occupancy.shape)
+    local_depth = tree_depth(chunk.shape)
     chain = side.bit_length() - 1 - local_depth
     if algorithm == "qtree":
         root_value = max(tree.lagrangian, 0.0) if expanded else 0.0
@@ -186,6 +184,67 @@ def solve_chunk(
         unknown_samples=unknown_samples,
         leaves=leaves,
     )
+
+
+@dataclass(frozen=True)
+class ChunkData:
+    """One chunk read: its :class:`~ibtree.Problem` (None without weight) and its sums.
+
+    Attributes
+    ----------
+    problem : Problem or None
+    shape : tuple of int
+    weight, occupied : float
+        ``W_c = sum w(x)`` and ``sum p(y=1|x) w(x)`` (unnormalised).
+    known : ndarray of bool or None
+        The chunk's known mask (None: every cell known).
+    known_cells : int
+    known_occupied : float
+        ``sum p(y=1|x)`` over the known cells, unweighted.
+    """
+
+    problem: object
+    shape: tuple[int, ...]
+    weight: float
+    occupied: float
+    known: object
+    known_cells: int
+    known_occupied: float
+
+
+def read_chunk(source: RasterSource, lower, upper) -> ChunkData:
+    """Read the box ``lower <= index < upper`` into the chunk's problem.
+
+    A map of bytes (``uint8``, ``p = v / 255``) with neither prior nor known mask stays
+    bytes: the problem is :meth:`Problem.from_occupancy(values, levels=255)
+    <ibtree.Problem.from_occupancy>`, whose levels are counted
+    (:mod:`ibtree.core.counting`), not converted to float. Otherwise the validated float
+    values, the weights and the mask of :meth:`RasterSource.read`, the mask carried by the
+    problem (unknown is not zero weight: the chunk's display values and known counts are
+    then those of the in-memory solve).
+    """
+    shape = tuple(b - a for a, b in zip(lower, upper))
+    if not source.has_weights:
+        probe = np.asarray(source.read_raw(lower, tuple(a + 1 for a in lower))[0])
+        if probe.dtype == np.uint8:
+            values = np.ascontiguousarray(source.read_raw(lower, upper)[0], dtype=np.uint8)
+            occupied = int(values.sum(dtype=np.int64)) / 255.0
+            problem = Problem.from_occupancy(values, levels=255)
+            return ChunkData(problem, shape, float(values.size), occupied, None, int(values.size), occupied)
+    occupancy, weight, known = source.read(lower, upper)
+    if known is None:
+        known_cells, known_occupied = int(occupancy.size), float(occupancy.sum())
+    else:
+        known_cells, known_occupied = int(np.count_nonzero(known)), float(occupancy[known].sum())
+    if weight is None:
+        total = float(occupancy.size)
+        # Every cell weighs 1: with every cell known too, the sum above is this one.
+        occupied = known_occupied if known is None else float(occupancy.sum())
+    else:
+        total = float(weight.sum())
+        occupied = float((occupancy * weight).sum())
+    problem = Problem.from_occupancy(occupancy, prior=weight, known=known) if total > 0 else None
+    return ChunkData(problem, shape, total, occupied, known, known_cells, known_occupied)
 
 
 def _unknown_samples(known, lower, upper, shape, samples):

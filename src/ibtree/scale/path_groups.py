@@ -16,6 +16,7 @@ from ..core.kernels import KERNELS, LARGEST, SMALLEST
 from ..core.levels import compute_levels, level_shape
 from ..core.path import critical_groups
 from ..core.problem import Problem, tree_depth
+from .chunks import read_chunk
 
 __all__ = [
     "GROUP_COLUMNS",
@@ -80,15 +81,12 @@ def path_chunk(source, index, side, algorithm, spill_dir=None, keep_nodes=False,
     index = tuple(int(i) for i in index)
     lower = tuple(i * side for i in index)
     upper = tuple(min(a + side, s) for a, s in zip(lower, source.shape))
-    occupancy, weight, known = source.read(lower, upper)
-    chain = side.bit_length() - 1 - tree_depth(occupancy.shape)
-    if weight is None:
-        total, occupied = float(occupancy.size), float(occupancy.sum())
-    else:
-        total, occupied = float(weight.sum()), float((occupancy * weight).sum())
-    if not total > 0:
+    chunk = read_chunk(source, lower, upper)
+    chain = side.bit_length() - 1 - tree_depth(chunk.shape)
+    if chunk.problem is None:
         return ChunkGroups(index, 0.0, 0.0, chain, 0, tuple(np.empty(0) for _ in GROUP_COLUMNS))
-    levels = compute_levels(Problem.from_occupancy(occupancy, prior=weight, known=known))
+    total, occupied = chunk.weight, chunk.occupied
+    levels = compute_levels(chunk.problem)
     beta_star, groups = critical_groups(levels, algorithm=algorithm)
     del levels
     groups = join_equal_keys(*(np.ascontiguousarray(column[order]) for column, order in _sorted(groups)))

@@ -1,0 +1,52 @@
+"""One chunk read and solved: byte maps are counted, not converted to float."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import ibtree
+from ibtree.io.rasters import ArraySource, open_raster
+from ibtree.scale.chunks import read_chunk
+from ibtree.scale.solve import solve_chunked
+
+zarr = pytest.importorskip("zarr")
+
+
+@pytest.fixture
+def byte_map(tmp_path):
+    rng = np.random.default_rng(4)
+    values = (rng.random((40, 72)) ** 4 * 255).astype(np.uint8)
+    values[10:30, 20:50] = 0
+    path = tmp_path / "bytes.zarr"
+    zarr.open_group(str(path), mode="w").create_array("occupancy", shape=values.shape, chunks=(16, 16), dtype="uint8")[
+        ...
+    ] = values
+    return path, values
+
+
+def test_a_byte_chunk_is_counted_and_a_float_or_weighted_one_is_not(byte_map):
+    path, values = byte_map
+    chunk = read_chunk(open_raster(path), (16, 32), (32, 48))
+    assert chunk.problem.discrete is not None and chunk.known is None
+    # Countable: the level pass counts it whenever the kernels are compiled (large maps).
+    assert chunk.problem.discrete.uniform and ibtree.compute_levels(chunk.problem, counting=True).counts is not None
+    assert chunk.weight == 256 and chunk.occupied == pytest.approx(values[16:32, 32:48].sum() / 255.0, rel=1e-15)
+    floats = read_chunk(ArraySource(values / 255.0), (0, 0), (16, 16))
+    assert floats.problem.discrete is None
+    known = np.ones(values.shape, bool)
+    known[0, 0] = False
+    masked = read_chunk(ArraySource(values, known=known), (0, 0), (16, 16))
+    assert masked.problem.discrete is None and masked.known_cells == 255
+
+
+def test_counted_chunks_solve_as_the_in_memory_float_map(byte_map):
+    path, values = byte_map
+    problem = ibtree.Problem.from_occupancy(values / 255.0)
+    for beta in (30.0, 400.0):
+        direct = ibtree.q_tree_search(problem, beta)
+        chunked = solve_chunked(open_raster(path), beta, chunk_side=16)
+        np.testing.assert_array_equal(chunked.leaves, direct.leaves)
+        for name in ("I_TY", "I_TX", "I_XY", "H_X"):
+            assert getattr(chunked, name) == pytest.approx(getattr(direct, name), rel=1e-12), name
+        np.testing.assert_allclose(chunked.p_y_given_t, direct.p_y_given_t, rtol=1e-12, atol=1e-15)
