@@ -43,9 +43,21 @@ class LeafCollector:
                 np.empty((0, 2)),
                 np.empty(0, np.int64),
             )
-        columns = [np.concatenate([part[i] for part in self._parts]) for i in range(len(LEAF_COLUMNS))]
-        order = np.lexsort(columns[0].T[::-1])
-        return tuple(column[order] for column in columns)
+        # Column by column, each part's column dropped once gathered: memory is the parts
+        # plus one column twice (gathered, then sorted), not every column twice.
+        parts = [list(part) for part in self._parts]
+        self._parts = []
+        order = None
+        columns = []
+        for i in range(len(LEAF_COLUMNS)):
+            gathered = np.concatenate([part[i] for part in parts])
+            for part in parts:
+                part[i] = None
+            if order is None:
+                order = np.lexsort(gathered.T[::-1])
+            columns.append(gathered[order])
+            del gathered
+        return tuple(columns)
 
     def close(self) -> None:
         pass
