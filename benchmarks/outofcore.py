@@ -18,7 +18,14 @@ It prints each measurement's median time per cell, the ratio to the in-memory so
 per cell measured in the same run (target: at most 2), and peak RSS (target: at most 3 GB).
 The maps are deleted at the end.
 
-Usage: ``python benchmarks/outofcore.py [--rounds 3] [--side 32768] [--beta 100] [--dir DIR]``
+``--binary``: both maps thresholded to free / occupied (0 or 255, ``v >= 128``), so that the
+in-memory solve is the counting pass of a bool map (``Problem.from_occupancy(occupancy >=
+128)``) and every chunk is counted from its bytes (:func:`ibtree.scale.chunks.read_chunk`):
+the ratio is then chunked counting against in-memory counting. ``--no-dask`` skips the
+Dask rows.
+
+Usage: ``python benchmarks/outofcore.py [--rounds 3] [--side 32768] [--beta 100] [--dir DIR]
+[--binary] [--no-dask]``
 """
 
 from __future__ import annotations
@@ -41,11 +48,14 @@ CHUNK = 2048
 
 
 def measure_memory(path: str, beta: float) -> dict:
+    import numpy as np
     import zarr
 
     import ibtree
 
-    occupancy = zarr.open_group(path, mode="r")["occupancy"][...] / 255.0
+    values = zarr.open_group(path, mode="r")["occupancy"][...]
+    binary = set(np.unique(values[:: max(1, values.shape[0] // 64)]).tolist()) <= {0, 255}
+    occupancy = values >= 128 if binary else values / 255.0
     # As in benchmarks/solve.py: Numba loaded and the code warm (one untimed solve), so that
     # the floor is the solve alone; the chunked runs pay their loading, a harder comparison.
     ibtree.core.kernels.KERNELS.compiled()
@@ -142,10 +152,23 @@ def synth(path: Path, side: int) -> dict:
     return {"seconds": elapsed, "bytes": size, "max_child_rss": children}
 
 
+def binarise(path: Path) -> None:
+    """Threshold a synthetic map in place, slab by slab: 255 where ``v >= 128``, else 0."""
+    import numpy as np
+    import zarr
+
+    array = zarr.open_group(str(path), mode="r+")["occupancy"]
+    rows = array.chunks[0]
+    for start in range(0, array.shape[0], rows):
+        slab = array[start : start + rows]
+        array[start : start + rows] = np.where(slab >= 128, 255, 0).astype(np.uint8)
+
+
 def summarise(results: dict, args, rounds: int) -> None:
     """Print the medians so far (after every round, so that a cut-short run still reports)."""
     per_cell = {kind: statistics.median(r["seconds"] / r["cells"] for r in rows) for kind, rows in results.items()}
-    print(f"\nmedians over {rounds} round(s) (memory: {2 * rounds} runs), beta {args.beta:g}, chunks {CHUNK}²")
+    maps = "binary maps (counting)" if args.binary else "256-level maps"
+    print(f"\nmedians over {rounds} round(s), {maps}, beta {args.beta:g}, chunks {CHUNK}²")
     print(f"{'solve':>34} {'cells':>14} {'ns/cell':>8} {'/ memory':>9} {'peak RSS':>10}")
     labels = {
         "memory": f"in-memory {args.memory_side}²",
@@ -168,6 +191,8 @@ def main() -> None:
     parser.add_argument("--memory-side", type=int, default=8192)
     parser.add_argument("--beta", type=float, default=100.0)
     parser.add_argument("--dir", default=None, help="Folder for the maps (default: a new temporary folder).")
+    parser.add_argument("--binary", action="store_true", help="Threshold both maps to 0/255 (counting passes).")
+    parser.add_argument("--no-dask", action="store_true", help="Skip the Dask rows.")
     parser.add_argument("--child", help=argparse.SUPPRESS)
     parser.add_argument("--map", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -183,14 +208,17 @@ def main() -> None:
         small, big = scratch / "memory.zarr", scratch / "big.zarr"
         for path, side in ((small, args.memory_side), (big, args.side)):
             info = synth(path, side)
+            if args.binary:
+                binarise(path)
             print(
                 f"synth {side}x{side}: {info['seconds']:.1f} s, {info['bytes'] / 2**20:.0f} MiB on disk, "
                 f"peak RSS {info['max_child_rss'] / 2**20:.0f} MiB (largest so far)",
                 flush=True,
             )
-        results = {"memory": [], "chunked": [], "dask": []}
+        results = {"memory": [], "chunked": []} if args.no_dask else {"memory": [], "chunked": [], "dask": []}
+        kinds = (("memory", small), ("chunked", big), ("memory", small), ("dask", big))
         for round_number in range(args.rounds):
-            for kind, path in (("memory", small), ("chunked", big), ("memory", small), ("dask", big)):
+            for kind, path in kinds[:2] if args.no_dask else kinds:
                 row = run_child(kind, path, args.beta, scratch)
                 results[kind].append(row)
                 print(

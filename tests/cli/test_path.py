@@ -253,7 +253,7 @@ def test_chunked_path_errors_are_one_line_and_write_nothing(zarr_map, tmp_path, 
     cases = [
         (["path", path, "--json", out_json, "--nodes", tmp_path / "taken.zarr"], "exists already"),
         (["path", path, "--json", out_json, "--chunk", "12"], "--chunk: expected a power of two"),
-        (["path", path, "--json", out_json, "--prior", "gaussian:1,1:3"], "'prior' array"),
+        (["path", path, "--json", out_json, "--prior", "w.npy"], "'prior' array"),
         (["path", path, "--json", out_json, "--scheduler", "fast"], "--scheduler: expected threads"),
         (["solve", path, "--beta-for-leaves", "0", "--json", out_json], "--beta-for-leaves: expected an integer"),
     ]

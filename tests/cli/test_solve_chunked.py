@@ -152,7 +152,7 @@ def test_bad_chunked_input_is_one_line_exit_2_and_writes_nothing(zarr_map, tmp_p
         (["solve", path, "--beta", "5", "--chunk", "48", "--json", out], "--chunk: expected a power of two"),
         (["solve", path, "--beta", "5", "--ros-map", tmp_path / "t.png"], "a ROS map is written as a .yaml file"),
         (["solve", path, "--max-leaves", "5", "--json", out], "chunked maps take --beta"),
-        (["solve", path, "--beta", "5", "--prior", "gaussian:1,1:3", "--json", out], "'prior' array"),
+        (["solve", path, "--beta", "5", "--prior", "w.npy", "--json", out], "'prior' array"),
         (["solve", path, "--beta", "5", "--leaves", path], "exists already"),
         (["synth", "--shape", "64,x", "--out", tmp_path / "s.zarr"], "--shape: expected"),
         (["synth", "--shape", "4,4,4,4", "--out", tmp_path / "s.zarr"], "--shape: expected"),
@@ -287,3 +287,19 @@ def test_solve_zarr_geojson_and_ros_map_are_the_in_memory_writers_output(zarr_ma
     assert sorted(map(key, features)) == sorted(map(key, expected))
     pixels = np.asarray(Image.open(tmp_path / "m.pgm"))
     assert np.abs(pixels.astype(int) - ibtree.export.rosmap.ros_map_image(direct)).max() <= 1
+
+
+@pytest.mark.parametrize("prior", ["gaussian:40,70:300", "gaussian:40,70:300:2"])
+def test_solve_zarr_with_a_gaussian_prior_equals_the_in_memory_solve(zarr_map, tmp_path, capsys, prior):
+    path, occupancy = zarr_map
+    out = tmp_path / "t.json"
+    code, _out, err = run(["solve", path, "--beta", "80", "--chunk", "32", "--prior", prior, "--json", out], capsys)
+    assert code == 0 and err == ""
+    parts = prior.split(":")
+    weights = ibtree.gaussian_prior(
+        occupancy.shape, [40.0, 70.0], 300.0, truncate=float(parts[3]) if len(parts) == 4 else None
+    )
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior=weights), 80)
+    document = json.loads(out.read_text())
+    assert document["leaves"] == tree.leaves.tolist()
+    assert document["metrics"]["I_TY"] == pytest.approx(tree.I_TY, rel=1e-11)

@@ -5,6 +5,7 @@ and ``--leaves``, the test of whether a solve runs chunked, and the chunked solv
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from pathlib import Path
 
@@ -13,7 +14,7 @@ import click
 from ..errors import InputError
 from ..export.staging import StagedOutputs
 from .common import summary_lines
-from .options import max_cells_option, parse_solve_target
+from .options import max_cells_option, parse_number, parse_solve_target
 
 CHUNK_HELP = (
     "Chunked (out-of-core) solve: chunk side, a power of two (default 2048 in 2-D, 128 in 3-D). "
@@ -93,15 +94,14 @@ def solve_chunked_command(
             "solve: chunked maps take --beta, --beta-for-leaves or --beta-for-bits "
             "(--max-leaves and --max-bits need the in-memory path)"
         )
-    if prior_text not in (None, "uniform"):
-        raise InputError("--prior: chunked maps take their prior from the zarr group's 'prior' array")
+    check_chunked_prior(prior_text)
     if depth is not None:
         raise InputError(f"{map_path}: --depth applies to OctoMap .bt files only")
     side = parse_chunk(chunk_text)
     if scheduler_text is not None and scheduler_text not in SCHEDULERS and "://" not in scheduler_text:
         connect_scheduler(scheduler_text)  # raises the one-line error for a bad value
     start = time.perf_counter()
-    source = open_raster(map_path, unknown=unknown, max_cells=max_cells_option())
+    source = with_prior(open_raster(map_path, unknown=unknown, max_cells=max_cells_option()), prior_text)
     if png_path and len(source.shape) == 1:
         raise InputError("--png: a preview needs a 2-D or 3-D map")
     sinks = []
@@ -174,14 +174,13 @@ def _chunked_source(map_path, prior_text, depth, chunk_text, scheduler_text, unk
     from ..io.rasters import open_raster
     from ..scale.schedule import SCHEDULERS, connect_scheduler
 
-    if prior_text not in (None, "uniform"):
-        raise InputError("--prior: chunked maps take their prior from the zarr group's 'prior' array")
+    check_chunked_prior(prior_text)
     if depth is not None:
         raise InputError(f"{map_path}: --depth applies to OctoMap .bt files only")
     side = parse_chunk(chunk_text)
     if scheduler_text is not None and scheduler_text not in SCHEDULERS and "://" not in scheduler_text:
         connect_scheduler(scheduler_text)  # raises the one-line error for a bad value
-    source = open_raster(map_path, unknown=unknown, max_cells=max_cells_option())
+    source = with_prior(open_raster(map_path, unknown=unknown, max_cells=max_cells_option()), prior_text)
     client = connect_scheduler(scheduler_text) if scheduler_text and "://" in scheduler_text else None
     return source, side, client or scheduler_text, client
 
@@ -207,3 +206,51 @@ def chunked_path_command(
     click.echo(f"grid {'x'.join(map(str, path.shape))} (depth {path.depth}), algorithm {algorithm}")
     click.echo(breakpoint_line(path.breakpoints))
     click.echo(f"chunks  {path.n_chunks} of side {path.chunk_side}")
+
+
+def check_chunked_prior(prior_text) -> None:
+    """Refuse a ``--prior`` a chunked map cannot take (a ``.npy`` prior is a whole array)."""
+    if prior_text not in (None, "uniform") and not prior_text.startswith("gaussian:"):
+        raise InputError(
+            "--prior: chunked maps take uniform, gaussian:M0,M1[,M2]:VAR[:SIGMAS], or their prior "
+            "from the zarr group's 'prior' array"
+        )
+
+
+def with_prior(source, prior_text):
+    """``source``, or a :class:`~ibtree.scale.priors.GaussianPriorSource` for ``gaussian:...``.
+
+    >>> import numpy as np
+    >>> from ibtree.io.rasters import ArraySource
+    >>> with_prior(ArraySource(np.zeros((4, 4))), "gaussian:1,2:3:2").parameters[0]
+    (1.0, 2.0)
+    """
+    if prior_text in (None, "uniform"):
+        return source
+    from ..scale.priors import GaussianPriorSource
+
+    parts = prior_text.split(":")
+    if len(parts) not in (3, 4):
+        raise InputError(f"--prior: expected gaussian:M0,M1[,M2]:VAR[:SIGMAS], got {prior_text!r}")
+    try:
+        mean = [parse_number(v, "--prior", "numbers") for v in parts[1].split(",")]
+        variance = parse_number(parts[2], "--prior", "numbers")
+        truncate = parse_number(parts[3], "--prior", "numbers") if len(parts) == 4 else None
+    except InputError as error:
+        if "too large" in str(error):
+            raise
+        raise InputError(f"--prior: numbers expected in {prior_text!r}") from None
+    if len(mean) != len(source.shape):
+        raise InputError(
+            f"--prior: the mean has {len(mean)} coordinates but the map has {len(source.shape)} dimensions"
+        )
+    if not (math.isfinite(variance) and variance > 0):
+        raise InputError(f"--prior: the variance must be a finite number > 0, got {parts[2]!r}")
+    if truncate is not None and not (math.isfinite(truncate) and truncate > 0):
+        raise InputError(
+            f"--prior: the truncation must be a finite number > 0 of standard deviations, got {parts[3]!r}"
+        )
+    try:
+        return GaussianPriorSource(source, mean, variance, truncate=truncate)
+    except InputError as error:
+        raise InputError(f"--prior {prior_text}: {error}") from None

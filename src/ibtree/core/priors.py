@@ -8,7 +8,7 @@ import numpy as np
 from ..errors import InputError
 from .checks import as_float_array, check_finite, check_grid_shape
 
-__all__ = ["gaussian_prior", "uniform_prior"]
+__all__ = ["gaussian_log_density", "gaussian_prior", "uniform_prior"]
 
 
 #: A truncated Gaussian prior keeps the cells within this relative rounding of its cut-off.
@@ -86,6 +86,45 @@ def gaussian_prior(shape, mean, cov, *, truncate: float | None = None) -> np.nda
     [False, True, True, True, False]
     """
     shape = tuple(int(s) for s in shape)
+    log_density = gaussian_log_density(shape, (0,) * len(shape), shape, mean, cov, truncate=truncate).reshape(-1)
+    from scipy.special import logsumexp
+
+    # One exp of log-probabilities: nothing underflows before the normalisation.
+    return np.exp(log_density - logsumexp(log_density)).reshape(shape)
+
+
+def gaussian_log_density(shape, lower, upper, mean, cov, *, truncate: float | None = None) -> np.ndarray:
+    """``log f(x) = -d2(x) / 2`` of :func:`gaussian_prior` over a box of cells, unnormalised.
+
+    The terms :func:`gaussian_prior` normalises (``-inf`` beyond a truncation), for the
+    cells ``lower <= index < upper`` of a grid of ``shape``: a map read box by box gets
+    its prior, and the log normaliser ``logsumexp`` over every box, in one pass.
+
+    Parameters
+    ----------
+    shape : tuple of int
+    lower, upper : sequence of int, length d
+    mean, cov, truncate
+        As for :func:`gaussian_prior` (checked the same way).
+
+    Returns
+    -------
+    ndarray of float64, shape ``upper - lower``
+
+    Raises
+    ------
+    InputError
+        As :func:`gaussian_prior`; for the whole grid, also when no cell lies within the
+        truncation.
+
+    Examples
+    --------
+    >>> whole = gaussian_log_density((5,), (0,), (5,), [2.0], 1.0)
+    >>> whole.tolist(), gaussian_log_density((5,), (3,), (5,), [2.0], 1.0).tolist()
+    ([-2.0, -0.5, -0.0, -0.5, -2.0], [-0.5, -2.0])
+    """
+    shape = tuple(int(s) for s in shape)
+    whole = tuple(int(v) for v in lower) == (0,) * len(shape) and tuple(int(v) for v in upper) == shape
     check_grid_shape(shape, "gaussian prior")
     d = len(shape)
     mean = as_float_array(mean, "gaussian prior mean").reshape(-1)
@@ -110,11 +149,12 @@ def gaussian_prior(shape, mean, cov, *, truncate: float | None = None) -> np.nda
         chol = np.linalg.cholesky(cov)
     except np.linalg.LinAlgError:
         raise InputError("gaussian prior covariance: the matrix is not positive definite") from None
-    grids = np.meshgrid(*[np.arange(s, dtype=np.float64) for s in shape], indexing="ij")
+    lower = tuple(int(v) for v in lower)
+    upper = tuple(int(v) for v in upper)
+    grids = np.meshgrid(*[np.arange(a, b, dtype=np.float64) for a, b in zip(lower, upper)], indexing="ij")
     offsets = np.stack([g - m for g, m in zip(grids, mean)], axis=-1)
     # Mahalanobis distance through the Cholesky factor: solve L z = (x - mean).
     from scipy.linalg import solve_triangular
-    from scipy.special import logsumexp
 
     z = solve_triangular(chol, offsets.reshape(-1, d).T, lower=True)
     squared = np.einsum("ij,ij->j", z, z)
@@ -125,11 +165,10 @@ def gaussian_prior(shape, mean, cov, *, truncate: float | None = None) -> np.nda
         # ``truncate`` deviations out (such as (+-9, +-3) cells from the mean at covariance
         # 10 I and 3 deviations) must not fall either side by chance.
         inside = squared <= truncate * truncate * (1.0 + _CUT_OFF_RTOL)
-        if not inside.any():
+        if whole and not inside.any():
             raise InputError(
                 f"gaussian prior: no cell lies within {truncate:g} standard deviations of the mean "
                 f"{tuple(float(v) for v in mean)}"
             )
         log_density = np.where(inside, log_density, -np.inf)
-    # One exp of log-probabilities: nothing underflows before the normalisation.
-    return np.exp(log_density - logsumexp(log_density)).reshape(shape)
+    return log_density.reshape(tuple(b - a for a, b in zip(lower, upper)))
