@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import html.parser
+import math
 import struct
 from pathlib import Path
 
@@ -18,8 +19,11 @@ import ibtree.cli
 from decoders import read_pgm_by_hand
 from gridpaths import reference_distances
 from ibtree import InputError, q_tree_search
+from ibtree.core.problem import Problem
 from ibtree.io import read_map
+from ibtree.io.synthetic import synthetic_block
 from ibtree.live import LiveAbstraction
+from oracle import measures_from_encoder
 
 
 def write_ros(folder: Path, pixels, *, name="m", image_mode=None, **fields) -> Path:
@@ -217,3 +221,99 @@ def random_grid(seed: int, largest: int = 24):
 def tree_for(occupied: np.ndarray, budget: int):
     problem = ibtree.Problem.from_occupancy(occupied.astype(np.float64))
     return ibtree.best_tree(problem, max_leaves=budget).abstraction
+
+
+def float_problem(values: np.ndarray, kind: str, n: int, prior=None) -> Problem:
+    """The same map as float probabilities (the float pass's input)."""
+    if kind == "labels":
+        return Problem.from_conditional(np.eye(n)[values], prior=prior)
+    return Problem.from_occupancy(values.astype(np.float64) / n, prior=prior)
+
+
+def discrete_problem(values: np.ndarray, kind: str, n: int, prior=None) -> Problem:
+    if kind == "labels":
+        return Problem.from_labels(values, n, prior=prior)
+    if kind == "binary":
+        return Problem.from_occupancy(values.astype(bool), prior=prior)
+    return Problem.from_occupancy(values, prior=prior, levels=n)
+
+
+def assert_same_levels(counted, floated) -> None:
+    """Same zeros; values within 1e-12 relative, or within 1e-14 of the node's float terms
+    (``p(t) log2(L N)`` bounds them: the float pass's own rounding is relative to them)."""
+    assert counted.counts is not None and floated.counts is None
+    problem = floated.problem
+    scale_of_log = math.log2(problem.n_cells * 255.0) + 1.0
+    for level in range(floated.depth):
+        p_t = floated.mass[level].sum(axis=0)
+        for mine, theirs in ((counted.a[level], floated.a[level]), (counted.b[level], floated.b[level])):
+            assert mine.shape == theirs.shape
+            np.testing.assert_array_equal(mine == 0, theirs == 0)
+            allowed = 1e-12 * np.abs(theirs) + 1e-14 * p_t * scale_of_log
+            assert np.all(np.abs(mine - theirs) <= allowed), level
+        np.testing.assert_allclose(counted.mass[level], floated.mass[level], rtol=1e-13, atol=1e-300)
+    assert counted.mutual_information == pytest.approx(floated.mutual_information, rel=1e-12, abs=1e-15)
+    assert counted.entropy == pytest.approx(floated.entropy, rel=1e-12)
+
+
+def encoder_measures(problem, tree) -> tuple[float, float]:
+    """``(I(T;Y), I(T;X))`` of a tree from its own encoder (scipy entropies)."""
+    joint = np.array(problem.joint)[tuple(slice(0, s) for s in problem.shape)]
+    return measures_from_encoder(joint, np.asarray(tree.encoder))
+
+
+# -- helpers: everything from the raw arrays --------------------------------------------------
+def normalised(conditional: np.ndarray) -> np.ndarray:
+    conditional = np.asarray(conditional, dtype=np.float64)
+    return conditional / conditional.sum(axis=-1, keepdims=True)
+
+
+def raw_joint(conditional: np.ndarray, prior) -> np.ndarray:
+    """p(x, v) = p(v|x) p(x) of the grid, shape (*grid, K), from the input arrays alone."""
+    conditional = normalised(conditional)
+    grid = conditional.shape[:-1]
+    p_x = np.full(grid, 1.0) if prior is None else np.asarray(prior, dtype=np.float64)
+    return conditional * (p_x / p_x.sum())[..., None]
+
+
+def blocky(rng, shape, k, block):
+    coarse = rng.dirichlet(np.full(k, 0.4), size=tuple(-(-s // block) for s in shape))
+    for axis in range(len(shape)):
+        coarse = np.repeat(coarse, block, axis=axis)
+    return coarse[tuple(slice(0, s) for s in shape)]
+
+
+def in_memory(occupancy, prior=None, known=None, algorithm="qtree"):
+    weight = prior
+    if known is not None:  # unknown cells weigh nothing (the source's "ignore" policy)
+        weight = known.astype(float) if prior is None else np.where(known, prior, 0.0)
+    problem = ibtree.Problem.from_occupancy(occupancy, prior=weight, known=known)
+    return ibtree.beta_path(problem, algorithm=algorithm)
+
+
+def quantised(shape, seed):
+    """A smooth map with repeated values (many exact ties and homogeneous blocks)."""
+    values = synthetic_block(shape, (0,) * len(shape), shape, seed=seed) // 32 * 32
+    return values / 255.0
+
+
+def assert_same_solution(chunked, direct, *, rtol=1e-12):
+    """Same leaves (same order), measures and leaf masses within ``rtol`` relative."""
+    assert chunked.n_leaves == direct.n_leaves
+    np.testing.assert_array_equal(chunked.leaves, direct.leaves)
+    for name in ("I_TY", "I_TX", "I_XY", "H_X", "lagrangian"):
+        expected = getattr(direct, name)
+        assert math.isclose(getattr(chunked, name), expected, rel_tol=rtol, abs_tol=1e-300), name
+    np.testing.assert_allclose(chunked.p_t, direct.p_t, rtol=rtol, atol=0)
+    np.testing.assert_allclose(chunked.p_y_given_t, direct.p_y_given_t, rtol=1e-10, atol=1e-15)
+    np.testing.assert_allclose(chunked.p_y_given_t_display, direct.p_y_given_t_display, rtol=1e-10, atol=1e-15)
+
+
+def clear_beta(levels, beta, search):
+    """``beta`` if the tree does not change within 1e-9 relative of it (no breakpoint near,
+    where rounding could break a tie either way); else the next beta up that is clear."""
+    while True:
+        trees = [search(levels, beta * factor).leaves for factor in (1 - 1e-9, 1.0, 1 + 1e-9)]
+        if all(t.shape == trees[1].shape and (t == trees[1]).all() for t in trees):
+            return beta
+        beta *= 1.01

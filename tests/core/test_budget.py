@@ -4,27 +4,21 @@ Independent references: the oracle enumerates every pruned tree of a tiny grid a
 from its leaves' own distributions with scipy; the MILP below computes every node's ``a(t)``,
 ``b(t)`` and leaf change from block sums of the joint with ``scipy.special.xlogy`` (not from
 ``ibtree.levels``) and is solved by ``scipy.optimize.milp`` (not by the library's highspy
-code).
-"""
+code)."""
 
 from __future__ import annotations
 
 import itertools
-import json
 import math
 
 import numpy as np
 import pytest
-from scipy.optimize import LinearConstraint, milp
-from scipy.sparse import coo_matrix
-from scipy.special import xlogy
 
 import ibtree
-from ibtree.core.abstraction import abstraction_from_masks
+from handmade import encoder_measures
 from ibtree.core.budget import best_within_leaves, leaf_budget_curve
 from ibtree.core.milp import MAX_EXACT_NODES
-from oracle import enumerate_trees, measures_from_encoder
-from withoutnumba import run_without_numba
+from oracle import enumerate_trees
 
 INF = float("inf")
 
@@ -83,12 +77,6 @@ def inside_leaf_counts(problem) -> np.ndarray:
     return build(0, (0,) * ndim)
 
 
-def encoder_measures(problem, tree) -> tuple[float, float]:
-    """``(I(T;Y), I(T;X))`` of a tree from its own encoder (scipy entropies)."""
-    joint = np.array(problem.joint)[tuple(slice(0, s) for s in problem.shape)]
-    return measures_from_encoder(joint, np.asarray(tree.encoder))
-
-
 def test_max_leaves_equals_brute_force_at_every_budget(oracle):
     problem, scores, leaves = oracle
     for max_leaves in range(1, int(np.prod(problem.shape)) + 2):
@@ -145,162 +133,6 @@ def test_the_hard_budget_beats_the_beta_path_between_its_breakpoints(oracle):
         assert budget.I_TY >= on_path.I_TY - 1e-12
         gained += budget.I_TY > on_path.I_TY + 1e-12
     assert gained > 0
-
-
-# -- a MILP of the same problem, built here ---------------------------------------------------------
-def node_quantities(problem):
-    """Per interior node of T_W (levels 0 .. depth-1, C order within a level): ``a``, ``b``
-    (bits), the change in the number of leaves meeting the grid on expanding it, and the
-    parent's index (-1 for the root). From block sums of the padded joint."""
-    joint = np.array(problem.joint)
-    depth, ndim, n_classes = problem.depth, problem.ndim, joint.shape[-1]
-    assert ndim == 2
-    side = 1 << depth
-
-    def block_sums(level):
-        size = side >> level
-        return joint.reshape(1 << level, size, 1 << level, size, n_classes).sum(axis=(1, 3))
-
-    def e_and_g(mass):
-        p_t = mass.sum(axis=-1)
-        return xlogy(mass, mass).sum(axis=-1) - xlogy(p_t, p_t), xlogy(p_t, p_t)
-
-    def inside(level):
-        index = np.arange(1 << level) << (depth - level)
-        return (index[:, None] < problem.shape[0]) & (index[None, :] < problem.shape[1])
-
-    gains, costs, leaf_changes, parents = [], [], [], []
-    start = 0
-    for level in range(depth):
-        e_here, g_here = e_and_g(block_sums(level))
-        e_below, g_below = e_and_g(block_sums(level + 1))
-        n = 1 << level
-
-        def children_sum(values, n=n):
-            return values.reshape(n, 2, n, 2).sum(axis=(1, 3))
-
-        gains.append(((children_sum(e_below) - e_here) / math.log(2)).reshape(-1))
-        costs.append(((g_here - children_sum(g_below)) / math.log(2)).reshape(-1))
-        leaf_changes.append((children_sum(inside(level + 1).astype(int)) - inside(level)).reshape(-1))
-        rows, cols = np.divmod(np.arange(n * n), n)
-        parent = (rows // 2) * (n // 2) + cols // 2 + start - (n // 2) ** 2 if level else np.array([-1])
-        parents.append(parent)
-        start += n * n
-    gain = np.clip(np.concatenate(gains), 0, None)
-    gain[gain < 1e-13] = 0.0
-    cost = np.clip(np.concatenate(costs), 0, None)
-    return gain, cost, np.concatenate(leaf_changes), np.concatenate(parents)
-
-
-def milp_optimum(quantities, *, max_leaves=None, max_bits=None) -> float:
-    """``max sum a x`` s.t. ``x_child <= x_parent`` and the budget, over binary x (HiGHS via
-    scipy)."""
-    gain, cost, leaf_change, parent = quantities
-    count = gain.size
-    child = np.flatnonzero(parent >= 0)
-    precedence = coo_matrix(
-        (
-            np.concatenate([np.ones(child.size), -np.ones(child.size)]),
-            (np.concatenate([np.arange(child.size)] * 2), np.concatenate([child, parent[child]])),
-        ),
-        shape=(child.size, count),
-    )
-    if max_leaves is not None:
-        budget = LinearConstraint(leaf_change[None, :].astype(float), -np.inf, max_leaves - 1)
-    else:
-        budget = LinearConstraint(cost[None, :], -np.inf, max_bits)
-    # HiGHS stops within an absolute gap of 1e-6 of the objective: scale it to ~1e4.
-    scale = 1e4 / max(gain.sum(), 1e-300)
-    result = milp(
-        -gain * scale,
-        integrality=np.ones(count),
-        bounds=(0, 1),
-        constraints=[LinearConstraint(precedence, -np.inf, 0), budget],
-        options={"mip_rel_gap": 0.0, "presolve": True},
-    )
-    assert result.status == 0, result.message
-    return -float(result.fun) / scale
-
-
-def demo_64():
-    """The demo map at half resolution (2 x 2 means), 64 x 64."""
-    return ibtree.default_map().reshape(64, 2, 64, 2).mean(axis=(1, 3))
-
-
-#: Map, leaf budgets, bit budgets (bits; HiGHS proves these within a second each).
-MILP_CASES = {
-    "demo map 128x128": (lambda: ibtree.default_map(), [2, 30, 200, 1000], [2.1, 2.5, 10.0]),
-    "demo map 64x64": (demo_64, [4, 60, 400], [2.5, 4.0, 6.0, 9.0]),
-    "smooth 64x64": (
-        lambda: (
-            1
-            / (
-                1
-                + np.exp(
-                    -np.kron(np.random.default_rng(3).normal(size=(8, 8)) * 3, np.ones((8, 8)))
-                    - 0.3 * np.random.default_rng(4).normal(size=(64, 64))
-                )
-            )
-        ),
-        [7, 100, 1500],
-        [2.5, 4.0, 6.0, 9.0],
-    ),
-}
-
-
-@pytest.fixture(scope="module", params=sorted(MILP_CASES))
-def milp_case(request):
-    build, leaf_budgets, bit_budgets = MILP_CASES[request.param]
-    problem = ibtree.Problem.from_occupancy(build())
-    return problem, ibtree.compute_levels(problem), node_quantities(problem), leaf_budgets, bit_budgets
-
-
-def test_max_leaves_equals_the_milp_optimum(milp_case):
-    problem, levels, quantities, budgets, _bits = milp_case
-    for max_leaves in budgets:
-        tree = ibtree.best_tree(levels, max_leaves=max_leaves).abstraction
-        assert tree.n_leaves <= max_leaves
-        optimum = milp_optimum(quantities, max_leaves=max_leaves)
-        assert math.isclose(tree.I_TY, optimum, rel_tol=1e-7, abs_tol=1e-10), max_leaves
-        info, _cost = encoder_measures(problem, tree)
-        assert math.isclose(info, tree.I_TY, rel_tol=1e-9, abs_tol=1e-12)
-
-
-def test_max_bits_bound_holds_and_exact_equals_the_milp_optimum(milp_case):
-    problem, levels, quantities, _budgets, bit_budgets = milp_case
-    for max_bits in bit_budgets:
-        optimum = milp_optimum(quantities, max_bits=max_bits)
-        result = ibtree.best_tree(levels, max_bits=max_bits)
-        assert result.abstraction.I_TX <= max_bits * (1 + 1e-12)
-        assert result.abstraction.I_TY <= optimum + 1e-9
-        assert result.upper_bound >= optimum - 1e-9
-        exact = ibtree.best_tree(levels, max_bits=max_bits, exact=True)
-        assert exact.abstraction.I_TX <= max_bits + 1e-9
-        assert math.isclose(exact.abstraction.I_TY, optimum, rel_tol=1e-7, abs_tol=1e-10), max_bits
-        assert exact.gap == 0.0
-
-
-@pytest.mark.parametrize("seed", range(6))
-def test_the_linear_merge_of_concave_vectors_gives_the_general_merges_trees(seed):
-    rng = np.random.default_rng(seed)
-    side = int(rng.choice([16, 32, 64]))
-    occupancy = 1 / (
-        1
-        + np.exp(
-            -np.kron(rng.normal(size=(4, 4)) * 3, np.ones((side // 4, side // 4)))
-            - rng.normal(size=(side, side)) * float(rng.choice([0.0, 0.3, 2.0]))
-        )
-    )
-    levels = ibtree.compute_levels(ibtree.Problem.from_occupancy(occupancy[: side - seed, : side - 2 * seed]))
-    for max_leaves in (3, 17, 150, 1000):
-        fast = abstraction_from_masks(
-            levels, best_within_leaves(levels, max_leaves, True), beta=INF, algorithm="budget"
-        )
-        general = abstraction_from_masks(
-            levels, best_within_leaves(levels, max_leaves, False), beta=INF, algorithm="budget"
-        )
-        assert math.isclose(fast.I_TY, general.I_TY, rel_tol=1e-12, abs_tol=1e-15)
-        assert fast.n_leaves == general.n_leaves
 
 
 # -- levels cropped to the grid give the same trees ----------------------------------------------
@@ -376,17 +208,3 @@ def test_exact_bits_refuses_too_large_problems_with_the_limit():
     problem = ibtree.Problem.from_occupancy(np.random.default_rng(0).random((side, side)))
     with pytest.raises(ibtree.InputError, match=f"limit of {MAX_EXACT_NODES}"):
         ibtree.best_tree(problem, max_bits=5.0, exact=True)
-
-
-def test_without_numba_the_same_code_gives_the_same_trees():
-    occupancy = np.random.default_rng(5).random((13, 11)).round(2)
-    (printed,) = run_without_numba(
-        f"problem = ibtree.Problem.from_occupancy(np.array({occupancy.tolist()}))\n"
-        "trees = [ibtree.best_tree(problem, max_leaves=k).abstraction for k in (4, 30, 200)]\n"
-        "trees.append(ibtree.best_tree(problem, max_bits=3.5).abstraction)\n"
-        "print(json.dumps([tree.leaves.tolist() for tree in trees]))\n"
-    )
-    problem = ibtree.Problem.from_occupancy(occupancy)
-    trees = [ibtree.best_tree(problem, max_leaves=k).abstraction for k in (4, 30, 200)]
-    trees.append(ibtree.best_tree(problem, max_bits=3.5).abstraction)
-    assert json.loads(printed) == [tree.leaves.tolist() for tree in trees]

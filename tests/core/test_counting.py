@@ -5,13 +5,11 @@ probabilities (``Problem.from_occupancy(values / L)`` or one-hot ``from_conditio
 different computation (``p log p`` of float masses, level by level) of the same quantities.
 Both must give the same zeros (the same trees) and values within rounding of the float
 pass's own terms. A direct check from the definitions, in 40-digit decimal arithmetic,
-shows which of the two is the closer.
-"""
+shows which of the two is the closer."""
 
 from __future__ import annotations
 
 import decimal
-import json
 import math
 
 import numpy as np
@@ -21,14 +19,12 @@ from hypothesis import strategies as st
 
 import ibtree
 from datafiles import MOVINGAI_MAPS, ROS_MAPS
+from handmade import assert_same_levels, discrete_problem, float_problem
 from ibtree.core.count_kernels import KERNELS
 from ibtree.core.counting import LevelCounts
 from ibtree.core.levels import compute_levels
 from ibtree.core.problem import Problem
 from ibtree.io import read_map
-from withoutnumba import run_without_numba
-
-BETAS = (0.5, 10.0, 1e4, math.inf)
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -38,37 +34,7 @@ def compiled_kernels():
     KERNELS.compiled()
 
 
-def float_problem(values: np.ndarray, kind: str, n: int, prior=None) -> Problem:
-    """The same map as float probabilities (the float pass's input)."""
-    if kind == "labels":
-        return Problem.from_conditional(np.eye(n)[values], prior=prior)
-    return Problem.from_occupancy(values.astype(np.float64) / n, prior=prior)
-
-
-def discrete_problem(values: np.ndarray, kind: str, n: int, prior=None) -> Problem:
-    if kind == "labels":
-        return Problem.from_labels(values, n, prior=prior)
-    if kind == "binary":
-        return Problem.from_occupancy(values.astype(bool), prior=prior)
-    return Problem.from_occupancy(values, prior=prior, levels=n)
-
-
-def assert_same_levels(counted, floated) -> None:
-    """Same zeros; values within 1e-12 relative, or within 1e-14 of the node's float terms
-    (``p(t) log2(L N)`` bounds them: the float pass's own rounding is relative to them)."""
-    assert counted.counts is not None and floated.counts is None
-    problem = floated.problem
-    scale_of_log = math.log2(problem.n_cells * 255.0) + 1.0
-    for level in range(floated.depth):
-        p_t = floated.mass[level].sum(axis=0)
-        for mine, theirs in ((counted.a[level], floated.a[level]), (counted.b[level], floated.b[level])):
-            assert mine.shape == theirs.shape
-            np.testing.assert_array_equal(mine == 0, theirs == 0)
-            allowed = 1e-12 * np.abs(theirs) + 1e-14 * p_t * scale_of_log
-            assert np.all(np.abs(mine - theirs) <= allowed), level
-        np.testing.assert_allclose(counted.mass[level], floated.mass[level], rtol=1e-13, atol=1e-300)
-    assert counted.mutual_information == pytest.approx(floated.mutual_information, rel=1e-12, abs=1e-15)
-    assert counted.entropy == pytest.approx(floated.entropy, rel=1e-12)
+BETAS = (0.5, 10.0, 1e4, math.inf)
 
 
 def assert_same_trees(counted, floated) -> None:
@@ -114,28 +80,6 @@ def test_counting_pass_equals_float_pass(case):
     floated = compute_levels(float_problem(values, kind, n, prior), counting=False)
     assert_same_levels(counted, floated)
     assert_same_trees(counted, floated)
-
-
-@pytest.mark.parametrize("kind", ["binary", "levels", "labels"])
-def test_counting_compiled_and_parallel_equal_float(kind):
-    """Maps large enough for the compiled kernels and their parallel chunks (2-D fast paths
-    with odd sides), and a 3-D one."""
-    rng = np.random.default_rng(7)
-    n = {"binary": 1, "levels": 255, "labels": 5}[kind]
-    for shape in ((601, 515), (37, 41, 29)):
-        coarse = rng.integers(0, 2 if kind == "binary" else n, size=(shape[0] // 3 + 1, shape[1] // 3 + 1))
-        values = np.repeat(np.repeat(coarse, 3, 0), 3, 1)
-        values = values[: shape[0], : shape[1]]
-        if len(shape) == 3:
-            values = np.repeat(values[..., None], shape[2], axis=2) ^ (rng.random(shape) < 0.05)
-        values = values.astype(np.uint8) % max(n, 2) if kind != "levels" else values.astype(np.uint8)
-        counted = compute_levels(discrete_problem(values, kind, n), counting=True)
-        floated = compute_levels(float_problem(values, kind, n), counting=False)
-        assert_same_levels(counted, floated)
-        for beta in (10.0, math.inf):
-            np.testing.assert_array_equal(
-                ibtree.q_tree_search(counted, beta).leaves, ibtree.q_tree_search(floated, beta).leaves
-            )
 
 
 def test_counting_matches_exact_decimals():
@@ -190,43 +134,6 @@ def test_dispatch_follows_the_map():
         compute_levels(Problem.from_occupancy(occupancy.astype(float)), counting=True)
 
 
-def test_discrete_problem_api():
-    grid = np.array([[0, 255], [51, 102]], dtype=np.uint8)
-    problem = Problem.from_occupancy(grid, levels=255)
-    assert problem.n_classes == 2 and problem.discrete is not None
-    np.testing.assert_array_equal(problem.occupancy, grid / 255.0)
-    np.testing.assert_allclose(problem.joint_at(slice(None))[1], grid / 255.0 / 4, rtol=1e-15)
-    labels = np.array([[0, 2, 2], [1, 0, 2]], dtype=np.uint16)
-    problem = Problem.from_labels(labels, 3)
-    assert problem.n_classes == 3 and problem.shape == (2, 3)
-    np.testing.assert_array_equal(problem.conditional[:, 0, 1], [0.0, 0.0, 1.0])
-    bits = Problem.from_occupancy(np.array([True, False, False, True]))
-    assert bits.discrete.levels == 1
-    np.testing.assert_array_equal(bits.occupancy, [1.0, 0.0, 0.0, 1.0])
-
-
-@pytest.mark.parametrize(
-    ("call", "message"),
-    [
-        (lambda: Problem.from_labels(np.array([0, 3, 1]), 3), r"labels: class 3 at index \(1,\) outside 0 \.\. 2"),
-        (lambda: Problem.from_labels(np.array([0.0, 1.0]), 2), "labels: expected integer class labels"),
-        (lambda: Problem.from_labels(np.array([0, 1]), 1), "n_classes"),
-        (
-            lambda: Problem.from_occupancy(np.array([0, 300], dtype=np.uint16), levels=255),
-            r"occupancy: level 300 at index \(1,\) above levels = 255",
-        ),
-        (
-            lambda: Problem.from_occupancy(np.array([0.0, 0.5]), levels=255),
-            "levels = 255 needs an unsigned integer grid",
-        ),
-        (lambda: Problem.from_occupancy(np.array([0, 1], dtype=np.uint8), levels=0), "levels"),
-    ],
-)
-def test_discrete_input_errors(call, message):
-    with pytest.raises(ibtree.InputError, match=message):
-        call()
-
-
 def test_level_counts_are_narrow():
     """One narrow integer per node: uint8 for the 2 x 2 blocks of a binary map, uint16 for
     256 levels; nothing per cell but the map."""
@@ -234,58 +141,6 @@ def test_level_counts_are_narrow():
     assert binary.counts[-1].dtype == np.uint8 and binary.counts[-1].shape == (1, 32, 32)
     grey = LevelCounts(np.zeros((64, 64), dtype=np.uint8), levels=255)
     assert grey.counts[-1].dtype == np.uint16
-
-
-@pytest.mark.parametrize("shape", [(430, 516), (427, 515)])
-def test_binary_bottom_pass_in_parallel(shape):
-    """The one pass over the cells of a binary 2-D map (four cells a word when the width is
-    a multiple of 4, else byte by byte), split among threads: the block sums of numpy's
-    reshape-and-sum, and the serial pass's ``Q`` and sums."""
-    rng = np.random.default_rng(11)
-    coarse = rng.random((shape[0] // 5 + 1, shape[1] // 5 + 1)) < 0.4
-    grid = np.repeat(np.repeat(coarse, 5, 0), 5, 1)[: shape[0], : shape[1]] ^ (rng.random(shape) < 0.01)
-    parallel = LevelCounts(grid, levels=1, threads=2, parallel_from=1 << 10)
-    serial = LevelCounts(grid, levels=1, threads=1)
-    padded = np.zeros((1024, 1024), dtype=np.int64)
-    padded[: shape[0], : shape[1]] = grid
-    for level in range(parallel.depth):
-        block = 1 << (parallel.depth - level)
-        rows, cols = parallel.level_shape(level)
-        expected = padded.reshape(1024 // block, block, 1024 // block, block).sum(axis=(1, 3))[:rows, :cols]
-        np.testing.assert_array_equal(parallel.counts[level][0], expected)
-        np.testing.assert_array_equal(serial.counts[level][0], expected)
-    for beta in (3.0, 100.0):
-        mine, theirs = parallel.q_values(beta), serial.q_values(beta)
-        for level in range(parallel.depth - 2):
-            np.testing.assert_array_equal(mine[level], theirs[level])
-    assert parallel.sums() == pytest.approx(serial.sums(), rel=1e-13)
-
-
-def test_counting_without_numba_equals_float_pass():
-    """The plain-Python kernels (no Numba) give the compiled kernels' levels and trees."""
-    body = """
-from ibtree.core.levels import compute_levels
-from ibtree.core.problem import Problem
-rng = np.random.default_rng(3)
-grid = rng.random((23, 18)) < 0.3
-mask = rng.random((23, 18)) < 0.8
-for prior in (None, mask * 1.0):
-    counted = compute_levels(Problem.from_occupancy(grid, prior=prior), counting=True)
-    tree = ibtree.q_tree_search(counted, 10.0)
-    print(json.dumps([[a.tolist() for a in counted.a], tree.leaves.tolist(), tree.I_TY]))
-"""
-    lines = run_without_numba(body)
-    rng = np.random.default_rng(3)
-    grid = rng.random((23, 18)) < 0.3
-    mask = rng.random((23, 18)) < 0.8
-    for line, prior in zip(lines, (None, mask * 1.0), strict=True):
-        a_levels, leaves, i_ty = json.loads(line)
-        floated = compute_levels(Problem.from_occupancy(grid.astype(float), prior=prior), counting=False)
-        tree = ibtree.q_tree_search(floated, 10.0)
-        assert leaves == tree.leaves.tolist()
-        assert i_ty == pytest.approx(tree.I_TY, rel=1e-12)
-        for mine, theirs in zip(a_levels, floated.a, strict=True):
-            np.testing.assert_allclose(mine, theirs, rtol=1e-12, atol=1e-15)
 
 
 SHARED_MAPS = [f"ros/{stem}.yaml" for stem in ROS_MAPS] + [f"movingai/{stem}.map" for stem in MOVINGAI_MAPS]

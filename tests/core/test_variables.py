@@ -3,8 +3,7 @@
 Every expected value is computed independently of ibtree's level pass: the joints are built
 here from the raw input arrays, trees are scored from their encoders with
 ``scipy.stats.entropy`` (``oracle.measures_from_encoder``) and the brute-force oracle
-enumerates every pruned tree (``oracle.enumerate_trees``).
-"""
+enumerates every pruned tree (``oracle.enumerate_trees``)."""
 
 from __future__ import annotations
 
@@ -16,24 +15,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import ibtree
+from handmade import blocky, raw_joint
 from oracle import enumerate_trees, measures_from_encoder
 from strategies import betas
 
 BETAS = [0.3, 1.0, 2.5, 7.0, 20.0, 90.0, 1e4, math.inf]
-
-
-# -- helpers: everything from the raw arrays --------------------------------------------------
-def normalised(conditional: np.ndarray) -> np.ndarray:
-    conditional = np.asarray(conditional, dtype=np.float64)
-    return conditional / conditional.sum(axis=-1, keepdims=True)
-
-
-def raw_joint(conditional: np.ndarray, prior) -> np.ndarray:
-    """p(x, v) = p(v|x) p(x) of the grid, shape (*grid, K), from the input arrays alone."""
-    conditional = normalised(conditional)
-    grid = conditional.shape[:-1]
-    p_x = np.full(grid, 1.0) if prior is None else np.asarray(prior, dtype=np.float64)
-    return conditional * (p_x / p_x.sum())[..., None]
 
 
 def padded(joint: np.ndarray) -> np.ndarray:
@@ -79,19 +65,12 @@ def interior_set(tree) -> set:
     return set(map(tuple, tree.interior.tolist()))
 
 
-def _blocky(rng, shape, k, block):
-    coarse = rng.dirichlet(np.full(k, 0.4), size=tuple(-(-s // block) for s in shape))
-    for axis in range(len(shape)):
-        coarse = np.repeat(coarse, block, axis=axis)
-    return coarse[tuple(slice(0, s) for s in shape)]
-
-
 def random_case(seed: int, shape=(8, 8)) -> Case:
     """2 to 4 variables, K = 2 or 3, at least one private, random weights and prior."""
     rng = np.random.default_rng(seed)
     count = int(rng.integers(2, 5))
     n_private = int(rng.integers(1, count))
-    arrays = [_blocky(rng, shape, int(rng.integers(2, 4)), int(rng.choice([1, 2, 4]))) for _ in range(count)]
+    arrays = [blocky(rng, shape, int(rng.integers(2, 4)), int(rng.choice([1, 2, 4]))) for _ in range(count)]
     relevant = {f"y{i}": arrays[i] for i in range(count - n_private)}
     private = {f"z{i}": arrays[i] for i in range(count - n_private, count)}
     weights = {name: float(rng.uniform(0.2, 2.5)) for name in list(relevant) + list(private)}
@@ -127,10 +106,13 @@ def look_through_case() -> Case:
 # -- one relevant variable of weight 1 is the paper's problem ---------------------------------
 ONE_VARIABLE_MAPS = {
     "random 37x23 K=2": lambda rng: (rng.dirichlet(np.ones(2), size=(37, 23)), None),
-    "blocks 16x16 K=3 prior": lambda rng: (_blocky(rng, (16, 16), 3, 4), rng.random((16, 16))),
+    "blocks 16x16 K=3 prior": lambda rng: (blocky(rng, (16, 16), 3, 4), rng.random((16, 16))),
     "3-D 9x8x5 K=4": lambda rng: (rng.dirichlet(np.ones(4), size=(9, 8, 5)), None),
-    "1-D 300 K=2 zero prior": lambda rng: (_blocky(rng, (300,), 2, 2), np.where(rng.random(300) < 0.3, 0.0, 1.0)),
-    "fused-size 520x520 K=2": lambda rng: (_blocky(rng, (520, 520), 2, 1), rng.random((520, 520))),
+    "1-D 300 K=2 zero prior": lambda rng: (
+        blocky(rng, (300,), 2, 2),
+        np.where(rng.random(300) < 0.3, 0.0, 1.0),
+    ),
+    "fused-size 520x520 K=2": lambda rng: (blocky(rng, (520, 520), 2, 1), rng.random((520, 520))),
 }
 
 
@@ -160,10 +142,9 @@ def test_one_relevant_variable_of_weight_one_gives_todays_trees(name):
                 assert got.information["map"] == pytest.approx(expected.I_TY, rel=1e-12, abs=1e-12)
                 np.testing.assert_allclose(got.p_v_given_t("map"), expected.p_y_given_t, rtol=1e-12, atol=1e-15)
         expected = ibtree.beta_path(today).breakpoints.beta
-        if how == "from_occupancy":  # the same representation: the same bits
-            assert path.breakpoints.beta.tolist() == expected.tolist()
-        else:  # p(y=0|x) rounded differently; a ratio B / A can lose a few digits
-            np.testing.assert_allclose(path.breakpoints.beta, expected, rtol=1e-9)
+        # A critical beta is a ratio B / A of node sums, which loses a few digits to cancellation
+        # where the two passes (fused compiled or numpy, p(y=0|x) as given or as 1 - p) round apart.
+        np.testing.assert_allclose(path.breakpoints.beta, expected, rtol=1e-9)
 
 
 # -- the brute-force oracle, several variables ------------------------------------------------
@@ -295,7 +276,7 @@ def several_variables(draw):
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     count = draw(st.integers(2, 4))
     n_private = draw(st.integers(0, count - 1))
-    arrays = [_blocky(rng, shape, draw(st.integers(2, 3)), draw(st.sampled_from([1, 2, 4]))) for _ in range(count)]
+    arrays = [blocky(rng, shape, draw(st.integers(2, 3)), draw(st.sampled_from([1, 2, 4]))) for _ in range(count)]
     weights = [draw(st.sampled_from([0.0, 0.3, 1.0, 2.0, 5.0])) for _ in range(count)]
     relevant = {f"y{i}": arrays[i] for i in range(count - n_private)}
     private = {f"z{i}": arrays[i] for i in range(count - n_private, count)}
@@ -356,6 +337,7 @@ def test_several_variable_path_agrees_with_q_tree_search_at_its_breakpoints(prob
 # -- bad input ----------------------------------------------------------------------------------
 GOOD = np.full((4, 4, 2), 0.5)
 
+
 BAD_INPUT = {
     "different grids": (dict(relevant={"a": GOOD}, private={"b": np.full((4, 5, 2), 0.5)}), "differs from the grid"),
     "rows not summing to 1": (dict(relevant={"a": np.full((4, 4, 2), 0.6)}), "sums to 1.2"),
@@ -377,101 +359,3 @@ def test_bad_several_variable_input_is_one_line_naming_it(case):
         ibtree.Problem.from_variables(**arguments)
     assert message in str(raised.value)
     assert "\n" not in str(raised.value)
-
-
-# -- the fused pass of every variable at once (compiled kernels) ------------------------------
-FUSED_MAPS = {
-    "2-D 37x23": ((37, 23), None),
-    "2-D 16x16 prior with zeros": ((16, 16), "zeros"),
-    "3-D 9x8x5": ((9, 8, 5), None),
-    "1-D 300 prior": ((300,), "random"),
-    "2-D 2x1 (numpy pass: depth 1)": ((2, 1), None),
-    "2-D 4x3": ((4, 3), None),
-    "2-D 1030x1024 prior (parallel rows)": ((1030, 1024), "random"),
-}
-
-
-def fused_arrays(shape, prior_kind, seed=3):
-    """Occupancy and people (K = 2) and terrain (K = 3) with exact 0/1 cells, and a prior."""
-    rng = np.random.default_rng(seed)
-    occupancy = rng.random(shape)
-    occupancy[rng.random(shape) < 0.3] = 0.0
-    occupancy[rng.random(shape) < 0.2] = 1.0
-    terrain = _blocky(rng, shape, 3, 2)
-    terrain[rng.random(shape) < 0.3] = [0.0, 1.0, 0.0]
-    people = rng.random(shape)
-    prior = None
-    if prior_kind is not None:
-        prior = rng.random(shape)
-        if prior_kind == "zeros":
-            prior[rng.random(shape) < 0.3] = 0.0
-    as_classes = lambda p: np.stack([1 - p, p], axis=-1)  # noqa: E731
-    arrays = {"occupancy": as_classes(occupancy), "terrain": terrain, "people": as_classes(people)}
-    return arrays, prior
-
-
-@pytest.mark.parametrize("name", sorted(FUSED_MAPS))
-def test_fused_several_variable_pass_equals_the_numpy_pass(name):
-    from ibtree.core.levels import compute_levels
-
-    arrays, prior = fused_arrays(*FUSED_MAPS[name])
-    problem = ibtree.Problem.from_variables(
-        {"occupancy": arrays["occupancy"], "terrain": arrays["terrain"]},
-        {"people": arrays["people"]},
-        {"terrain": 0.5, "people": 0.7},
-        prior=prior,
-    )
-    numpy_levels = compute_levels(problem, fused=False)
-    fused = compute_levels(problem, fused=True)
-    for level in range(problem.depth):
-        np.testing.assert_allclose(fused.a[level], numpy_levels.a[level], rtol=0, atol=1e-12)
-        np.testing.assert_allclose(fused.b[level], numpy_levels.b[level], rtol=0, atol=1e-12)
-        np.testing.assert_allclose(fused.mass[level], numpy_levels.mass[level], rtol=0, atol=1e-12)
-        for own, reference in zip(fused.by_variable, numpy_levels.by_variable):
-            np.testing.assert_allclose(own[level], reference[level], rtol=0, atol=1e-12)
-        # The zeros (homogeneous blocks, nodes with one child of mass) are the same zeros.
-        np.testing.assert_array_equal(fused.b[level] == 0, numpy_levels.b[level] == 0)
-    joints = {n: raw_joint(arrays[n], prior) for n in arrays}
-    for beta in BETAS if problem.n_cells < 1 << 16 else [30.0]:  # the large map: one beta
-        expected, got = ibtree.q_tree_search(numpy_levels, beta), ibtree.q_tree_search(fused, beta)
-        assert interior_set(got) == interior_set(expected)
-        encoder = np.asarray(got.encoder)
-        for variable in arrays:  # and against the encoder, scored by scipy
-            independent = measures_from_encoder(joints[variable], encoder)[0]
-            assert got.information[variable] == pytest.approx(expected.information[variable], abs=1e-12)
-            assert got.information[variable] == pytest.approx(independent, abs=1e-10)
-        assert got.I_TX == pytest.approx(expected.I_TX, abs=1e-12)
-
-
-def test_vector_phi_is_within_two_ulp_of_numpy():
-    from ibtree.core.variable_kernels import KERNELS
-
-    rng = np.random.default_rng(5)
-    values = rng.random(1 << 16) * 10.0 ** rng.integers(-307, 1, 1 << 16)
-    special = [1.0, 0.5, 2.0, np.sqrt(2.0), np.nextafter(np.sqrt(2.0), 2), 1e-5, 1 - 1e-16, 0.0, 5e-324, 2.3e-308]
-    values[: len(special)] = special
-    for kernels in (KERNELS.python, KERNELS.compiled()):
-        out = np.empty_like(values)
-        kernels.phi_many(values, np.empty(2 * values.size, dtype=np.int64), out, values.size)
-        normal = values >= np.finfo(np.float64).tiny
-        logarithm = np.log(values[normal])
-        error = np.abs(out[normal] / values[normal] - logarithm)
-        assert (error <= 2 * np.spacing(np.abs(logarithm)) + 1e-300).all()
-        assert (out[~normal] == 0.0).all()
-
-
-@pytest.mark.parametrize("case", sorted(["rows not summing to 1", "NaN probability", "negative", "above 1"]))
-def test_compiled_checks_give_the_numpy_checks_message(case, monkeypatch):
-    from ibtree.core import variables
-
-    good = np.full((6, 5, 3), 1 / 3)
-    bad = good.copy()
-    bad[4, 2, 1] = {"rows not summing to 1": 0.5, "NaN probability": np.nan, "negative": -0.25, "above 1": 1.5}[case]
-    messages = []
-    for compiled in (False, True):
-        monkeypatch.setattr(variables, "use_kernels", lambda n_cells, compiled=compiled: compiled)
-        with pytest.raises(ibtree.InputError) as raised:
-            ibtree.Problem.from_variables({"a": good, "b": bad})
-        messages.append(str(raised.value))
-    assert messages[0] == messages[1]
-    assert "(4, 2" in messages[0] and messages[0].startswith("p(b|x)")

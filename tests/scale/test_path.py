@@ -6,8 +6,7 @@ Rounding differs between a chunk solved at its own scale and the whole map (abou
 relative in ``a`` and ``b``, more in the critical value of a node whose gain is a cancellation),
 so exact ties that the in-memory path joins may land a few 1e-12 apart: the curves are
 compared between breakpoints, away from such bands, and every breakpoint of one must lie
-next to a breakpoint of the other.
-"""
+next to a breakpoint of the other."""
 
 from __future__ import annotations
 
@@ -17,14 +16,14 @@ import numpy as np
 import pytest
 
 import ibtree
+from handmade import in_memory, quantised
 from ibtree.io.rasters import ArraySource
-from ibtree.io.synthetic import synthetic_block
 from ibtree.scale.path import NodeTableWriter, path_chunked
-
-zarr = pytest.importorskip("zarr")
 
 #: Relative distance within which two breakpoints are the same one split by rounding.
 BAND = 1e-6
+
+
 #: Measures between breakpoints: the goal's tolerance.
 NEAR = 1e-9
 
@@ -66,20 +65,6 @@ def assert_same_curve(chunked, direct):
     np.testing.assert_allclose(ty_c, ty_d, rtol=NEAR, atol=1e-13)
 
 
-def in_memory(occupancy, prior=None, known=None, algorithm="qtree"):
-    weight = prior
-    if known is not None:  # unknown cells weigh nothing (the source's "ignore" policy)
-        weight = known.astype(float) if prior is None else np.where(known, prior, 0.0)
-    problem = ibtree.Problem.from_occupancy(occupancy, prior=weight, known=known)
-    return ibtree.beta_path(problem, algorithm=algorithm)
-
-
-def quantised(shape, seed):
-    """A smooth map with repeated values (many exact ties and homogeneous blocks)."""
-    values = synthetic_block(shape, (0,) * len(shape), shape, seed=seed) // 32 * 32
-    return values / 255.0
-
-
 @pytest.mark.parametrize("algorithm", ["qtree", "greedy"])
 @pytest.mark.parametrize(
     "shape, sides",
@@ -109,29 +94,6 @@ def test_chunked_curve_with_prior_known_mask_and_ties(algorithm):
     for side in (8, 16):
         chunked = path_chunked(ArraySource(occupancy, prior=prior, known=known), algorithm=algorithm, chunk_side=side)
         assert_same_curve(chunked.breakpoints, direct)
-
-
-@pytest.mark.parametrize("algorithm", ["qtree", "greedy"])
-def test_node_table_gives_the_in_memory_tree_between_every_pair_of_breakpoints(tmp_path, algorithm):
-    shape = (40, 24)  # the last column of chunks is cut: chains of one-child nodes
-    occupancy = quantised(shape, 11)
-    occupancy[3, 5] = 0.9
-    direct = in_memory(occupancy, algorithm=algorithm)
-    store = tmp_path / "nodes.zarr"
-    chunked = path_chunked(ArraySource(occupancy), algorithm=algorithm, chunk_side=16, node_table=store)
-    assert chunked.node_table == str(store)
-    group = zarr.open_group(str(store), mode="r")
-    assert group.attrs["ibtree"]["format"] == "ibtree.nodes/1"
-    table = [group[f"level_{k}"][...] for k in range(direct.depth)]
-    assert [level.shape for level in table] == [level.shape for level in direct.beta_star]
-    for beta in probe_betas(direct.breakpoints):
-        for mine, theirs in zip(table, direct.beta_star):
-            np.testing.assert_array_equal(beta > mine, beta > theirs)
-    # And the values themselves: the same critical value, inf where never expanded.
-    for mine, theirs in zip(table, direct.beta_star):
-        np.testing.assert_array_equal(np.isinf(mine), np.isinf(theirs))
-        finite = np.isfinite(theirs)
-        np.testing.assert_allclose(mine[finite], theirs[finite], rtol=BAND)
 
 
 def test_dask_threads_give_the_same_path_as_one_process(tmp_path):

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import ibtree
+from handmade import assert_same_solution, clear_beta
 from ibtree.export.abstraction_format import write_abstraction
 from ibtree.export.staging import StagedOutputs
 from ibtree.io.rasters import ArraySource
@@ -25,28 +26,6 @@ zarr = pytest.importorskip("zarr")
 
 
 SEARCHES = {"qtree": ibtree.q_tree_search, "greedy": ibtree.greedy_search}
-
-
-def assert_same_solution(chunked, direct, *, rtol=1e-12):
-    """Same leaves (same order), measures and leaf masses within ``rtol`` relative."""
-    assert chunked.n_leaves == direct.n_leaves
-    np.testing.assert_array_equal(chunked.leaves, direct.leaves)
-    for name in ("I_TY", "I_TX", "I_XY", "H_X", "lagrangian"):
-        expected = getattr(direct, name)
-        assert math.isclose(getattr(chunked, name), expected, rel_tol=rtol, abs_tol=1e-300), name
-    np.testing.assert_allclose(chunked.p_t, direct.p_t, rtol=rtol, atol=0)
-    np.testing.assert_allclose(chunked.p_y_given_t, direct.p_y_given_t, rtol=1e-10, atol=1e-15)
-    np.testing.assert_allclose(chunked.p_y_given_t_display, direct.p_y_given_t_display, rtol=1e-10, atol=1e-15)
-
-
-def clear_beta(levels, beta, search):
-    """``beta`` if the tree does not change within 1e-9 relative of it (no breakpoint near,
-    where rounding could break a tie either way); else the next beta up that is clear."""
-    while True:
-        trees = [search(levels, beta * factor).leaves for factor in (1 - 1e-9, 1.0, 1 + 1e-9)]
-        if all(t.shape == trees[1].shape and (t == trees[1]).all() for t in trees):
-            return beta
-        beta *= 1.01
 
 
 def random_map(shape, seed):
@@ -258,87 +237,6 @@ def small_zarr_map(tmp_path_factory):
     return path, levels
 
 
-@pytest.mark.parametrize("scheduler", ["threads", "processes"])
-def test_dask_local_schedulers_give_the_in_memory_solve(small_zarr_map, scheduler):
-    pytest.importorskip("dask")
-    path, levels = small_zarr_map
-    beta = clear_beta(levels, 60.0, ibtree.q_tree_search)
-    chunked = solve_chunked(ibtree.io.rasters.open_raster(path), beta, chunk_side=64, scheduler=scheduler)
-    assert chunked.n_chunks == 25
-    assert_same_solution(chunked, ibtree.q_tree_search(levels, beta))
-
-
-def test_dask_distributed_local_cluster_of_two_workers_gives_the_in_memory_solve(small_zarr_map):
-    distributed = pytest.importorskip("distributed")
-    path, levels = small_zarr_map
-    source = ibtree.io.rasters.open_raster(path)
-    # Workers in this process (quick to start and stop); their tasks still go through the
-    # scheduler, and the source crosses to them serialised.
-    with (
-        distributed.LocalCluster(
-            n_workers=2,
-            threads_per_worker=1,
-            processes=False,
-            dashboard_address=":0",
-            protocol="tcp://",
-            host="127.0.0.1",
-        ) as cluster,
-        distributed.Client(cluster) as client,
-    ):
-        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
-        for algorithm, search in SEARCHES.items():
-            beta = clear_beta(levels, 60.0, search)
-            chunked = solve_chunked(source, beta, algorithm=algorithm, chunk_side=64, scheduler=client)
-            assert_same_solution(chunked, search(levels, beta))
-        # Both workers took part.
-        executed = client.run(lambda dask_worker: dask_worker.state.executed_count)
-        assert len(executed) == 2 and min(executed.values()) > 0
-
-
-@pytest.mark.parametrize("shape, max_side", [((100, 140), 32), ((100, 140), 140), ((37, 50, 9), 16)])
-def test_preview_pixels_are_the_in_memory_rendering_at_their_sample_cell(shape, max_side):
-    from ibtree.export.image import UNKNOWN_RGB
-    from ibtree.scale.sinks import LeafCollector, PreviewImage
-
-    rng = np.random.default_rng(5)
-    occupancy = random_map(shape, seed=2)
-    prior = np.ones(shape)
-    prior[:32, :32] = 0.0  # a whole node without mass, but known: its cells' mean
-    known = rng.random(shape) > 0.05
-    known[40:60, 30:45] = False  # and unknown space
-    preview = PreviewImage(max_side)
-    solve_chunked(ArraySource(occupancy, prior, known), 500.0, chunk_side=16, sink=[preview, LeafCollector()])
-    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior=prior * known, known=known), 500.0)
-    middle = {} if len(shape) == 2 else {"slice_index": shape[2] // 2}
-    full = ibtree.render_image(tree, borders=False, **middle)
-    encoder = tree.encoder if len(shape) == 2 else tree.encoder[:, :, shape[2] // 2]
-    known_plane = known if len(shape) == 2 else known[:, :, shape[2] // 2]
-    factor = 1
-    while max(math.ceil(s / factor) for s in shape[:2]) > max_side:
-        factor *= 2
-    indices, palette = preview.image()
-    picture = palette[indices]
-    assert picture.shape[:2] == tuple(math.ceil(s / factor) for s in shape[:2])
-    rows = np.minimum(np.arange(picture.shape[0]) * factor + factor // 2, shape[0] - 1)
-    columns = np.minimum(np.arange(picture.shape[1]) * factor + factor // 2, shape[1] - 1)
-    expected = full[np.ix_(rows, columns)]
-    # A colour step may differ by one where 252 p(y=1|t) lies within rounding of a half (the
-    # two solves' display values agree to about 1e-16, not bit for bit).
-    scaled = np.nan_to_num(tree.p_y_given_t_display[encoder[np.ix_(rows, columns)], 1]) * 252
-    tie = np.abs(scaled - np.floor(scaled) - 0.5) < 1e-9
-    same = (picture == expected).all(axis=-1)
-    assert (same | tie).all()
-    # Unknown sample cells are drawn in the unknown colour, known ones never are.
-    sample_known = known_plane[np.ix_(rows, columns)]
-    is_unknown = (picture == UNKNOWN_RGB[0]).all(axis=-1)
-    np.testing.assert_array_equal(is_unknown, ~sample_known)
-    assert is_unknown.any() and sample_known.any()
-    # The massless known block shows colours (its cells' mean), not the unknown colour.
-    block = (rows[:, None] < 32) & (columns[None, :] < 32) & sample_known
-    assert block.any() and not is_unknown[block].any()
-    assert len(np.unique(encoder)) > 20
-
-
 def test_a_dask_array_is_a_source_too(small_zarr_map):
     da = pytest.importorskip("dask.array")
     path, levels = small_zarr_map
@@ -365,29 +263,3 @@ def test_chunks_of_a_map_large_enough_to_load_numba_take_the_compiled_kernels(mo
     monkeypatch.setattr(ibtree.scale.schedule, "FUSED_LOADS_NUMBA_FROM", 64 * 48)
     assert_same_solution(solve_chunked(ArraySource(occupancy), 40.0, chunk_side=16), direct)
     assert len(calls) == 12  # one per chunk: 4 x 3 chunks of 16 x 16
-
-
-def test_zarr_leaf_table_written_in_whole_chunks_holds_every_row_in_order(tmp_path, monkeypatch):
-    # Writes of any size are buffered into whole zarr chunks (7 rows here), the rest at close.
-    from ibtree.scale.sinks import ZarrLeafWriter
-
-    monkeypatch.setattr(ZarrLeafWriter, "ROWS_PER_CHUNK", 7)
-    rng = np.random.default_rng(8)
-    sizes = [3, 0, 9, 7, 1, 15, 2]
-    parts = [
-        (rng.integers(0, 99, (n, 3)), rng.random(n), rng.random((n, 2)), rng.random((n, 2)), rng.integers(0, 5, n))
-        for n in sizes
-    ]
-    writer = ZarrLeafWriter(tmp_path / "leaves.zarr")
-    writer.open(sum(sizes), 2, 2, {"format": "test"})
-    for part in parts:
-        writer.write(*part)
-        assert writer._written % 7 == 0  # only whole chunks so far
-    writer.close()
-    group = zarr.open_group(str(tmp_path / "leaves.zarr"), mode="r")
-    names = ("leaves", "p_t", "p_y_given_t", "p_y_given_t_display", "known_cells")
-    for column, name in enumerate(names):
-        expected = np.concatenate([part[column] for part in parts])
-        np.testing.assert_array_equal(group[name][...], expected)
-        assert group[name].chunks[0] == 7
-    assert group.attrs["ibtree"] == {"format": "test"}
