@@ -47,16 +47,7 @@ def large_map(tmp_path_factory):
 @pytest.mark.slow
 @pytest.mark.parametrize(
     "command",
-    [
-        "solve",
-        "sweep",
-        pytest.param(
-            "path",
-            marks=pytest.mark.xfail(
-                reason="SIGINT in the beta-path kernels has ended in SIGSEGV (exit -11): open", strict=False
-            ),
-        ),
-    ],
+    ["solve", "sweep", "path"],
 )
 def test_sigint_ends_with_one_line_and_no_partial_output(tmp_path, large_map, command):
     arguments = {

@@ -31,11 +31,25 @@ class Hang(BaseException):
     """Raised by the alarm in :func:`run_input` (a BaseException, so readers cannot swallow it)."""
 
 
+class _Proc:
+    """``/proc/self/status`` and ``clear_refs``, opened once (re-read with ``pread``: opening
+    them for every input cost as much as many small inputs' reads)."""
+
+    status = clear = None
+
+    @classmethod
+    def status_text(cls) -> str:
+        if cls.status is None:
+            cls.status = os.open("/proc/self/status", os.O_RDONLY)
+        return os.pread(cls.status, 8192, 0).decode("ascii", "replace")
+
+
 def reset_peak_rss() -> bool:
     """Reset this process's peak resident size (Linux ``clear_refs``); False where unsupported."""
     try:
-        with open(_CLEAR_REFS, "w") as handle:
-            handle.write("5")
+        if _Proc.clear is None:
+            _Proc.clear = os.open(_CLEAR_REFS, os.O_WRONLY)
+        os.write(_Proc.clear, b"5")
         return True
     except OSError:
         return False
@@ -52,11 +66,14 @@ def current_rss() -> int:
 
 
 def _status_bytes(field: str) -> int:
-    with open("/proc/self/status") as handle:
-        for line in handle:
-            if line.startswith(field + ":"):
-                return int(line.split()[1]) * 1024
-    return 0
+    try:
+        text = _Proc.status_text()
+    except OSError:
+        return 0
+    start = text.find("\n" + field + ":")
+    if start < 0:
+        return 0
+    return int(text[start + len(field) + 2 :].split(None, 1)[0]) * 1024
 
 
 @dataclasses.dataclass(frozen=True)

@@ -2,11 +2,11 @@
 
 Seeds are small so that a fuzz input reads in a millisecond: a 24 x 32 crop of the
 ``turtlebot3_world`` ROS map in ``tests/data`` (as PGM, PNG, BMP, TIFF, npy, npz, a MovingAI
-``.map`` and its ``.scen``), an OctoMap of a few hundred nodes written by pyoctomap (OctoMap's
-own writer), a GeoTIFF written by rasterio, a bare zarr array, and the abstraction and
-beta-path documents ibtree writes for the crop. Run from the repository root:
-``python tests/fuzz/make_seeds.py`` (needs the ``octomap``, ``geotiff`` and ``outofcore``
-extras).
+``.map`` and its ``.scen``), ROS 1 and ROS 2 (mcap) bags of a corner of it, an OctoMap of a
+few hundred nodes written by pyoctomap (OctoMap's own writer), a GeoTIFF written by rasterio,
+a bare zarr array, and the abstraction and beta-path documents ibtree writes for the crop.
+Run from the repository root: ``python tests/fuzz/make_seeds.py`` (needs the ``octomap``,
+``geotiff``, ``outofcore`` and ``bags`` extras).
 """
 
 from __future__ import annotations
@@ -114,7 +114,30 @@ def main() -> None:
     small = Problem.from_occupancy(occupancy[:6, :5], known=pixels[:6, :5] != 205)
     document = path_document(ibtree.beta_path(small))
     (_folder("path_json") / "path.json").write_text(json.dumps(document))
+    bag_seeds(pixels)
     print(f"seeds written under {SEEDS}")
+
+
+def bag_seeds(pixels: np.ndarray) -> None:
+    """A ROS 1 bag and a ROS 2 (mcap) bag of two grids and an update, 12 x 16 cells of the
+    crop (ROS values: -1 unknown, 0 free, 100 occupied, rows bottom first)."""
+    from ibtree.export.bags import GridBagWriter
+    from ibtree.io.bags import GridInfo
+
+    cells = pixels[:12, :16]
+    grid = np.where(cells == 205, -1, np.where(cells < 128, 100, 0)).astype(np.int8)[::-1]
+    info = GridInfo(0.05, 16, 12, (-1.0, -0.5, 0.0, 0.0, 0.0, 0.0, 1.0), (0, 0))
+    folders = {"ros1_bag": _folder("ros1_bag") / "map.bag", "ros2": _folder("ros2_mcap") / "bag"}
+    for target in folders.values():
+        with GridBagWriter(target) as writer:
+            writer.write_grid("/map", 1, (0, 1), "map", info, grid)
+            writer.write_update("/map_updates", 2, (0, 2), "map", 3, 2, grid[:4, :5])
+            writer.write_grid("/map", 3, (0, 3), "map", info, grid[::-1].copy())
+            writer.commit()
+    bag = folders["ros2"]
+    for name in ("bag.mcap", "metadata.yaml"):
+        (bag / name).rename(bag.parent / name)
+    bag.rmdir()
 
 
 def _octomap_seed(target: Path) -> None:

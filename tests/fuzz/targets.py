@@ -19,6 +19,7 @@ from pathlib import Path
 import ibtree
 from ibtree.core.problem import Problem
 from ibtree.io import read_map
+from ibtree.io.bags import open_grid_bag
 from ibtree.io.rasters import open_raster
 from ibtree.io.scenarios import read_scenarios
 
@@ -79,6 +80,14 @@ def _raster(path) -> None:
     source.read((0,) * len(source.shape), upper)
 
 
+def _bag(path) -> None:
+    # A ROS 1 bag is its file; a ROS 2 bag is the folder of the fuzzed file (mcap or metadata).
+    bag = path if str(path).endswith(".bag") else Path(path).parent
+    with open_grid_bag(bag) as grids:
+        for message in grids:
+            message.data.sum()
+
+
 def _abstraction(path) -> None:
     tree = ibtree.load(path, max_cells=FUZZ_MAX_CELLS)
     ibtree.render_image(tree) if len(tree.shape) == 2 else None
@@ -108,6 +117,8 @@ TARGETS = {
         Target("abstraction_json", "tree.json", _abstraction),
         Target("abstraction_npz", "tree.npz", _abstraction),
         Target("path_json", "path.json", _beta_path),
+        Target("ros1_bag", "map.bag", _bag),
+        Target("ros2_mcap", "bag/bag.mcap", _bag, companions=("metadata.yaml",)),
     )
 }
 
@@ -115,12 +126,14 @@ TARGETS = {
 def prepare(target: Target, folder: Path) -> Path:
     """Copy the target's companion files into ``folder``; the path inputs are written to."""
     source = SEEDS / target.name
+    inside = (folder / target.file).parent  # a ROS 2 bag's file sits in the bag's folder
+    inside.mkdir(parents=True, exist_ok=True)
     for name in target.companions:
         item = source / name
         if item.is_dir():
-            shutil.copytree(item, folder / name, dirs_exist_ok=True)
+            shutil.copytree(item, inside / name, dirs_exist_ok=True)
         else:
-            shutil.copy(item, folder / name)
+            shutil.copy(item, inside / name)
     if target.name == "zarr_metadata":
         shutil.copytree(source / "store", folder / "map.zarr", dirs_exist_ok=True)
         return folder / "map.zarr" / "zarr.json"

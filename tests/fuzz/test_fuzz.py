@@ -28,6 +28,8 @@ INPUTS = {
     "path_json": 400,
     "geotiff": 800,
     "zarr_metadata": 500,
+    "ros1_bag": 600,
+    "ros2_mcap": 100,  # rosbags parses the bag's metadata.yaml with pure-Python ruamel
 }
 DEFAULT_INPUTS = 2000
 

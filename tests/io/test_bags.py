@@ -124,3 +124,22 @@ def test_a_malformed_message_is_named(tmp_path, width, data, message):
     with pytest.raises(InputError, match=f"message 2 on /map_updates: {message}"):
         with open_grid_bag(tmp_path / "bad") as bag:
             list(bag)
+
+
+@pytest.mark.parametrize("name", ["m.bag", "m"])
+def test_messages_are_decoded_as_rosbags_anyreader_decodes_them(tmp_path, name):
+    # The bag is read with rosbags' own reader and a type store shared by every open; the
+    # reference is rosbags' AnyReader, which builds its types from the bag's definitions.
+    from rosbags.highlevel import AnyReader
+
+    path = tmp_path / name
+    write_sample(path)
+    with AnyReader([path], default_typestore=typestore(1 if name.endswith(".bag") else 2)) as reader:
+        wanted = [c for c in reader.connections if c.topic in ("/map", "/map_updates")]
+        expected = [
+            (c.topic, int(t), np.asarray(reader.deserialize(raw, c.msgtype).data).tolist())
+            for c, t, raw in reader.messages(connections=wanted)
+        ]
+    with open_grid_bag(path) as bag:
+        got = [(m.topic, m.timestamp, m.data.ravel().tolist()) for m in bag]
+    assert got == expected and len(got) == 3

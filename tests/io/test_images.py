@@ -31,3 +31,20 @@ def test_only_map_image_formats_are_opened(tmp_path):
     (tmp_path / "m.png").write_bytes((tmp_path / "x.gif").read_bytes())
     with pytest.raises(InputError, match="PNG, PPM, BMP, TIFF"):
         read_map(tmp_path / "m.png")
+
+
+def test_a_png_chunk_longer_than_the_file_is_refused_before_reading_it(tmp_path):
+    # A chunk length is read as a count of bytes to read: a 1.9 GB claim in a 60-byte file
+    # would have Python allocate 1.9 GB for read() before finding the file short.
+    import struct
+    import zlib
+
+    def chunk(kind: bytes, body: bytes) -> bytes:
+        return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(body, zlib.crc32(kind)))
+
+    header = chunk(b"IHDR", struct.pack(">IIBBBBB", 4, 4, 8, 0, 0, 0, 0))
+    lying = struct.pack(">I", 1_900_000_000) + b"IDAT" + zlib.compress(bytes(20))[:5]
+    path = tmp_path / "m.png"
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + header + lying)
+    with pytest.raises(InputError, match=r"chunk 'IDAT' claims 1900000000 bytes, 5 remain"):
+        read_map(path)

@@ -15,12 +15,14 @@ have imported it from.
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 
 import click
 
 from ..errors import InputError
+from ..export.staging import discard_open_outputs
 from . import bench_plan, demo, path, plan, solve, stream, sweep, synth, view
 from .options import parse_prior
 
@@ -45,13 +47,28 @@ cli.add_command(stream.stream)
 
 
 # -- entry point ---------------------------------------------------------------------------
-class _Interrupted(BaseException):
-    """SIGINT (Ctrl-C) during a command: raised in place of KeyboardInterrupt, which click
-    turns into an abort after printing a blank line."""
-
-
 def _interrupt(signum, frame) -> None:
-    raise _Interrupted()
+    """SIGINT (Ctrl-C): delete what is staged, print one line and leave at once (exit 130).
+
+    Python runs this handler in the main thread between two bytecodes, never inside native
+    code. It ends the process there rather than raising: an exception raised at that point
+    would unwind through whatever called back into Python (Numba's dispatcher and its
+    compiled-kernel cache loads among them), and that has ended in a segmentation fault;
+    ``os._exit`` also skips the interpreter's teardown of Numba's worker threads. While
+    staged outputs are being renamed onto their targets (microseconds) the interrupt is
+    ignored, so that the outputs are either all written or none.
+    """
+    if not discard_open_outputs():
+        return
+    for output in (sys.stdout, sys.stderr):
+        try:
+            output.flush()
+        except (OSError, ValueError):
+            pass
+    try:
+        os.write(2, b"ibtree: error: interrupted; nothing was written\n")
+    finally:
+        os._exit(130)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -60,8 +77,6 @@ def main(argv: list[str] | None = None) -> None:
     previous = signal.signal(signal.SIGINT, _interrupt)
     try:
         cli.main(args=argv, prog_name="ibtree", standalone_mode=False)
-    except _Interrupted:
-        _fail("interrupted; nothing was written", 130)
     except InputError as error:
         _fail(str(error), 2)
     except click.exceptions.Abort:

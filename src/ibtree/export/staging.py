@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["IMAGE_FORMATS", "StagedOutputs"]
+__all__ = ["IMAGE_FORMATS", "StagedOutputs", "discard_open_outputs"]
 
 
 #: Image formats :meth:`StagedOutputs.write_indexed_image` writes, by lower-case extension:
@@ -50,6 +50,7 @@ class StagedOutputs:
 
     def __init__(self) -> None:
         self._pending: list[tuple[Path, Path]] = []
+        self._committing = False
 
     def path_for(self, target) -> Path:
         """A fresh temporary path in ``target``'s folder, renamed onto it on success."""
@@ -144,16 +145,49 @@ class StagedOutputs:
         Image.fromarray(image).save(self.path_for(target), format="PNG", compress_level=_PNG_COMPRESSION)
 
     def __enter__(self) -> StagedOutputs:
+        _OPEN.append(self)
         return self
 
     def __exit__(self, exc_type, exc, traceback) -> None:
-        if exc_type is None:
-            for temporary, target in self._pending:
-                os.replace(temporary, target)
-        else:
-            for temporary, _target in self._pending:
-                temporary.unlink(missing_ok=True)
-        self._pending.clear()
+        try:
+            if exc_type is None:
+                self._committing = True
+                for temporary, target in self._pending:
+                    os.replace(temporary, target)
+            else:
+                for temporary, _target in self._pending:
+                    temporary.unlink(missing_ok=True)
+            self._pending.clear()
+        finally:
+            self._committing = False
+            if self in _OPEN:
+                _OPEN.remove(self)
+
+
+#: Every :class:`StagedOutputs` inside its ``with`` block, for :func:`discard_open_outputs`.
+_OPEN: list[StagedOutputs] = []
+
+
+def discard_open_outputs() -> bool:
+    """Delete the temporary files of every open :class:`StagedOutputs` (an interrupt's cleanup,
+    when no ``__exit__`` will run); False, deleting nothing, while one of them is renaming
+    its files onto their targets (then they are all written in a moment).
+
+    >>> import tempfile, pathlib
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> staged = StagedOutputs().__enter__()
+    >>> _ = staged.path_for(folder / "a.txt").write_text("hello")
+    >>> discard_open_outputs(), sorted(folder.iterdir())
+    (True, [])
+    >>> staged.__exit__(None, None, None)   # nothing left to rename
+    """
+    if any(staged._committing for staged in _OPEN):
+        return False
+    for staged in list(_OPEN):
+        for temporary, _target in staged._pending:
+            temporary.unlink(missing_ok=True)
+        staged._pending.clear()
+    return True
 
 
 #: zlib level for PNG outputs: 1 is several times faster than Pillow's 6 on big maps, and

@@ -15,6 +15,7 @@ definitions, which are used when present.
 
 from __future__ import annotations
 
+import functools
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -139,6 +140,8 @@ class GridBag:
     def __init__(self, path, topic: str, updates_topic: str | None):
         try:
             from rosbags.highlevel import AnyReader
+            from rosbags.rosbag1 import Reader as Ros1Reader
+            from rosbags.rosbag2 import Reader as Ros2Reader
         except ImportError:  # pragma: no cover - the bags extra
             raise InputError("reading ROS bags needs the rosbags package (pip install 'ibtree[bags]')") from None
         self.path = Path(path)
@@ -148,10 +151,24 @@ class GridBag:
         if updates_topic:
             self._wanted[updates_topic] = UPDATE_TYPE
         self.ros_version = 1 if self.path.suffix == ".bag" else 2
+        self._reader = None
         try:
-            self._reader = AnyReader([self.path], default_typestore=typestore(self.ros_version))
+            # The bag's own reader and ibtree's type store, built once per process: rosbags'
+            # AnyReader builds a type store, and generates its decoders, on every open
+            # (0.1 to 0.3 s). It stays the reader of bags whose grid types are defined
+            # otherwise than in ROS (their digests differ).
+            self._reader = (Ros1Reader if self.ros_version == 1 else Ros2Reader)(self.path)
             self._reader.open()
+            store = _shared_store(self.ros_version)
+            if all(_standard(connection, store, self.ros_version) for connection in self._reader.connections):
+                self._decode = store.deserialize_ros1 if self.ros_version == 1 else store.deserialize_cdr
+            else:
+                self._reader.close()
+                self._reader = AnyReader([self.path], default_typestore=typestore(self.ros_version))
+                self._reader.open()
+                self._decode = self._reader.deserialize
         except Exception as error:  # noqa: BLE001 - any failure of a foreign file is bad input
+            self.close()
             raise InputError(f"{self.path}: not a readable ROS bag ({_first_line(error)})") from None
         self._connections = []
         self.skipped: Counter = Counter()
@@ -184,7 +201,7 @@ class GridBag:
         count = 0
         try:
             for connection, timestamp, raw in self._reader.messages(connections=self._connections):
-                message = self._reader.deserialize(raw, connection.msgtype)
+                message = self._decode(raw, connection.msgtype)
                 count += 1
                 yield _grid_message(message, connection.topic, connection.msgtype, int(timestamp), self.path, count)
         except InputError:
@@ -193,6 +210,22 @@ class GridBag:
             raise InputError(
                 f"{self.path}: truncated or corrupt bag after {count} messages ({_first_line(error)})"
             ) from None
+
+
+@functools.lru_cache(maxsize=2)
+def _shared_store(ros_version: int):
+    """:func:`typestore`, one per ROS version and process (read only: bags only decode with it)."""
+    return typestore(ros_version)
+
+
+def _standard(connection, store, ros_version: int) -> bool:
+    """Whether a grid or update connection's type is ROS's own (its digest, when the bag
+    records one, is that of the type store's definition); other types are not decoded."""
+    if connection.msgtype not in (GRID_TYPE, UPDATE_TYPE) or not connection.digest:
+        return True
+    if ros_version == 1:
+        return connection.digest == store.generate_msgdef(connection.msgtype)[1]
+    return connection.digest == store.hash_rihs01(connection.msgtype)
 
 
 def open_grid_bag(path, *, topic: str = "/map", updates_topic: str | None = "/map_updates") -> GridBag:

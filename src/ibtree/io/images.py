@@ -215,6 +215,13 @@ def _check_png_stream(handle, path: Path) -> None:
 
 
 def _read_exact(handle, length: int, path: Path, kind: bytes) -> bytes:
+    # Checked before reading: ``read(n)`` allocates n bytes up front, whatever the file holds.
+    remaining = os.fstat(handle.fileno()).st_size - handle.tell()
+    if length > remaining:
+        raise InputError(
+            f"{path}: truncated PNG (chunk {kind.decode('latin-1')!r} claims {length} bytes, "
+            f"{max(remaining, 0)} remain)"
+        )
     body = handle.read(length)
     if len(body) < length:
         raise InputError(
