@@ -33,6 +33,8 @@ TREE_DEPTH = 16
 _HEADER_LIMIT = 4096
 # Child i's offset along (x, y, z): the bits of i.
 _CHILD_BITS = np.array([[(i >> axis) & 1 for axis in range(3)] for i in range(8)], dtype=np.int32)
+# The same offsets packed as x + y << 16 + z << 32 (see parse_octree).
+_CHILD_PACKED = (_CHILD_BITS.astype(np.int64) << np.array([0, 16, 32], dtype=np.int64)).sum(axis=1)
 # Per byte: its four children's two-bit codes, and how many of them are inner nodes.
 _BYTE_CODES = ((np.arange(256)[:, None] >> (2 * np.arange(4))[None, :]) & 3).astype(np.uint8)
 _BYTE_INNER = np.count_nonzero(_BYTE_CODES == 3, axis=1).astype(np.int64)
@@ -156,8 +158,10 @@ def parse_octree(data, size: int) -> OctreeLeaves:
         raise ValueError(f"deeper than the {TREE_DEPTH} levels of an OcTree")
     if int(depth.max()) >= TREE_DEPTH:
         raise ValueError(f"inner nodes at depth {TREE_DEPTH}: deeper than an OcTree")
-    # Lower keys, depth by depth (a node's parent is one level up).
-    key = (_CHILD_BITS[which] << (TREE_DEPTH - depth.astype(np.int32))[:, None]).astype(np.int32)
+    # Lower keys, depth by depth (a node's parent is one level up), the three 16-bit keys
+    # packed in one int64 (x + y << 16 + z << 32): a node's offsets below its parent's key
+    # never carry out of their 16 bits, and one column costs a third of three.
+    key = _CHILD_PACKED[which] << (TREE_DEPTH - depth).astype(np.int64)
     key[0] = 0
     del which
     order = np.argsort(depth, kind="stable")
@@ -168,12 +172,18 @@ def parse_octree(data, size: int) -> OctreeLeaves:
         start += int(counts[level])
         key[chosen] += key[parent[chosen]]
     del order, parent
-    leaf = np.flatnonzero(((codes == _CODE_FREE) | (codes == _CODE_OCCUPIED)).ravel())
-    record, child_index = leaf >> 3, leaf & 7
+    flat_codes = codes.ravel()
+    leaf = np.flatnonzero(flat_codes - np.uint8(1) < np.uint8(2))  # codes 1 (free) and 2 (occupied)
+    record = leaf >> 3
     leaf_depth = depth[record] + np.int8(1)
-    lower = key[record] + (_CHILD_BITS[child_index] << (TREE_DEPTH - leaf_depth.astype(np.int32))[:, None])
-    occupied = codes.ravel()[leaf] == _CODE_OCCUPIED
-    return OctreeLeaves(lower.astype(np.int32), leaf_depth, occupied)
+    packed = key[record]
+    packed += _CHILD_PACKED[leaf & 7] << (TREE_DEPTH - leaf_depth).astype(np.int64)
+    lower = np.empty((leaf.size, 3), np.int32)
+    lower[:, 0] = packed & 0xFFFF
+    lower[:, 1] = (packed >> 16) & 0xFFFF
+    lower[:, 2] = packed >> 32
+    occupied = flat_codes[leaf] == _CODE_OCCUPIED
+    return OctreeLeaves(lower, leaf_depth, occupied)
 
 
 def read_octomap_header(path: Path) -> tuple[int, float, int]:
