@@ -65,3 +65,16 @@ def test_files_the_walk_does_not_understand_are_left_to_gdal(tmp_path, data):
     path = tmp_path / "m.tif"
     path.write_bytes(data)
     assert tiff_samples_per_pixel(path) is None
+
+
+def test_a_zarr_map_in_millions_of_tiny_chunks_is_refused(tmp_path):
+    zarr = pytest.importorskip("zarr")
+    from ibtree.io.rasters import MAX_ZARR_CHUNKS, ZarrSource
+
+    # Only the metadata is written (every chunk is the fill value): 5000 x 4000 chunks of one cell.
+    zarr.create_array(store=str(tmp_path / "m.zarr"), shape=(5000, 4000), chunks=(1, 1), dtype="uint8")
+    assert 5000 * 4000 > MAX_ZARR_CHUNKS
+    with pytest.raises(InputError, match=rf"stored in 20000000 chunks of \[1, 1\] cells; at most {MAX_ZARR_CHUNKS}"):
+        ZarrSource(tmp_path / "m.zarr")
+    zarr.create_array(store=str(tmp_path / "ok.zarr"), shape=(5000, 4000), chunks=(100, 100), dtype="uint8")
+    assert ZarrSource(tmp_path / "ok.zarr").shape == (5000, 4000)

@@ -43,6 +43,7 @@ from .mapdata import check_unknown, first_line
 
 __all__ = [
     "MAX_TIFF_BANDS",
+    "MAX_ZARR_CHUNKS",
     "ArraySource",
     "GeoTiffSource",
     "RasterSource",
@@ -319,6 +320,14 @@ class ZarrSource(ArraySource):
             if array is not None:
                 chunks = tuple(int(c) for c in getattr(array, "chunks", array.shape))
                 check_cells(self.path, chunks, budget, what=f"a chunk of {name or 'the array'} (read whole)")
+                count = math.prod(-(-int(n) // max(c, 1)) for n, c in zip(array.shape, chunks))
+                if count > MAX_ZARR_CHUNKS:
+                    # Each chunk is a file read and decoded on its own: billions of tiny chunks
+                    # would keep a solve reading for days.
+                    raise InputError(
+                        f"{self.path}: {name or 'the array'} is stored in {count} chunks of {list(chunks)} cells; "
+                        f"at most {MAX_ZARR_CHUNKS} chunks (store it in larger chunks)"
+                    )
         self._arrays = None
 
     def _open_arrays(self):
@@ -464,6 +473,8 @@ class GeoTiffSource(RasterSource):
         return values, None, known
 
 
+#: Chunks a zarr array may be stored in (2**24: a 20000 x 20000 map in chunks of 5 x 5 cells).
+MAX_ZARR_CHUNKS = 2**24
 #: Bands a GeoTIFF map may have (band 1 is read; TIFF allows 65535).
 MAX_TIFF_BANDS = 256
 _TIFF_SHORT, _TIFF_LONG = 3, 4
