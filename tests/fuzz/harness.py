@@ -18,10 +18,13 @@ import traceback
 
 from ibtree import InputError
 
-__all__ = ["MEMORY_SLACK", "TIME_LIMIT", "Outcome", "Tally", "run_input", "peak_rss", "reset_peak_rss"]
+__all__ = ["MEMORY_SLACK", "TIME_LIMIT", "WALL_LIMIT", "Outcome", "Tally", "run_input", "peak_rss", "reset_peak_rss"]
 
-#: Seconds an input may take.
+#: Seconds of CPU time (user + system) an input may take: a hang is work that does not end;
+#: on a loaded machine a niced fuzzer's wall clock runs many times faster than its work.
 TIME_LIMIT = 10.0
+#: Wall-clock seconds an input may take whatever the load (an input that waits on something).
+WALL_LIMIT = 120.0
 #: Memory a refused input may add to the process beyond 20 x its size (bytes).
 MEMORY_SLACK = 64 << 20
 _CLEAR_REFS = "/proc/self/clear_refs"
@@ -93,8 +96,9 @@ def run_input(call, data: bytes, path: str, *, measure_memory: bool = True) -> O
         handle.write(data)
     measuring = measure_memory and reset_peak_rss()
     before = current_rss() if measuring else 0
-    previous = signal.signal(signal.SIGALRM, _alarm)
-    signal.setitimer(signal.ITIMER_REAL, TIME_LIMIT)
+    previous = signal.signal(signal.SIGALRM, _alarm), signal.signal(signal.SIGPROF, _alarm)
+    signal.setitimer(signal.ITIMER_PROF, TIME_LIMIT)
+    signal.setitimer(signal.ITIMER_REAL, WALL_LIMIT)
     start = time.perf_counter()
     try:
         call(path)
@@ -107,7 +111,7 @@ def run_input(call, data: bytes, path: str, *, measure_memory: bool = True) -> O
             else ("failure", f"message of {len(text.splitlines())} lines: {text[:200]!r}")
         )
     except Hang:
-        kind, detail = "failure", f"hang: over {TIME_LIMIT:g} s"
+        kind, detail = "failure", f"hang: over {TIME_LIMIT:g} s of CPU or {WALL_LIMIT:g} s"
     except Exception as error:  # noqa: BLE001 - every other exception is the failure sought
         frame = traceback.extract_tb(error.__traceback__)[-1]
         kind, detail = (
@@ -115,8 +119,10 @@ def run_input(call, data: bytes, path: str, *, measure_memory: bool = True) -> O
             f"{type(error).__name__}: {str(error)[:160]} ({os.path.basename(frame.filename)}:{frame.lineno})",
         )
     finally:
+        signal.setitimer(signal.ITIMER_PROF, 0)
         signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous)
+        signal.signal(signal.SIGALRM, previous[0])
+        signal.signal(signal.SIGPROF, previous[1])
     seconds = time.perf_counter() - start
     grown = max(0, peak_rss() - before) if measuring else 0
     if kind == "error" and grown > MEMORY_SLACK + 20 * len(data):
