@@ -294,13 +294,14 @@ def read_octomap(
         occupancy = occupied_volume + 0.5 * (1.0 - known_volume)
         p_x = None
     elif known_volume.dtype == bool:
-        occupancy = occupied_volume.astype(np.float64)  # occupied cells are known
+        occupancy = occupied_volume.astype(np.float64)  # occupied cells are known; 0 or 1
         p_x = None if seen.all() else known_volume.astype(np.float64)
     else:
         occupancy = np.zeros(shape)
         np.divide(occupied_volume, known_volume, out=occupancy, where=seen)
         p_x = None if (known_volume == 1.0).all() else known_volume
-    np.clip(occupancy, 0.0, 1.0, out=occupancy)
+    if known_volume.dtype != bool:  # volume fractions: rounding may step out of [0, 1]
+        np.clip(occupancy, 0.0, 1.0, out=occupancy)
     frame = Frame(
         resolution=resolution * cell,
         origin=tuple(float(v) for v in low * cell * resolution),
