@@ -69,3 +69,15 @@ def test_many_outline_points_are_written_as_rosbags_would_write_them(tmp_path):
     assert (points[:, :2] == segments.reshape(-1, 2)).all() and (points[:, 2] == 0.5).all()
     assert (marker.header.stamp.sec, marker.header.frame_id, marker.scale.x, marker.color.a) == (1, "map", 0.25, 1.0)
     assert marker.colors == [] and marker.text == ""
+
+
+def test_an_interrupt_deletes_a_bag_being_written(tmp_path):
+    from ibtree.export.staging import discard_open_outputs
+
+    writer = GridBagWriter(tmp_path / "out.bag")
+    writer.write_grid("/map", 1, (0, 0), "map", INFO, GRID)
+    assert len(list(tmp_path.iterdir())) == 1  # the hidden partial bag
+    assert discard_open_outputs()
+    assert list(tmp_path.iterdir()) == []
+    writer.abort()  # closes the file the interrupted process would have left to the OS
+    assert list(tmp_path.iterdir()) == []

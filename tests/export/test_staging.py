@@ -135,3 +135,22 @@ def test_read_only_folder_exit_2_and_no_partial_file(tmp_path, name):
         out.chmod(0o755)
     assert finished.returncode == 2 and finished.stderr.startswith("ibtree: error:"), finished.stderr
     assert list(out.iterdir()) == []
+
+
+def test_an_interrupt_discards_every_staged_and_partial_output_but_not_a_commit(tmp_path):
+    from ibtree.export.staging import committing, discard_open_outputs, forget_partial, track_partial
+
+    partial = tmp_path / ".bag.partial"
+    partial.mkdir()
+    (partial / "data").write_text("half a bag")
+    track_partial(partial)
+    staged = StagedOutputs().__enter__()
+    staged.path_for(tmp_path / "a.txt").write_text("hello")
+    with committing():  # renaming finished outputs: left alone
+        assert discard_open_outputs() is False
+    assert len(list(tmp_path.iterdir())) == 2
+    assert discard_open_outputs() is True
+    assert list(tmp_path.iterdir()) == []
+    staged.__exit__(None, None, None)
+    forget_partial(partial)
+    assert list(tmp_path.iterdir()) == []

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..io.bags import GRID_TYPE, UPDATE_TYPE, GridInfo, typestore
+from .staging import committing, forget_partial, track_partial
 
 __all__ = ["GridBagWriter", "MARKER_ARRAY_TYPE"]
 
@@ -62,6 +63,7 @@ class GridBagWriter:
             raise InputError(f"{self.path}: its folder {str(self.path.parent)!r} does not exist")
         self.ros_version = ros_version or (1 if self.path.suffix == ".bag" else 2)
         self._staging = self.path.parent / f".{self.path.name}.{uuid.uuid4().hex[:8]}.partial"
+        track_partial(self._staging)  # an interrupt deletes it (the CLI ends without unwinding)
         if self.ros_version == 1:
             self._writer = Writer1(self._staging)
         else:
@@ -198,7 +200,13 @@ class GridBagWriter:
             self._writer.close()
         except BaseException:
             _remove(self._staging)
+            forget_partial(self._staging)
             raise
+        with committing():
+            self._give_name()
+            forget_partial(self._staging)
+
+    def _give_name(self) -> None:
         if self.ros_version == 2:
             # The storage file is named after the folder: rename it with the folder.
             for name in os.listdir(self._staging):
@@ -218,6 +226,7 @@ class GridBagWriter:
         except BaseException:  # noqa: BLE001 - dropped anyway
             pass
         _remove(self._staging)
+        forget_partial(self._staging)
 
 
 def _splice_points(serialized, point, xyz: np.ndarray) -> bytes:

@@ -7,15 +7,24 @@ failure leaves no partial output.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import secrets
+import shutil
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["IMAGE_FORMATS", "StagedOutputs", "discard_open_outputs"]
+__all__ = [
+    "IMAGE_FORMATS",
+    "StagedOutputs",
+    "committing",
+    "discard_open_outputs",
+    "forget_partial",
+    "track_partial",
+]
 
 
 #: Image formats :meth:`StagedOutputs.write_indexed_image` writes, by lower-case extension:
@@ -50,7 +59,6 @@ class StagedOutputs:
 
     def __init__(self) -> None:
         self._pending: list[tuple[Path, Path]] = []
-        self._committing = False
 
     def path_for(self, target) -> Path:
         """A fresh temporary path in ``target``'s folder, renamed onto it on success."""
@@ -151,27 +159,51 @@ class StagedOutputs:
     def __exit__(self, exc_type, exc, traceback) -> None:
         try:
             if exc_type is None:
-                self._committing = True
-                for temporary, target in self._pending:
-                    os.replace(temporary, target)
+                with committing():
+                    for temporary, target in self._pending:
+                        os.replace(temporary, target)
             else:
                 for temporary, _target in self._pending:
                     temporary.unlink(missing_ok=True)
             self._pending.clear()
         finally:
-            self._committing = False
             if self in _OPEN:
                 _OPEN.remove(self)
 
 
-#: Every :class:`StagedOutputs` inside its ``with`` block, for :func:`discard_open_outputs`.
+#: Every :class:`StagedOutputs` inside its ``with`` block, and the other partial outputs
+#: being written (see :func:`track_partial`), for :func:`discard_open_outputs`.
 _OPEN: list[StagedOutputs] = []
+_PARTIAL: set[Path] = set()
+_COMMITS = [0]
+
+
+@contextlib.contextmanager
+def committing():
+    """Mark the renaming of finished outputs onto their targets: :func:`discard_open_outputs`
+    leaves everything alone meanwhile (the outputs are all written a moment later)."""
+    _COMMITS[0] += 1
+    try:
+        yield
+    finally:
+        _COMMITS[0] -= 1
+
+
+def track_partial(path) -> None:
+    """Record a file or folder being written under a temporary name (a bag), deleted by
+    :func:`discard_open_outputs`; :func:`forget_partial` once it is renamed or removed."""
+    _PARTIAL.add(Path(path))
+
+
+def forget_partial(path) -> None:
+    """The partial output ``path`` is no longer one (see :func:`track_partial`)."""
+    _PARTIAL.discard(Path(path))
 
 
 def discard_open_outputs() -> bool:
-    """Delete the temporary files of every open :class:`StagedOutputs` (an interrupt's cleanup,
-    when no ``__exit__`` will run); False, deleting nothing, while one of them is renaming
-    its files onto their targets (then they are all written in a moment).
+    """Delete the temporary files of every open :class:`StagedOutputs` and every tracked
+    partial output (an interrupt's cleanup, when no ``__exit__`` will run); False, deleting
+    nothing, while finished outputs are being renamed onto their targets (:func:`committing`).
 
     >>> import tempfile, pathlib
     >>> folder = pathlib.Path(tempfile.mkdtemp())
@@ -181,12 +213,18 @@ def discard_open_outputs() -> bool:
     (True, [])
     >>> staged.__exit__(None, None, None)   # nothing left to rename
     """
-    if any(staged._committing for staged in _OPEN):
+    if _COMMITS[0]:
         return False
     for staged in list(_OPEN):
         for temporary, _target in staged._pending:
             temporary.unlink(missing_ok=True)
         staged._pending.clear()
+    for path in list(_PARTIAL):
+        if path.is_dir():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
+        _PARTIAL.discard(path)
     return True
 
 
