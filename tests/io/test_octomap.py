@@ -308,3 +308,15 @@ def test_octomap_unknown_voxels_are_unknown_under_both_policies():
     np.testing.assert_array_equal(tree.known, ignore.known)
     cells = tree.cell_display_values()
     np.testing.assert_array_equal(np.isnan(cells[..., 0]), ~ignore.known)
+
+
+@pytest.mark.parametrize("res", ["1e308", "inf", "nan", "0", "-0.1"])
+def test_a_resolution_whose_tree_extent_is_not_a_finite_length_is_refused(tmp_path, res):
+    # The tree spans 2**16 voxels a side; res 1e308 made the origin overflow to inf.
+    path = tmp_path / "m.bt"
+    tree = bytes([0b10, 0])  # the root's child 0 is an occupied leaf: one cell at depth 1
+    path.write_bytes(b"# Octomap OcTree binary file\nid OcTree\nsize 2\nres " + res.encode() + b"\ndata\n" + tree)
+    with pytest.raises(InputError, match="OctoMap header has size 2 and res"):
+        read_map(path, depth=1)
+    path.write_bytes(path.read_bytes().replace(b"res " + res.encode(), b"res 1e290"))
+    assert read_map(path, depth=1).frame.resolution == 1e290 * 2**15

@@ -214,7 +214,8 @@ def read_octomap_header(path: Path) -> tuple[int, float, int]:
         resolution = float(fields[b"res"])
     except (KeyError, ValueError):
         raise InputError(f"{path}: OctoMap header needs 'size N' and 'res R' lines") from None
-    if size < 0 or not (math.isfinite(resolution) and resolution > 0):
+    # The tree spans 2**16 voxels a side: that extent must be a finite length too.
+    if size < 0 or not (math.isfinite(resolution * 2**TREE_DEPTH) and resolution > 0):
         raise InputError(f"{path}: OctoMap header has size {size} and res {resolution!r}")
     return size, resolution, offset
 
