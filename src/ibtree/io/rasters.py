@@ -338,18 +338,22 @@ class ZarrSource(ArraySource):
             raise InputError(f"{path}: no such zarr store")
         try:
             with warnings.catch_warnings():
-                # zarr warns about entries of a damaged store that it then skips; the arrays
-                # it finds are validated below.
+                # zarr warns about entries of a damaged store that it then skips (on opening
+                # and on listing a group's members); the arrays it finds are validated below.
                 warnings.simplefilter("ignore")
                 node = zarr.open(store=str(path), mode="r")
+                if isinstance(node, zarr.Array):
+                    return (node, None, None), (None, None, None)
+                members = set(node.array_keys())
+                if "occupancy" not in members:
+                    raise InputError(
+                        f"{path}: the zarr group needs an array 'occupancy'; it has {sorted(members) or 'none'}"
+                    )
+                arrays = tuple(node[name] if name in members else None for name in ("occupancy", "prior", "known"))
+        except InputError:
+            raise
         except Exception as error:  # zarr raises many types for a damaged store
             raise InputError(f"{path}: cannot open as zarr ({first_line(error)})") from None
-        if isinstance(node, zarr.Array):
-            return (node, None, None), (None, None, None)
-        members = set(node.array_keys())
-        if "occupancy" not in members:
-            raise InputError(f"{path}: the zarr group needs an array 'occupancy'; it has {sorted(members) or 'none'}")
-        arrays = tuple(node[name] if name in members else None for name in ("occupancy", "prior", "known"))
         names = tuple(name if name in members else None for name in ("occupancy", "prior", "known"))
         return arrays, names
 
