@@ -179,7 +179,10 @@ class GridBag:
                 self.skipped[(connection.topic, connection.msgtype)] += int(connection.msgcount)
         self.total = sum(int(c.msgcount) for c in self._connections)
         if not any(c.topic == topic for c in self._connections):
-            topics = ", ".join(sorted(f"{c.topic} ({c.msgtype})" for c in self._reader.connections)) or "none"
+            # The bag's own names, escaped: a name holding a line break must not break the message.
+            topics = (
+                ", ".join(sorted(_printable(f"{c.topic} ({c.msgtype})") for c in self._reader.connections)) or "none"
+            )
             self.close()
             raise InputError(f"{self.path}: no {GRID_TYPE} messages on {topic} (topics: {topics})")
 
@@ -304,6 +307,11 @@ def _grid_message(message, topic: str, msgtype: str, timestamp: int, path: Path,
         y=y,
         data=data.reshape(height, width),
     )
+
+
+def _printable(text: str) -> str:
+    """``text`` with its control characters escaped (``\\n`` for a line break)."""
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
 
 
 def _first_line(error: BaseException) -> str:
