@@ -7,15 +7,24 @@ failure leaves no partial output.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import secrets
+import shutil
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["IMAGE_FORMATS", "StagedOutputs"]
+__all__ = [
+    "IMAGE_FORMATS",
+    "StagedOutputs",
+    "committing",
+    "discard_open_outputs",
+    "forget_partial",
+    "track_partial",
+]
 
 
 #: Image formats :meth:`StagedOutputs.write_indexed_image` writes, by lower-case extension:
@@ -144,16 +153,79 @@ class StagedOutputs:
         Image.fromarray(image).save(self.path_for(target), format="PNG", compress_level=_PNG_COMPRESSION)
 
     def __enter__(self) -> StagedOutputs:
+        _OPEN.append(self)
         return self
 
     def __exit__(self, exc_type, exc, traceback) -> None:
-        if exc_type is None:
-            for temporary, target in self._pending:
-                os.replace(temporary, target)
+        try:
+            if exc_type is None:
+                with committing():
+                    for temporary, target in self._pending:
+                        os.replace(temporary, target)
+            else:
+                for temporary, _target in self._pending:
+                    temporary.unlink(missing_ok=True)
+            self._pending.clear()
+        finally:
+            if self in _OPEN:
+                _OPEN.remove(self)
+
+
+#: Every :class:`StagedOutputs` inside its ``with`` block, and the other partial outputs
+#: being written (see :func:`track_partial`), for :func:`discard_open_outputs`.
+_OPEN: list[StagedOutputs] = []
+_PARTIAL: set[Path] = set()
+_COMMITS = [0]
+
+
+@contextlib.contextmanager
+def committing():
+    """Mark the renaming of finished outputs onto their targets: :func:`discard_open_outputs`
+    leaves everything alone meanwhile (the outputs are all written a moment later)."""
+    _COMMITS[0] += 1
+    try:
+        yield
+    finally:
+        _COMMITS[0] -= 1
+
+
+def track_partial(path) -> None:
+    """Record a file or folder being written under a temporary name (a bag), deleted by
+    :func:`discard_open_outputs`; :func:`forget_partial` once it is renamed or removed."""
+    _PARTIAL.add(Path(path))
+
+
+def forget_partial(path) -> None:
+    """The partial output ``path`` is no longer one (see :func:`track_partial`)."""
+    _PARTIAL.discard(Path(path))
+
+
+def discard_open_outputs() -> bool:
+    """Delete the temporary files of every open :class:`StagedOutputs` and every tracked
+    partial output (an interrupt's cleanup, when no ``__exit__`` will run); False, deleting
+    nothing, while finished outputs are being renamed onto their targets (:func:`committing`).
+
+    >>> import tempfile, pathlib
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> staged = StagedOutputs().__enter__()
+    >>> _ = staged.path_for(folder / "a.txt").write_text("hello")
+    >>> discard_open_outputs(), sorted(folder.iterdir())
+    (True, [])
+    >>> staged.__exit__(None, None, None)   # nothing left to rename
+    """
+    if _COMMITS[0]:
+        return False
+    for staged in list(_OPEN):
+        for temporary, _target in staged._pending:
+            temporary.unlink(missing_ok=True)
+        staged._pending.clear()
+    for path in list(_PARTIAL):
+        if path.is_dir():
+            shutil.rmtree(path, ignore_errors=True)
         else:
-            for temporary, _target in self._pending:
-                temporary.unlink(missing_ok=True)
-        self._pending.clear()
+            path.unlink(missing_ok=True)
+        _PARTIAL.discard(path)
+    return True
 
 
 #: zlib level for PNG outputs: 1 is several times faster than Pillow's 6 on big maps, and
