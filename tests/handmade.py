@@ -317,3 +317,29 @@ def clear_beta(levels, beta, search):
         if all(t.shape == trees[1].shape and (t == trees[1]).all() for t in trees):
             return beta
         beta *= 1.01
+
+
+#: Breakpoints closer than this (relative) are one band: ties spread by rounding.
+BAND = 1e-6
+
+
+def chunk_probe_betas(table):
+    """A beta inside every interval between breakpoints wider than BAND, and beyond the ends."""
+    beta = np.asarray(table.beta)
+    if not len(beta):
+        return np.array([1.0, math.inf])
+    positive = beta[beta > 0]
+    wide = np.flatnonzero(beta[1:] > beta[:-1] * (1 + BAND))
+    middles = np.sqrt(beta[wide] * beta[wide + 1]) if positive.size else np.empty(0)
+    low = [positive[0] / 2] if positive.size and beta[0] > 0 else []
+    return np.concatenate([low, middles, [beta[-1] * 2, math.inf]])
+
+
+def sharp_synthetic_map(shape, seed):
+    """A smooth synthetic field with sharp features: random occupied cells and a free block, so
+    that deep splits pay."""
+    rng = np.random.default_rng(seed)
+    occupancy = synthetic_block(shape, (0,) * len(shape), shape, seed=seed) / 255.0
+    occupancy[rng.random(shape) < 0.05] = 1.0
+    occupancy[tuple(slice(0, max(1, s // 3)) for s in shape)] = 0.0
+    return occupancy

@@ -103,3 +103,24 @@ def test_leaf_boxes_need_a_frame_of_the_abstractions_grid():
         leaf_boxes_in_frame(ibtree.q_tree_search(ibtree.Problem.from_occupancy(np.zeros((2, 2, 2))), 1.0), frame)
     with pytest.raises(InputError, match="GeoJSON needs a 2-D map; this one has 1"):
         require_2d(ibtree.q_tree_search(ibtree.Problem.from_occupancy(np.zeros(4)), 1.0), "GeoJSON")
+
+
+def test_the_collector_is_paused_while_a_document_is_built_and_restored_after():
+    import gc
+
+    from ibtree.export.encoding import without_cyclic_gc
+
+    @without_cyclic_gc
+    def failing():
+        assert not gc.isenabled()
+        raise ValueError("inside")
+
+    with pytest.raises(ValueError, match="inside"):
+        failing()
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        without_cyclic_gc(lambda: None)()
+        assert not gc.isenabled()  # a caller's own pause is kept
+    finally:
+        gc.enable()

@@ -16,12 +16,11 @@ import numpy as np
 import pytest
 
 import ibtree
-from handmade import in_memory, quantised
+from handmade import BAND, chunk_probe_betas, in_memory, quantised
 from ibtree.io.rasters import ArraySource
 from ibtree.scale.path import NodeTableWriter, path_chunked
 
 #: Relative distance within which two breakpoints are the same one split by rounding.
-BAND = 1e-6
 
 
 #: Measures between breakpoints: the goal's tolerance.
@@ -37,18 +36,6 @@ def steps(table, betas):
     return pick(table.n_leaves, 1), pick(table.I_TX, 0.0), pick(table.I_TY, 0.0)
 
 
-def probe_betas(table):
-    """A beta inside every interval between breakpoints wider than BAND, and beyond the ends."""
-    beta = np.asarray(table.beta)
-    if not len(beta):
-        return np.array([1.0, math.inf])
-    positive = beta[beta > 0]
-    wide = np.flatnonzero(beta[1:] > beta[:-1] * (1 + BAND))
-    middles = np.sqrt(beta[wide] * beta[wide + 1]) if positive.size else np.empty(0)
-    low = [positive[0] / 2] if positive.size and beta[0] > 0 else []
-    return np.concatenate([low, middles, [beta[-1] * 2, math.inf]])
-
-
 def assert_same_curve(chunked, direct):
     """Every breakpoint next to one of the other curve; equal trees' measures between them."""
     for one, other in ((chunked.beta, direct.beta), (direct.beta, chunked.beta)):
@@ -57,7 +44,7 @@ def assert_same_curve(chunked, direct):
             j = np.clip(np.searchsorted(other, one), 1, max(1, len(other) - 1))
             gap = np.minimum(np.abs(other[j] - one), np.abs(other[np.minimum(j - 1, len(other) - 1)] - one))
             assert (gap <= BAND * np.maximum(one, 1e-300)).all(), one[gap > BAND * one][:5]
-    betas = probe_betas(direct)
+    betas = chunk_probe_betas(direct)
     leaves_c, tx_c, ty_c = steps(chunked, betas)
     leaves_d, tx_d, ty_d = steps(direct, betas)
     np.testing.assert_array_equal(leaves_c, leaves_d)

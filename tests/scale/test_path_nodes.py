@@ -3,12 +3,10 @@ value gives the in-memory tree between every pair of breakpoints."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
-from handmade import in_memory, quantised
+from handmade import BAND, chunk_probe_betas, in_memory, quantised
 from ibtree.io.rasters import ArraySource
 from ibtree.scale.path import path_chunked
 
@@ -16,19 +14,6 @@ zarr = pytest.importorskip("zarr")
 
 
 #: Relative distance within which two breakpoints are the same one split by rounding.
-BAND = 1e-6
-
-
-def probe_betas(table):
-    """A beta inside every interval between breakpoints wider than BAND, and beyond the ends."""
-    beta = np.asarray(table.beta)
-    if not len(beta):
-        return np.array([1.0, math.inf])
-    positive = beta[beta > 0]
-    wide = np.flatnonzero(beta[1:] > beta[:-1] * (1 + BAND))
-    middles = np.sqrt(beta[wide] * beta[wide + 1]) if positive.size else np.empty(0)
-    low = [positive[0] / 2] if positive.size and beta[0] > 0 else []
-    return np.concatenate([low, middles, [beta[-1] * 2, math.inf]])
 
 
 @pytest.mark.parametrize("algorithm", ["qtree", "greedy"])
@@ -44,7 +29,7 @@ def test_node_table_gives_the_in_memory_tree_between_every_pair_of_breakpoints(t
     assert group.attrs["ibtree"]["format"] == "ibtree.nodes/1"
     table = [group[f"level_{k}"][...] for k in range(direct.depth)]
     assert [level.shape for level in table] == [level.shape for level in direct.beta_star]
-    for beta in probe_betas(direct.breakpoints):
+    for beta in chunk_probe_betas(direct.breakpoints):
         for mine, theirs in zip(table, direct.beta_star):
             np.testing.assert_array_equal(beta > mine, beta > theirs)
     # And the values themselves: the same critical value, inf where never expanded.

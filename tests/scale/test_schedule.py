@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 
 import ibtree
-from handmade import assert_same_solution, clear_beta
-from ibtree.io.synthetic import synthetic_block
+from handmade import assert_same_solution, clear_beta, sharp_synthetic_map
 from ibtree.scale.solve import solve_chunked
 
 zarr = pytest.importorskip("zarr")
@@ -17,22 +16,13 @@ zarr = pytest.importorskip("zarr")
 SEARCHES = {"qtree": ibtree.q_tree_search, "greedy": ibtree.greedy_search}
 
 
-def random_map(shape, seed):
-    rng = np.random.default_rng(seed)
-    occupancy = synthetic_block(shape, (0,) * len(shape), shape, seed=seed) / 255.0
-    # Sharp features too: random cells and a free block, so that deep splits pay.
-    occupancy[rng.random(shape) < 0.05] = 1.0
-    occupancy[tuple(slice(0, max(1, s // 3)) for s in shape)] = 0.0
-    return occupancy
-
-
 # -- Dask ------------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def small_zarr_map(tmp_path_factory):
     """A 300 x 257 zarr map (uint8) with a prior, and its in-memory levels."""
     path = tmp_path_factory.mktemp("dask") / "map.zarr"
     shape = (300, 257)
-    occupancy = random_map(shape, seed=21)
+    occupancy = sharp_synthetic_map(shape, seed=21)
     prior = np.random.default_rng(4).random(shape)
     values = np.rint(occupancy * 255).astype(np.uint8)
     group = zarr.open_group(str(path), mode="w")

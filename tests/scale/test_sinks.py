@@ -10,20 +10,11 @@ import numpy as np
 import pytest
 
 import ibtree
+from handmade import sharp_synthetic_map
 from ibtree.io.rasters import ArraySource
-from ibtree.io.synthetic import synthetic_block
 from ibtree.scale.solve import solve_chunked
 
 zarr = pytest.importorskip("zarr")
-
-
-def random_map(shape, seed):
-    rng = np.random.default_rng(seed)
-    occupancy = synthetic_block(shape, (0,) * len(shape), shape, seed=seed) / 255.0
-    # Sharp features too: random cells and a free block, so that deep splits pay.
-    occupancy[rng.random(shape) < 0.05] = 1.0
-    occupancy[tuple(slice(0, max(1, s // 3)) for s in shape)] = 0.0
-    return occupancy
 
 
 @pytest.mark.parametrize("shape, max_side", [((100, 140), 32), ((100, 140), 140), ((37, 50, 9), 16)])
@@ -32,7 +23,7 @@ def test_preview_pixels_are_the_in_memory_rendering_at_their_sample_cell(shape, 
     from ibtree.scale.sinks import LeafCollector, PreviewImage
 
     rng = np.random.default_rng(5)
-    occupancy = random_map(shape, seed=2)
+    occupancy = sharp_synthetic_map(shape, seed=2)
     prior = np.ones(shape)
     prior[:32, :32] = 0.0  # a whole node without mass, but known: its cells' mean
     known = rng.random(shape) > 0.05

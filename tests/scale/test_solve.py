@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import ibtree
-from handmade import assert_same_solution, clear_beta
+from handmade import assert_same_solution, clear_beta, sharp_synthetic_map
 from ibtree.export.abstraction_format import write_abstraction
 from ibtree.export.staging import StagedOutputs
 from ibtree.io.rasters import ArraySource
@@ -26,15 +26,6 @@ zarr = pytest.importorskip("zarr")
 
 
 SEARCHES = {"qtree": ibtree.q_tree_search, "greedy": ibtree.greedy_search}
-
-
-def random_map(shape, seed):
-    rng = np.random.default_rng(seed)
-    occupancy = synthetic_block(shape, (0,) * len(shape), shape, seed=seed) / 255.0
-    # Sharp features too: random cells and a free block, so that deep splits pay.
-    occupancy[rng.random(shape) < 0.05] = 1.0
-    occupancy[tuple(slice(0, max(1, s // 3)) for s in shape)] = 0.0
-    return occupancy
 
 
 @pytest.mark.parametrize("algorithm", ["qtree", "greedy"])
@@ -52,7 +43,7 @@ def random_map(shape, seed):
     ],  # a thin map: the top holds the nodes meeting the grid, no 512^3 cube
 )
 def test_chunked_solve_equals_the_in_memory_solve(shape, side, algorithm):
-    occupancy = random_map(shape, seed=sum(shape))
+    occupancy = sharp_synthetic_map(shape, seed=sum(shape))
     levels = ibtree.compute_levels(ibtree.Problem.from_occupancy(occupancy))
     for beta in (2.0, 40.0, 2000.0, math.inf):
         beta = beta if math.isinf(beta) else clear_beta(levels, beta, SEARCHES[algorithm])
@@ -66,7 +57,7 @@ def test_chunked_solve_equals_the_in_memory_solve(shape, side, algorithm):
 def test_prior_and_known_mask_are_applied_per_chunk_as_in_memory(unknown, tmp_path):
     shape = (90, 75)
     rng = np.random.default_rng(7)
-    occupancy = random_map(shape, seed=3)
+    occupancy = sharp_synthetic_map(shape, seed=3)
     prior = rng.random(shape) * 1e3  # any scale: normalised over the whole map
     prior[:, :20] = 0.0  # whole chunks without mass (known: they show a mean), too
     known = rng.random(shape) > 0.2
@@ -227,7 +218,7 @@ def small_zarr_map(tmp_path_factory):
     """A 300 x 257 zarr map (uint8) with a prior, and its in-memory levels."""
     path = tmp_path_factory.mktemp("dask") / "map.zarr"
     shape = (300, 257)
-    occupancy = random_map(shape, seed=21)
+    occupancy = sharp_synthetic_map(shape, seed=21)
     prior = np.random.default_rng(4).random(shape)
     values = np.rint(occupancy * 255).astype(np.uint8)
     group = zarr.open_group(str(path), mode="w")
@@ -255,7 +246,7 @@ def test_chunks_of_a_map_large_enough_to_load_numba_take_the_compiled_kernels(mo
 
     calls = []
     monkeypatch.setattr(ibtree.scale.chunks.KERNELS, "compiled", lambda: calls.append(1))
-    occupancy = random_map((64, 48), seed=3)
+    occupancy = sharp_synthetic_map((64, 48), seed=3)
     direct = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), 40.0)
     monkeypatch.setattr(ibtree.scale.schedule, "FUSED_LOADS_NUMBA_FROM", 64 * 48 + 1)
     assert_same_solution(solve_chunked(ArraySource(occupancy), 40.0, chunk_side=16), direct)

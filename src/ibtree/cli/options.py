@@ -126,6 +126,35 @@ def parse_solve_target(
     return name, parse(text, option)
 
 
+def parse_gaussian(text: str, ndim: int) -> tuple[list[float], float, float | None]:
+    """``(mean, variance, truncate)`` of ``--prior gaussian:M0,M1[,M2]:VAR[:SIGMAS]`` for a map
+    of ``ndim`` dimensions (``truncate`` None without ``:SIGMAS``), each checked.
+
+    >>> parse_gaussian("gaussian:80,63:10:3", 2)
+    ([80.0, 63.0], 10.0, 3.0)
+    """
+    parts = text.split(":")
+    if len(parts) not in (3, 4):
+        raise InputError(f"--prior: expected gaussian:M0,M1[,M2]:VAR[:SIGMAS], got {text!r}")
+    try:
+        mean = [parse_number(v, "--prior", "numbers") for v in parts[1].split(",")]
+        variance = parse_number(parts[2], "--prior", "numbers")
+        truncate = parse_number(parts[3], "--prior", "numbers") if len(parts) == 4 else None
+    except InputError as error:
+        if "too large" in str(error):
+            raise
+        raise InputError(f"--prior: numbers expected in {text!r}") from None
+    if len(mean) != ndim:
+        raise InputError(f"--prior: the mean has {len(mean)} coordinates but the map has {ndim} dimensions")
+    if not (math.isfinite(variance) and variance > 0):
+        raise InputError(f"--prior: the variance must be a finite number > 0, got {parts[2]!r}")
+    if truncate is not None and not (math.isfinite(truncate) and truncate > 0):
+        raise InputError(
+            f"--prior: the truncation must be a finite number > 0 of standard deviations, got {parts[3]!r}"
+        )
+    return mean, variance, truncate
+
+
 def parse_prior(text: str | None, shape: tuple[int, ...]) -> np.ndarray | None:
     """Parse ``--prior``: ``uniform``, ``gaussian:M0,M1[,M2]:VAR[:SIGMAS]`` or a ``.npy`` file.
 
@@ -149,25 +178,7 @@ def parse_prior(text: str | None, shape: tuple[int, ...]) -> np.ndarray | None:
     if text is None or text == "uniform":
         return None
     if text.startswith("gaussian:"):
-        parts = text.split(":")
-        if len(parts) not in (3, 4):
-            raise InputError(f"--prior: expected gaussian:M0,M1[,M2]:VAR[:SIGMAS], got {text!r}")
-        try:
-            mean = [parse_number(v, "--prior", "numbers") for v in parts[1].split(",")]
-            variance = parse_number(parts[2], "--prior", "numbers")
-            truncate = parse_number(parts[3], "--prior", "numbers") if len(parts) == 4 else None
-        except InputError as error:
-            if "too large" in str(error):
-                raise
-            raise InputError(f"--prior: numbers expected in {text!r}") from None
-        if len(mean) != len(shape):
-            raise InputError(f"--prior: the mean has {len(mean)} coordinates but the map has {len(shape)} dimensions")
-        if not (math.isfinite(variance) and variance > 0):
-            raise InputError(f"--prior: the variance must be a finite number > 0, got {parts[2]!r}")
-        if truncate is not None and not (math.isfinite(truncate) and truncate > 0):
-            raise InputError(
-                f"--prior: the truncation must be a finite number > 0 of standard deviations, got {parts[3]!r}"
-            )
+        mean, variance, truncate = parse_gaussian(text, len(shape))
         try:
             return gaussian_prior(shape, mean, variance, truncate=truncate)
         except InputError as error:

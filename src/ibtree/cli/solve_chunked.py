@@ -5,7 +5,6 @@ and ``--leaves``, the test of whether a solve runs chunked, and the chunked solv
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from pathlib import Path
 
@@ -14,7 +13,7 @@ import click
 from ..errors import InputError
 from ..export.staging import StagedOutputs
 from .common import summary_lines
-from .options import max_cells_option, parse_number, parse_solve_target
+from .options import max_cells_option, parse_gaussian, parse_solve_target
 
 CHUNK_HELP = (
     "Chunked (out-of-core) solve: chunk side, a power of two (default 2048 in 2-D, 128 in 3-D). "
@@ -229,27 +228,7 @@ def with_prior(source, prior_text):
         return source
     from ..scale.priors import GaussianPriorSource
 
-    parts = prior_text.split(":")
-    if len(parts) not in (3, 4):
-        raise InputError(f"--prior: expected gaussian:M0,M1[,M2]:VAR[:SIGMAS], got {prior_text!r}")
-    try:
-        mean = [parse_number(v, "--prior", "numbers") for v in parts[1].split(",")]
-        variance = parse_number(parts[2], "--prior", "numbers")
-        truncate = parse_number(parts[3], "--prior", "numbers") if len(parts) == 4 else None
-    except InputError as error:
-        if "too large" in str(error):
-            raise
-        raise InputError(f"--prior: numbers expected in {prior_text!r}") from None
-    if len(mean) != len(source.shape):
-        raise InputError(
-            f"--prior: the mean has {len(mean)} coordinates but the map has {len(source.shape)} dimensions"
-        )
-    if not (math.isfinite(variance) and variance > 0):
-        raise InputError(f"--prior: the variance must be a finite number > 0, got {parts[2]!r}")
-    if truncate is not None and not (math.isfinite(truncate) and truncate > 0):
-        raise InputError(
-            f"--prior: the truncation must be a finite number > 0 of standard deviations, got {parts[3]!r}"
-        )
+    mean, variance, truncate = parse_gaussian(prior_text, len(source.shape))
     try:
         return GaussianPriorSource(source, mean, variance, truncate=truncate)
     except InputError as error:

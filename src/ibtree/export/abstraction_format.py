@@ -32,7 +32,15 @@ from ..errors import InputError
 from ..io.frame import Frame
 from ..io.limits import plain, resolve_max_cells
 from ..io.npyfile import NpzArchive
-from .encoding import json_number, leaf_boxes_in_frame, loads_json, mask_from_runs, mask_runs, read_json_document
+from .encoding import (
+    json_number,
+    leaf_boxes_in_frame,
+    loads_json,
+    mask_from_runs,
+    mask_runs,
+    read_json_document,
+    without_cyclic_gc,
+)
 from .staging import StagedOutputs
 from .validation import brief, check_depth, check_leaves, check_shape, json_array, json_float, json_list
 
@@ -52,6 +60,7 @@ __all__ = [
 ABSTRACTION_FORMAT = "ibtree.abstraction/1"
 
 
+@without_cyclic_gc
 def abstraction_document(abstraction: Abstraction, frame: Frame | None = None, *, extra_metrics=None) -> dict:
     """The ``ibtree.abstraction/1`` JSON document of an abstraction.
 

@@ -5,6 +5,8 @@ Shared by the writers of :mod:`ibtree.export` and the chunked solve's document.
 
 from __future__ import annotations
 
+import functools
+import gc
 import math
 from pathlib import Path
 
@@ -19,6 +21,7 @@ from .validation import brief, json_array
 
 __all__ = [
     "json_number",
+    "without_cyclic_gc",
     "leaf_boxes_in_frame",
     "loads_json",
     "mask_from_runs",
@@ -26,6 +29,33 @@ __all__ = [
     "read_json_document",
     "require_2d",
 ]
+
+
+def without_cyclic_gc(function):
+    """Run ``function`` with Python's cyclic garbage collector paused (a decorator).
+
+    A document of one small dict or list per leaf allocates millions of containers, and every
+    few hundred allocations start a collection that walks the containers made so far: building
+    the GeoJSON of a 512 x 512 MovingAI map's 179,000 leaves took 3.4 s so, 0.67 s without (the
+    abstraction document 0.44 s and 0.11 s). The documents hold no reference cycles, so the
+    collector finds nothing in them; it runs as usual once the function returns (or raises).
+
+    >>> import gc
+    >>> without_cyclic_gc(gc.isenabled)(), gc.isenabled()
+    (False, True)
+    """
+
+    @functools.wraps(function)
+    def paused(*args, **kwargs):
+        enabled = gc.isenabled()
+        gc.disable()
+        try:
+            return function(*args, **kwargs)
+        finally:
+            if enabled:
+                gc.enable()
+
+    return paused
 
 
 def json_number(value: float) -> float | None:
@@ -89,6 +119,7 @@ def mask_from_runs(document: dict | None, shape) -> np.ndarray:
     return np.repeat(values, runs).reshape(shape)
 
 
+@without_cyclic_gc
 def loads_json(text):
     """Parse JSON text (bytes or str) from outside: malformed text, nesting deeper than 1024
     levels and integers beyond 64 bits raise :class:`~ibtree.errors.InputError`.

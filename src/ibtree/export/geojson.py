@@ -9,7 +9,7 @@ import numpy as np
 from ..core.abstraction import Abstraction
 from ..io.frame import Frame, cell_frame
 from .abstraction_format import ABSTRACTION_FORMAT
-from .encoding import leaf_boxes_in_frame, require_2d
+from .encoding import leaf_boxes_in_frame, require_2d, without_cyclic_gc
 
 __all__ = ["geojson_document", "geojson_member", "leaf_features"]
 
@@ -88,6 +88,7 @@ def geojson_member(frame: Frame, units: str) -> dict:
     return {"format": ABSTRACTION_FORMAT, "units": units, "frame": frame.to_document()}
 
 
+@without_cyclic_gc
 def leaf_features(levels, minimum, maximum, p_t, p_y_given_t_display, known_cells, leaf_cells, *, several=None) -> list:
     """The GeoJSON Features of a table of leaves (see :func:`geojson_document`).
 
