@@ -3,6 +3,7 @@ file, depths, unknown voxels, corrupt streams, the cell budget (``ibtree/io/octo
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -163,10 +164,15 @@ SEED_FILE = REPO_DATA / "fuzz" / "seeds" / "octomap_bt" / "small.bt"
 
 
 def _shared_files():
+    """The shared .bt files that are not byte copies of the repository's (those are tested)."""
     folder = SHARED_DATA / "octomap"
-    return sorted(folder.glob("*.bt")) if folder.is_dir() else []
+    if not folder.is_dir():
+        return []
+    copies = {path.read_bytes() for path in (REPO_DATA / "octomap").glob("*.bt")}
+    return [path for path in sorted(folder.glob("*.bt")) if path.read_bytes() not in copies]
 
 
+@functools.lru_cache(maxsize=4)
 def _reference_leaves(path):
     """Leaves as pyoctomap reads them: rows (x, y, z) of lower keys, depth, occupied."""
     tree = pyoctomap.OcTree(0.1)
@@ -191,7 +197,8 @@ def _our_leaves(path):
 
 
 def _dense_reference(path, depth, unknown):
-    """The grid built from pyoctomap's leaves by a plain loop over cells (no shared code)."""
+    """The grid built from pyoctomap's leaves by adding each leaf to the cells of its box (no
+    code shared with the reader)."""
     table, resolution, _ = _reference_leaves(path)
     cell = 1 << (TREE_DEPTH - depth)
     lower = table[:, :3] - (1 << (TREE_DEPTH - 1))
@@ -201,13 +208,18 @@ def _dense_reference(path, depth, unknown):
     shape = tuple(int(v) for v in high - low)
     known = np.zeros(shape)
     occupied = np.zeros(shape)
-    for (x, y, z), size, occ in zip(lower, edge, table[:, 4]):
-        start = np.floor_divide([x, y, z], cell) - low
-        stop = np.floor_divide(np.array([x, y, z]) + size - 1, cell) - low + 1
+    # Each leaf adds its share of a cell to every cell its box covers: leaves of one edge length
+    # at a time, every cell of their boxes listed (np.add.at sums repeated cells).
+    for size in np.unique(edge).tolist():
+        these = edge == size
+        start = np.floor_divide(lower[these], cell) - low
+        span = max(1, size // cell)
+        offsets = np.stack(np.meshgrid(*[np.arange(span)] * 3, indexing="ij"), axis=-1).reshape(-1, 3)
+        cells = (start[:, None, :] + offsets[None, :, :]).reshape(-1, 3)
         fraction = min(size, cell) ** 3 / cell**3
-        box = tuple(slice(a, b) for a, b in zip(start, stop))
-        known[box] += fraction
-        occupied[box] += fraction * occ
+        occ = np.repeat(table[these, 4].astype(np.float64), len(offsets))
+        np.add.at(known, tuple(cells.T), fraction)
+        np.add.at(occupied, tuple(cells.T), fraction * occ)
     if unknown == "uncertain":
         occupancy = occupied + 0.5 * (1 - known)
     else:
