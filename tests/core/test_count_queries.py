@@ -15,6 +15,8 @@ from ibtree.core import count_queries
 from ibtree.core.counting import LevelCounts
 from ibtree.core.tree_arrays import sum_children
 
+pytestmark = pytest.mark.usefixtures("plain_count_kernels")
+
 
 def reference_q(levels, beta):
     """Q of every level from the float pass's a and b, bottom-up, in numpy."""

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import ibtree
@@ -29,8 +29,9 @@ from ibtree.io import read_map
 
 @pytest.fixture(scope="module", autouse=True)
 def compiled_kernels():
-    """The counting kernels compiled (as in any process that solves large maps); the plain
-    Python ones are checked in a process without Numba below."""
+    """The counting kernels' compiled set built (as in any process that solves large maps), so
+    that the counting pass is the default; each specialisation compiles on first use. The
+    plain Python ones are checked in a process without Numba in test_count_kernels.py."""
     KERNELS.compiled()
 
 
@@ -72,9 +73,11 @@ def discrete_maps(draw):
     return values, kind, n, prior
 
 
-@settings(max_examples=60)
+# The plain kernels are patched in once for every example (the health check's worry, a
+# fixture not reset between examples, does not apply).
+@settings(max_examples=60, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(discrete_maps())
-def test_counting_pass_equals_float_pass(case):
+def test_counting_pass_equals_float_pass(plain_count_kernels, case):
     values, kind, n, prior = case
     counted = compute_levels(discrete_problem(values, kind, n, prior), counting=True)
     floated = compute_levels(float_problem(values, kind, n, prior), counting=False)
@@ -82,7 +85,7 @@ def test_counting_pass_equals_float_pass(case):
     assert_same_trees(counted, floated)
 
 
-def test_counting_matches_exact_decimals():
+def test_counting_matches_exact_decimals(plain_count_kernels):
     """``a(t)`` of a 255-level map from the definitions in 40-digit decimals: the counting
     pass is within 1e-11 relative of it at every node with some gain."""
     decimal.getcontext().prec = 40
@@ -118,7 +121,7 @@ def test_counting_matches_exact_decimals():
     assert worst_float < 1e-11
 
 
-def test_dispatch_follows_the_map():
+def test_dispatch_follows_the_map(plain_count_kernels):
     occupancy = np.zeros((64, 64), dtype=bool)
     occupancy[10:30, 5:40] = True
     assert compute_levels(Problem.from_occupancy(occupancy)).counts is not None
@@ -134,7 +137,7 @@ def test_dispatch_follows_the_map():
         compute_levels(Problem.from_occupancy(occupancy.astype(float)), counting=True)
 
 
-def test_level_counts_are_narrow():
+def test_level_counts_are_narrow(plain_count_kernels):
     """One narrow integer per node: uint8 for the 2 x 2 blocks of a binary map, uint16 for
     256 levels; nothing per cell but the map."""
     binary = LevelCounts(np.zeros((64, 64), dtype=bool), levels=1)
