@@ -21,6 +21,7 @@ from gridpaths import reference_distances
 from ibtree import InputError, q_tree_search
 from ibtree.core.problem import Problem
 from ibtree.io import read_map
+from ibtree.io.bags import GridInfo
 from ibtree.io.synthetic import synthetic_block
 from ibtree.live import LiveAbstraction
 from oracle import measures_from_encoder
@@ -343,3 +344,14 @@ def sharp_synthetic_map(shape, seed):
     occupancy[rng.random(shape) < 0.05] = 1.0
     occupancy[tuple(slice(0, max(1, s // 3)) for s in shape)] = 0.0
     return occupancy
+
+
+#: A small OccupancyGrid's info and cells (int8: -1 unknown, 0..100 percent) for bag tests.
+BAG_INFO = GridInfo(
+    resolution=0.125,  # float32 in the message: exact here
+    width=5,
+    height=3,
+    origin=(1.5, -2.0, 0.0, 0.0, 0.0, 0.0, 1.0),
+    map_load_time=(7, 8),
+)
+BAG_GRID = np.array([[0, 100, -1, 50, 0], [-1, -1, 0, 0, 100], [1, 2, 3, 4, 5]], dtype=np.int8)

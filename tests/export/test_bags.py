@@ -7,18 +7,10 @@ import pytest
 
 pytest.importorskip("rosbags")
 
+from handmade import BAG_GRID as GRID  # noqa: E402
+from handmade import BAG_INFO as INFO  # noqa: E402
 from ibtree import InputError  # noqa: E402
 from ibtree.export.bags import GridBagWriter  # noqa: E402
-from ibtree.io.bags import GridInfo  # noqa: E402
-
-INFO = GridInfo(
-    resolution=0.125,  # float32 in the message: exact here
-    width=5,
-    height=3,
-    origin=(1.5, -2.0, 0.0, 0.0, 0.0, 0.0, 1.0),
-    map_load_time=(7, 8),
-)
-GRID = np.array([[0, 100, -1, 50, 0], [-1, -1, 0, 0, 100], [1, 2, 3, 4, 5]], dtype=np.int8)
 
 
 def test_a_writer_leaves_nothing_behind_when_aborted(tmp_path):

@@ -300,13 +300,6 @@ def _plan_queries(map_path, queries_path, exact, csv_path, algorithm, beta, max_
 
 
 def _queries_csv(rows) -> str:
-    def value(v) -> str:
-        if v is None:
-            return ""
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, float):
-            return "inf" if v == float("inf") else repr(v)
-        return str(v)
+    from ..report.plan_bench import csv_value
 
-    return "\n".join([",".join(RESULT_COLUMNS), *(",".join(value(v) for v in row) for row in rows)]) + "\n"
+    return "\n".join([",".join(RESULT_COLUMNS), *(",".join(csv_value(v) for v in row) for row in rows)]) + "\n"

@@ -82,7 +82,7 @@ def solve_chunked_command(
     """``ibtree solve`` on a chunked map: parse, connect, solve, write, print."""
     from ..io.rasters import open_raster
     from ..scale.path import path_chunked
-    from ..scale.schedule import SCHEDULERS, connect_scheduler
+    from ..scale.schedule import connect_scheduler
     from ..scale.sinks import LeafCollector, PreviewImage, ZarrLeafWriter
     from ..scale.solve import solve_chunked, write_chunked_document
     from ..scale.writers import GeoJsonWriter, RosMapWriter
@@ -93,12 +93,7 @@ def solve_chunked_command(
             "solve: chunked maps take --beta, --beta-for-leaves or --beta-for-bits "
             "(--max-leaves and --max-bits need the in-memory path)"
         )
-    check_chunked_prior(prior_text)
-    if depth is not None:
-        raise InputError(f"{map_path}: --depth applies to OctoMap .bt files only")
-    side = parse_chunk(chunk_text)
-    if scheduler_text is not None and scheduler_text not in SCHEDULERS and "://" not in scheduler_text:
-        connect_scheduler(scheduler_text)  # raises the one-line error for a bad value
+    side = _check_chunked_options(map_path, prior_text, depth, chunk_text, scheduler_text)
     start = time.perf_counter()
     source = with_prior(open_raster(map_path, unknown=unknown, max_cells=max_cells_option()), prior_text)
     if png_path and len(source.shape) == 1:
@@ -168,9 +163,8 @@ def breakpoint_line(table) -> str:
     )
 
 
-def _chunked_source(map_path, prior_text, depth, chunk_text, scheduler_text, unknown):
-    """Checks shared by the chunked commands; returns ``(source, side, scheduler, client)``."""
-    from ..io.rasters import open_raster
+def _check_chunked_options(map_path, prior_text, depth, chunk_text, scheduler_text) -> int:
+    """The option checks every chunked command makes before reading anything; the chunk side."""
     from ..scale.schedule import SCHEDULERS, connect_scheduler
 
     check_chunked_prior(prior_text)
@@ -179,6 +173,15 @@ def _chunked_source(map_path, prior_text, depth, chunk_text, scheduler_text, unk
     side = parse_chunk(chunk_text)
     if scheduler_text is not None and scheduler_text not in SCHEDULERS and "://" not in scheduler_text:
         connect_scheduler(scheduler_text)  # raises the one-line error for a bad value
+    return side
+
+
+def _chunked_source(map_path, prior_text, depth, chunk_text, scheduler_text, unknown):
+    """Checks shared by the chunked commands; returns ``(source, side, scheduler, client)``."""
+    from ..io.rasters import open_raster
+    from ..scale.schedule import connect_scheduler
+
+    side = _check_chunked_options(map_path, prior_text, depth, chunk_text, scheduler_text)
     source = with_prior(open_raster(map_path, unknown=unknown, max_cells=max_cells_option()), prior_text)
     client = connect_scheduler(scheduler_text) if scheduler_text and "://" in scheduler_text else None
     return source, side, client or scheduler_text, client

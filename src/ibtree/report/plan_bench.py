@@ -36,6 +36,7 @@ from ..planning.grid import GridGraph
 from .figures import format_beta, save_figure
 
 __all__ = [
+    "csv_value",
     "BENCH_COLUMNS",
     "MODES",
     "Budget",
@@ -261,18 +262,25 @@ def bench_summary(rows: Sequence[dict]) -> list[dict]:
     return summary
 
 
-def _csv_text(rows: Sequence[dict]) -> str:
-    def value(v) -> str:
-        if v is None:
-            return ""
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, float):
-            return "inf" if math.isinf(v) else repr(v)
-        return str(v)
+def csv_value(v) -> str:
+    """One CSV field of a benchmark or query row: empty for None, ``true``/``false``, floats
+    as their repr (``inf`` for infinity, which no path length exceeds).
 
+    >>> [csv_value(v) for v in (None, True, 0.1, float("inf"), 3)]
+    ['', 'true', '0.1', 'inf', '3']
+    """
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)  # repr(inf) is "inf"
+    return str(v)
+
+
+def _csv_text(rows: Sequence[dict]) -> str:
     lines = [",".join(BENCH_COLUMNS)]
-    lines.extend(",".join(value(row[c]) for c in BENCH_COLUMNS) for row in rows)
+    lines.extend(",".join(csv_value(row[c]) for c in BENCH_COLUMNS) for row in rows)
     return "\n".join(lines) + "\n"
 
 
