@@ -2,26 +2,91 @@
 
 from __future__ import annotations
 
+import importlib
 import importlib.resources
+import json
 import re
 import subprocess
 import sys
 import tomllib
 from pathlib import Path
 
+import pytest
+
 import ibtree
 
+#: The packages whose public names are imported on first use (PEP 562 ``__getattr__``).
+LAZY_PACKAGES = ("ibtree", "ibtree.cli", "ibtree.io", "ibtree.planning", "ibtree.scale")
 
-def test_every_name_in_all_resolves():
-    for name in ibtree.__all__:
-        assert getattr(ibtree, name) is not None, name
-    assert len(set(ibtree.__all__)) == len(ibtree.__all__)
+
+def _fresh(code: str) -> str:
+    """What ``code`` prints in a fresh interpreter (the names not yet imported)."""
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+
+
+@pytest.mark.parametrize("package", LAZY_PACKAGES + ("ibtree.live", "ibtree.export", "ibtree.core", "ibtree.report"))
+def test_every_name_in_all_resolves(package):
+    module = importlib.import_module(package)
+    names = getattr(module, "__all__", [])
+    assert len(set(names)) == len(names)
+    for name in names:
+        assert getattr(module, name) is not None, name
+        assert name in dir(module), name
+
+
+def test_lazy_names_resolve_in_a_fresh_process_listed_by_dir_and_unknown_ones_raise():
+    """In a fresh interpreter (nothing imported yet) every lazy name is in ``dir`` before its
+    first use, ``from package import *`` gives ``__all__``, and a name that is not public
+    raises the usual AttributeError."""
+    code = (
+        "import importlib, json\n"
+        f"out = {{}}\nfor package in {list(LAZY_PACKAGES)!r}:\n"
+        "    module = importlib.import_module(package)\n"
+        "    listed = all(name in dir(module) for name in module.__all__)\n"
+        "    namespace = {}\n"
+        "    exec(f'from {package} import *', namespace)\n"
+        "    star = sorted(k for k in namespace if k != '__builtins__') == sorted(module.__all__)\n"
+        "    try:\n"
+        "        module.no_such_name\n"
+        "        message = None\n"
+        "    except AttributeError as error:\n"
+        "        message = str(error)\n"
+        "    out[package] = [listed, star, message]\n"
+        "print(json.dumps(out))\n"
+    )
+    for package, (listed, star, message) in json.loads(_fresh(code)).items():
+        assert listed and star, package
+        assert message == f"module {package!r} has no attribute 'no_such_name'"
+
+
+def test_import_is_light_and_planning_loads_only_what_it_uses():
+    """``import ibtree`` imports no third-party package and none of its own modules; the
+    names of the issue's planning sequence (read a map, the levels, the best tree, the
+    planner) bring numpy, not scipy, click, matplotlib or the readers of other formats' extras,
+    nor the report, export, live, scale or CLI layers."""
+    code = (
+        "import sys, json\n"
+        "before = set(sys.modules)\n"
+        "import ibtree\n"
+        "bare = sorted(set(sys.modules) - before)\n"
+        "from ibtree.io import read_map\n"
+        "for name in ('Problem', 'compute_levels', 'best_tree', 'Planner', 'traversable_cells'):\n"
+        "    getattr(ibtree, name)\n"
+        "print(json.dumps([bare, sorted(sys.modules)]))\n"
+    )
+    bare, planning = json.loads(_fresh(code))
+    assert [m for m in bare if m.startswith("ibtree")] == ["ibtree", "ibtree.lazy"]
+    assert {m.split(".")[0] for m in bare} - set(sys.stdlib_module_names) == {"ibtree"}
+    assert "numpy" in planning
+    heavy = ("scipy", "click", "matplotlib", "numba", "rich", "zarr", "dask", "rosbags", "yaml")
+    assert [m for m in planning if m.split(".")[0] in heavy] == []
+    layers = ("ibtree.report", "ibtree.export", "ibtree.live", "ibtree.scale", "ibtree.cli")
+    assert [m for m in planning if m.startswith(layers)] == []
 
 
 def test_import_does_not_load_matplotlib():
     code = "import sys, ibtree; print('matplotlib' in sys.modules)"
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert result.stdout.strip() == "False"
+    assert _fresh(code).strip() == "False"
 
 
 #: ``ibtree.__all__`` before the package was split into subpackages: every name still imports.

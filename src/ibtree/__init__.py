@@ -11,25 +11,32 @@ are in bits.
 4
 """
 
-from .core.abstraction import Abstraction
-from .core.budget import BudgetResult, best_tree
-from .core.levels import Levels, compute_levels
-from .core.path import BetaPath, beta_path
-from .core.problem import Problem, gaussian_prior, uniform_prior
-from .core.search import greedy_search, q_tree_search
-from .errors import InputError
-from .export.abstraction_format import load, save
-from .export.image import render_image
-from .export.path_format import load_path
-from .io.frame import Frame
-from .io.scenarios import ScenarioSet, read_scenarios
-from .live.abstraction import LiveAbstraction
-from .planning.engine import Planner
-from .planning.grid import GridGraph, traversable_cells
-from .planning.planner import PlanResult, plan
-from .report.demo import default_map
-from .report.sweep import Sweep, log_beta_grid, sweep_betas, write_sweep_csv
-from .scale.solve import ChunkedSolution, solve_chunked
+from .lazy import lazy_exports
+
+#: Where each public name lives; imported on first use (:mod:`ibtree.lazy`), so that
+#: ``import ibtree`` stays light and a program loads only the modules it uses.
+_EXPORTS = {
+    ".core.abstraction": ("Abstraction",),
+    ".core.budget": ("BudgetResult", "best_tree"),
+    ".core.levels": ("Levels", "compute_levels"),
+    ".core.path": ("BetaPath", "beta_path"),
+    ".core.problem": ("Problem", "gaussian_prior", "uniform_prior"),
+    ".core.search": ("greedy_search", "q_tree_search"),
+    ".errors": ("InputError",),
+    ".export.abstraction_format": ("load", "save"),
+    ".export.image": ("render_image",),
+    ".export.path_format": ("load_path",),
+    ".io.frame": ("Frame",),
+    ".io.scenarios": ("ScenarioSet", "read_scenarios"),
+    ".live.abstraction": ("LiveAbstraction",),
+    ".planning.engine": ("Planner",),
+    ".planning.grid": ("GridGraph", "traversable_cells"),
+    ".planning.planner": ("PlanResult", "plan"),
+    ".report.demo": ("default_map",),
+    ".report.sweep": ("Sweep", "log_beta_grid", "sweep_betas", "write_sweep_csv"),
+    ".scale.solve": ("ChunkedSolution", "solve_chunked"),
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
 __version__ = "0.1.0"
 

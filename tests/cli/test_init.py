@@ -62,3 +62,50 @@ def test_sigint_ends_with_one_line_and_no_partial_output(tmp_path, large_map, co
     assert finished.stderr.count("\n") <= 1 and "Traceback" not in finished.stderr
     left = sorted(p.name for p in tmp_path.rglob("*") if p.is_file())
     assert left == [], left
+
+
+#: A child that runs ``ibtree solve`` through the console entry point (``ibtree.cli.main``)
+#: and, from the moment ``main`` sets its SIGINT handler, sends itself SIGINT after a delay
+#: from a timer thread; just before, it prints whether the commands' imports were still under
+#: way (``ibtree.cli.group`` not yet complete).
+EARLY_SIGINT = r"""
+import os, signal, sys, threading
+delay = float(sys.argv[1])
+real = signal.signal
+def interrupt():
+    group = sys.modules.get("ibtree.cli.group")
+    os.write(1, b"importing\n" if getattr(group, "run", None) is None else b"imported\n")
+    os.kill(os.getpid(), signal.SIGINT)
+def spy(signum, handler):
+    previous = real(signum, handler)
+    if signum == signal.SIGINT and not hasattr(spy, "armed"):
+        spy.armed = True
+        threading.Timer(delay, interrupt).start()
+    return previous
+signal.signal = spy
+from ibtree.cli import main
+main(sys.argv[2:])
+"""
+
+
+def test_sigint_during_the_imports_ends_with_one_line_and_exit_130(tmp_path):
+    """Ctrl-C while the command line is still importing click, numpy and the commands: no
+    traceback, one line, exit status 130, no output file (a delay sweep from the handler's
+    installation; at least the first lands during the imports)."""
+    source = tmp_path / "map.npy"
+    np.save(source, np.zeros((64, 64)))
+    phases = []
+    for delay in (0.0, 0.003, 0.01, 0.03):
+        out = tmp_path / f"tree{delay}.json"
+        arguments = ["solve", str(source), "--beta", "10", "--json", str(out)]
+        child = subprocess.run(
+            [sys.executable, "-c", EARLY_SIGINT, str(delay), *arguments], capture_output=True, text=True, timeout=120
+        )
+        assert child.returncode == 130, (delay, child.returncode, child.stderr[-2000:])
+        assert "Traceback" not in child.stderr
+        assert child.stderr == "ibtree: error: interrupted; nothing was written\n", child.stderr[-2000:]
+        phases.append(child.stdout)
+        assert child.stdout in ("importing\n", "imported\n")
+        assert not out.exists()
+    assert phases[0] == "importing\n", phases
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["map.npy"]

@@ -38,7 +38,9 @@ def test_found_exactly_when_reachable_exact_lengths_and_valid_moves(seed, budget
     # joins nothing that two straight ones do not.
     labels, _ = ndimage.label(free)
     assert math.isfinite(optimal) == (labels[start] == labels[goal])
-    for exact in (True, False):
+    # A new planner answers its first query before it builds its guides: each mode comes
+    # first (octile distance alone) in half of the examples, second (guided) in the others.
+    for exact in (True, False) if seed % 2 else (False, True):
         result = planner.plan(start, goal, exact=exact)
         assert result.found == math.isfinite(optimal)
         if not result.found:
@@ -248,6 +250,32 @@ def test_update_after_a_live_abstraction_keeps_planning_valid(seed, guides, with
     planner.refresh()
     assert planner.guides_current
     check_queries(planner, ~occupied, rng)
+
+
+def test_a_new_planner_builds_its_guides_after_its_first_queries():
+    """The landmarks (or the path database) wait for the query after the first
+    ``GUIDES_AFTER``, or for ``refresh``; the lengths are the shortest before and after, and
+    their build joins ``preprocessing_s``. Nothing to build: current at once."""
+    from ibtree.planning.engine import GUIDES_AFTER
+
+    occupied = np.zeros((12, 40), dtype=bool)
+    occupied[:10, 20] = True  # a wall with a gap at the bottom
+    tree = tree_for(occupied, 30)
+    around = reference_distances(~occupied, (0, 19))[0, 21]
+    for landmarks, path_table in ((4, False), (0, None), (0, True)):
+        planner = Planner(tree, ~occupied, landmarks=landmarks, path_table=path_table)
+        constructed = planner.preprocessing_s
+        for _ in range(GUIDES_AFTER):
+            assert not planner.guides_current
+            assert planner.plan((0, 19), (0, 21), exact=True).length == pytest.approx(around, abs=1e-9)
+        assert not planner.guides_current and planner.preprocessing_s == constructed
+        assert planner.plan((0, 19), (0, 21), exact=True).length == pytest.approx(around, abs=1e-9)
+        assert planner.guides_current and planner.preprocessing_s > constructed
+    fresh = Planner(tree, ~occupied, landmarks=4, path_table=False)
+    fresh.refresh()
+    assert fresh.guides_current
+    assert fresh.plan((0, 19), (0, 21), exact=True).length == pytest.approx(around, abs=1e-9)
+    assert Planner(tree, ~occupied, landmarks=0, path_table=False).guides_current
 
 
 def test_stale_landmarks_are_rebuilt_after_enough_queries():

@@ -7,14 +7,19 @@ reader by file extension (see :mod:`ibtree.io.read` for the formats and what the
 window through :mod:`ibtree.io.rasters`.
 """
 
-from .arrays import read_array, read_image, read_npy, read_npz, read_npz_variables
-from .frame import Frame, cell_frame
-from .mapdata import UNKNOWN_POLICIES, MapData, check_unknown
-from .movingai import movingai_variables, read_movingai
-from .octomap import read_octomap
-from .read import READERS, read_map
-from .ros import read_ros_map
-from .scenarios import ScenarioSet, read_scenarios
+from ..lazy import lazy_exports
+
+_EXPORTS = {
+    ".arrays": ("read_array", "read_image", "read_npy", "read_npz", "read_npz_variables"),
+    ".frame": ("Frame", "cell_frame"),
+    ".mapdata": ("UNKNOWN_POLICIES", "MapData", "check_unknown"),
+    ".movingai": ("movingai_variables", "read_movingai"),
+    ".octomap": ("read_octomap",),
+    ".read": ("READERS", "read_map"),
+    ".ros": ("read_ros_map",),
+    ".scenarios": ("ScenarioSet", "read_scenarios"),
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
 __all__ = [
     "MapData",

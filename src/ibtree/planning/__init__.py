@@ -7,8 +7,13 @@ rules); :mod:`ibtree.planning.engine` the query engine built once per (map, abst
 :class:`CorridorPlanner` and :func:`plan`.
 """
 
-from .engine import Planner
-from .grid import GridGraph, traversable_cells
-from .planner import CorridorPlanner, PlanResult, plan
+from ..lazy import lazy_exports
+
+_EXPORTS = {
+    ".engine": ("Planner",),
+    ".grid": ("GridGraph", "traversable_cells"),
+    ".planner": ("CorridorPlanner", "PlanResult", "plan"),
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
 __all__ = ["CorridorPlanner", "GridGraph", "PlanResult", "Planner", "plan", "traversable_cells"]

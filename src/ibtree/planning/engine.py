@@ -25,6 +25,13 @@ constructor:
 * the search's work space (one per planner: queries on one planner run one at a time, under a
   lock).
 
+The landmarks and the path database (the *guides*) are the costly part (on a 512 x 512 map 17
+searches of the whole grid, some 0.2 s, against some 10 ms for a query guided by the octile
+distance alone), and they pay only over many queries: a new planner answers its first
+:data:`GUIDES_AFTER` queries with the octile distance (an exact lower bound too: exact paths
+stay shortest, fast ones within the weight) and builds them on the next, or on
+:meth:`Planner.refresh`. A process that asks one query does not pay for them.
+
 :meth:`Planner.update` follows a map that changes (as :class:`~ibtree.LiveAbstraction` does):
 it redoes the shortcuts of the leaves that changed and the components, and keeps the
 landmarks while they stay lower bounds (cells only blocked); when cells are freed, queries
@@ -47,7 +54,7 @@ from .grid import GridGraph
 from .planner import PlanResult
 from .search_kernels import DIAGONAL, KERNELS
 
-__all__ = ["FAST_WEIGHT", "LANDMARKS", "LANDMARK_BYTES", "PATH_TABLE_CELLS", "Planner", "REBUILD_AFTER"]
+__all__ = ["FAST_WEIGHT", "GUIDES_AFTER", "LANDMARKS", "LANDMARK_BYTES", "PATH_TABLE_CELLS", "Planner", "REBUILD_AFTER"]
 
 #: Heuristic weight of the fast mode: paths at most about 2 % longer than the shortest.
 FAST_WEIGHT = 1.02
@@ -64,6 +71,9 @@ PATH_TABLE_CELLS = 4096
 #: rebuilt: a stream of updates does not pay a rebuild each, a stream of queries soon gets
 #: them back.
 REBUILD_AFTER = 64
+#: Queries a new :class:`Planner` answers before it builds its landmarks (or path database):
+#: guided by the octile distance alone, so that one query does not wait for them.
+GUIDES_AFTER = 1
 
 _EMPTY_CELLS = np.empty((0, 2), dtype=np.int64)
 _EMPTY_LEAVES = np.empty(0, dtype=np.int64)
@@ -97,7 +107,9 @@ class Planner:
     ----------
     grid : GridGraph
     preprocessing_s : float
-        Seconds the constructor took.
+        Seconds of what is built once per (map, abstraction): the constructor's, then also
+        the guides' (landmarks, path database) once they are built, by the query after the
+        first :data:`GUIDES_AFTER` ones or by :meth:`refresh`.
 
     Examples
     --------
@@ -154,7 +166,10 @@ class Planner:
         lower, upper = abstraction.leaf_boxes()
         self._kernels.leaf_skips(self._width, lower, upper, self._free, self._skip, False)
         self._relabel()
-        self._build_guides()
+        self._drop_guides()
+        # Nothing to build (no landmarks asked, no path database): current from the start.
+        self._queries_to_rebuild = GUIDES_AFTER if self._wants_guides() else -1
+        self._guides_built = False
         self._g = np.zeros(cells, dtype=np.float64)
         self._seen = np.zeros(cells, dtype=np.int32)
         self._closed = np.zeros(cells, dtype=np.int32)
@@ -178,28 +193,43 @@ class Planner:
     def _relabel(self) -> None:
         self._kernels.label_components(self._free, self._width, self._labels, np.empty(self._free.size, np.int64))
 
-    def _build_guides(self) -> None:
-        """The landmarks' table (float32, shape (cells, L)) and the path database, from the
-        current grid."""
-        cells = self._free.size
-        self._landmarks = np.zeros((cells, 0), dtype=np.float32)
+    def _drop_guides(self) -> None:
+        """No landmarks and no path database: queries guided by the octile distance alone."""
+        self._landmarks = np.zeros((self._free.size, 0), dtype=np.float32)
         self._table = _NO_TABLE
         self._index_of = np.empty(0, dtype=np.int32)
+
+    def _wants_path_table(self, members: int) -> bool:
+        # Each of its searches clears the whole grid: a small grid only, not few free cells.
+        wanted = self._path_table
+        return bool(
+            wanted or (wanted is None and self._free.size <= 4 * PATH_TABLE_CELLS and members <= PATH_TABLE_CELLS)
+        )
+
+    def _wants_guides(self) -> bool:
+        return self._landmark_count > 0 or self._wants_path_table(int(np.count_nonzero(self._free)))
+
+    def _build_guides(self) -> None:
+        """The landmarks' table (float32, shape (cells, L)) and the path database, from the
+        current grid; the first build's seconds join :attr:`preprocessing_s`."""
+        began = time.perf_counter()
+        cells = self._free.size
+        self._drop_guides()
         self._queries_to_rebuild = -1  # the guides are current
         members = np.flatnonzero(self._free)
-        wanted = self._path_table
-        # Each of its searches clears the whole grid: a small grid only, not few free cells.
-        if wanted or (wanted is None and cells <= 4 * PATH_TABLE_CELLS and members.size <= PATH_TABLE_CELLS):
+        if self._wants_path_table(members.size):
             index_of = np.full(cells, -1, dtype=np.int32)
             index_of[members] = np.arange(members.size, dtype=np.int32)
             table = np.empty((members.size, members.size), dtype=np.uint8)
             self._kernels.path_table(self._free, self._width, members, index_of, table)
             self._table, self._index_of = table, index_of
-            return
-        if self._landmark_count:
+        elif self._landmark_count:
             table = np.zeros((cells, self._landmark_count), dtype=np.float32)
             self._kernels.place_landmarks(self._free, self._width, self._labels, table)
             self._landmarks = table
+        if not self._guides_built:
+            self._guides_built = True
+            self.preprocessing_s += time.perf_counter() - began
 
     @staticmethod
     def _new_heap(size: int):
@@ -389,24 +419,23 @@ class Planner:
                 freed = bool(grid.traversable.ravel()[changed].any())
                 if self._table.size or (freed and self._landmarks.shape[1]):
                     # Stale guides: the octile distance alone until the rebuild.
-                    self._landmarks = np.zeros((self._free.size, 0), dtype=np.float32)
-                    self._table = _NO_TABLE
-                    self._index_of = np.empty(0, dtype=np.int32)
+                    self._drop_guides()
                     self._queries_to_rebuild = REBUILD_AFTER
                 elif self._queries_to_rebuild >= 0:
                     self._queries_to_rebuild = REBUILD_AFTER
 
     def refresh(self) -> None:
-        """Rebuild the landmarks (and the path database) now, if an :meth:`update` left them
-        stale."""
+        """Build the landmarks (and the path database) now, if they are not current: not yet
+        built (a new planner builds them on a later query, see :data:`GUIDES_AFTER`) or left
+        stale by an :meth:`update`."""
         with self._lock:
             if self._queries_to_rebuild >= 0:
                 self._build_guides()
 
     @property
     def guides_current(self) -> bool:
-        """Whether the landmarks and the path database match the current map (False between
-        an :meth:`update` that made them stale and their rebuild)."""
+        """Whether the landmarks and the path database match the current map (False from the
+        construction, or an :meth:`update` that made them stale, to their build)."""
         return self._queries_to_rebuild < 0
 
 

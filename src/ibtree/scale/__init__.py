@@ -7,14 +7,19 @@ puts it together (:func:`solve_chunked`); :mod:`~ibtree.scale.path` gives the ex
 :mod:`~ibtree.scale.priors` gives a Gaussian prior to a map read box by box.
 """
 
-from .chunks import ChunkSummary, default_chunk_side
-from .path import ChunkedPath, path_chunked, write_path_curve
-from .path_nodes import NodeTableWriter
-from .priors import GaussianPriorSource
-from .schedule import SCHEDULERS, connect_scheduler
-from .sinks import LeafCollector, PreviewImage, ZarrLeafWriter
-from .solve import ChunkedSolution, chunked_document, solve_chunked, write_chunked_document
-from .writers import GeoJsonWriter, RosMapWriter
+from ..lazy import lazy_exports
+
+_EXPORTS = {
+    ".chunks": ("ChunkSummary", "default_chunk_side"),
+    ".path": ("ChunkedPath", "path_chunked", "write_path_curve"),
+    ".path_nodes": ("NodeTableWriter",),
+    ".priors": ("GaussianPriorSource",),
+    ".schedule": ("SCHEDULERS", "connect_scheduler"),
+    ".sinks": ("LeafCollector", "PreviewImage", "ZarrLeafWriter"),
+    ".solve": ("ChunkedSolution", "chunked_document", "solve_chunked", "write_chunked_document"),
+    ".writers": ("GeoJsonWriter", "RosMapWriter"),
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
 __all__ = [
     "SCHEDULERS",
