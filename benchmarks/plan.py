@@ -191,7 +191,7 @@ def construction(abstraction, grid, repeats: int) -> tuple[float, float]:
     seconds, cpu = [], []
     for _ in range(max(1, repeats)):
         began, began_cpu = time.perf_counter(), time.process_time()
-        ibtree.Planner(abstraction, grid)
+        ibtree.Planner(abstraction, grid).refresh()  # the landmarks too, built otherwise by the second query
         seconds.append(time.perf_counter() - began)
         cpu.append(time.process_time() - began_cpu)
     return statistics.median(seconds), statistics.median(cpu)
@@ -237,7 +237,9 @@ tree, free = ibtree.load({tree!r}), np.load({free!r})
 tiny = np.ones((4, 4), dtype=bool)
 small = ibtree.q_tree_search(ibtree.Problem.from_occupancy(np.zeros((4, 4))), 1.0)
 for table in (False, True):
-    ibtree.Planner(small, tiny, landmarks=1, path_table=table).plan((0, 0), (3, 3))
+    warm = ibtree.Planner(small, tiny, landmarks=1, path_table=table)
+    warm.refresh()
+    warm.plan((0, 0), (3, 3))
 gc.collect()
 def rss_kib(field):
     for line in Path("/proc/self/status").read_text().splitlines():
@@ -246,6 +248,7 @@ def rss_kib(field):
 Path("/proc/self/clear_refs").write_text("5")
 before = rss_kib("VmRSS")
 planner = ibtree.Planner(tree, free)
+planner.refresh()
 print(json.dumps([(rss_kib("VmHWM") - before) / 1024]))
 """
 

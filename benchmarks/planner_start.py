@@ -11,10 +11,11 @@ floors measured the same way: ``import numpy`` (any numpy program) and ``import 
 the first call of a cached kernel (any program that runs Numba's compiled code). Printed:
 medians, and the first query's median wall seconds over the goal (1 s).
 
-``--construction`` (per map): one ``Planner(abstraction, traversable)`` on the
-``max_leaves=4000`` tree with its compiled code loaded, ``--repeats`` times (median wall and
-CPU seconds, over the goal of 1 s), and the extra peak RSS of one construction in a fresh
-process whose compiled code was loaded by a planner on a tiny grid
+``--construction`` (per map): ``Planner(abstraction, traversable)`` on the
+``max_leaves=4000`` tree with its compiled code loaded, ``--repeats`` times, alone and with
+its landmarks (``refresh()``: a new planner builds them on its second query; the goal is
+about the whole), median wall and CPU seconds, over the goal of 1 s; and the extra peak RSS
+of one of each in a fresh process whose compiled code was loaded by planners on a tiny grid
 (``/proc/self/clear_refs`` resets the peak to the current RSS first; goal 100 MiB).
 
 Usage: ``python benchmarks/planner_start.py [--first-query] [--construction] [--map
@@ -166,18 +167,29 @@ def first_query_main(name: str, runs: int, folder: Path) -> None:
     )
 
 
-#: The extra peak RSS (MiB) of one Planner's construction, its compiled code loaded before by
-#: planners on a tiny grid, and the seconds of that construction.
-PEAK_RSS = r"""
-import gc, json, time
+#: Planners on a tiny grid, their landmarks and path database built: every kernel of a
+#: Planner's construction and queries loaded from Numba's cache.
+WARM_UP = """
+tiny = np.ones((4, 4), dtype=bool)
+small = ibtree.q_tree_search(ibtree.Problem.from_occupancy(np.zeros((4, 4))), 1.0)
+for table in (False, True):
+    warm = ibtree.Planner(small, tiny, landmarks=1, path_table=table)
+    warm.refresh()
+    warm.plan((0, 0), (3, 3))
+"""
+
+#: The extra peak RSS (MiB) of one Planner's construction and of its landmarks' build, in a
+#: fresh process whose compiled code is loaded (``/proc/self/clear_refs`` resets the peak).
+PEAK_RSS = (
+    r"""
+import gc, json
 from pathlib import Path
 import numpy as np
 import ibtree
 tree, traversable = ibtree.load({tree!r}), np.load({free!r})
-tiny = np.ones((4, 4), dtype=bool)
-small = ibtree.q_tree_search(ibtree.Problem.from_occupancy(np.zeros((4, 4))), 1.0)
-for table in (False, True):
-    ibtree.Planner(small, tiny, landmarks=1, path_table=table).plan((0, 0), (3, 3))
+"""
+    + WARM_UP
+    + r"""
 gc.collect()
 def rss_kib(field):
     for line in Path("/proc/self/status").read_text().splitlines():
@@ -186,8 +198,11 @@ def rss_kib(field):
 Path("/proc/self/clear_refs").write_text("5")
 before = rss_kib("VmRSS")
 planner = ibtree.Planner(tree, traversable)
-print(json.dumps([(rss_kib("VmHWM") - before) / 1024]), flush=True)
+constructed = (rss_kib("VmHWM") - before) / 1024
+planner.refresh()
+print(json.dumps([constructed, (rss_kib("VmHWM") - before) / 1024]), flush=True)
 """
+)
 
 
 def construction_main(names: list[str], repeats: int) -> None:
@@ -196,16 +211,17 @@ def construction_main(names: list[str], repeats: int) -> None:
     import ibtree
     from ibtree.io import read_map
 
-    tiny = np.ones((4, 4), dtype=bool)
-    small = ibtree.q_tree_search(ibtree.Problem.from_occupancy(np.zeros((4, 4))), 1.0)
-    for table in (False, True):  # the compiled code loaded
-        ibtree.Planner(small, tiny, landmarks=1, path_table=table).plan((0, 0), (3, 3))
+    exec(WARM_UP, {"np": np, "ibtree": ibtree})  # the compiled code loaded
     print(
-        f"Planner(...) construction, max_leaves=4000, compiled code loaded: median of {repeats} (wall and CPU), "
-        f"extra peak RSS of one in a fresh process\n"
+        f"Planner(...) on the max_leaves=4000 tree, compiled code loaded: median of {repeats} (wall and CPU s) of "
+        "the construction alone and with its landmarks (refresh(): what a second query would build), extra peak "
+        "RSS of one of each in a fresh process; ratios over the goals (1 s, 100 MiB) for the whole\n"
     )
-    print("| map | shape | wall s | CPU s | wall / goal (1 s) | extra peak RSS MiB | RSS / goal (100 MiB) |")
-    print("|---|---|---|---|---|---|---|")
+    print(
+        "| map | shape | constructor s | CPU s | + landmarks s | CPU s | whole / 1 s | constructor MiB "
+        "| + landmarks MiB | whole / 100 MiB |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for name in names:
         if name in UNSEEN:
             traversable = unseen_map(name)
@@ -215,22 +231,27 @@ def construction_main(names: list[str], repeats: int) -> None:
             traversable = ibtree.traversable_cells(data)
             problem = ibtree.Problem.from_map(data)
         tree = ibtree.best_tree(ibtree.compute_levels(problem), max_leaves=4000).abstraction
-        walls, cpus = [], []
+        times = {"constructor": ([], []), "whole": ([], [])}
         for _ in range(repeats):
-            began, began_cpu = time.perf_counter(), time.process_time()
-            ibtree.Planner(tree, traversable)
-            walls.append(time.perf_counter() - began)
-            cpus.append(time.process_time() - began_cpu)
+            for key in times:
+                began, began_cpu = time.perf_counter(), time.process_time()
+                planner = ibtree.Planner(tree, traversable)
+                if key == "whole":
+                    planner.refresh()
+                times[key][0].append(time.perf_counter() - began)
+                times[key][1].append(time.process_time() - began_cpu)
         with tempfile.TemporaryDirectory() as folder:
             ibtree.save(tree, Path(folder) / "tree.npz")
             np.save(Path(folder) / "free.npy", traversable)
             script = Path(folder) / "peak.py"
             script.write_text(PEAK_RSS.format(tree=str(Path(folder) / "tree.npz"), free=str(Path(folder) / "free.npy")))
-            extra = run_process(script)[3][0]
-        wall, cpu = statistics.median(walls), statistics.median(cpus)
+            constructed_mib, whole_mib = run_process(script)[3]
+        wall, cpu = (statistics.median(v) for v in times["constructor"])
+        whole_wall, whole_cpu = (statistics.median(v) for v in times["whole"])
         print(
-            f"| {name} | {traversable.shape[0]} x {traversable.shape[1]} | {wall:.3f} | {cpu:.3f} | "
-            f"{wall / CONSTRUCTION_GOAL_S:.3f} | {extra:.1f} | {extra / CONSTRUCTION_GOAL_MIB:.3f} |"
+            f"| {name} | {traversable.shape[0]} x {traversable.shape[1]} | {wall:.3f} | {cpu:.3f} | {whole_wall:.3f} | "
+            f"{whole_cpu:.3f} | {whole_wall / CONSTRUCTION_GOAL_S:.3f} | {constructed_mib:.1f} | {whole_mib:.1f} | "
+            f"{whole_mib / CONSTRUCTION_GOAL_MIB:.3f} |"
         )
         sys.stdout.flush()
     print(f"\nload average {os.getloadavg()[0]:.1f} at the end")

@@ -122,10 +122,11 @@ def _built(budget: Budget, grid: GridGraph) -> tuple[Planner, float, float]:
     second construction makes (traced apart, so that tracing does not slow the timed one)."""
     began = time.perf_counter()
     planner = Planner(budget.abstraction, grid)
+    planner.refresh()  # its landmarks now, not on its second query: all that is built once
     seconds = time.perf_counter() - began
     tracemalloc.start()
     try:
-        Planner(budget.abstraction, grid)
+        Planner(budget.abstraction, grid).refresh()
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
