@@ -1,9 +1,9 @@
 """The planning benchmark: :class:`~ibtree.planning.engine.Planner` against nano-astar.
 
 :func:`bench_plan` runs the scenarios of a MovingAI ``.scen`` file with one
-:class:`~ibtree.planning.engine.Planner` per budget (abstraction), built before any query and
-timed (``preprocessing_s``; ``preprocessing_mib``: the peak of the allocations a constructor
-makes, numpy's included, by :mod:`tracemalloc`), and times, in the same run and interleaved
+:class:`~ibtree.planning.engine.Planner` per budget (abstraction), built with its landmarks
+before any query and timed (``preprocessing_s``; ``preprocessing_mib``: the peak of the
+allocations a construction makes, numpy's included, by :mod:`tracemalloc`), and times, in the same run and interleaved
 with the planner, the competitor a robotics user would install instead: ``nano-astar``
 (a C++ A* with the octile heuristic under the same MovingAI rules, the ``bench`` extra), on
 the same grid, called as its users call it. Every budget is planned in both modes, fast
