@@ -32,30 +32,30 @@ def test_every_name_in_all_resolves(package):
     for name in names:
         assert getattr(module, name) is not None, name
         assert name in dir(module), name
+    if names:  # a star import gives __all__, lazy names included
+        namespace = {}
+        exec(f"from {package} import *", namespace)
+        assert sorted(set(namespace) - {"__builtins__"}) == sorted(names)
 
 
-def test_lazy_names_resolve_in_a_fresh_process_listed_by_dir_and_unknown_ones_raise():
-    """In a fresh interpreter (nothing imported yet) every lazy name is in ``dir`` before its
-    first use, ``from package import *`` gives ``__all__``, and a name that is not public
-    raises the usual AttributeError."""
+def test_lazy_names_are_listed_before_their_first_use_and_unknown_ones_raise():
+    """In a fresh interpreter (nothing imported yet) ``dir`` lists every lazy name, and a
+    name that is not public raises the usual AttributeError."""
     code = (
         "import importlib, json\n"
         f"out = {{}}\nfor package in {list(LAZY_PACKAGES)!r}:\n"
         "    module = importlib.import_module(package)\n"
         "    listed = all(name in dir(module) for name in module.__all__)\n"
-        "    namespace = {}\n"
-        "    exec(f'from {package} import *', namespace)\n"
-        "    star = sorted(k for k in namespace if k != '__builtins__') == sorted(module.__all__)\n"
         "    try:\n"
         "        module.no_such_name\n"
         "        message = None\n"
         "    except AttributeError as error:\n"
         "        message = str(error)\n"
-        "    out[package] = [listed, star, message]\n"
+        "    out[package] = [listed, message]\n"
         "print(json.dumps(out))\n"
     )
-    for package, (listed, star, message) in json.loads(_fresh(code)).items():
-        assert listed and star, package
+    for package, (listed, message) in json.loads(_fresh(code)).items():
+        assert listed, package
         assert message == f"module {package!r} has no attribute 'no_such_name'"
 
 
