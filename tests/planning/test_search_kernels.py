@@ -66,3 +66,30 @@ def test_the_plain_python_kernels_give_the_same_paths():
         if found:
             assert assert_valid_path(free, np.array(cells), (0, 0), (13, 16)) == pytest.approx(length)
             assert optimal - 1e-9 <= length <= bound * optimal + 1e-9
+
+
+def test_legal_moves_follow_the_movingai_rules():
+    """Each cell's bits against the rules written per step with array slices: the step's
+    cell free and, for a diagonal, both cells beside it free (plain-Python kernel)."""
+    from ibtree.planning.search_kernels import KERNELS
+
+    rng = np.random.default_rng(5)
+    free = rng.random((7, 9)) < 0.7
+    padded = np.zeros((9, 11), dtype=np.uint8)
+    padded[1:-1, 1:-1] = free
+    moves = np.full(padded.size, 77, dtype=np.uint8)
+    KERNELS.python.legal_moves(padded.ravel(), 11, moves)
+    moves = moves.reshape(padded.shape)
+    assert (moves[padded == 0] == 0).all()  # blocked cells and the ring of padding
+    # East, west, south, north, then south-east, south-west, north-east, north-west.
+    steps = [(0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1)]
+    inner = padded.astype(bool)
+    for k, (dr, dc) in enumerate(steps):
+
+        def shifted(r, c):
+            return np.roll(inner, (-r, -c), axis=(0, 1))[1:-1, 1:-1]
+
+        expected = free & shifted(dr, dc)
+        if dr and dc:
+            expected &= shifted(dr, 0) & shifted(0, dc)
+        assert np.array_equal((moves[1:-1, 1:-1] >> k) & 1 == 1, expected), k

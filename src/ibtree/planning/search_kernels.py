@@ -45,6 +45,7 @@ __all__ = [
     "label_components",
     "leaf_runs",
     "leaf_skips",
+    "legal_moves",
     "octile",
     "path_table",
     "place_landmarks",
@@ -363,7 +364,7 @@ def jps_search(free, skip, landmarks, width, start, goal, weight, g, seen, close
     return NOT_FOUND
 
 
-def distances_from(free, width, source, distance, queue, via):
+def distances_from(moves, width, source, distance, queue, via):
     """Shortest distances from ``source`` to every cell, into ``distance`` (inf: unreachable).
 
     Dial's buckets of width 1, the shortest step: a cell in the lowest bucket cannot be
@@ -373,18 +374,16 @@ def distances_from(free, width, source, distance, queue, via):
     and read in order (no linked list to chase). ``via`` (uint8, the grid's size, or empty:
     not recorded): the step number ``k`` (:func:`step_of`) of the last step into each cell on
     a shortest path from ``source``, so that ``x - step_of(via[x], width)`` is one step
-    nearer the source. Returns 0, or -1 when a bucket outgrows ``queue`` (grow it and call
-    again).
+    nearer the source. ``moves``: each cell's legal steps (:func:`legal_moves`), read once a
+    cell instead of the free cells around it. Returns 0, or -1 when a bucket outgrows
+    ``queue`` (grow it and call again).
     """
     distance[:] = np.inf
     distance[source] = 0.0
     buckets = queue.shape[0]
     capacity = queue.shape[1]
     filled = np.zeros(buckets, dtype=np.int64)
-    # The 8 steps; a diagonal one also needs the two cells beside it (side_a, side_b) free.
     step = np.array([1, -1, width, -width, width + 1, width - 1, -width + 1, -width - 1])
-    side_a = np.array([0, 0, 0, 0, 1, -1, 1, -1])
-    side_b = np.array([0, 0, 0, 0, width, width, -width, -width])
     record = via.shape[0] > 0
     queue[0, 0] = source
     filled[0] = 1
@@ -402,16 +401,12 @@ def distances_from(free, width, source, distance, queue, via):
             gx = distance[x]
             if int(gx) != bucket:
                 continue  # improved since into an earlier bucket: this entry is stale
+            legal = moves[x]
             for k in range(8):
-                y = x + step[k]
-                if free[y] == 0:
+                if (legal >> k) & 1 == 0:
                     continue
-                if k >= 4:
-                    if free[x + side_a[k]] == 0 or free[x + side_b[k]] == 0:
-                        continue
-                    gy = gx + DIAGONAL
-                else:
-                    gy = gx + 1.0
+                y = x + step[k]
+                gy = gx + (DIAGONAL if k >= 4 else 1.0)
                 if gy < distance[y]:
                     distance[y] = gy
                     if record:
@@ -424,6 +419,24 @@ def distances_from(free, width, source, distance, queue, via):
         filled[slot] = 0
         bucket += 1
     return 0
+
+
+def legal_moves(free, width, moves):
+    """Each cell's legal steps under the MovingAI rules into ``moves`` (uint8, the grid's
+    size): bit ``k`` set when step number ``k`` (:func:`step_of`) leads to a free cell, and,
+    for a diagonal step, both cells beside it are free (no corner cutting); 0 for a blocked
+    cell. One pass, so that the searches of the whole grid read one byte a cell."""
+    step = np.array([1, -1, width, -width, width + 1, width - 1, -width + 1, -width - 1])
+    # A diagonal step also needs the two cells beside it (side_a, side_b) free.
+    side_a = np.array([0, 0, 0, 0, 1, -1, 1, -1])
+    side_b = np.array([0, 0, 0, 0, width, width, -width, -width])
+    for x in range(free.shape[0]):
+        legal = 0
+        if free[x] != 0:  # never a cell of the ring of padding: its neighbours exist
+            for k in range(8):
+                if free[x + step[k]] != 0 and (k < 4 or (free[x + side_a[k]] != 0 and free[x + side_b[k]] != 0)):
+                    legal |= 1 << k
+        moves[x] = legal
 
 
 def store_landmark(distance, table, k, nearest):
@@ -551,8 +564,10 @@ def place_landmarks(free, width, labels, table):
     queue = bucket_queue(cells)
     no_via = np.empty(0, dtype=np.uint8)
     nearest = np.full(cells, np.inf)
+    moves = np.empty(cells, dtype=np.uint8)
+    legal_moves(free, width, moves)
     for k in range(-1, count):
-        while distances_from(free, width, source, distance, queue, no_via) < 0:
+        while distances_from(moves, width, source, distance, queue, no_via) < 0:
             queue = grown_queue(queue)
         if k < 0:
             # The first search only finds a far cell to start from: the first landmark.
@@ -576,8 +591,10 @@ def path_table(free, width, members, index_of, table):
     distance = np.empty(cells, dtype=np.float64)
     queue = bucket_queue(cells)
     via = np.zeros(cells, dtype=np.uint8)
+    moves = np.empty(cells, dtype=np.uint8)
+    legal_moves(free, width, moves)
     for i in range(members.shape[0]):
-        while distances_from(free, width, members[i], distance, queue, via) < 0:
+        while distances_from(moves, width, members[i], distance, queue, via) < 0:
             queue = grown_queue(queue)
         for j in range(members.shape[0]):
             x = members[j]
@@ -653,6 +670,7 @@ KERNELS = KernelSet(
         "octile",
         "heuristic",
         "distances_from",
+        "legal_moves",
         "store_landmark",
         "heap_push",
         "heap_pop",
