@@ -39,8 +39,9 @@ def test_every_name_in_all_resolves(package):
 
 
 def test_lazy_names_are_listed_before_their_first_use_and_unknown_ones_raise():
-    """In a fresh interpreter (nothing imported yet) ``dir`` lists every lazy name, and a
-    name that is not public raises the usual AttributeError."""
+    """In a fresh interpreter (nothing imported yet) ``dir`` lists every lazy name, a
+    submodule is an attribute of its package, and any other name raises the usual
+    AttributeError."""
     code = (
         "import importlib, json\n"
         f"out = {{}}\nfor package in {list(LAZY_PACKAGES)!r}:\n"
@@ -52,9 +53,14 @@ def test_lazy_names_are_listed_before_their_first_use_and_unknown_ones_raise():
         "    except AttributeError as error:\n"
         "        message = str(error)\n"
         "    out[package] = [listed, message]\n"
+        "import ibtree\n"
+        "out['submodules'] = [ibtree.io.rasters.__name__, ibtree.export.encoding.__name__, ibtree.core.jit.__name__]\n"
         "print(json.dumps(out))\n"
     )
-    for package, (listed, message) in json.loads(_fresh(code)).items():
+    out = json.loads(_fresh(code))
+    # Submodules not imported yet are reached as attributes, as when the packages imported them.
+    assert out.pop("submodules") == ["ibtree.io.rasters", "ibtree.export.encoding", "ibtree.core.jit"]
+    for package, (listed, message) in out.items():
         assert listed, package
         assert message == f"module {package!r} has no attribute 'no_such_name'"
 

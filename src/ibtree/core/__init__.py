@@ -8,3 +8,8 @@ search, Greedy), :mod:`~ibtree.core.path` (every node's critical beta) and
 :mod:`~ibtree.core.budget` (the best tree within K leaves or R bits) ->
 :mod:`~ibtree.core.abstraction` (the tree and its measures). No I/O, no rendering.
 """
+
+from ..lazy import lazy_exports
+
+# No names of its own: its submodules stay reachable as attributes (ibtree.core.NAME) unimported.
+__getattr__, __dir__ = lazy_exports(__name__, {})

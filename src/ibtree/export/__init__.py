@@ -11,3 +11,8 @@ Unknown is not zero weight: every writer writes the cells the input did not know
 (:attr:`~ibtree.Abstraction.known` False) as unknown, cell by cell, and never a known cell as
 unknown, whatever its weight p(x).
 """
+
+from ..lazy import lazy_exports
+
+# No names of its own: its submodules stay reachable as attributes (ibtree.export.NAME) unimported.
+__getattr__, __dir__ = lazy_exports(__name__, {})
