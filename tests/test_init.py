@@ -38,13 +38,23 @@ def test_every_name_in_all_resolves(package):
         assert sorted(set(namespace) - {"__builtins__"}) == sorted(names)
 
 
-def test_lazy_names_are_listed_before_their_first_use_and_unknown_ones_raise():
-    """In a fresh interpreter (nothing imported yet) ``dir`` lists every lazy name, a
-    submodule is an attribute of its package, and any other name raises the usual
-    AttributeError."""
+def test_import_is_light_planning_loads_what_it_uses_and_lazy_names_resolve():
+    """In one fresh interpreter: ``import ibtree`` imports no third-party package and none of
+    its own modules; the names of the issue's planning sequence (read a map, the levels, the
+    best tree, the planner) bring numpy, not scipy, click, Numba, matplotlib or the readers'
+    extras, nor the report, export, live, scale or CLI layers; then every lazy package lists
+    its names in ``dir`` before their first use, reaches a submodule not imported yet as an
+    attribute, and raises the usual AttributeError for any other name."""
     code = (
-        "import importlib, json\n"
-        f"out = {{}}\nfor package in {list(LAZY_PACKAGES)!r}:\n"
+        "import sys, json, importlib\n"
+        "before = set(sys.modules)\n"
+        "import ibtree\n"
+        "bare = sorted(set(sys.modules) - before)\n"
+        "from ibtree.io import read_map\n"
+        "for name in ('Problem', 'compute_levels', 'best_tree', 'Planner', 'traversable_cells'):\n"
+        "    getattr(ibtree, name)\n"
+        "planning = sorted(sys.modules)\n"
+        f"lazy = {{}}\nfor package in {list(LAZY_PACKAGES)!r}:\n"
         "    module = importlib.import_module(package)\n"
         "    listed = all(name in dir(module) for name in module.__all__)\n"
         "    try:\n"
@@ -52,35 +62,11 @@ def test_lazy_names_are_listed_before_their_first_use_and_unknown_ones_raise():
         "        message = None\n"
         "    except AttributeError as error:\n"
         "        message = str(error)\n"
-        "    out[package] = [listed, message]\n"
-        "import ibtree\n"
-        "out['submodules'] = [ibtree.io.rasters.__name__, ibtree.export.encoding.__name__, ibtree.core.jit.__name__]\n"
-        "print(json.dumps(out))\n"
+        "    lazy[package] = [listed, message]\n"
+        "submodules = [ibtree.io.rasters.__name__, ibtree.export.encoding.__name__, ibtree.core.jit.__name__]\n"
+        "print(json.dumps([bare, planning, lazy, submodules]))\n"
     )
-    out = json.loads(_fresh(code))
-    # Submodules not imported yet are reached as attributes, as when the packages imported them.
-    assert out.pop("submodules") == ["ibtree.io.rasters", "ibtree.export.encoding", "ibtree.core.jit"]
-    for package, (listed, message) in out.items():
-        assert listed, package
-        assert message == f"module {package!r} has no attribute 'no_such_name'"
-
-
-def test_import_is_light_and_planning_loads_only_what_it_uses():
-    """``import ibtree`` imports no third-party package and none of its own modules; the
-    names of the issue's planning sequence (read a map, the levels, the best tree, the
-    planner) bring numpy, not scipy, click, matplotlib or the readers of other formats' extras,
-    nor the report, export, live, scale or CLI layers."""
-    code = (
-        "import sys, json\n"
-        "before = set(sys.modules)\n"
-        "import ibtree\n"
-        "bare = sorted(set(sys.modules) - before)\n"
-        "from ibtree.io import read_map\n"
-        "for name in ('Problem', 'compute_levels', 'best_tree', 'Planner', 'traversable_cells'):\n"
-        "    getattr(ibtree, name)\n"
-        "print(json.dumps([bare, sorted(sys.modules)]))\n"
-    )
-    bare, planning = json.loads(_fresh(code))
+    bare, planning, lazy, submodules = json.loads(_fresh(code))
     assert [m for m in bare if m.startswith("ibtree")] == ["ibtree", "ibtree.lazy"]
     assert {m.split(".")[0] for m in bare} - set(sys.stdlib_module_names) == {"ibtree"}
     assert "numpy" in planning
@@ -88,11 +74,11 @@ def test_import_is_light_and_planning_loads_only_what_it_uses():
     assert [m for m in planning if m.split(".")[0] in heavy] == []
     layers = ("ibtree.report", "ibtree.export", "ibtree.live", "ibtree.scale", "ibtree.cli")
     assert [m for m in planning if m.startswith(layers)] == []
-
-
-def test_import_does_not_load_matplotlib():
-    code = "import sys, ibtree; print('matplotlib' in sys.modules)"
-    assert _fresh(code).strip() == "False"
+    for package, (listed, message) in lazy.items():
+        assert listed, package
+        assert message == f"module {package!r} has no attribute 'no_such_name'"
+    # As when the packages imported all their submodules.
+    assert submodules == ["ibtree.io.rasters", "ibtree.export.encoding", "ibtree.core.jit"]
 
 
 #: ``ibtree.__all__`` before the package was split into subpackages: every name still imports.
