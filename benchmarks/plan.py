@@ -15,7 +15,8 @@ pairs of cells of the largest component, the longer half kept, optimal lengths f
 nano-astar (which reproduces the MovingAI lengths).
 
 Each subprocess also measures, on its map, the construction of one :class:`ibtree.Planner`
-(middle budget) with the compiled code loaded: the median of ``--repeats`` constructions, and
+(middle budget) with the compiled code loaded, its landmarks included (``refresh()``; a new
+planner builds them otherwise on its second query): the median of ``--repeats`` constructions, and
 the extra peak RSS of one (``/proc/self/clear_refs`` resets the peak to the current RSS
 first); and a fresh interpreter's first query, process start included: ``import ibtree``, the
 abstraction and the grid read from files (saved beforehand: no tree is built and no compiled
