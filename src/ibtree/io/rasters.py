@@ -40,6 +40,8 @@ from ..errors import InputError
 from .frame import Frame
 from .limits import check_cells, resolve_max_cells
 from .mapdata import check_unknown, first_line
+from .tiff_tags import tiff_samples_per_pixel
+from .zarr_chunks import boxes_meeting, row_segments, stored_chunk_boxes, uncovered_ranges
 
 __all__ = [
     "MAX_TIFF_BANDS",
@@ -92,6 +94,30 @@ class RasterSource:
         """True when the map has a known mask (some cells may be unknown)."""
         raise NotImplementedError
 
+    def constant_boxes(self, side: int) -> np.ndarray | None:
+        """Which boxes of side ``side`` hold the same cells throughout, known without reading.
+
+        Returns
+        -------
+        ndarray of bool, shape ``ceil(shape / side)``, or None
+            True for a box (cells ``i * side <= x < (i + 1) * side``, cropped to the grid)
+            whose every cell reads as the same occupancy, prior and known value, the same
+            for every True box: a zarr map's boxes without a stored chunk (they read as the
+            fill values). None when the source cannot tell (the default).
+        """
+        return None
+
+    def constant_rows(self) -> tuple[np.ndarray, np.ndarray, bool] | None:
+        """Ranges of axis 0 whose known mask is one value, known without reading it.
+
+        Returns
+        -------
+        (starts, stops, value) or None
+            Sorted, disjoint ranges ``starts[i] <= row < stops[i]`` (int64 arrays) where every
+            cell's known bit is ``value``; None when the source cannot tell (the default).
+        """
+        return None
+
     def read_known(self, lower, upper) -> np.ndarray:
         """The known mask of the box ``lower <= index < upper`` (bool, True = observed).
 
@@ -128,12 +154,15 @@ class RasterSource:
         step = max(1, int(slab_cells) // max(1, row_cells))
         parts: list[np.ndarray] = []
         first = last = None
-        for start in range(0, shape[0], step):
-            lower = (start,) + (0,) * (len(shape) - 1)
-            upper = (min(start + step, shape[0]),) + shape[1:]
-            flat = self.read_known(lower, upper).reshape(-1)
-            starts = np.flatnonzero(np.concatenate([[True], flat[1:] != flat[:-1]]))
-            lengths = np.diff(np.concatenate([starts, [flat.size]])).astype(np.int64)
+        for start, stop, value in row_segments(shape[0], step, self.constant_rows()):
+            if value is None:
+                lower = (start,) + (0,) * (len(shape) - 1)
+                flat = self.read_known(lower, (stop,) + shape[1:]).reshape(-1)
+                starts = np.flatnonzero(np.concatenate([[True], flat[1:] != flat[:-1]]))
+                lengths = np.diff(np.concatenate([starts, [flat.size]])).astype(np.int64)
+            else:  # rows known to hold one value: one run, not read
+                flat = np.array([value])
+                lengths = np.array([(stop - start) * row_cells], dtype=np.int64)
             if first is None:
                 first = bool(flat[0])
             elif bool(flat[0]) == last:
@@ -370,6 +399,38 @@ class ZarrSource(ArraySource):
             self._arrays = self._open_arrays()[0]
         return self._arrays
 
+    def _stored(self):
+        """Each array's stored chunk boxes (None for an absent array), from the listing."""
+        if getattr(self, "_stored_boxes", None) is None:
+            if not Path(self.path).is_dir():
+                return None
+            try:
+                self._stored_boxes = [
+                    None if array is None else stored_chunk_boxes(array, self.path) for array in self._open()
+                ]
+            except OSError as error:
+                raise InputError(f"{self.path}: cannot list the zarr store ({first_line(error)})") from None
+        return self._stored_boxes
+
+    def constant_boxes(self, side: int) -> np.ndarray | None:
+        """The boxes meeting no stored chunk of any array: all fill values (see the base class)."""
+        stored = self._stored()
+        if stored is None:
+            return None
+        boxes = [pair for pair in stored if pair is not None]
+        lower = np.concatenate([pair[0] for pair in boxes])
+        upper = np.concatenate([pair[1] for pair in boxes])
+        return ~boxes_meeting(lower, upper, self.shape, int(side))
+
+    def constant_rows(self) -> tuple[np.ndarray, np.ndarray, bool] | None:
+        """Rows meeting no stored chunk of ``known``: its fill value (see the base class)."""
+        stored = self._stored()
+        if stored is None or stored[2] is None:
+            return None
+        starts, stops = uncovered_ranges(stored[2][0][:, 0], stored[2][1][:, 0], self.shape[0])
+        value = bool(np.asarray(self._open()[2].fill_value) != 0)
+        return starts, stops, value
+
     def read_raw(self, lower, upper):
         try:
             return super().read_raw(lower, upper)
@@ -393,6 +454,7 @@ class ZarrSource(ArraySource):
     def __getstate__(self):
         state = self.__dict__.copy()
         state["_arrays"] = None
+        state["_stored_boxes"] = None
         return state
 
 
@@ -481,49 +543,6 @@ class GeoTiffSource(RasterSource):
 MAX_ZARR_CHUNKS = 2**24
 #: Bands a GeoTIFF map may have (band 1 is read; TIFF allows 65535).
 MAX_TIFF_BANDS = 256
-_TIFF_SHORT, _TIFF_LONG = 3, 4
-
-
-def tiff_samples_per_pixel(path) -> int | None:
-    """The SamplesPerPixel tag of a TIFF's first directory, read without GDAL; None when the
-    file is not a TIFF this simple walk understands (GDAL then decides).
-
-    >>> import tempfile, os, struct
-    >>> folder = tempfile.mkdtemp()
-    >>> entry = struct.pack("<HHIHH", 277, 3, 1, 65535, 0)   # SamplesPerPixel = 65535
-    >>> with open(os.path.join(folder, "m.tif"), "wb") as handle:
-    ...     _ = handle.write(b"II*\\x00" + struct.pack("<IH", 8, 1) + entry + struct.pack("<I", 0))
-    >>> tiff_samples_per_pixel(os.path.join(folder, "m.tif"))
-    65535
-    """
-    import struct
-
-    with open(path, "rb") as handle:
-        head = handle.read(16)
-        order = {b"II": "<", b"MM": ">"}.get(head[:2])
-        if order is None or len(head) < 8:
-            return None
-        version = struct.unpack(order + "H", head[2:4])[0]
-        if version == 42:
-            offset, count_format, entry_format = struct.unpack(order + "I", head[4:8])[0], "H", "HHI4s"
-        elif version == 43 and len(head) >= 16:
-            offset, count_format, entry_format = struct.unpack(order + "Q", head[8:16])[0], "Q", "HHQ8s"
-        else:
-            return None
-        handle.seek(offset)
-        raw = handle.read(struct.calcsize(count_format))
-        if len(raw) < struct.calcsize(count_format):
-            return None
-        entry_size = struct.calcsize(order + entry_format)
-        count = min(struct.unpack(order + count_format, raw)[0], 4096)  # TIFF tags are far fewer
-        entries = handle.read(count * entry_size)
-    for start in range(0, len(entries) - entry_size + 1, entry_size):
-        tag, kind, _count, value = struct.unpack(order + entry_format, entries[start : start + entry_size])
-        if tag == 277 and kind in (_TIFF_SHORT, _TIFF_LONG):
-            return struct.unpack(
-                order + ("H" if kind == _TIFF_SHORT else "I"), value[: 2 if kind == _TIFF_SHORT else 4]
-            )[0]
-    return None
 
 
 def open_raster(path, *, unknown: str = "ignore", max_cells: int | None = None) -> RasterSource:

@@ -50,6 +50,7 @@ from ..core.search import ALGORITHMS
 from ..errors import InputError
 from ..io.rasters import RasterSource
 from .chunks import default_chunk_side
+from .constant import check_chunk_grid, constant_chunk_groups, constant_chunks
 from .path_groups import greedy_top, path_chunk, qtree_top, top_levels, top_masses
 from .path_nodes import NodeTableWriter, write_chunk_nodes, write_top_nodes
 from .schedule import is_client
@@ -187,8 +188,11 @@ def path_chunked(
         raise InputError(f"chunk side: expected a power of two >= 1, got {chunk_side!r}")
     side = min(side, 1 << depth)
     k0 = depth - (side.bit_length() - 1)
-    grid = tuple(math.ceil(s / side) for s in shape)
-    indices = list(np.ndindex(*grid))
+    grid = check_chunk_grid(shape, side)
+    # Chunks of one value throughout have no group: summarised, not read (unless every node's
+    # value is asked for).
+    constant = constant_chunks(source, side) if node_table is None else None
+    indices = list(np.ndindex(*grid)) if constant is None else [tuple(i) for i in np.argwhere(~constant.mask).tolist()]
     writer = NodeTableWriter(node_table) if node_table is not None else None
     spill = None if is_client(scheduler) else tempfile.mkdtemp(prefix="ibtree-path-")
     # The kernels the in-memory path of the whole map would compile (its node count is about a
@@ -200,6 +204,8 @@ def path_chunked(
             [(source, index, side, algorithm, spill, writer is not None, compiled) for index in indices],
             scheduler,
         )
+        if constant is not None:
+            summaries += constant_chunk_groups(constant, side, shape)
         table, root_values, moved = _merge(summaries, shape, depth, k0, grid, algorithm)
         if writer is not None:
             attrs = {"algorithm": algorithm, "shape": list(shape), "depth": depth, "chunk_side": side}
@@ -224,7 +230,7 @@ def path_chunked(
         algorithm=algorithm,
         chunk_side=side,
         breakpoints=table.breakpoints,
-        n_chunks=len(indices),
+        n_chunks=math.prod(grid),
         node_table=None if writer is None else str(writer.path),
     )
 

@@ -51,6 +51,7 @@ from ..errors import InputError
 from ..export.abstraction_format import as_json_lists, leaf_table_content, write_json_streamed
 from ..io.rasters import RasterSource
 from .chunks import default_chunk_side
+from .constant import constant_chunks
 from .schedule import is_client, run_chunks
 from .sinks import LeafCollector, PreviewImage, Sinks
 
@@ -266,7 +267,8 @@ def solve_chunked(
     m = side.bit_length() - 1
     k0 = depth - m
     grid = tuple(math.ceil(s / side) for s in shape)
-    indices = list(np.ndindex(*grid))
+    constant = constant_chunks(source, side)  # unstored zarr chunks: summarised, not read
+    indices = list(np.ndindex(*grid)) if constant is None else [tuple(i) for i in np.argwhere(~constant.mask).tolist()]
     spill = tempfile.mkdtemp(prefix="ibtree-chunks-") if not is_client(scheduler) else None
     sink = LeafCollector() if sink is None else sink
     sinks = list(sink) if isinstance(sink, (list, tuple)) else [sink]
@@ -276,11 +278,13 @@ def solve_chunked(
         raise InputError("solve_chunked: at most one PreviewImage per solve")
     # The preview's sample cells: each chunk reports those of them that are unknown.
     samples = previews[0].geometry(shape) if previews and ndim in (2, 3) else None
+    if constant is not None and samples is not None:
+        constant = constant_chunks(source, side, samples)
     sink = Sinks(sinks)
     release = lambda: None  # noqa: E731
     try:
         summaries, fetch, release = run_chunks(source, indices, side, beta, algorithm, scheduler, spill, samples)
-        solution = _solve_top(summaries, fetch, shape, depth, k0, side, grid, beta, algorithm, sink)
+        solution = _solve_top(summaries, fetch, shape, depth, k0, side, grid, beta, algorithm, sink, constant)
     except BaseException:
         sink.abort()
         raise
@@ -297,9 +301,9 @@ def solve_chunked(
     return solution
 
 
-def _solve_top(summaries, fetch, shape, depth, k0, side, grid, beta, algorithm, sink) -> ChunkedSolution:
+def _solve_top(summaries, fetch, shape, depth, k0, side, grid, beta, algorithm, sink, constant=None) -> ChunkedSolution:
     ndim = len(shape)
-    total = math.fsum(summary.weight for summary in summaries)
+    total = math.fsum([summary.weight for summary in summaries] + ([constant.total_weight] if constant else []))
     if not total > 0:
         raise InputError("prior: all weights are zero; p(x) needs some positive mass")
     # The nodes above the chunks that meet the grid (level k0: one per chunk), as the
@@ -311,6 +315,9 @@ def _solve_top(summaries, fetch, shape, depth, k0, side, grid, beta, algorithm, 
     root_value = np.zeros(grid)
     known_cells = np.zeros(grid, dtype=np.int64)
     known_occupied = np.zeros(grid)
+    if constant is not None:  # the constant chunks' summaries (root_value 0: never expanded)
+        scale[...], occupied[...] = constant.weight / total, constant.occupied / total
+        known_cells[...], known_occupied[...] = constant.known_cells, constant.known_occupied
     for summary in summaries:
         scale[summary.index] = summary.weight / total
         occupied[summary.index] = summary.occupied / total
@@ -332,6 +339,7 @@ def _solve_top(summaries, fetch, shape, depth, k0, side, grid, beta, algorithm, 
     b_top: list[np.ndarray] = []
     i_xy = math.fsum(s.I_XY * s.weight / total for s in summaries)
     h_x = math.fsum(s.H_X * s.weight / total for s in summaries)
+    h_x += constant.entropy_weight / total if constant is not None else 0.0
     if k0 > 0:
         with np.errstate(invalid="ignore", divide="ignore"):
             p_occupied = np.where(scale > 0, occupied / np.where(scale > 0, scale, 1.0), 0.5)
@@ -403,7 +411,7 @@ def _solve_top(summaries, fetch, shape, depth, k0, side, grid, beta, algorithm, 
         H_X=h_x,
         lagrangian=float(lagrangian),
         n_leaves=int(n_leaves),
-        n_chunks=len(summaries),
+        n_chunks=len(summaries) + (constant.count if constant is not None else 0),
         n_expanded_chunks=len(expanded),
     )
     attrs = {
@@ -422,6 +430,8 @@ def _solve_top(summaries, fetch, shape, depth, k0, side, grid, beta, algorithm, 
         rows, p_t, p_y, display, known = fetch(position)
         sink.write(rows, p_t * (summaries[position].weight / total), p_y, display, known)
     unknown = [s.unknown_samples for s in summaries if s.unknown_samples is not None]
+    if constant is not None and constant.unknown_samples is not None:
+        unknown.append(constant.unknown_samples)
     if unknown:
         sink.mark_unknown(np.concatenate(unknown))
     sink.close()
