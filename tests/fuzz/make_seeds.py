@@ -3,7 +3,8 @@
 Seeds are small so that a fuzz input reads in a millisecond: a 24 x 32 crop of the
 ``turtlebot3_world`` ROS map in ``tests/data`` (as PGM, PNG, BMP, TIFF, npy, npz, a MovingAI
 ``.map`` and its ``.scen``), ROS 1 and ROS 2 (mcap) bags of a corner of it, an OctoMap of a
-few hundred nodes written by pyoctomap (OctoMap's own writer), a GeoTIFF written by rasterio,
+few hundred nodes written by pyoctomap (OctoMap's own writer; as ``.bt`` and as ``.ot``, also
+copied to ``tests/data/octomap/small.ot``), a GeoTIFF written by rasterio,
 a bare zarr array, and the abstraction and beta-path documents ibtree writes for the crop.
 Run from the repository root: ``python tests/fuzz/make_seeds.py`` (needs the ``octomap``,
 ``geotiff``, ``outofcore`` and ``bags`` extras).
@@ -99,6 +100,8 @@ def main() -> None:
         scenarios.replace("version 1\n", "version 1.0\n").replace("4.82843", "4.83")
     )
     _octomap_seed(_folder("octomap_bt") / "small.bt")
+    full_octomap_from_binary(SEEDS / "octomap_bt" / "small.bt", _folder("octomap_ot") / "small.ot")
+    shutil.copy(SEEDS / "octomap_ot" / "small.ot", REPO_DATA / "octomap" / "small.ot")
     _geotiff_seed(_folder("geotiff") / "map.tif", pixels)
     _zarr_seed(_folder("zarr_metadata") / "store", pixels)
     data = read_map(SEEDS / "ros_yaml" / "map.yaml")
@@ -160,6 +163,26 @@ def _octomap_seed(target: Path) -> None:
     tree.updateInnerOccupancy()
     tree.toMaxLikelihood()
     assert tree.writeBinary(str(target))
+
+
+def full_octomap_from_binary(source: Path, target: Path) -> None:
+    """The ``.bt`` tree read by pyoctomap and written as an ``.ot`` (OctoMap's own writer), its
+    finest leaves' log-odds moved towards 0 by random amounts that keep each leaf occupied or
+    free: the same tree, with occupancy probabilities of many values."""
+    import pyoctomap
+
+    rng = np.random.default_rng(8)
+    tree = pyoctomap.OcTree(0.1)
+    assert tree.readBinary(str(source))
+    finest = [
+        (np.asarray(leaf.getCoordinate(), dtype=np.float64), tree.isNodeOccupied(leaf.current_node))
+        for leaf in tree.begin_leafs()
+        if leaf.getDepth() == 16
+    ]
+    for centre, occupied in finest:
+        # Occupied leaves hold the clamping maximum (3.5), free ones the minimum (-2.0).
+        tree.updateNode(centre, float(-rng.uniform(0, 3.4) if occupied else rng.uniform(0, 1.9)))
+    assert tree.write(str(target))
 
 
 def _geotiff_seed(target: Path, pixels: np.ndarray) -> None:

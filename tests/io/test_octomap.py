@@ -1,9 +1,11 @@
-"""OctoMap ``.bt`` in: our parser against pyoctomap and a hand decoder on every shared and test
-file, depths, unknown voxels, corrupt streams, the cell budget (``ibtree/io/octomap.py``)."""
+"""OctoMap ``.bt`` and ``.ot`` in: our parsers against pyoctomap and a hand decoder on every
+shared and test file, depths, unknown voxels, corrupt streams, the cell budget
+(``ibtree/io/octomap.py``)."""
 
 from __future__ import annotations
 
 import functools
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +17,14 @@ from datafiles import REPO_DATA, SHARED_DATA
 from handmade import one_line_error
 from ibtree import InputError
 from ibtree.io import read_map
-from ibtree.io.octomap import TREE_DEPTH, parse_octree, read_octomap, read_octomap_header
+from ibtree.io.octomap import (
+    OCTOMAP_FULL_HEADER,
+    TREE_DEPTH,
+    parse_full_octree,
+    parse_octree,
+    read_octomap,
+    read_octomap_header,
+)
 
 # The permissively licensed maps are in the repository (tests/data); the GPL ones only in the
 # shared data folder, and their tests skip (naming that folder) when it is absent.
@@ -332,3 +341,106 @@ def test_a_resolution_whose_tree_extent_is_not_a_finite_length_is_refused(tmp_pa
         read_map(path, depth=1)
     path.write_bytes(path.read_bytes().replace(b"res " + res.encode(), b"res 1e290"))
     assert read_map(path, depth=1).frame.resolution == 1e290 * 2**15
+
+
+# -- full OcTrees (.ot) ------------------------------------------------------------------------
+OT_FILE = REPO_DATA / "octomap" / "small.ot"  # SEED_FILE's tree written by pyoctomap as .ot
+
+
+@functools.lru_cache(maxsize=2)
+def _reference_full_leaves(path):
+    """Leaves as pyoctomap reads an .ot: rows (x, y, z, depth) of lower keys, and occupancy."""
+    tree = pyoctomap.OcTree(0.1).read(str(path))
+    assert tree is not None
+    resolution = tree.getResolution()
+    rows, values = [], []
+    for leaf in tree.begin_leafs():
+        edge = 1 << (TREE_DEPTH - leaf.getDepth())
+        centre = np.asarray(leaf.getCoordinate(), dtype=np.float64)
+        rows.append((*(np.rint(centre / resolution - edge / 2.0).astype(np.int64) + (1 << 15)), leaf.getDepth()))
+        values.append(leaf.current_node.getOccupancy())
+    table, values = np.array(rows, dtype=np.int64), np.array(values)
+    order = np.lexsort(table.T[::-1])
+    return table[order], values[order], resolution, int(tree.size())
+
+
+def _our_full_leaves(path):
+    size, resolution, offset = read_octomap_header(path, OCTOMAP_FULL_HEADER)
+    leaves = parse_full_octree(path.read_bytes()[offset:], size)
+    table = np.column_stack([leaves.lower, leaves.depth]).astype(np.int64)
+    order = np.lexsort(table.T[::-1])
+    return table[order], leaves.probability[order], resolution, size
+
+
+def test_ot_leaves_and_probabilities_equal_pyoctomap():
+    ours, values, resolution, size = _our_full_leaves(OT_FILE)
+    reference, reference_values, reference_resolution, reference_size = _reference_full_leaves(OT_FILE)
+    assert (size, resolution) == (reference_size, reference_resolution)
+    np.testing.assert_array_equal(ours, reference)
+    np.testing.assert_allclose(values, reference_values, rtol=1e-6)  # OctoMap computes in float32
+    assert np.unique(np.round(values, 4)).size > 50  # many values, not just the clamping bounds
+
+
+@pytest.mark.parametrize("depth", [16, 14])
+def test_ot_is_the_bt_tree_with_its_probabilities(depth):
+    full, binary = read_map(OT_FILE, depth=depth), read_map(SEED_FILE, depth=depth)
+    assert full.shape == binary.shape and full.frame.origin == binary.frame.origin
+    np.testing.assert_array_equal(full.known, binary.known)
+    np.testing.assert_array_equal(full.p_x, binary.p_x)
+    assert full.meta["values"] == "probability" and binary.meta["values"] == "maximum likelihood"
+    # Each leaf keeps its side of 0.5, so every voxel's occupancy does (OctoMap: l >= 0 occupied).
+    if depth == 16:
+        np.testing.assert_array_equal((full.occupancy >= 0.5)[full.known], (binary.occupancy == 1)[binary.known])
+    # The dense grid is pyoctomap's leaves, each adding its known volume times its occupancy.
+    table, values, _, _ = _reference_full_leaves(OT_FILE)
+    cell = 1 << (TREE_DEPTH - depth)
+    low = np.floor_divide(table[:, :3].min(axis=0) - (1 << 15), cell)
+    known, occupied = np.zeros(full.shape), np.zeros(full.shape)
+    for (x, y, z, level), value in zip(table.tolist(), values.tolist()):
+        edge = 1 << (TREE_DEPTH - level)
+        start = [(k - (1 << 15)) // cell - o for k, o in zip((x, y, z), low.tolist())]
+        span = max(1, edge // cell)
+        box = tuple(slice(s, s + span) for s in start)
+        share = min(edge, cell) ** 3 / cell**3
+        known[box] += share
+        occupied[box] += share * value
+    expected = np.divide(occupied, known, out=np.zeros(full.shape), where=known > 0)
+    np.testing.assert_allclose(full.occupancy, expected, rtol=1e-6, atol=1e-12)
+
+
+def test_geb079_written_as_ot_by_pyoctomap_reads_as_the_bt(tmp_path):
+    tree = pyoctomap.OcTree(0.1)
+    assert tree.readBinary(str(TEST_FILE))
+    path = tmp_path / "geb079.ot"
+    assert tree.write(str(path))
+    full, binary = read_map(path), read_map(TEST_FILE)
+    np.testing.assert_array_equal(full.known, binary.known)
+    np.testing.assert_array_equal(full.occupancy >= 0.5, binary.occupancy == 1)
+
+
+def _ot(nodes: bytes, size: int, tree_id: str = "OcTree") -> bytes:
+    return f"# Octomap OcTree file\nid {tree_id}\nsize {size}\nres 0.1\ndata\n".encode() + nodes
+
+
+def _node(logodds: float, children: int) -> bytes:
+    return struct.pack("<fB", logodds, children)
+
+
+@pytest.mark.parametrize(
+    "content, words",
+    [
+        (_ot(_node(0.0, 1), 1), "the 1 nodes end inside the tree"),  # a child announced, not written
+        (_ot(_node(0.0, 1) + _node(1.0, 0) + b"\0", 2), "bytes of data for 2 nodes"),
+        (_ot(_node(0.0, 0) + _node(1.0, 0), 2), "ends after 1 of the header's 2 nodes"),
+        (_ot(_node(0.0, 3) + _node(1.0, 0), 2), "truncated"),
+        (_ot(_node(0.0, 1) + _node(float("nan"), 0), 2), "log-odds nan"),
+        (_ot(b"".join(_node(0.0, 1) for _ in range(17)) + _node(1.0, 0), 18), "deeper"),
+        (_ot(_node(0.0, 0), 1, "ColorOcTree"), "tree type 'ColorOcTree'"),
+        (b"# Octomap OcTree binary file\nid OcTree\nsize 1\nres 0.1\ndata\n" + _node(0.0, 0), "not an OctoMap file"),
+    ],
+)
+def test_corrupt_ot_files_are_refused_in_one_line(tmp_path, content, words):
+    path = tmp_path / "bad.ot"
+    path.write_bytes(content)
+    with pytest.raises(InputError, match=words):
+        read_map(path, depth=4)

@@ -1,6 +1,6 @@
-"""OctoMap binary trees in (``.bt``, 3-D), parsed by ibtree itself (numpy, no native code),
-densified over the bounding box at the finest resolution or a given depth; cells without a
-known voxel are unknown.
+"""OctoMap trees in (``.bt`` binary trees and ``.ot`` full OcTrees, 3-D), parsed by ibtree
+itself (numpy, no native code), densified over the bounding box at the finest resolution or a
+given depth; cells without a known voxel are unknown.
 
 The ``.bt`` format: a text header (first line :data:`OCTOMAP_HEADER`, then ``id OcTree``,
 ``size N`` (the number of nodes), ``res R`` (metres per voxel) and a ``data`` line), then
@@ -10,6 +10,11 @@ the tree depth-first from the root: for every inner node two bytes, two bits per
 follow (after those of the earlier inner children's subtrees). Child ``i`` covers the half
 of its parent with bit 0 of ``i`` along x, bit 1 along y, bit 2 along z; the root at depth 0
 covers keys ``[0, 2**16)`` per axis, the key ``2**15`` holding the origin's voxel.
+
+The ``.ot`` format (:data:`OCTOMAP_FULL_HEADER`, the same header lines) keeps every node's
+occupancy: for every node, depth-first from the root, 5 bytes: its log-odds ``l`` (float32,
+little-endian) and one byte whose bit ``i`` says child ``i`` exists (its own 5 bytes follow, in
+the same order); a node without children is a leaf of occupancy ``1 - 1 / (1 + exp(l))``.
 """
 
 from __future__ import annotations
@@ -24,9 +29,19 @@ from .frame import Frame
 from .limits import check_cells, resolve_max_cells
 from .mapdata import MapData, check_unknown
 
-__all__ = ["OCTOMAP_HEADER", "TREE_DEPTH", "OctreeLeaves", "parse_octree", "read_octomap"]
+__all__ = [
+    "OCTOMAP_FULL_HEADER",
+    "OCTOMAP_HEADER",
+    "TREE_DEPTH",
+    "OctreeLeaves",
+    "parse_full_octree",
+    "parse_octree",
+    "read_octomap",
+]
 
 OCTOMAP_HEADER = b"# Octomap OcTree binary file"
+#: First line of a full OcTree file (``.ot``).
+OCTOMAP_FULL_HEADER = b"# Octomap OcTree file"
 #: Depth of every OcTree (OctoMap's fixed 16 levels of 16-bit keys).
 TREE_DEPTH = 16
 #: The header is a few short lines; more than this without a ``data`` line is not a header.
@@ -39,6 +54,8 @@ _CHILD_PACKED = (_CHILD_BITS.astype(np.int64) << np.array([0, 16, 32], dtype=np.
 _BYTE_CODES = ((np.arange(256)[:, None] >> (2 * np.arange(4))[None, :]) & 3).astype(np.uint8)
 _BYTE_INNER = np.count_nonzero(_BYTE_CODES == 3, axis=1).astype(np.int64)
 _CODE_FREE, _CODE_OCCUPIED, _CODE_INNER = 1, 2, 3
+# Per byte: how many of its bits are set (an .ot node's children).
+_BYTE_POPCOUNT = np.unpackbits(np.arange(256, dtype=np.uint8)[:, None], axis=1).sum(axis=1).astype(np.int64)
 
 
 class OctreeLeaves:
@@ -49,17 +66,22 @@ class OctreeLeaves:
     lower : (L, 3) ndarray of int32
         Each leaf's lowest voxel key per axis (x, y, z), in ``[0, 2**16)``.
     depth : (L,) ndarray of int8
-        Each leaf's depth, 1 to 16 (its edge is ``2**(16 - depth)`` voxels).
+        Each leaf's depth, 1 to 16 (0: the root alone, in an ``.ot``; its edge is
+        ``2**(16 - depth)`` voxels).
     occupied : (L,) ndarray of bool
-        Occupied (True) or free.
+        Occupied (True) or free (an ``.ot`` leaf: occupied when its log-odds are >= 0, as
+        OctoMap's ``isNodeOccupied``).
+    probability : (L,) ndarray of float64 or None
+        An ``.ot`` leaf's occupancy probability; None for a ``.bt`` (maximum likelihood only).
     """
 
-    __slots__ = ("lower", "depth", "occupied")
+    __slots__ = ("lower", "depth", "occupied", "probability")
 
-    def __init__(self, lower: np.ndarray, depth: np.ndarray, occupied: np.ndarray) -> None:
+    def __init__(self, lower: np.ndarray, depth: np.ndarray, occupied: np.ndarray, probability=None) -> None:
         self.lower = lower
         self.depth = depth
         self.occupied = occupied
+        self.probability = probability
 
     def __len__(self) -> int:
         return int(self.depth.size)
@@ -127,6 +149,91 @@ def parse_octree(data, size: int) -> OctreeLeaves:
     childless = np.flatnonzero(~codes.any(axis=1))
     if childless.size:
         raise ValueError(f"inner node {int(childless[0])} (depth-first) has no children")
+    # Records are inner nodes: at most 15 deep, their leaves at most 16.
+    depth, key = _record_keys(inner, n_inner, path, TREE_DEPTH - 1)
+    flat_codes = codes.ravel()
+    leaf = np.flatnonzero(flat_codes - np.uint8(1) < np.uint8(2))  # codes 1 (free) and 2 (occupied)
+    record = leaf >> 3
+    leaf_depth = depth[record] + np.int8(1)
+    packed = key[record]
+    packed += _CHILD_PACKED[leaf & 7] << (TREE_DEPTH - leaf_depth).astype(np.int64)
+    lower = np.empty((leaf.size, 3), np.int32)
+    lower[:, 0] = packed & 0xFFFF
+    lower[:, 1] = (packed >> 16) & 0xFFFF
+    lower[:, 2] = packed >> 32
+    occupied = flat_codes[leaf] == _CODE_OCCUPIED
+    return OctreeLeaves(lower, leaf_depth, occupied)
+
+
+def parse_full_octree(data, size: int) -> OctreeLeaves:
+    """Parse the depth-first node stream of an ``.ot`` file (after its ``data`` line).
+
+    Parameters
+    ----------
+    data : bytes-like
+        Everything after the header: exactly ``5 * size`` bytes.
+    size : int
+        The header's node count (root included).
+
+    Returns
+    -------
+    OctreeLeaves
+        With ``probability`` set.
+
+    Raises
+    ------
+    ValueError
+        With a one-line reason: a length other than ``5 * size``, a tree ending before its
+        last node or running past it, a tree deeper than 16 levels, or a leaf whose log-odds
+        are NaN or infinite.
+
+    Examples
+    --------
+    A root with two leaves: child 0 at log-odds 0 (p = 0.5), child 6 at log-odds -2.
+
+    >>> import struct
+    >>> node = lambda logodds, children: struct.pack("<fB", logodds, children)
+    >>> tree = parse_full_octree(node(0.0, 0b1000001) + node(0.0, 0) + node(-2.0, 0), 3)
+    >>> tree.lower.tolist(), tree.depth.tolist(), tree.occupied.tolist()
+    ([[0, 0, 0], [0, 32768, 32768]], [1, 1], [True, False])
+    >>> tree.probability.round(4).tolist()
+    [0.5, 0.1192]
+    """
+    from scipy.special import expit
+
+    raw = np.frombuffer(data, dtype=np.uint8)
+    if size < 1 or raw.size != 5 * size:
+        raise ValueError(f"{raw.size} bytes of data for {size} nodes of 5 bytes each")
+    records = raw.reshape(size, 5)
+    children = records[:, 4]
+    inner = ((children[:, None] >> np.arange(8, dtype=np.uint8)[None, :]) & 1).astype(bool)  # (R, 8)
+    n_inner = _BYTE_POPCOUNT[children]
+    path = np.cumsum(n_inner - 1)
+    done = np.flatnonzero(path < 0)
+    if done.size == 0:
+        raise ValueError(f"truncated: the {size} nodes end inside the tree")
+    if int(done[0]) + 1 != size:
+        raise ValueError(f"the tree ends after {int(done[0]) + 1} of the header's {size} nodes")
+    depth, key = _record_keys(inner, n_inner, path, TREE_DEPTH)
+    leaf = np.flatnonzero(children == 0)
+    logodds = np.ascontiguousarray(records[leaf, :4]).view("<f4").reshape(-1).astype(np.float64)
+    bad = np.flatnonzero(~np.isfinite(logodds))
+    if bad.size:
+        raise ValueError(f"node {int(leaf[bad[0]])} (depth-first) has log-odds {float(logodds[bad[0]])}")
+    packed = key[leaf]
+    lower = np.empty((leaf.size, 3), np.int32)
+    lower[:, 0] = packed & 0xFFFF
+    lower[:, 1] = (packed >> 16) & 0xFFFF
+    lower[:, 2] = packed >> 32
+    return OctreeLeaves(lower, depth[leaf], logodds >= 0.0, expit(logodds))
+
+
+def _record_keys(inner, n_inner, path, max_depth: int) -> tuple[np.ndarray, np.ndarray]:
+    """Depth and packed lower key (x + y << 16 + z << 32) of every record of a depth-first
+    stream: ``inner`` (R, 8) marks the children that are records of their own, ``n_inner``
+    counts them and ``path`` is the Lukasiewicz path (see :func:`parse_octree`); records lie
+    at most ``max_depth`` deep (ValueError otherwise)."""
+    n = int(n_inner.size)
     walk = np.empty(n, np.int64)
     walk[0] = 0
     walk[1:] = path[: n - 1]
@@ -146,9 +253,9 @@ def parse_octree(data, size: int) -> OctreeLeaves:
     parent[child] = parent_of
     which[child] = slot
     del parent_of, slot, child
-    # Depth: at most 16 rounds of depth = depth[parent] + 1 (parents come first).
+    # Depth: at most max_depth + 1 rounds of depth = depth[parent] + 1 (parents come first).
     depth = np.zeros(n, np.int8)
-    for _ in range(TREE_DEPTH):
+    for _ in range(max_depth + 1):
         deeper = depth[parent] + np.int8(1)
         deeper[0] = 0
         if np.array_equal(deeper, depth):
@@ -156,8 +263,6 @@ def parse_octree(data, size: int) -> OctreeLeaves:
         depth = deeper
     else:
         raise ValueError(f"deeper than the {TREE_DEPTH} levels of an OcTree")
-    if int(depth.max()) >= TREE_DEPTH:
-        raise ValueError(f"inner nodes at depth {TREE_DEPTH}: deeper than an OcTree")
     # Lower keys, depth by depth (a node's parent is one level up), the three 16-bit keys
     # packed in one int64 (x + y << 16 + z << 32): a node's offsets below its parent's key
     # never carry out of their 16 bits, and one column costs a third of three.
@@ -165,33 +270,24 @@ def parse_octree(data, size: int) -> OctreeLeaves:
     key[0] = 0
     del which
     order = np.argsort(depth, kind="stable")
-    counts = np.bincount(depth, minlength=TREE_DEPTH)
+    counts = np.bincount(depth, minlength=max_depth + 1)
     start = int(counts[0])
-    for level in range(1, TREE_DEPTH):
+    for level in range(1, max_depth + 1):
         chosen = order[start : start + int(counts[level])]
         start += int(counts[level])
         key[chosen] += key[parent[chosen]]
     del order, parent
-    flat_codes = codes.ravel()
-    leaf = np.flatnonzero(flat_codes - np.uint8(1) < np.uint8(2))  # codes 1 (free) and 2 (occupied)
-    record = leaf >> 3
-    leaf_depth = depth[record] + np.int8(1)
-    packed = key[record]
-    packed += _CHILD_PACKED[leaf & 7] << (TREE_DEPTH - leaf_depth).astype(np.int64)
-    lower = np.empty((leaf.size, 3), np.int32)
-    lower[:, 0] = packed & 0xFFFF
-    lower[:, 1] = (packed >> 16) & 0xFFFF
-    lower[:, 2] = packed >> 32
-    occupied = flat_codes[leaf] == _CODE_OCCUPIED
-    return OctreeLeaves(lower, leaf_depth, occupied)
+    return depth, key
 
 
-def read_octomap_header(path: Path) -> tuple[int, float, int]:
-    """Validate the ``.bt`` header: ``(size, resolution, data_offset)``."""
+def read_octomap_header(path: Path, first_line: bytes = OCTOMAP_HEADER) -> tuple[int, float, int]:
+    """Validate the header of a ``.bt`` (or, with ``first_line`` :data:`OCTOMAP_FULL_HEADER`,
+    an ``.ot``): ``(size, resolution, data_offset)``."""
     with open(path, "rb") as handle:
         head = handle.read(_HEADER_LIMIT)
-    if not head.startswith(OCTOMAP_HEADER):
-        raise InputError(f"{path}: not an OctoMap binary file (first line is not {OCTOMAP_HEADER.decode()!r})")
+    if not head.startswith(first_line):
+        what = "binary file" if first_line == OCTOMAP_HEADER else "file"
+        raise InputError(f"{path}: not an OctoMap {what} (first line is not {first_line.decode()!r})")
     fields = {}
     offset = head.index(b"\n") + 1 if b"\n" in head else len(head)
     while True:
@@ -208,7 +304,7 @@ def read_octomap_header(path: Path) -> tuple[int, float, int]:
         fields[key] = value.strip()
     if fields.get(b"id") != b"OcTree":
         found = fields.get(b"id", b"none").decode("ascii", "replace")
-        raise InputError(f"{path}: the .bt holds tree type {found!r}; only OcTree is supported")
+        raise InputError(f"{path}: the file holds tree type {found!r}; only OcTree is supported")
     try:
         size = int(fields[b"size"])
         resolution = float(fields[b"res"])
@@ -223,7 +319,7 @@ def read_octomap_header(path: Path) -> tuple[int, float, int]:
 def read_octomap(
     path: Path, *, unknown: str = "ignore", depth: int | None = None, max_cells: int | None = None
 ) -> MapData:
-    """Read an OctoMap binary OcTree (``.bt``) as a dense 3-D grid.
+    """Read an OctoMap OcTree (binary ``.bt`` or full ``.ot``) as a dense 3-D grid.
 
     Parameters
     ----------
@@ -248,8 +344,9 @@ def read_octomap(
     Raises
     ------
     InputError
-        A header or node stream that is not a valid OcTree (see :func:`parse_octree`), a
-        tree without known voxels, or a grid over the cell budget.
+        A header or node stream that is not a valid OcTree (see :func:`parse_octree`,
+        :func:`parse_full_octree`), a tree without known voxels, or a grid over the cell
+        budget.
 
     Notes
     -----
@@ -259,7 +356,11 @@ def read_octomap(
     exactly as the tree's own levels do: ``p(y=1|x)`` is the occupied fraction of its known
     volume and ``p(x)`` is proportional to the known volume (``unknown="ignore"``), or unknown
     volume counts as ``p(y=1|x) = 0.5`` with full weight (``"uncertain"``).
-    The file is parsed by :func:`parse_octree` (numpy only): its bytes never reach native code.
+    ``.ot`` files keep each leaf's occupancy probability: a voxel's ``p(y=1|x)`` is its leaf's,
+    and a coarser cell's is the volume-weighted mean over its known volume (the same rule,
+    with occupied volume counted at the leaves' probabilities). The kind is told by the first
+    line, whatever the extension. The file is parsed by :func:`parse_octree` or
+    :func:`parse_full_octree` (numpy only): its bytes never reach native code.
     """
     check_unknown(unknown)
     budget = resolve_max_cells(max_cells)
@@ -268,12 +369,16 @@ def read_octomap(
     if isinstance(depth, bool) or not isinstance(depth, (int, np.integer)) or not 1 <= depth <= TREE_DEPTH:
         raise InputError(f"depth: expected an integer from 1 to {TREE_DEPTH}, got {depth!r}")
     depth = int(depth)
-    size, resolution, offset = read_octomap_header(path)
+    with open(path, "rb") as handle:
+        full = handle.read(len(OCTOMAP_FULL_HEADER)) == OCTOMAP_FULL_HEADER
+    if not full and Path(path).suffix.lower() == ".ot":
+        read_octomap_header(path, OCTOMAP_FULL_HEADER)  # refused, naming the .ot's first line
+    size, resolution, offset = read_octomap_header(path, OCTOMAP_FULL_HEADER if full else OCTOMAP_HEADER)
     with open(path, "rb") as handle:
         handle.seek(offset)
         data = handle.read()
     try:
-        leaves = parse_octree(data, size)
+        leaves = parse_full_octree(data, size) if full else parse_octree(data, size)
     except ValueError as error:
         raise InputError(f"{path}: corrupt OctoMap file ({error})") from None
     del data
@@ -288,7 +393,9 @@ def read_octomap(
     shape = tuple(int(v) for v in high - low)
     check_cells(path, shape, budget, what=f"the OctoMap densified at depth {depth}")
     del edge
-    known_volume, occupied_volume = _densify(lower_key, leaves.depth, leaves.occupied, cell, low, shape)
+    known_volume, occupied_volume = _densify(
+        lower_key, leaves.depth, leaves.occupied, cell, low, shape, leaves.probability
+    )
     del lower_key
     seen = known_volume > 0 if known_volume.dtype != bool else known_volume
     if unknown == "uncertain":
@@ -315,15 +422,17 @@ def read_octomap(
         "voxel_resolution": resolution,
         "n_leaves": len(leaves),
         "n_occupied_leaves": int(np.count_nonzero(leaves.occupied)),
+        "values": "maximum likelihood" if leaves.probability is None else "probability",
         "unknown": unknown,
     }
     known = None if seen.all() else seen
     return MapData(occupancy=occupancy, p_x=p_x, frame=frame, source=str(path), meta=meta, known=known)
 
 
-def _densify(lower_key, leaf_depth, occupied, cell: int, low, shape):
+def _densify(lower_key, leaf_depth, occupied, cell: int, low, shape, probability=None):
     """Known and occupied volume of every cell: two ``shape``-shaped arrays (bool when every
-    leaf fills whole cells, else float64 fractions).
+    leaf fills whole cells, else float64 fractions; the occupied volume float64 when the
+    leaves have a ``probability``, each leaf's volume counting that much occupied).
 
     Leaves as large as a cell or larger fill whole cells (flat indices, no weights); smaller
     leaves add their volume fraction to the cell that holds them. Leaves never overlap.
@@ -331,7 +440,7 @@ def _densify(lower_key, leaf_depth, occupied, cell: int, low, shape):
     cells = shape[0] * shape[1] * shape[2]
     strides = np.array([shape[1] * shape[2], shape[2], 1], dtype=np.int64)
     whole_known = np.zeros(cells, dtype=bool)
-    whole_occupied = np.zeros(cells, dtype=bool)
+    whole_occupied = np.zeros(cells, dtype=bool if probability is None else np.float64)
     part_known = part_occupied = None
     counts = np.bincount(leaf_depth, minlength=TREE_DEPTH + 1)
     for level in np.flatnonzero(counts):
@@ -345,13 +454,19 @@ def _densify(lower_key, leaf_depth, occupied, cell: int, low, shape):
             ).ravel()
             flat = (start[:, None] + offsets[None, :]).ravel()
             whole_known[flat] = True
-            whole_occupied[flat[np.repeat(occupied[chosen], offsets.size)]] = True
+            if probability is None:
+                whole_occupied[flat[np.repeat(occupied[chosen], offsets.size)]] = True
+            else:
+                whole_occupied[flat] = np.repeat(probability[chosen], offsets.size)
         else:
             fraction = (size / cell) ** 3
             if part_known is None:
                 part_known, part_occupied = np.zeros(cells), np.zeros(cells)
             part_known += np.bincount(start, minlength=cells) * fraction
-            part_occupied += np.bincount(start[occupied[chosen]], minlength=cells) * fraction
+            if probability is None:
+                part_occupied += np.bincount(start[occupied[chosen]], minlength=cells) * fraction
+            else:
+                part_occupied += np.bincount(start, weights=probability[chosen], minlength=cells) * fraction
     if part_known is None:
         return whole_known.reshape(shape), whole_occupied.reshape(shape)
     known_volume = np.minimum(part_known + whole_known, 1.0)

@@ -16,8 +16,10 @@ extension                 content                                           loss
                           modes trinary, scale, raw; with a map frame
 ``.map``                  MovingAI octile grid (``.G S`` free, ``@OTW``      yes
                           occupied); no metric frame
-``.bt``                   OctoMap binary OcTree (3-D, needs the ``octomap``  ML only
-                          extra), densified over its bounding box
+``.bt``                   OctoMap binary OcTree (3-D), densified over its    ML only
+                          bounding box (parsed by ibtree: no extra needed)
+``.ot``                   OctoMap full OcTree (3-D, occupancy probabilities  yes
+                          of its leaves), densified as ``.bt``
 ========================  ================================================  ==========
 
 Map frames. Every array keeps its file's natural order: ROS and MovingAI grids are in image
@@ -61,6 +63,7 @@ READERS = {
     ".yml": read_ros_map,
     ".map": read_movingai,
     ".bt": read_octomap,
+    ".ot": read_octomap,
 }
 
 
@@ -121,6 +124,6 @@ def read_map(path, *, unknown: str = "ignore", depth: int | None = None, max_cel
         options["unknown"] = unknown
     if depth is not None:
         if "depth" not in accepted:
-            raise InputError(f"{path}: --depth applies to OctoMap .bt files only")
+            raise InputError(f"{path}: --depth applies to OctoMap .bt and .ot files only")
         options["depth"] = depth
     return reader(path, **options)
