@@ -1,7 +1,8 @@
 """Run one fuzz input through a reader in this process and classify how it ended.
 
 Every input must end as a result or as one :class:`~ibtree.InputError` line. Anything else is a
-failure: another exception (a traceback for a user), a message on several lines, a hang past
+failure: another exception (a traceback for a user), a message on several lines or showing a
+numpy repr (``np.float64(-1.0)`` for ``-1.0``), a hang past
 the time limit, or, for a refused input, a peak resident memory growth above the allowance
 (``MEMORY_SLACK + 20 x`` the input's size; the process's baseline is measured before the call).
 """
@@ -28,6 +29,8 @@ WALL_LIMIT = 120.0
 #: Memory a refused input may add to the process beyond 20 x its size (bytes).
 MEMORY_SLACK = 64 << 20
 _CLEAR_REFS = "/proc/self/clear_refs"
+# A message shows plain numbers (-1.0), never numpy's reprs (np.float64(-1.0), array([...])).
+_NUMPY_REPR = re.compile(r"\bnp\.[a-z_]+[0-9]*\(|\barray\(|\bdtype\(")
 
 
 class Hang(BaseException):
@@ -110,6 +113,8 @@ def run_input(call, data: bytes, path: str, *, measure_memory: bool = True) -> O
             if text and "\n" not in text
             else ("failure", f"message of {len(text.splitlines())} lines: {text[:200]!r}")
         )
+        if kind == "error" and _NUMPY_REPR.search(text):
+            kind, detail = "failure", f"numpy repr in the message: {text[:200]!r}"
     except Hang:
         kind, detail = "failure", f"hang: over {TIME_LIMIT:g} s of CPU or {WALL_LIMIT:g} s"
     except Exception as error:  # noqa: BLE001 - every other exception is the failure sought

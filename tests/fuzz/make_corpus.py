@@ -150,6 +150,61 @@ def corpus() -> dict[str, dict[str, bytes]]:
         "resolution_nan.bt": _bt(bytes([0b10, 0]), 2).replace(b"res 0.1", b"res nan"),
         "no_data_line.bt": b"# Octomap OcTree binary file\nid OcTree\nsize 2\nres 0.1\n" + b"#" * 5000,
     }
+    files["octomap_ot"] = {
+        "chain_of_18_levels.ot": _ot(_ot_node(0.0, 1) * 17 + _ot_node(1.0, 0), 18),
+        "size_claims_a_billion.ot": _ot(_ot_node(1.0, 0), 10**9),
+        "size_negative.ot": _ot(_ot_node(1.0, 0), -1),
+        "root_alone_spans_the_key_space.ot": _ot(_ot_node(1.0, 0), 1),
+        "corners_of_the_whole_key_space.ot": _ot(_ot_node(0.0, 0b10000001) + _ot_node(2.0, 0) * 2, 3),
+        "log_odds_nan.ot": _ot(_ot_node(0.0, 1) + _ot_node(float("nan"), 0), 2),
+        "log_odds_infinite.ot": _ot(_ot_node(0.0, 1) + _ot_node(float("inf"), 0), 2),
+        "log_odds_huge.ot": _ot(_ot_node(0.0, 3) + _ot_node(3e38, 0) + _ot_node(-3e38, 0), 3),
+        "children_announced_not_written.ot": _ot(_ot_node(0.0, 0xFF), 1),
+        "trailing_bytes.ot": _ot(_ot_node(0.0, 1) + _ot_node(1.0, 0) + bytes(7), 2),
+        "ends_early.ot": _ot(_ot_node(1.0, 0) * 3, 3),
+        "colour_octree.ot": _ot(_ot_node(0.0, 1) + _ot_node(1.0, 0) + bytes(3), 2, tree_id="ColorOcTree"),
+        "stamped_octree.ot": _ot(_ot_node(0.0, 1) + _ot_node(1.0, 0), 2, tree_id="OcTreeStamped"),
+        "binary_header_in_an_ot.ot": _bt(bytes([0b10, 0]), 2),
+        "huge_size_number.ot": _ot(_ot_node(1.0, 0), 1).replace(b"size 1", b"size " + b"9" * 5000),
+        "resolution_negative.ot": _ot(_ot_node(0.0, 1) + _ot_node(1.0, 0), 2).replace(b"res 0.1", b"res -1"),
+    }
+    files["npy"].update(
+        {
+            "void.npy": _npy(np.zeros(4, dtype="V8")),
+            "complex_big_endian.npy": _npy(np.zeros((3, 3), dtype=">c16")),
+            "float16_above_one.npy": _npy(np.array([[0.5, 1.5]], dtype=np.float16)),
+            "int_values_huge.npy": _npy(np.array([[0, 2**62]], dtype=np.int64)),
+            "fortran_claims_more.npy": _npy_header("<f8", (3000, 3000), fortran=True) + bytes(800),
+        }
+    )
+    files["pgm"].update(
+        {
+            "comment_of_a_mebibyte.pgm": b"P5\n#" + b"x" * (1 << 20) + b"\n4 4\n255\n" + bytes(16),
+            "maxval_past_16_bits.pgm": b"P5\n4 4\n70000\n" + bytes(32),
+            "negative_width.pgm": b"P5\n-4 4\n255\n" + bytes(16),
+        }
+    )
+    files["movingai_map"].update(
+        {
+            "width_zero.map": b"type octile\nheight 2\nwidth 0\nmap\n\n\n",
+            "height_negative.map": b"type octile\nheight -2\nwidth 2\nmap\n..\n..\n",
+            "type_hex.map": b"type hex\nheight 2\nwidth 2\nmap\n..\n..\n",
+            "not_ascii_cells.map": "type octile\nheight 2\nwidth 2\nmap\n\u00e9.\n..\n".encode(),
+        }
+    )
+    extra_yaml = dict(
+        {
+            "image_is_a_folder.yaml": _ros_yaml(image="."),
+            "thresholds_nan.yaml": _ros_yaml().replace(b"occupied_thresh: 0.65", b"occupied_thresh: .nan"),
+            "negate_two.yaml": _ros_yaml().replace(b"negate: 0", b"negate: 2"),
+            "mode_unknown.yaml": _ros_yaml() + b"mode: psychedelic\n",
+            "resolution_negative.yaml": _ros_yaml(resolution="-0.05"),
+            "origin_infinite.yaml": _ros_yaml(origin="[.inf, 0.0, 0.0]"),
+            "a_list_not_a_mapping.yaml": b"- image: map.pgm\n- resolution: 0.05\n",
+        }
+    )
+    files["octomap_bt"]["binary_file_with_the_ot_header.bt"] = _ot(_ot_node(0.0, 1) + _ot_node(1.0, 0), 2)
+    files["zarr_metadata"] = _zarr_metadata()
     files.update(_documents())
     files["ros_yaml"] = {
         "nested_20000_deep.yaml": b"image: map.pgm\nresolution: " + b"[" * 20000 + b"]" * 20000 + b"\n",
@@ -162,6 +217,7 @@ def corpus() -> dict[str, dict[str, bytes]]:
         "tab_indented.yaml": b"image: map.pgm\n\tresolution: 0.05\n",
         "not_utf8.yaml": b"image: \xff\xfe.pgm\n",
     }
+    files["ros_yaml"].update(extra_yaml)
     return files
 
 
@@ -237,6 +293,71 @@ def _bt(records: bytes, size: int) -> bytes:
     return f"# Octomap OcTree binary file\nid OcTree\nsize {size}\nres 0.1\ndata\n".encode() + records
 
 
+def _ot(nodes: bytes, size: int, *, tree_id: str = "OcTree") -> bytes:
+    return f"# Octomap OcTree file\nid {tree_id}\nsize {size}\nres 0.1\ndata\n".encode() + nodes
+
+
+def _ot_node(logodds: float, children: int) -> bytes:
+    return struct.pack("<fB", logodds, children)
+
+
+def _zarr_metadata() -> dict[str, bytes]:
+    """Array metadata (``zarr.json``) replacing the seed store's: claims past what is stored."""
+    seed = json.loads((SEEDS / "zarr_metadata" / "store" / "zarr.json").read_bytes())
+    no_chunks = {"name": "v2", "configuration": {"separator": "."}}  # the seed's chunk files are not its keys
+
+    def edited(**changes):
+        document = copy.deepcopy(seed)
+        for key, value in changes.items():
+            if key == "chunk_shape":
+                document["chunk_grid"]["configuration"]["chunk_shape"] = value
+            else:
+                document[key] = value
+        return json.dumps(document).encode()
+
+    return {
+        "claims_10_to_12_cells_no_chunk_stored.json": edited(
+            shape=[10**6, 10**6], chunk_shape=[2048, 2048], chunk_key_encoding=no_chunks
+        ),
+        "claims_10_to_12_cells_in_16_squared_chunks.json": edited(shape=[10**6, 10**6]),
+        "claims_2_to_52_cells_in_2_to_24_chunks.json": edited(
+            shape=[2**26, 2**26], chunk_shape=[2**14, 2**14], chunk_key_encoding=no_chunks
+        ),
+        "too_many_chunks_for_the_top.json": edited(
+            shape=[2**23, 2**23], chunk_shape=[2**11, 2**11], chunk_key_encoding=no_chunks
+        ),
+        "three_dimensions_10_to_12_cells.json": edited(
+            shape=[10**4, 10**4, 10**4], chunk_shape=[128, 128, 128], chunk_key_encoding=no_chunks
+        ),
+        "fill_value_nan.json": edited(
+            shape=[10**5, 10**5],
+            data_type="float64",
+            fill_value="NaN",
+            chunk_shape=[1024, 1024],
+            chunk_key_encoding=no_chunks,
+        ),
+        "fill_value_above_one.json": edited(
+            shape=[10**5, 10**5],
+            data_type="float32",
+            fill_value=2.5,
+            chunk_shape=[1024, 1024],
+            chunk_key_encoding=no_chunks,
+        ),
+        "fill_value_infinite.json": edited(data_type="float64", fill_value="Infinity", chunk_key_encoding=no_chunks),
+        "complex_values.json": edited(data_type="complex128", fill_value=[0.0, 0.0]),
+        "string_values.json": edited(data_type="string", fill_value="", codecs=[{"name": "vlen-utf8"}]),
+        "datetime_values.json": edited(
+            data_type={"name": "numpy.datetime64", "configuration": {"unit": "s", "scale_factor": 1}},
+            fill_value="NaT",
+        ),
+        "bool_values.json": edited(data_type="bool", fill_value=False),
+        "shape_negative.json": edited(shape=[-24, 32]),
+        "shape_four_dimensions.json": edited(shape=[2, 2, 2, 2], chunk_shape=[1, 1, 1, 1]),
+        "chunk_shape_zero.json": edited(chunk_shape=[0, 16]),
+        "shape_beyond_64_bits.json": edited(shape=[2**70, 2]),
+    }
+
+
 def _ros_yaml(*, image="map.pgm", resolution="0.05", origin="[0.0, 0.0, 0.0]") -> bytes:
     return (
         f"image: {image}\nresolution: {resolution}\norigin: {origin}\nnegate: 0\n"
@@ -307,6 +428,20 @@ def _documents() -> dict[str, dict[str, bytes]]:
         ),
         "integer_beyond_64_bits.json": re.sub(rb'"depth": \d+', b'"depth": 1' + b"0" * 30, json.dumps(tree).encode()),
         "not_utf8.json": b'{"format": "\xff\xfe"}',
+        "depth_negative.json": edited(tree, lambda d: d.update(depth=-1)),
+        "leaves_empty.json": edited(tree, lambda d: d.update(leaves=[], p_t=[], p_y_given_t=[])),
+        "p_y_given_t_nan.json": re.sub(
+            rb'"p_y_given_t": \[\[[^\]]*\]', b'"p_y_given_t": [[NaN, NaN]', edited(tree, lambda d: None)
+        ),
+        "shape_zero.json": edited(tree, lambda d: d.update(shape=[0, 0])),
+        "shape_four_dimensions.json": edited(tree, lambda d: d.update(shape=[2, 2, 2, 2])),
+        "beta_a_string.json": edited(tree, lambda d: d.update(beta="infinity")),
+        "known_runs_short.json": edited(
+            tree, lambda d: d.update(known={"encoding": "runs", "order": "C", "first": True, "runs": [3]})
+        ),
+        "known_unknown_encoding.json": edited(tree, lambda d: d.update(known={"encoding": "bitmap", "bits": "AAAA"})),
+        "format_other.json": edited(tree, lambda d: d.update(format="ibtree.abstraction/2")),
+        "top_level_a_list.json": b"[1, 2, 3]",
     }
     paths = {
         "depth_60.json": edited(beta_path, lambda d: d.update(depth=60)),
@@ -318,6 +453,11 @@ def _documents() -> dict[str, dict[str, bytes]]:
         "shape_huge.json": edited(beta_path, lambda d: d.update(shape=[2**31, 2**31])),
         "breakpoints_ragged.json": edited(beta_path, lambda d: d["breakpoints"].append([1.0])),
         "nested_20000_deep.json": deep.replace(b"abstraction", b"path"),
+        "breakpoints_nan.json": edited(beta_path, lambda d: d.update(breakpoints=[[float("nan"), 2, 0.5, 0.1]])),
+        "node_critical_value_nan.json": edited(beta_path, lambda d: d["nodes"][0].__setitem__(3, float("nan"))),
+        "depth_negative.json": edited(beta_path, lambda d: d.update(depth=-3)),
+        "problem_missing.json": edited(beta_path, lambda d: d.pop("problem")),
+        "algorithm_unknown.json": edited(beta_path, lambda d: d.update(algorithm="bogosort")),
     }
     return {"abstraction_json": trees, "path_json": paths}
 

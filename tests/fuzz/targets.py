@@ -13,6 +13,7 @@ read further) as the command line would.
 from __future__ import annotations
 
 import dataclasses
+import math
 import shutil
 from pathlib import Path
 
@@ -22,8 +23,9 @@ from ibtree.io import read_map
 from ibtree.io.bags import open_grid_bag
 from ibtree.io.rasters import open_raster
 from ibtree.io.scenarios import read_scenarios
+from ibtree.scale.solve import solve_chunked
 
-__all__ = ["FUZZ_MAX_CELLS", "SEEDS", "CORPUS", "TARGETS", "Target", "prepare"]
+__all__ = ["FUZZ_MAX_CELLS", "SOLVE_FROM_CELLS", "SEEDS", "CORPUS", "TARGETS", "Target", "prepare"]
 
 #: The cell budget of every fuzzed read.
 FUZZ_MAX_CELLS = 2**22
@@ -74,10 +76,17 @@ def _scenarios(path) -> None:
     scenarios.head(3)
 
 
+#: Cells past which a raster input is also solved chunk by chunk: a map that claims many cells
+#: must still end quickly (its unstored zarr chunks summarised, or refused).
+SOLVE_FROM_CELLS = 2**24
+
+
 def _raster(path) -> None:
     source = open_raster(Path(path).parent if Path(path).name == "zarr.json" else path, max_cells=FUZZ_MAX_CELLS)
     upper = tuple(min(s, 64) for s in source.shape)
     source.read((0,) * len(source.shape), upper)
+    if math.prod(source.shape) > SOLVE_FROM_CELLS:
+        solve_chunked(source, 10.0, chunk_side=1024)
 
 
 def _bag(path) -> None:
@@ -112,6 +121,7 @@ TARGETS = {
         Target("movingai_map", "map.map", _map),
         Target("movingai_scen", "map.map.scen", _scenarios),
         Target("octomap_bt", "map.bt", _octomap),
+        Target("octomap_ot", "map.ot", _octomap),
         Target("geotiff", "map.tif", _raster),
         Target("zarr_metadata", "zarr.json", _raster),
         Target("abstraction_json", "tree.json", _abstraction),

@@ -29,6 +29,7 @@ INPUTS = {
     "geotiff": 800,
     "zarr_metadata": 500,
     "ros1_bag": 600,
+    "octomap_ot": 1000,
     "ros2_mcap": 100,  # rosbags parses the bag's metadata.yaml with pure-Python ruamel
 }
 DEFAULT_INPUTS = 2000

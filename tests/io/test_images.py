@@ -48,3 +48,15 @@ def test_a_png_chunk_longer_than_the_file_is_refused_before_reading_it(tmp_path)
     path.write_bytes(b"\x89PNG\r\n\x1a\n" + header + lying)
     with pytest.raises(InputError, match=r"chunk 'IDAT' claims 1900000000 bytes, 5 remain"):
         read_map(path)
+
+
+def test_a_pnm_header_of_comments_is_refused_before_pillow_reads_it(tmp_path):
+    # Pillow parses a PNM header a byte at a time: a MiB of comment took it a second.
+    path = tmp_path / "comments.pgm"
+    path.write_bytes(b"P5\n#" + b"x" * (1 << 20) + b"\n4 4\n255\n" + bytes(16))
+    with pytest.raises(InputError, match="PNM header does not end within its first 65536 bytes"):
+        read_map(path)
+    # Ordinary comments (as GIMP writes them), between any tokens, are read.
+    path.write_bytes(b"P5\n# CREATOR: GIMP\n4 # width\n3\n#maxval next\n255\n" + bytes(range(12)))
+    data = read_map(path)
+    np.testing.assert_allclose(data.occupancy, 1 - np.arange(12).reshape(3, 4) / 255)

@@ -101,6 +101,7 @@ def open_image(path: Path, *, max_cells: int | None = None):
         # Pillow warns about damaged metadata (EXIF, TIFF tags) it then skips; the pixels
         # decide. (Not thread-safe, as any change of the warning filters.)
         warnings.simplefilter("ignore")
+        _check_pnm_header(handle, path)
         try:
             image = _open_without_bomb_check(Image, handle, path)
         except UnidentifiedImageError:
@@ -136,6 +137,35 @@ def _open_without_bomb_check(Image, handle, path: Path):
         handle.seek(0)
         return factory(handle, str(path))
     raise UnidentifiedImageError(str(path))
+
+
+#: Bytes a PNM header (magic, sizes, maxval and any comments) may take: Pillow reads it a byte
+#: at a time (about a second per MiB), so a file of comments would keep it reading.
+PNM_HEADER_LIMIT = 1 << 16
+
+
+def _check_pnm_header(handle, path: Path) -> None:
+    """Refuse a PNM (P1-P6) whose header does not end within :data:`PNM_HEADER_LIMIT` bytes."""
+    head = handle.read(PNM_HEADER_LIMIT)
+    handle.seek(0)
+    if len(head) < 2 or head[:1] != b"P" or head[1:2] not in b"123456":
+        return
+    needed = 3 if head[1:2] in b"14" else 4  # the magic, width, height (and maxval)
+    tokens, position = 0, 0
+    while tokens < needed:
+        while position < len(head) and head[position : position + 1].isspace():
+            position += 1
+        if position < len(head) and head[position : position + 1] == b"#":
+            end = head.find(b"\n", position)
+            position = len(head) if end < 0 else end + 1
+            continue
+        if position >= len(head):
+            if len(head) == PNM_HEADER_LIMIT:
+                raise InputError(f"{path}: the PNM header does not end within its first {PNM_HEADER_LIMIT} bytes")
+            return  # a short file: Pillow says what is missing
+        while position < len(head) and not head[position : position + 1].isspace() and head[position] != ord("#"):
+            position += 1
+        tokens += 1
 
 
 def _check_pixel_data(image, handle, path: Path, size: int) -> None:
