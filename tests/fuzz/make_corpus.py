@@ -205,6 +205,7 @@ def corpus() -> dict[str, dict[str, bytes]]:
     )
     files["octomap_bt"]["binary_file_with_the_ot_header.bt"] = _ot(_ot_node(0.0, 1) + _ot_node(1.0, 0), 2)
     files["zarr_metadata"] = _zarr_metadata()
+    files["geotiff"] = _sparse_geotiffs()
     files.update(_documents())
     files["ros_yaml"] = {
         "nested_20000_deep.yaml": b"image: map.pgm\nresolution: " + b"[" * 20000 + b"]" * 20000 + b"\n",
@@ -356,6 +357,31 @@ def _zarr_metadata() -> dict[str, bytes]:
         "chunk_shape_zero.json": edited(chunk_shape=[0, 16]),
         "shape_beyond_64_bits.json": edited(shape=[2**70, 2]),
     }
+
+
+def _sparse_geotiffs() -> dict[str, bytes]:
+    """GeoTIFFs claiming billions of cells in a few KiB: blocks left out (sparse), read as
+    nodata or 0 by GDAL (needs rasterio)."""
+    import tempfile
+
+    import rasterio
+
+    found = {}
+    with tempfile.TemporaryDirectory() as folder:
+        for name, nodata, side in (
+            ("sparse_3_6e9_cells_nodata.tif", 7, 60000),
+            ("sparse_3_6e9_cells.tif", None, 60000),
+        ):
+            path = Path(folder) / name
+            profile = dict(driver="GTiff", width=side, height=side, count=1, dtype="uint8", tiled=True)
+            profile.update(blockxsize=2048, blockysize=2048, sparse_ok=True, nodata=nodata, compress="deflate")
+            profile.update(transform=rasterio.Affine(0.05, 0.0, 0.0, 0.0, -0.05, 0.0))
+            with rasterio.open(path, "w", **profile) as dataset:
+                dataset.write(
+                    np.full((2048, 2048), 200, np.uint8), 1, window=rasterio.windows.Window(2048, 0, 2048, 2048)
+                )
+            found[name] = path.read_bytes()
+    return found
 
 
 def _ros_yaml(*, image="map.pgm", resolution="0.05", origin="[0.0, 0.0, 0.0]") -> bytes:

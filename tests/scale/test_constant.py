@@ -126,3 +126,30 @@ def test_too_many_chunks_are_refused_before_any_work(tmp_path):
     for call in (lambda: solve_chunked(source, 10.0), lambda: path_chunked(source)):
         with pytest.raises(ibtree.InputError, match=f"at most {MAX_CHUNKS} .use a larger --chunk"):
             call()
+
+
+def test_a_sparse_geotiff_is_solved_from_its_stored_blocks(tmp_path):
+    rasterio = pytest.importorskip("rasterio")
+    path, tile = tmp_path / "sparse.tif", 16
+    rng = np.random.default_rng(1)
+    written = (rng.random((tile, 2 * tile)) * 255).astype(np.uint8)
+    profile = dict(driver="GTiff", width=100, height=87, count=1, dtype="uint8", nodata=7, tiled=True)
+    profile.update(
+        blockxsize=tile, blockysize=tile, sparse_ok=True, transform=rasterio.Affine(1.0, 0.0, 0.0, 0.0, -1.0, 87.0)
+    )
+    with rasterio.open(path, "w", **profile) as dataset:
+        dataset.write(written, 1, window=rasterio.windows.Window(tile, 2 * tile, 2 * tile, tile))
+    with rasterio.open(path) as dataset:  # the map as GDAL reads it whole: nodata where left out
+        values, known = dataset.read(1), dataset.read_masks(1) > 0
+    source = open_raster(path)
+    constant = constant_chunks(source, 16)
+    expected = np.ones(constant.mask.shape, dtype=bool)
+    expected[2, 1:3] = False  # the one stored tile row, two tiles
+    np.testing.assert_array_equal(constant.mask, expected)
+    levels = ibtree.compute_levels(ibtree.Problem.from_occupancy(values / 255.0, prior=known * 1.0, known=known))
+    for beta in (3.0, 100.0):
+        beta = clear_beta(levels, beta, ibtree.q_tree_search)
+        assert_same_solution(solve_chunked(source, beta, chunk_side=16), ibtree.q_tree_search(levels, beta))
+    runs = chunked_document(solve_chunked(source, 3.0, chunk_side=16), source)["known"]
+    flat = np.repeat([(i % 2 == 0) == runs["first"] for i in range(len(runs["runs"]))], runs["runs"])
+    np.testing.assert_array_equal(flat.reshape(known.shape), known)

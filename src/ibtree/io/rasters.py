@@ -40,7 +40,7 @@ from ..errors import InputError
 from .frame import Frame
 from .limits import check_cells, resolve_max_cells
 from .mapdata import check_unknown, first_line
-from .tiff_tags import tiff_samples_per_pixel
+from .tiff_tags import tiff_block_byte_counts, tiff_samples_per_pixel
 from .zarr_chunks import boxes_meeting, row_segments, stored_chunk_boxes, uncovered_ranges
 
 __all__ = [
@@ -496,9 +496,10 @@ class GeoTiffSource(RasterSource):
             with dataset:
                 self.shape = (int(dataset.height), int(dataset.width))
                 dtype = dataset.dtypes[0]
-                self._masked = dataset.nodata is not None or any(
-                    flag.name != "all_valid" for flag in dataset.mask_flag_enums[0]
-                )
+                flags = {flag.name for flag in dataset.mask_flag_enums[0]}
+                self._masked = dataset.nodata is not None or flags != {"all_valid"}
+                # Left-out (sparse) blocks read as nodata, or 0: one value, unless a mask band says more.
+                self._sparse_uniform = flags <= {"all_valid", "nodata"}
                 transform = dataset.transform
                 block = tuple(int(b) for b in dataset.block_shapes[0])
         except (rasterio.errors.RasterioError, ValueError, TypeError, IndexError) as error:
@@ -519,6 +520,29 @@ class GeoTiffSource(RasterSource):
     @property
     def has_known(self) -> bool:
         return self._masked
+
+    def _stored(self):
+        """``(lower, upper)`` of the blocks the file stores (from its tags), or None."""
+        if getattr(self, "_blocks", None) is None:
+            found = tiff_block_byte_counts(self.path) if self._sparse_uniform else None
+            self._blocks = False
+            if found is not None and found[1].shape == tuple(-(-n // b) for n, b in zip(self.shape, found[0])):
+                block = np.asarray(found[0], dtype=np.int64)
+                lower = np.argwhere(found[1] > 0).astype(np.int64) * block
+                self._blocks = (lower, np.minimum(lower + block, np.asarray(self.shape)))
+        return self._blocks or None
+
+    def constant_boxes(self, side: int) -> np.ndarray | None:
+        """The boxes meeting no stored block: all nodata (or 0) (see the base class)."""
+        stored = self._stored()
+        return None if stored is None else ~boxes_meeting(*stored, self.shape, int(side))
+
+    def constant_rows(self) -> tuple[np.ndarray, np.ndarray, bool] | None:
+        """Rows meeting no stored block: all nodata (unknown) if the file has one (see the base class)."""
+        stored = self._stored()
+        if stored is None or not self._masked:
+            return None
+        return (*uncovered_ranges(stored[0][:, 0], stored[1][:, 0], self.shape[0]), False)
 
     def read_raw(self, lower, upper):
         import rasterio
