@@ -20,7 +20,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.problem import tree_depth
 from ..errors import InputError
 from ..io.rasters import RasterSource
 from .path_groups import GROUP_COLUMNS, ChunkGroups
@@ -28,8 +27,10 @@ from .path_groups import GROUP_COLUMNS, ChunkGroups
 __all__ = ["MAX_CHUNKS", "ConstantChunks", "check_chunk_grid", "constant_chunk_groups", "constant_chunks"]
 
 #: Chunks a chunked solve or path may cut a map into: the nodes above them are held in memory
-#: (some 160 bytes a chunk; 2**22 chunks of the default side are a map of 2**44 cells).
-MAX_CHUNKS = 2**22
+#: and the path merges them in Python (about a second per 10**5 chunks, so that any map's path
+#: ends within seconds); 2**19 chunks of the default side are a map of 2**41 cells (2-D) or
+#: 2**40 (3-D).
+MAX_CHUNKS = 2**19
 
 
 def check_chunk_grid(shape, side: int) -> tuple[int, ...]:
@@ -153,25 +154,20 @@ def constant_chunk_groups(constant: ConstantChunks, side: int, shape) -> list[Ch
     without reading it): its weights and no group (no node has a finite critical value: its
     gain ``a`` is 0)."""
     empty = tuple(np.empty(0, dtype=np.int64 if name == "leaves" else np.float64) for name in GROUP_COLUMNS)
-    m = side.bit_length() - 1
-    chains = {}
-    groups = []
-    for index in np.argwhere(constant.mask).tolist():
-        extent = tuple(min(side, int(n) - i * side) for i, n in zip(index, shape))
-        chain = chains.get(extent)
-        if chain is None:
-            chain = chains[extent] = m - tree_depth(extent)
-        groups.append(
-            ChunkGroups(
-                tuple(index),
-                float(constant.weight[tuple(index)]),
-                float(constant.occupied[tuple(index)]),
-                chain,
-                0,
-                empty,
-            )
-        )
-    return groups
+    index = np.argwhere(constant.mask)
+    # A chunk cut by the grid's edge has a smaller own grid: chain = m - its tree depth.
+    extent = np.minimum(side, np.asarray(shape, dtype=np.int64) - index * side)
+    largest = extent.max(axis=1) - 1
+    depth = np.zeros(largest.shape, dtype=np.int64)
+    while (largest >> depth).any():
+        depth += (largest >> depth) > 0
+    chains = ((side.bit_length() - 1) - depth).tolist()
+    chosen = tuple(index.T)
+    weights, occupied = constant.weight[chosen].tolist(), constant.occupied[chosen].tolist()
+    return [
+        ChunkGroups(position, weight, mass, chain, 0, empty)
+        for position, weight, mass, chain in zip(map(tuple, index.tolist()), weights, occupied, chains)
+    ]
 
 
 def _unknown_samples(mask, side, shape, samples):
