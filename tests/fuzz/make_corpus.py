@@ -206,6 +206,7 @@ def corpus() -> dict[str, dict[str, bytes]]:
     files["octomap_bt"]["binary_file_with_the_ot_header.bt"] = _ot(_ot_node(0.0, 1) + _ot_node(1.0, 0), 2)
     files["zarr_metadata"] = _zarr_metadata()
     files["geotiff"] = _sparse_geotiffs()
+    files["abstraction_npz"] = _abstraction_archives()
     files.update(_documents())
     files["ros_yaml"] = {
         "nested_20000_deep.yaml": b"image: map.pgm\nresolution: " + b"[" * 20000 + b"]" * 20000 + b"\n",
@@ -356,6 +357,49 @@ def _zarr_metadata() -> dict[str, bytes]:
         "shape_four_dimensions.json": edited(shape=[2, 2, 2, 2], chunk_shape=[1, 1, 1, 1]),
         "chunk_shape_zero.json": edited(chunk_shape=[0, 16]),
         "shape_beyond_64_bits.json": edited(shape=[2**70, 2]),
+    }
+
+
+def _abstraction_archives() -> dict[str, bytes]:
+    """Hostile ``ibtree.abstraction/1`` archives (``.npz``), from the seeded one."""
+    with np.load(SEEDS / "abstraction_npz" / "tree.npz", allow_pickle=False) as archive:
+        seed = {name: archive[name] for name in archive.files}
+    header = json.loads(str(seed["header"]))
+
+    def edited(**members):
+        arrays = {**seed, **members}
+        return _zip({f"{name}.npy": _npy(array) for name, array in arrays.items() if array is not None})
+
+    def with_header(**changes):
+        return edited(header=np.array(json.dumps({**header, **changes})))
+
+    leaves = seed["leaves"]
+    return {
+        "leaves_complex.npz": edited(leaves=leaves.astype(np.complex128)),
+        "leaves_strings.npz": edited(leaves=leaves.astype(str)),
+        "leaves_datetime.npz": edited(leaves=leaves.astype("M8[s]")),
+        "leaves_float_fractions.npz": edited(leaves=leaves + 0.5),
+        "leaf_off_the_grid.npz": edited(leaves=np.vstack([leaves, [[5, 10**6, 0]]])),
+        "p_t_nan.npz": edited(p_t=np.where(np.arange(seed["p_t"].size) == 0, np.nan, seed["p_t"])),
+        "known_wrong_shape.npz": edited(known=np.ones((3, 3), dtype=bool)),
+        "known_complex.npz": edited(known=seed["known"].astype(np.complex64)),
+        "object_member_header.npz": _zip(
+            {
+                **{f"{n}.npy": _npy(a) for n, a in seed.items() if n != "p_t"},
+                "p_t.npy": _npy_header("|O", (38,)) + bytes(304),
+            }
+        ),
+        "header_not_json.npz": edited(header=np.array("{not json")),
+        "header_deep.npz": edited(header=np.array("[" * 20000 + "]" * 20000)),
+        "header_depth_60.npz": with_header(depth=60),
+        "header_shape_huge.npz": with_header(shape=[2**40, 2**40]),
+        "header_missing.npz": edited(header=None),
+        "leaves_claim_2_to_31_rows.npz": _zip(
+            {
+                **{f"{n}.npy": _npy(a) for n, a in seed.items() if n != "leaves"},
+                "leaves.npy": _npy_header("<i8", (2**31, 3)) + bytes(64),
+            }
+        ),
     }
 
 
