@@ -433,7 +433,7 @@ def _node(logodds: float, children: int) -> bytes:
         (_ot(_node(0.0, 1) + _node(1.0, 0) + b"\0", 2), "bytes of data for 2 nodes"),
         (_ot(_node(0.0, 0) + _node(1.0, 0), 2), "ends after 1 of the header's 2 nodes"),
         (_ot(_node(0.0, 3) + _node(1.0, 0), 2), "truncated"),
-        (_ot(_node(0.0, 1) + _node(float("nan"), 0), 2), "log-odds nan"),
+        (_ot(_node(0.0, 1) + _node(float("nan"), 0), 2), "log-odds NaN"),
         (_ot(b"".join(_node(0.0, 1) for _ in range(17)) + _node(1.0, 0), 18), "deeper"),
         (_ot(_node(0.0, 0), 1, "ColorOcTree"), "tree type 'ColorOcTree'"),
         (b"# Octomap OcTree binary file\nid OcTree\nsize 1\nres 0.1\ndata\n" + _node(0.0, 0), "not an OctoMap file"),

@@ -216,10 +216,14 @@ def parse_full_octree(data, size: int) -> OctreeLeaves:
         raise ValueError(f"the tree ends after {int(done[0]) + 1} of the header's {size} nodes")
     depth, key = _record_keys(inner, n_inner, path, TREE_DEPTH)
     leaf = np.flatnonzero(children == 0)
-    logodds = np.ascontiguousarray(records[leaf, :4]).view("<f4").reshape(-1).astype(np.float64)
-    bad = np.flatnonzero(~np.isfinite(logodds))
+    raw_logodds = np.ascontiguousarray(records[leaf, :4])
+    # NaN and infinity by their bits (all exponent bits set): a signalling NaN would make the
+    # cast to float64 raise numpy's "invalid value" warning.
+    bad = np.flatnonzero((raw_logodds.view("<u4").reshape(-1) & 0x7F800000) == 0x7F800000)
     if bad.size:
-        raise ValueError(f"node {int(leaf[bad[0]])} (depth-first) has log-odds {float(logodds[bad[0]])}")
+        what = "infinite" if raw_logodds.view("<u4").reshape(-1)[bad[0]] & 0x007FFFFF == 0 else "NaN"
+        raise ValueError(f"node {int(leaf[bad[0]])} (depth-first) has log-odds {what}")
+    logodds = raw_logodds.view("<f4").reshape(-1).astype(np.float64)
     packed = key[leaf]
     lower = np.empty((leaf.size, 3), np.int32)
     lower[:, 0] = packed & 0xFFFF
