@@ -153,3 +153,22 @@ def test_a_sparse_geotiff_is_solved_from_its_stored_blocks(tmp_path):
     runs = chunked_document(solve_chunked(source, 3.0, chunk_side=16), source)["known"]
     flat = np.repeat([(i % 2 == 0) == runs["first"] for i in range(len(runs["runs"]))], runs["runs"])
     np.testing.assert_array_equal(flat.reshape(known.shape), known)
+
+
+def test_the_known_runs_of_a_huge_claim_read_only_its_stored_chunk(tmp_path, monkeypatch):
+    n, stored = 2**18, 256
+    group = zarr.open_group(str(tmp_path / "claim.zarr"), mode="w")
+    group.create_array("occupancy", shape=(n, n), chunks=(stored, stored), dtype="float32", fill_value=0.25)
+    known = group.create_array("known", shape=(n, n), chunks=(stored, stored), dtype="bool", fill_value=False)
+    known[300:302, 700:705] = True  # in the stored chunk of rows [256, 512), columns [512, 768)
+    source = open_raster(tmp_path / "claim.zarr")
+    read = []
+    original = type(source).read_known
+    monkeypatch.setattr(
+        type(source), "read_known", lambda self, lo, up: read.append((lo, up)) or original(self, lo, up)
+    )
+    runs = source.known_runs()
+    # Runs by hand: unknown up to (300, 700), 5 known, unknown to (301, 700), 5 known, the rest unknown.
+    assert runs["first"] is False
+    assert runs["runs"] == [300 * n + 700, 5, n - 5, 5, n * n - (301 * n + 705)]
+    assert read == [((256, 512), (512, 768))]  # the stored chunk's box, once

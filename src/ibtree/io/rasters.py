@@ -40,8 +40,9 @@ from ..errors import InputError
 from .frame import Frame
 from .limits import check_cells, resolve_max_cells
 from .mapdata import check_unknown, first_line
+from .mask_runs import source_known_runs
 from .tiff_tags import tiff_block_byte_counts, tiff_samples_per_pixel
-from .zarr_chunks import boxes_meeting, row_segments, stored_chunk_boxes, uncovered_ranges
+from .zarr_chunks import boxes_meeting, stored_chunk_boxes, uncovered_ranges
 
 __all__ = [
     "MAX_TIFF_BANDS",
@@ -118,6 +119,12 @@ class RasterSource:
         """
         return None
 
+    def stored_columns(self, start: int, stop: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """A 2-D map's columns where rows ``start <= row < stop`` may hold other than the
+        known value of :meth:`constant_rows`: sorted disjoint ranges ``(starts, stops)``; the
+        other columns hold that value. None when the source cannot tell (the default)."""
+        return None
+
     def read_known(self, lower, upper) -> np.ndarray:
         """The known mask of the box ``lower <= index < upper`` (bool, True = observed).
 
@@ -147,35 +154,7 @@ class RasterSource:
         >>> ArraySource(np.zeros((2, 3))).known_runs() is None
         True
         """
-        if not self.has_known:
-            return None
-        shape = tuple(self.shape)
-        row_cells = int(np.prod(shape[1:], dtype=np.int64))
-        step = max(1, int(slab_cells) // max(1, row_cells))
-        parts: list[np.ndarray] = []
-        first = last = None
-        for start, stop, value in row_segments(shape[0], step, self.constant_rows()):
-            if value is None:
-                lower = (start,) + (0,) * (len(shape) - 1)
-                flat = self.read_known(lower, (stop,) + shape[1:]).reshape(-1)
-                starts = np.flatnonzero(np.concatenate([[True], flat[1:] != flat[:-1]]))
-                lengths = np.diff(np.concatenate([starts, [flat.size]])).astype(np.int64)
-            else:  # rows known to hold one value: one run, not read
-                flat = np.array([value])
-                lengths = np.array([(stop - start) * row_cells], dtype=np.int64)
-            if first is None:
-                first = bool(flat[0])
-            elif bool(flat[0]) == last:
-                # The slab goes on with the value the previous one ended with: one run.
-                parts[-1][-1] += lengths[0]
-                lengths = lengths[1:]
-            if lengths.size:
-                parts.append(lengths)
-            last = bool(flat[-1])
-        runs = np.concatenate(parts)
-        if first and runs.size == 1:
-            return None
-        return {"encoding": "runs", "order": "C", "first": first, "runs": runs.tolist()}
+        return source_known_runs(self, slab_cells)
 
     def read(self, lower, upper) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
         """Validated occupancy and weights of the box ``lower <= index < upper``.
@@ -221,6 +200,15 @@ class RasterSource:
         if not np.shares_memory(occupancy, occupancy_raw):
             occupancy.flags.writeable = False
         return occupancy, weight, known
+
+
+def _covered_columns(lower, upper, start: int, stop: int, width: int):
+    """Column ranges covered by the boxes meeting rows ``[start, stop)``, merged and sorted."""
+    meets = (lower[:, 0] < stop) & (upper[:, 0] > start)
+    gap_starts, gap_stops = uncovered_ranges(lower[meets, 1], upper[meets, 1], width)
+    edges = np.concatenate([[0], gap_stops]), np.concatenate([gap_starts, [width]])
+    keep = edges[1] > edges[0]
+    return edges[0][keep], edges[1][keep]
 
 
 def _occupancy_values(raw: np.ndarray, source: str, lower) -> np.ndarray:
@@ -431,6 +419,13 @@ class ZarrSource(ArraySource):
         value = bool(np.asarray(self._open()[2].fill_value) != 0)
         return starts, stops, value
 
+    def stored_columns(self, start: int, stop: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """The columns of the stored ``known`` chunks meeting these rows (see the base class)."""
+        stored = self._stored()
+        if stored is None or stored[2] is None or len(self.shape) != 2:
+            return None
+        return _covered_columns(*stored[2], start, stop, self.shape[1])
+
     def read_raw(self, lower, upper):
         try:
             return super().read_raw(lower, upper)
@@ -531,6 +526,11 @@ class GeoTiffSource(RasterSource):
                 lower = np.argwhere(found[1] > 0).astype(np.int64) * block
                 self._blocks = (lower, np.minimum(lower + block, np.asarray(self.shape)))
         return self._blocks or None
+
+    def stored_columns(self, start: int, stop: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """The columns of the stored blocks meeting these rows (see the base class)."""
+        stored = self._stored()
+        return None if stored is None or not self._masked else _covered_columns(*stored, start, stop, self.shape[1])
 
     def constant_boxes(self, side: int) -> np.ndarray | None:
         """The boxes meeting no stored block: all nodata (or 0) (see the base class)."""
