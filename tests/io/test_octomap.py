@@ -187,14 +187,17 @@ def _reference_leaves(path):
     tree = pyoctomap.OcTree(0.1)
     assert tree.readBinary(str(path))
     resolution = tree.getResolution()
-    rows = []
+    # The walk collects pyoctomap's own values only; the keys are worked out afterwards, at once.
+    centres, depths, occupied = [], [], []
     for leaf in tree.begin_leafs():
-        depth = leaf.getDepth()
-        edge = 1 << (TREE_DEPTH - depth)
-        centre = np.asarray(leaf.getCoordinate(), dtype=np.float64)
-        lower = np.rint(centre / resolution - edge / 2.0).astype(np.int64) + (1 << (TREE_DEPTH - 1))
-        rows.append((*lower, depth, int(tree.isNodeOccupied(leaf.current_node))))
-    table = np.array(rows, dtype=np.int64).reshape(-1, 5)
+        centres.append(leaf.getCoordinate())
+        depths.append(leaf.getDepth())
+        occupied.append(tree.isNodeOccupied(leaf.current_node))
+    depth = np.array(depths, dtype=np.int64)
+    edge = np.left_shift(1, TREE_DEPTH - depth)
+    centre = np.array(centres, dtype=np.float64).reshape(-1, 3)
+    lower = np.rint(centre / resolution - edge[:, None] / 2.0).astype(np.int64) + (1 << (TREE_DEPTH - 1))
+    table = np.column_stack([lower, depth, np.array(occupied, dtype=np.int64)])
     return table[np.lexsort(table.T[::-1])], resolution, int(tree.size())
 
 
