@@ -5,7 +5,8 @@ Two parts, each with ratios against the native parse measured in the same run:
 * **Fresh processes** (the goal): the ``read`` time that ``ibtree solve FILE --beta 100
   --verbose`` prints (read and problem built, imports excluded), median over ``--processes``
   (default 7, at least 5) new interpreters, against pyoctomap's ``readBinary`` in as many new
-  interpreters (its import excluded too). The goal: read <= 0.3 s.
+  interpreters (its import excluded too), and the CPU time of the same read (which load does
+  not stretch). The goal: read <= 0.3 s.
 * **One process, warm** (medians of 7 runs): pyoctomap's ``readBinary`` alone (the native
   parse, a floor no Python reader beats), the old path through pyoctomap (``readBinary`` plus
   the walk over its leaves that densifying needs), ibtree's parser alone and
@@ -41,6 +42,18 @@ _NATIVE = (
 )
 
 
+# What the solve command times as its read (read_map and the problem), in CPU seconds too:
+# the machine's load stretches the wall clock, not the work.
+_OURS_CPU = (
+    "import sys, time\n"
+    "from ibtree.cli.solve import build_problem\n"
+    "from ibtree.io.read import read_map\n"
+    "wall, cpu = time.perf_counter(), time.process_time()\n"
+    "build_problem(read_map(sys.argv[1]), None)\n"
+    "print(time.perf_counter() - wall, time.process_time() - cpu)\n"
+)
+
+
 def _median(function) -> float:
     times = []
     for _ in range(REPEATS):
@@ -50,13 +63,18 @@ def _median(function) -> float:
     return statistics.median(times)
 
 
-def _fresh_reads(path: Path, processes: int) -> tuple[list[float], list[float]]:
-    """Read seconds of ``ibtree solve --verbose`` and of pyoctomap's readBinary, each in
-    ``processes`` new interpreters (alternated, so that load changes hit both alike)."""
+def _fresh_reads(path: Path, processes: int) -> tuple[list[float], list[float], list[float]]:
+    """Read seconds of ``ibtree solve --verbose``, of pyoctomap's readBinary and the CPU
+    seconds of the same read, each in ``processes`` new interpreters (alternated, so that load
+    changes hit them alike)."""
     command = [sys.executable, "-m", "ibtree", "solve", str(path), "--beta", "100", "--verbose"]
-    ours, native = [], []
+    ours, native, cpu = [], [], []
     environment = dict(os.environ)
     for _ in range(processes):
+        run = subprocess.run(
+            [sys.executable, "-c", _OURS_CPU, str(path)], capture_output=True, text=True, check=True, env=environment
+        )
+        cpu.append(float(run.stdout.split()[1]))
         run = subprocess.run(command, capture_output=True, text=True, check=True, env=environment)
         found = re.search(r"read ([0-9.]+) s", run.stdout + run.stderr)
         if found is None:
@@ -66,7 +84,7 @@ def _fresh_reads(path: Path, processes: int) -> tuple[list[float], list[float]]:
             [sys.executable, "-c", _NATIVE, str(path)], capture_output=True, text=True, check=True, env=environment
         )
         native.append(float(run.stdout.strip()))
-    return ours, native
+    return ours, native, cpu
 
 
 def main() -> None:
@@ -80,11 +98,12 @@ def main() -> None:
     processes = max(5, arguments.processes)
     import pyoctomap
 
-    ours, native = _fresh_reads(path, processes)
+    ours, native, cpu = _fresh_reads(path, processes)
     read, floor = statistics.median(ours), statistics.median(native)
     print(f"{path.name}: fresh processes, median of {processes} each")
     print(f"  ibtree solve --beta 100 --verbose: read {read * 1000:8.1f} ms   {read / floor:6.2f} x native parse")
     print(f"  pyoctomap readBinary (native)    : {floor * 1000:8.1f} ms")
+    print(f"  the same read, CPU time          : {statistics.median(cpu) * 1000:8.1f} ms (load-independent)")
     verdict = "holds" if read <= GOAL_S else "does not hold"
     print(f"  goal read <= {GOAL_S:g} s: {read:.3f} s, {read / GOAL_S:.2f} of the goal ({verdict})")
 
