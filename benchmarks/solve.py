@@ -25,7 +25,8 @@ xlogy and <= 25 (aim 10) of count_nonzero; 256 levels and labels <= 0.2 of xlogy
 RSS <= 2 GiB.
 
 Usage: ``python benchmarks/solve.py [--repeats N] [--sizes 1024,4096,8192]``,
-``python benchmarks/solve.py --discrete [--discrete-side 8192] [--memory-side 32768]``
+``python benchmarks/solve.py --discrete [--discrete-side 8192] [--memory-side 32768]
+[--kinds binary,levels,labels]``
 """
 
 from __future__ import annotations
@@ -242,7 +243,7 @@ def run_discrete(args) -> None:
         f"{'map':>8} {'cells':>11} {'solve':>8} {'xlogy':>8} {'ratio':>6} {'count_nonzero':>14} "
         f"{'ratio':>7} {'leaves':>9} counted  (medians of {args.repeats}, same run)"
     )
-    for kind in ("binary", "levels", "labels"):
+    for kind in args.kinds.split(","):
         row = json.loads(
             subprocess.run(
                 [
@@ -293,6 +294,7 @@ def main() -> None:
         help="discrete maps (bool, 256 levels, 6 labels) solved by counting, and the memory run",
     )
     parser.add_argument("--discrete-side", type=int, default=8192)
+    parser.add_argument("--kinds", default="binary,levels,labels", help="discrete maps to measure")
     parser.add_argument("--memory-side", type=int, default=32768, help="side of the memory run (0: none)")
     parser.add_argument("--discrete-child", help=argparse.SUPPRESS)
     parser.add_argument("--memory-child", type=int, help=argparse.SUPPRESS)

@@ -833,6 +833,112 @@ def binary_q_2d(
     sums[chunk, 1] = total_b + comp_b
 
 
+# -- the tree of a 2-D map: its nodes and leaves from the counts ------------------------------
+def children_2d(parent_flat, parent_cols, rows, cols, out):
+    """The children that meet the grid, in C order, of the nodes at sorted C-order indices
+    ``parent_flat`` of a 2-D level of width ``parent_cols``: their C-order indices in the
+    level below (shape ``(rows, cols)``) into ``out``; returns how many.
+
+    The children of the parents of one row ``i`` are, in C order, row ``2 i`` of every
+    parent's children, then row ``2 i + 1``: no sort."""
+    n = parent_flat.shape[0]
+    count = 0
+    start = 0
+    while start < n:
+        i = parent_flat[start] // parent_cols
+        end = (i + 1) * parent_cols
+        stop = start + 1
+        while stop < n and parent_flat[stop] < end:
+            stop += 1
+        first = i * parent_cols
+        for r in range(2 * i, min(2 * i + 2, rows)):
+            base = r * cols
+            for p in range(start, stop):
+                c = 2 * (parent_flat[p] - first)
+                out[count] = base + c
+                count += 1
+                if c + 1 < cols:
+                    out[count] = base + c + 1
+                    count += 1
+        start = stop
+    return count
+
+
+def split_frontier(flat, flags, interior, leaves):
+    """Entries of ``flat`` where ``flags`` is True into ``interior``, the others into
+    ``leaves`` (in order); returns how many are interior."""
+    n_interior = 0
+    n_leaves = 0
+    for p in range(flat.shape[0]):
+        if flags[p]:
+            interior[n_interior] = flat[p]
+            n_interior += 1
+        else:
+            leaves[n_leaves] = flat[p]
+            n_leaves += 1
+    return n_interior
+
+
+def node_rows_2d(flat, cols, level, out_rows, offset):
+    """Rows ``(level, i, j)`` of the nodes at C-order indices ``flat`` of a 2-D level of width
+    ``cols`` into ``out_rows[offset:]``."""
+    for p in range(flat.shape[0]):
+        i = flat[p] // cols
+        out_rows[offset + p, 0] = level
+        out_rows[offset + p, 1] = i
+        out_rows[offset + p, 2] = flat[p] - i * cols
+
+
+def leaf_values_2d(
+    flat, cols, level, counts, from_cells, is_labels, levels, size, shape, unit, weight, out_p_t, out_p_y, offset
+):
+    """``p(t)`` and ``p(y|t)`` of the leaves at C-order indices ``flat`` of a 2-D level into
+    ``out_p_t[offset:]``, ``out_p_y[offset:]``, from the counts of their level (``counts``,
+    shape ``(C, rows, cols)``: the sums ``S`` (``C = 1``) or the class counts) or, at the
+    cells (``from_cells``), from the cells' values (``counts[0]``).
+
+    The products and sums are those of the float measures of a node's counts
+    (``p(t, y)`` in units ``unit``, ``p(t)`` their sum class by class, ``p(y|t)`` the
+    quotients); of a cell, ``p(y|x) p(x)`` with ``p(y=1|x) = v / levels`` and ``p(x) = weight``.
+    Nodes of side ``size`` cells; ``shape`` the grid's."""
+    n_classes = out_p_y.shape[1]
+    for p in range(flat.shape[0]):
+        index = flat[p]
+        i = index // cols
+        j = index - i * cols
+        o = offset + p
+        if is_labels:
+            total = 0.0
+            if from_cells:
+                label = counts[0, i, j]
+                for y in range(n_classes):
+                    mass = weight if y == label else 0.0
+                    out_p_y[o, y] = mass
+                    total += mass
+            else:
+                for y in range(n_classes):
+                    mass = counts[y, i, j] * unit
+                    out_p_y[o, y] = mass
+                    total += mass
+            out_p_t[o] = total
+            for y in range(n_classes):
+                out_p_y[o, y] /= total
+            continue
+        if from_cells:
+            occupied = counts[0, i, j] / levels
+            m0 = (1.0 - occupied) * weight
+            m1 = occupied * weight
+        else:
+            n = extent(i, size, shape[0]) * extent(j, size, shape[1])
+            s = np.int64(counts[0, i, j])
+            m0 = (levels * n - s) * unit
+            m1 = s * unit
+        total = m0 + m1
+        out_p_t[o] = total
+        out_p_y[o, 0] = m0 / total
+        out_p_y[o, 1] = m1 / total
+
+
 # -- parallel drivers ------------------------------------------------------------------------------
 def cell_sums_2d_parallel(values, out_s, hists):
     """:func:`cell_sums_2d` over all rows in ``hists.shape[0]`` pieces (one histogram each)."""
@@ -1067,6 +1173,10 @@ KERNELS = KernelSet(
         "binary_bottom_2d",
         "binary_q3_2d",
         "binary_q_2d",
+        "children_2d",
+        "split_frontier",
+        "node_rows_2d",
+        "leaf_values_2d",
     ),
     parallel=(
         "cell_sums_2d_parallel",

@@ -24,6 +24,7 @@ import numpy as np
 
 from ..errors import InputError
 from .abstraction import Abstraction, abstraction_from_masks
+from .count_tree import counted_tree
 from .kernels import KERNELS
 from .levels import Levels, as_3d, as_levels, sum_children
 from .problem import Problem
@@ -92,7 +93,7 @@ def q_tree_search(problem: Problem | Levels, beta) -> Abstraction:
     beta = validate_beta(beta)
     levels = as_levels(problem)
     if levels.counts is not None:  # a discrete map: Q from the integer counts, level by level
-        return abstraction_from_masks(levels, levels.counts.q_values(beta), beta=beta, algorithm="qtree")
+        return counted_tree(levels, levels.counts.q_values(beta), beta=beta, algorithm="qtree")
     depth, ndim = levels.depth, levels.ndim
     q_values: list[np.ndarray | None] = [None] * depth
     below = None
