@@ -833,6 +833,243 @@ def binary_q_2d(
     sums[chunk, 1] = total_b + comp_b
 
 
+# -- grey-level 2-D maps without mask: the two levels above the cells in one pass -------------
+def grey_q_bottom_2d(
+    values,
+    s1,
+    s2,
+    cell_f,
+    levels,
+    unit,
+    neg_log_unit,
+    tolerance,
+    beta,
+    out_q2,
+    out_mask1,
+    sums,
+    chunk,
+    start,
+    stop,
+):
+    """``Q`` of rows ``start .. stop - 1`` of level ``depth - 2`` of an ``L``-level 2-D map
+    without mask, with the ``Q`` of their children (level ``depth - 1``) computed on the way
+    from the cells and kept only as ``out_mask1 = Q > 0``.
+
+    ``s1``, ``s2``: the sums of levels ``depth - 1`` and ``depth - 2``; ``cell_f[v]`` the
+    ``f`` of a cell of value ``v``. The terms are those of :func:`binary_nodes` in
+    Q_VALUES mode, in the same order (the same bits). ``sums[chunk]`` gets the compensated
+    sums of ``a`` and ``b`` of level ``depth - 1`` (entries 0, 1) and ``depth - 2`` (2, 3)."""
+    rows, cols = values.shape
+    rows1, cols1 = s1.shape
+    inverse = 1.0 / beta
+    phi_l = phi_int(levels)
+    full = 4 * levels
+    phi_full = phi_int(full)
+    a1 = c1 = b1 = d1 = 0.0
+    a2 = c2 = b2 = d2 = 0.0
+    for i2 in range(start, stop):
+        for j2 in range(out_q2.shape[1]):
+            sf2 = 0.0
+            sg2 = 0.0
+            q_below = 0.0
+            n2 = 0
+            whole2 = 4 * i2 + 4 <= rows and 4 * j2 + 4 <= cols
+            for di in range(min(2, rows1 - 2 * i2)):
+                i1 = 2 * i2 + di
+                for dj in range(min(2, cols1 - 2 * j2)):
+                    j1 = 2 * j2 + dj
+                    if 2 * i1 + 1 < rows and 2 * j1 + 1 < cols:
+                        sf = (
+                            cell_f[values[2 * i1, 2 * j1]]
+                            + cell_f[values[2 * i1, 2 * j1 + 1]]
+                            + cell_f[values[2 * i1 + 1, 2 * j1]]
+                            + cell_f[values[2 * i1 + 1, 2 * j1 + 1]]
+                        )
+                        sg = 4.0 * phi_l
+                        m = 4
+                    else:
+                        sf = 0.0
+                        sg = 0.0
+                        m = 0
+                        for ei in range(min(2, rows - 2 * i1)):
+                            for ej in range(min(2, cols - 2 * j1)):
+                                sf += cell_f[values[2 * i1 + ei, 2 * j1 + ej]]
+                                sg += phi_l
+                                m += 1
+                    s = np.int64(s1[i1, j1])
+                    t = levels * m
+                    fs = phi_int(s) + phi_int(t - s)
+                    gs = phi_int(t)
+                    a, b = finish(sf, sg, fs, gs, m, levels, unit, neg_log_unit, tolerance)
+                    value = a - b * inverse
+                    q1 = value if value > 0.0 else 0.0
+                    out_mask1[i1, j1] = q1 > 0.0
+                    a1, c1 = neumaier_add(a1, c1, a)
+                    b1, d1 = neumaier_add(b1, d1, b)
+                    sf2 += fs
+                    if not whole2:
+                        sg2 += gs
+                    n2 += m
+                    q_below += q1
+            if whole2:
+                sg2 = 4.0 * phi_full
+            s = np.int64(s2[i2, j2])
+            t = levels * n2
+            a, b = finish(sf2, sg2, phi_int(s) + phi_int(t - s), phi_int(t), n2, levels, unit, neg_log_unit, tolerance)
+            value = a - b * inverse + q_below
+            out_q2[i2, j2] = value if value > 0.0 else 0.0
+            a2, c2 = neumaier_add(a2, c2, a)
+            b2, d2 = neumaier_add(b2, d2, b)
+    sums[chunk, 0] = a1 + c1
+    sums[chunk, 1] = b1 + d1
+    sums[chunk, 2] = a2 + c2
+    sums[chunk, 3] = b2 + d2
+
+
+def grey_q_bottom_2d_parallel(
+    values, s1, s2, cell_f, levels, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, sums
+):
+    """:func:`grey_q_bottom_2d` over all rows of level ``depth - 2`` in ``sums.shape[0]`` pieces."""
+    rows = out_q2.shape[0]
+    chunks = sums.shape[0]
+    for chunk in numba_prange(chunks):
+        grey_q_bottom_2d(
+            values,
+            s1,
+            s2,
+            cell_f,
+            levels,
+            unit,
+            neg_log_unit,
+            tolerance,
+            beta,
+            out_q2,
+            out_mask1,
+            sums,
+            chunk,
+            chunk * rows // chunks,
+            (chunk + 1) * rows // chunks,
+        )
+
+
+# -- label maps in 2-D without mask ---------------------------------------------------------------
+def cell_labels_2d(labels, out_c, start, stop):
+    """Rows ``start .. stop - 1`` of the level above the cells of a 1-D or 2-D label map
+    (seen as 2-D) with every cell weighted: ``out_c[y, i, j]`` the cells of class ``y`` of
+    every 2 x 2 block. Class by class over a row of blocks, each count a sum of comparisons
+    (a loop the compiler vectorises), not one scattered increment a cell."""
+    rows, cols = labels.shape
+    n_classes = out_c.shape[0]
+    width = out_c.shape[2]
+    pairs = cols // 2
+    for i in range(start, stop):
+        upper = labels[2 * i]
+        two_rows = 2 * i + 1 < rows
+        lower = labels[2 * i + 1] if two_rows else labels[2 * i]
+        for y in range(n_classes):
+            row = out_c[y, i]
+            if two_rows:
+                for j in range(pairs):
+                    row[j] = (
+                        np.uint8(upper[2 * j] == y)
+                        + np.uint8(upper[2 * j + 1] == y)
+                        + np.uint8(lower[2 * j] == y)
+                        + np.uint8(lower[2 * j + 1] == y)
+                    )
+                if width > pairs:
+                    row[pairs] = np.uint8(upper[cols - 1] == y) + np.uint8(lower[cols - 1] == y)
+            else:
+                for j in range(pairs):
+                    row[j] = np.uint8(upper[2 * j] == y) + np.uint8(upper[2 * j + 1] == y)
+                if width > pairs:
+                    row[pairs] = np.uint8(upper[cols - 1] == y)
+
+
+def label_q_bottom_2d(c1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, sums, chunk, start, stop):
+    """``Q`` of rows ``start .. stop - 1`` of level ``depth - 2`` of a 2-D label map without
+    mask, with the ``Q`` of their children (level ``depth - 1``, whose children are the
+    cells) computed on the way and kept only as ``out_mask1 = Q > 0``.
+
+    ``c1``, ``c2``: the class counts of levels ``depth - 1`` and ``depth - 2``, shape
+    ``(K, rows, cols)``. The terms are those of :func:`label_nodes` in Q_VALUES mode, in the
+    same order (the same bits). ``sums[chunk]`` gets the compensated sums of ``a`` and
+    ``b`` of level ``depth - 1`` (entries 0, 1) and ``depth - 2`` (2, 3)."""
+    n_classes = c1.shape[0]
+    rows1, cols1 = c1.shape[1], c1.shape[2]
+    inverse = 1.0 / beta
+    a1 = e1 = b1 = d1 = 0.0
+    a2 = e2 = b2 = d2 = 0.0
+    for i2 in range(start, stop):
+        for j2 in range(out_q2.shape[1]):
+            sf = 0.0
+            sg = 0.0
+            q_below = 0.0
+            for di in range(min(2, rows1 - 2 * i2)):
+                i1 = 2 * i2 + di
+                for dj in range(min(2, cols1 - 2 * j2)):
+                    j1 = 2 * j2 + dj
+                    m = 0
+                    ft = 0.0
+                    for y in range(n_classes):
+                        c = np.int64(c1[y, i1, j1])
+                        term = PHI_TABLE[c]  # c <= 4
+                        sf += term
+                        ft += term
+                        m += c
+                    gt = PHI_TABLE[m]
+                    sg += gt
+                    a, b = finish(0.0, 0.0, ft, gt, m, 1, unit, neg_log_unit, tolerance)
+                    value = a - b * inverse + 0.0
+                    q1 = value if value > 0.0 else 0.0
+                    out_mask1[i1, j1] = q1 > 0.0
+                    q_below += q1
+                    a1, e1 = neumaier_add(a1, e1, a)
+                    b1, d1 = neumaier_add(b1, d1, b)
+            ft = 0.0
+            n = 0
+            for y in range(n_classes):
+                c = np.int64(c2[y, i2, j2])
+                ft += PHI_TABLE[c]  # c <= 16
+                n += c
+            a, b = finish(sf, sg, ft, PHI_TABLE[n], n, 1, unit, neg_log_unit, tolerance)
+            value = a - b * inverse + q_below
+            out_q2[i2, j2] = value if value > 0.0 else 0.0
+            a2, e2 = neumaier_add(a2, e2, a)
+            b2, d2 = neumaier_add(b2, d2, b)
+    sums[chunk, 0] = a1 + e1
+    sums[chunk, 1] = b1 + d1
+    sums[chunk, 2] = a2 + e2
+    sums[chunk, 3] = b2 + d2
+
+
+def label_q_bottom_2d_parallel(c1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, sums):
+    """:func:`label_q_bottom_2d` over all rows of level ``depth - 2`` in ``sums.shape[0]`` pieces."""
+    rows = out_q2.shape[0]
+    chunks = sums.shape[0]
+    for chunk in numba_prange(chunks):
+        label_q_bottom_2d(
+            c1,
+            c2,
+            unit,
+            neg_log_unit,
+            tolerance,
+            beta,
+            out_q2,
+            out_mask1,
+            sums,
+            chunk,
+            chunk * rows // chunks,
+            (chunk + 1) * rows // chunks,
+        )
+
+
+def cell_labels_2d_parallel(labels, out_c, chunks):
+    """:func:`cell_labels_2d` over all rows in ``chunks`` pieces."""
+    rows = out_c.shape[1]
+    for chunk in numba_prange(chunks):
+        cell_labels_2d(labels, out_c, chunk * rows // chunks, (chunk + 1) * rows // chunks)
+
+
 # -- the tree of a 2-D map: its nodes and leaves from the counts ------------------------------
 def children_2d(parent_flat, parent_cols, rows, cols, out):
     """The children that meet the grid, in C order, of the nodes at sorted C-order indices
@@ -862,6 +1099,51 @@ def children_2d(parent_flat, parent_cols, rows, cols, out):
                     count += 1
         start = stop
     return count
+
+
+def binary_ab_sums_2d(flat, child_s, node_s, size, shape, unit, neg_log_unit, tolerance, table_a, table_b, sums):
+    """The compensated sums of ``a`` and ``b`` (``sums[0]``, ``sums[1]``) of the nodes at
+    C-order indices ``flat`` of a level of a binary 2-D map without mask (nodes of side
+    ``size`` cells), as :func:`binary_q_2d` computes them (same terms, same order). Of the
+    level above the cells (``size == 2``) they are ``table_a[n, s]``, ``table_b[n, s]``."""
+    rows, cols = shape[0], shape[1]
+    node_cols = node_s.shape[1]
+    half = size // 2
+    whole = half * half
+    phi_whole = phi_int(whole)
+    total_a = comp_a = total_b = comp_b = 0.0
+    for p in range(flat.shape[0]):
+        i = flat[p] // node_cols
+        j = flat[p] - i * node_cols
+        s = np.int64(node_s[i, j])
+        n = np.int64(extent(i, size, rows)) * extent(j, size, cols)
+        if size == 2:
+            a = table_a[n, s]
+            b = table_b[n, s]
+        else:
+            rows_c, cols_c = child_s.shape
+            sf = 0.0
+            sg = 0.0
+            if (i + 1) * size <= rows and (j + 1) * size <= cols:
+                for di in range(2):
+                    for dj in range(2):
+                        c = np.int64(child_s[2 * i + di, 2 * j + dj])
+                        sf += phi_int(c) + phi_int(whole - c)
+                sg = 4.0 * phi_whole
+            else:
+                for di in range(min(2, rows_c - 2 * i)):
+                    ii = 2 * i + di
+                    for dj in range(min(2, cols_c - 2 * j)):
+                        jj = 2 * j + dj
+                        c = np.int64(child_s[ii, jj])
+                        m = np.int64(extent(ii, half, rows)) * extent(jj, half, cols)
+                        sf += phi_int(c) + phi_int(m - c)
+                        sg += phi_int(m)
+            a, b = finish(sf, sg, phi_int(s) + phi_int(n - s), phi_int(n), n, 1, unit, neg_log_unit, tolerance)
+        total_a, comp_a = neumaier_add(total_a, comp_a, a)
+        total_b, comp_b = neumaier_add(total_b, comp_b, b)
+    sums[0] = total_a + comp_a
+    sums[1] = total_b + comp_b
 
 
 def split_frontier(flat, flags, interior, leaves):
@@ -910,11 +1192,12 @@ def leaf_values_2d(
         if is_labels:
             total = 0.0
             if from_cells:
+                # p(t) = weight, p(y|t) one-hot: the quotients weight / weight = 1 and 0 / weight.
                 label = counts[0, i, j]
                 for y in range(n_classes):
-                    mass = weight if y == label else 0.0
-                    out_p_y[o, y] = mass
-                    total += mass
+                    out_p_y[o, y] = 1.0 if y == label else 0.0
+                out_p_t[o] = weight
+                continue
             else:
                 for y in range(n_classes):
                     mass = counts[y, i, j] * unit
@@ -1173,7 +1456,11 @@ KERNELS = KernelSet(
         "binary_bottom_2d",
         "binary_q3_2d",
         "binary_q_2d",
+        "grey_q_bottom_2d",
+        "cell_labels_2d",
+        "label_q_bottom_2d",
         "children_2d",
+        "binary_ab_sums_2d",
         "split_frontier",
         "node_rows_2d",
         "leaf_values_2d",
@@ -1187,5 +1474,8 @@ KERNELS = KernelSet(
         "binary_bottom_2d_parallel",
         "binary_q3_2d_parallel",
         "binary_q_2d_parallel",
+        "grey_q_bottom_2d_parallel",
+        "label_q_bottom_2d_parallel",
+        "cell_labels_2d_parallel",
     ),
 )

@@ -70,6 +70,10 @@ class CountQueries:
                     below = _as_3d(q[depth - 3])
                     start = depth - 4
                 child_q = _NO_TABLE
+        elif self._fused_bottom_2d() and depth >= 2:
+            q[depth - 1], q[depth - 2] = self._q_fused_bottom(beta, per_level)
+            below = _as_3d(q[depth - 2])
+            start = depth - 3
         for level in range(start, -1, -1):
             out = np.empty(self.level_shape(level))
             if self._patterns is not None:  # binary, 2-D, no mask: the kernel with 2-D indexing
@@ -85,6 +89,38 @@ class CountQueries:
         if self._sums is None:
             self._set_sums({level: np.concatenate(parts) for level, parts in per_level.items()})
         return q
+
+    def _fused_bottom_2d(self) -> bool:
+        """Whether the two levels above the cells take one fused kernel: a 2-D grey-level or
+        label map without mask."""
+        return (self.is_labels or self.levels > 1) and self.ndim == 2 and self.support is None
+
+    def _q_fused_bottom(self, beta: float, per_level: dict) -> tuple[np.ndarray, np.ndarray]:
+        """``Q > 0`` of level ``depth - 1`` and ``Q`` of level ``depth - 2`` of a 2-D
+        grey-level or label map without mask, in one pass
+        (:func:`~ibtree.core.count_kernels.grey_q_bottom_2d`,
+        :func:`~ibtree.core.count_kernels.label_q_bottom_2d`): the level above the cells is
+        never held as floats."""
+        depth = self.depth
+        mask = np.empty(self.level_shape(depth - 1), dtype=bool)
+        out = np.empty(self.level_shape(depth - 2))
+        chunks = self._chunks(mask.size, out.shape[0])
+        sums = np.zeros((chunks, 4))
+        scalars = (self.unit, self.neg_log_unit, self.tolerance, float(beta), out, mask, sums)
+        if self.is_labels:
+            args = (self.counts[depth - 1], self.counts[depth - 2]) + scalars
+            kernel, driver = self._kernels.label_q_bottom_2d, self._kernels.label_q_bottom_2d_parallel
+        else:
+            grids = (self.values, self.counts[depth - 1][0], self.counts[depth - 2][0], self._cell_f, self.levels)
+            args = grids + scalars
+            kernel, driver = self._kernels.grey_q_bottom_2d, self._kernels.grey_q_bottom_2d_parallel
+        if chunks > 1:
+            driver(*args)
+        else:
+            kernel(*args, 0, 0, out.shape[0])
+        per_level[depth - 1] = [sums[:, :2]]
+        per_level[depth - 2] = [sums[:, 2:]]
+        return mask, out
 
     def _q_level(self, level: int, beta: float, child_q: np.ndarray) -> np.ndarray:
         """``Q`` of a whole level whose children's ``Q`` is the table ``child_q``."""

@@ -63,6 +63,12 @@ def counted_tree(levels: Levels, interior_masks: list, *, beta: float, algorithm
     interior_parts: list[np.ndarray] = []
     i_ty = 0.0
     i_tx = 0.0
+    # A binary map: the sums of a and b of the interior nodes from their counts (and tables
+    # of the level above the cells), without arrays of them.
+    binary = counts.bottom_tables_2d() is not None
+    if binary:
+        tables = counts.bottom_tables_2d()
+        sums = np.zeros(2)
     for level in range(depth + 1):
         shape = counts.level_shape(level)
         if level < depth:
@@ -77,9 +83,26 @@ def counted_tree(levels: Levels, interior_masks: list, *, beta: float, algorithm
         interior_parts.append(interior)
         if not interior.size:
             break
-        gains, costs = levels.node_values(level, interior)
-        i_ty += float(gains.sum())
-        i_tx += float(costs.sum())
+        if binary:
+            child = counts.counts[level + 1][0] if level + 1 < depth else counts.counts[level][0]
+            kernels.binary_ab_sums_2d(
+                interior,
+                child,
+                counts.counts[level][0],
+                1 << (depth - level),
+                counts.shape,
+                counts.unit,
+                counts.neg_log_unit,
+                counts.tolerance,
+                *tables,
+                sums,
+            )
+            i_ty += float(sums[0])
+            i_tx += float(sums[1])
+        else:
+            gains, costs = levels.node_values(level, interior)
+            i_ty += float(gains.sum())
+            i_tx += float(costs.sum())
         below = counts.level_shape(level + 1)
         children = np.empty(4 * interior.size, dtype=np.int64)
         flat = children[: kernels.children_2d(interior, shape[1], below[0], below[1], children)]

@@ -189,7 +189,14 @@ class LevelCounts(CountQueries):
             if level == depth - 1:
                 children = 8 if self.ndim == 3 else 4
                 hist_shape = (children + 1, children + 1) if binary else (0, 0)
-                if self.is_labels:
+                if self.is_labels and self.ndim < 3 and self.support is None:
+                    values2 = _as_2d(self.values)
+                    out3 = out.reshape((width,) + _as_2d(out[0]).shape)
+                    if chunks > 1:
+                        kernels.cell_labels_2d_parallel(values2, out3, chunks)
+                    else:
+                        kernels.cell_labels_2d(values2, out3, 0, out3.shape[1])
+                elif self.is_labels:
                     kernels.cell_labels(self._values3, self._mask3, self.support is not None, out4, 0, rows)
                 elif self.ndim < 3 and self.support is None:
                     values2, out2 = _as_2d(self.values), _as_2d(out[0])
@@ -214,12 +221,13 @@ class LevelCounts(CountQueries):
                     )
             else:
                 child = counts[level + 1]
-                if self.ndim < 3 and width == 1:
-                    child2, out2 = _as_2d(child[0]), _as_2d(out[0])
-                    if chunks > 1:
-                        kernels.level_sums_2d_parallel(child2, out2, chunks)
-                    else:
-                        kernels.level_sums_2d(child2, out2, 0, out2.shape[0])
+                if self.ndim < 3:
+                    for y in range(width):  # class by class: 2-D indexing streams faster
+                        child2, out2 = _as_2d(child[y]), _as_2d(out[y])
+                        if chunks > 1:
+                            kernels.level_sums_2d_parallel(child2, out2, chunks)
+                        else:
+                            kernels.level_sums_2d(child2, out2, 0, out2.shape[0])
                 else:
                     kernels.level_sums(child.reshape((width,) + _as_3d(child[0]).shape), out4, 0, rows)
                 if n_out is not None:
@@ -300,6 +308,14 @@ class LevelCounts(CountQueries):
                 value = a[n, s] - b[n, s] * inverse
                 q[n, s] = value if value > 0.0 else 0.0
         return a, b, q
+
+    def bottom_tables_2d(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """``a[n, s]``, ``b[n, s]`` (bits) of a node of the level above the cells with ``n``
+        cells of sum ``s``, for a binary 2-D map without mask (None for any other map)."""
+        if not self._bottom_by_table() or self.ndim != 2 or self.support is not None:
+            return None
+        a, b, _ = self._bottom_tables()
+        return a, b
 
     def _lookup(self, table: np.ndarray, dtype) -> np.ndarray:
         """``table[n, S]`` over the level above the cells (binary maps)."""
