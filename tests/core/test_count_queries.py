@@ -64,12 +64,26 @@ def test_slabs_of_any_size_give_the_same_levels(monkeypatch):
         np.testing.assert_array_equal(np.asarray(mine), np.asarray(theirs))
 
 
-def test_grey_levels_and_labels_give_the_float_pass_q():
-    rng = np.random.default_rng(9)
-    grey = rng.integers(0, 256, size=(40, 37)).astype(np.uint8)
+def coarse_values(shape, top, block, seed):
+    """Values ``0 .. top - 1`` constant on ``block``-sided squares: homogeneous nodes (Q = 0
+    by the tolerance) beside informative ones."""
+    rng = np.random.default_rng(seed)
+    coarse = rng.integers(0, top, size=tuple(-(-s // block) for s in shape))
+    for axis in range(len(shape)):
+        coarse = np.repeat(coarse, block, axis=axis)
+    return coarse[tuple(slice(0, s) for s in shape)].astype(np.uint8)
+
+
+@pytest.mark.parametrize("shape", [(40, 37), (16, 16), (5, 3), (2, 9)])
+@pytest.mark.parametrize("block", [1, 2, 4])
+@pytest.mark.parametrize("beta", [10.0, math.inf])
+def test_grey_levels_and_labels_give_the_float_pass_q(shape, block, beta):
+    """The fused kernels of the two levels above the cells of 2-D grey-level and label
+    maps (and the generic ones above) against numpy over the float pass's a and b."""
+    grey = coarse_values(shape, 256, block, seed=block)
     floated = ibtree.compute_levels(ibtree.Problem.from_occupancy(grey / 255.0), counting=False)
-    assert_q_agrees(LevelCounts(grey, levels=255).q_values(10.0), reference_q(floated, 10.0))
-    labels = rng.integers(0, 4, size=(33, 29)).astype(np.uint8)
+    assert_q_agrees(LevelCounts(grey, levels=255).q_values(beta), reference_q(floated, beta))
+    labels = coarse_values(shape, 4, block, seed=block + 7)
     one_hot = np.eye(4)[labels]
     floated = ibtree.compute_levels(ibtree.Problem.from_conditional(one_hot), counting=False)
-    assert_q_agrees(LevelCounts(labels, n_classes=4).q_values(10.0), reference_q(floated, 10.0))
+    assert_q_agrees(LevelCounts(labels, n_classes=4).q_values(beta), reference_q(floated, beta))
