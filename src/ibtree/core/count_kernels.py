@@ -603,6 +603,8 @@ def binary_bottom_2d(
                     w3 = words[4 * i2 + 3]
                     p0 = pairs[2 * i2]
                     p1 = pairs[2 * i2 + 1]
+                    # Two loops: the sums without the histogram (a loop of word arithmetic
+                    # the compiler vectorises), then the histogram from the pairs written.
                     for j2 in range(whole_cols):
                         x = w0[j2] + w1[j2]  # bytes: the column sums of the two upper rows
                         y = w2[j2] + w3[j2]
@@ -610,12 +612,13 @@ def binary_bottom_2d(
                         y = (y + (y >> 8)) & 0x00FF00FF
                         p0[j2] = (x | (x >> 8)) & 0xFFFF  # bytes s00, s01 (little-endian)
                         p1[j2] = (y | (y >> 8)) & 0xFFFF
-                        s00 = np.int64(x & 0xFF)
-                        s01 = np.int64(x >> 16)
-                        s10 = np.int64(y & 0xFF)
-                        s11 = np.int64(y >> 16)
-                        u[j2] = s00 + s01 + s10 + s11
-                        patterns[j2 & 1, pattern_index(s00, s01, s10, s11)] += 1
+                        x += y
+                        u[j2] = (x + (x >> 16)) & 0xFF
+                    for j2 in range(whole_cols):
+                        upper = np.int64(p0[j2])
+                        lower = np.int64(p1[j2])
+                        index = 125 * (upper & 0xFF) + 25 * (upper >> 8) + 5 * (lower & 0xFF) + (lower >> 8)
+                        patterns[j2 & 1, index] += 1
                     whole_cols_done = whole_cols
                 else:
                     whole_cols_done = 0
@@ -783,18 +786,77 @@ def binary_q3_2d(
         sums[chunk, 1] = total_b + comp_b
 
 
+def binary_q2_at_2d(flat, s1, s2, shape, q_cells, q_patterns, beta, unit, neg_log_unit, tolerance, out):
+    """``Q > 0`` of the nodes at C-order indices ``flat`` of level ``depth - 2`` of a binary
+    2-D map without mask: a whole node by its children's pattern (``q_patterns``), any
+    other from its children (``Q`` of a child of ``m`` cells and sum ``s``:
+    ``q_cells[m, s]``), as :func:`binary_q3_2d` computes its children."""
+    rows, cols = shape[0], shape[1]
+    rows1, cols1 = s1.shape
+    cols2 = s2.shape[1]
+    inverse = 1.0 / beta
+    for p in range(flat.shape[0]):
+        i2 = flat[p] // cols2
+        j2 = flat[p] - i2 * cols2
+        if 4 * i2 + 4 <= rows and 4 * j2 + 4 <= cols:
+            value = q_patterns[
+                pattern_index(
+                    np.int64(s1[2 * i2, 2 * j2]),
+                    np.int64(s1[2 * i2, 2 * j2 + 1]),
+                    np.int64(s1[2 * i2 + 1, 2 * j2]),
+                    np.int64(s1[2 * i2 + 1, 2 * j2 + 1]),
+                )
+            ]
+            out[p] = value > 0.0
+            continue
+        m2 = np.int64(extent(i2, 4, rows)) * extent(j2, 4, cols)
+        s = np.int64(s2[i2, j2])
+        cf = 0.0
+        cg = 0.0
+        cq = 0.0
+        for ei in range(min(2, rows1 - 2 * i2)):
+            i1 = 2 * i2 + ei
+            for ej in range(min(2, cols1 - 2 * j2)):
+                j1 = 2 * j2 + ej
+                m1 = np.int64(extent(i1, 2, rows)) * extent(j1, 2, cols)
+                c = np.int64(s1[i1, j1])
+                cf += phi_int(c) + phi_int(m1 - c)
+                cg += phi_int(m1)
+                cq += q_cells[m1, c]
+        if m2 == 16:
+            cg = 4.0 * phi_int(4)
+        a, b = finish(cf, cg, phi_int(s) + phi_int(m2 - s), phi_int(m2), m2, 1, unit, neg_log_unit, tolerance)
+        value = a - b * inverse + cq
+        out[p] = value > 0.0
+
+
 def binary_q_2d(
-    child_s, node_s, below, below_row, size, shape, beta, unit, neg_log_unit, tolerance, out_q, sums, chunk, start, stop
+    child_s,
+    node_s,
+    below,
+    below_row,
+    size,
+    levels,
+    shape,
+    beta,
+    unit,
+    neg_log_unit,
+    tolerance,
+    out_q,
+    sums,
+    chunk,
+    start,
+    stop,
 ):
-    """``Q`` of rows ``start .. stop - 1`` of a level of a binary 2-D map without mask
-    (nodes of side ``size`` cells; ``below`` the ``Q`` of the level below, or a slab of it
-    whose row 0 is row ``below_row``), as
+    """``Q`` of rows ``start .. stop - 1`` of a level of a binary (``L``-level) 2-D map
+    without mask, above the level over the cells (nodes of side ``size`` cells; ``below``
+    the ``Q`` of the level below, or a slab of it whose row 0 is row ``below_row``), as
     :func:`binary_nodes` computes it in Q_VALUES mode (same terms, same order), with 2-D
     indexing. ``sums[chunk]`` gets the compensated sums of the rows' ``a`` and ``b``."""
     rows, cols = shape[0], shape[1]
     rows_c, cols_c = child_s.shape
     half = size // 2
-    whole = half * half
+    whole = levels * half * half
     phi_whole = phi_int(whole)
     inverse = 1.0 / beta
     total_a = comp_a = total_b = comp_b = 0.0
@@ -811,20 +873,21 @@ def binary_q_2d(
                         sf += phi_int(s) + phi_int(whole - s)
                         q_below += below[2 * i + di - below_row, 2 * j + dj]
                 sg = 4.0 * phi_whole
-                n = 4 * whole
+                n = 4 * half * half
             else:
                 for di in range(min(2, rows_c - 2 * i)):
                     ii = 2 * i + di
                     for dj in range(min(2, cols_c - 2 * j)):
                         jj = 2 * j + dj
                         s = np.int64(child_s[ii, jj])
-                        m = np.int64(extent(ii, half, rows)) * extent(jj, half, cols)
+                        m = levels * np.int64(extent(ii, half, rows)) * extent(jj, half, cols)
                         sf += phi_int(s) + phi_int(m - s)
                         sg += phi_int(m)
                         q_below += below[ii - below_row, jj]
                 n = np.int64(extent(i, size, rows)) * extent(j, size, cols)
             s = np.int64(node_s[i, j])
-            a, b = finish(sf, sg, phi_int(s) + phi_int(n - s), phi_int(n), n, 1, unit, neg_log_unit, tolerance)
+            t = levels * n
+            a, b = finish(sf, sg, phi_int(s) + phi_int(t - s), phi_int(t), n, levels, unit, neg_log_unit, tolerance)
             value = a - b * inverse + q_below
             out_q[i, j] = value if value > 0.0 else 0.0
             total_a, comp_a = neumaier_add(total_a, comp_a, a)
@@ -865,6 +928,10 @@ def grey_q_bottom_2d(
     phi_l = phi_int(levels)
     full = 4 * levels
     phi_full = phi_int(full)
+    # phi(s) + phi(4 L - s) of a whole child of sum s (the same bits as computed inline).
+    f_full = np.empty(full + 1)
+    for v in range(full + 1):
+        f_full[v] = phi_int(v) + phi_int(full - v)
     a1 = c1 = b1 = d1 = 0.0
     a2 = c2 = b2 = d2 = 0.0
     for i2 in range(start, stop):
@@ -874,6 +941,8 @@ def grey_q_bottom_2d(
             q_below = 0.0
             n2 = 0
             whole2 = 4 * i2 + 4 <= rows and 4 * j2 + 4 <= cols
+            local_a = 0.0  # the children's a and b, summed here (four non-negative terms)
+            local_b = 0.0
             for di in range(min(2, rows1 - 2 * i2)):
                 i1 = 2 * i2 + di
                 for dj in range(min(2, cols1 - 2 * j2)):
@@ -898,19 +967,25 @@ def grey_q_bottom_2d(
                                 m += 1
                     s = np.int64(s1[i1, j1])
                     t = levels * m
-                    fs = phi_int(s) + phi_int(t - s)
-                    gs = phi_int(t)
+                    if m == 4:
+                        fs = f_full[s]
+                        gs = phi_full
+                    else:
+                        fs = phi_int(s) + phi_int(t - s)
+                        gs = phi_int(t)
                     a, b = finish(sf, sg, fs, gs, m, levels, unit, neg_log_unit, tolerance)
                     value = a - b * inverse
                     q1 = value if value > 0.0 else 0.0
                     out_mask1[i1, j1] = q1 > 0.0
-                    a1, c1 = neumaier_add(a1, c1, a)
-                    b1, d1 = neumaier_add(b1, d1, b)
+                    local_a += a
+                    local_b += b
                     sf2 += fs
                     if not whole2:
                         sg2 += gs
                     n2 += m
                     q_below += q1
+            a1, c1 = neumaier_add(a1, c1, local_a)
+            b1, d1 = neumaier_add(b1, d1, local_b)
             if whole2:
                 sg2 = 4.0 * phi_full
             s = np.int64(s2[i2, j2])
@@ -1004,6 +1079,8 @@ def label_q_bottom_2d(c1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_m
             sf = 0.0
             sg = 0.0
             q_below = 0.0
+            local_a = 0.0  # the children's a and b, summed here (four non-negative terms)
+            local_b = 0.0
             for di in range(min(2, rows1 - 2 * i2)):
                 i1 = 2 * i2 + di
                 for dj in range(min(2, cols1 - 2 * j2)):
@@ -1023,8 +1100,10 @@ def label_q_bottom_2d(c1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_m
                     q1 = value if value > 0.0 else 0.0
                     out_mask1[i1, j1] = q1 > 0.0
                     q_below += q1
-                    a1, e1 = neumaier_add(a1, e1, a)
-                    b1, d1 = neumaier_add(b1, d1, b)
+                    local_a += a
+                    local_b += b
+            a1, e1 = neumaier_add(a1, e1, local_a)
+            b1, d1 = neumaier_add(b1, d1, local_b)
             ft = 0.0
             n = 0
             for y in range(n_classes):
@@ -1411,7 +1490,21 @@ def binary_q3_2d_parallel(
 
 
 def binary_q_2d_parallel(
-    child_s, node_s, below, below_row, size, shape, beta, unit, neg_log_unit, tolerance, out_q, sums, first, count
+    child_s,
+    node_s,
+    below,
+    below_row,
+    size,
+    levels,
+    shape,
+    beta,
+    unit,
+    neg_log_unit,
+    tolerance,
+    out_q,
+    sums,
+    first,
+    count,
 ):
     """:func:`binary_q_2d` over rows ``first .. first + count - 1`` in ``sums.shape[0]`` pieces."""
     chunks = sums.shape[0]
@@ -1422,6 +1515,7 @@ def binary_q_2d_parallel(
             below,
             below_row,
             size,
+            levels,
             shape,
             beta,
             unit,
@@ -1456,6 +1550,7 @@ KERNELS = KernelSet(
         "binary_bottom_2d",
         "binary_q3_2d",
         "binary_q_2d",
+        "binary_q2_at_2d",
         "grey_q_bottom_2d",
         "cell_labels_2d",
         "label_q_bottom_2d",

@@ -64,6 +64,12 @@ class CountQueries:
                     lambda: self._q_level(depth - 2, beta, table) > 0.0,
                 )
                 if self._patterns is not None:
+                    q_patterns = self._pattern_tables(beta)[2]
+                    q[depth - 2] = LazyMask(
+                        self.level_shape(depth - 2),
+                        lambda flat: self._q2_at(table, q_patterns, beta, flat),
+                        lambda: self._q_level(depth - 2, beta, table) > 0.0,
+                    )
                     start = self._q_bottom(beta, table, q, per_level)
                 else:
                     q[depth - 3] = self._q_by_slabs(beta, table, per_level)
@@ -76,7 +82,9 @@ class CountQueries:
             start = depth - 3
         for level in range(start, -1, -1):
             out = np.empty(self.level_shape(level))
-            if self._patterns is not None:  # binary, 2-D, no mask: the kernel with 2-D indexing
+            grey_2d = self._fused_bottom_2d() and not self.is_labels and level < depth - 2
+            if self._patterns is not None or grey_2d:
+                # binary or grey levels, 2-D, no mask: the kernel with 2-D indexing
                 per_level[level] = [self._q_level_2d(level, beta, q[level + 1], out)]
                 q[level] = out
                 continue
@@ -137,6 +145,27 @@ class CountQueries:
             self._run(level, count_kernels.GATHER_Q, flat=flat, beta=beta, child_q=child_q, out_a=out)
         return out
 
+    def _q2_at(self, q_cells: np.ndarray, q_patterns: np.ndarray, beta: float, flat) -> np.ndarray:
+        """``Q > 0`` of the nodes at C-order indices ``flat`` of level ``depth - 2`` of a
+        binary 2-D map without mask (:func:`~ibtree.core.count_kernels.binary_q2_at_2d`)."""
+        flat = np.ascontiguousarray(flat, dtype=np.int64)
+        out = np.empty(flat.size, dtype=bool)
+        depth = self.depth
+        self._kernels.binary_q2_at_2d(
+            flat,
+            self.counts[depth - 1][0],
+            self.counts[depth - 2][0],
+            self.shape,
+            q_cells,
+            q_patterns,
+            float(beta),
+            self.unit,
+            self.neg_log_unit,
+            self.tolerance,
+            out,
+        )
+        return out
+
     def _q_bottom(self, beta: float, table: np.ndarray, q: list, per_level: dict) -> int:
         """``Q`` of levels ``depth - 3`` and ``depth - 4`` of a binary 2-D map without mask,
         from the sums of the three levels above the cells: level ``depth - 3`` a slab of rows
@@ -148,11 +177,9 @@ class CountQueries:
         if low < 0:  # level depth - 3 is the root: one node, kept as it is
             q[high] = self._q3(beta, table, q_patterns, per_level=per_level)
             return low
-        q[high] = LazyMask(
-            shape_high,
-            lambda flat: self._q3(beta, table, q_patterns, flat=flat) > 0.0,
-            lambda: self._q3(beta, table, q_patterns) > 0.0,
-        )
+        # Level depth - 3 is kept as its mask Q > 0 (a byte a node), written slab by slab.
+        mask = np.empty(shape_high, dtype=bool)
+        q[high] = mask
         shape_low = self.level_shape(low)
         out = np.empty(shape_low)
         rows = max(1, SLAB_NODES // max(1, 2 * shape_high[1]))
@@ -161,6 +188,7 @@ class CountQueries:
             last = min(shape_low[0], first + rows)
             top, bottom = 2 * first, min(2 * last, shape_high[0])
             slab = self._q3(beta, table, q_patterns, rows=(top, bottom), per_level=per_level)
+            np.greater(slab, 0.0, out=mask[top:bottom])
             per_level[low].append(self._q_level_2d(low, beta, slab, out, below_row=top, rows=(first, last)))
         q[low] = out
         return low - 1
@@ -240,6 +268,7 @@ class CountQueries:
             below,
             below_row,
             1 << (self.depth - level),
+            self.levels,
             self.shape,
             float(beta),
             self.unit,
