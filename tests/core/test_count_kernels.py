@@ -4,6 +4,7 @@ Python without Numba, all equal to the float pass or numpy's block sums."""
 
 from __future__ import annotations
 
+import decimal
 import json
 import math
 
@@ -71,6 +72,88 @@ def test_binary_bottom_pass_in_parallel(shape):
         for level in range(parallel.depth - 2):
             np.testing.assert_array_equal(mine[level], theirs[level])
     assert parallel.sums() == pytest.approx(serial.sums(), rel=1e-13)
+
+
+@pytest.mark.parametrize("kind", ["levels", "labels"])
+def test_grey_and_label_passes_in_parallel(kind):
+    """The 2-D count pass of a label map and the fused kernels of the two levels above the
+    cells of grey-level and label maps, split among threads: numpy's block sums, and the
+    serial kernels' ``Q`` and sums."""
+    rng = np.random.default_rng(13)
+    shape = (263, 301)
+    top = 256 if kind == "levels" else 5
+    coarse = rng.integers(0, top, size=(shape[0] // 3 + 1, shape[1] // 3 + 1))
+    values = np.repeat(np.repeat(coarse, 3, 0), 3, 1)[: shape[0], : shape[1]].astype(np.uint8)
+    options = {"levels": 255} if kind == "levels" else {"n_classes": 5}
+    parallel = LevelCounts(values, threads=2, parallel_from=1 << 10, **options)
+    serial = LevelCounts(values, threads=1, **options)
+    classes = [values] if kind == "levels" else [values == y for y in range(5)]
+    for level in range(parallel.depth):
+        block = 1 << (parallel.depth - level)
+        rows, cols = parallel.level_shape(level)
+        for y, plane in enumerate(classes):
+            padded = np.zeros((512, 512), dtype=np.int64)
+            padded[: shape[0], : shape[1]] = plane
+            expected = padded.reshape(512 // block, block, 512 // block, block).sum(axis=(1, 3))[:rows, :cols]
+            np.testing.assert_array_equal(parallel.counts[level][y], expected)
+    for beta in (3.0, 100.0):
+        mine, theirs = parallel.q_values(beta), serial.q_values(beta)
+        for level in range(parallel.depth):
+            np.testing.assert_array_equal(np.asarray(mine[level]), np.asarray(theirs[level]))
+    assert parallel.sums() == pytest.approx(serial.sums(), rel=1e-13)
+
+
+def exact_gain(child_s, child_n, levels):
+    """``a(t)`` in bits from its definition (``sum_c E(c) - E(t)`` of the ``phi`` sums) in
+    60-digit decimal arithmetic, with ``p`` in units of the node's mass (``a`` scales with
+    it)."""
+    with decimal.localcontext() as context:
+        context.prec = 60
+        unit = decimal.Decimal(1)
+
+        def phi(v):
+            return v * v.ln() if v else decimal.Decimal(0)
+
+        def e_of(s, n):
+            big = levels * n
+            return phi(unit * s) + phi(unit * (big - s)) - phi(unit * big)
+
+        total = sum(e_of(s, n) for s, n in zip(child_s, child_n)) - e_of(sum(child_s), sum(child_n))
+        return float(total / decimal.Decimal(2).ln())
+
+
+@pytest.mark.parametrize(
+    "child_s, child_n, levels",
+    [
+        ([1000, 1000, 1000, 1001], [2000] * 4, 1),  # nearly homogeneous: a(t) ~ 1e-7 of p(t)
+        ([5, 0, 3, 1], [8, 8, 8, 8], 1),
+        ([0, 4, 4, 4], [4, 4, 4, 4], 1),
+        ([7, 7], [9, 9], 1),  # homogeneous: exactly 0
+        ([65280, 65279, 65280, 65280], [256] * 4, 255),  # grey levels, nearly all 255
+        ([100000, 100001], [1 << 20, 1 << 20], 1),
+        ([3, 0, 2], [4, 1, 2], 255),
+    ],
+)
+def test_gain_without_cancellation_is_the_exact_gain(child_s, child_n, levels):
+    """The sum of non-negative relative-entropy terms against the definition in 60-digit
+    decimals: within 1e-14 relative where the ``phi`` sums leave residues far larger."""
+    kernels = KERNELS.python
+    s, n = np.array(child_s, dtype=np.int64), np.array(child_n, dtype=np.int64)
+    mine = kernels.gain_without_cancellation(s, n, int(s.sum()), int(n.sum()), levels, 1.0)
+    expected = exact_gain(child_s, child_n, levels)
+    assert mine == pytest.approx(expected, rel=1e-14, abs=1e-40)  # 1e-40: the decimals' own rounding
+    assert mine >= 0.0
+
+
+@pytest.mark.parametrize("e", [-1.0, -0.5, -0.1000001, -0.0999, -1e-3, -1e-9, 0.0, 1e-9, 1e-3, 0.0999, 0.1, 3.0])
+def test_relative_entropy_term_is_exact(e):
+    """``(1 + e) log(1 + e) - e`` against 60-digit decimals, on both sides of the switch to
+    the series."""
+    with decimal.localcontext() as context:
+        context.prec = 60
+        r = 1 + decimal.Decimal(e)
+        expected = float((r * r.ln() if r else 0) - r + 1)
+    assert KERNELS.python.relative_entropy_term(e) == pytest.approx(expected, rel=1e-14, abs=0.0)
 
 
 def test_counting_without_numba_equals_float_pass():

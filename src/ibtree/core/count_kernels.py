@@ -46,7 +46,9 @@ __all__ = [
     "Q_VALUES",
     "WRITE_AB",
     "finish",
+    "gain_without_cancellation",
     "phi_int",
+    "relative_entropy_term",
 ]
 
 BITS_PER_NAT = 1.0 / np.log(2.0)
@@ -114,6 +116,60 @@ def neumaier_add(total, compensation, value):
     else:
         compensation += (value - s) + total
     return s, compensation
+
+
+def relative_entropy_term(e):
+    """``(1 + e) log(1 + e) - e`` (nats) for ``e >= -1``: ``r log r - r + 1`` at ``r = 1 + e``,
+    the non-negative summand of a relative entropy. Near 0, where the two terms of the
+    formula cancel, from its series ``sum_{k >= 2} (-e)^k / (k (k - 1))``: within 1e-14
+    relative for every ``e`` (the formula's error, about ``2 eps / |e|`` relative, is
+    largest at the switch, ``|e| = 0.1``)."""
+    if e <= -1.0:
+        return 1.0
+    if abs(e) < 0.1:
+        # The first term dominates (each is at most 0.1 times the one before): 20 terms
+        # bring the remainder below 1e-20 of the sum.
+        total = 0.0
+        power = e * e
+        for k in range(2, 22):
+            total += power / (k * (k - 1))
+            power *= -e
+        return total
+    return (1.0 + e) * np.log1p(e) - e
+
+
+def gain_without_cancellation(child_s, child_n, s_t, n_t, levels, unit):
+    """``a(t)`` (bits) of a node of a binary (``L``-level) map from its children's counts,
+    as a sum of non-negative terms: no difference of nearly equal sums.
+
+    ``a(t) = sum_c p(c) KL(p(y|c) || p(y|t)) = sum_c sum_y p(c) p(y|t) g(e_cy)`` with
+    ``g(e) = (1 + e) log(1 + e) - e`` (:func:`relative_entropy_term`) and
+    ``e_cy = p(y|c) / p(y|t) - 1 = (k_cy K_t - k_ty K_c) / (K_c k_ty)``, where ``k`` are the
+    integer class masses (``S`` and ``L n - S``) and ``K = L n``: the numerator is an exact
+    integer, so ``e`` is correct to rounding even where it is nearly 0, and ``a(t)`` within
+    about 1e-14 relative, also where it is nearly 0 (where the ``phi`` sums of
+    :func:`finish` leave residues of ``1e-16`` of their terms; tested against 60-digit
+    decimals, not used by the level pass, whose zeros follow the float pass's). ``child_s``, ``child_n``:
+    the children's sums and weighted cells (1-D arrays); ``s_t``, ``n_t`` the node's; counts
+    below ``2**31``."""
+    big_t = levels * n_t
+    total = 0.0
+    for c in range(child_s.shape[0]):
+        big_c = levels * np.int64(child_n[c])
+        if big_c == 0:
+            continue
+        s_c = np.int64(child_s[c])
+        for y in range(2):
+            k_c = s_c if y == 1 else big_c - s_c
+            k_t = s_t if y == 1 else big_t - s_t
+            if k_t == 0:  # then k_c = 0 too: no term
+                continue
+            if k_c == 0:
+                term = 1.0
+            else:
+                term = relative_entropy_term((k_c * big_t - k_t * big_c) / (big_c * k_t))
+            total += (big_c * (k_t / big_t)) * term
+    return total * unit * BITS_PER_NAT
 
 
 # -- counts ----------------------------------------------------------------------------------------
@@ -1537,6 +1593,8 @@ KERNELS = KernelSet(
         "extent",
         "finish",
         "neumaier_add",
+        "relative_entropy_term",
+        "gain_without_cancellation",
         "cell_sums_2d",
         "cell_sums",
         "cell_labels",

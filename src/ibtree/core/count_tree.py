@@ -47,7 +47,7 @@ def counted_tree(levels: Levels, interior_masks: list, *, beta: float, algorithm
     >>> import ibtree
     >>> from ibtree.core.levels import compute_levels
     >>> occupancy = np.array([[0, 0, 0, 0], [0, 0, 0, 0], [0, 0, 1, 1], [0, 0, 1, 1]], dtype=bool)
-    >>> levels = compute_levels(ibtree.Problem.from_occupancy(occupancy))
+    >>> levels = compute_levels(ibtree.Problem.from_occupancy(occupancy), counting=True)
     >>> tree = counted_tree(levels, levels.counts.q_values(10.0), beta=10.0, algorithm="qtree")
     >>> tree.leaves.tolist(), round(tree.I_TY, 6)
     ([[1, 0, 0], [1, 0, 1], [1, 1, 0], [1, 1, 1]], 0.811278)
