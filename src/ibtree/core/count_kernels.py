@@ -1177,6 +1177,67 @@ def label_q_bottom_2d(c1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_m
     sums[chunk, 3] = b2 + d2
 
 
+def label_q_2d(child_c, node_c, below, unit, neg_log_unit, tolerance, beta, out_q, sums, chunk, start, stop):
+    """``Q`` of rows ``start .. stop - 1`` of a level of a 2-D label map without mask whose
+    children are not the cells (class counts ``(K, rows, cols)``; ``below`` the children's
+    ``Q``), as :func:`label_nodes` computes it in Q_VALUES mode (same terms, same order),
+    with 2-D indexing. ``sums[chunk]`` gets the compensated sums of the rows' ``a``, ``b``."""
+    n_classes = node_c.shape[0]
+    rows_c, cols_c = child_c.shape[1], child_c.shape[2]
+    inverse = 1.0 / beta
+    total_a = comp_a = total_b = comp_b = 0.0
+    for i in range(start, stop):
+        for j in range(node_c.shape[2]):
+            sf = 0.0
+            sg = 0.0
+            q_below = 0.0
+            for di in range(min(2, rows_c - 2 * i)):
+                ii = 2 * i + di
+                for dj in range(min(2, cols_c - 2 * j)):
+                    jj = 2 * j + dj
+                    m = 0
+                    for y in range(n_classes):
+                        c = np.int64(child_c[y, ii, jj])
+                        sf += phi_int(c)
+                        m += c
+                    sg += phi_int(m)
+                    q_below += below[ii, jj]
+            ft = 0.0
+            n = 0
+            for y in range(n_classes):
+                c = np.int64(node_c[y, i, j])
+                ft += phi_int(c)
+                n += c
+            a, b = finish(sf, sg, ft, phi_int(n), n, 1, unit, neg_log_unit, tolerance)
+            value = a - b * inverse + q_below
+            out_q[i, j] = value if value > 0.0 else 0.0
+            total_a, comp_a = neumaier_add(total_a, comp_a, a)
+            total_b, comp_b = neumaier_add(total_b, comp_b, b)
+    sums[chunk, 0] = total_a + comp_a
+    sums[chunk, 1] = total_b + comp_b
+
+
+def label_q_2d_parallel(child_c, node_c, below, unit, neg_log_unit, tolerance, beta, out_q, sums):
+    """:func:`label_q_2d` over all rows in ``sums.shape[0]`` pieces."""
+    rows = out_q.shape[0]
+    chunks = sums.shape[0]
+    for chunk in numba_prange(chunks):
+        label_q_2d(
+            child_c,
+            node_c,
+            below,
+            unit,
+            neg_log_unit,
+            tolerance,
+            beta,
+            out_q,
+            sums,
+            chunk,
+            chunk * rows // chunks,
+            (chunk + 1) * rows // chunks,
+        )
+
+
 def label_q_bottom_2d_parallel(c1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, sums):
     """:func:`label_q_bottom_2d` over all rows of level ``depth - 2`` in ``sums.shape[0]`` pieces."""
     rows = out_q2.shape[0]
@@ -1275,6 +1336,42 @@ def binary_ab_sums_2d(flat, child_s, node_s, size, shape, unit, neg_log_unit, to
                         sf += phi_int(c) + phi_int(m - c)
                         sg += phi_int(m)
             a, b = finish(sf, sg, phi_int(s) + phi_int(n - s), phi_int(n), n, 1, unit, neg_log_unit, tolerance)
+        total_a, comp_a = neumaier_add(total_a, comp_a, a)
+        total_b, comp_b = neumaier_add(total_b, comp_b, b)
+    sums[0] = total_a + comp_a
+    sums[1] = total_b + comp_b
+
+
+def label_ab_sums_2d(flat, child_c, node_c, from_cells, unit, neg_log_unit, tolerance, sums):
+    """The compensated sums of ``a`` and ``b`` (``sums[0]``, ``sums[1]``) of the nodes at
+    C-order indices ``flat`` of a level of a 2-D label map without mask (class counts
+    ``node_c`` and, unless its children are the cells, ``child_c``: shape ``(K, rows,
+    cols)``), as :func:`label_nodes` computes them (same terms, same order)."""
+    n_classes = node_c.shape[0]
+    node_cols = node_c.shape[2]
+    rows_c, cols_c = child_c.shape[1], child_c.shape[2]
+    total_a = comp_a = total_b = comp_b = 0.0
+    for p in range(flat.shape[0]):
+        i = flat[p] // node_cols
+        j = flat[p] - i * node_cols
+        sf = 0.0
+        sg = 0.0
+        if not from_cells:
+            for di in range(min(2, rows_c - 2 * i)):
+                for dj in range(min(2, cols_c - 2 * j)):
+                    m = 0
+                    for y in range(n_classes):
+                        c = np.int64(child_c[y, 2 * i + di, 2 * j + dj])
+                        sf += phi_int(c)
+                        m += c
+                    sg += phi_int(m)
+        ft = 0.0
+        n = 0
+        for y in range(n_classes):
+            c = np.int64(node_c[y, i, j])
+            ft += phi_int(c)
+            n += c
+        a, b = finish(sf, sg, ft, phi_int(n), n, 1, unit, neg_log_unit, tolerance)
         total_a, comp_a = neumaier_add(total_a, comp_a, a)
         total_b, comp_b = neumaier_add(total_b, comp_b, b)
     sums[0] = total_a + comp_a
@@ -1612,8 +1709,10 @@ KERNELS = KernelSet(
         "grey_q_bottom_2d",
         "cell_labels_2d",
         "label_q_bottom_2d",
+        "label_q_2d",
         "children_2d",
         "binary_ab_sums_2d",
+        "label_ab_sums_2d",
         "split_frontier",
         "node_rows_2d",
         "leaf_values_2d",
@@ -1629,6 +1728,7 @@ KERNELS = KernelSet(
         "binary_q_2d_parallel",
         "grey_q_bottom_2d_parallel",
         "label_q_bottom_2d_parallel",
+        "label_q_2d_parallel",
         "cell_labels_2d_parallel",
     ),
 )

@@ -82,8 +82,12 @@ class CountQueries:
             start = depth - 3
         for level in range(start, -1, -1):
             out = np.empty(self.level_shape(level))
-            grey_2d = self._fused_bottom_2d() and not self.is_labels and level < depth - 2
-            if self._patterns is not None or grey_2d:
+            fused_2d = self._fused_bottom_2d() and level < depth - 2
+            if fused_2d and self.is_labels:  # labels, 2-D, no mask: the kernel with 2-D indexing
+                per_level[level] = [self._q_labels_2d(level, beta, q[level + 1], out)]
+                q[level] = out
+                continue
+            if self._patterns is not None or fused_2d:
                 # binary or grey levels, 2-D, no mask: the kernel with 2-D indexing
                 per_level[level] = [self._q_level_2d(level, beta, q[level + 1], out)]
                 q[level] = out
@@ -129,6 +133,29 @@ class CountQueries:
         per_level[depth - 1] = [sums[:, :2]]
         per_level[depth - 2] = [sums[:, 2:]]
         return mask, out
+
+    def _q_labels_2d(self, level: int, beta: float, below: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """``Q`` of a level of a 2-D label map without mask into ``out`` from the ``Q`` of the
+        level below (:func:`~ibtree.core.count_kernels.label_q_2d`); returns the per-chunk
+        sums of ``a`` and ``b``."""
+        chunks = self._chunks(out.size, out.shape[0])
+        sums = np.zeros((chunks, 2))
+        args = (
+            self.counts[level + 1],
+            self.counts[level],
+            below,
+            self.unit,
+            self.neg_log_unit,
+            self.tolerance,
+            float(beta),
+            out,
+            sums,
+        )
+        if chunks > 1:
+            self._kernels.label_q_2d_parallel(*args)
+        else:
+            self._kernels.label_q_2d(*args, 0, 0, out.shape[0])
+        return sums
 
     def _q_level(self, level: int, beta: float, child_q: np.ndarray) -> np.ndarray:
         """``Q`` of a whole level whose children's ``Q`` is the table ``child_q``."""

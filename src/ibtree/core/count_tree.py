@@ -63,12 +63,12 @@ def counted_tree(levels: Levels, interior_masks: list, *, beta: float, algorithm
     interior_parts: list[np.ndarray] = []
     i_ty = 0.0
     i_tx = 0.0
-    # A binary map: the sums of a and b of the interior nodes from their counts (and tables
-    # of the level above the cells), without arrays of them.
+    # A binary or label map: the sums of a and b of the interior nodes from their counts (and
+    # tables of the level above the cells of a binary map), without arrays of them.
     binary = counts.bottom_tables_2d() is not None
     if binary:
         tables = counts.bottom_tables_2d()
-        sums = np.zeros(2)
+    sums = np.zeros(2)
     for level in range(depth + 1):
         shape = counts.level_shape(level)
         if level < depth:
@@ -95,6 +95,21 @@ def counted_tree(levels: Levels, interior_masks: list, *, beta: float, algorithm
                 counts.neg_log_unit,
                 counts.tolerance,
                 *tables,
+                sums,
+            )
+            i_ty += float(sums[0])
+            i_tx += float(sums[1])
+        elif counts.is_labels:
+            from_cells = level == depth - 1
+            node = counts.counts[level]
+            kernels.label_ab_sums_2d(
+                interior,
+                node if from_cells else counts.counts[level + 1],
+                node,
+                from_cells,
+                counts.unit,
+                counts.neg_log_unit,
+                counts.tolerance,
                 sums,
             )
             i_ty += float(sums[0])
