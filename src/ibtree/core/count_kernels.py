@@ -1404,10 +1404,25 @@ def node_rows_2d(flat, cols, level, out_rows, offset):
 
 
 def leaf_values_2d(
-    flat, cols, level, counts, from_cells, is_labels, levels, size, shape, unit, weight, out_p_t, out_p_y, offset
+    flat,
+    cols,
+    level,
+    counts,
+    from_cells,
+    is_labels,
+    levels,
+    size,
+    shape,
+    unit,
+    weight,
+    out_rows,
+    out_p_t,
+    out_p_y,
+    offset,
 ):
-    """``p(t)`` and ``p(y|t)`` of the leaves at C-order indices ``flat`` of a 2-D level into
-    ``out_p_t[offset:]``, ``out_p_y[offset:]``, from the counts of their level (``counts``,
+    """Rows ``(level, i, j)``, ``p(t)`` and ``p(y|t)`` of the leaves at C-order indices
+    ``flat`` of a 2-D level into ``out_rows[offset:]``, ``out_p_t[offset:]``,
+    ``out_p_y[offset:]``, from the counts of their level (``counts``,
     shape ``(C, rows, cols)``: the sums ``S`` (``C = 1``) or the class counts) or, at the
     cells (``from_cells``), from the cells' values (``counts[0]``).
 
@@ -1421,6 +1436,9 @@ def leaf_values_2d(
         i = index // cols
         j = index - i * cols
         o = offset + p
+        out_rows[o, 0] = level
+        out_rows[o, 1] = i
+        out_rows[o, 2] = j
         if is_labels:
             total = 0.0
             if from_cells:

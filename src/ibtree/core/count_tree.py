@@ -135,7 +135,6 @@ def counted_tree(levels: Levels, interior_masks: list, *, beta: float, algorithm
             source = values.reshape((1,) + values.shape)
         else:
             source = counts.counts[level]
-        kernels.node_rows_2d(part, counts.level_shape(level)[1], level, leaf_rows, offset)
         kernels.leaf_values_2d(
             part,
             counts.level_shape(level)[1],
@@ -148,6 +147,7 @@ def counted_tree(levels: Levels, interior_masks: list, *, beta: float, algorithm
             counts.shape,
             counts.unit,
             weight,
+            leaf_rows,
             p_t,
             p_y_given_t,
             offset,
