@@ -75,26 +75,28 @@ def test_binary_bottom_pass_in_parallel(shape):
 
 
 @pytest.mark.parametrize("kind", ["levels", "labels"])
-def test_grey_and_label_passes_in_parallel(kind):
+def test_grey_and_label_passes_in_chunks(kind, plain_count_kernels):
     """The 2-D count pass of a label map and the fused kernels of the two levels above the
-    cells of grey-level and label maps, split among threads: numpy's block sums, and the
-    serial kernels' ``Q`` and sums."""
+    cells of grey-level and label maps, split in chunks by their parallel drivers: numpy's
+    block sums, and the serial kernels' ``Q`` and sums. Plain Python (the drivers' loops
+    run one chunk after another): compiling the parallel drivers for a test would cost
+    seconds of every fresh test run; the benchmark runs them compiled."""
     rng = np.random.default_rng(13)
-    shape = (263, 301)
+    shape = (37, 43)
     top = 256 if kind == "levels" else 5
     coarse = rng.integers(0, top, size=(shape[0] // 3 + 1, shape[1] // 3 + 1))
     values = np.repeat(np.repeat(coarse, 3, 0), 3, 1)[: shape[0], : shape[1]].astype(np.uint8)
     options = {"levels": 255} if kind == "levels" else {"n_classes": 5}
-    parallel = LevelCounts(values, threads=2, parallel_from=1 << 10, **options)
+    parallel = LevelCounts(values, threads=2, parallel_from=1 << 4, **options)
     serial = LevelCounts(values, threads=1, **options)
     classes = [values] if kind == "levels" else [values == y for y in range(5)]
     for level in range(parallel.depth):
         block = 1 << (parallel.depth - level)
         rows, cols = parallel.level_shape(level)
         for y, plane in enumerate(classes):
-            padded = np.zeros((512, 512), dtype=np.int64)
+            padded = np.zeros((64, 64), dtype=np.int64)
             padded[: shape[0], : shape[1]] = plane
-            expected = padded.reshape(512 // block, block, 512 // block, block).sum(axis=(1, 3))[:rows, :cols]
+            expected = padded.reshape(64 // block, block, 64 // block, block).sum(axis=(1, 3))[:rows, :cols]
             np.testing.assert_array_equal(parallel.counts[level][y], expected)
     for beta in (3.0, 100.0):
         mine, theirs = parallel.q_values(beta), serial.q_values(beta)
