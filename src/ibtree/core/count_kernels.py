@@ -46,7 +46,9 @@ __all__ = [
     "Q_VALUES",
     "WRITE_AB",
     "finish",
+    "gain_without_cancellation",
     "phi_int",
+    "relative_entropy_term",
 ]
 
 BITS_PER_NAT = 1.0 / np.log(2.0)
@@ -114,6 +116,60 @@ def neumaier_add(total, compensation, value):
     else:
         compensation += (value - s) + total
     return s, compensation
+
+
+def relative_entropy_term(e):
+    """``(1 + e) log(1 + e) - e`` (nats) for ``e >= -1``: ``r log r - r + 1`` at ``r = 1 + e``,
+    the non-negative summand of a relative entropy. Near 0, where the two terms of the
+    formula cancel, from its series ``sum_{k >= 2} (-e)^k / (k (k - 1))``: within 1e-14
+    relative for every ``e`` (the formula's error, about ``2 eps / |e|`` relative, is
+    largest at the switch, ``|e| = 0.1``)."""
+    if e <= -1.0:
+        return 1.0
+    if abs(e) < 0.1:
+        # The first term dominates (each is at most 0.1 times the one before): 20 terms
+        # bring the remainder below 1e-20 of the sum.
+        total = 0.0
+        power = e * e
+        for k in range(2, 22):
+            total += power / (k * (k - 1))
+            power *= -e
+        return total
+    return (1.0 + e) * np.log1p(e) - e
+
+
+def gain_without_cancellation(child_s, child_n, s_t, n_t, levels, unit):
+    """``a(t)`` (bits) of a node of a binary (``L``-level) map from its children's counts,
+    as a sum of non-negative terms: no difference of nearly equal sums.
+
+    ``a(t) = sum_c p(c) KL(p(y|c) || p(y|t)) = sum_c sum_y p(c) p(y|t) g(e_cy)`` with
+    ``g(e) = (1 + e) log(1 + e) - e`` (:func:`relative_entropy_term`) and
+    ``e_cy = p(y|c) / p(y|t) - 1 = (k_cy K_t - k_ty K_c) / (K_c k_ty)``, where ``k`` are the
+    integer class masses (``S`` and ``L n - S``) and ``K = L n``: the numerator is an exact
+    integer, so ``e`` is correct to rounding even where it is nearly 0, and ``a(t)`` within
+    about 1e-14 relative, also where it is nearly 0 (where the ``phi`` sums of
+    :func:`finish` leave residues of ``1e-16`` of their terms; tested against 60-digit
+    decimals, not used by the level pass, whose zeros follow the float pass's). ``child_s``, ``child_n``:
+    the children's sums and weighted cells (1-D arrays); ``s_t``, ``n_t`` the node's; counts
+    below ``2**31``."""
+    big_t = levels * n_t
+    total = 0.0
+    for c in range(child_s.shape[0]):
+        big_c = levels * np.int64(child_n[c])
+        if big_c == 0:
+            continue
+        s_c = np.int64(child_s[c])
+        for y in range(2):
+            k_c = s_c if y == 1 else big_c - s_c
+            k_t = s_t if y == 1 else big_t - s_t
+            if k_t == 0:  # then k_c = 0 too: no term
+                continue
+            if k_c == 0:
+                term = 1.0
+            else:
+                term = relative_entropy_term((k_c * big_t - k_t * big_c) / (big_c * k_t))
+            total += (big_c * (k_t / big_t)) * term
+    return total * unit * BITS_PER_NAT
 
 
 # -- counts ----------------------------------------------------------------------------------------
@@ -603,6 +659,8 @@ def binary_bottom_2d(
                     w3 = words[4 * i2 + 3]
                     p0 = pairs[2 * i2]
                     p1 = pairs[2 * i2 + 1]
+                    # Two loops: the sums without the histogram (a loop of word arithmetic
+                    # the compiler vectorises), then the histogram from the pairs written.
                     for j2 in range(whole_cols):
                         x = w0[j2] + w1[j2]  # bytes: the column sums of the two upper rows
                         y = w2[j2] + w3[j2]
@@ -610,12 +668,13 @@ def binary_bottom_2d(
                         y = (y + (y >> 8)) & 0x00FF00FF
                         p0[j2] = (x | (x >> 8)) & 0xFFFF  # bytes s00, s01 (little-endian)
                         p1[j2] = (y | (y >> 8)) & 0xFFFF
-                        s00 = np.int64(x & 0xFF)
-                        s01 = np.int64(x >> 16)
-                        s10 = np.int64(y & 0xFF)
-                        s11 = np.int64(y >> 16)
-                        u[j2] = s00 + s01 + s10 + s11
-                        patterns[j2 & 1, pattern_index(s00, s01, s10, s11)] += 1
+                        x += y
+                        u[j2] = (x + (x >> 16)) & 0xFF
+                    for j2 in range(whole_cols):
+                        upper = np.int64(p0[j2])
+                        lower = np.int64(p1[j2])
+                        index = 125 * (upper & 0xFF) + 25 * (upper >> 8) + 5 * (lower & 0xFF) + (lower >> 8)
+                        patterns[j2 & 1, index] += 1
                     whole_cols_done = whole_cols
                 else:
                     whole_cols_done = 0
@@ -783,18 +842,77 @@ def binary_q3_2d(
         sums[chunk, 1] = total_b + comp_b
 
 
+def binary_q2_at_2d(flat, s1, s2, shape, q_cells, q_patterns, beta, unit, neg_log_unit, tolerance, out):
+    """``Q > 0`` of the nodes at C-order indices ``flat`` of level ``depth - 2`` of a binary
+    2-D map without mask: a whole node by its children's pattern (``q_patterns``), any
+    other from its children (``Q`` of a child of ``m`` cells and sum ``s``:
+    ``q_cells[m, s]``), as :func:`binary_q3_2d` computes its children."""
+    rows, cols = shape[0], shape[1]
+    rows1, cols1 = s1.shape
+    cols2 = s2.shape[1]
+    inverse = 1.0 / beta
+    for p in range(flat.shape[0]):
+        i2 = flat[p] // cols2
+        j2 = flat[p] - i2 * cols2
+        if 4 * i2 + 4 <= rows and 4 * j2 + 4 <= cols:
+            value = q_patterns[
+                pattern_index(
+                    np.int64(s1[2 * i2, 2 * j2]),
+                    np.int64(s1[2 * i2, 2 * j2 + 1]),
+                    np.int64(s1[2 * i2 + 1, 2 * j2]),
+                    np.int64(s1[2 * i2 + 1, 2 * j2 + 1]),
+                )
+            ]
+            out[p] = value > 0.0
+            continue
+        m2 = np.int64(extent(i2, 4, rows)) * extent(j2, 4, cols)
+        s = np.int64(s2[i2, j2])
+        cf = 0.0
+        cg = 0.0
+        cq = 0.0
+        for ei in range(min(2, rows1 - 2 * i2)):
+            i1 = 2 * i2 + ei
+            for ej in range(min(2, cols1 - 2 * j2)):
+                j1 = 2 * j2 + ej
+                m1 = np.int64(extent(i1, 2, rows)) * extent(j1, 2, cols)
+                c = np.int64(s1[i1, j1])
+                cf += phi_int(c) + phi_int(m1 - c)
+                cg += phi_int(m1)
+                cq += q_cells[m1, c]
+        if m2 == 16:
+            cg = 4.0 * phi_int(4)
+        a, b = finish(cf, cg, phi_int(s) + phi_int(m2 - s), phi_int(m2), m2, 1, unit, neg_log_unit, tolerance)
+        value = a - b * inverse + cq
+        out[p] = value > 0.0
+
+
 def binary_q_2d(
-    child_s, node_s, below, below_row, size, shape, beta, unit, neg_log_unit, tolerance, out_q, sums, chunk, start, stop
+    child_s,
+    node_s,
+    below,
+    below_row,
+    size,
+    levels,
+    shape,
+    beta,
+    unit,
+    neg_log_unit,
+    tolerance,
+    out_q,
+    sums,
+    chunk,
+    start,
+    stop,
 ):
-    """``Q`` of rows ``start .. stop - 1`` of a level of a binary 2-D map without mask
-    (nodes of side ``size`` cells; ``below`` the ``Q`` of the level below, or a slab of it
-    whose row 0 is row ``below_row``), as
+    """``Q`` of rows ``start .. stop - 1`` of a level of a binary (``L``-level) 2-D map
+    without mask, above the level over the cells (nodes of side ``size`` cells; ``below``
+    the ``Q`` of the level below, or a slab of it whose row 0 is row ``below_row``), as
     :func:`binary_nodes` computes it in Q_VALUES mode (same terms, same order), with 2-D
     indexing. ``sums[chunk]`` gets the compensated sums of the rows' ``a`` and ``b``."""
     rows, cols = shape[0], shape[1]
     rows_c, cols_c = child_s.shape
     half = size // 2
-    whole = half * half
+    whole = levels * half * half
     phi_whole = phi_int(whole)
     inverse = 1.0 / beta
     total_a = comp_a = total_b = comp_b = 0.0
@@ -811,26 +929,547 @@ def binary_q_2d(
                         sf += phi_int(s) + phi_int(whole - s)
                         q_below += below[2 * i + di - below_row, 2 * j + dj]
                 sg = 4.0 * phi_whole
-                n = 4 * whole
+                n = 4 * half * half
             else:
                 for di in range(min(2, rows_c - 2 * i)):
                     ii = 2 * i + di
                     for dj in range(min(2, cols_c - 2 * j)):
                         jj = 2 * j + dj
                         s = np.int64(child_s[ii, jj])
-                        m = np.int64(extent(ii, half, rows)) * extent(jj, half, cols)
+                        m = levels * np.int64(extent(ii, half, rows)) * extent(jj, half, cols)
                         sf += phi_int(s) + phi_int(m - s)
                         sg += phi_int(m)
                         q_below += below[ii - below_row, jj]
                 n = np.int64(extent(i, size, rows)) * extent(j, size, cols)
             s = np.int64(node_s[i, j])
-            a, b = finish(sf, sg, phi_int(s) + phi_int(n - s), phi_int(n), n, 1, unit, neg_log_unit, tolerance)
+            t = levels * n
+            a, b = finish(sf, sg, phi_int(s) + phi_int(t - s), phi_int(t), n, levels, unit, neg_log_unit, tolerance)
             value = a - b * inverse + q_below
             out_q[i, j] = value if value > 0.0 else 0.0
             total_a, comp_a = neumaier_add(total_a, comp_a, a)
             total_b, comp_b = neumaier_add(total_b, comp_b, b)
     sums[chunk, 0] = total_a + comp_a
     sums[chunk, 1] = total_b + comp_b
+
+
+# -- grey-level 2-D maps without mask: the two levels above the cells in one pass -------------
+def grey_q_bottom_2d(
+    values,
+    s1,
+    s2,
+    cell_f,
+    levels,
+    unit,
+    neg_log_unit,
+    tolerance,
+    beta,
+    out_q2,
+    out_mask1,
+    sums,
+    chunk,
+    start,
+    stop,
+):
+    """``Q`` of rows ``start .. stop - 1`` of level ``depth - 2`` of an ``L``-level 2-D map
+    without mask, with the ``Q`` of their children (level ``depth - 1``) computed on the way
+    from the cells and kept only as ``out_mask1 = Q > 0``.
+
+    ``s1``, ``s2``: the sums of levels ``depth - 1`` and ``depth - 2``; ``cell_f[v]`` the
+    ``f`` of a cell of value ``v``. The terms are those of :func:`binary_nodes` in
+    Q_VALUES mode, in the same order (the same bits). ``sums[chunk]`` gets the compensated
+    sums of ``a`` and ``b`` of level ``depth - 1`` (entries 0, 1) and ``depth - 2`` (2, 3)."""
+    rows, cols = values.shape
+    rows1, cols1 = s1.shape
+    inverse = 1.0 / beta
+    phi_l = phi_int(levels)
+    full = 4 * levels
+    phi_full = phi_int(full)
+    # phi(s) + phi(4 L - s) of a whole child of sum s (the same bits as computed inline).
+    f_full = np.empty(full + 1)
+    for v in range(full + 1):
+        f_full[v] = phi_int(v) + phi_int(full - v)
+    a1 = c1 = b1 = d1 = 0.0
+    a2 = c2 = b2 = d2 = 0.0
+    for i2 in range(start, stop):
+        for j2 in range(out_q2.shape[1]):
+            sf2 = 0.0
+            sg2 = 0.0
+            q_below = 0.0
+            n2 = 0
+            whole2 = 4 * i2 + 4 <= rows and 4 * j2 + 4 <= cols
+            local_a = 0.0  # the children's a and b, summed here (four non-negative terms)
+            local_b = 0.0
+            for di in range(min(2, rows1 - 2 * i2)):
+                i1 = 2 * i2 + di
+                for dj in range(min(2, cols1 - 2 * j2)):
+                    j1 = 2 * j2 + dj
+                    if 2 * i1 + 1 < rows and 2 * j1 + 1 < cols:
+                        sf = (
+                            cell_f[values[2 * i1, 2 * j1]]
+                            + cell_f[values[2 * i1, 2 * j1 + 1]]
+                            + cell_f[values[2 * i1 + 1, 2 * j1]]
+                            + cell_f[values[2 * i1 + 1, 2 * j1 + 1]]
+                        )
+                        sg = 4.0 * phi_l
+                        m = 4
+                    else:
+                        sf = 0.0
+                        sg = 0.0
+                        m = 0
+                        for ei in range(min(2, rows - 2 * i1)):
+                            for ej in range(min(2, cols - 2 * j1)):
+                                sf += cell_f[values[2 * i1 + ei, 2 * j1 + ej]]
+                                sg += phi_l
+                                m += 1
+                    s = np.int64(s1[i1, j1])
+                    t = levels * m
+                    if m == 4:
+                        fs = f_full[s]
+                        gs = phi_full
+                    else:
+                        fs = phi_int(s) + phi_int(t - s)
+                        gs = phi_int(t)
+                    a, b = finish(sf, sg, fs, gs, m, levels, unit, neg_log_unit, tolerance)
+                    value = a - b * inverse
+                    q1 = value if value > 0.0 else 0.0
+                    out_mask1[i1, j1] = q1 > 0.0
+                    local_a += a
+                    local_b += b
+                    sf2 += fs
+                    if not whole2:
+                        sg2 += gs
+                    n2 += m
+                    q_below += q1
+            a1, c1 = neumaier_add(a1, c1, local_a)
+            b1, d1 = neumaier_add(b1, d1, local_b)
+            if whole2:
+                sg2 = 4.0 * phi_full
+            s = np.int64(s2[i2, j2])
+            t = levels * n2
+            a, b = finish(sf2, sg2, phi_int(s) + phi_int(t - s), phi_int(t), n2, levels, unit, neg_log_unit, tolerance)
+            value = a - b * inverse + q_below
+            out_q2[i2, j2] = value if value > 0.0 else 0.0
+            a2, c2 = neumaier_add(a2, c2, a)
+            b2, d2 = neumaier_add(b2, d2, b)
+    sums[chunk, 0] = a1 + c1
+    sums[chunk, 1] = b1 + d1
+    sums[chunk, 2] = a2 + c2
+    sums[chunk, 3] = b2 + d2
+
+
+def grey_q_bottom_2d_parallel(
+    values, s1, s2, cell_f, levels, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, sums
+):
+    """:func:`grey_q_bottom_2d` over all rows of level ``depth - 2`` in ``sums.shape[0]`` pieces."""
+    rows = out_q2.shape[0]
+    chunks = sums.shape[0]
+    for chunk in numba_prange(chunks):
+        grey_q_bottom_2d(
+            values,
+            s1,
+            s2,
+            cell_f,
+            levels,
+            unit,
+            neg_log_unit,
+            tolerance,
+            beta,
+            out_q2,
+            out_mask1,
+            sums,
+            chunk,
+            chunk * rows // chunks,
+            (chunk + 1) * rows // chunks,
+        )
+
+
+# -- label maps in 2-D without mask ---------------------------------------------------------------
+def cell_labels_2d(labels, out_c, start, stop):
+    """Rows ``start .. stop - 1`` of the level above the cells of a 1-D or 2-D label map
+    (seen as 2-D) with every cell weighted: ``out_c[y, i, j]`` the cells of class ``y`` of
+    every 2 x 2 block. Class by class over a row of blocks, each count a sum of comparisons
+    (a loop the compiler vectorises), not one scattered increment a cell."""
+    rows, cols = labels.shape
+    n_classes = out_c.shape[0]
+    width = out_c.shape[2]
+    pairs = cols // 2
+    for i in range(start, stop):
+        upper = labels[2 * i]
+        two_rows = 2 * i + 1 < rows
+        lower = labels[2 * i + 1] if two_rows else labels[2 * i]
+        for y in range(n_classes):
+            row = out_c[y, i]
+            if two_rows:
+                for j in range(pairs):
+                    row[j] = (
+                        np.uint8(upper[2 * j] == y)
+                        + np.uint8(upper[2 * j + 1] == y)
+                        + np.uint8(lower[2 * j] == y)
+                        + np.uint8(lower[2 * j + 1] == y)
+                    )
+                if width > pairs:
+                    row[pairs] = np.uint8(upper[cols - 1] == y) + np.uint8(lower[cols - 1] == y)
+            else:
+                for j in range(pairs):
+                    row[j] = np.uint8(upper[2 * j] == y) + np.uint8(upper[2 * j + 1] == y)
+                if width > pairs:
+                    row[pairs] = np.uint8(upper[cols - 1] == y)
+
+
+def label_q_bottom_2d(c1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, sums, chunk, start, stop):
+    """``Q`` of rows ``start .. stop - 1`` of level ``depth - 2`` of a 2-D label map without
+    mask, with the ``Q`` of their children (level ``depth - 1``, whose children are the
+    cells) computed on the way and kept only as ``out_mask1 = Q > 0``.
+
+    ``c1``, ``c2``: the class counts of levels ``depth - 1`` and ``depth - 2``, shape
+    ``(K, rows, cols)``. The terms are those of :func:`label_nodes` in Q_VALUES mode, in the
+    same order (the same bits). ``sums[chunk]`` gets the compensated sums of ``a`` and
+    ``b`` of level ``depth - 1`` (entries 0, 1) and ``depth - 2`` (2, 3)."""
+    n_classes = c1.shape[0]
+    rows1, cols1 = c1.shape[1], c1.shape[2]
+    inverse = 1.0 / beta
+    a1 = e1 = b1 = d1 = 0.0
+    a2 = e2 = b2 = d2 = 0.0
+    for i2 in range(start, stop):
+        for j2 in range(out_q2.shape[1]):
+            sf = 0.0
+            sg = 0.0
+            q_below = 0.0
+            local_a = 0.0  # the children's a and b, summed here (four non-negative terms)
+            local_b = 0.0
+            for di in range(min(2, rows1 - 2 * i2)):
+                i1 = 2 * i2 + di
+                for dj in range(min(2, cols1 - 2 * j2)):
+                    j1 = 2 * j2 + dj
+                    m = 0
+                    ft = 0.0
+                    for y in range(n_classes):
+                        c = np.int64(c1[y, i1, j1])
+                        term = PHI_TABLE[c]  # c <= 4
+                        sf += term
+                        ft += term
+                        m += c
+                    gt = PHI_TABLE[m]
+                    sg += gt
+                    a, b = finish(0.0, 0.0, ft, gt, m, 1, unit, neg_log_unit, tolerance)
+                    value = a - b * inverse + 0.0
+                    q1 = value if value > 0.0 else 0.0
+                    out_mask1[i1, j1] = q1 > 0.0
+                    q_below += q1
+                    local_a += a
+                    local_b += b
+            a1, e1 = neumaier_add(a1, e1, local_a)
+            b1, d1 = neumaier_add(b1, d1, local_b)
+            ft = 0.0
+            n = 0
+            for y in range(n_classes):
+                c = np.int64(c2[y, i2, j2])
+                ft += PHI_TABLE[c]  # c <= 16
+                n += c
+            a, b = finish(sf, sg, ft, PHI_TABLE[n], n, 1, unit, neg_log_unit, tolerance)
+            value = a - b * inverse + q_below
+            out_q2[i2, j2] = value if value > 0.0 else 0.0
+            a2, e2 = neumaier_add(a2, e2, a)
+            b2, d2 = neumaier_add(b2, d2, b)
+    sums[chunk, 0] = a1 + e1
+    sums[chunk, 1] = b1 + d1
+    sums[chunk, 2] = a2 + e2
+    sums[chunk, 3] = b2 + d2
+
+
+def label_q_2d(child_c, node_c, below, unit, neg_log_unit, tolerance, beta, out_q, sums, chunk, start, stop):
+    """``Q`` of rows ``start .. stop - 1`` of a level of a 2-D label map without mask whose
+    children are not the cells (class counts ``(K, rows, cols)``; ``below`` the children's
+    ``Q``), as :func:`label_nodes` computes it in Q_VALUES mode (same terms, same order),
+    with 2-D indexing. ``sums[chunk]`` gets the compensated sums of the rows' ``a``, ``b``."""
+    n_classes = node_c.shape[0]
+    rows_c, cols_c = child_c.shape[1], child_c.shape[2]
+    inverse = 1.0 / beta
+    total_a = comp_a = total_b = comp_b = 0.0
+    for i in range(start, stop):
+        for j in range(node_c.shape[2]):
+            sf = 0.0
+            sg = 0.0
+            q_below = 0.0
+            for di in range(min(2, rows_c - 2 * i)):
+                ii = 2 * i + di
+                for dj in range(min(2, cols_c - 2 * j)):
+                    jj = 2 * j + dj
+                    m = 0
+                    for y in range(n_classes):
+                        c = np.int64(child_c[y, ii, jj])
+                        sf += phi_int(c)
+                        m += c
+                    sg += phi_int(m)
+                    q_below += below[ii, jj]
+            ft = 0.0
+            n = 0
+            for y in range(n_classes):
+                c = np.int64(node_c[y, i, j])
+                ft += phi_int(c)
+                n += c
+            a, b = finish(sf, sg, ft, phi_int(n), n, 1, unit, neg_log_unit, tolerance)
+            value = a - b * inverse + q_below
+            out_q[i, j] = value if value > 0.0 else 0.0
+            total_a, comp_a = neumaier_add(total_a, comp_a, a)
+            total_b, comp_b = neumaier_add(total_b, comp_b, b)
+    sums[chunk, 0] = total_a + comp_a
+    sums[chunk, 1] = total_b + comp_b
+
+
+def label_q_2d_parallel(child_c, node_c, below, unit, neg_log_unit, tolerance, beta, out_q, sums):
+    """:func:`label_q_2d` over all rows in ``sums.shape[0]`` pieces."""
+    rows = out_q.shape[0]
+    chunks = sums.shape[0]
+    for chunk in numba_prange(chunks):
+        label_q_2d(
+            child_c,
+            node_c,
+            below,
+            unit,
+            neg_log_unit,
+            tolerance,
+            beta,
+            out_q,
+            sums,
+            chunk,
+            chunk * rows // chunks,
+            (chunk + 1) * rows // chunks,
+        )
+
+
+def label_q_bottom_2d_parallel(c1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, sums):
+    """:func:`label_q_bottom_2d` over all rows of level ``depth - 2`` in ``sums.shape[0]`` pieces."""
+    rows = out_q2.shape[0]
+    chunks = sums.shape[0]
+    for chunk in numba_prange(chunks):
+        label_q_bottom_2d(
+            c1,
+            c2,
+            unit,
+            neg_log_unit,
+            tolerance,
+            beta,
+            out_q2,
+            out_mask1,
+            sums,
+            chunk,
+            chunk * rows // chunks,
+            (chunk + 1) * rows // chunks,
+        )
+
+
+def cell_labels_2d_parallel(labels, out_c, chunks):
+    """:func:`cell_labels_2d` over all rows in ``chunks`` pieces."""
+    rows = out_c.shape[1]
+    for chunk in numba_prange(chunks):
+        cell_labels_2d(labels, out_c, chunk * rows // chunks, (chunk + 1) * rows // chunks)
+
+
+# -- the tree of a 2-D map: its nodes and leaves from the counts ------------------------------
+def children_2d(parent_flat, parent_cols, rows, cols, out):
+    """The children that meet the grid, in C order, of the nodes at sorted C-order indices
+    ``parent_flat`` of a 2-D level of width ``parent_cols``: their C-order indices in the
+    level below (shape ``(rows, cols)``) into ``out``; returns how many.
+
+    The children of the parents of one row ``i`` are, in C order, row ``2 i`` of every
+    parent's children, then row ``2 i + 1``: no sort."""
+    n = parent_flat.shape[0]
+    count = 0
+    start = 0
+    while start < n:
+        i = parent_flat[start] // parent_cols
+        end = (i + 1) * parent_cols
+        stop = start + 1
+        while stop < n and parent_flat[stop] < end:
+            stop += 1
+        first = i * parent_cols
+        for r in range(2 * i, min(2 * i + 2, rows)):
+            base = r * cols
+            for p in range(start, stop):
+                c = 2 * (parent_flat[p] - first)
+                out[count] = base + c
+                count += 1
+                if c + 1 < cols:
+                    out[count] = base + c + 1
+                    count += 1
+        start = stop
+    return count
+
+
+def binary_ab_sums_2d(flat, child_s, node_s, size, shape, unit, neg_log_unit, tolerance, table_a, table_b, sums):
+    """The compensated sums of ``a`` and ``b`` (``sums[0]``, ``sums[1]``) of the nodes at
+    C-order indices ``flat`` of a level of a binary 2-D map without mask (nodes of side
+    ``size`` cells), as :func:`binary_q_2d` computes them (same terms, same order). Of the
+    level above the cells (``size == 2``) they are ``table_a[n, s]``, ``table_b[n, s]``."""
+    rows, cols = shape[0], shape[1]
+    node_cols = node_s.shape[1]
+    half = size // 2
+    whole = half * half
+    phi_whole = phi_int(whole)
+    total_a = comp_a = total_b = comp_b = 0.0
+    for p in range(flat.shape[0]):
+        i = flat[p] // node_cols
+        j = flat[p] - i * node_cols
+        s = np.int64(node_s[i, j])
+        n = np.int64(extent(i, size, rows)) * extent(j, size, cols)
+        if size == 2:
+            a = table_a[n, s]
+            b = table_b[n, s]
+        else:
+            rows_c, cols_c = child_s.shape
+            sf = 0.0
+            sg = 0.0
+            if (i + 1) * size <= rows and (j + 1) * size <= cols:
+                for di in range(2):
+                    for dj in range(2):
+                        c = np.int64(child_s[2 * i + di, 2 * j + dj])
+                        sf += phi_int(c) + phi_int(whole - c)
+                sg = 4.0 * phi_whole
+            else:
+                for di in range(min(2, rows_c - 2 * i)):
+                    ii = 2 * i + di
+                    for dj in range(min(2, cols_c - 2 * j)):
+                        jj = 2 * j + dj
+                        c = np.int64(child_s[ii, jj])
+                        m = np.int64(extent(ii, half, rows)) * extent(jj, half, cols)
+                        sf += phi_int(c) + phi_int(m - c)
+                        sg += phi_int(m)
+            a, b = finish(sf, sg, phi_int(s) + phi_int(n - s), phi_int(n), n, 1, unit, neg_log_unit, tolerance)
+        total_a, comp_a = neumaier_add(total_a, comp_a, a)
+        total_b, comp_b = neumaier_add(total_b, comp_b, b)
+    sums[0] = total_a + comp_a
+    sums[1] = total_b + comp_b
+
+
+def label_ab_sums_2d(flat, child_c, node_c, from_cells, unit, neg_log_unit, tolerance, sums):
+    """The compensated sums of ``a`` and ``b`` (``sums[0]``, ``sums[1]``) of the nodes at
+    C-order indices ``flat`` of a level of a 2-D label map without mask (class counts
+    ``node_c`` and, unless its children are the cells, ``child_c``: shape ``(K, rows,
+    cols)``), as :func:`label_nodes` computes them (same terms, same order)."""
+    n_classes = node_c.shape[0]
+    node_cols = node_c.shape[2]
+    rows_c, cols_c = child_c.shape[1], child_c.shape[2]
+    total_a = comp_a = total_b = comp_b = 0.0
+    for p in range(flat.shape[0]):
+        i = flat[p] // node_cols
+        j = flat[p] - i * node_cols
+        sf = 0.0
+        sg = 0.0
+        if not from_cells:
+            for di in range(min(2, rows_c - 2 * i)):
+                for dj in range(min(2, cols_c - 2 * j)):
+                    m = 0
+                    for y in range(n_classes):
+                        c = np.int64(child_c[y, 2 * i + di, 2 * j + dj])
+                        sf += phi_int(c)
+                        m += c
+                    sg += phi_int(m)
+        ft = 0.0
+        n = 0
+        for y in range(n_classes):
+            c = np.int64(node_c[y, i, j])
+            ft += phi_int(c)
+            n += c
+        a, b = finish(sf, sg, ft, phi_int(n), n, 1, unit, neg_log_unit, tolerance)
+        total_a, comp_a = neumaier_add(total_a, comp_a, a)
+        total_b, comp_b = neumaier_add(total_b, comp_b, b)
+    sums[0] = total_a + comp_a
+    sums[1] = total_b + comp_b
+
+
+def split_frontier(flat, flags, interior, leaves):
+    """Entries of ``flat`` where ``flags`` is True into ``interior``, the others into
+    ``leaves`` (in order); returns how many are interior."""
+    n_interior = 0
+    n_leaves = 0
+    for p in range(flat.shape[0]):
+        if flags[p]:
+            interior[n_interior] = flat[p]
+            n_interior += 1
+        else:
+            leaves[n_leaves] = flat[p]
+            n_leaves += 1
+    return n_interior
+
+
+def node_rows_2d(flat, cols, level, out_rows, offset):
+    """Rows ``(level, i, j)`` of the nodes at C-order indices ``flat`` of a 2-D level of width
+    ``cols`` into ``out_rows[offset:]``."""
+    for p in range(flat.shape[0]):
+        i = flat[p] // cols
+        out_rows[offset + p, 0] = level
+        out_rows[offset + p, 1] = i
+        out_rows[offset + p, 2] = flat[p] - i * cols
+
+
+def leaf_values_2d(
+    flat,
+    cols,
+    level,
+    counts,
+    from_cells,
+    is_labels,
+    levels,
+    size,
+    shape,
+    unit,
+    weight,
+    out_rows,
+    out_p_t,
+    out_p_y,
+    offset,
+):
+    """Rows ``(level, i, j)``, ``p(t)`` and ``p(y|t)`` of the leaves at C-order indices
+    ``flat`` of a 2-D level into ``out_rows[offset:]``, ``out_p_t[offset:]``,
+    ``out_p_y[offset:]``, from the counts of their level (``counts``,
+    shape ``(C, rows, cols)``: the sums ``S`` (``C = 1``) or the class counts) or, at the
+    cells (``from_cells``), from the cells' values (``counts[0]``).
+
+    The products and sums are those of the float measures of a node's counts
+    (``p(t, y)`` in units ``unit``, ``p(t)`` their sum class by class, ``p(y|t)`` the
+    quotients); of a cell, ``p(y|x) p(x)`` with ``p(y=1|x) = v / levels`` and ``p(x) = weight``.
+    Nodes of side ``size`` cells; ``shape`` the grid's."""
+    n_classes = out_p_y.shape[1]
+    for p in range(flat.shape[0]):
+        index = flat[p]
+        i = index // cols
+        j = index - i * cols
+        o = offset + p
+        out_rows[o, 0] = level
+        out_rows[o, 1] = i
+        out_rows[o, 2] = j
+        if is_labels:
+            total = 0.0
+            if from_cells:
+                # p(t) = weight, p(y|t) one-hot: the quotients weight / weight = 1 and 0 / weight.
+                label = counts[0, i, j]
+                for y in range(n_classes):
+                    out_p_y[o, y] = 1.0 if y == label else 0.0
+                out_p_t[o] = weight
+                continue
+            else:
+                for y in range(n_classes):
+                    mass = counts[y, i, j] * unit
+                    out_p_y[o, y] = mass
+                    total += mass
+            out_p_t[o] = total
+            for y in range(n_classes):
+                out_p_y[o, y] /= total
+            continue
+        if from_cells:
+            occupied = counts[0, i, j] / levels
+            m0 = (1.0 - occupied) * weight
+            m1 = occupied * weight
+        else:
+            n = extent(i, size, shape[0]) * extent(j, size, shape[1])
+            s = np.int64(counts[0, i, j])
+            m0 = (levels * n - s) * unit
+            m1 = s * unit
+        total = m0 + m1
+        out_p_t[o] = total
+        out_p_y[o, 0] = m0 / total
+        out_p_y[o, 1] = m1 / total
 
 
 # -- parallel drivers ------------------------------------------------------------------------------
@@ -1022,7 +1661,21 @@ def binary_q3_2d_parallel(
 
 
 def binary_q_2d_parallel(
-    child_s, node_s, below, below_row, size, shape, beta, unit, neg_log_unit, tolerance, out_q, sums, first, count
+    child_s,
+    node_s,
+    below,
+    below_row,
+    size,
+    levels,
+    shape,
+    beta,
+    unit,
+    neg_log_unit,
+    tolerance,
+    out_q,
+    sums,
+    first,
+    count,
 ):
     """:func:`binary_q_2d` over rows ``first .. first + count - 1`` in ``sums.shape[0]`` pieces."""
     chunks = sums.shape[0]
@@ -1033,6 +1686,7 @@ def binary_q_2d_parallel(
             below,
             below_row,
             size,
+            levels,
             shape,
             beta,
             unit,
@@ -1054,6 +1708,8 @@ KERNELS = KernelSet(
         "extent",
         "finish",
         "neumaier_add",
+        "relative_entropy_term",
+        "gain_without_cancellation",
         "cell_sums_2d",
         "cell_sums",
         "cell_labels",
@@ -1067,6 +1723,17 @@ KERNELS = KernelSet(
         "binary_bottom_2d",
         "binary_q3_2d",
         "binary_q_2d",
+        "binary_q2_at_2d",
+        "grey_q_bottom_2d",
+        "cell_labels_2d",
+        "label_q_bottom_2d",
+        "label_q_2d",
+        "children_2d",
+        "binary_ab_sums_2d",
+        "label_ab_sums_2d",
+        "split_frontier",
+        "node_rows_2d",
+        "leaf_values_2d",
     ),
     parallel=(
         "cell_sums_2d_parallel",
@@ -1077,5 +1744,9 @@ KERNELS = KernelSet(
         "binary_bottom_2d_parallel",
         "binary_q3_2d_parallel",
         "binary_q_2d_parallel",
+        "grey_q_bottom_2d_parallel",
+        "label_q_bottom_2d_parallel",
+        "label_q_2d_parallel",
+        "cell_labels_2d_parallel",
     ),
 )

@@ -64,15 +64,31 @@ class CountQueries:
                     lambda: self._q_level(depth - 2, beta, table) > 0.0,
                 )
                 if self._patterns is not None:
+                    q_patterns = self._pattern_tables(beta)[2]
+                    q[depth - 2] = LazyMask(
+                        self.level_shape(depth - 2),
+                        lambda flat: self._q2_at(table, q_patterns, beta, flat),
+                        lambda: self._q_level(depth - 2, beta, table) > 0.0,
+                    )
                     start = self._q_bottom(beta, table, q, per_level)
                 else:
                     q[depth - 3] = self._q_by_slabs(beta, table, per_level)
                     below = _as_3d(q[depth - 3])
                     start = depth - 4
                 child_q = _NO_TABLE
+        elif self._fused_bottom_2d() and depth >= 2:
+            q[depth - 1], q[depth - 2] = self._q_fused_bottom(beta, per_level)
+            below = _as_3d(q[depth - 2])
+            start = depth - 3
         for level in range(start, -1, -1):
             out = np.empty(self.level_shape(level))
-            if self._patterns is not None:  # binary, 2-D, no mask: the kernel with 2-D indexing
+            fused_2d = self._fused_bottom_2d() and level < depth - 2
+            if fused_2d and self.is_labels:  # labels, 2-D, no mask: the kernel with 2-D indexing
+                per_level[level] = [self._q_labels_2d(level, beta, q[level + 1], out)]
+                q[level] = out
+                continue
+            if self._patterns is not None or fused_2d:
+                # binary or grey levels, 2-D, no mask: the kernel with 2-D indexing
                 per_level[level] = [self._q_level_2d(level, beta, q[level + 1], out)]
                 q[level] = out
                 continue
@@ -85,6 +101,61 @@ class CountQueries:
         if self._sums is None:
             self._set_sums({level: np.concatenate(parts) for level, parts in per_level.items()})
         return q
+
+    def _fused_bottom_2d(self) -> bool:
+        """Whether the two levels above the cells take one fused kernel: a 2-D grey-level or
+        label map without mask."""
+        return (self.is_labels or self.levels > 1) and self.ndim == 2 and self.support is None
+
+    def _q_fused_bottom(self, beta: float, per_level: dict) -> tuple[np.ndarray, np.ndarray]:
+        """``Q > 0`` of level ``depth - 1`` and ``Q`` of level ``depth - 2`` of a 2-D
+        grey-level or label map without mask, in one pass
+        (:func:`~ibtree.core.count_kernels.grey_q_bottom_2d`,
+        :func:`~ibtree.core.count_kernels.label_q_bottom_2d`): the level above the cells is
+        never held as floats."""
+        depth = self.depth
+        mask = np.empty(self.level_shape(depth - 1), dtype=bool)
+        out = np.empty(self.level_shape(depth - 2))
+        chunks = self._chunks(mask.size, out.shape[0])
+        sums = np.zeros((chunks, 4))
+        scalars = (self.unit, self.neg_log_unit, self.tolerance, float(beta), out, mask, sums)
+        if self.is_labels:
+            args = (self.counts[depth - 1], self.counts[depth - 2]) + scalars
+            kernel, driver = self._kernels.label_q_bottom_2d, self._kernels.label_q_bottom_2d_parallel
+        else:
+            grids = (self.values, self.counts[depth - 1][0], self.counts[depth - 2][0], self._cell_f, self.levels)
+            args = grids + scalars
+            kernel, driver = self._kernels.grey_q_bottom_2d, self._kernels.grey_q_bottom_2d_parallel
+        if chunks > 1:
+            driver(*args)
+        else:
+            kernel(*args, 0, 0, out.shape[0])
+        per_level[depth - 1] = [sums[:, :2]]
+        per_level[depth - 2] = [sums[:, 2:]]
+        return mask, out
+
+    def _q_labels_2d(self, level: int, beta: float, below: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """``Q`` of a level of a 2-D label map without mask into ``out`` from the ``Q`` of the
+        level below (:func:`~ibtree.core.count_kernels.label_q_2d`); returns the per-chunk
+        sums of ``a`` and ``b``."""
+        chunks = self._chunks(out.size, out.shape[0])
+        sums = np.zeros((chunks, 2))
+        args = (
+            self.counts[level + 1],
+            self.counts[level],
+            below,
+            self.unit,
+            self.neg_log_unit,
+            self.tolerance,
+            float(beta),
+            out,
+            sums,
+        )
+        if chunks > 1:
+            self._kernels.label_q_2d_parallel(*args)
+        else:
+            self._kernels.label_q_2d(*args, 0, 0, out.shape[0])
+        return sums
 
     def _q_level(self, level: int, beta: float, child_q: np.ndarray) -> np.ndarray:
         """``Q`` of a whole level whose children's ``Q`` is the table ``child_q``."""
@@ -101,6 +172,27 @@ class CountQueries:
             self._run(level, count_kernels.GATHER_Q, flat=flat, beta=beta, child_q=child_q, out_a=out)
         return out
 
+    def _q2_at(self, q_cells: np.ndarray, q_patterns: np.ndarray, beta: float, flat) -> np.ndarray:
+        """``Q > 0`` of the nodes at C-order indices ``flat`` of level ``depth - 2`` of a
+        binary 2-D map without mask (:func:`~ibtree.core.count_kernels.binary_q2_at_2d`)."""
+        flat = np.ascontiguousarray(flat, dtype=np.int64)
+        out = np.empty(flat.size, dtype=bool)
+        depth = self.depth
+        self._kernels.binary_q2_at_2d(
+            flat,
+            self.counts[depth - 1][0],
+            self.counts[depth - 2][0],
+            self.shape,
+            q_cells,
+            q_patterns,
+            float(beta),
+            self.unit,
+            self.neg_log_unit,
+            self.tolerance,
+            out,
+        )
+        return out
+
     def _q_bottom(self, beta: float, table: np.ndarray, q: list, per_level: dict) -> int:
         """``Q`` of levels ``depth - 3`` and ``depth - 4`` of a binary 2-D map without mask,
         from the sums of the three levels above the cells: level ``depth - 3`` a slab of rows
@@ -112,11 +204,9 @@ class CountQueries:
         if low < 0:  # level depth - 3 is the root: one node, kept as it is
             q[high] = self._q3(beta, table, q_patterns, per_level=per_level)
             return low
-        q[high] = LazyMask(
-            shape_high,
-            lambda flat: self._q3(beta, table, q_patterns, flat=flat) > 0.0,
-            lambda: self._q3(beta, table, q_patterns) > 0.0,
-        )
+        # Level depth - 3 is kept as its mask Q > 0 (a byte a node), written slab by slab.
+        mask = np.empty(shape_high, dtype=bool)
+        q[high] = mask
         shape_low = self.level_shape(low)
         out = np.empty(shape_low)
         rows = max(1, SLAB_NODES // max(1, 2 * shape_high[1]))
@@ -125,6 +215,7 @@ class CountQueries:
             last = min(shape_low[0], first + rows)
             top, bottom = 2 * first, min(2 * last, shape_high[0])
             slab = self._q3(beta, table, q_patterns, rows=(top, bottom), per_level=per_level)
+            np.greater(slab, 0.0, out=mask[top:bottom])
             per_level[low].append(self._q_level_2d(low, beta, slab, out, below_row=top, rows=(first, last)))
         q[low] = out
         return low - 1
@@ -204,6 +295,7 @@ class CountQueries:
             below,
             below_row,
             1 << (self.depth - level),
+            self.levels,
             self.shape,
             float(beta),
             self.unit,
