@@ -40,7 +40,8 @@ from .kernels import KERNELS
 from .lazy_levels import LazyLevels
 from .problem import Problem
 from .tree_arrays import as_3d, level_shape, phi, phi_sums, sum_children, upsample
-from .variables import fused_variable_levels, stacked_forms, use_kernels
+from .variable_levels import ParentMasses, fused_variable_levels
+from .variables import stacked_forms, use_kernels
 
 __all__ = [
     "phi",
@@ -91,12 +92,23 @@ class LevelMasses(Sequence):
 
     Entry ``k < depth`` is stored; entry ``depth`` (the cells) is the problem's own
     :attr:`~ibtree.core.problem.Problem.joint_by_class`, computed only if someone asks for it
-    (the fused pass never builds it).
+    (the fused pass never builds it). An entry ``k < depth`` may also be an object with
+    ``whole()`` (the level's array, built on first read and kept) and ``at(flat)`` (the
+    ``(K, n)`` masses of the nodes at C-order indices ``flat``, without building the level):
+    the several-variable pass leaves the cells' parents so (:mod:`ibtree.core.variable_levels`).
     """
 
     def __init__(self, problem: Problem, upper: Sequence[np.ndarray]):
         self._problem = problem
-        self._upper = tuple(upper)
+        self._upper = list(upper)
+
+    def masses_at(self, level: int, flat: np.ndarray) -> np.ndarray:
+        """``p(t, y)`` of the nodes at C-order indices ``flat`` of ``level < depth``: shape
+        ``(K, n)`` (a level not built yet stays so)."""
+        entry = self._upper[level]
+        if not isinstance(entry, np.ndarray):
+            return entry.at(flat)
+        return entry.reshape(entry.shape[0], -1)[:, flat]
 
     def __len__(self) -> int:
         return len(self._upper) + 1
@@ -107,7 +119,10 @@ class LevelMasses(Sequence):
         level = range(len(self))[level]  # negative indices, IndexError
         if level == len(self._upper):
             return self._problem.joint_by_class
-        return self._upper[level]
+        entry = self._upper[level]
+        if not isinstance(entry, np.ndarray):
+            entry = self._upper[level] = entry.whole()
+        return entry
 
 
 @dataclass(frozen=True, eq=False)
@@ -220,7 +235,7 @@ class Levels:
             return np.concatenate([own.node_masses(level, flat) for own in self.variable_levels])
         if self.counts is not None:
             return self.counts.masses_at(level, flat)
-        return self.mass[level].reshape(self.problem.n_classes, -1)[:, flat]
+        return self.mass.masses_at(level, flat)
 
     def __repr__(self) -> str:
         nodes = sum(int(np.prod(self.level_shape(k), dtype=np.int64)) for k in range(self.depth))
@@ -495,8 +510,8 @@ def _several_variables(problem: Problem, fused: bool | None) -> Levels:
 
 def _fused_variables(problem: Problem) -> Levels:
     """Levels of a several-variable problem by the fused pass of every variable at once
-    (:func:`~ibtree.core.variables.fused_variable_levels`); each variable's own levels are
-    views of the stacked arrays."""
+    (:func:`~ibtree.core.variable_levels.fused_variable_levels`); each variable's own levels
+    are views of the stacked arrays (the cells' parents: of the same unstored level)."""
     parts = problem.variable_problems
     spec = problem.variables
     grid, depth = problem.shape, problem.depth
@@ -507,7 +522,13 @@ def _fused_variables(problem: Problem) -> Levels:
     own = tuple(
         Levels(
             problem=part,
-            mass=LevelMasses(part, [mass[variable.columns] for mass in masses]),
+            mass=LevelMasses(
+                part,
+                [
+                    mass.columns(variable.columns) if isinstance(mass, ParentMasses) else mass[variable.columns]
+                    for mass in masses
+                ],
+            ),
             a=tuple(gain[index] for gain in gains),
             b=b,
         )

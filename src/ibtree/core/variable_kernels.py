@@ -95,15 +95,34 @@ def phi_many(x, bits, out, n):
 
 
 def finish_row(
-    acc_m, acc_f, acc_g, layout, signed, i, mass, a, combined, b, tolerance, node_phi, total, bits, f_row, g_row
+    acc_m,
+    acc_f,
+    acc_g,
+    layout,
+    signed,
+    i,
+    mass,
+    a,
+    combined,
+    b,
+    tolerance,
+    node_phi,
+    total,
+    bits,
+    f_row,
+    g_row,
+    store,
+    a_sums,
 ):
     """Store row ``i`` of a level from its nodes' masses ``acc_m`` (C, n) and children's sums
     ``acc_f`` (V, n) and ``acc_g`` (n,) (``n = n1 * n2`` nodes, C order): each node's
     masses, ``a_V``, ``A`` and ``b`` in the level's arrays, its ``F`` and ``G`` in ``f_row``
     (V, n) and ``g_row`` (n,), with the arithmetic of the one-variable ``finish_node`` of
     :mod:`ibtree.core.kernels` per variable; ``p(t)`` is the first variable's class sum.
-    ``node_phi`` (C, n), ``total`` (2, n) and ``bits`` (2 n) are scratch."""
-    n1, n2 = mass.shape[2], mass.shape[3]
+    Without ``store`` the masses and the ``a_V`` are not stored (``mass`` and ``a`` are not
+    read: any arrays of 4 axes); ``a_sums`` (V,) gets the row's sum of every ``a_V`` added
+    either way. ``node_phi`` (C, n), ``total`` (2, n) and ``bits`` (2 n) are scratch."""
+    n1, n2 = combined.shape[1], combined.shape[2]
     n = n1 * n2
     first, first_k = layout[0, 2], layout[0, 1]
     for node in range(n):
@@ -130,7 +149,8 @@ def finish_row(
             column = layout[v, 2]
             node_f = 0.0
             for y in range(layout[v, 1]):
-                mass[column + y, i, j, k] = acc_m[column + y, node]
+                if store:
+                    mass[column + y, i, j, k] = acc_m[column + y, node]
                 node_f += node_phi[column + y, node]
             sum_f = acc_f[v, node]
             node_a = sum_f - sum_g
@@ -143,7 +163,9 @@ def finish_row(
                 node_a = 0.0
             node_a *= BITS_PER_NAT
             f_row[v, node] = node_f
-            a[v, i, j, k] = node_a
+            if store:
+                a[v, i, j, k] = node_a
+            a_sums[v] += node_a
             if v == 0:
                 gain = signed[0] * node_a
             else:
@@ -154,7 +176,26 @@ def finish_row(
 
 
 def several_cells(
-    forms, layout, signed, weight, uniform, pmass, pa, pcombined, pb, mass, f, g, a, combined, b, tolerance, start, stop
+    forms,
+    layout,
+    signed,
+    weight,
+    uniform,
+    pmass,
+    pa,
+    pcombined,
+    pb,
+    psums,
+    store,
+    mass,
+    f,
+    g,
+    a,
+    combined,
+    b,
+    tolerance,
+    start,
+    stop,
 ):
     """The two levels above the cells, every variable at once, reading every cell once (rows
     ``start .. stop - 1`` of the upper level along axis 0; serial, see
@@ -165,13 +206,16 @@ def several_cells(
     ``pmass``, ``pa`` (``a_V``), ``pcombined`` and ``pb``; their ``phi`` sums go straight into
     the upper level and are never stored (as in the one-variable ``fused_cells``). The upper
     level gets ``mass``, ``f``, ``g`` (what the level above needs), ``a``, ``combined``, ``b``.
+    Without ``store`` the parents' masses and ``a_V`` are not stored (:func:`parent_nodes`
+    computes them for the nodes asked for); ``psums`` (parent rows, V) gets each parent row's
+    sums of the ``a_V`` either way.
     A cell's ``G = phi(p(x))`` (its weight, not the rounded sum of its classes), as in the
     one-variable pass. A row of cells at a time: ``p(x, v)`` of the row, its ``phi`` by
     :func:`phi_many`, then the sums into the parents.
     """
     rows, cols, deep = forms.shape[1], forms.shape[2], forms.shape[3]
     n_columns, n_variables = mass.shape[0], layout.shape[0]
-    prows, p1, p2 = pmass.shape[1], pmass.shape[2], pmass.shape[3]
+    prows, p1, p2 = pcombined.shape[0], pcombined.shape[1], pcombined.shape[2]
     n1, n2 = mass.shape[2], mass.shape[3]
     width, parents, uppers = cols * deep, p1 * p2, n1 * n2
     p = np.empty(width)
@@ -195,6 +239,7 @@ def several_cells(
     for jj in range(cols):
         for kk in range(deep):
             parent_of[jj * deep + kk] = (jj // 2) * p2 + kk // 2
+    no_sums = np.zeros(n_variables)
     upper_of = np.empty(parents, dtype=np.int64)
     for jp in range(p1):
         for kp in range(p2):
@@ -256,6 +301,8 @@ def several_cells(
                 bits,
                 f_row,
                 g_row,
+                store,
+                psums[i],
             )
             for node in range(parents):
                 target = upper_of[node]
@@ -281,6 +328,8 @@ def several_cells(
             bits,
             up_f_row,
             up_g_row,
+            True,
+            no_sums,
         )
         store_row(up_f_row, up_g_row, upper, f, g)
 
@@ -330,6 +379,96 @@ def store_row(f_row, g_row, i, f, g):
         g[i, j, k] = g_row[node]
 
 
+def parent_nodes(forms, layout, signed, weight, uniform, nodes, tolerance, mass, a, combined, b):
+    """The cells' parents ``nodes`` (n, 3) (their indices, the grid as 3 axes) as
+    :func:`several_cells` computes them, bit for bit: the children in the order it adds
+    them, the same :func:`phi_many` and :func:`finish_row`. Outputs ``mass`` (C, 1, n, 1),
+    ``a`` (V, 1, n, 1), ``combined`` and ``b`` (1, n, 1): the nodes as one row of a level.
+    For the few parents a tree reads, when the pass did not store them (a node at a time:
+    not the way to build a whole level)."""
+    rows, cols, deep = forms.shape[1], forms.shape[2], forms.shape[3]
+    n_columns, n_variables = mass.shape[0], layout.shape[0]
+    n = nodes.shape[0]
+    acc_m = np.zeros((n_columns, n))
+    acc_f = np.zeros((n_variables, n))
+    acc_g = np.zeros(n)
+    node_phi = np.empty((n_columns, n))
+    total = np.empty((2, n))
+    f_row = np.empty((n_variables, n))
+    g_row = np.empty(n)
+    bits = np.empty(2 * max(4, n), dtype=np.int64)
+    w = np.empty(4)
+    cell_g = np.empty(4)
+    p = np.empty(4)
+    phis = np.empty(4)
+    at_j = np.empty(4, dtype=np.int64)
+    at_k = np.empty(4, dtype=np.int64)
+    sums = np.zeros(n_variables)
+    for node in range(n):
+        ip, jp, kp = nodes[node, 0], nodes[node, 1], nodes[node, 2]
+        for di in range(2):
+            ii = 2 * ip + di
+            if ii >= rows:
+                break
+            count = 0  # this row's children of the node, in the order of several_cells
+            for dj in range(2):
+                jj = 2 * jp + dj
+                if jj >= cols:
+                    break
+                for dk in range(2):
+                    kk = 2 * kp + dk
+                    if kk >= deep:
+                        break
+                    at_j[count], at_k[count] = jj, kk
+                    w[count] = uniform if uniform > 0.0 else weight[ii, jj, kk]
+                    count += 1
+            phi_many(w, bits, cell_g, count)
+            acc_g[node] = group_add(acc_g[node], cell_g, count, deep)
+            for v in range(n_variables):
+                row, n_classes, column = layout[v, 0], layout[v, 1], layout[v, 2]
+                for y in range(n_classes):
+                    source = forms[row + (y if n_classes > 2 else 0), ii]
+                    for x in range(count):
+                        value = source[at_j[x], at_k[x]]
+                        if n_classes == 2 and y == 0:
+                            p[x] = (1.0 - value) * w[x]
+                        else:
+                            p[x] = value * w[x]
+                    phi_many(p, bits, phis, count)
+                    acc_m[column + y, node] = group_add(acc_m[column + y, node], p, count, deep)
+                    acc_f[v, node] = group_add(acc_f[v, node], phis, count, deep)
+    finish_row(
+        acc_m,
+        acc_f,
+        acc_g,
+        layout,
+        signed,
+        0,
+        mass,
+        a,
+        combined,
+        b,
+        tolerance,
+        node_phi,
+        total,
+        bits,
+        f_row,
+        g_row,
+        True,
+        sums,
+    )
+
+
+def group_add(total, values, count, deep):
+    """``total`` plus a node's ``count`` children of one row, added as :func:`add_children`
+    adds them: a pair in one step for a 2-D grid (``deep == 1``), one by one otherwise."""
+    if deep == 1:
+        return total + (values[0] + values[1]) if count == 2 else total + values[0]
+    for x in range(count):
+        total += values[x]
+    return total
+
+
 def several_level(child_mass, child_f, child_g, layout, signed, mass, f, g, a, combined, b, tolerance, start, stop):
     """One level above another, every variable at once: as :func:`several_cells`, from the
     children's masses ``child_mass`` (C, ...), ``phi`` sums ``child_f`` (V, ...) and
@@ -346,6 +485,7 @@ def several_level(child_mass, child_f, child_g, layout, signed, mass, f, g, a, c
     total = np.empty((2, parents))
     f_row = np.empty((n_variables, parents))
     g_row = np.empty(parents)
+    no_sums = np.zeros(n_variables)
     for i in range(start, stop):
         acc_m[:] = 0.0
         acc_f[:] = 0.0
@@ -363,13 +503,48 @@ def several_level(child_mass, child_f, child_g, layout, signed, mass, f, g, a, c
                         acc_f[v, parent] += child_f[v, ii, jj, kk]
                     acc_g[parent] += child_g[ii, jj, kk]
         finish_row(
-            acc_m, acc_f, acc_g, layout, signed, i, mass, a, combined, b, tolerance, node_phi, total, bits, f_row, g_row
+            acc_m,
+            acc_f,
+            acc_g,
+            layout,
+            signed,
+            i,
+            mass,
+            a,
+            combined,
+            b,
+            tolerance,
+            node_phi,
+            total,
+            bits,
+            f_row,
+            g_row,
+            True,
+            no_sums,
         )
         store_row(f_row, g_row, i, f, g)
 
 
 def several_cells_parallel(
-    forms, layout, signed, weight, uniform, pmass, pa, pcombined, pb, mass, f, g, a, combined, b, tolerance, chunks
+    forms,
+    layout,
+    signed,
+    weight,
+    uniform,
+    pmass,
+    pa,
+    pcombined,
+    pb,
+    psums,
+    store,
+    mass,
+    f,
+    g,
+    a,
+    combined,
+    b,
+    tolerance,
+    chunks,
 ):
     """:func:`several_cells` over all upper rows in ``chunks`` pieces, in parallel once compiled."""
     rows = mass.shape[1]
@@ -384,6 +559,8 @@ def several_cells_parallel(
             pa,
             pcombined,
             pb,
+            psums,
+            store,
             mass,
             f,
             g,
@@ -518,6 +695,8 @@ KERNELS = KernelSet(
         "store_row",
         "several_cells",
         "several_level",
+        "parent_nodes",
+        "group_add",
         "check_rows",
         "check_block",
         "first_bad_row",

@@ -107,10 +107,10 @@ one-variable problem over the same prior and known mask (``variable_problems``; 
 variable keeps ``p(v=1|x)`` alone, as ``from_occupancy`` does); the variables' forms are rows
 of one array (:func:`stacked_forms`). Small maps take one numpy level pass per variable; large
 ones (:func:`use_kernels`) one compiled pass over the cells for every variable at once
-(:func:`fused_variable_levels`), and their checks are compiled too. Its ``conditional`` stacks the variables'
-class rows (``sum_V K_V`` of them), built only on first read; a :class:`Variable` says which
-rows are its own (``start:stop``), its role and its weight. This module knows nothing of
-problems or levels (they import it).
+(:func:`~ibtree.core.variable_levels.fused_variable_levels`), and their checks are compiled
+too. Its ``conditional`` stacks the variables' class rows (``sum_V K_V`` of them), built only
+on first read; a :class:`Variable` says which rows are its own (``start:stop``), its role and
+its weight. This module knows nothing of problems or levels (they import it).
 """
 
 from __future__ import annotations
@@ -137,7 +137,6 @@ __all__ = [
     "stacked_conditional",
     "stacked_forms",
     "use_kernels",
-    "fused_variable_levels",
     "KERNELS_FROM",
     "KERNELS_LOAD_NUMBA_FROM",
 ]
@@ -505,91 +504,3 @@ def stacked_conditional(problem) -> np.ndarray:
     stacked = np.concatenate([np.asarray(part.conditional) for part in problem.variable_problems])
     stacked.flags.writeable = False
     return stacked
-
-
-#: Levels with fewer nodes run serially (a parallel region costs a thread wake-up).
-_PARALLEL_FROM = 1 << 18
-
-
-def fused_variable_levels(spec: VariableSet, forms: np.ndarray, weight: np.ndarray, level_shapes, tolerance: float):
-    """Every variable's node quantities in one pass over the cells, then a level at a time
-    (the kernels of :mod:`ibtree.core.variable_kernels`, compiled, parallel over rows).
-
-    Parameters
-    ----------
-    spec : VariableSet
-    forms : ndarray, shape (R, *grid)
-        :func:`stacked_forms` of the variables' forms.
-    weight : ndarray, shape grid
-        ``p(x)`` (a broadcast view of one value for a uniform prior is read as one value).
-    level_shapes : sequence of tuple of int
-        Shapes of levels ``0 .. depth`` (the last is the grid; depth >= 2).
-    tolerance : float
-        The relative zero tolerance of ``a`` and ``b`` (``ibtree.core.levels.ZERO_TOLERANCE``).
-
-    Returns
-    -------
-    list of (mass, gains, combined, b)
-        Levels ``depth - 1 .. 0``, bottom first: ``mass`` ``(C, *shape)`` (every variable's
-        ``p(t, v)``, stacked as :attr:`Variable.columns`), ``gains`` ``(V, *shape)`` (each
-        ``a_V``, bits), ``combined`` (``A = sum_V s_V a_V``), ``b`` (bits); all read-only.
-
-    Notes
-    -----
-    The same sums as one one-variable pass per variable, within rounding (about 1e-16 of
-    each node's terms), except that ``p(t)`` and ``G(t) = phi(p(t))`` are computed once per
-    node (from the first variable's classes) and ``phi(p(x))`` once per cell.
-    """
-    compiled = KERNELS.compiled()
-    if not compiled.with_numba:
-        raise ValueError("the fused level pass needs Numba (the speed extra)")
-    threads = _threads()
-    layout = np.zeros((len(spec), 3), dtype=np.int64)
-    row = 0
-    for index, variable in enumerate(spec):
-        layout[index] = (row, variable.n_classes, variable.start)
-        row += 1 if variable.n_classes == 2 else variable.n_classes
-    signed = np.array([variable.signed_weight for variable in spec])
-    uniform = float(weight.reshape(-1)[0]) if not any(weight.strides) else 0.0
-    depth = len(level_shapes) - 1
-    pad = (Ellipsis,) + (None,) * (3 - len(level_shapes[0]))  # the kernels' 3 grid axes
-
-    def new_level(shape):
-        return (
-            np.empty((spec.n_columns,) + shape),  # masses
-            np.empty((len(spec),) + shape),  # F per variable
-            np.empty(shape),  # G
-            np.empty((len(spec),) + shape),  # a per variable
-            np.empty(shape),  # A
-            np.empty(shape),  # b
-        )
-
-    def finished(mass, _f, _g, gains, combined, b):
-        for array in (mass, gains, combined, b):
-            array.flags.writeable = False
-        return mass, gains, combined, b
-
-    # The cells' parents and grandparents in one pass over the cells: the parents' F and G
-    # are never stored (they are summed into the grandparents as they are made).
-    parent = new_level(tuple(level_shapes[depth - 1]))
-    upper = new_level(tuple(level_shapes[depth - 2]))
-    shape = upper[2].shape
-    args = (forms[pad], layout, signed, weight[pad], uniform, *(parent[n][pad] for n in (0, 3, 4, 5)))
-    args += (*(array[pad] for array in upper), tolerance)
-    if threads > 1 and parent[2].size >= _PARALLEL_FROM:
-        compiled.several_cells_parallel(*args, min(shape[0], 4 * threads))
-    else:
-        compiled.several_cells(*args, 0, shape[0])
-    levels = [finished(*parent), finished(*upper)]
-    below = upper
-    for level in range(depth - 3, -1, -1):
-        shape = tuple(level_shapes[level])
-        here = new_level(shape)
-        args = (*(array[pad] for array in below[:3]), layout, signed, *(array[pad] for array in here), tolerance)
-        if threads > 1 and here[2].size >= _PARALLEL_FROM:
-            compiled.several_level_parallel(*args, min(shape[0], 4 * threads))
-        else:
-            compiled.several_level(*args, 0, shape[0])
-        levels.append(finished(*here))
-        below = here
-    return levels
