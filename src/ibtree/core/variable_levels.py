@@ -109,6 +109,11 @@ class CellParents:
         self._whole = None
         self._last = None
 
+    @property
+    def built(self) -> bool:
+        """Whether the whole level has been built (by a read of all of it)."""
+        return self._whole is not None
+
     def whole(self) -> tuple[np.ndarray, np.ndarray]:
         """``(mass, a)``: shapes ``(C, *shape)`` and ``(V, *shape)``, read-only."""
         if self._whole is None:
@@ -172,12 +177,13 @@ class ParentMasses:
 
 
 class ParentGains:
-    """``a_V`` of variable ``index`` at the cells' parents, read as a level's array is read:
+    """``a_V`` of variable ``index`` at the cells' parents (:attr:`parents`), read as a
+    level's array is read:
     ``gains.reshape(-1)[flat]`` computes the entries at C-order indices ``flat`` only,
     ``gains.sum()`` is the pass's sum, ``np.asarray(gains)`` builds the whole level."""
 
     def __init__(self, parents: CellParents, index: int):
-        self._parents, self._index = parents, index
+        self.parents, self._index = parents, index
         self.shape = parents.shape
         self.size = int(np.prod(self.shape, dtype=np.int64))
         self.ndim = len(self.shape)
@@ -190,14 +196,14 @@ class ParentGains:
         return np.asarray(self).reshape(*shape)
 
     def __getitem__(self, flat):
-        return self._parents.at(flat)[1][self._index]
+        return self.parents.at(flat)[1][self._index]
 
     def sum(self) -> float:
         """``sum_t a_V(t)`` over the level (bits)."""
-        return float(self._parents.sums[self._index])
+        return float(self.parents.sums[self._index])
 
     def __array__(self, dtype=None, copy=None):
-        whole = self._parents.whole()[1][self._index]
+        whole = self.parents.whole()[1][self._index]
         return whole if dtype is None else whole.astype(dtype)
 
 
