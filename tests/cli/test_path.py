@@ -188,6 +188,42 @@ def test_path_needs_json_and_a_known_algorithm(map_file, tmp_path, capsys):
     assert code == 2 and err.count("\n") == 1 and not (tmp_path / "p.json").exists()
 
 
+def test_path_of_several_variables_matches_the_api_and_the_direct_search(tmp_path, capsys):
+    rng = np.random.default_rng(6)
+    as_classes = lambda p: np.stack([1.0 - p, p], axis=-1)  # noqa: E731
+    occupancy = as_classes(np.kron(rng.random((6, 5)), np.ones((2, 2))) * 0.8 + 0.2 * rng.random((12, 10)))
+    terrain = np.kron(rng.dirichlet(np.ones(3), size=(3, 5)), np.ones((4, 2, 1)))
+    zone = np.zeros((12, 10))
+    zone[2:9, 3:8] = 1.0
+    path = tmp_path / "three.npz"
+    np.savez(path, occupancy=occupancy, terrain=terrain, people=as_classes(zone))
+    out_json = tmp_path / "p.json"
+    options = ["--relevant", "occupancy", "--relevant", "terrain=0.5", "--private", "people=0.4"]
+    code, out, err = run(["path", path, *options, "--json", out_json], capsys)
+    assert code == 0 and err == ""
+    problem = ibtree.Problem.from_variables(
+        {"occupancy": occupancy, "terrain": terrain}, {"people": as_classes(zone)}, {"terrain": 0.5, "people": 0.4}
+    )
+    document = strict_json(out_json)
+    assert [v["name"] for v in document["problem"]["variables"]] == ["occupancy", "terrain", "people"]
+    expected = ibtree.beta_path(problem)
+    nodes, beta_star = expected.node_table()
+    assert [row[:-1] for row in document["nodes"]] == nodes.tolist()
+    np.testing.assert_allclose([np.inf if row[-1] is None else row[-1] for row in document["nodes"]], beta_star)
+    breakpoints = document["breakpoints"]
+    assert len(breakpoints) > 1
+    for beta, n_leaves, _i_tx, _i_ty in breakpoints:  # and the direct search around each breakpoint
+        tree = ibtree.q_tree_search(problem, beta * (1 + NEAR))
+        assert interior_at(document, beta * (1 + NEAR)) == set(map(tuple, tree.interior.tolist()))
+        assert tree.n_leaves == n_leaves
+    plane = expected.information_plane()
+    for name in ("occupancy", "terrain", "people"):
+        assert f"{name} (weight" in out and f"up to {plane[name][-1]:.6f} bits" in out
+    code, _out, err = run(["path", path, *options, "--chunk", "4", "--json", tmp_path / "c.json"], capsys)
+    assert code == 2 and err.count("\n") == 1 and "--relevant/--private" in err
+    assert not (tmp_path / "c.json").exists()
+
+
 # -- chunked maps ------------------------------------------------------------------------------
 @pytest.fixture
 def zarr_map(tmp_path):
