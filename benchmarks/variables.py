@@ -103,7 +103,11 @@ def main() -> None:
             f"{ratio:5.2f} (CPU {several_cpu / cpu_medians[name]:5.2f})   {leaves} leaves, I(T;V) {information}"
         )
     goal = several / medians["one variable, from_occupancy (2 columns)"]
-    print(f"  goal: three-variable / one-variable (from_occupancy) = {goal:.2f} <= 3.5 (aim <= 2)")
+    goal_cpu = several_cpu / cpu_medians["one variable, from_occupancy (2 columns)"]
+    print(
+        f"  goal: three-variable / one-variable (from_occupancy) = {goal:.2f} <= 3.5 (aim <= 2); "
+        f"CPU time {goal_cpu:.2f}"
+    )
     print(f"  peak RSS of the run: {peak_rss() / 2**30:.2f} GiB")
 
 
