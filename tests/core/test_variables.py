@@ -359,3 +359,34 @@ def test_bad_several_variable_input_is_one_line_naming_it(case):
         ibtree.Problem.from_variables(**arguments)
     assert message in str(raised.value)
     assert "\n" not in str(raised.value)
+
+
+def test_float64_inputs_are_kept_as_read_only_views_and_others_copied():
+    occupancy = np.random.default_rng(4).dirichlet(np.ones(2), size=(6, 5))
+    terrain = np.asfortranarray(np.random.default_rng(5).dirichlet(np.ones(3), size=(6, 5)))
+    problem = ibtree.Problem.from_variables({"occupancy": occupancy}, {"terrain": terrain})
+    kept, copied = problem.variable_inputs
+    assert np.shares_memory(kept, occupancy) and not kept.flags.writeable and occupancy.flags.writeable
+    assert not np.shares_memory(copied, terrain) and copied.flags.c_contiguous
+    np.testing.assert_array_equal(copied, terrain)
+    # Each variable's one-variable form: its rows divided by their sums, computed here.
+    sums = terrain[..., 0] + terrain[..., 1] + terrain[..., 2]
+    np.testing.assert_array_equal(
+        problem.variable_problems[1].conditional, np.moveaxis(terrain / sums[..., None], -1, 0)
+    )
+    expected = occupancy[..., 1] / (occupancy[..., 0] + occupancy[..., 1])
+    np.testing.assert_array_equal(problem.variable_problems[0].occupancy, expected)
+
+
+def test_more_variables_than_the_compiled_pass_takes_use_the_numpy_pass():
+    from ibtree.core.levels import compute_levels
+    from ibtree.core.variable_kernels import MAX_INPUTS
+
+    rng = np.random.default_rng(8)
+    arrays = {f"v{i}": blocky(rng, (4, 4), 2, 1) for i in range(MAX_INPUTS + 1)}
+    problem = ibtree.Problem.from_variables(dict(list(arrays.items())[:3]), dict(list(arrays.items())[3:]))
+    asked, numpy_levels = compute_levels(problem, fused=True), compute_levels(problem, fused=False)
+    for level in range(problem.depth):
+        np.testing.assert_array_equal(asked.a[level], numpy_levels.a[level])
+    case = Case(dict(list(arrays.items())[:3]), dict(list(arrays.items())[3:]))
+    assert ibtree.q_tree_search(asked, 5.0).lagrangian == pytest.approx(case.best(5.0), abs=1e-12)

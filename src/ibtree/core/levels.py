@@ -40,8 +40,9 @@ from .kernels import KERNELS
 from .lazy_levels import LazyLevels
 from .problem import Problem
 from .tree_arrays import as_3d, level_shape, phi, phi_sums, sum_children, upsample
+from .variable_kernels import MAX_INPUTS
 from .variable_levels import ParentMasses, fused_variable_levels
-from .variables import stacked_forms, use_kernels
+from .variables import use_kernels
 
 __all__ = [
     "phi",
@@ -499,7 +500,7 @@ def _several_variables(problem: Problem, fused: bool | None) -> Levels:
     """
     if fused is None:
         fused = use_kernels(problem.n_cells)
-    if fused and problem.depth >= 2:  # the fused kernels start two levels up
+    if fused and problem.depth >= 2 and len(problem.variables) <= MAX_INPUTS:  # kernels start two levels up
         return _fused_variables(problem)
     own = tuple(compute_levels(part, fused=fused and part.n_classes == 2) for part in problem.variable_problems)
     combined = tuple(problem.variables.combine([levels.a[k] for levels in own]) for k in range(problem.depth))
@@ -515,9 +516,8 @@ def _fused_variables(problem: Problem) -> Levels:
     parts = problem.variable_problems
     spec = problem.variables
     grid, depth = problem.shape, problem.depth
-    forms = stacked_forms([part.occupancy if part.occupancy is not None else part.conditional for part in parts], grid)
     shapes = [level_shape(grid, depth, level) for level in range(depth + 1)]
-    bottom_first = fused_variable_levels(spec, forms, problem.weight, shapes, ZERO_TOLERANCE)
+    bottom_first = fused_variable_levels(spec, problem.variable_inputs, problem.weight, shapes, ZERO_TOLERANCE)
     masses, gains, combined, b = (tuple(reversed(column)) for column in zip(*bottom_first))
     own = tuple(
         Levels(

@@ -22,7 +22,7 @@ from .checks import as_float_array, check_finite, check_grid_shape, check_probab
 from .deferred import Deferred, deferred_field
 from .discrete import DiscreteMap, class_labels, classes_of_labels, grey_levels, occupancy_of_levels, uniform_support
 from .priors import gaussian_prior, uniform_prior
-from .variables import VariableSet, stacked_conditional, validated_variables
+from .variables import Renormalised, VariableSet, stacked_conditional, validated_variables
 
 __all__ = ["Problem", "gaussian_prior", "uniform_prior", "tree_depth"]
 
@@ -72,6 +72,11 @@ class Problem:
     variable_problems : tuple of Problem or None
         For several variables: each variable as a one-variable problem over the same
         ``weight`` and ``known`` (arrays shared, not copied), in the order of ``variables``.
+    variable_inputs : tuple of ndarray or None
+        For several variables: each variable's ``p(v|x)`` as given, ``(*shape, K_V)``,
+        read-only (views of the caller's arrays when they are C-contiguous float64: see
+        :func:`~ibtree.core.variables.validated_variables`); the compiled level pass reads
+        them, the one-variable problems' forms are computed from them on first read.
     """
 
     shape: tuple[int, ...]
@@ -83,6 +88,7 @@ class Problem:
     variables: VariableSet | None = None
     variable_problems: tuple[Problem, ...] | None = None
     discrete: DiscreteMap | None = None
+    variable_inputs: tuple[np.ndarray, ...] | None = None
 
     # -- construction -------------------------------------------------------------------
     @classmethod
@@ -311,6 +317,8 @@ class Problem:
         over). ``relevant``, ``private``: name -> ``p(v | x)`` of shape ``(*grid, K_V)``;
         ``weights``: name -> ``w_i > 0`` / ``v_j >= 0`` (default 1.0); ``prior``, ``known``
         as for :meth:`from_conditional`, shared (checks: :func:`validated_variables`).
+        C-contiguous float64 arrays are kept, not copied (read-only views, as the level pass
+        reads them): do not change them while the problem is in use.
 
         >>> occupancy = np.array([[[1.0, 0.0], [0.0, 1.0]]])
         >>> people = np.array([[[0.5, 0.5], [0.0, 1.0]]])
@@ -331,9 +339,9 @@ class Problem:
                 weight=weight,
                 known=known,
                 **(
-                    {"conditional": Deferred(_classes_of_occupancy), "occupancy": array}
-                    if array.ndim == len(grid)
-                    else {"conditional": array}
+                    {"conditional": Deferred(_classes_of_occupancy), "occupancy": Deferred(Renormalised(array))}
+                    if array.shape[-1] == 2
+                    else {"conditional": Deferred(Renormalised(array))}
                 ),
             )
             for array in arrays
@@ -346,6 +354,7 @@ class Problem:
             known=known,
             variables=spec,
             variable_problems=parts,
+            variable_inputs=arrays,
         )
 
     # -- reading p(y|x) without building it ---------------------------------------------------

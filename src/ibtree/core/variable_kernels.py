@@ -6,14 +6,17 @@ hand because Numba compiles loops, not whole-array expressions, and one pass ove
 computing every variable's sums is the point: a pass per variable reads the prior and
 computes ``phi(p(x))`` once per variable, and writes every level once per variable.
 
-Layout of the inputs (:mod:`ibtree.core.variables` builds it):
+Layout of the inputs (:mod:`ibtree.core.variable_levels` builds it):
 
-* ``forms`` has shape ``(R, rows, cols, deep)``: the grid as 3 axes (trailing axes of size 1
-  for 1-D and 2-D grids), one row per stored form: ``p(v=1|x)`` alone for a variable with
-  K = 2 (``p(v=0|x) = 1 - p(v=1|x)``, as :meth:`ibtree.Problem.from_occupancy` reads), else
-  its K class rows;
-* ``layout`` has shape ``(V, 3)``, int64: per variable its first form row, its ``K`` and its
-  first column among the stacked class columns (``C = sum_V K_V`` of them);
+* ``inputs`` is a tuple of arrays of shape ``(rows, cols, deep, K_V)``: every variable's
+  ``p(v | x)`` as given (cell-major, not copied), the grid as 3 axes (trailing axes of size 1
+  for 1-D and 2-D grids); the kernels renormalise each cell's row by its sum where they read
+  it (:func:`row_sums`, :func:`joint_row`), and take ``p(v=0|x) = 1 - p(v=1|x)`` for K = 2, as
+  :meth:`ibtree.Problem.from_occupancy` does. The tuple always has :data:`MAX_INPUTS` entries
+  (unused ones any array of the type) so that one compiled specialisation serves any number
+  of variables;
+* ``layout`` has shape ``(V, 3)``, int64: per variable its entry of ``inputs``, its ``K`` and
+  its first column among the stacked class columns (``C = sum_V K_V`` of them);
 * ``signed`` has shape ``(V,)``: the signed weight ``s_V`` (``+w`` relevant, ``-v`` private).
 
 Outputs of a level of shape ``(n0, n1, n2)``: ``mass`` ``(C, n0, n1, n2)`` (every variable's
@@ -32,6 +35,8 @@ __all__ = ["KERNELS"]
 
 #: Bits per nat.
 BITS_PER_NAT = 1.0 / np.log(2.0)
+#: Entries of the kernels' ``inputs`` tuple: the most variables the compiled pass takes.
+MAX_INPUTS = 8
 
 
 def phi(value):
@@ -176,7 +181,7 @@ def finish_row(
 
 
 def several_cells(
-    forms,
+    inputs,
     layout,
     signed,
     weight,
@@ -213,12 +218,13 @@ def several_cells(
     one-variable pass. A row of cells at a time: ``p(x, v)`` of the row, its ``phi`` by
     :func:`phi_many`, then the sums into the parents.
     """
-    rows, cols, deep = forms.shape[1], forms.shape[2], forms.shape[3]
+    rows, cols, deep = inputs[0].shape[0], inputs[0].shape[1], inputs[0].shape[2]
     n_columns, n_variables = mass.shape[0], layout.shape[0]
     prows, p1, p2 = pcombined.shape[0], pcombined.shape[1], pcombined.shape[2]
     n1, n2 = mass.shape[2], mass.shape[3]
     width, parents, uppers = cols * deep, p1 * p2, n1 * n2
     p = np.empty(width)
+    sums = np.empty(width)
     phis = np.empty(width)
     w = np.empty(width)
     cell_g = np.empty(width)
@@ -269,19 +275,11 @@ def several_cells(
                     phi_many(w, bits, cell_g, width)
                 add_one(cell_g, acc_g, parent_of, deep)
                 for v in range(n_variables):
-                    row, n_classes, column = layout[v, 0], layout[v, 1], layout[v, 2]
+                    n_classes, column = layout[v, 1], layout[v, 2]
+                    source = inputs[layout[v, 0]][ii]
+                    row_sums(source, sums)
                     for y in range(n_classes):
-                        source = forms[row + (y if n_classes > 2 else 0), ii]
-                        if n_classes == 2 and y == 0:  # p(v=0|x) = 1 - p(v=1|x), as for occupancy
-                            for jj in range(cols):
-                                for kk in range(deep):
-                                    x = jj * deep + kk
-                                    p[x] = (1.0 - source[jj, kk]) * w[x]
-                        else:
-                            for jj in range(cols):
-                                for kk in range(deep):
-                                    x = jj * deep + kk
-                                    p[x] = source[jj, kk] * w[x]
+                        joint_row(source, sums, w, y, p)
                         phi_many(p, bits, phis, width)
                         add_children(p, phis, acc_m[column + y], acc_f[v], parent_of, deep, p2)
             finish_row(
@@ -334,6 +332,37 @@ def several_cells(
         store_row(up_f_row, up_g_row, upper, f, g)
 
 
+def row_sums(source, sums):
+    """``sums[x]`` = the sum of the classes of cell ``x`` of a row of one variable's input
+    (``source`` (cols, deep, K), the cells in C order), added class by class in order: the
+    sums the checks and :func:`~ibtree.core.variables.renormalised` divide by."""
+    cols, deep, n_classes = source.shape
+    for jj in range(cols):
+        for kk in range(deep):
+            sums[jj * deep + kk] = source[jj, kk, 0] + source[jj, kk, 1]
+    for y in range(2, n_classes):
+        for jj in range(cols):
+            for kk in range(deep):
+                sums[jj * deep + kk] += source[jj, kk, y]
+
+
+def joint_row(source, sums, w, y, p):
+    """``p[x] = p(x, v = y) = p(v = y | x) p(x)`` for the cells of a row: ``p(v|x)`` the row of
+    ``source`` renormalised by ``sums``; for K = 2, ``p(v=0|x) = 1 - p(v=1|x)``, as for
+    occupancy."""
+    cols, deep, n_classes = source.shape
+    if n_classes == 2 and y == 0:
+        for jj in range(cols):
+            for kk in range(deep):
+                x = jj * deep + kk
+                p[x] = (1.0 - source[jj, kk, 1] / sums[x]) * w[x]
+    else:
+        for jj in range(cols):
+            for kk in range(deep):
+                x = jj * deep + kk
+                p[x] = source[jj, kk, y] / sums[x] * w[x]
+
+
 def add_children(values, phis, mass_sums, phi_sums, parent_of, deep, p2):
     """Add a row of cells' ``values`` and ``phis`` into their parents' sums (C order of the
     parent row; ``parent_of`` maps a cell of the row to its parent). A 2-D grid (``deep ==
@@ -379,14 +408,14 @@ def store_row(f_row, g_row, i, f, g):
         g[i, j, k] = g_row[node]
 
 
-def parent_nodes(forms, layout, signed, weight, uniform, nodes, tolerance, mass, a, combined, b):
+def parent_nodes(inputs, layout, signed, weight, uniform, nodes, tolerance, mass, a, combined, b):
     """The cells' parents ``nodes`` (n, 3) (their indices, the grid as 3 axes) as
     :func:`several_cells` computes them, bit for bit: the children in the order it adds
     them, the same :func:`phi_many` and :func:`finish_row`. Outputs ``mass`` (C, 1, n, 1),
     ``a`` (V, 1, n, 1), ``combined`` and ``b`` (1, n, 1): the nodes as one row of a level.
     For the few parents a tree reads, when the pass did not store them (a node at a time:
     not the way to build a whole level)."""
-    rows, cols, deep = forms.shape[1], forms.shape[2], forms.shape[3]
+    rows, cols, deep = inputs[0].shape[0], inputs[0].shape[1], inputs[0].shape[2]
     n_columns, n_variables = mass.shape[0], layout.shape[0]
     n = nodes.shape[0]
     acc_m = np.zeros((n_columns, n))
@@ -400,10 +429,11 @@ def parent_nodes(forms, layout, signed, weight, uniform, nodes, tolerance, mass,
     w = np.empty(4)
     cell_g = np.empty(4)
     p = np.empty(4)
+    sums = np.empty(4)
     phis = np.empty(4)
     at_j = np.empty(4, dtype=np.int64)
     at_k = np.empty(4, dtype=np.int64)
-    sums = np.zeros(n_variables)
+    a_sums = np.zeros(n_variables)
     for node in range(n):
         ip, jp, kp = nodes[node, 0], nodes[node, 1], nodes[node, 2]
         for di in range(2):
@@ -425,15 +455,19 @@ def parent_nodes(forms, layout, signed, weight, uniform, nodes, tolerance, mass,
             phi_many(w, bits, cell_g, count)
             acc_g[node] = group_add(acc_g[node], cell_g, count, deep)
             for v in range(n_variables):
-                row, n_classes, column = layout[v, 0], layout[v, 1], layout[v, 2]
+                n_classes, column = layout[v, 1], layout[v, 2]
+                source = inputs[layout[v, 0]][ii]
+                for x in range(count):  # as row_sums
+                    row_sum = source[at_j[x], at_k[x], 0] + source[at_j[x], at_k[x], 1]
+                    for y in range(2, n_classes):
+                        row_sum += source[at_j[x], at_k[x], y]
+                    sums[x] = row_sum
                 for y in range(n_classes):
-                    source = forms[row + (y if n_classes > 2 else 0), ii]
-                    for x in range(count):
-                        value = source[at_j[x], at_k[x]]
+                    for x in range(count):  # as joint_row
                         if n_classes == 2 and y == 0:
-                            p[x] = (1.0 - value) * w[x]
+                            p[x] = (1.0 - source[at_j[x], at_k[x], 1] / sums[x]) * w[x]
                         else:
-                            p[x] = value * w[x]
+                            p[x] = source[at_j[x], at_k[x], y] / sums[x] * w[x]
                     phi_many(p, bits, phis, count)
                     acc_m[column + y, node] = group_add(acc_m[column + y, node], p, count, deep)
                     acc_f[v, node] = group_add(acc_f[v, node], phis, count, deep)
@@ -455,7 +489,7 @@ def parent_nodes(forms, layout, signed, weight, uniform, nodes, tolerance, mass,
         f_row,
         g_row,
         True,
-        sums,
+        a_sums,
     )
 
 
@@ -526,7 +560,7 @@ def several_level(child_mass, child_f, child_g, layout, signed, mass, f, g, a, c
 
 
 def several_cells_parallel(
-    forms,
+    inputs,
     layout,
     signed,
     weight,
@@ -550,7 +584,7 @@ def several_cells_parallel(
     rows = mass.shape[1]
     for chunk in numba_prange(chunks):
         several_cells(
-            forms,
+            inputs,
             layout,
             signed,
             weight,
@@ -596,21 +630,22 @@ def several_level_parallel(child_mass, child_f, child_g, layout, signed, mass, f
 
 
 # -- checks and forms of p(v | x) ----------------------------------------------------------------
-def check_rows(values, atol, out, start, stop):
+def check_rows(values, atol, out, store, start, stop):
     """Check and store the rows ``start .. stop - 1`` of ``values`` (``(n, K)``: ``n`` cells'
     ``p(v | x)``), returning the first bad row (``stop`` if none).
 
     A row is bad if an entry is NaN or outside [0, 1] or the row does not sum to 1 within
     ``atol``. Good rows are stored renormalised (divided by their sum): ``out`` has shape
-    ``(1, n)`` for K = 2 (``p(v=1|x)``) or ``(K, n)``. K >= 3 goes through
-    :func:`check_block` (three times faster than a cell at a time, measured at K = 3).
+    ``(1, n)`` for K = 2 (``p(v=1|x)``) or ``(K, n)``; without ``store`` nothing is stored
+    (``out`` is not read). K >= 3 goes through :func:`check_block` (three times faster than
+    a cell at a time, measured at K = 3).
     """
     n_classes = values.shape[1]
     if n_classes > 2:
         totals = np.empty(CHECK_BLOCK)
         for block in range(start, stop, CHECK_BLOCK):
             end = min(block + CHECK_BLOCK, stop)
-            if not check_block(values, atol, out, block, end, totals):
+            if not check_block(values, atol, out, store, block, end, totals):
                 return first_bad_row(values, atol, block, end)
         return stop
     for cell in range(start, stop):
@@ -620,7 +655,8 @@ def check_rows(values, atol, out, start, stop):
         total = first + second
         if not (total >= 1.0 - atol and total <= 1.0 + atol):
             return cell
-        out[0, cell] = second / total
+        if store:
+            out[0, cell] = second / total
     return stop
 
 
@@ -628,7 +664,7 @@ def check_rows(values, atol, out, start, stop):
 CHECK_BLOCK = 512
 
 
-def check_block(values, atol, out, start, stop, totals):
+def check_block(values, atol, out, store, start, stop, totals):
     """Rows ``start .. stop - 1`` of :func:`check_rows` for K >= 3: first every row's sum and a
     count of bad entries and sums without a branch (a loop that vectorises), then, if none is
     bad, the renormalised rows class by class. False (nothing stored) if a row is bad.
@@ -645,6 +681,8 @@ def check_block(values, atol, out, start, stop, totals):
         totals[cell - start] = total
     if bad:
         return False
+    if not store:
+        return True
     for y in range(n_classes):
         for cell in range(start, stop):
             out[y, cell] = values[cell, y] / totals[cell - start]
@@ -667,14 +705,14 @@ def first_bad_row(values, atol, start, stop):
     return stop
 
 
-def check_rows_parallel(values, atol, out, chunks):
+def check_rows_parallel(values, atol, out, store, chunks):
     """:func:`check_rows` over all rows in ``chunks`` pieces, in parallel once compiled; the
     first bad row overall (``n`` if none)."""
     n = values.shape[0]
     first = np.full(chunks, n)
     for chunk in numba_prange(chunks):
         stop = (chunk + 1) * n // chunks
-        found = check_rows(values, atol, out, chunk * n // chunks, stop)
+        found = check_rows(values, atol, out, store, chunk * n // chunks, stop)
         if found < stop:
             first[chunk] = found
     return first.min()
@@ -690,6 +728,8 @@ KERNELS = KernelSet(
         "phi",
         "phi_many",
         "finish_row",
+        "row_sums",
+        "joint_row",
         "add_children",
         "add_one",
         "store_row",

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .variable_kernels import KERNELS
+from .variable_kernels import KERNELS, MAX_INPUTS
 from .variables import VariableSet
 
 __all__ = ["fused_variable_levels", "CellParents", "ParentMasses", "ParentGains"]
@@ -35,13 +35,19 @@ def _threads() -> int:
 class _Pass:
     """The inputs of the pass over the cells and the two levels it makes."""
 
-    def __init__(self, spec: VariableSet, forms: np.ndarray, weight: np.ndarray, level_shapes, tolerance: float):
-        self.spec, self.forms, self.weight, self.tolerance = spec, forms, weight, tolerance
+    def __init__(self, spec: VariableSet, inputs, weight: np.ndarray, level_shapes, tolerance: float):
+        self.spec, self.weight, self.tolerance = spec, weight, tolerance
+        grid = tuple(level_shapes[-1])
+        padded = grid + (1,) * (3 - len(grid))
+        # The kernels' tuple of MAX_INPUTS arrays (grid as 3 axes, K last; reshaped, not
+        # copied), all read-only: one type, so one compiled specialisation.
+        arrays = [np.ascontiguousarray(array).reshape(padded + array.shape[-1:]) for array in inputs]
+        arrays += [np.zeros((1, 1, 1, 2))] * (MAX_INPUTS - len(arrays))
+        self.inputs = tuple(array.view() for array in arrays)
+        _read_only(*self.inputs)
         self.layout = np.zeros((len(spec), 3), dtype=np.int64)
-        row = 0
         for index, variable in enumerate(spec):
-            self.layout[index] = (row, variable.n_classes, variable.start)
-            row += 1 if variable.n_classes == 2 else variable.n_classes
+            self.layout[index] = (index, variable.n_classes, variable.start)
         self.signed = np.array([variable.signed_weight for variable in spec])
         self.uniform = float(weight.reshape(-1)[0]) if not any(weight.strides) else 0.0
         self.pad = (Ellipsis,) + (None,) * (3 - len(level_shapes[0]))  # the kernels' 3 grid axes
@@ -73,7 +79,7 @@ class _Pass:
             mass, gains = np.empty((1, 1, 1, 1)), np.empty((1, 1, 1, 1))
         sums = np.zeros((shape[0], len(self.spec)))
         upper = self.level(self.upper_shape)
-        args = (self.forms[pad], self.layout, self.signed, self.weight[pad], self.uniform)
+        args = (self.inputs, self.layout, self.signed, self.weight[pad], self.uniform)
         args += (mass[pad] if store else mass, gains[pad] if store else gains, combined[pad], b[pad], sums, store)
         args += (*(array[pad] for array in upper), self.tolerance)
         threads = _threads()
@@ -140,7 +146,7 @@ class CellParents:
         gains = np.empty((len(cells_pass.spec), 1, n, 1))
         combined, b = np.empty((1, n, 1)), np.empty((1, n, 1))
         KERNELS.compiled().parent_nodes(
-            cells_pass.forms[cells_pass.pad],
+            cells_pass.inputs,
             cells_pass.layout,
             cells_pass.signed,
             cells_pass.weight[cells_pass.pad],
@@ -207,15 +213,16 @@ class ParentGains:
         return whole if dtype is None else whole.astype(dtype)
 
 
-def fused_variable_levels(spec: VariableSet, forms: np.ndarray, weight: np.ndarray, level_shapes, tolerance: float):
+def fused_variable_levels(spec: VariableSet, inputs, weight: np.ndarray, level_shapes, tolerance: float):
     """Every variable's node quantities in one pass over the cells, then a level at a time
     (the kernels of :mod:`ibtree.core.variable_kernels`, compiled, parallel over rows).
 
     Parameters
     ----------
     spec : VariableSet
-    forms : ndarray, shape (R, *grid)
-        :func:`~ibtree.core.variables.stacked_forms` of the variables' forms.
+    inputs : sequence of ndarray, shapes (*grid, K_V)
+        Every variable's ``p(v|x)`` as validated (:attr:`~ibtree.core.problem.Problem.variable_inputs`;
+        at most :data:`~ibtree.core.variable_kernels.MAX_INPUTS` of them), renormalised where read.
     weight : ndarray, shape grid
         ``p(x)`` (a broadcast view of one value for a uniform prior is read as one value).
     level_shapes : sequence of tuple of int
@@ -242,7 +249,9 @@ def fused_variable_levels(spec: VariableSet, forms: np.ndarray, weight: np.ndarr
     if not compiled.with_numba:
         raise ValueError("the fused level pass needs Numba (the speed extra)")
     threads = _threads()
-    cells_pass = _Pass(spec, forms, weight, level_shapes, tolerance)
+    if len(spec) > MAX_INPUTS:
+        raise ValueError(f"the fused level pass takes at most {MAX_INPUTS} variables, got {len(spec)}")
+    cells_pass = _Pass(spec, inputs, weight, level_shapes, tolerance)
     pad = cells_pass.pad
     # The cells' parents and grandparents in one pass over the cells: the parents' F and G
     # are never stored (they are summed into the grandparents as they are made), nor their

@@ -102,11 +102,13 @@ only where both sequences are checked to be concave.
 
 Representation
 --------------
-A several-variable :class:`~ibtree.core.problem.Problem` holds each variable as a
-one-variable problem over the same prior and known mask (``variable_problems``; a K = 2
-variable keeps ``p(v=1|x)`` alone, as ``from_occupancy`` does); the variables' forms are rows
-of one array (:func:`stacked_forms`). Small maps take one numpy level pass per variable; large
-ones (:func:`use_kernels`) one compiled pass over the cells for every variable at once
+A several-variable :class:`~ibtree.core.problem.Problem` holds every variable's ``p(v|x)`` as
+given (``variable_inputs``, ``(*grid, K)``, not copied: :func:`validated_variables`) and each
+variable as a one-variable problem over the same prior and known mask
+(``variable_problems``; a K = 2 variable keeps ``p(v=1|x)`` alone, as ``from_occupancy``
+does), whose forms are computed from the inputs on first read (:func:`renormalised`). Small
+maps take one numpy level pass per variable; large ones (:func:`use_kernels`) one compiled
+pass over the inputs for every variable at once
 (:func:`~ibtree.core.variable_levels.fused_variable_levels`), and their checks are compiled
 too. Its ``conditional`` stacks the variables' class rows (``sum_V K_V`` of them), built only
 on first read; a :class:`Variable` says which rows are its own (``start:stop``), its role and
@@ -135,7 +137,8 @@ __all__ = [
     "variable_set",
     "validated_variables",
     "stacked_conditional",
-    "stacked_forms",
+    "renormalised",
+    "Renormalised",
     "use_kernels",
     "KERNELS_FROM",
     "KERNELS_LOAD_NUMBA_FROM",
@@ -377,35 +380,67 @@ def use_kernels(n_cells: int) -> bool:
     return n_cells >= KERNELS_LOAD_NUMBA_FROM and KERNELS.compiled().with_numba
 
 
-def _check_sums(variable: Variable, array: np.ndarray, form: np.ndarray) -> None:
-    """Check the row sums of ``array`` (``(*grid, K)``) and store the renormalised rows in
-    ``form`` (``(R_V, *grid)``: ``p(v=1|x)`` for K = 2, else the K class rows), with numpy."""
+def _row_sums(array: np.ndarray) -> np.ndarray:
+    """Each cell's sum of ``array`` (``(*grid, K)``), added class by class in order (a
+    reduction along a short last axis is several times slower): the sums the kernels'
+    ``row_sums`` make."""
     sums = array[..., 0] + array[..., 1]
-    for y in range(2, variable.n_classes):
+    for y in range(2, array.shape[-1]):
         sums += array[..., y]
+    return sums
+
+
+def _check_sums(variable: Variable, array: np.ndarray) -> None:
+    """Check the row sums of ``array`` (``(*grid, K)``) with numpy."""
+    sums = _row_sums(array)
     # Two reductions, no temporary of the grid's size (fresh memory is slow to touch).
     if not (sums.min() >= 1.0 - ROW_SUM_ATOL and sums.max() <= 1.0 + ROW_SUM_ATOL):
         bad = tuple(int(i) for i in np.argwhere(np.abs(sums - 1.0) > ROW_SUM_ATOL)[0])
         raise InputError(f"p({variable.name}|x): the distribution at cell {bad} sums to {sums[bad]:.9g}, not 1")
-    if variable.n_classes == 2:
-        np.divide(array[..., 1], sums, out=form[0])
+
+
+def renormalised(array: np.ndarray) -> np.ndarray:
+    """``p(v|x)`` of a validated input ``(*grid, K)``, each row divided by its sum, in the
+    form one-variable problems hold it: ``p(v=1|x)`` of shape ``grid`` for K = 2 (as
+    :meth:`ibtree.Problem.from_occupancy`), else class-major ``(K, *grid)``; read-only. The
+    same divisions as the compiled pass makes where it reads the input.
+
+    >>> renormalised(np.array([[0.5, 0.5], [0.25, 0.5]])).tolist()
+    [0.5, 0.6666666666666666]
+    """
+    sums = _row_sums(array)
+    if array.shape[-1] == 2:
+        form = np.divide(array[..., 1], sums)
     else:
-        for y in range(variable.n_classes):
+        form = np.empty(array.shape[-1:] + array.shape[:-1])
+        for y in range(array.shape[-1]):
             np.divide(array[..., y], sums, out=form[y])
+    form.flags.writeable = False
+    return form
 
 
-def _check_compiled(variable: Variable, array: np.ndarray, form: np.ndarray) -> None:
-    """:func:`_check_sums` and the range check of :func:`_probabilities` in one parallel
-    pass of :func:`~ibtree.core.variable_kernels.check_rows`; on a bad row, the numpy checks
-    give the message (the same one)."""
+class Renormalised:
+    """The :class:`~ibtree.core.deferred.Deferred` computation of a variable's form from its
+    input (:func:`renormalised`, built on first read: the compiled pass reads the input)."""
+
+    def __init__(self, array: np.ndarray):
+        self.array = array
+
+    def __call__(self, _problem) -> np.ndarray:
+        return renormalised(self.array)
+
+
+def _check_compiled(variable: Variable, array: np.ndarray) -> None:
+    """The range and row-sum checks of :func:`_probabilities` and :func:`_check_sums` in one
+    parallel pass of :func:`~ibtree.core.variable_kernels.check_rows` that writes nothing; on
+    a bad row, the numpy checks give the message (the same one)."""
     compiled = KERNELS.compiled()
     rows = array.reshape(-1, variable.n_classes)
-    out = form.reshape(form.shape[0], -1)
     chunks = 4 * _threads()
-    if compiled.check_rows_parallel(rows, ROW_SUM_ATOL, out, chunks) < rows.shape[0]:
+    if compiled.check_rows_parallel(rows, ROW_SUM_ATOL, np.empty((1, 1)), False, chunks) < rows.shape[0]:
         label = f"p({variable.name}|x)"
         _probabilities(array, label)
-        _check_sums(variable, array, form)
+        _check_sums(variable, array)
         raise AssertionError(f"{label}: the kernel found a bad row the numpy checks did not")  # pragma: no cover
 
 
@@ -416,8 +451,7 @@ def _threads() -> int:
 
 
 def validated_variables(relevant: Mapping, private: Mapping | None = None, weights: Mapping | None = None):
-    """Check every variable's ``p(v|x)``, names and weights; the arrays in the form the level
-    pass reads.
+    """Check every variable's ``p(v|x)``, names and weights.
 
     Parameters
     ----------
@@ -430,12 +464,12 @@ def validated_variables(relevant: Mapping, private: Mapping | None = None, weigh
     spec : VariableSet
     grid : tuple of int
         The grid shape all variables share.
-    arrays : tuple of ndarray of float64, read-only
-        Per variable, in the order of ``spec``: for K = 2, ``p(v=1|x)`` of shape ``grid``
-        (the form of :meth:`ibtree.Problem.from_occupancy`); for K >= 3, ``p(v|x)``
-        class-major, shape ``(K, *grid)``. Rows are renormalised to sum to 1 exactly (row
-        sums added class by class: a reduction along a short last axis is several times
-        slower). They are views of one array, the forms stacked (:func:`stacked_forms`).
+    arrays : tuple of ndarray of float64, shape (*grid, K), read-only
+        Per variable, in the order of ``spec``: its ``p(v|x)`` as given, a read-only view of
+        the caller's array when it is a C-contiguous float64 array (not copied: on a map of
+        millions of cells a copy of every variable costs more than the level pass saves;
+        the caller must not change it while the problem is in use), else a C-contiguous
+        float64 copy. Rows are renormalised where they are read (:func:`renormalised`).
         Large maps are checked by a compiled parallel pass (:func:`use_kernels`), which
         finds the same errors.
 
@@ -457,44 +491,17 @@ def validated_variables(relevant: Mapping, private: Mapping | None = None, weigh
         arrays[name], shapes[name] = array, array.shape[-1]
     spec = variable_set({n: shapes[n] for n in relevant}, {n: shapes[n] for n in private}, weights)
     compiled = use_kernels(int(np.prod(grid)))
-    rows = [1 if v.n_classes == 2 else v.n_classes for v in spec]
-    stacked = np.empty((sum(rows),) + tuple(grid))
-    out, row = [], 0
-    for variable, count in zip(spec, rows):
-        array, form = arrays[variable.name], stacked[row : row + count]
-        row += count
+    out = []
+    for variable in spec:
+        array = np.ascontiguousarray(arrays[variable.name]).view()
+        array.flags.writeable = False
         if compiled:
-            _check_compiled(variable, array, form)
+            _check_compiled(variable, array)
         else:
             _probabilities(array, f"p({variable.name}|x)")
-            _check_sums(variable, array, form)
-        out.append(form[0] if variable.n_classes == 2 else form)
-    stacked.flags.writeable = False
-    for form in out:
-        form.flags.writeable = False
+            _check_sums(variable, array)
+        out.append(array)
     return spec, tuple(int(s) for s in grid), tuple(out)
-
-
-def stacked_forms(forms: Sequence[np.ndarray], grid: tuple[int, ...]) -> np.ndarray:
-    """The forms of :func:`validated_variables` (``p(v=1|x)`` of shape ``grid`` for K = 2,
-    ``(K, *grid)`` otherwise) as one array ``(R, *grid)``: their common base when they are its
-    consecutive rows, as :func:`validated_variables` makes them (no copy), else a new array.
-
-    >>> spec, grid, forms = validated_variables({"a": np.full((2, 3, 2), 0.5), "b": np.full((2, 3, 3), 1 / 3)})
-    >>> stacked = stacked_forms(forms, grid)
-    >>> stacked.shape, np.shares_memory(stacked, forms[1])
-    ((4, 2, 3), True)
-    """
-    rows = [form[None] if form.ndim == len(grid) else form for form in forms]
-    base = rows[0].base
-    if base is not None and all(row.base is base for row in rows) and base.shape == (sum(len(r) for r in rows),) + grid:
-        step = base.strides[0]
-        start = base.__array_interface__["data"][0]
-        offsets = [row.__array_interface__["data"][0] for row in rows]
-        expected = np.cumsum([0] + [len(r) for r in rows[:-1]]) * step + start
-        if offsets == expected.tolist() and base.flags.c_contiguous:
-            return base
-    return np.concatenate(rows)
 
 
 def stacked_conditional(problem) -> np.ndarray:
