@@ -11,7 +11,7 @@ Layout of the inputs (:mod:`ibtree.core.variable_levels` builds it):
 * ``inputs`` is a tuple of arrays of shape ``(rows, cols, deep, K_V)``: every variable's
   ``p(v | x)`` as given (cell-major, not copied), the grid as 3 axes (trailing axes of size 1
   for 1-D and 2-D grids); the kernels renormalise each cell's row by its sum where they read
-  it (:func:`row_sums`, :func:`joint_row`), and take ``p(v=0|x) = 1 - p(v=1|x)`` for K = 2, as
+  it (:func:`joint_rows`), and take ``p(v=0|x) = 1 - p(v=1|x)`` for K = 2, as
   :meth:`ibtree.Problem.from_occupancy` does. The tuple always has :data:`MAX_INPUTS` entries
   (unused ones any array of the type) so that one compiled specialisation serves any number
   of variables;
@@ -223,8 +223,10 @@ def several_cells(
     prows, p1, p2 = pcombined.shape[0], pcombined.shape[1], pcombined.shape[2]
     n1, n2 = mass.shape[2], mass.shape[3]
     width, parents, uppers = cols * deep, p1 * p2, n1 * n2
-    p = np.empty(width)
-    sums = np.empty(width)
+    max_classes = 2
+    for v in range(n_variables):
+        max_classes = max(max_classes, layout[v, 1])
+    joints = np.empty((max_classes, width))
     phis = np.empty(width)
     w = np.empty(width)
     cell_g = np.empty(width)
@@ -276,12 +278,10 @@ def several_cells(
                 add_one(cell_g, acc_g, parent_of, deep)
                 for v in range(n_variables):
                     n_classes, column = layout[v, 1], layout[v, 2]
-                    source = inputs[layout[v, 0]][ii]
-                    row_sums(source, sums)
+                    joint_rows(inputs[layout[v, 0]][ii], w, joints)
                     for y in range(n_classes):
-                        joint_row(source, sums, w, y, p)
-                        phi_many(p, bits, phis, width)
-                        add_children(p, phis, acc_m[column + y], acc_f[v], parent_of, deep, p2)
+                        phi_many(joints[y], bits, phis, width)
+                        add_children(joints[y], phis, acc_m[column + y], acc_f[v], parent_of, deep, p2)
             finish_row(
                 acc_m,
                 acc_f,
@@ -332,35 +332,27 @@ def several_cells(
         store_row(up_f_row, up_g_row, upper, f, g)
 
 
-def row_sums(source, sums):
-    """``sums[x]`` = the sum of the classes of cell ``x`` of a row of one variable's input
-    (``source`` (cols, deep, K), the cells in C order), added class by class in order: the
-    sums the checks and :func:`~ibtree.core.variables.renormalised` divide by."""
+def joint_rows(source, w, joints):
+    """``joints[y, x] = p(x, v = y) = p(v = y | x) p(x)`` for the cells ``x`` of a row of one
+    variable's input ``source`` (cols, deep, K) (cells in C order, ``w`` their ``p(x)``), in
+    one pass over the row (the K values of a cell are adjacent): ``p(v|x)`` is the cell's
+    row divided by its sum (added class by class in order, as the checks and
+    :func:`~ibtree.core.variables.renormalised` add it); for K = 2, ``p(v=0|x) = 1 -
+    p(v=1|x)``, as for occupancy."""
     cols, deep, n_classes = source.shape
     for jj in range(cols):
         for kk in range(deep):
-            sums[jj * deep + kk] = source[jj, kk, 0] + source[jj, kk, 1]
-    for y in range(2, n_classes):
-        for jj in range(cols):
-            for kk in range(deep):
-                sums[jj * deep + kk] += source[jj, kk, y]
-
-
-def joint_row(source, sums, w, y, p):
-    """``p[x] = p(x, v = y) = p(v = y | x) p(x)`` for the cells of a row: ``p(v|x)`` the row of
-    ``source`` renormalised by ``sums``; for K = 2, ``p(v=0|x) = 1 - p(v=1|x)``, as for
-    occupancy."""
-    cols, deep, n_classes = source.shape
-    if n_classes == 2 and y == 0:
-        for jj in range(cols):
-            for kk in range(deep):
-                x = jj * deep + kk
-                p[x] = (1.0 - source[jj, kk, 1] / sums[x]) * w[x]
-    else:
-        for jj in range(cols):
-            for kk in range(deep):
-                x = jj * deep + kk
-                p[x] = source[jj, kk, y] / sums[x] * w[x]
+            x = jj * deep + kk
+            total = source[jj, kk, 0] + source[jj, kk, 1]
+            for y in range(2, n_classes):
+                total += source[jj, kk, y]
+            if n_classes == 2:
+                second = source[jj, kk, 1] / total
+                joints[0, x] = (1.0 - second) * w[x]
+                joints[1, x] = second * w[x]
+            else:
+                for y in range(n_classes):
+                    joints[y, x] = source[jj, kk, y] / total * w[x]
 
 
 def add_children(values, phis, mass_sums, phi_sums, parent_of, deep, p2):
@@ -457,13 +449,13 @@ def parent_nodes(inputs, layout, signed, weight, uniform, nodes, tolerance, mass
             for v in range(n_variables):
                 n_classes, column = layout[v, 1], layout[v, 2]
                 source = inputs[layout[v, 0]][ii]
-                for x in range(count):  # as row_sums
+                for x in range(count):  # as joint_rows
                     row_sum = source[at_j[x], at_k[x], 0] + source[at_j[x], at_k[x], 1]
                     for y in range(2, n_classes):
                         row_sum += source[at_j[x], at_k[x], y]
                     sums[x] = row_sum
                 for y in range(n_classes):
-                    for x in range(count):  # as joint_row
+                    for x in range(count):  # as joint_rows
                         if n_classes == 2 and y == 0:
                             p[x] = (1.0 - source[at_j[x], at_k[x], 1] / sums[x]) * w[x]
                         else:
@@ -728,8 +720,7 @@ KERNELS = KernelSet(
         "phi",
         "phi_many",
         "finish_row",
-        "row_sums",
-        "joint_row",
+        "joint_rows",
         "add_children",
         "add_one",
         "store_row",

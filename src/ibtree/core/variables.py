@@ -383,7 +383,7 @@ def use_kernels(n_cells: int) -> bool:
 def _row_sums(array: np.ndarray) -> np.ndarray:
     """Each cell's sum of ``array`` (``(*grid, K)``), added class by class in order (a
     reduction along a short last axis is several times slower): the sums the kernels'
-    ``row_sums`` make."""
+    ``joint_rows`` make."""
     sums = array[..., 0] + array[..., 1]
     for y in range(2, array.shape[-1]):
         sums += array[..., y]
