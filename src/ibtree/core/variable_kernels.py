@@ -621,23 +621,21 @@ def several_level_parallel(child_mass, child_f, child_g, layout, signed, mass, f
         )
 
 
-# -- checks and forms of p(v | x) ----------------------------------------------------------------
-def check_rows(values, atol, out, store, start, stop):
-    """Check and store the rows ``start .. stop - 1`` of ``values`` (``(n, K)``: ``n`` cells'
+# -- checks of p(v | x) --------------------------------------------------------------------------
+def check_rows(values, atol, start, stop):
+    """Check the rows ``start .. stop - 1`` of ``values`` (``(n, K)``: ``n`` cells'
     ``p(v | x)``), returning the first bad row (``stop`` if none).
 
     A row is bad if an entry is NaN or outside [0, 1] or the row does not sum to 1 within
-    ``atol``. Good rows are stored renormalised (divided by their sum): ``out`` has shape
-    ``(1, n)`` for K = 2 (``p(v=1|x)``) or ``(K, n)``; without ``store`` nothing is stored
-    (``out`` is not read). K >= 3 goes through :func:`check_block` (three times faster than
-    a cell at a time, measured at K = 3).
+    ``atol``. Nothing is stored (the level pass renormalises the rows where it reads them).
+    K >= 3 goes through :func:`check_block` (three times faster than a cell at a time,
+    measured at K = 3).
     """
     n_classes = values.shape[1]
     if n_classes > 2:
-        totals = np.empty(CHECK_BLOCK)
         for block in range(start, stop, CHECK_BLOCK):
             end = min(block + CHECK_BLOCK, stop)
-            if not check_block(values, atol, out, store, block, end, totals):
+            if not check_block(values, atol, block, end):
                 return first_bad_row(values, atol, block, end)
         return stop
     for cell in range(start, stop):
@@ -647,20 +645,16 @@ def check_rows(values, atol, out, store, start, stop):
         total = first + second
         if not (total >= 1.0 - atol and total <= 1.0 + atol):
             return cell
-        if store:
-            out[0, cell] = second / total
     return stop
 
 
-#: Rows a block of :func:`check_block` checks before it stores them (its sums stay in cache).
+#: Rows a block of :func:`check_block` checks at a time.
 CHECK_BLOCK = 512
 
 
-def check_block(values, atol, out, store, start, stop, totals):
-    """Rows ``start .. stop - 1`` of :func:`check_rows` for K >= 3: first every row's sum and a
-    count of bad entries and sums without a branch (a loop that vectorises), then, if none is
-    bad, the renormalised rows class by class. False (nothing stored) if a row is bad.
-    ``totals`` is scratch of at least ``stop - start``."""
+def check_block(values, atol, start, stop):
+    """Whether rows ``start .. stop - 1`` pass :func:`check_rows` (K >= 3): the bad entries
+    and sums counted without a branch, a loop that vectorises."""
     n_classes = values.shape[1]
     bad = 0
     for cell in range(start, stop):
@@ -670,15 +664,7 @@ def check_block(values, atol, out, store, start, stop, totals):
             bad += 0 if (value >= 0.0) & (value <= 1.0) else 1
             total += value
         bad += 0 if (total >= 1.0 - atol) & (total <= 1.0 + atol) else 1
-        totals[cell - start] = total
-    if bad:
-        return False
-    if not store:
-        return True
-    for y in range(n_classes):
-        for cell in range(start, stop):
-            out[y, cell] = values[cell, y] / totals[cell - start]
-    return True
+    return bad == 0
 
 
 def first_bad_row(values, atol, start, stop):
@@ -697,14 +683,14 @@ def first_bad_row(values, atol, start, stop):
     return stop
 
 
-def check_rows_parallel(values, atol, out, store, chunks):
+def check_rows_parallel(values, atol, chunks):
     """:func:`check_rows` over all rows in ``chunks`` pieces, in parallel once compiled; the
     first bad row overall (``n`` if none)."""
     n = values.shape[0]
     first = np.full(chunks, n)
     for chunk in numba_prange(chunks):
         stop = (chunk + 1) * n // chunks
-        found = check_rows(values, atol, out, store, chunk * n // chunks, stop)
+        found = check_rows(values, atol, chunk * n // chunks, stop)
         if found < stop:
             first[chunk] = found
     return first.min()

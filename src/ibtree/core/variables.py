@@ -437,7 +437,7 @@ def _check_compiled(variable: Variable, array: np.ndarray) -> None:
     compiled = KERNELS.compiled()
     rows = array.reshape(-1, variable.n_classes)
     chunks = 4 * _threads()
-    if compiled.check_rows_parallel(rows, ROW_SUM_ATOL, np.empty((1, 1)), False, chunks) < rows.shape[0]:
+    if compiled.check_rows_parallel(rows, ROW_SUM_ATOL, chunks) < rows.shape[0]:
         label = f"p({variable.name}|x)"
         _probabilities(array, label)
         _check_sums(variable, array)
