@@ -6,14 +6,17 @@ hand because Numba compiles loops, not whole-array expressions, and one pass ove
 computing every variable's sums is the point: a pass per variable reads the prior and
 computes ``phi(p(x))`` once per variable, and writes every level once per variable.
 
-Layout of the inputs (:mod:`ibtree.core.variables` builds it):
+Layout of the inputs (:mod:`ibtree.core.variable_levels` builds it):
 
-* ``forms`` has shape ``(R, rows, cols, deep)``: the grid as 3 axes (trailing axes of size 1
-  for 1-D and 2-D grids), one row per stored form: ``p(v=1|x)`` alone for a variable with
-  K = 2 (``p(v=0|x) = 1 - p(v=1|x)``, as :meth:`ibtree.Problem.from_occupancy` reads), else
-  its K class rows;
-* ``layout`` has shape ``(V, 3)``, int64: per variable its first form row, its ``K`` and its
-  first column among the stacked class columns (``C = sum_V K_V`` of them);
+* ``inputs`` is a tuple of arrays of shape ``(rows, cols, deep, K_V)``: every variable's
+  ``p(v | x)`` as given (cell-major, not copied), the grid as 3 axes (trailing axes of size 1
+  for 1-D and 2-D grids); the kernels renormalise each cell's row by its sum where they read
+  it (:func:`joint_rows`), and take ``p(v=0|x) = 1 - p(v=1|x)`` for K = 2, as
+  :meth:`ibtree.Problem.from_occupancy` does. The tuple always has :data:`MAX_INPUTS` entries
+  (unused ones any array of the type) so that one compiled specialisation serves any number
+  of variables;
+* ``layout`` has shape ``(V, 3)``, int64: per variable its entry of ``inputs``, its ``K`` and
+  its first column among the stacked class columns (``C = sum_V K_V`` of them);
 * ``signed`` has shape ``(V,)``: the signed weight ``s_V`` (``+w`` relevant, ``-v`` private).
 
 Outputs of a level of shape ``(n0, n1, n2)``: ``mass`` ``(C, n0, n1, n2)`` (every variable's
@@ -32,6 +35,8 @@ __all__ = ["KERNELS"]
 
 #: Bits per nat.
 BITS_PER_NAT = 1.0 / np.log(2.0)
+#: Entries of the kernels' ``inputs`` tuple: the most variables the compiled pass takes.
+MAX_INPUTS = 8
 
 
 def phi(value):
@@ -95,15 +100,34 @@ def phi_many(x, bits, out, n):
 
 
 def finish_row(
-    acc_m, acc_f, acc_g, layout, signed, i, mass, a, combined, b, tolerance, node_phi, total, bits, f_row, g_row
+    acc_m,
+    acc_f,
+    acc_g,
+    layout,
+    signed,
+    i,
+    mass,
+    a,
+    combined,
+    b,
+    tolerance,
+    node_phi,
+    total,
+    bits,
+    f_row,
+    g_row,
+    store,
+    a_sums,
 ):
     """Store row ``i`` of a level from its nodes' masses ``acc_m`` (C, n) and children's sums
     ``acc_f`` (V, n) and ``acc_g`` (n,) (``n = n1 * n2`` nodes, C order): each node's
     masses, ``a_V``, ``A`` and ``b`` in the level's arrays, its ``F`` and ``G`` in ``f_row``
     (V, n) and ``g_row`` (n,), with the arithmetic of the one-variable ``finish_node`` of
     :mod:`ibtree.core.kernels` per variable; ``p(t)`` is the first variable's class sum.
-    ``node_phi`` (C, n), ``total`` (2, n) and ``bits`` (2 n) are scratch."""
-    n1, n2 = mass.shape[2], mass.shape[3]
+    Without ``store`` the masses and the ``a_V`` are not stored (``mass`` and ``a`` are not
+    read: any arrays of 4 axes); ``a_sums`` (V,) gets the row's sum of every ``a_V`` added
+    either way. ``node_phi`` (C, n), ``total`` (2, n) and ``bits`` (2 n) are scratch."""
+    n1, n2 = combined.shape[1], combined.shape[2]
     n = n1 * n2
     first, first_k = layout[0, 2], layout[0, 1]
     for node in range(n):
@@ -130,7 +154,8 @@ def finish_row(
             column = layout[v, 2]
             node_f = 0.0
             for y in range(layout[v, 1]):
-                mass[column + y, i, j, k] = acc_m[column + y, node]
+                if store:
+                    mass[column + y, i, j, k] = acc_m[column + y, node]
                 node_f += node_phi[column + y, node]
             sum_f = acc_f[v, node]
             node_a = sum_f - sum_g
@@ -143,7 +168,9 @@ def finish_row(
                 node_a = 0.0
             node_a *= BITS_PER_NAT
             f_row[v, node] = node_f
-            a[v, i, j, k] = node_a
+            if store:
+                a[v, i, j, k] = node_a
+            a_sums[v] += node_a
             if v == 0:
                 gain = signed[0] * node_a
             else:
@@ -154,7 +181,26 @@ def finish_row(
 
 
 def several_cells(
-    forms, layout, signed, weight, uniform, pmass, pa, pcombined, pb, mass, f, g, a, combined, b, tolerance, start, stop
+    inputs,
+    layout,
+    signed,
+    weight,
+    uniform,
+    pmass,
+    pa,
+    pcombined,
+    pb,
+    psums,
+    store,
+    mass,
+    f,
+    g,
+    a,
+    combined,
+    b,
+    tolerance,
+    start,
+    stop,
 ):
     """The two levels above the cells, every variable at once, reading every cell once (rows
     ``start .. stop - 1`` of the upper level along axis 0; serial, see
@@ -165,16 +211,22 @@ def several_cells(
     ``pmass``, ``pa`` (``a_V``), ``pcombined`` and ``pb``; their ``phi`` sums go straight into
     the upper level and are never stored (as in the one-variable ``fused_cells``). The upper
     level gets ``mass``, ``f``, ``g`` (what the level above needs), ``a``, ``combined``, ``b``.
+    Without ``store`` the parents' masses and ``a_V`` are not stored (:func:`parent_nodes`
+    computes them for the nodes asked for); ``psums`` (parent rows, V) gets each parent row's
+    sums of the ``a_V`` either way.
     A cell's ``G = phi(p(x))`` (its weight, not the rounded sum of its classes), as in the
     one-variable pass. A row of cells at a time: ``p(x, v)`` of the row, its ``phi`` by
     :func:`phi_many`, then the sums into the parents.
     """
-    rows, cols, deep = forms.shape[1], forms.shape[2], forms.shape[3]
+    rows, cols, deep = inputs[0].shape[0], inputs[0].shape[1], inputs[0].shape[2]
     n_columns, n_variables = mass.shape[0], layout.shape[0]
-    prows, p1, p2 = pmass.shape[1], pmass.shape[2], pmass.shape[3]
+    prows, p1, p2 = pcombined.shape[0], pcombined.shape[1], pcombined.shape[2]
     n1, n2 = mass.shape[2], mass.shape[3]
     width, parents, uppers = cols * deep, p1 * p2, n1 * n2
-    p = np.empty(width)
+    max_classes = 2
+    for v in range(n_variables):
+        max_classes = max(max_classes, layout[v, 1])
+    joints = np.empty((max_classes, width))
     phis = np.empty(width)
     w = np.empty(width)
     cell_g = np.empty(width)
@@ -195,6 +247,7 @@ def several_cells(
     for jj in range(cols):
         for kk in range(deep):
             parent_of[jj * deep + kk] = (jj // 2) * p2 + kk // 2
+    no_sums = np.zeros(n_variables)
     upper_of = np.empty(parents, dtype=np.int64)
     for jp in range(p1):
         for kp in range(p2):
@@ -224,21 +277,11 @@ def several_cells(
                     phi_many(w, bits, cell_g, width)
                 add_one(cell_g, acc_g, parent_of, deep)
                 for v in range(n_variables):
-                    row, n_classes, column = layout[v, 0], layout[v, 1], layout[v, 2]
+                    n_classes, column = layout[v, 1], layout[v, 2]
+                    joint_rows(inputs[layout[v, 0]][ii], w, joints)
                     for y in range(n_classes):
-                        source = forms[row + (y if n_classes > 2 else 0), ii]
-                        if n_classes == 2 and y == 0:  # p(v=0|x) = 1 - p(v=1|x), as for occupancy
-                            for jj in range(cols):
-                                for kk in range(deep):
-                                    x = jj * deep + kk
-                                    p[x] = (1.0 - source[jj, kk]) * w[x]
-                        else:
-                            for jj in range(cols):
-                                for kk in range(deep):
-                                    x = jj * deep + kk
-                                    p[x] = source[jj, kk] * w[x]
-                        phi_many(p, bits, phis, width)
-                        add_children(p, phis, acc_m[column + y], acc_f[v], parent_of, deep, p2)
+                        phi_many(joints[y], bits, phis, width)
+                        add_children(joints[y], phis, acc_m[column + y], acc_f[v], parent_of, deep, p2)
             finish_row(
                 acc_m,
                 acc_f,
@@ -256,6 +299,8 @@ def several_cells(
                 bits,
                 f_row,
                 g_row,
+                store,
+                psums[i],
             )
             for node in range(parents):
                 target = upper_of[node]
@@ -281,8 +326,33 @@ def several_cells(
             bits,
             up_f_row,
             up_g_row,
+            True,
+            no_sums,
         )
         store_row(up_f_row, up_g_row, upper, f, g)
+
+
+def joint_rows(source, w, joints):
+    """``joints[y, x] = p(x, v = y) = p(v = y | x) p(x)`` for the cells ``x`` of a row of one
+    variable's input ``source`` (cols, deep, K) (cells in C order, ``w`` their ``p(x)``), in
+    one pass over the row (the K values of a cell are adjacent): ``p(v|x)`` is the cell's
+    row divided by its sum (added class by class in order, as the checks and
+    :func:`~ibtree.core.variables.renormalised` add it); for K = 2, ``p(v=0|x) = 1 -
+    p(v=1|x)``, as for occupancy."""
+    cols, deep, n_classes = source.shape
+    for jj in range(cols):
+        for kk in range(deep):
+            x = jj * deep + kk
+            total = source[jj, kk, 0] + source[jj, kk, 1]
+            for y in range(2, n_classes):
+                total += source[jj, kk, y]
+            if n_classes == 2:
+                second = source[jj, kk, 1] / total
+                joints[0, x] = (1.0 - second) * w[x]
+                joints[1, x] = second * w[x]
+            else:
+                for y in range(n_classes):
+                    joints[y, x] = source[jj, kk, y] / total * w[x]
 
 
 def add_children(values, phis, mass_sums, phi_sums, parent_of, deep, p2):
@@ -330,6 +400,101 @@ def store_row(f_row, g_row, i, f, g):
         g[i, j, k] = g_row[node]
 
 
+def parent_nodes(inputs, layout, signed, weight, uniform, nodes, tolerance, mass, a, combined, b):
+    """The cells' parents ``nodes`` (n, 3) (their indices, the grid as 3 axes) as
+    :func:`several_cells` computes them, bit for bit: the children in the order it adds
+    them, the same :func:`phi_many` and :func:`finish_row`. Outputs ``mass`` (C, 1, n, 1),
+    ``a`` (V, 1, n, 1), ``combined`` and ``b`` (1, n, 1): the nodes as one row of a level.
+    For the few parents a tree reads, when the pass did not store them (a node at a time:
+    not the way to build a whole level)."""
+    rows, cols, deep = inputs[0].shape[0], inputs[0].shape[1], inputs[0].shape[2]
+    n_columns, n_variables = mass.shape[0], layout.shape[0]
+    n = nodes.shape[0]
+    acc_m = np.zeros((n_columns, n))
+    acc_f = np.zeros((n_variables, n))
+    acc_g = np.zeros(n)
+    node_phi = np.empty((n_columns, n))
+    total = np.empty((2, n))
+    f_row = np.empty((n_variables, n))
+    g_row = np.empty(n)
+    bits = np.empty(2 * max(4, n), dtype=np.int64)
+    w = np.empty(4)
+    cell_g = np.empty(4)
+    p = np.empty(4)
+    sums = np.empty(4)
+    phis = np.empty(4)
+    at_j = np.empty(4, dtype=np.int64)
+    at_k = np.empty(4, dtype=np.int64)
+    a_sums = np.zeros(n_variables)
+    for node in range(n):
+        ip, jp, kp = nodes[node, 0], nodes[node, 1], nodes[node, 2]
+        for di in range(2):
+            ii = 2 * ip + di
+            if ii >= rows:
+                break
+            count = 0  # this row's children of the node, in the order of several_cells
+            for dj in range(2):
+                jj = 2 * jp + dj
+                if jj >= cols:
+                    break
+                for dk in range(2):
+                    kk = 2 * kp + dk
+                    if kk >= deep:
+                        break
+                    at_j[count], at_k[count] = jj, kk
+                    w[count] = uniform if uniform > 0.0 else weight[ii, jj, kk]
+                    count += 1
+            phi_many(w, bits, cell_g, count)
+            acc_g[node] = group_add(acc_g[node], cell_g, count, deep)
+            for v in range(n_variables):
+                n_classes, column = layout[v, 1], layout[v, 2]
+                source = inputs[layout[v, 0]][ii]
+                for x in range(count):  # as joint_rows
+                    row_sum = source[at_j[x], at_k[x], 0] + source[at_j[x], at_k[x], 1]
+                    for y in range(2, n_classes):
+                        row_sum += source[at_j[x], at_k[x], y]
+                    sums[x] = row_sum
+                for y in range(n_classes):
+                    for x in range(count):  # as joint_rows
+                        if n_classes == 2 and y == 0:
+                            p[x] = (1.0 - source[at_j[x], at_k[x], 1] / sums[x]) * w[x]
+                        else:
+                            p[x] = source[at_j[x], at_k[x], y] / sums[x] * w[x]
+                    phi_many(p, bits, phis, count)
+                    acc_m[column + y, node] = group_add(acc_m[column + y, node], p, count, deep)
+                    acc_f[v, node] = group_add(acc_f[v, node], phis, count, deep)
+    finish_row(
+        acc_m,
+        acc_f,
+        acc_g,
+        layout,
+        signed,
+        0,
+        mass,
+        a,
+        combined,
+        b,
+        tolerance,
+        node_phi,
+        total,
+        bits,
+        f_row,
+        g_row,
+        True,
+        a_sums,
+    )
+
+
+def group_add(total, values, count, deep):
+    """``total`` plus a node's ``count`` children of one row, added as :func:`add_children`
+    adds them: a pair in one step for a 2-D grid (``deep == 1``), one by one otherwise."""
+    if deep == 1:
+        return total + (values[0] + values[1]) if count == 2 else total + values[0]
+    for x in range(count):
+        total += values[x]
+    return total
+
+
 def several_level(child_mass, child_f, child_g, layout, signed, mass, f, g, a, combined, b, tolerance, start, stop):
     """One level above another, every variable at once: as :func:`several_cells`, from the
     children's masses ``child_mass`` (C, ...), ``phi`` sums ``child_f`` (V, ...) and
@@ -346,6 +511,7 @@ def several_level(child_mass, child_f, child_g, layout, signed, mass, f, g, a, c
     total = np.empty((2, parents))
     f_row = np.empty((n_variables, parents))
     g_row = np.empty(parents)
+    no_sums = np.zeros(n_variables)
     for i in range(start, stop):
         acc_m[:] = 0.0
         acc_f[:] = 0.0
@@ -363,19 +529,54 @@ def several_level(child_mass, child_f, child_g, layout, signed, mass, f, g, a, c
                         acc_f[v, parent] += child_f[v, ii, jj, kk]
                     acc_g[parent] += child_g[ii, jj, kk]
         finish_row(
-            acc_m, acc_f, acc_g, layout, signed, i, mass, a, combined, b, tolerance, node_phi, total, bits, f_row, g_row
+            acc_m,
+            acc_f,
+            acc_g,
+            layout,
+            signed,
+            i,
+            mass,
+            a,
+            combined,
+            b,
+            tolerance,
+            node_phi,
+            total,
+            bits,
+            f_row,
+            g_row,
+            True,
+            no_sums,
         )
         store_row(f_row, g_row, i, f, g)
 
 
 def several_cells_parallel(
-    forms, layout, signed, weight, uniform, pmass, pa, pcombined, pb, mass, f, g, a, combined, b, tolerance, chunks
+    inputs,
+    layout,
+    signed,
+    weight,
+    uniform,
+    pmass,
+    pa,
+    pcombined,
+    pb,
+    psums,
+    store,
+    mass,
+    f,
+    g,
+    a,
+    combined,
+    b,
+    tolerance,
+    chunks,
 ):
     """:func:`several_cells` over all upper rows in ``chunks`` pieces, in parallel once compiled."""
     rows = mass.shape[1]
     for chunk in numba_prange(chunks):
         several_cells(
-            forms,
+            inputs,
             layout,
             signed,
             weight,
@@ -384,6 +585,8 @@ def several_cells_parallel(
             pa,
             pcombined,
             pb,
+            psums,
+            store,
             mass,
             f,
             g,
@@ -418,41 +621,76 @@ def several_level_parallel(child_mass, child_f, child_g, layout, signed, mass, f
         )
 
 
-# -- checks and forms of p(v | x) ----------------------------------------------------------------
-def check_rows(values, atol, out, start, stop):
-    """Check and store the rows ``start .. stop - 1`` of ``values`` (``(n, K)``: ``n`` cells'
+# -- checks of p(v | x) --------------------------------------------------------------------------
+def check_rows(values, atol, start, stop):
+    """Check the rows ``start .. stop - 1`` of ``values`` (``(n, K)``: ``n`` cells'
     ``p(v | x)``), returning the first bad row (``stop`` if none).
 
     A row is bad if an entry is NaN or outside [0, 1] or the row does not sum to 1 within
-    ``atol``. Good rows are stored renormalised (divided by their sum): ``out`` has shape
-    ``(1, n)`` for K = 2 (``p(v=1|x)``) or ``(K, n)``.
+    ``atol``. Nothing is stored (the level pass renormalises the rows where it reads them).
+    K >= 3 goes through :func:`check_block` (three times faster than a cell at a time,
+    measured at K = 3).
     """
+    n_classes = values.shape[1]
+    if n_classes > 2:
+        for block in range(start, stop, CHECK_BLOCK):
+            end = min(block + CHECK_BLOCK, stop)
+            if not check_block(values, atol, block, end):
+                return first_bad_row(values, atol, block, end)
+        return stop
+    for cell in range(start, stop):
+        first, second = values[cell, 0], values[cell, 1]
+        if not (first >= 0.0 and first <= 1.0 and second >= 0.0 and second <= 1.0):  # NaN fails
+            return cell
+        total = first + second
+        if not (total >= 1.0 - atol and total <= 1.0 + atol):
+            return cell
+    return stop
+
+
+#: Rows a block of :func:`check_block` checks at a time.
+CHECK_BLOCK = 512
+
+
+def check_block(values, atol, start, stop):
+    """Whether rows ``start .. stop - 1`` pass :func:`check_rows` (K >= 3): the bad entries
+    and sums counted without a branch, a loop that vectorises."""
+    n_classes = values.shape[1]
+    bad = 0
+    for cell in range(start, stop):
+        total = 0.0
+        for y in range(n_classes):
+            value = values[cell, y]
+            bad += 0 if (value >= 0.0) & (value <= 1.0) else 1
+            total += value
+        bad += 0 if (total >= 1.0 - atol) & (total <= 1.0 + atol) else 1
+    return bad == 0
+
+
+def first_bad_row(values, atol, start, stop):
+    """The first row among ``start .. stop - 1`` that :func:`check_rows` refuses (``stop`` if
+    none)."""
     n_classes = values.shape[1]
     for cell in range(start, stop):
         total = 0.0
         for y in range(n_classes):
             value = values[cell, y]
-            if not (value >= 0.0 and value <= 1.0):  # NaN fails both
+            if not (value >= 0.0 and value <= 1.0):
                 return cell
             total += value
         if not (total >= 1.0 - atol and total <= 1.0 + atol):
             return cell
-        if n_classes == 2:
-            out[0, cell] = values[cell, 1] / total
-        else:
-            for y in range(n_classes):
-                out[y, cell] = values[cell, y] / total
     return stop
 
 
-def check_rows_parallel(values, atol, out, chunks):
+def check_rows_parallel(values, atol, chunks):
     """:func:`check_rows` over all rows in ``chunks`` pieces, in parallel once compiled; the
     first bad row overall (``n`` if none)."""
     n = values.shape[0]
     first = np.full(chunks, n)
     for chunk in numba_prange(chunks):
         stop = (chunk + 1) * n // chunks
-        found = check_rows(values, atol, out, chunk * n // chunks, stop)
+        found = check_rows(values, atol, chunk * n // chunks, stop)
         if found < stop:
             first[chunk] = found
     return first.min()
@@ -468,12 +706,17 @@ KERNELS = KernelSet(
         "phi",
         "phi_many",
         "finish_row",
+        "joint_rows",
         "add_children",
         "add_one",
         "store_row",
         "several_cells",
         "several_level",
+        "parent_nodes",
+        "group_add",
         "check_rows",
+        "check_block",
+        "first_bad_row",
     ),
     parallel=("several_cells_parallel", "several_level_parallel", "check_rows_parallel"),
     options={"error_model": "numpy"},
