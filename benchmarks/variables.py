@@ -65,12 +65,21 @@ def main() -> None:
     KERNELS.compiled()  # Numba loaded, as in any process that solves maps
     occupancy, as_classes, terrain, people = maps(args.side)
 
+    frozen = [array.copy() for array in (as_classes, terrain, people)]
+    for array in frozen:
+        array.setflags(write=False)
     solves = {
         "one variable, from_occupancy (2 columns)": lambda: ibtree.Problem.from_occupancy(occupancy),
         "one variable, from_conditional (2 columns)": lambda: ibtree.Problem.from_conditional(as_classes),
         "three variables, from_variables (7 columns)": lambda: ibtree.Problem.from_variables(
             relevant={"occupancy": as_classes, "terrain": terrain},
             private={"people": people},
+            weights={"terrain": 0.5, "people": 0.5},
+        ),
+        # The same, with inputs the caller made read-only: kept as views, not copied.
+        "three variables, read-only inputs (7 columns)": lambda: ibtree.Problem.from_variables(
+            relevant={"occupancy": frozen[0], "terrain": frozen[1]},
+            private={"people": frozen[2]},
             weights={"terrain": 0.5, "people": 0.5},
         ),
     }

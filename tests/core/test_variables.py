@@ -361,13 +361,20 @@ def test_bad_several_variable_input_is_one_line_naming_it(case):
     assert "\n" not in str(raised.value)
 
 
-def test_float64_inputs_are_kept_as_read_only_views_and_others_copied():
+def test_read_only_float64_inputs_are_kept_as_views_and_others_copied():
     occupancy = np.random.default_rng(4).dirichlet(np.ones(2), size=(6, 5))
+    occupancy.setflags(write=False)
     terrain = np.asfortranarray(np.random.default_rng(5).dirichlet(np.ones(3), size=(6, 5)))
-    problem = ibtree.Problem.from_variables({"occupancy": occupancy}, {"terrain": terrain})
-    kept, copied = problem.variable_inputs
-    assert np.shares_memory(kept, occupancy) and not kept.flags.writeable and occupancy.flags.writeable
+    people = np.random.default_rng(6).dirichlet(np.ones(2), size=(6, 5))
+    problem = ibtree.Problem.from_variables({"occupancy": occupancy}, {"terrain": terrain, "people": people})
+    kept, copied, writable = problem.variable_inputs
+    assert np.shares_memory(kept, occupancy) and not kept.flags.writeable
     assert not np.shares_memory(copied, terrain) and copied.flags.c_contiguous
+    # The caller's writable array is copied: changing it afterwards leaves the problem as it was.
+    assert not np.shares_memory(writable, people) and not writable.flags.writeable
+    before = writable.copy()
+    people[...] = 0.5
+    np.testing.assert_array_equal(writable, before)
     np.testing.assert_array_equal(copied, terrain)
     # Each variable's one-variable form: its rows divided by their sums, computed here.
     sums = terrain[..., 0] + terrain[..., 1] + terrain[..., 2]

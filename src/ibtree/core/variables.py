@@ -465,11 +465,12 @@ def validated_variables(relevant: Mapping, private: Mapping | None = None, weigh
     grid : tuple of int
         The grid shape all variables share.
     arrays : tuple of ndarray of float64, shape (*grid, K), read-only
-        Per variable, in the order of ``spec``: its ``p(v|x)`` as given, a read-only view of
-        the caller's array when it is a C-contiguous float64 array (not copied: on a map of
-        millions of cells a copy of every variable costs more than the level pass saves;
-        the caller must not change it while the problem is in use), else a C-contiguous
-        float64 copy. Rows are renormalised where they are read (:func:`renormalised`).
+        Per variable, in the order of ``spec``: its ``p(v|x)`` as given. A C-contiguous
+        float64 array the caller made read-only (a memory map opened read-only, a reader's
+        block) is kept as a view; any other is copied once, as
+        :meth:`ibtree.Problem.from_occupancy` copies, since the caller may change their array
+        while the problem is in use. Pass read-only arrays to skip the copy on large maps.
+        Rows are renormalised where they are read (:func:`renormalised`).
         Large maps are checked by a compiled parallel pass (:func:`use_kernels`), which
         finds the same errors.
 
@@ -488,12 +489,17 @@ def validated_variables(relevant: Mapping, private: Mapping | None = None, weigh
             grid, first = array.shape[:-1], name
         elif array.shape[:-1] != grid:
             raise InputError(f"p({name}|x): grid {array.shape[:-1]} differs from the grid {grid} of {first!r}")
+        # The caller's own writable array (or a strided one) is copied: a problem must not
+        # change when they change theirs. A conversion made above is ours already.
+        theirs = isinstance(values, np.ndarray) and np.may_share_memory(array, values)
+        if (theirs and array.flags.writeable) or not array.flags.c_contiguous:
+            array = np.array(array, dtype=np.float64, order="C")
         arrays[name], shapes[name] = array, array.shape[-1]
     spec = variable_set({n: shapes[n] for n in relevant}, {n: shapes[n] for n in private}, weights)
     compiled = use_kernels(int(np.prod(grid)))
     out = []
     for variable in spec:
-        array = np.ascontiguousarray(arrays[variable.name]).view()
+        array = arrays[variable.name].view()
         array.flags.writeable = False
         if compiled:
             _check_compiled(variable, array)
