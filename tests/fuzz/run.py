@@ -98,6 +98,10 @@ def child(name: str, inputs: int, out: Path, engine: str, seed: int, headroom: i
 
     def one(data: bytes) -> None:
         outcome = harness.run_input(target.call, data, path)
+        if outcome.detail.startswith("hang"):
+            # The first input to reach a compiled kernel pays Numba's compilation (seconds of
+            # CPU on an empty cache), once a process: a hang is an input that is slow again.
+            outcome = harness.run_input(target.call, data, path)
         recorder.add(outcome, data, path)
         if recorder.tally.inputs >= inputs:
             recorder.write()
