@@ -10,17 +10,22 @@ run, interleaved, each in its own subprocess (so that peak RSS is the measuremen
   DP uses), from the same levels, zero gap tolerance, with a time limit. When HiGHS reaches the
   limit the ratio is a lower bound (marked ``>=``).
 
-It prints HiGHS's I(T;Y) relative to the DP's (HiGHS's tolerances can leave it a few 1e-8
-below the exact optimum). Then the DP alone on a 2048 x 2048 map, as a ratio
-to one ``q_tree_search(problem, 100)`` of that map (both from the Problem, level pass included).
+First the goal: HiGHS time / DP time at K = 3000 on the smooth and rooms maps, the median of
+``--rounds`` rounds (each round one DP process, itself the median of ``--repeats`` calls, then
+one HiGHS process: interleaved), with whether both found the same optimum. Then (unless
+``--quick``) the table for K = 100 .. 10,000, with HiGHS's I(T;Y) relative to the DP's
+(HiGHS's tolerances can leave it a few 1e-8 below the exact optimum), and the DP alone on a
+2048 x 2048 map, as a ratio to one ``q_tree_search(problem, 100)`` of that map (both from the
+Problem, level pass included).
 
-    python benchmarks/budget.py [--time-limit 120] [--repeats 3] [--quick]
+    python benchmarks/budget.py [--time-limit 120] [--repeats 5] [--rounds 3] [--quick]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import subprocess
 import sys
 import time
@@ -190,16 +195,38 @@ def main() -> None:
     parser.add_argument("--map", default="smooth", help=argparse.SUPPRESS)
     parser.add_argument("--side", type=int, default=512, help=argparse.SUPPRESS)
     parser.add_argument("--k", type=int, default=3000, help=argparse.SUPPRESS)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5, help="DP calls per process (median)")
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved DP/HiGHS rounds of the goal")
     parser.add_argument("--time-limit", type=float, default=120.0, help="HiGHS seconds per instance")
-    parser.add_argument("--quick", action="store_true", help="K = 3000 only, one map")
+    parser.add_argument("--quick", action="store_true", help="the goal only")
     args = parser.parse_args()
     if args.what:
         one(args)
         return
 
-    budgets = [3000] if args.quick else [100, 1000, 3000, 10000]
-    kinds = ["smooth"] if args.quick else ["smooth", "rooms"]
+    print(f"Goal: 512 x 512 maps, K = 3000: HiGHS time / DP time, median of {args.rounds} interleaved rounds")
+    print("| map | DP ms | HiGHS ms | HiGHS / DP | same optimum | goal >= 50 |")
+    print("|---|---|---|---|---|---|")
+    for kind in ["smooth", "rooms"]:
+        dps, highss = [], []
+        for _ in range(args.rounds):
+            dps.append(measure("dp", kind, 512, 3000, args))
+            highss.append(measure("highs", kind, 512, 3000, args))
+        dp_time = statistics.median(r["seconds"] for r in dps)
+        highs_time = statistics.median(r["seconds"] for r in highss)
+        # HiGHS's tolerances may leave it a few 1e-8 below the exact optimum.
+        same = all(h["optimal"] and abs(h["I_TY"] / d["I_TY"] - 1) <= 1e-7 for h, d in zip(highss, dps))
+        ratio = highs_time / dp_time
+        print(
+            f"| {kind} | {dp_time * 1e3:.2f} | {highs_time * 1e3:.0f} | {ratio:.0f} | {'yes' if same else 'NO'} | "
+            f"{'holds' if ratio >= 50 and same else 'fails'} |",
+            flush=True,
+        )
+    if args.quick:
+        return
+    print()
+    budgets = [100, 1000, 3000, 10000]
+    kinds = ["smooth", "rooms"]
     print(f"512 x 512 maps: DP vs HiGHS (highspy, 1 thread, time limit {args.time_limit:g} s), same run")
     print(
         "| map | K | DP leaves | I(T;Y)/I(X;Y) | HiGHS / DP time | HiGHS I(T;Y) / DP - 1 "
@@ -223,7 +250,7 @@ def main() -> None:
     print("| map | K | DP / q_tree_search | DP peak RSS | q_tree_search peak RSS |")
     print("|---|---|---|---|---|")
     for kind in kinds:
-        for k in [3000] if args.quick else [1000, 10000]:
+        for k in [1000, 10000]:
             dp = measure("dp_full", kind, 2048, k, args)
             qtree = measure("qtree", kind, 2048, k, args)
             print(

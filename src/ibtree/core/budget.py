@@ -14,6 +14,17 @@ solves the constrained problems themselves, over all pruned trees of ``T_W``.
   grid. Vectors are capped at ``K`` and at the subtree's own largest useful leaf count, so
   the classic size-bounded merge argument makes the whole pass ``O(N K)`` for ``N`` nodes;
   a subtree with ``a = 0`` everywhere in it needs no vector at all (it stays one leaf).
+  Two things make it fast. Merges of two concave vectors on one lattice merge their
+  increments, in linear time. And entries that cannot be part of a good enough tree are
+  dropped: for a multiplier ``lam >= 0``, any tree using entry ``f_t[j]`` is worth at most
+  ``f_t[j] - lam j - g_t(lam) + U(lam)``, where ``g_t(lam) = max_j f_t[j] - lam j`` (one
+  bottom-up pass) and ``U(lam) = g_root(lam) + lam K`` is the Lagrangian bound; an entry for
+  which this falls below the value ``L`` of a known tree within ``K`` leaves is dropped
+  (likewise for a prefix of merged children, with the other children at their ``g``). With
+  ``lam`` minimising ``U`` (a few cutting-plane steps) and ``L`` the Lagrangian tree grown
+  greedily, ``U - L`` is tiny and each vector keeps a short window around its tangent of
+  slope ``lam``; the optimum and the trees tying with it are always kept. The pass is one
+  compiled call over all levels, on a flat form of the structure built once per Levels.
 * ``max_bits=R``: maximise ``I(T;Y)`` subject to ``I(T;X) = sum_{t interior} b(t) <= R``, a
   knapsack with real weights (NP-hard in general). The default gives a feasible tree and a
   certified upper bound from the Lagrangian dual, which the beta-path computes exactly (see
@@ -102,6 +113,9 @@ class BudgetResult:
 #: Levels never changes; its entry goes with it), so that many budgets on one map share it.
 _STRUCTURES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
+#: The same structure as one flat tree (:class:`_FlatTree`), also built once per Levels.
+_FLAT: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
 
 def _structure_of(levels: Levels) -> TreeStructure:
     """``tree_structure(levels)``, built on the first call for these levels."""
@@ -112,63 +126,95 @@ def _structure_of(levels: Levels) -> TreeStructure:
     return structure
 
 
-# -- the leaf budget -------------------------------------------------------------------------
-def _leaf_program(levels: Levels, max_leaves: int, structure: TreeStructure, concave: bool = True):
-    """The bottom-up pass of the tree knapsack: the root's vector (``root[j]`` = best
-    ``I(T;Y)`` with exactly ``j`` leaves, ``-inf`` if none) and what the reconstruction needs."""
-    depth = levels.depth
-    kernels = KERNELS.compiled()
-    cap = int(max_leaves)
-    lengths = [np.minimum(u, cap).astype(np.int64) for u in structure.useful]
-    saved = [None] * depth
-    child_offset = np.zeros(1, dtype=np.int64)
-    child_length = np.zeros(0, dtype=np.int64)
-    child_pool = np.zeros(0)
-    for k in range(depth - 1, -1, -1):
-        offset, pool, choice_offset, choice = kernels.merge_level(
-            structure.gain[k],
-            structure.shift[k],
-            structure.children[k],
-            lengths[k],
-            cap,
-            child_offset,
-            child_length,
-            child_pool,
-            concave,
+@dataclass(frozen=True, eq=False)
+class _FlatTree:
+    """The gain nodes of all levels numbered top-down (level 0 first, C order within a
+    level), with their children as one CSR list: what the compiled knapsack walks."""
+
+    starts: np.ndarray  # (depth + 1,) first node of every level
+    gain: np.ndarray  # (n,) a(t)
+    shift: np.ndarray  # (n,) children meeting the grid with no gain below
+    useful: np.ndarray  # (n,) largest useful leaf count
+    child_start: np.ndarray  # (n + 1,)
+    child_index: np.ndarray  # (child_start[n],) node numbers of the gain children
+
+
+def _flat_of(levels: Levels) -> _FlatTree:
+    """The :class:`_FlatTree` of ``levels``, built on the first call for these levels."""
+    flat = _FLAT.get(levels)
+    if flat is None:
+        structure = _structure_of(levels)
+        sizes = [n.size for n in structure.nodes]
+        starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        rows, counts = [], []
+        for k, kids in enumerate(structure.children):
+            valid = kids >= 0
+            below = starts[k + 1] if k + 1 < len(sizes) else 0
+            rows.append((kids + below)[valid])  # row-major: a node's children in slot order
+            counts.append(valid.sum(axis=1))
+        counts = np.concatenate(counts) if counts else np.zeros(0, dtype=np.int64)
+        flat = _FlatTree(
+            starts=starts,
+            gain=np.ascontiguousarray(np.concatenate(structure.gain), dtype=np.float64),
+            shift=np.concatenate(structure.shift).astype(np.int64),
+            useful=np.concatenate(structure.useful).astype(np.int64),
+            child_start=np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),
+            child_index=(np.concatenate(rows) if rows else np.zeros(0)).astype(np.int64),
         )
-        saved[k] = (choice_offset, choice, child_length)
-        child_offset, child_length, child_pool = offset, lengths[k], pool
-    return child_pool[: int(child_length[0]) + 1], saved
+        _FLAT[levels] = flat
+    return flat
 
 
-def best_within_leaves(levels: Levels, max_leaves: int, concave: bool = True) -> list[np.ndarray]:
-    """Interior masks of the best tree with at most ``max_leaves`` leaves (fewest on ties)."""
-    depth = levels.depth
-    structure = _structure_of(levels)
-    if depth == 0 or structure.nodes[0].size == 0:
-        return masks_from_flat(structure, [np.zeros(n.size, dtype=bool) for n in structure.nodes])
+# -- the leaf budget -------------------------------------------------------------------------
+def _leaf_program(flat: _FlatTree, max_leaves: int, prune: bool, concave: bool = True):
+    """The bottom-up pass of the tree knapsack over ``flat``: the root's window ``lo`` and
+    vector (``values[j - lo]`` = best ``I(T;Y)`` with exactly ``j`` leaves, ``-inf`` if none
+    or pruned) and what the reconstruction needs.
+
+    With ``prune``, entries that cannot be part of a tree as good as the best Lagrangian
+    tree within the budget are dropped (their Lagrangian value at the multiplier minimising
+    the bound falls short of their node's best by more than the duality gap; see
+    :func:`best_tree`, Notes): the optimum and every tree tying with it are kept."""
     kernels = KERNELS.compiled()
+    count = flat.gain.size
+    value = np.zeros(count)
+    leaves = np.zeros(count, dtype=np.int64)
+    lam, slack = 0.0, math.inf
+    if prune:
+        args = (flat.gain, flat.shift, flat.child_start, flat.child_index, max_leaves, value, leaves)
+        lam, upper, lower, _steps = kernels.lagrange_bounds(*args)
+        # Rounding: the same sums in other orders differ by far less than this margin.
+        slack = (upper - lower) + 1e-9 * (abs(upper) + lam * max_leaves)
+    out = kernels.leaf_knapsack(
+        flat.gain, flat.shift, flat.child_start, flat.child_index, flat.useful, max_leaves, lam, value, slack, concave
+    )
+    lo, hi, offset, pool = out[:4]
+    root = pool[offset[0] : offset[0] + hi[0] - lo[0] + 1]
+    return int(lo[0]), root, out[4:]
+
+
+def best_within_leaves(levels: Levels, max_leaves: int, prune: bool = True, concave: bool = True) -> list[np.ndarray]:
+    """Interior masks of the best tree with at most ``max_leaves`` leaves (fewest on ties).
+    ``prune=False`` computes every node's whole vector, ``concave=False`` every merge by the
+    general convolution (the same tree, slower: for tests)."""
+    structure = _structure_of(levels)
+    if levels.depth == 0 or structure.nodes[0].size == 0:
+        return masks_from_flat(structure, [np.zeros(n.size, dtype=bool) for n in structure.nodes])
+    flat = _flat_of(levels)
     cap = int(max_leaves)
-    root, saved = _leaf_program(levels, cap, structure, concave)
-    best = float(root[1:].max())
-    count = int(np.flatnonzero(root >= best - TIE_TOLERANCE * abs(best))[0])
-    chosen = []
-    target = np.array([count], dtype=np.int64)
-    for k in range(depth):
-        chosen.append(target >= 2)
-        choice_offset, choice, below_length = saved[k]
-        if k + 1 < depth:
-            target = kernels.split_level(
-                target,
-                structure.shift[k],
-                structure.children[k],
-                cap,
-                below_length,
-                choice_offset,
-                choice,
-                structure.nodes[k + 1].size,
-            )
-    return masks_from_flat(structure, chosen)
+    lo, root, (merge_start, choice_lo, choice_offset, choice) = _leaf_program(flat, cap, prune, concave)
+    if root.size == 0 or not np.isfinite(root).any():  # cannot happen (the optimum is kept); be safe
+        lo, root, (merge_start, choice_lo, choice_offset, choice) = _leaf_program(flat, cap, False, concave)
+    best = float(root.max())
+    count = lo + int(np.flatnonzero(root >= best - TIE_TOLERANCE * abs(best))[0])
+    target = np.zeros(flat.gain.size, dtype=np.int64)
+    target[0] = count
+    KERNELS.compiled().leaf_split(
+        target, flat.shift, flat.child_start, flat.child_index, merge_start, choice_lo, choice_offset, choice
+    )
+    interior = target >= 2
+    starts = flat.starts
+    return masks_from_flat(structure, [interior[starts[k] : starts[k + 1]] for k in range(levels.depth)])
 
 
 def leaf_budget_curve(problem: Problem | Levels, max_leaves) -> np.ndarray:
@@ -199,8 +245,8 @@ def leaf_budget_curve(problem: Problem | Levels, max_leaves) -> np.ndarray:
     curve = np.zeros(cap)
     if levels.depth == 0 or structure.nodes[0].size == 0:
         return curve
-    root, _saved = _leaf_program(levels, cap, structure)
-    curve[: root.size - 1] = root[1:]
+    lo, root, _saved = _leaf_program(_flat_of(levels), cap, prune=False)
+    curve[lo - 1 : lo - 1 + root.size] = root
     return np.maximum.accumulate(np.maximum(curve, 0.0))
 
 

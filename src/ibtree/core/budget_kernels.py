@@ -12,13 +12,22 @@ import numpy as np
 
 from .jit import KernelSet
 
-__all__ = ["KERNELS", "best_first", "concave_lattice", "greedy_fill", "merge_level", "split_level"]
+__all__ = [
+    "KERNELS",
+    "best_first",
+    "concave_lattice",
+    "greedy_fill",
+    "lagrange_bounds",
+    "lagrangian",
+    "leaf_knapsack",
+    "leaf_split",
+]
 
 
-def concave_lattice(first_index, first_values, first_count, second_index, second_values, second_count):
+def concave_lattice(first_index, first_values, first_base, first_count, second_index, second_values, second_count):
     """Whether two sequences of finite entries lie on one lattice (equal spacing, the same
     for both when both have two or more entries) with non-increasing increments.
-    ``first_values`` is indexed by position (``first_values[first_index[k]]``),
+    ``first_values`` is indexed by position (``first_values[first_index[k] - first_base]``),
     ``second_values`` by entry (``second_values[k]``)."""
     if first_count == 0 or second_count == 0:
         return False
@@ -34,7 +43,7 @@ def concave_lattice(first_index, first_values, first_count, second_index, second
     for k in range(1, first_count):
         if first_index[k] - first_index[k - 1] != step:
             return False
-        increment = first_values[first_index[k]] - first_values[first_index[k - 1]]
+        increment = first_values[first_index[k] - first_base] - first_values[first_index[k - 1] - first_base]
         if increment > last:
             return False
         last = increment
@@ -49,103 +58,227 @@ def concave_lattice(first_index, first_values, first_count, second_index, second
     return True
 
 
-def merge_level(gain, shift, children, lengths, cap, child_offset, child_length, child_pool, concave):
-    """One level of the tree knapsack, bottom-up.
+def lagrangian(gain, shift, child_start, child_index, lam, value, leaves):
+    """The Lagrangian relaxation of the leaf budget at multiplier ``lam >= 0``, bottom-up.
 
-    For the ``n`` nodes of this level that have a gain in their subtree: ``gain`` (n,)
-    is ``a(t)``; ``shift`` (n,) the number of children that meet the grid but have no
-    gain below them (each is one leaf, worth 0); ``children`` (n, 2**d) the other
-    children, as indices into the level below (-1: none); ``lengths`` (n,) the longest
-    vector each node needs (``min(useful leaves, cap)``). The level below's vectors are
-    ``child_pool[child_offset[c] + j]`` for ``j = 0 .. child_length[c]``.
+    Nodes are numbered top-down (children after their parent); node ``m`` has gain
+    ``gain[m]``, ``shift[m]`` children without a gain below (one leaf each) and the gain
+    children ``child_index[child_start[m]:child_start[m + 1]]``. Fills ``value[m]``, the
+    largest ``I(T;Y) - lam * leaves`` of ``m``'s subtree, and ``leaves[m]``, the leaves of
+    the tree attaining it (fewest on ties).
+    """
+    for m in range(gain.size - 1, -1, -1):
+        total = gain[m] - lam * shift[m]
+        count = shift[m]
+        for slot in range(child_start[m], child_start[m + 1]):
+            child = child_index[slot]
+            total += value[child]
+            count += leaves[child]
+        if count >= 2 and total > -lam:
+            value[m] = total
+            leaves[m] = count
+        else:
+            value[m] = -lam
+            leaves[m] = 1
 
-    Returns this level's vectors (``f[0] = -inf``: no tree has 0 leaves; ``f[1] = 0``:
-    the node is a leaf) and, for the reconstruction, ``choice``: for every node and
-    every prefix ``i >= 2`` of its children merged in order, the number of leaves the
-    ``i``-th child gets in the best split of each total. With ``concave``, merges of two
-    concave sequences on a common lattice take the linear-time path (same result).
+
+def lagrange_bounds(gain, shift, child_start, child_index, cap, value, leaves):
+    """The multiplier ``lam`` that minimises the Lagrangian bound of the ``cap``-leaf
+    problem, with that bound (``ub``) and the value of a tree within ``cap`` leaves (``lb``):
+    ``lb <= optimum <= ub``. Leaves ``value`` and ``leaves`` filled at ``lam`` (see
+    :func:`lagrangian`); returns ``lam, ub, lb, steps``.
+
+    ``ub(lam) = value[0] + lam * cap`` is convex and piecewise linear in ``lam``, with slope
+    ``cap - leaves[0]``; its minimum is found by intersecting the tangents at a ``lam`` whose
+    tree is too large and one whose tree fits (Kelley's cutting planes, exact in finitely many
+    steps: each step finds a new tree or proves the intersection optimal). The tree of ``lb``
+    is the fitting one, grown by whole subtrees of the too-large one (those hanging from its
+    leaves), best ratio of value to leaves first, while they fit.
     """
     count = gain.size
-    width = children.shape[1]
-    offset = np.zeros(count + 1, dtype=np.int64)
-    choice_offset = np.zeros(count + 1, dtype=np.int64)
-    for node in range(count):
-        offset[node + 1] = offset[node] + lengths[node] + 1
-        limit = cap - shift[node]
-        total = 0
-        merged = 0
-        size = 0
-        for slot in range(width):
-            below = children[node, slot]
-            if below >= 0:
-                total += child_length[below]
-                merged += 1
-                if merged >= 2 and limit >= 0:
-                    size += min(total, limit) + 1
-        choice_offset[node + 1] = choice_offset[node] + size
-    pool = np.full(offset[count], -np.inf)
-    choice = np.zeros(choice_offset[count], dtype=np.int32)
-    previous = np.empty(cap + 1)
-    current = np.empty(cap + 1)
-    finite_index = np.empty(cap + 1, dtype=np.int64)
-    finite_value = np.empty(cap + 1)
-    previous_index = np.empty(cap + 1, dtype=np.int64)
-    for node in range(count):
-        start = offset[node]
-        pool[start + 1] = 0.0
-        limit = cap - shift[node]
-        if limit < 0:
+    low_value = np.empty(count)
+    low_leaves = np.empty(count, dtype=np.int64)
+    high_value = np.empty(count)
+    high_leaves = np.empty(count, dtype=np.int64)
+    lagrangian(gain, shift, child_start, child_index, 0.0, low_value, low_leaves)
+    if low_leaves[0] <= cap:  # the unconstrained optimum fits
+        lagrangian(gain, shift, child_start, child_index, 0.0, value, leaves)
+        return 0.0, low_value[0], low_value[0], 0
+    low_lam = 0.0
+    high_lam = 1.0
+    for m in range(count):
+        high_lam += gain[m]
+    lagrangian(gain, shift, child_start, child_index, high_lam, high_value, high_leaves)
+    best_lam = high_lam
+    ub = high_value[0] + high_lam * cap
+    steps = 0
+    work_value = np.empty(count)
+    work_leaves = np.empty(count, dtype=np.int64)
+    for _ in range(200):
+        low_tree = low_value[0] + low_lam * low_leaves[0]
+        high_tree = high_value[0] + high_lam * high_leaves[0]
+        lam = (low_tree - high_tree) / (low_leaves[0] - high_leaves[0])
+        if not (low_lam < lam < high_lam):
+            break
+        steps += 1
+        lagrangian(gain, shift, child_start, child_index, lam, work_value, work_leaves)
+        bound = work_value[0] + lam * cap
+        if bound < ub:
+            ub = bound
+            best_lam = lam
+        # Both trees optimal at the intersection: it is the minimum of the bound.
+        line = low_tree - lam * low_leaves[0]
+        done = work_value[0] <= line + 1e-12 * (abs(line) + lam * cap)
+        if work_leaves[0] > cap:  # keep the new tree in place of the old one (swap buffers)
+            low_lam = lam
+            low_value, work_value = work_value, low_value
+            low_leaves, work_leaves = work_leaves, low_leaves
+        else:
+            high_lam = lam
+            high_value, work_value = work_value, high_value
+            high_leaves, work_leaves = work_leaves, high_leaves
+        if done or high_leaves[0] == cap:
+            break
+    # The fitting tree, grown by the too-large tree's subtrees below its leaves.
+    reached = np.zeros(count, dtype=np.bool_)
+    reached[0] = True
+    roots = np.empty(count, dtype=np.int64)
+    ratio = np.empty(count)
+    n_roots = 0
+    for m in range(count):
+        if not reached[m]:
             continue
-        # previous[r]: best over the children merged so far using exactly r leaves.
+        if high_leaves[m] >= 2:
+            for slot in range(child_start[m], child_start[m + 1]):
+                reached[child_index[slot]] = True
+        elif low_leaves[m] >= 2:
+            roots[n_roots] = m
+            ratio[n_roots] = -(low_value[m] + low_lam * low_leaves[m]) / (low_leaves[m] - 1)
+            n_roots += 1
+    lb = high_value[0] + high_lam * high_leaves[0]
+    room = cap - high_leaves[0]
+    order = np.argsort(ratio[:n_roots])
+    for i in range(n_roots):
+        m = roots[order[i]]
+        if low_leaves[m] - 1 <= room:
+            room -= low_leaves[m] - 1
+            lb += low_value[m] + low_lam * low_leaves[m]
+    lagrangian(gain, shift, child_start, child_index, best_lam, value, leaves)
+    return best_lam, ub, lb, steps
+
+
+def leaf_knapsack(gain, shift, child_start, child_index, useful, cap, lam, value, slack, concave):
+    """The tree knapsack with unit weights, bottom-up over all nodes in one call.
+
+    Node ``m`` (numbered as in :func:`lagrangian`) gets the vector ``f_m[j]``, the largest
+    ``I(T;Y)`` of its subtree with exactly ``j`` leaves (``-inf``: none), for ``j`` in a
+    window ``lo[m] .. hi[m]`` (``j <= min(useful[m], cap)``), stored at ``pool[offset[m] + j -
+    lo[m]]``. Children are merged one at a time by max-plus convolution; a prefix of merged
+    children and each child's vector keep only the entries whose Lagrangian value at ``lam``
+    is within ``slack`` of its best, ``value[m]`` (the entries that can still be part of a
+    tree within ``cap`` leaves worth the known lower bound; ``slack = inf`` keeps all). For
+    the reconstruction, ``choice`` holds for every merge (of child ``i >= 1`` of a node into
+    the prefix before it) and every total ``r`` the leaves the child gets, at ``choice_offset[e]
+    + r - choice_lo[e]`` for merge ``e``; ``merge_start[m]`` is node ``m``'s first merge.
+    With ``concave``, merges of two concave sequences on a common lattice take the
+    linear-time path (the same vectors).
+
+    Returns ``lo, hi, offset, pool, merge_start, choice_lo, choice_offset, choice``.
+    """
+    count = gain.size
+    inf = np.inf
+    lo = np.ones(count, dtype=np.int64)
+    hi = np.zeros(count, dtype=np.int64)
+    offset = np.zeros(count, dtype=np.int64)
+    merge_start = np.zeros(count + 1, dtype=np.int64)
+    pool_size = 0
+    choice_size = 0
+    for m in range(count):
+        limit = min(useful[m], cap)
+        pool_size += limit + 1
+        width = child_start[m + 1] - child_start[m]
+        merge_start[m + 1] = merge_start[m] + max(width - 1, 0)
+        choice_size += max(width - 1, 0) * (limit + 1)
+    pool = np.empty(pool_size)
+    choice_lo = np.zeros(merge_start[count], dtype=np.int64)
+    choice_offset = np.zeros(merge_start[count], dtype=np.int64)
+    choice = np.empty(choice_size, dtype=np.int32)
+    previous = np.empty(cap + 2)
+    current = np.empty(cap + 2)
+    finite_index = np.empty(cap + 2, dtype=np.int64)
+    finite_value = np.empty(cap + 2)
+    previous_index = np.empty(cap + 2, dtype=np.int64)
+    pool_end = 0
+    choice_end = 0
+    for m in range(count - 1, -1, -1):
+        limit = cap - shift[m]  # largest leaf count of the merged children
+        top = min(useful[m], cap)
+        # previous[r - first .. last - first]: best over the children merged so far with r leaves.
+        first = 0
+        last = 0
         previous[0] = 0.0
-        top = 0
-        merged = 0
-        position = choice_offset[node]
-        for slot in range(width):
-            below = children[node, slot]
-            if below < 0:
-                continue
-            merged += 1
-            base = child_offset[below]
-            length = child_length[below]
-            new_top = min(top + length, limit)
-            if merged == 1:
-                for r in range(new_top + 1):
-                    current[r] = child_pool[base + r]
+        reach = 0.0  # their Lagrangian best
+        empty = limit < 0
+        merge = merge_start[m]
+        for slot in range(child_start[m], child_start[m + 1]):
+            if empty:
+                break
+            child = child_index[slot]
+            base = offset[child]
+            c_lo = lo[child]
+            c_hi = hi[child]
+            if c_lo > c_hi:
+                empty = True
+                break
+            finite = 0
+            for j in range(c_lo, c_hi + 1):
+                entry = pool[base + j - c_lo]
+                if entry > -inf:
+                    finite_index[finite] = j
+                    finite_value[finite] = entry
+                    finite += 1
+            new_first = first + c_lo
+            new_last = min(last + c_hi, limit)
+            if new_first > new_last or finite == 0:
+                empty = True
+                break
+            reach += value[child]
+            if slot == child_start[m]:
+                for r in range(new_first, new_last + 1):
+                    current[r - new_first] = pool[base + r - c_lo]
             else:
-                # The child's feasible entries only (in 2-D every third count or so).
-                finite = 0
-                for j in range(1, length + 1):
-                    value = child_pool[base + j]
-                    if value > -np.inf:
-                        finite_index[finite] = j
-                        finite_value[finite] = value
-                        finite += 1
-                for r in range(new_top + 1):
-                    current[r] = -np.inf
-                # Both sequences concave on a common lattice: the max-plus convolution is
-                # the merge of their increments (a Minkowski sum), in linear time.
+                for r in range(new_last - new_first + 1):
+                    current[r] = -inf
+                choice_lo[merge] = new_first
+                choice_offset[merge] = choice_end
+                position = choice_end - new_first
+                choice_end += new_last - new_first + 1
+                merge += 1
                 before = 0
-                for r in range(top + 1):
-                    if previous[r] > -np.inf:
+                for r in range(first, last + 1):
+                    if previous[r - first] > -inf:
                         previous_index[before] = r
                         before += 1
-                if concave and concave_lattice(previous_index, previous, before, finite_index, finite_value, finite):
-                    step = (
-                        finite_index[1] - finite_index[0]
-                        if finite > 1
-                        else (previous_index[1] - previous_index[0] if before > 1 else 1)
-                    )
+                if concave and concave_lattice(
+                    previous_index, previous, first, before, finite_index, finite_value, finite
+                ):
+                    # Both concave on one lattice: the max-plus convolution is the merge of
+                    # their increments (a Minkowski sum), in linear time.
+                    step = 1
+                    if finite > 1:
+                        step = finite_index[1] - finite_index[0]
+                    elif before > 1:
+                        step = previous_index[1] - previous_index[0]
                     i = 0
                     q = 0
                     r = previous_index[0] + finite_index[0]
-                    while r <= new_top:
-                        current[r] = previous[previous_index[i]] + finite_value[q]
+                    while r <= new_last:
+                        here = previous[previous_index[i] - first]
+                        current[r - new_first] = here + finite_value[q]
                         choice[position + r] = finite_index[q]
                         if i + 1 < before and (
                             q + 1 >= finite
-                            or previous[previous_index[i + 1]] - previous[previous_index[i]]
-                            >= finite_value[q + 1] - finite_value[q]
+                            or previous[previous_index[i + 1] - first] - here >= finite_value[q + 1] - finite_value[q]
                         ):
                             i += 1
                         elif q + 1 < finite:
@@ -153,69 +286,89 @@ def merge_level(gain, shift, children, lengths, cap, child_offset, child_length,
                         else:
                             break
                         r += step
-                    position += new_top + 1
-                    previous, current = current, previous
-                    top = new_top
-                    continue
-                for r_before in range(top + 1):
-                    value_before = previous[r_before]
-                    if value_before == -np.inf:
-                        continue
-                    for q in range(finite):
-                        r = r_before + finite_index[q]
-                        if r > new_top:
-                            break
-                        value = value_before + finite_value[q]
-                        if value > current[r]:
-                            current[r] = value
-                            choice[position + r] = finite_index[q]
-                position += new_top + 1
-            previous, current = current, previous
-            top = new_top
-        for j in range(2, lengths[node] + 1):
-            r = j - shift[node]
-            if 0 <= r <= top and previous[r] > -np.inf:
-                pool[start + j] = gain[node] + previous[r]
-    return offset, pool, choice_offset, choice
+                else:
+                    for k in range(before):
+                        r_before = previous_index[k]
+                        value_before = previous[r_before - first]
+                        for q in range(finite):
+                            r = r_before + finite_index[q]
+                            if r > new_last:
+                                break
+                            total = value_before + finite_value[q]
+                            if total > current[r - new_first]:
+                                current[r - new_first] = total
+                                choice[position + r] = finite_index[q]
+            # Keep the entries that may still reach the lower bound; trim the window.
+            kept_first = new_last + 1
+            kept_last = new_first - 1
+            for r in range(new_first, new_last + 1):
+                entry = current[r - new_first]
+                if entry > -inf:
+                    if reach - (entry - lam * r) > slack:
+                        current[r - new_first] = -inf
+                    else:
+                        if kept_first > r:
+                            kept_first = r
+                        kept_last = r
+            if kept_first > kept_last:
+                empty = True
+                break
+            for r in range(kept_first, kept_last + 1):
+                previous[r - kept_first] = current[r - new_first]
+            first = kept_first
+            last = kept_last
+        # This node's vector: a leaf (j = 1, worth 0) or expanded (j = r + shift >= 2).
+        node_lo = top + 1
+        node_hi = 0
+        start = pool_end
+        if value[m] - (0.0 - lam) <= slack:
+            node_lo = 1
+            node_hi = 1
+        if not empty:
+            for r in range(first, last + 1):
+                j = r + shift[m]
+                entry = previous[r - first]
+                if j >= 2 and j <= top and entry > -inf and value[m] - (gain[m] + entry - lam * j) <= slack:
+                    if node_lo > j:
+                        node_lo = j
+                    node_hi = j
+        if node_lo <= node_hi:
+            for j in range(node_lo, node_hi + 1):
+                pool[start + j - node_lo] = -inf
+            if node_lo == 1:
+                pool[start] = 0.0
+            if not empty:
+                for r in range(first, last + 1):
+                    j = r + shift[m]
+                    entry = previous[r - first]
+                    if j >= 2 and j <= node_hi and j >= node_lo and entry > -inf:
+                        if value[m] - (gain[m] + entry - lam * j) <= slack:
+                            pool[start + j - node_lo] = gain[m] + entry
+            pool_end += node_hi - node_lo + 1
+        lo[m] = node_lo
+        hi[m] = node_hi
+        offset[m] = start
+    return lo, hi, offset, pool, merge_start, choice_lo, choice_offset, choice
 
 
-def split_level(target, shift, children, cap, child_length, choice_offset, choice, n_below):
-    """One level of the reconstruction, top-down: the leaves each child gets.
-
-    ``target`` (n,) is the number of leaves of each node's subtree in the chosen tree
-    (0: not reached; 1: a leaf; >= 2: interior). Returns the same for the level below
-    (its nodes with a gain below them, ``n_below`` of them).
+def leaf_split(target, shift, child_start, child_index, merge_start, choice_lo, choice_offset, choice):
+    """The reconstruction, top-down: ``target[m]`` leaves of node ``m``'s subtree (0: not
+    reached, 1: a leaf, >= 2: interior; set for the root) give its children theirs, in place.
     """
-    width = children.shape[1]
-    out = np.zeros(n_below, dtype=np.int64)
-    ids = np.empty(width, dtype=np.int64)
-    starts = np.empty(width, dtype=np.int64)
-    for node in range(target.size):
-        j = target[node]
+    for m in range(target.size):
+        j = target[m]
         if j < 2:
             continue
-        limit = cap - shift[node]
-        merged = 0
-        total = 0
-        position = choice_offset[node]
-        for slot in range(width):
-            below = children[node, slot]
-            if below < 0:
-                continue
-            ids[merged] = below
-            total += child_length[below]
-            if merged >= 1:
-                starts[merged] = position
-                position += min(total, limit) + 1
-            merged += 1
-        r = j - shift[node]
-        for index in range(merged - 1, 0, -1):
-            part = choice[starts[index] + r]
-            out[ids[index]] = part
+        r = j - shift[m]
+        width = child_start[m + 1] - child_start[m]
+        for i in range(width - 1, 0, -1):
+            merge = merge_start[m] + i - 1
+            part = choice[choice_offset[merge] + r - choice_lo[merge]]
+            target[child_index[child_start[m] + i]] = part
             r -= part
-        if merged >= 1:
-            out[ids[0]] = r
-    return out
+        if width >= 1:
+            target[child_index[child_start[m]]] = r
+    return target
 
 
 def greedy_fill(order, parent, cost, in_tree, remaining):
@@ -277,4 +430,15 @@ def best_first(gain, cost, child_start, child_index, remaining):
 
 
 #: The kernels of this module, compiled on first use (:class:`~ibtree.core.jit.KernelSet`).
-KERNELS = KernelSet(__name__, serial=("concave_lattice", "merge_level", "split_level", "greedy_fill", "best_first"))
+KERNELS = KernelSet(
+    __name__,
+    serial=(
+        "concave_lattice",
+        "lagrangian",
+        "lagrange_bounds",
+        "leaf_knapsack",
+        "leaf_split",
+        "greedy_fill",
+        "best_first",
+    ),
+)
