@@ -50,3 +50,26 @@ def test_counted_chunks_solve_as_the_in_memory_float_map(byte_map):
         for name in ("I_TY", "I_TX", "I_XY", "H_X"):
             assert getattr(chunked, name) == pytest.approx(getattr(direct, name), rel=1e-12), name
         np.testing.assert_allclose(chunked.p_y_given_t, direct.p_y_given_t, rtol=1e-12, atol=1e-15)
+
+
+def test_a_chunk_of_only_0_and_255_is_the_binary_map_and_solves_as_the_float_map(tmp_path):
+    values = np.where(np.random.default_rng(7).random((40, 72)) < 0.3, 255, 0).astype(np.uint8)
+    values[10:30, 20:50] = 0
+    values[0, 0] = 255
+    path = tmp_path / "binary.zarr"
+    zarr.open_group(str(path), mode="w").create_array("occupancy", shape=values.shape, chunks=(16, 16), dtype="uint8")[
+        ...
+    ] = values
+    chunk = read_chunk(open_raster(path), (0, 0), (16, 16))
+    assert chunk.problem.discrete.levels == 1 and chunk.problem.discrete.values.dtype == np.bool_
+    assert chunk.occupied == np.count_nonzero(values[:16, :16]) and chunk.weight == 256
+    grey = values.copy()
+    grey[0, 0] = 254  # one grey cell: the chunk stays grey levels
+    assert read_chunk(ArraySource(grey), (0, 0), (16, 16)).problem.discrete.levels == 255
+    problem = ibtree.Problem.from_occupancy(values / 255.0)
+    for beta in (30.0, 400.0):
+        direct = ibtree.q_tree_search(problem, beta)
+        chunked = solve_chunked(open_raster(path), beta, chunk_side=16)
+        np.testing.assert_array_equal(chunked.leaves, direct.leaves)
+        for name in ("I_TY", "I_TX", "I_XY", "H_X"):
+            assert getattr(chunked, name) == pytest.approx(getattr(direct, name), rel=1e-12), name

@@ -24,6 +24,7 @@ __all__ = [
     "ChunkSummary",
     "default_chunk_side",
     "load_leaves",
+    "raw_dtype",
     "read_chunk",
     "solve_chunk",
 ]
@@ -74,7 +75,7 @@ class ChunkSummary:
         ``(rows, p_t, p_y_given_t, p_y_given_t_display, known_cells)`` with global rows
         ``(level, i...)``, ``p_t`` on the chunk's scale, the display values of the chunk's
         own :class:`~ibtree.core.abstraction.Abstraction` (conditionals: scale-free) and the
-        number of known cells of every leaf; or the ``.npz`` file holding them; None when the
+        number of known cells of every leaf; or the ``.npy`` file holding them; None when the
         root is never expanded (``root_value == 0``).
     """
 
@@ -106,6 +107,7 @@ def solve_chunk(
     spill_dir: str | None = None,
     samples=None,
     compiled: bool = False,
+    stored_dtype=None,
 ) -> ChunkSummary:
     """Solve one chunk on its own and reduce it to its :class:`ChunkSummary`.
 
@@ -129,13 +131,15 @@ def solve_chunk(
         level pass: :func:`solve_chunked` asks for it when the whole map is large enough
         for an in-memory solve to load them (the cost of loading, about a second per
         process, is the map's, not the chunk's).
+    stored_dtype : numpy dtype, optional
+        The source's :func:`raw_dtype` (read once by the caller; else probed per chunk).
     """
     if compiled:
         KERNELS.compiled()
     index = tuple(int(i) for i in index)
     lower = tuple(i * side for i in index)
     upper = tuple(min(a + side, s) for a, s in zip(lower, source.shape))
-    chunk = read_chunk(source, lower, upper)
+    chunk = read_chunk(source, lower, upper, stored_dtype)
     known, known_cells, known_occupied = chunk.known, chunk.known_cells, chunk.known_occupied
     unknown_samples = _unknown_samples(known, lower, upper, source.shape, samples)
     if chunk.problem is None:
@@ -166,8 +170,12 @@ def solve_chunk(
         leaf_known = np.array(tree.leaf_cells if known is None else tree.leaf_known_cells, dtype=np.int64)
         leaves = (rows, np.array(tree.p_t), np.array(tree.p_y_given_t), np.array(tree.p_y_given_t_display), leaf_known)
         if spill_dir is not None:
-            path = Path(spill_dir) / ("chunk-" + "-".join(map(str, index)) + ".npz")
-            np.savez(path, **dict(zip(LEAF_COLUMNS, leaves)))
+            # The columns one after the other as .npy arrays in one file: no zip archive
+            # (its checksums cost as much as the chunk's search).
+            path = Path(spill_dir) / ("chunk-" + "-".join(map(str, index)) + ".npy")
+            with path.open("wb") as file:
+                for column in leaves:
+                    np.save(file, column, allow_pickle=False)
             leaves = str(path)
     return ChunkSummary(
         index=index,
@@ -212,22 +220,41 @@ class ChunkData:
     known_occupied: float
 
 
-def read_chunk(source: RasterSource, lower, upper) -> ChunkData:
+def raw_dtype(source: RasterSource) -> np.dtype:
+    """The dtype of the source's stored occupancy values, from one cell (read once per solve:
+    a read decodes a whole stored chunk, however few cells it asks for)."""
+    origin = (0,) * len(source.shape)
+    return np.asarray(source.read_raw(origin, (1,) * len(source.shape))[0]).dtype
+
+
+def read_chunk(source: RasterSource, lower, upper, stored_dtype=None) -> ChunkData:
     """Read the box ``lower <= index < upper`` into the chunk's problem.
 
     A map of bytes (``uint8``, ``p = v / 255``) with neither prior nor known mask stays
     bytes: the problem is :meth:`Problem.from_occupancy(values, levels=255)
     <ibtree.Problem.from_occupancy>`, whose levels are counted
-    (:mod:`ibtree.core.counting`), not converted to float. Otherwise the validated float
+    (:mod:`ibtree.core.counting`), not converted to float; a chunk of only 0 and 255 is the
+    bool map ``values == 255`` (the binary counting pass). Otherwise the validated float
     values, the weights and the mask of :meth:`RasterSource.read`, the mask carried by the
     problem (unknown is not zero weight: the chunk's display values and known counts are
-    then those of the in-memory solve).
+    then those of the in-memory solve). ``stored_dtype``: the source's :func:`raw_dtype`,
+    when known (else read here).
     """
     shape = tuple(b - a for a, b in zip(lower, upper))
     if not source.has_weights:
-        probe = np.asarray(source.read_raw(lower, tuple(a + 1 for a in lower))[0])
-        if probe.dtype == np.uint8:
+        if stored_dtype is None:
+            stored_dtype = np.asarray(source.read_raw(lower, tuple(a + 1 for a in lower))[0]).dtype
+        if stored_dtype == np.uint8:
             values = np.ascontiguousarray(source.read_raw(lower, upper)[0], dtype=np.uint8)
+            full = values == 255
+            n_full = int(np.count_nonzero(full))
+            if int(np.count_nonzero(values)) == n_full:
+                # Only 0 and 255 (free or occupied): the binary counting pass, a bool map,
+                # which counts cells instead of summing levels (the same problem: p is 0 or 1).
+                del values
+                problem = Problem.from_occupancy(full)
+                return ChunkData(problem, shape, float(full.size), float(n_full), None, int(full.size), float(n_full))
+            del full
             occupied = int(values.sum(dtype=np.int64)) / 255.0
             problem = Problem.from_occupancy(values, levels=255)
             return ChunkData(problem, shape, float(values.size), occupied, None, int(values.size), occupied)
@@ -273,9 +300,10 @@ LEAF_COLUMNS = ("rows", "p_t", "p_y_given_t", "p_y_given_t_display", "known_cell
 
 
 def load_leaves(leaves):
+    """The leaf columns of a summary, read back (and the file removed) when spilled."""
     if isinstance(leaves, str):
-        with np.load(leaves) as archive:
-            result = tuple(archive[name] for name in LEAF_COLUMNS)
+        with open(leaves, "rb") as file:
+            result = tuple(np.load(file, allow_pickle=False) for _name in LEAF_COLUMNS)
         Path(leaves).unlink()
         return result
     return leaves

@@ -7,7 +7,7 @@ import numpy as np
 
 from ..core.levels import FUSED_LOADS_NUMBA_FROM
 from ..errors import InputError
-from .chunks import ChunkSummary, load_leaves, solve_chunk
+from .chunks import ChunkSummary, load_leaves, raw_dtype, solve_chunk
 
 __all__ = ["CONNECT_TIMEOUT_S", "SCHEDULERS", "connect_scheduler", "is_client", "run_chunks"]
 
@@ -49,16 +49,19 @@ def run_chunks(source, indices, side, beta, algorithm, scheduler, spill_dir, sam
     """Summaries of every chunk and a function fetching the leaves of one (by position)."""
     # The same choice as an in-memory solve of the whole map (ibtree.core.levels.compute_levels).
     compiled = int(np.prod(source.shape, dtype=np.int64)) >= FUSED_LOADS_NUMBA_FROM
+    stored = None if source.has_weights else raw_dtype(source)
     if scheduler is None:
         summaries = [
-            solve_chunk(source, index, side, beta, algorithm, spill_dir, samples, compiled) for index in indices
+            solve_chunk(source, index, side, beta, algorithm, spill_dir, samples, compiled, stored) for index in indices
         ]
         return summaries, lambda position: load_leaves(summaries[position].leaves), lambda: None
     if isinstance(scheduler, str) and scheduler in SCHEDULERS:
         import dask
 
         tasks = [
-            dask.delayed(solve_chunk, pure=False)(source, index, side, beta, algorithm, spill_dir, samples, compiled)
+            dask.delayed(solve_chunk, pure=False)(
+                source, index, side, beta, algorithm, spill_dir, samples, compiled, stored
+            )
             for index in indices
         ]
         summaries = list(dask.compute(*tasks, scheduler=scheduler))
@@ -74,6 +77,7 @@ def run_chunks(source, indices, side, beta, algorithm, scheduler, spill_dir, sam
         [None] * len(indices),
         [samples] * len(indices),
         [compiled] * len(indices),
+        [stored] * len(indices),
         pure=False,
     )
     summaries = client.gather(client.map(ChunkSummary.without_leaves, futures, pure=False))
