@@ -24,8 +24,11 @@ in-memory solve is the counting pass of a bool map (``Problem.from_occupancy(occ
 the ratio is then chunked counting against in-memory counting. ``--no-dask`` skips the
 Dask rows.
 
+``--maps SMALL BIG``: use two existing stores (e.g. written by an earlier run with
+``--keep``) instead of writing new ones; they are not deleted.
+
 Usage: ``python benchmarks/outofcore.py [--rounds 3] [--side 32768] [--beta 100] [--dir DIR]
-[--binary] [--no-dask]``
+[--binary] [--no-dask] [--keep] [--maps SMALL BIG]``
 """
 
 from __future__ import annotations
@@ -152,6 +155,13 @@ def synth(path: Path, side: int) -> dict:
     return {"seconds": elapsed, "bytes": size, "max_child_rss": children}
 
 
+def zarr_side(path: Path) -> int:
+    """The first side of a store's occupancy."""
+    import zarr
+
+    return int(zarr.open_group(str(path), mode="r")["occupancy"].shape[0])
+
+
 def binarise(path: Path) -> None:
     """Threshold a synthetic map in place, slab by slab: 255 where ``v >= 128``, else 0."""
     import numpy as np
@@ -193,6 +203,8 @@ def main() -> None:
     parser.add_argument("--dir", default=None, help="Folder for the maps (default: a new temporary folder).")
     parser.add_argument("--binary", action="store_true", help="Threshold both maps to 0/255 (counting passes).")
     parser.add_argument("--no-dask", action="store_true", help="Skip the Dask rows.")
+    parser.add_argument("--maps", nargs=2, default=None, help="Existing small and big stores to use.")
+    parser.add_argument("--keep", action="store_true", help="Keep the maps written (their folder is printed).")
     parser.add_argument("--child", help=argparse.SUPPRESS)
     parser.add_argument("--map", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -200,21 +212,28 @@ def main() -> None:
         print(json.dumps(child(args.child, args.map, args.beta, args.dir)))
         return
     scratch = Path(tempfile.mkdtemp(prefix="ibtree-outofcore-", dir=args.dir))
-    free = shutil.disk_usage(scratch).free
-    need = 3 * args.side**2 // 4 + (1 << 30)
-    if free < need:
-        sys.exit(f"need about {need / 2**30:.1f} GiB free in {scratch}, have {free / 2**30:.1f} GiB")
     try:
-        small, big = scratch / "memory.zarr", scratch / "big.zarr"
-        for path, side in ((small, args.memory_side), (big, args.side)):
-            info = synth(path, side)
-            if args.binary:
-                binarise(path)
-            print(
-                f"synth {side}x{side}: {info['seconds']:.1f} s, {info['bytes'] / 2**20:.0f} MiB on disk, "
-                f"peak RSS {info['max_child_rss'] / 2**20:.0f} MiB (largest so far)",
-                flush=True,
-            )
+        if args.maps:
+            small, big = (Path(path) for path in args.maps)
+            args.memory_side = zarr_side(small)
+            args.side = zarr_side(big)
+        else:
+            free = shutil.disk_usage(scratch).free
+            need = 3 * args.side**2 // 4 + (1 << 30)
+            if free < need:
+                sys.exit(f"need about {need / 2**30:.1f} GiB free in {scratch}, have {free / 2**30:.1f} GiB")
+            small, big = scratch / "memory.zarr", scratch / "big.zarr"
+            for path, side in ((small, args.memory_side), (big, args.side)):
+                info = synth(path, side)
+                if args.binary:
+                    binarise(path)
+                print(
+                    f"synth {side}x{side}: {info['seconds']:.1f} s, {info['bytes'] / 2**20:.0f} MiB on disk, "
+                    f"peak RSS {info['max_child_rss'] / 2**20:.0f} MiB (largest so far)",
+                    flush=True,
+                )
+            if args.keep:
+                print(f"maps kept: {small} {big}", flush=True)
         results = {"memory": [], "chunked": []} if args.no_dask else {"memory": [], "chunked": [], "dask": []}
         kinds = (("memory", small), ("chunked", big), ("memory", small), ("dask", big))
         for round_number in range(args.rounds):
@@ -234,7 +253,12 @@ def main() -> None:
                 )
             summarise(results, args, round_number + 1)
     finally:
-        shutil.rmtree(scratch, ignore_errors=True)
+        if args.keep and not args.maps:
+            for path in scratch.iterdir():
+                if path.name not in ("memory.zarr", "big.zarr"):
+                    shutil.rmtree(path, ignore_errors=True)
+        else:
+            shutil.rmtree(scratch, ignore_errors=True)
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ __all__ = [
     "LEAF_COLUMNS",
     "ChunkData",
     "ChunkSummary",
+    "chunk_box",
     "default_chunk_side",
     "load_leaves",
     "raw_dtype",
@@ -108,6 +109,7 @@ def solve_chunk(
     samples=None,
     compiled: bool = False,
     stored_dtype=None,
+    chunk=None,
 ) -> ChunkSummary:
     """Solve one chunk on its own and reduce it to its :class:`ChunkSummary`.
 
@@ -121,7 +123,7 @@ def solve_chunk(
     beta : float
     algorithm : {"qtree", "greedy"}
     spill_dir : str, optional
-        Write the chunk's leaves to a ``.npz`` file there instead of returning them.
+        Write the chunk's leaves to a ``.npy`` file there instead of returning them.
     samples : tuple (factor, slice_index), optional
         The sample cells of a :class:`PreviewImage` (:meth:`PreviewImage.geometry`): the
         summary then lists those of them in this chunk that are unknown.
@@ -133,13 +135,16 @@ def solve_chunk(
         process, is the map's, not the chunk's).
     stored_dtype : numpy dtype, optional
         The source's :func:`raw_dtype` (read once by the caller; else probed per chunk).
+    chunk : ChunkData, optional
+        The chunk as :func:`read_chunk` gives it, when the caller has read it already (the
+        serial solve reads the next chunk while this one is solved).
     """
     if compiled:
         KERNELS.compiled()
     index = tuple(int(i) for i in index)
-    lower = tuple(i * side for i in index)
-    upper = tuple(min(a + side, s) for a, s in zip(lower, source.shape))
-    chunk = read_chunk(source, lower, upper, stored_dtype)
+    lower, upper = chunk_box(source, index, side)
+    if chunk is None:
+        chunk = read_chunk(source, lower, upper, stored_dtype)
     known, known_cells, known_occupied = chunk.known, chunk.known_cells, chunk.known_occupied
     unknown_samples = _unknown_samples(known, lower, upper, source.shape, samples)
     if chunk.problem is None:
@@ -218,6 +223,17 @@ class ChunkData:
     known: object
     known_cells: int
     known_occupied: float
+
+
+def chunk_box(source: RasterSource, index, side: int) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """``(lower, upper)`` cells of chunk ``index`` (cropped to the grid).
+
+    >>> from ibtree.io.rasters import ArraySource
+    >>> chunk_box(ArraySource(np.zeros((5, 9))), (1, 2), 4)
+    ((4, 8), (5, 9))
+    """
+    lower = tuple(int(i) * side for i in index)
+    return lower, tuple(min(a + side, s) for a, s in zip(lower, source.shape))
 
 
 def raw_dtype(source: RasterSource) -> np.dtype:

@@ -7,7 +7,7 @@ import numpy as np
 
 from ..core.levels import FUSED_LOADS_NUMBA_FROM
 from ..errors import InputError
-from .chunks import ChunkSummary, load_leaves, raw_dtype, solve_chunk
+from .chunks import ChunkSummary, chunk_box, load_leaves, raw_dtype, read_chunk, solve_chunk
 
 __all__ = ["CONNECT_TIMEOUT_S", "SCHEDULERS", "connect_scheduler", "is_client", "run_chunks"]
 
@@ -51,9 +51,7 @@ def run_chunks(source, indices, side, beta, algorithm, scheduler, spill_dir, sam
     compiled = int(np.prod(source.shape, dtype=np.int64)) >= FUSED_LOADS_NUMBA_FROM
     stored = None if source.has_weights else raw_dtype(source)
     if scheduler is None:
-        summaries = [
-            solve_chunk(source, index, side, beta, algorithm, spill_dir, samples, compiled, stored) for index in indices
-        ]
+        summaries = _serial(source, indices, side, beta, algorithm, spill_dir, samples, compiled, stored)
         return summaries, lambda position: load_leaves(summaries[position].leaves), lambda: None
     if isinstance(scheduler, str) and scheduler in SCHEDULERS:
         import dask
@@ -92,6 +90,26 @@ def run_chunks(source, indices, side, beta, algorithm, scheduler, spill_dir, sam
             future.release()
 
     return summaries, fetch, release
+
+
+def _serial(source, indices, side, beta, algorithm, spill_dir, samples, compiled, stored) -> list[ChunkSummary]:
+    """The chunks one after the other, each read (decoded) in a thread while the one before
+    is solved: reading is mostly codec work outside the GIL, so it overlaps the search."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def read(index):
+        return read_chunk(source, *chunk_box(source, index, side), stored)
+
+    summaries = []
+    with ThreadPoolExecutor(max_workers=1) as reader:
+        pending = reader.submit(read, indices[0]) if indices else None
+        for position, index in enumerate(indices):
+            chunk = pending.result()
+            pending = reader.submit(read, indices[position + 1]) if position + 1 < len(indices) else None
+            summaries.append(
+                solve_chunk(source, index, side, beta, algorithm, spill_dir, samples, compiled, stored, chunk)
+            )
+    return summaries
 
 
 def is_client(scheduler) -> bool:
