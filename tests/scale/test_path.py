@@ -10,6 +10,7 @@ next to a breakpoint of the other."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -18,7 +19,7 @@ import pytest
 import ibtree
 from handmade import BAND, chunk_probe_betas, in_memory, quantised
 from ibtree.io.rasters import ArraySource
-from ibtree.scale.path import NodeTableWriter, path_chunked
+from ibtree.scale.path import NodeTableWriter, path_chunked, write_path_curve
 
 #: Relative distance within which two breakpoints are the same one split by rounding.
 
@@ -132,3 +133,16 @@ def test_bad_input_is_one_line(tmp_path):
 def test_a_constant_map_has_no_breakpoint():
     chunked = path_chunked(ArraySource(np.full((20, 12), 0.3)), chunk_side=4)
     assert len(chunked.breakpoints) == 0 and chunked.beta_for_leaves(5) == math.inf
+
+
+def test_the_chunked_curve_document_is_refused_by_load_path_saying_what_it_lacks(tmp_path):
+    occupancy = quantised((24, 20), 3)
+    chunked = path_chunked(ArraySource(occupancy), chunk_side=8)
+    target = tmp_path / "path.json"
+    with target.open("wb") as file:
+        write_path_curve(chunked, file)
+    document = json.loads(target.read_text())
+    assert document["format"] == "ibtree.path/1" and len(document["breakpoints"]) == len(chunked.breakpoints)
+    with pytest.raises(ibtree.InputError, match="chunked map .*breakpoints only.*'nodes' and 'problem'") as error:
+        ibtree.load_path(target)
+    assert "\n" not in str(error.value) and str(target) in str(error.value)

@@ -113,6 +113,13 @@ def load_path(path, *, max_cells: int | None = None) -> BetaPath:
 
 def _path_from_json(document: dict, path: Path, budget: int) -> BetaPath:
     problem_document = document.get("problem")
+    if problem_document is None and "chunk_side" in document:
+        raise InputError(
+            "this ibtree.path/1 document is of a chunked map (chunk side "
+            f"{brief(document['chunk_side'])}): it holds the breakpoints only, not the 'nodes' and "
+            "'problem' members a tree is rebuilt from (the map itself); read its 'breakpoints' as "
+            "JSON, or solve the map with 'ibtree solve MAP --beta-for-leaves K'"
+        )
     if problem_document is None:
         raise InputError(
             "this ibtree.path/1 document has no 'problem' member (written by an older ibtree), "
