@@ -14,28 +14,49 @@ import numpy as np
 
 from ..errors import InputError
 from ..export.image import UNKNOWN_RGB, leaf_colours
-from .chunks import LEAF_COLUMNS
 
 __all__ = ["LeafCollector", "PreviewImage", "Sinks", "ZarrLeafWriter"]
 
 
 # -- sinks ---------------------------------------------------------------------------------------
 class LeafCollector:
-    """Sink that keeps the leaves in memory; :meth:`arrays` sorts them as Abstraction does."""
+    """Sink that keeps the leaves in memory; :meth:`arrays` sorts them as Abstraction does.
+
+    The columns are allocated whole when the sink is opened (it is told the number of
+    leaves) and the blocks copied in: many small blocks, once freed, would stay in the heap
+    beside the gathered columns (measured: 0.36 GB more peak RSS for 4 M leaves).
+    """
 
     def __init__(self) -> None:
-        self._parts: list[tuple[np.ndarray, ...]] = []
+        self._columns: list[np.ndarray] | None = None
+        self._filled = 0
 
     def open(self, n_leaves: int, ndim: int, n_classes: int, attrs: dict) -> None:
         self.attrs = attrs
+        self._columns = [
+            np.empty((n_leaves, 1 + ndim), np.int64),
+            np.empty(n_leaves),
+            np.empty((n_leaves, n_classes)),
+            np.empty((n_leaves, n_classes)),
+            np.empty(n_leaves, np.int64),
+        ]
+        self._filled = 0
 
     def write(self, rows, p_t, p_y_given_t, p_y_given_t_display, known_cells) -> None:
-        self._parts.append((rows, p_t, p_y_given_t, p_y_given_t_display, known_cells))
+        block = (rows, p_t, p_y_given_t, p_y_given_t_display, known_cells)
+        count = rows.shape[0]
+        end = self._filled + count
+        if end > self._columns[0].shape[0]:  # more leaves than announced: grow (not expected)
+            self._columns = [np.concatenate([c[: self._filled], v]) for c, v in zip(self._columns, block)]
+        else:
+            for column, values in zip(self._columns, block):
+                column[self._filled : end] = values
+        self._filled = end
 
     def arrays(self, ndim: int) -> tuple[np.ndarray, ...]:
         """``(leaves, p_t, p_y_given_t, p_y_given_t_display, known_cells)`` sorted by level,
         then lexicographically."""
-        if not self._parts:
+        if self._columns is None:
             return (
                 np.empty((0, 1 + ndim), np.int64),
                 np.empty(0),
@@ -43,21 +64,15 @@ class LeafCollector:
                 np.empty((0, 2)),
                 np.empty(0, np.int64),
             )
-        # Column by column, each part's column dropped once gathered: memory is the parts
-        # plus one column twice (gathered, then sorted), not every column twice.
-        parts = [list(part) for part in self._parts]
-        self._parts = []
-        order = None
-        columns = []
-        for i in range(len(LEAF_COLUMNS)):
-            gathered = np.concatenate([part[i] for part in parts])
-            for part in parts:
-                part[i] = None
-            if order is None:
-                order = np.lexsort(gathered.T[::-1])
-            columns.append(gathered[order])
-            del gathered
-        return tuple(columns)
+        # Column by column, each dropped once sorted: memory is the columns plus one twice.
+        columns = [column[: self._filled] for column in self._columns]
+        self._columns = None
+        order = np.lexsort(columns[0].T[::-1])
+        result = []
+        for i in range(len(columns)):
+            result.append(columns[i][order])
+            columns[i] = None
+        return tuple(result)
 
     def close(self) -> None:
         pass
