@@ -7,7 +7,7 @@ import pytest
 
 import ibtree
 from ibtree.io.rasters import ArraySource, open_raster
-from ibtree.scale.chunks import read_chunk
+from ibtree.scale.chunks import leaf_cells_of, read_chunk
 from ibtree.scale.solve import solve_chunked
 
 zarr = pytest.importorskip("zarr")
@@ -73,3 +73,13 @@ def test_a_chunk_of_only_0_and_255_is_the_binary_map_and_solves_as_the_float_map
         np.testing.assert_array_equal(chunked.leaves, direct.leaves)
         for name in ("I_TY", "I_TX", "I_XY", "H_X"):
             assert getattr(chunked, name) == pytest.approx(getattr(direct, name), rel=1e-12), name
+
+
+@pytest.mark.parametrize("shape", [(16, 16), (5, 13), (7,), (3, 6, 4)])
+def test_leaf_cells_of_equals_the_abstractions_count_of_cells(shape):
+    occupancy = np.random.default_rng(len(shape)).random(shape) ** 3
+    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), 60.0)
+    assert tree.n_leaves > 3
+    # Independently: every cell's leaf from the encoder, counted.
+    expected = np.bincount(tree.encoder.reshape(-1), minlength=tree.n_leaves)
+    np.testing.assert_array_equal(leaf_cells_of(np.asarray(tree.leaves), tree.depth, shape), expected)

@@ -24,6 +24,7 @@ __all__ = [
     "ChunkSummary",
     "chunk_box",
     "default_chunk_side",
+    "leaf_cells_of",
     "load_leaves",
     "raw_dtype",
     "read_chunk",
@@ -172,14 +173,22 @@ def solve_chunk(
         shift = chain + rows[:, 0]
         rows[:, 1:] += np.asarray(index, dtype=np.int64)[None, :] << shift[:, None]
         rows[:, 0] += k0 + chain
-        leaf_known = np.array(tree.leaf_cells if known is None else tree.leaf_known_cells, dtype=np.int64)
-        leaves = (rows, np.array(tree.p_t), np.array(tree.p_y_given_t), np.array(tree.p_y_given_t_display), leaf_known)
+        if known is None:
+            leaf_known = leaf_cells_of(np.asarray(tree.leaves), tree.depth, chunk.shape)
+        else:
+            leaf_known = np.asarray(tree.leaf_known_cells, dtype=np.int64)
+        p_y = np.asarray(tree.p_y_given_t)
+        # Without massless leaves the display values are p(y|t) itself: held (and spilled) once.
+        display = tree.p_y_given_t_display
+        display = p_y if display is tree.p_y_given_t else np.asarray(display)
+        leaves = (rows, np.asarray(tree.p_t), p_y, display, leaf_known)
         if spill_dir is not None:
             # The columns one after the other as .npy arrays in one file: no zip archive
-            # (its checksums cost as much as the chunk's search).
+            # (its checksums cost as much as the chunk's search). An empty display column
+            # stands for "the same as p(y|t)".
             path = Path(spill_dir) / ("chunk-" + "-".join(map(str, index)) + ".npy")
             with path.open("wb") as file:
-                for column in leaves:
+                for column in leaves[:3] + (np.zeros(0) if display is p_y else display, leaf_known):
                     np.save(file, column, allow_pickle=False)
             leaves = str(path)
     return ChunkSummary(
@@ -234,6 +243,25 @@ def chunk_box(source: RasterSource, index, side: int) -> tuple[tuple[int, ...], 
     """
     lower = tuple(int(i) * side for i in index)
     return lower, tuple(min(a + side, s) for a, s in zip(lower, source.shape))
+
+
+def leaf_cells_of(leaves: np.ndarray, depth: int, shape) -> np.ndarray:
+    """Cells inside a grid of ``shape`` (tree depth ``depth``) of every leaf row ``(level,
+    i_0, ...)``, int64: a power of two per level when the grid is the whole cube, else each
+    box clipped to the grid.
+
+    >>> leaf_cells_of(np.array([[1, 0, 0], [1, 1, 1], [2, 0, 2]]), 2, (3, 4)).tolist()
+    [4, 2, 1]
+    """
+    levels = leaves[:, 0]
+    if all(s == 1 << depth for s in shape):
+        return np.left_shift(np.int64(1), len(shape) * (depth - levels))
+    size = np.left_shift(np.int64(1), depth - levels)
+    cells = np.ones(leaves.shape[0], dtype=np.int64)
+    for axis, extent in enumerate(shape):
+        lower = leaves[:, 1 + axis] * size
+        cells *= np.minimum(lower + size, extent) - lower
+    return cells
 
 
 def raw_dtype(source: RasterSource) -> np.dtype:
@@ -319,7 +347,7 @@ def load_leaves(leaves):
     """The leaf columns of a summary, read back (and the file removed) when spilled."""
     if isinstance(leaves, str):
         with open(leaves, "rb") as file:
-            result = tuple(np.load(file, allow_pickle=False) for _name in LEAF_COLUMNS)
+            rows, p_t, p_y, display, known = (np.load(file, allow_pickle=False) for _name in LEAF_COLUMNS)
         Path(leaves).unlink()
-        return result
+        return rows, p_t, p_y, (p_y if display.ndim == 1 else display), known
     return leaves
