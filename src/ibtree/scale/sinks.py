@@ -144,32 +144,35 @@ class ZarrLeafWriter:
         )
         self._rows = rows
         self._written = 0
-        self._pending: list[tuple[np.ndarray, ...]] = []
-        self._pending_rows = 0
+        # One zarr chunk of every column, filled block by block and written when full.
+        self._buffers = [np.empty((rows,) + array.shape[1:], dtype=array.dtype) for array in self._arrays]
+        self._filled = 0
 
     def write(self, *columns) -> None:
         # Whole zarr chunks only: a write into part of a chunk reads, decompresses and
         # rewrites all of it, so a chunk written piece by piece costs its size each time.
-        self._pending.append(columns)
-        self._pending_rows += columns[0].shape[0]
-        if self._pending_rows >= self._rows:
-            self._flush(whole_chunks=True)
+        count = columns[0].shape[0]
+        start = 0
+        while start < count:
+            take = min(count - start, self._rows - self._filled)
+            for buffer, values in zip(self._buffers, columns):
+                buffer[self._filled : self._filled + take] = values[start : start + take]
+            self._filled += take
+            start += take
+            if self._filled == self._rows:
+                self._flush()
 
-    def _flush(self, *, whole_chunks: bool) -> None:
-        if not self._pending:
+    def _flush(self) -> None:
+        if not self._filled:
             return
-        columns = [np.concatenate(parts) for parts in zip(*self._pending)]
-        count = self._pending_rows - self._pending_rows % self._rows if whole_chunks else self._pending_rows
-        end = self._written + count
-        for array, values in zip(self._arrays, columns):
-            array[self._written : end] = values[:count]
+        end = self._written + self._filled
+        for array, buffer in zip(self._arrays, self._buffers):
+            array[self._written : end] = buffer[: self._filled]
         self._written = end
-        rest = tuple(values[count:] for values in columns)
-        self._pending = [rest] if rest[0].shape[0] else []
-        self._pending_rows = rest[0].shape[0]
+        self._filled = 0
 
     def close(self) -> None:
-        self._flush(whole_chunks=False)
+        self._flush()
         self._group.attrs["ibtree"] = self._attrs
         self._temporary.rename(self.path)
         self._temporary = None
