@@ -18,7 +18,7 @@ one HiGHS process: interleaved), with whether both found the same optimum. Then 
 2048 x 2048 map, as a ratio to one ``q_tree_search(problem, 100)`` of that map (both from the
 Problem, level pass included).
 
-    python benchmarks/budget.py [--time-limit 120] [--repeats 5] [--rounds 3] [--quick]
+    python benchmarks/budget.py [--time-limit 120] [--repeats 15] [--rounds 5] [--quick]
 """
 
 from __future__ import annotations
@@ -195,8 +195,8 @@ def main() -> None:
     parser.add_argument("--map", default="smooth", help=argparse.SUPPRESS)
     parser.add_argument("--side", type=int, default=512, help=argparse.SUPPRESS)
     parser.add_argument("--k", type=int, default=3000, help=argparse.SUPPRESS)
-    parser.add_argument("--repeats", type=int, default=5, help="DP calls per process (median)")
-    parser.add_argument("--rounds", type=int, default=3, help="interleaved DP/HiGHS rounds of the goal")
+    parser.add_argument("--repeats", type=int, default=15, help="DP calls per process (median)")
+    parser.add_argument("--rounds", type=int, default=5, help="interleaved DP/HiGHS rounds of the goal")
     parser.add_argument("--time-limit", type=float, default=120.0, help="HiGHS seconds per instance")
     parser.add_argument("--quick", action="store_true", help="the goal only")
     args = parser.parse_args()
