@@ -6,7 +6,7 @@ peak RSS is its own:
 
 * ``memory``: the 8192² map read whole into memory, then the in-memory solve
   ``q_tree_search(Problem.from_occupancy(occupancy), beta)`` (timed alone, as in
-  benchmarks/solve.py: Numba loaded and one untimed solve first);
+  benchmarks/solve.py: Numba loaded and one untimed solve first; the median of three);
 * ``chunked``: ``solve_chunked`` on the 32768² store, chunks of 2048², one after the other
   in one process, the leaves written to a zarr leaf table (reading and writing included,
   and loading Numba);
@@ -63,11 +63,13 @@ def measure_memory(path: str, beta: float) -> dict:
     # the floor is the solve alone; the chunked runs pay their loading, a harder comparison.
     ibtree.core.kernels.KERNELS.compiled()
     ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), beta)
-    start = time.perf_counter()
-    tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), beta)
-    elapsed = time.perf_counter() - start
+    times = []
+    for _ in range(3):  # the median of three solves: a steadier floor than one
+        start = time.perf_counter()
+        tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy), beta)
+        times.append(time.perf_counter() - start)
     return {
-        "seconds": elapsed,
+        "seconds": statistics.median(times),
         "cells": occupancy.size,
         "rss": peak_rss(),
         "n_leaves": tree.n_leaves,
@@ -192,6 +194,10 @@ def summarise(results: dict, args, rounds: int) -> None:
             f"{per_cell[kind] / per_cell['memory']:>9.2f} {rss / 2**30:>8.2f} GiB",
             flush=True,
         )
+    for kind in ("chunked", "dask"):
+        if kind in per_cell:
+            ratio = per_cell[kind] / per_cell["memory"]
+            print(f"goal {kind}: time per cell / in-memory = {ratio:.2f} (<= 2: {'holds' if ratio <= 2 else 'fails'})")
 
 
 def main() -> None:
