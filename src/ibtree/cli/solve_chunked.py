@@ -22,7 +22,7 @@ CHUNK_HELP = (
 )
 SCHEDULER_HELP = (
     "Run the chunks on Dask: 'threads', 'processes', or the address of a running "
-    "dask.distributed scheduler (tcp://HOST:PORT). Default: one after the other in this process."
+    "dask.distributed scheduler (tcp://HOST:PORT). Default: in this process, two chunks at a time."
 )
 LEAVES_HELP = "Chunked solve: write the leaf table (leaves, p_t, p_y_given_t, metrics) as a new zarr store."
 

@@ -92,23 +92,35 @@ def run_chunks(source, indices, side, beta, algorithm, scheduler, spill_dir, sam
     return summaries, fetch, release
 
 
+#: Chunks the serial solve runs at once, in threads of this process (the compiled kernels
+#: and the codecs release the GIL, so two chunks keep two cores busy between the parallel
+#: loops of each).
+SERIAL_THREADS = 2
+
+
 def _serial(source, indices, side, beta, algorithm, spill_dir, samples, compiled, stored) -> list[ChunkSummary]:
-    """The chunks one after the other, each read (decoded) in a thread while the one before
-    is solved: reading is mostly codec work outside the GIL, so it overlaps the search."""
+    """The chunks in this process, :data:`SERIAL_THREADS` at a time, in order; each read
+    (decoded) in a thread ahead of its solve: reading is mostly codec work outside the GIL."""
     from concurrent.futures import ThreadPoolExecutor
 
     def read(index):
         return read_chunk(source, *chunk_box(source, index, side), stored)
 
+    def solve(index, chunk):
+        return solve_chunk(source, index, side, beta, algorithm, spill_dir, samples, compiled, stored, chunk.result())
+
+    ahead = SERIAL_THREADS + 1
     summaries = []
-    with ThreadPoolExecutor(max_workers=1) as reader:
-        pending = reader.submit(read, indices[0]) if indices else None
-        for position, index in enumerate(indices):
-            chunk = pending.result()
-            pending = reader.submit(read, indices[position + 1]) if position + 1 < len(indices) else None
-            summaries.append(
-                solve_chunk(source, index, side, beta, algorithm, spill_dir, samples, compiled, stored, chunk)
-            )
+    with ThreadPoolExecutor(max_workers=1) as reader, ThreadPoolExecutor(max_workers=SERIAL_THREADS) as solver:
+        reads = [reader.submit(read, index) for index in indices[:ahead]]
+        solves = [solver.submit(solve, index, chunk) for index, chunk in zip(indices, reads)]
+        for position in range(len(indices)):
+            summaries.append(solves[position].result())
+            solves[position] = None
+            following = position + ahead
+            if following < len(indices):
+                chunk = reader.submit(read, indices[following])
+                solves.append(solver.submit(solve, indices[following], chunk))
     return summaries
 
 

@@ -232,7 +232,7 @@ def solve_chunked(
         Side ``2**m`` of the chunks (a power of two; default :func:`default_chunk_side`).
         Clipped to the padded grid's side.
     scheduler : None, "threads", "processes" or distributed.Client, optional
-        None runs the chunks one after the other in this process; the names use Dask's local
+        None runs the chunks in this process, two at a time in threads; the names use Dask's local
         schedulers; a ``distributed.Client`` (:func:`connect_scheduler`) runs them on its
         cluster (workers must be able to open the source's path).
     sink : LeafCollector, ZarrLeafWriter, PreviewImage, or a list of them, optional
