@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 import shutil
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -418,9 +419,13 @@ def _solve_top(summaries, fetch, shape, depth, k0, side, grid, beta, algorithm, 
     sink.open(n_leaves, ndim, 2, attrs)
     if rows_parts:
         sink.write(*(np.concatenate(parts) for parts in (rows_parts, p_t_parts, p_y_parts, display_parts, known_parts)))
-    for position in expanded:
-        rows, p_t, p_y, display, known = fetch(position)
-        sink.write(rows, p_t * (summaries[position].weight / total), p_y, display, known)
+    # Each chunk's leaves are fetched (read back) in a thread while the one before is written.
+    with ThreadPoolExecutor(max_workers=1) as fetcher:
+        pending = fetcher.submit(fetch, expanded[0]) if expanded else None
+        for i, position in enumerate(expanded):
+            rows, p_t, p_y, display, known = pending.result()
+            pending = fetcher.submit(fetch, expanded[i + 1]) if i + 1 < len(expanded) else None
+            sink.write(rows, p_t * (summaries[position].weight / total), p_y, display, known)
     unknown = [s.unknown_samples for s in summaries if s.unknown_samples is not None]
     if unknown:
         sink.mark_unknown(np.concatenate(unknown))
