@@ -22,8 +22,11 @@ __all__ = [
     "LEAF_COLUMNS",
     "ChunkData",
     "ChunkSummary",
+    "chunk_box",
     "default_chunk_side",
+    "leaf_cells_of",
     "load_leaves",
+    "raw_dtype",
     "read_chunk",
     "solve_chunk",
 ]
@@ -74,7 +77,7 @@ class ChunkSummary:
         ``(rows, p_t, p_y_given_t, p_y_given_t_display, known_cells)`` with global rows
         ``(level, i...)``, ``p_t`` on the chunk's scale, the display values of the chunk's
         own :class:`~ibtree.core.abstraction.Abstraction` (conditionals: scale-free) and the
-        number of known cells of every leaf; or the ``.npz`` file holding them; None when the
+        number of known cells of every leaf; or the ``.npy`` file holding them; None when the
         root is never expanded (``root_value == 0``).
     """
 
@@ -106,6 +109,8 @@ def solve_chunk(
     spill_dir: str | None = None,
     samples=None,
     compiled: bool = False,
+    stored_dtype=None,
+    chunk=None,
 ) -> ChunkSummary:
     """Solve one chunk on its own and reduce it to its :class:`ChunkSummary`.
 
@@ -119,7 +124,7 @@ def solve_chunk(
     beta : float
     algorithm : {"qtree", "greedy"}
     spill_dir : str, optional
-        Write the chunk's leaves to a ``.npz`` file there instead of returning them.
+        Write the chunk's leaves to a ``.npy`` file there instead of returning them.
     samples : tuple (factor, slice_index), optional
         The sample cells of a :class:`PreviewImage` (:meth:`PreviewImage.geometry`): the
         summary then lists those of them in this chunk that are unknown.
@@ -129,13 +134,18 @@ def solve_chunk(
         level pass: :func:`solve_chunked` asks for it when the whole map is large enough
         for an in-memory solve to load them (the cost of loading, about a second per
         process, is the map's, not the chunk's).
+    stored_dtype : numpy dtype, optional
+        The source's :func:`raw_dtype` (read once by the caller; else probed per chunk).
+    chunk : ChunkData, optional
+        The chunk as :func:`read_chunk` gives it, when the caller has read it already (the
+        serial solve reads the next chunk while this one is solved).
     """
     if compiled:
         KERNELS.compiled()
     index = tuple(int(i) for i in index)
-    lower = tuple(i * side for i in index)
-    upper = tuple(min(a + side, s) for a, s in zip(lower, source.shape))
-    chunk = read_chunk(source, lower, upper)
+    lower, upper = chunk_box(source, index, side)
+    if chunk is None:
+        chunk = read_chunk(source, lower, upper, stored_dtype)
     known, known_cells, known_occupied = chunk.known, chunk.known_cells, chunk.known_occupied
     unknown_samples = _unknown_samples(known, lower, upper, source.shape, samples)
     if chunk.problem is None:
@@ -163,11 +173,23 @@ def solve_chunk(
         shift = chain + rows[:, 0]
         rows[:, 1:] += np.asarray(index, dtype=np.int64)[None, :] << shift[:, None]
         rows[:, 0] += k0 + chain
-        leaf_known = np.array(tree.leaf_cells if known is None else tree.leaf_known_cells, dtype=np.int64)
-        leaves = (rows, np.array(tree.p_t), np.array(tree.p_y_given_t), np.array(tree.p_y_given_t_display), leaf_known)
+        if known is None:
+            leaf_known = leaf_cells_of(np.asarray(tree.leaves), tree.depth, chunk.shape)
+        else:
+            leaf_known = np.asarray(tree.leaf_known_cells, dtype=np.int64)
+        p_y = np.asarray(tree.p_y_given_t)
+        # Without massless leaves the display values are p(y|t) itself: held (and spilled) once.
+        display = tree.p_y_given_t_display
+        display = p_y if display is tree.p_y_given_t else np.asarray(display)
+        leaves = (rows, np.asarray(tree.p_t), p_y, display, leaf_known)
         if spill_dir is not None:
-            path = Path(spill_dir) / ("chunk-" + "-".join(map(str, index)) + ".npz")
-            np.savez(path, **dict(zip(LEAF_COLUMNS, leaves)))
+            # The columns one after the other as .npy arrays in one file: no zip archive
+            # (its checksums cost as much as the chunk's search). An empty display column
+            # stands for "the same as p(y|t)".
+            path = Path(spill_dir) / ("chunk-" + "-".join(map(str, index)) + ".npy")
+            with path.open("wb") as file:
+                for column in leaves[:3] + (np.zeros(0) if display is p_y else display, leaf_known):
+                    np.save(file, column, allow_pickle=False)
             leaves = str(path)
     return ChunkSummary(
         index=index,
@@ -212,22 +234,71 @@ class ChunkData:
     known_occupied: float
 
 
-def read_chunk(source: RasterSource, lower, upper) -> ChunkData:
+def chunk_box(source: RasterSource, index, side: int) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """``(lower, upper)`` cells of chunk ``index`` (cropped to the grid).
+
+    >>> from ibtree.io.rasters import ArraySource
+    >>> chunk_box(ArraySource(np.zeros((5, 9))), (1, 2), 4)
+    ((4, 8), (5, 9))
+    """
+    lower = tuple(int(i) * side for i in index)
+    return lower, tuple(min(a + side, s) for a, s in zip(lower, source.shape))
+
+
+def leaf_cells_of(leaves: np.ndarray, depth: int, shape) -> np.ndarray:
+    """Cells inside a grid of ``shape`` (tree depth ``depth``) of every leaf row ``(level,
+    i_0, ...)``, int64: a power of two per level when the grid is the whole cube, else each
+    box clipped to the grid.
+
+    >>> leaf_cells_of(np.array([[1, 0, 0], [1, 1, 1], [2, 0, 2]]), 2, (3, 4)).tolist()
+    [4, 2, 1]
+    """
+    levels = leaves[:, 0]
+    if all(s == 1 << depth for s in shape):
+        return np.left_shift(np.int64(1), len(shape) * (depth - levels))
+    size = np.left_shift(np.int64(1), depth - levels)
+    cells = np.ones(leaves.shape[0], dtype=np.int64)
+    for axis, extent in enumerate(shape):
+        lower = leaves[:, 1 + axis] * size
+        cells *= np.minimum(lower + size, extent) - lower
+    return cells
+
+
+def raw_dtype(source: RasterSource) -> np.dtype:
+    """The dtype of the source's stored occupancy values, from one cell (read once per solve:
+    a read decodes a whole stored chunk, however few cells it asks for)."""
+    origin = (0,) * len(source.shape)
+    return np.asarray(source.read_raw(origin, (1,) * len(source.shape))[0]).dtype
+
+
+def read_chunk(source: RasterSource, lower, upper, stored_dtype=None) -> ChunkData:
     """Read the box ``lower <= index < upper`` into the chunk's problem.
 
     A map of bytes (``uint8``, ``p = v / 255``) with neither prior nor known mask stays
     bytes: the problem is :meth:`Problem.from_occupancy(values, levels=255)
     <ibtree.Problem.from_occupancy>`, whose levels are counted
-    (:mod:`ibtree.core.counting`), not converted to float. Otherwise the validated float
+    (:mod:`ibtree.core.counting`), not converted to float; a chunk of only 0 and 255 is the
+    bool map ``values == 255`` (the binary counting pass). Otherwise the validated float
     values, the weights and the mask of :meth:`RasterSource.read`, the mask carried by the
     problem (unknown is not zero weight: the chunk's display values and known counts are
-    then those of the in-memory solve).
+    then those of the in-memory solve). ``stored_dtype``: the source's :func:`raw_dtype`,
+    when known (else read here).
     """
     shape = tuple(b - a for a, b in zip(lower, upper))
     if not source.has_weights:
-        probe = np.asarray(source.read_raw(lower, tuple(a + 1 for a in lower))[0])
-        if probe.dtype == np.uint8:
+        if stored_dtype is None:
+            stored_dtype = np.asarray(source.read_raw(lower, tuple(a + 1 for a in lower))[0]).dtype
+        if stored_dtype == np.uint8:
             values = np.ascontiguousarray(source.read_raw(lower, upper)[0], dtype=np.uint8)
+            full = values == 255
+            n_full = int(np.count_nonzero(full))
+            if int(np.count_nonzero(values)) == n_full:
+                # Only 0 and 255 (free or occupied): the binary counting pass, a bool map,
+                # which counts cells instead of summing levels (the same problem: p is 0 or 1).
+                del values
+                problem = Problem.from_occupancy(full)
+                return ChunkData(problem, shape, float(full.size), float(n_full), None, int(full.size), float(n_full))
+            del full
             occupied = int(values.sum(dtype=np.int64)) / 255.0
             problem = Problem.from_occupancy(values, levels=255)
             return ChunkData(problem, shape, float(values.size), occupied, None, int(values.size), occupied)
@@ -273,9 +344,10 @@ LEAF_COLUMNS = ("rows", "p_t", "p_y_given_t", "p_y_given_t_display", "known_cell
 
 
 def load_leaves(leaves):
+    """The leaf columns of a summary, read back (and the file removed) when spilled."""
     if isinstance(leaves, str):
-        with np.load(leaves) as archive:
-            result = tuple(archive[name] for name in LEAF_COLUMNS)
+        with open(leaves, "rb") as file:
+            rows, p_t, p_y, display, known = (np.load(file, allow_pickle=False) for _name in LEAF_COLUMNS)
         Path(leaves).unlink()
-        return result
+        return rows, p_t, p_y, (p_y if display.ndim == 1 else display), known
     return leaves

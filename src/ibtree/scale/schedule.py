@@ -7,7 +7,7 @@ import numpy as np
 
 from ..core.levels import FUSED_LOADS_NUMBA_FROM
 from ..errors import InputError
-from .chunks import ChunkSummary, load_leaves, solve_chunk
+from .chunks import ChunkSummary, chunk_box, load_leaves, raw_dtype, read_chunk, solve_chunk
 
 __all__ = ["CONNECT_TIMEOUT_S", "SCHEDULERS", "connect_scheduler", "is_client", "run_chunks"]
 
@@ -49,16 +49,17 @@ def run_chunks(source, indices, side, beta, algorithm, scheduler, spill_dir, sam
     """Summaries of every chunk and a function fetching the leaves of one (by position)."""
     # The same choice as an in-memory solve of the whole map (ibtree.core.levels.compute_levels).
     compiled = int(np.prod(source.shape, dtype=np.int64)) >= FUSED_LOADS_NUMBA_FROM
+    stored = None if source.has_weights else raw_dtype(source)
     if scheduler is None:
-        summaries = [
-            solve_chunk(source, index, side, beta, algorithm, spill_dir, samples, compiled) for index in indices
-        ]
+        summaries = _serial(source, indices, side, beta, algorithm, spill_dir, samples, compiled, stored)
         return summaries, lambda position: load_leaves(summaries[position].leaves), lambda: None
     if isinstance(scheduler, str) and scheduler in SCHEDULERS:
         import dask
 
         tasks = [
-            dask.delayed(solve_chunk, pure=False)(source, index, side, beta, algorithm, spill_dir, samples, compiled)
+            dask.delayed(solve_chunk, pure=False)(
+                source, index, side, beta, algorithm, spill_dir, samples, compiled, stored
+            )
             for index in indices
         ]
         summaries = list(dask.compute(*tasks, scheduler=scheduler))
@@ -74,6 +75,7 @@ def run_chunks(source, indices, side, beta, algorithm, scheduler, spill_dir, sam
         [None] * len(indices),
         [samples] * len(indices),
         [compiled] * len(indices),
+        [stored] * len(indices),
         pure=False,
     )
     summaries = client.gather(client.map(ChunkSummary.without_leaves, futures, pure=False))
@@ -88,6 +90,38 @@ def run_chunks(source, indices, side, beta, algorithm, scheduler, spill_dir, sam
             future.release()
 
     return summaries, fetch, release
+
+
+#: Chunks the serial solve runs at once, in threads of this process (the compiled kernels
+#: and the codecs release the GIL, so two chunks keep two cores busy between the parallel
+#: loops of each).
+SERIAL_THREADS = 2
+
+
+def _serial(source, indices, side, beta, algorithm, spill_dir, samples, compiled, stored) -> list[ChunkSummary]:
+    """The chunks in this process, :data:`SERIAL_THREADS` at a time, in order; each read
+    (decoded) in a thread ahead of its solve: reading is mostly codec work outside the GIL."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def read(index):
+        return read_chunk(source, *chunk_box(source, index, side), stored)
+
+    def solve(index, chunk):
+        return solve_chunk(source, index, side, beta, algorithm, spill_dir, samples, compiled, stored, chunk.result())
+
+    ahead = SERIAL_THREADS + 1
+    summaries = []
+    with ThreadPoolExecutor(max_workers=1) as reader, ThreadPoolExecutor(max_workers=SERIAL_THREADS) as solver:
+        reads = [reader.submit(read, index) for index in indices[:ahead]]
+        solves = [solver.submit(solve, index, chunk) for index, chunk in zip(indices, reads)]
+        for position in range(len(indices)):
+            summaries.append(solves[position].result())
+            solves[position] = None
+            following = position + ahead
+            if following < len(indices):
+                chunk = reader.submit(read, indices[following])
+                solves.append(solver.submit(solve, indices[following], chunk))
+    return summaries
 
 
 def is_client(scheduler) -> bool:

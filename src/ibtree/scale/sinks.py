@@ -14,28 +14,49 @@ import numpy as np
 
 from ..errors import InputError
 from ..export.image import UNKNOWN_RGB, leaf_colours
-from .chunks import LEAF_COLUMNS
 
 __all__ = ["LeafCollector", "PreviewImage", "Sinks", "ZarrLeafWriter"]
 
 
 # -- sinks ---------------------------------------------------------------------------------------
 class LeafCollector:
-    """Sink that keeps the leaves in memory; :meth:`arrays` sorts them as Abstraction does."""
+    """Sink that keeps the leaves in memory; :meth:`arrays` sorts them as Abstraction does.
+
+    The columns are allocated whole when the sink is opened (it is told the number of
+    leaves) and the blocks copied in: many small blocks, once freed, would stay in the heap
+    beside the gathered columns (measured: 0.36 GB more peak RSS for 4 M leaves).
+    """
 
     def __init__(self) -> None:
-        self._parts: list[tuple[np.ndarray, ...]] = []
+        self._columns: list[np.ndarray] | None = None
+        self._filled = 0
 
     def open(self, n_leaves: int, ndim: int, n_classes: int, attrs: dict) -> None:
         self.attrs = attrs
+        self._columns = [
+            np.empty((n_leaves, 1 + ndim), np.int64),
+            np.empty(n_leaves),
+            np.empty((n_leaves, n_classes)),
+            np.empty((n_leaves, n_classes)),
+            np.empty(n_leaves, np.int64),
+        ]
+        self._filled = 0
 
     def write(self, rows, p_t, p_y_given_t, p_y_given_t_display, known_cells) -> None:
-        self._parts.append((rows, p_t, p_y_given_t, p_y_given_t_display, known_cells))
+        block = (rows, p_t, p_y_given_t, p_y_given_t_display, known_cells)
+        count = rows.shape[0]
+        end = self._filled + count
+        if end > self._columns[0].shape[0]:  # more leaves than announced: grow (not expected)
+            self._columns = [np.concatenate([c[: self._filled], v]) for c, v in zip(self._columns, block)]
+        else:
+            for column, values in zip(self._columns, block):
+                column[self._filled : end] = values
+        self._filled = end
 
     def arrays(self, ndim: int) -> tuple[np.ndarray, ...]:
         """``(leaves, p_t, p_y_given_t, p_y_given_t_display, known_cells)`` sorted by level,
         then lexicographically."""
-        if not self._parts:
+        if self._columns is None:
             return (
                 np.empty((0, 1 + ndim), np.int64),
                 np.empty(0),
@@ -43,21 +64,15 @@ class LeafCollector:
                 np.empty((0, 2)),
                 np.empty(0, np.int64),
             )
-        # Column by column, each part's column dropped once gathered: memory is the parts
-        # plus one column twice (gathered, then sorted), not every column twice.
-        parts = [list(part) for part in self._parts]
-        self._parts = []
-        order = None
-        columns = []
-        for i in range(len(LEAF_COLUMNS)):
-            gathered = np.concatenate([part[i] for part in parts])
-            for part in parts:
-                part[i] = None
-            if order is None:
-                order = np.lexsort(gathered.T[::-1])
-            columns.append(gathered[order])
-            del gathered
-        return tuple(columns)
+        # Column by column, each dropped once sorted: memory is the columns plus one twice.
+        columns = [column[: self._filled] for column in self._columns]
+        self._columns = None
+        order = np.lexsort(columns[0].T[::-1])
+        result = []
+        for i in range(len(columns)):
+            result.append(columns[i][order])
+            columns[i] = None
+        return tuple(result)
 
     def close(self) -> None:
         pass
@@ -96,17 +111,26 @@ class ZarrLeafWriter:
         import secrets
 
         import zarr
+        from zarr.codecs import BloscCodec
 
         self._temporary = self.path.parent / f".{self.path.name}.{secrets.token_hex(4)}.part"
         group = zarr.open_group(str(self._temporary), mode="w-")
+        # LZ4 with byte shuffling: half the time of zarr's default zstd on leaf tables
+        # (measured: 0.6 s against 1.2 s for 2 M leaves) and a smaller store.
+        codec = {"compressors": BloscCodec(cname="lz4", clevel=1, shuffle="shuffle")}
         self._attrs = attrs
         self._group = group
         rows = max(1, min(self.ROWS_PER_CHUNK, n_leaves))
         self._arrays = (
-            group.create_array("leaves", shape=(n_leaves, 1 + ndim), chunks=(rows, 1 + ndim), dtype="int64"),
-            group.create_array("p_t", shape=(n_leaves,), chunks=(rows,), dtype="float64"),
+            group.create_array("leaves", shape=(n_leaves, 1 + ndim), chunks=(rows, 1 + ndim), dtype="int64", **codec),
+            group.create_array("p_t", shape=(n_leaves,), chunks=(rows,), dtype="float64", **codec),
             group.create_array(
-                "p_y_given_t", shape=(n_leaves, n_classes), chunks=(rows, n_classes), dtype="float64", fill_value=np.nan
+                "p_y_given_t",
+                shape=(n_leaves, n_classes),
+                chunks=(rows, n_classes),
+                dtype="float64",
+                fill_value=np.nan,
+                **codec,
             ),
             group.create_array(
                 "p_y_given_t_display",
@@ -114,37 +138,41 @@ class ZarrLeafWriter:
                 chunks=(rows, n_classes),
                 dtype="float64",
                 fill_value=np.nan,
+                **codec,
             ),
-            group.create_array("known_cells", shape=(n_leaves,), chunks=(rows,), dtype="int64"),
+            group.create_array("known_cells", shape=(n_leaves,), chunks=(rows,), dtype="int64", **codec),
         )
         self._rows = rows
         self._written = 0
-        self._pending: list[tuple[np.ndarray, ...]] = []
-        self._pending_rows = 0
+        # One zarr chunk of every column, filled block by block and written when full.
+        self._buffers = [np.empty((rows,) + array.shape[1:], dtype=array.dtype) for array in self._arrays]
+        self._filled = 0
 
     def write(self, *columns) -> None:
         # Whole zarr chunks only: a write into part of a chunk reads, decompresses and
         # rewrites all of it, so a chunk written piece by piece costs its size each time.
-        self._pending.append(columns)
-        self._pending_rows += columns[0].shape[0]
-        if self._pending_rows >= self._rows:
-            self._flush(whole_chunks=True)
+        count = columns[0].shape[0]
+        start = 0
+        while start < count:
+            take = min(count - start, self._rows - self._filled)
+            for buffer, values in zip(self._buffers, columns):
+                buffer[self._filled : self._filled + take] = values[start : start + take]
+            self._filled += take
+            start += take
+            if self._filled == self._rows:
+                self._flush()
 
-    def _flush(self, *, whole_chunks: bool) -> None:
-        if not self._pending:
+    def _flush(self) -> None:
+        if not self._filled:
             return
-        columns = [np.concatenate(parts) for parts in zip(*self._pending)]
-        count = self._pending_rows - self._pending_rows % self._rows if whole_chunks else self._pending_rows
-        end = self._written + count
-        for array, values in zip(self._arrays, columns):
-            array[self._written : end] = values[:count]
+        end = self._written + self._filled
+        for array, buffer in zip(self._arrays, self._buffers):
+            array[self._written : end] = buffer[: self._filled]
         self._written = end
-        rest = tuple(values[count:] for values in columns)
-        self._pending = [rest] if rest[0].shape[0] else []
-        self._pending_rows = rest[0].shape[0]
+        self._filled = 0
 
     def close(self) -> None:
-        self._flush(whole_chunks=False)
+        self._flush()
         self._group.attrs["ibtree"] = self._attrs
         self._temporary.rename(self.path)
         self._temporary = None

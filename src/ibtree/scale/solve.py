@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 import shutil
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -233,7 +234,7 @@ def solve_chunked(
         Side ``2**m`` of the chunks (a power of two; default :func:`default_chunk_side`).
         Clipped to the padded grid's side.
     scheduler : None, "threads", "processes" or distributed.Client, optional
-        None runs the chunks one after the other in this process; the names use Dask's local
+        None runs the chunks in this process, two at a time in threads; the names use Dask's local
         schedulers; a ``distributed.Client`` (:func:`connect_scheduler`) runs them on its
         cluster (workers must be able to open the source's path).
     sink : LeafCollector, ZarrLeafWriter, PreviewImage, or a list of them, optional
@@ -426,9 +427,13 @@ def _solve_top(summaries, fetch, shape, depth, k0, side, grid, beta, algorithm, 
     sink.open(n_leaves, ndim, 2, attrs)
     if rows_parts:
         sink.write(*(np.concatenate(parts) for parts in (rows_parts, p_t_parts, p_y_parts, display_parts, known_parts)))
-    for position in expanded:
-        rows, p_t, p_y, display, known = fetch(position)
-        sink.write(rows, p_t * (summaries[position].weight / total), p_y, display, known)
+    # Each chunk's leaves are fetched (read back) in a thread while the one before is written.
+    with ThreadPoolExecutor(max_workers=1) as fetcher:
+        pending = fetcher.submit(fetch, expanded[0]) if expanded else None
+        for i, position in enumerate(expanded):
+            rows, p_t, p_y, display, known = pending.result()
+            pending = fetcher.submit(fetch, expanded[i + 1]) if i + 1 < len(expanded) else None
+            sink.write(rows, p_t * (summaries[position].weight / total), p_y, display, known)
     unknown = [s.unknown_samples for s in summaries if s.unknown_samples is not None]
     if constant is not None and constant.unknown_samples is not None:
         unknown.append(constant.unknown_samples)
