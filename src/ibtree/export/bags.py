@@ -6,6 +6,8 @@ takes the target's name only when :meth:`GridBagWriter.commit` is called; on any
 :meth:`GridBagWriter.abort`) nothing is left behind.
 
 Cell values are written as given: ``int8`` arrays in ROS order (row 0 is the bottom row).
+A ROS 2 bag's messages are encoded by :mod:`ibtree.io.grid_wire` (the bytes rosbags writes,
+without building its type store, which costs about half a second); a ROS 1 bag's by rosbags.
 """
 
 from __future__ import annotations
@@ -19,12 +21,13 @@ import numpy as np
 
 from ..errors import InputError
 from ..io.bags import GRID_TYPE, UPDATE_TYPE, GridInfo, typestore
+from ..io.grid_wire import MARKER_ARRAY_TYPE, encode_grid, encode_line_list, encode_update, ros2_definition
 from .staging import committing, forget_partial, track_partial
 
 __all__ = ["GridBagWriter", "MARKER_ARRAY_TYPE"]
 
-MARKER_ARRAY_TYPE = "visualization_msgs/msg/MarkerArray"
 _LINE_LIST = 5
+_NAMESPACE = "ibtree_leaves"
 
 
 class GridBagWriter:
@@ -68,8 +71,7 @@ class GridBagWriter:
             self._writer = Writer1(self._staging)
         else:
             self._writer = Writer2(self._staging, version=9, storage_plugin=StoragePlugin.MCAP)
-        self._store = typestore(self.ros_version)
-        self._serialize = self._store.serialize_ros1 if self.ros_version == 1 else self._store.serialize_cdr
+        self._store = typestore(1) if self.ros_version == 1 else None
         self._connections: dict[str, object] = {}
         self._open = True
         self._writer.open()
@@ -87,7 +89,12 @@ class GridBagWriter:
     # -- messages ------------------------------------------------------------------------------
     def _connection(self, topic: str, msgtype: str):
         if topic not in self._connections:
-            self._connections[topic] = self._writer.add_connection(topic, msgtype, typestore=self._store)
+            if self._store is None:
+                msgdef, digest = ros2_definition(msgtype)
+                connection = self._writer.add_connection(topic, msgtype, msgdef=msgdef, rihs01=digest)
+            else:
+                connection = self._writer.add_connection(topic, msgtype, typestore=self._store)
+            self._connections[topic] = connection
         return self._connections[topic]
 
     def _header(self, stamp, frame_id: str):
@@ -101,11 +108,18 @@ class GridBagWriter:
         return types["std_msgs/msg/Header"](**fields)
 
     def _write(self, topic: str, msgtype: str, timestamp: int, message) -> None:
-        self._writer.write(self._connection(topic, msgtype), int(timestamp), self._serialize(message, msgtype))
+        """Write ``message``: CDR bytes (ROS 2), or a rosbags message to serialise (ROS 1)."""
+        if self._store is not None:
+            message = self._store.serialize_ros1(message, msgtype)
+        self._writer.write(self._connection(topic, msgtype), int(timestamp), message)
         self.counts[topic] = self.counts.get(topic, 0) + 1
 
     def write_grid(self, topic: str, timestamp: int, stamp, frame_id: str, info: GridInfo, data: np.ndarray) -> None:
         """A ``nav_msgs/OccupancyGrid``: ``data`` int8 of shape (height, width), ROS order."""
+        if self._store is None:
+            raw = encode_grid(stamp, frame_id, info.resolution, info.origin, info.map_load_time, data)
+            self._write(topic, GRID_TYPE, timestamp, raw)
+            return
         types = self._store.types
         x, y, z, qx, qy, qz, qw = info.origin
         pose = types["geometry_msgs/msg/Pose"](
@@ -128,6 +142,9 @@ class GridBagWriter:
     def write_update(self, topic: str, timestamp: int, stamp, frame_id: str, x: int, y: int, data: np.ndarray) -> None:
         """A ``map_msgs/OccupancyGridUpdate`` of the cells ``data`` (height, width) at ``(x, y)``."""
         data = np.ascontiguousarray(data, dtype=np.int8)
+        if self._store is None:
+            self._write(topic, UPDATE_TYPE, timestamp, encode_update(stamp, frame_id, x, y, data))
+            return
         height, width = data.shape
         message = self._store.types[UPDATE_TYPE](
             header=self._header(stamp, frame_id),
@@ -144,13 +161,18 @@ class GridBagWriter:
     ) -> None:
         """A ``visualization_msgs/MarkerArray`` with one line list: ``segments`` (n, 4) rows
         ``x0, y0, x1, y1`` in the map frame (metres), lines ``width`` metres wide."""
+        ends = np.asarray(segments, dtype=np.float64).reshape(-1, 2)
+        xyz = np.column_stack([ends, np.full(ends.shape[0], float(z))])
+        if self._store is None:
+            raw = encode_line_list(stamp, frame_id, xyz, width=width, namespace=_NAMESPACE)
+            self._write(topic, MARKER_ARRAY_TYPE, timestamp, raw)
+            return
         types = self._store.types
         point = types["geometry_msgs/msg/Point"]
-        ends = np.asarray(segments, dtype=np.float64).reshape(-1, 2)
         header = self._header(stamp, frame_id)
         fields = dict(
             header=header,
-            ns="ibtree_leaves",
+            ns=_NAMESPACE,
             id=0,
             type=_LINE_LIST,
             action=0,
@@ -168,27 +190,10 @@ class GridBagWriter:
             mesh_use_embedded_materials=False,
         )
         marker_type = types["visualization_msgs/msg/Marker"]
-        extra = marker_type.__dataclass_fields__
-        if "texture_resource" in extra:  # ROS 2 Humble and later
-            fields.update(
-                texture_resource="",
-                texture=types["sensor_msgs/msg/CompressedImage"](header=header, format="", data=np.zeros(0, np.uint8)),
-                uv_coordinates=[],
-                mesh_file=types["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8)),
-            )
-        fields = {key: value for key, value in fields.items() if key in extra}
-
-        def serialized(points):
-            message = types[MARKER_ARRAY_TYPE](markers=[marker_type(**fields, points=points)])
-            return self._serialize(message, MARKER_ARRAY_TYPE)
-
-        xyz = np.column_stack([ends, np.full(ends.shape[0], float(z))])
-        if self.ros_version == 2 and xyz.shape[0] > 2:
-            data = _splice_points(serialized, point, xyz)
-        else:
-            data = serialized([point(x=px, y=py, z=pz) for px, py, pz in xyz.tolist()])
-        self._writer.write(self._connection(topic, MARKER_ARRAY_TYPE), int(timestamp), data)
-        self.counts[topic] = self.counts.get(topic, 0) + 1
+        fields = {key: value for key, value in fields.items() if key in marker_type.__dataclass_fields__}
+        points = [point(x=px, y=py, z=pz) for px, py, pz in xyz.tolist()]
+        message = types[MARKER_ARRAY_TYPE](markers=[marker_type(**fields, points=points)])
+        self._write(topic, MARKER_ARRAY_TYPE, timestamp, message)
 
     # -- all or nothing ------------------------------------------------------------------------------
     def commit(self) -> None:
@@ -227,37 +232,6 @@ class GridBagWriter:
             pass
         _remove(self._staging)
         forget_partial(self._staging)
-
-
-def _splice_points(serialized, point, xyz: np.ndarray) -> bytes:
-    """The CDR bytes of a message with the points ``xyz`` (n, 3), n >= 2, without building
-    n point objects: the message is serialised with one and with two points, which locates
-    the sequence's length field and its first element, and the n points are put in as one
-    float64 array (a CDR sequence of points is its uint32 length, padding to 8 bytes, then
-    x, y, z of each point). The bytes after the sequence keep their alignment, since every
-    point takes 24 bytes."""
-    first, second = (float(v) for v in (xyz[0, 0], xyz[1, 0]))
-    one = bytes(serialized([point(x=first, y=float(xyz[0, 1]), z=float(xyz[0, 2]))]))
-    two = bytes(
-        serialized(
-            [
-                point(x=first, y=float(xyz[0, 1]), z=float(xyz[0, 2])),
-                point(x=second, y=float(xyz[1, 1]), z=float(xyz[1, 2])),
-            ]
-        )
-    )
-    at = next(i for i, (a, b) in enumerate(zip(one, two, strict=False)) if a != b)  # the length: 1, then 2
-    at -= at % 4
-    head = np.asarray(xyz[0], dtype="<f8").tobytes()
-    pad = next(p for p in (0, 4) if one[at + 4 + p : at + 4 + p + 24] == head)
-    count = np.array([xyz.shape[0]], dtype="<u4").tobytes()
-    return (
-        one[:at]
-        + count
-        + one[at + 4 : at + 4 + pad]
-        + np.ascontiguousarray(xyz, dtype="<f8").tobytes()
-        + one[at + 4 + pad + 24 :]
-    )
 
 
 def _remove(path: Path) -> None:

@@ -8,9 +8,12 @@ messages hold them: ``int8`` in ROS order (row 0 is the bottom row of the map, `
 ``-1`` unknown and ``0 .. 100`` the occupancy probability in percent; see
 :mod:`ibtree.live.grids` for what they mean to a search.
 
-rosbags' bundled type stores lack ``map_msgs/OccupancyGridUpdate``; :func:`typestore`
-registers it from its message definition (:data:`UPDATE_MSGDEF`). Bags carry their own
-definitions, which are used when present.
+Messages of ROS's own grid types (the digest their connection records is ROS's) are
+decoded from their bytes by :mod:`ibtree.io.grid_wire`, without a type store (building one
+costs about half a second). Other definitions of those type names are decoded by rosbags
+from the definitions the bag carries. rosbags' bundled type stores lack
+``map_msgs/OccupancyGridUpdate``; :func:`typestore` registers it from its message definition
+(:data:`UPDATE_MSGDEF`).
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from .grid_wire import GRID_TYPE, ROS1_MD5, ROS2_HASHES, UPDATE_TYPE, WireMessage, decode_cdr, decode_ros1
 
 __all__ = [
     "GRID_TYPE",
@@ -35,8 +39,6 @@ __all__ = [
     "typestore",
 ]
 
-GRID_TYPE = "nav_msgs/msg/OccupancyGrid"
-UPDATE_TYPE = "map_msgs/msg/OccupancyGridUpdate"
 #: The message definition of ``map_msgs/OccupancyGridUpdate`` (the same in ROS 1 and ROS 2).
 UPDATE_MSGDEF = """std_msgs/Header header
 int32 x
@@ -153,20 +155,19 @@ class GridBag:
         self.ros_version = 1 if self.path.suffix == ".bag" else 2
         self._reader = None
         try:
-            # The bag's own reader and ibtree's type store, built once per process: rosbags'
-            # AnyReader builds a type store, and generates its decoders, on every open
-            # (0.1 to 0.3 s). It stays the reader of bags whose grid types are defined
-            # otherwise than in ROS (their digests differ).
+            # The bag's own reader, and the grid messages decoded from their bytes: rosbags'
+            # AnyReader builds a type store, and generates its decoders, on every open (0.1 to
+            # 0.3 s), and a bundled store costs about 0.5 s. AnyReader stays the reader of bags
+            # whose grid types are defined otherwise than in ROS (their digests differ).
             self._reader = (Ros1Reader if self.ros_version == 1 else Ros2Reader)(self.path)
             self._reader.open()
-            store = _shared_store(self.ros_version)
-            if all(_standard(connection, store, self.ros_version) for connection in self._reader.connections):
-                self._decode = store.deserialize_ros1 if self.ros_version == 1 else store.deserialize_cdr
+            if all(_standard(connection, self.ros_version) for connection in self._reader.connections):
+                self._decode = self._decode_standard
             else:
                 self._reader.close()
                 self._reader = AnyReader([self.path], default_typestore=typestore(self.ros_version))
                 self._reader.open()
-                self._decode = self._reader.deserialize
+                self._decode = self._decode_defined
         except Exception as error:  # noqa: BLE001 - any failure of a foreign file is bad input
             self.close()
             raise InputError(f"{self.path}: not a readable ROS bag ({_first_line(error)})") from None
@@ -200,6 +201,17 @@ class GridBag:
                 pass
             self._reader = None
 
+    def _decode_standard(self, raw, msgtype: str) -> WireMessage:
+        if self.ros_version == 1:
+            return decode_ros1(raw, msgtype)
+        message = decode_cdr(raw, msgtype)
+        if message is None:  # big-endian CDR: rare enough for rosbags' decoder
+            message = _wire_message(_shared_store(2).deserialize_cdr(raw, msgtype), msgtype)
+        return message
+
+    def _decode_defined(self, raw, msgtype: str) -> WireMessage:
+        return _wire_message(self._reader.deserialize(raw, msgtype), msgtype)
+
     def __iter__(self):
         count = 0
         try:
@@ -221,14 +233,38 @@ def _shared_store(ros_version: int):
     return typestore(ros_version)
 
 
-def _standard(connection, store, ros_version: int) -> bool:
+def _standard(connection, ros_version: int) -> bool:
     """Whether a grid or update connection's type is ROS's own (its digest, when the bag
-    records one, is that of the type store's definition); other types are not decoded."""
+    records one, is that of ROS's definition); other types are not decoded."""
     if connection.msgtype not in (GRID_TYPE, UPDATE_TYPE) or not connection.digest:
         return True
-    if ros_version == 1:
-        return connection.digest == store.generate_msgdef(connection.msgtype)[1]
-    return connection.digest == store.hash_rihs01(connection.msgtype)
+    return connection.digest == (ROS1_MD5 if ros_version == 1 else ROS2_HASHES)[connection.msgtype]
+
+
+def _wire_message(message, msgtype: str) -> WireMessage:
+    """The fields of a message decoded by rosbags."""
+    header = message.header
+    stamp = (int(header.stamp.sec), int(header.stamp.nanosec))
+    data = np.asarray(message.data).reshape(-1)
+    if msgtype == GRID_TYPE:
+        info = message.info
+        pose = info.origin
+        origin = (
+            pose.position.x,
+            pose.position.y,
+            pose.position.z,
+            pose.orientation.x,
+            pose.orientation.y,
+            pose.orientation.z,
+            pose.orientation.w,
+        )
+        load = (int(info.map_load_time.sec), int(info.map_load_time.nanosec))
+        return WireMessage(
+            stamp, str(header.frame_id), info.resolution, origin, load, 0, 0, info.width, info.height, data
+        )
+    return WireMessage(
+        stamp, str(header.frame_id), 0.0, (), (), message.x, message.y, message.width, message.height, data
+    )
 
 
 def open_grid_bag(path, *, topic: str = "/map", updates_topic: str | None = "/map_updates") -> GridBag:
@@ -255,30 +291,20 @@ def open_grid_bag(path, *, topic: str = "/map", updates_topic: str | None = "/ma
     return GridBag(path, topic, updates_topic)
 
 
-def _grid_message(message, topic: str, msgtype: str, timestamp: int, path: Path, index: int) -> GridMessage:
-    header = message.header
-    stamp = (int(header.stamp.sec), int(header.stamp.nanosec))
+def _grid_message(
+    message: WireMessage, topic: str, msgtype: str, timestamp: int, path: Path, index: int
+) -> GridMessage:
     where = f"{path}: message {index} on {topic}"
-    data = np.asarray(message.data)
+    data = message.data
     if data.dtype != np.int8:
         data = data.astype(np.int8)
     if msgtype == GRID_TYPE:
-        info = message.info
-        pose = info.origin
         grid_info = GridInfo(
-            resolution=float(info.resolution),
-            width=int(info.width),
-            height=int(info.height),
-            origin=(
-                float(pose.position.x),
-                float(pose.position.y),
-                float(pose.position.z),
-                float(pose.orientation.x),
-                float(pose.orientation.y),
-                float(pose.orientation.z),
-                float(pose.orientation.w),
-            ),
-            map_load_time=(int(info.map_load_time.sec), int(info.map_load_time.nanosec)),
+            resolution=float(message.resolution),
+            width=int(message.width),
+            height=int(message.height),
+            origin=tuple(float(v) for v in message.origin),
+            map_load_time=message.map_load_time,
         )
         width, height, x, y = grid_info.width, grid_info.height, 0, 0
         if not (width > 0 and height > 0):
@@ -300,8 +326,8 @@ def _grid_message(message, topic: str, msgtype: str, timestamp: int, path: Path,
         kind=kind,
         topic=topic,
         timestamp=timestamp,
-        stamp=stamp,
-        frame_id=str(header.frame_id),
+        stamp=message.stamp,
+        frame_id=message.frame_id,
         info=grid_info,
         x=x,
         y=y,
