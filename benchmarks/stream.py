@@ -5,23 +5,29 @@ The bag: ``ibtree synth --explore`` of the MovingAI map Aurora (768 x 1024 cells
 in between. Measured in the same run:
 
 * the wall time of ``ibtree stream BAG --beta B --out OUT`` as a subprocess (process start,
-  imports, reading, solving and writing the output bag included);
+  imports, reading, solving and writing the output bag included), the median of
+  ``--repeats`` runs after one untimed run. The subprocess runs as an installed ibtree
+  does, with its modules' bytecode compiled (pip compiles it at install; here the untimed
+  run writes it under a temporary ``PYTHONPYCACHEPREFIX``, also where the environment sets
+  ``PYTHONDONTWRITEBYTECODE``) and Numba's cache filled;
 * the time to solve every message's map afresh in one process (Numba loaded, the map
   rebuilt from the messages outside the timing): ``q_tree_search`` of
   ``Problem.from_occupancy(occupancy, prior, known=known)`` from the float64 arrays of
-  :func:`ibtree.live.grid_problem_arrays`.
+  :func:`ibtree.live.grid_problem_arrays`, the median of ``--repeats`` passes.
 
 Target: stream / fresh <= 1/10, with every output message equal to the fresh solve's grid
-(updates: exactly the bounding box of the changed cells). Prints both times, the ratio and
+(updates: exactly the bounding box of the changed cells). Prints both medians, the ratio and
 the count of unequal messages.
 
-Usage: ``python benchmarks/stream.py [--messages N] [--beta B] [--map PATH]``
+Usage: ``python benchmarks/stream.py [--messages N] [--beta B] [--map PATH] [--repeats R]``
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -31,15 +37,37 @@ from pathlib import Path
 DEFAULT_MAP = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "movingai" / "Aurora.map"
 
 
+def fresh_solves(bag: Path, beta: float) -> float:
+    """Seconds to solve every message's map afresh (maps rebuilt outside the timing)."""
+    import ibtree
+    from ibtree.io.bags import open_grid_bag
+    from ibtree.live import grid_problem_arrays
+
+    solving, current = 0.0, None
+    with open_grid_bag(bag) as reader:
+        for message in reader:
+            if message.kind == "grid":
+                current = message.data.copy()
+            elif message.data.size:
+                h, w = message.data.shape
+                current[message.y : message.y + h, message.x : message.x + w] = message.data
+            occupancy, known, prior = grid_problem_arrays(current)
+            start = time.perf_counter()
+            ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior, known=known), beta)
+            solving += time.perf_counter() - start
+    return solving
+
+
 def fresh_and_compare(bag: Path, out: Path, beta: float) -> tuple[float, int, int]:
     import numpy as np
     from rosbags.highlevel import AnyReader
 
     import ibtree
+    from ibtree.core.kernels import KERNELS
     from ibtree.io.bags import open_grid_bag
     from ibtree.live import abstraction_values, grid_problem_arrays
 
-    ibtree.core.kernels.KERNELS.compiled()
+    KERNELS.compiled()
     solving, unequal, count, previous = 0.0, 0, 0, None
     with open_grid_bag(bag) as reader, AnyReader([out]) as written:
         topics = {c.topic: c for c in written.connections}
@@ -89,13 +117,14 @@ def main() -> None:
     parser.add_argument("--messages", type=int, default=1000)
     parser.add_argument("--beta", type=float, default=50.0)
     parser.add_argument("--map", type=Path, default=DEFAULT_MAP)
+    parser.add_argument("--repeats", type=int, default=3, help="timed stream runs and fresh passes (medians)")
     args = parser.parse_args()
     if not args.map.exists():
         sys.exit(f"benchmark map {args.map} not found (it is in the project's shared data)")
     ibtree_cli = [sys.executable, "-m", "ibtree"]
     folder = Path(tempfile.mkdtemp(prefix="ibtree-stream-"))
     try:
-        bag, out = folder / "run.bag", folder / "abstraction"
+        bag = folder / "run.bag"
         subprocess.run(
             ibtree_cli
             + [
@@ -111,18 +140,26 @@ def main() -> None:
             ],
             check=True,
         )
-        start = time.perf_counter()
-        subprocess.run(
-            ibtree_cli + ["stream", str(bag), "--beta", str(args.beta), "--out", str(out), "--no-progress"], check=True
-        )
-        streamed = time.perf_counter() - start
+        env = {key: value for key, value in os.environ.items() if key != "PYTHONDONTWRITEBYTECODE"}
+        env["PYTHONPYCACHEPREFIX"] = str(folder / "bytecode")
+        walls = []
+        for run in range(args.repeats + 1):
+            out = folder / f"abstraction{run}"
+            command = ibtree_cli + ["stream", str(bag), "--beta", str(args.beta), "--out", str(out), "--no-progress"]
+            start = time.perf_counter()
+            subprocess.run(command, check=True, env=env, stdout=subprocess.DEVNULL)
+            if run:  # the first run writes the bytecode (and Numba's cache, if empty)
+                walls.append(time.perf_counter() - start)
         fresh, unequal, count = fresh_and_compare(bag, out, args.beta)
+        fresh_runs = [fresh] + [fresh_solves(bag, args.beta) for _ in range(args.repeats - 1)]
+        streamed, fresh = statistics.median(walls), statistics.median(fresh_runs)
         ratio = streamed / fresh
         verdict = "holds" if ratio <= 0.1 and unequal == 0 else "MISSED"
         print(
-            f"{args.map.name}, {count} messages, beta {args.beta:g}: ibtree stream {streamed:.2f} s wall "
-            f"(process start included); fresh solves {fresh:.2f} s; ratio {ratio:.4f} (target <= 0.1: {verdict}); "
-            f"messages unequal to the fresh solve: {unequal}"
+            f"{args.map.name}, {count} messages, beta {args.beta:g}, medians of {args.repeats}: ibtree stream "
+            f"{streamed:.2f} s wall (process start included; runs {', '.join(f'{w:.2f}' for w in walls)}); "
+            f"fresh solves {fresh:.2f} s (passes {', '.join(f'{f:.2f}' for f in fresh_runs)}); ratio {ratio:.4f} "
+            f"(target <= 0.1: {verdict}); messages unequal to the fresh solve: {unequal}"
         )
     finally:
         shutil.rmtree(folder, ignore_errors=True)

@@ -9,9 +9,11 @@ import pytest
 
 from ibtree import Problem, q_tree_search
 from ibtree.core.jit import COMPILE_FROM, numba_available
+from ibtree.core.levels import level_shape
 from ibtree.io.bags import GridInfo
 from ibtree.live import LiveAbstraction, LiveGrid, explore, solve_grid
 from ibtree.live.kernels import KERNELS
+from ibtree.live.nodes import leaf_rows, rows_of_ids
 
 pytestmark = pytest.mark.skipif(not numba_available(), reason="the compiled kernels need Numba (the speed extra)")
 
@@ -73,3 +75,29 @@ def test_a_compiled_live_grid_writes_every_message_as_a_fresh_solve():
             live.update(message.x, message.y, message.data)
         assert (live.values == solve_grid(cells, 60.0)).all()
     assert KERNELS.is_compiled
+
+
+@pytest.mark.parametrize("shape", [(1,), (5,), (6, 7), (9, 4), (3, 5, 6)])
+def test_tree_leaves_are_the_leaves_of_the_interior_masks(shape):
+    # The plain-Python kernel on random nested interior masks, against nodes.leaf_rows
+    # (a whole-level numpy pass).
+    rng = np.random.default_rng(len(shape) * 10 + shape[0])
+    depth = max(int(np.ceil(np.log2(max(shape)))), 0)
+    shapes = [level_shape(shape, depth, k) for k in range(depth + 1)]
+    for _ in range(4):
+        interior = []
+        for level in range(depth):
+            here = rng.random(shapes[level]) < 0.7
+            if level:
+                parent = interior[-1]
+                for axis in range(len(shape)):
+                    parent = np.repeat(parent, 2, axis=axis)
+                here &= parent[tuple(slice(0, n) for n in shapes[level])]
+            interior.append(here)
+        shapes3 = np.array([tuple(s) + (1,) * (3 - len(shape)) for s in shapes], dtype=np.int64)
+        sizes = [int(np.prod(s)) for s in shapes[:depth]]
+        offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        flat = np.concatenate([x.reshape(-1) for x in interior]) if depth else np.zeros(0, dtype=bool)
+        ids = KERNELS.python.tree_leaves(flat, shapes3, offsets)
+        got = rows_of_ids(ids, offsets, shapes3, len(shape))
+        assert got.tolist() == leaf_rows(interior, shape, depth).tolist()

@@ -140,30 +140,34 @@ class GridBag:
     """
 
     def __init__(self, path, topic: str, updates_topic: str | None):
+        self.path = Path(path)
+        self.ros_version = 1 if self.path.suffix == ".bag" else 2
         try:
-            from rosbags.highlevel import AnyReader
-            from rosbags.rosbag1 import Reader as Ros1Reader
-            from rosbags.rosbag2 import Reader as Ros2Reader
+            # Only the reader of the bag's format (rosbags.highlevel costs 0.1 s more to import).
+            if self.ros_version == 1:
+                from rosbags.rosbag1 import Reader
+            else:
+                from rosbags.rosbag2 import Reader
         except ImportError:  # pragma: no cover - the bags extra
             raise InputError("reading ROS bags needs the rosbags package (pip install 'ibtree[bags]')") from None
-        self.path = Path(path)
         if not self.path.exists():
             raise InputError(f"{self.path}: no such bag")
         self._wanted = {topic: GRID_TYPE}
         if updates_topic:
             self._wanted[updates_topic] = UPDATE_TYPE
-        self.ros_version = 1 if self.path.suffix == ".bag" else 2
         self._reader = None
         try:
             # The bag's own reader, and the grid messages decoded from their bytes: rosbags'
             # AnyReader builds a type store, and generates its decoders, on every open (0.1 to
             # 0.3 s), and a bundled store costs about 0.5 s. AnyReader stays the reader of bags
             # whose grid types are defined otherwise than in ROS (their digests differ).
-            self._reader = (Ros1Reader if self.ros_version == 1 else Ros2Reader)(self.path)
+            self._reader = Reader(self.path)
             self._reader.open()
             if all(_standard(connection, self.ros_version) for connection in self._reader.connections):
                 self._decode = self._decode_standard
             else:
+                from rosbags.highlevel import AnyReader
+
                 self._reader.close()
                 self._reader = AnyReader([self.path], default_typestore=typestore(self.ros_version))
                 self._reader.open()

@@ -420,31 +420,47 @@ def update_tree(
 
 def tree_leaves(interior, shapes, offsets):
     """The ids of the leaves of the tree of ``interior`` (see :func:`update_tree`), sorted:
-    the nodes whose parent is interior (the root: always) and that are not."""
+    the nodes whose parent is interior (the root: always) and that are not. Top-down
+    through the interior nodes only (the work of the tree, not of ``T_W``)."""
     depth = shapes.shape[0] - 1
+    out = np.empty(16, dtype=np.int64)
     count = 0
-    for phase in range(2):
-        if phase == 1:
-            out = np.empty(count, dtype=np.int64)
-            count = 0
-        for level in range(depth + 1):
-            rows, cols, deep = shapes[level, 0], shapes[level, 1], shapes[level, 2]
-            start = offsets[level]
-            if level > 0:
-                above = offsets[level - 1]
-                pcols, pdeep = shapes[level - 1, 1], shapes[level - 1, 2]
-            for i in range(rows):
-                for j in range(cols):
-                    for k in range(deep):
-                        if level > 0 and not interior[above + ((i >> 1) * pcols + (j >> 1)) * pdeep + (k >> 1)]:
-                            continue
+    if depth == 0 or not interior[0]:
+        out[0] = 0
+        return out[:1].copy()
+    frontier = np.zeros(1, dtype=np.int64)  # interior nodes of the level above, ids
+    n_frontier = 1
+    for level in range(1, depth + 1):
+        rows, cols, deep = shapes[level, 0], shapes[level, 1], shapes[level, 2]
+        start = offsets[level]
+        above = offsets[level - 1]
+        pcols, pdeep = shapes[level - 1, 1], shapes[level - 1, 2]
+        following = np.empty(16, dtype=np.int64)
+        n_following = 0
+        for index in range(n_frontier):
+            local = frontier[index] - above
+            pk = local % pdeep
+            pj = (local // pdeep) % pcols
+            pi = local // (pdeep * pcols)
+            for di in range(2):
+                i = 2 * pi + di
+                if i >= rows:
+                    break
+                for dj in range(2):
+                    j = 2 * pj + dj
+                    if j >= cols:
+                        break
+                    for dk in range(2):
+                        k = 2 * pk + dk
+                        if k >= deep:
+                            break
                         node = start + (i * cols + j) * deep + k
                         if level < depth and interior[node]:
-                            continue
-                        if phase == 1:
-                            out[count] = node
-                        count += 1
-    return out
+                            following, n_following = push(following, n_following, node)
+                        else:
+                            out, count = push(out, count, node)
+        frontier, n_frontier = following, n_following
+    return np.sort(out[:count])
 
 
 def paint_leaves(levels, rows_, cols_, values, cells, out, depth):
