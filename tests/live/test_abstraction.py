@@ -122,6 +122,47 @@ def test_set_beta_gives_the_fresh_tree_for_the_new_beta():
         before = assert_fresh(live)
 
 
+def assert_critical_betas(live: LiveAbstraction) -> None:
+    """The kept critical betas against :func:`ibtree.beta_path` (a heap pass over the
+    groups) of the live tree's own levels (the same ``a`` and ``b``: to rounding), and of a
+    fresh problem (whose ``a``, ``b`` differ from the kept ones by rounding relative to the
+    terms they cancel from, so a node of small ``a`` gets a looser match)."""
+    kept = live.critical_betas
+    for path, rtol in ((ibtree.beta_path(live.levels), 1e-12), (ibtree.beta_path(live.problem), 1e-6)):
+        assert len(kept) == len(path.beta_star)
+        for mine, theirs in zip(kept, path.beta_star, strict=True):
+            assert mine.shape == theirs.shape
+            assert (np.isinf(mine) == np.isinf(theirs)).all()
+            finite = np.isfinite(theirs)
+            np.testing.assert_allclose(mine[finite], theirs[finite], rtol=rtol, atol=0)
+
+
+@pytest.mark.parametrize("ndim, classes", [(1, 2), (2, 2), (3, 2), (2, 3)])
+def test_set_beta_after_updates_moves_by_the_kept_critical_betas(ndim, classes):
+    rng = np.random.default_rng(7 * ndim + classes)
+    for _ in range(3):
+        shape, values, prior, known = random_case(rng, ndim, classes)
+        if classes == 2:
+            live = LiveAbstraction(Problem.from_occupancy(values, prior, known=known), beta=5.0)
+        else:
+            live = LiveAbstraction(Problem.from_conditional(values, prior, known=known), beta=5.0)
+        for step in range(6):
+            for _ in range(int(rng.integers(1, 4))):
+                corner, patch, patch_known, patch_prior = random_patch(rng, shape, classes)
+                try:
+                    live.update(corner, patch, known=patch_known, prior=patch_prior)
+                except InputError:
+                    pass
+            if step % 2 == 0:
+                assert_critical_betas(live)
+            before = live.leaves
+            beta = float(np.exp(rng.uniform(-2, 7))) if step < 5 else math.inf
+            changes = live.set_beta(beta)
+            after = assert_fresh(live)
+            assert rows(changes.removed) == rows(before) - rows(after.leaves)
+            assert rows(changes.added) == rows(after.leaves) - rows(before)
+
+
 def test_beta_and_max_leaves_are_exclusive():
     problem = Problem.from_occupancy(np.zeros((2, 2)))
     with pytest.raises(InputError, match="exactly one"):

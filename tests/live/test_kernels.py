@@ -56,6 +56,12 @@ def test_the_compiled_update_keeps_the_fresh_tree_of_every_map_it_passes_through
         new = {tuple(row) for row in fresh.leaves.tolist()}
         assert {tuple(row) for row in changes.removed.tolist()} == old - new
         assert {tuple(row) for row in changes.added.tolist()} == new - old
+        if step % 4 == 3:  # a move of beta by the compiled critical-beta kernels, and back
+            beta = float(rng.choice([20.0, 2000.0]))
+            live.set_beta(beta)
+            moved = q_tree_search(Problem.from_occupancy(occupancy, known.astype(float), known=known), beta)
+            assert (live.leaves == moved.leaves).all(), step
+            live.set_beta(200)
     assert live.rebuilds > 0  # the known cells grew past twice their first count
 
 

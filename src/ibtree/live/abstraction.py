@@ -31,9 +31,10 @@ from ..core.problem import Problem
 from ..core.search import validate_beta
 from ..errors import InputError
 from .budget import beta_for_leaves
+from .critical import CriticalBetas, kernels_for
 from .display import Cells, display_at_level
 from .kernels import ADDED, KERNELS, REFRESHED, REMOVED
-from .nodes import LeafChanges, changes_between, leaf_rows, rows_in, rows_of_ids
+from .nodes import LeafChanges, changes_between, leaf_rows, rows_of_ids
 from .patches import check_patch
 
 __all__ = ["LiveAbstraction"]
@@ -74,6 +75,13 @@ class LiveAbstraction:
     :data:`~ibtree.core.jit.COMPILE_FROM` cells (or once Numba is loaded), plain Python
     below. A compiled live tree builds its levels and rescales with the same kernel over
     the whole grid.
+
+    Each node's critical beta ``c(t)`` (the beta at which its ``Q`` turns positive,
+    :mod:`ibtree.live.critical_kernels`) is kept too: the boxes of changed cells are
+    recorded on each update, and their ancestors' ``c`` recomputed when it is next needed
+    (:meth:`set_beta`, :attr:`critical_betas`), each node once, so that a stream of updates
+    that never moves beta does not pay for it. :meth:`set_beta` then sets the interior
+    status from them, visiting the old and the new tree only.
 
     Prior weights are kept as given: ``p(x) = w / sum(w)``. The stored sums use the total at
     the last rebuild; a patch that moves the total beyond a factor of 2 rebuilds every level
@@ -154,8 +162,11 @@ class LiveAbstraction:
         self._abstraction = None
         self.rebuilds = 0
         # Compiled once the map is large enough for that to pay (or Numba is loaded already).
-        self._kernels = KERNELS.for_size(int(np.prod(self._shape, dtype=np.int64)))
+        size = int(np.prod(self._shape, dtype=np.int64))
+        self._kernels = KERNELS.for_size(size)
         self._compiled = getattr(self._kernels, "with_numba", False)
+        self._critical_kernels = kernels_for(size)
+        self._q_stale = False  # Q is of an earlier beta (after set_beta), refreshed before an update
         self._build()
         if max_leaves is not None:
             self.set_beta(beta_for_leaves(self._current_levels(copy=False), max_leaves))
@@ -194,6 +205,7 @@ class LiveAbstraction:
         self._flat_mass = np.zeros((self._classes, n))
         self._flat = {name: np.zeros(n) for name in ("f", "g", "a", "b", "q")}
         self._flat_interior = np.zeros(n, dtype=bool)
+        self._critical = CriticalBetas(n, self._shapes3, self._offsets, self._critical_kernels)
 
         def views(flat, lead=()):
             return [flat[..., offsets[k] : offsets[k + 1]].reshape(lead + self._shapes[k]) for k in range(self._depth)]
@@ -205,10 +217,7 @@ class LiveAbstraction:
     def _search_all(self) -> None:
         """Q of every node bottom-up from the kept sums, then the interior status top-down
         (Q-tree search on the whole tree, no pass over the cells)."""
-        below = None
-        for level in range(self._depth - 1, -1, -1):
-            self._q[level][...] = self._q_of(level, None, below)
-            below = self._q[level]
+        self._refresh_q()
         parent = None
         for level in range(self._depth):
             here = self._q[level] > 0
@@ -474,18 +483,35 @@ class LiveAbstraction:
     def set_beta(self, beta) -> LeafChanges:
         """Move to another beta; return the leaves removed and added.
 
-        ``Q`` is recomputed for every node from the kept ``a`` and ``b`` (a whole-level
-        array operation per level, no pass over the cells), then the interior status.
+        The interior status comes from the kept critical betas (:attr:`critical_betas`):
+        the kernel visits the nodes of the old and the new tree only, never the rest of
+        ``T_W``. ``Q`` at the new beta is recomputed before the next :meth:`update` needs it
+        (a whole-level array operation per level, no pass over the cells), so that a run of
+        moves costs the trees it passes through.
         """
-        beta = validate_beta(beta)
-        before = [x.copy() for x in self._interior]
-        self._beta = beta
-        self._search_all()
+        self._beta = validate_beta(beta)
         self._abstraction = None
-        old = leaf_rows(before, self._shape, self._depth)
-        new = leaf_rows(self._interior, self._shape, self._depth)
-        empty = np.empty((0, 1 + self._ndim), dtype=np.int64)
-        return LeafChanges(removed=old[~rows_in(old, new)], added=new[~rows_in(new, old)], refreshed=empty)
+        self._q_stale = True
+        self._critical.settle(self._flat["a"], self._flat["b"])
+        return self._changes_of(self._critical.move(self._flat_interior, self._beta))
+
+    @property
+    def critical_betas(self) -> tuple[np.ndarray, ...]:
+        """``beta*`` of every node above the cells, per level (shapes of the levels), as
+        :attr:`ibtree.BetaPath.beta_star` has them: a node is interior iff ``beta >
+        beta*``. Built from the kept ``c(t)`` (the beta at which a node's ``Q`` turns
+        positive, kept on each update along the changed nodes' paths):
+        ``beta*(t) = max(c(t), beta*(parent))`` (new arrays)."""
+        self._critical.settle(self._flat["a"], self._flat["b"])
+        return self._critical.beta_star(self._shapes[: self._depth])
+
+    def _refresh_q(self) -> None:
+        """``Q`` of every node at the current beta, bottom-up from the kept ``a`` and ``b``."""
+        below = None
+        for level in range(self._depth - 1, -1, -1):
+            self._q[level][...] = self._q_of(level, None, below)
+            below = self._q[level]
+        self._q_stale = False
 
     def set_max_leaves(self, max_leaves) -> LeafChanges:
         """Move to the beta of the largest tree with at most ``max_leaves`` leaves on the
@@ -497,6 +523,8 @@ class LiveAbstraction:
         """The ancestors of the cells of a box bottom-up, then the statuses top-down: one
         call of :func:`ibtree.live.kernels.update_tree`. ``refresh``: the box ``(corner,
         size)`` of the cells whose leaves count as refreshed (default: the same)."""
+        if self._q_stale:
+            self._refresh_q()
         lower, upper = self._box3(corner, size)
         refresh_lower, refresh_upper = (lower, upper) if refresh is None else self._box3(*refresh)
         cells3 = tuple(self._shapes3[self._depth])
@@ -530,6 +558,7 @@ class LiveAbstraction:
             float(self._beta),
             ZERO_TOLERANCE,
         )
+        self._critical.changed(lower, upper)
         return self._changes_of(codes)
 
     def _box3(self, corner, size):
