@@ -41,7 +41,7 @@ __all__ = ["LiveAbstraction"]
 
 #: The stored masses are ``p(x) * total / reference``; once the prior's total drifts beyond
 #: this factor of the reference either way, every level is rebuilt at the new total (so the
-#: masses stay in (0, 1], where ``phi`` keeps one sign and the rounding tolerance its scale).
+#: masses sum to between 1/2 and 2, where the rounding tolerance keeps its scale).
 _RESCALE_FACTOR = 2.0
 #: The weights a uniform prior passes to the kernels (never read).
 _NO_WEIGHTS = np.zeros((1, 1, 1))
@@ -473,7 +473,12 @@ class LiveAbstraction:
             # by the compiled kernel over the whole grid, or by the level pass.
             self.rebuilds += 1
             if self._compiled:
-                self._reference = self._total = self._prior_total()
+                # At the band's near end (stored masses summing to 1/2 or 2), so that a
+                # total that keeps moving the same way (a map being explored) goes twice as
+                # far before the next rebuild.
+                total = self._prior_total()
+                self._reference = total * _RESCALE_FACTOR if total > self._reference else total / _RESCALE_FACTOR
+                self._total = total
                 return self._propagate((0,) * self._ndim, self._shape, refresh=(corner, size))
             before = [x.copy() for x in self._interior]
             self._build()
