@@ -111,7 +111,8 @@ class GridMessage:
     x, y : int
         The update's lower-left cell (0, 0 for a grid).
     data : ndarray of int8, shape (height, width)
-        Cell values in ROS order: row 0 is the bottom row (``y`` = 0 ... of the update).
+        Cell values in ROS order: row 0 is the bottom row (``y`` = 0 ... of the update); for
+        bags of ROS's own types a read-only view of the message's bytes.
     """
 
     kind: str

@@ -575,10 +575,12 @@ class LiveAbstraction:
 
     def _changes_of(self, codes: np.ndarray) -> LeafChanges:
         """:class:`LeafChanges` of the codes ``id * 3 + kind`` of :func:`~ibtree.live.kernels.update_tree`."""
+        # One sort and one conversion for all three kinds: sorted codes are sorted by id,
+        # and a stable partition by kind keeps each kind's ids in order.
+        codes = np.sort(codes)
         kind = codes % 3
-        ids = codes // 3
-        out = []
-        for code in (REMOVED, ADDED, REFRESHED):
-            chosen = np.sort(ids[kind == code])
-            out.append(rows_of_ids(chosen, self._offsets, self._shapes3, self._ndim))
-        return LeafChanges(removed=out[0], added=out[1], refreshed=out[2])
+        order = np.argsort(kind, kind="stable")
+        rows = rows_of_ids(codes[order] // 3, self._offsets, self._shapes3, self._ndim)
+        bounds = np.searchsorted(kind[order], (REMOVED, ADDED, REFRESHED, 3))
+        removed, added, refreshed = (rows[bounds[k] : bounds[k + 1]] for k in range(3))
+        return LeafChanges(removed=removed, added=added, refreshed=refreshed)

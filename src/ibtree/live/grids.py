@@ -306,7 +306,12 @@ class LiveGrid:
         percent = np.rint(100.0 * counts[:, 1]).astype(np.int64)
         half = (count > 0) & ((2 * percent) % np.maximum(2 * count, 1) == count)
         keys = _keys(leaves)
-        self._halves.difference_update(keys[~half].tolist())
+        if self._halves:
+            gone = keys[~half]
+            if len(self._halves) < gone.size:  # only the keys held (a set of Python ints is slow to feed)
+                held = np.fromiter(self._halves, dtype=np.int64, count=len(self._halves))
+                gone = gone[np.isin(gone, held)]
+            self._halves.difference_update(gone.tolist())
         self._halves.update(keys[half].tolist())
 
     def _render(self, leaves: np.ndarray, mass: np.ndarray, patch=None):
