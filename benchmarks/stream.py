@@ -17,7 +17,10 @@ in between. Measured in the same run:
 
 Target: stream / fresh <= 1/10, with every output message equal to the fresh solve's grid
 (updates: exactly the bounding box of the changed cells). Prints both medians, the ratio and
-the count of unequal messages.
+the count of unequal messages; and, as a figure less moved by other processes on the
+machine, the same ratio of CPU times (the stream process's user + system time; the fresh
+solves' process time, all their threads: with the parallel kernels on an idle machine the
+fresh wall time is below it, so this ratio is a lower bound of the wall-time one there).
 
 Usage: ``python benchmarks/stream.py [--messages N] [--beta B] [--map PATH] [--repeats R]``
 """
@@ -26,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -37,13 +41,13 @@ from pathlib import Path
 DEFAULT_MAP = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "movingai" / "Aurora.map"
 
 
-def fresh_solves(bag: Path, beta: float) -> float:
-    """Seconds to solve every message's map afresh (maps rebuilt outside the timing)."""
+def fresh_solves(bag: Path, beta: float) -> tuple[float, float]:
+    """Seconds (wall, CPU) to solve every message's map afresh (maps rebuilt outside the timing)."""
     import ibtree
     from ibtree.io.bags import open_grid_bag
     from ibtree.live import grid_problem_arrays
 
-    solving, current = 0.0, None
+    solving, cpu, current = 0.0, 0.0, None
     with open_grid_bag(bag) as reader:
         for message in reader:
             if message.kind == "grid":
@@ -52,13 +56,14 @@ def fresh_solves(bag: Path, beta: float) -> float:
                 h, w = message.data.shape
                 current[message.y : message.y + h, message.x : message.x + w] = message.data
             occupancy, known, prior = grid_problem_arrays(current)
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior, known=known), beta)
             solving += time.perf_counter() - start
-    return solving
+            cpu += time.process_time() - start_cpu
+    return solving, cpu
 
 
-def fresh_and_compare(bag: Path, out: Path, beta: float) -> tuple[float, int, int]:
+def fresh_and_compare(bag: Path, out: Path, beta: float) -> tuple[float, float, int, int]:
     import numpy as np
     from rosbags.highlevel import AnyReader
 
@@ -68,7 +73,7 @@ def fresh_and_compare(bag: Path, out: Path, beta: float) -> tuple[float, int, in
     from ibtree.live import abstraction_values, grid_problem_arrays
 
     KERNELS.compiled()
-    solving, unequal, count, previous = 0.0, 0, 0, None
+    solving, cpu, unequal, count, previous = 0.0, 0.0, 0, 0, None
     with open_grid_bag(bag) as reader, AnyReader([out]) as written:
         topics = {c.topic: c for c in written.connections}
         answers = written.messages(connections=[topics["/map_abstraction"], topics["/map_abstraction_updates"]])
@@ -80,9 +85,10 @@ def fresh_and_compare(bag: Path, out: Path, beta: float) -> tuple[float, int, in
                 h, w = message.data.shape
                 current[message.y : message.y + h, message.x : message.x + w] = message.data
             occupancy, known, prior = grid_problem_arrays(current)
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             tree = ibtree.q_tree_search(ibtree.Problem.from_occupancy(occupancy, prior, known=known), beta)
             solving += time.perf_counter() - start
+            cpu += time.process_time() - start_cpu
             expected = abstraction_values(tree)
             connection, _, raw = next(answers)
             answer = written.deserialize(raw, connection.msgtype)
@@ -109,7 +115,7 @@ def fresh_and_compare(bag: Path, out: Path, beta: float) -> tuple[float, int, in
             unequal += not good
             count += 1
             previous = expected
-    return solving, unequal, count
+    return solving, cpu, unequal, count
 
 
 def main() -> None:
@@ -142,16 +148,21 @@ def main() -> None:
         )
         env = {key: value for key, value in os.environ.items() if key != "PYTHONDONTWRITEBYTECODE"}
         env["PYTHONPYCACHEPREFIX"] = str(folder / "bytecode")
-        walls = []
+        walls, cpus = [], []
         for run in range(args.repeats + 1):
             out = folder / f"abstraction{run}"
             command = ibtree_cli + ["stream", str(bag), "--beta", str(args.beta), "--out", str(out), "--no-progress"]
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
             start = time.perf_counter()
             subprocess.run(command, check=True, env=env, stdout=subprocess.DEVNULL)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
             if run:  # the first run writes the bytecode (and Numba's cache, if empty)
                 walls.append(time.perf_counter() - start)
-        fresh, unequal, count = fresh_and_compare(bag, out, args.beta)
-        fresh_runs = [fresh] + [fresh_solves(bag, args.beta) for _ in range(args.repeats - 1)]
+                cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
+        *first, unequal, count = fresh_and_compare(bag, out, args.beta)
+        passes = [tuple(first)] + [fresh_solves(bag, args.beta) for _ in range(args.repeats - 1)]
+        fresh_runs = [wall for wall, _ in passes]
+        fresh_cpu = statistics.median(cpu for _, cpu in passes)
         streamed, fresh = statistics.median(walls), statistics.median(fresh_runs)
         ratio = streamed / fresh
         verdict = "holds" if ratio <= 0.1 and unequal == 0 else "MISSED"
@@ -159,7 +170,8 @@ def main() -> None:
             f"{args.map.name}, {count} messages, beta {args.beta:g}, medians of {args.repeats}: ibtree stream "
             f"{streamed:.2f} s wall (process start included; runs {', '.join(f'{w:.2f}' for w in walls)}); "
             f"fresh solves {fresh:.2f} s (passes {', '.join(f'{f:.2f}' for f in fresh_runs)}); ratio {ratio:.4f} "
-            f"(target <= 0.1: {verdict}); messages unequal to the fresh solve: {unequal}"
+            f"(target <= 0.1: {verdict}); messages unequal to the fresh solve: {unequal}; CPU: stream "
+            f"{statistics.median(cpus):.2f} s, fresh {fresh_cpu:.2f} s, ratio {statistics.median(cpus) / fresh_cpu:.4f}"
         )
     finally:
         shutil.rmtree(folder, ignore_errors=True)
