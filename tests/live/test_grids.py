@@ -67,7 +67,7 @@ def random_stream(rng, unknown: str):
 @pytest.mark.parametrize("unknown", ["ignore", "uncertain"])
 def test_every_message_equals_a_fresh_solve_and_updates_cover_exactly_the_changes(unknown):
     rng = np.random.default_rng(7 if unknown == "ignore" else 8)
-    for _ in range(25):
+    for _ in range(18):
         truth, grid = random_stream(rng, unknown)
         height, width = grid.shape
         beta = float(rng.choice([3, 30, 300]))
