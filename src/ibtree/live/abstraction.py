@@ -473,11 +473,14 @@ class LiveAbstraction:
             # by the compiled kernel over the whole grid, or by the level pass.
             self.rebuilds += 1
             if self._compiled:
-                # At the band's near end (stored masses summing to 1/2 or 2), so that a
-                # total that keeps moving the same way (a map being explored) goes twice as
-                # far before the next rebuild.
+                # Off the band's middle by the square root of its factor, towards where the
+                # total came from (stored masses summing to 1/sqrt(2) or sqrt(2)): a total that
+                # keeps moving the same way (a map being explored) goes sqrt(2) times as far
+                # before the next rebuild, and one that turns back must still move by a
+                # factor sqrt(2) to cause one (never a rebuild an update at the band's edge).
                 total = self._prior_total()
-                self._reference = total * _RESCALE_FACTOR if total > self._reference else total / _RESCALE_FACTOR
+                step = math.sqrt(_RESCALE_FACTOR)
+                self._reference = total * step if total > self._reference else total / step
                 self._total = total
                 return self._propagate((0,) * self._ndim, self._shape, refresh=(corner, size))
             before = [x.copy() for x in self._interior]
