@@ -107,3 +107,23 @@ def test_tree_leaves_are_the_leaves_of_the_interior_masks(shape):
         ids = KERNELS.python.tree_leaves(flat, shapes3, offsets)
         got = rows_of_ids(ids, offsets, shapes3, len(shape))
         assert got.tolist() == leaf_rows(interior, shape, depth).tolist()
+
+
+def test_a_prior_total_that_turns_back_after_a_rebuild_does_not_rebuild_again():
+    rng = np.random.default_rng(4)
+    occupancy = smooth_map(rng, (SIDE, SIDE))
+    known = np.zeros(occupancy.shape, dtype=bool)
+    known[:40] = True
+    live = LiveAbstraction.from_occupancy(occupancy, known.astype(float), known=known, beta=200)
+    grown = np.ones((60, SIDE), dtype=bool)
+    live.update((40, 0), occupancy[40:100], known=grown, prior=grown * 1.0)
+    assert live.rebuilds == 1  # 40 rows to 100: past twice the total
+    known[40:100] = True
+    for step in range(4):  # a row unknown, then known again: the total moves back by 1 %
+        row = known[99 - step : 100 - step].copy()
+        row[:] = step % 2 == 1
+        live.update((99 - step, 0), occupancy[99 - step : 100 - step], known=row, prior=row * 1.0)
+        known[99 - step] = row[0]
+    assert live.rebuilds == 1
+    fresh = q_tree_search(Problem.from_occupancy(occupancy, known.astype(float), known=known), 200)
+    assert (live.leaves == fresh.leaves).all()
