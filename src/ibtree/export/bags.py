@@ -6,8 +6,9 @@ takes the target's name only when :meth:`GridBagWriter.commit` is called; on any
 :meth:`GridBagWriter.abort`) nothing is left behind.
 
 Cell values are written as given: ``int8`` arrays in ROS order (row 0 is the bottom row).
-A ROS 2 bag's messages are encoded by :mod:`ibtree.io.grid_wire` (the bytes rosbags writes,
-without building its type store, which costs about half a second); a ROS 1 bag's by rosbags.
+Messages are serialised by rosbags with the small type store of :mod:`ibtree.io.ros_types`
+(building a bundled store costs about half a second), which gives the connections the
+definitions and digests of ROS's types.
 """
 
 from __future__ import annotations
@@ -20,8 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..io.bags import GRID_TYPE, UPDATE_TYPE, GridInfo, typestore
-from ..io.grid_wire import MARKER_ARRAY_TYPE, encode_grid, encode_line_list, encode_update, ros2_definition
+from ..io.bags import GridInfo
+from ..io.ros_types import GRID_TYPE, MARKER_ARRAY_TYPE, UPDATE_TYPE, message_store
 from .staging import committing, forget_partial, track_partial
 
 __all__ = ["GridBagWriter", "MARKER_ARRAY_TYPE"]
@@ -71,7 +72,7 @@ class GridBagWriter:
             self._writer = Writer1(self._staging)
         else:
             self._writer = Writer2(self._staging, version=9, storage_plugin=StoragePlugin.MCAP)
-        self._store = typestore(1) if self.ros_version == 1 else None
+        self._store = message_store(self.ros_version)
         self._connections: dict[str, object] = {}
         self._open = True
         self._writer.open()
@@ -89,12 +90,8 @@ class GridBagWriter:
     # -- messages ------------------------------------------------------------------------------
     def _connection(self, topic: str, msgtype: str):
         if topic not in self._connections:
-            if self._store is None:
-                msgdef, digest = ros2_definition(msgtype)
-                connection = self._writer.add_connection(topic, msgtype, msgdef=msgdef, rihs01=digest)
-            else:
-                connection = self._writer.add_connection(topic, msgtype, typestore=self._store)
-            self._connections[topic] = connection
+            message_store(self.ros_version, msgtype)  # its types registered in self._store
+            self._connections[topic] = self._writer.add_connection(topic, msgtype, typestore=self._store)
         return self._connections[topic]
 
     def _header(self, stamp, frame_id: str):
@@ -108,18 +105,18 @@ class GridBagWriter:
         return types["std_msgs/msg/Header"](**fields)
 
     def _write(self, topic: str, msgtype: str, timestamp: int, message) -> None:
-        """Write ``message``: CDR bytes (ROS 2), or a rosbags message to serialise (ROS 1)."""
-        if self._store is not None:
-            message = self._store.serialize_ros1(message, msgtype)
-        self._writer.write(self._connection(topic, msgtype), int(timestamp), message)
+        """Write a rosbags message (of ``self._store``'s types)."""
+        connection = self._connection(topic, msgtype)
+        if self.ros_version == 1:
+            raw = self._store.serialize_ros1(message, msgtype)
+        else:
+            raw = self._store.serialize_cdr(message, msgtype, little_endian=True)
+        self._writer.write(connection, int(timestamp), raw)
         self.counts[topic] = self.counts.get(topic, 0) + 1
 
     def write_grid(self, topic: str, timestamp: int, stamp, frame_id: str, info: GridInfo, data: np.ndarray) -> None:
         """A ``nav_msgs/OccupancyGrid``: ``data`` int8 of shape (height, width), ROS order."""
-        if self._store is None:
-            raw = encode_grid(stamp, frame_id, info.resolution, info.origin, info.map_load_time, data)
-            self._write(topic, GRID_TYPE, timestamp, raw)
-            return
+        message_store(self.ros_version, GRID_TYPE)
         types = self._store.types
         x, y, z, qx, qy, qz, qw = info.origin
         pose = types["geometry_msgs/msg/Pose"](
@@ -142,9 +139,7 @@ class GridBagWriter:
     def write_update(self, topic: str, timestamp: int, stamp, frame_id: str, x: int, y: int, data: np.ndarray) -> None:
         """A ``map_msgs/OccupancyGridUpdate`` of the cells ``data`` (height, width) at ``(x, y)``."""
         data = np.ascontiguousarray(data, dtype=np.int8)
-        if self._store is None:
-            self._write(topic, UPDATE_TYPE, timestamp, encode_update(stamp, frame_id, x, y, data))
-            return
+        message_store(self.ros_version, UPDATE_TYPE)
         height, width = data.shape
         message = self._store.types[UPDATE_TYPE](
             header=self._header(stamp, frame_id),
@@ -163,10 +158,7 @@ class GridBagWriter:
         ``x0, y0, x1, y1`` in the map frame (metres), lines ``width`` metres wide."""
         ends = np.asarray(segments, dtype=np.float64).reshape(-1, 2)
         xyz = np.column_stack([ends, np.full(ends.shape[0], float(z))])
-        if self._store is None:
-            raw = encode_line_list(stamp, frame_id, xyz, width=width, namespace=_NAMESPACE)
-            self._write(topic, MARKER_ARRAY_TYPE, timestamp, raw)
-            return
+        message_store(self.ros_version, MARKER_ARRAY_TYPE)
         types = self._store.types
         point = types["geometry_msgs/msg/Point"]
         header = self._header(stamp, frame_id)
@@ -189,8 +181,14 @@ class GridBagWriter:
             mesh_resource="",
             mesh_use_embedded_materials=False,
         )
+        if self.ros_version == 2:  # ROS 2's marker fields (not in ROS 1's): no texture, no mesh file
+            fields.update(
+                texture_resource="",
+                texture=types["sensor_msgs/msg/CompressedImage"](header=header, format="", data=np.zeros(0, np.uint8)),
+                uv_coordinates=[],
+                mesh_file=types["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8)),
+            )
         marker_type = types["visualization_msgs/msg/Marker"]
-        fields = {key: value for key, value in fields.items() if key in marker_type.__dataclass_fields__}
         points = [point(x=px, y=py, z=pz) for px, py, pz in xyz.tolist()]
         message = types[MARKER_ARRAY_TYPE](markers=[marker_type(**fields, points=points)])
         self._write(topic, MARKER_ARRAY_TYPE, timestamp, message)

@@ -9,16 +9,15 @@ messages hold them: ``int8`` in ROS order (row 0 is the bottom row of the map, `
 :mod:`ibtree.live.grids` for what they mean to a search.
 
 Messages of ROS's own grid types (the digest their connection records is ROS's) are
-decoded from their bytes by :mod:`ibtree.io.grid_wire`, without a type store (building one
-costs about half a second). Other definitions of those type names are decoded by rosbags
-from the definitions the bag carries. rosbags' bundled type stores lack
+decoded by rosbags with the small type store of :mod:`ibtree.io.ros_types` (a bundled store
+costs about half a second to build). Other definitions of those type names are decoded by
+rosbags from the definitions the bag carries. rosbags' bundled type stores lack
 ``map_msgs/OccupancyGridUpdate``; :func:`typestore` registers it from its message definition
 (:data:`UPDATE_MSGDEF`).
 """
 
 from __future__ import annotations
 
-import functools
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .grid_wire import GRID_TYPE, ROS1_MD5, ROS2_HASHES, UPDATE_TYPE, WireMessage, decode_cdr, decode_ros1
+from .ros_types import GRID_TYPE, UPDATE_TYPE, digest, message_store
 
 __all__ = [
     "GRID_TYPE",
@@ -158,21 +157,23 @@ class GridBag:
             self._wanted[updates_topic] = UPDATE_TYPE
         self._reader = None
         try:
-            # The bag's own reader, and the grid messages decoded from their bytes: rosbags'
-            # AnyReader builds a type store, and generates its decoders, on every open (0.1 to
-            # 0.3 s), and a bundled store costs about 0.5 s. AnyReader stays the reader of bags
-            # whose grid types are defined otherwise than in ROS (their digests differ).
+            # The bag's own reader, and the grid messages decoded with a store of only their
+            # types: rosbags' AnyReader builds a type store, and generates its decoders, on
+            # every open (0.1 to 0.3 s), and a bundled store costs about 0.5 s. AnyReader stays
+            # the reader of bags whose grid types are defined otherwise than in ROS (their
+            # digests differ).
             self._reader = Reader(self.path)
             self._reader.open()
             if all(_standard(connection, self.ros_version) for connection in self._reader.connections):
-                self._decode = self._decode_standard
+                store = message_store(self.ros_version, GRID_TYPE, UPDATE_TYPE)
+                self._decode = store.deserialize_ros1 if self.ros_version == 1 else store.deserialize_cdr
             else:
                 from rosbags.highlevel import AnyReader
 
                 self._reader.close()
                 self._reader = AnyReader([self.path], default_typestore=typestore(self.ros_version))
                 self._reader.open()
-                self._decode = self._decode_defined
+                self._decode = self._reader.deserialize
         except Exception as error:  # noqa: BLE001 - any failure of a foreign file is bad input
             self.close()
             raise InputError(f"{self.path}: not a readable ROS bag ({_first_line(error)})") from None
@@ -206,17 +207,6 @@ class GridBag:
                 pass
             self._reader = None
 
-    def _decode_standard(self, raw, msgtype: str) -> WireMessage:
-        if self.ros_version == 1:
-            return decode_ros1(raw, msgtype)
-        message = decode_cdr(raw, msgtype)
-        if message is None:  # big-endian CDR: rare enough for rosbags' decoder
-            message = _wire_message(_shared_store(2).deserialize_cdr(raw, msgtype), msgtype)
-        return message
-
-    def _decode_defined(self, raw, msgtype: str) -> WireMessage:
-        return _wire_message(self._reader.deserialize(raw, msgtype), msgtype)
-
     def __iter__(self):
         count = 0
         try:
@@ -232,44 +222,12 @@ class GridBag:
             ) from None
 
 
-@functools.lru_cache(maxsize=2)
-def _shared_store(ros_version: int):
-    """:func:`typestore`, one per ROS version and process (read only: bags only decode with it)."""
-    return typestore(ros_version)
-
-
 def _standard(connection, ros_version: int) -> bool:
     """Whether a grid or update connection's type is ROS's own (its digest, when the bag
     records one, is that of ROS's definition); other types are not decoded."""
     if connection.msgtype not in (GRID_TYPE, UPDATE_TYPE) or not connection.digest:
         return True
-    return connection.digest == (ROS1_MD5 if ros_version == 1 else ROS2_HASHES)[connection.msgtype]
-
-
-def _wire_message(message, msgtype: str) -> WireMessage:
-    """The fields of a message decoded by rosbags."""
-    header = message.header
-    stamp = (int(header.stamp.sec), int(header.stamp.nanosec))
-    data = np.asarray(message.data).reshape(-1)
-    if msgtype == GRID_TYPE:
-        info = message.info
-        pose = info.origin
-        origin = (
-            pose.position.x,
-            pose.position.y,
-            pose.position.z,
-            pose.orientation.x,
-            pose.orientation.y,
-            pose.orientation.z,
-            pose.orientation.w,
-        )
-        load = (int(info.map_load_time.sec), int(info.map_load_time.nanosec))
-        return WireMessage(
-            stamp, str(header.frame_id), info.resolution, origin, load, 0, 0, info.width, info.height, data
-        )
-    return WireMessage(
-        stamp, str(header.frame_id), 0.0, (), (), message.x, message.y, message.width, message.height, data
-    )
+    return connection.digest == digest(ros_version, connection.msgtype)
 
 
 def open_grid_bag(path, *, topic: str = "/map", updates_topic: str | None = "/map_updates") -> GridBag:
@@ -296,20 +254,33 @@ def open_grid_bag(path, *, topic: str = "/map", updates_topic: str | None = "/ma
     return GridBag(path, topic, updates_topic)
 
 
-def _grid_message(
-    message: WireMessage, topic: str, msgtype: str, timestamp: int, path: Path, index: int
-) -> GridMessage:
+def _grid_message(message, topic: str, msgtype: str, timestamp: int, path: Path, index: int) -> GridMessage:
+    """The grid or update of a message decoded by rosbags, checked."""
     where = f"{path}: message {index} on {topic}"
-    data = message.data
+    header = message.header
+    data = np.asarray(message.data).reshape(-1)
     if data.dtype != np.int8:
         data = data.astype(np.int8)
     if msgtype == GRID_TYPE:
+        info = message.info
+        position, orientation = info.origin.position, info.origin.orientation
         grid_info = GridInfo(
-            resolution=float(message.resolution),
-            width=int(message.width),
-            height=int(message.height),
-            origin=tuple(float(v) for v in message.origin),
-            map_load_time=message.map_load_time,
+            resolution=float(info.resolution),
+            width=int(info.width),
+            height=int(info.height),
+            origin=tuple(
+                float(v)
+                for v in (
+                    position.x,
+                    position.y,
+                    position.z,
+                    orientation.x,
+                    orientation.y,
+                    orientation.z,
+                    orientation.w,
+                )
+            ),
+            map_load_time=(int(info.map_load_time.sec), int(info.map_load_time.nanosec)),
         )
         width, height, x, y = grid_info.width, grid_info.height, 0, 0
         if not (width > 0 and height > 0):
@@ -331,8 +302,8 @@ def _grid_message(
         kind=kind,
         topic=topic,
         timestamp=timestamp,
-        stamp=message.stamp,
-        frame_id=message.frame_id,
+        stamp=(int(header.stamp.sec), int(header.stamp.nanosec)),
+        frame_id=str(header.frame_id),
         info=grid_info,
         x=x,
         y=y,
