@@ -7,7 +7,7 @@ takes the target's name only when :meth:`GridBagWriter.commit` is called; on any
 
 Cell values are written as given: ``int8`` arrays in ROS order (row 0 is the bottom row).
 Messages are serialised by rosbags with the small type store of :mod:`ibtree.io.ros_types`
-(building a bundled store costs about half a second), which gives the connections the
+(a bundled store costs about 0.1 s more to import and build), which gives the connections the
 definitions and digests of ROS's types.
 """
 

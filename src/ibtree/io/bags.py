@@ -10,7 +10,7 @@ messages hold them: ``int8`` in ROS order (row 0 is the bottom row of the map, `
 
 Messages of ROS's own grid types (the digest their connection records is ROS's) are
 decoded by rosbags with the small type store of :mod:`ibtree.io.ros_types` (a bundled store
-costs about half a second to build). Other definitions of those type names are decoded by
+costs about 0.1 s more to import and build). Other definitions of those type names are decoded by
 rosbags from the definitions the bag carries. rosbags' bundled type stores lack
 ``map_msgs/OccupancyGridUpdate``; :func:`typestore` registers it from its message definition
 (:data:`UPDATE_MSGDEF`).
@@ -159,7 +159,7 @@ class GridBag:
         try:
             # The bag's own reader, and the grid messages decoded with a store of only their
             # types: rosbags' AnyReader builds a type store, and generates its decoders, on
-            # every open (0.1 to 0.3 s), and a bundled store costs about 0.5 s. AnyReader stays
+            # every open (0.1 to 0.3 s), and a bundled store costs about 0.15 s. AnyReader stays
             # the reader of bags whose grid types are defined otherwise than in ROS (their
             # digests differ).
             self._reader = Reader(self.path)

@@ -1,8 +1,9 @@
 """The ROS message types that ibtree reads and writes, in a small rosbags type store.
 
 rosbags (de)serialises messages with a type store, and its bundled stores of ROS 1 Noetic
-and ROS 2 Humble define some 300 classes: building one costs about half a second a process
-(a fifth of an ``ibtree stream`` run over a thousand messages). :func:`message_store` gives
+and ROS 2 Humble define some 300 classes: importing and building one costs about 0.15 s a
+process, this store of a dozen types about 0.05 s (then rosbags generates the serialisers of
+each type used, the same with either store). :func:`message_store` gives
 instead rosbags' empty store with only the types asked for registered in it --
 ``nav_msgs/OccupancyGrid``, ``map_msgs/OccupancyGridUpdate`` and
 ``visualization_msgs/MarkerArray``, with the types they hold -- once per process and ROS
