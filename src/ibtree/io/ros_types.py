@@ -291,13 +291,7 @@ uint8[] data
 }
 
 _LOCK = threading.Lock()
-
-
-@functools.lru_cache(maxsize=2)
-def _empty_store(ros_version: int):
-    from rosbags.typesys import Stores, get_typestore
-
-    return get_typestore(Stores.EMPTY)
+_STORES: dict = {}  # ros_version -> the store
 
 
 def message_store(ros_version: int, *msgtypes: str):
@@ -328,13 +322,15 @@ def message_store(ros_version: int, *msgtypes: str):
     >>> message.header.frame_id, (message.x, message.y), message.data.tolist()
     ('map', (1, 2), [0, 100])
     """
-    store = _empty_store(ros_version)
-    missing = [msgtype for msgtype in msgtypes if msgtype not in store.types]
-    if missing:
-        from rosbags.typesys import get_types_from_msg
+    store = _STORES.get(ros_version)
+    if store is None or any(msgtype not in store.types for msgtype in msgtypes):
+        from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
         with _LOCK:
-            for msgtype in missing:
+            store = _STORES.get(ros_version)
+            if store is None:
+                store = _STORES[ros_version] = get_typestore(Stores.EMPTY)
+            for msgtype in msgtypes:
                 if msgtype not in store.types:
                     store.register(get_types_from_msg(DEFINITIONS[(ros_version, msgtype)], msgtype))
     return store
