@@ -8,14 +8,16 @@ messages hold them: ``int8`` in ROS order (row 0 is the bottom row of the map, `
 ``-1`` unknown and ``0 .. 100`` the occupancy probability in percent; see
 :mod:`ibtree.live.grids` for what they mean to a search.
 
-rosbags' bundled type stores lack ``map_msgs/OccupancyGridUpdate``; :func:`typestore`
-registers it from its message definition (:data:`UPDATE_MSGDEF`). Bags carry their own
-definitions, which are used when present.
+Messages of ROS's own grid types (the digest their connection records is ROS's) are
+decoded by rosbags with the small type store of :mod:`ibtree.io.ros_types` (a bundled store
+costs about 0.1 s more to import and build). Other definitions of those type names are decoded by
+rosbags from the definitions the bag carries. rosbags' bundled type stores lack
+``map_msgs/OccupancyGridUpdate``; :func:`typestore` registers it from its message definition
+(:data:`UPDATE_MSGDEF`).
 """
 
 from __future__ import annotations
 
-import functools
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from .ros_types import GRID_TYPE, UPDATE_TYPE, digest, message_store
 
 __all__ = [
     "GRID_TYPE",
@@ -35,8 +38,6 @@ __all__ = [
     "typestore",
 ]
 
-GRID_TYPE = "nav_msgs/msg/OccupancyGrid"
-UPDATE_TYPE = "map_msgs/msg/OccupancyGridUpdate"
 #: The message definition of ``map_msgs/OccupancyGridUpdate`` (the same in ROS 1 and ROS 2).
 UPDATE_MSGDEF = """std_msgs/Header header
 int32 x
@@ -109,7 +110,8 @@ class GridMessage:
     x, y : int
         The update's lower-left cell (0, 0 for a grid).
     data : ndarray of int8, shape (height, width)
-        Cell values in ROS order: row 0 is the bottom row (``y`` = 0 ... of the update).
+        Cell values in ROS order: row 0 is the bottom row (``y`` = 0 ... of the update); for
+        bags of ROS's own types a read-only view of the message's bytes.
     """
 
     kind: str
@@ -138,31 +140,36 @@ class GridBag:
     """
 
     def __init__(self, path, topic: str, updates_topic: str | None):
+        self.path = Path(path)
+        self.ros_version = 1 if self.path.suffix == ".bag" else 2
         try:
-            from rosbags.highlevel import AnyReader
-            from rosbags.rosbag1 import Reader as Ros1Reader
-            from rosbags.rosbag2 import Reader as Ros2Reader
+            # Only the reader of the bag's format (rosbags.highlevel costs 0.1 s more to import).
+            if self.ros_version == 1:
+                from rosbags.rosbag1 import Reader
+            else:
+                from rosbags.rosbag2 import Reader
         except ImportError:  # pragma: no cover - the bags extra
             raise InputError("reading ROS bags needs the rosbags package (pip install 'ibtree[bags]')") from None
-        self.path = Path(path)
         if not self.path.exists():
             raise InputError(f"{self.path}: no such bag")
         self._wanted = {topic: GRID_TYPE}
         if updates_topic:
             self._wanted[updates_topic] = UPDATE_TYPE
-        self.ros_version = 1 if self.path.suffix == ".bag" else 2
         self._reader = None
         try:
-            # The bag's own reader and ibtree's type store, built once per process: rosbags'
-            # AnyReader builds a type store, and generates its decoders, on every open
-            # (0.1 to 0.3 s). It stays the reader of bags whose grid types are defined
-            # otherwise than in ROS (their digests differ).
-            self._reader = (Ros1Reader if self.ros_version == 1 else Ros2Reader)(self.path)
+            # The bag's own reader, and the grid messages decoded with a store of only their
+            # types: rosbags' AnyReader builds a type store, and generates its decoders, on
+            # every open (0.1 to 0.3 s), and a bundled store costs about 0.15 s. AnyReader stays
+            # the reader of bags whose grid types are defined otherwise than in ROS (their
+            # digests differ).
+            self._reader = Reader(self.path)
             self._reader.open()
-            store = _shared_store(self.ros_version)
-            if all(_standard(connection, store, self.ros_version) for connection in self._reader.connections):
+            if all(_standard(connection, self.ros_version) for connection in self._reader.connections):
+                store = message_store(self.ros_version, GRID_TYPE, UPDATE_TYPE)
                 self._decode = store.deserialize_ros1 if self.ros_version == 1 else store.deserialize_cdr
             else:
+                from rosbags.highlevel import AnyReader
+
                 self._reader.close()
                 self._reader = AnyReader([self.path], default_typestore=typestore(self.ros_version))
                 self._reader.open()
@@ -215,20 +222,12 @@ class GridBag:
             ) from None
 
 
-@functools.lru_cache(maxsize=2)
-def _shared_store(ros_version: int):
-    """:func:`typestore`, one per ROS version and process (read only: bags only decode with it)."""
-    return typestore(ros_version)
-
-
-def _standard(connection, store, ros_version: int) -> bool:
+def _standard(connection, ros_version: int) -> bool:
     """Whether a grid or update connection's type is ROS's own (its digest, when the bag
-    records one, is that of the type store's definition); other types are not decoded."""
+    records one, is that of ROS's definition); other types are not decoded."""
     if connection.msgtype not in (GRID_TYPE, UPDATE_TYPE) or not connection.digest:
         return True
-    if ros_version == 1:
-        return connection.digest == store.generate_msgdef(connection.msgtype)[1]
-    return connection.digest == store.hash_rihs01(connection.msgtype)
+    return connection.digest == digest(ros_version, connection.msgtype)
 
 
 def open_grid_bag(path, *, topic: str = "/map", updates_topic: str | None = "/map_updates") -> GridBag:
@@ -256,27 +255,30 @@ def open_grid_bag(path, *, topic: str = "/map", updates_topic: str | None = "/ma
 
 
 def _grid_message(message, topic: str, msgtype: str, timestamp: int, path: Path, index: int) -> GridMessage:
-    header = message.header
-    stamp = (int(header.stamp.sec), int(header.stamp.nanosec))
+    """The grid or update of a message decoded by rosbags, checked."""
     where = f"{path}: message {index} on {topic}"
-    data = np.asarray(message.data)
+    header = message.header
+    data = np.asarray(message.data).reshape(-1)
     if data.dtype != np.int8:
         data = data.astype(np.int8)
     if msgtype == GRID_TYPE:
         info = message.info
-        pose = info.origin
+        position, orientation = info.origin.position, info.origin.orientation
         grid_info = GridInfo(
             resolution=float(info.resolution),
             width=int(info.width),
             height=int(info.height),
-            origin=(
-                float(pose.position.x),
-                float(pose.position.y),
-                float(pose.position.z),
-                float(pose.orientation.x),
-                float(pose.orientation.y),
-                float(pose.orientation.z),
-                float(pose.orientation.w),
+            origin=tuple(
+                float(v)
+                for v in (
+                    position.x,
+                    position.y,
+                    position.z,
+                    orientation.x,
+                    orientation.y,
+                    orientation.z,
+                    orientation.w,
+                )
             ),
             map_load_time=(int(info.map_load_time.sec), int(info.map_load_time.nanosec)),
         )
@@ -300,7 +302,7 @@ def _grid_message(message, topic: str, msgtype: str, timestamp: int, path: Path,
         kind=kind,
         topic=topic,
         timestamp=timestamp,
-        stamp=stamp,
+        stamp=(int(header.stamp.sec), int(header.stamp.nanosec)),
         frame_id=str(header.frame_id),
         info=grid_info,
         x=x,
