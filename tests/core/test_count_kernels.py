@@ -30,10 +30,12 @@ def compiled_kernels():
 @pytest.mark.parametrize("kind", ["binary", "levels", "labels"])
 def test_counting_compiled_and_parallel_equal_float(kind):
     """Maps large enough for the compiled kernels and their parallel chunks (2-D fast paths
-    with odd sides), and a 3-D one."""
+    with odd sides), and a 3-D one for binary and 256 levels. The 3-D label pass is checked
+    as the plain Python that Numba compiles (``test_counting``, 1-3 D), which keeps the suite
+    within its time on an empty Numba cache."""
     rng = np.random.default_rng(7)
     n = {"binary": 1, "levels": 255, "labels": 5}[kind]
-    for shape in ((601, 515), (37, 41, 29)):
+    for shape in ((601, 515),) + (() if kind == "labels" else ((37, 41, 29),)):
         coarse = rng.integers(0, 2 if kind == "binary" else n, size=(shape[0] // 3 + 1, shape[1] // 3 + 1))
         values = np.repeat(np.repeat(coarse, 3, 0), 3, 1)
         values = values[: shape[0], : shape[1]]

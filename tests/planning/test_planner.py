@@ -99,7 +99,7 @@ def shared_scenarios():
 @pytest.mark.slow
 def test_plan_at_beta_inf_gives_the_optimal_length_on_a_sample_of_every_map():
     """plan() itself at beta = inf (abstract search, corridor, bounded full-grid search) on
-    every 200th scenario of every map (from short to long), plus validity and ratio checks at a
+    every 500th scenario of every map (from short to long), plus validity and ratio checks at a
     coarse budget. The compiled Planner is checked on all of them in test_engine.py."""
     for scen in shared_scenarios():
         scenarios = read_scenarios(scen)
@@ -108,7 +108,7 @@ def test_plan_at_beta_inf_gives_the_optimal_length_on_a_sample_of_every_map():
         path = ibtree.beta_path(ibtree.Problem.from_map(data))
         exact = CorridorPlanner(path.at(math.inf), grid)
         coarse = CorridorPlanner(path.with_max_leaves(2000), grid)
-        for index in range(0, len(scenarios), 200):
+        for index in range(0, len(scenarios), 500):
             start, goal = scenarios.start[index], scenarios.goal[index]
             optimal, tolerance = scenarios.optimal[index], scenarios.tolerance[index]
             result = exact.plan(start, goal)

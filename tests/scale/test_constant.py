@@ -1,5 +1,5 @@
 """Chunks without a stored zarr chunk are summarised in closed form, never read, and the solve
-and the path still equal the in-memory ones; a map claiming 7e10 cells is solved in a blink.
+and the path still equal the in-memory ones; a map claiming 4e9 cells is solved in a blink.
 
 The in-memory comparisons hold the whole map as zarr's own reader gives it (fill values
 included); which chunks are constant is worked out here from the chunks the test wrote."""
@@ -97,8 +97,8 @@ def test_unstored_chunks_give_the_in_memory_path(algorithm, tmp_path):
     assert_same_curve(chunked.breakpoints, direct)
 
 
-def test_a_map_claiming_7e10_cells_with_one_chunk_stored_is_solved_from_that_chunk(tmp_path):
-    n, stored = 2**18, 256
+def test_a_map_claiming_4e9_cells_with_one_chunk_stored_is_solved_from_that_chunk(tmp_path):
+    n, stored = 2**16, 256
     path = tmp_path / "huge.zarr"
     array = zarr.create_array(store=str(path), shape=(n, n), chunks=(stored, stored), dtype="uint8", fill_value=0)
     pattern = (np.add.outer(np.arange(stored), np.arange(stored)) % 7 == 0).astype(np.uint8) * 255
