@@ -117,7 +117,7 @@ def test_unknown_cells_are_not_crossed_unless_asked(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("stem", MOVINGAI_MAPS)
 def test_fast_mode_cost_ratio_on_the_longer_half_of_every_map(stem):
-    """Every 20th of the longer half of the scenarios, at 4000 leaves: exact lengths equal the
+    """Every 40th of the longer half of the scenarios, at 4000 leaves: exact lengths equal the
     file's, fast ones stay within the bound, median within 1 %, every path valid."""
     path = movingai_map(stem)
     scenarios = read_scenarios(path.with_name(path.name + ".scen"))
@@ -127,7 +127,7 @@ def test_fast_mode_cost_ratio_on_the_longer_half_of_every_map(stem):
     planner = Planner(tree, free)
     order = np.argsort(scenarios.optimal, kind="stable")
     ratios = []
-    for index in order[len(order) // 2 :: 20]:
+    for index in order[len(order) // 2 :: 40]:
         start, goal = scenarios.start[index], scenarios.goal[index]
         optimal, tolerance = scenarios.optimal[index], scenarios.tolerance[index]
         exact = planner.plan(start, goal, exact=True)

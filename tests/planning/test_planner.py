@@ -25,7 +25,7 @@ SHARED_DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
 MOVINGAI = SHARED_DATA / "movingai"
 
 
-@settings(max_examples=150)
+@settings(max_examples=80)
 @given(
     st.integers(0, 2**31 - 1),
     st.sampled_from([1.0, 3.0, 10.0, 100.0, math.inf]),

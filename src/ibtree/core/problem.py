@@ -74,9 +74,10 @@ class Problem:
         ``weight`` and ``known`` (arrays shared, not copied), in the order of ``variables``.
     variable_inputs : tuple of ndarray or None
         For several variables: each variable's ``p(v|x)`` as given, ``(*shape, K_V)``,
-        read-only (views of the caller's arrays when they are C-contiguous float64: see
-        :func:`~ibtree.core.variables.validated_variables`); the compiled level pass reads
-        them, the one-variable problems' forms are computed from them on first read.
+        read-only (copies of the caller's writable arrays, views of read-only C-contiguous
+        float64 ones: see :func:`~ibtree.core.variables.validated_variables`); the compiled
+        level pass reads them, the one-variable problems' forms are computed from them on
+        first read.
     """
 
     shape: tuple[int, ...]
@@ -317,8 +318,8 @@ class Problem:
         over). ``relevant``, ``private``: name -> ``p(v | x)`` of shape ``(*grid, K_V)``;
         ``weights``: name -> ``w_i > 0`` / ``v_j >= 0`` (default 1.0); ``prior``, ``known``
         as for :meth:`from_conditional`, shared (checks: :func:`validated_variables`).
-        C-contiguous float64 arrays are kept, not copied (read-only views, as the level pass
-        reads them): do not change them while the problem is in use.
+        Writable arrays are copied once (the problem does not change when the caller's array
+        does); read-only C-contiguous float64 arrays are kept as views, which saves that copy.
 
         >>> occupancy = np.array([[[1.0, 0.0], [0.0, 1.0]]])
         >>> people = np.array([[[0.5, 0.5], [0.0, 1.0]]])

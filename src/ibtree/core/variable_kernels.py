@@ -9,7 +9,7 @@ computes ``phi(p(x))`` once per variable, and writes every level once per variab
 Layout of the inputs (:mod:`ibtree.core.variable_levels` builds it):
 
 * ``inputs`` is a tuple of arrays of shape ``(rows, cols, deep, K_V)``: every variable's
-  ``p(v | x)`` as given (cell-major, not copied), the grid as 3 axes (trailing axes of size 1
+  ``p(v | x)`` as the problem holds it (cell-major), the grid as 3 axes (trailing axes of size 1
   for 1-D and 2-D grids); the kernels renormalise each cell's row by its sum where they read
   it (:func:`joint_rows`), and take ``p(v=0|x) = 1 - p(v=1|x)`` for K = 2, as
   :meth:`ibtree.Problem.from_occupancy` does. The tuple always has :data:`MAX_INPUTS` entries

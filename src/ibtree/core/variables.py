@@ -103,7 +103,7 @@ only where both sequences are checked to be concave.
 Representation
 --------------
 A several-variable :class:`~ibtree.core.problem.Problem` holds every variable's ``p(v|x)`` as
-given (``variable_inputs``, ``(*grid, K)``, not copied: :func:`validated_variables`) and each
+given (``variable_inputs``, ``(*grid, K)``, copied once: :func:`validated_variables`) and each
 variable as a one-variable problem over the same prior and known mask
 (``variable_problems``; a K = 2 variable keeps ``p(v=1|x)`` alone, as ``from_occupancy``
 does), whose forms are computed from the inputs on first read (:func:`renormalised`). Small
