@@ -2,7 +2,7 @@
 construction.
 
 ``--first-query`` (the issue's sequence, in ``--runs`` fresh interpreters, Numba's cache
-warmed by one run before): ``import ibtree``, a shared MovingAI map read
+and Python's bytecode caches warmed by one run before): ``import ibtree``, a shared MovingAI map read
 (:func:`ibtree.io.read_map`), :func:`ibtree.compute_levels`, :func:`ibtree.best_tree` with
 ``max_leaves=4000``, ``ibtree.Planner(...)`` and one ``plan`` (fast mode) of the map's
 longest scenario. The parent times each whole process, interpreter start and exit included
@@ -64,10 +64,10 @@ planner = ibtree.Planner(tree, traversable)
 marks.append((clock(), cpu()))
 result = planner.plan({start!r}, {goal!r})
 marks.append((clock(), cpu()))
-import json
+import json, sys
 walls = [b[0] - a[0] for a, b in zip(marks, marks[1:])]
 cpus = [b[1] - a[1] for a, b in zip(marks, marks[1:])]
-print(json.dumps([walls, cpus, result.found, result.length, cpu()]), flush=True)
+print(json.dumps([walls, cpus, result.found, result.length, cpu(), "numba" in sys.modules]), flush=True)
 """
 PARTS = ("import ibtree", "read map", "compute_levels", "best_tree", "Planner", "plan")
 
@@ -88,12 +88,16 @@ print(time.process_time(), flush=True)
 """
 
 
-def run_process(script: Path) -> tuple[float, float, float, object]:
+def run_process(script: Path, write_bytecode: bool = False) -> tuple[float, float, float, object]:
     """A fresh interpreter running ``script``: wall seconds until it printed its last line
     (its answer) and until it ended, its CPU seconds (user + system) and what it printed
-    last (JSON), or None."""
+    last (JSON), or None. ``write_bytecode``: Python writes the modules' bytecode caches even
+    under ``PYTHONDONTWRITEBYTECODE`` (as installing a package does)."""
+    environment = dict(os.environ)
+    if write_bytecode:
+        environment.pop("PYTHONDONTWRITEBYTECODE", None)
     began = time.perf_counter()
-    child = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    child = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True, env=environment)
     lines = []
     answered = began
     for line in child.stdout:  # the child prints its answer, then exits
@@ -127,7 +131,10 @@ def first_query_main(name: str, runs: int, folder: Path) -> None:
     for i, (key, code) in enumerate(codes.items()):
         scripts[key] = folder / f"process{i}.py"  # a file: Numba caches only a file's kernels
         scripts[key].write_text(code)
-        run_process(scripts[key])  # Numba's cache written, files in the page cache
+        # Numba's cache and Python's bytecode written (pip writes the bytecode of an installed
+        # package; an editable install under PYTHONDONTWRITEBYTECODE would compile every module
+        # of the sequence in every run, some 0.3 s), files in the page cache.
+        run_process(scripts[key], write_bytecode=True)
     measures = ("answer wall", "answer CPU", "process wall", "process CPU")
     times = {key: {measure: [] for measure in measures} for key in scripts}
     parts = []
@@ -163,7 +170,8 @@ def first_query_main(name: str, runs: int, folder: Path) -> None:
         f"\nfirst query (medians): {wall:.3f} s wall from the process's start to the answer (CPU {cpu:.3f} s); "
         f"over the goal of {FIRST_QUERY_GOAL_S:g} s: {wall / FIRST_QUERY_GOAL_S:.3f} "
         f"(CPU {cpu / FIRST_QUERY_GOAL_S:.3f}); "
-        f"found in every run: {found}, length {parts[0][3]:.4f}"
+        f"found in every run: {found}, length {parts[0][3]:.4f}; Numba imported before the answer in "
+        f"{sum(bool(p[5]) for p in parts)} of {len(parts)} runs"
     )
 
 

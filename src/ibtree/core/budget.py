@@ -45,6 +45,7 @@ import numpy as np
 
 from ..errors import InputError
 from .abstraction import Abstraction, abstraction_from_masks
+from .budget_arrays import leaf_budget_interior
 from .budget_kernels import KERNELS
 from .levels import Levels, as_levels
 from .milp import MAX_EXACT_NODES, exact_within_bits
@@ -55,6 +56,7 @@ from .structure import TreeStructure, masks_from_flat, tree_structure
 __all__ = [
     "BUDGET_ALGORITHM",
     "MAX_EXACT_NODES",
+    "PLAIN_BUDGET_CELLS",
     "BudgetResult",
     "best_tree",
     "best_within_leaves",
@@ -193,6 +195,25 @@ def _leaf_program(flat: _FlatTree, max_leaves: int, prune: bool, concave: bool =
     return int(lo[0]), root, out[4:]
 
 
+#: Cells up to which a process whose budget kernels are not compiled answers its first leaf
+#: budget by whole-level array steps (:mod:`ibtree.core.budget_arrays`): loading Numba costs
+#: about a second per process even with the machine code cached, while the array program
+#: takes 0.01-0.3 s on the shared 512 x 512 maps at 1000-16000 leaves (its work follows the
+#: gain nodes and the windows the duality gap leaves them, about 10x the compiled program's)
+#: and up to about 0.8 s on a 1 M-cell one at 16000 leaves. Later budgets are compiled: a
+#: process asking several pays the load once and gets the faster program.
+PLAIN_BUDGET_CELLS = 1 << 20
+_PLAIN = {"answered": False}
+
+
+def _plain_answers(levels: Levels) -> bool:
+    """Whether this leaf budget goes to the array program (see :data:`PLAIN_BUDGET_CELLS`)."""
+    if KERNELS.is_compiled or _PLAIN["answered"] or levels.problem.n_cells > PLAIN_BUDGET_CELLS:
+        return False
+    _PLAIN["answered"] = True
+    return True
+
+
 def best_within_leaves(levels: Levels, max_leaves: int, prune: bool = True, concave: bool = True) -> list[np.ndarray]:
     """Interior masks of the best tree with at most ``max_leaves`` leaves (fewest on ties).
     ``prune=False`` computes every node's whole vector, ``concave=False`` every merge by the
@@ -200,8 +221,10 @@ def best_within_leaves(levels: Levels, max_leaves: int, prune: bool = True, conc
     structure = _structure_of(levels)
     if levels.depth == 0 or structure.nodes[0].size == 0:
         return masks_from_flat(structure, [np.zeros(n.size, dtype=bool) for n in structure.nodes])
-    flat = _flat_of(levels)
     cap = int(max_leaves)
+    if prune and _plain_answers(levels):
+        return masks_from_flat(structure, leaf_budget_interior(structure, cap, TIE_TOLERANCE))
+    flat = _flat_of(levels)
     lo, root, (merge_start, choice_lo, choice_offset, choice) = _leaf_program(flat, cap, prune, concave)
     if root.size == 0 or not np.isfinite(root).any():  # cannot happen (the optimum is kept); be safe
         lo, root, (merge_start, choice_lo, choice_offset, choice) = _leaf_program(flat, cap, False, concave)

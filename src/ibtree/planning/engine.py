@@ -53,8 +53,18 @@ from ..errors import InputError
 from .grid import GridGraph
 from .planner import PlanResult
 from .search_kernels import DIAGONAL, KERNELS
+from .wavefront import wavefront_path
 
-__all__ = ["FAST_WEIGHT", "GUIDES_AFTER", "LANDMARKS", "LANDMARK_BYTES", "PATH_TABLE_CELLS", "Planner", "REBUILD_AFTER"]
+__all__ = [
+    "FAST_WEIGHT",
+    "GUIDES_AFTER",
+    "LANDMARKS",
+    "LANDMARK_BYTES",
+    "PATH_TABLE_CELLS",
+    "PLAIN_FIRST_CELLS",
+    "Planner",
+    "REBUILD_AFTER",
+]
 
 #: Heuristic weight of the fast mode: paths at most about 2 % longer than the shortest.
 FAST_WEIGHT = 1.02
@@ -74,6 +84,15 @@ REBUILD_AFTER = 64
 #: Queries a new :class:`Planner` answers before it builds its landmarks (or path database):
 #: guided by the octile distance alone, so that one query does not wait for them.
 GUIDES_AFTER = 1
+#: Cells up to which a new planner, in a process whose compiled search is not loaded yet,
+#: answers its first query without it (:func:`~ibtree.planning.wavefront.wavefront_path`, a
+#: shortest path) and builds the compiled search on its second. Loading Numba with the
+#: search's cached machine code costs about a second per process (1.04 s measured by
+#: ``benchmarks/planner_start.py``); the wavefront costs about 0.1 ms per unit of the path's
+#: length and 50 ns a cell (measured on 512 x 512 maps), so up to 1024 x 1024 cells and paths
+#: of a few thousand cells it answers sooner; a longer path than
+#: :data:`~ibtree.planning.wavefront.WAVEFRONT_BUCKETS` is left to the compiled search.
+PLAIN_FIRST_CELLS = 1 << 20
 
 _EMPTY_CELLS = np.empty((0, 2), dtype=np.int64)
 _EMPTY_LEAVES = np.empty(0, dtype=np.int64)
@@ -155,20 +174,37 @@ class Planner:
         self._path_table = path_table
         self._rows, self._columns = rows, columns
         self._width = columns + 2
-        # Compiled whatever the size: a planner answers many queries (plain Python without Numba).
-        self._kernels = KERNELS.compiled()
         padded = np.zeros((rows + 2, columns + 2), dtype=np.uint8)
         padded[1:-1, 1:-1] = grid.traversable
         self._free = padded.ravel()
+        self._set_tree(abstraction, grid)
+        self._lock = threading.Lock()
+        self._kernels = None
+        # A new planner on a small map in a process without the compiled search answers its
+        # first query by array operations (:func:`wavefront_path`), and builds the rest then
+        # (see :data:`PLAIN_FIRST_CELLS`).
+        self._plain_first = not KERNELS.is_compiled and rows * columns <= PLAIN_FIRST_CELLS
+        self._plain_pending = self._plain_first
+        if not self._plain_first:
+            self._build_search()
+        self.preprocessing_s = time.perf_counter() - began
+
+    def _build_search(self) -> None:
+        """What the compiled queries reuse: the leaves' shortcuts, the components, the work
+        space (the constructor's, or a plain first query's follower's)."""
+        began = time.perf_counter()
+        cells = self._free.size
+        # Compiled whatever the size: a planner answers many queries (plain Python without Numba).
+        self._kernels = KERNELS.compiled()
         self._skip = np.zeros((4, cells), dtype=np.int32)
         self._labels = np.empty(cells, dtype=np.int32)
-        self._set_tree(abstraction, grid)
-        lower, upper = abstraction.leaf_boxes()
+        lower, upper = self.abstraction.leaf_boxes()
         self._kernels.leaf_skips(self._width, lower, upper, self._free, self._skip, False)
         self._relabel()
         self._drop_guides()
         # Nothing to build (no landmarks asked, no path database): current from the start.
-        self._queries_to_rebuild = GUIDES_AFTER if self._wants_guides() else -1
+        # After a plain first query the guides come with the search (as a second query's).
+        self._queries_to_rebuild = (0 if self._plain_first else GUIDES_AFTER) if self._wants_guides() else -1
         self._guides_built = False
         self._g = np.zeros(cells, dtype=np.float64)
         self._seen = np.zeros(cells, dtype=np.int32)
@@ -178,8 +214,8 @@ class Planner:
         self._heap = self._new_heap(max(64, cells // 4))
         self._cells = np.empty((cells, 2), dtype=np.int64)
         self._leaves = np.empty(cells, dtype=np.int64)
-        self._lock = threading.Lock()
-        self.preprocessing_s = time.perf_counter() - began
+        if self._plain_first:
+            self.preprocessing_s += time.perf_counter() - began
 
     # -- what the queries reuse --------------------------------------------------------------
     def _set_tree(self, abstraction: Abstraction, grid: GridGraph) -> None:
@@ -313,8 +349,17 @@ class Planner:
         )
 
     def _query(self, source: int, target: int, weight: float) -> tuple[int, int, int]:
-        """One compiled query under the lock: ``(cells, diagonal steps, leaves)`` of
-        :func:`~ibtree.planning.search_kernels.query`; the heap grows when it overflows."""
+        """One query under the lock: ``(cells, diagonal steps, leaves)`` of
+        :func:`~ibtree.planning.search_kernels.query` (the path in ``_cells``, its leaves in
+        ``_leaves``); the heap grows when it overflows. A planner's first query may be plain
+        (:func:`wavefront_path`, a shortest path): then the compiled search is built on the next."""
+        if self._kernels is None:
+            if self._plain_pending:
+                self._plain_pending = False
+                found = self._plain_query(source, target)
+                if found is not None:
+                    return found
+            self._build_search()
         if self._queries_to_rebuild >= 0:
             if self._queries_to_rebuild == 0:
                 self._build_guides()
@@ -353,6 +398,24 @@ class Planner:
             if found[0] != -3:
                 return found
             self._heap = self._new_heap(2 * key.size)
+
+    def _plain_query(self, source: int, target: int) -> tuple[int, int, int] | None:
+        """The first query by :func:`wavefront_path`, in the compiled query's form; None when
+        the path is too long for it (then the compiled search answers)."""
+        width = self._width
+        if not (self._free[source] and self._free[target]):
+            return -1, 0, 0
+        free = self._free.reshape(-1, width).view(bool)
+        path = wavefront_path(free, divmod(source, width), divmod(target, width))
+        if path is None:
+            return None
+        if path.size == 0:
+            return 0, 0, 0
+        diagonal = int((np.abs(np.diff(path, axis=0)) == 1).all(axis=1).sum())
+        self._cells = path - 1
+        leaves = self._leaf_of[self._cells[:, 0] * self._columns + self._cells[:, 1]]
+        self._leaves = leaves[np.concatenate([[True], leaves[1:] != leaves[:-1]])]
+        return path.shape[0], diagonal, self._leaves.size
 
     # -- a map that changes ------------------------------------------------------------------
     def update(self, abstraction: Abstraction, traversable, changes=None) -> None:
@@ -404,6 +467,8 @@ class Planner:
             added = np.asarray(changes.added, dtype=np.int64).reshape(-1, 3)
         changed = np.flatnonzero(grid.traversable.ravel() != self.grid.traversable.ravel())
         with self._lock:
+            if self._kernels is None:
+                self._build_search()
             self._set_tree(abstraction, grid)
             row, column = np.divmod(changed, self._columns)
             padded = (row + 1) * self._width + column + 1
@@ -429,6 +494,8 @@ class Planner:
         built (a new planner builds them on a later query, see :data:`GUIDES_AFTER`) or left
         stale by an :meth:`update`."""
         with self._lock:
+            if self._kernels is None:
+                self._build_search()
             if self._queries_to_rebuild >= 0:
                 self._build_guides()
 
@@ -436,6 +503,8 @@ class Planner:
     def guides_current(self) -> bool:
         """Whether the landmarks and the path database match the current map (False from the
         construction, or an :meth:`update` that made them stale, to their build)."""
+        if self._kernels is None:  # the compiled search is not built yet
+            return not self._wants_guides()
         return self._queries_to_rebuild < 0
 
 

@@ -1,0 +1,133 @@
+"""Shortest paths of a grid by Dijkstra's wavefront, a whole front at a time: array
+operations, no compiled code.
+
+A :class:`~ibtree.planning.engine.Planner` answers its first query on a small map with
+:func:`wavefront_path` while Numba is not loaded (loading it costs about a second even with
+its machine code cached; see :mod:`ibtree.core.jit`). Every step costs at least 1, so the
+cells whose tentative distance to the goal lies in ``[t, t + 1)``, ``t`` the least tentative
+distance, are all final (Dijkstra with buckets of width 1, Dial 1969): each bucket is settled
+and relaxes its neighbours in one array step. The search stops once the start is settled; the
+path then steps from the start to a neighbour of least ``distance + step`` until the goal (the
+cells it passes are settled, their distances exact). The steps are ``distance(start)`` or so,
+each a few array operations over the front: about 10 ms per 100 cells of path.
+
+Movement follows the MovingAI rules (8-connected, 1 straight, sqrt(2) diagonal, no corner
+cutting), as in :mod:`ibtree.planning.grid`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["WAVEFRONT_BUCKETS", "legal_moves", "wavefront_path"]
+
+#: Buckets (units of distance) after which :func:`wavefront_path` gives up, so that a query
+#: with a path longer than this (a maze's) is left to the compiled search.
+WAVEFRONT_BUCKETS = 4096
+
+_DIAGONAL = math.sqrt(2.0)
+#: The 8 moves (row, column): straight ones first.
+_MOVES = ((-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1))
+_COSTS = np.array([1.0] * 4 + [_DIAGONAL] * 4)
+_BITS = np.uint8(1) << np.arange(8, dtype=np.uint8)
+
+
+def legal_moves(free: np.ndarray) -> np.ndarray:
+    """Bit ``k`` of every cell: whether move ``k`` of :data:`_MOVES` is legal from it.
+
+    Parameters
+    ----------
+    free : ndarray of bool, shape (rows, columns)
+        Traversable cells; the first and last row and column must be blocked (a ring of
+        padding), so that no move leaves the grid.
+
+    Returns
+    -------
+    ndarray of uint8, shape (rows, columns)
+
+    Examples
+    --------
+    >>> free = np.zeros((4, 4), dtype=bool); free[1:3, 1:3] = True
+    >>> [int(m) for m in legal_moves(free)[1:3, 1:3].ravel()]   # down, right, down-right; ...
+    [138, 70, 41, 21]
+    """
+    moves = np.zeros(free.shape, dtype=np.uint8)
+    inner = free[1:-1, 1:-1]
+    for k, (dr, dc) in enumerate(_MOVES):
+        rows, columns = slice(1 + dr, free.shape[0] - 1 + dr), slice(1 + dc, free.shape[1] - 1 + dc)
+        legal = inner & free[rows, columns]
+        if dr and dc:  # no corner cutting
+            legal &= free[rows, 1:-1] & free[1:-1, columns]
+        moves[1:-1, 1:-1] |= np.where(legal, _BITS[k], 0).astype(np.uint8)
+    return moves
+
+
+def wavefront_path(
+    free: np.ndarray, start: tuple[int, int], goal: tuple[int, int], buckets: int = WAVEFRONT_BUCKETS
+) -> np.ndarray | None:
+    """A shortest path between two traversable cells of a padded grid.
+
+    Parameters
+    ----------
+    free : ndarray of bool, shape (rows, columns)
+        As :func:`legal_moves` takes it.
+    start, goal : (row, column)
+        Traversable cells of ``free``.
+    buckets : int
+        Units of distance to search before giving up.
+
+    Returns
+    -------
+    ndarray of int64, shape (n, 2), or None
+        The cells from ``start`` to ``goal`` (``free``'s indices); empty when no path joins
+        them; None when the start is farther than ``buckets``.
+
+    Examples
+    --------
+    >>> free = np.zeros((5, 6), dtype=bool); free[1:4, 1:5] = True; free[2, 2:4] = False
+    >>> wavefront_path(free, (1, 1), (3, 4)).tolist()
+    [[1, 1], [2, 1], [3, 1], [3, 2], [3, 3], [3, 4]]
+    """
+    rows, columns = free.shape
+    moves = legal_moves(free).ravel()
+    offsets = np.array([dr * columns + dc for dr, dc in _MOVES], dtype=np.int64)
+    distance = np.full(free.size, np.inf)
+    settled = np.zeros(free.size, dtype=bool)
+    rank = np.zeros(free.size, dtype=np.int64)
+    source, target = start[0] * columns + start[1], goal[0] * columns + goal[1]
+    distance[target] = 0.0
+    front = np.array([target], dtype=np.int64)
+    for _ in range(buckets + 1):
+        if front.size == 0:
+            return np.empty((0, 2), dtype=np.int64)
+        tentative = distance[front]
+        low = float(tentative.min())
+        if low > buckets:
+            return None
+        now = tentative < low + 1.0
+        bucket = front[now]
+        front = front[~now]
+        rank[bucket] = np.arange(bucket.size)
+        bucket = bucket[rank[bucket] == np.arange(bucket.size)]  # each cell once
+        settled[bucket] = True
+        if settled[source]:
+            break
+        legal = (moves[bucket][:, None] & _BITS) != 0
+        neighbours = (bucket[:, None] + offsets)[legal]
+        reached = (distance[bucket][:, None] + _COSTS)[legal]
+        better = reached < distance[neighbours]
+        neighbours, reached = neighbours[better], reached[better]
+        np.minimum.at(distance, neighbours, reached)
+        front = np.concatenate([front[~settled[front]], neighbours])
+    else:
+        return None
+    cells = [source]
+    cell = source
+    while cell != target:
+        legal = (int(moves[cell]) & _BITS) != 0
+        around = cell + offsets[legal]
+        cell = int(around[np.argmin(distance[around] + _COSTS[legal])])
+        cells.append(cell)
+    return np.column_stack(np.divmod(np.array(cells, dtype=np.int64), columns))
