@@ -4,6 +4,8 @@ the fast mode's bound; against a plain heapq Dijkstra and scipy's connected comp
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -324,3 +326,52 @@ def test_path_table_and_search_give_the_same_lengths():
                 for i, leaf in enumerate(tree.leaf_of(a.cells))
                 if i == 0 or leaf != tree.leaf_of(a.cells)[i - 1]
             ]
+
+
+class _NotCompiledYet:
+    """The search kernels as a process that has not compiled them sees them."""
+
+    is_compiled = False
+
+    @staticmethod
+    def compiled():
+        from ibtree.planning.search_kernels import KERNELS
+
+        return KERNELS.compiled()
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_a_first_query_without_the_compiled_search_and_the_next_with_it(seed, monkeypatch):
+    from ibtree.planning import engine
+
+    monkeypatch.setattr(engine, "KERNELS", _NotCompiledYet)
+    occupied, start, goal = random_grid(seed, largest=40)
+    free = ~occupied
+    planner = Planner(tree_for(occupied, 30), free, landmarks=2)
+    optimal = reference_distances(free, start)[goal]
+    for exact in (False, True):  # the plain first query, then the compiled search's first
+        result = planner.plan(start, goal, exact=exact)
+        assert result.found == math.isfinite(optimal)
+        if result.found:
+            assert assert_valid_path(free, result.cells, start, goal) == pytest.approx(optimal, abs=1e-9)
+            assert result.length == pytest.approx(optimal, abs=1e-9)
+            leaves = planner.abstraction.encoder[tuple(result.cells.T)]
+            assert result.abstract_leaves.tolist() == [v for i, v in enumerate(leaves) if i == 0 or v != leaves[i - 1]]
+        else:
+            assert result.cells.shape == (0, 2) and math.isinf(result.length)
+    assert planner.guides_current  # built with the compiled search, on the second query
+
+
+def test_a_fresh_process_answers_its_first_query_without_numba():
+    script = (
+        "import sys, numpy as np, ibtree\n"
+        "occupied = np.zeros((40, 50), dtype=bool); occupied[5:35, 20] = True\n"
+        "problem = ibtree.Problem.from_occupancy(occupied.astype(float))\n"
+        "tree = ibtree.best_tree(ibtree.compute_levels(problem), max_leaves=60).abstraction\n"
+        "result = ibtree.Planner(tree, ~occupied).plan((20, 0), (20, 49))\n"
+        "print(result.found, round(result.length, 6), 'numba' in sys.modules, 'scipy' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout.split()
+    occupied = np.zeros((40, 50), dtype=bool)
+    occupied[5:35, 20] = True
+    assert out == ["True", str(round(reference_distances(~occupied, (20, 0))[20, 49], 6)), "False", "False"]

@@ -50,8 +50,10 @@ def level_lagrangian(structure: TreeStructure, lam: float) -> tuple[list[np.ndar
     >>> occupancy = [[0.9, 0.1, 0, 0], [0.1, 0, 0, 0], [0, 0, 0.2, 0.2], [0, 0, 0.2, 0.8]]
     >>> levels = ibtree.compute_levels(ibtree.Problem.from_occupancy(occupancy))
     >>> value, leaves = level_lagrangian(tree_structure(levels), 0.0)
-    >>> int(leaves[0][0]), round(float(value[0][0]), 4)   # the whole tree: 10 leaves
-    (10, 0.3038)
+    >>> int(leaves[0][0]), round(float(value[0][0]), 4)   # every gain taken: I(X;Y), 10 leaves
+    (10, 0.3568)
+    >>> round(levels.mutual_information, 4)
+    0.3568
     """
     depth = len(structure.gain)
     values: list[np.ndarray] = [np.empty(0)] * depth
@@ -260,7 +262,9 @@ def leaf_budget_interior(structure: TreeStructure, max_leaves: int, tie_toleranc
     >>> occupancy = [[0.9, 0.1, 0, 0], [0.1, 0, 0, 0], [0, 0, 0.2, 0.2], [0, 0, 0.2, 0.8]]
     >>> levels = ibtree.compute_levels(ibtree.Problem.from_occupancy(occupancy))
     >>> [mask.tolist() for mask in leaf_budget_interior(tree_structure(levels), 5, 1e-12)]
-    [[True], [True]]
+    [[True], [False, False]]
+
+    The root split alone (4 leaves): :func:`~ibtree.best_tree`'s example.
     """
     cap = int(max_leaves)
     lam, ub, lb, value = _bounds(structure, cap)

@@ -1,0 +1,87 @@
+"""The leaf budget's array program against brute force and the compiled program.
+
+Independent references: the oracle enumerates every pruned tree of a tiny grid and scores it
+from its leaves' own distributions (``oracle.enumerate_trees``, scipy); the compiled program
+runs unpruned (``prune=False``: every node's whole vector, by other code); the Lagrangian
+levels are checked against the kernel module's plain-Python pass node by node."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import ibtree
+from handmade import encoder_measures
+from ibtree.core.abstraction import abstraction_from_masks
+from ibtree.core.budget import TIE_TOLERANCE, best_within_leaves
+from ibtree.core.budget_arrays import leaf_budget_interior, level_lagrangian
+from ibtree.core.budget_kernels import lagrangian
+from ibtree.core.structure import masks_from_flat, tree_structure
+from oracle import enumerate_trees
+
+
+def array_tree(levels, max_leaves):
+    structure = tree_structure(levels)
+    masks = masks_from_flat(structure, leaf_budget_interior(structure, max_leaves, TIE_TOLERANCE))
+    return abstraction_from_masks(levels, masks, beta=math.inf, algorithm="budget", hard_budget=True)
+
+
+@pytest.mark.parametrize("kind", ["random 8x8", "obstacles 8x8"])
+def test_every_budget_equals_brute_force(kind):
+    rng = np.random.default_rng(3)
+    occupancy = rng.random((8, 8)) if kind == "random 8x8" else rng.random((8, 8)) < 0.3
+    problem = ibtree.Problem.from_occupancy(occupancy.astype(float))
+    scores, _rebuild = enumerate_trees(np.array(problem.joint), problem.depth)
+    levels = ibtree.compute_levels(problem)
+    for max_leaves in range(1, 66, 3):
+        tree = array_tree(levels, max_leaves)
+        within = scores[:, 2] <= max_leaves
+        best = scores[within, 0].max()
+        info, _cost = encoder_measures(problem, tree)
+        assert tree.n_leaves <= max_leaves
+        assert math.isclose(info, best, rel_tol=1e-9, abs_tol=1e-12), max_leaves
+        ties = within & (scores[:, 0] >= best - 1e-9 * max(best, 1e-300) - 1e-12)
+        assert tree.n_leaves == scores[ties, 2].min(), max_leaves
+
+
+@pytest.mark.parametrize("shape", [(40, 56), (9, 13), (6, 6, 6)])
+def test_the_same_optimum_as_the_compiled_program(shape):
+    rng = np.random.default_rng(len(shape))
+    occupancy = np.kron(rng.random(tuple(s // 4 + 1 for s in shape)) < 0.3, np.ones((4,) * len(shape)))
+    occupancy = occupancy[tuple(slice(0, s) for s in shape)] * 0.9 + 0.05 * rng.random(shape)
+    levels = ibtree.compute_levels(ibtree.Problem.from_occupancy(occupancy))
+    for max_leaves in (2, 7, 40, 150, 10**6):
+        tree = array_tree(levels, max_leaves)
+        masks = best_within_leaves(levels, max_leaves, prune=False)
+        compiled = abstraction_from_masks(levels, masks, beta=math.inf, algorithm="budget", hard_budget=True)
+        assert tree.n_leaves == compiled.n_leaves <= max_leaves
+        assert tree.I_TY == pytest.approx(compiled.I_TY, rel=1e-12, abs=1e-15)
+
+
+def test_lagrangian_levels_equal_the_plain_kernel_node_by_node():
+    rng = np.random.default_rng(5)
+    levels = ibtree.compute_levels(ibtree.Problem.from_occupancy(rng.random((12, 10))))
+    structure = tree_structure(levels)
+    sizes = [g.size for g in structure.gain]
+    starts = np.concatenate([[0], np.cumsum(sizes)])
+    rows = [
+        np.where(c >= 0, c + (starts[k + 1] if k + 1 < len(sizes) else 0), -1) for k, c in enumerate(structure.children)
+    ]
+    kids = np.concatenate(rows)
+    child_start = np.concatenate([[0], np.cumsum((kids >= 0).sum(axis=1))])
+    for lam in (0.0, 1e-3, 0.05):
+        value, leaves = np.zeros(starts[-1]), np.zeros(starts[-1], dtype=np.int64)
+        lagrangian(
+            np.concatenate(structure.gain),
+            np.concatenate(structure.shift),
+            child_start,
+            kids[kids >= 0],
+            lam,
+            value,
+            leaves,
+        )
+        mine_value, mine_leaves = level_lagrangian(structure, lam)
+        np.testing.assert_array_equal(np.concatenate(mine_value), value)
+        np.testing.assert_array_equal(np.concatenate(mine_leaves), leaves)
