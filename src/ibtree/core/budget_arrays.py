@@ -156,7 +156,8 @@ def _merged(prefix: np.ndarray, part: np.ndarray) -> np.ndarray:
     n, width = prefix.shape
     span = width + part.shape[1] - 1
     if n * part.shape[1] * (span + 1) <= _SKEW_ENTRIES:
-        sums = np.full((n, part.shape[1], span + 1), -np.inf)
+        sums = np.empty((n, part.shape[1], span + 1))
+        sums[:, :, width:] = -np.inf
         np.add(part[:, :, None], prefix[:, None, :], out=sums[:, :, :width])
         # Row q of the sums, read with a row length one shorter, starts q columns later.
         skewed = sums.reshape(n, -1)[:, : part.shape[1] * span].reshape(n, part.shape[1], span)
@@ -257,14 +258,15 @@ def leaf_budget_interior(structure: TreeStructure, max_leaves: int, tie_toleranc
 
     Examples
     --------
-    >>> import ibtree
-    >>> from ibtree.core.structure import tree_structure
-    >>> occupancy = [[0.9, 0.1, 0, 0], [0.1, 0, 0, 0], [0, 0, 0.2, 0.2], [0, 0, 0.2, 0.8]]
-    >>> levels = ibtree.compute_levels(ibtree.Problem.from_occupancy(occupancy))
-    >>> [mask.tolist() for mask in leaf_budget_interior(tree_structure(levels), 5, 1e-12)]
-    [[True], [False, False]]
+    One occupied cell of 16: isolating it (all of ``I(X;Y) = H(Y)``) takes the root's split
+    and its quadrant's, 7 leaves; within 5, the root's split alone.
 
-    The root split alone (4 leaves): :func:`~ibtree.best_tree`'s example.
+    >>> import numpy as np, ibtree
+    >>> from ibtree.core.structure import tree_structure
+    >>> occupancy = np.zeros((4, 4)); occupancy[0, 0] = 1
+    >>> structure = tree_structure(ibtree.compute_levels(ibtree.Problem.from_occupancy(occupancy)))
+    >>> [[mask.tolist() for mask in leaf_budget_interior(structure, k, 1e-12)] for k in (5, 7)]
+    [[[True], [False]], [[True], [True]]]
     """
     cap = int(max_leaves)
     lam, ub, lb, value = _bounds(structure, cap)

@@ -25,6 +25,12 @@ constructor:
 * the search's work space (one per planner: queries on one planner run one at a time, under a
   lock).
 
+All of that is compiled code, and loading Numba costs about a second per process even with
+its machine code cached. So a new planner on a map of at most :data:`PLAIN_FIRST_CELLS` cells,
+in a process that has not loaded the compiled search yet, defers it: its first query is a
+shortest path by array operations (:func:`~ibtree.planning.wavefront.wavefront_path`, exact in
+both modes), and its second builds the compiled search and the guides.
+
 The landmarks and the path database (the *guides*) are the costly part (on a 512 x 512 map 17
 searches of the whole grid, some 0.2 s, against some 10 ms for a query guided by the octile
 distance alone), and they pay only over many queries: a new planner answers its first
@@ -185,13 +191,15 @@ class Planner:
         # (see :data:`PLAIN_FIRST_CELLS`).
         self._plain_first = not KERNELS.is_compiled and rows * columns <= PLAIN_FIRST_CELLS
         self._plain_pending = self._plain_first
+        self._after_plain = False
         if not self._plain_first:
             self._build_search()
         self.preprocessing_s = time.perf_counter() - began
 
-    def _build_search(self) -> None:
+    def _build_search(self, after_plain: bool = False) -> None:
         """What the compiled queries reuse: the leaves' shortcuts, the components, the work
-        space (the constructor's, or a plain first query's follower's)."""
+        space (the constructor's, or deferred: ``after_plain``, a plain first query's
+        follower's, which then builds the guides too, as a second query does)."""
         began = time.perf_counter()
         cells = self._free.size
         # Compiled whatever the size: a planner answers many queries (plain Python without Numba).
@@ -203,8 +211,7 @@ class Planner:
         self._relabel()
         self._drop_guides()
         # Nothing to build (no landmarks asked, no path database): current from the start.
-        # After a plain first query the guides come with the search (as a second query's).
-        self._queries_to_rebuild = (0 if self._plain_first else GUIDES_AFTER) if self._wants_guides() else -1
+        self._queries_to_rebuild = (0 if after_plain else GUIDES_AFTER) if self._wants_guides() else -1
         self._guides_built = False
         self._g = np.zeros(cells, dtype=np.float64)
         self._seen = np.zeros(cells, dtype=np.int32)
@@ -358,8 +365,9 @@ class Planner:
                 self._plain_pending = False
                 found = self._plain_query(source, target)
                 if found is not None:
+                    self._after_plain = True
                     return found
-            self._build_search()
+            self._build_search(self._after_plain)
         if self._queries_to_rebuild >= 0:
             if self._queries_to_rebuild == 0:
                 self._build_guides()
