@@ -61,11 +61,12 @@ def level_lagrangian(structure: TreeStructure, lam: float) -> tuple[list[np.ndar
     for k in range(depth - 1, -1, -1):
         total = structure.gain[k] - lam * structure.shift[k]
         count = structure.shift[k].astype(np.int64)
-        if k + 1 < depth and values[k + 1].size:
+        if k + 1 < depth:
+            # A missing child (index -1) reads the appended 0: adding it changes nothing.
+            below_value, below_leaves = np.append(values[k + 1], 0.0), np.append(leaves[k + 1], 0)
             for slot in structure.children[k].T:  # in slot order, as the compiled pass adds
-                valid = slot >= 0
-                total = total + np.where(valid, values[k + 1][slot], 0.0)
-                count = count + np.where(valid, leaves[k + 1][slot], 0)
+                total = total + below_value[slot]
+                count = count + below_leaves[slot]
         expand = (count >= 2) & (total > -lam)
         values[k] = np.where(expand, total, -lam)
         leaves[k] = np.where(expand, count, 1)
@@ -186,20 +187,24 @@ def _program(structure: TreeStructure, cap: int, lam: float, value: list[np.ndar
         reach = np.zeros(n)  # their Lagrangian best
         level_merges = []
         if k + 1 < depth:
+            # A missing child (index -1) reads the appended identity of the merge: 0 leaves,
+            # worth 0, Lagrangian best 0.
             child_table, child_lo = tables[k + 1]
+            identity = np.full((1, child_table.shape[1]), -np.inf)
+            identity[0, 0] = 0.0
+            child_table, child_lo = np.concatenate([child_table, identity]), np.append(child_lo, 0)
+            child_value = np.append(value[k + 1], 0.0)
             for slot in structure.children[k].T:
-                valid = slot >= 0
-                index = np.where(valid, slot, 0)
-                # A missing child is the identity of the merge: 0 leaves, worth 0.
-                part = np.where(valid[:, None], child_table[index], -np.inf)
-                part[~valid, 0] = 0.0
-                part_lo = np.where(valid, child_lo[index], 0)
-                reach = reach + np.where(valid, value[k + 1][index], 0.0)
+                part, part_lo = child_table[slot], child_lo[slot]
+                reach = reach + child_value[slot]
                 merged = _merged(prefix, part)
                 merged_lo = prefix_lo + part_lo
                 r = merged_lo[:, None] + np.arange(merged.shape[1])
-                # Entries past the children's limit, or that cannot reach the lower bound.
-                merged[(r > limit[:, None]) | (reach[:, None] - (merged - lam * r) > slack)] = -np.inf
+                # Entries that cannot reach the lower bound (reach - (entry - lam r) > slack),
+                # or past the children's limit.
+                np.copyto(merged, -np.inf, where=merged < (reach - slack)[:, None] + lam * r)
+                if (merged_lo + merged.shape[1] - 1 > limit).any():
+                    merged[r > limit[:, None]] = -np.inf
                 level_merges.append((prefix, prefix_lo, part, part_lo))
                 finite = np.isfinite(merged).any(axis=0)
                 if finite.any():
