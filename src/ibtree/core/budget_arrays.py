@@ -143,27 +143,15 @@ def _trimmed(table: np.ndarray, lo: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return out, lo + first
 
 
-#: Largest array (entries) of the one-step merge of :func:`_merged`; larger merges loop.
-_SKEW_ENTRIES = 1 << 21
-
-
 def _merged(prefix: np.ndarray, part: np.ndarray) -> np.ndarray:
     """The max-plus convolution of every row of ``prefix`` with the same row of ``part``
-    (entry ``r`` at column ``r - lo``): for few rows, every sum at once, each row of sums
-    shifted by its index (a skewed view) and reduced; else one array step per column of the
-    narrower."""
+    (entry ``r`` at column ``r - lo``), one array step per column of the narrower (a merge of
+    all sums at once, in a skewed view, measured no faster: its larger arrays cost page faults
+    in a fresh process)."""
     if part.shape[1] > prefix.shape[1]:
         prefix, part = part, prefix
     n, width = prefix.shape
-    span = width + part.shape[1] - 1
-    if n * part.shape[1] * (span + 1) <= _SKEW_ENTRIES:
-        sums = np.empty((n, part.shape[1], span + 1))
-        sums[:, :, width:] = -np.inf
-        np.add(part[:, :, None], prefix[:, None, :], out=sums[:, :, :width])
-        # Row q of the sums, read with a row length one shorter, starts q columns later.
-        skewed = sums.reshape(n, -1)[:, : part.shape[1] * span].reshape(n, part.shape[1], span)
-        return skewed.max(axis=1)
-    merged = np.full((n, span), -np.inf)
+    merged = np.full((n, width + part.shape[1] - 1), -np.inf)
     total = np.empty_like(prefix)
     for q in range(part.shape[1]):
         np.add(prefix, part[:, q : q + 1], out=total)
