@@ -6,10 +6,13 @@ A :class:`~ibtree.planning.engine.Planner` answers its first query on a small ma
 its machine code cached; see :mod:`ibtree.core.jit`). Every step costs at least 1, so the
 cells whose tentative distance to the goal lies in ``[t, t + 1)``, ``t`` the least tentative
 distance, are all final (Dijkstra with buckets of width 1, Dial 1969): each bucket is settled
-and relaxes its neighbours in one array step. The search stops once the start is settled; the
-path then steps from the start to a neighbour of least ``distance + step`` until the goal (the
-cells it passes are settled, their distances exact). The steps are ``distance(start)`` or so,
-each a few array operations over the front: about 10 ms per 100 cells of path.
+and relaxes its neighbours in one array step. Two searches run as one, from the goal and from
+the start, on two copies of the grid's cells; they stop when twice the least tentative
+distance reaches the shortest path through a cell both have reached (bidirectional Dijkstra's
+rule), which is then the shortest. The path steps from that cell to a neighbour of least
+``distance + step`` down each search's distances (each step keeps to exact distances). The
+buckets are about half the path's length, each a few array operations over the fronts: some
+5 ms per 100 cells of path.
 
 Movement follows the MovingAI rules (8-connected, 1 straight, sqrt(2) diagonal, no corner
 cutting), as in :mod:`ibtree.planning.grid`.
@@ -87,47 +90,59 @@ def wavefront_path(
     Examples
     --------
     >>> free = np.zeros((5, 6), dtype=bool); free[1:4, 1:5] = True; free[2, 2:4] = False
-    >>> wavefront_path(free, (1, 1), (3, 4)).tolist()
-    [[1, 1], [2, 1], [3, 1], [3, 2], [3, 3], [3, 4]]
+    >>> wavefront_path(free, (1, 1), (3, 4)).tolist()   # one of the two shortest (5 steps)
+    [[1, 1], [1, 2], [1, 3], [1, 4], [2, 4], [3, 4]]
     """
     rows, columns = free.shape
-    moves = legal_moves(free).ravel()
+    size = free.size
+    if start == goal:
+        return np.array([start], dtype=np.int64)
+    # Both searches in one: cell x's distance to the goal at x, to the start at size + x.
+    moves = np.tile(legal_moves(free).ravel(), 2)
     offsets = np.array([dr * columns + dc for dr, dc in _MOVES], dtype=np.int64)
-    distance = np.full(free.size, np.inf)
-    settled = np.zeros(free.size, dtype=bool)
-    rank = np.zeros(free.size, dtype=np.int64)
+    distance = np.full(2 * size, np.inf)
+    settled = np.zeros(2 * size, dtype=bool)
+    rank = np.zeros(2 * size, dtype=np.int64)
     source, target = start[0] * columns + start[1], goal[0] * columns + goal[1]
-    distance[target] = 0.0
-    front = np.array([target], dtype=np.int64)
-    for _ in range(buckets + 1):
-        if front.size == 0:
-            return np.empty((0, 2), dtype=np.int64)
-        tentative = distance[front]
-        low = float(tentative.min())
-        if low > buckets:
+    distance[target] = distance[size + source] = 0.0
+    front = np.array([target, size + source], dtype=np.int64)
+    shortest, meeting = math.inf, -1  # the best path through a cell both searches reached
+    while 2.0 * (low := float(distance[front].min(initial=math.inf))) < shortest:
+        # Every path through a cell reached by one search alone is at least 2 low long.
+        if low > buckets / 2.0:
             return None
+        if meeting < 0 and not ((front < size).any() and (front >= size).any()):
+            break  # one search has reached all it can, the other's cells not among them
+        tentative = distance[front]
         now = tentative < low + 1.0
         bucket = front[now]
         front = front[~now]
         rank[bucket] = np.arange(bucket.size)
         bucket = bucket[rank[bucket] == np.arange(bucket.size)]  # each cell once
         settled[bucket] = True
-        if settled[source]:
-            break
         legal = (moves[bucket][:, None] & _BITS) != 0
         neighbours = (bucket[:, None] + offsets)[legal]
         reached = (distance[bucket][:, None] + _COSTS)[legal]
         better = reached < distance[neighbours]
         neighbours, reached = neighbours[better], reached[better]
         np.minimum.at(distance, neighbours, reached)
+        if neighbours.size:
+            through = distance[neighbours] + distance[(neighbours + size) % (2 * size)]
+            best = int(through.argmin())
+            if through[best] < shortest:
+                shortest, meeting = float(through[best]), int(neighbours[best]) % size
         front = np.concatenate([front[~settled[front]], neighbours])
-    else:
-        return None
-    cells = [source]
-    cell = source
-    while cell != target:
-        legal = (int(moves[cell]) & _BITS) != 0
-        around = cell + offsets[legal]
-        cell = int(around[np.argmin(distance[around] + _COSTS[legal])])
-        cells.append(cell)
+    if meeting < 0:
+        return np.empty((0, 2), dtype=np.int64)
+    # From the meeting cell down each search's distances: to the start, then to the goal.
+    halves = []
+    for half, end in ((size, source), (0, target)):
+        cells, cell = [meeting], meeting
+        while cell != end:
+            legal = (int(moves[cell]) & _BITS) != 0
+            around = cell + offsets[legal]
+            cell = int(around[np.argmin(distance[half + around] + _COSTS[legal])])
+            cells.append(cell)
+        halves.append(cells)
+    cells = halves[0][::-1] + halves[1][1:]
     return np.column_stack(np.divmod(np.array(cells, dtype=np.int64), columns))
