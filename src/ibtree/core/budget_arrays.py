@@ -264,9 +264,20 @@ def leaf_budget_interior(structure: TreeStructure, max_leaves: int, tie_toleranc
     cap = int(max_leaves)
     lam, ub, lb, value = _bounds(structure, cap)
     # Rounding: the same sums in other orders differ by far less than this margin.
-    slack = (ub - lb) + 1e-9 * (abs(ub) + lam * cap)
-    tables, merges = _program(structure, cap, lam, value, slack)
-    root, root_lo = tables[0]
+    margin = 1e-9 * (abs(ub) + lam * cap)
+    # A tree whose Lagrangian value falls short of the bound by at most ``slack`` keeps all its
+    # entries, so the program finds the best of them, ``found``; the optimum is among them once
+    # ``ub - found <= slack``. The greedy tree's gap ``ub - lb`` always holds it, but is often
+    # far wider than the optimum's (on the shared maps up to 1000 times): try one leaf's worth
+    # (``lam``) first, a far cheaper program, then the gap that the tree it found leaves.
+    slack = min(ub - lb, lam)
+    while True:
+        tables, merges = _program(structure, cap, lam, value, slack + margin)
+        root, root_lo = tables[0]
+        found = float(root[np.isfinite(root)].max(initial=-math.inf))
+        if ub - found <= slack or slack >= ub - lb:
+            break
+        slack = ub - max(found, lb)
     if not np.isfinite(root).any():  # cannot happen (the optimum is kept); be safe
         tables, merges = _program(structure, cap, 0.0, value, math.inf)
         root, root_lo = tables[0]
