@@ -198,10 +198,10 @@ def _leaf_program(flat: _FlatTree, max_leaves: int, prune: bool, concave: bool =
 #: Cells up to which a process whose budget kernels are not compiled answers its first leaf
 #: budget by whole-level array steps (:mod:`ibtree.core.budget_arrays`): loading Numba costs
 #: about a second per process even with the machine code cached, while the array program
-#: takes 0.01-0.3 s on the shared 512 x 512 maps at 1000-16000 leaves (its work follows the
-#: gain nodes and the windows the duality gap leaves them, about 10x the compiled program's)
-#: and up to about 0.8 s on a 1 M-cell one at 16000 leaves. Later budgets are compiled: a
-#: process asking several pays the load once and gets the faster program.
+#: took 0.003-0.46 s on the eight shared maps (up to 656 x 1491) at 1000-16000 leaves, once
+#: 1.3 s (wall, one run each at low priority on a loaded machine; its work follows the gain
+#: nodes and the windows the duality gap leaves them). Later budgets are compiled: a process
+#: asking several pays the load once and gets the faster program.
 PLAIN_BUDGET_CELLS = 1 << 20
 _PLAIN = {"answered": False}
 

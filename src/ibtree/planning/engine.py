@@ -94,9 +94,10 @@ GUIDES_AFTER = 1
 #: answers its first query without it (:func:`~ibtree.planning.wavefront.wavefront_path`, a
 #: shortest path) and builds the compiled search on its second. Loading Numba with the
 #: search's cached machine code costs about a second per process (1.04 s measured by
-#: ``benchmarks/planner_start.py``); the wavefront costs about 0.1 ms per unit of the path's
-#: length and 50 ns a cell (measured on 512 x 512 maps), so up to 1024 x 1024 cells and paths
-#: of a few thousand cells it answers sooner; a longer path than
+#: ``benchmarks/planner_start.py`` on a quiet machine); the wavefront costs 0.1-0.2 ms CPU per
+#: unit of the path's length and some 50 ns a cell (measured on the shared 512 x 512 maps on a
+#: loaded machine: 0.1-0.15 s for their longest paths, 700-1000 long), so on up to 1024 x 1024
+#: cells it answers sooner for paths of up to a few thousand; a longer path than
 #: :data:`~ibtree.planning.wavefront.WAVEFRONT_BUCKETS` is left to the compiled search.
 PLAIN_FIRST_CELLS = 1 << 20
 
