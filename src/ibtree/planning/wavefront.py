@@ -107,13 +107,13 @@ def wavefront_path(
     distance[target] = distance[size + source] = 0.0
     front = np.array([target, size + source], dtype=np.int64)
     shortest, meeting = math.inf, -1  # the best path through a cell both searches reached
-    while 2.0 * (low := float(distance[front].min(initial=math.inf))) < shortest:
+    tentative = distance[front]
+    while 2.0 * (low := float(tentative.min(initial=math.inf))) < shortest:
         # Every path through a cell reached by one search alone is at least 2 low long.
         if low > buckets / 2.0:
             return None
         if meeting < 0 and not ((front < size).any() and (front >= size).any()):
             break  # one search has reached all it can, the other's cells not among them
-        tentative = distance[front]
         now = tentative < low + 1.0
         bucket = front[now]
         front = front[~now]
@@ -132,6 +132,7 @@ def wavefront_path(
             if through[best] < shortest:
                 shortest, meeting = float(through[best]), int(neighbours[best]) % size
         front = np.concatenate([front[~settled[front]], neighbours])
+        tentative = distance[front]
     if meeting < 0:
         return np.empty((0, 2), dtype=np.int64)
     # From the meeting cell down each search's distances: to the start, then to the goal.
