@@ -3,15 +3,17 @@
 The same dynamic program as the compiled one of :mod:`ibtree.core.budget` (see its module
 docstring): the Lagrangian bound and the best Lagrangian tree by Kelley's cutting planes, then
 every node's vector ``f_t[j]`` (the largest ``I(T;Y)`` of its subtree with exactly ``j``
-leaves), keeping only the entries whose Lagrangian value is within the duality gap of their
-node's best, then the split of the root's best count down the tree. Here each step runs over
-a whole level at once: a level's vectors are the rows of one array (``-inf`` for an entry not
-kept, padded to the level's widest window), a merge of a child into its parent's prefix is one
-array operation per entry of the child's window. It gives the compiled program's optimum
-(every kept entry is the same sum of the same gains, in the same order) at array speed, so
-that a process can answer a budget without loading Numba (about a second with its machine code
-cached): :func:`~ibtree.core.budget.best_within_leaves` takes it on small maps until the
-kernels are compiled.
+leaves), keeping only the entries whose Lagrangian value is within a slack of their node's
+best, then the split of the root's best count down the tree. Here each step runs over a whole
+level at once: a level's vectors are the rows of one array (``-inf`` for an entry not kept,
+padded to the level's widest window), a merge of a child into its parent's prefix is one array
+operation per entry of the narrower window. The slack is first one leaf's worth of the
+multiplier, and widened to the gap that the tree found leaves when that tree is not proven
+optimal (see :func:`leaf_budget_interior`). It gives the compiled program's optimum (every
+kept entry is a sum of the same gains) at array speed, so that a process can answer a budget
+without loading Numba (about a second with its machine code cached):
+:func:`~ibtree.core.budget.best_within_leaves` takes it for a process's first leaf budget on a
+small map (:data:`~ibtree.core.budget.PLAIN_BUDGET_CELLS`).
 """
 
 from __future__ import annotations
