@@ -9,7 +9,9 @@ longest scenario. The parent times each whole process, interpreter start and exi
 (wall, and its CPU from ``os.wait4``); the child prints its parts. Interleaved with two
 floors measured the same way: ``import numpy`` (any numpy program) and ``import numba`` with
 the first call of a cached kernel (any program that runs Numba's compiled code). Printed:
-medians, and the first query's median wall seconds over the goal (1 s).
+medians, the first query's median wall seconds over the goal (1 s), and in how many runs the
+sequence had imported Numba by its answer (a small map's first budget and first query run no
+compiled code).
 
 ``--construction`` (per map): ``Planner(abstraction, traversable)`` on the
 ``max_leaves=4000`` tree with its compiled code loaded, ``--repeats`` times, alone and with
