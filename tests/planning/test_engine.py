@@ -375,3 +375,21 @@ def test_a_fresh_process_answers_its_first_query_without_numba():
     occupied = np.zeros((40, 50), dtype=bool)
     occupied[5:35, 20] = True
     assert out == ["True", str(round(reference_distances(~occupied, (20, 0))[20, 49], 6)), "False", "False"]
+
+
+def test_an_update_or_refresh_before_the_plain_first_query_builds_the_compiled_search(monkeypatch):
+    from ibtree.planning import engine
+
+    monkeypatch.setattr(engine, "KERNELS", _NotCompiledYet)
+    occupied = np.zeros((12, 40), dtype=bool)
+    occupied[:10, 20] = True  # a wall with a gap at the bottom
+    free = ~occupied
+    planner = Planner(tree_for(occupied, 30), free, landmarks=2)
+    occupied[10:, 20] = True  # the gap closes: the two halves are cut apart
+    planner.update(tree_for(occupied, 30), ~occupied)
+    assert not planner.plan((0, 19), (0, 21), exact=True).found
+    refreshed = Planner(tree_for(occupied, 30), free, landmarks=2)
+    refreshed.refresh()
+    assert refreshed.guides_current
+    result = refreshed.plan((0, 19), (0, 21), exact=True)
+    assert result.length == pytest.approx(reference_distances(free, (0, 19))[0, 21], abs=1e-9)
