@@ -421,7 +421,11 @@ def best_tree(
     -----
     *Leaf budget.* Among the trees with at most ``K`` leaves, one with the largest
     ``I(T;Y)``; among those (within a relative :data:`TIE_TOLERANCE`), one with the fewest
-    leaves. Exact (tree knapsack dynamic program, see the module docstring).
+    leaves. Exact (tree knapsack dynamic program, see the module docstring). That optimum is
+    often not unique on real maps (rooms alike, obstacles alike give equal gains): a process's
+    first leaf budget on a small map, answered by whole-level array steps
+    (:data:`PLAIN_BUDGET_CELLS`), and the compiled program may return different trees of the
+    same ``I(T;Y)`` and the same number of leaves. Each is the same from run to run.
 
     *Bit budget, default.* The Q-tree beta-path gives the vertices ``(x_j, y_j)`` of the upper
     concave hull of the points ``(I(T;X), I(T;Y))`` of all pruned trees (the tree for each
