@@ -63,6 +63,61 @@ def test_many_outline_points_are_written_as_rosbags_would_write_them(tmp_path):
     assert marker.colors == [] and marker.text == ""
 
 
+@pytest.mark.parametrize("ros_version", [1, 2])
+@pytest.mark.parametrize("frame_id", ["map", "odom_x", "a"])
+@pytest.mark.parametrize("count", [0, 1, 7])
+def test_outline_bytes_are_rosbags_own_serialisation(tmp_path, ros_version, frame_id, count):
+    """The marker's bytes, made from the ends' float64 bytes, equal those rosbags serialises
+    from a Point object per end (frame ids of several lengths move the points' alignment)."""
+    from ibtree.io.ros_types import MARKER_ARRAY_TYPE, message_store
+
+    segments = np.random.default_rng(count).normal(size=(count, 4))
+    name = "m.bag" if ros_version == 1 else "m"
+    with GridBagWriter(tmp_path / name, ros_version=ros_version) as writer:
+        written = []
+        writer._writer.write = lambda connection, timestamp, raw: written.append(bytes(raw))
+        writer.write_outlines("/leaves", 5, (3, 4), frame_id, segments, width=0.5, z=0.25)
+        store = message_store(ros_version, MARKER_ARRAY_TYPE)
+    types = store.types
+    point = types["geometry_msgs/msg/Point"]
+    stamp = types["builtin_interfaces/msg/Time"](sec=3, nanosec=4)
+    header = types["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id, **({"seq": 0} if ros_version == 1 else {}))
+    ends = segments.reshape(-1, 2)
+    fields = dict(
+        header=header,
+        ns="ibtree_leaves",
+        id=0,
+        type=5,
+        action=0,
+        pose=types["geometry_msgs/msg/Pose"](
+            position=point(x=0.0, y=0.0, z=0.0),
+            orientation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+        ),
+        scale=types["geometry_msgs/msg/Vector3"](x=0.5, y=0.0, z=0.0),
+        color=types["std_msgs/msg/ColorRGBA"](r=0.25, g=0.25, b=0.25, a=1.0),
+        lifetime=types["builtin_interfaces/msg/Duration"](sec=0, nanosec=0),
+        frame_locked=False,
+        points=[point(x=float(x), y=float(y), z=0.25) for x, y in ends],
+        colors=[],
+        text="",
+        mesh_resource="",
+        mesh_use_embedded_materials=False,
+    )
+    if ros_version == 2:
+        fields.update(
+            texture_resource="",
+            texture=types["sensor_msgs/msg/CompressedImage"](header=header, format="", data=np.zeros(0, np.uint8)),
+            uv_coordinates=[],
+            mesh_file=types["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8)),
+        )
+    message = types[MARKER_ARRAY_TYPE](markers=[types["visualization_msgs/msg/Marker"](**fields)])
+    if ros_version == 1:
+        expected = store.serialize_ros1(message, MARKER_ARRAY_TYPE)
+    else:
+        expected = store.serialize_cdr(message, MARKER_ARRAY_TYPE, little_endian=True)
+    assert written == [bytes(expected)]
+
+
 def test_an_interrupt_deletes_a_bag_being_written(tmp_path):
     from ibtree.export.staging import discard_open_outputs
 

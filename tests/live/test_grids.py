@@ -10,6 +10,8 @@ from ibtree import InputError, Problem, q_tree_search
 from ibtree.io import read_map
 from ibtree.io.bags import GridInfo
 from ibtree.live import LiveGrid, abstraction_values, grid_problem_arrays, leaf_outlines, solve_grid
+from ibtree.live import kernels as live_kernels
+from ibtree.live.grids import paint_leaves
 
 INFO = GridInfo(resolution=0.05, width=0, height=0, origin=(1.0, -2.0, 0.0, 0.0, 0.0, 0.0, 1.0))
 
@@ -64,14 +66,15 @@ def random_stream(rng, unknown: str):
     return truth, grid
 
 
+@pytest.mark.parametrize("engine", ["auto", "numpy"])
 @pytest.mark.parametrize("unknown", ["ignore", "uncertain"])
-def test_every_message_equals_a_fresh_solve_and_updates_cover_exactly_the_changes(unknown):
-    rng = np.random.default_rng(7 if unknown == "ignore" else 8)
-    for _ in range(18):
+def test_every_message_equals_a_fresh_solve_and_updates_cover_exactly_the_changes(unknown, engine):
+    rng = np.random.default_rng((7 if unknown == "ignore" else 8) + (engine == "numpy"))
+    for _ in range(9):
         truth, grid = random_stream(rng, unknown)
         height, width = grid.shape
         beta = float(rng.choice([3, 30, 300]))
-        live = LiveGrid(beta, unknown=unknown)
+        live = LiveGrid(beta, unknown=unknown, engine=engine)
         out = live.grid(info_for(grid), grid)
         assert out.fresh and (out.data == solve_grid(grid, beta, unknown=unknown)).all()
         for step in range(20):
@@ -168,3 +171,23 @@ def test_leaf_outlines_follow_the_origin_pose():
 def test_abstraction_values_mark_unknown_cells():
     problem = Problem.from_occupancy([[0.0, 1.0], [0.5, 0.5]], known=np.array([[True, False], [True, True]]))
     assert abstraction_values(q_tree_search(problem, 100)).tolist() == [[50, 50], [0, -1]]
+
+
+def test_numpy_painting_equals_the_painting_kernel():
+    """Leaves of every size, partly past the grid's edge, over known and unknown cells: the
+    values written and the box of changed cells are the plain-Python kernel's."""
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        height, width, depth = int(rng.integers(1, 40)), int(rng.integers(1, 40)), 6
+        cells = np.where(rng.random((height, width)) < 0.3, -1, 50).astype(np.int8)
+        start = rng.integers(-1, 101, size=(height, width)).astype(np.int8)
+        levels = rng.integers(1, depth + 1, size=12)
+        rows = np.array([rng.integers(0, -(-height // (1 << (depth - k)))) for k in levels])
+        cols = np.array([rng.integers(0, -(-width // (1 << (depth - k)))) for k in levels])
+        keep = np.unique(np.column_stack([levels, rows, cols]), axis=0, return_index=True)[1]
+        levels, rows, cols = levels[keep], rows[keep], cols[keep]
+        values = rng.integers(0, 101, size=levels.size).astype(np.int8)
+        expected, got = start.copy(), start.copy()
+        box = live_kernels.paint_leaves(levels, rows, cols, values, cells, expected, depth)
+        assert paint_leaves(levels, rows, cols, values, cells, got, depth) == box
+        assert (got == expected).all()

@@ -48,7 +48,8 @@ def stream(bag, topic, updates_topic, beta, unknown, out_path, progress) -> None
     from ..live import LiveGrid
 
     started = time.perf_counter()
-    live = LiveGrid(validate_beta(beta), unknown=unknown)
+    # Numpy updates: a stream of a few thousand messages costs less than loading Numba.
+    live = LiveGrid(validate_beta(beta), unknown=unknown, engine="numpy")
     grid_out = topic.rstrip("/") + ABSTRACTION_TOPIC_SUFFIX
     updates_out = grid_out + "_updates"
     leaves_out = grid_out + "/leaves"

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import struct
 import uuid
 from pathlib import Path
 
@@ -104,13 +105,15 @@ class GridBagWriter:
             fields["seq"] = 0
         return types["std_msgs/msg/Header"](**fields)
 
-    def _write(self, topic: str, msgtype: str, timestamp: int, message) -> None:
-        """Write a rosbags message (of ``self._store``'s types)."""
-        connection = self._connection(topic, msgtype)
+    def _serialize(self, message, msgtype: str) -> bytes:
         if self.ros_version == 1:
-            raw = self._store.serialize_ros1(message, msgtype)
-        else:
-            raw = self._store.serialize_cdr(message, msgtype, little_endian=True)
+            return self._store.serialize_ros1(message, msgtype)
+        return self._store.serialize_cdr(message, msgtype, little_endian=True)
+
+    def _write(self, topic: str, msgtype: str, timestamp: int, message) -> None:
+        """Write a rosbags message (of ``self._store``'s types), or its bytes."""
+        connection = self._connection(topic, msgtype)
+        raw = message if isinstance(message, bytes) else self._serialize(message, msgtype)
         self._writer.write(connection, int(timestamp), raw)
         self.counts[topic] = self.counts.get(topic, 0) + 1
 
@@ -189,11 +192,23 @@ class GridBagWriter:
                 mesh_file=types["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8)),
             )
         marker_type = types["visualization_msgs/msg/Marker"]
-        # One rosbags Point per end (rosbags serialises a sequence of messages item by item);
-        # made by map over the columns, positionally: half the time of a comprehension.
-        points = list(map(point, *xyz.T.tolist()))
-        message = types[MARKER_ARRAY_TYPE](markers=[marker_type(**fields, points=points)])
-        self._write(topic, MARKER_ARRAY_TYPE, timestamp, message)
+        # rosbags serialises a sequence of messages item by item (a Point object per end, some
+        # 0.3 s a message of 100 000 ends): rosbags serialises the marker without points and with
+        # one, which places the points' count (the first byte that differs), and the ends go in
+        # there as float64 bytes. The fields after the points align to 4 bytes at most (in
+        # ROS 2's CDR; ROS 1 aligns nothing), so the same bytes follow whatever the count.
+        empty, one = (
+            bytes(
+                self._serialize(types[MARKER_ARRAY_TYPE](markers=[marker_type(**fields, points=p)]), MARKER_ARRAY_TYPE)
+            )
+            for p in ([], [point(x=0.0, y=0.0, z=0.0)])
+        )
+        at = next(i for i, (u, v) in enumerate(zip(empty, one, strict=False)) if u != v)
+        # CDR aligns a float64 to 8 bytes of the body, which follows a 4-byte header.
+        pad = 0 if self.ros_version == 1 or not xyz.shape[0] else (-at) % 8
+        ends = np.ascontiguousarray(xyz, dtype="<f8").tobytes()
+        raw = empty[:at] + struct.pack("<I", xyz.shape[0]) + bytes(pad) + ends + empty[at + 4 :]
+        self._write(topic, MARKER_ARRAY_TYPE, timestamp, raw)
 
     # -- all or nothing ------------------------------------------------------------------------------
     def commit(self) -> None:

@@ -30,9 +30,10 @@ from ..core.levels import (
 from ..core.problem import Problem
 from ..core.search import validate_beta
 from ..errors import InputError
+from .array_update import ROWS, ArrayUpdate
 from .budget import beta_for_leaves
-from .critical import CriticalBetas, kernels_for
-from .display import Cells, display_at_level
+from .critical import CriticalBetas, DeferredKernels, kernels_for
+from .display import Cells, display_of
 from .kernels import ADDED, KERNELS, REFRESHED, REMOVED
 from .nodes import LeafChanges, changes_between, leaf_rows, rows_of_ids
 from .patches import check_patch
@@ -59,6 +60,8 @@ class LiveAbstraction:
     max_leaves : int, optional
         Instead of ``beta``: the beta of the largest tree with at most this many leaves
         (:func:`beta_for_leaves`), chosen once here; :meth:`set_max_leaves` chooses again.
+    engine : {"auto", "numpy"}, optional
+        How updates run (see the Notes).
 
     Notes
     -----
@@ -70,11 +73,13 @@ class LiveAbstraction:
     per level above it, and the nodes whose status changed. :attr:`abstraction` is assembled
     on first read (``O(tree)`` plus the whole-map sums ``I(X;Y)`` and ``H(X)``).
 
-    The nodes are stored level after level in flat arrays, and an update is one call of
-    :func:`ibtree.live.kernels.update_tree`: compiled by Numba for maps of at least
-    :data:`~ibtree.core.jit.COMPILE_FROM` cells (or once Numba is loaded), plain Python
-    below. A compiled live tree builds its levels and rescales with the same kernel over
-    the whole grid.
+    The nodes are stored level after level in flat arrays. With ``engine="auto"`` an update
+    is one call of :func:`ibtree.live.kernels.update_tree`, compiled by Numba for maps of at
+    least :data:`~ibtree.core.jit.COMPILE_FROM` cells (or once Numba is loaded), plain Python
+    below; with ``"numpy"``, whole-array operations on the changed boxes
+    (:mod:`ibtree.live.array_update`), never loading Numba (about a second a process) until
+    :meth:`set_beta` needs it. Compiled or numpy, a tree builds its levels and rescales by
+    the update over the whole grid.
 
     Each node's critical beta ``c(t)`` (the beta at which its ``Q`` turns positive,
     :mod:`ibtree.live.critical_kernels`) is kept too: the boxes of changed cells are
@@ -102,40 +107,45 @@ class LiveAbstraction:
     0.811278
     """
 
-    def __init__(self, problem: Problem, *, beta=None, max_leaves=None):
+    def __init__(self, problem: Problem, *, beta=None, max_leaves=None, engine: str = "auto"):
         if not isinstance(problem, Problem):
             raise TypeError(f"expected a Problem, got {type(problem).__name__}")
         weight = problem.weight
         raw = None if not any(weight.strides) else weight
-        self._setup(problem, raw, beta, max_leaves)
+        self._setup(problem, raw, beta, max_leaves, engine)
 
     @classmethod
-    def from_occupancy(cls, occupancy, prior=None, *, known=None, beta=None, max_leaves=None) -> LiveAbstraction:
+    def from_occupancy(
+        cls, occupancy, prior=None, *, known=None, beta=None, max_leaves=None, engine="auto"
+    ) -> LiveAbstraction:
         """A live abstraction of occupancy probabilities, keeping ``prior`` as given.
 
         As ``LiveAbstraction(Problem.from_occupancy(occupancy, prior, known=known), beta=beta)``,
-        but the weights stay unnormalised: the ``prior`` patches of :meth:`update` are on the
-        scale of ``prior`` (with integer weights, such as a known mask, the totals stay
-        exact).
+        but the weights stay unnormalised: :meth:`update`'s ``prior`` patches are on the scale
+        of ``prior`` (integer weights, such as a known mask, keep the totals exact).
         """
         problem = Problem.from_occupancy(occupancy, prior, known=known)
         raw = None if prior is None else np.asarray(prior, dtype=np.float64)
         live = cls.__new__(cls)
-        live._setup(problem, raw, beta, max_leaves)
+        live._setup(problem, raw, beta, max_leaves, engine)
         return live
 
     @classmethod
-    def from_conditional(cls, p_y_given_x, prior=None, *, known=None, beta=None, max_leaves=None) -> LiveAbstraction:
+    def from_conditional(
+        cls, p_y_given_x, prior=None, *, known=None, beta=None, max_leaves=None, engine="auto"
+    ) -> LiveAbstraction:
         """As :meth:`from_occupancy`, for class distributions ``p(y|x)`` of shape (*grid, K)."""
         problem = Problem.from_conditional(p_y_given_x, prior, known=known)
         raw = None if prior is None else np.asarray(prior, dtype=np.float64)
         live = cls.__new__(cls)
-        live._setup(problem, raw, beta, max_leaves)
+        live._setup(problem, raw, beta, max_leaves, engine)
         return live
 
-    def _setup(self, problem: Problem, raw, beta, max_leaves) -> None:
+    def _setup(self, problem: Problem, raw, beta, max_leaves, engine) -> None:
         if (beta is None) == (max_leaves is None):
             raise InputError("live abstraction: give exactly one of beta and max_leaves")
+        if engine not in ("auto", "numpy"):
+            raise InputError(f"live abstraction: engine {engine!r} is neither 'auto' nor 'numpy'")
         self._beta = 1.0 if beta is None else validate_beta(beta)
         self._shape = problem.shape
         self._depth = problem.depth
@@ -163,9 +173,11 @@ class LiveAbstraction:
         self.rebuilds = 0
         # Compiled once the map is large enough for that to pay (or Numba is loaded already).
         size = int(np.prod(self._shape, dtype=np.int64))
-        self._kernels = KERNELS.for_size(size)
+        self._kernels = KERNELS.python if engine == "numpy" else KERNELS.for_size(size)
         self._compiled = getattr(self._kernels, "with_numba", False)
-        self._critical_kernels = kernels_for(size)
+        self._critical_kernels = DeferredKernels(size) if engine == "numpy" else kernels_for(size)
+        self._numpy = engine == "numpy"
+        self._whole_update = self._compiled or self._numpy
         self._q_stale = False  # Q is of an earlier beta (after set_beta), refreshed before an update
         self._build()
         if max_leaves is not None:
@@ -176,12 +188,11 @@ class LiveAbstraction:
         return 1.0 if self._weight is None else float(self._weight.sum())
 
     def _build(self) -> None:
-        """Every level from scratch (at construction, and at a rescale without Numba): by
-        the update kernel over the whole grid once it is compiled, else by the level pass
-        and a Q-tree search."""
+        """Every level from scratch: by the update over the whole grid (compiled or numpy),
+        else by the level pass and a Q-tree search."""
         self._reference = self._total = self._prior_total()
         self._allocate()
-        if self._compiled:
+        if self._whole_update:
             self._propagate((0,) * self._ndim, self._shape)
             return
         levels = compute_levels(self.problem)
@@ -202,9 +213,13 @@ class LiveAbstraction:
         self._offsets = offsets
         self._shapes3 = np.array(shapes, dtype=np.int64)
         n = int(offsets[-1])
-        self._flat_mass = np.zeros((self._classes, n))
-        self._flat = {name: np.zeros(n) for name in ("f", "g", "a", "b", "q")}
+        # One block of rows (p(t, y) per class, then ROWS): the numpy engine's box of a level
+        # is one array; the compiled kernels see the rows, each contiguous.
+        block = np.zeros((self._classes + len(ROWS), n))
+        self._flat_mass = block[: self._classes]
+        self._flat = dict(zip(ROWS, block[self._classes :], strict=True))
         self._flat_interior = np.zeros(n, dtype=bool)
+        self._arrays = ArrayUpdate(block, self._flat_interior, self._shapes3, offsets) if self._numpy else None
         self._critical = CriticalBetas(n, self._shapes3, self._offsets, self._critical_kernels)
 
         def views(flat, lead=()):
@@ -388,23 +403,9 @@ class LiveAbstraction:
         rounding otherwise. Work: the cells of the nodes (nodes whose stored mass is 0 and
         that hold no known cell cost a look at their known cells only).
         """
-        rows = np.asarray(leaves, dtype=np.int64).reshape(-1, 1 + self._ndim)
-        out = np.full((rows.shape[0], self._classes), np.nan)
-        cells = Cells(
-            shape=self._shape,
-            depth=self._depth,
-            classes=self._classes,
-            occupancy=self._occupancy,
-            conditional=self._conditional,
-            weight=self._weight,
-            uniform=self._uniform,
-            total=self._total,
-            known=self._known,
-        )
-        for level in np.unique(rows[:, 0]):
-            chosen = np.flatnonzero(rows[:, 0] == level)
-            out[chosen] = display_at_level(cells, int(level), rows[chosen, 1:])
-        return out
+        names = ("shape", "depth", "classes", "occupancy", "conditional", "weight", "uniform", "total", "known")
+        cells = Cells(*(getattr(self, f"_{name}") for name in names))
+        return display_of(cells, np.asarray(leaves, dtype=np.int64).reshape(-1, 1 + self._ndim))
 
     # -- updating ----------------------------------------------------------------------------
     def update(self, corner, occupancy, *, known=None, prior=None) -> LeafChanges:
@@ -472,7 +473,7 @@ class LiveAbstraction:
             # Every node afresh at the new total (the leaves over the patch are refreshed):
             # by the compiled kernel over the whole grid, or by the level pass.
             self.rebuilds += 1
-            if self._compiled:
+            if self._whole_update:
                 # Off the band's middle by the square root of its factor, towards where the
                 # total came from (stored masses summing to 1/sqrt(2) or sqrt(2)): a total that
                 # keeps moving the same way (a map being explored) goes sqrt(2) times as far
@@ -544,6 +545,13 @@ class LiveAbstraction:
             weight, uniform = _NO_WEIGHTS, self._uniform
         else:
             weight, uniform = self._weight.reshape(cells3), 0.0
+        if self._arrays is not None:
+            refresh = (refresh_lower, refresh_upper)
+            uniform = float(uniform)
+            args = (cells, self._occupancy is not None, weight, uniform, float(self._reference), lower, upper, refresh)
+            codes = self._arrays(*args, float(self._beta), ZERO_TOLERANCE)
+            self._critical.changed(lower, upper)
+            return self._changes_of(codes)
         codes = self._kernels.update_tree(
             cells,
             self._occupancy is not None,

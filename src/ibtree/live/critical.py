@@ -9,7 +9,7 @@ import numpy as np
 from ..core.levels import upsample
 from . import critical_kernels
 
-__all__ = ["CriticalBetas"]
+__all__ = ["CriticalBetas", "DeferredKernels", "kernels_for"]
 
 #: Past this many boxes of changed cells, the critical betas are brought up to date over
 #: the whole grid (each node once, as for this many boxes).
@@ -89,3 +89,23 @@ class CriticalBetas:
 def kernels_for(size: int):
     """The critical kernels for a grid of ``size`` cells (compiled when that pays)."""
     return critical_kernels.KERNELS.for_size(size)
+
+
+class DeferredKernels:
+    """:func:`kernels_for` a grid of ``size`` cells, chosen on the first use of a kernel (a
+    live tree that never moves beta never compiles them).
+
+    >>> DeferredKernels(4).critical_values.__name__
+    'critical_values'
+    """
+
+    def __init__(self, size: int):
+        self._size = size
+        self._kernels = None
+
+    def __getattr__(self, name: str):
+        if name.startswith("_"):
+            raise AttributeError(name)
+        if self._kernels is None:
+            self._kernels = kernels_for(self._size)
+        return getattr(self._kernels, name)

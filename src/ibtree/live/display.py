@@ -10,7 +10,7 @@ import numpy as np
 
 from .nodes import c_order
 
-__all__ = ["Cells", "display_at_level"]
+__all__ = ["Cells", "display_at_level", "display_of"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,3 +106,13 @@ def display_at_level(cells: Cells, level: int, index: np.ndarray) -> np.ndarray:
                 sums = np.bincount(ids[known][order], weights=values[known][order], minlength=massless.size)
                 display[massless[have], y] = sums[have] / counts[have]
     return display
+
+
+def display_of(cells: Cells, rows: np.ndarray) -> np.ndarray:
+    """Display values of nodes of any levels, shape (n, K): rows ``(level, i_0, ...)``
+    (:meth:`LiveAbstraction.leaf_display`)."""
+    out = np.full((rows.shape[0], cells.classes), np.nan)
+    for level in np.unique(rows[:, 0]):
+        chosen = np.flatnonzero(rows[:, 0] == level)
+        out[chosen] = display_at_level(cells, int(level), rows[chosen, 1:])
+    return out

@@ -40,6 +40,7 @@ __all__ = [
     "abstraction_values",
     "grid_problem_arrays",
     "leaf_outlines",
+    "paint_leaves",
     "solve_grid",
 ]
 
@@ -190,6 +191,9 @@ class LiveGrid:
     beta : float
     unknown : {"ignore", "uncertain"}
         What the search sees on unknown cells (see :func:`grid_problem_arrays`).
+    engine : {"auto", "numpy"}
+        The live trees' engine (:class:`LiveAbstraction`): ``"numpy"`` never loads Numba,
+        which pays for streams of a few thousand messages (a second a process less).
 
     Attributes
     ----------
@@ -199,8 +203,9 @@ class LiveGrid:
         The current abstraction's grid, ROS order (after the first grid).
     """
 
-    def __init__(self, beta, *, unknown: str = "ignore"):
+    def __init__(self, beta, *, unknown: str = "ignore", engine: str = "auto"):
         self.beta = validate_beta(beta)
+        self.engine = engine
         check_unknown(unknown)
         self.unknown = unknown
         self.full_solves = 0
@@ -230,7 +235,9 @@ class LiveGrid:
             occupancy, known, prior = grid_problem_arrays(cells[::-1], self.unknown)
             if prior is not None and not known.any():
                 raise InputError("every cell of the grid is unknown; nothing to abstract (try --unknown uncertain)")
-            self.live = LiveAbstraction.from_occupancy(occupancy, prior, known=known, beta=self.beta)
+            self.live = LiveAbstraction.from_occupancy(
+                occupancy, prior, known=known, beta=self.beta, engine=self.engine
+            )
             self.geometry = info.geometry
             self._cells = np.array(cells)
             self._values = np.full(cells.shape, -1, dtype=np.int8)
@@ -339,8 +346,10 @@ class LiveGrid:
             if near.any():
                 percent[near] = 100.0 * live.leaf_display(leaves[near])[:, 1]
             value = np.rint(percent).astype(np.int8)
-            kernels = KERNELS.for_size(self._values.size)
-            r0, c0, r1, c1 = kernels.paint_leaves(
+            # The compiled kernel once Numba has compiled it, else numpy (whose work is the
+            # leaves' cells; the plain-Python kernel would take a microsecond a cell).
+            paint = KERNELS.compiled().paint_leaves if KERNELS.is_compiled else paint_leaves
+            r0, c0, r1, c1 = paint(
                 leaves[:, 0], leaves[:, 1], leaves[:, 2], value, self._cells, self._values, live.depth
             )
             if r1 > 0:
@@ -356,6 +365,52 @@ class LiveGrid:
             return None
         boxes = np.array(boxes)
         return (int(boxes[:, 0].min()), int(boxes[:, 1].min())), (int(boxes[:, 2].max()), int(boxes[:, 3].max()))
+
+
+def paint_leaves(levels, rows, cols, values, cells, out, depth) -> tuple[int, int, int, int]:
+    """:func:`ibtree.live.kernels.paint_leaves` by whole-array operations, a level at a time:
+    every known cell (``cells >= 0``) of leaf ``n`` gets ``values[n]``, every unknown one -1,
+    in ``out`` (int8, array order); returns ``(r0, c0, r1, c1)``, the box of the cells whose
+    value changed (``r1 = 0`` if none).
+
+    >>> out = np.zeros((2, 4), dtype=np.int8)
+    >>> cells = np.array([[0, 0, 5, -1], [0, 0, 5, 5]], dtype=np.int8)
+    >>> paint_leaves(np.array([1, 1]), np.array([0, 0]), np.array([0, 1]), np.array([0, 7]), cells, out, 2)
+    (0, 2, 2, 4)
+    >>> out.tolist()
+    [[0, 0, 7, -1], [0, 0, 7, 7]]
+    """
+    height, width = out.shape
+    r0, c0, r1, c1 = height, width, 0, 0
+    for level in np.unique(levels):
+        chosen = np.flatnonzero(levels == level)
+        side = 1 << (depth - int(level))
+        if side > 8 or chosen.size == 1:
+            # Few large leaves: one slice each.
+            pieces = [(int(rows[n]) * side, int(cols[n]) * side, values[n]) for n in chosen]
+            for top, left, value in pieces:
+                box = (slice(top, min(top + side, height)), slice(left, min(left + side, width)))
+                new = np.where(cells[box] >= 0, value, -1).astype(np.int8)
+                changed = np.nonzero(out[box] != new)
+                if changed[0].size:
+                    out[box] = new
+                    r0, r1 = min(r0, top + int(changed[0].min())), max(r1, top + int(changed[0].max()) + 1)
+                    c0, c1 = min(c0, left + int(changed[1].min())), max(c1, left + int(changed[1].max()) + 1)
+            continue
+        step = np.arange(side)
+        r = (rows[chosen, None, None] * side + step[None, :, None]).repeat(side, axis=2)
+        c = (cols[chosen, None, None] * side + step[None, None, :]).repeat(side, axis=1)
+        inside = (r < height) & (c < width)
+        r, c = r[inside], c[inside]
+        value = np.broadcast_to(values[chosen, None, None], inside.shape)[inside]
+        new = np.where(cells[r, c] >= 0, value, -1).astype(np.int8)
+        changed = np.flatnonzero(out[r, c] != new)
+        if changed.size:
+            r, c = r[changed], c[changed]
+            out[r, c] = new[changed]
+            r0, r1 = min(r0, int(r.min())), max(r1, int(r.max()) + 1)
+            c0, c1 = min(c0, int(c.min())), max(c1, int(c.max()) + 1)
+    return r0, c0, r1, c1
 
 
 def _joined(line: np.ndarray, start: np.ndarray, stop: np.ndarray):
