@@ -5,8 +5,8 @@ Bad input of any kind (files, values, options) ends with one line on standard er
 exit status 130, whenever it comes (during the imports too), and nothing is written.
 
 This module holds the entry point :func:`main` and nothing heavy: it sets the Ctrl-C
-handling first, then imports :mod:`ibtree.cli.group` (the click group ``cli`` and every
-command, with click, numpy and the library behind them). Each command lives in a module of
+handling first, then imports :mod:`ibtree.cli.group` (the click group ``cli``, which
+imports a command, with the library behind it, when it runs). Each command lives in a module of
 its own: ``solve`` (with ``solve_chunked`` for maps solved out of core), ``path``, ``view``,
 ``demo``, ``sweep``, ``plan``, ``bench_plan``, ``synth`` and ``stream``. What several
 commands share is in ``options`` (parsing option values, reading a map) and ``common``

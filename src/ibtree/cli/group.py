@@ -1,5 +1,5 @@
-"""The ``ibtree`` click group, every command in it, and one run of a command line with its
-errors turned into one line on standard error and an exit status.
+"""The ``ibtree`` click group (its commands imported on first use), and one run of a command
+line with its errors turned into one line on standard error and an exit status.
 
 :func:`ibtree.cli.main` imports this module after it has set the Ctrl-C handling, so that
 an interrupt during these imports (click, numpy, the commands) ends like one during a
@@ -8,31 +8,48 @@ command.
 
 from __future__ import annotations
 
+import importlib
 import sys
 
 import click
 
 from ..errors import InputError
-from . import bench_plan, demo, path, plan, solve, stream, sweep, synth, view
 
 __all__ = ["cli", "run"]
 
+#: Every command: its name, module and function. A command's module (with the library
+#: behind it) is imported only when that command runs or help lists it: a command line
+#: pays for its own command's imports only (``ibtree stream`` is timed with its process start).
+COMMANDS = {
+    "solve": ("solve", "solve"),
+    "path": ("path", "path_command"),
+    "view": ("view", "view_command"),
+    "demo": ("demo", "demo"),
+    "sweep": ("sweep", "sweep"),
+    "plan": ("plan", "plan_command"),
+    "bench-plan": ("bench_plan", "bench_plan_command"),
+    "synth": ("synth", "synth"),
+    "stream": ("stream", "stream"),
+}
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+
+class _LazyGroup(click.Group):
+    """A click group whose commands (:data:`COMMANDS`) are imported on first use."""
+
+    def list_commands(self, ctx) -> list[str]:
+        return sorted(COMMANDS)  # as click lists a group's commands
+
+    def get_command(self, ctx, name: str):
+        if name not in COMMANDS:
+            return None
+        module, attribute = COMMANDS[name]
+        return getattr(importlib.import_module(f"{__package__}.{module}"), attribute)
+
+
+@click.group(cls=_LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="ibtree")
 def cli() -> None:
     """ibtree: the best multi-resolution abstraction of a map an agent can afford."""
-
-
-cli.add_command(solve.solve)
-cli.add_command(path.path_command)
-cli.add_command(view.view_command)
-cli.add_command(demo.demo)
-cli.add_command(sweep.sweep)
-cli.add_command(plan.plan_command)
-cli.add_command(bench_plan.bench_plan_command)
-cli.add_command(synth.synth)
-cli.add_command(stream.stream)
 
 
 def run(argv: list[str] | None = None) -> None:

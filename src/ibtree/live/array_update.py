@@ -292,9 +292,9 @@ class ArrayUpdate:
             inner = tuple(
                 slice(max(rlo[level][x] - here_lo[x], 0), max(rhi[level][x] - here_lo[x], 0)) for x in range(3)
             )
-            kept = leaf_now[inner] & leaf_was[inner]
-            found = [(moved & leaf_was, REMOVED, here_lo), (moved & leaf_now, ADDED, here_lo)]
-            found.append((kept, REFRESHED, [here_lo[x] + inner[x].start for x in range(3)]))
+            found = [(leaf_now[inner] & leaf_was[inner], REFRESHED, [here_lo[x] + inner[x].start for x in range(3)])]
+            if moved.any():  # rarely: most nodes keep their status
+                found += [(moved & leaf_was, REMOVED, here_lo), (moved & leaf_now, ADDED, here_lo)]
             for mask, kind, corner in found:
                 where = np.nonzero(mask)
                 if where[0].size:
@@ -314,8 +314,9 @@ class ArrayUpdate:
         """The nodes whose children the next level visits: the box ``lo .. hi`` and the status
         changes (``was``, ``now``: a region at ``corner``), their bounding box."""
         lower, upper = list(lo), list(hi)
-        flipped = np.nonzero(was != now)
-        if flipped[0].size:
+        flipped = was != now
+        if flipped.any():
+            flipped = np.nonzero(flipped)
             for x in range(3):
                 lower[x] = min(lower[x], int(flipped[x].min()) + corner[x])
                 upper[x] = max(upper[x], int(flipped[x].max()) + 1 + corner[x])

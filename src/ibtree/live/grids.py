@@ -397,19 +397,24 @@ def paint_leaves(levels, rows, cols, values, cells, out, depth) -> tuple[int, in
                     r0, r1 = min(r0, top + int(changed[0].min())), max(r1, top + int(changed[0].max()) + 1)
                     c0, c1 = min(c0, left + int(changed[1].min())), max(c1, left + int(changed[1].max()) + 1)
             continue
+        # Many small leaves: their cells by flat index (the leaves clipped at the grid's edge).
         step = np.arange(side)
-        r = (rows[chosen, None, None] * side + step[None, :, None]).repeat(side, axis=2)
-        c = (cols[chosen, None, None] * side + step[None, None, :]).repeat(side, axis=1)
-        inside = (r < height) & (c < width)
-        r, c = r[inside], c[inside]
-        value = np.broadcast_to(values[chosen, None, None], inside.shape)[inside]
-        new = np.where(cells[r, c] >= 0, value, -1).astype(np.int8)
-        changed = np.flatnonzero(out[r, c] != new)
+        r = (rows[chosen] * side)[:, None] + step[None, :]  # (leaves, side) rows of each leaf
+        c = (cols[chosen] * side)[:, None] + step[None, :]
+        flat = (r * width)[:, :, None] + c[:, None, :]
+        value = np.broadcast_to(values[chosen, None, None], flat.shape)
+        if r.max() >= height or c.max() >= width:
+            inside = (r < height)[:, :, None] & (c < width)[:, None, :]
+            flat, value = flat[inside], value[inside]
+        flat, value = flat.reshape(-1), value.reshape(-1)
+        new = np.where(cells.take(flat) >= 0, value, -1).astype(np.int8)
+        changed = np.flatnonzero(out.take(flat) != new)
         if changed.size:
-            r, c = r[changed], c[changed]
-            out[r, c] = new[changed]
-            r0, r1 = min(r0, int(r.min())), max(r1, int(r.max()) + 1)
-            c0, c1 = min(c0, int(c.min())), max(c1, int(c.max()) + 1)
+            where = flat[changed]
+            np.put(out, where, new[changed])
+            rr, cc = np.divmod(where, width)
+            r0, r1 = min(r0, int(rr.min())), max(r1, int(rr.max()) + 1)
+            c0, c1 = min(c0, int(cc.min())), max(c1, int(cc.max()) + 1)
     return r0, c0, r1, c1
 
 
