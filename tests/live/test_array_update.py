@@ -96,6 +96,29 @@ def test_numpy_updates_keep_every_leaf_change_of_a_large_map():
         np.testing.assert_allclose(live.abstraction.I_TY, fresh.I_TY, rtol=1e-12)
 
 
+def test_numpy_rescales_keep_the_fresh_tree_as_a_map_is_explored():
+    """A known mask as the prior, revealed patch by patch: its total grows past the rescale
+    band several times; after each update the leaves, I(T;Y), I(T;X) and the leaves'
+    masses are a fresh search's (to rounding)."""
+    rng = np.random.default_rng(4)
+    truth = np.kron(rng.choice([0.0, 1.0, 0.5], size=(8, 8)), np.ones((6, 6)))[:45, :40]
+    known = np.zeros(truth.shape, dtype=bool)
+    known[:3, :3] = True
+    live = LiveAbstraction.from_occupancy(truth, known.astype(float), known=known, beta=80.0, engine="numpy")
+    for row in range(3, 45, 6):
+        for col in (0, 20):
+            known[row : row + 6, col : col + 20] = True
+            box = (slice(row, row + 6), slice(col, col + 20))
+            live.update((row, col), truth[box], known=known[box], prior=known[box].astype(float))
+            fresh = q_tree_search(Problem.from_occupancy(truth, known.astype(float), known=known), 80.0)
+            assert np.array_equal(np.asarray(fresh.leaves), live.leaves)
+            tree = live.abstraction
+            np.testing.assert_allclose([tree.I_TY, tree.I_TX], [fresh.I_TY, fresh.I_TX], rtol=1e-12)
+            expected = np.nan_to_num(fresh.p_t[:, None] * fresh.p_y_given_t)  # NaN: leaves without mass
+            np.testing.assert_allclose(live.node_mass(live.leaves), expected, rtol=1e-12, atol=1e-17)
+    assert live.rebuilds >= 3
+
+
 def test_an_unknown_engine_is_refused():
     with pytest.raises(InputError, match="engine"):
         LiveAbstraction(Problem.from_occupancy(np.zeros((2, 2))), beta=1.0, engine="fast")

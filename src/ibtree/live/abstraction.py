@@ -89,8 +89,8 @@ class LiveAbstraction:
     status from them, visiting the old and the new tree only.
 
     Prior weights are kept as given: ``p(x) = w / sum(w)``. The stored sums use the total at
-    the last rebuild; a patch that moves the total beyond a factor of 2 rebuilds every level
-    (:attr:`rebuilds` counts them), so that the stored masses stay in (0, 1].
+    the last rebuild; a patch that moves the total beyond a factor of 2 rebuilds (numpy: scales)
+    every level (:attr:`rebuilds` counts them), so that the stored masses stay in (0, 1].
 
     Examples
     --------
@@ -470,19 +470,21 @@ class LiveAbstraction:
         self._levels_cache = None
         self._abstraction = None
         if rebuild:
-            # Every node afresh at the new total (the leaves over the patch are refreshed):
-            # by the compiled kernel over the whole grid, or by the level pass.
+            # Every node at the new total (the leaves over the patch are refreshed): afresh by the
+            # compiled kernel over the whole grid or by the level pass; numpy scales them.
             self.rebuilds += 1
             if self._whole_update:
-                # Off the band's middle by the square root of its factor, towards where the
-                # total came from (stored masses summing to 1/sqrt(2) or sqrt(2)): a total that
-                # keeps moving the same way (a map being explored) goes sqrt(2) times as far
-                # before the next rebuild, and one that turns back must still move by a
-                # factor sqrt(2) to cause one (never a rebuild an update at the band's edge).
+                # Off the band's middle by the square root of its factor, towards where the total
+                # came from: a total that keeps moving the same way (a map being explored) goes
+                # sqrt(2) times as far before the next rebuild, one that turns back sqrt(2) too.
                 total = self._prior_total()
                 step = math.sqrt(_RESCALE_FACTOR)
-                self._reference = total * step if total > self._reference else total / step
+                old, self._reference = self._reference, total * step if total > self._reference else total / step
                 self._total = total
+                if self._arrays is not None:  # one rounding a value (a, b, Q scale with the masses)
+                    self._arrays.rescale(old / self._reference)
+                    self._critical.changed(*self._box3((0,) * self._ndim, self._shape))
+                    return self._propagate(corner, size)
                 return self._propagate((0,) * self._ndim, self._shape, refresh=(corner, size))
             before = [x.copy() for x in self._interior]
             self._build()

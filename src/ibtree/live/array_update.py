@@ -91,6 +91,7 @@ class ArrayUpdate:
 
     def __init__(self, block: np.ndarray, interior: np.ndarray, shapes: np.ndarray, offsets: np.ndarray):
         self.classes = block.shape[0] - len(ROWS)
+        self.block = block
         self.shapes = shapes
         self.offsets = offsets
         self.depth = shapes.shape[0] - 1
@@ -102,6 +103,22 @@ class ArrayUpdate:
         # Per level: the grid axes along which its children pair (the children's extent > 1).
         self.pairs = [[x for x in range(3) if shapes[k + 1, x] > 1] for k in range(self.depth)]
         self.dims = [tuple(int(s) for s in shapes[k]) for k in range(self.depth + 1)]
+
+    def rescale(self, ratio: float) -> None:
+        """Every stored value at a new reference total: ``p(t, y)``, ``a``, ``b`` and ``Q``
+        times ``ratio`` (``a`` and ``b`` are homogeneous of degree 1 in the masses, ``Q`` too,
+        and each value takes one rounding), ``F`` and ``G`` afresh from the scaled masses."""
+        classes, block = self.classes, self.block
+        block[:classes] *= ratio
+        block[classes + 2 :] *= ratio
+        terms = _phi(block[:classes])
+        block[classes] = terms[0]
+        p_t = block[0] + block[1]
+        for y in range(1, classes):
+            block[classes] += terms[y]
+        for y in range(2, classes):
+            p_t += block[y]
+        block[classes + 1] = _phi(p_t)
 
     def _children(self, level: int, lo, hi):
         """The box of children of nodes ``lo .. hi`` of ``level`` (3-axis), its extents

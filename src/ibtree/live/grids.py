@@ -33,6 +33,8 @@ from .kernels import KERNELS
 
 #: The low 21 bits (of a leaf key, :func:`_keys`).
 _LOW = (1 << 21) - 1
+#: Up to this many cells a level's leaves are painted by flat index, past it leaf by leaf.
+_FLAT_CELLS = 1 << 16
 
 __all__ = [
     "GridOutput",
@@ -385,8 +387,8 @@ def paint_leaves(levels, rows, cols, values, cells, out, depth) -> tuple[int, in
     for level in np.unique(levels):
         chosen = np.flatnonzero(levels == level)
         side = 1 << (depth - int(level))
-        if side > 8 or chosen.size == 1:
-            # Few large leaves: one slice each.
+        if chosen.size * side * side > _FLAT_CELLS:
+            # Large leaves: one slice each (index arrays of their cells would cost more).
             pieces = [(int(rows[n]) * side, int(cols[n]) * side, values[n]) for n in chosen]
             for top, left, value in pieces:
                 box = (slice(top, min(top + side, height)), slice(left, min(left + side, width)))
@@ -397,7 +399,7 @@ def paint_leaves(levels, rows, cols, values, cells, out, depth) -> tuple[int, in
                     r0, r1 = min(r0, top + int(changed[0].min())), max(r1, top + int(changed[0].max()) + 1)
                     c0, c1 = min(c0, left + int(changed[1].min())), max(c1, left + int(changed[1].max()) + 1)
             continue
-        # Many small leaves: their cells by flat index (the leaves clipped at the grid's edge).
+        # Else every cell of the level's leaves by flat index (clipped at the grid's edge).
         step = np.arange(side)
         r = (rows[chosen] * side)[:, None] + step[None, :]  # (leaves, side) rows of each leaf
         c = (cols[chosen] * side)[:, None] + step[None, :]
