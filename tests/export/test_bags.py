@@ -118,6 +118,44 @@ def test_outline_bytes_are_rosbags_own_serialisation(tmp_path, ros_version, fram
     assert written == [bytes(expected)]
 
 
+@pytest.mark.parametrize("frame_id", ["map", "odom_x"])
+@pytest.mark.parametrize("shape", [(0, 0), (1, 3), (3, 5)])
+def test_grid_and_update_bytes_are_rosbags_own_serialisation(tmp_path, frame_id, shape):
+    """ROS 2 grids and updates, written as CDR bytes, equal rosbags' serialisation of its
+    own message objects (odd sizes and frame ids move the alignment of what follows)."""
+    from ibtree.io.bags import GridInfo
+    from ibtree.io.ros_types import GRID_TYPE, UPDATE_TYPE, message_store
+
+    data = np.arange(shape[0] * shape[1], dtype=np.int8).reshape(shape) - 1
+    info = GridInfo(resolution=0.05, width=shape[1], height=shape[0], origin=(1.5, -2, 0, 0, 0, 0.6, 0.8))
+    info = GridInfo(info.resolution, info.width, info.height, info.origin, map_load_time=(7, 8))
+    with GridBagWriter(tmp_path / "m", ros_version=2) as writer:
+        written = []
+        writer._writer.write = lambda connection, timestamp, raw: written.append(bytes(raw))
+        writer.write_grid("/map", 5, (3, 4), frame_id, info, data)
+        writer.write_update("/updates", 5, (3, 4), frame_id, 2, 1, data)
+    store = message_store(2, GRID_TYPE, UPDATE_TYPE)
+    types = store.types
+    header = types["std_msgs/msg/Header"](
+        stamp=types["builtin_interfaces/msg/Time"](sec=3, nanosec=4), frame_id=frame_id
+    )
+    pose = types["geometry_msgs/msg/Pose"](
+        position=types["geometry_msgs/msg/Point"](x=1.5, y=-2.0, z=0.0),
+        orientation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.6, w=0.8),
+    )
+    meta = types["nav_msgs/msg/MapMetaData"](
+        map_load_time=types["builtin_interfaces/msg/Time"](sec=7, nanosec=8),
+        resolution=0.05,
+        width=shape[1],
+        height=shape[0],
+        origin=pose,
+    )
+    grid = types[GRID_TYPE](header=header, info=meta, data=data.reshape(-1))
+    update = types[UPDATE_TYPE](header=header, x=2, y=1, width=shape[1], height=shape[0], data=data.reshape(-1))
+    expected = [store.serialize_cdr(grid, GRID_TYPE), store.serialize_cdr(update, UPDATE_TYPE)]
+    assert written == [bytes(raw) for raw in expected]
+
+
 def test_an_interrupt_deletes_a_bag_being_written(tmp_path):
     from ibtree.export.staging import discard_open_outputs
 
