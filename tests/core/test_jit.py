@@ -91,3 +91,19 @@ def test_eight_first_runs_on_an_empty_numba_cache_agree(tmp_path):
     assert len(digests) == 1
     assert len({out for out, _ in results}) == 1
     assert any(cache.rglob("*.nbi")), "the kernels were not cached"
+
+
+def test_compiling_does_not_import_scipy_linalg_and_leaves_it_importable():
+    """Numba's BLAS probe is answered without importing scipy.linalg (a third of Numba's
+    start); afterwards scipy.linalg imports as ever, with its BLAS."""
+    code = (
+        "import sys\n"
+        "from ibtree.live.kernels import KERNELS\n"
+        "kernels = KERNELS.compiled()\n"
+        "assert kernels.with_numba and kernels.phi(1.0) == 0.0\n"
+        "before = 'scipy.linalg' in sys.modules\n"
+        "import scipy.linalg, scipy.linalg.cython_blas, numpy as np\n"
+        "print(before, float(scipy.linalg.det(np.eye(2))))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "1.0"]

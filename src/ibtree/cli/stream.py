@@ -10,6 +10,11 @@ import click
 from ..errors import InputError
 
 ABSTRACTION_TOPIC_SUFFIX = "_abstraction"
+#: Streams of fewer messages update with the numpy engine of :class:`~ibtree.live.LiveAbstraction`,
+#: longer ones with the compiled kernels. Measured on an exploration of a 1024 x 768 map (a
+#: patch in 3 of 5 messages, some 3,000 cells each): a numpy update costs about 2 ms more than
+#: a compiled one, and Numba's start about a second, so they break even near 800 messages.
+NUMPY_BELOW = 500
 
 
 @click.command("stream")
@@ -48,8 +53,7 @@ def stream(bag, topic, updates_topic, beta, unknown, out_path, progress) -> None
     from ..live import LiveGrid
 
     started = time.perf_counter()
-    # Numpy updates: a stream of a few thousand messages costs less than loading Numba.
-    live = LiveGrid(validate_beta(beta), unknown=unknown, engine="numpy")
+    beta = validate_beta(beta)
     grid_out = topic.rstrip("/") + ABSTRACTION_TOPIC_SUFFIX
     updates_out = grid_out + "_updates"
     leaves_out = grid_out + "/leaves"
@@ -57,6 +61,9 @@ def stream(bag, topic, updates_topic, beta, unknown, out_path, progress) -> None
     update_seconds = 0.0
     before_grid = 0
     with open_grid_bag(bag, topic=topic, updates_topic=updates_topic or None) as reader:
+        # A short stream updates by numpy: loading Numba (about a second) costs more there.
+        engine = "numpy" if reader.total < NUMPY_BELOW else "auto"
+        live = LiveGrid(beta, unknown=unknown, engine=engine)
         writer = GridBagWriter(out_path, ros_version=2)
         try:
             with _progress(progress, reader.total) as advance:

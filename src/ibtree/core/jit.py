@@ -22,6 +22,7 @@ each). Once a set is compiled it is used whatever the size.
 from __future__ import annotations
 
 import importlib
+import sys
 import threading
 import types
 from collections.abc import Sequence
@@ -40,6 +41,34 @@ def numba_available() -> bool:
     except ImportError:
         return False
     return True
+
+
+#: What Numba imports at start to see whether a BLAS is there (see :func:`_import_numba`).
+_BLAS_PROBE = "scipy.linalg.cython_blas"
+_IMPORT_LOCK = threading.Lock()
+
+
+def _import_numba():
+    """Import Numba (and the array functions its first dispatch loads) without scipy.linalg.
+
+    At import, ``numba.np.arraymath`` probes for a BLAS by importing
+    ``scipy.linalg.cython_blas``, which imports all of scipy.linalg: 0.3 to 0.5 s a process,
+    a third of Numba's start (measured). No kernel uses a BLAS routine, so unless scipy.linalg
+    is loaded already the probe is answered "no BLAS" (Numba then sums ``np.correlate`` and
+    ``np.convolve`` with its own loop); a kernel calling ``np.dot`` would still get its BLAS,
+    which Numba imports when it compiles such a call.
+    """
+    with _IMPORT_LOCK:
+        probe = "scipy.linalg" not in sys.modules and _BLAS_PROBE not in sys.modules
+        if probe:
+            sys.modules[_BLAS_PROBE] = None  # an import of it raises ImportError
+        try:
+            import numba
+            import numba.np.arraymath  # noqa: F401 - the module that probes
+        finally:
+            if probe and sys.modules.get(_BLAS_PROBE, 0) is None:
+                del sys.modules[_BLAS_PROBE]
+    return numba
 
 
 class KernelSet:
@@ -115,7 +144,7 @@ class KernelSet:
         module = self.python
         namespace = dict(vars(module))
         try:
-            import numba
+            numba = _import_numba()
         except ImportError:  # pragma: no cover - exercised in a subprocess by the tests
             return types.SimpleNamespace(**namespace, with_numba=False)
         namespace["numba_prange"] = numba.prange

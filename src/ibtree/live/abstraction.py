@@ -89,8 +89,8 @@ class LiveAbstraction:
     status from them, visiting the old and the new tree only.
 
     Prior weights are kept as given: ``p(x) = w / sum(w)``. The stored sums use the total at
-    the last rebuild; a patch that moves the total beyond a factor of 2 rebuilds (numpy: scales)
-    every level (:attr:`rebuilds` counts them), so that the stored masses stay in (0, 1].
+    the last rebuild; a patch that moves the total beyond a factor of 2 rescales (plain Python:
+    rebuilds) every level (:attr:`rebuilds` counts them), so that the masses stay in (0, 1].
 
     Examples
     --------
@@ -219,7 +219,7 @@ class LiveAbstraction:
         self._flat_mass = block[: self._classes]
         self._flat = dict(zip(ROWS, block[self._classes :], strict=True))
         self._flat_interior = np.zeros(n, dtype=bool)
-        self._arrays = ArrayUpdate(block, self._flat_interior, self._shapes3, offsets) if self._numpy else None
+        self._arrays = ArrayUpdate(block, self._flat_interior, self._shapes3, offsets)
         self._critical = CriticalBetas(n, self._shapes3, self._offsets, self._critical_kernels)
 
         def views(flat, lead=()):
@@ -470,8 +470,8 @@ class LiveAbstraction:
         self._levels_cache = None
         self._abstraction = None
         if rebuild:
-            # Every node at the new total (the leaves over the patch are refreshed): afresh by the
-            # compiled kernel over the whole grid or by the level pass; numpy scales them.
+            # Every node at the new total (the leaves over the patch are refreshed): scaled
+            # (compiled or numpy), or afresh by the level pass.
             self.rebuilds += 1
             if self._whole_update:
                 # Off the band's middle by the square root of its factor, towards where the total
@@ -481,11 +481,10 @@ class LiveAbstraction:
                 step = math.sqrt(_RESCALE_FACTOR)
                 old, self._reference = self._reference, total * step if total > self._reference else total / step
                 self._total = total
-                if self._arrays is not None:  # one rounding a value (a, b, Q scale with the masses)
-                    self._arrays.rescale(old / self._reference)
-                    self._critical.changed(*self._box3((0,) * self._ndim, self._shape))
-                    return self._propagate(corner, size)
-                return self._propagate((0,) * self._ndim, self._shape, refresh=(corner, size))
+                # One rounding a value (a, b and Q scale with the masses), then the patch.
+                self._arrays.rescale(old / self._reference)
+                self._critical.changed(*self._box3((0,) * self._ndim, self._shape))
+                return self._propagate(corner, size)
             before = [x.copy() for x in self._interior]
             self._build()
             return changes_between(before, self._interior, self._shape, self._depth, self._shapes, box)
@@ -547,7 +546,7 @@ class LiveAbstraction:
             weight, uniform = _NO_WEIGHTS, self._uniform
         else:
             weight, uniform = self._weight.reshape(cells3), 0.0
-        if self._arrays is not None:
+        if self._numpy:
             refresh = (refresh_lower, refresh_upper)
             uniform = float(uniform)
             args = (cells, self._occupancy is not None, weight, uniform, float(self._reference), lower, upper, refresh)
