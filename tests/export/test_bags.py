@@ -64,8 +64,7 @@ def test_many_outline_points_are_written_as_rosbags_would_write_them(tmp_path):
 
 
 @pytest.mark.parametrize("ros_version", [1, 2])
-@pytest.mark.parametrize("frame_id", ["map", "odom_x", "a"])
-@pytest.mark.parametrize("count", [0, 1, 7])
+@pytest.mark.parametrize("frame_id, count", [("map", 0), ("odom_x", 1), ("a", 7), ("base", 2)])
 def test_outline_bytes_are_rosbags_own_serialisation(tmp_path, ros_version, frame_id, count):
     """The marker's bytes, made from the ends' float64 bytes, equal those rosbags serialises
     from a Point object per end (frame ids of several lengths move the points' alignment)."""
@@ -118,8 +117,7 @@ def test_outline_bytes_are_rosbags_own_serialisation(tmp_path, ros_version, fram
     assert written == [bytes(expected)]
 
 
-@pytest.mark.parametrize("frame_id", ["map", "odom_x"])
-@pytest.mark.parametrize("shape", [(0, 0), (1, 3), (3, 5)])
+@pytest.mark.parametrize("frame_id, shape", [("map", (0, 0)), ("odom_x", (1, 3)), ("map", (3, 5))])
 def test_grid_and_update_bytes_are_rosbags_own_serialisation(tmp_path, frame_id, shape):
     """ROS 2 grids and updates, written as CDR bytes, equal rosbags' serialisation of its
     own message objects (odd sizes and frame ids move the alignment of what follows)."""

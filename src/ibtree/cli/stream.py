@@ -13,7 +13,7 @@ ABSTRACTION_TOPIC_SUFFIX = "_abstraction"
 #: Streams of fewer messages update with the numpy engine of :class:`~ibtree.live.LiveAbstraction`,
 #: longer ones with the compiled kernels. Measured on an exploration of a 1024 x 768 map (a
 #: patch in 3 of 5 messages, some 3,000 cells each): a numpy update costs about 2 ms more than
-#: a compiled one, and Numba's start about a second, so they break even near 800 messages.
+#: a compiled one, Numba's start 0.7 to 1 s: they break even at 500 to 800 messages.
 NUMPY_BELOW = 500
 
 
