@@ -73,7 +73,14 @@ def grid_cdr(stamp, frame_id: str, info, data: np.ndarray) -> bytes:
 
 
 def update_cdr(stamp, frame_id: str, x: int, y: int, data: np.ndarray) -> bytes:
-    """``map_msgs/OccupancyGridUpdate`` of ``data`` (int8, height x width) at ``(x, y)``."""
+    """``map_msgs/OccupancyGridUpdate`` of ``data`` (int8, height x width) at ``(x, y)``.
+
+    Header (4 bytes), stamp (8), frame id (4 + 4), x, y, width, height (16), count (4), cells:
+
+    >>> raw = update_cdr((1, 2), "map", 3, 4, np.array([[0, -1]], np.int8))
+    >>> len(raw), raw[16:20], raw[-2:]
+    (42, b'map\x00', b'\x00\xff')
+    """
     data = np.ascontiguousarray(data, dtype=np.int8)
     height, width = data.shape
     out = _Bytes()

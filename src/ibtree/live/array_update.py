@@ -87,6 +87,17 @@ class ArrayUpdate:
     shapes : (depth + 1, 3) int64
         Level shapes, the cells' last.
     offsets : (depth + 1,) int64
+
+    Examples
+    --------
+    A live tree with ``engine="numpy"`` updates through one (the example of
+    :class:`~ibtree.live.LiveAbstraction`):
+
+    >>> from ibtree import Problem
+    >>> from ibtree.live import LiveAbstraction
+    >>> live = LiveAbstraction(Problem.from_occupancy(np.zeros((4, 4))), beta=10, engine="numpy")
+    >>> live.update((2, 2), np.ones((2, 2))).added.tolist()
+    [[1, 0, 0], [1, 0, 1], [1, 1, 0], [1, 1, 1]]
     """
 
     def __init__(self, block: np.ndarray, interior: np.ndarray, shapes: np.ndarray, offsets: np.ndarray):
