@@ -79,7 +79,7 @@ def update_cdr(stamp, frame_id: str, x: int, y: int, data: np.ndarray) -> bytes:
 
     >>> raw = update_cdr((1, 2), "map", 3, 4, np.array([[0, -1]], np.int8))
     >>> len(raw), raw[16:20], raw[-2:]
-    (42, b'map\x00', b'\x00\xff')
+    (42, b'map\\x00', b'\\x00\\xff')
     """
     data = np.ascontiguousarray(data, dtype=np.int8)
     height, width = data.shape
