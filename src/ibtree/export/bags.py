@@ -6,15 +6,17 @@ takes the target's name only when :meth:`GridBagWriter.commit` is called; on any
 :meth:`GridBagWriter.abort`) nothing is left behind.
 
 Cell values are written as given: ``int8`` arrays in ROS order (row 0 is the bottom row).
-Messages are serialised by rosbags with the small type store of :mod:`ibtree.io.ros_types`
-(a bundled store costs about 0.1 s more to import and build), which gives the connections the
-definitions and digests of ROS's types.
+ROS 2 messages are written as CDR bytes by :mod:`ibtree.export.cdr` (rosbags' own bytes, with
+none of its per-process serialiser generation); ROS 1 ones are serialised by rosbags. The small
+type store of :mod:`ibtree.io.ros_types` (a bundled store costs about 0.1 s more to import
+and build) gives the connections the definitions and digests of ROS's types.
 """
 
 from __future__ import annotations
 
 import os
 import shutil
+import struct
 import uuid
 from pathlib import Path
 
@@ -23,12 +25,14 @@ import numpy as np
 from ..errors import InputError
 from ..io.bags import GridInfo
 from ..io.ros_types import GRID_TYPE, MARKER_ARRAY_TYPE, UPDATE_TYPE, message_store
+from .cdr import grid_cdr, marker_cdr, update_cdr
 from .staging import committing, forget_partial, track_partial
 
 __all__ = ["GridBagWriter", "MARKER_ARRAY_TYPE"]
 
 _LINE_LIST = 5
 _NAMESPACE = "ibtree_leaves"
+_COLOR = (0.25, 0.25, 0.25, 1.0)  # RGBA
 
 
 class GridBagWriter:
@@ -104,18 +108,23 @@ class GridBagWriter:
             fields["seq"] = 0
         return types["std_msgs/msg/Header"](**fields)
 
-    def _write(self, topic: str, msgtype: str, timestamp: int, message) -> None:
-        """Write a rosbags message (of ``self._store``'s types)."""
-        connection = self._connection(topic, msgtype)
+    def _serialize(self, message, msgtype: str) -> bytes:
         if self.ros_version == 1:
-            raw = self._store.serialize_ros1(message, msgtype)
-        else:
-            raw = self._store.serialize_cdr(message, msgtype, little_endian=True)
+            return self._store.serialize_ros1(message, msgtype)
+        return self._store.serialize_cdr(message, msgtype, little_endian=True)
+
+    def _write(self, topic: str, msgtype: str, timestamp: int, message) -> None:
+        """Write a rosbags message (of ``self._store``'s types), or its bytes."""
+        connection = self._connection(topic, msgtype)
+        raw = message if isinstance(message, bytes) else self._serialize(message, msgtype)
         self._writer.write(connection, int(timestamp), raw)
         self.counts[topic] = self.counts.get(topic, 0) + 1
 
     def write_grid(self, topic: str, timestamp: int, stamp, frame_id: str, info: GridInfo, data: np.ndarray) -> None:
         """A ``nav_msgs/OccupancyGrid``: ``data`` int8 of shape (height, width), ROS order."""
+        if self.ros_version == 2:
+            self._write(topic, GRID_TYPE, timestamp, grid_cdr(stamp, frame_id, info, data))
+            return
         message_store(self.ros_version, GRID_TYPE)
         types = self._store.types
         x, y, z, qx, qy, qz, qw = info.origin
@@ -139,6 +148,9 @@ class GridBagWriter:
     def write_update(self, topic: str, timestamp: int, stamp, frame_id: str, x: int, y: int, data: np.ndarray) -> None:
         """A ``map_msgs/OccupancyGridUpdate`` of the cells ``data`` (height, width) at ``(x, y)``."""
         data = np.ascontiguousarray(data, dtype=np.int8)
+        if self.ros_version == 2:
+            self._write(topic, UPDATE_TYPE, timestamp, update_cdr(stamp, frame_id, x, y, data))
+            return
         message_store(self.ros_version, UPDATE_TYPE)
         height, width = data.shape
         message = self._store.types[UPDATE_TYPE](
@@ -158,6 +170,10 @@ class GridBagWriter:
         ``x0, y0, x1, y1`` in the map frame (metres), lines ``width`` metres wide."""
         ends = np.asarray(segments, dtype=np.float64).reshape(-1, 2)
         xyz = np.column_stack([ends, np.full(ends.shape[0], float(z))])
+        if self.ros_version == 2:
+            raw = marker_cdr(stamp, frame_id, _NAMESPACE, _LINE_LIST, (width, 0.0, 0.0), _COLOR, xyz)
+            self._write(topic, MARKER_ARRAY_TYPE, timestamp, raw)
+            return
         message_store(self.ros_version, MARKER_ARRAY_TYPE)
         types = self._store.types
         point = types["geometry_msgs/msg/Point"]
@@ -173,7 +189,7 @@ class GridBagWriter:
                 orientation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
             ),
             scale=types["geometry_msgs/msg/Vector3"](x=float(width), y=0.0, z=0.0),
-            color=types["std_msgs/msg/ColorRGBA"](r=0.25, g=0.25, b=0.25, a=1.0),
+            color=types["std_msgs/msg/ColorRGBA"](*_COLOR),
             lifetime=types["builtin_interfaces/msg/Duration"](sec=0, nanosec=0),
             frame_locked=False,
             colors=[],
@@ -189,11 +205,23 @@ class GridBagWriter:
                 mesh_file=types["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8)),
             )
         marker_type = types["visualization_msgs/msg/Marker"]
-        # One rosbags Point per end (rosbags serialises a sequence of messages item by item);
-        # made by map over the columns, positionally: half the time of a comprehension.
-        points = list(map(point, *xyz.T.tolist()))
-        message = types[MARKER_ARRAY_TYPE](markers=[marker_type(**fields, points=points)])
-        self._write(topic, MARKER_ARRAY_TYPE, timestamp, message)
+        # rosbags serialises a sequence of messages item by item (a Point object per end, some
+        # 0.3 s a message of 100 000 ends): rosbags serialises the marker without points and with
+        # one, which places the points' count (the first byte that differs), and the ends go in
+        # there as float64 bytes. The fields after the points align to 4 bytes at most (in
+        # ROS 2's CDR; ROS 1 aligns nothing), so the same bytes follow whatever the count.
+        empty, one = (
+            bytes(
+                self._serialize(types[MARKER_ARRAY_TYPE](markers=[marker_type(**fields, points=p)]), MARKER_ARRAY_TYPE)
+            )
+            for p in ([], [point(x=0.0, y=0.0, z=0.0)])
+        )
+        at = next(i for i, (u, v) in enumerate(zip(empty, one, strict=False)) if u != v)
+        # CDR aligns a float64 to 8 bytes of the body, which follows a 4-byte header.
+        pad = 0 if self.ros_version == 1 or not xyz.shape[0] else (-at) % 8
+        ends = np.ascontiguousarray(xyz, dtype="<f8").tobytes()
+        raw = empty[:at] + struct.pack("<I", xyz.shape[0]) + bytes(pad) + ends + empty[at + 4 :]
+        self._write(topic, MARKER_ARRAY_TYPE, timestamp, raw)
 
     # -- all or nothing ------------------------------------------------------------------------------
     def commit(self) -> None:

@@ -33,6 +33,8 @@ from .kernels import KERNELS
 
 #: The low 21 bits (of a leaf key, :func:`_keys`).
 _LOW = (1 << 21) - 1
+#: Up to this many cells a level's leaves are painted by flat index, past it leaf by leaf.
+_FLAT_CELLS = 1 << 16
 
 __all__ = [
     "GridOutput",
@@ -40,6 +42,7 @@ __all__ = [
     "abstraction_values",
     "grid_problem_arrays",
     "leaf_outlines",
+    "paint_leaves",
     "solve_grid",
 ]
 
@@ -190,6 +193,9 @@ class LiveGrid:
     beta : float
     unknown : {"ignore", "uncertain"}
         What the search sees on unknown cells (see :func:`grid_problem_arrays`).
+    engine : {"auto", "numpy"}
+        The live trees' engine (:class:`LiveAbstraction`): ``"numpy"`` never loads Numba,
+        which pays for streams of a few thousand messages (a second a process less).
 
     Attributes
     ----------
@@ -199,8 +205,9 @@ class LiveGrid:
         The current abstraction's grid, ROS order (after the first grid).
     """
 
-    def __init__(self, beta, *, unknown: str = "ignore"):
+    def __init__(self, beta, *, unknown: str = "ignore", engine: str = "auto"):
         self.beta = validate_beta(beta)
+        self.engine = engine
         check_unknown(unknown)
         self.unknown = unknown
         self.full_solves = 0
@@ -230,7 +237,9 @@ class LiveGrid:
             occupancy, known, prior = grid_problem_arrays(cells[::-1], self.unknown)
             if prior is not None and not known.any():
                 raise InputError("every cell of the grid is unknown; nothing to abstract (try --unknown uncertain)")
-            self.live = LiveAbstraction.from_occupancy(occupancy, prior, known=known, beta=self.beta)
+            self.live = LiveAbstraction.from_occupancy(
+                occupancy, prior, known=known, beta=self.beta, engine=self.engine
+            )
             self.geometry = info.geometry
             self._cells = np.array(cells)
             self._values = np.full(cells.shape, -1, dtype=np.int8)
@@ -339,8 +348,10 @@ class LiveGrid:
             if near.any():
                 percent[near] = 100.0 * live.leaf_display(leaves[near])[:, 1]
             value = np.rint(percent).astype(np.int8)
-            kernels = KERNELS.for_size(self._values.size)
-            r0, c0, r1, c1 = kernels.paint_leaves(
+            # The compiled kernel once Numba has compiled it, else numpy (whose work is the
+            # leaves' cells; the plain-Python kernel would take a microsecond a cell).
+            paint = KERNELS.compiled().paint_leaves if KERNELS.is_compiled else paint_leaves
+            r0, c0, r1, c1 = paint(
                 leaves[:, 0], leaves[:, 1], leaves[:, 2], value, self._cells, self._values, live.depth
             )
             if r1 > 0:
@@ -356,6 +367,57 @@ class LiveGrid:
             return None
         boxes = np.array(boxes)
         return (int(boxes[:, 0].min()), int(boxes[:, 1].min())), (int(boxes[:, 2].max()), int(boxes[:, 3].max()))
+
+
+def paint_leaves(levels, rows, cols, values, cells, out, depth) -> tuple[int, int, int, int]:
+    """:func:`ibtree.live.kernels.paint_leaves` by whole-array operations, a level at a time:
+    every known cell (``cells >= 0``) of leaf ``n`` gets ``values[n]``, every unknown one -1,
+    in ``out`` (int8, array order); returns ``(r0, c0, r1, c1)``, the box of the cells whose
+    value changed (``r1 = 0`` if none).
+
+    >>> out = np.zeros((2, 4), dtype=np.int8)
+    >>> cells = np.array([[0, 0, 5, -1], [0, 0, 5, 5]], dtype=np.int8)
+    >>> paint_leaves(np.array([1, 1]), np.array([0, 0]), np.array([0, 1]), np.array([0, 7]), cells, out, 2)
+    (0, 2, 2, 4)
+    >>> out.tolist()
+    [[0, 0, 7, -1], [0, 0, 7, 7]]
+    """
+    height, width = out.shape
+    r0, c0, r1, c1 = height, width, 0, 0
+    for level in np.unique(levels):
+        chosen = np.flatnonzero(levels == level)
+        side = 1 << (depth - int(level))
+        if chosen.size * side * side > _FLAT_CELLS:
+            # Large leaves: one slice each (index arrays of their cells would cost more).
+            pieces = [(int(rows[n]) * side, int(cols[n]) * side, values[n]) for n in chosen]
+            for top, left, value in pieces:
+                box = (slice(top, min(top + side, height)), slice(left, min(left + side, width)))
+                new = np.where(cells[box] >= 0, value, -1).astype(np.int8)
+                changed = np.nonzero(out[box] != new)
+                if changed[0].size:
+                    out[box] = new
+                    r0, r1 = min(r0, top + int(changed[0].min())), max(r1, top + int(changed[0].max()) + 1)
+                    c0, c1 = min(c0, left + int(changed[1].min())), max(c1, left + int(changed[1].max()) + 1)
+            continue
+        # Else every cell of the level's leaves by flat index (clipped at the grid's edge).
+        step = np.arange(side)
+        r = (rows[chosen] * side)[:, None] + step[None, :]  # (leaves, side) rows of each leaf
+        c = (cols[chosen] * side)[:, None] + step[None, :]
+        flat = (r * width)[:, :, None] + c[:, None, :]
+        value = np.broadcast_to(values[chosen, None, None], flat.shape)
+        if r.max() >= height or c.max() >= width:
+            inside = (r < height)[:, :, None] & (c < width)[:, None, :]
+            flat, value = flat[inside], value[inside]
+        flat, value = flat.reshape(-1), value.reshape(-1)
+        new = np.where(cells.take(flat) >= 0, value, -1).astype(np.int8)
+        changed = np.flatnonzero(out.take(flat) != new)
+        if changed.size:
+            where = flat[changed]
+            np.put(out, where, new[changed])
+            rr, cc = np.divmod(where, width)
+            r0, r1 = min(r0, int(rr.min())), max(r1, int(rr.max()) + 1)
+            c0, c1 = min(c0, int(cc.min())), max(c1, int(cc.max()) + 1)
+    return r0, c0, r1, c1
 
 
 def _joined(line: np.ndarray, start: np.ndarray, stop: np.ndarray):
