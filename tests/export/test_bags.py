@@ -119,7 +119,7 @@ def test_outline_bytes_are_rosbags_own_serialisation(tmp_path, ros_version, fram
 
 @pytest.mark.parametrize("frame_id, shape", [("map", (0, 0)), ("odom_x", (1, 3)), ("map", (3, 5))])
 def test_grid_and_update_bytes_are_rosbags_own_serialisation(tmp_path, frame_id, shape):
-    """ROS 2 grids and updates, written as CDR bytes, equal rosbags' serialisation of its
+    """ROS 2 grids and updates written by the bag writer equal rosbags' serialisation of its
     own message objects (odd sizes and frame ids move the alignment of what follows)."""
     from ibtree.io.bags import GridInfo
     from ibtree.io.ros_types import GRID_TYPE, UPDATE_TYPE, message_store

@@ -6,10 +6,10 @@ takes the target's name only when :meth:`GridBagWriter.commit` is called; on any
 :meth:`GridBagWriter.abort`) nothing is left behind.
 
 Cell values are written as given: ``int8`` arrays in ROS order (row 0 is the bottom row).
-ROS 2 messages are written as CDR bytes by :mod:`ibtree.export.cdr` (rosbags' own bytes, with
-none of its per-process serialiser generation); ROS 1 ones are serialised by rosbags. The small
-type store of :mod:`ibtree.io.ros_types` (a bundled store costs about 0.1 s more to import
-and build) gives the connections the definitions and digests of ROS's types.
+Messages are serialised by rosbags with the small type store of :mod:`ibtree.io.ros_types`
+(a bundled store costs about 0.1 s more to import and build), which gives the connections the
+definitions and digests of ROS's types. An outline marker's points alone are placed as float64
+bytes into rosbags' serialisation of the marker (see :meth:`GridBagWriter.write_outlines`).
 """
 
 from __future__ import annotations
@@ -25,7 +25,6 @@ import numpy as np
 from ..errors import InputError
 from ..io.bags import GridInfo
 from ..io.ros_types import GRID_TYPE, MARKER_ARRAY_TYPE, UPDATE_TYPE, message_store
-from .cdr import grid_cdr, marker_cdr, update_cdr
 from .staging import committing, forget_partial, track_partial
 
 __all__ = ["GridBagWriter", "MARKER_ARRAY_TYPE"]
@@ -122,9 +121,6 @@ class GridBagWriter:
 
     def write_grid(self, topic: str, timestamp: int, stamp, frame_id: str, info: GridInfo, data: np.ndarray) -> None:
         """A ``nav_msgs/OccupancyGrid``: ``data`` int8 of shape (height, width), ROS order."""
-        if self.ros_version == 2:
-            self._write(topic, GRID_TYPE, timestamp, grid_cdr(stamp, frame_id, info, data))
-            return
         message_store(self.ros_version, GRID_TYPE)
         types = self._store.types
         x, y, z, qx, qy, qz, qw = info.origin
@@ -148,9 +144,6 @@ class GridBagWriter:
     def write_update(self, topic: str, timestamp: int, stamp, frame_id: str, x: int, y: int, data: np.ndarray) -> None:
         """A ``map_msgs/OccupancyGridUpdate`` of the cells ``data`` (height, width) at ``(x, y)``."""
         data = np.ascontiguousarray(data, dtype=np.int8)
-        if self.ros_version == 2:
-            self._write(topic, UPDATE_TYPE, timestamp, update_cdr(stamp, frame_id, x, y, data))
-            return
         message_store(self.ros_version, UPDATE_TYPE)
         height, width = data.shape
         message = self._store.types[UPDATE_TYPE](
@@ -170,10 +163,6 @@ class GridBagWriter:
         ``x0, y0, x1, y1`` in the map frame (metres), lines ``width`` metres wide."""
         ends = np.asarray(segments, dtype=np.float64).reshape(-1, 2)
         xyz = np.column_stack([ends, np.full(ends.shape[0], float(z))])
-        if self.ros_version == 2:
-            raw = marker_cdr(stamp, frame_id, _NAMESPACE, _LINE_LIST, (width, 0.0, 0.0), _COLOR, xyz)
-            self._write(topic, MARKER_ARRAY_TYPE, timestamp, raw)
-            return
         message_store(self.ros_version, MARKER_ARRAY_TYPE)
         types = self._store.types
         point = types["geometry_msgs/msg/Point"]
