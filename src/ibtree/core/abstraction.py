@@ -14,7 +14,7 @@ from functools import cached_property
 import numpy as np
 
 from ..io.frame import Frame
-from .deferred import Deferred, deferred_field, stored
+from .deferred import Deferred, deferred_field, shape_of, stored
 from .graph import leaf_boxes, leaf_graph, leaf_of
 from .levels import Levels, level_shape, upsample
 from .variables import SINGLE_NAME, VariableSet
@@ -88,16 +88,26 @@ class Abstraction:
         variable.
     variable_information, variable_I_XV : tuple of float, optional
         ``I(T;V)`` and ``I(X;V)`` in bits per variable, in the order of ``variables``.
+
+    Notes
+    -----
+    ``leaves``, ``interior``, ``p_t``, ``p_y_given_t`` and ``p_y_given_t_display`` may be
+    given as :class:`~ibtree.core.deferred.Deferred` values, computed on first read and kept
+    (:mod:`ibtree.core.deferred`; thread-safe): a search of a counted map passes them so,
+    because a map of millions of leaves has hundreds of megabytes of them (``p(y|t)`` alone
+    is ``8 K`` bytes a leaf) that a caller reading only the measures or ``n_leaves`` never
+    needs. The values, dtypes and read-only flags are those of eager arrays; pickling and
+    :func:`dataclasses.replace` compute them first.
     """
 
-    leaves: np.ndarray
-    interior: np.ndarray
+    leaves: np.ndarray = deferred_field()
+    interior: np.ndarray = deferred_field()
     depth: int
     shape: tuple[int, ...]
     beta: float
     algorithm: str
-    p_t: np.ndarray
-    p_y_given_t: np.ndarray
+    p_t: np.ndarray = deferred_field()
+    p_y_given_t: np.ndarray = deferred_field()
     I_TX: float
     I_TY: float
     I_XY: float
@@ -117,7 +127,10 @@ class Abstraction:
             # Every cell known: a read-only broadcast view, nothing per cell until asked for.
             object.__setattr__(self, "known", np.broadcast_to(np.True_, self.shape))
         if stored(self, "p_y_given_t_display") is None:
-            object.__setattr__(self, "p_y_given_t_display", self.p_y_given_t)
+            own = stored(self, "p_y_given_t")
+            # Pending p(y|t): the display values are the same array, taken once it exists.
+            same = Deferred(_own_p_y_given_t, own.shape) if isinstance(own, Deferred) else own
+            object.__setattr__(self, "p_y_given_t_display", same)
         if self.frame is not None:
             object.__setattr__(self, "frame", _frame_for(self.frame, self.shape))
 
@@ -194,7 +207,8 @@ class Abstraction:
 
     def __getstate__(self) -> dict:
         # Pickle values, not a pending computation (which holds the problem's cells).
-        self.p_y_given_t_display  # noqa: B018 - computes it if pending
+        for name in _DEFERRED_FIELDS:
+            getattr(self, name)  # computes it if pending
         return self.__dict__
 
     def __repr__(self) -> str:
@@ -238,7 +252,8 @@ class Abstraction:
     @property
     def n_leaves(self) -> int:
         """Number of leaves ``|Omega_T|`` (inside the original grid)."""
-        return int(self.leaves.shape[0])
+        shape = shape_of(self, "leaves")  # without computing pending leaves
+        return int((self.leaves.shape if shape is None else shape)[0])
 
     @property
     def n_cells(self) -> int:
@@ -305,6 +320,15 @@ class Abstraction:
     def cell_values(self) -> np.ndarray:
         """``p(y | t)`` of each cell's leaf, shape ``(*shape, K)`` (NaN where p(t) = 0)."""
         return self.p_y_given_t[self.encoder]
+
+
+#: The fields that may hold a pending :class:`~ibtree.core.deferred.Deferred` value.
+_DEFERRED_FIELDS = ("leaves", "interior", "p_t", "p_y_given_t", "p_y_given_t_display")
+
+
+def _own_p_y_given_t(tree: Abstraction) -> np.ndarray:
+    """The display values of a tree without massless known cells: its ``p(y|t)`` itself."""
+    return tree.p_y_given_t
 
 
 def _frame_for(frame: Frame, shape: tuple[int, ...]) -> Frame:

@@ -12,10 +12,13 @@ quotients, so the result is the same to the bit.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 from .abstraction import Abstraction, abstraction_from_masks
 from .count_kernels import KERNELS
+from .deferred import Deferred
 from .levels import Levels
 
 __all__ = ["counted_tree"]
@@ -122,55 +125,22 @@ def counted_tree(levels: Levels, interior_masks: list, *, beta: float, algorithm
         children = np.empty(4 * interior.size, dtype=np.int64)
         flat = children[: kernels.children_2d(interior, shape[1], below[0], below[1], children)]
     del flat
+    # The per-leaf arrays (rows, p(t), p(y|t): 8 (4 + K) bytes a leaf) and the interior rows
+    # are built on first read, from the frontier's indices and the counts (see Abstraction).
     n_leaves = sum(part.size for part in leaf_parts)
-    leaf_rows = np.empty((n_leaves, 3), dtype=np.int64)
-    p_t = np.empty(n_leaves)
-    p_y_given_t = np.empty((n_leaves, problem.n_classes))
-    weight = float(problem.weight.flat[0])
-    offset = 0
-    for level, part in enumerate(leaf_parts):
-        from_cells = level == depth
-        if from_cells:
-            values = counts.values
-            source = values.reshape((1,) + values.shape)
-        else:
-            source = counts.counts[level]
-        kernels.leaf_values_2d(
-            part,
-            counts.level_shape(level)[1],
-            level,
-            source,
-            from_cells,
-            counts.is_labels,
-            counts.levels,
-            1 << (depth - level),
-            counts.shape,
-            counts.unit,
-            weight,
-            leaf_rows,
-            p_t,
-            p_y_given_t,
-            offset,
-        )
-        offset += part.size
-        leaf_parts[level] = None
-    interior_rows = np.empty((sum(part.size for part in interior_parts), 3), dtype=np.int64)
-    offset = 0
-    for level, part in enumerate(interior_parts):
-        kernels.node_rows_2d(part, counts.level_shape(level)[1], level, interior_rows, offset)
-        offset += part.size
-    for array in (leaf_rows, interior_rows, p_t, p_y_given_t):
-        array.flags.writeable = False
+    values = _LeafValues(leaf_parts, counts, float(problem.weight.flat[0]), problem.n_classes)
+    n_interior = sum(part.size for part in interior_parts)
+    interior_rows = Deferred(_InteriorRows(interior_parts, counts), (n_interior, 3))
     lagrangian = i_ty if np.isinf(beta) else i_ty - i_tx / beta
     return Abstraction(
-        leaves=leaf_rows,
+        leaves=Deferred(values.rows, (n_leaves, 3)),
         interior=interior_rows,
         depth=depth,
         shape=problem.shape,
         beta=float(beta),
         algorithm=algorithm,
-        p_t=p_t,
-        p_y_given_t=p_y_given_t,
+        p_t=Deferred(values.p_t, (n_leaves,)),
+        p_y_given_t=Deferred(values.p_y_given_t, (n_leaves, problem.n_classes)),
         I_TX=i_tx,
         I_TY=i_ty,
         I_XY=levels.mutual_information,
@@ -178,3 +148,105 @@ def counted_tree(levels: Levels, interior_masks: list, *, beta: float, algorithm
         lagrangian=float(lagrangian),
         known=problem.known,
     )
+
+
+class _LeafValues:
+    """The rows, ``p(t)`` and ``p(y|t)`` of a counted tree's leaves, built together (one pass
+    over the leaves, as the search would) the first time any of them is read.
+
+    Parameters
+    ----------
+    parts : list of ndarray of int64
+        ``parts[k]``: sorted C-order indices of the leaves of level ``k``.
+    counts : LevelCounts
+        The map's counts (dropped once the arrays are built).
+    weight : float
+        ``p(x)`` of a cell.
+    n_classes : int
+    """
+
+    def __init__(self, parts: list, counts, weight: float, n_classes: int) -> None:
+        self._parts = parts
+        self._counts = counts
+        self._weight = weight
+        self._n_classes = n_classes
+        self._arrays: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._lock = threading.Lock()
+
+    def rows(self, tree=None) -> np.ndarray:
+        """Leaf rows ``(level, i, j)``, shape (n_leaves, 3) int64 (read-only)."""
+        return self._built()[0]
+
+    def p_t(self, tree=None) -> np.ndarray:
+        """``p(t)``, shape (n_leaves,) float64 (read-only)."""
+        return self._built()[1]
+
+    def p_y_given_t(self, tree=None) -> np.ndarray:
+        """``p(y|t)``, shape (n_leaves, K) float64 (read-only)."""
+        return self._built()[2]
+
+    def _built(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        with self._lock:
+            if self._arrays is None:
+                self._arrays = self._build()
+                self._parts = self._counts = None  # what they were built from is not kept
+            return self._arrays
+
+    def _build(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        counts, parts = self._counts, self._parts
+        depth = counts.depth
+        kernels = KERNELS.for_size(int(np.prod(counts.shape)))
+        n_leaves = sum(part.size for part in parts)
+        leaf_rows = np.empty((n_leaves, 3), dtype=np.int64)
+        p_t = np.empty(n_leaves)
+        p_y_given_t = np.empty((n_leaves, self._n_classes))
+        offset = 0
+        for level, part in enumerate(parts):
+            from_cells = level == depth
+            if from_cells:
+                values = counts.values
+                source = values.reshape((1,) + values.shape)
+            else:
+                source = counts.counts[level]
+            kernels.leaf_values_2d(
+                part,
+                counts.level_shape(level)[1],
+                level,
+                source,
+                from_cells,
+                counts.is_labels,
+                counts.levels,
+                1 << (depth - level),
+                counts.shape,
+                counts.unit,
+                self._weight,
+                leaf_rows,
+                p_t,
+                p_y_given_t,
+                offset,
+            )
+            offset += part.size
+        for array in (leaf_rows, p_t, p_y_given_t):
+            array.flags.writeable = False
+        return leaf_rows, p_t, p_y_given_t
+
+
+class _InteriorRows:
+    """The interior rows ``(level, i, j)`` of a counted tree, shape (n_interior, 3) int64
+    (read-only), built on first read from the sorted C-order indices of every level's
+    interior nodes (``parts``)."""
+
+    def __init__(self, parts: list, counts) -> None:
+        self._parts = parts
+        self._widths = [counts.level_shape(level)[1] for level in range(len(parts))]
+        self._size = int(np.prod(counts.shape))
+
+    def __call__(self, tree=None) -> np.ndarray:
+        kernels = KERNELS.for_size(self._size)
+        rows = np.empty((sum(part.size for part in self._parts), 3), dtype=np.int64)
+        offset = 0
+        for level, part in enumerate(self._parts):
+            kernels.node_rows_2d(part, self._widths[level], level, rows, offset)
+            offset += part.size
+        rows.flags.writeable = False
+        return rows

@@ -7,6 +7,11 @@ a :class:`Deferred` that computes it from the instance the first time the field 
 from then on the value is kept. To the reader nothing changes: the field is an ordinary
 attribute, the value the same.
 
+Reading is thread-safe: a pending value is computed under its own lock, so two threads that
+read it at once get the same object, computed once (a chunked solve reads results from
+several threads). A :class:`Deferred` may declare the shape of its value, so that a reader of
+the shape alone (:func:`shape_of`) computes nothing.
+
 >>> from dataclasses import dataclass
 >>> @dataclass(frozen=True)
 ... class Square:
@@ -20,10 +25,11 @@ attribute, the value the same.
 from __future__ import annotations
 
 import dataclasses
+import threading
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["Deferred", "deferred_field", "stored"]
+__all__ = ["Deferred", "deferred_field", "shape_of", "stored"]
 
 
 class Deferred:
@@ -33,12 +39,21 @@ class Deferred:
     ----------
     compute : callable
         Called once, with the dataclass instance, on the first read of the field.
+    shape : tuple of int, optional
+        The shape of the value it computes, when known beforehand (see :func:`shape_of`).
     """
 
-    __slots__ = ("compute",)
+    __slots__ = ("compute", "lock", "shape")
 
-    def __init__(self, compute: Callable[[Any], Any]) -> None:
+    def __init__(self, compute: Callable[[Any], Any], shape: tuple[int, ...] | None = None) -> None:
         self.compute = compute
+        self.shape = None if shape is None else tuple(int(s) for s in shape)
+        # Held while computing: a second reader waits for the value instead of computing it.
+        self.lock = threading.Lock()
+
+    def __reduce__(self):
+        # Pickled and copied without its lock (a new one is made).
+        return (Deferred, (self.compute, self.shape))
 
     def __repr__(self) -> str:
         return f"Deferred({self.compute!r})"
@@ -71,8 +86,13 @@ class deferred_field:  # noqa: N801 - used like dataclasses.field
             return self.default
         value = instance.__dict__[self.slot]
         if isinstance(value, Deferred):
-            value = value.compute(instance)
-            instance.__dict__[self.slot] = value
+            with value.lock:
+                # Another thread may have computed it while this one waited.
+                value = instance.__dict__[self.slot]
+                if isinstance(value, Deferred):
+                    computed = value.compute(instance)
+                    instance.__dict__[self.slot] = computed
+                    value = computed
         return value
 
     def __set__(self, instance, value) -> None:
@@ -83,3 +103,20 @@ def stored(instance, name: str):
     """The value held by the deferred field ``name`` of ``instance``, without computing it
     (a :class:`Deferred` while it is pending)."""
     return instance.__dict__[f"_deferred_{name}"]
+
+
+def shape_of(instance, name: str) -> tuple[int, ...] | None:
+    """The shape of the deferred field ``name`` of ``instance`` without computing it: the
+    value's, or the one its pending :class:`Deferred` declares (None if it declares none).
+
+    >>> from dataclasses import dataclass
+    >>> @dataclass(frozen=True)
+    ... class Cells:
+    ...     values: object = deferred_field()
+    >>> shape_of(Cells(Deferred(lambda c: [0] * 5, shape=(5,))), "values")
+    (5,)
+    """
+    value = stored(instance, name)
+    if isinstance(value, Deferred):
+        return value.shape
+    return tuple(getattr(value, "shape", ()))
