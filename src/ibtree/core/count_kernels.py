@@ -1116,6 +1116,53 @@ def cell_labels_2d(labels, out_c, start, stop):
                     row[pairs] = np.uint8(upper[cols - 1] == y)
 
 
+#: The class counts ``c >= 2`` (at most two; 0 for none) of every partition of ``m <= 4``
+#: cells into classes, by ``(m, sum_y c_y^2)``, which tells the partitions of one ``m`` apart:
+#: a node of the level above the cells has its ``a``, ``b`` and ``Q`` from these alone
+#: (``phi(0) = phi(1) = 0``).
+PARTITIONS_4 = np.array(
+    [
+        [0, 0, 0, 0],
+        [1, 1, 0, 0],
+        [2, 4, 2, 0],
+        [2, 2, 0, 0],
+        [3, 9, 3, 0],
+        [3, 5, 2, 0],
+        [3, 3, 0, 0],
+        [4, 16, 4, 0],
+        [4, 10, 3, 0],
+        [4, 8, 2, 2],
+        [4, 6, 2, 0],
+        [4, 4, 0, 0],
+    ],
+    dtype=np.int64,
+)
+PARTITIONS_4.flags.writeable = False
+
+
+def label_block_tables(unit, neg_log_unit, tolerance, beta, out):
+    """Per partition of a node of at most 4 cells of a label map (index ``17 m + sum_y
+    c_y^2``, :data:`PARTITIONS_4`): ``out[0]``, ``out[1]`` its two ``phi`` terms (as
+    :func:`label_nodes` adds them to its parent's sum, in class order: only they are
+    non-zero), ``out[2]`` = ``a``, ``out[3]`` = ``b``, ``out[4]`` = ``Q`` (children the
+    cells), all by the same operations as :func:`label_nodes` (the same bits)."""
+    inverse = 1.0 / beta
+    for r in range(PARTITIONS_4.shape[0]):
+        m = PARTITIONS_4[r, 0]
+        index = 17 * m + PARTITIONS_4[r, 1]
+        first = PHI_TABLE[PARTITIONS_4[r, 2]]
+        second = PHI_TABLE[PARTITIONS_4[r, 3]]
+        ft = 0.0 + first  # a node's phi sum: its classes' terms in order, zeros included
+        ft += second
+        a, b = finish(0.0, 0.0, ft, PHI_TABLE[m], m, 1, unit, neg_log_unit, tolerance)
+        value = a - b * inverse + 0.0
+        out[0, index] = first
+        out[1, index] = second
+        out[2, index] = a
+        out[3, index] = b
+        out[4, index] = value if value > 0.0 else 0.0
+
+
 def label_q_bottom_2d(c1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, sums, chunk, start, stop):
     """``Q`` of rows ``start .. stop - 1`` of level ``depth - 2`` of a 2-D label map without
     mask, with the ``Q`` of their children (level ``depth - 1``, whose children are the
@@ -1123,51 +1170,65 @@ def label_q_bottom_2d(c1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_m
 
     ``c1``, ``c2``: the class counts of levels ``depth - 1`` and ``depth - 2``, shape
     ``(K, rows, cols)``. The terms are those of :func:`label_nodes` in Q_VALUES mode, in the
-    same order (the same bits). ``sums[chunk]`` gets the compensated sums of ``a`` and
-    ``b`` of level ``depth - 1`` (entries 0, 1) and ``depth - 2`` (2, 3)."""
+    same order (the same bits): a node of level ``depth - 1`` by its partition
+    (:func:`label_block_tables`), its two ``phi`` terms added to its parent's sum one after
+    the other. Row by row, class by class (loops the compiler vectorises), into row buffers
+    of the parents' sums. ``sums[chunk]`` gets the compensated sums of ``a`` and ``b`` of
+    level ``depth - 1`` (entries 0, 1) and ``depth - 2`` (2, 3)."""
     n_classes = c1.shape[0]
     rows1, cols1 = c1.shape[1], c1.shape[2]
+    cols2 = out_q2.shape[1]
     inverse = 1.0 / beta
+    tables = np.empty((5, 85))
+    label_block_tables(unit, neg_log_unit, tolerance, beta, tables)
+    key = np.empty(cols1, dtype=np.int64)
+    sf = np.empty(cols2)
+    sg = np.empty(cols2)
+    q_below = np.empty(cols2)
+    local_a = np.empty(cols2)  # the children's a and b, summed per parent (non-negative terms)
+    local_b = np.empty(cols2)
+    ft2 = np.empty(cols2)
+    n2 = np.empty(cols2, dtype=np.int64)
     a1 = e1 = b1 = d1 = 0.0
     a2 = e2 = b2 = d2 = 0.0
     for i2 in range(start, stop):
-        for j2 in range(out_q2.shape[1]):
-            sf = 0.0
-            sg = 0.0
-            q_below = 0.0
-            local_a = 0.0  # the children's a and b, summed here (four non-negative terms)
-            local_b = 0.0
-            for di in range(min(2, rows1 - 2 * i2)):
-                i1 = 2 * i2 + di
-                for dj in range(min(2, cols1 - 2 * j2)):
-                    j1 = 2 * j2 + dj
-                    m = 0
-                    ft = 0.0
-                    for y in range(n_classes):
-                        c = np.int64(c1[y, i1, j1])
-                        term = PHI_TABLE[c]  # c <= 4
-                        sf += term
-                        ft += term
-                        m += c
-                    gt = PHI_TABLE[m]
-                    sg += gt
-                    a, b = finish(0.0, 0.0, ft, gt, m, 1, unit, neg_log_unit, tolerance)
-                    value = a - b * inverse + 0.0
-                    q1 = value if value > 0.0 else 0.0
-                    out_mask1[i1, j1] = q1 > 0.0
-                    q_below += q1
-                    local_a += a
-                    local_b += b
-            a1, e1 = neumaier_add(a1, e1, local_a)
-            b1, d1 = neumaier_add(b1, d1, local_b)
-            ft = 0.0
-            n = 0
+        sf[:] = 0.0
+        sg[:] = 0.0
+        q_below[:] = 0.0
+        local_a[:] = 0.0
+        local_b[:] = 0.0
+        for i1 in range(2 * i2, min(2 * i2 + 2, rows1)):
+            key[:] = 0
             for y in range(n_classes):
-                c = np.int64(c2[y, i2, j2])
-                ft += PHI_TABLE[c]  # c <= 16
-                n += c
-            a, b = finish(sf, sg, ft, PHI_TABLE[n], n, 1, unit, neg_log_unit, tolerance)
-            value = a - b * inverse + q_below
+                row = c1[y, i1]
+                for j in range(cols1):
+                    c = np.int64(row[j])
+                    key[j] += 17 * c + c * c  # 17 m + sum_y c_y^2
+            for j in range(cols1):
+                k = key[j]
+                j2 = j >> 1
+                sf[j2] += tables[0, k]
+                sf[j2] += tables[1, k]
+                sg[j2] += PHI_TABLE[k // 17]
+                q1 = tables[4, k]
+                out_mask1[i1, j] = q1 > 0.0
+                q_below[j2] += q1
+                local_a[j2] += tables[2, k]
+                local_b[j2] += tables[3, k]
+        ft2[:] = 0.0
+        n2[:] = 0
+        for y in range(n_classes):
+            row = c2[y, i2]
+            for j2 in range(cols2):
+                c = np.int64(row[j2])
+                ft2[j2] += PHI_TABLE[c]  # c <= 16
+                n2[j2] += c
+        for j2 in range(cols2):
+            a1, e1 = neumaier_add(a1, e1, local_a[j2])
+            b1, d1 = neumaier_add(b1, d1, local_b[j2])
+            n = n2[j2]
+            a, b = finish(sf[j2], sg[j2], ft2[j2], PHI_TABLE[n], n, 1, unit, neg_log_unit, tolerance)
+            value = a - b * inverse + q_below[j2]
             out_q2[i2, j2] = value if value > 0.0 else 0.0
             a2, e2 = neumaier_add(a2, e2, a)
             b2, d2 = neumaier_add(b2, d2, b)
@@ -1726,6 +1787,7 @@ KERNELS = KernelSet(
         "binary_q2_at_2d",
         "grey_q_bottom_2d",
         "cell_labels_2d",
+        "label_block_tables",
         "label_q_bottom_2d",
         "label_q_2d",
         "children_2d",
