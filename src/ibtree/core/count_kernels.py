@@ -1141,11 +1141,11 @@ PARTITIONS_4.flags.writeable = False
 
 
 def label_block_tables(unit, neg_log_unit, tolerance, beta, out):
-    """Per partition of a node of at most 4 cells of a label map (index ``17 m + sum_y
-    c_y^2``, :data:`PARTITIONS_4`): ``out[0]``, ``out[1]`` its two ``phi`` terms (as
-    :func:`label_nodes` adds them to its parent's sum, in class order: only they are
-    non-zero), ``out[2]`` = ``a``, ``out[3]`` = ``b``, ``out[4]`` = ``Q`` (children the
-    cells), all by the same operations as :func:`label_nodes` (the same bits)."""
+    """Per partition of a node of at most 4 cells of a label map (row ``17 m + sum_y
+    c_y^2`` of ``out``, shape ``(85, 6)``; :data:`PARTITIONS_4`): its two ``phi`` terms
+    (columns 0, 1: as :func:`label_nodes` adds them to its parent's sum, in class order,
+    only they are non-zero), ``a``, ``b``, ``Q`` (children the cells) and ``phi(m)``
+    (columns 2 to 5), by the same operations as :func:`label_nodes` (the same bits)."""
     inverse = 1.0 / beta
     for r in range(PARTITIONS_4.shape[0]):
         m = PARTITIONS_4[r, 0]
@@ -1156,11 +1156,12 @@ def label_block_tables(unit, neg_log_unit, tolerance, beta, out):
         ft += second
         a, b = finish(0.0, 0.0, ft, PHI_TABLE[m], m, 1, unit, neg_log_unit, tolerance)
         value = a - b * inverse + 0.0
-        out[0, index] = first
-        out[1, index] = second
-        out[2, index] = a
-        out[3, index] = b
-        out[4, index] = value if value > 0.0 else 0.0
+        out[index, 0] = first
+        out[index, 1] = second
+        out[index, 2] = a
+        out[index, 3] = b
+        out[index, 4] = value if value > 0.0 else 0.0
+        out[index, 5] = PHI_TABLE[m]
 
 
 def label_q_bottom_2d(c1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, sums, chunk, start, stop):
@@ -1179,7 +1180,7 @@ def label_q_bottom_2d(c1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_m
     rows1, cols1 = c1.shape[1], c1.shape[2]
     cols2 = out_q2.shape[1]
     inverse = 1.0 / beta
-    tables = np.empty((5, 85))
+    tables = np.empty((85, 6))
     label_block_tables(unit, neg_log_unit, tolerance, beta, tables)
     key = np.empty(cols1, dtype=np.int64)
     sf = np.empty(cols2)
@@ -1204,17 +1205,28 @@ def label_q_bottom_2d(c1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_m
                 for j in range(cols1):
                     c = np.int64(row[j])
                     key[j] += 17 * c + c * c  # 17 m + sum_y c_y^2
-            for j in range(cols1):
-                k = key[j]
-                j2 = j >> 1
-                sf[j2] += tables[0, k]
-                sf[j2] += tables[1, k]
-                sg[j2] += PHI_TABLE[k // 17]
-                q1 = tables[4, k]
-                out_mask1[i1, j] = q1 > 0.0
-                q_below[j2] += q1
-                local_a[j2] += tables[2, k]
-                local_b[j2] += tables[3, k]
+            for j2 in range(cols2):
+                # The parent's running sums in registers over its (one or two) children here.
+                f = sf[j2]
+                g = sg[j2]
+                q = q_below[j2]
+                la = local_a[j2]
+                lb = local_b[j2]
+                for j in range(2 * j2, min(2 * j2 + 2, cols1)):
+                    k = key[j]
+                    f += tables[k, 0]
+                    f += tables[k, 1]
+                    g += tables[k, 5]
+                    q1 = tables[k, 4]
+                    out_mask1[i1, j] = q1 > 0.0
+                    q += q1
+                    la += tables[k, 2]
+                    lb += tables[k, 3]
+                sf[j2] = f
+                sg[j2] = g
+                q_below[j2] = q
+                local_a[j2] = la
+                local_b[j2] = lb
         ft2[:] = 0.0
         n2[:] = 0
         for y in range(n_classes):
@@ -1403,21 +1415,35 @@ def binary_ab_sums_2d(flat, child_s, node_s, size, shape, unit, neg_log_unit, to
     sums[1] = total_b + comp_b
 
 
-def label_ab_sums_2d(flat, child_c, node_c, from_cells, unit, neg_log_unit, tolerance, sums):
-    """The compensated sums of ``a`` and ``b`` (``sums[0]``, ``sums[1]``) of the nodes at
-    C-order indices ``flat`` of a level of a 2-D label map without mask (class counts
-    ``node_c`` and, unless its children are the cells, ``child_c``: shape ``(K, rows,
-    cols)``), as :func:`label_nodes` computes them (same terms, same order)."""
+def label_ab_sums_2d(flat, child_c, node_c, from_cells, unit, neg_log_unit, tolerance, sums, chunk, start, stop):
+    """The compensated sums of ``a`` and ``b`` (``sums[chunk, 0]``, ``sums[chunk, 1]``) of
+    the nodes at C-order indices ``flat[start:stop]`` of a level of a 2-D label map without
+    mask (class counts ``node_c`` and, unless its children are the cells, ``child_c``: shape
+    ``(K, rows, cols)``), as :func:`label_nodes` computes them (the same values): a node of
+    the level above the cells by its partition (:func:`label_block_tables`), a node above
+    by its children's counts, whose sums are its own (exact integers, so not read)."""
     n_classes = node_c.shape[0]
     node_cols = node_c.shape[2]
     rows_c, cols_c = child_c.shape[1], child_c.shape[2]
+    tables = np.empty((85, 6))
+    if from_cells:
+        label_block_tables(unit, neg_log_unit, tolerance, 1.0, tables)
+    own = np.zeros(n_classes, dtype=np.int64)
     total_a = comp_a = total_b = comp_b = 0.0
-    for p in range(flat.shape[0]):
+    for p in range(start, stop):
         i = flat[p] // node_cols
         j = flat[p] - i * node_cols
-        sf = 0.0
-        sg = 0.0
-        if not from_cells:
+        if from_cells:
+            key = 0
+            for y in range(n_classes):
+                c = np.int64(node_c[y, i, j])
+                key += 17 * c + c * c
+            a = tables[key, 2]
+            b = tables[key, 3]
+        else:
+            sf = 0.0
+            sg = 0.0
+            own[:] = 0
             for di in range(min(2, rows_c - 2 * i)):
                 for dj in range(min(2, cols_c - 2 * j)):
                     m = 0
@@ -1425,18 +1451,38 @@ def label_ab_sums_2d(flat, child_c, node_c, from_cells, unit, neg_log_unit, tole
                         c = np.int64(child_c[y, 2 * i + di, 2 * j + dj])
                         sf += phi_int(c)
                         m += c
+                        own[y] += c
                     sg += phi_int(m)
-        ft = 0.0
-        n = 0
-        for y in range(n_classes):
-            c = np.int64(node_c[y, i, j])
-            ft += phi_int(c)
-            n += c
-        a, b = finish(sf, sg, ft, phi_int(n), n, 1, unit, neg_log_unit, tolerance)
+            ft = 0.0
+            n = 0
+            for y in range(n_classes):
+                ft += phi_int(own[y])
+                n += own[y]
+            a, b = finish(sf, sg, ft, phi_int(n), n, 1, unit, neg_log_unit, tolerance)
         total_a, comp_a = neumaier_add(total_a, comp_a, a)
         total_b, comp_b = neumaier_add(total_b, comp_b, b)
-    sums[0] = total_a + comp_a
-    sums[1] = total_b + comp_b
+    sums[chunk, 0] = total_a + comp_a
+    sums[chunk, 1] = total_b + comp_b
+
+
+def label_ab_sums_2d_parallel(flat, child_c, node_c, from_cells, unit, neg_log_unit, tolerance, sums):
+    """:func:`label_ab_sums_2d` over all of ``flat`` in ``sums.shape[0]`` pieces."""
+    count = flat.shape[0]
+    chunks = sums.shape[0]
+    for chunk in numba_prange(chunks):
+        label_ab_sums_2d(
+            flat,
+            child_c,
+            node_c,
+            from_cells,
+            unit,
+            neg_log_unit,
+            tolerance,
+            sums,
+            chunk,
+            chunk * count // chunks,
+            (chunk + 1) * count // chunks,
+        )
 
 
 def split_frontier(flat, flags, interior, leaves):
@@ -1809,6 +1855,7 @@ KERNELS = KernelSet(
         "grey_q_bottom_2d_parallel",
         "label_q_bottom_2d_parallel",
         "label_q_2d_parallel",
+        "label_ab_sums_2d_parallel",
         "cell_labels_2d_parallel",
     ),
 )

@@ -12,6 +12,7 @@ quotients, so the result is the same to the bit.
 
 from __future__ import annotations
 
+import math
 import threading
 
 import numpy as np
@@ -105,7 +106,10 @@ def counted_tree(levels: Levels, interior_masks: list, *, beta: float, algorithm
         elif counts.is_labels:
             from_cells = level == depth - 1
             node = counts.counts[level]
-            kernels.label_ab_sums_2d(
+            # In pieces among the threads for a long frontier (their sums added exactly).
+            chunks = counts.chunks_of(interior.size)
+            label_sums = np.zeros((chunks, 2))
+            args = (
                 interior,
                 node if from_cells else counts.counts[level + 1],
                 node,
@@ -113,10 +117,14 @@ def counted_tree(levels: Levels, interior_masks: list, *, beta: float, algorithm
                 counts.unit,
                 counts.neg_log_unit,
                 counts.tolerance,
-                sums,
+                label_sums,
             )
-            i_ty += float(sums[0])
-            i_tx += float(sums[1])
+            if chunks > 1:
+                kernels.label_ab_sums_2d_parallel(*args)
+            else:
+                kernels.label_ab_sums_2d(*args, 0, 0, interior.size)
+            i_ty += math.fsum(label_sums[:, 0])
+            i_tx += math.fsum(label_sums[:, 1])
         else:
             gains, costs = levels.node_values(level, interior)
             i_ty += float(gains.sum())

@@ -156,6 +156,11 @@ class LevelCounts(CountQueries):
             return max(1, min(rows, 4 * self._threads))
         return 1
 
+    def chunks_of(self, count: int) -> int:
+        """Pieces to split ``count`` independent node computations into among the threads
+        (1: serial)."""
+        return self._chunks(count, count)
+
     def _block_cells(self, level: int) -> int:
         return 1 << (self.ndim * (self.depth - level))
 
