@@ -1084,19 +1084,24 @@ def grey_q_bottom_2d_parallel(
 
 
 # -- label maps in 2-D without mask ---------------------------------------------------------------
-def cell_labels_2d(labels, out_c, start, stop):
+def cell_labels_2d(labels, out_c, out_key, start, stop):
     """Rows ``start .. stop - 1`` of the level above the cells of a 1-D or 2-D label map
     (seen as 2-D) with every cell weighted: ``out_c[y, i, j]`` the cells of class ``y`` of
-    every 2 x 2 block. Class by class over a row of blocks, each count a sum of comparisons
-    (a loop the compiler vectorises), not one scattered increment a cell."""
+    every 2 x 2 block, and ``out_key[i, j]`` its partition's index ``17 m + sum_y c_y^2``
+    (:func:`label_block_tables`; ``m`` its cells), unless ``out_key`` is empty. Class by
+    class over a row of blocks, each count a sum of comparisons (a loop the compiler
+    vectorises), not one scattered increment a cell."""
     rows, cols = labels.shape
     n_classes = out_c.shape[0]
     width = out_c.shape[2]
     pairs = cols // 2
+    keys = out_key.shape[0] > 0
+    key = np.empty(width, dtype=np.int32)
     for i in range(start, stop):
         upper = labels[2 * i]
         two_rows = 2 * i + 1 < rows
         lower = labels[2 * i + 1] if two_rows else labels[2 * i]
+        key[:] = 0
         for y in range(n_classes):
             row = out_c[y, i]
             if two_rows:
@@ -1114,6 +1119,13 @@ def cell_labels_2d(labels, out_c, start, stop):
                     row[j] = np.uint8(upper[2 * j] == y) + np.uint8(upper[2 * j + 1] == y)
                 if width > pairs:
                     row[pairs] = np.uint8(upper[cols - 1] == y)
+            if keys:
+                for j in range(width):
+                    c = np.int32(row[j])
+                    key[j] += 17 * c + c * c
+        if keys:
+            for j in range(width):
+                out_key[i, j] = key[j]
 
 
 #: The class counts ``c >= 2`` (at most two; 0 for none) of every partition of ``m <= 4``
@@ -1164,25 +1176,24 @@ def label_block_tables(unit, neg_log_unit, tolerance, beta, out):
         out[index, 5] = PHI_TABLE[m]
 
 
-def label_q_bottom_2d(c1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, sums, chunk, start, stop):
+def label_q_bottom_2d(key1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, sums, chunk, start, stop):
     """``Q`` of rows ``start .. stop - 1`` of level ``depth - 2`` of a 2-D label map without
     mask, with the ``Q`` of their children (level ``depth - 1``, whose children are the
     cells) computed on the way and kept only as ``out_mask1 = Q > 0``.
 
-    ``c1``, ``c2``: the class counts of levels ``depth - 1`` and ``depth - 2``, shape
+    ``key1``: the partition index of every node of level ``depth - 1`` (shape ``(rows,
+    cols)``, :func:`cell_labels_2d`); ``c2``: the class counts of level ``depth - 2``, shape
     ``(K, rows, cols)``. The terms are those of :func:`label_nodes` in Q_VALUES mode, in the
     same order (the same bits): a node of level ``depth - 1`` by its partition
     (:func:`label_block_tables`), its two ``phi`` terms added to its parent's sum one after
-    the other. Row by row, class by class (loops the compiler vectorises), into row buffers
-    of the parents' sums. ``sums[chunk]`` gets the compensated sums of ``a`` and ``b`` of
+    the other. ``sums[chunk]`` gets the compensated sums of ``a`` and ``b`` of
     level ``depth - 1`` (entries 0, 1) and ``depth - 2`` (2, 3)."""
-    n_classes = c1.shape[0]
-    rows1, cols1 = c1.shape[1], c1.shape[2]
+    n_classes = c2.shape[0]
+    rows1, cols1 = key1.shape[0], key1.shape[1]
     cols2 = out_q2.shape[1]
     inverse = 1.0 / beta
     tables = np.empty((85, 6))
     label_block_tables(unit, neg_log_unit, tolerance, beta, tables)
-    key = np.empty(cols1, dtype=np.int64)
     sf = np.empty(cols2)
     sg = np.empty(cols2)
     q_below = np.empty(cols2)
@@ -1199,12 +1210,7 @@ def label_q_bottom_2d(c1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_m
         local_a[:] = 0.0
         local_b[:] = 0.0
         for i1 in range(2 * i2, min(2 * i2 + 2, rows1)):
-            key[:] = 0
-            for y in range(n_classes):
-                row = c1[y, i1]
-                for j in range(cols1):
-                    c = np.int64(row[j])
-                    key[j] += 17 * c + c * c  # 17 m + sum_y c_y^2
+            key = key1[i1]
             for j2 in range(cols2):
                 # The parent's running sums in registers over its (one or two) children here.
                 f = sf[j2]
@@ -1213,7 +1219,7 @@ def label_q_bottom_2d(c1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_m
                 la = local_a[j2]
                 lb = local_b[j2]
                 for j in range(2 * j2, min(2 * j2 + 2, cols1)):
-                    k = key[j]
+                    k = np.int64(key[j])
                     f += tables[k, 0]
                     f += tables[k, 1]
                     g += tables[k, 5]
@@ -1311,13 +1317,13 @@ def label_q_2d_parallel(child_c, node_c, below, unit, neg_log_unit, tolerance, b
         )
 
 
-def label_q_bottom_2d_parallel(c1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, sums):
+def label_q_bottom_2d_parallel(key1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, sums):
     """:func:`label_q_bottom_2d` over all rows of level ``depth - 2`` in ``sums.shape[0]`` pieces."""
     rows = out_q2.shape[0]
     chunks = sums.shape[0]
     for chunk in numba_prange(chunks):
         label_q_bottom_2d(
-            c1,
+            key1,
             c2,
             unit,
             neg_log_unit,
@@ -1332,11 +1338,11 @@ def label_q_bottom_2d_parallel(c1, c2, unit, neg_log_unit, tolerance, beta, out_
         )
 
 
-def cell_labels_2d_parallel(labels, out_c, chunks):
+def cell_labels_2d_parallel(labels, out_c, out_key, chunks):
     """:func:`cell_labels_2d` over all rows in ``chunks`` pieces."""
     rows = out_c.shape[1]
     for chunk in numba_prange(chunks):
-        cell_labels_2d(labels, out_c, chunk * rows // chunks, (chunk + 1) * rows // chunks)
+        cell_labels_2d(labels, out_c, out_key, chunk * rows // chunks, (chunk + 1) * rows // chunks)
 
 
 # -- the tree of a 2-D map: its nodes and leaves from the counts ------------------------------
@@ -1415,18 +1421,22 @@ def binary_ab_sums_2d(flat, child_s, node_s, size, shape, unit, neg_log_unit, to
     sums[1] = total_b + comp_b
 
 
-def label_ab_sums_2d(flat, child_c, node_c, from_cells, unit, neg_log_unit, tolerance, sums, chunk, start, stop):
+def label_ab_sums_2d(
+    flat, child_c, node_c, key1, from_cells, children_keyed, unit, neg_log_unit, tolerance, sums, chunk, start, stop
+):
     """The compensated sums of ``a`` and ``b`` (``sums[chunk, 0]``, ``sums[chunk, 1]``) of
     the nodes at C-order indices ``flat[start:stop]`` of a level of a 2-D label map without
     mask (class counts ``node_c`` and, unless its children are the cells, ``child_c``: shape
     ``(K, rows, cols)``), as :func:`label_nodes` computes them (the same values): a node of
-    the level above the cells by its partition (:func:`label_block_tables`), a node above
-    by its children's counts, whose sums are its own (exact integers, so not read)."""
+    the level above the cells by its partition (``key1``, :func:`cell_labels_2d`; its
+    tables :func:`label_block_tables`); a node of the level above it (``children_keyed``)
+    by its children's partitions and its own counts; a node higher up by its children's
+    counts, whose sums are its own (exact integers, so not read)."""
     n_classes = node_c.shape[0]
     node_cols = node_c.shape[2]
     rows_c, cols_c = child_c.shape[1], child_c.shape[2]
     tables = np.empty((85, 6))
-    if from_cells:
+    if from_cells or children_keyed:
         label_block_tables(unit, neg_log_unit, tolerance, 1.0, tables)
     own = np.zeros(n_classes, dtype=np.int64)
     total_a = comp_a = total_b = comp_b = 0.0
@@ -1434,12 +1444,26 @@ def label_ab_sums_2d(flat, child_c, node_c, from_cells, unit, neg_log_unit, tole
         i = flat[p] // node_cols
         j = flat[p] - i * node_cols
         if from_cells:
-            key = 0
-            for y in range(n_classes):
-                c = np.int64(node_c[y, i, j])
-                key += 17 * c + c * c
+            key = np.int64(key1[i, j])
             a = tables[key, 2]
             b = tables[key, 3]
+        elif children_keyed:
+            # The children's phi terms in the order label_nodes adds them: the same sums.
+            sf = 0.0
+            sg = 0.0
+            for di in range(min(2, rows_c - 2 * i)):
+                for dj in range(min(2, cols_c - 2 * j)):
+                    key = np.int64(key1[2 * i + di, 2 * j + dj])
+                    sf += tables[key, 0]
+                    sf += tables[key, 1]
+                    sg += tables[key, 5]
+            ft = 0.0
+            n = 0
+            for y in range(n_classes):
+                c = np.int64(node_c[y, i, j])
+                ft += PHI_TABLE[c]  # c <= 16
+                n += c
+            a, b = finish(sf, sg, ft, PHI_TABLE[n], n, 1, unit, neg_log_unit, tolerance)
         else:
             sf = 0.0
             sg = 0.0
@@ -1465,7 +1489,9 @@ def label_ab_sums_2d(flat, child_c, node_c, from_cells, unit, neg_log_unit, tole
     sums[chunk, 1] = total_b + comp_b
 
 
-def label_ab_sums_2d_parallel(flat, child_c, node_c, from_cells, unit, neg_log_unit, tolerance, sums):
+def label_ab_sums_2d_parallel(
+    flat, child_c, node_c, key1, from_cells, children_keyed, unit, neg_log_unit, tolerance, sums
+):
     """:func:`label_ab_sums_2d` over all of ``flat`` in ``sums.shape[0]`` pieces."""
     count = flat.shape[0]
     chunks = sums.shape[0]
@@ -1474,7 +1500,9 @@ def label_ab_sums_2d_parallel(flat, child_c, node_c, from_cells, unit, neg_log_u
             flat,
             child_c,
             node_c,
+            key1,
             from_cells,
+            children_keyed,
             unit,
             neg_log_unit,
             tolerance,

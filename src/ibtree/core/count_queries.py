@@ -120,7 +120,7 @@ class CountQueries:
         sums = np.zeros((chunks, 4))
         scalars = (self.unit, self.neg_log_unit, self.tolerance, float(beta), out, mask, sums)
         if self.is_labels:
-            args = (self.counts[depth - 1], self.counts[depth - 2]) + scalars
+            args = (self.block_keys, self.counts[depth - 2]) + scalars
             kernel, driver = self._kernels.label_q_bottom_2d, self._kernels.label_q_bottom_2d_parallel
         else:
             grids = (self.values, self.counts[depth - 1][0], self.counts[depth - 2][0], self._cell_f, self.levels)

@@ -95,6 +95,12 @@ class LevelCounts(CountQueries):
         With a ``support`` of a binary or grey-level map, the weighted cells of every node.
     n_weighted : int
         Weighted cells of the map.
+    block_keys : ndarray of uint8 or None
+        Of a 1-D or 2-D label map without support: every node of the level above the cells
+        by its partition of cells into classes, ``17 m + sum_y c_y^2`` (``m`` its cells; see
+        :func:`~ibtree.core.count_kernels.label_block_tables`), shape ``level_shape(depth -
+        1)`` as 2-D; that level's ``a``, ``b`` and ``Q`` are table entries of it. None for
+        other maps.
     """
 
     def __init__(
@@ -177,6 +183,7 @@ class LevelCounts(CountQueries):
         )
         binary = not self.is_labels and self.levels == 1
         self._patterns = None
+        self.block_keys = None
         top = depth - 1
         if binary and self.ndim == 2 and self.support is None and depth >= 3:
             # The three levels above the cells in one pass over the cells.
@@ -197,10 +204,12 @@ class LevelCounts(CountQueries):
                 if self.is_labels and self.ndim < 3 and self.support is None:
                     values2 = _as_2d(self.values)
                     out3 = out.reshape((width,) + _as_2d(out[0]).shape)
+                    self.block_keys = np.empty(out3.shape[1:], dtype=np.uint8)
                     if chunks > 1:
-                        kernels.cell_labels_2d_parallel(values2, out3, chunks)
+                        kernels.cell_labels_2d_parallel(values2, out3, self.block_keys, chunks)
                     else:
-                        kernels.cell_labels_2d(values2, out3, 0, out3.shape[1])
+                        kernels.cell_labels_2d(values2, out3, self.block_keys, 0, out3.shape[1])
+                    self.block_keys.flags.writeable = False
                 elif self.is_labels:
                     kernels.cell_labels(self._values3, self._mask3, self.support is not None, out4, 0, rows)
                 elif self.ndim < 3 and self.support is None:
