@@ -5,6 +5,7 @@ Python without Numba, all equal to the float pass or numpy's block sums."""
 from __future__ import annotations
 
 import decimal
+import itertools
 import json
 import math
 
@@ -100,6 +101,12 @@ def test_grey_and_label_passes_in_chunks(kind, plain_count_kernels):
             padded[: shape[0], : shape[1]] = plane
             expected = padded.reshape(64 // block, block, 64 // block, block).sum(axis=(1, 3))[:rows, :cols]
             np.testing.assert_array_equal(parallel.counts[level][y], expected)
+    if kind == "labels":  # each 2 x 2 block's partition index, from numpy's block counts
+        blocks = np.stack(
+            [np.pad(plane, ((0, 1), (0, 1))).reshape(19, 2, 22, 2).sum(axis=(1, 3)) for plane in classes]
+        ).astype(np.int64)
+        np.testing.assert_array_equal(parallel.block_keys, 17 * blocks.sum(axis=0) + (blocks**2).sum(axis=0))
+        np.testing.assert_array_equal(serial.block_keys, parallel.block_keys)
     for beta in (3.0, 100.0):
         mine, theirs = parallel.q_values(beta), serial.q_values(beta)
         for level in range(parallel.depth):
@@ -185,3 +192,29 @@ for prior in (None, mask * 1.0):
         assert i_ty == pytest.approx(tree.I_TY, rel=1e-12)
         for mine, theirs in zip(a_levels, floated.a, strict=True):
             np.testing.assert_allclose(mine, theirs, rtol=1e-12, atol=1e-15)
+
+
+def test_block_tables_are_the_entropies_of_every_partition_of_four_cells():
+    """``a``, ``b`` and ``Q`` of a node of at most four cells of a label map, by its
+    partition index ``17 m + sum c^2``, against the entropies in bits (children the cells,
+    so ``a = p(t) H(Y|t)`` and ``b = p(t) log2 m``); every count vector of up to four cells
+    over four classes has an index of its own partition."""
+    kernels = KERNELS.python
+    total = 1000
+    unit, neg_log_unit = 1.0 / total, math.log(total)
+    tables = np.empty((85, 6))
+    kernels.label_block_tables(unit, neg_log_unit, 1e-12, 0.5, tables)
+    partitions = {}
+    for counts in itertools.product(range(5), repeat=4):
+        m = sum(counts)
+        if m > 4:
+            continue
+        key = 17 * m + sum(c * c for c in counts)
+        partitions.setdefault(key, set()).add(tuple(sorted(counts)))
+        p = np.array([c / m for c in counts if c]) if m else np.ones(1)
+        a = m * unit * float(-(p * np.log2(p)).sum())
+        b = m * unit * math.log2(m) if m else 0.0
+        assert tables[key, 2] == pytest.approx(a, rel=1e-12, abs=1e-15)
+        assert tables[key, 3] == pytest.approx(b, rel=1e-12, abs=1e-15)
+        assert tables[key, 4] == pytest.approx(max(a - b / 0.5, 0.0), rel=1e-12, abs=1e-15)
+    assert all(len(sorts) == 1 for sorts in partitions.values())

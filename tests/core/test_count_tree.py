@@ -89,3 +89,35 @@ def test_children_in_order_without_a_sort(below):
     out = np.empty(4 * parents.size, dtype=np.int64)
     count = KERNELS.python.children_2d(parents, parent_shape[1], rows, cols, out)
     assert out[:count].tolist() == expected
+
+
+@pytest.mark.parametrize("kind", ["binary", "labels"])
+def test_the_per_leaf_arrays_wait_for_their_first_read(kind):
+    """A counted tree holds its leaves' indices, not their rows, p(t) and p(y|t): the
+    measures and ``n_leaves`` are there without them; the first read (from any thread, or
+    by pickling) builds them once, equal to the generic assembly's."""
+    import pickle
+    import threading
+
+    from ibtree.core.deferred import Deferred, stored
+
+    levels = compute_levels(problem_of(kind, (37, 23), 4, seed=3), counting=True)
+    masks = levels.counts.q_values(20.0)
+    theirs = abstraction_from_masks(levels, masks, beta=20.0, algorithm="qtree")
+    mine = counted_tree(levels, masks, beta=20.0, algorithm="qtree")
+    names = ("leaves", "interior", "p_t", "p_y_given_t", "p_y_given_t_display")
+    assert all(isinstance(stored(mine, name), Deferred) for name in names)
+    assert mine.n_leaves == theirs.n_leaves and mine.I_TY == pytest.approx(theirs.I_TY, rel=1e-13)
+    assert isinstance(stored(mine, "leaves"), Deferred)  # n_leaves computed nothing
+    seen = []
+    threads = [threading.Thread(target=lambda: seen.append(mine.p_y_given_t)) for _ in range(4)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert all(array is seen[0] for array in seen)
+    assert mine.p_y_given_t_display is mine.p_y_given_t and not mine.p_y_given_t.flags.writeable
+    copy = pickle.loads(pickle.dumps(counted_tree(levels, masks, beta=20.0, algorithm="qtree")))
+    for name in names:
+        np.testing.assert_array_equal(getattr(copy, name), getattr(theirs, name))
+        assert getattr(copy, name).dtype == getattr(theirs, name).dtype

@@ -1179,7 +1179,8 @@ def label_block_tables(unit, neg_log_unit, tolerance, beta, out):
 def label_q_bottom_2d(key1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, sums, chunk, start, stop):
     """``Q`` of rows ``start .. stop - 1`` of level ``depth - 2`` of a 2-D label map without
     mask, with the ``Q`` of their children (level ``depth - 1``, whose children are the
-    cells) computed on the way and kept only as ``out_mask1 = Q > 0``.
+    cells) computed on the way and kept only as ``out_mask1 = Q > 0`` (unless it is empty:
+    that ``Q`` is a table entry of ``key1``, which a tree may read for its frontier alone).
 
     ``key1``: the partition index of every node of level ``depth - 1`` (shape ``(rows,
     cols)``, :func:`cell_labels_2d`); ``c2``: the class counts of level ``depth - 2``, shape
@@ -1194,6 +1195,7 @@ def label_q_bottom_2d(key1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out
     inverse = 1.0 / beta
     tables = np.empty((85, 6))
     label_block_tables(unit, neg_log_unit, tolerance, beta, tables)
+    write_mask = out_mask1.shape[0] > 0
     sf = np.empty(cols2)
     sg = np.empty(cols2)
     q_below = np.empty(cols2)
@@ -1224,7 +1226,8 @@ def label_q_bottom_2d(key1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out
                     f += tables[k, 1]
                     g += tables[k, 5]
                     q1 = tables[k, 4]
-                    out_mask1[i1, j] = q1 > 0.0
+                    if write_mask:
+                        out_mask1[i1, j] = q1 > 0.0
                     q += q1
                     la += tables[k, 2]
                     lb += tables[k, 3]

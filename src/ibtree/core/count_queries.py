@@ -112,15 +112,23 @@ class CountQueries:
         grey-level or label map without mask, in one pass
         (:func:`~ibtree.core.count_kernels.grey_q_bottom_2d`,
         :func:`~ibtree.core.count_kernels.label_q_bottom_2d`): the level above the cells is
-        never held as floats."""
+        never held as floats, and of a label map not at all (a :class:`LazyMask` of its
+        partition indices)."""
         depth = self.depth
-        mask = np.empty(self.level_shape(depth - 1), dtype=bool)
+        shape = self.level_shape(depth - 1)
+        # Of a label map that level is a table of its partition index: a LazyMask of it.
+        mask = np.empty((0, 0) if self.is_labels else shape, dtype=bool)
         out = np.empty(self.level_shape(depth - 2))
-        chunks = self._chunks(mask.size, out.shape[0])
+        chunks = self._chunks(int(np.prod(shape)), out.shape[0])
         sums = np.zeros((chunks, 4))
         scalars = (self.unit, self.neg_log_unit, self.tolerance, float(beta), out, mask, sums)
         if self.is_labels:
-            args = (self.block_keys, self.counts[depth - 2]) + scalars
+            tables = np.empty((85, 6))
+            self._kernels.label_block_tables(self.unit, self.neg_log_unit, self.tolerance, float(beta), tables)
+            interior = tables[:, 4] > 0.0
+            keys = self.block_keys
+            mask = LazyMask(shape, lambda flat: interior[keys.reshape(-1)[flat]], lambda: interior[keys])
+            args = (keys, self.counts[depth - 2]) + scalars
             kernel, driver = self._kernels.label_q_bottom_2d, self._kernels.label_q_bottom_2d_parallel
         else:
             grids = (self.values, self.counts[depth - 1][0], self.counts[depth - 2][0], self._cell_f, self.levels)
