@@ -1348,6 +1348,18 @@ def cell_labels_2d_parallel(labels, out_c, out_key, chunks):
         cell_labels_2d(labels, out_c, out_key, chunk * rows // chunks, (chunk + 1) * rows // chunks)
 
 
+def label_level_sums_2d_parallel(child, out, chunks):
+    """:func:`level_sums_2d` of every class plane of a 2-D label level (``child``, ``out``:
+    shape ``(K, rows, cols)``), all rows in ``chunks`` pieces a class: one parallel region
+    for the level, not one a class."""
+    rows = out.shape[1]
+    n_classes = out.shape[0]
+    for task in numba_prange(chunks * n_classes):
+        y = task // chunks
+        chunk = task - y * chunks
+        level_sums_2d(child[y], out[y], chunk * rows // chunks, (chunk + 1) * rows // chunks)
+
+
 # -- the tree of a 2-D map: its nodes and leaves from the counts ------------------------------
 def children_2d(parent_flat, parent_cols, rows, cols, out):
     """The children that meet the grid, in C order, of the nodes at sorted C-order indices
@@ -1887,6 +1899,7 @@ KERNELS = KernelSet(
         "label_q_bottom_2d_parallel",
         "label_q_2d_parallel",
         "label_ab_sums_2d_parallel",
+        "label_level_sums_2d_parallel",
         "cell_labels_2d_parallel",
     ),
 )

@@ -235,7 +235,9 @@ class LevelCounts(CountQueries):
                     )
             else:
                 child = counts[level + 1]
-                if self.ndim < 3:
+                if self.ndim == 2 and self.is_labels and chunks > 1:
+                    kernels.label_level_sums_2d_parallel(child, out, chunks)
+                elif self.ndim < 3:
                     for y in range(width):  # class by class: 2-D indexing streams faster
                         child2, out2 = _as_2d(child[y]), _as_2d(out[y])
                         if chunks > 1:
