@@ -132,6 +132,10 @@ def counted_tree(levels: Levels, interior_masks: list, *, beta: float, algorithm
             i_ty += float(gains.sum())
             i_tx += float(costs.sum())
         below = counts.level_shape(level + 1)
+        if level + 1 == depth:
+            # The cells under the interior nodes above them are all leaves: listed on first read.
+            leaf_parts.append(_CellLeaves(interior, shape[1], below))
+            break
         children = np.empty(4 * interior.size, dtype=np.int64)
         flat = children[: kernels.children_2d(interior, shape[1], below[0], below[1], children)]
     del flat
@@ -212,6 +216,8 @@ class _LeafValues:
         p_y_given_t = np.empty((n_leaves, self._n_classes))
         offset = 0
         for level, part in enumerate(parts):
+            if isinstance(part, _CellLeaves):
+                part = part.flat(kernels)
             from_cells = level == depth
             if from_cells:
                 values = counts.values
@@ -260,3 +266,27 @@ class _InteriorRows:
             offset += part.size
         rows.flags.writeable = False
         return rows
+
+
+class _CellLeaves:
+    """The cells under the interior nodes of the level above them (sorted C-order indices
+    ``parents`` of a level of width ``parent_cols``), all leaves: their C-order indices in
+    the grid (``below``: its shape) listed only when asked for (:meth:`flat`); ``size``
+    counts them without listing them."""
+
+    def __init__(self, parents: np.ndarray, parent_cols: int, below: tuple[int, int]) -> None:
+        self._parents = parents
+        self._parent_cols = parent_cols
+        self._below = below
+        rows, cols = below
+        if rows % 2 == 0 and cols % 2 == 0:
+            self.size = 4 * parents.size
+        else:  # a parent on a cropped last row or column has fewer cells
+            i, j = np.divmod(parents, parent_cols)
+            self.size = int((np.minimum(2, rows - 2 * i) * np.minimum(2, cols - 2 * j)).sum())
+
+    def flat(self, kernels) -> np.ndarray:
+        """The cells' C-order indices, sorted: shape (size,) int64."""
+        out = np.empty(4 * self._parents.size, dtype=np.int64)
+        count = kernels.children_2d(self._parents, self._parent_cols, self._below[0], self._below[1], out)
+        return out[:count]
