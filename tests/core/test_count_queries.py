@@ -87,3 +87,23 @@ def test_grey_levels_and_labels_give_the_float_pass_q(shape, block, beta):
     one_hot = np.eye(4)[labels]
     floated = ibtree.compute_levels(ibtree.Problem.from_conditional(one_hot), counting=False)
     assert_q_agrees(LevelCounts(labels, n_classes=4).q_values(beta), reference_q(floated, beta))
+
+
+@pytest.mark.parametrize("shape", [(37, 43), (33, 16)])
+def test_the_2d_label_kernels_give_the_generic_kernels_bits(shape):
+    """The row-by-row kernels of a 2-D label map (partition tables for the level above the
+    cells, class by class over a row above it) take each node's terms in the generic
+    kernel's order: the same map as 3-D with a last axis of one cell (the generic kernel)
+    has the same Q to the bit."""
+    rng = np.random.default_rng(sum(shape))
+    labels = coarse_values(shape, 5, 3, seed=shape[0]) ^ (rng.random(shape) < 0.05).astype(np.uint8)
+    labels %= 5
+    flat, deep = LevelCounts(labels, n_classes=5), LevelCounts(labels[..., None], n_classes=5)
+    assert flat.block_keys is not None and deep.block_keys is None
+    for beta in (7.0, math.inf):
+        for level, (mine, theirs) in enumerate(zip(flat.q_values(beta), deep.q_values(beta))):
+            mine, theirs = np.asarray(mine), np.asarray(theirs).reshape(np.shape(mine))
+            if mine.dtype == bool:  # the level above the cells, kept as its mask Q > 0
+                theirs = theirs > 0.0
+            np.testing.assert_array_equal(mine, theirs, err_msg=f"level {level}")
+    assert flat.sums() == pytest.approx(deep.sums(), rel=1e-13)

@@ -1263,35 +1263,46 @@ def label_q_2d(child_c, node_c, below, unit, neg_log_unit, tolerance, beta, out_
     """``Q`` of rows ``start .. stop - 1`` of a level of a 2-D label map without mask whose
     children are not the cells (class counts ``(K, rows, cols)``; ``below`` the children's
     ``Q``), as :func:`label_nodes` computes it in Q_VALUES mode (same terms, same order),
-    with 2-D indexing. ``sums[chunk]`` gets the compensated sums of the rows' ``a``, ``b``."""
+    with 2-D indexing. A row of nodes at a time, child position by child position and class
+    by class over the row (each node's sums take their terms in the order of
+    :func:`label_nodes`: the same bits). ``sums[chunk]`` gets the compensated sums of the
+    rows' ``a``, ``b``."""
     n_classes = node_c.shape[0]
     rows_c, cols_c = child_c.shape[1], child_c.shape[2]
+    cols = node_c.shape[2]
     inverse = 1.0 / beta
+    sf = np.empty(cols)
+    sg = np.empty(cols)
+    q_below = np.empty(cols)
+    m = np.empty(cols, dtype=np.int64)
     total_a = comp_a = total_b = comp_b = 0.0
     for i in range(start, stop):
-        for j in range(node_c.shape[2]):
-            sf = 0.0
-            sg = 0.0
-            q_below = 0.0
-            for di in range(min(2, rows_c - 2 * i)):
-                ii = 2 * i + di
-                for dj in range(min(2, cols_c - 2 * j)):
-                    jj = 2 * j + dj
-                    m = 0
-                    for y in range(n_classes):
-                        c = np.int64(child_c[y, ii, jj])
-                        sf += phi_int(c)
-                        m += c
-                    sg += phi_int(m)
-                    q_below += below[ii, jj]
+        sf[:] = 0.0
+        sg[:] = 0.0
+        q_below[:] = 0.0
+        for ii in range(2 * i, min(2 * i + 2, rows_c)):
+            for dj in range(2):
+                # The nodes with a child at column 2 j + dj of this row.
+                width = (cols_c - dj + 1) // 2
+                m[:width] = 0
+                for y in range(n_classes):
+                    row = child_c[y, ii]
+                    for j in range(width):
+                        c = np.int64(row[2 * j + dj])
+                        sf[j] += phi_int(c)
+                        m[j] += c
+                for j in range(width):
+                    sg[j] += phi_int(m[j])
+                    q_below[j] += below[ii, 2 * j + dj]
+        for j in range(cols):
             ft = 0.0
             n = 0
             for y in range(n_classes):
                 c = np.int64(node_c[y, i, j])
                 ft += phi_int(c)
                 n += c
-            a, b = finish(sf, sg, ft, phi_int(n), n, 1, unit, neg_log_unit, tolerance)
-            value = a - b * inverse + q_below
+            a, b = finish(sf[j], sg[j], ft, phi_int(n), n, 1, unit, neg_log_unit, tolerance)
+            value = a - b * inverse + q_below[j]
             out_q[i, j] = value if value > 0.0 else 0.0
             total_a, comp_a = neumaier_add(total_a, comp_a, a)
             total_b, comp_b = neumaier_add(total_b, comp_b, b)
