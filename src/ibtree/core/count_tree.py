@@ -8,6 +8,12 @@ interior nodes listed in order (no sort), and the leaves' rows, ``p(t)`` and ``p
 written straight into the result's arrays from the counts of their level (no ``p(t, y)``
 array of the leaves, no joining of per-level pieces). The values are the same products and
 quotients, so the result is the same to the bit.
+
+Those arrays (``8 (4 + K)`` bytes a leaf, and the interior rows) are built the first time
+one is read (:class:`~ibtree.core.deferred.Deferred` fields of the
+:class:`~ibtree.core.abstraction.Abstraction`): the search itself keeps the per-level
+indices of the leaves and interior nodes, and the cells under the last interior level are
+counted, not listed. A caller reading only the measures or ``n_leaves`` builds nothing.
 """
 
 from __future__ import annotations
