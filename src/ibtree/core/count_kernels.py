@@ -1084,19 +1084,24 @@ def grey_q_bottom_2d_parallel(
 
 
 # -- label maps in 2-D without mask ---------------------------------------------------------------
-def cell_labels_2d(labels, out_c, start, stop):
+def cell_labels_2d(labels, out_c, out_key, start, stop):
     """Rows ``start .. stop - 1`` of the level above the cells of a 1-D or 2-D label map
     (seen as 2-D) with every cell weighted: ``out_c[y, i, j]`` the cells of class ``y`` of
-    every 2 x 2 block. Class by class over a row of blocks, each count a sum of comparisons
-    (a loop the compiler vectorises), not one scattered increment a cell."""
+    every 2 x 2 block, and ``out_key[i, j]`` its partition's index ``17 m + sum_y c_y^2``
+    (:func:`label_block_tables`; ``m`` its cells), unless ``out_key`` is empty. Class by
+    class over a row of blocks, each count a sum of comparisons (a loop the compiler
+    vectorises), not one scattered increment a cell."""
     rows, cols = labels.shape
     n_classes = out_c.shape[0]
     width = out_c.shape[2]
     pairs = cols // 2
+    keys = out_key.shape[0] > 0
+    key = np.empty(width, dtype=np.int32)
     for i in range(start, stop):
         upper = labels[2 * i]
         two_rows = 2 * i + 1 < rows
         lower = labels[2 * i + 1] if two_rows else labels[2 * i]
+        key[:] = 0
         for y in range(n_classes):
             row = out_c[y, i]
             if two_rows:
@@ -1114,60 +1119,137 @@ def cell_labels_2d(labels, out_c, start, stop):
                     row[j] = np.uint8(upper[2 * j] == y) + np.uint8(upper[2 * j + 1] == y)
                 if width > pairs:
                     row[pairs] = np.uint8(upper[cols - 1] == y)
+            if keys:
+                for j in range(width):
+                    c = np.int32(row[j])
+                    key[j] += 17 * c + c * c
+        if keys:
+            for j in range(width):
+                out_key[i, j] = key[j]
 
 
-def label_q_bottom_2d(c1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, sums, chunk, start, stop):
+#: The class counts ``c >= 2`` (at most two; 0 for none) of every partition of ``m <= 4``
+#: cells into classes, by ``(m, sum_y c_y^2)``, which tells the partitions of one ``m`` apart:
+#: a node of the level above the cells has its ``a``, ``b`` and ``Q`` from these alone
+#: (``phi(0) = phi(1) = 0``).
+PARTITIONS_4 = np.array(
+    [
+        [0, 0, 0, 0],
+        [1, 1, 0, 0],
+        [2, 4, 2, 0],
+        [2, 2, 0, 0],
+        [3, 9, 3, 0],
+        [3, 5, 2, 0],
+        [3, 3, 0, 0],
+        [4, 16, 4, 0],
+        [4, 10, 3, 0],
+        [4, 8, 2, 2],
+        [4, 6, 2, 0],
+        [4, 4, 0, 0],
+    ],
+    dtype=np.int64,
+)
+PARTITIONS_4.flags.writeable = False
+
+
+def label_block_tables(unit, neg_log_unit, tolerance, beta, out):
+    """Per partition of a node of at most 4 cells of a label map (row ``17 m + sum_y
+    c_y^2`` of ``out``, shape ``(85, 6)``; :data:`PARTITIONS_4`): its two ``phi`` terms
+    (columns 0, 1: as :func:`label_nodes` adds them to its parent's sum, in class order,
+    only they are non-zero), ``a``, ``b``, ``Q`` (children the cells) and ``phi(m)``
+    (columns 2 to 5), by the same operations as :func:`label_nodes` (the same bits)."""
+    inverse = 1.0 / beta
+    for r in range(PARTITIONS_4.shape[0]):
+        m = PARTITIONS_4[r, 0]
+        index = 17 * m + PARTITIONS_4[r, 1]
+        first = PHI_TABLE[PARTITIONS_4[r, 2]]
+        second = PHI_TABLE[PARTITIONS_4[r, 3]]
+        ft = 0.0 + first  # a node's phi sum: its classes' terms in order, zeros included
+        ft += second
+        a, b = finish(0.0, 0.0, ft, PHI_TABLE[m], m, 1, unit, neg_log_unit, tolerance)
+        value = a - b * inverse + 0.0
+        out[index, 0] = first
+        out[index, 1] = second
+        out[index, 2] = a
+        out[index, 3] = b
+        out[index, 4] = value if value > 0.0 else 0.0
+        out[index, 5] = PHI_TABLE[m]
+
+
+def label_q_bottom_2d(key1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, sums, chunk, start, stop):
     """``Q`` of rows ``start .. stop - 1`` of level ``depth - 2`` of a 2-D label map without
     mask, with the ``Q`` of their children (level ``depth - 1``, whose children are the
-    cells) computed on the way and kept only as ``out_mask1 = Q > 0``.
+    cells) computed on the way and kept only as ``out_mask1 = Q > 0`` (unless it is empty:
+    that ``Q`` is a table entry of ``key1``, which a tree may read for its frontier alone).
 
-    ``c1``, ``c2``: the class counts of levels ``depth - 1`` and ``depth - 2``, shape
+    ``key1``: the partition index of every node of level ``depth - 1`` (shape ``(rows,
+    cols)``, :func:`cell_labels_2d`); ``c2``: the class counts of level ``depth - 2``, shape
     ``(K, rows, cols)``. The terms are those of :func:`label_nodes` in Q_VALUES mode, in the
-    same order (the same bits). ``sums[chunk]`` gets the compensated sums of ``a`` and
-    ``b`` of level ``depth - 1`` (entries 0, 1) and ``depth - 2`` (2, 3)."""
-    n_classes = c1.shape[0]
-    rows1, cols1 = c1.shape[1], c1.shape[2]
+    same order (the same bits): a node of level ``depth - 1`` by its partition
+    (:func:`label_block_tables`), its two ``phi`` terms added to its parent's sum one after
+    the other. ``sums[chunk]`` gets the compensated sums of ``a`` and ``b`` of
+    level ``depth - 1`` (entries 0, 1) and ``depth - 2`` (2, 3)."""
+    n_classes = c2.shape[0]
+    rows1, cols1 = key1.shape[0], key1.shape[1]
+    cols2 = out_q2.shape[1]
     inverse = 1.0 / beta
+    tables = np.empty((85, 6))
+    label_block_tables(unit, neg_log_unit, tolerance, beta, tables)
+    write_mask = out_mask1.shape[0] > 0
+    sf = np.empty(cols2)
+    sg = np.empty(cols2)
+    q_below = np.empty(cols2)
+    local_a = np.empty(cols2)  # the children's a and b, summed per parent (non-negative terms)
+    local_b = np.empty(cols2)
+    ft2 = np.empty(cols2)
+    n2 = np.empty(cols2, dtype=np.int64)
     a1 = e1 = b1 = d1 = 0.0
     a2 = e2 = b2 = d2 = 0.0
     for i2 in range(start, stop):
-        for j2 in range(out_q2.shape[1]):
-            sf = 0.0
-            sg = 0.0
-            q_below = 0.0
-            local_a = 0.0  # the children's a and b, summed here (four non-negative terms)
-            local_b = 0.0
-            for di in range(min(2, rows1 - 2 * i2)):
-                i1 = 2 * i2 + di
-                for dj in range(min(2, cols1 - 2 * j2)):
-                    j1 = 2 * j2 + dj
-                    m = 0
-                    ft = 0.0
-                    for y in range(n_classes):
-                        c = np.int64(c1[y, i1, j1])
-                        term = PHI_TABLE[c]  # c <= 4
-                        sf += term
-                        ft += term
-                        m += c
-                    gt = PHI_TABLE[m]
-                    sg += gt
-                    a, b = finish(0.0, 0.0, ft, gt, m, 1, unit, neg_log_unit, tolerance)
-                    value = a - b * inverse + 0.0
-                    q1 = value if value > 0.0 else 0.0
-                    out_mask1[i1, j1] = q1 > 0.0
-                    q_below += q1
-                    local_a += a
-                    local_b += b
-            a1, e1 = neumaier_add(a1, e1, local_a)
-            b1, d1 = neumaier_add(b1, d1, local_b)
-            ft = 0.0
-            n = 0
-            for y in range(n_classes):
-                c = np.int64(c2[y, i2, j2])
-                ft += PHI_TABLE[c]  # c <= 16
-                n += c
-            a, b = finish(sf, sg, ft, PHI_TABLE[n], n, 1, unit, neg_log_unit, tolerance)
-            value = a - b * inverse + q_below
+        sf[:] = 0.0
+        sg[:] = 0.0
+        q_below[:] = 0.0
+        local_a[:] = 0.0
+        local_b[:] = 0.0
+        for i1 in range(2 * i2, min(2 * i2 + 2, rows1)):
+            key = key1[i1]
+            for j2 in range(cols2):
+                # The parent's running sums in registers over its (one or two) children here.
+                f = sf[j2]
+                g = sg[j2]
+                q = q_below[j2]
+                la = local_a[j2]
+                lb = local_b[j2]
+                for j in range(2 * j2, min(2 * j2 + 2, cols1)):
+                    k = np.int64(key[j])
+                    f += tables[k, 0]
+                    f += tables[k, 1]
+                    g += tables[k, 5]
+                    q1 = tables[k, 4]
+                    if write_mask:
+                        out_mask1[i1, j] = q1 > 0.0
+                    q += q1
+                    la += tables[k, 2]
+                    lb += tables[k, 3]
+                sf[j2] = f
+                sg[j2] = g
+                q_below[j2] = q
+                local_a[j2] = la
+                local_b[j2] = lb
+        ft2[:] = 0.0
+        n2[:] = 0
+        for y in range(n_classes):
+            row = c2[y, i2]
+            for j2 in range(cols2):
+                c = np.int64(row[j2])
+                ft2[j2] += PHI_TABLE[c]  # c <= 16
+                n2[j2] += c
+        for j2 in range(cols2):
+            a1, e1 = neumaier_add(a1, e1, local_a[j2])
+            b1, d1 = neumaier_add(b1, d1, local_b[j2])
+            n = n2[j2]
+            a, b = finish(sf[j2], sg[j2], ft2[j2], PHI_TABLE[n], n, 1, unit, neg_log_unit, tolerance)
+            value = a - b * inverse + q_below[j2]
             out_q2[i2, j2] = value if value > 0.0 else 0.0
             a2, e2 = neumaier_add(a2, e2, a)
             b2, d2 = neumaier_add(b2, d2, b)
@@ -1181,35 +1263,46 @@ def label_q_2d(child_c, node_c, below, unit, neg_log_unit, tolerance, beta, out_
     """``Q`` of rows ``start .. stop - 1`` of a level of a 2-D label map without mask whose
     children are not the cells (class counts ``(K, rows, cols)``; ``below`` the children's
     ``Q``), as :func:`label_nodes` computes it in Q_VALUES mode (same terms, same order),
-    with 2-D indexing. ``sums[chunk]`` gets the compensated sums of the rows' ``a``, ``b``."""
+    with 2-D indexing. A row of nodes at a time, child position by child position and class
+    by class over the row (each node's sums take their terms in the order of
+    :func:`label_nodes`: the same bits). ``sums[chunk]`` gets the compensated sums of the
+    rows' ``a``, ``b``."""
     n_classes = node_c.shape[0]
     rows_c, cols_c = child_c.shape[1], child_c.shape[2]
+    cols = node_c.shape[2]
     inverse = 1.0 / beta
+    sf = np.empty(cols)
+    sg = np.empty(cols)
+    q_below = np.empty(cols)
+    m = np.empty(cols, dtype=np.int64)
     total_a = comp_a = total_b = comp_b = 0.0
     for i in range(start, stop):
-        for j in range(node_c.shape[2]):
-            sf = 0.0
-            sg = 0.0
-            q_below = 0.0
-            for di in range(min(2, rows_c - 2 * i)):
-                ii = 2 * i + di
-                for dj in range(min(2, cols_c - 2 * j)):
-                    jj = 2 * j + dj
-                    m = 0
-                    for y in range(n_classes):
-                        c = np.int64(child_c[y, ii, jj])
-                        sf += phi_int(c)
-                        m += c
-                    sg += phi_int(m)
-                    q_below += below[ii, jj]
+        sf[:] = 0.0
+        sg[:] = 0.0
+        q_below[:] = 0.0
+        for ii in range(2 * i, min(2 * i + 2, rows_c)):
+            for dj in range(2):
+                # The nodes with a child at column 2 j + dj of this row.
+                width = (cols_c - dj + 1) // 2
+                m[:width] = 0
+                for y in range(n_classes):
+                    row = child_c[y, ii]
+                    for j in range(width):
+                        c = np.int64(row[2 * j + dj])
+                        sf[j] += phi_int(c)
+                        m[j] += c
+                for j in range(width):
+                    sg[j] += phi_int(m[j])
+                    q_below[j] += below[ii, 2 * j + dj]
+        for j in range(cols):
             ft = 0.0
             n = 0
             for y in range(n_classes):
                 c = np.int64(node_c[y, i, j])
                 ft += phi_int(c)
                 n += c
-            a, b = finish(sf, sg, ft, phi_int(n), n, 1, unit, neg_log_unit, tolerance)
-            value = a - b * inverse + q_below
+            a, b = finish(sf[j], sg[j], ft, phi_int(n), n, 1, unit, neg_log_unit, tolerance)
+            value = a - b * inverse + q_below[j]
             out_q[i, j] = value if value > 0.0 else 0.0
             total_a, comp_a = neumaier_add(total_a, comp_a, a)
             total_b, comp_b = neumaier_add(total_b, comp_b, b)
@@ -1238,13 +1331,13 @@ def label_q_2d_parallel(child_c, node_c, below, unit, neg_log_unit, tolerance, b
         )
 
 
-def label_q_bottom_2d_parallel(c1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, sums):
+def label_q_bottom_2d_parallel(key1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, sums):
     """:func:`label_q_bottom_2d` over all rows of level ``depth - 2`` in ``sums.shape[0]`` pieces."""
     rows = out_q2.shape[0]
     chunks = sums.shape[0]
     for chunk in numba_prange(chunks):
         label_q_bottom_2d(
-            c1,
+            key1,
             c2,
             unit,
             neg_log_unit,
@@ -1259,11 +1352,23 @@ def label_q_bottom_2d_parallel(c1, c2, unit, neg_log_unit, tolerance, beta, out_
         )
 
 
-def cell_labels_2d_parallel(labels, out_c, chunks):
+def cell_labels_2d_parallel(labels, out_c, out_key, chunks):
     """:func:`cell_labels_2d` over all rows in ``chunks`` pieces."""
     rows = out_c.shape[1]
     for chunk in numba_prange(chunks):
-        cell_labels_2d(labels, out_c, chunk * rows // chunks, (chunk + 1) * rows // chunks)
+        cell_labels_2d(labels, out_c, out_key, chunk * rows // chunks, (chunk + 1) * rows // chunks)
+
+
+def label_level_sums_2d_parallel(child, out, chunks):
+    """:func:`level_sums_2d` of every class plane of a 2-D label level (``child``, ``out``:
+    shape ``(K, rows, cols)``), all rows in ``chunks`` pieces a class: one parallel region
+    for the level, not one a class."""
+    rows = out.shape[1]
+    n_classes = out.shape[0]
+    for task in numba_prange(chunks * n_classes):
+        y = task // chunks
+        chunk = task - y * chunks
+        level_sums_2d(child[y], out[y], chunk * rows // chunks, (chunk + 1) * rows // chunks)
 
 
 # -- the tree of a 2-D map: its nodes and leaves from the counts ------------------------------
@@ -1342,21 +1447,53 @@ def binary_ab_sums_2d(flat, child_s, node_s, size, shape, unit, neg_log_unit, to
     sums[1] = total_b + comp_b
 
 
-def label_ab_sums_2d(flat, child_c, node_c, from_cells, unit, neg_log_unit, tolerance, sums):
-    """The compensated sums of ``a`` and ``b`` (``sums[0]``, ``sums[1]``) of the nodes at
-    C-order indices ``flat`` of a level of a 2-D label map without mask (class counts
-    ``node_c`` and, unless its children are the cells, ``child_c``: shape ``(K, rows,
-    cols)``), as :func:`label_nodes` computes them (same terms, same order)."""
+def label_ab_sums_2d(
+    flat, child_c, node_c, key1, from_cells, children_keyed, unit, neg_log_unit, tolerance, sums, chunk, start, stop
+):
+    """The compensated sums of ``a`` and ``b`` (``sums[chunk, 0]``, ``sums[chunk, 1]``) of
+    the nodes at C-order indices ``flat[start:stop]`` of a level of a 2-D label map without
+    mask (class counts ``node_c`` and, unless its children are the cells, ``child_c``: shape
+    ``(K, rows, cols)``), as :func:`label_nodes` computes them (the same values): a node of
+    the level above the cells by its partition (``key1``, :func:`cell_labels_2d`; its
+    tables :func:`label_block_tables`); a node of the level above it (``children_keyed``)
+    by its children's partitions and its own counts; a node higher up by its children's
+    counts, whose sums are its own (exact integers, so not read)."""
     n_classes = node_c.shape[0]
     node_cols = node_c.shape[2]
     rows_c, cols_c = child_c.shape[1], child_c.shape[2]
+    tables = np.empty((85, 6))
+    if from_cells or children_keyed:
+        label_block_tables(unit, neg_log_unit, tolerance, 1.0, tables)
+    own = np.zeros(n_classes, dtype=np.int64)
     total_a = comp_a = total_b = comp_b = 0.0
-    for p in range(flat.shape[0]):
+    for p in range(start, stop):
         i = flat[p] // node_cols
         j = flat[p] - i * node_cols
-        sf = 0.0
-        sg = 0.0
-        if not from_cells:
+        if from_cells:
+            key = np.int64(key1[i, j])
+            a = tables[key, 2]
+            b = tables[key, 3]
+        elif children_keyed:
+            # The children's phi terms in the order label_nodes adds them: the same sums.
+            sf = 0.0
+            sg = 0.0
+            for di in range(min(2, rows_c - 2 * i)):
+                for dj in range(min(2, cols_c - 2 * j)):
+                    key = np.int64(key1[2 * i + di, 2 * j + dj])
+                    sf += tables[key, 0]
+                    sf += tables[key, 1]
+                    sg += tables[key, 5]
+            ft = 0.0
+            n = 0
+            for y in range(n_classes):
+                c = np.int64(node_c[y, i, j])
+                ft += PHI_TABLE[c]  # c <= 16
+                n += c
+            a, b = finish(sf, sg, ft, PHI_TABLE[n], n, 1, unit, neg_log_unit, tolerance)
+        else:
+            sf = 0.0
+            sg = 0.0
+            own[:] = 0
             for di in range(min(2, rows_c - 2 * i)):
                 for dj in range(min(2, cols_c - 2 * j)):
                     m = 0
@@ -1364,18 +1501,42 @@ def label_ab_sums_2d(flat, child_c, node_c, from_cells, unit, neg_log_unit, tole
                         c = np.int64(child_c[y, 2 * i + di, 2 * j + dj])
                         sf += phi_int(c)
                         m += c
+                        own[y] += c
                     sg += phi_int(m)
-        ft = 0.0
-        n = 0
-        for y in range(n_classes):
-            c = np.int64(node_c[y, i, j])
-            ft += phi_int(c)
-            n += c
-        a, b = finish(sf, sg, ft, phi_int(n), n, 1, unit, neg_log_unit, tolerance)
+            ft = 0.0
+            n = 0
+            for y in range(n_classes):
+                ft += phi_int(own[y])
+                n += own[y]
+            a, b = finish(sf, sg, ft, phi_int(n), n, 1, unit, neg_log_unit, tolerance)
         total_a, comp_a = neumaier_add(total_a, comp_a, a)
         total_b, comp_b = neumaier_add(total_b, comp_b, b)
-    sums[0] = total_a + comp_a
-    sums[1] = total_b + comp_b
+    sums[chunk, 0] = total_a + comp_a
+    sums[chunk, 1] = total_b + comp_b
+
+
+def label_ab_sums_2d_parallel(
+    flat, child_c, node_c, key1, from_cells, children_keyed, unit, neg_log_unit, tolerance, sums
+):
+    """:func:`label_ab_sums_2d` over all of ``flat`` in ``sums.shape[0]`` pieces."""
+    count = flat.shape[0]
+    chunks = sums.shape[0]
+    for chunk in numba_prange(chunks):
+        label_ab_sums_2d(
+            flat,
+            child_c,
+            node_c,
+            key1,
+            from_cells,
+            children_keyed,
+            unit,
+            neg_log_unit,
+            tolerance,
+            sums,
+            chunk,
+            chunk * count // chunks,
+            (chunk + 1) * count // chunks,
+        )
 
 
 def split_frontier(flat, flags, interior, leaves):
@@ -1726,6 +1887,7 @@ KERNELS = KernelSet(
         "binary_q2_at_2d",
         "grey_q_bottom_2d",
         "cell_labels_2d",
+        "label_block_tables",
         "label_q_bottom_2d",
         "label_q_2d",
         "children_2d",
@@ -1747,6 +1909,8 @@ KERNELS = KernelSet(
         "grey_q_bottom_2d_parallel",
         "label_q_bottom_2d_parallel",
         "label_q_2d_parallel",
+        "label_ab_sums_2d_parallel",
+        "label_level_sums_2d_parallel",
         "cell_labels_2d_parallel",
     ),
 )

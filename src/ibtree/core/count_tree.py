@@ -8,14 +8,24 @@ interior nodes listed in order (no sort), and the leaves' rows, ``p(t)`` and ``p
 written straight into the result's arrays from the counts of their level (no ``p(t, y)``
 array of the leaves, no joining of per-level pieces). The values are the same products and
 quotients, so the result is the same to the bit.
+
+Those arrays (``8 (4 + K)`` bytes a leaf, and the interior rows) are built the first time
+one is read (:class:`~ibtree.core.deferred.Deferred` fields of the
+:class:`~ibtree.core.abstraction.Abstraction`): the search itself keeps the per-level
+indices of the leaves and interior nodes, and the cells under the last interior level are
+counted, not listed. A caller reading only the measures or ``n_leaves`` builds nothing.
 """
 
 from __future__ import annotations
+
+import math
+import threading
 
 import numpy as np
 
 from .abstraction import Abstraction, abstraction_from_masks
 from .count_kernels import KERNELS
+from .deferred import Deferred
 from .levels import Levels
 
 __all__ = ["counted_tree"]
@@ -102,75 +112,55 @@ def counted_tree(levels: Levels, interior_masks: list, *, beta: float, algorithm
         elif counts.is_labels:
             from_cells = level == depth - 1
             node = counts.counts[level]
-            kernels.label_ab_sums_2d(
+            # In pieces among the threads for a long frontier (their sums added exactly).
+            chunks = counts.chunks_of(interior.size)
+            label_sums = np.zeros((chunks, 2))
+            args = (
                 interior,
                 node if from_cells else counts.counts[level + 1],
                 node,
+                counts.block_keys,
                 from_cells,
+                level == depth - 2,
                 counts.unit,
                 counts.neg_log_unit,
                 counts.tolerance,
-                sums,
+                label_sums,
             )
-            i_ty += float(sums[0])
-            i_tx += float(sums[1])
+            if chunks > 1:
+                kernels.label_ab_sums_2d_parallel(*args)
+            else:
+                kernels.label_ab_sums_2d(*args, 0, 0, interior.size)
+            i_ty += math.fsum(label_sums[:, 0])
+            i_tx += math.fsum(label_sums[:, 1])
         else:
             gains, costs = levels.node_values(level, interior)
             i_ty += float(gains.sum())
             i_tx += float(costs.sum())
         below = counts.level_shape(level + 1)
+        if level + 1 == depth:
+            # The cells under the interior nodes above them are all leaves: listed on first read.
+            leaf_parts.append(_CellLeaves(interior, shape[1], below))
+            break
         children = np.empty(4 * interior.size, dtype=np.int64)
         flat = children[: kernels.children_2d(interior, shape[1], below[0], below[1], children)]
     del flat
+    # The per-leaf arrays (rows, p(t), p(y|t): 8 (4 + K) bytes a leaf) and the interior rows
+    # are built on first read, from the frontier's indices and the counts (see Abstraction).
     n_leaves = sum(part.size for part in leaf_parts)
-    leaf_rows = np.empty((n_leaves, 3), dtype=np.int64)
-    p_t = np.empty(n_leaves)
-    p_y_given_t = np.empty((n_leaves, problem.n_classes))
-    weight = float(problem.weight.flat[0])
-    offset = 0
-    for level, part in enumerate(leaf_parts):
-        from_cells = level == depth
-        if from_cells:
-            values = counts.values
-            source = values.reshape((1,) + values.shape)
-        else:
-            source = counts.counts[level]
-        kernels.leaf_values_2d(
-            part,
-            counts.level_shape(level)[1],
-            level,
-            source,
-            from_cells,
-            counts.is_labels,
-            counts.levels,
-            1 << (depth - level),
-            counts.shape,
-            counts.unit,
-            weight,
-            leaf_rows,
-            p_t,
-            p_y_given_t,
-            offset,
-        )
-        offset += part.size
-        leaf_parts[level] = None
-    interior_rows = np.empty((sum(part.size for part in interior_parts), 3), dtype=np.int64)
-    offset = 0
-    for level, part in enumerate(interior_parts):
-        kernels.node_rows_2d(part, counts.level_shape(level)[1], level, interior_rows, offset)
-        offset += part.size
-    for array in (leaf_rows, interior_rows, p_t, p_y_given_t):
-        array.flags.writeable = False
+    values = _LeafValues(leaf_parts, counts, float(problem.weight.flat[0]), problem.n_classes)
+    n_interior = sum(part.size for part in interior_parts)
+    interior_rows = Deferred(_InteriorRows(interior_parts, counts), (n_interior, 3))
     lagrangian = i_ty if np.isinf(beta) else i_ty - i_tx / beta
     return Abstraction(
-        leaves=leaf_rows,
+        leaves=Deferred(values.rows, (n_leaves, 3)),
         interior=interior_rows,
         depth=depth,
         shape=problem.shape,
         beta=float(beta),
         algorithm=algorithm,
-        p_t=p_t,
-        p_y_given_t=p_y_given_t,
+        p_t=Deferred(values.p_t, (n_leaves,)),
+        p_y_given_t=Deferred(values.p_y_given_t, (n_leaves, problem.n_classes)),
         I_TX=i_tx,
         I_TY=i_ty,
         I_XY=levels.mutual_information,
@@ -178,3 +168,131 @@ def counted_tree(levels: Levels, interior_masks: list, *, beta: float, algorithm
         lagrangian=float(lagrangian),
         known=problem.known,
     )
+
+
+class _LeafValues:
+    """The rows, ``p(t)`` and ``p(y|t)`` of a counted tree's leaves, built together (one pass
+    over the leaves, as the search would) the first time any of them is read.
+
+    Parameters
+    ----------
+    parts : list of ndarray of int64
+        ``parts[k]``: sorted C-order indices of the leaves of level ``k``.
+    counts : LevelCounts
+        The map's counts (dropped once the arrays are built).
+    weight : float
+        ``p(x)`` of a cell.
+    n_classes : int
+    """
+
+    def __init__(self, parts: list, counts, weight: float, n_classes: int) -> None:
+        self._parts = parts
+        self._counts = counts
+        self._weight = weight
+        self._n_classes = n_classes
+        self._arrays: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._lock = threading.Lock()
+
+    def rows(self, tree=None) -> np.ndarray:
+        """Leaf rows ``(level, i, j)``, shape (n_leaves, 3) int64 (read-only)."""
+        return self._built()[0]
+
+    def p_t(self, tree=None) -> np.ndarray:
+        """``p(t)``, shape (n_leaves,) float64 (read-only)."""
+        return self._built()[1]
+
+    def p_y_given_t(self, tree=None) -> np.ndarray:
+        """``p(y|t)``, shape (n_leaves, K) float64 (read-only)."""
+        return self._built()[2]
+
+    def _built(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        with self._lock:
+            if self._arrays is None:
+                self._arrays = self._build()
+                self._parts = self._counts = None  # what they were built from is not kept
+            return self._arrays
+
+    def _build(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        counts, parts = self._counts, self._parts
+        depth = counts.depth
+        kernels = KERNELS.for_size(int(np.prod(counts.shape)))
+        n_leaves = sum(part.size for part in parts)
+        leaf_rows = np.empty((n_leaves, 3), dtype=np.int64)
+        p_t = np.empty(n_leaves)
+        p_y_given_t = np.empty((n_leaves, self._n_classes))
+        offset = 0
+        for level, part in enumerate(parts):
+            if isinstance(part, _CellLeaves):
+                part = part.flat(kernels)
+            from_cells = level == depth
+            if from_cells:
+                values = counts.values
+                source = values.reshape((1,) + values.shape)
+            else:
+                source = counts.counts[level]
+            kernels.leaf_values_2d(
+                part,
+                counts.level_shape(level)[1],
+                level,
+                source,
+                from_cells,
+                counts.is_labels,
+                counts.levels,
+                1 << (depth - level),
+                counts.shape,
+                counts.unit,
+                self._weight,
+                leaf_rows,
+                p_t,
+                p_y_given_t,
+                offset,
+            )
+            offset += part.size
+        for array in (leaf_rows, p_t, p_y_given_t):
+            array.flags.writeable = False
+        return leaf_rows, p_t, p_y_given_t
+
+
+class _InteriorRows:
+    """The interior rows ``(level, i, j)`` of a counted tree, shape (n_interior, 3) int64
+    (read-only), built on first read from the sorted C-order indices of every level's
+    interior nodes (``parts``)."""
+
+    def __init__(self, parts: list, counts) -> None:
+        self._parts = parts
+        self._widths = [counts.level_shape(level)[1] for level in range(len(parts))]
+        self._size = int(np.prod(counts.shape))
+
+    def __call__(self, tree=None) -> np.ndarray:
+        kernels = KERNELS.for_size(self._size)
+        rows = np.empty((sum(part.size for part in self._parts), 3), dtype=np.int64)
+        offset = 0
+        for level, part in enumerate(self._parts):
+            kernels.node_rows_2d(part, self._widths[level], level, rows, offset)
+            offset += part.size
+        rows.flags.writeable = False
+        return rows
+
+
+class _CellLeaves:
+    """The cells under the interior nodes of the level above them (sorted C-order indices
+    ``parents`` of a level of width ``parent_cols``), all leaves: their C-order indices in
+    the grid (``below``: its shape) listed only when asked for (:meth:`flat`); ``size``
+    counts them without listing them."""
+
+    def __init__(self, parents: np.ndarray, parent_cols: int, below: tuple[int, int]) -> None:
+        self._parents = parents
+        self._parent_cols = parent_cols
+        self._below = below
+        rows, cols = below
+        if rows % 2 == 0 and cols % 2 == 0:
+            self.size = 4 * parents.size
+        else:  # a parent on a cropped last row or column has fewer cells
+            i, j = np.divmod(parents, parent_cols)
+            self.size = int((np.minimum(2, rows - 2 * i) * np.minimum(2, cols - 2 * j)).sum())
+
+    def flat(self, kernels) -> np.ndarray:
+        """The cells' C-order indices, sorted: shape (size,) int64."""
+        out = np.empty(4 * self._parents.size, dtype=np.int64)
+        count = kernels.children_2d(self._parents, self._parent_cols, self._below[0], self._below[1], out)
+        return out[:count]
