@@ -28,10 +28,15 @@ def array_tree(levels, max_leaves):
     return abstraction_from_masks(levels, masks, beta=math.inf, algorithm="budget", hard_budget=True)
 
 
-@pytest.mark.parametrize("kind", ["random 8x8", "obstacles 8x8"])
+@pytest.mark.parametrize("kind", ["random 8x8", "obstacles 8x8", "blocks 8x8"])
 def test_every_budget_equals_brute_force(kind):
+    """Blocks of 2 x 2 equal cells: the level above the cells has no gain node."""
     rng = np.random.default_rng(3)
-    occupancy = rng.random((8, 8)) if kind == "random 8x8" else rng.random((8, 8)) < 0.3
+    occupancy = {
+        "random 8x8": lambda: rng.random((8, 8)),
+        "obstacles 8x8": lambda: rng.random((8, 8)) < 0.3,
+        "blocks 8x8": lambda: np.kron(rng.choice([0.0, 0.5, 1.0], (4, 4)), np.ones((2, 2))),
+    }[kind]()
     problem = ibtree.Problem.from_occupancy(occupancy.astype(float))
     scores, _rebuild = enumerate_trees(np.array(problem.joint), problem.depth)
     levels = ibtree.compute_levels(problem)

@@ -212,7 +212,9 @@ def _program(structure: TreeStructure, cap: int, lam: float, value: list[np.ndar
         # Column c is j = lo + c: lo is 1 where a leaf is kept, else the first kept j.
         first = np.where(keep.any(axis=1), np.where(keep, j, cap + 1).min(axis=1), 1)
         lo = np.where(as_leaf, 1, first)
-        width = max(int(np.where(keep, j, 0).max(initial=1) - lo.min()) + 1, 1)
+        width = max(
+            int(np.where(keep, j, 0).max(initial=1) - lo.min(initial=1)) + 1, 1
+        )  # a level may have no gain node
         table = np.full((n, width), -np.inf)
         table[as_leaf, 0] = 0.0
         rows = np.broadcast_to(np.arange(n)[:, None], j.shape)
