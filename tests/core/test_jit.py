@@ -91,3 +91,44 @@ def test_eight_first_runs_on_an_empty_numba_cache_agree(tmp_path):
     assert len(digests) == 1
     assert len({out for out, _ in results}) == 1
     assert any(cache.rglob("*.nbi")), "the kernels were not cached"
+
+
+#: A child that compiles phi(float64) of a fresh kernel set once the file ``go`` exists, with
+#: Numba reporting every cache load and save on stdout.
+FIRST_CALL_AT_ONCE = r"""
+import os, sys, time
+from ibtree.core.jit import KernelSet
+kernels = KernelSet("ibtree.core.kernels", serial=("phi",)).compiled()
+print("ready", flush=True)
+while not os.path.exists(sys.argv[1]):
+    time.sleep(0.001)
+assert kernels.phi(2.0) > 0
+"""
+
+
+def test_processes_compiling_one_signature_at_once_compile_it_once(tmp_path):
+    """Three processes asking at the same moment for a kernel signature an empty cache lacks:
+    one compiles and saves it, the two others wait and load it."""
+    pytest.importorskip("numba")
+    cache = tmp_path / "numba-cache"
+    environment = dict(os.environ, NUMBA_CACHE_DIR=str(cache), NUMBA_DEBUG_CACHE="1")
+    go = tmp_path / "go"
+    processes = [
+        subprocess.Popen(
+            [sys.executable, "-c", FIRST_CALL_AT_ONCE, str(go)],
+            env=environment,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for _ in range(3)
+    ]
+    for process in processes:
+        assert process.stdout.readline() == "ready\n", process.stderr.read()[-3000:]
+    go.touch()
+    logs = [process.communicate(timeout=300) for process in processes]
+    for process, (_out, err) in zip(processes, logs):
+        assert process.returncode == 0, err[-3000:]
+    saved = sum(out.count("[cache] data saved") for out, _ in logs)
+    loaded = sum(out.count("[cache] data loaded") for out, _ in logs)
+    assert (saved, loaded) == (1, 2), [out for out, _ in logs]

@@ -13,6 +13,15 @@ once (a Dask ``threads`` scheduler does, one chunk a thread): each gets the same
 and no function is compiled twice. Without Numba the "compiled" namespace is the plain Python
 one, with the same results.
 
+Processes share the cache, and a kernel signature missing from it is compiled by one of them:
+the compilation runs under an exclusive lock on a file beside the cache (``flock``, one file
+per kernel and signature, released by the system when the holder dies), and a process that
+waited for the lock then loads the machine code its holder saved. Processes started at once on
+an empty cache (test workers, a pool of spawned workers, several command lines) would otherwise
+each compile every kernel, some seconds of CPU apiece. A kernel calling a kernel takes the
+callee's lock while holding its own; kernels do not call each other in a cycle, so no two
+processes wait for each other.
+
 Small problems run as plain Python (:meth:`KernelSet.for_size`): importing Numba and loading
 even cached machine code costs about a second per process (measured: 0.4-0.6 s import, 0.7 s
 first dispatch), more than the Python loops take for some 65 000 iterations (about 10 us
@@ -21,10 +30,17 @@ each). Once a set is compiled it is used whatever the size.
 
 from __future__ import annotations
 
+import hashlib
 import importlib
+import os
 import threading
 import types
 from collections.abc import Sequence
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not on POSIX: each process compiles for itself
+    fcntl = None
 
 __all__ = ["COMPILE_FROM", "KernelSet", "numba_available"]
 
@@ -130,5 +146,52 @@ class KernelSet:
                 function.__qualname__ = plain.__qualname__
                 function.__module__ = plain.__module__
                 function.__doc__ = plain.__doc__
-                namespace[name] = numba.njit(cache=True, **options)(function)
+                dispatcher = numba.njit(cache=True, **options)(function)
+                _compile_once_across_processes(dispatcher)
+                namespace[name] = dispatcher
         return types.SimpleNamespace(**namespace, with_numba=True)
+
+
+#: The (kernel, signature) compile locks this process holds: a kernel compiled again with
+#: the same signature inside its own compilation (recursion) does not wait for itself.
+_HELD: set[tuple[str, str]] = set()
+
+
+def _compile_once_across_processes(dispatcher) -> None:
+    """Make ``dispatcher`` compile a signature missing from its cache under that signature's
+    file lock (see the module docstring); without ``flock`` or a cache folder it is unchanged."""
+    folder = getattr(getattr(dispatcher, "_cache", None), "cache_path", None)
+    if fcntl is None or folder is None:
+        return
+    from numba.core import sigutils
+    from numba.core.compiler_lock import global_compiler_lock
+
+    compile_alone = dispatcher.compile
+    function = dispatcher.py_func
+    stem = f"{function.__module__}.{function.__qualname__}"
+
+    def compile(sig):
+        # Numba's own lock first, so that this process's threads take the file locks one
+        # thread at a time (a thread waiting for a file would otherwise hold it).
+        with global_compiler_lock:
+            args, _ = sigutils.normalize_signature(sig)
+            key = (stem, str(tuple(args)))
+            if tuple(args) in dispatcher.overloads or key in _HELD:
+                return compile_alone(sig)
+            digest = hashlib.sha1(key[1].encode()).hexdigest()[:16]
+            try:
+                handle = os.open(os.path.join(folder, f"{stem}-{digest}.lock"), os.O_RDWR | os.O_CREAT, 0o666)
+            except OSError:
+                return compile_alone(sig)
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX)
+                _HELD.add(key)
+                try:
+                    # Loads what a process that held the lock before saved, else compiles.
+                    return compile_alone(sig)
+                finally:
+                    _HELD.discard(key)
+            finally:
+                os.close(handle)  # releases the lock
+
+    dispatcher.compile = compile
