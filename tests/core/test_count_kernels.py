@@ -59,6 +59,9 @@ def test_binary_bottom_pass_in_parallel(shape):
     rng = np.random.default_rng(11)
     coarse = rng.random((shape[0] // 5 + 1, shape[1] // 5 + 1)) < 0.4
     grid = np.repeat(np.repeat(coarse, 5, 0), 5, 1)[: shape[0], : shape[1]] ^ (rng.random(shape) < 0.01)
+    # Read-only, as a Problem's values are: the kernels' signature is then the one solving a
+    # map compiles (tests/scale/test_constant.py does), not a second one to compile.
+    grid.flags.writeable = False
     parallel = LevelCounts(grid, levels=1, threads=2, parallel_from=1 << 10)
     serial = LevelCounts(grid, levels=1, threads=1)
     padded = np.zeros((1024, 1024), dtype=np.int64)

@@ -1077,7 +1077,7 @@ def grey_q_bottom_2d_parallel(
             out_q2,
             out_mask1,
             sums,
-            chunk,
+            np.int64(chunk),  # prange gives uint64: the serial call's int64 specialisation
             chunk * rows // chunks,
             (chunk + 1) * rows // chunks,
         )
@@ -1232,7 +1232,7 @@ def label_q_2d_parallel(child_c, node_c, below, unit, neg_log_unit, tolerance, b
             beta,
             out_q,
             sums,
-            chunk,
+            np.int64(chunk),
             chunk * rows // chunks,
             (chunk + 1) * rows // chunks,
         )
@@ -1253,7 +1253,7 @@ def label_q_bottom_2d_parallel(c1, c2, unit, neg_log_unit, tolerance, beta, out_
             out_q2,
             out_mask1,
             sums,
-            chunk,
+            np.int64(chunk),
             chunk * rows // chunks,
             (chunk + 1) * rows // chunks,
         )
@@ -1558,7 +1558,7 @@ def binary_nodes_parallel(
             out_b,
             out_offset,
             sums,
-            chunk,
+            np.int64(chunk),
             first + chunk * count // chunks,
             first + (chunk + 1) * count // chunks,
         )
@@ -1584,7 +1584,7 @@ def label_nodes_parallel(
             out_a,
             out_b,
             sums,
-            chunk,
+            np.int64(chunk),
             chunk * count // chunks,
             (chunk + 1) * count // chunks,
         )
@@ -1611,7 +1611,7 @@ def binary_bottom_2d_parallel(
             unit,
             neg_log_unit,
             tolerance,
-            chunk,
+            np.int64(chunk),
             chunk * rows // chunks,
             (chunk + 1) * rows // chunks,
         )
@@ -1654,7 +1654,7 @@ def binary_q3_2d_parallel(
             out_q,
             out_offset,
             sums,
-            chunk,
+            np.int64(chunk),
             first + chunk * count // chunks,
             first + (chunk + 1) * count // chunks,
         )
@@ -1694,7 +1694,7 @@ def binary_q_2d_parallel(
             tolerance,
             out_q,
             sums,
-            chunk,
+            np.int64(chunk),
             first + chunk * count // chunks,
             first + (chunk + 1) * count // chunks,
         )

@@ -34,6 +34,7 @@ import hashlib
 import importlib
 import os
 import threading
+import time
 import types
 from collections.abc import Sequence
 
@@ -152,9 +153,44 @@ class KernelSet:
         return types.SimpleNamespace(**namespace, with_numba=True)
 
 
-#: The (kernel, signature) compile locks this process holds: a kernel compiled again with
-#: the same signature inside its own compilation (recursion) does not wait for itself.
-_HELD: set[tuple[str, str]] = set()
+#: The (kernel, signature) compile locks this process holds, with their file descriptors: a
+#: kernel compiled again with the same signature inside its own compilation (recursion) does
+#: not wait for itself.
+_HELD: dict[tuple[str, str], int] = {}
+
+#: How long a process waits for another's compilation before compiling for itself (a holder
+#: stopped in a debugger must not stop the others for good).
+LOCK_WAIT = 600.0
+
+
+def _forget_locks() -> None:
+    # A child forked while a thread compiled must not keep that lock: its descriptor is the
+    # parent's, and the lock would last as long as the child.
+    for handle in _HELD.values():
+        os.close(handle)
+    _HELD.clear()
+
+
+if fcntl is not None:
+    os.register_at_fork(after_in_child=_forget_locks)
+
+
+def _wait_for_lock(handle: int) -> bool:
+    """Take the exclusive lock on ``handle``: False when it is not to be had (no ``flock`` on
+    this file system, or :data:`LOCK_WAIT` seconds passed)."""
+    deadline = time.monotonic() + LOCK_WAIT
+    pause = 0.002
+    while True:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return True
+        except BlockingIOError:
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(pause)
+            pause = min(2 * pause, 0.05)
+        except OSError:
+            return False
 
 
 def _compile_once_across_processes(dispatcher) -> None:
@@ -184,13 +220,14 @@ def _compile_once_across_processes(dispatcher) -> None:
             except OSError:
                 return compile_alone(sig)
             try:
-                fcntl.flock(handle, fcntl.LOCK_EX)
-                _HELD.add(key)
+                if not _wait_for_lock(handle):
+                    return compile_alone(sig)
+                _HELD[key] = handle
                 try:
                     # Loads what a process that held the lock before saved, else compiles.
                     return compile_alone(sig)
                 finally:
-                    _HELD.discard(key)
+                    del _HELD[key]
             finally:
                 os.close(handle)  # releases the lock
 
