@@ -1,3 +1,5 @@
+import fcntl
+import json
 import sys
 from pathlib import Path
 
@@ -26,6 +28,27 @@ def data_file():
     ``tests/data`` or ``../shared/data``; the test is skipped, naming the shared data folder,
     when neither has it (see ``tests/datafiles.py``)."""
     return data_path
+
+
+@pytest.fixture(scope="session")
+def demo_run(tmp_path_factory):
+    """``ibtree demo --out DIR`` run once for the whole session, whichever xdist worker asks
+    first (the other waits for it, then reads what it printed): ``(DIR, exit status, stdout,
+    stderr)``. ``tests/cli/test_demo.py`` and the viewer's browser test read the same output;
+    the demo costs some seconds of CPU a run."""
+    from cliutil import run_cli
+
+    base = tmp_path_factory.getbasetemp()
+    shared = base.parent if base.name.startswith("popen-gw") else base  # the workers' common folder
+    out, printed = shared / "demo" / "ibtree-demo", shared / "demo" / "printed.json"
+    printed.parent.mkdir(exist_ok=True)
+    with open(shared / "demo.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not printed.exists():
+            code, stdout, stderr = run_cli(["demo", "--out", out])
+            printed.write_text(json.dumps([code, stdout, stderr]))
+        code, stdout, stderr = json.loads(printed.read_text())
+    return out, code, stdout, stderr
 
 
 def pytest_collection_modifyitems(config, items):

@@ -15,7 +15,6 @@ from PIL import Image
 
 import ibtree
 import ibtree.cli
-from cliutil import run_cli
 from handmade import read_csv
 from ibtree.report.demo import DEMO_TITLE, EXPLORATION_FRAMES, PAPER_BETAS, demo_intro, demo_specs
 from ibtree.report.sweep import CSV_COLUMNS, PAPER_GAUSSIAN_COV, PAPER_GAUSSIAN_MEAN
@@ -54,9 +53,8 @@ class References(HTMLParser):
 
 
 @pytest.fixture(scope="module")
-def demo(tmp_path_factory):
-    out = tmp_path_factory.mktemp("demo") / "ibtree-demo"
-    code, stdout, stderr = run_cli(["demo", "--out", out])
+def demo(demo_run):
+    out, code, stdout, stderr = demo_run  # one run for the session (tests/conftest.py)
     assert code == 0, stderr
     return out, stdout, stderr
 

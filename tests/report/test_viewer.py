@@ -389,9 +389,8 @@ def test_browser_ros_map_with_unknown_cells_and_frame(browser, tmp_path):
         page.close()
 
 
-def test_browser_demo_report_embeds_a_viewer_per_prior(browser, tmp_path):
-    out = tmp_path / "demo"
-    code, _stdout, stderr = run_cli(["demo", "--out", out])
+def test_browser_demo_report_embeds_a_viewer_per_prior(browser, demo_run):
+    out, code, _stdout, stderr = demo_run  # one run for the session (tests/conftest.py)
     assert code == 0, stderr
     occupancy = ibtree.default_map()
     prior = ibtree.gaussian_prior(
