@@ -18,9 +18,11 @@ demo: $(STAMP)
 	$(BIN)/ibtree demo
 
 # Two workers (the machine has two cores), whole files each so that module-scoped fixtures
-# (the brute-force oracle, the demo run) are built once; the compiled kernels are shared
-# through Numba's on-disk cache beside the sources. Files go out in collection order, which
-# tests/conftest.py starts with the slow ones (xdist would otherwise send the largest first).
+# (the brute-force oracle) are built once; the compiled kernels are shared through Numba's
+# on-disk cache beside the sources, each signature compiled by one worker while the other waits
+# for it (core/jit.py), and the demo runs once for both (tests/conftest.py). Files go out in
+# collection order, which tests/conftest.py starts with the slow ones (xdist would otherwise
+# send the largest first).
 test: $(STAMP)
 	$(BIN)/python -m pytest -n 2 --dist loadfile --no-loadscope-reorder
 
