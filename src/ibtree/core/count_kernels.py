@@ -842,6 +842,117 @@ def binary_q3_2d(
         sums[chunk, 1] = total_b + comp_b
 
 
+def binary_q3_rows_2d(
+    s1,
+    s2,
+    s3,
+    q_cells,
+    q_patterns,
+    shape,
+    beta,
+    unit,
+    neg_log_unit,
+    tolerance,
+    out_q,
+    out_offset,
+    sums,
+    chunk,
+    start,
+    stop,
+):
+    """:func:`binary_q3_2d` of positions ``start .. stop - 1`` of level ``depth - 3``
+    (written at ``out_q[p - out_offset]``, the compensated sums of their ``a`` and ``b`` into
+    ``sums[chunk]``), the same values: a run of whole nodes (64 cells) of one row is read
+    through row views of the three levels of sums (about 1.6 times faster than indexing
+    the 2-D arrays node by node), any other node by :func:`binary_q3_2d` itself."""
+    rows, cols = shape[0], shape[1]
+    cols3 = s3.shape[1]
+    whole_cols = cols // 8
+    inverse = 1.0 / beta
+    phi_16 = phi_int(16)
+    phi_64 = phi_int(64)
+    no_flat = np.zeros(0, dtype=np.int64)
+    edge = np.zeros((1, 2))
+    total_a = comp_a = total_b = comp_b = 0.0
+    position = start
+    while position < stop:
+        i3 = position // cols3
+        j3 = position - i3 * cols3
+        row_end = min(stop, (i3 + 1) * cols3)
+        whole_end = min(row_end, i3 * cols3 + whole_cols) if 8 * i3 + 8 <= rows else position
+        if position < whole_end:
+            r0 = s1[4 * i3]
+            r1 = s1[4 * i3 + 1]
+            r2 = s1[4 * i3 + 2]
+            r3 = s1[4 * i3 + 3]
+            u0 = s2[2 * i3]
+            u1 = s2[2 * i3 + 1]
+            t3 = s3[i3]
+            base = i3 * cols3 - out_offset
+            for j in range(j3, whole_end - i3 * cols3):
+                j1 = 4 * j
+                # The children in C order, as binary_q3_2d sums them.
+                s = np.int64(u0[2 * j])
+                sf = phi_int(s) + phi_int(16 - s)
+                q_below = q_patterns[
+                    pattern_index(np.int64(r0[j1]), np.int64(r0[j1 + 1]), np.int64(r1[j1]), np.int64(r1[j1 + 1]))
+                ]
+                s = np.int64(u0[2 * j + 1])
+                sf += phi_int(s) + phi_int(16 - s)
+                q_below += q_patterns[
+                    pattern_index(
+                        np.int64(r0[j1 + 2]), np.int64(r0[j1 + 3]), np.int64(r1[j1 + 2]), np.int64(r1[j1 + 3])
+                    )
+                ]
+                s = np.int64(u1[2 * j])
+                sf += phi_int(s) + phi_int(16 - s)
+                q_below += q_patterns[
+                    pattern_index(np.int64(r2[j1]), np.int64(r2[j1 + 1]), np.int64(r3[j1]), np.int64(r3[j1 + 1]))
+                ]
+                s = np.int64(u1[2 * j + 1])
+                sf += phi_int(s) + phi_int(16 - s)
+                q_below += q_patterns[
+                    pattern_index(
+                        np.int64(r2[j1 + 2]), np.int64(r2[j1 + 3]), np.int64(r3[j1 + 2]), np.int64(r3[j1 + 3])
+                    )
+                ]
+                s = np.int64(t3[j])
+                a, b = finish(
+                    sf, 4.0 * phi_16, phi_int(s) + phi_int(64 - s), phi_64, 64, 1, unit, neg_log_unit, tolerance
+                )
+                value = a - b * inverse + q_below
+                out_q[base + j] = value if value > 0.0 else 0.0
+                total_a, comp_a = neumaier_add(total_a, comp_a, a)
+                total_b, comp_b = neumaier_add(total_b, comp_b, b)
+            position = whole_end
+            continue
+        # The nodes at the grid's edge up to the end of the row (or of the range).
+        binary_q3_2d(
+            s1,
+            s2,
+            s3,
+            q_cells,
+            q_patterns,
+            shape,
+            beta,
+            unit,
+            neg_log_unit,
+            tolerance,
+            no_flat,
+            out_q,
+            out_offset,
+            edge,
+            0,
+            position,
+            row_end,
+        )
+        total_a, comp_a = neumaier_add(total_a, comp_a, edge[0, 0])
+        total_b, comp_b = neumaier_add(total_b, comp_b, edge[0, 1])
+        position = row_end
+    sums[chunk, 0] = total_a + comp_a
+    sums[chunk, 1] = total_b + comp_b
+
+
 def binary_q2_at_2d(flat, s1, s2, shape, q_cells, q_patterns, beta, unit, neg_log_unit, tolerance, out):
     """``Q > 0`` of the nodes at C-order indices ``flat`` of level ``depth - 2`` of a binary
     2-D map without mask: a whole node by its children's pattern (``q_patterns``), any
@@ -1472,6 +1583,115 @@ def leaf_values_2d(
         out_p_y[o, 1] = m1 / total
 
 
+def binary_tree_rows_2d(
+    leaves,
+    interior,
+    child_s,
+    node_s,
+    cols,
+    level,
+    from_cells,
+    counts,
+    size,
+    shape,
+    unit,
+    neg_log_unit,
+    tolerance,
+    table_a,
+    table_b,
+    weight,
+    out_rows,
+    out_p_t,
+    out_p_y,
+    offset,
+    out_interior,
+    interior_offset,
+    sums,
+):
+    """One level of the tree of a binary 2-D map without mask: what :func:`leaf_values_2d`
+    writes of the leaves at sorted C-order indices ``leaves`` (into ``out_rows``,
+    ``out_p_t``, ``out_p_y`` from ``offset``), what :func:`node_rows_2d` writes of the
+    interior nodes ``interior`` (into ``out_interior`` from ``interior_offset``), and the
+    compensated sums of their ``a`` and ``b`` into ``sums[0]``, ``sums[1]``, as
+    :func:`binary_ab_sums_2d` computes them: the same values, in one call.
+
+    The indices are sorted, so a node's row is followed from the one before instead of
+    divided out (an integer division a node is about as much as the rest of its work)."""
+    rows, grid_cols = shape[0], shape[1]
+    # The leaves: rows, p(t) and p(y|t).
+    i = leaves[0] // cols if leaves.shape[0] > 0 else 0
+    row_end = (i + 1) * cols
+    for p in range(leaves.shape[0]):
+        index = leaves[p]
+        while index >= row_end:
+            i += 1
+            row_end += cols
+        j = index - (row_end - cols)
+        o = offset + p
+        out_rows[o, 0] = level
+        out_rows[o, 1] = i
+        out_rows[o, 2] = j
+        if from_cells:
+            occupied = float(counts[0, i, j])
+            m0 = (1.0 - occupied) * weight
+            m1 = occupied * weight
+        else:
+            n = extent(i, size, rows) * extent(j, size, grid_cols)
+            s = np.int64(counts[0, i, j])
+            m0 = (n - s) * unit
+            m1 = s * unit
+        total = m0 + m1
+        out_p_t[o] = total
+        out_p_y[o, 0] = m0 / total
+        out_p_y[o, 1] = m1 / total
+    # The interior nodes: rows, and the sums of a and b.
+    half = size // 2
+    whole = half * half
+    phi_whole = phi_int(whole)
+    total_a = comp_a = total_b = comp_b = 0.0
+    i = interior[0] // cols if interior.shape[0] > 0 else 0
+    row_end = (i + 1) * cols
+    for p in range(interior.shape[0]):
+        index = interior[p]
+        while index >= row_end:
+            i += 1
+            row_end += cols
+        j = index - (row_end - cols)
+        o = interior_offset + p
+        out_interior[o, 0] = level
+        out_interior[o, 1] = i
+        out_interior[o, 2] = j
+        s = np.int64(node_s[i, j])
+        n = np.int64(extent(i, size, rows)) * extent(j, size, grid_cols)
+        if size == 2:
+            a = table_a[n, s]
+            b = table_b[n, s]
+        else:
+            rows_c, cols_c = child_s.shape
+            sf = 0.0
+            sg = 0.0
+            if (i + 1) * size <= rows and (j + 1) * size <= grid_cols:
+                for di in range(2):
+                    for dj in range(2):
+                        c = np.int64(child_s[2 * i + di, 2 * j + dj])
+                        sf += phi_int(c) + phi_int(whole - c)
+                sg = 4.0 * phi_whole
+            else:
+                for di in range(min(2, rows_c - 2 * i)):
+                    ii = 2 * i + di
+                    for dj in range(min(2, cols_c - 2 * j)):
+                        jj = 2 * j + dj
+                        c = np.int64(child_s[ii, jj])
+                        m = np.int64(extent(ii, half, rows)) * extent(jj, half, grid_cols)
+                        sf += phi_int(c) + phi_int(m - c)
+                        sg += phi_int(m)
+            a, b = finish(sf, sg, phi_int(s) + phi_int(n - s), phi_int(n), n, 1, unit, neg_log_unit, tolerance)
+        total_a, comp_a = neumaier_add(total_a, comp_a, a)
+        total_b, comp_b = neumaier_add(total_b, comp_b, b)
+    sums[0] = total_a + comp_a
+    sums[1] = total_b + comp_b
+
+
 # -- parallel drivers ------------------------------------------------------------------------------
 def cell_sums_2d_parallel(values, out_s, hists):
     """:func:`cell_sums_2d` over all rows in ``hists.shape[0]`` pieces (one histogram each)."""
@@ -1638,26 +1858,49 @@ def binary_q3_2d_parallel(
     """:func:`binary_q3_2d` over positions ``first .. first + count - 1`` in ``sums.shape[0]``
     pieces."""
     chunks = sums.shape[0]
+    gathering = flat.size > 0
     for chunk in numba_prange(chunks):
-        binary_q3_2d(
-            s1,
-            s2,
-            s3,
-            q_cells,
-            q_patterns,
-            shape,
-            beta,
-            unit,
-            neg_log_unit,
-            tolerance,
-            flat,
-            out_q,
-            out_offset,
-            sums,
-            chunk,
-            first + chunk * count // chunks,
-            first + (chunk + 1) * count // chunks,
-        )
+        low = first + chunk * count // chunks
+        high = first + (chunk + 1) * count // chunks
+        if gathering:
+            binary_q3_2d(
+                s1,
+                s2,
+                s3,
+                q_cells,
+                q_patterns,
+                shape,
+                beta,
+                unit,
+                neg_log_unit,
+                tolerance,
+                flat,
+                out_q,
+                out_offset,
+                sums,
+                chunk,
+                low,
+                high,
+            )
+        else:
+            binary_q3_rows_2d(
+                s1,
+                s2,
+                s3,
+                q_cells,
+                q_patterns,
+                shape,
+                beta,
+                unit,
+                neg_log_unit,
+                tolerance,
+                out_q,
+                out_offset,
+                sums,
+                chunk,
+                low,
+                high,
+            )
 
 
 def binary_q_2d_parallel(
@@ -1700,6 +1943,68 @@ def binary_q_2d_parallel(
         )
 
 
+def binary_tree_rows_2d_parallel(
+    leaves,
+    interior,
+    child_s,
+    node_s,
+    cols,
+    level,
+    from_cells,
+    counts,
+    size,
+    shape,
+    unit,
+    neg_log_unit,
+    tolerance,
+    table_a,
+    table_b,
+    weight,
+    out_rows,
+    out_p_t,
+    out_p_y,
+    offset,
+    out_interior,
+    interior_offset,
+    sums,
+):
+    """:func:`binary_tree_rows_2d` in ``sums.shape[0]`` pieces (of the leaves and of the
+    interior nodes), the sums of piece ``k`` into ``sums[k]``."""
+    chunks = sums.shape[0]
+    n_leaves = leaves.shape[0]
+    n_interior = interior.shape[0]
+    for chunk in numba_prange(chunks):
+        first = chunk * n_leaves // chunks
+        last = (chunk + 1) * n_leaves // chunks
+        first_node = chunk * n_interior // chunks
+        last_node = (chunk + 1) * n_interior // chunks
+        binary_tree_rows_2d(
+            leaves[first:last],
+            interior[first_node:last_node],
+            child_s,
+            node_s,
+            cols,
+            level,
+            from_cells,
+            counts,
+            size,
+            shape,
+            unit,
+            neg_log_unit,
+            tolerance,
+            table_a,
+            table_b,
+            weight,
+            out_rows,
+            out_p_t,
+            out_p_y,
+            offset + first,
+            out_interior,
+            interior_offset + first_node,
+            sums[chunk],
+        )
+
+
 #: The kernels of this module, compiled on first use (:class:`~ibtree.core.jit.KernelSet`).
 KERNELS = KernelSet(
     "ibtree.core.count_kernels",
@@ -1722,6 +2027,7 @@ KERNELS = KernelSet(
         "pattern_tables",
         "binary_bottom_2d",
         "binary_q3_2d",
+        "binary_q3_rows_2d",
         "binary_q_2d",
         "binary_q2_at_2d",
         "grey_q_bottom_2d",
@@ -1734,6 +2040,7 @@ KERNELS = KernelSet(
         "split_frontier",
         "node_rows_2d",
         "leaf_values_2d",
+        "binary_tree_rows_2d",
     ),
     parallel=(
         "cell_sums_2d_parallel",
@@ -1743,6 +2050,7 @@ KERNELS = KernelSet(
         "label_nodes_parallel",
         "binary_bottom_2d_parallel",
         "binary_q3_2d_parallel",
+        "binary_tree_rows_2d_parallel",
         "binary_q_2d_parallel",
         "grey_q_bottom_2d_parallel",
         "label_q_bottom_2d_parallel",

@@ -266,8 +266,10 @@ class CountQueries:
         )
         if chunks > 1:
             self._kernels.binary_q3_2d_parallel(*args, first, count)
-        else:
+        elif flat.size:
             self._kernels.binary_q3_2d(*args, 0, first, first + count)
+        else:
+            self._kernels.binary_q3_rows_2d(*args[:10], *args[11:], 0, first, first + count)
         if per_level is not None:
             per_level.setdefault(level, []).append(sums)
         return out

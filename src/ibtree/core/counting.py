@@ -156,6 +156,11 @@ class LevelCounts(CountQueries):
             return max(1, min(rows, 4 * self._threads))
         return 1
 
+    def pieces(self, count: int) -> int:
+        """How many pieces a parallel kernel over ``count`` nodes (or leaves) splits them
+        into: 1 below the size that pays for waking the threads."""
+        return self._chunks(count, count)
+
     def _block_cells(self, level: int) -> int:
         return 1 << (self.ndim * (self.depth - level))
 
