@@ -1632,16 +1632,23 @@ def binary_tree_rows_2d(
         out_rows[o, 1] = i
         out_rows[o, 2] = j
         if from_cells:
+            # p(t, y) = (1 - v, v) weight with v = 0 or 1: p(t) = weight, and the quotients
+            # are weight / weight = 1 and 0 / weight = 0, without dividing.
             occupied = float(counts[0, i, j])
-            m0 = (1.0 - occupied) * weight
-            m1 = occupied * weight
-        else:
-            n = extent(i, size, rows) * extent(j, size, grid_cols)
-            s = np.int64(counts[0, i, j])
-            m0 = (n - s) * unit
-            m1 = s * unit
+            out_p_t[o] = weight
+            out_p_y[o, 0] = 1.0 - occupied
+            out_p_y[o, 1] = occupied
+            continue
+        n = extent(i, size, rows) * extent(j, size, grid_cols)
+        s = np.int64(counts[0, i, j])
+        m0 = (n - s) * unit
+        m1 = s * unit
         total = m0 + m1
         out_p_t[o] = total
+        if s == 0 or s == n:  # one class: the quotients are 1 and 0 exactly
+            out_p_y[o, 0] = 1.0 if s == 0 else 0.0
+            out_p_y[o, 1] = 1.0 - out_p_y[o, 0]
+            continue
         out_p_y[o, 0] = m0 / total
         out_p_y[o, 1] = m1 / total
     # The interior nodes: rows, and the sums of a and b.
