@@ -167,12 +167,8 @@ def solve_chunk(
         root_value = 1.0 if expanded and chain == 0 else 0.0
     leaves = None
     if root_value > 0:
-        rows = np.array(tree.leaves, dtype=np.int64)
-        # Local node (k, i) -> global node (k0 + chain + k, j * 2**(chain + k) + i).
         k0 = tree_depth(source.shape) - (side.bit_length() - 1)
-        shift = chain + rows[:, 0]
-        rows[:, 1:] += np.asarray(index, dtype=np.int64)[None, :] << shift[:, None]
-        rows[:, 0] += k0 + chain
+        rows = _global_rows(np.asarray(tree.leaves), np.asarray(index, dtype=np.int64), k0 + chain, chain)
         if known is None:
             leaf_known = leaf_cells_of(np.asarray(tree.leaves), tree.depth, chunk.shape)
         else:
@@ -206,6 +202,23 @@ def solve_chunk(
         unknown_samples=unknown_samples,
         leaves=leaves,
     )
+
+
+def _global_rows(leaves: np.ndarray, index: np.ndarray, level_offset: int, chain: int) -> np.ndarray:
+    """A chunk's leaf rows ``(k, i)`` as global nodes ``(level_offset + k, index * 2**(chain +
+    k) + i)`` (a new int64 array): one shift a level when the rows are sorted by level (as a
+    tree's leaves are), the offsets of a run of one level added at once."""
+    rows = np.array(leaves, dtype=np.int64)
+    levels = rows[:, 0]
+    if levels.size and np.all(levels[1:] >= levels[:-1]):
+        bounds = np.searchsorted(levels, np.arange(int(levels[0]), int(levels[-1]) + 2))
+        for level, (first, last) in enumerate(zip(bounds[:-1], bounds[1:]), start=int(levels[0])):
+            if last > first:
+                rows[first:last, 1:] += index << (chain + level)
+    else:
+        rows[:, 1:] += index[None, :] << (chain + levels)[:, None]
+    rows[:, 0] += level_offset
+    return rows
 
 
 @dataclass(frozen=True)

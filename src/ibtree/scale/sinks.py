@@ -166,8 +166,18 @@ class ZarrLeafWriter:
         if not self._filled:
             return
         end = self._written + self._filled
-        for array, buffer in zip(self._arrays, self._buffers):
-            array[self._written : end] = buffer[: self._filled]
+        start, filled = self._written, self._filled
+
+        def store(pair):
+            array, buffer = pair
+            array[start:end] = buffer[:filled]
+
+        # The columns at once: each is a zarr call that waits on its own compression (which
+        # releases the GIL), so that one column's compressing overlaps the next one's.
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=len(self._arrays)) as pool:
+            list(pool.map(store, zip(self._arrays, self._buffers)))
         self._written = end
         self._filled = 0
 
