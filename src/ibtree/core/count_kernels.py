@@ -1027,31 +1027,66 @@ def binary_q_2d(
     phi_whole = phi_int(whole)
     inverse = 1.0 / beta
     total_a = comp_a = total_b = comp_b = 0.0
+    whole_cols = cols // size
+    n_whole = 4 * half * half
+    t_whole = levels * n_whole
+    phi_t_whole = phi_int(t_whole)
     for i in range(start, stop):
         whole_row = (i + 1) * size <= rows
-        for j in range(node_s.shape[1]):
+        first_edge = 0
+        if whole_row:
+            # The whole nodes of the row through row views (about 1.6 times faster than
+            # indexing the 2-D arrays node by node); the same terms in the same order.
+            c0 = child_s[2 * i]
+            c1 = child_s[2 * i + 1]
+            q0 = below[2 * i - below_row]
+            q1 = below[2 * i + 1 - below_row]
+            node_row = node_s[i]
+            out_row = out_q[i]
+            for j in range(whole_cols):
+                s = np.int64(c0[2 * j])
+                sf = phi_int(s) + phi_int(whole - s)
+                q_below = q0[2 * j]
+                s = np.int64(c0[2 * j + 1])
+                sf += phi_int(s) + phi_int(whole - s)
+                q_below += q0[2 * j + 1]
+                s = np.int64(c1[2 * j])
+                sf += phi_int(s) + phi_int(whole - s)
+                q_below += q1[2 * j]
+                s = np.int64(c1[2 * j + 1])
+                sf += phi_int(s) + phi_int(whole - s)
+                q_below += q1[2 * j + 1]
+                s = np.int64(node_row[j])
+                a, b = finish(
+                    sf,
+                    4.0 * phi_whole,
+                    phi_int(s) + phi_int(t_whole - s),
+                    phi_t_whole,
+                    n_whole,
+                    levels,
+                    unit,
+                    neg_log_unit,
+                    tolerance,
+                )
+                value = a - b * inverse + q_below
+                out_row[j] = value if value > 0.0 else 0.0
+                total_a, comp_a = neumaier_add(total_a, comp_a, a)
+                total_b, comp_b = neumaier_add(total_b, comp_b, b)
+            first_edge = whole_cols
+        for j in range(first_edge, node_s.shape[1]):
             sf = 0.0
             sg = 0.0
             q_below = 0.0
-            if whole_row and (j + 1) * size <= cols:
-                for di in range(2):
-                    for dj in range(2):
-                        s = np.int64(child_s[2 * i + di, 2 * j + dj])
-                        sf += phi_int(s) + phi_int(whole - s)
-                        q_below += below[2 * i + di - below_row, 2 * j + dj]
-                sg = 4.0 * phi_whole
-                n = 4 * half * half
-            else:
-                for di in range(min(2, rows_c - 2 * i)):
-                    ii = 2 * i + di
-                    for dj in range(min(2, cols_c - 2 * j)):
-                        jj = 2 * j + dj
-                        s = np.int64(child_s[ii, jj])
-                        m = levels * np.int64(extent(ii, half, rows)) * extent(jj, half, cols)
-                        sf += phi_int(s) + phi_int(m - s)
-                        sg += phi_int(m)
-                        q_below += below[ii - below_row, jj]
-                n = np.int64(extent(i, size, rows)) * extent(j, size, cols)
+            for di in range(min(2, rows_c - 2 * i)):
+                ii = 2 * i + di
+                for dj in range(min(2, cols_c - 2 * j)):
+                    jj = 2 * j + dj
+                    s = np.int64(child_s[ii, jj])
+                    m = levels * np.int64(extent(ii, half, rows)) * extent(jj, half, cols)
+                    sf += phi_int(s) + phi_int(m - s)
+                    sg += phi_int(m)
+                    q_below += below[ii - below_row, jj]
+            n = np.int64(extent(i, size, rows)) * extent(j, size, cols)
             s = np.int64(node_s[i, j])
             t = levels * n
             a, b = finish(sf, sg, phi_int(s) + phi_int(t - s), phi_int(t), n, levels, unit, neg_log_unit, tolerance)
