@@ -168,3 +168,29 @@ def test_counting_on_every_shared_map(name, data_file):
         np.testing.assert_array_equal(mine.leaves, theirs.leaves)
         assert mine.I_TY == pytest.approx(theirs.I_TY, rel=1e-12)
         np.testing.assert_array_equal(mine.known, theirs.known)
+
+
+@pytest.mark.parametrize("shape", [(7, 9), (8, 8)])
+def test_lookup_at_any_order_of_nodes(plain_count_kernels, shape):
+    """A table ``[n, S]`` looked up at the nodes of the level above the cells given in any
+    order (rows left and re-entered): the entries at each node's cell count and sum from
+    numpy's padded block sums."""
+    rng = np.random.default_rng(sum(shape))
+    grid = rng.random(shape) < 0.5
+    counts = LevelCounts(grid, levels=1)
+    table = rng.random((5, 5))
+    padded = np.zeros((shape[0] + 1, shape[1] + 1), dtype=np.int64)
+    padded[: shape[0], : shape[1]] = grid
+    inside = np.zeros_like(padded)
+    inside[: shape[0], : shape[1]] = 1
+    rows, cols = -(-shape[0] // 2), -(-shape[1] // 2)
+
+    def blocks(values):
+        return values[: 2 * rows, : 2 * cols].reshape(rows, 2, cols, 2).sum(axis=(1, 3)).reshape(-1)
+
+    flat = rng.permutation(rows * cols)
+    expected = table[blocks(inside)[flat], blocks(padded)[flat]]
+    np.testing.assert_array_equal(counts.lookup_at(table, flat), expected)
+    np.testing.assert_array_equal(
+        counts.lookup_at(table > 0.5, np.sort(flat)), table[blocks(inside), blocks(padded)] > 0.5
+    )

@@ -953,6 +953,25 @@ def binary_q3_rows_2d(
     sums[chunk, 1] = total_b + comp_b
 
 
+def lookup_at_2d(flat, node_s, table, size, shape, out):
+    """``table[n, S]`` of the nodes at C-order indices ``flat`` of a level of a 2-D map
+    without mask (``n`` cells of side-``size`` nodes, sums ``S`` in ``node_s``) into ``out``.
+    The row of a node is divided out only when it leaves the row of the one before (sorted
+    indices: once a row)."""
+    rows, cols = shape[0], shape[1]
+    node_cols = node_s.shape[1]
+    i = 0
+    row_start = 0
+    for p in range(flat.shape[0]):
+        index = flat[p]
+        if index < row_start or index >= row_start + node_cols:
+            i = index // node_cols
+            row_start = i * node_cols
+        j = index - row_start
+        n = extent(i, size, rows) * extent(j, size, cols)
+        out[p] = table[n, node_s[i, j]]
+
+
 def binary_q2_at_2d(flat, s1, s2, shape, q_cells, q_patterns, beta, unit, neg_log_unit, tolerance, out):
     """``Q > 0`` of the nodes at C-order indices ``flat`` of level ``depth - 2`` of a binary
     2-D map without mask: a whole node by its children's pattern (``q_patterns``), any
@@ -962,9 +981,14 @@ def binary_q2_at_2d(flat, s1, s2, shape, q_cells, q_patterns, beta, unit, neg_lo
     rows1, cols1 = s1.shape
     cols2 = s2.shape[1]
     inverse = 1.0 / beta
+    i2 = 0
+    row_start = 0
     for p in range(flat.shape[0]):
-        i2 = flat[p] // cols2
-        j2 = flat[p] - i2 * cols2
+        index = flat[p]
+        if index < row_start or index >= row_start + cols2:  # a new row: divided out once
+            i2 = index // cols2
+            row_start = i2 * cols2
+        j2 = index - row_start
         if 4 * i2 + 4 <= rows and 4 * j2 + 4 <= cols:
             value = q_patterns[
                 pattern_index(
@@ -2072,6 +2096,7 @@ KERNELS = KernelSet(
         "binary_q3_rows_2d",
         "binary_q_2d",
         "binary_q2_at_2d",
+        "lookup_at_2d",
         "grey_q_bottom_2d",
         "cell_labels_2d",
         "label_q_bottom_2d",

@@ -510,6 +510,11 @@ class LevelCounts(CountQueries):
     def lookup_at(self, table: np.ndarray, flat: np.ndarray) -> np.ndarray:
         """``table[n, S]`` of the nodes at C-order indices ``flat`` of the level above the cells."""
         level = self.depth - 1
+        if self.weighted is None and self.ndim == 2:  # one pass, no arrays of n and S
+            out = np.empty(len(flat), dtype=table.dtype)
+            flat = np.ascontiguousarray(flat, dtype=np.int64)
+            self._kernels.lookup_at_2d(flat, self.counts[level][0], table, 2, self.shape, out)
+            return out
         s = self.counts[level][0].reshape(-1)[flat]
         if self.weighted is not None:
             n = self.weighted[level].reshape(-1)[flat]
