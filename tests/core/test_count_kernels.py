@@ -59,7 +59,8 @@ def test_binary_bottom_pass_in_parallel(shape):
     rng = np.random.default_rng(11)
     coarse = rng.random((shape[0] // 5 + 1, shape[1] // 5 + 1)) < 0.4
     grid = np.repeat(np.repeat(coarse, 5, 0), 5, 1)[: shape[0], : shape[1]] ^ (rng.random(shape) < 0.01)
-    parallel = LevelCounts(grid, levels=1, threads=2, parallel_from=1 << 10)
+    # Small pieces, so that the slabs of the Q pass (8 * parallel_from nodes) are split too.
+    parallel = LevelCounts(grid, levels=1, threads=2, parallel_from=1 << 7)
     serial = LevelCounts(grid, levels=1, threads=1)
     padded = np.zeros((1024, 1024), dtype=np.int64)
     padded[: shape[0], : shape[1]] = grid

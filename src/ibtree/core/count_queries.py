@@ -246,7 +246,7 @@ class CountQueries:
             first, count, offset = top * shape[1], (bottom - top) * shape[1], top * shape[1]
             out = np.empty((bottom - top, shape[1]))
             flat = _NO_FLAT
-        chunks = self._chunks(count, count)
+        chunks = self.pieces(count)
         sums = np.zeros((chunks, 2))
         args = (
             self.counts[level + 2][0],

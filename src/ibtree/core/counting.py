@@ -29,6 +29,12 @@ __all__ = ["LevelCounts"]
 #: Levels with fewer nodes run serially: waking the threads of a parallel region costs more
 #: than summing them (as in the float pass).
 _PARALLEL_FROM = 1 << 18
+#: The tree's levels and the slabs of a binary map's Q pass run serially below this many
+#: nodes: each parallel region of a few milliseconds costs more than it saves when the two
+#: cores are shared (measured on an 8192^2 binary map under load 4: 168-185 ms with such
+#: regions, 146-156 ms with the pass over the cells the only one, 134-150 ms on one thread),
+#: so that the pass over the cells is the region that pays.
+_LONG_PARALLEL_FROM = 8 * _PARALLEL_FROM
 _NO_FLAT = np.zeros(0, dtype=np.int64)
 _NO_LEVEL = np.zeros((0, 0, 0))
 _NO_TABLE = np.zeros((0, 0))
@@ -157,9 +163,12 @@ class LevelCounts(CountQueries):
         return 1
 
     def pieces(self, count: int) -> int:
-        """How many pieces a parallel kernel over ``count`` nodes (or leaves) splits them
-        into: 1 below the size that pays for waking the threads."""
-        return self._chunks(count, count)
+        """How many pieces a parallel kernel over ``count`` nodes (or leaves) of the tree or
+        of a binary map's slabs splits them into: 1 below ``8 * parallel_from`` (by default
+        :data:`_LONG_PARALLEL_FROM`)."""
+        return (
+            self._chunks(count, count) if count >= self._parallel_from * (_LONG_PARALLEL_FROM // _PARALLEL_FROM) else 1
+        )
 
     def _block_cells(self, level: int) -> int:
         return 1 << (self.ndim * (self.depth - level))
