@@ -55,27 +55,6 @@ def test_counted_tree_is_the_generic_assembly(kind, shape, block):
         assert (mine.I_XY, mine.H_X) == (theirs.I_XY, theirs.H_X)
 
 
-@pytest.mark.parametrize("shape", [(37, 23), (16, 16)])
-def test_binary_tree_written_in_pieces(shape, monkeypatch):
-    """The levels of a binary map's tree split in pieces among threads (here three pieces a
-    level, run one after another as plain Python): the generic assembly's leaves, nodes and
-    measures, and the sums of ``a`` and ``b`` within rounding."""
-    from ibtree.core.counting import LevelCounts
-
-    monkeypatch.setattr(LevelCounts, "pieces", lambda self, count: 3)
-    levels = compute_levels(problem_of("binary", shape, 2, seed=3), counting=True)
-    for beta in (0.5, 20.0):
-        masks = levels.counts.q_values(beta)
-        mine = counted_tree(levels, masks, beta=beta, algorithm="qtree")
-        theirs = abstraction_from_masks(levels, masks, beta=beta, algorithm="qtree")
-        np.testing.assert_array_equal(mine.leaves, theirs.leaves)
-        np.testing.assert_array_equal(mine.interior, theirs.interior)
-        np.testing.assert_array_equal(mine.p_t, theirs.p_t)
-        np.testing.assert_array_equal(mine.p_y_given_t, theirs.p_y_given_t)
-        assert mine.I_TY == pytest.approx(theirs.I_TY, rel=1e-13)
-        assert mine.I_TX == pytest.approx(theirs.I_TX, rel=1e-13)
-
-
 def test_other_maps_take_the_generic_assembly():
     """A 3-D map and a map with a support (prior zero on some cells): the generic one."""
     grid = coarse_values((5, 6, 3), 2, 1, seed=1).astype(bool)

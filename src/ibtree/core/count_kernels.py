@@ -1478,9 +1478,14 @@ def binary_ab_sums_2d(flat, child_s, node_s, size, shape, unit, neg_log_unit, to
     whole = half * half
     phi_whole = phi_int(whole)
     total_a = comp_a = total_b = comp_b = 0.0
+    i = 0
+    row_start = 0
     for p in range(flat.shape[0]):
-        i = flat[p] // node_cols
-        j = flat[p] - i * node_cols
+        index = flat[p]
+        if index < row_start or index >= row_start + node_cols:  # a new row: divided out once
+            i = index // node_cols
+            row_start = i * node_cols
+        j = index - row_start
         s = np.int64(node_s[i, j])
         n = np.int64(extent(i, size, rows)) * extent(j, size, cols)
         if size == 2:
@@ -1566,11 +1571,16 @@ def split_frontier(flat, flags, interior, leaves):
 def node_rows_2d(flat, cols, level, out_rows, offset):
     """Rows ``(level, i, j)`` of the nodes at C-order indices ``flat`` of a 2-D level of width
     ``cols`` into ``out_rows[offset:]``."""
+    i = 0
+    row_start = 0
     for p in range(flat.shape[0]):
-        i = flat[p] // cols
+        index = flat[p]
+        if index < row_start or index >= row_start + cols:  # a new row: divided out once
+            i = index // cols
+            row_start = i * cols
         out_rows[offset + p, 0] = level
         out_rows[offset + p, 1] = i
-        out_rows[offset + p, 2] = flat[p] - i * cols
+        out_rows[offset + p, 2] = index - row_start
 
 
 def leaf_values_2d(
@@ -1601,10 +1611,14 @@ def leaf_values_2d(
     quotients); of a cell, ``p(y|x) p(x)`` with ``p(y=1|x) = v / levels`` and ``p(x) = weight``.
     Nodes of side ``size`` cells; ``shape`` the grid's."""
     n_classes = out_p_y.shape[1]
+    i = 0
+    row_start = 0
     for p in range(flat.shape[0]):
         index = flat[p]
-        i = index // cols
-        j = index - i * cols
+        if index < row_start or index >= row_start + cols:  # a new row: divided out once
+            i = index // cols
+            row_start = i * cols
+        j = index - row_start
         o = offset + p
         out_rows[o, 0] = level
         out_rows[o, 1] = i
@@ -1629,6 +1643,13 @@ def leaf_values_2d(
             continue
         if from_cells:
             occupied = counts[0, i, j] / levels
+            if levels == 1:
+                # p(t, y) = (1 - v, v) weight with v = 0 or 1: p(t) = weight, and the
+                # quotients are weight / weight = 1 and 0 / weight = 0, without dividing.
+                out_p_t[o] = weight
+                out_p_y[o, 0] = 1.0 - occupied
+                out_p_y[o, 1] = occupied
+                continue
             m0 = (1.0 - occupied) * weight
             m1 = occupied * weight
         else:
@@ -1636,126 +1657,15 @@ def leaf_values_2d(
             s = np.int64(counts[0, i, j])
             m0 = (levels * n - s) * unit
             m1 = s * unit
+            if s == 0 or s == levels * n:  # one class: the quotients are 1 and 0 exactly
+                out_p_t[o] = m0 + m1
+                out_p_y[o, 0] = 1.0 if s == 0 else 0.0
+                out_p_y[o, 1] = 0.0 if s == 0 else 1.0
+                continue
         total = m0 + m1
         out_p_t[o] = total
         out_p_y[o, 0] = m0 / total
         out_p_y[o, 1] = m1 / total
-
-
-def binary_tree_rows_2d(
-    leaves,
-    interior,
-    child_s,
-    node_s,
-    cols,
-    level,
-    from_cells,
-    counts,
-    size,
-    shape,
-    unit,
-    neg_log_unit,
-    tolerance,
-    table_a,
-    table_b,
-    weight,
-    out_rows,
-    out_p_t,
-    out_p_y,
-    offset,
-    out_interior,
-    interior_offset,
-    sums,
-):
-    """One level of the tree of a binary 2-D map without mask: what :func:`leaf_values_2d`
-    writes of the leaves at sorted C-order indices ``leaves`` (into ``out_rows``,
-    ``out_p_t``, ``out_p_y`` from ``offset``), what :func:`node_rows_2d` writes of the
-    interior nodes ``interior`` (into ``out_interior`` from ``interior_offset``), and the
-    compensated sums of their ``a`` and ``b`` into ``sums[0]``, ``sums[1]``, as
-    :func:`binary_ab_sums_2d` computes them: the same values, in one call.
-
-    The indices are sorted, so a node's row is followed from the one before instead of
-    divided out (an integer division a node is about as much as the rest of its work)."""
-    rows, grid_cols = shape[0], shape[1]
-    # The leaves: rows, p(t) and p(y|t).
-    i = leaves[0] // cols if leaves.shape[0] > 0 else 0
-    row_end = (i + 1) * cols
-    for p in range(leaves.shape[0]):
-        index = leaves[p]
-        while index >= row_end:
-            i += 1
-            row_end += cols
-        j = index - (row_end - cols)
-        o = offset + p
-        out_rows[o, 0] = level
-        out_rows[o, 1] = i
-        out_rows[o, 2] = j
-        if from_cells:
-            # p(t, y) = (1 - v, v) weight with v = 0 or 1: p(t) = weight, and the quotients
-            # are weight / weight = 1 and 0 / weight = 0, without dividing.
-            occupied = float(counts[0, i, j])
-            out_p_t[o] = weight
-            out_p_y[o, 0] = 1.0 - occupied
-            out_p_y[o, 1] = occupied
-            continue
-        n = extent(i, size, rows) * extent(j, size, grid_cols)
-        s = np.int64(counts[0, i, j])
-        m0 = (n - s) * unit
-        m1 = s * unit
-        total = m0 + m1
-        out_p_t[o] = total
-        if s == 0 or s == n:  # one class: the quotients are 1 and 0 exactly
-            out_p_y[o, 0] = 1.0 if s == 0 else 0.0
-            out_p_y[o, 1] = 1.0 - out_p_y[o, 0]
-            continue
-        out_p_y[o, 0] = m0 / total
-        out_p_y[o, 1] = m1 / total
-    # The interior nodes: rows, and the sums of a and b.
-    half = size // 2
-    whole = half * half
-    phi_whole = phi_int(whole)
-    total_a = comp_a = total_b = comp_b = 0.0
-    i = interior[0] // cols if interior.shape[0] > 0 else 0
-    row_end = (i + 1) * cols
-    for p in range(interior.shape[0]):
-        index = interior[p]
-        while index >= row_end:
-            i += 1
-            row_end += cols
-        j = index - (row_end - cols)
-        o = interior_offset + p
-        out_interior[o, 0] = level
-        out_interior[o, 1] = i
-        out_interior[o, 2] = j
-        s = np.int64(node_s[i, j])
-        n = np.int64(extent(i, size, rows)) * extent(j, size, grid_cols)
-        if size == 2:
-            a = table_a[n, s]
-            b = table_b[n, s]
-        else:
-            rows_c, cols_c = child_s.shape
-            sf = 0.0
-            sg = 0.0
-            if (i + 1) * size <= rows and (j + 1) * size <= grid_cols:
-                for di in range(2):
-                    for dj in range(2):
-                        c = np.int64(child_s[2 * i + di, 2 * j + dj])
-                        sf += phi_int(c) + phi_int(whole - c)
-                sg = 4.0 * phi_whole
-            else:
-                for di in range(min(2, rows_c - 2 * i)):
-                    ii = 2 * i + di
-                    for dj in range(min(2, cols_c - 2 * j)):
-                        jj = 2 * j + dj
-                        c = np.int64(child_s[ii, jj])
-                        m = np.int64(extent(ii, half, rows)) * extent(jj, half, grid_cols)
-                        sf += phi_int(c) + phi_int(m - c)
-                        sg += phi_int(m)
-            a, b = finish(sf, sg, phi_int(s) + phi_int(n - s), phi_int(n), n, 1, unit, neg_log_unit, tolerance)
-        total_a, comp_a = neumaier_add(total_a, comp_a, a)
-        total_b, comp_b = neumaier_add(total_b, comp_b, b)
-    sums[0] = total_a + comp_a
-    sums[1] = total_b + comp_b
 
 
 # -- parallel drivers ------------------------------------------------------------------------------
@@ -2009,68 +1919,6 @@ def binary_q_2d_parallel(
         )
 
 
-def binary_tree_rows_2d_parallel(
-    leaves,
-    interior,
-    child_s,
-    node_s,
-    cols,
-    level,
-    from_cells,
-    counts,
-    size,
-    shape,
-    unit,
-    neg_log_unit,
-    tolerance,
-    table_a,
-    table_b,
-    weight,
-    out_rows,
-    out_p_t,
-    out_p_y,
-    offset,
-    out_interior,
-    interior_offset,
-    sums,
-):
-    """:func:`binary_tree_rows_2d` in ``sums.shape[0]`` pieces (of the leaves and of the
-    interior nodes), the sums of piece ``k`` into ``sums[k]``."""
-    chunks = sums.shape[0]
-    n_leaves = leaves.shape[0]
-    n_interior = interior.shape[0]
-    for chunk in numba_prange(chunks):
-        first = chunk * n_leaves // chunks
-        last = (chunk + 1) * n_leaves // chunks
-        first_node = chunk * n_interior // chunks
-        last_node = (chunk + 1) * n_interior // chunks
-        binary_tree_rows_2d(
-            leaves[first:last],
-            interior[first_node:last_node],
-            child_s,
-            node_s,
-            cols,
-            level,
-            from_cells,
-            counts,
-            size,
-            shape,
-            unit,
-            neg_log_unit,
-            tolerance,
-            table_a,
-            table_b,
-            weight,
-            out_rows,
-            out_p_t,
-            out_p_y,
-            offset + first,
-            out_interior,
-            interior_offset + first_node,
-            sums[chunk],
-        )
-
-
 #: The kernels of this module, compiled on first use (:class:`~ibtree.core.jit.KernelSet`).
 KERNELS = KernelSet(
     "ibtree.core.count_kernels",
@@ -2107,7 +1955,6 @@ KERNELS = KernelSet(
         "split_frontier",
         "node_rows_2d",
         "leaf_values_2d",
-        "binary_tree_rows_2d",
     ),
     parallel=(
         "cell_sums_2d_parallel",
@@ -2117,7 +1964,6 @@ KERNELS = KernelSet(
         "label_nodes_parallel",
         "binary_bottom_2d_parallel",
         "binary_q3_2d_parallel",
-        "binary_tree_rows_2d_parallel",
         "binary_q_2d_parallel",
         "grey_q_bottom_2d_parallel",
         "label_q_bottom_2d_parallel",

@@ -12,8 +12,6 @@ quotients, so the result is the same to the bit.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .abstraction import Abstraction, abstraction_from_masks
@@ -21,62 +19,6 @@ from .count_kernels import KERNELS
 from .levels import Levels
 
 __all__ = ["counted_tree"]
-
-
-def _binary_levels(
-    counts, kernels, tables, weight, leaf_parts, interior_parts, leaf_rows, p_t, p_y_given_t, interior_rows
-) -> tuple[float, float]:
-    """The leaves' rows and measures and the interior nodes' rows of a binary 2-D map without
-    mask written level by level (:func:`~ibtree.core.count_kernels.binary_tree_rows_2d`);
-    returns ``(I(T;Y), I(T;X))``, the sums of the interior nodes' ``a`` and ``b``."""
-    depth = counts.depth
-    i_ty = i_tx = 0.0
-    leaf_offset = interior_offset = 0
-    for level, (leaves, interior) in enumerate(zip(leaf_parts, interior_parts)):
-        from_cells = level == depth
-        source = counts.values.reshape((1,) + counts.values.shape) if from_cells else counts.counts[level]
-        # The sums of a level's nodes and of their children (unread where it has no interior
-        # node: the cells' values then).
-        node_s = source[0]
-        child_s = counts.counts[level + 1][0] if level + 1 < depth else node_s
-        cols = counts.level_shape(level)[1]
-        size = 1 << (depth - level)
-        work = leaves.size + interior.size
-        pieces = counts.pieces(work)
-        sums = np.zeros((pieces, 2))
-        args = (
-            leaves,
-            interior,
-            child_s,
-            node_s,
-            cols,
-            level,
-            from_cells,
-            source,
-            size,
-            counts.shape,
-            counts.unit,
-            counts.neg_log_unit,
-            counts.tolerance,
-            *tables,
-            weight,
-            leaf_rows,
-            p_t,
-            p_y_given_t,
-            leaf_offset,
-            interior_rows,
-            interior_offset,
-        )
-        if pieces == 1:  # a small level: the serial kernel, without waking the threads
-            kernels.binary_tree_rows_2d(*args, sums[0])
-        else:
-            kernels.binary_tree_rows_2d_parallel(*args, sums)
-        leaf_offset += leaves.size
-        interior_offset += interior.size
-        leaf_parts[level] = interior_parts[level] = None
-        i_ty += math.fsum(sums[:, 0].tolist())
-        i_tx += math.fsum(sums[:, 1].tolist())
-    return i_ty, i_tx
 
 
 def counted_tree(levels: Levels, interior_masks: list, *, beta: float, algorithm: str) -> Abstraction:
@@ -142,7 +84,21 @@ def counted_tree(levels: Levels, interior_masks: list, *, beta: float, algorithm
         if not interior.size:
             break
         if binary:
-            pass  # the sums with the leaves' values, below
+            child = counts.counts[level + 1][0] if level + 1 < depth else counts.counts[level][0]
+            kernels.binary_ab_sums_2d(
+                interior,
+                child,
+                counts.counts[level][0],
+                1 << (depth - level),
+                counts.shape,
+                counts.unit,
+                counts.neg_log_unit,
+                counts.tolerance,
+                *tables,
+                sums,
+            )
+            i_ty += float(sums[0])
+            i_tx += float(sums[1])
         elif counts.is_labels:
             from_cells = level == depth - 1
             node = counts.counts[level]
@@ -171,13 +127,8 @@ def counted_tree(levels: Levels, interior_masks: list, *, beta: float, algorithm
     p_t = np.empty(n_leaves)
     p_y_given_t = np.empty((n_leaves, problem.n_classes))
     weight = float(problem.weight.flat[0])
-    interior_rows = np.empty((sum(part.size for part in interior_parts), 3), dtype=np.int64)
-    if binary:
-        i_ty, i_tx = _binary_levels(
-            counts, kernels, tables, weight, leaf_parts, interior_parts, leaf_rows, p_t, p_y_given_t, interior_rows
-        )
     offset = 0
-    for level, part in enumerate(leaf_parts if not binary else ()):
+    for level, part in enumerate(leaf_parts):
         from_cells = level == depth
         if from_cells:
             values = counts.values
@@ -203,8 +154,9 @@ def counted_tree(levels: Levels, interior_masks: list, *, beta: float, algorithm
         )
         offset += part.size
         leaf_parts[level] = None
+    interior_rows = np.empty((sum(part.size for part in interior_parts), 3), dtype=np.int64)
     offset = 0
-    for level, part in enumerate(interior_parts if not binary else ()):
+    for level, part in enumerate(interior_parts):
         kernels.node_rows_2d(part, counts.level_shape(level)[1], level, interior_rows, offset)
         offset += part.size
     for array in (leaf_rows, interior_rows, p_t, p_y_given_t):

@@ -29,7 +29,7 @@ __all__ = ["LevelCounts"]
 #: Levels with fewer nodes run serially: waking the threads of a parallel region costs more
 #: than summing them (as in the float pass).
 _PARALLEL_FROM = 1 << 18
-#: The tree's levels and the slabs of a binary map's Q pass run serially below this many
+#: The slabs of a binary map's Q pass (level ``depth - 3``) run serially below this many
 #: nodes: each parallel region of a few milliseconds costs more than it saves when the two
 #: cores are shared (measured on an 8192^2 binary map under load 4: 168-185 ms with such
 #: regions, 146-156 ms with the pass over the cells the only one, 134-150 ms on one thread),
@@ -161,14 +161,6 @@ class LevelCounts(CountQueries):
         if self._threads > 1 and count >= self._parallel_from:
             return max(1, min(rows, 4 * self._threads))
         return 1
-
-    def pieces(self, count: int) -> int:
-        """How many pieces a parallel kernel over ``count`` nodes (or leaves) of the tree or
-        of a binary map's slabs splits them into: 1 below ``8 * parallel_from`` (by default
-        :data:`_LONG_PARALLEL_FROM`)."""
-        return (
-            self._chunks(count, count) if count >= self._parallel_from * (_LONG_PARALLEL_FROM // _PARALLEL_FROM) else 1
-        )
 
     def _block_cells(self, level: int) -> int:
         return 1 << (self.ndim * (self.depth - level))
@@ -515,6 +507,14 @@ class LevelCounts(CountQueries):
                 total_a.extend(per_level[level][:, 0].tolist())
                 total_b.extend(per_level[level][:, 1].tolist())
         self._sums = (math.fsum(total_a), math.fsum(total_b))
+
+    def pieces(self, count: int) -> int:
+        """How many pieces a parallel kernel over ``count`` nodes (or leaves) of a binary
+        map's slabs splits them into: 1 below ``8 * parallel_from`` (by default
+        :data:`_LONG_PARALLEL_FROM`)."""
+        return (
+            self._chunks(count, count) if count >= self._parallel_from * (_LONG_PARALLEL_FROM // _PARALLEL_FROM) else 1
+        )
 
     def lookup_at(self, table: np.ndarray, flat: np.ndarray) -> np.ndarray:
         """``table[n, S]`` of the nodes at C-order indices ``flat`` of the level above the cells."""
