@@ -63,7 +63,8 @@ def test_binary_bottom_pass_in_parallel(shape):
     # Read-only, as a Problem's values are: the kernels' signature is then the one solving a
     # map compiles (tests/scale/test_constant.py does), not a second one to compile.
     grid.flags.writeable = False
-    parallel = LevelCounts(grid, levels=1, threads=2, parallel_from=1 << 10)
+    # Small pieces, so that the slabs of the Q pass (8 * parallel_from nodes) are split too.
+    parallel = LevelCounts(grid, levels=1, threads=2, parallel_from=1 << 7)
     serial = LevelCounts(grid, levels=1, threads=1)
     padded = np.zeros((1024, 1024), dtype=np.int64)
     padded[: shape[0], : shape[1]] = grid

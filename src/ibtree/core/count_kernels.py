@@ -842,6 +842,136 @@ def binary_q3_2d(
         sums[chunk, 1] = total_b + comp_b
 
 
+def binary_q3_rows_2d(
+    s1,
+    s2,
+    s3,
+    q_cells,
+    q_patterns,
+    shape,
+    beta,
+    unit,
+    neg_log_unit,
+    tolerance,
+    out_q,
+    out_offset,
+    sums,
+    chunk,
+    start,
+    stop,
+):
+    """:func:`binary_q3_2d` of positions ``start .. stop - 1`` of level ``depth - 3``
+    (written at ``out_q[p - out_offset]``, the compensated sums of their ``a`` and ``b`` into
+    ``sums[chunk]``), the same values: a run of whole nodes (64 cells) of one row is read
+    through row views of the three levels of sums (about 1.6 times faster than indexing
+    the 2-D arrays node by node), any other node by :func:`binary_q3_2d` itself."""
+    rows, cols = shape[0], shape[1]
+    cols3 = s3.shape[1]
+    whole_cols = cols // 8
+    inverse = 1.0 / beta
+    phi_16 = phi_int(16)
+    phi_64 = phi_int(64)
+    no_flat = np.zeros(0, dtype=np.int64)
+    edge = np.zeros((1, 2))
+    total_a = comp_a = total_b = comp_b = 0.0
+    position = start
+    while position < stop:
+        i3 = position // cols3
+        j3 = position - i3 * cols3
+        row_end = min(stop, (i3 + 1) * cols3)
+        whole_end = min(row_end, i3 * cols3 + whole_cols) if 8 * i3 + 8 <= rows else position
+        if position < whole_end:
+            r0 = s1[4 * i3]
+            r1 = s1[4 * i3 + 1]
+            r2 = s1[4 * i3 + 2]
+            r3 = s1[4 * i3 + 3]
+            u0 = s2[2 * i3]
+            u1 = s2[2 * i3 + 1]
+            t3 = s3[i3]
+            base = i3 * cols3 - out_offset
+            for j in range(j3, whole_end - i3 * cols3):
+                j1 = 4 * j
+                # The children in C order, as binary_q3_2d sums them.
+                s = np.int64(u0[2 * j])
+                sf = phi_int(s) + phi_int(16 - s)
+                q_below = q_patterns[
+                    pattern_index(np.int64(r0[j1]), np.int64(r0[j1 + 1]), np.int64(r1[j1]), np.int64(r1[j1 + 1]))
+                ]
+                s = np.int64(u0[2 * j + 1])
+                sf += phi_int(s) + phi_int(16 - s)
+                q_below += q_patterns[
+                    pattern_index(
+                        np.int64(r0[j1 + 2]), np.int64(r0[j1 + 3]), np.int64(r1[j1 + 2]), np.int64(r1[j1 + 3])
+                    )
+                ]
+                s = np.int64(u1[2 * j])
+                sf += phi_int(s) + phi_int(16 - s)
+                q_below += q_patterns[
+                    pattern_index(np.int64(r2[j1]), np.int64(r2[j1 + 1]), np.int64(r3[j1]), np.int64(r3[j1 + 1]))
+                ]
+                s = np.int64(u1[2 * j + 1])
+                sf += phi_int(s) + phi_int(16 - s)
+                q_below += q_patterns[
+                    pattern_index(
+                        np.int64(r2[j1 + 2]), np.int64(r2[j1 + 3]), np.int64(r3[j1 + 2]), np.int64(r3[j1 + 3])
+                    )
+                ]
+                s = np.int64(t3[j])
+                a, b = finish(
+                    sf, 4.0 * phi_16, phi_int(s) + phi_int(64 - s), phi_64, 64, 1, unit, neg_log_unit, tolerance
+                )
+                value = a - b * inverse + q_below
+                out_q[base + j] = value if value > 0.0 else 0.0
+                total_a, comp_a = neumaier_add(total_a, comp_a, a)
+                total_b, comp_b = neumaier_add(total_b, comp_b, b)
+            position = whole_end
+            continue
+        # The nodes at the grid's edge up to the end of the row (or of the range).
+        binary_q3_2d(
+            s1,
+            s2,
+            s3,
+            q_cells,
+            q_patterns,
+            shape,
+            beta,
+            unit,
+            neg_log_unit,
+            tolerance,
+            no_flat,
+            out_q,
+            out_offset,
+            edge,
+            0,
+            position,
+            row_end,
+        )
+        total_a, comp_a = neumaier_add(total_a, comp_a, edge[0, 0])
+        total_b, comp_b = neumaier_add(total_b, comp_b, edge[0, 1])
+        position = row_end
+    sums[chunk, 0] = total_a + comp_a
+    sums[chunk, 1] = total_b + comp_b
+
+
+def lookup_at_2d(flat, node_s, table, size, shape, out):
+    """``table[n, S]`` of the nodes at C-order indices ``flat`` of a level of a 2-D map
+    without mask (``n`` cells of side-``size`` nodes, sums ``S`` in ``node_s``) into ``out``.
+    The row of a node is divided out only when it leaves the row of the one before (sorted
+    indices: once a row)."""
+    rows, cols = shape[0], shape[1]
+    node_cols = node_s.shape[1]
+    i = 0
+    row_start = 0
+    for p in range(flat.shape[0]):
+        index = flat[p]
+        if index < row_start or index >= row_start + node_cols:
+            i = index // node_cols
+            row_start = i * node_cols
+        j = index - row_start
+        n = extent(i, size, rows) * extent(j, size, cols)
+        out[p] = table[n, node_s[i, j]]
+
+
 def binary_q2_at_2d(flat, s1, s2, shape, q_cells, q_patterns, beta, unit, neg_log_unit, tolerance, out):
     """``Q > 0`` of the nodes at C-order indices ``flat`` of level ``depth - 2`` of a binary
     2-D map without mask: a whole node by its children's pattern (``q_patterns``), any
@@ -851,9 +981,14 @@ def binary_q2_at_2d(flat, s1, s2, shape, q_cells, q_patterns, beta, unit, neg_lo
     rows1, cols1 = s1.shape
     cols2 = s2.shape[1]
     inverse = 1.0 / beta
+    i2 = 0
+    row_start = 0
     for p in range(flat.shape[0]):
-        i2 = flat[p] // cols2
-        j2 = flat[p] - i2 * cols2
+        index = flat[p]
+        if index < row_start or index >= row_start + cols2:  # a new row: divided out once
+            i2 = index // cols2
+            row_start = i2 * cols2
+        j2 = index - row_start
         if 4 * i2 + 4 <= rows and 4 * j2 + 4 <= cols:
             value = q_patterns[
                 pattern_index(
@@ -916,31 +1051,66 @@ def binary_q_2d(
     phi_whole = phi_int(whole)
     inverse = 1.0 / beta
     total_a = comp_a = total_b = comp_b = 0.0
+    whole_cols = cols // size
+    n_whole = 4 * half * half
+    t_whole = levels * n_whole
+    phi_t_whole = phi_int(t_whole)
     for i in range(start, stop):
         whole_row = (i + 1) * size <= rows
-        for j in range(node_s.shape[1]):
+        first_edge = 0
+        if whole_row:
+            # The whole nodes of the row through row views (about 1.6 times faster than
+            # indexing the 2-D arrays node by node); the same terms in the same order.
+            c0 = child_s[2 * i]
+            c1 = child_s[2 * i + 1]
+            q0 = below[2 * i - below_row]
+            q1 = below[2 * i + 1 - below_row]
+            node_row = node_s[i]
+            out_row = out_q[i]
+            for j in range(whole_cols):
+                s = np.int64(c0[2 * j])
+                sf = phi_int(s) + phi_int(whole - s)
+                q_below = q0[2 * j]
+                s = np.int64(c0[2 * j + 1])
+                sf += phi_int(s) + phi_int(whole - s)
+                q_below += q0[2 * j + 1]
+                s = np.int64(c1[2 * j])
+                sf += phi_int(s) + phi_int(whole - s)
+                q_below += q1[2 * j]
+                s = np.int64(c1[2 * j + 1])
+                sf += phi_int(s) + phi_int(whole - s)
+                q_below += q1[2 * j + 1]
+                s = np.int64(node_row[j])
+                a, b = finish(
+                    sf,
+                    4.0 * phi_whole,
+                    phi_int(s) + phi_int(t_whole - s),
+                    phi_t_whole,
+                    n_whole,
+                    levels,
+                    unit,
+                    neg_log_unit,
+                    tolerance,
+                )
+                value = a - b * inverse + q_below
+                out_row[j] = value if value > 0.0 else 0.0
+                total_a, comp_a = neumaier_add(total_a, comp_a, a)
+                total_b, comp_b = neumaier_add(total_b, comp_b, b)
+            first_edge = whole_cols
+        for j in range(first_edge, node_s.shape[1]):
             sf = 0.0
             sg = 0.0
             q_below = 0.0
-            if whole_row and (j + 1) * size <= cols:
-                for di in range(2):
-                    for dj in range(2):
-                        s = np.int64(child_s[2 * i + di, 2 * j + dj])
-                        sf += phi_int(s) + phi_int(whole - s)
-                        q_below += below[2 * i + di - below_row, 2 * j + dj]
-                sg = 4.0 * phi_whole
-                n = 4 * half * half
-            else:
-                for di in range(min(2, rows_c - 2 * i)):
-                    ii = 2 * i + di
-                    for dj in range(min(2, cols_c - 2 * j)):
-                        jj = 2 * j + dj
-                        s = np.int64(child_s[ii, jj])
-                        m = levels * np.int64(extent(ii, half, rows)) * extent(jj, half, cols)
-                        sf += phi_int(s) + phi_int(m - s)
-                        sg += phi_int(m)
-                        q_below += below[ii - below_row, jj]
-                n = np.int64(extent(i, size, rows)) * extent(j, size, cols)
+            for di in range(min(2, rows_c - 2 * i)):
+                ii = 2 * i + di
+                for dj in range(min(2, cols_c - 2 * j)):
+                    jj = 2 * j + dj
+                    s = np.int64(child_s[ii, jj])
+                    m = levels * np.int64(extent(ii, half, rows)) * extent(jj, half, cols)
+                    sf += phi_int(s) + phi_int(m - s)
+                    sg += phi_int(m)
+                    q_below += below[ii - below_row, jj]
+            n = np.int64(extent(i, size, rows)) * extent(j, size, cols)
             s = np.int64(node_s[i, j])
             t = levels * n
             a, b = finish(sf, sg, phi_int(s) + phi_int(t - s), phi_int(t), n, levels, unit, neg_log_unit, tolerance)
@@ -1413,9 +1583,14 @@ def binary_ab_sums_2d(flat, child_s, node_s, size, shape, unit, neg_log_unit, to
     whole = half * half
     phi_whole = phi_int(whole)
     total_a = comp_a = total_b = comp_b = 0.0
+    i = 0
+    row_start = 0
     for p in range(flat.shape[0]):
-        i = flat[p] // node_cols
-        j = flat[p] - i * node_cols
+        index = flat[p]
+        if index < row_start or index >= row_start + node_cols:  # a new row: divided out once
+            i = index // node_cols
+            row_start = i * node_cols
+        j = index - row_start
         s = np.int64(node_s[i, j])
         n = np.int64(extent(i, size, rows)) * extent(j, size, cols)
         if size == 2:
@@ -1557,11 +1732,16 @@ def split_frontier(flat, flags, interior, leaves):
 def node_rows_2d(flat, cols, level, out_rows, offset):
     """Rows ``(level, i, j)`` of the nodes at C-order indices ``flat`` of a 2-D level of width
     ``cols`` into ``out_rows[offset:]``."""
+    i = 0
+    row_start = 0
     for p in range(flat.shape[0]):
-        i = flat[p] // cols
+        index = flat[p]
+        if index < row_start or index >= row_start + cols:  # a new row: divided out once
+            i = index // cols
+            row_start = i * cols
         out_rows[offset + p, 0] = level
         out_rows[offset + p, 1] = i
-        out_rows[offset + p, 2] = flat[p] - i * cols
+        out_rows[offset + p, 2] = index - row_start
 
 
 def leaf_values_2d(
@@ -1592,10 +1772,14 @@ def leaf_values_2d(
     quotients); of a cell, ``p(y|x) p(x)`` with ``p(y=1|x) = v / levels`` and ``p(x) = weight``.
     Nodes of side ``size`` cells; ``shape`` the grid's."""
     n_classes = out_p_y.shape[1]
+    i = 0
+    row_start = 0
     for p in range(flat.shape[0]):
         index = flat[p]
-        i = index // cols
-        j = index - i * cols
+        if index < row_start or index >= row_start + cols:  # a new row: divided out once
+            i = index // cols
+            row_start = i * cols
+        j = index - row_start
         o = offset + p
         out_rows[o, 0] = level
         out_rows[o, 1] = i
@@ -1620,6 +1804,13 @@ def leaf_values_2d(
             continue
         if from_cells:
             occupied = counts[0, i, j] / levels
+            if levels == 1:
+                # p(t, y) = (1 - v, v) weight with v = 0 or 1: p(t) = weight, and the
+                # quotients are weight / weight = 1 and 0 / weight = 0, without dividing.
+                out_p_t[o] = weight
+                out_p_y[o, 0] = 1.0 - occupied
+                out_p_y[o, 1] = occupied
+                continue
             m0 = (1.0 - occupied) * weight
             m1 = occupied * weight
         else:
@@ -1627,6 +1818,11 @@ def leaf_values_2d(
             s = np.int64(counts[0, i, j])
             m0 = (levels * n - s) * unit
             m1 = s * unit
+            if s == 0 or s == levels * n:  # one class: the quotients are 1 and 0 exactly
+                out_p_t[o] = m0 + m1
+                out_p_y[o, 0] = 1.0 if s == 0 else 0.0
+                out_p_y[o, 1] = 0.0 if s == 0 else 1.0
+                continue
         total = m0 + m1
         out_p_t[o] = total
         out_p_y[o, 0] = m0 / total
@@ -1799,26 +1995,49 @@ def binary_q3_2d_parallel(
     """:func:`binary_q3_2d` over positions ``first .. first + count - 1`` in ``sums.shape[0]``
     pieces."""
     chunks = sums.shape[0]
+    gathering = flat.size > 0
     for chunk in numba_prange(chunks):
-        binary_q3_2d(
-            s1,
-            s2,
-            s3,
-            q_cells,
-            q_patterns,
-            shape,
-            beta,
-            unit,
-            neg_log_unit,
-            tolerance,
-            flat,
-            out_q,
-            out_offset,
-            sums,
-            np.int64(chunk),
-            first + chunk * count // chunks,
-            first + (chunk + 1) * count // chunks,
-        )
+        low = first + chunk * count // chunks
+        high = first + (chunk + 1) * count // chunks
+        if gathering:
+            binary_q3_2d(
+                s1,
+                s2,
+                s3,
+                q_cells,
+                q_patterns,
+                shape,
+                beta,
+                unit,
+                neg_log_unit,
+                tolerance,
+                flat,
+                out_q,
+                out_offset,
+                sums,
+                np.int64(chunk),
+                low,
+                high,
+            )
+        else:
+            binary_q3_rows_2d(
+                s1,
+                s2,
+                s3,
+                q_cells,
+                q_patterns,
+                shape,
+                beta,
+                unit,
+                neg_log_unit,
+                tolerance,
+                out_q,
+                out_offset,
+                sums,
+                np.int64(chunk),
+                low,
+                high,
+            )
 
 
 def binary_q_2d_parallel(
@@ -1883,8 +2102,10 @@ KERNELS = KernelSet(
         "pattern_tables",
         "binary_bottom_2d",
         "binary_q3_2d",
+        "binary_q3_rows_2d",
         "binary_q_2d",
         "binary_q2_at_2d",
+        "lookup_at_2d",
         "grey_q_bottom_2d",
         "cell_labels_2d",
         "label_block_tables",

@@ -254,7 +254,7 @@ class CountQueries:
             first, count, offset = top * shape[1], (bottom - top) * shape[1], top * shape[1]
             out = np.empty((bottom - top, shape[1]))
             flat = _NO_FLAT
-        chunks = self._chunks(count, count)
+        chunks = self.pieces(count)
         sums = np.zeros((chunks, 2))
         args = (
             self.counts[level + 2][0],
@@ -274,8 +274,10 @@ class CountQueries:
         )
         if chunks > 1:
             self._kernels.binary_q3_2d_parallel(*args, first, count)
-        else:
+        elif flat.size:
             self._kernels.binary_q3_2d(*args, 0, first, first + count)
+        else:
+            self._kernels.binary_q3_rows_2d(*args[:10], *args[11:], 0, first, first + count)
         if per_level is not None:
             per_level.setdefault(level, []).append(sums)
         return out

@@ -29,6 +29,12 @@ __all__ = ["LevelCounts"]
 #: Levels with fewer nodes run serially: waking the threads of a parallel region costs more
 #: than summing them (as in the float pass).
 _PARALLEL_FROM = 1 << 18
+#: The slabs of a binary map's Q pass (level ``depth - 3``) run serially below this many
+#: nodes: each parallel region of a few milliseconds costs more than it saves when the two
+#: cores are shared (measured on an 8192^2 binary map under load 4: 168-185 ms with such
+#: regions, 146-156 ms with the pass over the cells the only one, 134-150 ms on one thread),
+#: so that the pass over the cells is the region that pays.
+_LONG_PARALLEL_FROM = 8 * _PARALLEL_FROM
 _NO_FLAT = np.zeros(0, dtype=np.int64)
 _NO_LEVEL = np.zeros((0, 0, 0))
 _NO_TABLE = np.zeros((0, 0))
@@ -518,9 +524,22 @@ class LevelCounts(CountQueries):
                 total_b.extend(per_level[level][:, 1].tolist())
         self._sums = (math.fsum(total_a), math.fsum(total_b))
 
+    def pieces(self, count: int) -> int:
+        """How many pieces a parallel kernel over ``count`` nodes (or leaves) of a binary
+        map's slabs splits them into: 1 below ``8 * parallel_from`` (by default
+        :data:`_LONG_PARALLEL_FROM`)."""
+        return (
+            self._chunks(count, count) if count >= self._parallel_from * (_LONG_PARALLEL_FROM // _PARALLEL_FROM) else 1
+        )
+
     def lookup_at(self, table: np.ndarray, flat: np.ndarray) -> np.ndarray:
         """``table[n, S]`` of the nodes at C-order indices ``flat`` of the level above the cells."""
         level = self.depth - 1
+        if self.weighted is None and self.ndim == 2:  # one pass, no arrays of n and S
+            out = np.empty(len(flat), dtype=table.dtype)
+            flat = np.ascontiguousarray(flat, dtype=np.int64)
+            self._kernels.lookup_at_2d(flat, self.counts[level][0], table, 2, self.shape, out)
+            return out
         s = self.counts[level][0].reshape(-1)[flat]
         if self.weighted is not None:
             n = self.weighted[level].reshape(-1)[flat]
