@@ -166,7 +166,8 @@ def discrete_problem(kind: str, grid):
 
 def measure_discrete(kind: str, side: int, repeats: int) -> dict:
     """Median solve time of a discrete map against one xlogy pass over a float64 (2, side,
-    side) p(x, y) and one ``np.count_nonzero`` over the uint8 grid, interleaved."""
+    side) p(x, y) (the map's occupancy, a label map's classes scaled to [0, 1]) and one
+    ``np.count_nonzero`` over the uint8 grid, interleaved."""
     import numpy as np
     from scipy.special import xlogy
 
@@ -183,7 +184,11 @@ def measure_discrete(kind: str, side: int, repeats: int) -> dict:
     grid = discrete_map(kind, side)
     grid.flags.writeable = False  # kept by the Problem as it is (a caller's array would be copied)
     as_bytes = grid.view(np.uint8)
-    occupancy = grid / 255.0 if kind == "levels" else grid.astype(np.float64)
+    # A valid p(x, y) of shape (2, side, side) for every map: a label map's classes scaled to
+    # [0, 1] (its labels as they are would make 1 - occupancy negative, and xlogy of negative
+    # values takes its slower NaN path, a floor too high).
+    scale = {"levels": 255.0, "labels": 5.0}.get(kind, 1.0)
+    occupancy = grid / scale
     joint = np.stack([1.0 - occupancy, occupancy]) / occupancy.size
     del occupancy
     levels = ibtree.compute_levels(discrete_problem(kind, grid))

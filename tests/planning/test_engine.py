@@ -362,6 +362,33 @@ def test_a_first_query_without_the_compiled_search_and_the_next_with_it(seed, mo
     assert planner.guides_current  # built with the compiled search, on the second query
 
 
+def test_a_plain_first_query_past_the_wavefront_s_reach_is_scipy_s_shortest_path(monkeypatch):
+    """A serpentine corridor whose path is longer than the wavefront goes (1024 units on a
+    small map): the first query falls back to scipy's Dijkstra, still a shortest path."""
+    from ibtree.planning import engine
+
+    monkeypatch.setattr(engine, "KERNELS", _NotCompiledYet)
+    occupied = np.zeros((41, 60), dtype=bool)
+    for row in range(1, 41, 2):  # walls with a gap at alternate ends
+        occupied[row, :-1] = True
+        if row % 4 == 3:
+            occupied[row, -1], occupied[row, 0] = True, False
+    free = ~occupied
+    start, goal = (0, 0), (40, 59)
+    optimal = reference_distances(free, start)[goal]
+    assert optimal > engine._plain_buckets((41 + 2) * (60 + 2))  # past the wavefront's reach
+    searches = []
+    whole_grid_search = engine.GridGraph.search
+    monkeypatch.setattr(engine.GridGraph, "search", lambda *a, **k: searches.append(1) or whole_grid_search(*a, **k))
+    planner = Planner(tree_for(occupied, 30), free, landmarks=2)
+    result = planner.plan(start, goal)
+    assert searches == [1]  # scipy's, not the compiled search
+    assert result.length == pytest.approx(optimal, abs=1e-9)
+    assert assert_valid_path(free, result.cells, start, goal) == pytest.approx(optimal, abs=1e-9)
+    leaves = planner.abstraction.encoder[tuple(result.cells.T)]
+    assert result.abstract_leaves.tolist() == [v for i, v in enumerate(leaves) if i == 0 or v != leaves[i - 1]]
+
+
 def test_a_fresh_process_answers_its_first_query_without_numba():
     script = (
         "import sys, numpy as np, ibtree\n"

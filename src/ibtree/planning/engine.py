@@ -59,7 +59,7 @@ from ..errors import InputError
 from .grid import GridGraph
 from .planner import PlanResult
 from .search_kernels import DIAGONAL, KERNELS
-from .wavefront import wavefront_path
+from .wavefront import WAVEFRONT_BUCKETS, wavefront_path
 
 __all__ = [
     "FAST_WEIGHT",
@@ -97,8 +97,10 @@ GUIDES_AFTER = 1
 #: ``benchmarks/planner_start.py`` on a quiet machine); the wavefront costs 0.1-0.2 ms CPU per
 #: unit of the path's length and some 50 ns a cell (measured on the shared 512 x 512 maps on a
 #: loaded machine: 0.1-0.15 s for their longest paths, 700-1000 long), so on up to 1024 x 1024
-#: cells it answers sooner for paths of up to a few thousand; a longer path than
-#: :data:`~ibtree.planning.wavefront.WAVEFRONT_BUCKETS` is left to the compiled search.
+#: cells it answers sooner for paths of up to a few thousand. A longer path (a maze's) is
+#: found by scipy's Dijkstra over the whole grid, whose cost follows the cells (with scipy's
+#: import, 0.3-0.4 s on 512 x 512, 0.8 s on 1024 x 768, quiet machine): the wavefront gives up
+#: at :func:`_plain_buckets` units of distance, about where it has cost what scipy would.
 PLAIN_FIRST_CELLS = 1 << 20
 
 _EMPTY_CELLS = np.empty((0, 2), dtype=np.int64)
@@ -409,15 +411,18 @@ class Planner:
             self._heap = self._new_heap(2 * key.size)
 
     def _plain_query(self, source: int, target: int) -> tuple[int, int, int] | None:
-        """The first query by :func:`wavefront_path`, in the compiled query's form; None when
-        the path is too long for it (then the compiled search answers)."""
+        """The first query by :func:`wavefront_path`, in the compiled query's form; a path too
+        long for it (a maze's) by scipy's Dijkstra over the whole grid (:meth:`GridGraph.search`:
+        some 0.3 s on 512 x 512 with scipy's import, a third of loading Numba)."""
         width = self._width
         if not (self._free[source] and self._free[target]):
             return -1, 0, 0
         free = self._free.reshape(-1, width).view(bool)
-        path = wavefront_path(free, divmod(source, width), divmod(target, width))
+        path = wavefront_path(free, divmod(source, width), divmod(target, width), _plain_buckets(free.size))
         if path is None:
-            return None
+            start, goal = (np.array(divmod(v, width)) - 1 for v in (source, target))
+            length, cells = self.grid.search(tuple(start.tolist()), tuple(goal.tolist()))
+            path = cells + 1 if math.isfinite(length) else np.empty((0, 2), dtype=np.int64)
         if path.size == 0:
             return 0, 0, 0
         diagonal = int((np.abs(np.diff(path, axis=0)) == 1).all(axis=1).sum())
@@ -515,6 +520,15 @@ class Planner:
         if self._kernels is None:  # the compiled search is not built yet
             return not self._wants_guides()
         return self._queries_to_rebuild < 0
+
+
+def _plain_buckets(cells: int) -> int:
+    """Units of distance after which a plain first query leaves the wavefront for scipy's
+    Dijkstra (see :data:`PLAIN_FIRST_CELLS`): a 512 x 512 map's maze paths (7,000 long) were
+    answered sooner by scipy after 2048 than after 4096 (0.93 s against 1.15 s from the
+    process's start), a 656 x 1491 map's paths of 2,800 sooner by the wavefront (0.72 s against
+    1.16 s)."""
+    return int(min(WAVEFRONT_BUCKETS, max(1024, cells // 128)))
 
 
 def _check_fit(abstraction: Abstraction, grid: GridGraph) -> None:

@@ -26,8 +26,8 @@ import numpy as np
 
 __all__ = ["WAVEFRONT_BUCKETS", "legal_moves", "wavefront_path"]
 
-#: Buckets (units of distance) after which :func:`wavefront_path` gives up, so that a query
-#: with a path longer than this (a maze's) is left to the compiled search.
+#: Buckets (units of distance) after which :func:`wavefront_path` gives up by default, so that
+#: a query with a path longer than this (a maze's) is left to another search.
 WAVEFRONT_BUCKETS = 4096
 
 _DIAGONAL = math.sqrt(2.0)
