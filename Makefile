@@ -17,14 +17,15 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/ibtree demo
 
-# Two workers (the machine has two cores), whole files each so that module-scoped fixtures
-# (the brute-force oracle) are built once; the compiled kernels are shared through Numba's
-# on-disk cache beside the sources, each signature compiled by one worker while the other waits
-# for it (core/jit.py), and the demo runs once for both (tests/conftest.py). Files go out in
-# collection order, which tests/conftest.py starts with the slow ones (xdist would otherwise
-# send the largest first).
+# Three workers on the two cores: a worker often waits, for a kernel signature another worker
+# is compiling (each compiled by one process, core/jit.py; Numba's on-disk cache beside the
+# sources) or for a child process, and the third keeps both cores busy (on an empty cache,
+# 282 s against 321 s with two). Whole files each, so that module-scoped fixtures (the
+# brute-force oracle) are built once; the demo runs once for all (tests/conftest.py). Files go
+# out in collection order, which tests/conftest.py starts with the slow ones (xdist would
+# otherwise send the largest first).
 test: $(STAMP)
-	$(BIN)/python -m pytest -n 2 --dist loadfile --no-loadscope-reorder
+	$(BIN)/python -m pytest -n 3 --dist loadfile --no-loadscope-reorder
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/solve.py

@@ -53,7 +53,7 @@ def demo_run(tmp_path_factory):
 
 def pytest_collection_modifyitems(config, items):
     """The slow tests first, and the files that hold them first: ``make test`` runs the files
-    on two workers in this order (pytest-xdist, ``--dist loadfile --no-loadscope-reorder``),
-    and the longest file started last would leave one worker idle while the other finishes it."""
+    on three workers in this order (pytest-xdist, ``--dist loadfile --no-loadscope-reorder``),
+    and the longest file started last would leave the workers idle while one finishes it."""
     slow_files = {item.path for item in items if item.get_closest_marker("slow")}
     items.sort(key=lambda item: (item.path not in slow_files, item.get_closest_marker("slow") is None))
