@@ -420,8 +420,8 @@ class Planner:
         free = self._free.reshape(-1, width).view(bool)
         path = wavefront_path(free, divmod(source, width), divmod(target, width), _plain_buckets(free.size))
         if path is None:
-            start, goal = (np.array(divmod(v, width)) - 1 for v in (source, target))
-            length, cells = self.grid.search(tuple(start.tolist()), tuple(goal.tolist()))
+            start, goal = (tuple(x - 1 for x in divmod(v, width)) for v in (source, target))  # unpadded
+            length, cells = self.grid.search(start, goal)
             path = cells + 1 if math.isfinite(length) else np.empty((0, 2), dtype=np.int64)
         if path.size == 0:
             return 0, 0, 0
