@@ -31,74 +31,39 @@ MARKER_ARRAY_TYPE = "visualization_msgs/msg/MarkerArray"
 
 _RULE = "=" * 80
 
-#: ``(ros_version, type) -> definition``: the type's ``.msg`` text, then each type it holds
-#: (depth first, once) after a rule and ``MSG: name``, as a bag's connection records it.
-DEFINITIONS = {
-    (1, GRID_TYPE): f"""\
-std_msgs/Header header
-nav_msgs/MapMetaData info
-int8[] data
-{_RULE}
-MSG: std_msgs/Header
-uint32 seq
-time stamp
-string frame_id
-{_RULE}
-MSG: nav_msgs/MapMetaData
-time map_load_time
-float32 resolution
-uint32 width
-uint32 height
-geometry_msgs/Pose origin
-{_RULE}
-MSG: geometry_msgs/Pose
-geometry_msgs/Point position
-geometry_msgs/Quaternion orientation
-{_RULE}
-MSG: geometry_msgs/Point
-float64 x
-float64 y
-float64 z
-{_RULE}
-MSG: geometry_msgs/Quaternion
-float64 x
-float64 y
-float64 z
-float64 w
-""",
-    (1, UPDATE_TYPE): f"""\
-std_msgs/Header header
-int32 x
-int32 y
-uint32 width
-uint32 height
-int8[] data
-{_RULE}
-MSG: std_msgs/Header
-uint32 seq
-time stamp
-string frame_id
-""",
-    (1, MARKER_ARRAY_TYPE): f"""\
-visualization_msgs/Marker[] markers
-{_RULE}
-MSG: visualization_msgs/Marker
-uint8 ARROW=0
-uint8 CUBE=1
-uint8 SPHERE=2
-uint8 CYLINDER=3
-uint8 LINE_STRIP=4
-uint8 LINE_LIST=5
-uint8 CUBE_LIST=6
-uint8 SPHERE_LIST=7
-uint8 POINTS=8
-uint8 TEXT_VIEW_FACING=9
-uint8 MESH_RESOURCE=10
-uint8 TRIANGLE_LIST=11
-uint8 ADD=0
-uint8 MODIFY=0
-uint8 DELETE=2
-uint8 DELETEALL=3
+#: The ``.msg`` text of each type the three types hold, the same in ROS 1 and ROS 2 ...
+_SHARED = {
+    "geometry_msgs/Pose": "geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n",
+    "geometry_msgs/Point": "float64 x\nfloat64 y\nfloat64 z\n",
+    "geometry_msgs/Quaternion": "float64 x\nfloat64 y\nfloat64 z\nfloat64 w\n",
+    "geometry_msgs/Vector3": "float64 x\nfloat64 y\nfloat64 z\n",
+    "std_msgs/ColorRGBA": "float32 r\nfloat32 g\nfloat32 b\nfloat32 a\n",
+    "builtin_interfaces/Time": "int32 sec\nuint32 nanosec\n",
+    "builtin_interfaces/Duration": "int32 sec\nuint32 nanosec\n",
+    "sensor_msgs/CompressedImage": "std_msgs/Header header\nstring format\nuint8[] data\n",
+    "visualization_msgs/UVCoordinate": "float32 u\nfloat32 v\n",
+    "visualization_msgs/MeshFile": "string filename\nuint8[] data\n",
+}
+
+#: ... and those that differ: ROS 1 has the ``time`` and ``duration`` built-ins and a ``seq``
+#: in its header; ROS 2 stamps with ``builtin_interfaces`` and gave the marker textures and
+#: mesh files.
+_MAP_INFO = "float32 resolution\nuint32 width\nuint32 height\ngeometry_msgs/Pose origin\n"
+_VERSIONED = {
+    (1, "std_msgs/Header"): "uint32 seq\ntime stamp\nstring frame_id\n",
+    (2, "std_msgs/Header"): "builtin_interfaces/Time stamp\nstring frame_id\n",
+    (1, "nav_msgs/MapMetaData"): "time map_load_time\n" + _MAP_INFO,
+    (2, "nav_msgs/MapMetaData"): "builtin_interfaces/Time map_load_time\n" + _MAP_INFO,
+}
+
+#: The marker's constants, typed ``uint8`` in ROS 1 and ``int32`` in ROS 2.
+_MARKER_CONSTANTS = (
+    ("ARROW", 0), ("CUBE", 1), ("SPHERE", 2), ("CYLINDER", 3), ("LINE_STRIP", 4), ("LINE_LIST", 5),
+    ("CUBE_LIST", 6), ("SPHERE_LIST", 7), ("POINTS", 8), ("TEXT_VIEW_FACING", 9),
+    ("MESH_RESOURCE", 10), ("TRIANGLE_LIST", 11), ("ADD", 0), ("MODIFY", 0), ("DELETE", 2),
+    ("DELETEALL", 3),
+)  # fmt: skip
+_MARKER_HEAD = """\
 std_msgs/Header header
 string ns
 int32 id
@@ -107,6 +72,11 @@ int32 action
 geometry_msgs/Pose pose
 geometry_msgs/Vector3 scale
 std_msgs/ColorRGBA color
+"""
+_VERSIONED[(1, "visualization_msgs/Marker")] = (
+    "".join(f"uint8 {name}={value}\n" for name, value in _MARKER_CONSTANTS)
+    + _MARKER_HEAD
+    + """\
 duration lifetime
 bool frame_locked
 geometry_msgs/Point[] points
@@ -114,117 +84,12 @@ std_msgs/ColorRGBA[] colors
 string text
 string mesh_resource
 bool mesh_use_embedded_materials
-{_RULE}
-MSG: std_msgs/Header
-uint32 seq
-time stamp
-string frame_id
-{_RULE}
-MSG: geometry_msgs/Pose
-geometry_msgs/Point position
-geometry_msgs/Quaternion orientation
-{_RULE}
-MSG: geometry_msgs/Point
-float64 x
-float64 y
-float64 z
-{_RULE}
-MSG: geometry_msgs/Quaternion
-float64 x
-float64 y
-float64 z
-float64 w
-{_RULE}
-MSG: geometry_msgs/Vector3
-float64 x
-float64 y
-float64 z
-{_RULE}
-MSG: std_msgs/ColorRGBA
-float32 r
-float32 g
-float32 b
-float32 a
-""",
-    (2, GRID_TYPE): f"""\
-std_msgs/Header header
-nav_msgs/MapMetaData info
-int8[] data
-{_RULE}
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-{_RULE}
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
-{_RULE}
-MSG: nav_msgs/MapMetaData
-builtin_interfaces/Time map_load_time
-float32 resolution
-uint32 width
-uint32 height
-geometry_msgs/Pose origin
-{_RULE}
-MSG: geometry_msgs/Pose
-geometry_msgs/Point position
-geometry_msgs/Quaternion orientation
-{_RULE}
-MSG: geometry_msgs/Point
-float64 x
-float64 y
-float64 z
-{_RULE}
-MSG: geometry_msgs/Quaternion
-float64 x
-float64 y
-float64 z
-float64 w
-""",
-    (2, UPDATE_TYPE): f"""\
-std_msgs/Header header
-int32 x
-int32 y
-uint32 width
-uint32 height
-int8[] data
-{_RULE}
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-{_RULE}
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
-""",
-    (2, MARKER_ARRAY_TYPE): f"""\
-visualization_msgs/Marker[] markers
-{_RULE}
-MSG: visualization_msgs/Marker
-int32 ARROW=0
-int32 CUBE=1
-int32 SPHERE=2
-int32 CYLINDER=3
-int32 LINE_STRIP=4
-int32 LINE_LIST=5
-int32 CUBE_LIST=6
-int32 SPHERE_LIST=7
-int32 POINTS=8
-int32 TEXT_VIEW_FACING=9
-int32 MESH_RESOURCE=10
-int32 TRIANGLE_LIST=11
-int32 ADD=0
-int32 MODIFY=0
-int32 DELETE=2
-int32 DELETEALL=3
-std_msgs/Header header
-string ns
-int32 id
-int32 type
-int32 action
-geometry_msgs/Pose pose
-geometry_msgs/Vector3 scale
-std_msgs/ColorRGBA color
+"""
+)
+_VERSIONED[(2, "visualization_msgs/Marker")] = (
+    "".join(f"int32 {name}={value}\n" for name, value in _MARKER_CONSTANTS)
+    + _MARKER_HEAD
+    + """\
 builtin_interfaces/Duration lifetime
 bool frame_locked
 geometry_msgs/Point[] points
@@ -236,59 +101,58 @@ string text
 string mesh_resource
 visualization_msgs/MeshFile mesh_file
 bool mesh_use_embedded_materials
-{_RULE}
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-{_RULE}
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
-{_RULE}
-MSG: geometry_msgs/Pose
-geometry_msgs/Point position
-geometry_msgs/Quaternion orientation
-{_RULE}
-MSG: geometry_msgs/Point
-float64 x
-float64 y
-float64 z
-{_RULE}
-MSG: geometry_msgs/Quaternion
-float64 x
-float64 y
-float64 z
-float64 w
-{_RULE}
-MSG: geometry_msgs/Vector3
-float64 x
-float64 y
-float64 z
-{_RULE}
-MSG: std_msgs/ColorRGBA
-float32 r
-float32 g
-float32 b
-float32 a
-{_RULE}
-MSG: builtin_interfaces/Duration
-int32 sec
-uint32 nanosec
-{_RULE}
-MSG: sensor_msgs/CompressedImage
-std_msgs/Header header
-string format
-uint8[] data
-{_RULE}
-MSG: visualization_msgs/UVCoordinate
-float32 u
-float32 v
-{_RULE}
-MSG: visualization_msgs/MeshFile
-string filename
-uint8[] data
-""",
+"""
+)
+
+_POSE = ("geometry_msgs/Pose", "geometry_msgs/Point", "geometry_msgs/Quaternion")
+_STAMP = ("std_msgs/Header", "builtin_interfaces/Time")  # ROS 2's header holds a time type
+
+#: Each type's own fields, and per ROS version the types it holds, depth first and once each.
+_LAYOUTS = {
+    GRID_TYPE: (
+        "std_msgs/Header header\nnav_msgs/MapMetaData info\nint8[] data\n",
+        {
+            1: ("std_msgs/Header", "nav_msgs/MapMetaData", *_POSE),
+            2: (*_STAMP, "nav_msgs/MapMetaData", *_POSE),
+        },
+    ),
+    UPDATE_TYPE: (
+        "std_msgs/Header header\nint32 x\nint32 y\nuint32 width\nuint32 height\nint8[] data\n",
+        {1: ("std_msgs/Header",), 2: _STAMP},
+    ),
+    MARKER_ARRAY_TYPE: (
+        "visualization_msgs/Marker[] markers\n",
+        {
+            1: ("visualization_msgs/Marker", "std_msgs/Header", *_POSE, "geometry_msgs/Vector3", "std_msgs/ColorRGBA"),
+            2: (
+                "visualization_msgs/Marker",
+                *_STAMP,
+                *_POSE,
+                "geometry_msgs/Vector3",
+                "std_msgs/ColorRGBA",
+                "builtin_interfaces/Duration",
+                "sensor_msgs/CompressedImage",
+                "visualization_msgs/UVCoordinate",
+                "visualization_msgs/MeshFile",
+            ),
+        },
+    ),
 }
+
+
+def _definition(ros_version: int, msgtype: str) -> str:
+    """A type's definition as a bag records it: its ``.msg`` text, then each held type's
+    after a rule and ``MSG: name``."""
+    own, held = _LAYOUTS[msgtype]
+    return own + "".join(
+        f"{_RULE}\nMSG: {name}\n{_VERSIONED.get((ros_version, name)) or _SHARED[name]}" for name in held[ros_version]
+    )
+
+
+#: ``(ros_version, type) -> definition``: the type's ``.msg`` text, then each type it holds
+#: (depth first, once) after a rule and ``MSG: name``, as a bag's connection records it. The
+#: texts must be byte for byte ROS's: the digests are computed from them.
+DEFINITIONS = {(version, msgtype): _definition(version, msgtype) for version in (1, 2) for msgtype in _LAYOUTS}
 
 _LOCK = threading.Lock()
 _STORES: dict = {}  # ros_version -> the store
