@@ -8,7 +8,6 @@ command.
 
 from __future__ import annotations
 
-import importlib
 import sys
 
 import click
@@ -17,33 +16,45 @@ from ..errors import InputError
 
 __all__ = ["cli", "run"]
 
-#: Every command: its name, module and function. A command's module (with the library
-#: behind it) is imported only when that command runs or help lists it: a command line
-#: pays for its own command's imports only (``ibtree stream`` is timed with its process start).
-COMMANDS = {
-    "solve": ("solve", "solve"),
-    "path": ("path", "path_command"),
-    "view": ("view", "view_command"),
-    "demo": ("demo", "demo"),
-    "sweep": ("sweep", "sweep"),
-    "plan": ("plan", "plan_command"),
-    "bench-plan": ("bench_plan", "bench_plan_command"),
-    "synth": ("synth", "synth"),
-    "stream": ("stream", "stream"),
-}
+#: Every command's name. A command's module (with the library behind it) is imported only
+#: when that command runs or help lists it (:func:`_command`): a command line pays for its own
+#: command's imports only (``ibtree stream`` is timed with its process start).
+COMMANDS = ("bench-plan", "demo", "path", "plan", "solve", "stream", "sweep", "synth", "view")
+
+
+def _command(name: str) -> click.Command:
+    """The command ``name`` (one of :data:`COMMANDS`), its module imported here."""
+    if name == "solve":
+        from .solve import solve as command
+    elif name == "path":
+        from .path import path_command as command
+    elif name == "view":
+        from .view import view_command as command
+    elif name == "demo":
+        from .demo import demo as command
+    elif name == "sweep":
+        from .sweep import sweep as command
+    elif name == "plan":
+        from .plan import plan_command as command
+    elif name == "bench-plan":
+        from .bench_plan import bench_plan_command as command
+    elif name == "synth":
+        from .synth import synth as command
+    elif name == "stream":
+        from .stream import stream as command
+    else:
+        raise KeyError(f"no command {name!r} in COMMANDS")
+    return command
 
 
 class _LazyGroup(click.Group):
     """A click group whose commands (:data:`COMMANDS`) are imported on first use."""
 
     def list_commands(self, ctx) -> list[str]:
-        return sorted(COMMANDS)  # as click lists a group's commands
+        return list(COMMANDS)  # sorted, as click lists a group's commands
 
     def get_command(self, ctx, name: str):
-        if name not in COMMANDS:
-            return None
-        module, attribute = COMMANDS[name]
-        return getattr(importlib.import_module(f"{__package__}.{module}"), attribute)
+        return _command(name) if name in COMMANDS else None
 
 
 @click.group(cls=_LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
