@@ -362,21 +362,29 @@ def test_a_first_query_without_the_compiled_search_and_the_next_with_it(seed, mo
     assert planner.guides_current  # built with the compiled search, on the second query
 
 
-def test_a_plain_first_query_past_the_wavefront_s_reach_is_scipy_s_shortest_path(monkeypatch):
-    """A serpentine corridor whose path is longer than the wavefront goes (1024 units on a
-    small map): the first query falls back to scipy's Dijkstra, still a shortest path."""
-    from ibtree.planning import engine
-
-    monkeypatch.setattr(engine, "KERNELS", _NotCompiledYet)
-    occupied = np.zeros((41, 60), dtype=bool)
-    for row in range(1, 41, 2):  # walls with a gap at alternate ends
+def serpentine(rows: int, columns: int) -> np.ndarray:
+    """Occupied cells: walls across every other row with a gap at alternate ends, one
+    corridor whose path is about ``rows * columns / 2`` long (a maze's, on a small map)."""
+    occupied = np.zeros((rows, columns), dtype=bool)
+    for row in range(1, rows, 2):
         occupied[row, :-1] = True
         if row % 4 == 3:
             occupied[row, -1], occupied[row, 0] = True, False
+    return occupied
+
+
+def test_a_plain_first_query_past_the_wavefront_s_reach_is_scipy_s_shortest_path(monkeypatch):
+    """A path longer than the wavefront goes: the first query falls back to scipy's Dijkstra,
+    still a shortest path."""
+    from ibtree.planning import engine
+
+    monkeypatch.setattr(engine, "KERNELS", _NotCompiledYet)
+    monkeypatch.setattr(engine, "PLAIN_BUCKETS", 256)  # a short reach, for a small map
+    occupied = serpentine(41, 60)
     free = ~occupied
     start, goal = (0, 0), (40, 59)
     optimal = reference_distances(free, start)[goal]
-    assert optimal > engine._plain_buckets((41 + 2) * (60 + 2))  # past the wavefront's reach
+    assert optimal > engine.plain_buckets((41 + 2) * (60 + 2))  # past the wavefront's reach
     searches = []
     whole_grid_search = engine.GridGraph.search
     monkeypatch.setattr(engine.GridGraph, "search", lambda *a, **k: searches.append(1) or whole_grid_search(*a, **k))
@@ -387,6 +395,36 @@ def test_a_plain_first_query_past_the_wavefront_s_reach_is_scipy_s_shortest_path
     assert assert_valid_path(free, result.cells, start, goal) == pytest.approx(optimal, abs=1e-9)
     leaves = planner.abstraction.encoder[tuple(result.cells.T)]
     assert result.abstract_leaves.tolist() == [v for i, v in enumerate(leaves) if i == 0 or v != leaves[i - 1]]
+
+
+def test_a_plain_first_query_follows_a_maze_s_long_path_by_the_wavefront(monkeypatch):
+    """A maze's path (1,200 long on 41 x 60 cells, thousands on 512 x 512) costs the wavefront
+    less than scipy's import: the first query is the wavefront's shortest path, neither
+    scipy's search nor the compiled one."""
+    from ibtree.planning import engine
+
+    calls = []
+
+    class Recorded(_NotCompiledYet):
+        @staticmethod
+        def compiled():
+            calls.append("compiled")
+            return _NotCompiledYet.compiled()
+
+    monkeypatch.setattr(engine, "KERNELS", Recorded)
+    whole_grid_search = engine.GridGraph.search
+    monkeypatch.setattr(engine.GridGraph, "search", lambda *a, **k: calls.append("scipy") or whole_grid_search(*a, **k))
+    occupied = serpentine(41, 60)
+    free = ~occupied
+    tree = tree_for(occupied, 30)
+    for start, goal in (((0, 0), (40, 59)), ((40, 0), (2, 30))):
+        optimal = reference_distances(free, start)[goal]
+        assert optimal > 1024  # past the wavefront's reach on a small map before
+        result = Planner(tree, free, landmarks=2).plan(start, goal)
+        assert result.found
+        assert assert_valid_path(free, result.cells, start, goal) == pytest.approx(optimal, abs=1e-9)
+        assert result.length == pytest.approx(optimal, abs=1e-9)
+    assert calls == []
 
 
 def test_a_fresh_process_answers_its_first_query_without_numba():

@@ -59,7 +59,7 @@ from ..errors import InputError
 from .grid import GridGraph
 from .planner import PlanResult
 from .search_kernels import DIAGONAL, KERNELS
-from .wavefront import WAVEFRONT_BUCKETS, wavefront_path
+from .wavefront import wavefront_path
 
 __all__ = [
     "FAST_WEIGHT",
@@ -67,9 +67,11 @@ __all__ = [
     "LANDMARKS",
     "LANDMARK_BYTES",
     "PATH_TABLE_CELLS",
+    "PLAIN_BUCKETS",
     "PLAIN_FIRST_CELLS",
     "Planner",
     "REBUILD_AFTER",
+    "plain_buckets",
 ]
 
 #: Heuristic weight of the fast mode: paths at most about 2 % longer than the shortest.
@@ -94,14 +96,16 @@ GUIDES_AFTER = 1
 #: answers its first query without it (:func:`~ibtree.planning.wavefront.wavefront_path`, a
 #: shortest path) and builds the compiled search on its second. Loading Numba with the
 #: search's cached machine code costs about a second per process (1.04 s measured by
-#: ``benchmarks/planner_start.py`` on a quiet machine); the wavefront costs 0.1-0.2 ms CPU per
-#: unit of the path's length and some 50 ns a cell (measured on the shared 512 x 512 maps on a
-#: loaded machine: 0.1-0.15 s for their longest paths, 700-1000 long), so on up to 1024 x 1024
-#: cells it answers sooner for paths of up to a few thousand. A longer path (a maze's) is
-#: found by scipy's Dijkstra over the whole grid, whose cost follows the cells (with scipy's
-#: import, 0.3-0.4 s on 512 x 512, 0.8 s on 1024 x 768, quiet machine): the wavefront gives up
-#: at :func:`_plain_buckets` units of distance, about where it has cost what scipy would.
+#: ``benchmarks/planner_start.py`` on a quiet machine). The wavefront's cost follows the
+#: path's length (one array step per unit of distance, both searches at once) and the cells
+#: it settles: on a loaded machine (load 5) 0.2 s for the 512 x 512 maze's path of 7,269
+#: (``benchmarks/plan.py --unseen``), 0.04-0.2 s for the shared maps' longest paths (700-2,800
+#: long). A path past :func:`plain_buckets` units is found by scipy's Dijkstra over the whole
+#: grid, whose cost is its import and the cells (0.45-0.5 s on 512 x 512 on the same machine).
 PLAIN_FIRST_CELLS = 1 << 20
+#: Units of distance a plain first query's wavefront goes on any map before it leaves the
+#: path to scipy (see :func:`plain_buckets`).
+PLAIN_BUCKETS = 12000
 
 _EMPTY_CELLS = np.empty((0, 2), dtype=np.int64)
 _EMPTY_LEAVES = np.empty(0, dtype=np.int64)
@@ -412,13 +416,13 @@ class Planner:
 
     def _plain_query(self, source: int, target: int) -> tuple[int, int, int] | None:
         """The first query by :func:`wavefront_path`, in the compiled query's form; a path too
-        long for it (a maze's) by scipy's Dijkstra over the whole grid (:meth:`GridGraph.search`:
-        some 0.3 s on 512 x 512 with scipy's import, a third of loading Numba)."""
+        long for it (past :func:`plain_buckets`) by scipy's Dijkstra over the whole grid
+        (:meth:`GridGraph.search`)."""
         width = self._width
         if not (self._free[source] and self._free[target]):
             return -1, 0, 0
         free = self._free.reshape(-1, width).view(bool)
-        path = wavefront_path(free, divmod(source, width), divmod(target, width), _plain_buckets(free.size))
+        path = wavefront_path(free, divmod(source, width), divmod(target, width), plain_buckets(free.size))
         if path is None:
             start, goal = (tuple(x - 1 for x in divmod(v, width)) for v in (source, target))  # unpadded
             length, cells = self.grid.search(start, goal)
@@ -522,13 +526,17 @@ class Planner:
         return self._queries_to_rebuild < 0
 
 
-def _plain_buckets(cells: int) -> int:
-    """Units of distance after which a plain first query leaves the wavefront for scipy's
-    Dijkstra (see :data:`PLAIN_FIRST_CELLS`): a 512 x 512 map's maze paths (7,000 long) were
-    answered sooner by scipy after 2048 than after 4096 (0.93 s against 1.15 s from the
-    process's start), a 656 x 1491 map's paths of 2,800 sooner by the wavefront (0.72 s against
-    1.16 s)."""
-    return int(min(WAVEFRONT_BUCKETS, max(1024, cells // 128)))
+def plain_buckets(cells: int) -> int:
+    """Units of distance after which a plain first query on a grid of ``cells`` (the padding
+    included) leaves the wavefront for scipy's Dijkstra: about where the wavefront has cost
+    what scipy would (see :data:`PLAIN_FIRST_CELLS`). Measured on a loaded machine, the
+    wavefront took some 27 us a unit of a maze's path and scipy 0.45-0.5 s on 512 x 512 (its
+    import, then some 0.6 us a cell): :data:`PLAIN_BUCKETS`, plus a unit per 64 cells.
+
+    >>> plain_buckets(514 * 514)
+    16128
+    """
+    return int(PLAIN_BUCKETS + cells // 64)
 
 
 def _check_fit(abstraction: Abstraction, grid: GridGraph) -> None:

@@ -10,9 +10,14 @@ and relaxes its neighbours in one array step. Two searches run as one, from the 
 the start, on two copies of the grid's cells; they stop when twice the least tentative
 distance reaches the shortest path through a cell both have reached (bidirectional Dijkstra's
 rule), which is then the shortest. The path steps from that cell to a neighbour of least
-``distance + step`` down each search's distances (each step keeps to exact distances). The
-buckets are about half the path's length, each a few array operations over the fronts: some
-5 ms per 100 cells of path.
+``distance + step`` down each search's distances (each step keeps to exact distances).
+
+The buckets are about half the path's length, each some thirty array operations over the
+fronts, so on a maze (a path of thousands, fronts of tens of cells) the operations' own cost
+is what counts: the two searches' distances are interleaved in one array (a cell's entry in
+the other search is its index ``^ 1``, one operation, not a modulo), a search's exhaustion is
+checked every 8 buckets, and the path is walked in plain Python (a few scalars a cell, where
+array operations would cost some 5 us each).
 
 Movement follows the MovingAI rules (8-connected, 1 straight, sqrt(2) diagonal, no corner
 cutting), as in :mod:`ibtree.planning.grid`.
@@ -35,6 +40,8 @@ _DIAGONAL = math.sqrt(2.0)
 _MOVES = ((-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1))
 _COSTS = np.array([1.0] * 4 + [_DIAGONAL] * 4)
 _BITS = np.uint8(1) << np.arange(8, dtype=np.uint8)
+#: Row ``m``: which moves a cell whose :func:`legal_moves` byte is ``m`` may make.
+_LEGAL = (np.arange(256)[:, None] & _BITS) != 0
 
 
 def legal_moves(free: np.ndarray) -> np.ndarray:
@@ -97,52 +104,62 @@ def wavefront_path(
     size = free.size
     if start == goal:
         return np.array([start], dtype=np.int64)
-    # Both searches in one: cell x's distance to the goal at x, to the start at size + x.
-    moves = np.tile(legal_moves(free).ravel(), 2)
-    offsets = np.array([dr * columns + dc for dr, dc in _MOVES], dtype=np.int64)
+    # Both searches in one, interleaved: cell x's distance to the goal at 2x, to the start at
+    # 2x + 1, so that an entry's twin in the other search is its index ^ 1.
+    moves = np.repeat(legal_moves(free).ravel(), 2)
+    offsets = 2 * np.array([dr * columns + dc for dr, dc in _MOVES], dtype=np.int64)
     distance = np.full(2 * size, np.inf)
     settled = np.zeros(2 * size, dtype=bool)
-    rank = np.zeros(2 * size, dtype=np.int64)
+    rank = np.empty(2 * size, dtype=np.int64)  # read only where just written
     source, target = start[0] * columns + start[1], goal[0] * columns + goal[1]
-    distance[target] = distance[size + source] = 0.0
-    front = np.array([target, size + source], dtype=np.int64)
+    distance[2 * target] = distance[2 * source + 1] = 0.0
+    front = np.array([2 * target, 2 * source + 1], dtype=np.int64)
     shortest, meeting = math.inf, -1  # the best path through a cell both searches reached
     tentative = distance[front]
+    steps = 0
     while 2.0 * (low := float(tentative.min(initial=math.inf))) < shortest:
         # Every path through a cell reached by one search alone is at least 2 low long.
         if low > buckets / 2.0:
             return None
-        if meeting < 0 and not ((front < size).any() and (front >= size).any()):
+        steps += 1
+        if meeting < 0 and not steps % 8 and not 0 < np.count_nonzero(front & 1) < front.size:
             break  # one search has reached all it can, the other's cells not among them
         now = tentative < low + 1.0
         bucket = front[now]
         front = front[~now]
         rank[bucket] = np.arange(bucket.size)
-        bucket = bucket[rank[bucket] == np.arange(bucket.size)]  # each cell once
+        bucket = bucket[rank[bucket] == np.arange(bucket.size)]  # each entry once
         settled[bucket] = True
-        legal = (moves[bucket][:, None] & _BITS) != 0
+        legal = _LEGAL[moves[bucket]]
         neighbours = (bucket[:, None] + offsets)[legal]
         reached = (distance[bucket][:, None] + _COSTS)[legal]
         better = reached < distance[neighbours]
         neighbours, reached = neighbours[better], reached[better]
         np.minimum.at(distance, neighbours, reached)
         if neighbours.size:
-            through = distance[neighbours] + distance[(neighbours + size) % (2 * size)]
+            through = distance[neighbours] + distance[neighbours ^ 1]
             best = int(through.argmin())
             if through[best] < shortest:
-                shortest, meeting = float(through[best]), int(neighbours[best]) % size
+                shortest, meeting = float(through[best]), int(neighbours[best]) >> 1
         front = np.concatenate([front[~settled[front]], neighbours])
         tentative = distance[front]
     if meeting < 0:
         return np.empty((0, 2), dtype=np.int64)
-    # From the meeting cell down each search's distances: to the start, then to the goal.
+    # From the meeting cell down each search's distances, to the start, then to the goal: a
+    # step to a neighbour of least distance + step cost keeps to exact distances. Plain
+    # Python (a few scalars a step), not arrays: a maze's path has thousands of cells.
+    flat_moves = moves[::2]
+    steps_of = [[(int(offsets[k]) // 2, float(_COSTS[k])) for k in range(8) if m >> k & 1] for m in range(256)]
     halves = []
-    for half, end in ((size, source), (0, target)):
+    for side, end in ((1, source), (0, target)):
         cells, cell = [meeting], meeting
         while cell != end:
-            legal = (int(moves[cell]) & _BITS) != 0
-            around = cell + offsets[legal]
-            cell = int(around[np.argmin(distance[half + around] + _COSTS[legal])])
+            best_value, best_cell = math.inf, cell
+            for step, cost in steps_of[flat_moves[cell]]:
+                value = distance[2 * (cell + step) + side] + cost
+                if value < best_value:
+                    best_value, best_cell = value, cell + step
+            cell = best_cell
             cells.append(cell)
         halves.append(cells)
     cells = halves[0][::-1] + halves[1][1:]
