@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 
 import ibtree
+from datafiles import data_path
 from handmade import encoder_measures
 from ibtree.core.abstraction import abstraction_from_masks
-from ibtree.core.budget import TIE_TOLERANCE, best_within_leaves
+from ibtree.core.budget import SPLIT_TOLERANCE, TIE_TOLERANCE, best_within_leaves
 from ibtree.core.budget_arrays import leaf_budget_interior, level_lagrangian
 from ibtree.core.budget_kernels import lagrangian
 from ibtree.core.structure import masks_from_flat, tree_structure
@@ -90,3 +91,51 @@ def test_lagrangian_levels_equal_the_plain_kernel_node_by_node():
         mine_value, mine_leaves = level_lagrangian(structure, lam)
         np.testing.assert_array_equal(np.concatenate(mine_value), value)
         np.testing.assert_array_equal(np.concatenate(mine_leaves), leaves)
+
+
+def tiled_rooms() -> np.ndarray:
+    """Four equal rooms of two occupied cells: equal gains, so that a budget short of
+    expanding every room has many optima (which rooms, which of their quadrants)."""
+    room = np.zeros((4, 4))
+    room[0, 0] = room[2, 3] = 1.0
+    return np.tile(room, (2, 2))
+
+
+def test_optima_that_are_not_unique_are_one_tree_in_both_programs():
+    """Ties between equal rooms: the array program, the compiled one (pruned and concave,
+    pruned with the general merge, unpruned) all return the same tree, an optimum by brute
+    force with the fewest leaves among the optima."""
+    problem = ibtree.Problem.from_occupancy(tiled_rooms())
+    levels = ibtree.compute_levels(problem)
+    scores, _rebuild = enumerate_trees(np.array(problem.joint), problem.depth)
+    best_within_leaves(levels, 1)  # a process's first pruned budget may be the array program's
+    structure = tree_structure(levels)
+    tied = 0
+    for max_leaves in range(1, 30):
+        arrays = masks_from_flat(structure, leaf_budget_interior(structure, max_leaves, TIE_TOLERANCE, SPLIT_TOLERANCE))
+        for options in ({}, {"concave": False}, {"prune": False}):
+            compiled = best_within_leaves(levels, max_leaves, **options)
+            assert all(np.array_equal(a, c) for a, c in zip(arrays, compiled, strict=True)), (max_leaves, options)
+        tree = abstraction_from_masks(levels, arrays, beta=math.inf, algorithm="budget", hard_budget=True)
+        within = scores[:, 2] <= max_leaves
+        best = scores[within, 0].max()
+        info, _cost = encoder_measures(problem, tree)
+        assert math.isclose(info, best, rel_tol=1e-9, abs_tol=1e-12), max_leaves
+        ties = within & (scores[:, 0] >= best - 1e-9 * max(best, 1e-300) - 1e-12)
+        assert tree.n_leaves == scores[ties, 2].min(), max_leaves
+        tied += int((ties & (scores[:, 2] == tree.n_leaves)).sum()) > 1
+    assert tied >= 10  # the optimum is not unique at most of these budgets
+
+
+def test_a_shared_map_s_tied_optimum_is_one_tree_in_both_programs():
+    """16room_000's sixteen-by-sixteen rooms tie at 16,000 leaves (before one tie rule, 1,590
+    interior nodes differed between the programs)."""
+    from ibtree.io.read import read_map
+
+    levels = ibtree.compute_levels(ibtree.Problem.from_map(read_map(data_path("movingai/16room_000.map"))))
+    best_within_leaves(levels, 1)  # a process's first pruned budget may be the array program's
+    structure = tree_structure(levels)
+    arrays = masks_from_flat(structure, leaf_budget_interior(structure, 16000, TIE_TOLERANCE, SPLIT_TOLERANCE))
+    compiled = best_within_leaves(levels, 16000)
+    assert sum(int(a.sum()) for a in arrays) > 1000
+    assert all(np.array_equal(a, c) for a, c in zip(arrays, compiled, strict=True))

@@ -71,6 +71,13 @@ BUDGET_ALGORITHM = "budget"
 #: one with fewest leaves is returned): sums of the same gains in different orders differ by
 #: rounding only.
 TIE_TOLERANCE = 1e-12
+#: Splits of a node's leaves between its children whose sums are within this distance of the
+#: best split's, relative to the root's best ``I(T;Y)``, count as ties, and the child split
+#: last (the last in slot order) gets the fewest leaves among them: one rule in both leaf
+#: budget programs, so that an optimum that is not unique (rooms alike) is one tree. Wider
+#: than rounding (sums of the same gains in other orders), narrower than the pruning's margin
+#: (``1e-9``), so that every tie is kept by both.
+SPLIT_TOLERANCE = 1e-10
 
 
 @dataclass(frozen=True, eq=False)
@@ -192,7 +199,7 @@ def _leaf_program(flat: _FlatTree, max_leaves: int, prune: bool, concave: bool =
     )
     lo, hi, offset, pool = out[:4]
     root = pool[offset[0] : offset[0] + hi[0] - lo[0] + 1]
-    return int(lo[0]), root, out[4:]
+    return int(lo[0]), root, out
 
 
 #: Cells up to which a process whose budget kernels are not compiled answers its first leaf
@@ -215,25 +222,40 @@ def _plain_answers(levels: Levels) -> bool:
 
 
 def best_within_leaves(levels: Levels, max_leaves: int, prune: bool = True, concave: bool = True) -> list[np.ndarray]:
-    """Interior masks of the best tree with at most ``max_leaves`` leaves (fewest on ties).
-    ``prune=False`` computes every node's whole vector, ``concave=False`` every merge by the
-    general convolution (the same tree, slower: for tests)."""
+    """Interior masks of the best tree with at most ``max_leaves`` leaves (fewest on ties,
+    then the splits of :data:`SPLIT_TOLERANCE`). ``prune=False`` computes every node's whole
+    vector, ``concave=False`` every merge by the general convolution (the same tree, slower:
+    for tests)."""
     structure = _structure_of(levels)
     if levels.depth == 0 or structure.nodes[0].size == 0:
         return masks_from_flat(structure, [np.zeros(n.size, dtype=bool) for n in structure.nodes])
     cap = int(max_leaves)
     if prune and _plain_answers(levels):
-        return masks_from_flat(structure, leaf_budget_interior(structure, cap, TIE_TOLERANCE))
+        return masks_from_flat(structure, leaf_budget_interior(structure, cap, TIE_TOLERANCE, SPLIT_TOLERANCE))
     flat = _flat_of(levels)
-    lo, root, (merge_start, choice_lo, choice_offset, choice) = _leaf_program(flat, cap, prune, concave)
+    lo, root, out = _leaf_program(flat, cap, prune, concave)
     if root.size == 0 or not np.isfinite(root).any():  # cannot happen (the optimum is kept); be safe
-        lo, root, (merge_start, choice_lo, choice_offset, choice) = _leaf_program(flat, cap, False, concave)
+        lo, root, out = _leaf_program(flat, cap, False, concave)
     best = float(root.max())
     count = lo + int(np.flatnonzero(root >= best - TIE_TOLERANCE * abs(best))[0])
     target = np.zeros(flat.gain.size, dtype=np.int64)
     target[0] = count
+    node_lo, node_hi, offset, pool, merge_start, prefix_lo, prefix_count, prefix_offset, prefix_pool = out
     KERNELS.compiled().leaf_split(
-        target, flat.shift, flat.child_start, flat.child_index, merge_start, choice_lo, choice_offset, choice
+        target,
+        flat.shift,
+        flat.child_start,
+        flat.child_index,
+        merge_start,
+        prefix_lo,
+        prefix_count,
+        prefix_offset,
+        prefix_pool,
+        node_lo,
+        node_hi,
+        offset,
+        pool,
+        SPLIT_TOLERANCE * abs(best),
     )
     interior = target >= 2
     starts = flat.starts
@@ -422,10 +444,11 @@ def best_tree(
     *Leaf budget.* Among the trees with at most ``K`` leaves, one with the largest
     ``I(T;Y)``; among those (within a relative :data:`TIE_TOLERANCE`), one with the fewest
     leaves. Exact (tree knapsack dynamic program, see the module docstring). That optimum is
-    often not unique on real maps (rooms alike, obstacles alike give equal gains): a process's
-    first leaf budget on a small map, answered by whole-level array steps
-    (:data:`PLAIN_BUDGET_CELLS`), and the compiled program may return different trees of the
-    same ``I(T;Y)`` and the same number of leaves. Each is the same from run to run.
+    often not unique on real maps (rooms alike, obstacles alike give equal gains): among the
+    trees tying with it, the one whose splits give each node's later children the fewest
+    leaves (:data:`SPLIT_TOLERANCE`), whichever program answers (whole-level array steps for
+    a process's first leaf budget on a small map, :data:`PLAIN_BUDGET_CELLS`, or the
+    compiled one).
 
     *Bit budget, default.* The Q-tree beta-path gives the vertices ``(x_j, y_j)`` of the upper
     concave hull of the points ``(I(T;X), I(T;Y))`` of all pruned trees (the tree for each

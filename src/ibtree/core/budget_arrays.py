@@ -223,19 +223,23 @@ def _program(structure: TreeStructure, cap: int, lam: float, value: list[np.ndar
     return tables, merges
 
 
-def _split(prefix, prefix_lo, part, part_lo, r: np.ndarray) -> np.ndarray:
+def _split(prefix, prefix_lo, part, part_lo, r: np.ndarray, tolerance: float) -> np.ndarray:
     """The child's leaves in a best split of ``r`` leaves between ``prefix`` and ``part``
     (rows as in :func:`_merged`, one per node): the same sums as the merge, so the best is
-    the merged entry itself."""
+    the merged entry itself; the fewest leaves among the splits within ``tolerance`` (bits)
+    of it, the rule of :func:`~ibtree.core.budget_kernels.leaf_split`."""
     q = np.arange(part.shape[1])
     column = r[:, None] - prefix_lo[:, None] - part_lo[:, None] - q
     inside = (column >= 0) & (column < prefix.shape[1])
     rows = np.arange(r.size)[:, None]
     total = np.where(inside, prefix[rows, np.clip(column, 0, prefix.shape[1] - 1)] + part, -np.inf)
-    return part_lo + total.argmax(axis=1)
+    best = total.max(axis=1)
+    return part_lo + (total >= (best - tolerance)[:, None]).argmax(axis=1)
 
 
-def leaf_budget_interior(structure: TreeStructure, max_leaves: int, tie_tolerance: float) -> list[np.ndarray]:
+def leaf_budget_interior(
+    structure: TreeStructure, max_leaves: int, tie_tolerance: float, split_tolerance: float = 0.0
+) -> list[np.ndarray]:
     """The interior gain nodes of the best tree with at most ``max_leaves`` leaves (fewest on
     ties within ``tie_tolerance``, relative), per level: what the compiled program of
     :func:`~ibtree.core.budget.best_within_leaves` chooses, by whole-level array steps.
@@ -247,6 +251,10 @@ def leaf_budget_interior(structure: TreeStructure, max_leaves: int, tie_toleranc
     max_leaves : int
         ``K >= 1``.
     tie_tolerance : float
+    split_tolerance : float, optional
+        Splits of a node's leaves whose sums are within this distance of the best split's
+        (relative to the root's best) are ties: the child split last gets the fewest leaves
+        among them (:data:`~ibtree.core.budget.SPLIT_TOLERANCE`).
 
     Returns
     -------
@@ -288,6 +296,7 @@ def leaf_budget_interior(structure: TreeStructure, max_leaves: int, tie_toleranc
     root = root[0]
     best = float(root.max())
     count = int(root_lo[0]) + int(np.flatnonzero(root >= best - tie_tolerance * abs(best))[0])
+    tolerance = split_tolerance * abs(best)
     depth = len(structure.gain)
     target = np.array([count], dtype=np.int64)
     interior = []
@@ -299,7 +308,7 @@ def leaf_budget_interior(structure: TreeStructure, max_leaves: int, tie_toleranc
         split = np.flatnonzero(target >= 2)
         r = target[split] - structure.shift[k][split]
         for slot, (prefix, prefix_lo, part, part_lo) in zip(structure.children[k].T[::-1], merges[k][::-1]):
-            share = _split(prefix[split], prefix_lo[split], part[split], part_lo[split], r)
+            share = _split(prefix[split], prefix_lo[split], part[split], part_lo[split], r, tolerance)
             child = slot[split]
             below[child[child >= 0]] = share[child >= 0]
             r = r - share

@@ -177,13 +177,15 @@ def leaf_knapsack(gain, shift, child_start, child_index, useful, cap, lam, value
     children and each child's vector keep only the entries whose Lagrangian value at ``lam``
     is within ``slack`` of its best, ``value[m]`` (the entries that can still be part of a
     tree within ``cap`` leaves worth the known lower bound; ``slack = inf`` keeps all). For
-    the reconstruction, ``choice`` holds for every merge (of child ``i >= 1`` of a node into
-    the prefix before it) and every total ``r`` the leaves the child gets, at ``choice_offset[e]
-    + r - choice_lo[e]`` for merge ``e``; ``merge_start[m]`` is node ``m``'s first merge.
-    With ``concave``, merges of two concave sequences on a common lattice take the
-    linear-time path (the same vectors).
+    the reconstruction (:func:`leaf_split`), every merge (of child ``i >= 1`` of a node into
+    the prefix of the children before it) keeps that prefix: entry ``r`` (``-inf``: none) at
+    ``prefix_pool[prefix_offset[e] + r - prefix_lo[e]]`` for ``r < prefix_lo[e] +
+    prefix_count[e]``, merge ``e``; ``merge_start[m]`` is node ``m``'s first merge. With
+    ``concave``, merges of two concave sequences on a common lattice take the linear-time
+    path (the same vectors).
 
-    Returns ``lo, hi, offset, pool, merge_start, choice_lo, choice_offset, choice``.
+    Returns ``lo, hi, offset, pool, merge_start, prefix_lo, prefix_count, prefix_offset,
+    prefix_pool``.
     """
     count = gain.size
     inf = np.inf
@@ -192,24 +194,25 @@ def leaf_knapsack(gain, shift, child_start, child_index, useful, cap, lam, value
     offset = np.zeros(count, dtype=np.int64)
     merge_start = np.zeros(count + 1, dtype=np.int64)
     pool_size = 0
-    choice_size = 0
+    prefix_size = 0
     for m in range(count):
         limit = min(useful[m], cap)
         pool_size += limit + 1
         width = child_start[m + 1] - child_start[m]
         merge_start[m + 1] = merge_start[m] + max(width - 1, 0)
-        choice_size += max(width - 1, 0) * (limit + 1)
+        prefix_size += max(width - 1, 0) * (limit + 1)
     pool = np.empty(pool_size)
-    choice_lo = np.zeros(merge_start[count], dtype=np.int64)
-    choice_offset = np.zeros(merge_start[count], dtype=np.int64)
-    choice = np.empty(choice_size, dtype=np.int32)
+    prefix_lo = np.zeros(merge_start[count], dtype=np.int64)
+    prefix_count = np.zeros(merge_start[count], dtype=np.int64)
+    prefix_offset = np.zeros(merge_start[count], dtype=np.int64)
+    prefix_pool = np.empty(prefix_size)
     previous = np.empty(cap + 2)
     current = np.empty(cap + 2)
     finite_index = np.empty(cap + 2, dtype=np.int64)
     finite_value = np.empty(cap + 2)
     previous_index = np.empty(cap + 2, dtype=np.int64)
     pool_end = 0
-    choice_end = 0
+    prefix_end = 0
     for m in range(count - 1, -1, -1):
         limit = cap - shift[m]  # largest leaf count of the merged children
         top = min(useful[m], cap)
@@ -249,10 +252,12 @@ def leaf_knapsack(gain, shift, child_start, child_index, useful, cap, lam, value
             else:
                 for r in range(new_last - new_first + 1):
                     current[r] = -inf
-                choice_lo[merge] = new_first
-                choice_offset[merge] = choice_end
-                position = choice_end - new_first
-                choice_end += new_last - new_first + 1
+                prefix_lo[merge] = first
+                prefix_count[merge] = last - first + 1
+                prefix_offset[merge] = prefix_end
+                for r in range(last - first + 1):
+                    prefix_pool[prefix_end + r] = previous[r]
+                prefix_end += last - first + 1
                 merge += 1
                 before = 0
                 for r in range(first, last + 1):
@@ -275,7 +280,6 @@ def leaf_knapsack(gain, shift, child_start, child_index, useful, cap, lam, value
                     while r <= new_last:
                         here = previous[previous_index[i] - first]
                         current[r - new_first] = here + finite_value[q]
-                        choice[position + r] = finite_index[q]
                         if i + 1 < before and (
                             q + 1 >= finite
                             or previous[previous_index[i + 1] - first] - here >= finite_value[q + 1] - finite_value[q]
@@ -297,7 +301,6 @@ def leaf_knapsack(gain, shift, child_start, child_index, useful, cap, lam, value
                             total = value_before + finite_value[q]
                             if total > current[r - new_first]:
                                 current[r - new_first] = total
-                                choice[position + r] = finite_index[q]
             # Keep the entries that may still reach the lower bound; trim the window.
             kept_first = new_last + 1
             kept_last = new_first - 1
@@ -348,12 +351,21 @@ def leaf_knapsack(gain, shift, child_start, child_index, useful, cap, lam, value
         lo[m] = node_lo
         hi[m] = node_hi
         offset[m] = start
-    return lo, hi, offset, pool, merge_start, choice_lo, choice_offset, choice
+    return lo, hi, offset, pool, merge_start, prefix_lo, prefix_count, prefix_offset, prefix_pool
 
 
-def leaf_split(target, shift, child_start, child_index, merge_start, choice_lo, choice_offset, choice):
+def leaf_split(
+    target, shift, child_start, child_index, merge_start, prefix_lo, prefix_count, prefix_offset, prefix_pool,
+    lo, hi, offset, pool, tolerance,
+):  # fmt: skip
     """The reconstruction, top-down: ``target[m]`` leaves of node ``m``'s subtree (0: not
     reached, 1: a leaf, >= 2: interior; set for the root) give its children theirs, in place.
+
+    A node's ``r`` leaves below it are split from its last child to its first: the child
+    gets the fewest ``q`` whose sum ``prefix[r - q] + f_child[q]`` is within ``tolerance``
+    (bits) of the best split's: one rule for every optimum that is not unique, the rule of
+    :func:`~ibtree.core.budget_arrays.leaf_budget_interior` too, so that both programs
+    return one tree.
     """
     for m in range(target.size):
         j = target[m]
@@ -363,9 +375,23 @@ def leaf_split(target, shift, child_start, child_index, merge_start, choice_lo, 
         width = child_start[m + 1] - child_start[m]
         for i in range(width - 1, 0, -1):
             merge = merge_start[m] + i - 1
-            part = choice[choice_offset[merge] + r - choice_lo[merge]]
-            target[child_index[child_start[m] + i]] = part
-            r -= part
+            child = child_index[child_start[m] + i]
+            p_lo = prefix_lo[merge]
+            p_hi = p_lo + prefix_count[merge] - 1
+            base = prefix_offset[merge]
+            best = -np.inf
+            for q in range(max(lo[child], r - p_hi), min(hi[child], r - p_lo) + 1):
+                total = prefix_pool[base + r - q - p_lo] + pool[offset[child] + q - lo[child]]
+                if total > best:
+                    best = total
+            share = -1
+            for q in range(max(lo[child], r - p_hi), min(hi[child], r - p_lo) + 1):
+                total = prefix_pool[base + r - q - p_lo] + pool[offset[child] + q - lo[child]]
+                if total >= best - tolerance:
+                    share = q
+                    break
+            target[child] = share
+            r -= share
         if width >= 1:
             target[child_index[child_start[m]]] = r
     return target
