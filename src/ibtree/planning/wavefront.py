@@ -42,6 +42,8 @@ _COSTS = np.array([1.0] * 4 + [_DIAGONAL] * 4)
 _BITS = np.uint8(1) << np.arange(8, dtype=np.uint8)
 #: Row ``m``: which moves a cell whose :func:`legal_moves` byte is ``m`` may make.
 _LEGAL = (np.arange(256)[:, None] & _BITS) != 0
+#: The same as lists of move numbers, for the path's walk in plain Python.
+_MOVE_LISTS = [[k for k in range(8) if m >> k & 1] for m in range(256)]
 
 
 def legal_moves(free: np.ndarray) -> np.ndarray:
@@ -149,16 +151,17 @@ def wavefront_path(
     # step to a neighbour of least distance + step cost keeps to exact distances. Plain
     # Python (a few scalars a step), not arrays: a maze's path has thousands of cells.
     flat_moves = moves[::2]
-    steps_of = [[(int(offsets[k]) // 2, float(_COSTS[k])) for k in range(8) if m >> k & 1] for m in range(256)]
+    steps = [int(offset) // 2 for offset in offsets]
+    costs = _COSTS.tolist()
     halves = []
     for side, end in ((1, source), (0, target)):
         cells, cell = [meeting], meeting
         while cell != end:
             best_value, best_cell = math.inf, cell
-            for step, cost in steps_of[flat_moves[cell]]:
-                value = distance[2 * (cell + step) + side] + cost
+            for k in _MOVE_LISTS[flat_moves[cell]]:
+                value = distance[2 * (cell + steps[k]) + side] + costs[k]
                 if value < best_value:
-                    best_value, best_cell = value, cell + step
+                    best_value, best_cell = value, cell + steps[k]
             cell = best_cell
             cells.append(cell)
         halves.append(cells)
