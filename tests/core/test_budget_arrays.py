@@ -128,8 +128,8 @@ def test_optima_that_are_not_unique_are_one_tree_in_both_programs():
 
 
 def test_a_shared_map_s_tied_optimum_is_one_tree_in_both_programs():
-    """16room_000's sixteen-by-sixteen rooms tie at 16,000 leaves (before one tie rule, 1,590
-    interior nodes differed between the programs)."""
+    """16room_000's rooms alike tie at 16,000 leaves (before one tie rule the two programs'
+    interior masks differed at 1,590 nodes)."""
     from ibtree.io.read import read_map
 
     levels = ibtree.compute_levels(ibtree.Problem.from_map(read_map(data_path("movingai/16room_000.map"))))

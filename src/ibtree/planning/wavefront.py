@@ -7,7 +7,7 @@ its machine code cached; see :mod:`ibtree.core.jit`). Every step costs at least 
 cells whose tentative distance to the goal lies in ``[t, t + 1)``, ``t`` the least tentative
 distance, are all final (Dijkstra with buckets of width 1, Dial 1969): each bucket is settled
 and relaxes its neighbours in one array step. Two searches run as one, from the goal and from
-the start, on two copies of the grid's cells; they stop when twice the least tentative
+the start, on two entries per cell; they stop when twice the least tentative
 distance reaches the shortest path through a cell both have reached (bidirectional Dijkstra's
 rule), which is then the shortest. The path steps from that cell to a neighbour of least
 ``distance + step`` down each search's distances (each step keeps to exact distances).
@@ -32,7 +32,8 @@ import numpy as np
 __all__ = ["WAVEFRONT_BUCKETS", "legal_moves", "wavefront_path"]
 
 #: Buckets (units of distance) after which :func:`wavefront_path` gives up by default, so that
-#: a query with a path longer than this (a maze's) is left to another search.
+#: a query with a path longer than this is left to another search (a planner's first query
+#: passes its own, :func:`~ibtree.planning.engine.plain_buckets`).
 WAVEFRONT_BUCKETS = 4096
 
 _DIAGONAL = math.sqrt(2.0)
