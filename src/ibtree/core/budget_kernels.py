@@ -355,9 +355,21 @@ def leaf_knapsack(gain, shift, child_start, child_index, useful, cap, lam, value
 
 
 def leaf_split(
-    target, shift, child_start, child_index, merge_start, prefix_lo, prefix_count, prefix_offset, prefix_pool,
-    lo, hi, offset, pool, tolerance,
-):  # fmt: skip
+    target,
+    shift,
+    child_start,
+    child_index,
+    merge_start,
+    prefix_lo,
+    prefix_count,
+    prefix_offset,
+    prefix_pool,
+    lo,
+    hi,
+    offset,
+    pool,
+    tolerance,
+):
     """The reconstruction, top-down: ``target[m]`` leaves of node ``m``'s subtree (0: not
     reached, 1: a leaf, >= 2: interior; set for the root) give its children theirs, in place.
 
