@@ -127,15 +127,17 @@ def test_optima_that_are_not_unique_are_one_tree_in_both_programs():
     assert tied >= 10  # the optimum is not unique at most of these budgets
 
 
-def test_a_shared_map_s_tied_optimum_is_one_tree_in_both_programs():
-    """16room_000's rooms alike tie at 16,000 leaves (before one tie rule the two programs'
-    interior masks differed at 1,590 nodes)."""
+@pytest.mark.parametrize(("name", "max_leaves"), [("16room_000", 16000), ("den520d", 4000)])
+def test_a_shared_map_s_tied_optimum_is_one_tree_in_both_programs(name, max_leaves):
+    """Shared maps whose optimum is not unique at these budgets (rooms alike, obstacles
+    alike): before one tie rule the two programs' interior masks differed at 1,590 nodes
+    (16room_000) and 426 (den520d)."""
     from ibtree.io.read import read_map
 
-    levels = ibtree.compute_levels(ibtree.Problem.from_map(read_map(data_path("movingai/16room_000.map"))))
+    levels = ibtree.compute_levels(ibtree.Problem.from_map(read_map(data_path(f"movingai/{name}.map"))))
     best_within_leaves(levels, 1)  # a process's first pruned budget may be the array program's
     structure = tree_structure(levels)
-    arrays = masks_from_flat(structure, leaf_budget_interior(structure, 16000, TIE_TOLERANCE, SPLIT_TOLERANCE))
-    compiled = best_within_leaves(levels, 16000)
+    arrays = masks_from_flat(structure, leaf_budget_interior(structure, max_leaves, TIE_TOLERANCE, SPLIT_TOLERANCE))
+    compiled = best_within_leaves(levels, max_leaves)
     assert sum(int(a.sum()) for a in arrays) > 1000
     assert all(np.array_equal(a, c) for a, c in zip(arrays, compiled, strict=True))
