@@ -15,9 +15,11 @@ rule), which is then the shortest. The path steps from that cell to a neighbour 
 The buckets are about half the path's length, each some thirty array operations over the
 fronts, so on a maze (a path of thousands, fronts of tens of cells) the operations' own cost
 is what counts: the two searches' distances are interleaved in one array (a cell's entry in
-the other search is its index ``^ 1``, one operation, not a modulo), a search's exhaustion is
-checked every 8 buckets, and the path is walked in plain Python (a few scalars a cell, where
-array operations would cost some 5 us each).
+the other search is its index ``^ 1``, one operation, not a modulo), the best path through a
+cell both have reached and a search's exhaustion are looked for every 4 buckets (over the
+entries lowered since), settled entries need no marks (no relaxation lowers them), and the
+path is walked in plain Python (a few scalars a cell, where array operations would cost some
+5 us each).
 
 Movement follows the MovingAI rules (8-connected, 1 straight, sqrt(2) diagonal, no corner
 cutting), as in :mod:`ibtree.planning.grid`.
@@ -112,39 +114,48 @@ def wavefront_path(
     moves = np.repeat(legal_moves(free).ravel(), 2)
     offsets = 2 * np.array([dr * columns + dc for dr, dc in _MOVES], dtype=np.int64)
     distance = np.full(2 * size, np.inf)
-    settled = np.zeros(2 * size, dtype=bool)
     rank = np.empty(2 * size, dtype=np.int64)  # read only where just written
     source, target = start[0] * columns + start[1], goal[0] * columns + goal[1]
     distance[2 * target] = distance[2 * source + 1] = 0.0
     front = np.array([2 * target, 2 * source + 1], dtype=np.int64)
     shortest, meeting = math.inf, -1  # the best path through a cell both searches reached
+    pending = []  # the entries lowered since that best was last looked for
     tentative = distance[front]
     steps = 0
-    while 2.0 * (low := float(tentative.min(initial=math.inf))) < shortest:
-        # Every path through a cell reached by one search alone is at least 2 low long.
+    while True:
+        low = float(tentative.min(initial=math.inf))
+        steps += 1
+        # Every 4 buckets (or to stop), not each: the stop comes at most 4 buckets late.
+        if not steps % 4 or 2.0 * low >= shortest:
+            lowered = np.concatenate(pending) if pending else front[:0]
+            pending = []
+            if lowered.size:
+                through = distance[lowered] + distance[lowered ^ 1]
+                best = int(through.argmin())
+                if through[best] < shortest:
+                    shortest, meeting = float(through[best]), int(lowered[best]) >> 1
+            # Every path through a cell reached by one search alone is at least 2 low long.
+            if 2.0 * low >= shortest:
+                break
+            if meeting < 0 and not 0 < np.count_nonzero(front & 1) < front.size:
+                break  # one search has reached all it can, the other's cells not among them
         if low > buckets / 2.0:
             return None
-        steps += 1
-        if meeting < 0 and not steps % 8 and not 0 < np.count_nonzero(front & 1) < front.size:
-            break  # one search has reached all it can, the other's cells not among them
         now = tentative < low + 1.0
         bucket = front[now]
         front = front[~now]
         rank[bucket] = np.arange(bucket.size)
         bucket = bucket[rank[bucket] == np.arange(bucket.size)]  # each entry once
-        settled[bucket] = True
         legal = _LEGAL[moves[bucket]]
         neighbours = (bucket[:, None] + offsets)[legal]
         reached = (distance[bucket][:, None] + _COSTS)[legal]
+        # Never a settled entry (reached >= low + 1, rounded as its distance was): the front
+        # holds none, so it needs no marks of them.
         better = reached < distance[neighbours]
         neighbours, reached = neighbours[better], reached[better]
         np.minimum.at(distance, neighbours, reached)
-        if neighbours.size:
-            through = distance[neighbours] + distance[neighbours ^ 1]
-            best = int(through.argmin())
-            if through[best] < shortest:
-                shortest, meeting = float(through[best]), int(neighbours[best]) >> 1
-        front = np.concatenate([front[~settled[front]], neighbours])
+        pending.append(neighbours)
+        front = np.concatenate([front, neighbours])
         tentative = distance[front]
     if meeting < 0:
         return np.empty((0, 2), dtype=np.int64)
