@@ -144,8 +144,9 @@ def wavefront_path(
         now = tentative < low + 1.0
         bucket = front[now]
         front = front[~now]
-        rank[bucket] = np.arange(bucket.size)
-        bucket = bucket[rank[bucket] == np.arange(bucket.size)]  # each entry once
+        order = np.arange(bucket.size)
+        rank[bucket] = order
+        bucket = bucket[rank[bucket] == order]  # each entry once
         legal = _LEGAL[moves[bucket]]
         neighbours = (bucket[:, None] + offsets)[legal]
         reached = (distance[bucket][:, None] + _COSTS)[legal]
