@@ -45,13 +45,17 @@ def connect_scheduler(address: str, *, timeout: float | None = None):
         raise InputError(f"--scheduler: cannot reach a dask scheduler at {address} ({error})") from None
 
 
-def run_chunks(source, indices, side, beta, algorithm, scheduler, spill_dir, samples):
-    """Summaries of every chunk and a function fetching the leaves of one (by position)."""
+def run_chunks(source, indices, side, beta, algorithm, scheduler, spill_dir, samples, emit=None):
+    """Summaries of every chunk and a function fetching the leaves of one (by position).
+
+    ``emit``: with the serial scheduler (None), called with every chunk's summary in order
+    as the chunks are solved, in this thread; it returns the summary to keep (e.g. without
+    its leaves, written already)."""
     # The same choice as an in-memory solve of the whole map (ibtree.core.levels.compute_levels).
     compiled = int(np.prod(source.shape, dtype=np.int64)) >= FUSED_LOADS_NUMBA_FROM
     stored = None if source.has_weights else raw_dtype(source)
     if scheduler is None:
-        summaries = _serial(source, indices, side, beta, algorithm, spill_dir, samples, compiled, stored)
+        summaries = _serial(source, indices, side, beta, algorithm, spill_dir, samples, compiled, stored, emit)
         return summaries, lambda position: load_leaves(summaries[position].leaves), lambda: None
     if isinstance(scheduler, str) and scheduler in SCHEDULERS:
         import dask
@@ -98,9 +102,10 @@ def run_chunks(source, indices, side, beta, algorithm, scheduler, spill_dir, sam
 SERIAL_THREADS = 2
 
 
-def _serial(source, indices, side, beta, algorithm, spill_dir, samples, compiled, stored) -> list[ChunkSummary]:
+def _serial(source, indices, side, beta, algorithm, spill_dir, samples, compiled, stored, emit) -> list[ChunkSummary]:
     """The chunks in this process, :data:`SERIAL_THREADS` at a time, in order; each read
-    (decoded) in a thread ahead of its solve: reading is mostly codec work outside the GIL."""
+    (decoded) in a thread ahead of its solve: reading is mostly codec work outside the GIL.
+    ``emit`` (optional) is given each summary in order, while the next chunks are solved."""
     from concurrent.futures import ThreadPoolExecutor
 
     def read(index):
@@ -115,12 +120,13 @@ def _serial(source, indices, side, beta, algorithm, spill_dir, samples, compiled
         reads = [reader.submit(read, index) for index in indices[:ahead]]
         solves = [solver.submit(solve, index, chunk) for index, chunk in zip(indices, reads)]
         for position in range(len(indices)):
-            summaries.append(solves[position].result())
+            summary = solves[position].result()
             solves[position] = None
             following = position + ahead
             if following < len(indices):
                 chunk = reader.submit(read, indices[following])
                 solves.append(solver.submit(solve, indices[following], chunk))
+            summaries.append(summary if emit is None else emit(summary))
     return summaries
 
 

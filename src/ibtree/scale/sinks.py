@@ -7,6 +7,7 @@ in blocks, and is closed once; :class:`Sinks` feeds several at once.
 from __future__ import annotations
 
 import math
+import secrets
 import shutil
 from pathlib import Path
 
@@ -89,12 +90,19 @@ class ZarrLeafWriter:
     <ibtree.core.abstraction.Abstraction.p_y_given_t_display>`; NaN only for a leaf without any
     known cell) and ``known_cells`` (int64, ``(n_leaves,)``: how many of the leaf's cells
     were observed; the leaf's known fraction is that over its cell count inside the grid),
-    in the order the chunks were emitted (the top's leaves first), and the attribute
-    ``ibtree`` with the format, the solve's parameters and its measures in bits. Which cells
-    of a leaf are unknown is the input's own ``known`` mask; the leaf table holds counts.
+    in the order the leaves were emitted (not sorted), and the attribute ``ibtree`` with the
+    format, the solve's parameters and its measures in bits. Which cells of a leaf are
+    unknown is the input's own ``known`` mask; the leaf table holds counts.
+
+    The table may be started (:meth:`start`) before the number of leaves is known: a chunked
+    solve then writes every chunk's leaves as the chunk is solved, its arrays grown as they
+    fill, and rows written before the top of the tree was solved that turn out not to be
+    leaves (a chunk whose root is not interior after all) are removed by :meth:`drop`.
     """
 
     ROWS_PER_CHUNK = 1 << 18
+    #: The sink takes a chunk's leaves during the chunk pass (see :meth:`start`).
+    streams_chunks = True
 
     def __init__(self, path) -> None:
         self.path = Path(path)
@@ -106,47 +114,29 @@ class ZarrLeafWriter:
         if not folder.is_dir():
             raise InputError(f"{self.path}: cannot write: folder {str(folder)!r} does not exist")
         self._temporary = None
+        self._group = None
 
-    def open(self, n_leaves: int, ndim: int, n_classes: int, attrs: dict) -> None:
-        import secrets
-
-        import zarr
-        from zarr.codecs import BloscCodec
-
+    def start(self, ndim: int, n_classes: int, n_leaves: int | None = None) -> None:
+        """Create the table's arrays, empty (``n_leaves`` None: grown as rows are written)."""
         self._temporary = self.path.parent / f".{self.path.name}.{secrets.token_hex(4)}.part"
-        group = zarr.open_group(str(self._temporary), mode="w-")
-        # LZ4 with byte shuffling: half the time of zarr's default zstd on leaf tables
-        # (measured: 0.6 s against 1.2 s for 2 M leaves) and a smaller store.
-        codec = {"compressors": BloscCodec(cname="lz4", clevel=1, shuffle="shuffle")}
-        self._attrs = attrs
-        self._group = group
-        rows = max(1, min(self.ROWS_PER_CHUNK, n_leaves))
-        self._arrays = (
-            group.create_array("leaves", shape=(n_leaves, 1 + ndim), chunks=(rows, 1 + ndim), dtype="int64", **codec),
-            group.create_array("p_t", shape=(n_leaves,), chunks=(rows,), dtype="float64", **codec),
-            group.create_array(
-                "p_y_given_t",
-                shape=(n_leaves, n_classes),
-                chunks=(rows, n_classes),
-                dtype="float64",
-                fill_value=np.nan,
-                **codec,
-            ),
-            group.create_array(
-                "p_y_given_t_display",
-                shape=(n_leaves, n_classes),
-                chunks=(rows, n_classes),
-                dtype="float64",
-                fill_value=np.nan,
-                **codec,
-            ),
-            group.create_array("known_cells", shape=(n_leaves,), chunks=(rows,), dtype="int64", **codec),
-        )
-        self._rows = rows
+        self._group, self._arrays, self._rows = _leaf_table(self._temporary, ndim, n_classes, n_leaves)
+        self._growing = n_leaves is None
         self._written = 0
         # One zarr chunk of every column, filled block by block and written when full.
-        self._buffers = [np.empty((rows,) + array.shape[1:], dtype=array.dtype) for array in self._arrays]
+        self._buffers = [np.empty((self._rows,) + array.shape[1:], dtype=array.dtype) for array in self._arrays]
         self._filled = 0
+        self._dropped: list[tuple[int, int]] = []
+
+    def open(self, n_leaves: int, ndim: int, n_classes: int, attrs: dict) -> None:
+        if self._group is None:
+            self.start(ndim, n_classes, n_leaves)
+        self._attrs = attrs
+        self._n_leaves = n_leaves
+
+    @property
+    def rows_written(self) -> int:
+        """Rows taken so far (written or buffered), the dropped ones included."""
+        return self._written + self._filled
 
     def write(self, *columns) -> None:
         # Whole zarr chunks only: a write into part of a chunk reads, decompresses and
@@ -162,18 +152,32 @@ class ZarrLeafWriter:
             if self._filled == self._rows:
                 self._flush()
 
+    def drop(self, start: int, count: int) -> None:
+        """Remove rows ``start .. start + count`` (taken already) from the table at :meth:`close`."""
+        if count:
+            self._dropped.append((int(start), int(count)))
+
     def _flush(self) -> None:
         if not self._filled:
             return
         end = self._written + self._filled
-        start, filled = self._written, self._filled
+        chunk = self._written // self._rows
+        if self._filled < self._rows:  # the last chunk: stored whole, padded with the fill value
+            for buffer, array in zip(self._buffers, self._arrays):
+                buffer[self._filled :] = array.fill_value
+        folder = self._temporary
 
         def store(pair):
+            # Each column's chunk compressed and stored as the zarr format lays it out (the
+            # codec zarr's own BloscCodec calls, the array's chunk key): zarr's own write
+            # path copies the chunk three times over, which costs more than compressing it.
             array, buffer = pair
-            array[start:end] = buffer[:filled]
+            key = array.metadata.encode_chunk_key((chunk,) + (0,) * (buffer.ndim - 1))
+            target = folder / array.path / key
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(_blosc(buffer.dtype.itemsize).encode(buffer))
 
-        # The columns at once: each is a zarr call that waits on its own compression (which
-        # releases the GIL), so that one column's compressing overlaps the next one's.
+        # The columns at once: compressing releases the GIL.
         from concurrent.futures import ThreadPoolExecutor
 
         with ThreadPoolExecutor(max_workers=len(self._arrays)) as pool:
@@ -183,14 +187,72 @@ class ZarrLeafWriter:
 
     def close(self) -> None:
         self._flush()
+        if self._growing:
+            for array in self._arrays:
+                array.resize((self._written,) + array.shape[1:])
+        if self._dropped:
+            self._compact()
+        if self._written != self._n_leaves:
+            raise RuntimeError(f"leaf table: {self._written} rows written, {self._n_leaves} announced")
         self._group.attrs["ibtree"] = self._attrs
         self._temporary.rename(self.path)
         self._temporary = None
+
+    def _compact(self) -> None:
+        """Copy the rows not dropped, in order, to a new table that replaces this one (block
+        by block: memory is one block)."""
+        kept, position = [], 0
+        for start, count in sorted(self._dropped):
+            kept.append((position, start))
+            position = start + count
+        kept.append((position, self._written))
+        old, old_arrays = self._temporary, self._arrays
+        ndim, n_classes = old_arrays[0].shape[1] - 1, old_arrays[2].shape[1]
+        self.start(ndim, n_classes, sum(stop - start for start, stop in kept))
+        for first, stop in kept:
+            for block in range(first, stop, self._rows):
+                end = min(block + self._rows, stop)
+                self.write(*(array[block:end] for array in old_arrays))
+        self._flush()
+        shutil.rmtree(old, ignore_errors=True)
 
     def abort(self) -> None:
         if self._temporary is not None:
             shutil.rmtree(self._temporary, ignore_errors=True)
             self._temporary = None
+
+
+def _blosc(typesize: int):
+    """The compressor of the leaf table's chunks (see :func:`_leaf_table`)."""
+    from numcodecs import Blosc
+
+    return Blosc(cname="lz4", clevel=1, shuffle=Blosc.SHUFFLE, blocksize=0, typesize=typesize)
+
+
+def _leaf_table(folder: Path, ndim: int, n_classes: int, n_leaves: int | None):
+    """A new zarr group of the leaf table's arrays (``n_leaves`` None: 0 rows, to grow),
+    and the rows of its chunks."""
+    import zarr
+    from zarr.codecs import BloscCodec
+
+    group = zarr.open_group(str(folder), mode="w-")
+    # LZ4 with byte shuffling: half the time of zarr's default zstd on leaf tables
+    # (measured: 0.6 s against 1.2 s for 2 M leaves) and a smaller store.
+    codec = {"compressors": BloscCodec(cname="lz4", clevel=1, shuffle="shuffle")}
+    rows = ZarrLeafWriter.ROWS_PER_CHUNK if n_leaves is None else max(1, min(ZarrLeafWriter.ROWS_PER_CHUNK, n_leaves))
+    length = 0 if n_leaves is None else n_leaves
+    columns = (
+        ("leaves", (1 + ndim,), "int64", 0),
+        ("p_t", (), "float64", 0.0),
+        ("p_y_given_t", (n_classes,), "float64", np.nan),
+        ("p_y_given_t_display", (n_classes,), "float64", np.nan),
+        ("known_cells", (), "int64", 0),
+    )
+    arrays = tuple(
+        group.create_array(name, shape=(length,) + tail, chunks=(rows,) + tail, dtype=dtype, fill_value=fill, **codec)
+        for name, tail, dtype, fill in columns
+    )
+    return group, arrays, rows
 
 
 class PreviewImage:
@@ -303,6 +365,10 @@ class Sinks:
     def write(self, *args) -> None:
         for sink in self.sinks:
             sink.write(*args)
+
+    def drop(self, start: int, count: int) -> None:
+        for sink in self.sinks:
+            sink.drop(start, count)
 
     def mark_unknown(self, pixels) -> None:
         for sink in self.sinks:

@@ -282,10 +282,20 @@ def solve_chunked(
     if constant is not None and samples is not None:
         constant = constant_chunks(source, side, samples)
     sink = Sinks(sinks)
+    # Sinks that take the chunks' leaves as the chunks are solved (a zarr leaf table), on a
+    # map whose total weight is its cell count (no prior: a chunk's scale W_c / W is known
+    # before the pass ends): no spill, no second pass over the leaves.
+    early = scheduler is None and not source.has_weights and all(getattr(s, "streams_chunks", False) for s in sinks)
+    written: dict | None = {} if early else None
     release = lambda: None  # noqa: E731
     try:
-        summaries, fetch, release = run_chunks(source, indices, side, beta, algorithm, scheduler, spill, samples)
-        solution = _solve_top(summaries, fetch, shape, depth, k0, side, grid, beta, algorithm, sink, constant)
+        emit = None
+        if early:
+            shutil.rmtree(spill, ignore_errors=True)
+            spill = None
+            emit = _early_emitter(sink, sinks, ndim, float(math.prod(shape)), written)
+        summaries, fetch, release = run_chunks(source, indices, side, beta, algorithm, scheduler, spill, samples, emit)
+        solution = _solve_top(summaries, fetch, shape, depth, k0, side, grid, beta, algorithm, sink, constant, written)
     except BaseException:
         sink.abort()
         raise
@@ -302,11 +312,36 @@ def solve_chunked(
     return solution
 
 
-def _solve_top(summaries, fetch, shape, depth, k0, side, grid, beta, algorithm, sink, constant=None) -> ChunkedSolution:
+def _early_emitter(sink: Sinks, sinks: list, ndim: int, total: float, written: dict):
+    """The ``emit`` of :func:`~ibtree.scale.schedule.run_chunks` for sinks that stream the
+    chunks' leaves: each chunk's leaves written as it comes (``p(t)`` on the global scale,
+    ``total`` the map's weight), its rows' place noted in ``written`` (chunk index ->
+    ``(first row, rows)``), the summary kept without them."""
+    for item in sinks:
+        item.start(ndim, 2)
+    taken = [0]
+
+    def emit(summary):
+        if summary.leaves is None:
+            return summary
+        rows, p_t, p_y, display, known = summary.leaves
+        sink.write(rows, p_t * (summary.weight / total), p_y, display, known)
+        written[summary.index] = (taken[0], rows.shape[0])
+        taken[0] += rows.shape[0]
+        return summary.without_leaves()
+
+    return emit
+
+
+def _solve_top(
+    summaries, fetch, shape, depth, k0, side, grid, beta, algorithm, sink, constant=None, written=None
+) -> ChunkedSolution:
     ndim = len(shape)
     total = math.fsum([summary.weight for summary in summaries] + ([constant.total_weight] if constant else []))
     if not total > 0:
         raise InputError("prior: all weights are zero; p(x) needs some positive mass")
+    if written is not None and total != float(math.prod(shape)):  # the chunks' scale was taken as W_c / cells
+        raise RuntimeError(f"chunked solve: total weight {total!r} is not the cell count of a map without prior")
     # The nodes above the chunks that meet the grid (level k0: one per chunk), as the
     # in-memory levels hold them (levels.level_shape): a long thin map has no cube of padding.
     grid = tuple(grid)
@@ -425,6 +460,14 @@ def _solve_top(summaries, fetch, shape, depth, k0, side, grid, beta, algorithm, 
         "metrics": {key: (int(v) if key.startswith("n_") else float(v)) for key, v in solution.metrics.items()},
     }
     sink.open(n_leaves, ndim, 2, attrs)
+    if written is not None:
+        # The chunks' leaves are written already (during the chunk pass): those of a chunk
+        # whose root is not interior after all are dropped, and the top's leaves follow.
+        chosen = {summaries[p].index for p in expanded}
+        for index, (first, count) in written.items():
+            if index not in chosen:
+                sink.drop(first, count)
+        expanded = []
     if rows_parts:
         sink.write(*(np.concatenate(parts) for parts in (rows_parts, p_t_parts, p_y_parts, display_parts, known_parts)))
     # Each chunk's leaves are fetched (read back) in a thread while the one before is written.
