@@ -241,3 +241,43 @@ def test_chunks_of_a_map_large_enough_to_load_numba_take_the_compiled_kernels(mo
     monkeypatch.setattr(ibtree.scale.schedule, "FUSED_LOADS_NUMBA_FROM", 64 * 48)
     assert_same_solution(solve_chunked(ArraySource(occupancy), 40.0, chunk_side=16), direct)
     assert len(calls) == 12  # one per chunk: 4 x 3 chunks of 16 x 16
+
+
+def test_a_leaf_table_written_during_the_chunk_pass_drops_the_chunks_the_top_does_not_expand(tmp_path, monkeypatch):
+    # 16 x 16, chunks of 4: quadrant (0, 0) all occupied (its chunks constant, never
+    # expanded), the chunks of quadrants (0, 1) and (1, 0) alike (each 2 x 2 occupied in a
+    # corner: informative inside, so written while the chunks are solved, but their quadrant's
+    # split is worth nothing, so Greedy stops there and they are dropped), quadrant (1, 1)
+    # with one free chunk among three such chunks (kept). Dropped and kept chunks alternate in
+    # the chunks' order, and zarr chunks of 5 rows put the cuts inside them.
+    from ibtree.scale.sinks import ZarrLeafWriter
+
+    monkeypatch.setattr(ZarrLeafWriter, "ROWS_PER_CHUNK", 5)
+    occupancy = np.zeros((16, 16))
+    occupancy[:8, :8] = 1.0
+    for r in range(0, 16, 4):
+        for c in range(0, 16, 4):
+            if (r >= 8 or c >= 8) and (r, c) != (8, 8):
+                occupancy[r : r + 2, c : c + 2] = 1.0
+    beta = 1e6
+    direct = ibtree.greedy_search(ibtree.Problem.from_occupancy(occupancy), beta)
+    assert direct.n_leaves == 3 + 1 + 3 * 4  # the quadrants, chunk (8, 8), three chunks' 4 children
+    table_path = tmp_path / "leaves.zarr"
+    written = []
+    original = ZarrLeafWriter.drop
+    monkeypatch.setattr(
+        ZarrLeafWriter, "drop", lambda self, start, count: written.append(count) or original(self, start, count)
+    )
+    chunked = solve_chunked(
+        ArraySource(occupancy), beta, algorithm="greedy", chunk_side=4, sink=ZarrLeafWriter(table_path)
+    )
+    assert len(written) == 8 and chunked.n_leaves == direct.n_leaves
+    table = zarr.open_group(str(table_path), mode="r")
+    rows = table["leaves"][...]
+    order = np.lexsort(rows.T[::-1])
+    np.testing.assert_array_equal(rows[order], direct.leaves)
+    np.testing.assert_allclose(table["p_t"][...][order], direct.p_t, rtol=1e-14)
+    np.testing.assert_array_equal(table["p_y_given_t"][...][order], direct.p_y_given_t)
+    np.testing.assert_array_equal(table["known_cells"][...][order], direct.leaf_cells)
+    assert table.attrs["ibtree"]["metrics"]["n_leaves"] == direct.n_leaves
+    assert not list(tmp_path.glob(".*part"))  # the table before compaction is gone
