@@ -68,10 +68,12 @@ def test_zarr_leaf_table_written_in_whole_chunks_holds_every_row_in_order(tmp_pa
     monkeypatch.setattr(ZarrLeafWriter, "ROWS_PER_CHUNK", 7)
     rng = np.random.default_rng(8)
     sizes = [3, 0, 9, 7, 1, 15, 2]
-    parts = [
-        (rng.integers(0, 99, (n, 3)), rng.random(n), rng.random((n, 2)), rng.random((n, 2)), rng.integers(0, 5, n))
-        for n in sizes
-    ]
+    parts = []
+    for k, n in enumerate(sizes):
+        p_y = rng.random((n, 2))
+        # Some blocks give their display values as p(y|t) itself (stored once compressed).
+        display = p_y if k in (0, 1, 2, 5) else rng.random((n, 2))
+        parts.append((rng.integers(0, 99, (n, 3)), rng.random(n), p_y, display, rng.integers(0, 5, n)))
     writer = ZarrLeafWriter(tmp_path / "leaves.zarr")
     writer.open(sum(sizes), 2, 2, {"format": "test"})
     for part in parts:

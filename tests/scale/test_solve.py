@@ -278,6 +278,7 @@ def test_a_leaf_table_written_during_the_chunk_pass_drops_the_chunks_the_top_doe
     np.testing.assert_array_equal(rows[order], direct.leaves)
     np.testing.assert_allclose(table["p_t"][...][order], direct.p_t, rtol=1e-14)
     np.testing.assert_array_equal(table["p_y_given_t"][...][order], direct.p_y_given_t)
+    np.testing.assert_array_equal(table["p_y_given_t_display"][...][order], direct.p_y_given_t_display)
     np.testing.assert_array_equal(table["known_cells"][...][order], direct.leaf_cells)
     assert table.attrs["ibtree"]["metrics"]["n_leaves"] == direct.n_leaves
     assert not list(tmp_path.glob(".*part"))  # the table before compaction is gone

@@ -125,6 +125,7 @@ class ZarrLeafWriter:
         # One zarr chunk of every column, filled block by block and written when full.
         self._buffers = [np.empty((self._rows,) + array.shape[1:], dtype=array.dtype) for array in self._arrays]
         self._filled = 0
+        self._display_same = True  # the display column of the chunk being filled is p(y|t)
         self._dropped: list[tuple[int, int]] = []
 
     def open(self, n_leaves: int, ndim: int, n_classes: int, attrs: dict) -> None:
@@ -142,11 +143,18 @@ class ZarrLeafWriter:
         # Whole zarr chunks only: a write into part of a chunk reads, decompresses and
         # rewrites all of it, so a chunk written piece by piece costs its size each time.
         count = columns[0].shape[0]
+        # Display values given as p(y|t) itself (no leaf without mass): copied and compressed
+        # once for the zarr chunks they fill alone (what is stored is the same).
+        same = columns[3] is columns[2]
         start = 0
         while start < count:
             take = min(count - start, self._rows - self._filled)
-            for buffer, values in zip(self._buffers, columns):
-                buffer[self._filled : self._filled + take] = values[start : start + take]
+            if not same and self._display_same:
+                self._buffers[3][: self._filled] = self._buffers[2][: self._filled]
+                self._display_same = False
+            for k, (buffer, values) in enumerate(zip(self._buffers, columns)):
+                if k != 3 or not self._display_same:
+                    buffer[self._filled : self._filled + take] = values[start : start + take]
             self._filled += take
             start += take
             if self._filled == self._rows:
@@ -167,23 +175,33 @@ class ZarrLeafWriter:
                 buffer[self._filled :] = array.fill_value
         folder = self._temporary
 
+        def target(array, buffer) -> Path:
+            key = array.metadata.encode_chunk_key((chunk,) + (0,) * (buffer.ndim - 1))
+            path = folder / array.path / key
+            path.parent.mkdir(parents=True, exist_ok=True)
+            return path
+
         def store(pair):
             # Each column's chunk compressed and stored as the zarr format lays it out (the
             # codec zarr's own BloscCodec calls, the array's chunk key): zarr's own write
             # path copies the chunk three times over, which costs more than compressing it.
             array, buffer = pair
-            key = array.metadata.encode_chunk_key((chunk,) + (0,) * (buffer.ndim - 1))
-            target = folder / array.path / key
-            target.parent.mkdir(parents=True, exist_ok=True)
-            target.write_bytes(_blosc(buffer.dtype.itemsize).encode(buffer))
+            encoded = _blosc(buffer.dtype.itemsize).encode(buffer)
+            target(array, buffer).write_bytes(encoded)
+            if array is self._arrays[2] and self._display_same:
+                target(self._arrays[3], buffer).write_bytes(encoded)
 
         # The columns at once: compressing releases the GIL.
         from concurrent.futures import ThreadPoolExecutor
 
-        with ThreadPoolExecutor(max_workers=len(self._arrays)) as pool:
-            list(pool.map(store, zip(self._arrays, self._buffers)))
+        columns = list(zip(self._arrays, self._buffers))
+        if self._display_same:
+            del columns[3]
+        with ThreadPoolExecutor(max_workers=len(columns)) as pool:
+            list(pool.map(store, columns))
         self._written = end
         self._filled = 0
+        self._display_same = True
 
     def close(self) -> None:
         self._flush()
