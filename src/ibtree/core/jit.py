@@ -3,7 +3,8 @@
 A kernel module (``*kernels.py``) is ordinary Python: its kernels call each other by their
 global names and loop with ``numba_prange`` (``range`` in the module itself). A
 :class:`KernelSet` names a module's kernels; :meth:`KernelSet.compiled` builds, once, a
-namespace in which every kernel is a ``numba.njit(cache=True)`` dispatcher whose globals are
+namespace in which every kernel is a ``numba.njit(cache=True, nogil=True)`` dispatcher (it runs
+outside the GIL) whose globals are
 a private copy of the module's, so kernels calling kernels call compiled code and the machine
 code is cached on disk for the next process. The kernel module itself is never rewritten:
 code holding a plain-Python kernel keeps it.
@@ -176,7 +177,9 @@ class KernelSet:
                 function.__qualname__ = plain.__qualname__
                 function.__module__ = plain.__module__
                 function.__doc__ = plain.__doc__
-                dispatcher = numba.njit(cache=True, **options)(function)
+                # nogil: a kernel runs outside the GIL, so that threads (a chunked solve's
+                # two chunks at a time, Dask's threads) run kernels and Python side by side.
+                dispatcher = numba.njit(**{"cache": True, "nogil": True, **options})(function)
                 _compile_once_across_processes(dispatcher)
                 namespace[name] = dispatcher
         return types.SimpleNamespace(**namespace, with_numba=True)
