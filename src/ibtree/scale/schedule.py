@@ -3,6 +3,8 @@ distributed scheduler by address)."""
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
 from ..core.levels import FUSED_LOADS_NUMBA_FROM
@@ -97,8 +99,8 @@ def run_chunks(source, indices, side, beta, algorithm, scheduler, spill_dir, sam
 
 
 #: Chunks the serial solve runs at once, in threads of this process (the compiled kernels
-#: and the codecs release the GIL, so two chunks keep two cores busy between the parallel
-#: loops of each).
+#: and the codecs release the GIL, so two chunks keep two cores busy, each chunk's kernels
+#: on one thread).
 SERIAL_THREADS = 2
 
 
@@ -112,6 +114,7 @@ def _serial(source, indices, side, beta, algorithm, spill_dir, samples, compiled
         return read_chunk(source, *chunk_box(source, index, side), stored)
 
     def solve(index, chunk):
+        _one_kernel_thread()
         return solve_chunk(source, index, side, beta, algorithm, spill_dir, samples, compiled, stored, chunk.result())
 
     ahead = SERIAL_THREADS + 1
@@ -128,6 +131,15 @@ def _serial(source, indices, side, beta, algorithm, spill_dir, samples, compiled
                 solves.append(solver.submit(solve, indices[following], chunk))
             summaries.append(summary if emit is None else emit(summary))
     return summaries
+
+
+def _one_kernel_thread() -> None:
+    """Run this thread's parallel kernels on one thread (Numba's setting is per thread): the
+    chunks solved at once keep the cores busy, not twice as many threads as cores (measured on
+    a 32768² map, on a loaded machine: 10 to 30 % less time)."""
+    numba = sys.modules.get("numba")  # loaded by the compiled kernels (not imported here)
+    if numba is not None:
+        numba.set_num_threads(1)
 
 
 def is_client(scheduler) -> bool:
