@@ -284,7 +284,7 @@ def raw_dtype(source: RasterSource) -> np.dtype:
     return np.asarray(source.read_raw(origin, (1,) * len(source.shape))[0]).dtype
 
 
-def read_chunk(source: RasterSource, lower, upper, stored_dtype=None) -> ChunkData:
+def read_chunk(source: RasterSource, lower, upper, stored_dtype=None, stored=None) -> ChunkData:
     """Read the box ``lower <= index < upper`` into the chunk's problem.
 
     A map of bytes (``uint8``, ``p = v / 255``) with neither prior nor known mask stays
@@ -295,14 +295,23 @@ def read_chunk(source: RasterSource, lower, upper, stored_dtype=None) -> ChunkDa
     values, the weights and the mask of :meth:`RasterSource.read`, the mask carried by the
     problem (unknown is not zero weight: the chunk's display values and known counts are
     then those of the in-memory solve). ``stored_dtype``: the source's :func:`raw_dtype`,
-    when known (else read here).
+    when known (else read here). ``stored``: a :class:`~ibtree.scale.stored.StoredBytes` of
+    the source, which reads its bytes without zarr (a chunk it cannot read, e.g. a damaged
+    one, is read through zarr, which names the fault).
     """
     shape = tuple(b - a for a, b in zip(lower, upper))
     if not source.has_weights:
         if stored_dtype is None:
             stored_dtype = np.asarray(source.read_raw(lower, tuple(a + 1 for a in lower))[0]).dtype
         if stored_dtype == np.uint8:
-            values = np.ascontiguousarray(source.read_raw(lower, upper)[0], dtype=np.uint8)
+            values = None
+            if stored is not None:
+                try:
+                    values = stored.read(lower, upper)
+                except Exception:  # noqa: BLE001 - zarr reads it again and says what is wrong
+                    values = None
+            if values is None:
+                values = np.ascontiguousarray(source.read_raw(lower, upper)[0], dtype=np.uint8)
             full = values == 255
             n_full = int(np.count_nonzero(full))
             if int(np.count_nonzero(values)) == n_full:

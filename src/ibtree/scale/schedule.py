@@ -10,6 +10,7 @@ import numpy as np
 from ..core.levels import FUSED_LOADS_NUMBA_FROM
 from ..errors import InputError
 from .chunks import ChunkSummary, chunk_box, load_leaves, raw_dtype, read_chunk, solve_chunk
+from .stored import stored_bytes
 
 __all__ = ["CONNECT_TIMEOUT_S", "SCHEDULERS", "connect_scheduler", "is_client", "run_chunks"]
 
@@ -110,8 +111,12 @@ def _serial(source, indices, side, beta, algorithm, spill_dir, samples, compiled
     ``emit`` (optional) is given each summary in order, while the next chunks are solved."""
     from concurrent.futures import ThreadPoolExecutor
 
+    # The map's bytes read from their chunk files here, not through zarr's event loop (whose
+    # hand-overs wait on the GIL the chunk threads take in turn), where the layout allows.
+    files = stored_bytes(source) if stored == np.uint8 else None
+
     def read(index):
-        return read_chunk(source, *chunk_box(source, index, side), stored)
+        return read_chunk(source, *chunk_box(source, index, side), stored, files)
 
     def solve(index, chunk):
         _one_kernel_thread()
