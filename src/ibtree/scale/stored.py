@@ -13,6 +13,7 @@ value, as in zarr. Any other array is read through zarr (:func:`stored_bytes` gi
 from __future__ import annotations
 
 import math
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +31,8 @@ class StoredBytes:
     array : zarr.Array
         Of uint8, in a local folder, with a codec chain :func:`stored_bytes` accepts.
     decode : callable
-        From a chunk file's bytes to the chunk's bytes in C order.
+        ``decode(data, out)``: a chunk file's bytes decoded to the chunk's bytes in C order, into
+        ``out`` (uint8, the chunk's size) where it can (numcodecs' ``decode``).
     """
 
     def __init__(self, array, decode) -> None:
@@ -39,12 +41,18 @@ class StoredBytes:
         self._chunks = tuple(int(c) for c in array.metadata.chunk_grid.chunk_shape)
         self._fill = np.uint8(array.metadata.fill_value)
         self._decode = decode
+        self._local = threading.local()
         self.shape = tuple(int(s) for s in array.shape)
 
-    def read(self, lower, upper) -> np.ndarray:
-        """The cells ``lower <= x < upper`` (a box inside the array), uint8, C order."""
+    def read(self, lower, upper, out: np.ndarray | None = None) -> np.ndarray:
+        """The cells ``lower <= x < upper`` (a box inside the array), uint8, C order; into
+        ``out`` (uint8, the box's shape, C order) when given."""
         lower, upper = tuple(int(a) for a in lower), tuple(int(b) for b in upper)
-        out = np.empty(tuple(b - a for a, b in zip(lower, upper)), dtype=np.uint8)
+        shape = tuple(b - a for a, b in zip(lower, upper))
+        if out is None:
+            out = np.empty(shape, dtype=np.uint8)
+        elif out.shape != shape or out.dtype != np.uint8 or not out.flags.c_contiguous:
+            raise ValueError(f"out: expected a C-order uint8 array of shape {shape}")
         first = [a // c for a, c in zip(lower, self._chunks)]
         last = [(b - 1) // c for b, c in zip(upper, self._chunks)]
         for position in np.ndindex(*(b - a + 1 for a, b in zip(first, last))):
@@ -63,11 +71,19 @@ class StoredBytes:
             except FileNotFoundError:
                 out[outer] = self._fill
                 continue
-            chunk = np.frombuffer(self._decode(data), dtype=np.uint8)
+            chunk = np.frombuffer(self._decode(data, self._scratch()), dtype=np.uint8)
             if chunk.size != math.prod(self._chunks):
                 raise ValueError(f"chunk {coords}: {chunk.size} bytes decoded, {math.prod(self._chunks)} expected")
             out[outer] = chunk.reshape(self._chunks)[inner]
         return out
+
+    def _scratch(self) -> np.ndarray:
+        """This thread's buffer of one decoded chunk: decoding into the same memory every time
+        spares a new chunk's worth of pages (and their faults) a chunk."""
+        buffer = getattr(self._local, "buffer", None)
+        if buffer is None:
+            buffer = self._local.buffer = np.empty(math.prod(self._chunks), dtype=np.uint8)
+        return buffer
 
 
 def stored_bytes(source: RasterSource) -> StoredBytes | None:
@@ -105,7 +121,7 @@ def stored_bytes(source: RasterSource) -> StoredBytes | None:
         if not codecs or not isinstance(codecs[0], BytesCodec) or len(codecs) > 2:
             return None
         if len(codecs) == 1:
-            return StoredBytes(array, bytes)
+            return StoredBytes(array, lambda data, out: data)
         decoders = {ZstdCodec: numcodecs.Zstd, BloscCodec: numcodecs.Blosc, GzipCodec: numcodecs.GZip}
         codec = decoders.get(type(codecs[1]))
         return None if codec is None else StoredBytes(array, codec().decode)
