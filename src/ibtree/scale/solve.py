@@ -270,7 +270,6 @@ def solve_chunked(
     grid = tuple(math.ceil(s / side) for s in shape)
     constant = constant_chunks(source, side)  # unstored zarr chunks: summarised, not read
     indices = list(np.ndindex(*grid)) if constant is None else [tuple(i) for i in np.argwhere(~constant.mask).tolist()]
-    spill = tempfile.mkdtemp(prefix="ibtree-chunks-") if not is_client(scheduler) else None
     sink = LeafCollector() if sink is None else sink
     sinks = list(sink) if isinstance(sink, (list, tuple)) else [sink]
     collectors = [item for item in sinks if isinstance(item, LeafCollector)]
@@ -287,13 +286,10 @@ def solve_chunked(
     # before the pass ends): no spill, no second pass over the leaves.
     early = scheduler is None and not source.has_weights and all(getattr(s, "streams_chunks", False) for s in sinks)
     written: dict | None = {} if early else None
+    spill = tempfile.mkdtemp(prefix="ibtree-chunks-") if not (is_client(scheduler) or early) else None
     release = lambda: None  # noqa: E731
     try:
-        emit = None
-        if early:
-            shutil.rmtree(spill, ignore_errors=True)
-            spill = None
-            emit = _early_emitter(sink, sinks, ndim, float(math.prod(shape)), written)
+        emit = _early_emitter(sink, sinks, ndim, float(math.prod(shape)), written) if early else None
         summaries, fetch, release = run_chunks(source, indices, side, beta, algorithm, scheduler, spill, samples, emit)
         solution = _solve_top(summaries, fetch, shape, depth, k0, side, grid, beta, algorithm, sink, constant, written)
     except BaseException:
