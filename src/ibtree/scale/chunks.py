@@ -214,7 +214,10 @@ def _global_rows(leaves: np.ndarray, index: np.ndarray, level_offset: int, chain
         bounds = np.searchsorted(levels, np.arange(int(levels[0]), int(levels[-1]) + 2))
         for level, (first, last) in enumerate(zip(bounds[:-1], bounds[1:]), start=int(levels[0])):
             if last > first:
-                rows[first:last, 1:] += index << (chain + level)
+                # Axis by axis, a scalar added down a column: a (rows, d) block plus a (d,) row
+                # loops d cells at a time (measured: 5x slower).
+                for axis, offset in enumerate(index.tolist(), start=1):
+                    rows[first:last, axis] += offset << (chain + level)
     else:
         rows[:, 1:] += index[None, :] << (chain + levels)[:, None]
     rows[:, 0] += level_offset
@@ -284,7 +287,7 @@ def raw_dtype(source: RasterSource) -> np.dtype:
     return np.asarray(source.read_raw(origin, (1,) * len(source.shape))[0]).dtype
 
 
-def read_chunk(source: RasterSource, lower, upper, stored_dtype=None) -> ChunkData:
+def read_chunk(source: RasterSource, lower, upper, stored_dtype=None, stored=None) -> ChunkData:
     """Read the box ``lower <= index < upper`` into the chunk's problem.
 
     A map of bytes (``uint8``, ``p = v / 255``) with neither prior nor known mask stays
@@ -295,14 +298,23 @@ def read_chunk(source: RasterSource, lower, upper, stored_dtype=None) -> ChunkDa
     values, the weights and the mask of :meth:`RasterSource.read`, the mask carried by the
     problem (unknown is not zero weight: the chunk's display values and known counts are
     then those of the in-memory solve). ``stored_dtype``: the source's :func:`raw_dtype`,
-    when known (else read here).
+    when known (else read here). ``stored``: a :class:`~ibtree.scale.stored.StoredBytes` of
+    the source, which reads its bytes without zarr (a chunk it cannot read, e.g. a damaged
+    one, is read through zarr, which names the fault).
     """
     shape = tuple(b - a for a, b in zip(lower, upper))
     if not source.has_weights:
         if stored_dtype is None:
             stored_dtype = np.asarray(source.read_raw(lower, tuple(a + 1 for a in lower))[0]).dtype
         if stored_dtype == np.uint8:
-            values = np.ascontiguousarray(source.read_raw(lower, upper)[0], dtype=np.uint8)
+            values = None
+            if stored is not None:
+                try:
+                    values = stored.read(lower, upper)
+                except Exception:  # noqa: BLE001 - zarr reads it again and says what is wrong
+                    values = None
+            if values is None:
+                values = np.ascontiguousarray(source.read_raw(lower, upper)[0], dtype=np.uint8)
             full = values == 255
             n_full = int(np.count_nonzero(full))
             if int(np.count_nonzero(values)) == n_full:

@@ -3,11 +3,14 @@ distributed scheduler by address)."""
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
 from ..core.levels import FUSED_LOADS_NUMBA_FROM
 from ..errors import InputError
 from .chunks import ChunkSummary, chunk_box, load_leaves, raw_dtype, read_chunk, solve_chunk
+from .stored import stored_bytes
 
 __all__ = ["CONNECT_TIMEOUT_S", "SCHEDULERS", "connect_scheduler", "is_client", "run_chunks"]
 
@@ -45,13 +48,17 @@ def connect_scheduler(address: str, *, timeout: float | None = None):
         raise InputError(f"--scheduler: cannot reach a dask scheduler at {address} ({error})") from None
 
 
-def run_chunks(source, indices, side, beta, algorithm, scheduler, spill_dir, samples):
-    """Summaries of every chunk and a function fetching the leaves of one (by position)."""
+def run_chunks(source, indices, side, beta, algorithm, scheduler, spill_dir, samples, emit=None):
+    """Summaries of every chunk and a function fetching the leaves of one (by position).
+
+    ``emit``: with the serial scheduler (None), called with every chunk's summary in order
+    as the chunks are solved, in this thread; it returns the summary to keep (e.g. without
+    its leaves, written already)."""
     # The same choice as an in-memory solve of the whole map (ibtree.core.levels.compute_levels).
     compiled = int(np.prod(source.shape, dtype=np.int64)) >= FUSED_LOADS_NUMBA_FROM
     stored = None if source.has_weights else raw_dtype(source)
     if scheduler is None:
-        summaries = _serial(source, indices, side, beta, algorithm, spill_dir, samples, compiled, stored)
+        summaries = _serial(source, indices, side, beta, algorithm, spill_dir, samples, compiled, stored, emit)
         return summaries, lambda position: load_leaves(summaries[position].leaves), lambda: None
     if isinstance(scheduler, str) and scheduler in SCHEDULERS:
         import dask
@@ -93,20 +100,26 @@ def run_chunks(source, indices, side, beta, algorithm, scheduler, spill_dir, sam
 
 
 #: Chunks the serial solve runs at once, in threads of this process (the compiled kernels
-#: and the codecs release the GIL, so two chunks keep two cores busy between the parallel
-#: loops of each).
+#: and the codecs release the GIL, so two chunks keep two cores busy, each chunk's kernels
+#: on one thread).
 SERIAL_THREADS = 2
 
 
-def _serial(source, indices, side, beta, algorithm, spill_dir, samples, compiled, stored) -> list[ChunkSummary]:
+def _serial(source, indices, side, beta, algorithm, spill_dir, samples, compiled, stored, emit) -> list[ChunkSummary]:
     """The chunks in this process, :data:`SERIAL_THREADS` at a time, in order; each read
-    (decoded) in a thread ahead of its solve: reading is mostly codec work outside the GIL."""
+    (decoded) in a thread ahead of its solve: reading is mostly codec work outside the GIL.
+    ``emit`` (optional) is given each summary in order, while the next chunks are solved."""
     from concurrent.futures import ThreadPoolExecutor
 
+    # The map's bytes read from their chunk files here, not through zarr's event loop (whose
+    # hand-overs wait on the GIL the chunk threads take in turn), where the layout allows.
+    files = stored_bytes(source) if stored == np.uint8 else None
+
     def read(index):
-        return read_chunk(source, *chunk_box(source, index, side), stored)
+        return read_chunk(source, *chunk_box(source, index, side), stored, files)
 
     def solve(index, chunk):
+        _one_kernel_thread()
         return solve_chunk(source, index, side, beta, algorithm, spill_dir, samples, compiled, stored, chunk.result())
 
     ahead = SERIAL_THREADS + 1
@@ -115,13 +128,23 @@ def _serial(source, indices, side, beta, algorithm, spill_dir, samples, compiled
         reads = [reader.submit(read, index) for index in indices[:ahead]]
         solves = [solver.submit(solve, index, chunk) for index, chunk in zip(indices, reads)]
         for position in range(len(indices)):
-            summaries.append(solves[position].result())
+            summary = solves[position].result()
             solves[position] = None
             following = position + ahead
             if following < len(indices):
                 chunk = reader.submit(read, indices[following])
                 solves.append(solver.submit(solve, indices[following], chunk))
+            summaries.append(summary if emit is None else emit(summary))
     return summaries
+
+
+def _one_kernel_thread() -> None:
+    """Run this thread's parallel kernels on one thread (Numba's setting is per thread): the
+    chunks solved at once keep the cores busy, not twice as many threads as cores (measured on
+    a 32768² map, on a loaded machine: 10 to 30 % less time)."""
+    numba = sys.modules.get("numba")  # loaded by the compiled kernels (not imported here)
+    if numba is not None:
+        numba.set_num_threads(1)
 
 
 def is_client(scheduler) -> bool:
