@@ -127,3 +127,34 @@ def test_a_prior_total_that_turns_back_after_a_rebuild_does_not_rebuild_again():
     assert live.rebuilds == 1
     fresh = q_tree_search(Problem.from_occupancy(occupancy, known.astype(float), known=known), 200)
     assert (live.leaves == fresh.leaves).all()
+
+
+def test_a_patch_that_changes_a_few_of_its_cells_recomputes_as_a_whole_box_does():
+    """The compiled update recomputes the ancestors of the changed cells only: the masses bit
+    for bit, and a and b, those of the numpy engine, which recomputes the patch's whole box."""
+    rng = np.random.default_rng(3)
+    occupancy = (smooth_map(rng, (SIDE, SIDE + 5)) > 0.3).astype(float)
+    known = rng.random(occupancy.shape) < 0.5
+    prior = known.astype(float)
+    compiled = LiveAbstraction.from_occupancy(occupancy, prior, known=known, beta=60)
+    whole = LiveAbstraction.from_occupancy(occupancy, prior, known=known, beta=60, engine="numpy")
+    assert KERNELS.is_compiled
+    for step in range(8):
+        r, c = (int(x) for x in rng.integers(0, 180, size=2))
+        h, w = (int(x) for x in rng.integers(20, 70, size=2))
+        patch, seen = occupancy[r : r + h, c : c + w].copy(), known[r : r + h, c : c + w].copy()
+        few = rng.random((h, w)) < 0.03  # a few cells of the box change
+        patch[few] = rng.choice([0.0, 0.5, 1.0], size=int(few.sum()))
+        seen[few] = True
+        got = compiled.update((r, c), patch, known=seen, prior=seen * 1.0)
+        want = whole.update((r, c), patch, known=seen, prior=seen * 1.0)
+        occupancy[r : r + h, c : c + w], known[r : r + h, c : c + w] = patch, seen
+        for name in ("removed", "added", "refreshed"):
+            assert np.array_equal(getattr(got, name), getattr(want, name)), (step, name)
+        first, second = compiled.levels, whole.levels
+        for level in range(compiled.depth):
+            assert np.array_equal(first.mass[level], second.mass[level]), (step, level)
+            np.testing.assert_allclose(first.a[level], second.a[level], rtol=1e-12, atol=1e-14)
+            np.testing.assert_allclose(first.b[level], second.b[level], rtol=1e-12, atol=1e-14)
+        fresh = q_tree_search(Problem.from_occupancy(occupancy, known.astype(float), known=known), 60)
+        assert np.array_equal(compiled.leaves, fresh.leaves), step

@@ -9,6 +9,7 @@ import pytest
 from handmade import assert_fresh
 from ibtree import InputError, Problem
 from ibtree.live import LiveAbstraction
+from ibtree.live.patches import changed_cells
 
 
 @pytest.mark.parametrize(
@@ -48,3 +49,16 @@ def test_a_bad_known_patch_or_prior_is_refused():
         live.update((0, 0), np.zeros((2, 2)), known=np.ones((2, 2)))
     with pytest.raises(InputError, match="prior"):
         live.update((0, 0), np.zeros((2, 2)), prior=-np.ones((2, 2)))
+
+
+def test_changed_cells_are_those_whose_values_or_weights_differ():
+    now = np.array([[0.0, 0.5, 1.0]])
+    new = np.array([[0.0, 0.25, 1.0]])
+    assert changed_cells(now, new, None, None, classes=False)[..., 0].tolist() == [[False, True, False]]
+    weights, prior = np.array([[1.0, 1.0, 1.0]]), np.array([[1.0, 1.0, 0.0]])
+    assert changed_cells(now, new, weights, prior, classes=False)[..., 0].tolist() == [[False, True, True]]
+    # K classes: a cell changes if any class's p(y|x) does; the class axis goes first.
+    three = np.stack([1.0 - now, now, np.zeros_like(now)])
+    other = three.copy()
+    other[2, 0, 0], other[0, 0, 0] = 0.5, 0.5
+    assert changed_cells(three, other, None, None, classes=True)[..., 0].tolist() == [[True, False, False]]

@@ -34,9 +34,9 @@ from .array_update import ROWS, ArrayUpdate
 from .budget import beta_for_leaves
 from .critical import CriticalBetas, DeferredKernels, kernels_for
 from .display import Cells, display_of
-from .kernels import ADDED, KERNELS, REFRESHED, REMOVED
-from .nodes import LeafChanges, changes_between, leaf_rows, rows_of_ids
-from .patches import check_patch
+from .kernels import KERNELS
+from .nodes import LeafChanges, changes_between, changes_of_codes, leaf_rows, rows_of_ids
+from .patches import changed_cells, check_patch
 
 __all__ = ["LiveAbstraction"]
 
@@ -46,6 +46,8 @@ __all__ = ["LiveAbstraction"]
 _RESCALE_FACTOR = 2.0
 #: The weights a uniform prior passes to the kernels (never read).
 _NO_WEIGHTS = np.zeros((1, 1, 1))
+#: The ``changed`` mask that tells the update kernel every cell of its box changed.
+_ALL_CHANGED = np.zeros((0, 0, 0), dtype=bool)
 
 
 class LiveAbstraction:
@@ -447,6 +449,11 @@ class LiveAbstraction:
         )
         size = values.shape[1:] if self._occupancy is None else values.shape
         box = tuple(slice(c, c + s) for c, s in zip(corner, size, strict=True))
+        changed = None  # every cell of the box, unless the compiled kernel is told which changed
+        if self._compiled and not self._q_stale and (prior is None or self._weight is not None):
+            cells = self._occupancy[box] if self._occupancy is not None else self._conditional[(slice(None),) + box]
+            weights = None if prior is None else self._weight[box]
+            changed = changed_cells(cells, values, weights, prior, classes=self._occupancy is None)
         rebuild = False
         if prior is not None:
             weights = np.full(self._shape, self._uniform) if self._weight is None else self._weight
@@ -488,7 +495,7 @@ class LiveAbstraction:
             before = [x.copy() for x in self._interior]
             self._build()
             return changes_between(before, self._interior, self._shape, self._depth, self._shapes, box)
-        return self._propagate(corner, size)
+        return self._propagate(corner, size, changed=changed)
 
     def set_beta(self, beta) -> LeafChanges:
         """Move to another beta; return the leaves removed and added.
@@ -503,7 +510,9 @@ class LiveAbstraction:
         self._abstraction = None
         self._q_stale = True
         self._critical.settle(self._flat["a"], self._flat["b"])
-        return self._changes_of(self._critical.move(self._flat_interior, self._beta))
+        return changes_of_codes(
+            self._critical.move(self._flat_interior, self._beta), self._offsets, self._shapes3, self._ndim
+        )
 
     @property
     def critical_betas(self) -> tuple[np.ndarray, ...]:
@@ -529,10 +538,11 @@ class LiveAbstraction:
         from the kept levels); return the leaves removed and added."""
         return self.set_beta(beta_for_leaves(self._current_levels(copy=False), max_leaves))
 
-    def _propagate(self, corner, size, refresh=None) -> LeafChanges:
+    def _propagate(self, corner, size, refresh=None, changed=None) -> LeafChanges:
         """The ancestors of the cells of a box bottom-up, then the statuses top-down: one
         call of :func:`ibtree.live.kernels.update_tree`. ``refresh``: the box ``(corner,
-        size)`` of the cells whose leaves count as refreshed (default: the same)."""
+        size)`` of the cells whose leaves count as refreshed (default: the same);
+        ``changed``: which cells of the box changed (3-axis; default: all)."""
         if self._q_stale:
             self._refresh_q()
         lower, upper = self._box3(corner, size)
@@ -552,7 +562,7 @@ class LiveAbstraction:
             args = (cells, self._occupancy is not None, weight, uniform, float(self._reference), lower, upper, refresh)
             codes = self._arrays(*args, float(self._beta), ZERO_TOLERANCE)
             self._critical.changed(lower, upper)
-            return self._changes_of(codes)
+            return changes_of_codes(codes, self._offsets, self._shapes3, self._ndim)
         codes = self._kernels.update_tree(
             cells,
             self._occupancy is not None,
@@ -572,11 +582,12 @@ class LiveAbstraction:
             upper,
             refresh_lower,
             refresh_upper,
+            _ALL_CHANGED if changed is None else np.ascontiguousarray(changed),
             float(self._beta),
             ZERO_TOLERANCE,
         )
         self._critical.changed(lower, upper)
-        return self._changes_of(codes)
+        return changes_of_codes(codes, self._offsets, self._shapes3, self._ndim)
 
     def _box3(self, corner, size):
         """A box of cells as the kernels' 3-axis first and past-last indices."""
@@ -584,15 +595,3 @@ class LiveAbstraction:
         lower = np.array(tuple(corner) + (0,) * pad, dtype=np.int64)
         upper = lower + np.array(tuple(size) + (1,) * pad, dtype=np.int64)
         return lower, upper
-
-    def _changes_of(self, codes: np.ndarray) -> LeafChanges:
-        """:class:`LeafChanges` of the codes ``id * 3 + kind`` of :func:`~ibtree.live.kernels.update_tree`."""
-        # One sort and one conversion for all three kinds: sorted codes are sorted by id,
-        # and a stable partition by kind keeps each kind's ids in order.
-        codes = np.sort(codes)
-        kind = codes % 3
-        order = np.argsort(kind, kind="stable")
-        rows = rows_of_ids(codes[order] // 3, self._offsets, self._shapes3, self._ndim)
-        bounds = np.searchsorted(kind[order], (REMOVED, ADDED, REFRESHED, 3))
-        removed, added, refreshed = (rows[bounds[k] : bounds[k + 1]] for k in range(3))
-        return LeafChanges(removed=removed, added=added, refreshed=refreshed)

@@ -220,6 +220,7 @@ def update_tree(
     upper,
     refresh_lower,
     refresh_upper,
+    changed,
     beta,
     tolerance,
 ):
@@ -247,6 +248,10 @@ def update_tree(
         The box of changed cells (past-last upper bounds).
     refresh_lower, refresh_upper : (3,) int64
         The cells whose leaves count as refreshed (a box inside the first).
+    changed : bool array, C order, shape ``upper - lower`` or of size 0
+        Which cells of the box changed: a node none of whose descendants in the box changed
+        keeps its stored values (those a recomputation gives, bit for bit, while nothing
+        else moved them: a rescale, or ``Q`` of another beta). Size 0: every cell did.
     beta, tolerance : float
 
     Returns
@@ -258,16 +263,32 @@ def update_tree(
     classes = mass.shape[0]
     lo, hi = level_boxes(shapes, depth, lower, upper)
     rlo, rhi = level_boxes(shapes, depth, refresh_lower, refresh_upper)
-    # Bottom-up: the boxes of the ancestors.
+    # Bottom-up: the boxes of the ancestors (of the changed cells only, when told which).
     last_w, last_phi = 0.0, 0.0
+    everything = changed.size == 0
+    dirty_below = changed.reshape(-1) if not everything else np.ones(1, dtype=np.bool_)
     for level in range(depth - 1, -1, -1):
         start = offsets[level]
         rows, cols, deep = shapes[level, 0], shapes[level, 1], shapes[level, 2]
         below = offsets[level + 1]
         brows, bcols, bdeep = shapes[level + 1, 0], shapes[level + 1, 1], shapes[level + 1, 2]
+        n1, n2 = hi[level, 1] - lo[level, 1], hi[level, 2] - lo[level, 2]
+        dirty = np.zeros((hi[level, 0] - lo[level, 0]) * n1 * n2, dtype=np.bool_)
+        b0, b1, b2 = lo[level + 1, 0], lo[level + 1, 1], lo[level + 1, 2]
+        e0, e1, e2 = hi[level + 1, 0], hi[level + 1, 1], hi[level + 1, 2]
         for i in range(lo[level, 0], hi[level, 0]):
             for j in range(lo[level, 1], hi[level, 1]):
                 for k in range(lo[level, 2], hi[level, 2]):
+                    if not everything:
+                        moved = False
+                        for ii in range(max(2 * i, b0), min(2 * i + 2, e0)):
+                            for jj in range(max(2 * j, b1), min(2 * j + 2, e1)):
+                                for kk in range(max(2 * k, b2), min(2 * k + 2, e2)):
+                                    if dirty_below[((ii - b0) * (e1 - b1) + jj - b1) * (e2 - b2) + kk - b2]:
+                                        moved = True
+                        if not moved:
+                            continue
+                    dirty[((i - lo[level, 0]) * n1 + j - lo[level, 1]) * n2 + k - lo[level, 2]] = True
                     node = start + (i * cols + j) * deep + k
                     if level == depth - 1 and occupancy:
                         m0, m1, sum_f, sum_g, last_w, last_phi = occupancy_node(
@@ -312,6 +333,7 @@ def update_tree(
                     b[node] = cost * BITS_PER_NAT
                     value = (a[node] - b[node] / beta) + sum_q
                     q[node] = value if value > 0.0 else 0.0
+        dirty_below = dirty
     # Top-down: the status where Q or the parent's status may have changed.
     changes = np.empty(64, dtype=np.int64)
     count = 0

@@ -8,11 +8,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.levels import level_shape, upsample
+from .kernels import ADDED, REFRESHED, REMOVED
 
 __all__ = [
     "LeafChanges",
     "c_order",
     "changes_between",
+    "changes_of_codes",
     "leaf_rows",
     "leaves_over",
     "node_rows",
@@ -34,6 +36,26 @@ def node_rows(level: int, flat: np.ndarray, shape) -> np.ndarray:
     for axis, index in enumerate(np.unravel_index(flat, shape), start=1):
         rows[:, axis] = index
     return rows
+
+
+def changes_of_codes(codes: np.ndarray, offsets: np.ndarray, shapes: np.ndarray, ndim: int) -> LeafChanges:
+    """:class:`LeafChanges` of the codes ``id * 3 + kind`` of
+    :func:`~ibtree.live.kernels.update_tree` (ids as :func:`rows_of_ids` reads them).
+
+    >>> offsets, shapes = np.array([0, 1]), np.array([[1, 1, 1], [2, 1, 1]])
+    >>> changes = changes_of_codes(np.array([0 * 3 + 0, 2 * 3 + 1, 1 * 3 + 1]), offsets, shapes, 1)
+    >>> changes.removed.tolist(), changes.added.tolist(), changes.refreshed.tolist()
+    ([[0, 0]], [[1, 0], [1, 1]], [])
+    """
+    # One sort and one conversion for all three kinds: sorted codes are sorted by id, and a
+    # stable partition by kind keeps each kind's ids in order.
+    codes = np.sort(codes)
+    kind = codes % 3
+    order = np.argsort(kind, kind="stable")
+    rows = rows_of_ids(codes[order] // 3, offsets, shapes, ndim)
+    bounds = np.searchsorted(kind[order], (REMOVED, ADDED, REFRESHED, 3))
+    removed, added, refreshed = (rows[bounds[k] : bounds[k + 1]] for k in range(3))
+    return LeafChanges(removed=removed, added=added, refreshed=refreshed)
 
 
 def rows_of_ids(ids: np.ndarray, offsets: np.ndarray, shapes: np.ndarray, ndim: int) -> np.ndarray:

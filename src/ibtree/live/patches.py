@@ -1,5 +1,5 @@
-"""Checking a patch of a live map before anything changes (one :class:`InputError` naming
-what is wrong, and the live state untouched)."""
+"""Patches of a live map: checked before anything changes (one :class:`InputError` naming
+what is wrong, and the live state untouched), and which of their cells they change."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["check_patch"]
+__all__ = ["changed_cells", "check_patch"]
 
 
 def check_patch(corner, values, known, prior, *, shape: tuple[int, ...], classes: int | None):
@@ -85,3 +85,25 @@ def check_patch(corner, values, known, prior, *, shape: tuple[int, ...], classes
         if not (prior.min() >= 0 and np.isfinite(prior).all()):
             raise InputError("update: prior weights must be finite and >= 0")
     return corner, values, known, prior
+
+
+def changed_cells(cells, values, weights, prior, *, classes: bool) -> np.ndarray:
+    """Which cells a patch changes, as a 3-axis mask (trailing axes of size 1).
+
+    Parameters
+    ----------
+    cells, values : ndarray of float64
+        The cells' ``p(y=1|x)`` now and in the patch, shape (*patch,); with ``classes``,
+        their ``p(y|x)``, shape (K, *patch).
+    weights, prior : ndarray of float64 or None
+        The cells' prior weights now and in the patch (None: the patch leaves them).
+
+    >>> changed_cells(np.array([[0.0, 1.0]]), np.array([[0.0, 0.5]]), None, None, classes=False).shape
+    (1, 2, 1)
+    """
+    changed = cells != values
+    if classes:
+        changed = changed.any(axis=0)
+    if prior is not None:
+        changed |= weights != prior
+    return changed.reshape(changed.shape + (1,) * (3 - changed.ndim))
