@@ -40,9 +40,12 @@ __all__ = [
     "BITS_PER_NAT",
     "GATHER_AB",
     "GATHER_Q",
+    "CLASS_LANES",
     "KERNELS",
+    "LANE_CLASSES",
     "PHI_TABLE",
     "PHI_TABLE_SIZE",
+    "TREE_INTERIOR",
     "Q_VALUES",
     "WRITE_AB",
     "finish",
@@ -1160,8 +1163,62 @@ def grey_q_bottom_2d(
         f_full[v] = phi_int(v) + phi_int(full - v)
     a1 = c1 = b1 = d1 = 0.0
     a2 = c2 = b2 = d2 = 0.0
+    sg_whole = 4.0 * phi_l
+    sg2_whole = 4.0 * phi_full
+    t2_whole = 16 * levels
+    phi_t2_whole = phi_int(t2_whole)
+    whole_cols = cols // 4
     for i2 in range(start, stop):
-        for j2 in range(out_q2.shape[1]):
+        first = 0
+        if 4 * i2 + 4 <= rows:
+            # Whole nodes: their children whole too, the same terms without the cut blocks'
+            # loops and tests (one straight run of the four children of a node).
+            first = whole_cols
+            for j2 in range(whole_cols):
+                sf2 = 0.0
+                q_below = 0.0
+                local_a = 0.0
+                local_b = 0.0
+                for di in range(2):
+                    i1 = 2 * i2 + di
+                    upper = values[2 * i1]
+                    lower = values[2 * i1 + 1]
+                    for dj in range(2):
+                        j1 = 2 * j2 + dj
+                        sf = (
+                            cell_f[upper[2 * j1]]
+                            + cell_f[upper[2 * j1 + 1]]
+                            + cell_f[lower[2 * j1]]
+                            + cell_f[lower[2 * j1 + 1]]
+                        )
+                        fs = f_full[np.int64(s1[i1, j1])]
+                        a, b = finish(sf, sg_whole, fs, phi_full, 4, levels, unit, neg_log_unit, tolerance)
+                        value = a - b * inverse
+                        q1 = value if value > 0.0 else 0.0
+                        out_mask1[i1, j1] = q1 > 0.0
+                        local_a += a
+                        local_b += b
+                        sf2 += fs
+                        q_below += q1
+                a1, c1 = neumaier_add(a1, c1, local_a)
+                b1, d1 = neumaier_add(b1, d1, local_b)
+                s = np.int64(s2[i2, j2])
+                a, b = finish(
+                    sf2,
+                    sg2_whole,
+                    phi_int(s) + phi_int(t2_whole - s),
+                    phi_t2_whole,
+                    16,
+                    levels,
+                    unit,
+                    neg_log_unit,
+                    tolerance,
+                )
+                value = a - b * inverse + q_below
+                out_q2[i2, j2] = value if value > 0.0 else 0.0
+                a2, c2 = neumaier_add(a2, c2, a)
+                b2, d2 = neumaier_add(b2, d2, b)
+        for j2 in range(first, out_q2.shape[1]):
             sf2 = 0.0
             sg2 = 0.0
             q_below = 0.0
@@ -1298,6 +1355,107 @@ def cell_labels_2d(labels, out_c, out_key, start, stop):
                 out_key[i, j] = key[j]
 
 
+#: A node's tree sizes (:func:`label_q_bottom_2d`) as one integer: its interior nodes times
+#: this plus its leaves (fewer than ``2**32`` leaves; the sum of two sizes is that of both).
+TREE_INTERIOR = 1 << 32
+#: Largest number of classes of a label map whose two lowest levels of counts
+#: :func:`label_keys_2d` takes in one pass (its class counts are the bytes of one int64).
+LANE_CLASSES = 8
+#: A cell of class ``y < 8`` as one count in byte ``y`` of an int64: the class counts of up to
+#: 255 cells are the bytes of the sum of theirs (a global: compiled in as a constant).
+CLASS_LANES = np.array([1 << (8 * y) if y < LANE_CLASSES else 0 for y in range(256)], dtype=np.int64)
+CLASS_LANES.flags.writeable = False
+
+
+def label_keys_2d(labels, out_key, out_c2, start, stop):
+    """Rows ``start .. stop - 1`` of level ``depth - 2`` of a 1-D or 2-D label map (seen as
+    2-D) of at most :data:`LANE_CLASSES` classes with every cell weighted, from its cells in
+    one pass: ``out_c2[y, i, j]`` the cells of class ``y`` of every 4 x 4 block, and
+    ``out_key`` the partition index ``17 m + sum_y c_y^2`` (:func:`label_block_tables`) of
+    every 2 x 2 block below them (rows ``2 start .. 2 stop - 1`` of level ``depth - 1``).
+
+    The class counts of level ``depth - 1`` are not written: a block's partition index is
+    ``17 m + m + 2 e`` with ``e`` its pairs of cells of one class (so ``sum_y c_y^2`` without
+    counting classes), and the counts of a 4 x 4 block are the bytes of the sum of its cells'
+    :data:`CLASS_LANES` (one add a cell, whatever the number of classes)."""
+    rows, cols = labels.shape
+    rows1, cols1 = out_key.shape[0], out_key.shape[1]
+    n_classes = out_c2.shape[0]
+    cols2 = out_c2.shape[2]
+    whole_cols = cols // 4
+    block = np.zeros(4, dtype=np.int64)  # the cells of a cut 2 x 2 block
+    for i2 in range(start, stop):
+        if 4 * i2 + 4 <= rows:
+            r0 = labels[4 * i2]
+            r1 = labels[4 * i2 + 1]
+            r2 = labels[4 * i2 + 2]
+            r3 = labels[4 * i2 + 3]
+            k0 = out_key[2 * i2]
+            k1 = out_key[2 * i2 + 1]
+            for j2 in range(whole_cols):
+                c = 4 * j2
+                lanes = np.int64(0)
+                for half in range(2):
+                    cc = c + 2 * half
+                    a = r0[cc]
+                    b = r0[cc + 1]
+                    d = r1[cc]
+                    e = r1[cc + 1]
+                    same = (
+                        np.int64(a == b)
+                        + np.int64(a == d)
+                        + np.int64(a == e)
+                        + np.int64(b == d)
+                        + np.int64(b == e)
+                        + np.int64(d == e)
+                    )
+                    k0[2 * j2 + half] = 72 + 2 * same
+                    lanes += CLASS_LANES[a] + CLASS_LANES[b] + CLASS_LANES[d] + CLASS_LANES[e]
+                    a = r2[cc]
+                    b = r2[cc + 1]
+                    d = r3[cc]
+                    e = r3[cc + 1]
+                    same = (
+                        np.int64(a == b)
+                        + np.int64(a == d)
+                        + np.int64(a == e)
+                        + np.int64(b == d)
+                        + np.int64(b == e)
+                        + np.int64(d == e)
+                    )
+                    k1[2 * j2 + half] = 72 + 2 * same
+                    lanes += CLASS_LANES[a] + CLASS_LANES[b] + CLASS_LANES[d] + CLASS_LANES[e]
+                for y in range(n_classes):
+                    out_c2[y, i2, j2] = (lanes >> (8 * y)) & 255
+            first = whole_cols
+        else:
+            first = 0
+        for j2 in range(first, cols2):  # blocks cut by the grid's last rows or columns
+            lanes = np.int64(0)
+            for i1 in range(2 * i2, min(2 * i2 + 2, rows1)):
+                for j1 in range(2 * j2, min(2 * j2 + 2, cols1)):
+                    m = 0
+                    same = 0
+                    for ii in range(2 * i1, min(2 * i1 + 2, rows)):
+                        for jj in range(2 * j1, min(2 * j1 + 2, cols)):
+                            v = np.int64(labels[ii, jj])
+                            for p in range(m):
+                                same += np.int64(block[p] == v)
+                            block[m] = v
+                            m += 1
+                            lanes += CLASS_LANES[v]
+                    out_key[i1, j1] = 18 * m + 2 * same
+            for y in range(n_classes):
+                out_c2[y, i2, j2] = (lanes >> (8 * y)) & 255
+
+
+def label_keys_2d_parallel(labels, out_key, out_c2, chunks):
+    """:func:`label_keys_2d` over all rows of level ``depth - 2`` in ``chunks`` pieces."""
+    rows = out_c2.shape[1]
+    for chunk in numba_prange(chunks):
+        label_keys_2d(labels, out_key, out_c2, chunk * rows // chunks, (chunk + 1) * rows // chunks)
+
+
 #: The class counts ``c >= 2`` (at most two; 0 for none) of every partition of ``m <= 4``
 #: cells into classes, by ``(m, sum_y c_y^2)``, which tells the partitions of one ``m`` apart:
 #: a node of the level above the cells has its ``a``, ``b`` and ``Q`` from these alone
@@ -1346,7 +1504,9 @@ def label_block_tables(unit, neg_log_unit, tolerance, beta, out):
         out[index, 5] = PHI_TABLE[m]
 
 
-def label_q_bottom_2d(key1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, sums, chunk, start, stop):
+def label_q_bottom_2d(
+    key1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, out_tree, out_sizes, sums, chunk, start, stop
+):
     """``Q`` of rows ``start .. stop - 1`` of level ``depth - 2`` of a 2-D label map without
     mask, with the ``Q`` of their children (level ``depth - 1``, whose children are the
     cells) computed on the way and kept only as ``out_mask1 = Q > 0`` (unless it is empty:
@@ -1358,9 +1518,16 @@ def label_q_bottom_2d(key1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out
     same order (the same bits): a node of level ``depth - 1`` by its partition
     (:func:`label_block_tables`), its two ``phi`` terms added to its parent's sum one after
     the other. ``sums[chunk]`` gets the compensated sums of ``a`` and ``b`` of
-    level ``depth - 1`` (entries 0, 1) and ``depth - 2`` (2, 3)."""
+    level ``depth - 1`` (entries 0, 1) and ``depth - 2`` (2, 3).
+
+    Unless ``out_tree`` is empty, the tree of every node of level ``depth - 2`` as the Q
+    search would make it were the node reached (:func:`label_q_2d` takes them up): the sums
+    of ``a`` and ``b`` of its interior nodes (``out_tree[0]``, ``out_tree[1]``; 0 for a
+    leaf) and ``out_sizes`` its interior nodes times :data:`TREE_INTERIOR` plus its leaves
+    (1 for a leaf)."""
     n_classes = c2.shape[0]
     rows1, cols1 = key1.shape[0], key1.shape[1]
+    with_tree = out_tree.shape[1] > 0
     cols2 = out_q2.shape[1]
     inverse = 1.0 / beta
     tables = np.empty((85, 6))
@@ -1373,6 +1540,9 @@ def label_q_bottom_2d(key1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out
     local_b = np.empty(cols2)
     ft2 = np.empty(cols2)
     n2 = np.empty(cols2, dtype=np.int64)
+    tree_a = np.empty(cols2)  # of the children that split: their a, b and sizes
+    tree_b = np.empty(cols2)
+    tree_n = np.empty(cols2, dtype=np.int64)
     a1 = e1 = b1 = d1 = 0.0
     a2 = e2 = b2 = d2 = 0.0
     for i2 in range(start, stop):
@@ -1381,6 +1551,27 @@ def label_q_bottom_2d(key1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out
         q_below[:] = 0.0
         local_a[:] = 0.0
         local_b[:] = 0.0
+        if with_tree:
+            tree_a[:] = 0.0
+            tree_b[:] = 0.0
+            tree_n[:] = 0
+            for i1 in range(2 * i2, min(2 * i2 + 2, rows1)):
+                key = key1[i1]
+                for j2 in range(cols2):
+                    ta = tree_a[j2]
+                    tb = tree_b[j2]
+                    tn = tree_n[j2]
+                    for j in range(2 * j2, min(2 * j2 + 2, cols1)):
+                        k = np.int64(key[j])
+                        if tables[k, 4] > 0.0:  # splits into its cells
+                            ta += tables[k, 2]
+                            tb += tables[k, 3]
+                            tn += TREE_INTERIOR + k // 17
+                        else:
+                            tn += 1
+                    tree_a[j2] = ta
+                    tree_b[j2] = tb
+                    tree_n[j2] = tn
         for i1 in range(2 * i2, min(2 * i2 + 2, rows1)):
             key = key1[i1]
             for j2 in range(cols2):
@@ -1421,6 +1612,15 @@ def label_q_bottom_2d(key1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out
             a, b = finish(sf[j2], sg[j2], ft2[j2], PHI_TABLE[n], n, 1, unit, neg_log_unit, tolerance)
             value = a - b * inverse + q_below[j2]
             out_q2[i2, j2] = value if value > 0.0 else 0.0
+            if with_tree:
+                if value > 0.0:
+                    out_tree[0, i2, j2] = a + tree_a[j2]
+                    out_tree[1, i2, j2] = b + tree_b[j2]
+                    out_sizes[i2, j2] = TREE_INTERIOR + tree_n[j2]
+                else:
+                    out_tree[0, i2, j2] = 0.0
+                    out_tree[1, i2, j2] = 0.0
+                    out_sizes[i2, j2] = 1
             a2, e2 = neumaier_add(a2, e2, a)
             b2, d2 = neumaier_add(b2, d2, b)
     sums[chunk, 0] = a1 + e1
@@ -1429,27 +1629,60 @@ def label_q_bottom_2d(key1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out
     sums[chunk, 3] = b2 + d2
 
 
-def label_q_2d(child_c, node_c, below, unit, neg_log_unit, tolerance, beta, out_q, sums, chunk, start, stop):
+def label_q_2d(
+    child_c,
+    node_c,
+    below,
+    below_tree,
+    below_sizes,
+    unit,
+    neg_log_unit,
+    tolerance,
+    beta,
+    out_q,
+    out_tree,
+    out_sizes,
+    sums,
+    chunk,
+    start,
+    stop,
+):
     """``Q`` of rows ``start .. stop - 1`` of a level of a 2-D label map without mask whose
     children are not the cells (class counts ``(K, rows, cols)``; ``below`` the children's
     ``Q``), as :func:`label_nodes` computes it in Q_VALUES mode (same terms, same order),
     with 2-D indexing. A row of nodes at a time, child position by child position and class
     by class over the row (each node's sums take their terms in the order of
     :func:`label_nodes`: the same bits). ``sums[chunk]`` gets the compensated sums of the
-    rows' ``a``, ``b``."""
+    rows' ``a``, ``b``. Unless ``out_tree`` is empty, each node's tree were it reached
+    (as :func:`label_q_bottom_2d` writes them) from its children's (``below_tree``,
+    ``below_sizes``)."""
     n_classes = node_c.shape[0]
     rows_c, cols_c = child_c.shape[1], child_c.shape[2]
     cols = node_c.shape[2]
     inverse = 1.0 / beta
+    with_tree = out_tree.shape[1] > 0
     sf = np.empty(cols)
     sg = np.empty(cols)
     q_below = np.empty(cols)
     m = np.empty(cols, dtype=np.int64)
+    tree_a = np.zeros(cols)
+    tree_b = np.zeros(cols)
+    tree_n = np.zeros(cols, dtype=np.int64)
     total_a = comp_a = total_b = comp_b = 0.0
     for i in range(start, stop):
         sf[:] = 0.0
         sg[:] = 0.0
         q_below[:] = 0.0
+        if with_tree:
+            tree_a[:] = 0.0
+            tree_b[:] = 0.0
+            tree_n[:] = 0
+            for ii in range(2 * i, min(2 * i + 2, rows_c)):
+                for jj in range(cols_c):
+                    j = jj // 2
+                    tree_a[j] += below_tree[0, ii, jj]
+                    tree_b[j] += below_tree[1, ii, jj]
+                    tree_n[j] += below_sizes[ii, jj]
         for ii in range(2 * i, min(2 * i + 2, rows_c)):
             for dj in range(2):
                 # The nodes with a child at column 2 j + dj of this row.
@@ -1474,13 +1707,36 @@ def label_q_2d(child_c, node_c, below, unit, neg_log_unit, tolerance, beta, out_
             a, b = finish(sf[j], sg[j], ft, phi_int(n), n, 1, unit, neg_log_unit, tolerance)
             value = a - b * inverse + q_below[j]
             out_q[i, j] = value if value > 0.0 else 0.0
+            if with_tree:
+                if value > 0.0:
+                    out_tree[0, i, j] = a + tree_a[j]
+                    out_tree[1, i, j] = b + tree_b[j]
+                    out_sizes[i, j] = TREE_INTERIOR + tree_n[j]
+                else:
+                    out_tree[0, i, j] = 0.0
+                    out_tree[1, i, j] = 0.0
+                    out_sizes[i, j] = 1
             total_a, comp_a = neumaier_add(total_a, comp_a, a)
             total_b, comp_b = neumaier_add(total_b, comp_b, b)
     sums[chunk, 0] = total_a + comp_a
     sums[chunk, 1] = total_b + comp_b
 
 
-def label_q_2d_parallel(child_c, node_c, below, unit, neg_log_unit, tolerance, beta, out_q, sums):
+def label_q_2d_parallel(
+    child_c,
+    node_c,
+    below,
+    below_tree,
+    below_sizes,
+    unit,
+    neg_log_unit,
+    tolerance,
+    beta,
+    out_q,
+    out_tree,
+    out_sizes,
+    sums,
+):
     """:func:`label_q_2d` over all rows in ``sums.shape[0]`` pieces."""
     rows = out_q.shape[0]
     chunks = sums.shape[0]
@@ -1489,11 +1745,15 @@ def label_q_2d_parallel(child_c, node_c, below, unit, neg_log_unit, tolerance, b
             child_c,
             node_c,
             below,
+            below_tree,
+            below_sizes,
             unit,
             neg_log_unit,
             tolerance,
             beta,
             out_q,
+            out_tree,
+            out_sizes,
             sums,
             np.int64(chunk),
             chunk * rows // chunks,
@@ -1501,7 +1761,9 @@ def label_q_2d_parallel(child_c, node_c, below, unit, neg_log_unit, tolerance, b
         )
 
 
-def label_q_bottom_2d_parallel(key1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, sums):
+def label_q_bottom_2d_parallel(
+    key1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, out_tree, out_sizes, sums
+):
     """:func:`label_q_bottom_2d` over all rows of level ``depth - 2`` in ``sums.shape[0]`` pieces."""
     rows = out_q2.shape[0]
     chunks = sums.shape[0]
@@ -1515,6 +1777,8 @@ def label_q_bottom_2d_parallel(key1, c2, unit, neg_log_unit, tolerance, beta, ou
             beta,
             out_q2,
             out_mask1,
+            out_tree,
+            out_sizes,
             sums,
             np.int64(chunk),
             chunk * rows // chunks,
@@ -2108,6 +2372,7 @@ KERNELS = KernelSet(
         "lookup_at_2d",
         "grey_q_bottom_2d",
         "cell_labels_2d",
+        "label_keys_2d",
         "label_block_tables",
         "label_q_bottom_2d",
         "label_q_2d",
@@ -2133,5 +2398,6 @@ KERNELS = KernelSet(
         "label_ab_sums_2d_parallel",
         "label_level_sums_2d_parallel",
         "cell_labels_2d_parallel",
+        "label_keys_2d_parallel",
     ),
 )

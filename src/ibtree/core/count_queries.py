@@ -14,13 +14,30 @@ import numpy as np
 from . import count_kernels
 from .lazy_levels import LazyMask
 
-__all__ = ["SLAB_NODES", "CountQueries"]
+__all__ = ["SLAB_NODES", "CountQueries", "QLevels"]
 
 #: Nodes of a slab of level ``depth - 2`` in the Q pass of a binary map (2 MiB of float64).
 SLAB_NODES = 1 << 18
 _NO_FLAT = np.zeros(0, dtype=np.int64)
 _NO_LEVEL = np.zeros((0, 0, 0))
 _NO_TABLE = np.zeros((0, 0))
+
+
+_NO_TREE = np.zeros((2, 0, 0))
+_NO_SIZES = np.zeros((0, 0), dtype=np.int64)
+
+
+class QLevels(list):
+    """``Q(t; beta)`` of every level (a list, as :meth:`CountQueries.q_values` returns it),
+    with the measures of the tree the Q search makes when the pass computed them on the way.
+
+    Attributes
+    ----------
+    tree : tuple or None
+        ``(I(T;Y), I(T;X), n_interior, n_leaves)`` of the tree (bits), or None.
+    """
+
+    tree: tuple | None = None
 
 
 def _as_3d(array: np.ndarray) -> np.ndarray:
@@ -43,8 +60,9 @@ class CountQueries:
         straight from the counts into the fourth.
         """
         depth = self.depth
-        q: list = [None] * depth
+        q = QLevels([None] * depth)
         below = _NO_LEVEL
+        tree = None  # the trees of the last level computed, when the kernels give them
         child_q = _NO_TABLE
         start = depth - 1
         per_level: dict[int, list] = {}
@@ -77,14 +95,15 @@ class CountQueries:
                     start = depth - 4
                 child_q = _NO_TABLE
         elif self._fused_bottom_2d() and depth >= 2:
-            q[depth - 1], q[depth - 2] = self._q_fused_bottom(beta, per_level)
+            q[depth - 1], q[depth - 2], tree = self._q_fused_bottom(beta, per_level)
             below = _as_3d(q[depth - 2])
             start = depth - 3
         for level in range(start, -1, -1):
             out = np.empty(self.level_shape(level))
             fused_2d = self._fused_bottom_2d() and level < depth - 2
             if fused_2d and self.is_labels:  # labels, 2-D, no mask: the kernel with 2-D indexing
-                per_level[level] = [self._q_labels_2d(level, beta, q[level + 1], out)]
+                sums, tree = self._q_labels_2d(level, beta, q[level + 1], out, tree)
+                per_level[level] = [sums]
                 q[level] = out
                 continue
             if self._patterns is not None or fused_2d:
@@ -100,6 +119,9 @@ class CountQueries:
             child_q = _NO_TABLE
         if self._sums is None:
             self._set_sums({level: np.concatenate(parts) for level, parts in per_level.items()})
+        if tree is not None:  # the root's
+            sizes = int(tree[1].reshape(-1)[0])
+            q.tree = (float(tree[0][0].flat[0]), float(tree[0][1].flat[0]), sizes >> 32, sizes & 0xFFFFFFFF)
         return q
 
     def _fused_bottom_2d(self) -> bool:
@@ -107,13 +129,15 @@ class CountQueries:
         label map without mask."""
         return (self.is_labels or self.levels > 1) and self.ndim == 2 and self.support is None
 
-    def _q_fused_bottom(self, beta: float, per_level: dict) -> tuple[np.ndarray, np.ndarray]:
+    def _q_fused_bottom(self, beta: float, per_level: dict) -> tuple:
         """``Q > 0`` of level ``depth - 1`` and ``Q`` of level ``depth - 2`` of a 2-D
         grey-level or label map without mask, in one pass
         (:func:`~ibtree.core.count_kernels.grey_q_bottom_2d`,
         :func:`~ibtree.core.count_kernels.label_q_bottom_2d`): the level above the cells is
         never held as floats, and of a label map not at all (a :class:`LazyMask` of its
-        partition indices)."""
+        partition indices). Of a label map of fewer than ``2**32`` cells, also the trees of
+        level ``depth - 2`` (the sums of ``a``, ``b`` and the sizes of the tree under each
+        node were it reached: shapes ``(2, *level)`` and ``level``), else None."""
         depth = self.depth
         shape = self.level_shape(depth - 1)
         # Of a label map that level is a table of its partition index: a LazyMask of it.
@@ -122,7 +146,12 @@ class CountQueries:
         chunks = self._chunks(int(np.prod(shape)), out.shape[0])
         sums = np.zeros((chunks, 4))
         scalars = (self.unit, self.neg_log_unit, self.tolerance, float(beta), out, mask, sums)
+        tree = None
         if self.is_labels:
+            shape2 = out.shape
+            if int(np.prod(self.shape, dtype=np.int64)) < 1 << 32:
+                tree = (np.empty((2,) + shape2), np.empty(shape2, dtype=np.int64))
+            scalars = scalars[:6] + (tree or (_NO_TREE, _NO_SIZES)) + scalars[6:]
             tables = np.empty((85, 6))
             self._kernels.label_block_tables(self.unit, self.neg_log_unit, self.tolerance, float(beta), tables)
             interior = tables[:, 4] > 0.0
@@ -140,30 +169,34 @@ class CountQueries:
             kernel(*args, 0, 0, out.shape[0])
         per_level[depth - 1] = [sums[:, :2]]
         per_level[depth - 2] = [sums[:, 2:]]
-        return mask, out
+        return mask, out, tree
 
-    def _q_labels_2d(self, level: int, beta: float, below: np.ndarray, out: np.ndarray) -> np.ndarray:
+    def _q_labels_2d(self, level: int, beta: float, below: np.ndarray, out: np.ndarray, below_tree) -> tuple:
         """``Q`` of a level of a 2-D label map without mask into ``out`` from the ``Q`` of the
-        level below (:func:`~ibtree.core.count_kernels.label_q_2d`); returns the per-chunk
-        sums of ``a`` and ``b``."""
+        level below (:func:`~ibtree.core.count_kernels.label_q_2d`), and its nodes' trees
+        from the level below's (``below_tree``, as :meth:`_q_fused_bottom` gives them; None
+        for none); returns the per-chunk sums of ``a`` and ``b``, and the trees."""
         chunks = self._chunks(out.size, out.shape[0])
         sums = np.zeros((chunks, 2))
+        tree = None if below_tree is None else (np.empty((2,) + out.shape), np.empty(out.shape, dtype=np.int64))
         args = (
             self.counts[level + 1],
             self.counts[level],
             below,
+            *(below_tree or (_NO_TREE, _NO_SIZES)),
             self.unit,
             self.neg_log_unit,
             self.tolerance,
             float(beta),
             out,
+            *(tree or (_NO_TREE, _NO_SIZES)),
             sums,
         )
         if chunks > 1:
             self._kernels.label_q_2d_parallel(*args)
         else:
             self._kernels.label_q_2d(*args, 0, 0, out.shape[0])
-        return sums
+        return sums, tree
 
     def _q_level(self, level: int, beta: float, child_q: np.ndarray) -> np.ndarray:
         """``Q`` of a whole level whose children's ``Q`` is the table ``child_q``."""

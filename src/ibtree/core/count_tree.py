@@ -66,96 +66,24 @@ def counted_tree(levels: Levels, interior_masks: list, *, beta: float, algorithm
     problem = levels.problem
     if counts is None or counts.ndim != 2 or counts.support is not None or problem.variables is not None:
         return abstraction_from_masks(levels, interior_masks, beta=beta, algorithm=algorithm)
-    depth = counts.depth
-    kernels = KERNELS.for_size(int(np.prod(counts.shape)))
-    flat = np.zeros(1, dtype=np.int64)
-    leaf_parts: list[np.ndarray] = []
-    interior_parts: list[np.ndarray] = []
-    i_ty = 0.0
-    i_tx = 0.0
-    # A binary or label map: the sums of a and b of the interior nodes from their counts (and
-    # tables of the level above the cells of a binary map), without arrays of them.
-    binary = counts.bottom_tables_2d() is not None
-    if binary:
-        tables = counts.bottom_tables_2d()
-    sums = np.zeros(2)
-    for level in range(depth + 1):
-        shape = counts.level_shape(level)
-        if level < depth:
-            flags = np.ascontiguousarray(interior_masks[level].reshape(-1)[flat] > 0)
-            interior = np.empty(flat.size, dtype=np.int64)
-            leaves = np.empty(flat.size, dtype=np.int64)
-            n_interior = kernels.split_frontier(flat, flags, interior, leaves)
-            interior, leaves = interior[:n_interior], leaves[: flat.size - n_interior]
-        else:
-            interior, leaves = flat[:0], flat
-        leaf_parts.append(leaves)
-        interior_parts.append(interior)
-        if not interior.size:
-            break
-        if binary:
-            child = counts.counts[level + 1][0] if level + 1 < depth else counts.counts[level][0]
-            kernels.binary_ab_sums_2d(
-                interior,
-                child,
-                counts.counts[level][0],
-                1 << (depth - level),
-                counts.shape,
-                counts.unit,
-                counts.neg_log_unit,
-                counts.tolerance,
-                *tables,
-                sums,
-            )
-            i_ty += float(sums[0])
-            i_tx += float(sums[1])
-        elif counts.is_labels:
-            from_cells = level == depth - 1
-            node = counts.counts[level]
-            # In pieces among the threads for a long frontier (their sums added exactly).
-            chunks = counts.chunks_of(interior.size)
-            label_sums = np.zeros((chunks, 2))
-            args = (
-                interior,
-                node if from_cells else counts.counts[level + 1],
-                node,
-                counts.block_keys,
-                from_cells,
-                level == depth - 2,
-                counts.unit,
-                counts.neg_log_unit,
-                counts.tolerance,
-                label_sums,
-            )
-            if chunks > 1:
-                kernels.label_ab_sums_2d_parallel(*args)
-            else:
-                kernels.label_ab_sums_2d(*args, 0, 0, interior.size)
-            i_ty += math.fsum(label_sums[:, 0])
-            i_tx += math.fsum(label_sums[:, 1])
-        else:
-            gains, costs = levels.node_values(level, interior)
-            i_ty += float(gains.sum())
-            i_tx += float(costs.sum())
-        below = counts.level_shape(level + 1)
-        if level + 1 == depth:
-            # The cells under the interior nodes above them are all leaves: listed on first read.
-            leaf_parts.append(_CellLeaves(interior, shape[1], below))
-            break
-        children = np.empty(4 * interior.size, dtype=np.int64)
-        flat = children[: kernels.children_2d(interior, shape[1], below[0], below[1], children)]
-    del flat
+    measured = getattr(interior_masks, "tree", None)
+    walk = _Walk(levels, interior_masks, with_sums=measured is None)
+    if measured is None:
+        i_ty, i_tx, n_interior, n_leaves = walk.measures()
+    else:
+        # The Q pass summed the tree on the way (the sums of a and b of every node's
+        # interior nodes, were it reached, and their sizes): the walk over the frontier
+        # waits until the leaves or interior rows are read.
+        i_ty, i_tx, n_interior, n_leaves = measured
     # The per-leaf arrays (rows, p(t), p(y|t): 8 (4 + K) bytes a leaf) and the interior rows
     # are built on first read, from the frontier's indices and the counts (see Abstraction).
-    n_leaves = sum(part.size for part in leaf_parts)
-    values = _LeafValues(leaf_parts, counts, float(problem.weight.flat[0]), problem.n_classes)
-    n_interior = sum(part.size for part in interior_parts)
-    interior_rows = Deferred(_InteriorRows(interior_parts, counts), (n_interior, 3))
+    values = _LeafValues(walk, counts, float(problem.weight.flat[0]), problem.n_classes)
+    interior_rows = Deferred(_InteriorRows(walk, counts), (n_interior, 3))
     lagrangian = i_ty if np.isinf(beta) else i_ty - i_tx / beta
     return Abstraction(
         leaves=Deferred(values.rows, (n_leaves, 3)),
         interior=interior_rows,
-        depth=depth,
+        depth=counts.depth,
         shape=problem.shape,
         beta=float(beta),
         algorithm=algorithm,
@@ -170,14 +98,137 @@ def counted_tree(levels: Levels, interior_masks: list, *, beta: float, algorithm
     )
 
 
+class _Walk:
+    """The frontier walk of a counted tree, done once: every level's frontier split into
+    interior nodes and leaves (sorted C-order indices), and with ``with_sums`` the sums of
+    ``a`` and ``b`` of the interior nodes from their counts.
+
+    Parameters
+    ----------
+    levels : Levels
+    interior_masks : list
+        As for :func:`counted_tree` (dropped once walked).
+    with_sums : bool
+    """
+
+    def __init__(self, levels: Levels, interior_masks: list, *, with_sums: bool) -> None:
+        self._levels = levels
+        self._masks = interior_masks
+        self._with_sums = with_sums
+        self._parts: tuple | None = None
+        self._lock = threading.Lock()
+
+    def parts(self) -> tuple:
+        """``(leaf_parts, interior_parts, i_ty, i_tx)``: per level, the sorted C-order
+        indices of its leaves and interior nodes (the cells' leaves as :class:`_CellLeaves`),
+        and the sums (0.0 without ``with_sums``)."""
+        with self._lock:
+            if self._parts is None:
+                self._parts = self._walk()
+                self._levels = self._masks = None  # what it was walked from is not kept
+            return self._parts
+
+    def measures(self) -> tuple[float, float, int, int]:
+        """``(I(T;Y), I(T;X), n_interior, n_leaves)`` of the walked tree."""
+        leaf_parts, interior_parts, i_ty, i_tx = self.parts()
+        return i_ty, i_tx, sum(part.size for part in interior_parts), sum(part.size for part in leaf_parts)
+
+    def _walk(self) -> tuple:
+        levels, interior_masks, with_sums = self._levels, self._masks, self._with_sums
+        counts = levels.counts
+        depth = counts.depth
+        kernels = KERNELS.for_size(int(np.prod(counts.shape)))
+        flat = np.zeros(1, dtype=np.int64)
+        leaf_parts: list[np.ndarray] = []
+        interior_parts: list[np.ndarray] = []
+        i_ty = 0.0
+        i_tx = 0.0
+        # A binary or label map: the sums of a and b of the interior nodes from their counts (and
+        # tables of the level above the cells of a binary map), without arrays of them.
+        binary = counts.bottom_tables_2d() is not None
+        if binary:
+            tables = counts.bottom_tables_2d()
+        sums = np.zeros(2)
+        for level in range(depth + 1):
+            shape = counts.level_shape(level)
+            if level < depth:
+                flags = np.ascontiguousarray(interior_masks[level].reshape(-1)[flat] > 0)
+                interior = np.empty(flat.size, dtype=np.int64)
+                leaves = np.empty(flat.size, dtype=np.int64)
+                n_interior = kernels.split_frontier(flat, flags, interior, leaves)
+                interior, leaves = interior[:n_interior], leaves[: flat.size - n_interior]
+            else:
+                interior, leaves = flat[:0], flat
+            leaf_parts.append(leaves)
+            interior_parts.append(interior)
+            if not interior.size:
+                break
+            if with_sums and binary:
+                child = counts.counts[level + 1][0] if level + 1 < depth else counts.counts[level][0]
+                kernels.binary_ab_sums_2d(
+                    interior,
+                    child,
+                    counts.counts[level][0],
+                    1 << (depth - level),
+                    counts.shape,
+                    counts.unit,
+                    counts.neg_log_unit,
+                    counts.tolerance,
+                    *tables,
+                    sums,
+                )
+                i_ty += float(sums[0])
+                i_tx += float(sums[1])
+            elif with_sums and counts.is_labels:
+                from_cells = level == depth - 1
+                # Of the level above the cells only the partition indices are read (its class
+                # counts may not be built): they stand in for its counts, whose shape is read.
+                keys = counts.block_keys[None]
+                node = keys if from_cells else counts.counts[level]
+                # In pieces among the threads for a long frontier (their sums added exactly).
+                chunks = counts.chunks_of(interior.size)
+                label_sums = np.zeros((chunks, 2))
+                args = (
+                    interior,
+                    keys if level >= depth - 2 else counts.counts[level + 1],
+                    node,
+                    counts.block_keys,
+                    from_cells,
+                    level == depth - 2,
+                    counts.unit,
+                    counts.neg_log_unit,
+                    counts.tolerance,
+                    label_sums,
+                )
+                if chunks > 1:
+                    kernels.label_ab_sums_2d_parallel(*args)
+                else:
+                    kernels.label_ab_sums_2d(*args, 0, 0, interior.size)
+                i_ty += math.fsum(label_sums[:, 0])
+                i_tx += math.fsum(label_sums[:, 1])
+            elif with_sums:
+                gains, costs = levels.node_values(level, interior)
+                i_ty += float(gains.sum())
+                i_tx += float(costs.sum())
+            below = counts.level_shape(level + 1)
+            if level + 1 == depth:
+                # The cells under the interior nodes above them are all leaves: listed on first read.
+                leaf_parts.append(_CellLeaves(interior, shape[1], below))
+                break
+            children = np.empty(4 * interior.size, dtype=np.int64)
+            flat = children[: kernels.children_2d(interior, shape[1], below[0], below[1], children)]
+        del flat
+        return leaf_parts, interior_parts, i_ty, i_tx
+
+
 class _LeafValues:
     """The rows, ``p(t)`` and ``p(y|t)`` of a counted tree's leaves, built together (one pass
     over the leaves, as the search would) the first time any of them is read.
 
     Parameters
     ----------
-    parts : list of ndarray of int64
-        ``parts[k]``: sorted C-order indices of the leaves of level ``k``.
+    walk : _Walk
+        The tree's walk (its leaves of every level: sorted C-order indices).
     counts : LevelCounts
         The map's counts (dropped once the arrays are built).
     weight : float
@@ -185,8 +236,8 @@ class _LeafValues:
     n_classes : int
     """
 
-    def __init__(self, parts: list, counts, weight: float, n_classes: int) -> None:
-        self._parts = parts
+    def __init__(self, walk: _Walk, counts, weight: float, n_classes: int) -> None:
+        self._walk = walk
         self._counts = counts
         self._weight = weight
         self._n_classes = n_classes
@@ -209,11 +260,11 @@ class _LeafValues:
         with self._lock:
             if self._arrays is None:
                 self._arrays = self._build()
-                self._parts = self._counts = None  # what they were built from is not kept
+                self._walk = self._counts = None  # what they were built from is not kept
             return self._arrays
 
     def _build(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        counts, parts = self._counts, self._parts
+        counts, parts = self._counts, self._walk.parts()[0]
         depth = counts.depth
         kernels = KERNELS.for_size(int(np.prod(counts.shape)))
         n_leaves = sum(part.size for part in parts)
@@ -256,18 +307,19 @@ class _LeafValues:
 class _InteriorRows:
     """The interior rows ``(level, i, j)`` of a counted tree, shape (n_interior, 3) int64
     (read-only), built on first read from the sorted C-order indices of every level's
-    interior nodes (``parts``)."""
+    interior nodes (of ``walk``)."""
 
-    def __init__(self, parts: list, counts) -> None:
-        self._parts = parts
-        self._widths = [counts.level_shape(level)[1] for level in range(len(parts))]
+    def __init__(self, walk: _Walk, counts) -> None:
+        self._walk = walk
+        self._widths = [counts.level_shape(level)[1] for level in range(counts.depth + 1)]
         self._size = int(np.prod(counts.shape))
 
     def __call__(self, tree=None) -> np.ndarray:
+        parts = self._walk.parts()[1]
         kernels = KERNELS.for_size(self._size)
-        rows = np.empty((sum(part.size for part in self._parts), 3), dtype=np.int64)
+        rows = np.empty((sum(part.size for part in parts), 3), dtype=np.int64)
         offset = 0
-        for level, part in enumerate(self._parts):
+        for level, part in enumerate(parts):
             kernels.node_rows_2d(part, self._widths[level], level, rows, offset)
             offset += part.size
         rows.flags.writeable = False

@@ -42,6 +42,9 @@ _EMPTY = np.zeros(0)
 _DUMMY = np.zeros((1, 1, 1), dtype=np.uint8)
 _NO_WORDS = np.zeros((0, 0), dtype=np.uint32)
 _NO_PAIRS = np.zeros((0, 0), dtype=np.uint16)
+_NO_KEYS = np.zeros((0, 0), dtype=np.uint8)
+#: A level of counts still to build (see :class:`_Counts`), told apart by identity.
+_PENDING = np.zeros(0, dtype=np.uint8)
 
 
 #: The children's sums of each pattern index of a whole node of level ``depth - 2`` of a
@@ -144,10 +147,10 @@ class LevelCounts(CountQueries):
         self._cell_f = np.ascontiguousarray(count_kernels.PHI_TABLE[v] + count_kernels.PHI_TABLE[self.levels - v])
         self._hist: np.ndarray | None = None
         counts, weighted = self._count()
-        self.counts = tuple(counts)
         self.weighted = None if weighted is None else tuple(weighted)
-        for array in self.counts + (self.weighted or ()):
+        for array in [array for array in counts if array is not _PENDING] + list(self.weighted or ()):
             array.flags.writeable = False
+        self.counts = _Counts(counts, self)
         if self.depth == 0:
             total = int(self.values.size if support is None else np.count_nonzero(support))
         elif self.is_labels:
@@ -195,6 +198,11 @@ class LevelCounts(CountQueries):
             # The three levels above the cells in one pass over the cells.
             self._patterns, self._part_sums = self._count_bottom(counts)
             top = depth - 4
+        elif self._keyed_labels() and depth >= 2:
+            # The partition indices of level depth - 1 and the class counts of level depth - 2
+            # in one pass over the cells; the class counts of level depth - 1 on first read.
+            self._count_label_keys(counts)
+            top = depth - 3
         for level in range(top, -1, -1):
             shape = tree_arrays.level_shape(self.shape, depth, level)
             cells = self._block_cells(level)
@@ -259,6 +267,54 @@ class LevelCounts(CountQueries):
             if weighted is not None:
                 weighted[level] = n_out
         return counts, weighted
+
+    def _keyed_labels(self) -> bool:
+        """Whether the two levels above the cells of this map are counted in one pass
+        (:func:`~ibtree.core.count_kernels.label_keys_2d`): a 1-D or 2-D label map of at
+        most :data:`~ibtree.core.count_kernels.LANE_CLASSES` classes without mask."""
+        return (
+            self.is_labels
+            and self.ndim < 3
+            and self.support is None
+            and self.n_classes <= count_kernels.LANE_CLASSES
+            and self.values.dtype == np.uint8
+        )
+
+    def _count_label_keys(self, counts: list) -> None:
+        """Levels ``depth - 1`` (its partition indices, :attr:`block_keys`) and ``depth - 2``
+        (class counts) of a label map by :func:`~ibtree.core.count_kernels.label_keys_2d`;
+        ``counts[depth - 1]`` is left to :class:`_Counts` to build on first read."""
+        depth = self.depth
+        values2 = _as_2d(self.values)
+        shape1 = self.level_shape(depth - 1)
+        keys = np.empty(shape1 if self.ndim == 2 else (1,) + shape1, dtype=np.uint8)
+        shape2 = self.level_shape(depth - 2)
+        out = np.empty((self.n_classes,) + shape2, dtype=np.uint8)
+        out3 = out.reshape((self.n_classes,) + _as_2d(out[0]).shape)
+        chunks = self._chunks(self.values.size >> 2, out3.shape[1])
+        if chunks > 1:
+            self._kernels.label_keys_2d_parallel(values2, keys, out3, chunks)
+        else:
+            self._kernels.label_keys_2d(values2, keys, out3, 0, out3.shape[1])
+        keys.flags.writeable = False
+        self.block_keys = keys
+        counts[depth - 1] = _PENDING
+        counts[depth - 2] = out
+
+    def _cell_label_counts(self) -> np.ndarray:
+        """The class counts of level ``depth - 1`` of a label map whose two lowest levels
+        were counted in one pass (:meth:`_count_label_keys`): shape ``(K, *level_shape)``."""
+        shape = self.level_shape(self.depth - 1)
+        out = np.empty((self.n_classes,) + shape, dtype=np.uint8)
+        out3 = out.reshape((self.n_classes,) + _as_2d(out[0]).shape)
+        values2 = _as_2d(self.values)
+        chunks = self._chunks(self.values.size, out3.shape[1])
+        if chunks > 1:
+            self._kernels.cell_labels_2d_parallel(values2, out3, _NO_KEYS, chunks)
+        else:
+            self._kernels.cell_labels_2d(values2, out3, _NO_KEYS, 0, out3.shape[1])
+        out.flags.writeable = False
+        return out
 
     def _count_bottom(self, counts: list):
         """Levels ``depth - 1 .. depth - 3`` of a binary 2-D map without mask by
@@ -593,6 +649,31 @@ class LevelCounts(CountQueries):
             along = np.minimum(size, side - np.arange(shape[axis]) * size)
             n *= along.reshape((-1,) + (1,) * (len(shape) - axis - 1))
         return n
+
+
+class _Counts:
+    """``LevelCounts.counts``: a read-only sequence of every level's counts, of which a level
+    counted only as its partition indices (:meth:`LevelCounts._count_label_keys`) is built
+    on first read (two threads reading it at once may each build it: the same array)."""
+
+    __slots__ = ("_levels", "_owner")
+
+    def __init__(self, levels: list, owner: LevelCounts) -> None:
+        self._levels = levels
+        self._owner = owner
+
+    def __len__(self) -> int:
+        return len(self._levels)
+
+    def __getitem__(self, level: int) -> np.ndarray:
+        array = self._levels[level]
+        if array is _PENDING:
+            array = self._owner._cell_label_counts()
+            self._levels[level] = array
+        return array
+
+    def __iter__(self):
+        return (self[level] for level in range(len(self._levels)))
 
 
 def _threads() -> int:
