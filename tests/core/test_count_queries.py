@@ -107,3 +107,30 @@ def test_the_2d_label_kernels_give_the_generic_kernels_bits(shape):
                 theirs = theirs > 0.0
             np.testing.assert_array_equal(mine, theirs, err_msg=f"level {level}")
     assert flat.sums() == pytest.approx(deep.sums(), rel=1e-13)
+
+
+@pytest.mark.parametrize("shape", [(3, 4), (5, 7), (16, 16), (37, 43), (33, 16)])
+def test_the_label_q_pass_measures_the_tree_the_walk_makes(shape):
+    """A 2-D label map's Q pass sums, bottom-up, the interior nodes' a and b of the tree
+    under every node and counts its nodes: at the root, the tree the frontier walk makes
+    (the same n_leaves and interior nodes, I(T;Y) and I(T;X) within 1e-13), from two to
+    more levels of nodes, cut and whole."""
+    from ibtree.core.count_tree import counted_tree
+    from ibtree.core.levels import compute_levels
+
+    rng = np.random.default_rng(shape[0] * shape[1])
+    labels = coarse_values(shape, 6, 2, seed=shape[1]) ^ (rng.random(shape) < 0.1).astype(np.uint8)
+    labels %= 6
+    levels = compute_levels(ibtree.Problem.from_labels(labels, 6), counting=True)
+    for beta in (0.5, 7.0, math.inf):
+        masks = levels.counts.q_values(beta)
+        assert isinstance(masks, count_queries.QLevels) and masks.tree is not None
+        i_ty, i_tx, n_interior, n_leaves = masks.tree
+        walked = counted_tree(levels, list(masks), beta=beta, algorithm="qtree")  # a plain list: walked
+        assert (n_leaves, n_interior) == (walked.n_leaves, len(walked.interior))
+        assert i_ty == pytest.approx(walked.I_TY, rel=1e-13, abs=1e-300)
+        assert i_tx == pytest.approx(walked.I_TX, rel=1e-13, abs=1e-300)
+        # The generic assembly (numpy over the masks) agrees on the nodes and measures.
+        generic = ibtree.core.abstraction.abstraction_from_masks(levels, list(masks), beta=beta, algorithm="qtree")
+        assert n_leaves == generic.n_leaves and n_interior == len(generic.interior)
+        assert i_ty == pytest.approx(generic.I_TY, rel=1e-12, abs=1e-300)

@@ -137,6 +137,27 @@ def test_dispatch_follows_the_map(plain_count_kernels):
         compute_levels(Problem.from_occupancy(occupancy.astype(float)), counting=True)
 
 
+@pytest.mark.parametrize("n_classes", [8, 12])
+def test_label_maps_of_more_classes_than_a_word_holds(plain_count_kernels, n_classes):
+    """Up to 8 classes the two lowest levels of a 2-D label map are counted in one pass
+    (class counts as the bytes of one integer); 12 classes take the pass class by class:
+    both equal the float pass, and their counts numpy's block sums (the 2 x 2 counts of
+    the one-pass map built on first read)."""
+    rng = np.random.default_rng(n_classes)
+    labels = rng.integers(0, n_classes, size=(13, 10)).astype(np.uint8)
+    labels[4:12, :8] = 3  # a homogeneous part beside the noise
+    counted = compute_levels(discrete_problem(labels, "labels", n_classes), counting=True)
+    assert_same_levels(counted, compute_levels(float_problem(labels, "labels", n_classes), counting=False))
+    padded = np.full((16, 16), -1)
+    padded[:13, :10] = labels
+    for level in range(counted.depth):
+        block = 1 << (counted.depth - level)
+        rows, cols = counted.counts.level_shape(level)
+        for y in range(n_classes):
+            expected = (padded == y).reshape(16 // block, block, 16 // block, block).sum(axis=(1, 3))
+            np.testing.assert_array_equal(counted.counts.counts[level][y], expected[:rows, :cols])
+
+
 def test_level_counts_are_narrow(plain_count_kernels):
     """One narrow integer per node: uint8 for the 2 x 2 blocks of a binary map, uint16 for
     256 levels; nothing per cell but the map."""

@@ -38,6 +38,7 @@ from .jit import KernelSet
 
 __all__ = [
     "BITS_PER_NAT",
+    "BLOCK_DIGIT",
     "GATHER_AB",
     "GATHER_Q",
     "CLASS_LANES",
@@ -46,6 +47,7 @@ __all__ = [
     "PHI_TABLE",
     "PHI_TABLE_SIZE",
     "TREE_INTERIOR",
+    "WHOLE_BLOCK_KEYS",
     "Q_VALUES",
     "WRITE_AB",
     "finish",
@@ -1504,8 +1506,76 @@ def label_block_tables(unit, neg_log_unit, tolerance, beta, out):
         out[index, 5] = PHI_TABLE[m]
 
 
+#: The partition indices ``17 m + sum_y c_y^2`` of a whole 2 x 2 block (``m = 4``: classes
+#: 1+1+1+1, 2+1+1, 2+2, 3+1, 4), and each one's digit in a whole node's pattern of four.
+WHOLE_BLOCK_KEYS = np.array([72, 74, 76, 78, 84], dtype=np.int64)
+WHOLE_BLOCK_KEYS.flags.writeable = False
+BLOCK_DIGIT = np.zeros(85, dtype=np.int64)
+BLOCK_DIGIT[WHOLE_BLOCK_KEYS] = np.arange(5)
+BLOCK_DIGIT.flags.writeable = False
+
+
+def label_bottom_tables(unit, neg_log_unit, tolerance, beta, tables, patterns, pattern_sizes):
+    """The tables of :func:`label_q_bottom_2d`: ``tables`` (shape ``(85, 6)``) of
+    :func:`label_block_tables`, and by the pattern ``sum_k 5^(3 - k) d_k`` of the digits
+    (:data:`BLOCK_DIGIT`) of the four whole children of a node (in the order (0, 0), (0, 1),
+    (1, 0), (1, 1)) the node's sums over them, each taken child by child in that order (the
+    same bits as the loop over the children): ``patterns[p]`` their ``phi`` terms ``f``
+    (two a child), ``g``, ``Q``, ``a``, ``b``, and ``a``, ``b`` of those that split;
+    ``pattern_sizes[p]`` the sizes of their trees (see :func:`label_q_bottom_2d`)."""
+    label_block_tables(unit, neg_log_unit, tolerance, beta, tables)
+    for p in range(625):
+        f = 0.0
+        g = 0.0
+        q = 0.0
+        la = 0.0
+        lb = 0.0
+        ta = 0.0
+        tb = 0.0
+        tn = 0
+        for child in range(4):
+            k = WHOLE_BLOCK_KEYS[(p // 5 ** (3 - child)) % 5]
+            f += tables[k, 0]
+            f += tables[k, 1]
+            g += tables[k, 5]
+            q += tables[k, 4]
+            la += tables[k, 2]
+            lb += tables[k, 3]
+            if tables[k, 4] > 0.0:
+                ta += tables[k, 2]
+                tb += tables[k, 3]
+                tn += TREE_INTERIOR + 4
+            else:
+                tn += 1
+        patterns[p, 0] = f
+        patterns[p, 1] = g
+        patterns[p, 2] = q
+        patterns[p, 3] = la
+        patterns[p, 4] = lb
+        patterns[p, 5] = ta
+        patterns[p, 6] = tb
+        pattern_sizes[p] = tn
+
+
 def label_q_bottom_2d(
-    key1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, out_tree, out_sizes, sums, chunk, start, stop
+    key1,
+    c2,
+    tables,
+    patterns,
+    pattern_sizes,
+    unit,
+    neg_log_unit,
+    tolerance,
+    beta,
+    out_q2,
+    out_mask1,
+    out_tree,
+    out_sizes,
+    tree_row,
+    sums,
+    chunk,
+    start,
+    stop,
 ):
     """``Q`` of rows ``start .. stop - 1`` of level ``depth - 2`` of a 2-D label map without
     mask, with the ``Q`` of their children (level ``depth - 1``, whose children are the
@@ -1514,113 +1584,102 @@ def label_q_bottom_2d(
 
     ``key1``: the partition index of every node of level ``depth - 1`` (shape ``(rows,
     cols)``, :func:`cell_labels_2d`); ``c2``: the class counts of level ``depth - 2``, shape
-    ``(K, rows, cols)``. The terms are those of :func:`label_nodes` in Q_VALUES mode, in the
-    same order (the same bits): a node of level ``depth - 1`` by its partition
+    ``(K, rows, cols)``; ``tables``, ``patterns``, ``pattern_sizes``: of
+    :func:`label_bottom_tables`. The terms are those of :func:`label_nodes` in Q_VALUES
+    mode, in the same order (the same bits): a node of level ``depth - 1`` by its partition
     (:func:`label_block_tables`), its two ``phi`` terms added to its parent's sum one after
-    the other. ``sums[chunk]`` gets the compensated sums of ``a`` and ``b`` of
-    level ``depth - 1`` (entries 0, 1) and ``depth - 2`` (2, 3).
+    the other; a node of four whole children by their pattern. ``sums[chunk]`` gets the
+    compensated sums of ``a`` and ``b`` of level ``depth - 1`` (entries 0, 1) and ``depth -
+    2`` (2, 3).
 
     Unless ``out_tree`` is empty, the tree of every node of level ``depth - 2`` as the Q
     search would make it were the node reached (:func:`label_q_2d` takes them up): the sums
     of ``a`` and ``b`` of its interior nodes (``out_tree[0]``, ``out_tree[1]``; 0 for a
     leaf) and ``out_sizes`` its interior nodes times :data:`TREE_INTERIOR` plus its leaves
-    (1 for a leaf)."""
+    (1 for a leaf), in row ``i - tree_row`` for row ``i`` of the level."""
     n_classes = c2.shape[0]
     rows1, cols1 = key1.shape[0], key1.shape[1]
-    with_tree = out_tree.shape[1] > 0
     cols2 = out_q2.shape[1]
     inverse = 1.0 / beta
-    tables = np.empty((85, 6))
-    label_block_tables(unit, neg_log_unit, tolerance, beta, tables)
     write_mask = out_mask1.shape[0] > 0
-    sf = np.empty(cols2)
-    sg = np.empty(cols2)
-    q_below = np.empty(cols2)
-    local_a = np.empty(cols2)  # the children's a and b, summed per parent (non-negative terms)
-    local_b = np.empty(cols2)
-    ft2 = np.empty(cols2)
-    n2 = np.empty(cols2, dtype=np.int64)
-    tree_a = np.empty(cols2)  # of the children that split: their a, b and sizes
-    tree_b = np.empty(cols2)
-    tree_n = np.empty(cols2, dtype=np.int64)
+    with_tree = out_tree.shape[1] > 0
+    whole_rows = rows1 // 2
+    whole_cols = cols1 // 2
     a1 = e1 = b1 = d1 = 0.0
     a2 = e2 = b2 = d2 = 0.0
     for i2 in range(start, stop):
-        sf[:] = 0.0
-        sg[:] = 0.0
-        q_below[:] = 0.0
-        local_a[:] = 0.0
-        local_b[:] = 0.0
-        if with_tree:
-            tree_a[:] = 0.0
-            tree_b[:] = 0.0
-            tree_n[:] = 0
-            for i1 in range(2 * i2, min(2 * i2 + 2, rows1)):
-                key = key1[i1]
-                for j2 in range(cols2):
-                    ta = tree_a[j2]
-                    tb = tree_b[j2]
-                    tn = tree_n[j2]
+        row_c = c2[:, i2]
+        whole_row = i2 < whole_rows
+        upper = key1[2 * i2]
+        lower = key1[min(2 * i2 + 1, rows1 - 1)]
+        for j2 in range(cols2):
+            if whole_row and j2 < whole_cols:
+                k00 = np.int64(upper[2 * j2])
+                k01 = np.int64(upper[2 * j2 + 1])
+                k10 = np.int64(lower[2 * j2])
+                k11 = np.int64(lower[2 * j2 + 1])
+            else:
+                k00 = k01 = k10 = k11 = 0
+            if whole_row and j2 < whole_cols and k00 >= 72 and k01 >= 72 and k10 >= 72 and k11 >= 72:
+                # Four whole children: their sums are one row of the pattern tables.
+                p = ((BLOCK_DIGIT[k00] * 5 + BLOCK_DIGIT[k01]) * 5 + BLOCK_DIGIT[k10]) * 5 + BLOCK_DIGIT[k11]
+                f = patterns[p, 0]
+                g = patterns[p, 1]
+                q = patterns[p, 2]
+                la = patterns[p, 3]
+                lb = patterns[p, 4]
+                ta = patterns[p, 5]
+                tb = patterns[p, 6]
+                tn = pattern_sizes[p]
+                if write_mask:
+                    out_mask1[2 * i2, 2 * j2] = tables[k00, 4] > 0.0
+                    out_mask1[2 * i2, 2 * j2 + 1] = tables[k01, 4] > 0.0
+                    out_mask1[2 * i2 + 1, 2 * j2] = tables[k10, 4] > 0.0
+                    out_mask1[2 * i2 + 1, 2 * j2 + 1] = tables[k11, 4] > 0.0
+            else:
+                f = 0.0
+                g = 0.0
+                q = 0.0
+                la = 0.0  # the children's a and b, summed per parent (non-negative terms)
+                lb = 0.0
+                ta = 0.0  # of the children that split
+                tb = 0.0
+                tn = 0
+                for i1 in range(2 * i2, min(2 * i2 + 2, rows1)):
+                    key = key1[i1]
                     for j in range(2 * j2, min(2 * j2 + 2, cols1)):
                         k = np.int64(key[j])
-                        if tables[k, 4] > 0.0:  # splits into its cells
+                        f += tables[k, 0]
+                        f += tables[k, 1]
+                        g += tables[k, 5]
+                        q1 = tables[k, 4]
+                        if write_mask:
+                            out_mask1[i1, j] = q1 > 0.0
+                        q += q1
+                        la += tables[k, 2]
+                        lb += tables[k, 3]
+                        if q1 > 0.0:  # splits into its cells
                             ta += tables[k, 2]
                             tb += tables[k, 3]
                             tn += TREE_INTERIOR + k // 17
                         else:
                             tn += 1
-                    tree_a[j2] = ta
-                    tree_b[j2] = tb
-                    tree_n[j2] = tn
-        for i1 in range(2 * i2, min(2 * i2 + 2, rows1)):
-            key = key1[i1]
-            for j2 in range(cols2):
-                # The parent's running sums in registers over its (one or two) children here.
-                f = sf[j2]
-                g = sg[j2]
-                q = q_below[j2]
-                la = local_a[j2]
-                lb = local_b[j2]
-                for j in range(2 * j2, min(2 * j2 + 2, cols1)):
-                    k = np.int64(key[j])
-                    f += tables[k, 0]
-                    f += tables[k, 1]
-                    g += tables[k, 5]
-                    q1 = tables[k, 4]
-                    if write_mask:
-                        out_mask1[i1, j] = q1 > 0.0
-                    q += q1
-                    la += tables[k, 2]
-                    lb += tables[k, 3]
-                sf[j2] = f
-                sg[j2] = g
-                q_below[j2] = q
-                local_a[j2] = la
-                local_b[j2] = lb
-        ft2[:] = 0.0
-        n2[:] = 0
-        for y in range(n_classes):
-            row = c2[y, i2]
-            for j2 in range(cols2):
-                c = np.int64(row[j2])
-                ft2[j2] += PHI_TABLE[c]  # c <= 16
-                n2[j2] += c
-        for j2 in range(cols2):
-            a1, e1 = neumaier_add(a1, e1, local_a[j2])
-            b1, d1 = neumaier_add(b1, d1, local_b[j2])
-            n = n2[j2]
-            a, b = finish(sf[j2], sg[j2], ft2[j2], PHI_TABLE[n], n, 1, unit, neg_log_unit, tolerance)
-            value = a - b * inverse + q_below[j2]
+            ft2 = 0.0
+            n2 = 0
+            for y in range(n_classes):
+                c = np.int64(row_c[y, j2])
+                ft2 += PHI_TABLE[c]  # c <= 16
+                n2 += c
+            a1, e1 = neumaier_add(a1, e1, la)
+            b1, d1 = neumaier_add(b1, d1, lb)
+            a, b = finish(f, g, ft2, PHI_TABLE[n2], n2, 1, unit, neg_log_unit, tolerance)
+            value = a - b * inverse + q
             out_q2[i2, j2] = value if value > 0.0 else 0.0
-            if with_tree:
-                if value > 0.0:
-                    out_tree[0, i2, j2] = a + tree_a[j2]
-                    out_tree[1, i2, j2] = b + tree_b[j2]
-                    out_sizes[i2, j2] = TREE_INTERIOR + tree_n[j2]
-                else:
-                    out_tree[0, i2, j2] = 0.0
-                    out_tree[1, i2, j2] = 0.0
-                    out_sizes[i2, j2] = 1
+            if with_tree:  # selects, not branches: whether a node splits is not predictable
+                splits = value > 0.0
+                out_tree[0, i2 - tree_row, j2] = a + ta if splits else 0.0
+                out_tree[1, i2 - tree_row, j2] = b + tb if splits else 0.0
+                out_sizes[i2 - tree_row, j2] = TREE_INTERIOR + tn if splits else 1
             a2, e2 = neumaier_add(a2, e2, a)
             b2, d2 = neumaier_add(b2, d2, b)
     sums[chunk, 0] = a1 + e1
@@ -1629,12 +1688,124 @@ def label_q_bottom_2d(
     sums[chunk, 3] = b2 + d2
 
 
+def label_q_bottom3_2d(
+    key1,
+    c2,
+    c3,
+    unit,
+    neg_log_unit,
+    tolerance,
+    beta,
+    out_q2,
+    out_q3,
+    out_tree,
+    out_sizes,
+    sums,
+    chunk,
+    start,
+    stop,
+):
+    """``Q`` of rows ``start .. stop - 1`` of level ``depth - 3`` of a 2-D label map without
+    mask and of their children (level ``depth - 2``, into ``out_q2``), two rows of children
+    at a time (:func:`label_q_bottom_2d`, then :func:`label_q_2d`), with the trees of level
+    ``depth - 3`` (``out_tree``, ``out_sizes``, as :func:`label_q_2d` writes them) and those
+    of its children only in a slab of two rows. ``sums[chunk]``: the compensated sums of
+    ``a`` and ``b`` of levels ``depth - 1`` (entries 0, 1), ``depth - 2`` (2, 3) and
+    ``depth - 3`` (4, 5)."""
+    rows2, cols2 = out_q2.shape[0], out_q2.shape[1]
+    tables = np.empty((85, 6))
+    patterns = np.empty((625, 7))
+    pattern_sizes = np.empty(625, dtype=np.int64)
+    label_bottom_tables(unit, neg_log_unit, tolerance, beta, tables, patterns, pattern_sizes)
+    slab_tree = np.empty((2, 2, cols2))
+    slab_sizes = np.empty((2, cols2), dtype=np.int64)
+    no_mask = np.zeros((0, 0), dtype=np.bool_)
+    low = np.zeros((1, 4))
+    high = np.zeros((1, 2))
+    totals = np.zeros(6)
+    compensations = np.zeros(6)
+    for i3 in range(start, stop):
+        first = 2 * i3
+        label_q_bottom_2d(
+            key1,
+            c2,
+            tables,
+            patterns,
+            pattern_sizes,
+            unit,
+            neg_log_unit,
+            tolerance,
+            beta,
+            out_q2,
+            no_mask,
+            slab_tree,
+            slab_sizes,
+            first,
+            low,
+            0,
+            first,
+            min(first + 2, rows2),
+        )
+        label_q_2d(
+            c2,
+            c3,
+            out_q2,
+            slab_tree,
+            slab_sizes,
+            first,
+            unit,
+            neg_log_unit,
+            tolerance,
+            beta,
+            out_q3,
+            out_tree,
+            out_sizes,
+            high,
+            0,
+            i3,
+            i3 + 1,
+        )
+        for e in range(4):
+            totals[e], compensations[e] = neumaier_add(totals[e], compensations[e], low[0, e])
+        for e in range(2):
+            totals[4 + e], compensations[4 + e] = neumaier_add(totals[4 + e], compensations[4 + e], high[0, e])
+    for e in range(6):
+        sums[chunk, e] = totals[e] + compensations[e]
+
+
+def label_q_bottom3_2d_parallel(
+    key1, c2, c3, unit, neg_log_unit, tolerance, beta, out_q2, out_q3, out_tree, out_sizes, sums
+):
+    """:func:`label_q_bottom3_2d` over all rows of level ``depth - 3`` in ``sums.shape[0]`` pieces."""
+    rows = out_q3.shape[0]
+    chunks = sums.shape[0]
+    for chunk in numba_prange(chunks):
+        label_q_bottom3_2d(
+            key1,
+            c2,
+            c3,
+            unit,
+            neg_log_unit,
+            tolerance,
+            beta,
+            out_q2,
+            out_q3,
+            out_tree,
+            out_sizes,
+            sums,
+            np.int64(chunk),
+            chunk * rows // chunks,
+            (chunk + 1) * rows // chunks,
+        )
+
+
 def label_q_2d(
     child_c,
     node_c,
     below,
     below_tree,
     below_sizes,
+    below_row,
     unit,
     neg_log_unit,
     tolerance,
@@ -1655,7 +1826,7 @@ def label_q_2d(
     :func:`label_nodes`: the same bits). ``sums[chunk]`` gets the compensated sums of the
     rows' ``a``, ``b``. Unless ``out_tree`` is empty, each node's tree were it reached
     (as :func:`label_q_bottom_2d` writes them) from its children's (``below_tree``,
-    ``below_sizes``)."""
+    ``below_sizes``: row ``ii - below_row`` for row ``ii`` of the children)."""
     n_classes = node_c.shape[0]
     rows_c, cols_c = child_c.shape[1], child_c.shape[2]
     cols = node_c.shape[2]
@@ -1678,11 +1849,16 @@ def label_q_2d(
             tree_b[:] = 0.0
             tree_n[:] = 0
             for ii in range(2 * i, min(2 * i + 2, rows_c)):
-                for jj in range(cols_c):
-                    j = jj // 2
-                    tree_a[j] += below_tree[0, ii, jj]
-                    tree_b[j] += below_tree[1, ii, jj]
-                    tree_n[j] += below_sizes[ii, jj]
+                r = ii - below_row
+                pairs = cols_c // 2
+                for j in range(pairs):  # the two children of a row at once
+                    tree_a[j] += below_tree[0, r, 2 * j] + below_tree[0, r, 2 * j + 1]
+                    tree_b[j] += below_tree[1, r, 2 * j] + below_tree[1, r, 2 * j + 1]
+                    tree_n[j] += below_sizes[r, 2 * j] + below_sizes[r, 2 * j + 1]
+                if cols_c > 2 * pairs:
+                    tree_a[pairs] += below_tree[0, r, cols_c - 1]
+                    tree_b[pairs] += below_tree[1, r, cols_c - 1]
+                    tree_n[pairs] += below_sizes[r, cols_c - 1]
         for ii in range(2 * i, min(2 * i + 2, rows_c)):
             for dj in range(2):
                 # The nodes with a child at column 2 j + dj of this row.
@@ -1707,15 +1883,11 @@ def label_q_2d(
             a, b = finish(sf[j], sg[j], ft, phi_int(n), n, 1, unit, neg_log_unit, tolerance)
             value = a - b * inverse + q_below[j]
             out_q[i, j] = value if value > 0.0 else 0.0
-            if with_tree:
-                if value > 0.0:
-                    out_tree[0, i, j] = a + tree_a[j]
-                    out_tree[1, i, j] = b + tree_b[j]
-                    out_sizes[i, j] = TREE_INTERIOR + tree_n[j]
-                else:
-                    out_tree[0, i, j] = 0.0
-                    out_tree[1, i, j] = 0.0
-                    out_sizes[i, j] = 1
+            if with_tree:  # selects, not branches: whether a node splits is not predictable
+                splits = value > 0.0
+                out_tree[0, i, j] = a + tree_a[j] if splits else 0.0
+                out_tree[1, i, j] = b + tree_b[j] if splits else 0.0
+                out_sizes[i, j] = TREE_INTERIOR + tree_n[j] if splits else 1
             total_a, comp_a = neumaier_add(total_a, comp_a, a)
             total_b, comp_b = neumaier_add(total_b, comp_b, b)
     sums[chunk, 0] = total_a + comp_a
@@ -1728,6 +1900,7 @@ def label_q_2d_parallel(
     below,
     below_tree,
     below_sizes,
+    below_row,
     unit,
     neg_log_unit,
     tolerance,
@@ -1747,6 +1920,7 @@ def label_q_2d_parallel(
             below,
             below_tree,
             below_sizes,
+            below_row,
             unit,
             neg_log_unit,
             tolerance,
@@ -1762,7 +1936,21 @@ def label_q_2d_parallel(
 
 
 def label_q_bottom_2d_parallel(
-    key1, c2, unit, neg_log_unit, tolerance, beta, out_q2, out_mask1, out_tree, out_sizes, sums
+    key1,
+    c2,
+    tables,
+    patterns,
+    pattern_sizes,
+    unit,
+    neg_log_unit,
+    tolerance,
+    beta,
+    out_q2,
+    out_mask1,
+    out_tree,
+    out_sizes,
+    tree_row,
+    sums,
 ):
     """:func:`label_q_bottom_2d` over all rows of level ``depth - 2`` in ``sums.shape[0]`` pieces."""
     rows = out_q2.shape[0]
@@ -1771,6 +1959,9 @@ def label_q_bottom_2d_parallel(
         label_q_bottom_2d(
             key1,
             c2,
+            tables,
+            patterns,
+            pattern_sizes,
             unit,
             neg_log_unit,
             tolerance,
@@ -1779,6 +1970,7 @@ def label_q_bottom_2d_parallel(
             out_mask1,
             out_tree,
             out_sizes,
+            tree_row,
             sums,
             np.int64(chunk),
             chunk * rows // chunks,
@@ -2374,8 +2566,10 @@ KERNELS = KernelSet(
         "cell_labels_2d",
         "label_keys_2d",
         "label_block_tables",
+        "label_bottom_tables",
         "label_q_bottom_2d",
         "label_q_2d",
+        "label_q_bottom3_2d",
         "children_2d",
         "binary_ab_sums_2d",
         "label_ab_sums_2d",
@@ -2395,6 +2589,7 @@ KERNELS = KernelSet(
         "grey_q_bottom_2d_parallel",
         "label_q_bottom_2d_parallel",
         "label_q_2d_parallel",
+        "label_q_bottom3_2d_parallel",
         "label_ab_sums_2d_parallel",
         "label_level_sums_2d_parallel",
         "cell_labels_2d_parallel",

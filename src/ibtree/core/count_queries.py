@@ -95,9 +95,12 @@ class CountQueries:
                     start = depth - 4
                 child_q = _NO_TABLE
         elif self._fused_bottom_2d() and depth >= 2:
-            q[depth - 1], q[depth - 2], tree = self._q_fused_bottom(beta, per_level)
+            q[depth - 1], q[depth - 2], q3, tree = self._q_fused_bottom(beta, per_level)
             below = _as_3d(q[depth - 2])
             start = depth - 3
+            if q3 is not None:
+                q[depth - 3] = q3
+                start = depth - 4
         for level in range(start, -1, -1):
             out = np.empty(self.level_shape(level))
             fused_2d = self._fused_bottom_2d() and level < depth - 2
@@ -135,9 +138,14 @@ class CountQueries:
         (:func:`~ibtree.core.count_kernels.grey_q_bottom_2d`,
         :func:`~ibtree.core.count_kernels.label_q_bottom_2d`): the level above the cells is
         never held as floats, and of a label map not at all (a :class:`LazyMask` of its
-        partition indices). Of a label map of fewer than ``2**32`` cells, also the trees of
-        level ``depth - 2`` (the sums of ``a``, ``b`` and the sizes of the tree under each
-        node were it reached: shapes ``(2, *level)`` and ``level``), else None."""
+        partition indices).
+
+        Returns ``(mask, q2, q3, tree)``: of a label map of fewer than ``2**32`` cells,
+        ``tree`` holds the trees of the highest level computed (the sums of ``a``, ``b`` and
+        the sizes of the tree under each node were it reached: shapes ``(2, *level)`` and
+        ``level``; else None), and ``q3`` the ``Q`` of level ``depth - 3`` when it is
+        computed in the same pass (:func:`~ibtree.core.count_kernels.label_q_bottom3_2d`:
+        the trees of level ``depth - 2`` are then held two rows at a time; else None)."""
         depth = self.depth
         shape = self.level_shape(depth - 1)
         # Of a label map that level is a table of its partition index: a LazyMask of it.
@@ -145,31 +153,49 @@ class CountQueries:
         out = np.empty(self.level_shape(depth - 2))
         chunks = self._chunks(int(np.prod(shape)), out.shape[0])
         sums = np.zeros((chunks, 4))
-        scalars = (self.unit, self.neg_log_unit, self.tolerance, float(beta), out, mask, sums)
-        tree = None
-        if self.is_labels:
-            shape2 = out.shape
-            if int(np.prod(self.shape, dtype=np.int64)) < 1 << 32:
-                tree = (np.empty((2,) + shape2), np.empty(shape2, dtype=np.int64))
-            scalars = scalars[:6] + (tree or (_NO_TREE, _NO_SIZES)) + scalars[6:]
-            tables = np.empty((85, 6))
-            self._kernels.label_block_tables(self.unit, self.neg_log_unit, self.tolerance, float(beta), tables)
-            interior = tables[:, 4] > 0.0
-            keys = self.block_keys
-            mask = LazyMask(shape, lambda flat: interior[keys.reshape(-1)[flat]], lambda: interior[keys])
-            args = (keys, self.counts[depth - 2]) + scalars
-            kernel, driver = self._kernels.label_q_bottom_2d, self._kernels.label_q_bottom_2d_parallel
-        else:
+        scalars = (self.unit, self.neg_log_unit, self.tolerance, float(beta))
+        if not self.is_labels:
             grids = (self.values, self.counts[depth - 1][0], self.counts[depth - 2][0], self._cell_f, self.levels)
-            args = grids + scalars
-            kernel, driver = self._kernels.grey_q_bottom_2d, self._kernels.grey_q_bottom_2d_parallel
+            args = grids + scalars + (out, mask, sums)
+            if chunks > 1:
+                self._kernels.grey_q_bottom_2d_parallel(*args)
+            else:
+                self._kernels.grey_q_bottom_2d(*args, 0, 0, out.shape[0])
+            per_level[depth - 1] = [sums[:, :2]]
+            per_level[depth - 2] = [sums[:, 2:]]
+            return mask, out, None, None
+        tables = np.empty((85, 6))
+        self._kernels.label_block_tables(self.unit, self.neg_log_unit, self.tolerance, float(beta), tables)
+        interior = tables[:, 4] > 0.0
+        keys = self.block_keys
+        lazy = LazyMask(shape, lambda flat: interior[keys.reshape(-1)[flat]], lambda: interior[keys])
+        with_tree = int(np.prod(self.shape, dtype=np.int64)) < 1 << 32
+        if with_tree and depth >= 3:
+            shape3 = self.level_shape(depth - 3)
+            out3 = np.empty(shape3)
+            tree = (np.empty((2,) + shape3), np.empty(shape3, dtype=np.int64))
+            chunks = self._chunks(int(np.prod(shape)), shape3[0])
+            sums = np.zeros((chunks, 6))
+            args = (keys, self.counts[depth - 2], self.counts[depth - 3]) + scalars + (out, out3) + tree + (sums,)
+            if chunks > 1:
+                self._kernels.label_q_bottom3_2d_parallel(*args)
+            else:
+                self._kernels.label_q_bottom3_2d(*args, 0, 0, shape3[0])
+            for k in range(3):
+                per_level[depth - 1 - k] = [sums[:, 2 * k : 2 * k + 2]]
+            return lazy, out, out3, tree
+        tree = (np.empty((2,) + out.shape), np.empty(out.shape, dtype=np.int64)) if with_tree else None
+        patterns = (tables, np.empty((625, 7)), np.empty(625, dtype=np.int64))
+        self._kernels.label_bottom_tables(*scalars, *patterns)
+        grids = (keys, self.counts[depth - 2]) + patterns
+        args = grids + scalars + (out, mask) + (tree or (_NO_TREE, _NO_SIZES)) + (0, sums)
         if chunks > 1:
-            driver(*args)
+            self._kernels.label_q_bottom_2d_parallel(*args)
         else:
-            kernel(*args, 0, 0, out.shape[0])
+            self._kernels.label_q_bottom_2d(*args, 0, 0, out.shape[0])
         per_level[depth - 1] = [sums[:, :2]]
         per_level[depth - 2] = [sums[:, 2:]]
-        return mask, out, tree
+        return lazy, out, None, tree
 
     def _q_labels_2d(self, level: int, beta: float, below: np.ndarray, out: np.ndarray, below_tree) -> tuple:
         """``Q`` of a level of a 2-D label map without mask into ``out`` from the ``Q`` of the
@@ -184,6 +210,7 @@ class CountQueries:
             self.counts[level],
             below,
             *(below_tree or (_NO_TREE, _NO_SIZES)),
+            0,
             self.unit,
             self.neg_log_unit,
             self.tolerance,

@@ -135,7 +135,9 @@ def class_labels(labels, n_classes) -> DiscreteMap:
     array = np.asarray(labels)
     if array.dtype == bool or not np.issubdtype(array.dtype, np.integer):
         raise InputError(f"labels: expected integer class labels, got dtype {array.dtype}")
-    if array.size and (array.min() < 0 or array.max() >= n_classes):
+    # Unsigned labels are never negative: one pass over them, not two.
+    negative = array.dtype.kind != "u" and array.size and array.min() < 0
+    if array.size and (negative or array.max() >= n_classes):
         bad = _first_bad((array < 0) | (array >= n_classes))
         raise InputError(f"labels: class {int(array[bad])} at index {bad} outside 0 .. {n_classes - 1}")
     return DiscreteMap(
