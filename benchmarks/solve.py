@@ -18,8 +18,9 @@ With ``--discrete``: discrete maps of ``--discrete-side``² cells (8192²) given
 binary rooms-and-discs bool map, the smooth map at 256 grey levels (uint8, ``levels=255``) and
 cut into 6 class labels, each solved by ``q_tree_search(problem, 100)`` (the counting level
 pass); the median solve time against one xlogy pass over a float64 (2, side, side) p(x, y)
-and against one ``np.count_nonzero`` over the uint8 grid, interleaved in the same process.
-Then the peak RSS of a ``--memory-side``² (32768²) bool map solved in memory, in a process of
+and against one ``np.count_nonzero`` over the uint8 grid, interleaved in the same process;
+and the median time of the first read of the solved tree's per-leaf arrays (rows, p(t),
+p(y|t); built on first read, not by the solve). Then the peak RSS of a ``--memory-side``² (32768²) bool map solved in memory, in a process of
 its own (the map is 1 GiB). Goals (issue: counting maps at memory speed): binary <= 0.1 of
 xlogy and <= 25 (aim 10) of count_nonzero; 256 levels and labels <= 0.2 of xlogy; peak
 RSS <= 2 GiB.
@@ -196,13 +197,17 @@ def measure_discrete(kind: str, side: int, repeats: int) -> dict:
     tree = ibtree.q_tree_search(levels, 100)
     result = (tree.n_leaves, tree.I_TY, tree.I_XY)
     del tree, levels
-    floor_times, count_times, solve_times = [], [], []
+    floor_times, count_times, solve_times, read_times = [], [], [], []
     for _ in range(repeats):
         touch_memory(joint.nbytes)
         start = time.perf_counter()
         tree = ibtree.q_tree_search(discrete_problem(kind, grid), 100)
         solve_times.append(time.perf_counter() - start)
-        del tree
+        # The per-leaf arrays are built on first read: what a caller reading them pays more.
+        start = time.perf_counter()
+        arrays = (tree.leaves, tree.p_t, tree.p_y_given_t)
+        read_times.append(time.perf_counter() - start)
+        del tree, arrays
         touch_memory(joint.nbytes)
         start = time.perf_counter()
         xlogy(joint, joint)
@@ -210,7 +215,7 @@ def measure_discrete(kind: str, side: int, repeats: int) -> dict:
         start = time.perf_counter()
         np.count_nonzero(as_bytes)
         count_times.append(time.perf_counter() - start)
-    solve, floor, count = (statistics.median(t) for t in (solve_times, floor_times, count_times))
+    solve, floor, count, read = (statistics.median(t) for t in (solve_times, floor_times, count_times, read_times))
     return {
         "kind": kind,
         "side": side,
@@ -219,6 +224,7 @@ def measure_discrete(kind: str, side: int, repeats: int) -> dict:
         "count_nonzero_s": count,
         "xlogy_ratio": solve / floor,
         "count_ratio": solve / count,
+        "read_s": read,
         "counted": counted,
         "n_leaves": result[0],
         "I_TY/I_XY": result[1] / result[2],
@@ -246,7 +252,8 @@ def run_discrete(args) -> None:
     """The --discrete section: the three maps at ``--discrete-side``, then the memory run."""
     print(
         f"{'map':>8} {'cells':>11} {'solve':>8} {'xlogy':>8} {'ratio':>6} {'count_nonzero':>14} "
-        f"{'ratio':>7} {'leaves':>9} counted  (medians of {args.repeats}, same run)"
+        f"{'ratio':>7} {'leaves':>9} {'read':>7} counted  (medians of {args.repeats}, same run; read: first read "
+        "of the leaves' rows, p(t), p(y|t))"
     )
     for kind in args.kinds.split(","):
         row = json.loads(
@@ -270,7 +277,7 @@ def run_discrete(args) -> None:
         print(
             f"{kind:>8} {side:>5}x{side:<5} {row['solve_s']:>7.3f}s {row['xlogy_s']:>7.3f}s "
             f"{row['xlogy_ratio']:>6.3f} {row['count_nonzero_s'] * 1e3:>12.2f}ms {row['count_ratio']:>7.1f} "
-            f"{row['n_leaves']:>9} {row['counted']}"
+            f"{row['n_leaves']:>9} {row['read_s']:>6.3f}s {row['counted']}"
         )
     if args.memory_side:
         row = json.loads(

@@ -2206,6 +2206,7 @@ def leaf_values_2d(
     level,
     counts,
     from_cells,
+    from_blocks,
     is_labels,
     levels,
     size,
@@ -2221,7 +2222,9 @@ def leaf_values_2d(
     ``flat`` of a 2-D level into ``out_rows[offset:]``, ``out_p_t[offset:]``,
     ``out_p_y[offset:]``, from the counts of their level (``counts``,
     shape ``(C, rows, cols)``: the sums ``S`` (``C = 1``) or the class counts) or, at the
-    cells (``from_cells``), from the cells' values (``counts[0]``).
+    cells (``from_cells``), from the cells' values (``counts[0]``); of a label map, the
+    level above the cells may be read from its cells too (``from_blocks``: ``counts[0]`` the
+    cells).
 
     The products and sums are those of the float measures of a node's counts
     (``p(t, y)`` in units ``unit``, ``p(t)`` their sum class by class, ``p(y|t)`` the
@@ -2249,6 +2252,18 @@ def leaf_values_2d(
                     out_p_y[o, y] = 1.0 if y == label else 0.0
                 out_p_t[o] = weight
                 continue
+            elif from_blocks:
+                # A node of the level above the cells, its class counts from its cells (the
+                # products and sums of its counts: the same bits).
+                for y in range(n_classes):
+                    out_p_y[o, y] = 0.0
+                for ii in range(2 * i, min(2 * i + 2, shape[0])):
+                    for jj in range(2 * j, min(2 * j + 2, shape[1])):
+                        out_p_y[o, np.int64(counts[0, ii, jj])] += 1.0
+                for y in range(n_classes):
+                    mass = out_p_y[o, y] * unit
+                    out_p_y[o, y] = mass
+                    total += mass
             else:
                 for y in range(n_classes):
                     mass = counts[y, i, j] * unit

@@ -276,7 +276,10 @@ class _LeafValues:
             if isinstance(part, _CellLeaves):
                 part = part.flat(kernels)
             from_cells = level == depth
-            if from_cells:
+            # A label map's level above the cells from its cells: its class counts (a byte
+            # a class and node) may not be built.
+            from_blocks = counts.is_labels and level == depth - 1
+            if from_cells or from_blocks:
                 values = counts.values
                 source = values.reshape((1,) + values.shape)
             else:
@@ -287,6 +290,7 @@ class _LeafValues:
                 level,
                 source,
                 from_cells,
+                from_blocks,
                 counts.is_labels,
                 counts.levels,
                 1 << (depth - level),
