@@ -1385,55 +1385,50 @@ def label_keys_2d(labels, out_key, out_c2, start, stop):
     n_classes = out_c2.shape[0]
     cols2 = out_c2.shape[2]
     whole_cols = cols // 4
+    pairs = cols // 2  # whole 2 x 2 blocks in a row of them
+    lanes = np.empty(pairs, dtype=np.int64)  # the class counts of a column of two blocks
     block = np.zeros(4, dtype=np.int64)  # the cells of a cut 2 x 2 block
     for i2 in range(start, stop):
         if 4 * i2 + 4 <= rows:
-            r0 = labels[4 * i2]
-            r1 = labels[4 * i2 + 1]
-            r2 = labels[4 * i2 + 2]
-            r3 = labels[4 * i2 + 3]
-            k0 = out_key[2 * i2]
-            k1 = out_key[2 * i2 + 1]
+            # A row of whole blocks at a time, a cell's lane a shift (not a table read:
+            # the loop then runs on vector registers).
+            for half in range(2):
+                upper = labels[4 * i2 + 2 * half]
+                lower = labels[4 * i2 + 2 * half + 1]
+                keys = out_key[2 * i2 + half]
+                for j in range(pairs):
+                    a = upper[2 * j]
+                    b = upper[2 * j + 1]
+                    d = lower[2 * j]
+                    e = lower[2 * j + 1]
+                    same = (
+                        np.uint8(a == b)
+                        + np.uint8(a == d)
+                        + np.uint8(a == e)
+                        + np.uint8(b == d)
+                        + np.uint8(b == e)
+                        + np.uint8(d == e)
+                    )
+                    keys[j] = 72 + 2 * same
+                    lane = (
+                        (np.int64(1) << (np.int64(a) << 3))
+                        + (np.int64(1) << (np.int64(b) << 3))
+                        + (np.int64(1) << (np.int64(d) << 3))
+                        + (np.int64(1) << (np.int64(e) << 3))
+                    )
+                    if half == 0:
+                        lanes[j] = lane
+                    else:
+                        lanes[j] += lane
             for j2 in range(whole_cols):
-                c = 4 * j2
-                lanes = np.int64(0)
-                for half in range(2):
-                    cc = c + 2 * half
-                    a = r0[cc]
-                    b = r0[cc + 1]
-                    d = r1[cc]
-                    e = r1[cc + 1]
-                    same = (
-                        np.int64(a == b)
-                        + np.int64(a == d)
-                        + np.int64(a == e)
-                        + np.int64(b == d)
-                        + np.int64(b == e)
-                        + np.int64(d == e)
-                    )
-                    k0[2 * j2 + half] = 72 + 2 * same
-                    lanes += CLASS_LANES[a] + CLASS_LANES[b] + CLASS_LANES[d] + CLASS_LANES[e]
-                    a = r2[cc]
-                    b = r2[cc + 1]
-                    d = r3[cc]
-                    e = r3[cc + 1]
-                    same = (
-                        np.int64(a == b)
-                        + np.int64(a == d)
-                        + np.int64(a == e)
-                        + np.int64(b == d)
-                        + np.int64(b == e)
-                        + np.int64(d == e)
-                    )
-                    k1[2 * j2 + half] = 72 + 2 * same
-                    lanes += CLASS_LANES[a] + CLASS_LANES[b] + CLASS_LANES[d] + CLASS_LANES[e]
+                word = lanes[2 * j2] + lanes[2 * j2 + 1]
                 for y in range(n_classes):
-                    out_c2[y, i2, j2] = (lanes >> (8 * y)) & 255
+                    out_c2[y, i2, j2] = (word >> (8 * y)) & 255
             first = whole_cols
         else:
             first = 0
         for j2 in range(first, cols2):  # blocks cut by the grid's last rows or columns
-            lanes = np.int64(0)
+            word = np.int64(0)
             for i1 in range(2 * i2, min(2 * i2 + 2, rows1)):
                 for j1 in range(2 * j2, min(2 * j2 + 2, cols1)):
                     m = 0
@@ -1445,10 +1440,10 @@ def label_keys_2d(labels, out_key, out_c2, start, stop):
                                 same += np.int64(block[p] == v)
                             block[m] = v
                             m += 1
-                            lanes += CLASS_LANES[v]
+                            word += CLASS_LANES[v]
                     out_key[i1, j1] = 18 * m + 2 * same
             for y in range(n_classes):
-                out_c2[y, i2, j2] = (lanes >> (8 * y)) & 255
+                out_c2[y, i2, j2] = (word >> (8 * y)) & 255
 
 
 def label_keys_2d_parallel(labels, out_key, out_c2, chunks):
