@@ -13,7 +13,10 @@ Those arrays (``8 (4 + K)`` bytes a leaf, and the interior rows) are built the f
 one is read (:class:`~ibtree.core.deferred.Deferred` fields of the
 :class:`~ibtree.core.abstraction.Abstraction`): the search itself keeps the per-level
 indices of the leaves and interior nodes, and the cells under the last interior level are
-counted, not listed. A caller reading only the measures or ``n_leaves`` builds nothing.
+counted, not listed. Of a label map the Q pass has summed the tree already (the sums of
+``a`` and ``b`` of the interior nodes, and their number and the leaves': see
+:class:`~ibtree.core.count_queries.QLevels`), so even the walk over the frontier waits for
+that first read. A caller reading only the measures or ``n_leaves`` builds nothing.
 """
 
 from __future__ import annotations

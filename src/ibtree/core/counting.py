@@ -22,6 +22,7 @@ import numpy as np
 
 from . import count_kernels, tree_arrays
 from .count_kernels import KERNELS
+from .count_masses import PENDING, CountMasses, LazyCounts
 from .count_queries import CountQueries
 
 __all__ = ["LevelCounts"]
@@ -43,8 +44,6 @@ _DUMMY = np.zeros((1, 1, 1), dtype=np.uint8)
 _NO_WORDS = np.zeros((0, 0), dtype=np.uint32)
 _NO_PAIRS = np.zeros((0, 0), dtype=np.uint16)
 _NO_KEYS = np.zeros((0, 0), dtype=np.uint8)
-#: A level of counts still to build (see :class:`_Counts`), told apart by identity.
-_PENDING = np.zeros(0, dtype=np.uint8)
 
 
 #: The children's sums of each pattern index of a whole node of level ``depth - 2`` of a
@@ -70,7 +69,7 @@ def _narrow(maximum: int):
     return np.dtype(np.int64)
 
 
-class LevelCounts(CountQueries):
+class LevelCounts(CountMasses, CountQueries):
     """Integer counts of every interior level of ``T_W`` over a discrete map.
 
     Parameters
@@ -99,7 +98,9 @@ class LevelCounts(CountQueries):
     counts : tuple of ndarray
         ``counts[k]``, ``k = 0 .. depth - 1``: shape ``(C, *level_shape(k))``, the sums ``S`` of
         the weighted cells' values (``C = 1``) or the class counts (``C = K``) of every node,
-        in the narrowest unsigned dtype that holds them.
+        in the narrowest unsigned dtype that holds them. Of a 2-D label map of at most 8
+        classes without mask, level ``depth - 1`` is built on first read (the pass keeps
+        only its :attr:`block_keys`).
     weighted : tuple of ndarray or None
         With a ``support`` of a binary or grey-level map, the weighted cells of every node.
     n_weighted : int
@@ -148,9 +149,9 @@ class LevelCounts(CountQueries):
         self._hist: np.ndarray | None = None
         counts, weighted = self._count()
         self.weighted = None if weighted is None else tuple(weighted)
-        for array in [array for array in counts if array is not _PENDING] + list(self.weighted or ()):
+        for array in [array for array in counts if array is not PENDING] + list(self.weighted or ()):
             array.flags.writeable = False
-        self.counts = _Counts(counts, self)
+        self.counts = LazyCounts(counts, self._cell_label_counts)
         if self.depth == 0:
             total = int(self.values.size if support is None else np.count_nonzero(support))
         elif self.is_labels:
@@ -283,7 +284,7 @@ class LevelCounts(CountQueries):
     def _count_label_keys(self, counts: list) -> None:
         """Levels ``depth - 1`` (its partition indices, :attr:`block_keys`) and ``depth - 2``
         (class counts) of a label map by :func:`~ibtree.core.count_kernels.label_keys_2d`;
-        ``counts[depth - 1]`` is left to :class:`_Counts` to build on first read."""
+        ``counts[depth - 1]`` is left to :class:`~ibtree.core.count_masses.LazyCounts` to build on first read."""
         depth = self.depth
         values2 = _as_2d(self.values)
         shape1 = self.level_shape(depth - 1)
@@ -298,10 +299,10 @@ class LevelCounts(CountQueries):
             self._kernels.label_keys_2d(values2, keys, out3, 0, out3.shape[1])
         keys.flags.writeable = False
         self.block_keys = keys
-        counts[depth - 1] = _PENDING
+        counts[depth - 1] = PENDING
         counts[depth - 2] = out
 
-    def _cell_label_counts(self) -> np.ndarray:
+    def _cell_label_counts(self, level: int | None = None) -> np.ndarray:
         """The class counts of level ``depth - 1`` of a label map whose two lowest levels
         were counted in one pass (:meth:`_count_label_keys`): shape ``(K, *level_shape)``."""
         shape = self.level_shape(self.depth - 1)
@@ -587,93 +588,6 @@ class LevelCounts(CountQueries):
         return (
             self._chunks(count, count) if count >= self._parallel_from * (_LONG_PARALLEL_FROM // _PARALLEL_FROM) else 1
         )
-
-    def lookup_at(self, table: np.ndarray, flat: np.ndarray) -> np.ndarray:
-        """``table[n, S]`` of the nodes at C-order indices ``flat`` of the level above the cells."""
-        level = self.depth - 1
-        if self.weighted is None and self.ndim == 2:  # one pass, no arrays of n and S
-            out = np.empty(len(flat), dtype=table.dtype)
-            flat = np.ascontiguousarray(flat, dtype=np.int64)
-            self._kernels.lookup_at_2d(flat, self.counts[level][0], table, 2, self.shape, out)
-            return out
-        s = self.counts[level][0].reshape(-1)[flat]
-        if self.weighted is not None:
-            n = self.weighted[level].reshape(-1)[flat]
-        else:
-            n = self._geometry_at(level, flat)
-        return table[n, s]
-
-    def _geometry_at(self, level: int, flat: np.ndarray) -> np.ndarray:
-        """Cells under the nodes at C-order indices ``flat`` of level ``level`` (no mask)."""
-        size = 1 << (self.depth - level)
-        shape = self.level_shape(level)
-        if all(side % size == 0 for side in self.shape):
-            # Every node of the level is whole: one count for all, no array per node.
-            return np.broadcast_to(np.int64(size**self.ndim), flat.shape)
-        n = np.ones(flat.size, dtype=np.int64)
-        for axis, index in enumerate(np.unravel_index(flat, shape)):
-            n *= np.minimum(size, self.shape[axis] - index * size)
-        return n
-
-    def masses(self, level: int) -> np.ndarray:
-        """``p(t, y)`` of every node of level ``level``: shape ``(K, *level_shape)``."""
-        shape = self.level_shape(level)
-        counts = self.counts[level]
-        if self.is_labels:
-            return counts * self.unit
-        total = self._weighted_cells(level, shape) * self.levels
-        mass = np.empty((2,) + shape)
-        np.subtract(total, counts[0], out=mass[0], dtype=np.float64, casting="unsafe")
-        mass[0] *= self.unit
-        np.multiply(counts[0], self.unit, out=mass[1])
-        return mass
-
-    def masses_at(self, level: int, flat: np.ndarray) -> np.ndarray:
-        """``p(t, y)`` of the nodes at C-order indices ``flat``: shape ``(K, n)``."""
-        counts = self.counts[level].reshape(self.counts[level].shape[0], -1)[:, flat]
-        if self.is_labels:
-            return counts * self.unit
-        if self.weighted is not None:
-            n = self.weighted[level].reshape(-1)[flat].astype(np.int64)
-        else:
-            n = self._geometry_at(level, flat)
-        s = counts[0].astype(np.int64)
-        return np.stack([(self.levels * n - s) * self.unit, s * self.unit])
-
-    def _weighted_cells(self, level: int, shape) -> np.ndarray:
-        if self.weighted is not None:
-            return self.weighted[level].astype(np.int64)
-        size = 1 << (self.depth - level)
-        n = np.ones(shape, dtype=np.int64)
-        for axis, side in enumerate(self.shape):
-            along = np.minimum(size, side - np.arange(shape[axis]) * size)
-            n *= along.reshape((-1,) + (1,) * (len(shape) - axis - 1))
-        return n
-
-
-class _Counts:
-    """``LevelCounts.counts``: a read-only sequence of every level's counts, of which a level
-    counted only as its partition indices (:meth:`LevelCounts._count_label_keys`) is built
-    on first read (two threads reading it at once may each build it: the same array)."""
-
-    __slots__ = ("_levels", "_owner")
-
-    def __init__(self, levels: list, owner: LevelCounts) -> None:
-        self._levels = levels
-        self._owner = owner
-
-    def __len__(self) -> int:
-        return len(self._levels)
-
-    def __getitem__(self, level: int) -> np.ndarray:
-        array = self._levels[level]
-        if array is _PENDING:
-            array = self._owner._cell_label_counts()
-            self._levels[level] = array
-        return array
-
-    def __iter__(self):
-        return (self[level] for level in range(len(self._levels)))
 
 
 def _threads() -> int:
