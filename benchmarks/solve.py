@@ -21,9 +21,9 @@ pass); the median solve time against one xlogy pass over a float64 (2, side, sid
 and against one ``np.count_nonzero`` over the uint8 grid, interleaved in the same process;
 and the median time of the first read of the solved tree's per-leaf arrays (rows, p(t),
 p(y|t); built on first read, not by the solve). Then the peak RSS of a ``--memory-side``²
-(32768²) bool map solved in memory, in a process of its own (the map is 1 GiB). Goals (issue: counting maps at memory speed): binary <= 0.1 of
-xlogy and <= 25 (aim 10) of count_nonzero; 256 levels and labels <= 0.2 of xlogy; peak
-RSS <= 2 GiB.
+(32768²) bool map solved in memory, in a process of its own (the map is 1 GiB). Goals
+(issue: counting maps at memory speed): binary <= 0.1 of xlogy and <= 25 (aim 10) of
+count_nonzero; 256 levels and labels <= 0.2 of xlogy; peak RSS <= 2 GiB.
 
 Usage: ``python benchmarks/solve.py [--repeats N] [--sizes 1024,4096,8192]``,
 ``python benchmarks/solve.py --discrete [--discrete-side 8192] [--memory-side 32768]
