@@ -121,3 +121,26 @@ def test_the_per_leaf_arrays_wait_for_their_first_read(kind):
     for name in names:
         np.testing.assert_array_equal(getattr(copy, name), getattr(theirs, name))
         assert getattr(copy, name).dtype == getattr(theirs, name).dtype
+
+
+@pytest.mark.parametrize("kind", ["binary", "levels", "labels"])
+def test_the_per_leaf_arrays_in_pieces_among_threads(kind):
+    """Many leaves of a level are written in pieces among the threads, each a sorted run of
+    the level's leaves at its own offset: the generic assembly's arrays (pieces from 16
+    leaves up, so that a small map splits them)."""
+    import dataclasses
+
+    from ibtree.core.counting import LevelCounts
+
+    levels = compute_levels(problem_of(kind, (45, 38), 2, seed=5), counting=True)
+    counts = levels.counts
+    options = {"n_classes": counts.n_classes} if counts.is_labels else {"levels": counts.levels}
+    pieces = LevelCounts(counts.values, threads=2, parallel_from=16, **options)
+    masks = counts.q_values(100.0)
+    theirs = abstraction_from_masks(levels, masks, beta=100.0, algorithm="qtree")
+    mine = counted_tree(
+        dataclasses.replace(levels, counts=pieces), pieces.q_values(100.0), beta=100.0, algorithm="qtree"
+    )
+    assert mine.n_leaves > 64  # leaves enough for pieces on more than one level
+    for name in ("leaves", "interior", "p_t", "p_y_given_t"):
+        np.testing.assert_array_equal(getattr(mine, name), getattr(theirs, name), err_msg=name)

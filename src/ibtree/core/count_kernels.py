@@ -2296,6 +2296,50 @@ def leaf_values_2d(
 
 
 # -- parallel drivers ------------------------------------------------------------------------------
+def leaf_values_2d_parallel(
+    flat,
+    cols,
+    level,
+    counts,
+    from_cells,
+    from_blocks,
+    is_labels,
+    levels,
+    size,
+    shape,
+    unit,
+    weight,
+    out_rows,
+    out_p_t,
+    out_p_y,
+    offset,
+    chunks,
+):
+    """:func:`leaf_values_2d` over all of ``flat`` in ``chunks`` pieces (each a sorted run of
+    it, written at its own offset)."""
+    count = flat.shape[0]
+    for chunk in numba_prange(chunks):
+        first = chunk * count // chunks
+        leaf_values_2d(
+            flat[first : (chunk + 1) * count // chunks],
+            cols,
+            level,
+            counts,
+            from_cells,
+            from_blocks,
+            is_labels,
+            levels,
+            size,
+            shape,
+            unit,
+            weight,
+            out_rows,
+            out_p_t,
+            out_p_y,
+            offset + first,
+        )
+
+
 def cell_sums_2d_parallel(values, out_s, hists):
     """:func:`cell_sums_2d` over all rows in ``hists.shape[0]`` pieces (one histogram each)."""
     rows = out_s.shape[0]
@@ -2603,6 +2647,7 @@ KERNELS = KernelSet(
         "label_ab_sums_2d_parallel",
         "label_level_sums_2d_parallel",
         "cell_labels_2d_parallel",
+        "leaf_values_2d_parallel",
         "label_keys_2d_parallel",
     ),
 )

@@ -287,7 +287,7 @@ class _LeafValues:
                 source = values.reshape((1,) + values.shape)
             else:
                 source = counts.counts[level]
-            kernels.leaf_values_2d(
+            args = (
                 part,
                 counts.level_shape(level)[1],
                 level,
@@ -305,6 +305,12 @@ class _LeafValues:
                 p_y_given_t,
                 offset,
             )
+            # Among the threads for many leaves (their first touch of fresh pages included).
+            chunks = counts.chunks_of(part.size)
+            if chunks > 1:
+                kernels.leaf_values_2d_parallel(*args, chunks)
+            else:
+                kernels.leaf_values_2d(*args)
             offset += part.size
         for array in (leaf_rows, p_t, p_y_given_t):
             array.flags.writeable = False
