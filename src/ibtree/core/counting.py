@@ -39,9 +39,16 @@ _NO_FLAT = np.zeros(0, dtype=np.int64)
 _NO_LEVEL = np.zeros((0, 0, 0))
 _NO_TABLE = np.zeros((0, 0))
 _EMPTY = np.zeros(0)
+_NO_PAIRS = np.zeros((0, 0), dtype=np.uint16)
+_NO_N_OUT = np.zeros((1, 1, 1), dtype=np.uint8)
+# The stand-ins for inputs a kernel does not read are read-only, as the arrays they stand for
+# are (a Problem's values and support, the counts once counted): Numba types a read-only
+# array apart from a writable one, and a writable stand-in would compile each kernel twice.
 _DUMMY = np.zeros((1, 1, 1), dtype=np.uint8)
 _NO_WORDS = np.zeros((0, 0), dtype=np.uint32)
-_NO_PAIRS = np.zeros((0, 0), dtype=np.uint16)
+_NO_CHILDREN = np.zeros((1, 0, 0, 0), dtype=np.uint8)
+for _stand_in in (_DUMMY, _NO_WORDS, _NO_CHILDREN):
+    _stand_in.flags.writeable = False
 
 
 #: The children's sums of each pattern index of a whole node of level ``depth - 2`` of a
@@ -234,7 +241,7 @@ class LevelCounts(CountQueries):
                         self._mask3,
                         self.support is not None,
                         out4[0],
-                        _DUMMY if n_out is None else _as_3d(n_out),
+                        _NO_N_OUT if n_out is None else _as_3d(n_out),
                         self._hist,
                         0,
                         rows,
@@ -366,7 +373,7 @@ class LevelCounts(CountQueries):
             node = self.counts[level]
             node4 = node.reshape(node.shape[:1] + _as_3d(node[0]).shape)
             if from_cells:
-                child4 = np.zeros((1, 0, 0, 0), dtype=np.uint8)
+                child4 = _NO_CHILDREN
             else:
                 child = self.counts[level + 1]
                 child4 = child.reshape(child.shape[:1] + _as_3d(child[0]).shape)

@@ -403,6 +403,11 @@ def _fused_pass(problem: Problem):
     parent_mass, parent_a, parent_b = new_level(depth - 1)
     weight = problem.weight
     uniform = float(weight.reshape(-1)[0]) if not any(weight.strides) else 0.0
+    if uniform > 0.0:
+        # Not read then: a contiguous read-only stand-in for the broadcast view, so that the
+        # kernels compile one specialisation, that of a prior given cell by cell.
+        weight = np.ones((1,) * weight.ndim)
+        weight.flags.writeable = False
     if problem.occupancy is not None:  # p(y=0|x) = 1 - occupancy, in the kernel
         occupied = as_3d(problem.occupancy)
         cells = (occupied, occupied, as_3d(weight), uniform, 1.0, -1.0)

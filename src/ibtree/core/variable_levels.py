@@ -50,6 +50,11 @@ class _Pass:
             self.layout[index] = (index, variable.n_classes, variable.start)
         self.signed = np.array([variable.signed_weight for variable in spec])
         self.uniform = float(weight.reshape(-1)[0]) if not any(weight.strides) else 0.0
+        if self.uniform > 0.0:
+            # Not read then: a contiguous read-only stand-in for the broadcast view, so that the
+            # kernels compile one specialisation, that of a prior given cell by cell.
+            self.weight = np.ones((1,) * weight.ndim)
+            _read_only(self.weight)
         self.pad = (Ellipsis,) + (None,) * (3 - len(level_shapes[0]))  # the kernels' 3 grid axes
         self.parent_shape = tuple(level_shapes[-2])
         self.upper_shape = tuple(level_shapes[-3])
