@@ -83,7 +83,9 @@ def leaf_boxes(leaves, depth: int, shape) -> tuple[np.ndarray, np.ndarray]:
     >>> lower.tolist(), upper.tolist()
     ([[0, 2], [3, 0]], [[2, 3], [3, 1]])
     """
-    leaves = np.asarray(leaves, dtype=np.int64)
+    # C order whatever the rows' order (a tree read from a file may be column-major): the
+    # boxes keep their operands' order, and the planner's kernel compiles for one layout.
+    leaves = np.ascontiguousarray(leaves, dtype=np.int64)
     size = (np.int64(1) << (depth - leaves[:, 0]))[:, None]
     lower = leaves[:, 1:] * size
     upper = np.minimum(lower + size, np.asarray(shape, dtype=np.int64))

@@ -351,9 +351,10 @@ class LiveGrid:
             # The compiled kernel once Numba has compiled it, else numpy (whose work is the
             # leaves' cells; the plain-Python kernel would take a microsecond a cell).
             paint = KERNELS.compiled().paint_leaves if KERNELS.is_compiled else paint_leaves
-            r0, c0, r1, c1 = paint(
-                leaves[:, 0], leaves[:, 1], leaves[:, 2], value, self._cells, self._values, live.depth
-            )
+            # Contiguous columns: a one-leaf tree's column is contiguous, any other's strided,
+            # and the compiled kernel would compile for each layout.
+            levels, rows, cols = (np.ascontiguousarray(leaves[:, k]) for k in range(3))
+            r0, c0, r1, c1 = paint(levels, rows, cols, value, self._cells, self._values, live.depth)
             if r1 > 0:
                 boxes.append((r0, c0, r1, c1))
         if patch is not None:
