@@ -79,6 +79,11 @@ def test_binary_bottom_pass_in_parallel(shape):
         for level in range(parallel.depth - 2):
             np.testing.assert_array_equal(mine[level], theirs[level])
     assert parallel.sums() == pytest.approx(serial.sums(), rel=1e-13)
+    # Both widths (a word of four cells, or byte by byte with a stand-in for the words) call
+    # the one specialisation a read-only map compiles, not a second one for a writable array.
+    compiled = KERNELS.compiled()
+    if compiled.with_numba:
+        assert len(compiled.binary_bottom_2d_parallel.signatures) == 1
 
 
 @pytest.mark.parametrize("kind", ["levels", "labels"])

@@ -82,10 +82,15 @@ def test_fused_pass_on_a_large_binary_map_keeps_exact_zeros_and_the_trees():
         rng.random((1030, 1024)) < 0.05
     )
     prior = np.where(rng.random(occupancy.shape) < 0.2, 0.0, 1.0)
+    parallel = ibtree.core.kernels.KERNELS.compiled().fused_cells_parallel
+    before = set(parallel.signatures)
     for problem in (ibtree.Problem.from_occupancy(occupancy), ibtree.Problem.from_occupancy(occupancy, prior=prior)):
         fused, plain = compute_levels(problem, fused=True), compute_levels(problem, fused=False)
         assert fused.a[-1].size >= ibtree.core.levels.PARALLEL_FROM
         assert_levels_agree(fused, plain)
+    # A uniform prior (its broadcast weight not read) and one given cell by cell: one
+    # specialisation of the kernel, not one for a strided weight and one for a contiguous.
+    assert len(set(parallel.signatures) - before) <= 1
 
 
 @pytest.mark.parametrize("shape", [(37, 45), (300,), (9, 17, 5), (2, 2), (3, 1)])
