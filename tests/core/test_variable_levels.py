@@ -13,6 +13,7 @@ import pytest
 
 import ibtree
 from handmade import blocky
+from ibtree.core.variable_kernels import KERNELS
 
 SHAPES = {"2-D 37x23": (37, 23), "3-D 9x8x5": (9, 8, 5), "1-D 300": (300,), "2-D 4x3": (4, 3)}
 
@@ -50,6 +51,11 @@ def test_nodes_read_alone_equal_the_whole_level_bit_for_bit(name):
     np.testing.assert_array_equal(lazy.node_masses(bottom, flat), stacked.reshape(stacked.shape[0], -1)[:, flat])
     for own, variable in zip(whole.variable_levels, problem.variables):  # each variable's rows
         np.testing.assert_array_equal(own.mass[bottom], stacked[variable.columns])
+    # A prior given cell by cell (1-D) and a uniform one (2-D, its broadcast weight not read):
+    # one specialisation of the kernel, not one for a strided weight and one for a contiguous.
+    compiled = KERNELS.compiled()
+    if compiled.with_numba:
+        assert len(compiled.parent_nodes.signatures) <= 1
 
 
 def test_a_search_builds_no_whole_level_and_scores_as_the_whole_level():
