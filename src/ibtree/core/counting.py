@@ -31,19 +31,23 @@ __all__ = ["LevelCounts"]
 #: than summing them (as in the float pass).
 _PARALLEL_FROM = 1 << 18
 #: The slabs of a binary map's Q pass (level ``depth - 3``) run serially below this many
-#: nodes: each parallel region of a few milliseconds costs more than it saves when the two
-#: cores are shared (measured on an 8192^2 binary map under load 4: 168-185 ms with such
-#: regions, 146-156 ms with the pass over the cells the only one, 134-150 ms on one thread),
-#: so that the pass over the cells is the region that pays.
+#: nodes: a parallel region of a few ms costs more than it saves on two shared cores (8192^2
+#: binary map, load 4: 168-185 ms with such regions, 146-156 ms with only the cells' pass).
 _LONG_PARALLEL_FROM = 8 * _PARALLEL_FROM
 _NO_FLAT = np.zeros(0, dtype=np.int64)
 _NO_LEVEL = np.zeros((0, 0, 0))
 _NO_TABLE = np.zeros((0, 0))
 _EMPTY = np.zeros(0)
+_NO_PAIRS = np.zeros((0, 0), dtype=np.uint16)
+_NO_N_OUT = np.zeros((1, 1, 1), dtype=np.uint8)
+# Stand-ins for inputs a kernel does not read are read-only like the arrays they stand for:
+# Numba types read-only arrays apart, and a writable one would compile each kernel twice.
 _DUMMY = np.zeros((1, 1, 1), dtype=np.uint8)
 _NO_WORDS = np.zeros((0, 0), dtype=np.uint32)
-_NO_PAIRS = np.zeros((0, 0), dtype=np.uint16)
 _NO_KEYS = np.zeros((0, 0), dtype=np.uint8)
+_NO_CHILDREN = np.zeros((1, 0, 0, 0), dtype=np.uint8)
+for _stand_in in (_DUMMY, _NO_WORDS, _NO_CHILDREN):
+    _stand_in.flags.writeable = False
 
 
 #: The children's sums of each pattern index of a whole node of level ``depth - 2`` of a
@@ -243,7 +247,7 @@ class LevelCounts(CountMasses, CountQueries):
                         self._mask3,
                         self.support is not None,
                         out4[0],
-                        _DUMMY if n_out is None else _as_3d(n_out),
+                        _NO_N_OUT if n_out is None else _as_3d(n_out),
                         self._hist,
                         0,
                         rows,
@@ -423,7 +427,7 @@ class LevelCounts(CountMasses, CountQueries):
             node = self.counts[level]
             node4 = node.reshape(node.shape[:1] + _as_3d(node[0]).shape)
             if from_cells:
-                child4 = np.zeros((1, 0, 0, 0), dtype=np.uint8)
+                child4 = _NO_CHILDREN
             else:
                 child = self.counts[level + 1]
                 child4 = child.reshape(child.shape[:1] + _as_3d(child[0]).shape)
