@@ -25,6 +25,13 @@ p(y|t); built on first read, not by the solve). Then the peak RSS of a ``--memor
 (issue: counting maps at memory speed): binary <= 0.1 of xlogy and <= 25 (aim 10) of
 count_nonzero; 256 levels and labels <= 0.2 of xlogy; peak RSS <= 2 GiB.
 
+The levels and labels goal is against THAT SAME xlogy floor, the binary map's: their own
+floors are dearer (about 1.9x), because scipy's ``xlogy`` skips the log where x == 0 and the
+binary p(x, y) is half zeros. So their rows also time one xlogy pass over the binary map's
+p(x, y), interleaved in the same run, and print the solve's ratio to it ("vs binary"): that
+ratio is the one the goal reads (<= 0.2); the "ratio" column beside their own floor is for
+information.
+
 Usage: ``python benchmarks/solve.py [--repeats N] [--sizes 1024,4096,8192]``,
 ``python benchmarks/solve.py --discrete [--discrete-side 8192] [--memory-side 32768]
 [--kinds binary,levels,labels]``
@@ -192,12 +199,18 @@ def measure_discrete(kind: str, side: int, repeats: int) -> dict:
     occupancy = grid / scale
     joint = np.stack([1.0 - occupancy, occupancy]) / occupancy.size
     del occupancy
+    # The goal's floor for every map: one xlogy pass over the binary map's p(x, y).
+    binary_joint = None
+    if kind != "binary":
+        binary = rooms_and_discs(side).astype(np.float64)
+        binary_joint = np.stack([1.0 - binary, binary]) / binary.size
+        del binary
     levels = ibtree.compute_levels(discrete_problem(kind, grid))
     counted = levels.counts is not None
     tree = ibtree.q_tree_search(levels, 100)
     result = (tree.n_leaves, tree.I_TY, tree.I_XY)
     del tree, levels
-    floor_times, count_times, solve_times, read_times = [], [], [], []
+    floor_times, count_times, solve_times, read_times, binary_times = [], [], [], [], []
     for _ in range(repeats):
         touch_memory(joint.nbytes)
         start = time.perf_counter()
@@ -215,7 +228,13 @@ def measure_discrete(kind: str, side: int, repeats: int) -> dict:
         start = time.perf_counter()
         np.count_nonzero(as_bytes)
         count_times.append(time.perf_counter() - start)
+        if binary_joint is not None:
+            touch_memory(binary_joint.nbytes)
+            start = time.perf_counter()
+            xlogy(binary_joint, binary_joint)
+            binary_times.append(time.perf_counter() - start)
     solve, floor, count, read = (statistics.median(t) for t in (solve_times, floor_times, count_times, read_times))
+    binary_floor = statistics.median(binary_times) if binary_times else floor
     return {
         "kind": kind,
         "side": side,
@@ -223,6 +242,8 @@ def measure_discrete(kind: str, side: int, repeats: int) -> dict:
         "xlogy_s": floor,
         "count_nonzero_s": count,
         "xlogy_ratio": solve / floor,
+        "binary_xlogy_s": binary_floor,
+        "binary_ratio": solve / binary_floor,
         "count_ratio": solve / count,
         "read_s": read,
         "counted": counted,
@@ -252,8 +273,9 @@ def run_discrete(args) -> None:
     """The --discrete section: the three maps at ``--discrete-side``, then the memory run."""
     print(
         f"{'map':>8} {'cells':>11} {'solve':>8} {'xlogy':>8} {'ratio':>6} {'count_nonzero':>14} "
-        f"{'ratio':>7} {'leaves':>9} {'read':>7} counted  (medians of {args.repeats}, same run; read: first read "
-        "of the leaves' rows, p(t), p(y|t))"
+        f"{'ratio':>7} {'leaves':>9} {'read':>7} counted {'bin xlogy':>9} {'vs binary':>9}  (medians of "
+        f"{args.repeats}, same run; read: first read of the leaves' rows, p(t), p(y|t); vs binary: solve / the "
+        "binary map's xlogy floor, the goal's ratio)"
     )
     for kind in args.kinds.split(","):
         row = json.loads(
@@ -277,7 +299,8 @@ def run_discrete(args) -> None:
         print(
             f"{kind:>8} {side:>5}x{side:<5} {row['solve_s']:>7.3f}s {row['xlogy_s']:>7.3f}s "
             f"{row['xlogy_ratio']:>6.3f} {row['count_nonzero_s'] * 1e3:>12.2f}ms {row['count_ratio']:>7.1f} "
-            f"{row['n_leaves']:>9} {row['read_s']:>6.3f}s {row['counted']}"
+            f"{row['n_leaves']:>9} {row['read_s']:>6.3f}s {row['counted']!s:>7} {row['binary_xlogy_s']:>8.3f}s "
+            f"{row['binary_ratio']:>9.3f}"
         )
     if args.memory_side:
         row = json.loads(
