@@ -90,11 +90,12 @@ def test_grey_levels_and_labels_give_the_float_pass_q(shape, block, beta):
 
 
 @pytest.mark.parametrize("shape", [(37, 43), (33, 16)])
-def test_the_2d_label_kernels_give_the_generic_kernels_bits(shape):
+def test_the_2d_label_kernels_give_the_generic_kernels_values(shape):
     """The row-by-row kernels of a 2-D label map (partition tables for the level above the
     cells, class by class over a row above it) take each node's terms in the generic
-    kernel's order: the same map as 3-D with a last axis of one cell (the generic kernel)
-    has the same Q to the bit."""
+    kernel's order, except that level ``depth - 3`` takes each child's own ``phi`` sum as one
+    term: the same map as 3-D with a last axis of one cell (the generic kernel) has the same
+    Q within 1e-13 relative (the same zeros), and the same masks."""
     rng = np.random.default_rng(sum(shape))
     labels = coarse_values(shape, 5, 3, seed=shape[0]) ^ (rng.random(shape) < 0.05).astype(np.uint8)
     labels %= 5
@@ -105,7 +106,10 @@ def test_the_2d_label_kernels_give_the_generic_kernels_bits(shape):
             mine, theirs = np.asarray(mine), np.asarray(theirs).reshape(np.shape(mine))
             if mine.dtype == bool:  # the level above the cells, kept as its mask Q > 0
                 theirs = theirs > 0.0
-            np.testing.assert_array_equal(mine, theirs, err_msg=f"level {level}")
+                np.testing.assert_array_equal(mine, theirs, err_msg=f"level {level}")
+            else:
+                np.testing.assert_array_equal(mine == 0.0, theirs == 0.0, err_msg=f"level {level}")
+                np.testing.assert_allclose(mine, theirs, rtol=1e-13, atol=0.0, err_msg=f"level {level}")
     assert flat.sums() == pytest.approx(deep.sums(), rel=1e-13)
 
 

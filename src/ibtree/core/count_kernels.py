@@ -1582,6 +1582,7 @@ def label_q_bottom_2d(
     out_mask1,
     out_tree,
     out_sizes,
+    out_fg,
     tree_row,
     sums,
     chunk,
@@ -1607,13 +1608,16 @@ def label_q_bottom_2d(
     search would make it were the node reached (:func:`label_q_2d` takes them up): the sums
     of ``a`` and ``b`` of its interior nodes (``out_tree[0]``, ``out_tree[1]``; 0 for a
     leaf) and ``out_sizes`` its interior nodes times :data:`TREE_INTERIOR` plus its leaves
-    (1 for a leaf), in row ``i - tree_row`` for row ``i`` of the level."""
+    (1 for a leaf), in row ``i - tree_row`` for row ``i`` of the level. Unless ``out_fg`` is
+    empty, the same row of ``out_fg[0]``, ``out_fg[1]`` gets every node's own ``phi`` sums
+    ``f`` and ``g`` (which its parent's sums take up: :func:`label_q_bottom3_2d`)."""
     n_classes = c2.shape[0]
     rows1, cols1 = key1.shape[0], key1.shape[1]
     cols2 = out_q2.shape[1]
     inverse = 1.0 / beta
     write_mask = out_mask1.shape[0] > 0
     with_tree = out_tree.shape[1] > 0
+    with_fg = out_fg.shape[1] > 0
     whole_rows = rows1 // 2
     whole_cols = cols1 // 2
     a1 = e1 = b1 = d1 = 0.0
@@ -1686,6 +1690,9 @@ def label_q_bottom_2d(
             a, b = finish(f, g, ft2, PHI_TABLE[n2], n2, 1, unit, neg_log_unit, tolerance)
             value = a - b * inverse + q
             out_q2[i2, j2] = value if value > 0.0 else 0.0
+            if with_fg:
+                out_fg[0, i2 - tree_row, j2] = ft2
+                out_fg[1, i2 - tree_row, j2] = PHI_TABLE[n2]
             if with_tree:  # selects, not branches: whether a node splits is not predictable
                 splits = value > 0.0
                 out_tree[0, i2 - tree_row, j2] = a + ta if splits else 0.0
@@ -1697,6 +1704,78 @@ def label_q_bottom_2d(
     sums[chunk, 1] = b1 + d1
     sums[chunk, 2] = a2 + e2
     sums[chunk, 3] = b2 + d2
+
+
+def label_q3_row_2d(
+    node_c,
+    below,
+    below_tree,
+    below_sizes,
+    below_fg,
+    below_row,
+    unit,
+    neg_log_unit,
+    tolerance,
+    beta,
+    out_q,
+    out_tree,
+    out_sizes,
+    sums,
+    i,
+):
+    """``Q`` of row ``i`` of level ``depth - 3`` of a 2-D label map without mask (class
+    counts ``node_c``, shape ``(K, rows, cols)``) from its children's ``Q`` (``below``), trees
+    (``below_tree``, ``below_sizes``) and own ``phi`` sums ``f``, ``g`` (``below_fg``, shape
+    ``(2, 2, cols)``), the children's rows ``below_row`` and ``below_row + 1`` held as rows 0
+    and 1 of those slabs (:func:`label_q_bottom_2d`). The terms of :func:`label_q_2d`, each
+    sum in its order, except that of the children's ``f``, which takes each child's ``f`` as
+    one term. ``sums[0]`` gets the compensated sums of the row's ``a`` and ``b``; unless
+    ``out_tree`` is empty, each node's tree were it reached (as :func:`label_q_2d`)."""
+    n_classes = node_c.shape[0]
+    rows_c, cols_c = below.shape[0], below.shape[1]
+    cols = node_c.shape[2]
+    inverse = 1.0 / beta
+    with_tree = out_tree.shape[1] > 0
+    total_a = comp_a = total_b = comp_b = 0.0
+    for j in range(cols):
+        sf = 0.0
+        sg = 0.0
+        q_below = 0.0
+        tree_a = 0.0
+        tree_b = 0.0
+        tree_n = 0
+        for ii in range(2 * i, min(2 * i + 2, rows_c)):
+            r = ii - below_row
+            if 2 * j + 1 < cols_c:  # the two children of a row at once, as label_q_2d
+                tree_a += below_tree[0, r, 2 * j] + below_tree[0, r, 2 * j + 1]
+                tree_b += below_tree[1, r, 2 * j] + below_tree[1, r, 2 * j + 1]
+                tree_n += below_sizes[r, 2 * j] + below_sizes[r, 2 * j + 1]
+            else:
+                tree_a += below_tree[0, r, 2 * j]
+                tree_b += below_tree[1, r, 2 * j]
+                tree_n += below_sizes[r, 2 * j]
+            for jj in range(2 * j, min(2 * j + 2, cols_c)):
+                sf += below_fg[0, r, jj]
+                sg += below_fg[1, r, jj]
+                q_below += below[ii, jj]
+        ft = 0.0
+        n = 0
+        for y in range(n_classes):
+            c = np.int64(node_c[y, i, j])
+            ft += phi_int(c)
+            n += c
+        a, b = finish(sf, sg, ft, phi_int(n), n, 1, unit, neg_log_unit, tolerance)
+        value = a - b * inverse + q_below
+        out_q[i, j] = value if value > 0.0 else 0.0
+        if with_tree:  # selects, not branches: whether a node splits is not predictable
+            splits = value > 0.0
+            out_tree[0, i, j] = a + tree_a if splits else 0.0
+            out_tree[1, i, j] = b + tree_b if splits else 0.0
+            out_sizes[i, j] = TREE_INTERIOR + tree_n if splits else 1
+        total_a, comp_a = neumaier_add(total_a, comp_a, a)
+        total_b, comp_b = neumaier_add(total_b, comp_b, b)
+    sums[0, 0] = total_a + comp_a
+    sums[0, 1] = total_b + comp_b
 
 
 def label_q_bottom3_2d(
@@ -1730,6 +1809,7 @@ def label_q_bottom3_2d(
     label_bottom_tables(unit, neg_log_unit, tolerance, beta, tables, patterns, pattern_sizes)
     slab_tree = np.empty((2, 2, cols2))
     slab_sizes = np.empty((2, cols2), dtype=np.int64)
+    slab_fg = np.empty((2, 2, cols2))
     no_mask = np.zeros((0, 0), dtype=np.bool_)
     low = np.zeros((1, 4))
     high = np.zeros((1, 2))
@@ -1751,18 +1831,24 @@ def label_q_bottom3_2d(
             no_mask,
             slab_tree,
             slab_sizes,
+            slab_fg,
             first,
             low,
             0,
             first,
             min(first + 2, rows2),
         )
-        label_q_2d(
-            c2,
+        # Level depth - 3 from its children's own phi sums f and g as the pass above just
+        # computed them (slab_fg), not from their class counts again: each child's f is one
+        # term of its parent's sum (the generic kernel, label_q_2d, adds the children's
+        # class terms one by one: the same value within an ulp or two of each sum; every
+        # other sum in its order, the same bits).
+        label_q3_row_2d(
             c3,
             out_q2,
             slab_tree,
             slab_sizes,
+            slab_fg,
             first,
             unit,
             neg_log_unit,
@@ -1772,9 +1858,7 @@ def label_q_bottom3_2d(
             out_tree,
             out_sizes,
             high,
-            0,
             i3,
-            i3 + 1,
         )
         for e in range(4):
             totals[e], compensations[e] = neumaier_add(totals[e], compensations[e], low[0, e])
@@ -1960,6 +2044,7 @@ def label_q_bottom_2d_parallel(
     out_mask1,
     out_tree,
     out_sizes,
+    out_fg,
     tree_row,
     sums,
 ):
@@ -1981,6 +2066,7 @@ def label_q_bottom_2d_parallel(
             out_mask1,
             out_tree,
             out_sizes,
+            out_fg,
             tree_row,
             sums,
             np.int64(chunk),
@@ -2639,6 +2725,7 @@ KERNELS = KernelSet(
         "label_bottom_tables",
         "label_q_bottom_2d",
         "label_q_2d",
+        "label_q3_row_2d",
         "label_q_bottom3_2d",
         "children_2d",
         "binary_ab_sums_2d",

@@ -188,7 +188,7 @@ class CountQueries:
         patterns = (tables, np.empty((625, 7)), np.empty(625, dtype=np.int64))
         self._kernels.label_bottom_tables(*scalars, *patterns)
         grids = (keys, self.counts[depth - 2]) + patterns
-        args = grids + scalars + (out, mask) + (tree or (_NO_TREE, _NO_SIZES)) + (0, sums)
+        args = grids + scalars + (out, mask) + (tree or (_NO_TREE, _NO_SIZES)) + (_NO_TREE, 0, sums)
         if chunks > 1:
             self._kernels.label_q_bottom_2d_parallel(*args)
         else:
