@@ -1060,6 +1060,14 @@ def binary_q_2d(
     n_whole = 4 * half * half
     t_whole = levels * n_whole
     phi_t_whole = phi_int(t_whole)
+    # A whole node's finish() with its constants hoisted, as in grey_q_bottom_2d (the same
+    # bits): its b is the same for every whole node, never zeroed when it exceeds the
+    # tolerance of the largest scale_b.
+    sg_whole = 4.0 * phi_whole
+    big_whole = levels * n_whole * neg_log_unit
+    b_raw = phi_t_whole - sg_whole
+    hoisted = b_raw > tolerance * (3.0 * big_whole - 0.0 - sg_whole - phi_t_whole)
+    b_whole = b_raw * unit * BITS_PER_NAT
     for i in range(start, stop):
         whole_row = (i + 1) * size <= rows
         first_edge = 0
@@ -1086,17 +1094,14 @@ def binary_q_2d(
                 sf += phi_int(s) + phi_int(whole - s)
                 q_below += q1[2 * j + 1]
                 s = np.int64(node_row[j])
-                a, b = finish(
-                    sf,
-                    4.0 * phi_whole,
-                    phi_int(s) + phi_int(t_whole - s),
-                    phi_t_whole,
-                    n_whole,
-                    levels,
-                    unit,
-                    neg_log_unit,
-                    tolerance,
-                )
+                ft = phi_int(s) + phi_int(t_whole - s)
+                if hoisted:
+                    a = (sf - sg_whole) - (ft - phi_t_whole)
+                    scale_b = 3.0 * big_whole - sf - sg_whole - phi_t_whole
+                    a = a * unit * BITS_PER_NAT if a > tolerance * (scale_b + big_whole - ft) else 0.0
+                    b = b_whole
+                else:
+                    a, b = finish(sf, sg_whole, ft, phi_t_whole, n_whole, levels, unit, neg_log_unit, tolerance)
                 value = a - b * inverse + q_below
                 out_row[j] = value if value > 0.0 else 0.0
                 total_a, comp_a = neumaier_add(total_a, comp_a, a)
