@@ -1802,7 +1802,7 @@ def label_q_bottom3_2d(
 ):
     """``Q`` of rows ``start .. stop - 1`` of level ``depth - 3`` of a 2-D label map without
     mask and of their children (level ``depth - 2``, into ``out_q2``), two rows of children
-    at a time (:func:`label_q_bottom_2d`, then :func:`label_q_2d`), with the trees of level
+    at a time (:func:`label_q_bottom_2d`, then :func:`label_q3_row_2d`), with the trees of level
     ``depth - 3`` (``out_tree``, ``out_sizes``, as :func:`label_q_2d` writes them) and those
     of its children only in a slab of two rows. ``sums[chunk]``: the compensated sums of
     ``a`` and ``b`` of levels ``depth - 1`` (entries 0, 1), ``depth - 2`` (2, 3) and
