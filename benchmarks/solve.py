@@ -22,8 +22,8 @@ and against one ``np.count_nonzero`` over the uint8 grid, interleaved in the sam
 and the median time of the first read of the solved tree's per-leaf arrays (rows, p(t),
 p(y|t); built on first read, not by the solve). Then the peak RSS of a ``--memory-side``²
 (32768²) bool map solved in memory, in a process of its own (the map is 1 GiB). Goals
-(issue: counting maps at memory speed): binary <= 0.1 of xlogy and <= 25 (aim 10) of
-count_nonzero; 256 levels and labels <= 0.2 of xlogy; peak RSS <= 2 GiB.
+of the counting pass: binary <= 0.1 of xlogy and <= 25 (aim 10) of count_nonzero; 256
+levels and labels <= 0.2 of the binary map's xlogy; peak RSS <= 2 GiB.
 
 The levels and labels goal is against THAT SAME xlogy floor, the binary map's: their own
 floors are dearer (about 1.9x), because scipy's ``xlogy`` skips the log where x == 0 and the
