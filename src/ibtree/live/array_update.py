@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from .kernels import ADDED, REFRESHED, REMOVED
+from .kernels import ADDED, REFRESHED, REMOVED, node_gain_cost
 
 __all__ = ["ArrayUpdate", "ROWS"]
 
@@ -230,17 +230,7 @@ class ArrayUpdate:
                         node_f += _phi_scalar(sums[y])
                         p_t += sums[y]
                     node_g = _phi_scalar(p_t)
-                    gain = sum_f - sum_g
-                    gain -= node_f
-                    gain += node_g
-                    cost = node_g - sum_g
-                    scale = abs(sum_f) + abs(sum_g)
-                    scale += abs(node_g)
-                    if cost <= tolerance * scale:
-                        cost = 0.0
-                    scale += abs(node_f)
-                    if gain <= tolerance * scale:
-                        gain = 0.0
+                    gain, cost = node_gain_cost(sum_f, sum_g, node_f, node_g, tolerance)
                     a, b = gain * _BITS_PER_NAT, cost * _BITS_PER_NAT
                     value = (a - b / beta) + sum_q
                     for y in range(classes):

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..core.jit import KernelSet
 
-__all__ = ["KERNELS", "REMOVED", "ADDED", "REFRESHED", "paint_leaves", "tree_leaves", "update_tree"]
+__all__ = ["KERNELS", "REMOVED", "ADDED", "REFRESHED", "node_gain_cost", "paint_leaves", "tree_leaves", "update_tree"]
 
 #: Codes of the changes :func:`update_tree` reports (``id * 3 + code``).
 REMOVED, ADDED, REFRESHED = 0, 1, 2
@@ -38,6 +38,33 @@ def phi(value):
     if value > 0.0:
         return value * np.log(value)
     return 0.0
+
+
+def node_gain_cost(sum_f, sum_g, node_f, node_g, tolerance):
+    """A node's ``(a, b)`` in nats from its children's sums of ``f = sum_y phi(p(t, y))`` and
+    ``g = phi(p(t))`` and its own: ``a = sum_f - sum_g - node_f + node_g``, ``b = node_g -
+    sum_g``, each set to 0 where it is within ``tolerance`` of the magnitudes of its terms
+    (rounding, not information). One definition for the compiled update and the numpy
+    engine's node-by-node small boxes, so that the two give the same bits.
+
+    >>> node_gain_cost(-2.0, -1.0, -1.5, -0.2, 1e-12)
+    (0.3, 0.8)
+    >>> node_gain_cost(-2.0, -1.0, -1.5, -0.4999999999999999, 1e-12)  # a gain of 1e-16: rounding
+    (0.0, 0.5000000000000001)
+    """
+    gain = sum_f - sum_g
+    gain -= node_f
+    gain += node_g
+    cost = node_g - sum_g
+    # The rounding tolerance relative to the magnitudes of the terms.
+    scale = abs(sum_f) + abs(sum_g)
+    scale += abs(node_g)
+    if cost <= tolerance * scale:
+        cost = 0.0
+    scale += abs(node_f)
+    if gain <= tolerance * scale:
+        gain = 0.0
+    return gain, cost
 
 
 def children_sum(values, start, rows, cols, deep, i, j, k):
@@ -315,18 +342,7 @@ def update_tree(
                         node_f += phi(mass[y, node])
                         p_t += mass[y, node]
                     node_g = phi(p_t)
-                    gain = sum_f - sum_g
-                    gain -= node_f
-                    gain += node_g
-                    cost = node_g - sum_g
-                    # The rounding tolerance relative to the magnitudes of the terms.
-                    scale = abs(sum_f) + abs(sum_g)
-                    scale += abs(node_g)
-                    if cost <= tolerance * scale:
-                        cost = 0.0
-                    scale += abs(node_f)
-                    if gain <= tolerance * scale:
-                        gain = 0.0
+                    gain, cost = node_gain_cost(sum_f, sum_g, node_f, node_g, tolerance)
                     f[node] = node_f
                     g[node] = node_g
                     a[node] = gain * BITS_PER_NAT
@@ -513,6 +529,7 @@ KERNELS = KernelSet(
     __name__,
     serial=(
         "phi",
+        "node_gain_cost",
         "children_sum",
         "cell_term",
         "cells_sum",
