@@ -355,3 +355,39 @@ BAG_INFO = GridInfo(
     map_load_time=(7, 8),
 )
 BAG_GRID = np.array([[0, 100, -1, 50, 0], [-1, -1, 0, 0, 100], [1, 2, 3, 4, 5]], dtype=np.int8)
+
+
+def line_list_marker_array(store, ros_version: int, header, ns: str, width: float, points):
+    """A ``visualization_msgs/MarkerArray`` of one LINE_LIST marker built field by field with
+    rosbags' own message classes from ``store`` (``points``: ``(x, y, z)`` rows; ``header``:
+    that store's ``std_msgs/Header``): the reference the outline writer's bytes are held to."""
+    types = store.types
+    point = types["geometry_msgs/msg/Point"]
+    fields = dict(
+        header=header,
+        ns=ns,
+        id=0,
+        type=5,
+        action=0,
+        pose=types["geometry_msgs/msg/Pose"](
+            position=point(x=0.0, y=0.0, z=0.0),
+            orientation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+        ),
+        scale=types["geometry_msgs/msg/Vector3"](x=width, y=0.0, z=0.0),
+        color=types["std_msgs/msg/ColorRGBA"](r=0.25, g=0.25, b=0.25, a=1.0),
+        lifetime=types["builtin_interfaces/msg/Duration"](sec=0, nanosec=0),
+        frame_locked=False,
+        points=[point(x=float(x), y=float(y), z=float(z)) for x, y, z in points],
+        colors=[],
+        text="",
+        mesh_resource="",
+        mesh_use_embedded_materials=False,
+    )
+    if ros_version == 2:
+        fields.update(
+            texture_resource="",
+            texture=types["sensor_msgs/msg/CompressedImage"](header=header, format="", data=np.zeros(0, np.uint8)),
+            uv_coordinates=[],
+            mesh_file=types["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8)),
+        )
+    return types["visualization_msgs/msg/MarkerArray"](markers=[types["visualization_msgs/msg/Marker"](**fields)])

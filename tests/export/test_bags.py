@@ -9,6 +9,7 @@ pytest.importorskip("rosbags")
 
 from handmade import BAG_GRID as GRID  # noqa: E402
 from handmade import BAG_INFO as INFO  # noqa: E402
+from handmade import line_list_marker_array  # noqa: E402
 from ibtree import InputError  # noqa: E402
 from ibtree.export.bags import GridBagWriter  # noqa: E402
 
@@ -78,38 +79,10 @@ def test_outline_bytes_are_rosbags_own_serialisation(tmp_path, ros_version, fram
         writer.write_outlines("/leaves", 5, (3, 4), frame_id, segments, width=0.5, z=0.25)
         store = message_store(ros_version, MARKER_ARRAY_TYPE)
     types = store.types
-    point = types["geometry_msgs/msg/Point"]
     stamp = types["builtin_interfaces/msg/Time"](sec=3, nanosec=4)
     header = types["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id, **({"seq": 0} if ros_version == 1 else {}))
-    ends = segments.reshape(-1, 2)
-    fields = dict(
-        header=header,
-        ns="ibtree_leaves",
-        id=0,
-        type=5,
-        action=0,
-        pose=types["geometry_msgs/msg/Pose"](
-            position=point(x=0.0, y=0.0, z=0.0),
-            orientation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
-        ),
-        scale=types["geometry_msgs/msg/Vector3"](x=0.5, y=0.0, z=0.0),
-        color=types["std_msgs/msg/ColorRGBA"](r=0.25, g=0.25, b=0.25, a=1.0),
-        lifetime=types["builtin_interfaces/msg/Duration"](sec=0, nanosec=0),
-        frame_locked=False,
-        points=[point(x=float(x), y=float(y), z=0.25) for x, y in ends],
-        colors=[],
-        text="",
-        mesh_resource="",
-        mesh_use_embedded_materials=False,
-    )
-    if ros_version == 2:
-        fields.update(
-            texture_resource="",
-            texture=types["sensor_msgs/msg/CompressedImage"](header=header, format="", data=np.zeros(0, np.uint8)),
-            uv_coordinates=[],
-            mesh_file=types["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8)),
-        )
-    message = types[MARKER_ARRAY_TYPE](markers=[types["visualization_msgs/msg/Marker"](**fields)])
+    ends = [(x, y, 0.25) for x, y in segments.reshape(-1, 2)]
+    message = line_list_marker_array(store, ros_version, header, "ibtree_leaves", 0.5, ends)
     if ros_version == 1:
         expected = store.serialize_ros1(message, MARKER_ARRAY_TYPE)
     else:

@@ -8,6 +8,7 @@ import pytest
 
 pytest.importorskip("rosbags")
 
+from handmade import line_list_marker_array  # noqa: E402
 from ibtree.io.bags import typestore  # noqa: E402
 from ibtree.io.ros_types import (  # noqa: E402
     DEFINITIONS,
@@ -126,37 +127,7 @@ def test_line_list_written_as_the_bundled_store_does(stores, ros_version):
     xyz = np.random.default_rng(ros_version).random((3, 3)).tolist()
 
     def marker_array(store):
-        types = store.types
-        head = header(store, (5, 6), "map", ros_version)
-        point = types["geometry_msgs/msg/Point"]
-        fields = dict(
-            header=head,
-            ns="leaves",
-            id=0,
-            type=5,
-            action=0,
-            pose=types["geometry_msgs/msg/Pose"](
-                position=point(x=0.0, y=0.0, z=0.0),
-                orientation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
-            ),
-            scale=types["geometry_msgs/msg/Vector3"](x=0.3, y=0.0, z=0.0),
-            color=types["std_msgs/msg/ColorRGBA"](r=0.25, g=0.25, b=0.25, a=1.0),
-            lifetime=types["builtin_interfaces/msg/Duration"](sec=0, nanosec=0),
-            frame_locked=False,
-            points=[point(x=x, y=y, z=z) for x, y, z in xyz],
-            colors=[],
-            text="",
-            mesh_resource="",
-            mesh_use_embedded_materials=False,
-        )
-        if ros_version == 2:
-            fields.update(
-                texture_resource="",
-                texture=types["sensor_msgs/msg/CompressedImage"](header=head, format="", data=np.zeros(0, np.uint8)),
-                uv_coordinates=[],
-                mesh_file=types["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8)),
-            )
-        return types[MARKER_ARRAY_TYPE](markers=[types["visualization_msgs/msg/Marker"](**fields)])
+        return line_list_marker_array(store, ros_version, header(store, (5, 6), "map", ros_version), "leaves", 0.3, xyz)
 
     if ros_version == 1:
         expected = full.serialize_ros1(marker_array(full), MARKER_ARRAY_TYPE)
