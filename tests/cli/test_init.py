@@ -109,3 +109,26 @@ def test_sigint_during_the_imports_ends_with_one_line_and_exit_130(tmp_path):
         assert not out.exists()
     assert phases[0] == "importing\n", phases
     assert sorted(p.name for p in tmp_path.iterdir()) == ["map.npy"]
+
+
+def test_the_process_command_line_freezes_what_it_keeps_and_an_argv_call_does_not(monkeypatch, capsys):
+    """``main()`` as the process's command line (no argv) ends with everything frozen and
+    asks Numba's import to freeze; ``main(argv)`` (a caller's process) freezes nothing."""
+    import gc
+
+    from ibtree.cli import main
+    from ibtree.core.jit import freeze_numba_on_import
+
+    assert gc.get_freeze_count() == 0
+    try:
+        with pytest.raises(SystemExit) as done:
+            main(["--version"])
+        assert done.value.code == 0 and gc.get_freeze_count() == 0
+        monkeypatch.setattr(sys, "argv", ["ibtree", "--version"])
+        with pytest.raises(SystemExit) as done:
+            main()
+        assert done.value.code == 0 and gc.get_freeze_count() > 0
+        assert "ibtree" in capsys.readouterr().out
+    finally:
+        gc.unfreeze()
+        freeze_numba_on_import(False)

@@ -102,11 +102,33 @@ def test_compiling_does_not_import_scipy_linalg_and_leaves_it_importable():
         "kernels = KERNELS.compiled()\n"
         "assert kernels.with_numba and kernels.phi(1.0) == 0.0\n"
         "before = 'scipy.linalg' in sys.modules\n"
-        "import scipy.linalg, scipy.linalg.cython_blas, numpy as np\n"
-        "print(before, float(scipy.linalg.det(np.eye(2))))\n"
+        "import scipy.linalg, scipy.linalg.cython_blas, numpy as np, gc\n"
+        "print(before, float(scipy.linalg.det(np.eye(2))), gc.get_freeze_count())\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split() == ["False", "1.0"]
+    # Nothing is frozen unless asked (freeze_numba_on_import).
+    assert out.stdout.split() == ["False", "1.0", "0"]
+
+
+def test_freezing_on_import_freezes_numba_once_and_leaves_the_collector_on():
+    """With freeze_numba_on_import, what is alive once Numba is imported (its own objects
+    and everything before) is frozen, once: a second kernel set frozen nothing more."""
+    code = (
+        "import gc\n"
+        "from ibtree.core.jit import KernelSet, freeze_numba_on_import\n"
+        "freeze_numba_on_import()\n"
+        "before = len(gc.get_objects())\n"
+        "kernels = KernelSet('ibtree.core.kernels', serial=('phi',)).compiled()\n"
+        "frozen = gc.get_freeze_count()\n"
+        "extra = [[i] for i in range(1000)]\n"
+        "again = KernelSet('ibtree.live.kernels', serial=('phi',)).compiled()\n"
+        "print(before, frozen, gc.get_freeze_count(), gc.isenabled(), again.with_numba)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    before, frozen, after, enabled, compiled = out.stdout.split()
+    assert int(frozen) > int(before) + 10_000  # Numba's objects, beside those alive before
+    assert int(after) == int(frozen)
+    assert enabled == "True" and compiled == "True"
 
 
 #: A child that compiles phi(float64) of a fresh kernel set once the file ``go`` exists, with

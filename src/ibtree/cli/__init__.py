@@ -18,6 +18,7 @@ imported it from) are imported from here on first use.
 
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import sys
@@ -60,13 +61,29 @@ def _interrupt(signum, frame) -> None:
 def main(argv: list[str] | None = None) -> None:
     """Run the CLI; errors become one line on stderr and exit status 2 (130 for Ctrl-C,
     after every staged output is removed). The Ctrl-C handling is set before the commands
-    and the library are imported (unless SIGINT is ignored, as Python leaves it)."""
+    and the library are imported (unless SIGINT is ignored, as Python leaves it).
+
+    Without ``argv`` the command line is the process's own (``ibtree ...``, ``python -m
+    ibtree``), which ends when this returns. The garbage collector is then kept off what
+    lasts as long as the process: Numba's objects once imported
+    (:func:`ibtree.core.jit.freeze_numba_on_import`), and at the end everything, so that the
+    interpreter's exit does not traverse it all once more (0.17 s after a stream of 1,000
+    messages, measured). Every output is closed by then: the commands write through context
+    managers and staged files, never through an object left for the collector to close.
+    """
+    process = argv is None
     previous = signal.getsignal(signal.SIGINT)
     if previous is not signal.SIG_IGN:  # ignored (a background job of a shell script): kept so
         signal.signal(signal.SIGINT, _interrupt)
     try:
+        if process:
+            from ..core.jit import freeze_numba_on_import
+
+            freeze_numba_on_import()
         from .group import run
 
         run(argv)
     finally:
         signal.signal(signal.SIGINT, previous)
+        if process:
+            gc.freeze()

@@ -31,6 +31,7 @@ each). Once a set is compiled it is used whatever the size.
 
 from __future__ import annotations
 
+import gc
 import hashlib
 import importlib
 import os
@@ -45,7 +46,7 @@ try:
 except ImportError:  # pragma: no cover - not on POSIX: each process compiles for itself
     fcntl = None
 
-__all__ = ["COMPILE_FROM", "KernelSet", "numba_available"]
+__all__ = ["COMPILE_FROM", "KernelSet", "freeze_numba_on_import", "numba_available"]
 
 #: Below this many loop iterations a :class:`KernelSet` runs its plain-Python kernels unless
 #: it has been compiled already (see the module docstring for the measurement).
@@ -64,6 +65,25 @@ def numba_available() -> bool:
 #: What Numba imports at start to see whether a BLAS is there (see :func:`_import_numba`).
 _BLAS_PROBE = "scipy.linalg.cython_blas"
 _IMPORT_LOCK = threading.Lock()
+#: Whether the import of Numba ends with :func:`gc.freeze` (see :func:`freeze_numba_on_import`).
+_FREEZE_ON_IMPORT = False
+
+
+def freeze_numba_on_import(enabled: bool = True) -> None:
+    """Whether the import of Numba moves what it builds out of the garbage collector's sight.
+
+    Numba's import makes some 70,000 long-lived objects (its types, typing templates and
+    registries). The collector traverses every one at each full collection and at the
+    interpreter's exit: over an ``ibtree stream`` of 1,000 messages that was 0.14 s of
+    collections during Numba's start and first dispatch, 0.17 s more at exit (measured
+    with ``gc.callbacks``). With this set, the import runs with the collector paused and
+    ends with :func:`gc.freeze`, so those objects are never examined again. Every object
+    alive at that moment is frozen with them, and a reference cycle among them that becomes
+    garbage later is never freed: that suits a program that owns its process, as the
+    command line does (it sets this); a library's caller should leave it off, the default.
+    """
+    global _FREEZE_ON_IMPORT
+    _FREEZE_ON_IMPORT = bool(enabled)
 
 
 def _import_numba():
@@ -77,15 +97,23 @@ def _import_numba():
     which Numba imports when it compiles such a call.
     """
     with _IMPORT_LOCK:
+        if "numba" in sys.modules and "numba.np.arraymath" in sys.modules:
+            return sys.modules["numba"]
         probe = "scipy.linalg" not in sys.modules and _BLAS_PROBE not in sys.modules
         if probe:
             sys.modules[_BLAS_PROBE] = None  # an import of it raises ImportError
+        freeze = _FREEZE_ON_IMPORT and gc.isenabled()
+        if freeze:
+            gc.disable()  # the import makes objects to keep, not garbage: nothing to collect
         try:
             import numba
             import numba.np.arraymath  # noqa: F401 - the module that probes
         finally:
             if probe and sys.modules.get(_BLAS_PROBE, 0) is None:
                 del sys.modules[_BLAS_PROBE]
+            if freeze:
+                gc.freeze()
+                gc.enable()
     return numba
 
 
