@@ -14,6 +14,7 @@ bytes into rosbags' serialisation of the marker (see :meth:`GridBagWriter.write_
 
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 import struct
@@ -59,10 +60,6 @@ class GridBagWriter:
     """
 
     def __init__(self, path, *, ros_version: int | None = None):
-        from rosbags.rosbag1 import Writer as Writer1
-        from rosbags.rosbag2 import StoragePlugin
-        from rosbags.rosbag2 import Writer as Writer2
-
         self.path = Path(path)
         if self.path.exists():
             raise InputError(f"{self.path}: exists already; a bag is written to a new path")
@@ -71,11 +68,23 @@ class GridBagWriter:
         self.ros_version = ros_version or (1 if self.path.suffix == ".bag" else 2)
         self._staging = self.path.parent / f".{self.path.name}.{uuid.uuid4().hex[:8]}.partial"
         track_partial(self._staging)  # an interrupt deletes it (the CLI ends without unwinding)
+        # Only the writer of the bag's format is imported (rosbags.rosbag2 costs some 0.05 s).
         if self.ros_version == 1:
-            self._writer = Writer1(self._staging)
+            from rosbags.rosbag1 import Writer
+
+            self._writer = Writer(self._staging)
         else:
-            self._writer = Writer2(self._staging, version=9, storage_plugin=StoragePlugin.MCAP)
+            from rosbags.rosbag2 import StoragePlugin, Writer
+
+            self._writer = Writer(self._staging, version=9, storage_plugin=StoragePlugin.MCAP)
         self._store = message_store(self.ros_version)
+        # rosbags' serialiser of the version, and the message classes, fetched once.
+        if self.ros_version == 1:
+            self._serialize = self._store.serialize_ros1
+        else:
+            self._serialize = functools.partial(self._store.serialize_cdr, little_endian=True)
+        self._registered: set[str] = set()
+        self._types = self._store.types
         self._connections: dict[str, object] = {}
         self._open = True
         self._writer.open()
@@ -91,26 +100,26 @@ class GridBagWriter:
             self.abort()
 
     # -- messages ------------------------------------------------------------------------------
-    def _connection(self, topic: str, msgtype: str):
-        if topic not in self._connections:
+    def _register(self, msgtype: str) -> dict:
+        """The store's classes, with ``msgtype``'s types registered (once per writer)."""
+        if msgtype not in self._registered:
             message_store(self.ros_version, msgtype)  # its types registered in self._store
-            self._connections[topic] = self._writer.add_connection(topic, msgtype, typestore=self._store)
-        return self._connections[topic]
+            self._registered.add(msgtype)
+        return self._types
+
+    def _connection(self, topic: str, msgtype: str):
+        connection = self._connections.get(topic)
+        if connection is None:
+            self._register(msgtype)
+            connection = self._connections[topic] = self._writer.add_connection(topic, msgtype, typestore=self._store)
+        return connection
 
     def _header(self, stamp, frame_id: str):
-        types = self._store.types
-        fields = {
-            "stamp": types["builtin_interfaces/msg/Time"](sec=int(stamp[0]), nanosec=int(stamp[1])),
-            "frame_id": frame_id,
-        }
+        types = self._types
+        stamp = types["builtin_interfaces/msg/Time"](sec=int(stamp[0]), nanosec=int(stamp[1]))
         if self.ros_version == 1:
-            fields["seq"] = 0
-        return types["std_msgs/msg/Header"](**fields)
-
-    def _serialize(self, message, msgtype: str) -> bytes:
-        if self.ros_version == 1:
-            return self._store.serialize_ros1(message, msgtype)
-        return self._store.serialize_cdr(message, msgtype, little_endian=True)
+            return types["std_msgs/msg/Header"](seq=0, stamp=stamp, frame_id=frame_id)
+        return types["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id)
 
     def _write(self, topic: str, msgtype: str, timestamp: int, message) -> None:
         """Write a rosbags message (of ``self._store``'s types), or its bytes."""
@@ -121,8 +130,7 @@ class GridBagWriter:
 
     def write_grid(self, topic: str, timestamp: int, stamp, frame_id: str, info: GridInfo, data: np.ndarray) -> None:
         """A ``nav_msgs/OccupancyGrid``: ``data`` int8 of shape (height, width), ROS order."""
-        message_store(self.ros_version, GRID_TYPE)
-        types = self._store.types
+        types = self._register(GRID_TYPE)
         x, y, z, qx, qy, qz, qw = info.origin
         pose = types["geometry_msgs/msg/Pose"](
             position=types["geometry_msgs/msg/Point"](x=x, y=y, z=z),
@@ -144,9 +152,8 @@ class GridBagWriter:
     def write_update(self, topic: str, timestamp: int, stamp, frame_id: str, x: int, y: int, data: np.ndarray) -> None:
         """A ``map_msgs/OccupancyGridUpdate`` of the cells ``data`` (height, width) at ``(x, y)``."""
         data = np.ascontiguousarray(data, dtype=np.int8)
-        message_store(self.ros_version, UPDATE_TYPE)
         height, width = data.shape
-        message = self._store.types[UPDATE_TYPE](
+        message = self._register(UPDATE_TYPE)[UPDATE_TYPE](
             header=self._header(stamp, frame_id),
             x=int(x),
             y=int(y),
@@ -163,8 +170,7 @@ class GridBagWriter:
         ``x0, y0, x1, y1`` in the map frame (metres), lines ``width`` metres wide."""
         ends = np.asarray(segments, dtype=np.float64).reshape(-1, 2)
         xyz = np.column_stack([ends, np.full(ends.shape[0], float(z))])
-        message_store(self.ros_version, MARKER_ARRAY_TYPE)
-        types = self._store.types
+        types = self._register(MARKER_ARRAY_TYPE)
         point = types["geometry_msgs/msg/Point"]
         header = self._header(stamp, frame_id)
         fields = dict(

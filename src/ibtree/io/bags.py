@@ -256,59 +256,64 @@ def open_grid_bag(path, *, topic: str = "/map", updates_topic: str | None = "/ma
 
 def _grid_message(message, topic: str, msgtype: str, timestamp: int, path: Path, index: int) -> GridMessage:
     """The grid or update of a message decoded by rosbags, checked."""
-    where = f"{path}: message {index} on {topic}"
     header = message.header
-    data = np.asarray(message.data).reshape(-1)
-    if data.dtype != np.int8:
-        data = data.astype(np.int8)
+    data = message.data
+    if not (isinstance(data, np.ndarray) and data.dtype == np.int8):
+        data = np.asarray(data).astype(np.int8)
+    data = data.reshape(-1)
     if msgtype == GRID_TYPE:
         info = message.info
         position, orientation = info.origin.position, info.origin.orientation
         grid_info = GridInfo(
-            resolution=float(info.resolution),
-            width=int(info.width),
-            height=int(info.height),
-            origin=tuple(
-                float(v)
-                for v in (
-                    position.x,
-                    position.y,
-                    position.z,
-                    orientation.x,
-                    orientation.y,
-                    orientation.z,
-                    orientation.w,
-                )
+            float(info.resolution),
+            int(info.width),
+            int(info.height),
+            (
+                float(position.x),
+                float(position.y),
+                float(position.z),
+                float(orientation.x),
+                float(orientation.y),
+                float(orientation.z),
+                float(orientation.w),
             ),
-            map_load_time=(int(info.map_load_time.sec), int(info.map_load_time.nanosec)),
+            (int(info.map_load_time.sec), int(info.map_load_time.nanosec)),
         )
         width, height, x, y = grid_info.width, grid_info.height, 0, 0
         if not (width > 0 and height > 0):
-            raise InputError(f"{where}: an empty grid ({width} x {height} cells)")
+            raise InputError(f"{_where(path, index, topic)}: an empty grid ({width} x {height} cells)")
         if not (np.isfinite(grid_info.resolution) and grid_info.resolution > 0):
-            raise InputError(f"{where}: resolution {grid_info.resolution!r} is not a length > 0")
+            raise InputError(f"{_where(path, index, topic)}: resolution {grid_info.resolution!r} is not a length > 0")
         kind = "grid"
     else:
         grid_info = None
         width, height, x, y = int(message.width), int(message.height), int(message.x), int(message.y)
         kind = "update"
     if data.size != width * height:
-        raise InputError(f"{where}: {data.size} cell values for {width} x {height} cells")
-    bad = (data < -1) | (data > 100)
-    if bad.any():
+        raise InputError(f"{_where(path, index, topic)}: {data.size} cell values for {width} x {height} cells")
+    # Two reductions tell whether any value is bad (most messages are small: a call counts).
+    if data.size and (data.min() < -1 or data.max() > 100):
+        bad = (data < -1) | (data > 100)
         first = int(np.flatnonzero(bad)[0])
-        raise InputError(f"{where}: cell value {int(data[first])} at index {first} is neither -1 (unknown) nor 0..100")
+        raise InputError(
+            f"{_where(path, index, topic)}: cell value {int(data[first])} at index {first} "
+            "is neither -1 (unknown) nor 0..100"
+        )
     return GridMessage(
-        kind=kind,
-        topic=topic,
-        timestamp=timestamp,
-        stamp=(int(header.stamp.sec), int(header.stamp.nanosec)),
-        frame_id=str(header.frame_id),
-        info=grid_info,
-        x=x,
-        y=y,
-        data=data.reshape(height, width),
+        kind,
+        topic,
+        timestamp,
+        (int(header.stamp.sec), int(header.stamp.nanosec)),
+        str(header.frame_id),
+        grid_info,
+        x,
+        y,
+        data.reshape(height, width),
     )
+
+
+def _where(path: Path, index: int, topic: str) -> str:
+    return f"{path}: message {index} on {topic}"
 
 
 def _printable(text: str) -> str:

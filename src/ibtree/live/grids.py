@@ -138,22 +138,23 @@ def leaf_outlines(leaves: np.ndarray, depth: int, shape, info: GridInfo) -> np.n
     # top row (left column) is on it; the bottom (right) border closes the grid.
     horizontal = _joined(np.append(top, height), np.append(left, 0), np.append(np.minimum(left + side, width), width))
     vertical = _joined(np.append(left, width), np.append(top, 0), np.append(np.minimum(top + side, height), height))
-    line, start, stop = horizontal
-    y = (height - line).astype(np.float64)
-    lines = [np.column_stack([start, y, stop, y])]
-    line, start, stop = vertical
-    x = line.astype(np.float64)
-    lines.append(np.column_stack([x, height - stop, x, height - start]))
-    cells = np.concatenate(lines).astype(np.float64)
+    # Segments in cells (x right, y up from the grid's bottom), then in metres in the map frame.
+    (hline, hstart, hstop), (vline, vstart, vstop) = horizontal, vertical
+    n = hline.size
+    u = np.empty((n + vline.size, 2))
+    v = np.empty_like(u)
+    u[:n, 0], u[:n, 1] = hstart, hstop
+    v[:n, 0] = v[:n, 1] = height - hline
+    u[n:, 0] = u[n:, 1] = vline
+    v[n:, 0], v[n:, 1] = height - vstop, height - vstart
     x0, y0, z0, qx, qy, qz, qw = info.origin
     yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
     cos, sin = math.cos(yaw), math.sin(yaw)
-    metres = cells * info.resolution
-    out = np.empty_like(metres)
-    for first in (0, 2):
-        u, v = metres[:, first], metres[:, first + 1]
-        out[:, first] = x0 + cos * u - sin * v
-        out[:, first + 1] = y0 + sin * u + cos * v
+    u *= info.resolution
+    v *= info.resolution
+    out = np.empty((u.shape[0], 4))
+    out[:, 0::2] = x0 + cos * u - sin * v
+    out[:, 1::2] = y0 + sin * u + cos * v
     return out
 
 
@@ -424,7 +425,10 @@ def paint_leaves(levels, rows, cols, values, cells, out, depth) -> tuple[int, in
 def _joined(line: np.ndarray, start: np.ndarray, stop: np.ndarray):
     """Intervals ``[start, stop)`` on lines, disjoint on each line, joined where one ends
     where the next starts: ``(line, start, stop)`` of the joined runs, by line and start."""
-    order = np.lexsort((start, line))
+    # One int64 key per interval (line major), sorted stably: the leaves come nearly in
+    # that order already, which a stable sort exploits (some ten times a lexsort's speed).
+    span = int(start.max()) + 1 if start.size else 1
+    order = np.argsort(line * span + start, kind="stable")
     line, start, stop = line[order], start[order], stop[order]
     first = np.ones(line.size, dtype=bool)
     first[1:] = (line[1:] != line[:-1]) | (start[1:] != stop[:-1])
