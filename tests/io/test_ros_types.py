@@ -136,3 +136,50 @@ def test_line_list_written_as_the_bundled_store_does(stores, ros_version):
         expected = full.serialize_cdr(marker_array(full), MARKER_ARRAY_TYPE)
         written = small.serialize_cdr(marker_array(small), MARKER_ARRAY_TYPE)
     assert bytes(written) == bytes(expected)
+
+
+def test_field_definitions_are_what_rosbags_parses():
+    from rosbags.typesys import get_types_from_msg
+
+    from ibtree.io.ros_types import field_definitions
+
+    for (ros_version, msgtype), text in DEFINITIONS.items():
+        assert field_definitions(ros_version, msgtype) == get_types_from_msg(text, msgtype), (ros_version, msgtype)
+
+
+@pytest.mark.parametrize("ros_version", [1, 2])
+def test_every_function_of_the_small_store_is_the_bundled_stores(stores, ros_version):
+    """The small store generates a type's functions when first used: each one there is, and
+    each gives the bundled store's bytes and fields (both encodings, both ways, and the
+    conversions between them)."""
+    import dataclasses
+
+    from rosbags.interfaces import Msgdef
+
+    full, small = stores[ros_version], message_store(ros_version, GRID_TYPE, UPDATE_TYPE)
+    data = np.arange(-1, 14, dtype=np.int8).reshape(3, 5)
+    for expected, message, msgtype in zip(
+        messages(full, ros_version, "odom", data), messages(small, ros_version, "odom", data), (GRID_TYPE, UPDATE_TYPE)
+    ):
+        ours, theirs = small.get_msgdef(msgtype), full.get_msgdef(msgtype)
+        for field in dataclasses.fields(Msgdef):
+            value = getattr(ours, field.name)
+            if field.name.startswith("size_"):
+                assert value == getattr(theirs, field.name), field.name
+            elif field.name not in ("name", "fields", "cls"):
+                assert callable(value), field.name
+        assert ours.fields == theirs.fields
+        for little_endian in (True, False):
+            raw = bytes(full.serialize_cdr(expected, msgtype, little_endian=little_endian))
+            assert bytes(small.serialize_cdr(message, msgtype, little_endian=little_endian)) == raw
+            assert small.deserialize_cdr(raw, msgtype).data.tolist() == data.reshape(-1).tolist()
+        ros1 = bytes(full.serialize_ros1(expected, msgtype))
+        assert bytes(small.serialize_ros1(message, msgtype)) == ros1
+        assert small.deserialize_ros1(ros1, msgtype).header.frame_id == "odom"
+    if ros_version == 2:
+        # rosbags converts between ROS 1 bytes (the Noetic types) and CDR (the Humble types).
+        for noetic, msgtype in zip(messages(stores[1], 1, "odom", data), (GRID_TYPE, UPDATE_TYPE)):
+            ros1 = bytes(stores[1].serialize_ros1(noetic, msgtype))
+            cdr = bytes(full.ros1_to_cdr(ros1, msgtype))
+            assert bytes(small.ros1_to_cdr(ros1, msgtype)) == cdr
+            assert bytes(small.cdr_to_ros1(cdr, msgtype)) == bytes(full.cdr_to_ros1(cdr, msgtype))
