@@ -141,21 +141,29 @@ def unit_edges_of_leaves(tree) -> set:
     return edges
 
 
-def test_leaf_outlines_trace_every_leaf_border_once():
+@pytest.mark.parametrize("shuffled", [False, True])
+def test_leaf_outlines_trace_every_leaf_border_once(shuffled):
+    """Every unit edge of a leaf border once, in segments joined as far as they go, whatever
+    the order of the leaves (shuffled, they take the other sort)."""
     rng = np.random.default_rng(3)
     occupancy = rng.random((13, 22))
     tree = q_tree_search(Problem.from_occupancy(occupancy), 40)
+    leaves = rng.permutation(tree.leaves) if shuffled else tree.leaves
     info = GridInfo(resolution=0.5, width=22, height=13, origin=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0))
-    segments = leaf_outlines(tree.leaves, tree.depth, tree.shape, info) / 0.5
-    traced = []
+    segments = leaf_outlines(leaves, tree.depth, tree.shape, info) / 0.5
+    traced, ends = [], set()
     for x0, y0, x1, y1 in np.rint(segments).astype(int).tolist():
         if y0 == y1:
             traced += [("h", x, y0) for x in range(min(x0, x1), max(x0, x1))]
+            ends |= {("h", min(x0, x1), y0, "start"), ("h", max(x0, x1), y0, "stop")}
         else:
             assert x0 == x1
             traced += [("v", x0, y) for y in range(min(y0, y1), max(y0, y1))]
-    assert len(traced) == len(set(traced))  # joined, never drawn twice
+            ends |= {("v", x0, min(y0, y1), "start"), ("v", x0, max(y0, y1), "stop")}
+    assert len(traced) == len(set(traced))  # never drawn twice
     assert set(traced) == unit_edges_of_leaves(tree)
+    # Joined: no segment starts where another on its line stops.
+    assert not {end[:3] for end in ends if end[3] == "start"} & {end[:3] for end in ends if end[3] == "stop"}
 
 
 def test_leaf_outlines_follow_the_origin_pose():

@@ -425,10 +425,16 @@ def paint_leaves(levels, rows, cols, values, cells, out, depth) -> tuple[int, in
 def _joined(line: np.ndarray, start: np.ndarray, stop: np.ndarray):
     """Intervals ``[start, stop)`` on lines, disjoint on each line, joined where one ends
     where the next starts: ``(line, start, stop)`` of the joined runs, by line and start."""
-    # One int64 key per interval (line major), sorted stably: the leaves come nearly in
-    # that order already, which a stable sort exploits (some ten times a lexsort's speed).
-    span = int(start.max()) + 1 if start.size else 1
-    order = np.argsort(line * span + start, kind="stable")
+    # Sorted stably (which exploits runs already in order): by one line-major int64 key when
+    # the intervals mostly come in line order (the leaves' top edges), else by start and then
+    # by line as uint16 (a radix sort; the leaves' left edges), some three times faster.
+    n = line.size
+    if n > 1 and 16 * np.count_nonzero(line[1:] < line[:-1]) > n and int(line.max()) < 1 << 16:
+        order = np.argsort(start, kind="stable")
+        order = order[np.argsort(line[order].astype(np.uint16), kind="stable")]
+    else:
+        span = int(start.max()) + 1 if n else 1
+        order = np.argsort(line * span + start, kind="stable")
     line, start, stop = line[order], start[order], stop[order]
     first = np.ones(line.size, dtype=bool)
     first[1:] = (line[1:] != line[:-1]) | (start[1:] != stop[:-1])
