@@ -124,7 +124,7 @@ class GridBagWriter:
     def _write(self, topic: str, msgtype: str, timestamp: int, message) -> None:
         """Write a rosbags message (of ``self._store``'s types), or its bytes."""
         connection = self._connection(topic, msgtype)
-        raw = message if isinstance(message, bytes) else self._serialize(message, msgtype)
+        raw = message if isinstance(message, (bytes, bytearray)) else self._serialize(message, msgtype)
         self._writer.write(connection, int(timestamp), raw)
         self.counts[topic] = self.counts.get(topic, 0) + 1
 
@@ -169,7 +169,6 @@ class GridBagWriter:
         """A ``visualization_msgs/MarkerArray`` with one line list: ``segments`` (n, 4) rows
         ``x0, y0, x1, y1`` in the map frame (metres), lines ``width`` metres wide."""
         ends = np.asarray(segments, dtype=np.float64).reshape(-1, 2)
-        xyz = np.column_stack([ends, np.full(ends.shape[0], float(z))])
         types = self._register(MARKER_ARRAY_TYPE)
         point = types["geometry_msgs/msg/Point"]
         header = self._header(stamp, frame_id)
@@ -213,9 +212,20 @@ class GridBagWriter:
         )
         at = next(i for i, (u, v) in enumerate(zip(empty, one, strict=False)) if u != v)
         # CDR aligns a float64 to 8 bytes of the body, which follows a 4-byte header.
-        pad = 0 if self.ros_version == 1 or not xyz.shape[0] else (-at) % 8
-        ends = np.ascontiguousarray(xyz, dtype="<f8").tobytes()
-        raw = empty[:at] + struct.pack("<I", xyz.shape[0]) + bytes(pad) + ends + empty[at + 4 :]
+        count = ends.shape[0]
+        pad = 0 if self.ros_version == 1 or not count else (-at) % 8
+        start = at + 4 + pad
+        tail = memoryview(empty)[at + 4 :]
+        # The message built in place: the ends written once, as float64 x, y, z.
+        raw = bytearray(start + 24 * count + len(tail))
+        raw[:at] = memoryview(empty)[:at]
+        struct.pack_into("<I", raw, at, count)
+        if count:
+            points = np.frombuffer(raw, dtype="<f8", count=3 * count, offset=start).reshape(count, 3)
+            points[:, :2] = ends
+            points[:, 2] = float(z)
+            del points  # the view released before the bytes are handed on
+        raw[start + 24 * count :] = tail
         self._write(topic, MARKER_ARRAY_TYPE, timestamp, raw)
 
     # -- all or nothing ------------------------------------------------------------------------------
