@@ -265,10 +265,10 @@ def _grid_message(message, topic: str, msgtype: str, timestamp: int, path: Path,
         info = message.info
         position, orientation = info.origin.position, info.origin.orientation
         grid_info = GridInfo(
-            float(info.resolution),
-            int(info.width),
-            int(info.height),
-            (
+            resolution=float(info.resolution),
+            width=int(info.width),
+            height=int(info.height),
+            origin=(
                 float(position.x),
                 float(position.y),
                 float(position.z),
@@ -277,7 +277,7 @@ def _grid_message(message, topic: str, msgtype: str, timestamp: int, path: Path,
                 float(orientation.z),
                 float(orientation.w),
             ),
-            (int(info.map_load_time.sec), int(info.map_load_time.nanosec)),
+            map_load_time=(int(info.map_load_time.sec), int(info.map_load_time.nanosec)),
         )
         width, height, x, y = grid_info.width, grid_info.height, 0, 0
         if not (width > 0 and height > 0):
@@ -300,15 +300,15 @@ def _grid_message(message, topic: str, msgtype: str, timestamp: int, path: Path,
             "is neither -1 (unknown) nor 0..100"
         )
     return GridMessage(
-        kind,
-        topic,
-        timestamp,
-        (int(header.stamp.sec), int(header.stamp.nanosec)),
-        str(header.frame_id),
-        grid_info,
-        x,
-        y,
-        data.reshape(height, width),
+        kind=kind,
+        topic=topic,
+        timestamp=timestamp,
+        stamp=(int(header.stamp.sec), int(header.stamp.nanosec)),
+        frame_id=str(header.frame_id),
+        info=grid_info,
+        x=x,
+        y=y,
+        data=data.reshape(height, width),
     )
 
 
