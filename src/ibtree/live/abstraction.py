@@ -497,6 +497,49 @@ class LiveAbstraction:
             return changes_between(before, self._interior, self._shape, self._depth, self._shapes, box)
         return self._propagate(corner, size, changed=changed)
 
+    def update_changed(self, corner, occupancy, known, prior, changed):
+        """:meth:`update` of an occupancy patch whose changed cells the caller knows, for a
+        caller that checked the arrays (as :meth:`update` does) and wants the leaves to draw.
+
+        ``changed``: C-order indices, in the patch, of every cell whose value, known flag
+        or weight the patch changes. Returns ``(removed, drawn, mass)``: rows of the leaves
+        removed; of those added and those that stayed and hold a changed cell; and the
+        latter's ``p(t, y)`` as :meth:`node_mass` gives it. Compiled, the work is the changed
+        cells' (:func:`ibtree.live.kernels.update_cells`); else, or when the prior's total
+        leaves its band, that of :meth:`update`.
+        """
+        box = tuple(slice(c, c + s) for c, s in zip(corner, occupancy.shape, strict=True))
+        total = self._total
+        if prior is not None and self._weight is not None:
+            total += float(prior.sum()) - float(self._weight[box].sum())
+        band = self._reference / _RESCALE_FACTOR <= total <= self._reference * _RESCALE_FACTOR
+        if not (self._compiled and band and not self._q_stale and self._occupancy is not None) or (
+            prior is not None and self._weight is None
+        ):
+            changes = self.update(corner, occupancy, known=known, prior=prior)
+            drawn = np.concatenate([changes.added, changes.refreshed])
+            return changes.removed, drawn, self.node_mass(drawn)
+        if prior is not None:
+            self._weight[box], self._total = prior, total
+        self._occupancy[box] = occupancy
+        if known is not None:
+            self._known[box] = known
+        self._problem = self._levels_cache = self._abstraction = None
+        cells3 = tuple(self._shapes3[self._depth])
+        weight, uniform = (_NO_WEIGHTS, self._uniform) if self._weight is None else (self._weight.reshape(cells3), 0.0)
+        local = np.unravel_index(changed, occupancy.shape)
+        ids = np.ravel_multi_index(tuple(i + c for i, c in zip(local, corner, strict=True)), self._shape)
+        flat = self._flat
+        removed, drawn, mass = self._kernels.update_cells(
+            self._occupancy.reshape((1,) + cells3), True, weight, uniform, float(self._reference), self._flat_mass,
+            flat["f"], flat["g"], flat["a"], flat["b"], flat["q"], self._flat_interior, self._shapes3,
+            self._offsets, ids.astype(np.int64), float(self._beta), ZERO_TOLERANCE,
+        )  # fmt: skip
+        self._critical.changed(*self._box3(corner, occupancy.shape))
+        if self._reference != self._total:
+            mass *= self._reference / self._total
+        return removed[:, : 1 + self._ndim], drawn[:, : 1 + self._ndim], mass
+
     def set_beta(self, beta) -> LeafChanges:
         """Move to another beta; return the leaves removed and added.
 

@@ -287,14 +287,16 @@ class LiveGrid:
     # -- internals -----------------------------------------------------------------------------
     def _apply(self, corner, cells):
         """Change the input cells at ``corner`` (array order); return the box of changed values."""
+        r0, c0 = corner
+        before = self._cells[r0 : r0 + cells.shape[0], c0 : c0 + cells.shape[1]]
+        changed = np.flatnonzero(cells != before)
+        if not changed.size:
+            return None
         occupancy, known, prior = grid_problem_arrays(cells[::-1], self.unknown)
         total = self.live.prior_total
-        changes = self.live.update(corner, occupancy, known=known, prior=prior)
-        r0, c0 = corner
-        self._cells[r0 : r0 + cells.shape[0], c0 : c0 + cells.shape[1]] = cells
-        leaves = np.concatenate([changes.added, changes.refreshed])
-        mass = self.live.node_mass(leaves)
-        self._track_halves(changes.removed, leaves, mass)
+        removed, leaves, mass = self.live.update_changed(corner, occupancy, known, prior, changed)
+        before[...] = cells
+        self._track_halves(removed, leaves, mass)
         if self.live.prior_total != total and self._halves:
             halves = np.array(sorted(self._halves), dtype=np.int64)
             halves = np.column_stack([halves >> 42, (halves >> 21) & _LOW, halves & _LOW])

@@ -25,7 +25,17 @@ import numpy as np
 
 from ..core.jit import KernelSet
 
-__all__ = ["KERNELS", "REMOVED", "ADDED", "REFRESHED", "node_gain_cost", "paint_leaves", "tree_leaves", "update_tree"]
+__all__ = [
+    "KERNELS",
+    "REMOVED",
+    "ADDED",
+    "REFRESHED",
+    "node_gain_cost",
+    "paint_leaves",
+    "tree_leaves",
+    "update_cells",
+    "update_tree",
+]
 
 #: Codes of the changes :func:`update_tree` reports (``id * 3 + code``).
 REMOVED, ADDED, REFRESHED = 0, 1, 2
@@ -228,6 +238,73 @@ def level_boxes(shapes, depth, lower, upper):
     return lo, hi
 
 
+def refresh_node(
+    cells,
+    occupancy,
+    weight,
+    uniform,
+    reference,
+    mass,
+    f,
+    g,
+    a,
+    b,
+    q,
+    shapes,
+    offsets,
+    level,
+    i,
+    j,
+    k,
+    beta,
+    tolerance,
+    last_w,
+    last_phi,
+):
+    """Recompute node ``(i, j, k)`` of ``level`` from its children (the cells, on the level
+    above them): its ``p(t, y)``, ``phi`` sums, ``a``, ``b`` and ``Q`` (arguments as
+    :func:`update_tree`'s); returns ``last_w, last_phi`` (see :func:`occupancy_node`)."""
+    depth = shapes.shape[0] - 1
+    classes = mass.shape[0]
+    cols, deep = shapes[level, 1], shapes[level, 2]
+    node = offsets[level] + (i * cols + j) * deep + k
+    if level == depth - 1 and occupancy:
+        m0, m1, sum_f, sum_g, last_w, last_phi = occupancy_node(
+            cells, weight, uniform, reference, i, j, k, last_w, last_phi
+        )
+        mass[0, node] = m0
+        mass[1, node] = m1
+        sum_q = 0.0
+    elif level == depth - 1:
+        sum_f = cells_sum(cells, occupancy, weight, uniform, reference, classes, i, j, k)
+        sum_g = cells_sum(cells, occupancy, weight, uniform, reference, classes + 1, i, j, k)
+        for y in range(classes):
+            mass[y, node] = cells_sum(cells, occupancy, weight, uniform, reference, y, i, j, k)
+        sum_q = 0.0
+    else:
+        below = offsets[level + 1]
+        brows, bcols, bdeep = shapes[level + 1, 0], shapes[level + 1, 1], shapes[level + 1, 2]
+        sum_f = children_sum(f, below, brows, bcols, bdeep, i, j, k)
+        sum_g = children_sum(g, below, brows, bcols, bdeep, i, j, k)
+        for y in range(classes):
+            mass[y, node] = children_sum(mass[y], below, brows, bcols, bdeep, i, j, k)
+        sum_q = children_sum(q, below, brows, bcols, bdeep, i, j, k)
+    node_f = phi(mass[0, node])
+    p_t = mass[0, node]
+    for y in range(1, classes):
+        node_f += phi(mass[y, node])
+        p_t += mass[y, node]
+    node_g = phi(p_t)
+    gain, cost = node_gain_cost(sum_f, sum_g, node_f, node_g, tolerance)
+    f[node] = node_f
+    g[node] = node_g
+    a[node] = gain * BITS_PER_NAT
+    b[node] = cost * BITS_PER_NAT
+    value = (a[node] - b[node] / beta) + sum_q
+    q[node] = value if value > 0.0 else 0.0
+    return last_w, last_phi
+
+
 def update_tree(
     cells,
     occupancy,
@@ -287,7 +364,6 @@ def update_tree(
         ``id * 3 + code`` of every change (:data:`REMOVED`, :data:`ADDED`, :data:`REFRESHED`).
     """
     depth = shapes.shape[0] - 1
-    classes = mass.shape[0]
     lo, hi = level_boxes(shapes, depth, lower, upper)
     rlo, rhi = level_boxes(shapes, depth, refresh_lower, refresh_upper)
     # Bottom-up: the boxes of the ancestors (of the changed cells only, when told which).
@@ -295,10 +371,6 @@ def update_tree(
     everything = changed.size == 0
     dirty_below = changed.reshape(-1) if not everything else np.ones(1, dtype=np.bool_)
     for level in range(depth - 1, -1, -1):
-        start = offsets[level]
-        rows, cols, deep = shapes[level, 0], shapes[level, 1], shapes[level, 2]
-        below = offsets[level + 1]
-        brows, bcols, bdeep = shapes[level + 1, 0], shapes[level + 1, 1], shapes[level + 1, 2]
         n1, n2 = hi[level, 1] - lo[level, 1], hi[level, 2] - lo[level, 2]
         dirty = np.zeros((hi[level, 0] - lo[level, 0]) * n1 * n2, dtype=np.bool_)
         b0, b1, b2 = lo[level + 1, 0], lo[level + 1, 1], lo[level + 1, 2]
@@ -316,39 +388,29 @@ def update_tree(
                         if not moved:
                             continue
                     dirty[((i - lo[level, 0]) * n1 + j - lo[level, 1]) * n2 + k - lo[level, 2]] = True
-                    node = start + (i * cols + j) * deep + k
-                    if level == depth - 1 and occupancy:
-                        m0, m1, sum_f, sum_g, last_w, last_phi = occupancy_node(
-                            cells, weight, uniform, reference, i, j, k, last_w, last_phi
-                        )
-                        mass[0, node] = m0
-                        mass[1, node] = m1
-                        sum_q = 0.0
-                    elif level == depth - 1:
-                        sum_f = cells_sum(cells, occupancy, weight, uniform, reference, classes, i, j, k)
-                        sum_g = cells_sum(cells, occupancy, weight, uniform, reference, classes + 1, i, j, k)
-                        for y in range(classes):
-                            mass[y, node] = cells_sum(cells, occupancy, weight, uniform, reference, y, i, j, k)
-                        sum_q = 0.0
-                    else:
-                        sum_f = children_sum(f, below, brows, bcols, bdeep, i, j, k)
-                        sum_g = children_sum(g, below, brows, bcols, bdeep, i, j, k)
-                        for y in range(classes):
-                            mass[y, node] = children_sum(mass[y], below, brows, bcols, bdeep, i, j, k)
-                        sum_q = children_sum(q, below, brows, bcols, bdeep, i, j, k)
-                    node_f = phi(mass[0, node])
-                    p_t = mass[0, node]
-                    for y in range(1, classes):
-                        node_f += phi(mass[y, node])
-                        p_t += mass[y, node]
-                    node_g = phi(p_t)
-                    gain, cost = node_gain_cost(sum_f, sum_g, node_f, node_g, tolerance)
-                    f[node] = node_f
-                    g[node] = node_g
-                    a[node] = gain * BITS_PER_NAT
-                    b[node] = cost * BITS_PER_NAT
-                    value = (a[node] - b[node] / beta) + sum_q
-                    q[node] = value if value > 0.0 else 0.0
+                    last_w, last_phi = refresh_node(
+                        cells,
+                        occupancy,
+                        weight,
+                        uniform,
+                        reference,
+                        mass,
+                        f,
+                        g,
+                        a,
+                        b,
+                        q,
+                        shapes,
+                        offsets,
+                        level,
+                        i,
+                        j,
+                        k,
+                        beta,
+                        tolerance,
+                        last_w,
+                        last_phi,
+                    )
         dirty_below = dirty
     # Top-down: the status where Q or the parent's status may have changed.
     changes = np.empty(64, dtype=np.int64)
@@ -456,6 +518,186 @@ def update_tree(
     return changes[:count].copy()
 
 
+def unique_sorted(values):
+    """The distinct values of ``values``, sorted (a new array)."""
+    ordered = np.sort(values)
+    out = np.empty(ordered.shape[0], dtype=np.int64)
+    n = 0
+    for index in range(ordered.shape[0]):
+        if n == 0 or ordered[index] != out[n - 1]:
+            out[n] = ordered[index]
+            n += 1
+    return out[:n]
+
+
+def update_cells(
+    cells,
+    occupancy,
+    weight,
+    uniform,
+    reference,
+    mass,
+    f,
+    g,
+    a,
+    b,
+    q,
+    interior,
+    shapes,
+    offsets,
+    changed,
+    beta,
+    tolerance,
+):
+    """:func:`update_tree` for a list of changed cells: the work of their ancestors and of
+    the nodes whose status changes, not of a box (a patch of some thousands of cells, some
+    tens of which change, costs those tens).
+
+    Parameters
+    ----------
+    changed : (m,) int64
+        C-order indices of the changed cells in the 3-axis grid ``shapes[depth]`` (any
+        order, repeats allowed).
+    cells, occupancy, weight, uniform, reference, mass, f, g, a, b, q, interior, shapes, offsets, beta, tolerance
+        As :func:`update_tree`'s.
+
+    Returns
+    -------
+    removed : (r, 4) int64
+        Rows ``(level, i, j, k)`` of the leaves that left the tree.
+    drawn : (n, 4) int64
+        The leaves that joined it, and those that stayed and hold a changed cell.
+    drawn_mass : (n, K) float64
+        Their ``p(t, y)`` on the stored scale (``weight / reference``).
+    """
+    depth = shapes.shape[0] - 1
+    classes = mass.shape[0]
+    # Bottom-up: each level's ancestors of the changed cells (sorted local indices), kept
+    # in ``dirty`` from ``begin[level]`` to ``end[level]``, each recomputed once.
+    here = unique_sorted(changed)
+    dirty = np.empty(here.shape[0] * (depth + 1), dtype=np.int64)
+    begin = np.zeros(depth + 1, dtype=np.int64)
+    end = np.zeros(depth + 1, dtype=np.int64)
+    dirty[: here.shape[0]] = here
+    end[depth] = used = here.shape[0]
+    last_w, last_phi = 0.0, 0.0
+    for level in range(depth - 1, -1, -1):
+        bcols, bdeep = shapes[level + 1, 1], shapes[level + 1, 2]
+        cols, deep = shapes[level, 1], shapes[level, 2]
+        parents = np.empty(here.shape[0], dtype=np.int64)
+        for index in range(here.shape[0]):
+            local = here[index]
+            i, j, k = local // (bdeep * bcols), (local // bdeep) % bcols, local % bdeep
+            parents[index] = ((i >> 1) * cols + (j >> 1)) * deep + (k >> 1)
+        here = unique_sorted(parents)
+        begin[level] = used
+        dirty[used : used + here.shape[0]] = here
+        used += here.shape[0]
+        end[level] = used
+        for index in range(here.shape[0]):
+            local = here[index]
+            i, j, k = local // (deep * cols), (local // deep) % cols, local % deep
+            last_w, last_phi = refresh_node(
+                cells,
+                occupancy,
+                weight,
+                uniform,
+                reference,
+                mass,
+                f,
+                g,
+                a,
+                b,
+                q,
+                shapes,
+                offsets,
+                level,
+                i,
+                j,
+                k,
+                beta,
+                tolerance,
+                last_w,
+                last_phi,
+            )
+    # Top-down: a node's status can change only where its Q did (a dirty node) or its
+    # parent's status did (a child of a flipped node); its being a leaf, the same.
+    removed = np.empty(16, dtype=np.int64)
+    drawn = np.empty(16, dtype=np.int64)
+    n_removed = n_drawn = 0
+    flipped = np.empty(0, dtype=np.int64)  # sorted local indices of the level above
+    for level in range(depth + 1):
+        rows, cols, deep = shapes[level, 0], shapes[level, 1], shapes[level, 2]
+        pcols = shapes[level - 1, 1] if level > 0 else 1
+        pdeep = shapes[level - 1, 2] if level > 0 else 1
+        # Candidates ``local * 2 + dirty``: a dirty node's entry sorts after its other one.
+        candidates = np.empty(end[level] - begin[level] + 8 * flipped.shape[0], dtype=np.int64)
+        n = 0
+        for index in range(begin[level], end[level]):
+            candidates[n] = dirty[index] * 2 + 1
+            n += 1
+        for index in range(flipped.shape[0]):
+            local = flipped[index]
+            pi, pj, pk = local // (pdeep * pcols), (local // pdeep) % pcols, local % pdeep
+            for i in range(2 * pi, min(2 * pi + 2, rows)):
+                for j in range(2 * pj, min(2 * pj + 2, cols)):
+                    for k in range(2 * pk, min(2 * pk + 2, deep)):
+                        candidates[n] = ((i * cols + j) * deep + k) * 2
+                        n += 1
+        candidates = np.sort(candidates[:n])
+        flipping = np.empty(n, dtype=np.int64)
+        n_flipping = 0
+        for index in range(n):
+            local = candidates[index] >> 1
+            if index + 1 < n and candidates[index + 1] >> 1 == local:
+                continue
+            i, j, k = local // (deep * cols), (local // deep) % cols, local % deep
+            if level == 0:
+                parent_now = parent_was = True
+            else:
+                parent = ((i >> 1) * pcols + (j >> 1)) * pdeep + (k >> 1)
+                parent_now = interior[offsets[level - 1] + parent]
+                at = np.searchsorted(flipped, parent)
+                parent_was = parent_now != (at < flipped.shape[0] and flipped[at] == parent)
+            node = offsets[level] + local
+            if level == depth:
+                was = now = False
+            else:
+                was = interior[node]
+                now = q[node] > 0.0 and parent_now
+                interior[node] = now
+                if was != now:
+                    flipping[n_flipping] = local
+                    n_flipping += 1
+            leaf_was = parent_was and not was
+            leaf_now = parent_now and not now
+            if leaf_was and not leaf_now:
+                removed, n_removed = push(removed, n_removed, node)
+            elif leaf_now and (not leaf_was or candidates[index] & 1):
+                drawn, n_drawn = push(drawn, n_drawn, node)
+        flipped = flipping[:n_flipping]
+    # The rows, and the masses of the drawn leaves (a cell's from the cell).
+    removed_rows = np.empty((n_removed, 4), dtype=np.int64)
+    drawn_rows = np.empty((n_drawn, 4), dtype=np.int64)
+    drawn_mass = np.empty((n_drawn, classes))
+    for index in range(n_removed + n_drawn):
+        node = removed[index] if index < n_removed else drawn[index - n_removed]
+        level = np.searchsorted(offsets, node, side="right") - 1
+        local = node - offsets[level]
+        cols, deep = shapes[level, 1], shapes[level, 2]
+        i, j, k = local // (deep * cols), (local // deep) % cols, local % deep
+        row = removed_rows[index] if index < n_removed else drawn_rows[index - n_removed]
+        row[0], row[1], row[2], row[3] = level, i, j, k
+        if index >= n_removed:
+            for y in range(classes):
+                if level == depth:
+                    value = cell_term(cells, occupancy, weight, uniform, reference, y, i, j, k)
+                else:
+                    value = mass[y, node]
+                drawn_mass[index - n_removed, y] = value
+    return removed_rows, drawn_rows, drawn_mass
+
+
 def tree_leaves(interior, shapes, offsets):
     """The ids of the leaves of the tree of ``interior`` (see :func:`update_tree`), sorted:
     the nodes whose parent is interior (the root: always) and that are not. Top-down
@@ -536,7 +778,10 @@ KERNELS = KernelSet(
         "occupancy_node",
         "push",
         "level_boxes",
+        "refresh_node",
         "update_tree",
+        "unique_sorted",
+        "update_cells",
         "tree_leaves",
         "paint_leaves",
     ),
