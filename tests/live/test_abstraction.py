@@ -78,6 +78,42 @@ def test_every_update_gives_the_fresh_tree_and_says_what_changed(ndim, classes):
             before = after
 
 
+@pytest.mark.parametrize("ndim", [1, 2, 3])
+def test_an_update_by_its_changed_cells_gives_the_fresh_tree_and_the_leaves_to_draw(ndim):
+    # Plain-Python kernels (small maps); patches of which a few cells change.
+    rng = np.random.default_rng(40 + ndim)
+    for _ in range(6):
+        shape, values, _, known = random_case(rng, ndim, 2)
+        prior = known.astype(float) if rng.random() < 0.7 else None
+        live = LiveAbstraction.from_occupancy(values, prior, known=known, beta=float(rng.choice([3.0, 30.0])))
+        before = assert_fresh(live)
+        for _ in range(8):
+            corner, patch, _, _ = random_patch(rng, shape, 2)
+            box = tuple(slice(c, c + s) for c, s in zip(corner, patch.shape, strict=True))
+            patch = np.where(rng.random(patch.shape) < 0.2, patch, values[box])
+            seen = np.where(rng.random(patch.shape) < 0.2, ~known[box], known[box])
+            weights = None if prior is None else seen.astype(float)
+            changed = np.flatnonzero((patch != values[box]) | (seen != known[box]))
+            trial = known.copy()
+            trial[box] = seen
+            if prior is not None and not trial.any():
+                continue  # no weight left anywhere
+            removed, drawn, mass = live.update_changed(corner, patch, seen, weights, changed)
+            values[box], known[box] = patch, seen
+            after = assert_fresh(live)
+            assert rows(removed) == rows(before.leaves) - rows(after.leaves)
+            lower, upper = after.leaf_boxes()
+            cells = np.array(np.unravel_index(changed, patch.shape)).T + np.array(corner)
+            holds = ((lower[:, None] <= cells[None]) & (upper[:, None] > cells[None])).all(axis=2).any(axis=1)
+            assert rows(drawn) == (rows(after.leaves) - rows(before.leaves)) | rows(after.leaves[holds])
+            # Their p(t, y), against the fresh tree's p(t) p(y|t), leaf by leaf.
+            index = {tuple(row): n for n, row in enumerate(after.leaves.tolist())}
+            chosen = [index[tuple(row)] for row in drawn.tolist()]
+            want = after.p_t[chosen, None] * np.nan_to_num(after.p_y_given_t[chosen])  # NaN: no mass
+            np.testing.assert_allclose(mass, want, rtol=1e-12, atol=1e-15)
+            before = after
+
+
 def test_a_block_that_fills_in_splits_the_root_as_the_search_does():
     # The 4 x 4 map of q_tree_search's example, built up from an empty map.
     live = LiveAbstraction(Problem.from_occupancy(np.zeros((4, 4))), beta=10)

@@ -35,7 +35,7 @@ from .budget import beta_for_leaves
 from .critical import CriticalBetas, DeferredKernels, kernels_for
 from .display import Cells, display_of
 from .kernels import KERNELS
-from .nodes import LeafChanges, changes_between, changes_of_codes, leaf_rows, rows_of_ids
+from .nodes import LeafChanges, changes_between, changes_of_codes, ids_of_rows, leaf_rows, rows_of_ids
 from .patches import changed_cells, check_patch
 
 __all__ = ["LiveAbstraction"]
@@ -127,10 +127,7 @@ class LiveAbstraction:
         of ``prior`` (integer weights, such as a known mask, keep the totals exact).
         """
         problem = Problem.from_occupancy(occupancy, prior, known=known)
-        raw = None if prior is None else np.asarray(prior, dtype=np.float64)
-        live = cls.__new__(cls)
-        live._setup(problem, raw, beta, max_leaves, engine)
-        return live
+        return cls._unnormalised(problem, prior, beta, max_leaves, engine)
 
     @classmethod
     def from_conditional(
@@ -138,9 +135,12 @@ class LiveAbstraction:
     ) -> LiveAbstraction:
         """As :meth:`from_occupancy`, for class distributions ``p(y|x)`` of shape (*grid, K)."""
         problem = Problem.from_conditional(p_y_given_x, prior, known=known)
-        raw = None if prior is None else np.asarray(prior, dtype=np.float64)
+        return cls._unnormalised(problem, prior, beta, max_leaves, engine)
+
+    @classmethod
+    def _unnormalised(cls, problem, prior, beta, max_leaves, engine) -> LiveAbstraction:
         live = cls.__new__(cls)
-        live._setup(problem, raw, beta, max_leaves, engine)
+        live._setup(problem, None if prior is None else np.asarray(prior, dtype=np.float64), beta, max_leaves, engine)
         return live
 
     def _setup(self, problem: Problem, raw, beta, max_leaves, engine) -> None:
@@ -230,6 +230,10 @@ class LiveAbstraction:
         self._mass = views(self._flat_mass, (self._classes,))
         self._f, self._g, self._a, self._b, self._q = (views(self._flat[name]) for name in ("f", "g", "a", "b", "q"))
         self._interior = views(self._flat_interior)
+        # The node arrays as the update kernels take them (:func:`ibtree.live.kernels.update_tree`).
+        flat = self._flat
+        self._nodes = (self._flat_mass, flat["f"], flat["g"], flat["a"], flat["b"], flat["q"], self._flat_interior)
+        self._nodes += (self._shapes3, offsets)
 
     def _search_all(self) -> None:
         """Q of every node bottom-up from the kept sums, then the interior status top-down
@@ -350,12 +354,8 @@ class LiveAbstraction:
         rows = np.asarray(nodes, dtype=np.int64).reshape(-1, 1 + self._ndim)
         out = np.empty((rows.shape[0], self._classes))
         scale = self._reference / self._total
-        level = rows[:, 0]
-        upper = level < self._depth
-        if upper.all():
-            out[:] = self._flat_mass[:, self._ids(rows)].T
-        else:
-            out[upper] = self._flat_mass[:, self._ids(rows[upper])].T
+        upper = rows[:, 0] < self._depth
+        out[upper] = self._flat_mass[:, ids_of_rows(rows[upper], self._offsets, self._shapes3, self._ndim)].T
         if scale != 1.0:
             out *= scale
         if not upper.all():
@@ -368,17 +368,6 @@ class LiveAbstraction:
             else:
                 out[chosen] = (self._conditional[(slice(None),) + index] * weight).T
         return out
-
-    def _ids(self, rows: np.ndarray) -> np.ndarray:
-        """Flat ids (:mod:`ibtree.live.kernels`) of rows of nodes above the cells."""
-        shapes = self._shapes3[rows[:, 0]]
-        ids = rows[:, 1].copy()
-        for axis in (1, 2):
-            ids *= shapes[:, axis]
-            if axis < self._ndim:
-                ids += rows[:, 1 + axis]
-        ids += self._offsets[rows[:, 0]]
-        return ids
 
     def leaf_display(self, leaves) -> np.ndarray:
         """:attr:`~ibtree.abstraction.Abstraction.p_y_given_t_display` of some leaves of the
@@ -439,14 +428,8 @@ class LiveAbstraction:
             [0, 1] or NaN, negative weights, or weights that leave no cell any: nothing is
             changed.
         """
-        corner, values, known, prior = check_patch(
-            corner,
-            occupancy,
-            known,
-            prior,
-            shape=self._shape,
-            classes=None if self._occupancy is not None else self._classes,
-        )
+        classes = None if self._occupancy is not None else self._classes
+        corner, values, known, prior = check_patch(corner, occupancy, known, prior, shape=self._shape, classes=classes)
         size = values.shape[1:] if self._occupancy is None else values.shape
         box = tuple(slice(c, c + s) for c, s in zip(corner, size, strict=True))
         changed = None  # every cell of the box, unless the compiled kernel is told which changed
@@ -504,18 +487,17 @@ class LiveAbstraction:
         ``changed``: C-order indices, in the patch, of every cell whose value, known flag
         or weight the patch changes. Returns ``(removed, drawn, mass)``: rows of the leaves
         removed; of those added and those that stayed and hold a changed cell; and the
-        latter's ``p(t, y)`` as :meth:`node_mass` gives it. Compiled, the work is the changed
-        cells' (:func:`ibtree.live.kernels.update_cells`); else, or when the prior's total
-        leaves its band, that of :meth:`update`.
+        latter's ``p(t, y)`` as :meth:`node_mass` gives it. The work is the changed cells'
+        (:func:`ibtree.live.kernels.update_cells`), not the patch's; with the numpy engine,
+        after :meth:`set_beta`, or when the prior's total leaves its band, :meth:`update`'s.
         """
         box = tuple(slice(c, c + s) for c, s in zip(corner, occupancy.shape, strict=True))
         total = self._total
         if prior is not None and self._weight is not None:
             total += float(prior.sum()) - float(self._weight[box].sum())
         band = self._reference / _RESCALE_FACTOR <= total <= self._reference * _RESCALE_FACTOR
-        if not (self._compiled and band and not self._q_stale and self._occupancy is not None) or (
-            prior is not None and self._weight is None
-        ):
+        fast = band and not (self._numpy or self._q_stale or self._occupancy is None)
+        if not fast or (prior is not None and self._weight is None):
             changes = self.update(corner, occupancy, known=known, prior=prior)
             drawn = np.concatenate([changes.added, changes.refreshed])
             return changes.removed, drawn, self.node_mass(drawn)
@@ -525,19 +507,12 @@ class LiveAbstraction:
         if known is not None:
             self._known[box] = known
         self._problem = self._levels_cache = self._abstraction = None
-        cells3 = tuple(self._shapes3[self._depth])
-        weight, uniform = (_NO_WEIGHTS, self._uniform) if self._weight is None else (self._weight.reshape(cells3), 0.0)
         local = np.unravel_index(changed, occupancy.shape)
         ids = np.ravel_multi_index(tuple(i + c for i, c in zip(local, corner, strict=True)), self._shape)
-        flat = self._flat
-        removed, drawn, mass = self._kernels.update_cells(
-            self._occupancy.reshape((1,) + cells3), True, weight, uniform, float(self._reference), self._flat_mass,
-            flat["f"], flat["g"], flat["a"], flat["b"], flat["q"], self._flat_interior, self._shapes3,
-            self._offsets, ids.astype(np.int64), float(self._beta), ZERO_TOLERANCE,
-        )  # fmt: skip
+        args = (*self._cell_args(), *self._nodes, ids, float(self._beta), ZERO_TOLERANCE)
+        removed, drawn, mass = self._kernels.update_cells(*args)
         self._critical.changed(*self._box3(corner, occupancy.shape))
-        if self._reference != self._total:
-            mass *= self._reference / self._total
+        mass *= self._reference / self._total  # node_mass's scale
         return removed[:, : 1 + self._ndim], drawn[:, : 1 + self._ndim], mass
 
     def set_beta(self, beta) -> LeafChanges:
@@ -590,47 +565,31 @@ class LiveAbstraction:
             self._refresh_q()
         lower, upper = self._box3(corner, size)
         refresh_lower, refresh_upper = (lower, upper) if refresh is None else self._box3(*refresh)
+        cell_args = self._cell_args()
+        if self._numpy:
+            args = (*cell_args, lower, upper, (refresh_lower, refresh_upper), float(self._beta), ZERO_TOLERANCE)
+            codes = self._arrays(*args)
+        else:
+            changed = _ALL_CHANGED if changed is None else np.ascontiguousarray(changed)
+            refresh = (refresh_lower, refresh_upper)
+            args = (*cell_args, *self._nodes, lower, upper, *refresh, changed, float(self._beta), ZERO_TOLERANCE)
+            codes = self._kernels.update_tree(*args)
+        self._critical.changed(lower, upper)
+        return changes_of_codes(codes, self._offsets, self._shapes3, self._ndim)
+
+    def _cell_args(self) -> tuple:
+        """The cells as the update kernels take them: ``cells, occupancy, weight, uniform,
+        reference`` (:func:`ibtree.live.kernels.update_tree`)."""
         cells3 = tuple(self._shapes3[self._depth])
         if self._occupancy is not None:
             cells = self._occupancy.reshape((1,) + cells3)
         else:
             cells = self._conditional.reshape((self._classes,) + cells3)
         if self._weight is None:
-            weight, uniform = _NO_WEIGHTS, self._uniform
+            weight, uniform = _NO_WEIGHTS, float(self._uniform)
         else:
             weight, uniform = self._weight.reshape(cells3), 0.0
-        if self._numpy:
-            refresh = (refresh_lower, refresh_upper)
-            uniform = float(uniform)
-            args = (cells, self._occupancy is not None, weight, uniform, float(self._reference), lower, upper, refresh)
-            codes = self._arrays(*args, float(self._beta), ZERO_TOLERANCE)
-            self._critical.changed(lower, upper)
-            return changes_of_codes(codes, self._offsets, self._shapes3, self._ndim)
-        codes = self._kernels.update_tree(
-            cells,
-            self._occupancy is not None,
-            weight,
-            uniform,
-            float(self._reference),
-            self._flat_mass,
-            self._flat["f"],
-            self._flat["g"],
-            self._flat["a"],
-            self._flat["b"],
-            self._flat["q"],
-            self._flat_interior,
-            self._shapes3,
-            self._offsets,
-            lower,
-            upper,
-            refresh_lower,
-            refresh_upper,
-            _ALL_CHANGED if changed is None else np.ascontiguousarray(changed),
-            float(self._beta),
-            ZERO_TOLERANCE,
-        )
-        self._critical.changed(lower, upper)
-        return changes_of_codes(codes, self._offsets, self._shapes3, self._ndim)
+        return cells, self._occupancy is not None, weight, uniform, float(self._reference)
 
     def _box3(self, corner, size):
         """A box of cells as the kernels' 3-axis first and past-last indices."""

@@ -15,6 +15,7 @@ __all__ = [
     "c_order",
     "changes_between",
     "changes_of_codes",
+    "ids_of_rows",
     "leaf_rows",
     "leaves_over",
     "node_rows",
@@ -79,6 +80,24 @@ def rows_of_ids(ids: np.ndarray, offsets: np.ndarray, shapes: np.ndarray, ndim: 
     for axis in range(ndim):
         rows[:, 1 + axis] = index[axis]
     return rows
+
+
+def ids_of_rows(rows: np.ndarray, offsets: np.ndarray, shapes: np.ndarray, ndim: int) -> np.ndarray:
+    """Node ids of rows ``(level, i_0, ...)`` of nodes above the cells: the inverse of
+    :func:`rows_of_ids`.
+
+    >>> offsets, shapes = np.array([0, 1, 3]), np.array([[1, 1, 1], [2, 1, 1], [4, 1, 1]])
+    >>> ids_of_rows(np.array([[0, 0], [1, 1]]), offsets, shapes, 1).tolist()
+    [0, 2]
+    """
+    level_shapes = shapes[rows[:, 0]]
+    ids = rows[:, 1].copy()
+    for axis in (1, 2):
+        ids *= level_shapes[:, axis]
+        if axis < ndim:
+            ids += rows[:, 1 + axis]
+    ids += offsets[rows[:, 0]]
+    return ids
 
 
 def sorted_rows(rows: np.ndarray) -> np.ndarray:
