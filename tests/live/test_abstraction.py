@@ -78,37 +78,45 @@ def test_every_update_gives_the_fresh_tree_and_says_what_changed(ndim, classes):
             before = after
 
 
+@pytest.mark.parametrize("engine", ["auto", "numpy"])
 @pytest.mark.parametrize("ndim", [1, 2, 3])
-def test_an_update_by_its_changed_cells_gives_the_fresh_tree_and_the_leaves_to_draw(ndim):
+def test_an_update_by_its_changed_cells_gives_the_fresh_tree_and_the_leaves_to_draw(ndim, engine):
     # Plain-Python kernels (small maps); patches of which a few cells change.
     rng = np.random.default_rng(40 + ndim)
-    for _ in range(6):
+    for _ in range(5):
         shape, values, _, known = random_case(rng, ndim, 2)
         prior = known.astype(float) if rng.random() < 0.7 else None
-        live = LiveAbstraction.from_occupancy(values, prior, known=known, beta=float(rng.choice([3.0, 30.0])))
+        beta = float(rng.choice([3.0, 30.0]))
+        live = LiveAbstraction.from_occupancy(values, prior, known=known, beta=beta, engine=engine)
         before = assert_fresh(live)
         for _ in range(8):
             corner, patch, _, _ = random_patch(rng, shape, 2)
             box = tuple(slice(c, c + s) for c, s in zip(corner, patch.shape, strict=True))
-            patch = np.where(rng.random(patch.shape) < 0.2, patch, values[box])
-            seen = np.where(rng.random(patch.shape) < 0.2, ~known[box], known[box])
-            weights = None if prior is None else seen.astype(float)
-            changed = np.flatnonzero((patch != values[box]) | (seen != known[box]))
-            trial = known.copy()
-            trial[box] = seen
-            if prior is not None and not trial.any():
+            new_values, new_known = values.copy(), known.copy()
+            new_values[box] = np.where(rng.random(patch.shape) < 0.2, patch, values[box])
+            new_known[box] = np.where(rng.random(patch.shape) < 0.2, ~known[box], known[box])
+            if prior is not None and not new_known.any():
                 continue  # no weight left anywhere
-            removed, drawn, mass = live.update_changed(corner, patch, seen, weights, changed)
-            values[box], known[box] = patch, seen
+            cells = np.flatnonzero((new_values != values) | (new_known != known))
+            if not cells.size:
+                continue
+            index = np.unravel_index(cells, shape)
+            weights = None if prior is None else new_known[index].astype(float)
+            removed, drawn, mass = live.update_changed(cells, new_values[index], new_known[index], weights)
+            values, known = new_values, new_known
             after = assert_fresh(live)
             assert rows(removed) == rows(before.leaves) - rows(after.leaves)
             lower, upper = after.leaf_boxes()
-            cells = np.array(np.unravel_index(changed, patch.shape)).T + np.array(corner)
-            holds = ((lower[:, None] <= cells[None]) & (upper[:, None] > cells[None])).all(axis=2).any(axis=1)
-            assert rows(drawn) == (rows(after.leaves) - rows(before.leaves)) | rows(after.leaves[holds])
+            points = np.array(index).T
+            holds = ((lower[:, None] <= points[None]) & (upper[:, None] > points[None])).all(axis=2).any(axis=1)
+            needed = (rows(after.leaves) - rows(before.leaves)) | rows(after.leaves[holds])
+            if engine == "auto":
+                assert rows(drawn) == needed
+            else:  # the leaves over the changed cells' box
+                assert needed <= rows(drawn) <= rows(after.leaves)
             # Their p(t, y), against the fresh tree's p(t) p(y|t), leaf by leaf.
-            index = {tuple(row): n for n, row in enumerate(after.leaves.tolist())}
-            chosen = [index[tuple(row)] for row in drawn.tolist()]
+            order = {tuple(row): n for n, row in enumerate(after.leaves.tolist())}
+            chosen = [order[tuple(row)] for row in drawn.tolist()]
             want = after.p_t[chosen, None] * np.nan_to_num(after.p_y_given_t[chosen])  # NaN: no mass
             np.testing.assert_allclose(mass, want, rtol=1e-12, atol=1e-15)
             before = after

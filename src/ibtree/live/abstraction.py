@@ -36,7 +36,7 @@ from .critical import CriticalBetas, DeferredKernels, kernels_for
 from .display import Cells, display_of
 from .kernels import KERNELS
 from .nodes import LeafChanges, changes_between, changes_of_codes, ids_of_rows, leaf_rows, rows_of_ids
-from .patches import changed_cells, check_patch
+from .patches import box_patches, changed_cells, check_patch
 
 __all__ = ["LiveAbstraction"]
 
@@ -153,25 +153,17 @@ class LiveAbstraction:
         self._depth = problem.depth
         self._ndim = problem.ndim
         self._classes = problem.n_classes
-        if problem.occupancy is not None:
-            self._occupancy = np.array(problem.occupancy)
-            self._conditional = None
-        else:
-            self._occupancy = None
-            self._conditional = np.array(problem.conditional)
-        if raw is None:
-            self._uniform = float(problem.weight.reshape(-1)[0])  # every cell's, never stored
-            self._weight = None
-        else:
-            self._uniform = None
-            self._weight = np.array(raw, dtype=np.float64)
+        occupancy = problem.occupancy is not None
+        self._occupancy = np.array(problem.occupancy) if occupancy else None
+        self._conditional = None if occupancy else np.array(problem.conditional)
+        self._uniform = float(problem.weight.reshape(-1)[0]) if raw is None else None  # every cell's; not stored
+        self._weight = None if raw is None else np.array(raw, dtype=np.float64)
         self._known = np.array(problem.known)
         # ``.problem`` is always the problem of the current arrays (a non-uniform prior
         # renormalised once more), so that a fresh search on it sees this one's weights.
         self._problem = problem if self._weight is None else None
         self._shapes = [level_shape(self._shape, self._depth, k) for k in range(self._depth + 1)]
-        self._levels_cache = None
-        self._abstraction = None
+        self._levels_cache = self._abstraction = None
         self.rebuilds = 0
         # Compiled once the map is large enough for that to pay (or Numba is loaded already).
         size = int(np.prod(self._shape, dtype=np.int64))
@@ -231,9 +223,8 @@ class LiveAbstraction:
         self._f, self._g, self._a, self._b, self._q = (views(self._flat[name]) for name in ("f", "g", "a", "b", "q"))
         self._interior = views(self._flat_interior)
         # The node arrays as the update kernels take them (:func:`ibtree.live.kernels.update_tree`).
-        flat = self._flat
-        self._nodes = (self._flat_mass, flat["f"], flat["g"], flat["a"], flat["b"], flat["q"], self._flat_interior)
-        self._nodes += (self._shapes3, offsets)
+        rows = (self._flat[name] for name in ("f", "g", "a", "b", "q"))
+        self._nodes = (self._flat_mass, *rows, self._flat_interior, self._shapes3, offsets)
 
     def _search_all(self) -> None:
         """Q of every node bottom-up from the kept sums, then the interior status top-down
@@ -289,13 +280,12 @@ class LiveAbstraction:
     def problem(self) -> Problem:
         """The current problem (built on first read after an update)."""
         if self._problem is None:
-            prior = None if self._weight is None else self._weight
+            known, prior = self._known, self._weight
             if self._occupancy is not None:
-                self._problem = Problem.from_occupancy(self._occupancy, prior=prior, known=self._known)
+                self._problem = Problem.from_occupancy(self._occupancy, prior=prior, known=known)
             else:
-                self._problem = Problem.from_conditional(
-                    np.moveaxis(self._conditional, 0, -1), prior=prior, known=self._known
-                )
+                classes = np.moveaxis(self._conditional, 0, -1)
+                self._problem = Problem.from_conditional(classes, prior=prior, known=known)
         return self._problem
 
     @property
@@ -480,38 +470,49 @@ class LiveAbstraction:
             return changes_between(before, self._interior, self._shape, self._depth, self._shapes, box)
         return self._propagate(corner, size, changed=changed)
 
-    def update_changed(self, corner, occupancy, known, prior, changed):
-        """:meth:`update` of an occupancy patch whose changed cells the caller knows, for a
-        caller that checked the arrays (as :meth:`update` does) and wants the leaves to draw.
+    def update_changed(self, cells, occupancy, known=None, prior=None):
+        """Change some cells of an occupancy map at the cost of those cells, not of their box
+        (:func:`ibtree.live.kernels.update_cells`; with the numpy engine, after
+        :meth:`set_beta` or when the prior's total leaves its band, :meth:`update` of their
+        box), for a caller that checked the values (as :meth:`update` does) and draws leaves.
 
-        ``changed``: C-order indices, in the patch, of every cell whose value, known flag
-        or weight the patch changes. Returns ``(removed, drawn, mass)``: rows of the leaves
-        removed; of those added and those that stayed and hold a changed cell; and the
-        latter's ``p(t, y)`` as :meth:`node_mass` gives it. The work is the changed cells'
-        (:func:`ibtree.live.kernels.update_cells`), not the patch's; with the numpy engine,
-        after :meth:`set_beta`, or when the prior's total leaves its band, :meth:`update`'s.
+        Parameters
+        ----------
+        cells : ndarray of int64, shape (m,)
+            C-order indices of the cells in the grid, sorted, each once.
+        occupancy, known, prior : ndarray, shape (m,)
+            Their new ``p(y=1|x)``, known flags and prior weights (None: unchanged).
+
+        Returns
+        -------
+        removed, drawn : ndarray of int64, shape (n, 1 + d)
+            Rows of the leaves removed; of those added and (at least) those that stayed
+            and hold a changed cell.
+        mass : ndarray of float64, shape (n, 2)
+            ``p(t, y)`` of the drawn leaves, as :meth:`node_mass` gives it.
         """
-        box = tuple(slice(c, c + s) for c, s in zip(corner, occupancy.shape, strict=True))
-        total = self._total
+        index, total = np.unravel_index(cells, self._shape), self._total
         if prior is not None and self._weight is not None:
-            total += float(prior.sum()) - float(self._weight[box].sum())
+            total += float(prior.sum()) - float(self._weight[index].sum())
         band = self._reference / _RESCALE_FACTOR <= total <= self._reference * _RESCALE_FACTOR
         fast = band and not (self._numpy or self._q_stale or self._occupancy is None)
+        corner = tuple(int(axis.min()) for axis in index)
+        size = tuple(int(axis.max()) + 1 - c for axis, c in zip(index, corner, strict=True))
         if not fast or (prior is not None and self._weight is None):
-            changes = self.update(corner, occupancy, known=known, prior=prior)
+            pairs = ((self._occupancy, occupancy), (self._known, known), (self._weight, prior))
+            patch, known, prior = box_patches(index, corner, size, pairs, self._uniform)
+            changes = self.update(corner, patch, known=known, prior=prior)
             drawn = np.concatenate([changes.added, changes.refreshed])
             return changes.removed, drawn, self.node_mass(drawn)
         if prior is not None:
-            self._weight[box], self._total = prior, total
-        self._occupancy[box] = occupancy
+            self._weight[index], self._total = prior, total
+        self._occupancy[index] = occupancy
         if known is not None:
-            self._known[box] = known
+            self._known[index] = known
         self._problem = self._levels_cache = self._abstraction = None
-        local = np.unravel_index(changed, occupancy.shape)
-        ids = np.ravel_multi_index(tuple(i + c for i, c in zip(local, corner, strict=True)), self._shape)
-        args = (*self._cell_args(), *self._nodes, ids, float(self._beta), ZERO_TOLERANCE)
+        args = (*self._cell_args(), *self._nodes, cells, float(self._beta), ZERO_TOLERANCE)
         removed, drawn, mass = self._kernels.update_cells(*args)
-        self._critical.changed(*self._box3(corner, occupancy.shape))
+        self._critical.changed(*self._box3(corner, size))
         mass *= self._reference / self._total  # node_mass's scale
         return removed[:, : 1 + self._ndim], drawn[:, : 1 + self._ndim], mass
 

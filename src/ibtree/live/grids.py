@@ -286,24 +286,81 @@ class LiveGrid:
 
     # -- internals -----------------------------------------------------------------------------
     def _apply(self, corner, cells):
-        """Change the input cells at ``corner`` (array order); return the box of changed values."""
+        """Change the input cells at ``corner`` (array order); return the box of changed values.
+
+        Only the cells that differ from the input grid are passed on
+        (:meth:`LiveAbstraction.update_changed`): an exploration's patch (the sensor's box,
+        some thousands of cells) changes some tens of them.
+        """
         r0, c0 = corner
         before = self._cells[r0 : r0 + cells.shape[0], c0 : c0 + cells.shape[1]]
-        changed = np.flatnonzero(cells != before)
-        if not changed.size:
+        rows, cols = np.nonzero(cells != before)
+        if not rows.size:
             return None
-        occupancy, known, prior = grid_problem_arrays(cells[::-1], self.unknown)
+        new = cells[rows, cols]
+        before[rows, cols] = new
+        rows += r0
+        cols += c0
+        occupancy, known, prior = grid_problem_arrays(new[None], self.unknown)  # one row
         total = self.live.prior_total
-        removed, leaves, mass = self.live.update_changed(corner, occupancy, known, prior, changed)
-        before[...] = cells
-        self._track_halves(removed, leaves, mass)
+        ids = rows * self._cells.shape[1] + cols
+        removed, leaves, mass = self.live.update_changed(
+            ids, occupancy[0], known[0], None if prior is None else prior[0]
+        )
+        if not KERNELS.is_compiled:
+            self._track_halves(removed, leaves, mass)
+            if self.live.prior_total != total and self._halves:
+                halves = self._half_rows()
+                leaves = np.unique(np.concatenate([leaves, halves]), axis=0)
+                mass = self.live.node_mass(leaves)
+            return self._render(leaves, mass, (rows, cols))
+        # Compiled: the values, the halves test and the painting in one kernel call.
+        boxes = [self._draw(leaves, mass, rows, cols, removed)]
         if self.live.prior_total != total and self._halves:
-            halves = np.array(sorted(self._halves), dtype=np.int64)
-            halves = np.column_stack([halves >> 42, (halves >> 21) & _LOW, halves & _LOW])
-            leaves = np.unique(np.concatenate([leaves, halves]), axis=0)
-            mass = self.live.node_mass(leaves)
-        patch = (slice(r0, r0 + cells.shape[0]), slice(c0, c0 + cells.shape[1]))
-        return self._render(leaves, mass, patch)
+            halves = self._half_rows()
+            boxes.append(self._draw(halves, self.live.node_mass(halves), rows[:0], cols[:0], removed[:0]))
+        boxes = [box for box in boxes if box is not None]
+        if not boxes:
+            return None
+        (a0, b0), (a1, b1) = boxes[0]
+        for (e0, f0), (e1, f1) in boxes[1:]:
+            a0, b0, a1, b1 = min(a0, e0), min(b0, f0), max(a1, e1), max(b1, f1)
+        return (a0, b0), (a1, b1)
+
+    def _half_rows(self) -> np.ndarray:
+        """The rows of the leaves held in :attr:`_halves`, sorted."""
+        halves = np.array(sorted(self._halves), dtype=np.int64)
+        return np.column_stack([halves >> 42, (halves >> 21) & _LOW, halves & _LOW])
+
+    def _draw(self, leaves, mass, rows, cols, removed):
+        """:meth:`_track_halves` and :meth:`_render` by the compiled kernel
+        (:func:`ibtree.live.kernels.draw_leaves`), the changed cells ``rows, cols``."""
+        kernels = KERNELS.compiled()
+        count_halves = self.unknown == "ignore"
+        total = float(self.live.prior_total)
+        args = (leaves, mass, total, count_halves, self._cells, self._values, self.live.depth, rows, cols)
+        r0, c0, r1, c1, near, half = kernels.draw_leaves(*args)
+        box = [(r0, c0, r1, c1)] if r1 > 0 else []
+        if near.size:
+            value = np.rint(100.0 * self.live.leaf_display(leaves[near])[:, 1]).astype(np.int8)
+            levels, rows_, cols_ = (np.ascontiguousarray(leaves[near, k]) for k in range(3))
+            painted = kernels.paint_leaves(levels, rows_, cols_, value, self._cells, self._values, self.live.depth)
+            if painted[2] > 0:
+                box.append(painted)
+        if self._halves:
+            if removed.size:
+                self._halves.difference_update(_keys(removed).tolist())
+            gone = _keys(leaves[~half])
+            if len(self._halves) < gone.size:
+                held = np.fromiter(self._halves, dtype=np.int64, count=len(self._halves))
+                gone = gone[np.isin(gone, held)]
+            self._halves.difference_update(gone.tolist())
+        if half.any():
+            self._halves.update(_keys(leaves[half]).tolist())
+        if not box:
+            return None
+        box = np.array(box)
+        return (int(box[:, 0].min()), int(box[:, 1].min())), (int(box[:, 2].max()), int(box[:, 3].max()))
 
     def _track_halves(self, removed: np.ndarray, leaves: np.ndarray, mass: np.ndarray) -> None:
         if removed.size:
@@ -325,14 +382,14 @@ class LiveGrid:
             self._halves.difference_update(gone.tolist())
         self._halves.update(keys[half].tolist())
 
-    def _render(self, leaves: np.ndarray, mass: np.ndarray, patch=None):
+    def _render(self, leaves: np.ndarray, mass: np.ndarray, changed=None):
         """Write the values of ``leaves`` (their ``p(t, y)``: ``mass``) into the output grid,
-        and -1 on the unknown cells of ``patch`` (a box of changed cells); return the box of
-        changed values or None.
+        and -1 on the unknown ones of the ``changed`` cells (row and column indices); return
+        the box of changed values or None.
 
         A leaf without mass holds no known cell (every known cell weighs something, under
         either policy), so all its cells show -1; a cell of it showed something else before
-        only if it was known, that is if it lies in ``patch``. Those leaves are not drawn.
+        only if it was known, that is if it changed. Those leaves are not drawn.
         A leaf's value comes from its stored masses, except where ``100 p(y=1|t)`` lies
         within 1e-7 of a rounding boundary (an integer and a half): there the masses are
         summed afresh as the search sums them (:meth:`LiveAbstraction.leaf_display`), so that
@@ -359,11 +416,10 @@ class LiveGrid:
             r0, c0, r1, c1 = paint(levels, rows, cols, value, self._cells, self._values, live.depth)
             if r1 > 0:
                 boxes.append((r0, c0, r1, c1))
-        if patch is not None:
-            differs = (self._cells[patch] < 0) & (self._values[patch] != -1)
+        if changed is not None:
+            differs = (self._cells[changed] < 0) & (self._values[changed] != -1)
             if differs.any():
-                local = np.nonzero(differs)
-                r, c = local[0] + patch[0].start, local[1] + patch[1].start
+                r, c = changed[0][differs], changed[1][differs]
                 boxes.append((r.min(), c.min(), r.max() + 1, c.max() + 1))
                 self._values[r, c] = -1
         if not boxes:

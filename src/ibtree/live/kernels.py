@@ -28,6 +28,7 @@ from ..core.jit import KernelSet
 __all__ = [
     "KERNELS",
     "REMOVED",
+    "draw_leaves",
     "ADDED",
     "REFRESHED",
     "node_gain_cost",
@@ -766,6 +767,73 @@ def paint_leaves(levels, rows_, cols_, values, cells, out, depth):
     return r0, c0, r1, c1
 
 
+def draw_leaves(leaves, mass, total, count_halves, cells, out, depth, changed_rows, changed_cols):
+    """Draw leaves of a 2-D tree into a grid's values (``out``: int8, array order, the shape
+    of ``cells``, the input grid: ``-1`` unknown): every known cell of a leaf with mass gets
+    ``rint(100 p(y=1|t))``, every unknown one -1; the changed cells that are unknown, -1.
+
+    Parameters
+    ----------
+    leaves : (n, 3) int64
+        Rows ``(level, i, j)``.
+    mass : (n, 2) float64
+        Their ``p(t, y)``.
+    total : float
+        The prior's total: with ``count_halves`` every known cell weighs ``1 / total``.
+    count_halves : bool
+    cells, out : (height, width) int8
+    depth : int
+    changed_rows, changed_cols : (m,) int64
+        Cells that changed.
+
+    Returns
+    -------
+    r0, c0, r1, c1 : int
+        The box of the values that changed (``r1 = 0``: none).
+    near : (k,) int64
+        The leaves whose ``100 p(y=1|t)`` lies within 1e-7 of an integer and a half, not
+        drawn (their rounding needs the exact sums).
+    half : (n,) bool
+        With ``count_halves``: whether a leaf's exact value is an integer and a half (its
+        known cells and their summed percentages, whole numbers, recovered from its mass).
+    """
+    height, width = out.shape
+    r0, c0, r1, c1 = height, width, 0, 0
+    n = leaves.shape[0]
+    half = np.zeros(n, dtype=np.bool_)
+    near = np.empty(n, dtype=np.int64)
+    n_near = 0
+    for index in range(n):
+        m0, m1 = mass[index, 0], mass[index, 1]
+        if count_halves:
+            count = np.int64(np.rint(m0 * total + m1 * total))
+            percent = np.int64(np.rint(100.0 * (m1 * total)))
+            half[index] = count > 0 and (2 * percent) % max(2 * count, 1) == count
+        p_t = m0 + m1
+        if not p_t > 0.0:
+            continue
+        exact = 100.0 * (m1 / p_t)
+        if abs(exact - np.floor(exact) - 0.5) < 1e-7:
+            near[n_near] = index
+            n_near += 1
+            continue
+        value = np.int8(np.rint(exact))
+        side = 1 << (depth - leaves[index, 0])
+        top, left = leaves[index, 1] * side, leaves[index, 2] * side
+        for r in range(top, min(top + side, height)):
+            for c in range(left, min(left + side, width)):
+                new = value if cells[r, c] >= 0 else np.int8(-1)
+                if out[r, c] != new:
+                    out[r, c] = new
+                    r0, c0, r1, c1 = min(r0, r), min(c0, c), max(r1, r + 1), max(c1, c + 1)
+    for index in range(changed_rows.shape[0]):
+        r, c = changed_rows[index], changed_cols[index]
+        if cells[r, c] < 0 and out[r, c] != -1:
+            out[r, c] = -1
+            r0, c0, r1, c1 = min(r0, r), min(c0, c), max(r1, r + 1), max(c1, c + 1)
+    return r0, c0, r1, c1, near[:n_near].copy(), half
+
+
 #: The kernels of this module, compiled on first use (:class:`~ibtree.core.jit.KernelSet`).
 KERNELS = KernelSet(
     __name__,
@@ -784,5 +852,6 @@ KERNELS = KernelSet(
         "update_cells",
         "tree_leaves",
         "paint_leaves",
+        "draw_leaves",
     ),
 )

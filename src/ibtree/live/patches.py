@@ -7,7 +7,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["changed_cells", "check_patch"]
+__all__ = ["box_patches", "changed_cells", "check_patch"]
 
 
 def check_patch(corner, values, known, prior, *, shape: tuple[int, ...], classes: int | None):
@@ -107,3 +107,24 @@ def changed_cells(cells, values, weights, prior, *, classes: bool) -> np.ndarray
     if prior is not None:
         changed |= weights != prior
     return changed.reshape(changed.shape + (1,) * (3 - changed.ndim))
+
+
+def box_patches(index, corner, size, pairs, fill):
+    """The patches of a box that set some of its cells: for each ``(array, values)`` of
+    ``pairs``, the box of ``array`` at ``corner`` (of ``size``; ``fill`` everywhere if
+    ``array`` is None) with ``values`` at the cells ``index`` (a tuple of index arrays,
+    one per axis, in the grid); None where ``values`` is None.
+
+    >>> box_patches((np.array([1]), np.array([2])), (1, 1), (1, 2), [(np.zeros((3, 3)), [7.0]), (None, None)], 0.5)
+    [array([[0., 7.]]), None]
+    """
+    box = tuple(slice(c, c + s) for c, s in zip(corner, size, strict=True))
+    local = tuple(axis - c for axis, c in zip(index, corner, strict=True))
+    patches = []
+    for array, values in pairs:
+        patch = None
+        if values is not None:
+            patch = np.full(size, fill) if array is None else array[box].copy()
+            patch[local] = values
+        patches.append(patch)
+    return patches
