@@ -158,3 +158,63 @@ def test_a_patch_that_changes_a_few_of_its_cells_recomputes_as_a_whole_box_does(
             np.testing.assert_allclose(first.b[level], second.b[level], rtol=1e-12, atol=1e-14)
         fresh = q_tree_search(Problem.from_occupancy(occupancy, known.astype(float), known=known), 60)
         assert np.array_equal(compiled.leaves, fresh.leaves), step
+
+
+def test_draw_leaves_paints_the_rounded_values_and_finds_the_halves():
+    # The plain-Python kernel on the leaves of fresh trees of small grids whose values make
+    # leaves of exact halves (two cells of 0 and 25: 12.5), against integer arithmetic.
+    rng = np.random.default_rng(9)
+    halves = 0
+    for _ in range(6):
+        data = rng.choice(np.array([-1, 0, 25, 50, 100], dtype=np.int8), size=(7, 9))
+        data[0, 0] = 25
+        cells = data[::-1].copy()  # array order
+        known = cells >= 0
+        tree = q_tree_search(Problem.from_occupancy(np.where(known, cells / 100.0, 0.0), known * 1.0, known=known), 4)
+        leaves = np.asarray(tree.leaves)
+        mass = tree.p_t[:, None] * np.nan_to_num(tree.p_y_given_t)
+        out = rng.choice(np.array([-1, 3], dtype=np.int8), size=cells.shape)
+        before = out.copy()
+        unknown = np.nonzero(~known)
+        r0, c0, r1, c1, near, half = KERNELS.python.draw_leaves(
+            leaves, mass, float(known.sum()), True, cells, out, tree.depth, unknown[0], unknown[1]
+        )
+        side = 1 << (tree.depth - leaves[:, 0])
+        expected = before.copy()
+        for n, (_, i, j) in enumerate(leaves.tolist()):
+            box = (slice(i * side[n], (i + 1) * side[n]), slice(j * side[n], (j + 1) * side[n]))
+            count, total = int(known[box].sum()), int(cells[box][known[box]].astype(int).sum())
+            # The exact value total / count is an integer and a half iff 2 total = (2 m + 1) count.
+            assert bool(half[n]) == (count > 0 and (2 * total) % (2 * count) == count)
+            assert (n in near.tolist()) == (count > 0 and (2 * total) % (2 * count) == count)
+            if count and n not in near.tolist():
+                expected[box] = np.where(known[box], round(total / count), -1)  # not a half: no tie
+        expected[~known] = -1
+        assert np.array_equal(out, expected)
+        rows, cols = np.nonzero(expected != before)
+        if rows.size:
+            assert (r0, c0, r1, c1) == (rows.min(), cols.min(), rows.max() + 1, cols.max() + 1)
+        else:
+            assert r1 == 0
+        halves += int(half.sum())
+    assert halves > 0
+
+
+@pytest.mark.parametrize("unknown", ["ignore", "uncertain"])
+def test_a_compiled_live_grid_of_quarter_percent_cells_writes_every_update_as_a_fresh_solve(unknown):
+    # Cells of 0, 25, 50 and 100 percent: leaves whose exact value is an integer and a half
+    # (12.5, 37.5), redrawn as the known cells' count moves; a small grid, the kernels compiled.
+    KERNELS.compiled()
+    rng = np.random.default_rng(12)
+    truth = rng.choice(np.array([0, 25, 50, 100], dtype=np.int8), size=(21, 30))
+    grid = np.where(rng.random(truth.shape) < 0.3, truth, -1).astype(np.int8)
+    grid[0, 0] = truth[0, 0]
+    live = LiveGrid(20.0, unknown=unknown)
+    live.grid(GridInfo(0.05, 30, 21, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)), grid)
+    for _ in range(30):
+        h, w = (int(v) for v in rng.integers(1, 8, size=2))
+        y, x = int(rng.integers(0, 21 - h + 1)), int(rng.integers(0, 30 - w + 1))
+        patch = np.where(rng.random((h, w)) < 0.5, truth[y : y + h, x : x + w], grid[y : y + h, x : x + w])
+        live.update(x, y, patch)
+        grid[y : y + h, x : x + w] = patch
+        assert np.array_equal(live.values, solve_grid(grid, 20.0, unknown=unknown))
