@@ -212,7 +212,7 @@ class LiveAbstraction:
         block = np.zeros((self._classes + len(ROWS), n))
         self._flat_mass = block[: self._classes]
         self._flat = dict(zip(ROWS, block[self._classes :], strict=True))
-        self._flat_interior = np.zeros(n, dtype=bool)
+        self._flat_interior, self._marks = np.zeros(n, dtype=bool), np.zeros(n, dtype=np.uint8)  # update_cells's
         self._arrays = ArrayUpdate(block, self._flat_interior, self._shapes3, offsets)
         self._critical = CriticalBetas(n, self._shapes3, self._offsets, self._critical_kernels)
 
@@ -510,7 +510,7 @@ class LiveAbstraction:
         if known is not None:
             self._known[index] = known
         self._problem = self._levels_cache = self._abstraction = None
-        args = (*self._cell_args(), *self._nodes, cells, float(self._beta), ZERO_TOLERANCE)
+        args = (*self._cell_args(), *self._nodes, cells, self._marks, float(self._beta), ZERO_TOLERANCE)
         removed, drawn, mass = self._kernels.update_cells(*args)
         self._critical.changed(*self._box3(corner, size))
         mass *= self._reference / self._total  # node_mass's scale

@@ -40,6 +40,8 @@ __all__ = [
 
 #: Codes of the changes :func:`update_tree` reports (``id * 3 + code``).
 REMOVED, ADDED, REFRESHED = 0, 1, 2
+#: Marks of :func:`update_cells`: a node recomputed, a node whose interior status changed.
+DIRTY, FLIPPED = 1, 2
 #: Bits per nat.
 BITS_PER_NAT = 1.0 / np.log(2.0)
 
@@ -519,16 +521,30 @@ def update_tree(
     return changes[:count].copy()
 
 
-def unique_sorted(values):
-    """The distinct values of ``values``, sorted (a new array)."""
-    ordered = np.sort(values)
-    out = np.empty(ordered.shape[0], dtype=np.int64)
-    n = 0
-    for index in range(ordered.shape[0]):
-        if n == 0 or ordered[index] != out[n - 1]:
-            out[n] = ordered[index]
-            n += 1
-    return out[:n]
+def unravel(local, cols, deep):
+    """``(i, j, k)`` of C-order index ``local`` in a level of shape ``(*, cols, deep)``
+    (one integer division, not three, on a 2-D grid's levels)."""
+    if deep == 1:
+        i = local // cols
+        return i, local - i * cols, 0
+    rest = local // deep
+    i = rest // cols
+    return i, rest - i * cols, local - rest * deep
+
+
+def node_status(interior, q, marks, node, parent):
+    """Set node ``node``'s interior status from its ``Q`` and its parent's status (``parent``:
+    the parent's id, or -1 for the root; a parent marked :data:`FLIPPED` had the other status
+    before). Returns ``(was_leaf, is_leaf, flipped)``."""
+    if parent < 0:
+        parent_now = parent_was = True
+    else:
+        parent_now = interior[parent]
+        parent_was = parent_now != ((marks[parent] & FLIPPED) != 0)
+    was = interior[node]
+    now = q[node] > 0.0 and parent_now
+    interior[node] = now
+    return parent_was and not was, parent_now and not now, was != now
 
 
 def update_cells(
@@ -547,6 +563,7 @@ def update_cells(
     shapes,
     offsets,
     changed,
+    marks,
     beta,
     tolerance,
 ):
@@ -557,8 +574,9 @@ def update_cells(
     Parameters
     ----------
     changed : (m,) int64
-        C-order indices of the changed cells in the 3-axis grid ``shapes[depth]`` (any
-        order, repeats allowed).
+        C-order indices of the changed cells in the 3-axis grid ``shapes[depth]``, each once.
+    marks : (offsets[depth],) uint8
+        Zero; used for :data:`DIRTY` and :data:`FLIPPED` nodes, and zero again on return.
     cells, occupancy, weight, uniform, reference, mass, f, g, a, b, q, interior, shapes, offsets, beta, tolerance
         As :func:`update_tree`'s.
 
@@ -573,110 +591,106 @@ def update_cells(
     """
     depth = shapes.shape[0] - 1
     classes = mass.shape[0]
-    # Bottom-up: each level's ancestors of the changed cells (sorted local indices), kept
-    # in ``dirty`` from ``begin[level]`` to ``end[level]``, each recomputed once.
-    here = unique_sorted(changed)
-    dirty = np.empty(here.shape[0] * (depth + 1), dtype=np.int64)
+    m = changed.shape[0]
+    # Bottom-up: each level's ancestors of the changed cells (ids, each once: marked dirty),
+    # in ``dirty`` from ``begin[level]`` to ``end[level]``, recomputed from their children.
+    dirty = np.empty(max(m, 1) * max(depth, 1), dtype=np.int64)
     begin = np.zeros(depth + 1, dtype=np.int64)
     end = np.zeros(depth + 1, dtype=np.int64)
-    dirty[: here.shape[0]] = here
-    end[depth] = used = here.shape[0]
+    used = 0
     last_w, last_phi = 0.0, 0.0
     for level in range(depth - 1, -1, -1):
-        bcols, bdeep = shapes[level + 1, 1], shapes[level + 1, 2]
         cols, deep = shapes[level, 1], shapes[level, 2]
-        parents = np.empty(here.shape[0], dtype=np.int64)
-        for index in range(here.shape[0]):
-            local = here[index]
-            i, j, k = local // (bdeep * bcols), (local // bdeep) % bcols, local % bdeep
-            parents[index] = ((i >> 1) * cols + (j >> 1)) * deep + (k >> 1)
-        here = unique_sorted(parents)
+        bcols, bdeep = shapes[level + 1, 1], shapes[level + 1, 2]
         begin[level] = used
-        dirty[used : used + here.shape[0]] = here
-        used += here.shape[0]
+        below = m if level == depth - 1 else end[level + 1] - begin[level + 1]
+        for index in range(below):
+            if level == depth - 1:
+                local = changed[index]
+            else:
+                local = dirty[begin[level + 1] + index] - offsets[level + 1]
+            i, j, k = unravel(local, bcols, bdeep)
+            parent = offsets[level] + ((i >> 1) * cols + (j >> 1)) * deep + (k >> 1)
+            if marks[parent] == 0:
+                marks[parent] = DIRTY
+                dirty[used] = parent
+                used += 1
         end[level] = used
-        for index in range(here.shape[0]):
-            local = here[index]
-            i, j, k = local // (deep * cols), (local // deep) % cols, local % deep
+        for index in range(begin[level], end[level]):
+            i, j, k = unravel(dirty[index] - offsets[level], cols, deep)
             last_w, last_phi = refresh_node(
-                cells,
-                occupancy,
-                weight,
-                uniform,
-                reference,
-                mass,
-                f,
-                g,
-                a,
-                b,
-                q,
-                shapes,
-                offsets,
-                level,
-                i,
-                j,
-                k,
-                beta,
-                tolerance,
-                last_w,
-                last_phi,
-            )
+                cells, occupancy, weight, uniform, reference, mass, f, g, a, b, q, shapes, offsets,
+                level, i, j, k, beta, tolerance, last_w, last_phi,
+            )  # fmt: skip
     # Top-down: a node's status can change only where its Q did (a dirty node) or its
     # parent's status did (a child of a flipped node); its being a leaf, the same.
     removed = np.empty(16, dtype=np.int64)
     drawn = np.empty(16, dtype=np.int64)
-    n_removed = n_drawn = 0
-    flipped = np.empty(0, dtype=np.int64)  # sorted local indices of the level above
+    flipped = np.empty(16, dtype=np.int64)
+    n_removed = n_drawn = n_flipped = 0
+    first_flipped = 0  # where the level above's flipped nodes start in ``flipped``
     for level in range(depth + 1):
-        rows, cols, deep = shapes[level, 0], shapes[level, 1], shapes[level, 2]
-        pcols = shapes[level - 1, 1] if level > 0 else 1
-        pdeep = shapes[level - 1, 2] if level > 0 else 1
-        # Candidates ``local * 2 + dirty``: a dirty node's entry sorts after its other one.
-        candidates = np.empty(end[level] - begin[level] + 8 * flipped.shape[0], dtype=np.int64)
-        n = 0
-        for index in range(begin[level], end[level]):
-            candidates[n] = dirty[index] * 2 + 1
-            n += 1
-        for index in range(flipped.shape[0]):
-            local = flipped[index]
-            pi, pj, pk = local // (pdeep * pcols), (local // pdeep) % pcols, local % pdeep
-            for i in range(2 * pi, min(2 * pi + 2, rows)):
-                for j in range(2 * pj, min(2 * pj + 2, cols)):
-                    for k in range(2 * pk, min(2 * pk + 2, deep)):
-                        candidates[n] = ((i * cols + j) * deep + k) * 2
-                        n += 1
-        candidates = np.sort(candidates[:n])
-        flipping = np.empty(n, dtype=np.int64)
-        n_flipping = 0
-        for index in range(n):
-            local = candidates[index] >> 1
-            if index + 1 < n and candidates[index + 1] >> 1 == local:
-                continue
-            i, j, k = local // (deep * cols), (local // deep) % cols, local % deep
-            if level == 0:
-                parent_now = parent_was = True
-            else:
-                parent = ((i >> 1) * pcols + (j >> 1)) * pdeep + (k >> 1)
-                parent_now = interior[offsets[level - 1] + parent]
-                at = np.searchsorted(flipped, parent)
-                parent_was = parent_now != (at < flipped.shape[0] and flipped[at] == parent)
-            node = offsets[level] + local
-            if level == depth:
-                was = now = False
-            else:
-                was = interior[node]
-                now = q[node] > 0.0 and parent_now
-                interior[node] = now
-                if was != now:
-                    flipping[n_flipping] = local
-                    n_flipping += 1
-            leaf_was = parent_was and not was
-            leaf_now = parent_now and not now
-            if leaf_was and not leaf_now:
-                removed, n_removed = push(removed, n_removed, node)
-            elif leaf_now and (not leaf_was or candidates[index] & 1):
-                drawn, n_drawn = push(drawn, n_drawn, node)
-        flipped = flipping[:n_flipping]
+        cols, deep = shapes[level, 1], shapes[level, 2]
+        pcols, pdeep = (shapes[level - 1, 1], shapes[level - 1, 2]) if level > 0 else (1, 1)
+        rows = shapes[level, 0]
+        above_flipped = n_flipped
+        if level == depth == 0:
+            for index in range(m):  # the one cell, the root: a leaf
+                drawn, n_drawn = push(drawn, n_drawn, changed[index])
+        elif level == depth:
+            # A cell is a leaf iff its parent is interior: a changed cell under a parent that
+            # kept its status stays what it was; the children of flipped parents follow them.
+            for index in range(m):
+                i, j, k = unravel(changed[index], cols, deep)
+                parent = offsets[level - 1] + ((i >> 1) * pcols + (j >> 1)) * pdeep + (k >> 1)
+                if (marks[parent] & FLIPPED) == 0 and interior[parent]:
+                    drawn, n_drawn = push(drawn, n_drawn, offsets[depth] + changed[index])
+        else:
+            for index in range(begin[level], end[level]):
+                node = dirty[index]
+                parent = -1
+                if level > 0:
+                    i, j, k = unravel(node - offsets[level], cols, deep)
+                    parent = offsets[level - 1] + ((i >> 1) * pcols + (j >> 1)) * pdeep + (k >> 1)
+                was_leaf, is_leaf, flips = node_status(interior, q, marks, node, parent)
+                if flips:
+                    flipped, n_flipped = push(flipped, n_flipped, node)
+                if was_leaf and not is_leaf:
+                    removed, n_removed = push(removed, n_removed, node)
+                elif is_leaf:
+                    drawn, n_drawn = push(drawn, n_drawn, node)
+        if level > 0:
+            for index in range(first_flipped, above_flipped):
+                parent = flipped[index]
+                pi, pj, pk = unravel(parent - offsets[level - 1], pcols, pdeep)
+                for i in range(2 * pi, min(2 * pi + 2, rows)):
+                    for j in range(2 * pj, min(2 * pj + 2, cols)):
+                        for k in range(2 * pk, min(2 * pk + 2, deep)):
+                            node = offsets[level] + (i * cols + j) * deep + k
+                            if level == depth:
+                                if interior[parent]:
+                                    drawn, n_drawn = push(drawn, n_drawn, node)
+                                else:
+                                    removed, n_removed = push(removed, n_removed, node)
+                                continue
+                            if marks[node] & DIRTY:
+                                continue  # visited as a dirty node
+                            was_leaf, is_leaf, flips = node_status(interior, q, marks, node, parent)
+                            if flips:
+                                flipped, n_flipped = push(flipped, n_flipped, node)
+                            if was_leaf and not is_leaf:
+                                removed, n_removed = push(removed, n_removed, node)
+                            elif is_leaf and not was_leaf:
+                                drawn, n_drawn = push(drawn, n_drawn, node)
+        # Flipped nodes of this level are marked once the whole level is set (their
+        # children read the mark as "the parent had the other status").
+        for index in range(above_flipped, n_flipped):
+            marks[flipped[index]] |= FLIPPED
+        first_flipped = above_flipped
+    for index in range(used):
+        marks[dirty[index]] = 0
+    for index in range(n_flipped):
+        marks[flipped[index]] = 0
     # The rows, and the masses of the drawn leaves (a cell's from the cell).
     removed_rows = np.empty((n_removed, 4), dtype=np.int64)
     drawn_rows = np.empty((n_drawn, 4), dtype=np.int64)
@@ -684,9 +698,7 @@ def update_cells(
     for index in range(n_removed + n_drawn):
         node = removed[index] if index < n_removed else drawn[index - n_removed]
         level = np.searchsorted(offsets, node, side="right") - 1
-        local = node - offsets[level]
-        cols, deep = shapes[level, 1], shapes[level, 2]
-        i, j, k = local // (deep * cols), (local // deep) % cols, local % deep
+        i, j, k = unravel(node - offsets[level], shapes[level, 1], shapes[level, 2])
         row = removed_rows[index] if index < n_removed else drawn_rows[index - n_removed]
         row[0], row[1], row[2], row[3] = level, i, j, k
         if index >= n_removed:
@@ -848,7 +860,8 @@ KERNELS = KernelSet(
         "level_boxes",
         "refresh_node",
         "update_tree",
-        "unique_sorted",
+        "unravel",
+        "node_status",
         "update_cells",
         "tree_leaves",
         "paint_leaves",
