@@ -11,7 +11,7 @@ from ibtree import Problem, q_tree_search
 from ibtree.core.jit import COMPILE_FROM, numba_available
 from ibtree.core.levels import level_shape
 from ibtree.io.bags import GridInfo
-from ibtree.live import LiveAbstraction, LiveGrid, explore, solve_grid
+from ibtree.live import LiveAbstraction, LiveGrid, explore, grid_problem_arrays, solve_grid
 from ibtree.live.kernels import KERNELS
 from ibtree.live.nodes import leaf_rows, rows_of_ids
 
@@ -175,9 +175,9 @@ def test_draw_leaves_paints_the_rounded_values_and_finds_the_halves():
         mass = tree.p_t[:, None] * np.nan_to_num(tree.p_y_given_t)
         out = rng.choice(np.array([-1, 3], dtype=np.int8), size=cells.shape)
         before = out.copy()
-        unknown = np.nonzero(~known)
+        unknown = np.flatnonzero(~known)
         r0, c0, r1, c1, near, half = KERNELS.python.draw_leaves(
-            leaves, mass, float(known.sum()), True, cells, out, tree.depth, unknown[0], unknown[1]
+            leaves, mass, float(known.sum()), True, cells, out, tree.depth, unknown
         )
         side = 1 << (tree.depth - leaves[:, 0])
         expected = before.copy()
@@ -218,3 +218,25 @@ def test_a_compiled_live_grid_of_quarter_percent_cells_writes_every_update_as_a_
         live.update(x, y, patch)
         grid[y : y + h, x : x + w] = patch
         assert np.array_equal(live.values, solve_grid(grid, 20.0, unknown=unknown))
+
+
+@pytest.mark.parametrize("unknown", ["ignore", "uncertain"])
+def test_grid_changes_finds_and_writes_the_changed_cells_as_the_search_sees_them(unknown):
+    # The plain-Python kernel against numpy: the cells that differ, and grid_problem_arrays.
+    rng = np.random.default_rng(4)
+    grid = rng.choice(np.array([-1, 0, 37, 100], dtype=np.int8), size=(9, 11))  # array order
+    data = np.where(rng.random((4, 6)) < 0.4, rng.choice(np.array([-1, 0, 37, 99], dtype=np.int8), (4, 6)), 0)
+    top, left = 3, 2
+    data = np.where(data == 0, grid[top : top + 4, left : left + 6][::-1], data).astype(np.int8)  # ROS order
+    expected = grid.copy()
+    expected[top : top + 4, left : left + 6] = data[::-1]
+    changed = np.flatnonzero(expected != grid)
+    assert changed.size
+    cells = grid.copy()
+    ids, occupancy, known, weight = KERNELS.python.grid_changes(data, cells, top, left, unknown == "uncertain")
+    assert np.array_equal(cells, expected) and np.array_equal(ids, changed)
+    want_occupancy, want_known, want_prior = grid_problem_arrays(expected[::-1], unknown)  # ROS order in
+    assert np.array_equal(occupancy, want_occupancy.reshape(-1)[changed])  # bit for bit
+    assert np.array_equal(known, want_known.reshape(-1)[changed])
+    if want_prior is not None:
+        assert np.array_equal(weight, want_prior.reshape(-1)[changed])

@@ -450,20 +450,10 @@ class LiveAbstraction:
         self._levels_cache = None
         self._abstraction = None
         if rebuild:
-            # Every node at the new total (the leaves over the patch are refreshed): scaled
-            # (compiled or numpy), or afresh by the level pass.
+            # Every node at the new total: scaled (compiled or numpy), or by the level pass.
             self.rebuilds += 1
             if self._whole_update:
-                # Off the band's middle by the square root of its factor, towards where the total
-                # came from: a total that keeps moving the same way (a map being explored) goes
-                # sqrt(2) times as far before the next rebuild, one that turns back sqrt(2) too.
-                total = self._prior_total()
-                step = math.sqrt(_RESCALE_FACTOR)
-                old, self._reference = self._reference, total * step if total > self._reference else total / step
-                self._total = total
-                # One rounding a value (a, b and Q scale with the masses), then the patch.
-                self._arrays.rescale(old / self._reference)
-                self._critical.changed(*self._box3((0,) * self._ndim, self._shape))
+                self._rescale()
                 return self._propagate(corner, size)
             before = [x.copy() for x in self._interior]
             self._build()
@@ -471,10 +461,9 @@ class LiveAbstraction:
         return self._propagate(corner, size, changed=changed)
 
     def update_changed(self, cells, occupancy, known=None, prior=None):
-        """Change some cells of an occupancy map at the cost of those cells, not of their box
-        (:func:`ibtree.live.kernels.update_cells`; with the numpy engine, after
-        :meth:`set_beta` or when the prior's total leaves its band, :meth:`update` of their
-        box), for a caller that checked the values (as :meth:`update` does) and draws leaves.
+        """Change some cells of an occupancy map at their cost, not their box's (compiled:
+        :func:`ibtree.live.kernels.update_cells`; numpy, after :meth:`set_beta` or at a rebuild:
+        :meth:`update` of the box), for a caller that checked them as :meth:`update` does.
 
         Parameters
         ----------
@@ -491,30 +480,43 @@ class LiveAbstraction:
         mass : ndarray of float64, shape (n, 2)
             ``p(t, y)`` of the drawn leaves, as :meth:`node_mass` gives it.
         """
-        index, total = np.unravel_index(cells, self._shape), self._total
+        total = self._total
         if prior is not None and self._weight is not None:
-            total += float(prior.sum()) - float(self._weight[index].sum())
+            total += float(prior.sum()) - float(self._weight.take(cells).sum())
         band = self._reference / _RESCALE_FACTOR <= total <= self._reference * _RESCALE_FACTOR
-        fast = band and not (self._numpy or self._q_stale or self._occupancy is None)
-        corner = tuple(int(axis.min()) for axis in index)
-        size = tuple(int(axis.max()) + 1 - c for axis, c in zip(index, corner, strict=True))
-        if not fast or (prior is not None and self._weight is None):
+        slow = self._numpy or self._q_stale or self._occupancy is None or (prior is not None and self._weight is None)
+        if slow or not (band or (self._compiled and total > 1e-9 * self._reference)):
             pairs = ((self._occupancy, occupancy), (self._known, known), (self._weight, prior))
-            patch, known, prior = box_patches(index, corner, size, pairs, self._uniform)
+            corner, (patch, known, prior) = box_patches(cells, self._shape, pairs, self._uniform)
             changes = self.update(corner, patch, known=known, prior=prior)
             drawn = np.concatenate([changes.added, changes.refreshed])
             return changes.removed, drawn, self.node_mass(drawn)
         if prior is not None:
-            self._weight[index], self._total = prior, total
-        self._occupancy[index] = occupancy
+            np.put(self._weight, cells, prior)
+            self._total = total
+        np.put(self._occupancy, cells, occupancy)
         if known is not None:
-            self._known[index] = known
+            np.put(self._known, cells, known)
         self._problem = self._levels_cache = self._abstraction = None
+        if not band:
+            self.rebuilds += 1
+            self._rescale()
         args = (*self._cell_args(), *self._nodes, cells, self._marks, float(self._beta), ZERO_TOLERANCE)
-        removed, drawn, mass = self._kernels.update_cells(*args)
-        self._critical.changed(*self._box3(corner, size))
+        removed, drawn, mass, lower, upper = self._kernels.update_cells(*args)
+        self._critical.changed(lower, upper)
         mass *= self._reference / self._total  # node_mass's scale
         return removed[:, : 1 + self._ndim], drawn[:, : 1 + self._ndim], mass
+
+    def _rescale(self) -> None:
+        """Every stored value at a new reference total, one rounding each (compiled or numpy):
+        off the band's middle by the square root of its factor, towards where the total came
+        from, so that a total that keeps moving (a map being explored) goes sqrt(2) further."""
+        total = self._prior_total()
+        step = math.sqrt(_RESCALE_FACTOR)
+        old, self._reference = self._reference, total * step if total > self._reference else total / step
+        self._total = total
+        self._arrays.rescale(old / self._reference)
+        self._critical.changed(*self._box3((0,) * self._ndim, self._shape))
 
     def set_beta(self, beta) -> LeafChanges:
         """Move to another beta; return the leaves removed and added.
@@ -594,7 +596,5 @@ class LiveAbstraction:
 
     def _box3(self, corner, size):
         """A box of cells as the kernels' 3-axis first and past-last indices."""
-        pad = 3 - self._ndim
-        lower = np.array(tuple(corner) + (0,) * pad, dtype=np.int64)
-        upper = lower + np.array(tuple(size) + (1,) * pad, dtype=np.int64)
-        return lower, upper
+        lower = np.array(tuple(corner) + (0,) * (3 - self._ndim), dtype=np.int64)
+        return lower, lower + np.array(tuple(size) + (1,) * (3 - self._ndim), dtype=np.int64)

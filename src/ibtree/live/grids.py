@@ -241,7 +241,7 @@ class LiveGrid:
                 occupancy, prior, known=known, beta=self.beta, engine=self.engine
             )
             self.geometry = info.geometry
-            self._cells = np.array(cells)
+            self._cells = np.array(cells, order="C")
             self._values = np.full(cells.shape, -1, dtype=np.int8)
             self._halves = set()
             leaves = self.live.leaves
@@ -290,55 +290,61 @@ class LiveGrid:
 
         Only the cells that differ from the input grid are passed on
         (:meth:`LiveAbstraction.update_changed`): an exploration's patch (the sensor's box,
-        some thousands of cells) changes some tens of them.
+        some thousands of cells) changes some tens of them. Once the kernels are compiled,
+        finding them and drawing the leaves are a kernel call each.
         """
         r0, c0 = corner
-        before = self._cells[r0 : r0 + cells.shape[0], c0 : c0 + cells.shape[1]]
-        rows, cols = np.nonzero(cells != before)
-        if not rows.size:
+        width = self._cells.shape[1]
+        compiled = KERNELS.is_compiled
+        if compiled:
+            data = np.ascontiguousarray(cells[::-1])  # ROS order: the message's own array
+            uncertain = self.unknown == "uncertain"
+            ids, occupancy, known, prior = KERNELS.compiled().grid_changes(data, self._cells, r0, c0, uncertain)
+            prior = None if uncertain else prior
+        else:
+            before = self._cells[r0 : r0 + cells.shape[0], c0 : c0 + cells.shape[1]]
+            rows, cols = np.nonzero(cells != before)
+            new = cells[rows, cols]
+            before[rows, cols] = new
+            ids = (rows + r0) * width + cols + c0
+            occupancy, known, prior = (
+                None if a is None else a[0] for a in grid_problem_arrays(new[None], self.unknown)
+            )
+        if not ids.size:
             return None
-        new = cells[rows, cols]
-        before[rows, cols] = new
-        rows += r0
-        cols += c0
-        occupancy, known, prior = grid_problem_arrays(new[None], self.unknown)  # one row
         total = self.live.prior_total
-        ids = rows * self._cells.shape[1] + cols
-        removed, leaves, mass = self.live.update_changed(
-            ids, occupancy[0], known[0], None if prior is None else prior[0]
-        )
-        if not KERNELS.is_compiled:
+        removed, leaves, mass = self.live.update_changed(ids, occupancy, known, prior)
+        if not compiled:
             self._track_halves(removed, leaves, mass)
             if self.live.prior_total != total and self._halves:
                 halves = self._half_rows()
                 leaves = np.unique(np.concatenate([leaves, halves]), axis=0)
                 mass = self.live.node_mass(leaves)
-            return self._render(leaves, mass, (rows, cols))
-        # Compiled: the values, the halves test and the painting in one kernel call.
-        boxes = [self._draw(leaves, mass, rows, cols, removed)]
+            return self._render(leaves, mass, np.divmod(ids, width))
+        box = self._draw(leaves, mass, ids, removed)
         if self.live.prior_total != total and self._halves:
             halves = self._half_rows()
-            boxes.append(self._draw(halves, self.live.node_mass(halves), rows[:0], cols[:0], removed[:0]))
-        boxes = [box for box in boxes if box is not None]
-        if not boxes:
-            return None
-        (a0, b0), (a1, b1) = boxes[0]
-        for (e0, f0), (e1, f1) in boxes[1:]:
-            a0, b0, a1, b1 = min(a0, e0), min(b0, f0), max(a1, e1), max(b1, f1)
-        return (a0, b0), (a1, b1)
+            more = self._draw(halves, self.live.node_mass(halves), ids[:0], removed[:0])
+            if box is None or more is None:
+                box = more if box is None else box
+            else:
+                (a0, b0), (a1, b1) = box
+                (e0, f0), (e1, f1) = more
+                box = (min(a0, e0), min(b0, f0)), (max(a1, e1), max(b1, f1))
+        return box
 
     def _half_rows(self) -> np.ndarray:
         """The rows of the leaves held in :attr:`_halves`, sorted."""
         halves = np.array(sorted(self._halves), dtype=np.int64)
         return np.column_stack([halves >> 42, (halves >> 21) & _LOW, halves & _LOW])
 
-    def _draw(self, leaves, mass, rows, cols, removed):
+    def _draw(self, leaves, mass, changed, removed):
         """:meth:`_track_halves` and :meth:`_render` by the compiled kernel
-        (:func:`ibtree.live.kernels.draw_leaves`), the changed cells ``rows, cols``."""
+        (:func:`ibtree.live.kernels.draw_leaves`), the ``changed`` cells (C-order indices)."""
         kernels = KERNELS.compiled()
         count_halves = self.unknown == "ignore"
         total = float(self.live.prior_total)
-        args = (leaves, mass, total, count_halves, self._cells, self._values, self.live.depth, rows, cols)
+        args = (leaves, mass, total, count_halves, self._cells, self._values, self.live.depth, changed)
         r0, c0, r1, c1, near, half = kernels.draw_leaves(*args)
         box = [(r0, c0, r1, c1)] if r1 > 0 else []
         if near.size:

@@ -28,9 +28,10 @@ from ..core.jit import KernelSet
 __all__ = [
     "KERNELS",
     "REMOVED",
-    "draw_leaves",
     "ADDED",
     "REFRESHED",
+    "draw_leaves",
+    "grid_changes",
     "node_gain_cost",
     "paint_leaves",
     "tree_leaves",
@@ -588,6 +589,8 @@ def update_cells(
         The leaves that joined it, and those that stayed and hold a changed cell.
     drawn_mass : (n, K) float64
         Their ``p(t, y)`` on the stored scale (``weight / reference``).
+    lower, upper : (3,) int64
+        The box of the changed cells (first and past-last indices).
     """
     depth = shapes.shape[0] - 1
     classes = mass.shape[0]
@@ -628,12 +631,19 @@ def update_cells(
     drawn = np.empty(16, dtype=np.int64)
     flipped = np.empty(16, dtype=np.int64)
     n_removed = n_drawn = n_flipped = 0
+    lower = shapes[depth].copy()  # the box of the changed cells
+    upper = np.zeros(3, dtype=np.int64)
     first_flipped = 0  # where the level above's flipped nodes start in ``flipped``
     for level in range(depth + 1):
         cols, deep = shapes[level, 1], shapes[level, 2]
         pcols, pdeep = (shapes[level - 1, 1], shapes[level - 1, 2]) if level > 0 else (1, 1)
         rows = shapes[level, 0]
         above_flipped = n_flipped
+        if level == depth:
+            for index in range(m):
+                i, j, k = unravel(changed[index], cols, deep)
+                lower[0], lower[1], lower[2] = min(lower[0], i), min(lower[1], j), min(lower[2], k)
+                upper[0], upper[1], upper[2] = max(upper[0], i + 1), max(upper[1], j + 1), max(upper[2], k + 1)
         if level == depth == 0:
             for index in range(m):  # the one cell, the root: a leaf
                 drawn, n_drawn = push(drawn, n_drawn, changed[index])
@@ -708,7 +718,7 @@ def update_cells(
                 else:
                     value = mass[y, node]
                 drawn_mass[index - n_removed, y] = value
-    return removed_rows, drawn_rows, drawn_mass
+    return removed_rows, drawn_rows, drawn_mass, lower, upper
 
 
 def tree_leaves(interior, shapes, offsets):
@@ -779,7 +789,7 @@ def paint_leaves(levels, rows_, cols_, values, cells, out, depth):
     return r0, c0, r1, c1
 
 
-def draw_leaves(leaves, mass, total, count_halves, cells, out, depth, changed_rows, changed_cols):
+def draw_leaves(leaves, mass, total, count_halves, cells, out, depth, changed):
     """Draw leaves of a 2-D tree into a grid's values (``out``: int8, array order, the shape
     of ``cells``, the input grid: ``-1`` unknown): every known cell of a leaf with mass gets
     ``rint(100 p(y=1|t))``, every unknown one -1; the changed cells that are unknown, -1.
@@ -795,8 +805,8 @@ def draw_leaves(leaves, mass, total, count_halves, cells, out, depth, changed_ro
     count_halves : bool
     cells, out : (height, width) int8
     depth : int
-    changed_rows, changed_cols : (m,) int64
-        Cells that changed.
+    changed : (m,) int64
+        C-order indices of the cells that changed.
 
     Returns
     -------
@@ -838,12 +848,50 @@ def draw_leaves(leaves, mass, total, count_halves, cells, out, depth, changed_ro
                 if out[r, c] != new:
                     out[r, c] = new
                     r0, c0, r1, c1 = min(r0, r), min(c0, c), max(r1, r + 1), max(c1, c + 1)
-    for index in range(changed_rows.shape[0]):
-        r, c = changed_rows[index], changed_cols[index]
+    for index in range(changed.shape[0]):
+        r = changed[index] // width
+        c = changed[index] - r * width
         if cells[r, c] < 0 and out[r, c] != -1:
             out[r, c] = -1
             r0, c0, r1, c1 = min(r0, r), min(c0, c), max(r1, r + 1), max(c1, c + 1)
     return r0, c0, r1, c1, near[:n_near].copy(), half
+
+
+def grid_changes(data, cells, top, left, uncertain):
+    """The cells of a grid message's patch that change the grid, written into it.
+
+    ``data``: int8 (height, width), ROS order (row 0 the bottom), ``-1`` unknown or percent;
+    ``cells``: the grid (int8, array order), its rows ``top .. top + height`` (bottom row
+    last) and columns ``left ..`` the patch's. Returns the changed cells' C-order indices in
+    ``cells`` (sorted) and what a search sees there, as
+    :func:`ibtree.live.grids.grid_problem_arrays` has it: ``p(y=1|x)`` (``v / 100``; 0 or,
+    ``uncertain``, 0.5 where unknown), the known flag and the weight (1 or 0; read unless
+    ``uncertain``).
+    """
+    height, width = data.shape
+    grid_width = cells.shape[1]
+    ids = np.empty(height * width, dtype=np.int64)
+    occupancy = np.empty(height * width)
+    known = np.empty(height * width, dtype=np.bool_)
+    weight = np.empty(height * width)
+    n = 0
+    for r in range(height):
+        row = top + r
+        source = height - 1 - r
+        for c in range(width):
+            value = data[source, c]
+            if value != cells[row, left + c]:
+                cells[row, left + c] = value
+                ids[n] = row * grid_width + left + c
+                seen = value >= 0
+                known[n] = seen
+                weight[n] = 1.0 if seen else 0.0
+                if seen:
+                    occupancy[n] = np.float64(value) / 100.0
+                else:
+                    occupancy[n] = 0.5 if uncertain else 0.0
+                n += 1
+    return ids[:n].copy(), occupancy[:n].copy(), known[:n].copy(), weight[:n].copy()
 
 
 #: The kernels of this module, compiled on first use (:class:`~ibtree.core.jit.KernelSet`).
@@ -866,5 +914,6 @@ KERNELS = KernelSet(
         "tree_leaves",
         "paint_leaves",
         "draw_leaves",
+        "grid_changes",
     ),
 )

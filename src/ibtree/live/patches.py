@@ -109,15 +109,18 @@ def changed_cells(cells, values, weights, prior, *, classes: bool) -> np.ndarray
     return changed.reshape(changed.shape + (1,) * (3 - changed.ndim))
 
 
-def box_patches(index, corner, size, pairs, fill):
-    """The patches of a box that set some of its cells: for each ``(array, values)`` of
-    ``pairs``, the box of ``array`` at ``corner`` (of ``size``; ``fill`` everywhere if
-    ``array`` is None) with ``values`` at the cells ``index`` (a tuple of index arrays,
-    one per axis, in the grid); None where ``values`` is None.
+def box_patches(cells, shape, pairs, fill):
+    """The patches of the box of some cells that set them: for each ``(array, values)`` of
+    ``pairs``, the box of ``array`` (``fill`` everywhere if ``array`` is None) with
+    ``values`` at the cells (C-order indices ``cells`` in a grid of ``shape``); None where
+    ``values`` is None. Returns the box's corner and the patches.
 
-    >>> box_patches((np.array([1]), np.array([2])), (1, 1), (1, 2), [(np.zeros((3, 3)), [7.0]), (None, None)], 0.5)
-    [array([[0., 7.]]), None]
+    >>> box_patches(np.array([5]), (3, 3), [(np.zeros((3, 3)), [7.0]), (None, None)], 0.5)
+    ((1, 2), [array([[7.]]), None])
     """
+    index = np.unravel_index(cells, shape)
+    corner = tuple(int(axis.min()) for axis in index)
+    size = tuple(int(axis.max()) + 1 - c for axis, c in zip(index, corner, strict=True))
     box = tuple(slice(c, c + s) for c, s in zip(corner, size, strict=True))
     local = tuple(axis - c for axis, c in zip(index, corner, strict=True))
     patches = []
@@ -127,4 +130,4 @@ def box_patches(index, corner, size, pairs, fill):
             patch = np.full(size, fill) if array is None else array[box].copy()
             patch[local] = values
         patches.append(patch)
-    return patches
+    return corner, patches
