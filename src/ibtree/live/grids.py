@@ -246,8 +246,12 @@ class LiveGrid:
             self._halves = set()
             leaves = self.live.leaves
             mass = self.live.node_mass(leaves)
-            self._track_halves(np.empty((0, 3), dtype=np.int64), leaves, mass)
-            self._render(leaves, mass)
+            none = np.empty((0, 3), dtype=np.int64)
+            if KERNELS.is_compiled:
+                self._draw(leaves, mass, np.empty(0, dtype=np.int64), none)
+            else:
+                self._track_halves(none, leaves, mass)
+                self._render(leaves, mass)
             self.full_solves += 1
         else:
             changed = np.nonzero(cells != self._cells)
@@ -342,6 +346,7 @@ class LiveGrid:
         """:meth:`_track_halves` and :meth:`_render` by the compiled kernel
         (:func:`ibtree.live.kernels.draw_leaves`), the ``changed`` cells (C-order indices)."""
         kernels = KERNELS.compiled()
+        leaves = np.ascontiguousarray(leaves)  # one layout, one specialisation of the kernel
         count_halves = self.unknown == "ignore"
         total = float(self.live.prior_total)
         args = (leaves, mass, total, count_halves, self._cells, self._values, self.live.depth, changed)
