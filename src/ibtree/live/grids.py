@@ -277,12 +277,12 @@ class LiveGrid:
             return GridOutput("update", 0, 0, np.zeros((0, 0), dtype=np.int8), False, time.perf_counter() - start)
         top = rows - y - height  # the patch's first array row
         box = self._apply((top, x), data[::-1])
-        if box is None:
-            out = GridOutput("update", 0, 0, np.zeros((0, 0), dtype=np.int8), False, 0.0)
-        else:
+        x = y = 0
+        values = np.zeros((0, 0), dtype=np.int8)
+        if box is not None:
             (r0, c0), (r1, c1) = box
-            out = GridOutput("update", c0, rows - r1, self._values[r0:r1, c0:c1][::-1].copy(), False, 0.0)
-        return GridOutput(out.kind, out.x, out.y, out.data, False, time.perf_counter() - start)
+            x, y, values = c0, rows - r1, self._values[r0:r1, c0:c1][::-1].copy()
+        return GridOutput("update", x, y, values, False, time.perf_counter() - start)
 
     def outlines(self, info: GridInfo) -> np.ndarray:
         """The current leaves' outlines in the map frame (see :func:`leaf_outlines`)."""
@@ -370,8 +370,10 @@ class LiveGrid:
             self._halves.update(_keys(leaves[half]).tolist())
         if not box:
             return None
-        box = np.array(box)
-        return (int(box[:, 0].min()), int(box[:, 1].min())), (int(box[:, 2].max()), int(box[:, 3].max()))
+        r0, c0, r1, c1 = (int(v) for v in box[0])
+        for e0, f0, e1, f1 in box[1:]:
+            r0, c0, r1, c1 = min(r0, int(e0)), min(c0, int(f0)), max(r1, int(e1)), max(c1, int(f1))
+        return (r0, c0), (r1, c1)
 
     def _track_halves(self, removed: np.ndarray, leaves: np.ndarray, mass: np.ndarray) -> None:
         if removed.size:
