@@ -105,6 +105,43 @@ def children_sum(values, start, rows, cols, deep, i, j, k):
     return total
 
 
+def children_sums2(f, g, mass, q, start, rows, cols, deep, i, j, k):
+    """:func:`children_sum` of ``f``, ``g``, both rows of ``mass`` and ``q`` at once (two
+    classes), reading each child once: the same sums, bit for bit."""
+    sf = sg = s0 = s1 = sq = 0.0
+    for dk in range(2):
+        kk = 2 * k + dk
+        if kk >= deep:
+            break
+        tf = tg = t0 = t1 = tq = 0.0
+        for dj in range(2):
+            jj = 2 * j + dj
+            if jj >= cols:
+                break
+            uf = ug = u0 = u1 = uq = 0.0
+            for di in range(2):
+                ii = 2 * i + di
+                if ii >= rows:
+                    break
+                index = start + (ii * cols + jj) * deep + kk
+                uf += f[index]
+                ug += g[index]
+                u0 += mass[0, index]
+                u1 += mass[1, index]
+                uq += q[index]
+            tf += uf
+            tg += ug
+            t0 += u0
+            t1 += u1
+            tq += uq
+        sf += tf
+        sg += tg
+        s0 += t0
+        s1 += t1
+        sq += tq
+    return sf, sg, s0, s1, sq
+
+
 def cell_term(cells, occupancy, weight, uniform, reference, what, ii, jj, kk):
     """One cell's ``p(x, y)`` (``what = y``), ``F`` (``what = K``) or ``G`` (``what = K + 1``).
 
@@ -285,6 +322,12 @@ def refresh_node(
         for y in range(classes):
             mass[y, node] = cells_sum(cells, occupancy, weight, uniform, reference, y, i, j, k)
         sum_q = 0.0
+    elif classes == 2:
+        below = offsets[level + 1]
+        brows, bcols, bdeep = shapes[level + 1, 0], shapes[level + 1, 1], shapes[level + 1, 2]
+        sum_f, sum_g, m0, m1, sum_q = children_sums2(f, g, mass, q, below, brows, bcols, bdeep, i, j, k)
+        mass[0, node] = m0
+        mass[1, node] = m1
     else:
         below = offsets[level + 1]
         brows, bcols, bdeep = shapes[level + 1, 0], shapes[level + 1, 1], shapes[level + 1, 2]
@@ -901,6 +944,7 @@ KERNELS = KernelSet(
         "phi",
         "node_gain_cost",
         "children_sum",
+        "children_sums2",
         "cell_term",
         "cells_sum",
         "occupancy_node",
