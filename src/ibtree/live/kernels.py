@@ -1,5 +1,7 @@
 """Loop kernels of a live tree: one update (the changed cells' ancestors bottom-up, then the
-interior status top-down) in one call, and the painting of a grid's leaves.
+interior status top-down) in one call, over a box of cells (:func:`update_tree`) or a list of
+changed cells (:func:`update_cells`); and, for a grid stream, finding a message's changed
+cells (:func:`grid_changes`) and painting leaves (:func:`draw_leaves`, :func:`paint_leaves`).
 
 Every kernel is plain Python compiled through :data:`KERNELS` (:mod:`ibtree.core.jit`), so a
 stream of updates costs one call each instead of some hundred whole-array numpy operations
