@@ -35,8 +35,8 @@ from .budget import beta_for_leaves
 from .critical import CriticalBetas, DeferredKernels, kernels_for
 from .display import Cells, display_of
 from .kernels import KERNELS
-from .nodes import LeafChanges, changes_between, changes_of_codes, leaf_rows, rows_of_ids
-from .patches import changed_cells, check_patch
+from .nodes import LeafChanges, changes_between, changes_of_codes, ids_of_rows, leaf_rows, rows_of_ids
+from .patches import box_patches, changed_cells, check_patch
 
 __all__ = ["LiveAbstraction"]
 
@@ -127,10 +127,7 @@ class LiveAbstraction:
         of ``prior`` (integer weights, such as a known mask, keep the totals exact).
         """
         problem = Problem.from_occupancy(occupancy, prior, known=known)
-        raw = None if prior is None else np.asarray(prior, dtype=np.float64)
-        live = cls.__new__(cls)
-        live._setup(problem, raw, beta, max_leaves, engine)
-        return live
+        return cls._unnormalised(problem, prior, beta, max_leaves, engine)
 
     @classmethod
     def from_conditional(
@@ -138,9 +135,12 @@ class LiveAbstraction:
     ) -> LiveAbstraction:
         """As :meth:`from_occupancy`, for class distributions ``p(y|x)`` of shape (*grid, K)."""
         problem = Problem.from_conditional(p_y_given_x, prior, known=known)
-        raw = None if prior is None else np.asarray(prior, dtype=np.float64)
+        return cls._unnormalised(problem, prior, beta, max_leaves, engine)
+
+    @classmethod
+    def _unnormalised(cls, problem, prior, beta, max_leaves, engine) -> LiveAbstraction:
         live = cls.__new__(cls)
-        live._setup(problem, raw, beta, max_leaves, engine)
+        live._setup(problem, None if prior is None else np.asarray(prior, dtype=np.float64), beta, max_leaves, engine)
         return live
 
     def _setup(self, problem: Problem, raw, beta, max_leaves, engine) -> None:
@@ -153,25 +153,17 @@ class LiveAbstraction:
         self._depth = problem.depth
         self._ndim = problem.ndim
         self._classes = problem.n_classes
-        if problem.occupancy is not None:
-            self._occupancy = np.array(problem.occupancy)
-            self._conditional = None
-        else:
-            self._occupancy = None
-            self._conditional = np.array(problem.conditional)
-        if raw is None:
-            self._uniform = float(problem.weight.reshape(-1)[0])  # every cell's, never stored
-            self._weight = None
-        else:
-            self._uniform = None
-            self._weight = np.array(raw, dtype=np.float64)
+        occupancy = problem.occupancy is not None
+        self._occupancy = np.array(problem.occupancy) if occupancy else None
+        self._conditional = None if occupancy else np.array(problem.conditional)
+        self._uniform = float(problem.weight.reshape(-1)[0]) if raw is None else None  # every cell's; not stored
+        self._weight = None if raw is None else np.array(raw, dtype=np.float64)
         self._known = np.array(problem.known)
         # ``.problem`` is always the problem of the current arrays (a non-uniform prior
         # renormalised once more), so that a fresh search on it sees this one's weights.
         self._problem = problem if self._weight is None else None
         self._shapes = [level_shape(self._shape, self._depth, k) for k in range(self._depth + 1)]
-        self._levels_cache = None
-        self._abstraction = None
+        self._levels_cache = self._abstraction = None
         self.rebuilds = 0
         # Compiled once the map is large enough for that to pay (or Numba is loaded already).
         size = int(np.prod(self._shape, dtype=np.int64))
@@ -220,7 +212,7 @@ class LiveAbstraction:
         block = np.zeros((self._classes + len(ROWS), n))
         self._flat_mass = block[: self._classes]
         self._flat = dict(zip(ROWS, block[self._classes :], strict=True))
-        self._flat_interior = np.zeros(n, dtype=bool)
+        self._flat_interior, self._marks = np.zeros(n, dtype=bool), np.zeros(n, dtype=np.uint8)  # update_cells's
         self._arrays = ArrayUpdate(block, self._flat_interior, self._shapes3, offsets)
         self._critical = CriticalBetas(n, self._shapes3, self._offsets, self._critical_kernels)
 
@@ -230,6 +222,9 @@ class LiveAbstraction:
         self._mass = views(self._flat_mass, (self._classes,))
         self._f, self._g, self._a, self._b, self._q = (views(self._flat[name]) for name in ("f", "g", "a", "b", "q"))
         self._interior = views(self._flat_interior)
+        # The node arrays as the update kernels take them (:func:`ibtree.live.kernels.update_tree`).
+        rows = (self._flat[name] for name in ("f", "g", "a", "b", "q"))
+        self._nodes = (self._flat_mass, *rows, self._flat_interior, self._shapes3, offsets)
 
     def _search_all(self) -> None:
         """Q of every node bottom-up from the kept sums, then the interior status top-down
@@ -285,13 +280,12 @@ class LiveAbstraction:
     def problem(self) -> Problem:
         """The current problem (built on first read after an update)."""
         if self._problem is None:
-            prior = None if self._weight is None else self._weight
+            known, prior = self._known, self._weight
             if self._occupancy is not None:
-                self._problem = Problem.from_occupancy(self._occupancy, prior=prior, known=self._known)
+                self._problem = Problem.from_occupancy(self._occupancy, prior=prior, known=known)
             else:
-                self._problem = Problem.from_conditional(
-                    np.moveaxis(self._conditional, 0, -1), prior=prior, known=self._known
-                )
+                classes = np.moveaxis(self._conditional, 0, -1)
+                self._problem = Problem.from_conditional(classes, prior=prior, known=known)
         return self._problem
 
     @property
@@ -350,12 +344,8 @@ class LiveAbstraction:
         rows = np.asarray(nodes, dtype=np.int64).reshape(-1, 1 + self._ndim)
         out = np.empty((rows.shape[0], self._classes))
         scale = self._reference / self._total
-        level = rows[:, 0]
-        upper = level < self._depth
-        if upper.all():
-            out[:] = self._flat_mass[:, self._ids(rows)].T
-        else:
-            out[upper] = self._flat_mass[:, self._ids(rows[upper])].T
+        upper = rows[:, 0] < self._depth
+        out[upper] = self._flat_mass[:, ids_of_rows(rows[upper], self._offsets, self._shapes3, self._ndim)].T
         if scale != 1.0:
             out *= scale
         if not upper.all():
@@ -368,17 +358,6 @@ class LiveAbstraction:
             else:
                 out[chosen] = (self._conditional[(slice(None),) + index] * weight).T
         return out
-
-    def _ids(self, rows: np.ndarray) -> np.ndarray:
-        """Flat ids (:mod:`ibtree.live.kernels`) of rows of nodes above the cells."""
-        shapes = self._shapes3[rows[:, 0]]
-        ids = rows[:, 1].copy()
-        for axis in (1, 2):
-            ids *= shapes[:, axis]
-            if axis < self._ndim:
-                ids += rows[:, 1 + axis]
-        ids += self._offsets[rows[:, 0]]
-        return ids
 
     def leaf_display(self, leaves) -> np.ndarray:
         """:attr:`~ibtree.abstraction.Abstraction.p_y_given_t_display` of some leaves of the
@@ -439,14 +418,8 @@ class LiveAbstraction:
             [0, 1] or NaN, negative weights, or weights that leave no cell any: nothing is
             changed.
         """
-        corner, values, known, prior = check_patch(
-            corner,
-            occupancy,
-            known,
-            prior,
-            shape=self._shape,
-            classes=None if self._occupancy is not None else self._classes,
-        )
+        classes = None if self._occupancy is not None else self._classes
+        corner, values, known, prior = check_patch(corner, occupancy, known, prior, shape=self._shape, classes=classes)
         size = values.shape[1:] if self._occupancy is None else values.shape
         box = tuple(slice(c, c + s) for c, s in zip(corner, size, strict=True))
         changed = None  # every cell of the box, unless the compiled kernel is told which changed
@@ -477,25 +450,73 @@ class LiveAbstraction:
         self._levels_cache = None
         self._abstraction = None
         if rebuild:
-            # Every node at the new total (the leaves over the patch are refreshed): scaled
-            # (compiled or numpy), or afresh by the level pass.
+            # Every node at the new total: scaled (compiled or numpy), or by the level pass.
             self.rebuilds += 1
             if self._whole_update:
-                # Off the band's middle by the square root of its factor, towards where the total
-                # came from: a total that keeps moving the same way (a map being explored) goes
-                # sqrt(2) times as far before the next rebuild, one that turns back sqrt(2) too.
-                total = self._prior_total()
-                step = math.sqrt(_RESCALE_FACTOR)
-                old, self._reference = self._reference, total * step if total > self._reference else total / step
-                self._total = total
-                # One rounding a value (a, b and Q scale with the masses), then the patch.
-                self._arrays.rescale(old / self._reference)
-                self._critical.changed(*self._box3((0,) * self._ndim, self._shape))
+                self._rescale()
                 return self._propagate(corner, size)
             before = [x.copy() for x in self._interior]
             self._build()
             return changes_between(before, self._interior, self._shape, self._depth, self._shapes, box)
         return self._propagate(corner, size, changed=changed)
+
+    def update_changed(self, cells, occupancy, known=None, prior=None):
+        """Change some cells of an occupancy map at their cost, not their box's (compiled:
+        :func:`ibtree.live.kernels.update_cells`; numpy, after :meth:`set_beta` or at a rebuild:
+        :meth:`update` of the box), for a caller that checked them as :meth:`update` does.
+
+        Parameters
+        ----------
+        cells : ndarray of int64, shape (m,)
+            C-order indices of the cells in the grid, sorted, each once.
+        occupancy, known, prior : ndarray, shape (m,)
+            Their new ``p(y=1|x)``, known flags and prior weights (None: unchanged).
+
+        Returns
+        -------
+        removed, drawn : ndarray of int64, shape (n, 1 + d)
+            Rows of the leaves removed; of those added and (at least) those that stayed
+            and hold a changed cell.
+        mass : ndarray of float64, shape (n, 2)
+            ``p(t, y)`` of the drawn leaves, as :meth:`node_mass` gives it.
+        """
+        total = self._total
+        if prior is not None and self._weight is not None:
+            total += float(prior.sum()) - float(self._weight.take(cells).sum())
+        band = self._reference / _RESCALE_FACTOR <= total <= self._reference * _RESCALE_FACTOR
+        slow = self._numpy or self._q_stale or self._occupancy is None or (prior is not None and self._weight is None)
+        if slow or not (band or (self._compiled and total > 1e-9 * self._reference)):
+            pairs = ((self._occupancy, occupancy), (self._known, known), (self._weight, prior))
+            corner, (patch, known, prior) = box_patches(cells, self._shape, pairs, self._uniform)
+            changes = self.update(corner, patch, known=known, prior=prior)
+            drawn = np.concatenate([changes.added, changes.refreshed])
+            return changes.removed, drawn, self.node_mass(drawn)
+        if prior is not None:
+            np.put(self._weight, cells, prior)
+            self._total = total
+        np.put(self._occupancy, cells, occupancy)
+        if known is not None:
+            np.put(self._known, cells, known)
+        self._problem = self._levels_cache = self._abstraction = None
+        if not band:
+            self.rebuilds += 1
+            self._rescale()
+        args = (*self._cell_args(), *self._nodes, cells, self._marks, float(self._beta), ZERO_TOLERANCE)
+        removed, drawn, mass, lower, upper = self._kernels.update_cells(*args)
+        self._critical.changed(lower, upper)
+        mass *= self._reference / self._total  # node_mass's scale
+        return removed[:, : 1 + self._ndim], drawn[:, : 1 + self._ndim], mass
+
+    def _rescale(self) -> None:
+        """Every stored value at a new reference total, one rounding each (compiled or numpy):
+        off the band's middle by the square root of its factor, towards where the total came
+        from, so that a total that keeps moving (a map being explored) goes sqrt(2) further."""
+        total = self._prior_total()
+        step = math.sqrt(_RESCALE_FACTOR)
+        old, self._reference = self._reference, total * step if total > self._reference else total / step
+        self._total = total
+        self._arrays.rescale(old / self._reference)
+        self._critical.changed(*self._box3((0,) * self._ndim, self._shape))
 
     def set_beta(self, beta) -> LeafChanges:
         """Move to another beta; return the leaves removed and added.
@@ -547,51 +568,33 @@ class LiveAbstraction:
             self._refresh_q()
         lower, upper = self._box3(corner, size)
         refresh_lower, refresh_upper = (lower, upper) if refresh is None else self._box3(*refresh)
+        cell_args = self._cell_args()
+        if self._numpy:
+            args = (*cell_args, lower, upper, (refresh_lower, refresh_upper), float(self._beta), ZERO_TOLERANCE)
+            codes = self._arrays(*args)
+        else:
+            changed = _ALL_CHANGED if changed is None else np.ascontiguousarray(changed)
+            refresh = (refresh_lower, refresh_upper)
+            args = (*cell_args, *self._nodes, lower, upper, *refresh, changed, float(self._beta), ZERO_TOLERANCE)
+            codes = self._kernels.update_tree(*args)
+        self._critical.changed(lower, upper)
+        return changes_of_codes(codes, self._offsets, self._shapes3, self._ndim)
+
+    def _cell_args(self) -> tuple:
+        """The cells as the update kernels take them: ``cells, occupancy, weight, uniform,
+        reference`` (:func:`ibtree.live.kernels.update_tree`)."""
         cells3 = tuple(self._shapes3[self._depth])
         if self._occupancy is not None:
             cells = self._occupancy.reshape((1,) + cells3)
         else:
             cells = self._conditional.reshape((self._classes,) + cells3)
         if self._weight is None:
-            weight, uniform = _NO_WEIGHTS, self._uniform
+            weight, uniform = _NO_WEIGHTS, float(self._uniform)
         else:
             weight, uniform = self._weight.reshape(cells3), 0.0
-        if self._numpy:
-            refresh = (refresh_lower, refresh_upper)
-            uniform = float(uniform)
-            args = (cells, self._occupancy is not None, weight, uniform, float(self._reference), lower, upper, refresh)
-            codes = self._arrays(*args, float(self._beta), ZERO_TOLERANCE)
-            self._critical.changed(lower, upper)
-            return changes_of_codes(codes, self._offsets, self._shapes3, self._ndim)
-        codes = self._kernels.update_tree(
-            cells,
-            self._occupancy is not None,
-            weight,
-            uniform,
-            float(self._reference),
-            self._flat_mass,
-            self._flat["f"],
-            self._flat["g"],
-            self._flat["a"],
-            self._flat["b"],
-            self._flat["q"],
-            self._flat_interior,
-            self._shapes3,
-            self._offsets,
-            lower,
-            upper,
-            refresh_lower,
-            refresh_upper,
-            _ALL_CHANGED if changed is None else np.ascontiguousarray(changed),
-            float(self._beta),
-            ZERO_TOLERANCE,
-        )
-        self._critical.changed(lower, upper)
-        return changes_of_codes(codes, self._offsets, self._shapes3, self._ndim)
+        return cells, self._occupancy is not None, weight, uniform, float(self._reference)
 
     def _box3(self, corner, size):
         """A box of cells as the kernels' 3-axis first and past-last indices."""
-        pad = 3 - self._ndim
-        lower = np.array(tuple(corner) + (0,) * pad, dtype=np.int64)
-        upper = lower + np.array(tuple(size) + (1,) * pad, dtype=np.int64)
-        return lower, upper
+        lower = np.array(tuple(corner) + (0,) * (3 - self._ndim), dtype=np.int64)
+        return lower, lower + np.array(tuple(size) + (1,) * (3 - self._ndim), dtype=np.int64)

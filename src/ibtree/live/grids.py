@@ -242,13 +242,17 @@ class LiveGrid:
                 occupancy, prior, known=known, beta=self.beta, engine=self.engine
             )
             self.geometry = info.geometry
-            self._cells = np.array(cells)
+            self._cells = np.array(cells, order="C")
             self._values = np.full(cells.shape, -1, dtype=np.int8)
             self._halves = set()
             leaves = self.live.leaves
             mass = self.live.node_mass(leaves)
-            self._track_halves(np.empty((0, 3), dtype=np.int64), leaves, mass)
-            self._render(leaves, mass)
+            none = np.empty((0, 3), dtype=np.int64)
+            if KERNELS.is_compiled:
+                self._draw(leaves, mass, np.empty(0, dtype=np.int64), none)
+            else:
+                self._track_halves(none, leaves, mass)
+                self._render(leaves, mass)
             self.full_solves += 1
         else:
             changed = np.nonzero(cells != self._cells)
@@ -274,12 +278,12 @@ class LiveGrid:
             return GridOutput("update", 0, 0, np.zeros((0, 0), dtype=np.int8), False, time.perf_counter() - start)
         top = rows - y - height  # the patch's first array row
         box = self._apply((top, x), data[::-1])
-        if box is None:
-            out = GridOutput("update", 0, 0, np.zeros((0, 0), dtype=np.int8), False, 0.0)
-        else:
+        x = y = 0
+        values = np.zeros((0, 0), dtype=np.int8)
+        if box is not None:
             (r0, c0), (r1, c1) = box
-            out = GridOutput("update", c0, rows - r1, self._values[r0:r1, c0:c1][::-1].copy(), False, 0.0)
-        return GridOutput(out.kind, out.x, out.y, out.data, False, time.perf_counter() - start)
+            x, y, values = c0, rows - r1, self._values[r0:r1, c0:c1][::-1].copy()
+        return GridOutput("update", x, y, values, False, time.perf_counter() - start)
 
     def outlines(self, info: GridInfo) -> np.ndarray:
         """The current leaves' outlines in the map frame (see :func:`leaf_outlines`)."""
@@ -287,22 +291,90 @@ class LiveGrid:
 
     # -- internals -----------------------------------------------------------------------------
     def _apply(self, corner, cells):
-        """Change the input cells at ``corner`` (array order); return the box of changed values."""
-        occupancy, known, prior = grid_problem_arrays(cells[::-1], self.unknown)
-        total = self.live.prior_total
-        changes = self.live.update(corner, occupancy, known=known, prior=prior)
+        """Change the input cells at ``corner`` (array order); return the box of changed values.
+
+        Only the cells that differ from the input grid are passed on
+        (:meth:`LiveAbstraction.update_changed`): an exploration's patch (the sensor's box,
+        some thousands of cells) changes some tens of them. Once the kernels are compiled,
+        finding them and drawing the leaves are a kernel call each.
+        """
         r0, c0 = corner
-        self._cells[r0 : r0 + cells.shape[0], c0 : c0 + cells.shape[1]] = cells
-        leaves = np.concatenate([changes.added, changes.refreshed])
-        mass = self.live.node_mass(leaves)
-        self._track_halves(changes.removed, leaves, mass)
+        width = self._cells.shape[1]
+        compiled = KERNELS.is_compiled
+        if compiled:
+            data = np.ascontiguousarray(cells[::-1])  # ROS order: the message's own array
+            uncertain = self.unknown == "uncertain"
+            ids, occupancy, known, prior = KERNELS.compiled().grid_changes(data, self._cells, r0, c0, uncertain)
+            prior = None if uncertain else prior
+        else:
+            before = self._cells[r0 : r0 + cells.shape[0], c0 : c0 + cells.shape[1]]
+            rows, cols = np.nonzero(cells != before)
+            new = cells[rows, cols]
+            before[rows, cols] = new
+            ids = (rows + r0) * width + cols + c0
+            occupancy, known, prior = (
+                None if a is None else a[0] for a in grid_problem_arrays(new[None], self.unknown)
+            )
+        if not ids.size:
+            return None
+        total = self.live.prior_total
+        removed, leaves, mass = self.live.update_changed(ids, occupancy, known, prior)
+        if not compiled:
+            self._track_halves(removed, leaves, mass)
+            if self.live.prior_total != total and self._halves:
+                halves = self._half_rows()
+                leaves = np.unique(np.concatenate([leaves, halves]), axis=0)
+                mass = self.live.node_mass(leaves)
+            return self._render(leaves, mass, np.divmod(ids, width))
+        box = self._draw(leaves, mass, ids, removed)
         if self.live.prior_total != total and self._halves:
-            halves = np.array(sorted(self._halves), dtype=np.int64)
-            halves = np.column_stack([halves >> 42, (halves >> 21) & _LOW, halves & _LOW])
-            leaves = np.unique(np.concatenate([leaves, halves]), axis=0)
-            mass = self.live.node_mass(leaves)
-        patch = (slice(r0, r0 + cells.shape[0]), slice(c0, c0 + cells.shape[1]))
-        return self._render(leaves, mass, patch)
+            halves = self._half_rows()
+            more = self._draw(halves, self.live.node_mass(halves), ids[:0], removed[:0])
+            if box is None or more is None:
+                box = more if box is None else box
+            else:
+                (a0, b0), (a1, b1) = box
+                (e0, f0), (e1, f1) = more
+                box = (min(a0, e0), min(b0, f0)), (max(a1, e1), max(b1, f1))
+        return box
+
+    def _half_rows(self) -> np.ndarray:
+        """The rows of the leaves held in :attr:`_halves`, sorted."""
+        halves = np.array(sorted(self._halves), dtype=np.int64)
+        return np.column_stack([halves >> 42, (halves >> 21) & _LOW, halves & _LOW])
+
+    def _draw(self, leaves, mass, changed, removed):
+        """:meth:`_track_halves` and :meth:`_render` by the compiled kernel
+        (:func:`ibtree.live.kernels.draw_leaves`), the ``changed`` cells (C-order indices)."""
+        kernels = KERNELS.compiled()
+        leaves = np.ascontiguousarray(leaves)  # one layout, one specialisation of the kernel
+        count_halves = self.unknown == "ignore"
+        total = float(self.live.prior_total)
+        args = (leaves, mass, total, count_halves, self._cells, self._values, self.live.depth, changed)
+        r0, c0, r1, c1, near, half = kernels.draw_leaves(*args)
+        box = [(r0, c0, r1, c1)] if r1 > 0 else []
+        if near.size:
+            value = np.rint(100.0 * self.live.leaf_display(leaves[near])[:, 1]).astype(np.int8)
+            levels, rows_, cols_ = (np.ascontiguousarray(leaves[near, k]) for k in range(3))
+            painted = kernels.paint_leaves(levels, rows_, cols_, value, self._cells, self._values, self.live.depth)
+            if painted[2] > 0:
+                box.append(painted)
+        if self._halves:
+            if removed.size:
+                self._halves.difference_update(_keys(removed).tolist())
+            gone = _keys(leaves[~half])
+            if len(self._halves) < gone.size:
+                held = np.fromiter(self._halves, dtype=np.int64, count=len(self._halves))
+                gone = gone[np.isin(gone, held)]
+            self._halves.difference_update(gone.tolist())
+        if half.any():
+            self._halves.update(_keys(leaves[half]).tolist())
+        if not box:
+            return None
+        r0, c0, r1, c1 = (int(v) for v in box[0])
+        for e0, f0, e1, f1 in box[1:]:
+            r0, c0, r1, c1 = min(r0, int(e0)), min(c0, int(f0)), max(r1, int(e1)), max(c1, int(f1))
+        return (r0, c0), (r1, c1)
 
     def _track_halves(self, removed: np.ndarray, leaves: np.ndarray, mass: np.ndarray) -> None:
         if removed.size:
@@ -324,14 +396,14 @@ class LiveGrid:
             self._halves.difference_update(gone.tolist())
         self._halves.update(keys[half].tolist())
 
-    def _render(self, leaves: np.ndarray, mass: np.ndarray, patch=None):
+    def _render(self, leaves: np.ndarray, mass: np.ndarray, changed=None):
         """Write the values of ``leaves`` (their ``p(t, y)``: ``mass``) into the output grid,
-        and -1 on the unknown cells of ``patch`` (a box of changed cells); return the box of
-        changed values or None.
+        and -1 on the unknown ones of the ``changed`` cells (row and column indices); return
+        the box of changed values or None.
 
         A leaf without mass holds no known cell (every known cell weighs something, under
         either policy), so all its cells show -1; a cell of it showed something else before
-        only if it was known, that is if it lies in ``patch``. Those leaves are not drawn.
+        only if it was known, that is if it changed. Those leaves are not drawn.
         A leaf's value comes from its stored masses, except where ``100 p(y=1|t)`` lies
         within 1e-7 of a rounding boundary (an integer and a half): there the masses are
         summed afresh as the search sums them (:meth:`LiveAbstraction.leaf_display`), so that
@@ -358,11 +430,10 @@ class LiveGrid:
             r0, c0, r1, c1 = paint(levels, rows, cols, value, self._cells, self._values, live.depth)
             if r1 > 0:
                 boxes.append((r0, c0, r1, c1))
-        if patch is not None:
-            differs = (self._cells[patch] < 0) & (self._values[patch] != -1)
+        if changed is not None:
+            differs = (self._cells[changed] < 0) & (self._values[changed] != -1)
             if differs.any():
-                local = np.nonzero(differs)
-                r, c = local[0] + patch[0].start, local[1] + patch[1].start
+                r, c = changed[0][differs], changed[1][differs]
                 boxes.append((r.min(), c.min(), r.max() + 1, c.max() + 1))
                 self._values[r, c] = -1
         if not boxes:

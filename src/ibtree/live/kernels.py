@@ -1,5 +1,7 @@
 """Loop kernels of a live tree: one update (the changed cells' ancestors bottom-up, then the
-interior status top-down) in one call, and the painting of a grid's leaves.
+interior status top-down) in one call, over a box of cells (:func:`update_tree`) or a list of
+changed cells (:func:`update_cells`); and, for a grid stream, finding a message's changed
+cells (:func:`grid_changes`) and painting leaves (:func:`draw_leaves`, :func:`paint_leaves`).
 
 Every kernel is plain Python compiled through :data:`KERNELS` (:mod:`ibtree.core.jit`), so a
 stream of updates costs one call each instead of some hundred whole-array numpy operations
@@ -25,10 +27,24 @@ import numpy as np
 
 from ..core.jit import KernelSet
 
-__all__ = ["KERNELS", "REMOVED", "ADDED", "REFRESHED", "node_gain_cost", "paint_leaves", "tree_leaves", "update_tree"]
+__all__ = [
+    "KERNELS",
+    "REMOVED",
+    "ADDED",
+    "REFRESHED",
+    "draw_leaves",
+    "grid_changes",
+    "node_gain_cost",
+    "paint_leaves",
+    "tree_leaves",
+    "update_cells",
+    "update_tree",
+]
 
 #: Codes of the changes :func:`update_tree` reports (``id * 3 + code``).
 REMOVED, ADDED, REFRESHED = 0, 1, 2
+#: Marks of :func:`update_cells`: a node recomputed, a node whose interior status changed.
+DIRTY, FLIPPED = 1, 2
 #: Bits per nat.
 BITS_PER_NAT = 1.0 / np.log(2.0)
 
@@ -89,6 +105,43 @@ def children_sum(values, start, rows, cols, deep, i, j, k):
             t += u
         total += t
     return total
+
+
+def children_sums2(f, g, mass, q, start, rows, cols, deep, i, j, k):
+    """:func:`children_sum` of ``f``, ``g``, both rows of ``mass`` and ``q`` at once (two
+    classes), reading each child once: the same sums, bit for bit."""
+    sf = sg = s0 = s1 = sq = 0.0
+    for dk in range(2):
+        kk = 2 * k + dk
+        if kk >= deep:
+            break
+        tf = tg = t0 = t1 = tq = 0.0
+        for dj in range(2):
+            jj = 2 * j + dj
+            if jj >= cols:
+                break
+            uf = ug = u0 = u1 = uq = 0.0
+            for di in range(2):
+                ii = 2 * i + di
+                if ii >= rows:
+                    break
+                index = start + (ii * cols + jj) * deep + kk
+                uf += f[index]
+                ug += g[index]
+                u0 += mass[0, index]
+                u1 += mass[1, index]
+                uq += q[index]
+            tf += uf
+            tg += ug
+            t0 += u0
+            t1 += u1
+            tq += uq
+        sf += tf
+        sg += tg
+        s0 += t0
+        s1 += t1
+        sq += tq
+    return sf, sg, s0, s1, sq
 
 
 def cell_term(cells, occupancy, weight, uniform, reference, what, ii, jj, kk):
@@ -228,6 +281,79 @@ def level_boxes(shapes, depth, lower, upper):
     return lo, hi
 
 
+def refresh_node(
+    cells,
+    occupancy,
+    weight,
+    uniform,
+    reference,
+    mass,
+    f,
+    g,
+    a,
+    b,
+    q,
+    shapes,
+    offsets,
+    level,
+    i,
+    j,
+    k,
+    beta,
+    tolerance,
+    last_w,
+    last_phi,
+):
+    """Recompute node ``(i, j, k)`` of ``level`` from its children (the cells, on the level
+    above them): its ``p(t, y)``, ``phi`` sums, ``a``, ``b`` and ``Q`` (arguments as
+    :func:`update_tree`'s); returns ``last_w, last_phi`` (see :func:`occupancy_node`)."""
+    depth = shapes.shape[0] - 1
+    classes = mass.shape[0]
+    cols, deep = shapes[level, 1], shapes[level, 2]
+    node = offsets[level] + (i * cols + j) * deep + k
+    if level == depth - 1 and occupancy:
+        m0, m1, sum_f, sum_g, last_w, last_phi = occupancy_node(
+            cells, weight, uniform, reference, i, j, k, last_w, last_phi
+        )
+        mass[0, node] = m0
+        mass[1, node] = m1
+        sum_q = 0.0
+    elif level == depth - 1:
+        sum_f = cells_sum(cells, occupancy, weight, uniform, reference, classes, i, j, k)
+        sum_g = cells_sum(cells, occupancy, weight, uniform, reference, classes + 1, i, j, k)
+        for y in range(classes):
+            mass[y, node] = cells_sum(cells, occupancy, weight, uniform, reference, y, i, j, k)
+        sum_q = 0.0
+    elif classes == 2:
+        below = offsets[level + 1]
+        brows, bcols, bdeep = shapes[level + 1, 0], shapes[level + 1, 1], shapes[level + 1, 2]
+        sum_f, sum_g, m0, m1, sum_q = children_sums2(f, g, mass, q, below, brows, bcols, bdeep, i, j, k)
+        mass[0, node] = m0
+        mass[1, node] = m1
+    else:
+        below = offsets[level + 1]
+        brows, bcols, bdeep = shapes[level + 1, 0], shapes[level + 1, 1], shapes[level + 1, 2]
+        sum_f = children_sum(f, below, brows, bcols, bdeep, i, j, k)
+        sum_g = children_sum(g, below, brows, bcols, bdeep, i, j, k)
+        for y in range(classes):
+            mass[y, node] = children_sum(mass[y], below, brows, bcols, bdeep, i, j, k)
+        sum_q = children_sum(q, below, brows, bcols, bdeep, i, j, k)
+    node_f = phi(mass[0, node])
+    p_t = mass[0, node]
+    for y in range(1, classes):
+        node_f += phi(mass[y, node])
+        p_t += mass[y, node]
+    node_g = phi(p_t)
+    gain, cost = node_gain_cost(sum_f, sum_g, node_f, node_g, tolerance)
+    f[node] = node_f
+    g[node] = node_g
+    a[node] = gain * BITS_PER_NAT
+    b[node] = cost * BITS_PER_NAT
+    value = (a[node] - b[node] / beta) + sum_q
+    q[node] = value if value > 0.0 else 0.0
+    return last_w, last_phi
+
+
 def update_tree(
     cells,
     occupancy,
@@ -287,7 +413,6 @@ def update_tree(
         ``id * 3 + code`` of every change (:data:`REMOVED`, :data:`ADDED`, :data:`REFRESHED`).
     """
     depth = shapes.shape[0] - 1
-    classes = mass.shape[0]
     lo, hi = level_boxes(shapes, depth, lower, upper)
     rlo, rhi = level_boxes(shapes, depth, refresh_lower, refresh_upper)
     # Bottom-up: the boxes of the ancestors (of the changed cells only, when told which).
@@ -295,10 +420,6 @@ def update_tree(
     everything = changed.size == 0
     dirty_below = changed.reshape(-1) if not everything else np.ones(1, dtype=np.bool_)
     for level in range(depth - 1, -1, -1):
-        start = offsets[level]
-        rows, cols, deep = shapes[level, 0], shapes[level, 1], shapes[level, 2]
-        below = offsets[level + 1]
-        brows, bcols, bdeep = shapes[level + 1, 0], shapes[level + 1, 1], shapes[level + 1, 2]
         n1, n2 = hi[level, 1] - lo[level, 1], hi[level, 2] - lo[level, 2]
         dirty = np.zeros((hi[level, 0] - lo[level, 0]) * n1 * n2, dtype=np.bool_)
         b0, b1, b2 = lo[level + 1, 0], lo[level + 1, 1], lo[level + 1, 2]
@@ -316,39 +437,29 @@ def update_tree(
                         if not moved:
                             continue
                     dirty[((i - lo[level, 0]) * n1 + j - lo[level, 1]) * n2 + k - lo[level, 2]] = True
-                    node = start + (i * cols + j) * deep + k
-                    if level == depth - 1 and occupancy:
-                        m0, m1, sum_f, sum_g, last_w, last_phi = occupancy_node(
-                            cells, weight, uniform, reference, i, j, k, last_w, last_phi
-                        )
-                        mass[0, node] = m0
-                        mass[1, node] = m1
-                        sum_q = 0.0
-                    elif level == depth - 1:
-                        sum_f = cells_sum(cells, occupancy, weight, uniform, reference, classes, i, j, k)
-                        sum_g = cells_sum(cells, occupancy, weight, uniform, reference, classes + 1, i, j, k)
-                        for y in range(classes):
-                            mass[y, node] = cells_sum(cells, occupancy, weight, uniform, reference, y, i, j, k)
-                        sum_q = 0.0
-                    else:
-                        sum_f = children_sum(f, below, brows, bcols, bdeep, i, j, k)
-                        sum_g = children_sum(g, below, brows, bcols, bdeep, i, j, k)
-                        for y in range(classes):
-                            mass[y, node] = children_sum(mass[y], below, brows, bcols, bdeep, i, j, k)
-                        sum_q = children_sum(q, below, brows, bcols, bdeep, i, j, k)
-                    node_f = phi(mass[0, node])
-                    p_t = mass[0, node]
-                    for y in range(1, classes):
-                        node_f += phi(mass[y, node])
-                        p_t += mass[y, node]
-                    node_g = phi(p_t)
-                    gain, cost = node_gain_cost(sum_f, sum_g, node_f, node_g, tolerance)
-                    f[node] = node_f
-                    g[node] = node_g
-                    a[node] = gain * BITS_PER_NAT
-                    b[node] = cost * BITS_PER_NAT
-                    value = (a[node] - b[node] / beta) + sum_q
-                    q[node] = value if value > 0.0 else 0.0
+                    last_w, last_phi = refresh_node(
+                        cells,
+                        occupancy,
+                        weight,
+                        uniform,
+                        reference,
+                        mass,
+                        f,
+                        g,
+                        a,
+                        b,
+                        q,
+                        shapes,
+                        offsets,
+                        level,
+                        i,
+                        j,
+                        k,
+                        beta,
+                        tolerance,
+                        last_w,
+                        last_phi,
+                    )
         dirty_below = dirty
     # Top-down: the status where Q or the parent's status may have changed.
     changes = np.empty(64, dtype=np.int64)
@@ -456,6 +567,205 @@ def update_tree(
     return changes[:count].copy()
 
 
+def unravel(local, cols, deep):
+    """``(i, j, k)`` of C-order index ``local`` in a level of shape ``(*, cols, deep)``
+    (one integer division, not three, on a 2-D grid's levels)."""
+    if deep == 1:
+        i = local // cols
+        return i, local - i * cols, 0
+    rest = local // deep
+    i = rest // cols
+    return i, rest - i * cols, local - rest * deep
+
+
+def node_status(interior, q, marks, node, parent):
+    """Set node ``node``'s interior status from its ``Q`` and its parent's status (``parent``:
+    the parent's id, or -1 for the root; a parent marked :data:`FLIPPED` had the other status
+    before). Returns ``(was_leaf, is_leaf, flipped)``."""
+    if parent < 0:
+        parent_now = parent_was = True
+    else:
+        parent_now = interior[parent]
+        parent_was = parent_now != ((marks[parent] & FLIPPED) != 0)
+    was = interior[node]
+    now = q[node] > 0.0 and parent_now
+    interior[node] = now
+    return parent_was and not was, parent_now and not now, was != now
+
+
+def update_cells(
+    cells,
+    occupancy,
+    weight,
+    uniform,
+    reference,
+    mass,
+    f,
+    g,
+    a,
+    b,
+    q,
+    interior,
+    shapes,
+    offsets,
+    changed,
+    marks,
+    beta,
+    tolerance,
+):
+    """:func:`update_tree` for a list of changed cells: the work of their ancestors and of
+    the nodes whose status changes, not of a box (a patch of some thousands of cells, some
+    tens of which change, costs those tens).
+
+    Parameters
+    ----------
+    changed : (m,) int64
+        C-order indices of the changed cells in the 3-axis grid ``shapes[depth]``, each once.
+    marks : (offsets[depth],) uint8
+        Zero; used for :data:`DIRTY` and :data:`FLIPPED` nodes, and zero again on return.
+    cells, occupancy, weight, uniform, reference, mass, f, g, a, b, q, interior, shapes, offsets, beta, tolerance
+        As :func:`update_tree`'s.
+
+    Returns
+    -------
+    removed : (r, 4) int64
+        Rows ``(level, i, j, k)`` of the leaves that left the tree.
+    drawn : (n, 4) int64
+        The leaves that joined it, and those that stayed and hold a changed cell.
+    drawn_mass : (n, K) float64
+        Their ``p(t, y)`` on the stored scale (``weight / reference``).
+    lower, upper : (3,) int64
+        The box of the changed cells (first and past-last indices).
+    """
+    depth = shapes.shape[0] - 1
+    classes = mass.shape[0]
+    m = changed.shape[0]
+    # Bottom-up: each level's ancestors of the changed cells (ids, each once: marked dirty),
+    # in ``dirty`` from ``begin[level]`` to ``end[level]``, recomputed from their children.
+    dirty = np.empty(max(m, 1) * max(depth, 1), dtype=np.int64)
+    begin = np.zeros(depth + 1, dtype=np.int64)
+    end = np.zeros(depth + 1, dtype=np.int64)
+    used = 0
+    last_w, last_phi = 0.0, 0.0
+    for level in range(depth - 1, -1, -1):
+        cols, deep = shapes[level, 1], shapes[level, 2]
+        bcols, bdeep = shapes[level + 1, 1], shapes[level + 1, 2]
+        begin[level] = used
+        below = m if level == depth - 1 else end[level + 1] - begin[level + 1]
+        for index in range(below):
+            if level == depth - 1:
+                local = changed[index]
+            else:
+                local = dirty[begin[level + 1] + index] - offsets[level + 1]
+            i, j, k = unravel(local, bcols, bdeep)
+            parent = offsets[level] + ((i >> 1) * cols + (j >> 1)) * deep + (k >> 1)
+            if marks[parent] == 0:
+                marks[parent] = DIRTY
+                dirty[used] = parent
+                used += 1
+        end[level] = used
+        for index in range(begin[level], end[level]):
+            i, j, k = unravel(dirty[index] - offsets[level], cols, deep)
+            last_w, last_phi = refresh_node(
+                cells, occupancy, weight, uniform, reference, mass, f, g, a, b, q, shapes, offsets,
+                level, i, j, k, beta, tolerance, last_w, last_phi,
+            )  # fmt: skip
+    # Top-down: a node's status can change only where its Q did (a dirty node) or its
+    # parent's status did (a child of a flipped node); its being a leaf, the same.
+    removed = np.empty(16, dtype=np.int64)
+    drawn = np.empty(16, dtype=np.int64)
+    flipped = np.empty(16, dtype=np.int64)
+    n_removed = n_drawn = n_flipped = 0
+    lower = shapes[depth].copy()  # the box of the changed cells
+    upper = np.zeros(3, dtype=np.int64)
+    first_flipped = 0  # where the level above's flipped nodes start in ``flipped``
+    for level in range(depth + 1):
+        cols, deep = shapes[level, 1], shapes[level, 2]
+        pcols, pdeep = (shapes[level - 1, 1], shapes[level - 1, 2]) if level > 0 else (1, 1)
+        rows = shapes[level, 0]
+        above_flipped = n_flipped
+        if level == depth:
+            for index in range(m):
+                i, j, k = unravel(changed[index], cols, deep)
+                lower[0], lower[1], lower[2] = min(lower[0], i), min(lower[1], j), min(lower[2], k)
+                upper[0], upper[1], upper[2] = max(upper[0], i + 1), max(upper[1], j + 1), max(upper[2], k + 1)
+        if level == depth == 0:
+            for index in range(m):  # the one cell, the root: a leaf
+                drawn, n_drawn = push(drawn, n_drawn, changed[index])
+        elif level == depth:
+            # A cell is a leaf iff its parent is interior: a changed cell under a parent that
+            # kept its status stays what it was; the children of flipped parents follow them.
+            for index in range(m):
+                i, j, k = unravel(changed[index], cols, deep)
+                parent = offsets[level - 1] + ((i >> 1) * pcols + (j >> 1)) * pdeep + (k >> 1)
+                if (marks[parent] & FLIPPED) == 0 and interior[parent]:
+                    drawn, n_drawn = push(drawn, n_drawn, offsets[depth] + changed[index])
+        else:
+            for index in range(begin[level], end[level]):
+                node = dirty[index]
+                parent = -1
+                if level > 0:
+                    i, j, k = unravel(node - offsets[level], cols, deep)
+                    parent = offsets[level - 1] + ((i >> 1) * pcols + (j >> 1)) * pdeep + (k >> 1)
+                was_leaf, is_leaf, flips = node_status(interior, q, marks, node, parent)
+                if flips:
+                    flipped, n_flipped = push(flipped, n_flipped, node)
+                if was_leaf and not is_leaf:
+                    removed, n_removed = push(removed, n_removed, node)
+                elif is_leaf:
+                    drawn, n_drawn = push(drawn, n_drawn, node)
+        if level > 0:
+            for index in range(first_flipped, above_flipped):
+                parent = flipped[index]
+                pi, pj, pk = unravel(parent - offsets[level - 1], pcols, pdeep)
+                for i in range(2 * pi, min(2 * pi + 2, rows)):
+                    for j in range(2 * pj, min(2 * pj + 2, cols)):
+                        for k in range(2 * pk, min(2 * pk + 2, deep)):
+                            node = offsets[level] + (i * cols + j) * deep + k
+                            if level == depth:
+                                if interior[parent]:
+                                    drawn, n_drawn = push(drawn, n_drawn, node)
+                                else:
+                                    removed, n_removed = push(removed, n_removed, node)
+                                continue
+                            if marks[node] & DIRTY:
+                                continue  # visited as a dirty node
+                            was_leaf, is_leaf, flips = node_status(interior, q, marks, node, parent)
+                            if flips:
+                                flipped, n_flipped = push(flipped, n_flipped, node)
+                            if was_leaf and not is_leaf:
+                                removed, n_removed = push(removed, n_removed, node)
+                            elif is_leaf and not was_leaf:
+                                drawn, n_drawn = push(drawn, n_drawn, node)
+        # Flipped nodes of this level are marked once the whole level is set (their
+        # children read the mark as "the parent had the other status").
+        for index in range(above_flipped, n_flipped):
+            marks[flipped[index]] |= FLIPPED
+        first_flipped = above_flipped
+    for index in range(used):
+        marks[dirty[index]] = 0
+    for index in range(n_flipped):
+        marks[flipped[index]] = 0
+    # The rows, and the masses of the drawn leaves (a cell's from the cell).
+    removed_rows = np.empty((n_removed, 4), dtype=np.int64)
+    drawn_rows = np.empty((n_drawn, 4), dtype=np.int64)
+    drawn_mass = np.empty((n_drawn, classes))
+    for index in range(n_removed + n_drawn):
+        node = removed[index] if index < n_removed else drawn[index - n_removed]
+        level = np.searchsorted(offsets, node, side="right") - 1
+        i, j, k = unravel(node - offsets[level], shapes[level, 1], shapes[level, 2])
+        row = removed_rows[index] if index < n_removed else drawn_rows[index - n_removed]
+        row[0], row[1], row[2], row[3] = level, i, j, k
+        if index >= n_removed:
+            for y in range(classes):
+                if level == depth:
+                    value = cell_term(cells, occupancy, weight, uniform, reference, y, i, j, k)
+                else:
+                    value = mass[y, node]
+                drawn_mass[index - n_removed, y] = value
+    return removed_rows, drawn_rows, drawn_mass, lower, upper
+
+
 def tree_leaves(interior, shapes, offsets):
     """The ids of the leaves of the tree of ``interior`` (see :func:`update_tree`), sorted:
     the nodes whose parent is interior (the root: always) and that are not. Top-down
@@ -524,6 +834,111 @@ def paint_leaves(levels, rows_, cols_, values, cells, out, depth):
     return r0, c0, r1, c1
 
 
+def draw_leaves(leaves, mass, total, count_halves, cells, out, depth, changed):
+    """Draw leaves of a 2-D tree into a grid's values (``out``: int8, array order, the shape
+    of ``cells``, the input grid: ``-1`` unknown): every known cell of a leaf with mass gets
+    ``rint(100 p(y=1|t))``, every unknown one -1; the changed cells that are unknown, -1.
+
+    Parameters
+    ----------
+    leaves : (n, 3) int64
+        Rows ``(level, i, j)``.
+    mass : (n, 2) float64
+        Their ``p(t, y)``.
+    total : float
+        The prior's total: with ``count_halves`` every known cell weighs ``1 / total``.
+    count_halves : bool
+    cells, out : (height, width) int8
+    depth : int
+    changed : (m,) int64
+        C-order indices of the cells that changed.
+
+    Returns
+    -------
+    r0, c0, r1, c1 : int
+        The box of the values that changed (``r1 = 0``: none).
+    near : (k,) int64
+        The leaves whose ``100 p(y=1|t)`` lies within 1e-7 of an integer and a half, not
+        drawn (their rounding needs the exact sums).
+    half : (n,) bool
+        With ``count_halves``: whether a leaf's exact value is an integer and a half (its
+        known cells and their summed percentages, whole numbers, recovered from its mass).
+    """
+    height, width = out.shape
+    r0, c0, r1, c1 = height, width, 0, 0
+    n = leaves.shape[0]
+    half = np.zeros(n, dtype=np.bool_)
+    near = np.empty(n, dtype=np.int64)
+    n_near = 0
+    for index in range(n):
+        m0, m1 = mass[index, 0], mass[index, 1]
+        if count_halves:
+            count = np.int64(np.rint(m0 * total + m1 * total))
+            percent = np.int64(np.rint(100.0 * (m1 * total)))
+            half[index] = count > 0 and (2 * percent) % max(2 * count, 1) == count
+        p_t = m0 + m1
+        if not p_t > 0.0:
+            continue
+        exact = 100.0 * (m1 / p_t)
+        if abs(exact - np.floor(exact) - 0.5) < 1e-7:
+            near[n_near] = index
+            n_near += 1
+            continue
+        value = np.int8(np.rint(exact))
+        side = 1 << (depth - leaves[index, 0])
+        top, left = leaves[index, 1] * side, leaves[index, 2] * side
+        for r in range(top, min(top + side, height)):
+            for c in range(left, min(left + side, width)):
+                new = value if cells[r, c] >= 0 else np.int8(-1)
+                if out[r, c] != new:
+                    out[r, c] = new
+                    r0, c0, r1, c1 = min(r0, r), min(c0, c), max(r1, r + 1), max(c1, c + 1)
+    for index in range(changed.shape[0]):
+        r = changed[index] // width
+        c = changed[index] - r * width
+        if cells[r, c] < 0 and out[r, c] != -1:
+            out[r, c] = -1
+            r0, c0, r1, c1 = min(r0, r), min(c0, c), max(r1, r + 1), max(c1, c + 1)
+    return r0, c0, r1, c1, near[:n_near].copy(), half
+
+
+def grid_changes(data, cells, top, left, uncertain):
+    """The cells of a grid message's patch that change the grid, written into it.
+
+    ``data``: int8 (height, width), ROS order (row 0 the bottom), ``-1`` unknown or percent;
+    ``cells``: the grid (int8, array order), its rows ``top .. top + height`` (bottom row
+    last) and columns ``left ..`` the patch's. Returns the changed cells' C-order indices in
+    ``cells`` (sorted) and what a search sees there, as
+    :func:`ibtree.live.grids.grid_problem_arrays` has it: ``p(y=1|x)`` (``v / 100``; 0 or,
+    ``uncertain``, 0.5 where unknown), the known flag and the weight (1 or 0; read unless
+    ``uncertain``).
+    """
+    height, width = data.shape
+    grid_width = cells.shape[1]
+    ids = np.empty(height * width, dtype=np.int64)
+    occupancy = np.empty(height * width)
+    known = np.empty(height * width, dtype=np.bool_)
+    weight = np.empty(height * width)
+    n = 0
+    for r in range(height):
+        row = top + r
+        source = height - 1 - r
+        for c in range(width):
+            value = data[source, c]
+            if value != cells[row, left + c]:
+                cells[row, left + c] = value
+                ids[n] = row * grid_width + left + c
+                seen = value >= 0
+                known[n] = seen
+                weight[n] = 1.0 if seen else 0.0
+                if seen:
+                    occupancy[n] = np.float64(value) / 100.0
+                else:
+                    occupancy[n] = 0.5 if uncertain else 0.0
+                n += 1
+    return ids[:n].copy(), occupancy[:n].copy(), known[:n].copy(), weight[:n].copy()
+
+
 #: The kernels of this module, compiled on first use (:class:`~ibtree.core.jit.KernelSet`).
 KERNELS = KernelSet(
     __name__,
@@ -531,13 +946,20 @@ KERNELS = KernelSet(
         "phi",
         "node_gain_cost",
         "children_sum",
+        "children_sums2",
         "cell_term",
         "cells_sum",
         "occupancy_node",
         "push",
         "level_boxes",
+        "refresh_node",
         "update_tree",
+        "unravel",
+        "node_status",
+        "update_cells",
         "tree_leaves",
         "paint_leaves",
+        "draw_leaves",
+        "grid_changes",
     ),
 )

@@ -7,7 +7,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["changed_cells", "check_patch"]
+__all__ = ["box_patches", "changed_cells", "check_patch"]
 
 
 def check_patch(corner, values, known, prior, *, shape: tuple[int, ...], classes: int | None):
@@ -107,3 +107,27 @@ def changed_cells(cells, values, weights, prior, *, classes: bool) -> np.ndarray
     if prior is not None:
         changed |= weights != prior
     return changed.reshape(changed.shape + (1,) * (3 - changed.ndim))
+
+
+def box_patches(cells, shape, pairs, fill):
+    """The patches of the box of some cells that set them: for each ``(array, values)`` of
+    ``pairs``, the box of ``array`` (``fill`` everywhere if ``array`` is None) with
+    ``values`` at the cells (C-order indices ``cells`` in a grid of ``shape``); None where
+    ``values`` is None. Returns the box's corner and the patches.
+
+    >>> box_patches(np.array([5]), (3, 3), [(np.zeros((3, 3)), [7.0]), (None, None)], 0.5)
+    ((1, 2), [array([[7.]]), None])
+    """
+    index = np.unravel_index(cells, shape)
+    corner = tuple(int(axis.min()) for axis in index)
+    size = tuple(int(axis.max()) + 1 - c for axis, c in zip(index, corner, strict=True))
+    box = tuple(slice(c, c + s) for c, s in zip(corner, size, strict=True))
+    local = tuple(axis - c for axis, c in zip(index, corner, strict=True))
+    patches = []
+    for array, values in pairs:
+        patch = None
+        if values is not None:
+            patch = np.full(size, fill) if array is None else array[box].copy()
+            patch[local] = values
+        patches.append(patch)
+    return corner, patches
