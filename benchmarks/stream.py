@@ -13,7 +13,9 @@ in between. Measured in the same run:
 * the time to solve every message's map afresh in one process (Numba loaded, the map
   rebuilt from the messages outside the timing): ``q_tree_search`` of
   ``Problem.from_occupancy(occupancy, prior, known=known)`` from the float64 arrays of
-  :func:`ibtree.live.grid_problem_arrays`, the median of ``--repeats`` passes.
+  :func:`ibtree.live.grid_problem_arrays`, the median of ``--repeats`` passes, one beside
+  each timed stream run (the first just before it, with the output's check; the others just
+  after), so that a machine whose speed drifts slows both sides alike.
 
 Target: stream / fresh <= 1/10, with every output message equal to the fresh solve's grid
 (updates: exactly the bounding box of the changed cells). Prints both medians, the ratio and
@@ -148,7 +150,7 @@ def main() -> None:
         )
         env = {key: value for key, value in os.environ.items() if key != "PYTHONDONTWRITEBYTECODE"}
         env["PYTHONPYCACHEPREFIX"] = str(folder / "bytecode")
-        walls, cpus = [], []
+        walls, cpus, passes = [], [], []
         for run in range(args.repeats + 1):
             out = folder / f"abstraction{run}"
             command = ibtree_cli + ["stream", str(bag), "--beta", str(args.beta), "--out", str(out), "--no-progress"]
@@ -156,11 +158,13 @@ def main() -> None:
             start = time.perf_counter()
             subprocess.run(command, check=True, env=env, stdout=subprocess.DEVNULL)
             after = resource.getrusage(resource.RUSAGE_CHILDREN)
-            if run:  # the first run writes the bytecode (and Numba's cache, if empty)
-                walls.append(time.perf_counter() - start)
-                cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
-        *first, unequal, count = fresh_and_compare(bag, out, args.beta)
-        passes = [tuple(first)] + [fresh_solves(bag, args.beta) for _ in range(args.repeats - 1)]
+            if not run:  # the first run writes the bytecode (and Numba's cache, if empty)
+                *first, unequal, count = fresh_and_compare(bag, out, args.beta)
+                continue
+            walls.append(time.perf_counter() - start)
+            cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
+            # A fresh pass beside each timed run (see the module docstring).
+            passes.append(tuple(first) if run == 1 else fresh_solves(bag, args.beta))
         fresh_runs = [wall for wall, _ in passes]
         fresh_cpu = statistics.median(cpu for _, cpu in passes)
         streamed, fresh = statistics.median(walls), statistics.median(fresh_runs)
