@@ -12,7 +12,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-IBTREE = [sys.executable, "-m", "ibtree"]
+#: ``python -m ibtree`` as a terminal starts it, with Python's own SIGINT handler: also when
+#: the suite runs as a background job of a shell, whose children start with SIGINT ignored
+#: (which the command line keeps, as it should for such a job).
+IBTREE = [
+    sys.executable,
+    "-c",
+    "import runpy, signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+    "runpy.run_module('ibtree', run_name='__main__')",
+]
 
 
 def _resident(pid: int) -> int:
@@ -70,6 +78,7 @@ def test_sigint_ends_with_one_line_and_no_partial_output(tmp_path, large_map, co
 #: way (``ibtree.cli.group`` not yet complete).
 EARLY_SIGINT = r"""
 import os, signal, sys, threading
+signal.signal(signal.SIGINT, signal.default_int_handler)  # as a terminal starts it (see IBTREE)
 delay = float(sys.argv[1])
 real = signal.signal
 def interrupt():
