@@ -359,16 +359,7 @@ class LiveGrid:
             painted = kernels.paint_leaves(levels, rows_, cols_, value, self._cells, self._values, self.live.depth)
             if painted[2] > 0:
                 box.append(painted)
-        if self._halves:
-            if removed.size:
-                self._halves.difference_update(_keys(removed).tolist())
-            gone = _keys(leaves[~half])
-            if len(self._halves) < gone.size:
-                held = np.fromiter(self._halves, dtype=np.int64, count=len(self._halves))
-                gone = gone[np.isin(gone, held)]
-            self._halves.difference_update(gone.tolist())
-        if half.any():
-            self._halves.update(_keys(leaves[half]).tolist())
+        self._keep_halves(removed, leaves, half)
         if not box:
             return None
         r0, c0, r1, c1 = (int(v) for v in box[0])
@@ -377,24 +368,30 @@ class LiveGrid:
         return (r0, c0), (r1, c1)
 
     def _track_halves(self, removed: np.ndarray, leaves: np.ndarray, mass: np.ndarray) -> None:
-        if removed.size:
-            self._halves.difference_update(_keys(removed).tolist())
-        if not leaves.size or self.unknown != "ignore":
-            return
-        # Under "ignore" every known cell weighs 1 / (known cells): a leaf's known cells and
-        # their summed percentages are whole numbers recovered from its masses.
-        counts = mass * self.live.prior_total
-        count = np.rint(counts.sum(axis=1)).astype(np.int64)
-        percent = np.rint(100.0 * counts[:, 1]).astype(np.int64)
-        half = (count > 0) & ((2 * percent) % np.maximum(2 * count, 1) == count)
-        keys = _keys(leaves)
+        """:meth:`_keep_halves` with the halves test by numpy (the compiled kernel's in :meth:`_draw`)."""
+        half = np.zeros(leaves.shape[0], dtype=bool)
+        if leaves.size and self.unknown == "ignore":
+            # Under "ignore" every known cell weighs 1 / (known cells): a leaf's known cells and
+            # their summed percentages are whole numbers recovered from its masses.
+            counts = mass * self.live.prior_total
+            count = np.rint(counts.sum(axis=1)).astype(np.int64)
+            percent = np.rint(100.0 * counts[:, 1]).astype(np.int64)
+            half = (count > 0) & ((2 * percent) % np.maximum(2 * count, 1) == count)
+        self._keep_halves(removed, leaves, half)
+
+    def _keep_halves(self, removed: np.ndarray, leaves: np.ndarray, half: np.ndarray) -> None:
+        """The leaves held as halves: less those ``removed`` and those drawn (``leaves``) that
+        are no longer one, plus those drawn that are (``half``, a flag per drawn leaf)."""
         if self._halves:
-            gone = keys[~half]
+            if removed.size:
+                self._halves.difference_update(_keys(removed).tolist())
+            gone = _keys(leaves[~half])
             if len(self._halves) < gone.size:  # only the keys held (a set of Python ints is slow to feed)
                 held = np.fromiter(self._halves, dtype=np.int64, count=len(self._halves))
                 gone = gone[np.isin(gone, held)]
             self._halves.difference_update(gone.tolist())
-        self._halves.update(keys[half].tolist())
+        if half.any():
+            self._halves.update(_keys(leaves[half]).tolist())
 
     def _render(self, leaves: np.ndarray, mass: np.ndarray, changed=None):
         """Write the values of ``leaves`` (their ``p(t, y)``: ``mass``) into the output grid,
